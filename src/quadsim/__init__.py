@@ -1,0 +1,29 @@
+"""quadsim: modelling and simulation of quadcopters.
+
+The seed report's nonlinear "+" quadcopter with Euler angles and PD control,
+reproduced exactly, with compiled time loops.
+"""
+
+from .metrics import SeedMetrics, StepMetrics, seed_metrics, step_metrics
+from .params import PRESET_NAMES, PDGains, Preset, ThrustLaw, VehicleParams, preset
+from .result import SimulationResult
+from .scenario import CHANNELS, StepScenario
+from .simulation import simulate
+
+__all__ = [
+    "CHANNELS",
+    "PRESET_NAMES",
+    "PDGains",
+    "Preset",
+    "SeedMetrics",
+    "SimulationResult",
+    "StepMetrics",
+    "StepScenario",
+    "ThrustLaw",
+    "VehicleParams",
+    "preset",
+    "seed_metrics",
+    "simulate",
+    "step_metrics",
+]
+__version__ = "0.1.0"

@@ -1,0 +1,144 @@
+"""Step manoeuvres: what is flown, for how long and at which step size.
+
+The seed's manoeuvre (``shared/seed/script-facts.md``): every state starts at
+zero; at sample index 999 of a zero-based loop (index 1000 of the script's
+one-based loop), i.e. at t = 0.999 s with h = 1 ms, the altitude setpoint steps
+to 1 m and the roll, pitch and yaw setpoints to 1 rad together; the run ends at
+t = 10 s (10001 samples).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import layout
+
+#: Channel names of the seed's four loops, in setpoint order.
+CHANNELS = ("altitude", "roll", "pitch", "yaw")
+#: State index each channel controls, aligned with :data:`CHANNELS`.
+CHANNEL_STATE_INDEX = (layout.Z, layout.PHI, layout.THETA, layout.PSI)
+
+
+def _finite(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return number
+
+
+@dataclass(frozen=True)
+class StepScenario:
+    """Setpoint steps flown from an initial state with a fixed step size.
+
+    Parameters
+    ----------
+    amplitudes : tuple of float
+        Step sizes of the z (m), phi, theta and psi (rad) setpoints; each
+        setpoint is 0 before ``step_time`` and its amplitude from then on.
+    step_time : float
+        Time of the step (s); the first sample at or after it carries the new
+        setpoints. Default 0.999 s, the seed's.
+    duration : float
+        Final time (s); samples run from 0 to ``duration`` inclusive.
+    dt : float
+        Step size of the plant and of the controller (s). Default 1 ms.
+    initial_state : tuple of float
+        The 12-element state at t = 0 in the order of
+        :data:`quadsim.layout.STATE_NAMES` (SI units, rad).
+
+    Raises
+    ------
+    ValueError
+        For a non-finite or non-positive ``dt`` or ``duration``, a step time
+        outside the run, or an initial state of the wrong length.
+    """
+
+    amplitudes: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    step_time: float = 0.999
+    duration: float = 10.0
+    dt: float = 0.001
+    initial_state: tuple[float, ...] = field(default=(0.0,) * layout.N_STATE)
+
+    def __post_init__(self) -> None:
+        if len(self.amplitudes) != layout.N_SETPOINT:
+            raise ValueError(
+                f"amplitudes must have {layout.N_SETPOINT} entries (z, phi, theta, psi), "
+                f"got {len(self.amplitudes)}"
+            )
+        amplitudes = tuple(
+            _finite(f"amplitudes.{name}", a)
+            for name, a in zip(layout.SETPOINT_NAMES, self.amplitudes, strict=True)
+        )
+        object.__setattr__(self, "amplitudes", amplitudes)
+        dt = _finite("dt", self.dt)
+        duration = _finite("duration", self.duration)
+        if dt <= 0.0:
+            raise ValueError(f"dt must be positive, got {self.dt!r}")
+        if duration < dt:
+            raise ValueError(f"duration must be at least dt ({dt}), got {self.duration!r}")
+        step_time = _finite("step_time", self.step_time)
+        if not 0.0 <= step_time <= duration:
+            raise ValueError(f"step_time must lie in [0, duration={duration}], got {step_time!r}")
+        if len(self.initial_state) != layout.N_STATE:
+            raise ValueError(
+                f"initial_state must have {layout.N_STATE} entries "
+                f"({', '.join(layout.STATE_NAMES)}), got {len(self.initial_state)}"
+            )
+        initial = tuple(
+            _finite(f"initial_state.{name}", v)
+            for name, v in zip(layout.STATE_NAMES, self.initial_state, strict=True)
+        )
+        object.__setattr__(self, "dt", dt)
+        object.__setattr__(self, "duration", duration)
+        object.__setattr__(self, "step_time", step_time)
+        object.__setattr__(self, "initial_state", initial)
+
+    @classmethod
+    def seed(cls) -> StepScenario:
+        """The seed's combined manoeuvre: all four setpoints step together."""
+        return cls()
+
+    @classmethod
+    def single_channel(cls, channel: str, amplitude: float = 1.0, **kwargs) -> StepScenario:
+        """The seed's manoeuvre with only ``channel`` stepped, the others held at 0.
+
+        Parameters
+        ----------
+        channel : str
+            One of :data:`CHANNELS`.
+        amplitude : float
+            Step size (m for altitude, rad otherwise).
+        **kwargs
+            Other :class:`StepScenario` fields (``step_time``, ``dt``, ...).
+        """
+        if channel not in CHANNELS:
+            raise ValueError(f"channel must be one of {', '.join(CHANNELS)}; got {channel!r}")
+        amplitudes = [0.0] * layout.N_SETPOINT
+        amplitudes[CHANNELS.index(channel)] = amplitude
+        return cls(amplitudes=tuple(amplitudes), **kwargs)
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples, 0 to ``duration`` inclusive."""
+        # The small tolerance keeps 10 / 0.001 from rounding down to 9999.
+        return math.floor(self.duration / self.dt + 1e-9) + 1
+
+    @property
+    def step_index(self) -> int:
+        """Index of the first sample that carries the stepped setpoints."""
+        return math.ceil(self.step_time / self.dt - 1e-9)
+
+    def times(self) -> np.ndarray:
+        """Sample times k * dt (s)."""
+        return np.arange(self.n_samples) * self.dt
+
+    def setpoint_table(self) -> np.ndarray:
+        """Setpoints at every sample, shape (n_samples, 4)."""
+        table = np.zeros((self.n_samples, layout.N_SETPOINT))
+        table[self.step_index :, :] = self.amplitudes
+        return table
