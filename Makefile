@@ -1,0 +1,37 @@
+# Two commands do all the set-up on a fresh clone (Python >= 3.11 on PATH as python3):
+#   make reproduce   create .venv, install quadsim, reproduce the seed report into out/reproduce
+#   make test        create .venv, install quadsim with its test tools, lint, run the tests
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: reproduce test lint bench figures clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+reproduce: $(STAMP)
+	$(BIN)/quadsim reproduce --out out/reproduce
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+test: lint
+	$(BIN)/python -m pytest
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_seed_flight.py
+
+# Refresh the figures the README shows from a fresh reproduction.
+figures: reproduce
+	for preset in script report; do \
+	  mkdir -p docs/figures/$$preset && cp out/reproduce/$$preset/*.png docs/figures/$$preset/; \
+	done
+
+clean:
+	rm -rf out .pytest_cache .ruff_cache
