@@ -84,9 +84,7 @@ def test_inverse_equals_hand_derived_inverse(b, d, length):
     np.testing.assert_allclose(M_inv, expected, rtol=1e-12, atol=1e-13 * scale)
     # The hand-derived inverse really inverts eq. (7) built independently.
     bl = b * length
-    M_eq7 = np.array(
-        [[b, b, b, b], [0, -bl, 0, bl], [bl, 0, -bl, 0], [-d, d, -d, d]], dtype=float
-    )
+    M_eq7 = np.array([[b, b, b, b], [0, -bl, 0, bl], [bl, 0, -bl, 0], [-d, d, -d, d]], dtype=float)
     assert np.max(np.abs(M_eq7 @ expected - np.eye(4))) < 1e-12
 
 
@@ -117,8 +115,12 @@ def test_eq8_rows_1_and_3_are_wrong_rows_2_and_4_are_right():
     # row 3 the sign of its U1 entry.
     diff = eq8 - true_inv
     scale = np.max(np.abs(true_inv))
-    np.testing.assert_allclose(diff[0], [0.0, 0.0, 0.0, 1 / (2 * d)], rtol=1e-12, atol=1e-12 * scale)
-    np.testing.assert_allclose(diff[2], [-1 / (2 * b), 0.0, 0.0, 0.0], rtol=1e-12, atol=1e-12 * scale)
+    np.testing.assert_allclose(
+        diff[0], [0.0, 0.0, 0.0, 1 / (2 * d)], rtol=1e-12, atol=1e-12 * scale
+    )
+    np.testing.assert_allclose(
+        diff[2], [-1 / (2 * b), 0.0, 0.0, 0.0], rtol=1e-12, atol=1e-12 * scale
+    )
 
 
 @pytest.mark.parametrize(("b", "d", "length"), GEOMETRIES)

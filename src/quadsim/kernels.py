@@ -101,8 +101,9 @@ def fly_seed_pd(x0, setpoints, par, gains, thrust_law, mixer_inv, h, states, inp
     n_valid : int
         Number of leading samples whose state, inputs and rotor speeds are all valid.
     bad_index : int
-        On failure, the state index that became non-finite, or
-        ``layout.N_STATE + j`` for input j; -1 on success.
+        On failure, the state index that became non-finite,
+        ``layout.N_STATE + j`` for input j, or ``layout.N_STATE + layout.N_INPUT + j``
+        for the squared speed of rotor j; -1 on success.
     """
     n = setpoints.shape[0]
     par_t = as_tuple(par, N_PARAM)
@@ -117,7 +118,12 @@ def fly_seed_pd(x0, setpoints, par, gains, thrust_law, mixer_inv, h, states, inp
         if bad >= 0:
             return layout.STATUS_NONFINITE, k, layout.N_STATE + bad
         store_row(inputs, k, u)
-        store_row(w_sq, k, motor_speeds_squared(mixer_inv, u))
+        # Finite but huge inputs can still overflow through the large entries of the inverse mixer.
+        motors = motor_speeds_squared(mixer_inv, u)
+        bad = first_nonfinite(motors)
+        if bad >= 0:
+            return layout.STATUS_NONFINITE, k, layout.N_STATE + layout.N_INPUT + bad
+        store_row(w_sq, k, motors)
         if k == n - 1:
             break
         previous = state

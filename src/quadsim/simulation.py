@@ -18,7 +18,9 @@ from .scenario import StepScenario
 
 
 def _failure_message(t_fail: float, bad_index: int) -> str:
-    if bad_index >= layout.N_STATE:
+    if bad_index >= layout.N_STATE + layout.N_INPUT:
+        what = f"squared speed of rotor {bad_index - layout.N_STATE - layout.N_INPUT + 1}"
+    elif bad_index >= layout.N_STATE:
         what = f"input {layout.INPUT_NAMES[bad_index - layout.N_STATE]}"
     else:
         what = f"state {layout.STATE_NAMES[bad_index]}"
