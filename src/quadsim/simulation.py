@@ -55,7 +55,7 @@ def simulate(
     --------
     >>> import quadsim
     >>> result = quadsim.simulate("script")
-    >>> result.t[-1], result.status
+    >>> float(result.t[-1]), result.status
     (10.0, 'success')
     """
     chosen = preset(config) if isinstance(config, str) else config

@@ -1,0 +1,36 @@
+"""The examples users read run as written: docstring examples and the README's code."""
+
+from __future__ import annotations
+
+import doctest
+import re
+from pathlib import Path
+
+import pytest
+
+import quadsim.metrics
+import quadsim.simulation
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+@pytest.mark.parametrize("module", [quadsim.simulation, quadsim.metrics])
+def test_docstring_examples(module):
+    outcome = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert outcome.attempted > 0
+    assert outcome.failed == 0
+
+
+def test_readme_python_example_runs(tmp_path, monkeypatch, capsys):
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.DOTALL)
+    assert blocks, "the README shows no Python example"
+    monkeypatch.chdir(tmp_path)
+    for block in blocks:
+        exec(compile(block, str(README), "exec"), {})
+    assert (tmp_path / "flight.csv").exists()
+    assert "success" in capsys.readouterr().out
+
+
+def test_readme_names_the_two_commands():
+    text = README.read_text()
+    assert "make reproduce" in text and "make test" in text
