@@ -34,10 +34,18 @@ SETPOINT_NAMES = ("z_des", "phi_des", "theta_des", "psi_des")
 # --- Vehicle parameters (see :class:`quadsim.params.VehicleParams`) -------------
 PAR_MASS, PAR_ARM, PAR_B, PAR_D, PAR_IX, PAR_IY, PAR_IZ, PAR_G = range(8)
 N_PARAM = 8
+#: VehicleParams field stored at each index.
+PARAM_FIELDS = (
+    "mass", "arm_length", "thrust_factor", "torque_factor", "Ix", "Iy", "Iz", "g"
+)  # fmt: skip
 
 # --- PD gains, Table 2: proportional then derivative, per channel ----------------
 KP_Z, KP_PHI, KP_THETA, KP_PSI, KD_Z, KD_PHI, KD_THETA, KD_PSI = range(8)
 N_GAIN = 8
+#: PDGains field stored at each index.
+GAIN_FIELDS = (
+    "kp_z", "kp_phi", "kp_theta", "kp_psi", "kd_z", "kd_phi", "kd_theta", "kd_psi"
+)  # fmt: skip
 
 # --- Altitude thrust laws ---------------------------------------------------------
 #: Eq. (25) as printed: the PD output is a force, U1 = (Kp e + m g - Kd z') / (c c).

@@ -21,11 +21,27 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .validation import require_float
+
 __all__ = ["SeedMetrics", "StepMetrics", "seed_metrics", "step_metrics"]
 
 
+class _FloatRecord:
+    """Mixin of the metric dataclasses: conversion to a plain dict."""
+
+    def as_dict(self) -> dict[str, float]:
+        """Return the metrics as a plain ``dict`` of Python floats.
+
+        Returns
+        -------
+        dict of str to float
+            Field name → value, in the units documented on the class.
+        """
+        return {key: float(value) for key, value in asdict(self).items()}
+
+
 @dataclass(frozen=True)
-class StepMetrics:
+class StepMetrics(_FloatRecord):
     """Step-response characteristics with ``stepinfo`` definitions.
 
     All times are measured from the step instant (``step_time`` of
@@ -70,19 +86,9 @@ class StepMetrics:
     peak_time: float
     steady_state: float
 
-    def as_dict(self) -> dict[str, float]:
-        """Return the metrics as a plain ``dict`` of Python floats.
-
-        Returns
-        -------
-        dict of str to float
-            Field name → value, in the units documented on the class.
-        """
-        return {key: float(value) for key, value in asdict(self).items()}
-
 
 @dataclass(frozen=True)
-class SeedMetrics:
+class SeedMetrics(_FloatRecord):
     """The two step metrics printed by the seed report's script.
 
     Attributes
@@ -99,16 +105,6 @@ class SeedMetrics:
 
     t98: float
     overshoot_pct: float
-
-    def as_dict(self) -> dict[str, float]:
-        """Return the metrics as a plain ``dict`` of Python floats.
-
-        Returns
-        -------
-        dict of str to float
-            Field name → value, in the units documented on the class.
-        """
-        return {key: float(value) for key, value in asdict(self).items()}
 
 
 def _validate_series(t: object, y: object) -> tuple[np.ndarray, np.ndarray]:
@@ -135,40 +131,28 @@ def _validate_series(t: object, y: object) -> tuple[np.ndarray, np.ndarray]:
     t_arr = np.asarray(t, dtype=float)
     y_arr = np.asarray(y, dtype=float)
     if t_arr.ndim != 1:
-        raise ValueError(f"`t` must be 1-D; got shape {t_arr.shape}")
+        raise ValueError(f"t must be 1-D; got shape {t_arr.shape}")
     if y_arr.ndim != 1:
-        raise ValueError(f"`y` must be 1-D; got shape {y_arr.shape}")
+        raise ValueError(f"y must be 1-D; got shape {y_arr.shape}")
     if t_arr.size != y_arr.size:
         raise ValueError(
-            f"`t` and `y` must have equal length; got len(t)={t_arr.size}, len(y)={y_arr.size}"
+            f"t and y must have equal length; got len(t)={t_arr.size}, len(y)={y_arr.size}"
         )
     if t_arr.size < 2:
-        raise ValueError(f"`t` and `y` need at least 2 samples; got {t_arr.size}")
+        raise ValueError(f"t and y need at least 2 samples; got {t_arr.size}")
     for name, arr in (("t", t_arr), ("y", y_arr)):
         bad = np.flatnonzero(~np.isfinite(arr))
         if bad.size:
             k = int(bad[0])
-            raise ValueError(f"`{name}` must be finite; got {name}[{k}]={arr[k]!r}")
+            raise ValueError(f"{name} must be finite; got {name}[{k}]={arr[k]!r}")
     steps = np.diff(t_arr)
     bad = np.flatnonzero(steps <= 0.0)
     if bad.size:
         k = int(bad[0])
         raise ValueError(
-            f"`t` must be strictly increasing; got t[{k + 1}]={t_arr[k + 1]!r} "
-            f"<= t[{k}]={t_arr[k]!r}"
+            f"t must be strictly increasing; got t[{k + 1}]={t_arr[k + 1]!r} <= t[{k}]={t_arr[k]!r}"
         )
     return t_arr, y_arr
-
-
-def _finite_float(name: str, value: object) -> float:
-    """Convert a scalar argument to float, rejecting non-finite values."""
-    try:
-        out = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(f"`{name}` must be a real number; got {value!r}") from None
-    if not math.isfinite(out):
-        raise ValueError(f"`{name}` must be finite; got {value!r}")
-    return out
 
 
 def step_metrics(
@@ -258,18 +242,18 @@ def step_metrics(
     (2.2, 0.0)
     """
     t_arr, y_arr = _validate_series(t, y)
-    step_time = _finite_float("step_time", step_time)
-    settling_threshold = _finite_float("settling_threshold", settling_threshold)
+    step_time = require_float("step_time", step_time)
+    settling_threshold = require_float("settling_threshold", settling_threshold)
     if not 0.0 < settling_threshold < 1.0:
-        raise ValueError(f"`settling_threshold` must be in (0, 1); got {settling_threshold!r}")
+        raise ValueError(f"settling_threshold must be in (0, 1); got {settling_threshold!r}")
     try:
         lower, upper = (float(v) for v in rise_limits)
     except (TypeError, ValueError):
         raise ValueError(
-            f"`rise_limits` must be a pair of numbers (lower, upper); got {rise_limits!r}"
+            f"rise_limits must be a pair of numbers (lower, upper); got {rise_limits!r}"
         ) from None
     if not (math.isfinite(lower) and math.isfinite(upper) and 0.0 <= lower < upper <= 1.0):
-        raise ValueError(f"`rise_limits` must satisfy 0 <= lower < upper <= 1; got {rise_limits!r}")
+        raise ValueError(f"rise_limits must satisfy 0 <= lower < upper <= 1; got {rise_limits!r}")
 
     # The tolerance keeps a sample whose time is step_time up to rounding
     # (t built as k*dt rarely hits e.g. 0.999 exactly); it is applied to the
@@ -277,23 +261,23 @@ def step_metrics(
     tol = 1e-9 * max(1.0, abs(step_time))
     if not (t_arr[0] - tol <= step_time < t_arr[-1]):
         raise ValueError(
-            f"`step_time` must lie in [t[0], t[-1]) = [{t_arr[0]!r}, {t_arr[-1]!r}); "
+            f"step_time must lie in [t[0], t[-1]) = [{t_arr[0]!r}, {t_arr[-1]!r}); "
             f"got {step_time!r}"
         )
     used = t_arr >= step_time - tol
     if np.count_nonzero(used) < 2:
-        raise ValueError(f"`step_time`={step_time!r} leaves fewer than 2 samples at or after it")
+        raise ValueError(f"step_time={step_time!r} leaves fewer than 2 samples at or after it")
     # t is increasing, so the used samples are a contiguous tail.
     tt = t_arr[used]
     yy = y_arr[used]
 
-    y0 = float(yy[0]) if initial is None else _finite_float("initial", initial)
+    y0 = float(yy[0]) if initial is None else require_float("initial", initial)
     # final may be NaN/inf on purpose (an unstable system's dc gain), which
     # step_info maps to NaN metrics, so it is not rejected here.
     try:
         yf = float(yy[-1]) if final is None else float(final)
     except (TypeError, ValueError):
-        raise ValueError(f"`final` must be a real number; got {final!r}") from None
+        raise ValueError(f"final must be a real number; got {final!r}") from None
 
     nan = math.nan
     if not math.isfinite(yf) or yf == y0:
@@ -393,10 +377,10 @@ def seed_metrics(
     ``min(y)``), because the literal ones would be met by the pre-step level.
     """
     t_arr, y_arr = _validate_series(t, y)
-    amplitude = _finite_float("amplitude", amplitude)
+    amplitude = require_float("amplitude", amplitude)
     if amplitude == 0.0:
-        raise ValueError(f"`amplitude` must be non-zero; got {amplitude!r}")
-    time_offset = _finite_float("time_offset", time_offset)
+        raise ValueError(f"amplitude must be non-zero; got {amplitude!r}")
+    time_offset = require_float("time_offset", time_offset)
 
     if amplitude > 0.0:
         reached = np.flatnonzero(y_arr >= 0.98 * amplitude)

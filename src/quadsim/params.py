@@ -15,33 +15,13 @@ either and see where the published numbers come from:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 from enum import Enum
 
 import numpy as np
 
 from . import layout
-
-
-def _require_positive_finite(owner: str, name: str, value: object) -> float:
-    """Return ``value`` as a float or raise ``ValueError`` naming ``owner.name``."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-        raise ValueError(f"{owner}.{name} must be a number, got {value!r}")
-    number = float(value)
-    if not math.isfinite(number) or number <= 0.0:
-        raise ValueError(f"{owner}.{name} must be a positive finite number, got {value!r}")
-    return number
-
-
-def _require_nonnegative_finite(owner: str, name: str, value: object) -> float:
-    """Return ``value`` as a float or raise ``ValueError`` naming ``owner.name``."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-        raise ValueError(f"{owner}.{name} must be a number, got {value!r}")
-    number = float(value)
-    if not math.isfinite(number) or number < 0.0:
-        raise ValueError(f"{owner}.{name} must be a non-negative finite number, got {value!r}")
-    return number
+from .validation import require_float
 
 
 @dataclass(frozen=True)
@@ -81,21 +61,14 @@ class VehicleParams:
 
     def __post_init__(self) -> None:
         for field in fields(self):
-            value = _require_positive_finite("VehicleParams", field.name, getattr(self, field.name))
+            value = require_float(
+                f"VehicleParams.{field.name}", getattr(self, field.name), positive=True
+            )
             object.__setattr__(self, field.name, value)
 
     def to_array(self) -> np.ndarray:
         """Return the parameters in the kernel layout of :mod:`quadsim.layout`."""
-        packed = np.empty(layout.N_PARAM)
-        packed[layout.PAR_MASS] = self.mass
-        packed[layout.PAR_ARM] = self.arm_length
-        packed[layout.PAR_B] = self.thrust_factor
-        packed[layout.PAR_D] = self.torque_factor
-        packed[layout.PAR_IX] = self.Ix
-        packed[layout.PAR_IY] = self.Iy
-        packed[layout.PAR_IZ] = self.Iz
-        packed[layout.PAR_G] = self.g
-        return packed
+        return np.array([getattr(self, name) for name in layout.PARAM_FIELDS])
 
 
 @dataclass(frozen=True)
@@ -123,21 +96,14 @@ class PDGains:
 
     def __post_init__(self) -> None:
         for field in fields(self):
-            value = _require_nonnegative_finite("PDGains", field.name, getattr(self, field.name))
+            value = require_float(
+                f"PDGains.{field.name}", getattr(self, field.name), nonnegative=True
+            )
             object.__setattr__(self, field.name, value)
 
     def to_array(self) -> np.ndarray:
         """Return the gains in the kernel layout of :mod:`quadsim.layout`."""
-        packed = np.empty(layout.N_GAIN)
-        packed[layout.KP_Z] = self.kp_z
-        packed[layout.KP_PHI] = self.kp_phi
-        packed[layout.KP_THETA] = self.kp_theta
-        packed[layout.KP_PSI] = self.kp_psi
-        packed[layout.KD_Z] = self.kd_z
-        packed[layout.KD_PHI] = self.kd_phi
-        packed[layout.KD_THETA] = self.kd_theta
-        packed[layout.KD_PSI] = self.kd_psi
-        return packed
+        return np.array([getattr(self, name) for name in layout.GAIN_FIELDS])
 
 
 class ThrustLaw(Enum):

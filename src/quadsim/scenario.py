@@ -15,20 +15,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import layout
+from .validation import require_float, require_floats
 
 #: Channel names of the seed's four loops, in setpoint order.
 CHANNELS = ("altitude", "roll", "pitch", "yaw")
 #: State index each channel controls, aligned with :data:`CHANNELS`.
 CHANNEL_STATE_INDEX = (layout.Z, layout.PHI, layout.THETA, layout.PSI)
-
-
-def _finite(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    number = float(value)
-    if not math.isfinite(number):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return number
 
 
 @dataclass(frozen=True)
@@ -65,38 +57,20 @@ class StepScenario:
     initial_state: tuple[float, ...] = field(default=(0.0,) * layout.N_STATE)
 
     def __post_init__(self) -> None:
-        if len(self.amplitudes) != layout.N_SETPOINT:
-            raise ValueError(
-                f"amplitudes must have {layout.N_SETPOINT} entries (z, phi, theta, psi), "
-                f"got {len(self.amplitudes)}"
-            )
-        amplitudes = tuple(
-            _finite(f"amplitudes.{name}", a)
-            for name, a in zip(layout.SETPOINT_NAMES, self.amplitudes, strict=True)
-        )
-        object.__setattr__(self, "amplitudes", amplitudes)
-        dt = _finite("dt", self.dt)
-        duration = _finite("duration", self.duration)
-        if dt <= 0.0:
-            raise ValueError(f"dt must be positive, got {self.dt!r}")
+        amplitudes = require_floats("amplitudes", self.amplitudes, layout.SETPOINT_NAMES)
+        initial = require_floats("initial_state", self.initial_state, layout.STATE_NAMES)
+        dt = require_float("dt", self.dt, positive=True)
+        duration = require_float("duration", self.duration, positive=True)
         if duration < dt:
             raise ValueError(f"duration must be at least dt ({dt}), got {self.duration!r}")
-        step_time = _finite("step_time", self.step_time)
+        step_time = require_float("step_time", self.step_time)
         if not 0.0 <= step_time <= duration:
             raise ValueError(f"step_time must lie in [0, duration={duration}], got {step_time!r}")
-        if len(self.initial_state) != layout.N_STATE:
-            raise ValueError(
-                f"initial_state must have {layout.N_STATE} entries "
-                f"({', '.join(layout.STATE_NAMES)}), got {len(self.initial_state)}"
-            )
-        initial = tuple(
-            _finite(f"initial_state.{name}", v)
-            for name, v in zip(layout.STATE_NAMES, self.initial_state, strict=True)
-        )
+        object.__setattr__(self, "amplitudes", amplitudes)
+        object.__setattr__(self, "initial_state", initial)
         object.__setattr__(self, "dt", dt)
         object.__setattr__(self, "duration", duration)
         object.__setattr__(self, "step_time", step_time)
-        object.__setattr__(self, "initial_state", initial)
 
     @classmethod
     def seed(cls) -> StepScenario:
