@@ -30,34 +30,19 @@ REPRODUCE_TARGET_S = 3.0
 
 def time_kernel(repeats: int) -> dict:
     """Median wall time of the kernel alone and of simulate(), over ``repeats`` flights."""
-    import numpy as np
-
     import quadsim
-    from quadsim import layout
-    from quadsim.kernels import fly_seed_pd
-    from quadsim.mixer import mixer_inverse, plus_mixer
+    from quadsim.model import ModelOptions
+    from quadsim.simulation import kernel_arguments
 
     chosen = quadsim.preset("script")
     scenario = quadsim.StepScenario.seed()
+    call = kernel_arguments(chosen, scenario, ModelOptions())
     n = scenario.n_samples
-    vehicle = chosen.vehicle
-    arguments = (
-        np.asarray(scenario.initial_state),
-        scenario.setpoint_table(),
-        vehicle.to_array(),
-        chosen.gains.to_array(),
-        chosen.thrust_law.code,
-        mixer_inverse(plus_mixer(vehicle.thrust_factor, vehicle.torque_factor, vehicle.arm_length)),
-        scenario.dt,
-        np.zeros((n, layout.N_STATE)),
-        np.zeros((n, layout.N_INPUT)),
-        np.zeros((n, layout.N_INPUT)),
-    )
-    fly_seed_pd(*arguments)  # compile or load from the cache
+    call.run()  # compile or load from the cache
     kernel, end_to_end = [], []
     for _ in range(repeats):
         start = time.perf_counter()
-        fly_seed_pd(*arguments)
+        call.run()
         kernel.append(time.perf_counter() - start)
         start = time.perf_counter()
         quadsim.simulate(chosen, scenario)

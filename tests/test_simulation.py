@@ -15,6 +15,7 @@ import scipy.linalg
 
 import quadsim
 from quadsim import StepScenario, layout
+from quadsim.result import SEED_CSV_COLUMNS
 
 SCRIPT = quadsim.preset("script")
 REPORT = quadsim.preset("report")
@@ -212,7 +213,7 @@ def test_result_channels_and_csv_round_trip(script_run, tmp_path):
         r["nope"]
 
     path = tmp_path / "x.csv"
-    r.to_csv(path)
+    r.to_csv(path, columns=SEED_CSV_COLUMNS)
     lines = path.read_text().splitlines()
     assert lines[0] == CSV_HEADER
     assert len(lines) == 1 + 10_001
@@ -223,6 +224,26 @@ def test_result_channels_and_csv_round_trip(script_run, tmp_path):
     assert np.array_equal(loaded[:, 13:17], r.inputs)
     assert np.array_equal(loaded[:, 17:21], r.motor_speeds)
     assert np.array_equal(loaded[:, 21:25], r.setpoints)
+
+    # By default every channel is written: the seed's columns first, then the model's.
+    r.to_csv(path)
+    header = path.read_text().splitlines()[0].split(",")
+    assert header[:25] == CSV_HEADER.split(",")
+    assert header[25:29] == ["qw", "qx", "qy", "qz"]
+    extended = np.loadtxt(path, delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(extended[:, :25], loaded)
+    # The logged quaternion is that of the Euler angles (eqs. (9)-(12)).
+    k = 5000
+    phi, theta, psi = r.states[k, 6:9]
+    half = np.array([phi, theta, psi]) / 2
+    c, s = np.cos(half), np.sin(half)
+    expected = [
+        c[0] * c[1] * c[2] + s[0] * s[1] * s[2],
+        s[0] * c[1] * c[2] - c[0] * s[1] * s[2],
+        c[0] * s[1] * c[2] + s[0] * c[1] * s[2],
+        c[0] * c[1] * s[2] - s[0] * s[1] * c[2],
+    ]
+    np.testing.assert_allclose(extended[k, 25:29], expected, atol=1e-15)
 
 
 def test_motor_infeasibility_is_reported(script_run):

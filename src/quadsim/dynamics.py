@@ -1,4 +1,4 @@
-"""Rigid-body equations of motion of the seed report, Euler-angle form.
+"""Rigid-body equations of motion: the seed's Euler-angle form and a quaternion form.
 
 Each equation is written once, as a small pure function of floats that numba
 compiles; the time loops, the tests and any future batched kernel call these
@@ -7,7 +7,13 @@ compiled callers keep them in registers instead of allocating arrays.
 
 Frames: the Earth frame has z up (gravity is -g along z); the body frame is
 reached by yaw psi about z, then pitch theta about the new y, then roll phi
-about the new x (eq. (12)).
+about the new x (eq. (12)). The quaternion (qw, qx, qy, qz), scalar first,
+rotates body-frame vectors into the Earth frame; it describes the same
+rotation as R_e^b transposed.
+
+Each body's derivative takes the thrust U1 along body z, the total body torque
+and any further Earth-frame acceleration (drag); :mod:`quadsim.plant` adds
+the loads beyond the seed's and the rotor states.
 """
 
 from __future__ import annotations
@@ -46,6 +52,14 @@ def body_z_in_earth(sphi, cphi, stheta, ctheta, spsi, cpsi):
 
 
 @njit(cache=True, inline="always")
+def angle_trig(phi, theta, psi):
+    """Sines and cosines (sphi, cphi, stheta, ctheta, spsi, cpsi) of the Euler angles."""
+    sphi, cphi = math.sin(phi), math.cos(phi)
+    stheta, ctheta = math.sin(theta), math.cos(theta)
+    return sphi, cphi, stheta, ctheta, math.sin(psi), math.cos(psi)
+
+
+@njit(cache=True, inline="always")
 def rotation_earth_to_body(phi, theta, psi):
     """Rotation matrix R_e^b of eqs. (12)-(13): Earth-frame vectors to body frame.
 
@@ -59,9 +73,13 @@ def rotation_earth_to_body(phi, theta, psi):
     tuple of tuple of float
         The 3x3 matrix, row by row.
     """
-    sphi, cphi = math.sin(phi), math.cos(phi)
-    stheta, ctheta = math.sin(theta), math.cos(theta)
-    spsi, cpsi = math.sin(psi), math.cos(psi)
+    sphi, cphi, stheta, ctheta, spsi, cpsi = angle_trig(phi, theta, psi)
+    return rotation_earth_to_body_trig(sphi, cphi, stheta, ctheta, spsi, cpsi)
+
+
+@njit(cache=True, inline="always")
+def rotation_earth_to_body_trig(sphi, cphi, stheta, ctheta, spsi, cpsi):
+    """R_e^b of eq. (13) from the sines and cosines of the Euler angles."""
     return (
         (ctheta * cpsi, ctheta * spsi, -stheta),
         (stheta * sphi * cpsi - spsi * cphi, spsi * stheta * sphi + cpsi * cphi, sphi * ctheta),
@@ -133,6 +151,24 @@ def euler_angle_rates(sphi, cphi, stheta, ctheta, p, q, r):
 
 
 @njit(cache=True, inline="always")
+def thrust_acceleration(body_z, U1, mass, g):
+    """Earth-frame acceleration under thrust along ``body_z`` and gravity, eq. (16) (m/s^2).
+
+    Parameters
+    ----------
+    body_z : tuple of float
+        The body z axis in Earth coordinates (unit vector).
+    U1 : float
+        Total thrust (N).
+    mass : float
+        Vehicle mass (kg).
+    g : float
+        Gravitational acceleration (m/s^2).
+    """
+    return body_z[0] * U1 / mass, body_z[1] * U1 / mass, body_z[2] * U1 / mass - g
+
+
+@njit(cache=True, inline="always")
 def translational_acceleration(sphi, cphi, stheta, ctheta, spsi, cpsi, U1, mass, g):
     """Earth-frame acceleration (x'', y'', z'') under thrust and gravity, eq. (16) (m/s^2).
 
@@ -147,8 +183,7 @@ def translational_acceleration(sphi, cphi, stheta, ctheta, spsi, cpsi, U1, mass,
     g : float
         Gravitational acceleration (m/s^2).
     """
-    ex, ey, ez = body_z_in_earth(sphi, cphi, stheta, ctheta, spsi, cpsi)
-    return ex * U1 / mass, ey * U1 / mass, ez * U1 / mass - g
+    return thrust_acceleration(body_z_in_earth(sphi, cphi, stheta, ctheta, spsi, cpsi), U1, mass, g)
 
 
 @njit(cache=True, inline="always")
@@ -172,16 +207,61 @@ def body_angular_acceleration(p, q, r, U2, U3, U4, Ix, Iy, Iz):
 
 
 @njit(cache=True, inline="always")
-def euler_body_derivative(state, u, par):
-    """Time derivative of the 12-element Euler-angle state (layout in :mod:`quadsim.layout`).
+def euler_body_derivative_loads(state, trig, U1, torque, acceleration, par):
+    """Derivative of the 12-element Euler-angle state under given loads.
 
     Assembles eqs. (16), (19) and (24): positions advance with the velocity,
-    velocities with eq. (16), angles with eq. (19), body rates with eq. (24).
+    velocities with eq. (16) plus ``acceleration``, angles with eq. (19),
+    body rates with eq. (24) under ``torque``.
 
     Parameters
     ----------
     state : tuple of float
-        Current state, 12 entries.
+        The state (at least its first 12 entries, layout of :mod:`quadsim.layout`).
+    trig : tuple of float
+        :func:`angle_trig` of the state's angles.
+    U1 : float
+        Thrust along body z (N).
+    torque : tuple of float
+        Total body torque about x, y, z (N m); the seed's is (U2, U3, U4).
+    acceleration : tuple of float
+        Further Earth-frame acceleration (m/s^2), e.g. drag over mass; zeros
+        leave eq. (16) exactly as printed.
+    par : tuple of float
+        Vehicle parameters in the kernel layout.
+
+    Returns
+    -------
+    tuple of float
+        The 12 derivatives in the state's layout.
+    """
+    sphi, cphi, stheta, ctheta, spsi, cpsi = trig
+    p, q, r = state[layout.P], state[layout.Q], state[layout.R]
+    ax, ay, az = translational_acceleration(
+        sphi, cphi, stheta, ctheta, spsi, cpsi, U1, par[layout.PAR_MASS], par[layout.PAR_G]
+    )
+    dphi, dtheta, dpsi = euler_angle_rates(sphi, cphi, stheta, ctheta, p, q, r)
+    dp, dq, dr = body_angular_acceleration(
+        p, q, r, torque[0], torque[1], torque[2],
+        par[layout.PAR_IX], par[layout.PAR_IY], par[layout.PAR_IZ],
+    )  # fmt: skip
+    # Order of layout.STATE_NAMES: x, y, z, vx, vy, vz, phi, theta, psi, p, q, r.
+    return (
+        state[layout.VX], state[layout.VY], state[layout.VZ],
+        ax + acceleration[0], ay + acceleration[1], az + acceleration[2],
+        dphi, dtheta, dpsi,
+        dp, dq, dr,
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def euler_body_derivative(state, u, par):
+    """Derivative of the seed's 12-element Euler-angle state, eqs. (16), (19), (24).
+
+    Parameters
+    ----------
+    state : tuple of float
+        Current state, 12 entries (layout of :mod:`quadsim.layout`).
     u : tuple of float
         Inputs U1 (N), U2, U3, U4 (N m).
     par : tuple of float
@@ -192,46 +272,93 @@ def euler_body_derivative(state, u, par):
     tuple of float
         The derivative, 12 entries in the state's layout.
     """
-    phi, theta, psi = state[layout.PHI], state[layout.THETA], state[layout.PSI]
-    p, q, r = state[layout.P], state[layout.Q], state[layout.R]
-    sphi, cphi = math.sin(phi), math.cos(phi)
-    stheta, ctheta = math.sin(theta), math.cos(theta)
-    spsi, cpsi = math.sin(psi), math.cos(psi)
-    ax, ay, az = translational_acceleration(
-        sphi,
-        cphi,
-        stheta,
-        ctheta,
-        spsi,
-        cpsi,
-        u[layout.U1],
-        par[layout.PAR_MASS],
-        par[layout.PAR_G],
+    trig = angle_trig(state[layout.PHI], state[layout.THETA], state[layout.PSI])
+    return euler_body_derivative_loads(
+        state, trig, u[layout.U1], (u[layout.U2], u[layout.U3], u[layout.U4]), (0.0, 0.0, 0.0), par
     )
-    dphi, dtheta, dpsi = euler_angle_rates(sphi, cphi, stheta, ctheta, p, q, r)
-    dp, dq, dr = body_angular_acceleration(
-        p,
-        q,
-        r,
-        u[layout.U2],
-        u[layout.U3],
-        u[layout.U4],
-        par[layout.PAR_IX],
-        par[layout.PAR_IY],
-        par[layout.PAR_IZ],
-    )
-    # Order of layout.STATE_NAMES: x, y, z, vx, vy, vz, phi, theta, psi, p, q, r.
+
+
+# --- Quaternion body -------------------------------------------------------------
+
+
+@njit(cache=True, inline="always")
+def quaternion_to_rotation(qw, qx, qy, qz):
+    """Body-to-Earth rotation matrix of a unit quaternion (scalar first), row by row.
+
+    Its transpose is R_e^b of eq. (13) for the same attitude.
+    """
     return (
-        state[layout.VX],
-        state[layout.VY],
-        state[layout.VZ],
-        ax,
-        ay,
-        az,
-        dphi,
-        dtheta,
-        dpsi,
-        dp,
-        dq,
-        dr,
+        (1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)),
+        (2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)),
+        (2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)),
     )
+
+
+@njit(cache=True, inline="always")
+def quaternion_rate(qw, qx, qy, qz, p, q, r):
+    """Quaternion kinematics q' = q (x) (0, p, q, r) / 2 for body rates p, q, r (1/s)."""
+    return (
+        0.5 * (-qx * p - qy * q - qz * r),
+        0.5 * (qw * p + qy * r - qz * q),
+        0.5 * (qw * q + qz * p - qx * r),
+        0.5 * (qw * r + qx * q - qy * p),
+    )
+
+
+@njit(cache=True, inline="always")
+def quaternion_from_euler(phi, theta, psi):
+    """Unit quaternion (qw, qx, qy, qz) of yaw psi, then pitch theta, then roll phi (rad)."""
+    cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
+    cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
+    cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
+
+
+@njit(cache=True, inline="always")
+def euler_from_quaternion(qw, qx, qy, qz):
+    """Roll, pitch, yaw (rad) of a unit quaternion; roll and yaw in (-pi, pi]."""
+    phi = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+    sin_theta = min(1.0, max(-1.0, 2.0 * (qw * qy - qz * qx)))
+    psi = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return phi, math.asin(sin_theta), psi
+
+
+@njit(cache=True, inline="always")
+def quaternion_body_derivative_loads(state, rotation, U1, torque, acceleration, par):
+    """Derivative of the 13-element quaternion state under given loads.
+
+    The same physics as :func:`euler_body_derivative_loads`: eq. (16) with the
+    body z axis taken from the quaternion's rotation, eq. (24) for the rates,
+    and quaternion kinematics in place of eq. (19), which has no singularity.
+
+    Parameters
+    ----------
+    state : tuple of float
+        The state (at least its first 13 entries: layout.QP_* indices).
+    rotation : tuple of tuple of float
+        :func:`quaternion_to_rotation` of the state's quaternion.
+    U1, torque, acceleration, par
+        As for :func:`euler_body_derivative_loads`.
+    """
+    qw, qx, qy, qz = (
+        state[layout.QP_QW], state[layout.QP_QX], state[layout.QP_QY], state[layout.QP_QZ]
+    )  # fmt: skip
+    p, q, r = state[layout.QP_P], state[layout.QP_Q], state[layout.QP_R]
+    body_z = (rotation[0][2], rotation[1][2], rotation[2][2])
+    ax, ay, az = thrust_acceleration(body_z, U1, par[layout.PAR_MASS], par[layout.PAR_G])
+    dqw, dqx, dqy, dqz = quaternion_rate(qw, qx, qy, qz, p, q, r)
+    dp, dq, dr = body_angular_acceleration(
+        p, q, r, torque[0], torque[1], torque[2],
+        par[layout.PAR_IX], par[layout.PAR_IY], par[layout.PAR_IZ],
+    )  # fmt: skip
+    return (
+        state[layout.VX], state[layout.VY], state[layout.VZ],
+        ax + acceleration[0], ay + acceleration[1], az + acceleration[2],
+        dqw, dqx, dqy, dqz,
+        dp, dq, dr,
+    )  # fmt: skip

@@ -1,26 +1,75 @@
 """Compiled time loops: the only hot loops in quadsim.
 
-Each loop runs the per-step pipeline of the design (sense -> control -> mix ->
-dynamics -> integrate) by calling the one implementation of each equation in
-:mod:`quadsim.dynamics`, :mod:`quadsim.controllers` and
-:mod:`quadsim.integrators`. State, inputs and parameters travel as tuples of
-floats, so the loop body works in registers; arrays appear only as the
-caller's preallocated logs. Loops never allocate their outputs or read files,
-which keeps them usable from a batched driver and portable to other backends.
+:func:`fly_euler` and :func:`fly_quaternion` run one flight of the Euler-angle
+or the quaternion plant. Both call the one loop :func:`_fly`, which numba
+specialises for each plant's state (see the end of :mod:`quadsim.plant`),
+so every option (integrator, control rate, controller, actuator,
+aerodynamics, wind, sensors) exists once, in one loop, for both bodies. Per sample k the loop
+
+1. observes the plant (the Euler-angle state and the quaternion);
+2. on control samples: adds sensor noise to what the controller sees, runs the
+   controller (or reads the open-loop table), and turns U1..U4 into rotor
+   speed commands (ideal actuator, or allocation within the speed limits);
+3. logs the sample;
+4. advances the turbulence and integrates the plant one step with the control
+   held, then checks that the state is finite and within its body's domain.
+
+State, inputs and parameters travel as tuples of floats, so the loop body
+works in registers; arrays appear only as read-only tables and the caller's
+preallocated log. Loops never allocate their outputs or read files, which
+keeps them usable from a batched driver and portable to other backends.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from . import layout
+from .actuators import allocate, mix, rotor_speeds
 from .controllers import seed_pd_control
-from .dynamics import euler_body_derivative
-from .integrators import explicit_euler_step
-from .layout import N_GAIN, N_PARAM, N_STATE
-from .tuples import as_tuple
+from .dynamics import quaternion_from_euler
+from .integrators import euler_step, rk4_step, semi_implicit_euler_step
+from .layout import (
+    N_EULER_PLANT,
+    N_GAIN,
+    N_OPTION,
+    N_PARAM,
+    N_PHYS,
+    N_QUATERNION_PLANT,
+    N_ROTOR,
+    N_STATE,
+)
+from .plant import (
+    applied_inputs,
+    finish_step,
+    observe,
+    plant_derivative,
+    position_mask,
+    rotors_of,
+    store_quaternion,
+    velocity_mask,
+    with_rotors,
+)
+from .rng import normal_pair, stream_key
+from .tuples import as_rows, as_tuple
+from .wind import (
+    TURBULENCE_STREAM,
+    deterministic_wind,
+    dryden_initial,
+    dryden_output,
+    dryden_step,
+)
+
+#: Random stream of the sensor noise (turbulence uses wind.TURBULENCE_STREAM).
+SENSOR_STREAM = 1
+
+
+def switch_tag(code: int) -> tuple:
+    """A tuple of length ``code``: how a compile-time switch is passed to the loop."""
+    return (0,) * int(code)
 
 
 @njit(cache=True, inline="always")
@@ -33,102 +82,296 @@ def first_nonfinite(values):
 
 
 @njit(cache=True, inline="always")
-def store_row(log, k, values):
-    """Copy a tuple of floats into row ``k`` of a 2-D log array."""
+def store(log, k, column, values):
+    """Copy a tuple of floats into row ``k`` of ``log`` from ``column`` on."""
     for i in range(len(values)):
-        log[k, i] = values[i]
+        log[k, column + i] = values[i]
 
 
 @njit(cache=True, inline="always")
-def motor_speeds_squared(mixer_inv, u):
-    """Squared rotor speeds that realise the inputs, ``mixer_inv @ u`` (rad^2/s^2).
-
-    ``mixer_inv`` is the inverse of eq. (7) computed from it (the report's
-    eq. (8) has sign errors). A negative entry means the request is not
-    realisable by rotors that spin one way only; it is returned as is for the
-    caller to report.
-    """
+def signed_sqrt(values):
+    """sign(v) sqrt(|v|) of a 4-tuple: a rotor speed that shows an infeasible request."""
     return (
-        mixer_inv[0, 0] * u[0]
-        + mixer_inv[0, 1] * u[1]
-        + mixer_inv[0, 2] * u[2]
-        + mixer_inv[0, 3] * u[3],
-        mixer_inv[1, 0] * u[0]
-        + mixer_inv[1, 1] * u[1]
-        + mixer_inv[1, 2] * u[2]
-        + mixer_inv[1, 3] * u[3],
-        mixer_inv[2, 0] * u[0]
-        + mixer_inv[2, 1] * u[1]
-        + mixer_inv[2, 2] * u[2]
-        + mixer_inv[2, 3] * u[3],
-        mixer_inv[3, 0] * u[0]
-        + mixer_inv[3, 1] * u[1]
-        + mixer_inv[3, 2] * u[2]
-        + mixer_inv[3, 3] * u[3],
+        math.copysign(math.sqrt(abs(values[0])), values[0]),
+        math.copysign(math.sqrt(abs(values[1])), values[1]),
+        math.copysign(math.sqrt(abs(values[2])), values[2]),
+        math.copysign(math.sqrt(abs(values[3])), values[3]),
     )
 
 
+@njit(cache=True, inline="always")
+def table_row(table, t, row):
+    """Advance ``row`` to the last row of ``table`` whose time (column 0) is <= t."""
+    while row + 1 < table.shape[0] and table[row + 1, 0] <= t + 1e-12:
+        row += 1
+    return row
+
+
+@njit(cache=True, inline="always")
+def noisy(state, sigma, bias, key, sample):
+    """What the sensors report: the state plus bias and seeded Gaussian noise.
+
+    Draw i of control sample j uses counter 6 j + i // 2 of the sensor stream,
+    so the noise of a sample is a pure function of (seed, j).
+    """
+    n = (
+        normal_pair(key, 6 * sample), normal_pair(key, 6 * sample + 1),
+        normal_pair(key, 6 * sample + 2), normal_pair(key, 6 * sample + 3),
+        normal_pair(key, 6 * sample + 4), normal_pair(key, 6 * sample + 5),
+    )  # fmt: skip
+    return (
+        state[0] + bias[0] + sigma[0] * n[0][0], state[1] + bias[1] + sigma[1] * n[0][1],
+        state[2] + bias[2] + sigma[2] * n[1][0], state[3] + bias[3] + sigma[3] * n[1][1],
+        state[4] + bias[4] + sigma[4] * n[2][0], state[5] + bias[5] + sigma[5] * n[2][1],
+        state[6] + bias[6] + sigma[6] * n[3][0], state[7] + bias[7] + sigma[7] * n[3][1],
+        state[8] + bias[8] + sigma[8] * n[4][0], state[9] + bias[9] + sigma[9] * n[4][1],
+        state[10] + bias[10] + sigma[10] * n[5][0], state[11] + bias[11] + sigma[11] * n[5][1],
+    )  # fmt: skip
+
+
 @njit(cache=True)
-def fly_seed_pd(x0, setpoints, par, gains, thrust_law, mixer_inv, h, states, inputs, w_sq):
-    """Fly the seed's PD-controlled Euler-angle model with explicit Euler steps.
+def _fly(
+    x, integrator_tag, controller_tag, general_tag, initial_euler, options_array, par_array,
+    gains_array, phys_array, mixer_array, mixer_inv_array, h, setpoints, open_loop,
+    wind_events, dryden, sensor_array, log,
+):  # fmt: skip
+    """The time loop shared by both plants; see the module docstring and :func:`fly_euler`.
 
-    At every sample k the controller reads the state at k (and at k - 1 for its
-    backward differences), the inputs are logged with the squared rotor speeds,
-    and the state at k + 1 follows from the state at k alone (eq. (30)).
+    The integrator, the controller and whether any option beyond the seed's
+    model is on arrive as *tags*: tuples whose length is the code (see
+    :func:`switch_tag`). A tuple's length is part of its type, so numba
+    compiles each combination separately, with the branches it does not use
+    removed: with ``general = 0`` (the seed's ideal actuator, no drag, wind,
+    gyroscopic torque or sensor model) the loop does only what the seed's
+    model needs. Tags are dispatched by type, as fast as any call.
+    """
+    integrator = len(integrator_tag)
+    controller = len(controller_tag)
+    general = len(general_tag)
+    n = log.shape[0]
+    options = as_tuple(options_array, N_OPTION)
+    mixer = as_rows(mixer_array, N_ROTOR, N_ROTOR)
+    mixer_inv = as_rows(mixer_inv_array, N_ROTOR, N_ROTOR)
+    par = as_tuple(par_array, N_PARAM)
+    gains = as_tuple(gains_array, N_GAIN)
+    phys = as_tuple(phys_array, N_PHYS)
+    decimation = options[layout.OPT_CONTROL_DECIMATION]
+    h_control = h * decimation
+    rotors_model = general != 0 and options[layout.OPT_ACTUATOR] == layout.ACTUATOR_ROTORS
+    lag = rotors_model and phys[layout.PHYS_MOTOR_TAU] > 0.0
+    gyroscopic = general != 0 and options[layout.OPT_GYROSCOPIC] != 0
+    w_min, w_max = phys[layout.PHYS_MOTOR_MIN], phys[layout.PHYS_MOTOR_MAX]
 
+    turbulence = general != 0 and options[layout.OPT_TURBULENCE] != 0
+    has_wind = general != 0 and (turbulence or wind_events.shape[0] > 0)
+    dryden_phi, dryden_chol, dryden_c, dryden_p0 = dryden
+    turbulence_key = stream_key(options[layout.OPT_TURBULENCE_SEED], TURBULENCE_STREAM)
+    gust_state = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    if turbulence:
+        gust_state = dryden_initial(dryden_p0, turbulence_key)
+    gust = (0.0, 0.0, 0.0)
+    wind = (0.0, 0.0, 0.0)
+    sensor_key = stream_key(options[layout.OPT_SENSOR_SEED], SENSOR_STREAM)
+    sensors = (as_tuple(sensor_array[0], N_STATE), as_tuple(sensor_array[1], N_STATE))
+
+    observed = as_tuple(initial_euler, N_STATE)
+    measured_before = observed
+    u = (0.0, 0.0, 0.0, 0.0)
+    w_sq = (0.0, 0.0, 0.0, 0.0)
+    w_command = (0.0, 0.0, 0.0, 0.0)
+    saturated = False
+    table = 0
+    for k in range(n):
+        t = k * h
+        observed = observe(x, observed)
+        if k % decimation == 0:
+            sample = k // decimation
+            measured = observed
+            if general != 0 and options[layout.OPT_SENSORS] != 0:
+                measured = noisy(observed, sensors[0], sensors[1], sensor_key, sample)
+            if controller == layout.CONTROLLER_SEED_PD:
+                setpoint = (setpoints[k, 0], setpoints[k, 1], setpoints[k, 2], setpoints[k, 3])
+                u = seed_pd_control(
+                    measured, measured_before, k == 0, setpoint, gains, par,
+                    options[layout.OPT_THRUST_LAW], h_control,
+                )  # fmt: skip
+            else:
+                table = table_row(open_loop, t, table)
+                row = (open_loop[table, 1], open_loop[table, 2], open_loop[table, 3],
+                       open_loop[table, 4])  # fmt: skip
+                u = row
+                if options[layout.OPT_OPEN_LOOP_KIND] == layout.OPEN_LOOP_ROTOR_SPEEDS:
+                    u = mix(mixer, (row[0] * row[0], row[1] * row[1], row[2] * row[2],
+                                    row[3] * row[3]))  # fmt: skip
+            measured_before = measured
+            bad = first_nonfinite(u)
+            if bad >= 0:
+                return layout.STATUS_NONFINITE, k, N_STATE + bad
+            # The inverse of eq. (7) (the report's eq. (8) has sign errors).
+            w_sq = mix(mixer_inv, u)
+            bad = first_nonfinite(w_sq)
+            if bad >= 0:
+                return layout.STATUS_NONFINITE, k, N_STATE + layout.N_INPUT + bad
+            if rotors_model:
+                allocated, saturated = allocate(mixer, mixer_inv, u, w_min, w_max)
+                w_command = rotor_speeds(allocated)
+            elif gyroscopic:
+                # The seed's ideal actuator needs no rotor speeds; the gyroscopic torque does.
+                w_command = rotor_speeds((max(w_sq[0], 0.0), max(w_sq[1], 0.0),
+                                          max(w_sq[2], 0.0), max(w_sq[3], 0.0)))  # fmt: skip
+            if general != 0 and (not lag or k == 0):
+                # Without a lag the rotors follow at once; with one they start at the first command.
+                x = with_rotors(x, w_command)
+
+        # Only what the loop alone knows is logged here; complete_log derives the rest.
+        store(log, k, 0, observed)
+        store_quaternion(log, k, layout.LOG_QUATERNION, x)
+        store(log, k, layout.LOG_U, u)
+        store(log, k, layout.LOG_W_SQ, w_sq)
+        if rotors_model:
+            rotors = rotors_of(x)
+            store(log, k, layout.LOG_U_APPLIED, applied_inputs(rotors, u, mixer, 1))
+            store(log, k, layout.LOG_W, rotors)
+            log[k, layout.LOG_SATURATED] = 1.0 if saturated else 0.0
+        if turbulence:
+            gust = dryden_output(gust_state, dryden_c)
+        if has_wind:
+            steady = deterministic_wind(wind_events, t)
+            wind = (steady[0] + gust[0], steady[1] + gust[1], steady[2] + gust[2])
+            store(log, k, layout.LOG_WIND, wind)
+        if k == n - 1:
+            break
+
+        context = (u + w_command, wind, par, phys, options, mixer, general_tag)
+        if integrator == layout.INTEGRATOR_RK4:
+            x = rk4_step(plant_derivative, x, t, h, context)
+        elif integrator == layout.INTEGRATOR_SEMI_IMPLICIT:
+            x = semi_implicit_euler_step(
+                plant_derivative, x, t, h, context, velocity_mask(x), position_mask(x)
+            )
+        else:
+            x = euler_step(plant_derivative, x, t, h, context)
+        if turbulence:
+            gust_state = dryden_step(gust_state, dryden_phi, dryden_chol, turbulence_key, k)
+        bad = first_nonfinite(x)
+        if bad >= 0:
+            return layout.STATUS_NONFINITE, k + 1, bad
+        x, out_of_domain = finish_step(x, phys)
+        if out_of_domain:
+            return layout.STATUS_GIMBAL_LOCK, k + 1, layout.THETA
+    return layout.STATUS_OK, n, -1
+
+
+_FLY_PARAMETERS = """
     Parameters
     ----------
     x0 : numpy.ndarray
-        Initial state, shape (12,).
-    setpoints : numpy.ndarray
-        Setpoints per sample, shape (n, 4): z (m), phi, theta, psi (rad).
-    par, gains : numpy.ndarray
-        Vehicle parameters (8,) and PD gains (8,) in the kernel layout.
-    thrust_law : int
-        Altitude thrust law code from :mod:`quadsim.layout`.
-    mixer_inv : numpy.ndarray
-        Inverse of the allocation matrix, shape (4, 4).
+        Initial plant state: 16 entries (Euler angles) or 17 (quaternion).
+    integrator, controller : tuple
+        :func:`switch_tag` of the layout.INTEGRATOR_* and layout.CONTROLLER_* codes.
+    general : tuple
+        :func:`switch_tag` of 1 if any option beyond the seed's model is on (rotor
+        actuator, drag, wind, gyroscopic torque, sensors), else of 0.
+    initial_euler : numpy.ndarray
+        The initial state in Euler-angle form (12,) (continuity reference of angles).
+    options : numpy.ndarray
+        int64 options, layout.OPT_*.
+    par, gains, phys : numpy.ndarray
+        Vehicle parameters, PD gains and further physical constants (kernel layouts).
+    mixer, mixer_inv : numpy.ndarray
+        Allocation matrix of the frame (4, 4) and its inverse.
     h : float
-        Step size of both the plant and the controller (s).
-    states, inputs, w_sq : numpy.ndarray
-        Preallocated outputs of shapes (n, 12), (n, 4), (n, 4): the state, the
-        control inputs and the squared rotor speeds at each sample.
+        Plant step (s); the controller runs every ``options[OPT_CONTROL_DECIMATION]`` steps.
+    setpoints : numpy.ndarray
+        (n, 4) z (m), phi, theta, psi (rad) desired at each sample.
+    open_loop : numpy.ndarray
+        (m, 5) rows (t, v1..v4) held from t on: U1..U4 or rotor speeds.
+    wind_events : numpy.ndarray
+        (e, 6) deterministic wind events (:meth:`quadsim.wind.Wind.event_table`).
+    dryden : tuple of numpy.ndarray
+        (phi, chol, c, p_inf_chol) of :func:`quadsim.wind.dryden_discretisation`.
+    sensors : numpy.ndarray
+        (2, 12): noise standard deviation and bias of each measured state.
+    log : numpy.ndarray
+        (n, layout.N_LOG) preallocated output, one row per sample.
 
     Returns
     -------
     status : int
-        ``layout.STATUS_OK`` or ``layout.STATUS_NONFINITE``.
+        ``layout.STATUS_OK``, ``STATUS_NONFINITE`` or ``STATUS_GIMBAL_LOCK``.
     n_valid : int
-        Number of leading samples whose state, inputs and rotor speeds are all valid.
+        Number of leading samples of the log that are complete and valid.
     bad_index : int
-        On failure, the state index that became non-finite,
-        ``layout.N_STATE + j`` for input j, or ``layout.N_STATE + layout.N_INPUT + j``
-        for the squared speed of rotor j; -1 on success.
+        On failure, the state index concerned, ``layout.N_STATE + j`` for input j,
+        or ``layout.N_STATE + layout.N_INPUT + j`` for the squared speed of rotor j;
+        -1 on success.
+"""
+
+
+@njit(cache=True)
+def fly_euler(
+    x0, integrator, controller, general, initial_euler, options, par, gains, phys, mixer,
+    mixer_inv, h, setpoints, open_loop, wind_events, dryden, sensors, log,
+):  # fmt: skip
+    return _fly(
+        as_tuple(x0, N_EULER_PLANT), integrator, controller, general, initial_euler, options,
+        par, gains, phys, mixer, mixer_inv, h, setpoints, open_loop, wind_events, dryden,
+        sensors, log,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def fly_quaternion(
+    x0, integrator, controller, general, initial_euler, options, par, gains, phys, mixer,
+    mixer_inv, h, setpoints, open_loop, wind_events, dryden, sensors, log,
+):  # fmt: skip
+    return _fly(
+        as_tuple(x0, N_QUATERNION_PLANT), integrator, controller, general, initial_euler,
+        options, par, gains, phys, mixer, mixer_inv, h, setpoints, open_loop, wind_events,
+        dryden, sensors, log,
+    )  # fmt: skip
+
+
+fly_euler.__doc__ = "Fly the Euler-angle plant, filling ``log``.\n" + _FLY_PARAMETERS
+fly_quaternion.__doc__ = "Fly the quaternion plant, filling ``log``.\n" + _FLY_PARAMETERS
+
+
+@njit(cache=True)
+def complete_log(log, n_valid, ideal_actuator):
+    """Fill the log columns the loop leaves to be derived after the flight.
+
+    Deriving them here keeps work off the loop's critical path: this loop has
+    independent iterations and runs at the machine's throughput.
+
+    Parameters
+    ----------
+    log : numpy.ndarray
+        The flight's log, (n, layout.N_LOG).
+    n_valid : int
+        Rows to complete.
+    ideal_actuator : bool
+        The seed's actuator flew: the applied inputs are the commanded ones, and
+        the logged rotor speed is sign(w^2) sqrt(|w^2|) of the request.
     """
-    n = setpoints.shape[0]
-    par_t = as_tuple(par, N_PARAM)
-    gains_t = as_tuple(gains, N_GAIN)
-    state = as_tuple(x0, N_STATE)
-    previous = state
-    for k in range(n):
-        setpoint = (setpoints[k, 0], setpoints[k, 1], setpoints[k, 2], setpoints[k, 3])
-        u = seed_pd_control(state, previous, k == 0, setpoint, gains_t, par_t, thrust_law, h)
-        store_row(states, k, state)
-        bad = first_nonfinite(u)
-        if bad >= 0:
-            return layout.STATUS_NONFINITE, k, layout.N_STATE + bad
-        store_row(inputs, k, u)
-        # Finite but huge inputs can still overflow through the large entries of the inverse mixer.
-        motors = motor_speeds_squared(mixer_inv, u)
-        bad = first_nonfinite(motors)
-        if bad >= 0:
-            return layout.STATUS_NONFINITE, k, layout.N_STATE + layout.N_INPUT + bad
-        store_row(w_sq, k, motors)
-        if k == n - 1:
-            break
-        previous = state
-        state = explicit_euler_step(state, euler_body_derivative(state, u, par_t), h)
-        bad = first_nonfinite(state)
-        if bad >= 0:
-            return layout.STATUS_NONFINITE, k + 1, bad
-    return layout.STATUS_OK, n, -1
+    if not ideal_actuator:
+        return
+    for k in range(n_valid):
+        u = (log[k, layout.LOG_U], log[k, layout.LOG_U + 1], log[k, layout.LOG_U + 2],
+             log[k, layout.LOG_U + 3])  # fmt: skip
+        w_sq = (log[k, layout.LOG_W_SQ], log[k, layout.LOG_W_SQ + 1],
+                log[k, layout.LOG_W_SQ + 2], log[k, layout.LOG_W_SQ + 3])  # fmt: skip
+        store(log, k, layout.LOG_U_APPLIED, u)
+        store(log, k, layout.LOG_W, signed_sqrt(w_sq))
+
+
+@njit(cache=True)
+def quaternions_of_euler_angles(states):
+    """Quaternions (n, 4) of the Euler angles of states (n, 12); for the Euler-angle body's log."""
+    out = np.empty((states.shape[0], 4))
+    for k in range(states.shape[0]):
+        quaternion = quaternion_from_euler(
+            states[k, layout.PHI], states[k, layout.THETA], states[k, layout.PSI]
+        )
+        for i in range(4):
+            out[k, i] = quaternion[i]
+    return out

@@ -19,6 +19,20 @@ P, Q, R = 9, 10, 11
 N_STATE = 12
 STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r")
 
+# --- Plant state: the rigid body, then the rotor speeds ------------------------
+#: The Euler-angle plant integrates the 12 body states above and then four rotor
+#: speeds (rad/s); the rotor slots only move under a motor lag.
+EULER_ROTOR_0 = 12
+N_EULER_PLANT = 16
+#: The quaternion plant: x, y, z, vx, vy, vz, then the unit quaternion
+#: (qw, qx, qy, qz), scalar first, rotating body-frame vectors into the Earth
+#: frame, then the body rates p, q, r and four rotor speeds.
+QP_QW, QP_QX, QP_QY, QP_QZ = 6, 7, 8, 9
+QP_P, QP_Q, QP_R = 10, 11, 12
+QUATERNION_ROTOR_0 = 13
+N_QUATERNION_PLANT = 17
+N_ROTOR = 4
+
 # --- Control inputs, eqs. (3)-(6) ----------------------------------------------
 #: Total thrust U1 (N) and body torques U2, U3, U4 (N m).
 U1, U2, U3, U4 = 0, 1, 2, 3
@@ -53,7 +67,47 @@ THRUST_LAW_FORCE = 0
 #: The author's script: the PD output is an acceleration, U1 = m (g + Kp e - Kd z') / (c c).
 THRUST_LAW_ACCELERATION = 1
 
+# --- Integer options of the compiled loop (an int64 array, these indices) --------
+OPT_INTEGRATOR, OPT_CONTROLLER, OPT_THRUST_LAW, OPT_CONTROL_DECIMATION = 0, 1, 2, 3
+OPT_ACTUATOR, OPT_OPEN_LOOP_KIND, OPT_AERODYNAMICS, OPT_GYROSCOPIC = 4, 5, 6, 7
+OPT_TURBULENCE, OPT_SENSORS, OPT_TURBULENCE_SEED, OPT_SENSOR_SEED = 8, 9, 10, 11
+N_OPTION = 12
+
+#: Integrators (OPT_INTEGRATOR).
+INTEGRATOR_EULER, INTEGRATOR_SEMI_IMPLICIT, INTEGRATOR_RK4 = 0, 1, 2
+#: Controllers (OPT_CONTROLLER): open loop from a table, or the seed's PD.
+CONTROLLER_NONE, CONTROLLER_SEED_PD = 0, 1
+#: Actuators (OPT_ACTUATOR): the seed's ideal one applies U1..U4 as commanded;
+#: rotors allocate them to speed-limited, optionally lagging rotors.
+ACTUATOR_IDEAL, ACTUATOR_ROTORS = 0, 1
+#: What an open-loop table holds (OPT_OPEN_LOOP_KIND): U1..U4 or rotor speeds.
+OPEN_LOOP_INPUTS, OPEN_LOOP_ROTOR_SPEEDS = 0, 1
+
+# --- Physical constants beyond Table 1 (a float64 array, these indices) ----------
+PHYS_ROTOR_INERTIA = 0  #: J_R (kg m^2)
+PHYS_DRAG_LIN = 1  #: 3 entries: linear drag per body axis (N s/m)
+PHYS_DRAG_QUAD = 4  #: 3 entries: quadratic drag per body axis (N s^2/m^2)
+PHYS_ROT_DAMP = 7  #: 3 entries: rotational damping about p, q, r (N m s/rad)
+PHYS_MOTOR_TAU = 10  #: first-order motor time constant (s); 0 = no lag
+PHYS_MOTOR_MIN = 11  #: minimum rotor speed (rad/s)
+PHYS_MOTOR_MAX = 12  #: maximum rotor speed (rad/s)
+PHYS_GIMBAL_LIMIT = 13  #: |theta| (rad) at which the Euler-angle body stops
+N_PHYS = 14
+
+# --- Columns of the per-sample log the kernel fills --------------------------------
+#: 0-11: the state in Euler-angle form (STATE_NAMES), derived for the quaternion body.
+LOG_QUATERNION = 12  #: 4 columns: qw, qx, qy, qz
+LOG_U = 16  #: 4 columns: U1..U4 as the controller commanded them
+LOG_U_APPLIED = 20  #: 4 columns: U1..U4 the rotors actually produced
+LOG_W_SQ = 24  #: 4 columns: w_i^2 = (M^-1 U)_i requested by the controller
+LOG_W = 28  #: 4 columns: rotor speeds (rad/s); ideal actuator: sign(w^2) sqrt(|w^2|)
+LOG_WIND = 32  #: 3 columns: wind velocity, Earth frame (m/s)
+LOG_SATURATED = 35  #: 1 where the allocation had to cut the request, else 0
+N_LOG = 36
+
 # --- Kernel exit status -----------------------------------------------------------
 STATUS_OK = 0
 #: The state or the control input stopped being finite.
 STATUS_NONFINITE = 1
+#: The Euler-angle body reached the pitch limit near +-90 deg (gimbal lock).
+STATUS_GIMBAL_LOCK = 2

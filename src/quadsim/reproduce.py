@@ -17,7 +17,7 @@ from .metrics import SeedMetrics, StepMetrics, seed_metrics, step_metrics
 from .params import Preset, preset
 from .plots import CHANNEL_STYLES, channel_figure, overview_figure
 from .published import published_step
-from .result import SimulationResult
+from .result import SEED_CSV_COLUMNS, SimulationResult
 from .scenario import CHANNEL_STATE_INDEX, CHANNELS, StepScenario
 
 #: Keys of each channel's entry in ``metrics.json``, in column order of ``metrics.csv``.
@@ -130,7 +130,7 @@ def write_outputs(outcomes: tuple[PresetOutcome, ...], out_dir: str | Path) -> l
             _save_figure(overview_figure(outcome.result), folder / "responses.png", "png")
         )
         csv_path = folder / "trajectory.csv"
-        outcome.result.to_csv(csv_path)
+        outcome.result.to_csv(csv_path, columns=SEED_CSV_COLUMNS)
         written.append(csv_path)
 
     json_path = root / "metrics.json"

@@ -12,12 +12,42 @@ from .files import atomic_open
 
 #: Motor-speed column names, in rotor order.
 MOTOR_NAMES = ("w1", "w2", "w3", "w4")
-#: Column order of :meth:`SimulationResult.table` and of ``trajectory.csv``.
-CSV_COLUMNS = ("t", *layout.STATE_NAMES, *layout.INPUT_NAMES, *MOTOR_NAMES, *layout.SETPOINT_NAMES)
+#: The columns of the seed reproduction's ``trajectory.csv``.
+SEED_CSV_COLUMNS = (
+    "t",
+    *layout.STATE_NAMES,
+    *layout.INPUT_NAMES,
+    *MOTOR_NAMES,
+    *layout.SETPOINT_NAMES,
+)
+#: Quaternion column names, scalar first.
+QUATERNION_NAMES = ("qw", "qx", "qy", "qz")
+#: Further columns of the extended model.
+EXTRA_CSV_COLUMNS = (
+    *QUATERNION_NAMES,
+    "U1_applied", "U2_applied", "U3_applied", "U4_applied",
+    "w1_sq", "w2_sq", "w3_sq", "w4_sq",
+    "wind_x", "wind_y", "wind_z",
+    "saturated",
+)  # fmt: skip
+#: Every column of :meth:`SimulationResult.table`, the default of ``to_csv``.
+CSV_COLUMNS = SEED_CSV_COLUMNS + EXTRA_CSV_COLUMNS
+
+#: Log column of each named channel other than t and the setpoints.
+_LOG_COLUMN = (
+    *((name, i) for i, name in enumerate(layout.STATE_NAMES)),
+    *((name, layout.LOG_U + i) for i, name in enumerate(layout.INPUT_NAMES)),
+    *((name, layout.LOG_W + i) for i, name in enumerate(MOTOR_NAMES)),
+    *((f"U{i + 1}_applied", layout.LOG_U_APPLIED + i) for i in range(4)),
+    *((f"w{i + 1}_sq", layout.LOG_W_SQ + i) for i in range(4)),
+    *((f"wind_{axis}", layout.LOG_WIND + i) for i, axis in enumerate("xyz")),
+    ("saturated", layout.LOG_SATURATED),
+)
 
 #: Values of :attr:`SimulationResult.status`.
 STATUS_SUCCESS = "success"
 STATUS_NONFINITE = "nonfinite"
+STATUS_GIMBAL_LOCK = "gimbal_lock"
 
 
 @dataclass(frozen=True)
@@ -39,6 +69,28 @@ class MotorInfeasibility:
     first_time: float
 
 
+@dataclass(frozen=True)
+class Saturation:
+    """When and for how long the rotor allocation had to cut the request.
+
+    Attributes
+    ----------
+    samples : int
+        Number of samples flown with a saturated allocation.
+    duration : float
+        Their total duration (s), samples times the step.
+    first_time : float
+        Time of the first saturated sample (s); NaN if none.
+    intervals : int
+        Number of separate saturated stretches.
+    """
+
+    samples: int
+    duration: float
+    first_time: float
+    intervals: int
+
+
 def find_motor_infeasibility(t: np.ndarray, motor_speed_sq: np.ndarray):
     """Return a :class:`MotorInfeasibility` for each rotor asked for w^2 < 0.
 
@@ -57,6 +109,19 @@ def find_motor_infeasibility(t: np.ndarray, motor_speed_sq: np.ndarray):
     return tuple(found)
 
 
+def find_saturation(t: np.ndarray, saturated: np.ndarray) -> Saturation:
+    """Summarise a per-sample saturation flag."""
+    flags = np.asarray(saturated, dtype=bool)
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    starts = np.flatnonzero(flags & ~np.concatenate(([False], flags[:-1])))
+    return Saturation(
+        samples=int(flags.sum()),
+        duration=float(flags.sum()) * dt,
+        first_time=float(t[starts[0]]) if starts.size else float("nan"),
+        intervals=int(starts.size),
+    )
+
+
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
     """Time histories of one flight.
@@ -65,33 +130,31 @@ class SimulationResult:
     ----------
     t : numpy.ndarray
         Sample times (s), shape (n,).
-    states : numpy.ndarray
-        State at each sample, shape (n, 12), columns :data:`quadsim.layout.STATE_NAMES`.
-    inputs : numpy.ndarray
-        U1 (N), U2, U3, U4 (N m) computed at each sample, shape (n, 4).
-    motor_speed_sq : numpy.ndarray
-        Squared rotor speeds w_i^2 = (M^-1 U)_i that realise the inputs
-        (rad^2/s^2), shape (n, 4). Negative where the request is infeasible.
+    log : numpy.ndarray
+        Everything logged per sample, shape (n, layout.N_LOG); read it through
+        the properties or by channel name (``result["z"]``).
     setpoints : numpy.ndarray
-        z (m), phi, theta, psi (rad) desired, shape (n, 4).
+        z (m), phi, theta, psi (rad) desired, shape (n, 4); zero in open loop.
     status : str
-        ``"success"``, or ``"nonfinite"`` when the state or the inputs stopped
-        being finite; the arrays then end at the last valid sample.
+        ``"success"``; ``"nonfinite"`` when the state or the inputs stopped
+        being finite; ``"gimbal_lock"`` when the Euler-angle body reached its
+        pitch limit. The arrays then end at the last valid sample.
     message : str
         What happened, in words: on failure the time and the state concerned;
-        on success any infeasible rotor-speed requests.
+        on success infeasible rotor-speed requests and saturation.
     preset : str
         Name of the configuration flown.
+    attitude : str
+        The body flown, "euler" or "quaternion".
     """
 
     t: np.ndarray
-    states: np.ndarray
-    inputs: np.ndarray
-    motor_speed_sq: np.ndarray
+    log: np.ndarray
     setpoints: np.ndarray
     status: str
     message: str
     preset: str
+    attitude: str = "euler"
 
     @property
     def success(self) -> bool:
@@ -99,54 +162,115 @@ class SimulationResult:
         return self.status == STATUS_SUCCESS
 
     @property
-    def motor_speeds(self) -> np.ndarray:
-        """Rotor speeds w_i = sqrt(w_i^2) (rad/s), shape (n, 4).
+    def states(self) -> np.ndarray:
+        """The state in Euler-angle form, shape (n, 12), columns layout.STATE_NAMES.
 
-        Where w_i^2 < 0 the value is -sqrt(|w_i^2|): the seed's actuator is
-        ideal, so the request is logged rather than clipped, and its sign shows
-        it could not be met (see :attr:`motor_infeasibility`).
+        For the quaternion body the angles are derived from the quaternion,
+        roll and yaw kept continuous.
         """
-        return np.sign(self.motor_speed_sq) * np.sqrt(np.abs(self.motor_speed_sq))
+        return self.log[:, : layout.N_STATE]
+
+    @property
+    def inputs(self) -> np.ndarray:
+        """U1 (N), U2, U3, U4 (N m) as the controller commanded them, shape (n, 4)."""
+        return self.log[:, layout.LOG_U : layout.LOG_U + 4]
+
+    @property
+    def applied_inputs(self) -> np.ndarray:
+        """U1..U4 the actuator produced, shape (n, 4): equal to ``inputs`` when ideal."""
+        return self.log[:, layout.LOG_U_APPLIED : layout.LOG_U_APPLIED + 4]
+
+    @property
+    def motor_speed_sq(self) -> np.ndarray:
+        """Squared rotor speeds w_i^2 = (M^-1 U)_i requested (rad^2/s^2), shape (n, 4).
+
+        Negative where the request is infeasible for rotors that spin one way.
+        """
+        return self.log[:, layout.LOG_W_SQ : layout.LOG_W_SQ + 4]
+
+    @property
+    def motor_speeds(self) -> np.ndarray:
+        """Rotor speeds (rad/s), shape (n, 4).
+
+        With the rotor actuator, the rotors' actual speeds. With the seed's
+        ideal actuator, sqrt(w_i^2) of the request, and -sqrt(|w_i^2|) where
+        w_i^2 < 0: the request is logged rather than clipped, and its sign
+        shows it could not be met (see :attr:`motor_infeasibility`).
+        """
+        return self.log[:, layout.LOG_W : layout.LOG_W + 4]
+
+    @property
+    def quaternion(self) -> np.ndarray:
+        """Attitude quaternion (qw, qx, qy, qz), body to Earth, shape (n, 4).
+
+        The quaternion body's own; for the Euler-angle body, computed here from
+        the angles (kept out of the time loop, which does not need it).
+        """
+        if self.attitude == "euler":
+            from .kernels import quaternions_of_euler_angles
+
+            return quaternions_of_euler_angles(np.ascontiguousarray(self.states))
+        return self.log[:, layout.LOG_QUATERNION : layout.LOG_QUATERNION + 4]
+
+    @property
+    def wind(self) -> np.ndarray:
+        """Wind velocity in the Earth frame (m/s), shape (n, 3)."""
+        return self.log[:, layout.LOG_WIND : layout.LOG_WIND + 3]
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """True where the rotor allocation had to cut the request, shape (n,)."""
+        return self.log[:, layout.LOG_SATURATED] != 0.0
 
     @property
     def motor_infeasibility(self) -> tuple[MotorInfeasibility, ...]:
         """One entry per rotor that was asked for w^2 < 0 at some sample."""
         return find_motor_infeasibility(self.t, self.motor_speed_sq)
 
+    @property
+    def saturation(self) -> Saturation:
+        """When and how long the rotors saturated."""
+        return find_saturation(self.t, self.saturated)
+
     def __getitem__(self, name: str) -> np.ndarray:
         """Return the channel called ``name`` (any of :data:`CSV_COLUMNS`)."""
         if name == "t":
             return self.t
-        if name in layout.STATE_NAMES:
-            return self.states[:, layout.STATE_NAMES.index(name)]
-        if name in layout.INPUT_NAMES:
-            return self.inputs[:, layout.INPUT_NAMES.index(name)]
-        if name in MOTOR_NAMES:
-            return self.motor_speeds[:, MOTOR_NAMES.index(name)]
         if name in layout.SETPOINT_NAMES:
             return self.setpoints[:, layout.SETPOINT_NAMES.index(name)]
+        if name in QUATERNION_NAMES:
+            return self.quaternion[:, QUATERNION_NAMES.index(name)]
+        for channel, column in _LOG_COLUMN:
+            if channel == name:
+                return self.log[:, column]
         raise KeyError(f"unknown channel {name!r}; channels are {', '.join(CSV_COLUMNS)}")
 
-    def table(self) -> np.ndarray:
-        """All channels side by side, shape (n, len(CSV_COLUMNS))."""
-        return np.column_stack(
-            (self.t, self.states, self.inputs, self.motor_speeds, self.setpoints)
-        )
+    def table(self, columns: tuple[str, ...] = CSV_COLUMNS) -> np.ndarray:
+        """The named channels side by side, shape (n, len(columns))."""
+        # The Euler-angle body's quaternion is computed on request: do it once.
+        quaternion = self.quaternion if set(columns) & set(QUATERNION_NAMES) else None
 
-    def to_csv(self, path: str | os.PathLike) -> None:
-        """Write :data:`CSV_COLUMNS`, one row per sample, atomically.
+        def column(name: str) -> np.ndarray:
+            if name in QUATERNION_NAMES:
+                return quaternion[:, QUATERNION_NAMES.index(name)]
+            return self[name]
+
+        return np.column_stack([column(name) for name in columns])
+
+    def to_csv(self, path: str | os.PathLike, columns: tuple[str, ...] = CSV_COLUMNS) -> None:
+        """Write ``columns`` (default all), one row per sample, atomically.
 
         Floats are written in their shortest round-trip form, so reading the
         file back gives the same float64 values bit for bit.
         """
-        rows = self.table().tolist()
+        rows = self.table(columns).tolist()
         with atomic_open(path, "w") as handle:
-            handle.write(",".join(CSV_COLUMNS) + "\n")
+            handle.write(",".join(columns) + "\n")
             handle.write("\n".join(",".join(map(repr, row)) for row in rows))
             handle.write("\n")
 
     def to_pandas(self):
-        """Return the channels as a ``pandas.DataFrame`` indexed by time (pandas optional)."""
+        """Return every channel as a ``pandas.DataFrame`` indexed by time (pandas optional)."""
         try:
             import pandas as pd
         except ImportError as error:  # pragma: no cover - depends on the environment

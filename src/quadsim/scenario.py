@@ -42,6 +42,10 @@ class StepScenario:
     initial_state : tuple of float
         The 12-element state at t = 0 in the order of
         :data:`quadsim.layout.STATE_NAMES` (SI units, rad).
+    initial_quaternion : tuple of float, optional
+        The initial attitude as a quaternion (qw, qx, qy, qz), scalar first,
+        body to Earth; normalised here. Give either it or non-zero Euler
+        angles in ``initial_state``, not both.
 
     Raises
     ------
@@ -55,6 +59,7 @@ class StepScenario:
     duration: float = 10.0
     dt: float = 0.001
     initial_state: tuple[float, ...] = field(default=(0.0,) * layout.N_STATE)
+    initial_quaternion: tuple[float, float, float, float] | None = None
 
     def __post_init__(self) -> None:
         amplitudes = require_floats("amplitudes", self.amplitudes, layout.SETPOINT_NAMES)
@@ -66,6 +71,19 @@ class StepScenario:
         step_time = require_float("step_time", self.step_time)
         if not 0.0 <= step_time <= duration:
             raise ValueError(f"step_time must lie in [0, duration={duration}], got {step_time!r}")
+        if self.initial_quaternion is not None:
+            quaternion = require_floats(
+                "initial_quaternion", self.initial_quaternion, ("qw", "qx", "qy", "qz")
+            )
+            norm = math.sqrt(sum(v * v for v in quaternion))
+            if norm == 0.0:
+                raise ValueError("initial_quaternion must have a non-zero norm, got (0, 0, 0, 0)")
+            if any(initial[layout.PHI : layout.PSI + 1]):
+                raise ValueError(
+                    "give the initial attitude either as Euler angles in initial_state "
+                    "or as initial_quaternion, not both"
+                )
+            object.__setattr__(self, "initial_quaternion", tuple(v / norm for v in quaternion))
         object.__setattr__(self, "amplitudes", amplitudes)
         object.__setattr__(self, "initial_state", initial)
         object.__setattr__(self, "dt", dt)

@@ -38,13 +38,55 @@ def _add_scaled_compiled(base, scale, step):
     return None
 
 
+def add_scaled_where(mask, base, scale, step):
+    """``base + scale * step`` where ``mask`` is 1, ``base`` where it is 0 (element-wise).
+
+    Written as ``base + mask * (scale * step)``, exact for finite steps, so the
+    compiled version has no branches.
+    """
+    return tuple(b + m * (scale * s) for m, b, s in zip(mask, base, step, strict=True))
+
+
+@overload(add_scaled_where, inline="always")
+def _add_scaled_where_compiled(mask, base, scale, step):
+    if isinstance(base, types.UniTuple) and isinstance(step, types.UniTuple):
+        length = base.count
+        if step.count != length or len(mask) != length:
+            raise TypeError("add_scaled_where: tuples of different lengths")
+        return _unrolled(
+            "base[{i}] + mask[{i}] * (scale * step[{i}])",
+            length,
+            "mask, base, scale, step",
+        )
+    return None
+
+
+def rk4_combination(base, h, k1, k2, k3, k4):
+    """The classic Runge-Kutta update ``base + h/6 (k1 + 2 k2 + 2 k3 + k4)``."""
+    return tuple(
+        b + h / 6.0 * (a + 2.0 * c + 2.0 * d + e)
+        for b, a, c, d, e in zip(base, k1, k2, k3, k4, strict=True)
+    )
+
+
+@overload(rk4_combination, inline="always")
+def _rk4_combination_compiled(base, h, k1, k2, k3, k4):
+    if isinstance(base, types.UniTuple):
+        return _unrolled(
+            "base[{i}] + h / 6.0 * (k1[{i}] + 2.0 * k2[{i}] + 2.0 * k3[{i}] + k4[{i}])",
+            base.count,
+            "base, h, k1, k2, k3, k4",
+        )
+    return None
+
+
 def as_tuple(array, length):
     """Return the first ``length`` entries of a 1-D array as a tuple of floats.
 
     In compiled code ``length`` must be a compile-time constant (a module-level
     name imported directly, not an attribute).
     """
-    return tuple(float(v) for v in array[:length])
+    return tuple(array[:length].tolist())
 
 
 @overload(as_tuple, inline="always")
@@ -55,4 +97,27 @@ def _as_tuple_compiled(array, length):
             return to_fixed_tuple(array, length)
 
         return impl
+    return None
+
+
+def as_rows(array, rows, columns):
+    """A 2-D array's first ``rows`` x ``columns`` block as a tuple of row tuples.
+
+    In compiled code ``rows`` and ``columns`` must be compile-time constants.
+    """
+    return tuple(tuple(array[i, :columns].tolist()) for i in range(rows))
+
+
+@overload(as_rows, inline="always")
+def _as_rows_compiled(array, rows, columns):
+    if (
+        isinstance(array, types.Array)
+        and array.ndim == 2
+        and isinstance(rows, types.IntegerLiteral)
+    ):
+        count = rows.literal_value
+        items = ", ".join(f"to_fixed_tuple(array[{i}], columns)" for i in range(count))
+        namespace = {"to_fixed_tuple": to_fixed_tuple}
+        exec(f"def impl(array, rows, columns):\n    return ({items},)\n", namespace)
+        return namespace["impl"]
     return None

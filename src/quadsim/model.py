@@ -1,0 +1,313 @@
+"""Model options beyond the seed: body, integrator, frame, rates, actuator,
+aerodynamics, wind and sensors. Every option has the seed's behaviour as its
+default, so ``ModelOptions()`` is the seed's model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import layout
+from .mixer import FRAMES
+from .validation import require_float, require_floats
+from .wind import Wind
+
+#: Attitude representations.
+ATTITUDES = ("euler", "quaternion")
+#: Integrators of the compiled loop, and the adaptive validation reference.
+INTEGRATORS = ("euler", "semi-implicit", "rk4", "reference")
+INTEGRATOR_CODES = (
+    ("euler", layout.INTEGRATOR_EULER),
+    ("semi-implicit", layout.INTEGRATOR_SEMI_IMPLICIT),
+    ("rk4", layout.INTEGRATOR_RK4),
+)
+#: Controllers: the seed's PD loops, or none (open loop from a table).
+CONTROLLERS = ("seed-pd", "none")
+#: Actuator models.
+ACTUATORS = ("ideal", "rotors")
+#: What an open-loop table holds.
+OPEN_LOOP_KINDS = ("inputs", "rotor_speeds")
+#: The author's script's motor limit (rad/s), the default maximum rotor speed.
+SCRIPT_MAX_ROTOR_SPEED = 1000.0
+#: The author's script's rotor inertia J_R (kg m^2).
+SCRIPT_ROTOR_INERTIA = 6.5e-5
+#: Default pitch at which the Euler-angle body stops, short of the singularity (deg).
+DEFAULT_GIMBAL_LIMIT_DEG = 89.0
+
+
+def _choice(name: str, value: object, choices: tuple[str, ...]) -> str:
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """How U1..U4 reach the body.
+
+    Parameters
+    ----------
+    model : {"ideal", "rotors"}
+        ``ideal`` (the seed's): U1..U4 act as commanded, whatever rotor speeds
+        they need. ``rotors``: the request is allocated to rotors within
+        [min_speed, max_speed] (thrust first, then roll and pitch, then yaw;
+        see :mod:`quadsim.actuators`), optionally through a first-order lag.
+    min_speed, max_speed : float
+        Rotor speed limits (rad/s); default 0 and 1000 (the author's script).
+    time_constant : float
+        First-order motor time constant (s); 0 means the rotors follow at once.
+    """
+
+    model: str = "ideal"
+    min_speed: float = 0.0
+    max_speed: float = SCRIPT_MAX_ROTOR_SPEED
+    time_constant: float = 0.0
+
+    def __post_init__(self) -> None:
+        _choice("actuator.model", self.model, ACTUATORS)
+        low = require_float("actuator.min_speed", self.min_speed, nonnegative=True)
+        high = require_float("actuator.max_speed", self.max_speed, positive=True)
+        if high <= low:
+            raise ValueError(f"actuator.max_speed ({high}) must exceed actuator.min_speed ({low})")
+        tau = require_float("actuator.time_constant", self.time_constant, nonnegative=True)
+        object.__setattr__(self, "min_speed", low)
+        object.__setattr__(self, "max_speed", high)
+        object.__setattr__(self, "time_constant", tau)
+
+
+@dataclass(frozen=True)
+class Aerodynamics:
+    """Translational drag and rotational damping (all zero: the seed's "no drag").
+
+    Parameters
+    ----------
+    linear_drag : tuple of float
+        Per body axis x, y, z (N s/m): force -k v_i on the air-relative velocity.
+    quadratic_drag : tuple of float
+        Per body axis (N s^2/m^2): force -k |v| v_i.
+    rotational_damping : tuple of float
+        About body x, y, z (N m s/rad): torque -k omega_i.
+    """
+
+    linear_drag: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    quadratic_drag: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rotational_damping: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("linear_drag", "quadratic_drag", "rotational_damping"):
+            values = require_floats(f"aerodynamics.{name}", getattr(self, name), ("x", "y", "z"))
+            for axis, value in zip("xyz", values, strict=True):
+                require_float(f"aerodynamics.{name}.{axis}", value, nonnegative=True)
+            object.__setattr__(self, name, values)
+
+    @property
+    def enabled(self) -> bool:
+        """True if any coefficient is non-zero."""
+        return any(self.linear_drag + self.quadratic_drag + self.rotational_damping)
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """Noise and bias on what the controller sees; the true state is still logged.
+
+    Parameters
+    ----------
+    noise : tuple of float
+        Standard deviation of Gaussian noise on each of the 12 states
+        (order :data:`quadsim.layout.STATE_NAMES`; SI units, rad).
+    bias : tuple of float
+        Constant offset of each measured state.
+    seed : int
+        Seed of the noise: the same seed gives the same flight bit for bit.
+    """
+
+    noise: tuple[float, ...] = (0.0,) * layout.N_STATE
+    bias: tuple[float, ...] = (0.0,) * layout.N_STATE
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        noise = require_floats("sensors.noise", self.noise, layout.STATE_NAMES)
+        for name, value in zip(layout.STATE_NAMES, noise, strict=True):
+            require_float(f"sensors.noise.{name}", value, nonnegative=True)
+        object.__setattr__(self, "noise", noise)
+        object.__setattr__(
+            self, "bias", require_floats("sensors.bias", self.bias, layout.STATE_NAMES)
+        )
+        _require_seed("sensors.seed", self.seed)
+
+    @property
+    def enabled(self) -> bool:
+        """True if any noise or bias is non-zero."""
+        return any(self.noise) or any(self.bias)
+
+
+def _require_seed(name: str, seed: object) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not 0 <= seed < 2**63:
+        raise ValueError(f"{name} must be an integer in [0, 2^63), got {seed!r}")
+    return int(seed)
+
+
+@dataclass(frozen=True)
+class OpenLoop:
+    """Inputs held from given times on, for ``controller = "none"``.
+
+    Parameters
+    ----------
+    kind : {"inputs", "rotor_speeds"}
+        Whether each row holds U1 (N), U2..U4 (N m) or rotor speeds w1..w4 (rad/s).
+    table : tuple of tuple of float
+        Rows (t, v1, v2, v3, v4), t increasing from 0; each row holds from its
+        time until the next row's. One row at t = 0 is a constant input.
+    """
+
+    kind: str = "inputs"
+    table: tuple[tuple[float, float, float, float, float], ...] = ((0.0, 0.0, 0.0, 0.0, 0.0),)
+
+    def __post_init__(self) -> None:
+        _choice("open_loop.kind", self.kind, OPEN_LOOP_KINDS)
+        if len(self.table) == 0:
+            raise ValueError("open_loop.table must have at least one row")
+        labels = ("t", "v1", "v2", "v3", "v4")
+        rows = tuple(
+            require_floats(f"open_loop.table[{i}]", row, labels) for i, row in enumerate(self.table)
+        )
+        if rows[0][0] != 0.0:
+            raise ValueError(f"open_loop.table must start at t = 0, got t = {rows[0][0]}")
+        for i in range(1, len(rows)):
+            if rows[i][0] <= rows[i - 1][0]:
+                raise ValueError(
+                    f"open_loop.table times must increase; row {i} has t = {rows[i][0]}"
+                )
+        if self.kind == "rotor_speeds":
+            for i, row in enumerate(rows):
+                if min(row[1:]) < 0.0:
+                    raise ValueError(
+                        f"open_loop.table[{i}]: rotor speeds must be >= 0, got {row[1:]}"
+                    )
+        object.__setattr__(self, "table", rows)
+
+    def as_array(self) -> np.ndarray:
+        """The table as an (m, 5) array for the kernel."""
+        return np.array(self.table, dtype=float)
+
+    @classmethod
+    def constant(cls, kind: str, values) -> OpenLoop:
+        """A constant input (U1..U4 or rotor speeds) from t = 0 on."""
+        return cls(kind=kind, table=((0.0, *values),))
+
+
+@dataclass(frozen=True)
+class ModelOptions:
+    """Everything about the model beyond the vehicle, the gains and the manoeuvre.
+
+    The defaults are the seed's model: Euler angles, explicit Euler, "+" frame,
+    control at every plant step, the seed's PD controller, an ideal actuator,
+    no gyroscopic torque, no drag, no wind, perfect sensors.
+
+    Parameters
+    ----------
+    attitude : {"euler", "quaternion"}
+        Attitude representation of the rigid body.
+    integrator : {"euler", "semi-implicit", "rk4", "reference"}
+        Time-stepping rule; ``reference`` is scipy's adaptive DOP853 at
+        rtol 1e-10, for validation only (slow; needs scipy).
+    frame : {"+", "x"}
+        Rotor layout (:mod:`quadsim.mixer`).
+    control_rate : float or None
+        Controller rate (Hz); None runs it at every plant step. Must divide
+        the plant rate 1/dt into a whole number of steps.
+    controller : {"seed-pd", "none"}
+        The seed's PD loops, or an open-loop table (``open_loop``).
+    open_loop : OpenLoop or None
+        The inputs for ``controller = "none"``.
+    actuator : Actuator
+        Ideal (the seed's) or speed-limited, lagging rotors.
+    gyroscopic : bool
+        Include the rotors' gyroscopic torque (needs rotor speeds).
+    rotor_inertia : float
+        J_R (kg m^2), default the author's script's 6.5e-5.
+    aerodynamics : Aerodynamics
+        Drag and rotational damping.
+    wind : Wind
+        Constant wind, steps, gusts and Dryden turbulence; acts through drag.
+    sensors : Sensors
+        Noise and bias on what the controller sees.
+    gimbal_limit_deg : float
+        |pitch| at which the Euler-angle body stops with status "gimbal_lock" (deg).
+    """
+
+    attitude: str = "euler"
+    integrator: str = "euler"
+    frame: str = "+"
+    control_rate: float | None = None
+    controller: str = "seed-pd"
+    open_loop: OpenLoop | None = None
+    actuator: Actuator = field(default_factory=Actuator)
+    gyroscopic: bool = False
+    rotor_inertia: float = SCRIPT_ROTOR_INERTIA
+    aerodynamics: Aerodynamics = field(default_factory=Aerodynamics)
+    wind: Wind = field(default_factory=Wind)
+    sensors: Sensors = field(default_factory=Sensors)
+    gimbal_limit_deg: float = DEFAULT_GIMBAL_LIMIT_DEG
+
+    def __post_init__(self) -> None:
+        _choice("attitude", self.attitude, ATTITUDES)
+        _choice("integrator", self.integrator, INTEGRATORS)
+        _choice("frame", self.frame, FRAMES)
+        _choice("controller", self.controller, CONTROLLERS)
+        if self.control_rate is not None:
+            object.__setattr__(
+                self,
+                "control_rate",
+                require_float("control_rate", self.control_rate, positive=True),
+            )
+        if self.controller == "none" and self.open_loop is None:
+            raise ValueError('controller = "none" needs an open_loop table of inputs')
+        if self.controller != "none" and self.open_loop is not None:
+            raise ValueError('open_loop is only used with controller = "none"')
+        if not isinstance(self.gyroscopic, bool):
+            raise ValueError(f"gyroscopic must be true or false, got {self.gyroscopic!r}")
+        require_float("rotor_inertia", self.rotor_inertia, nonnegative=True)
+        limit = require_float("gimbal_limit_deg", self.gimbal_limit_deg, positive=True)
+        if limit >= 90.0:
+            raise ValueError(f"gimbal_limit_deg must be below 90, got {limit}")
+        parts = (
+            ("actuator", Actuator), ("aerodynamics", Aerodynamics), ("wind", Wind),
+            ("sensors", Sensors),
+        )  # fmt: skip
+        for name, kind in parts:
+            if not isinstance(getattr(self, name), kind):
+                raise ValueError(f"{name} must be a {kind.__name__}, got {getattr(self, name)!r}")
+
+    def control_decimation(self, dt: float) -> int:
+        """Plant steps per control step at plant step ``dt`` (s)."""
+        if self.control_rate is None:
+            return 1
+        steps = 1.0 / (self.control_rate * dt)
+        whole = round(steps)
+        if whole < 1 or abs(steps - whole) > 1e-9 * max(1.0, steps):
+            raise ValueError(
+                f"control_rate {self.control_rate} Hz must divide the plant rate {1.0 / dt:g} Hz "
+                "into a whole number of steps"
+            )
+        return whole
+
+    def integrator_code(self) -> int:
+        """The compiled loop's code of the integrator (not for ``reference``)."""
+        return dict(INTEGRATOR_CODES)[self.integrator]
+
+    def physics_array(self) -> np.ndarray:
+        """Further physical constants in the kernel layout (layout.PHYS_*)."""
+        phys = np.zeros(layout.N_PHYS)
+        phys[layout.PHYS_ROTOR_INERTIA] = self.rotor_inertia
+        phys[layout.PHYS_DRAG_LIN : layout.PHYS_DRAG_LIN + 3] = self.aerodynamics.linear_drag
+        phys[layout.PHYS_DRAG_QUAD : layout.PHYS_DRAG_QUAD + 3] = self.aerodynamics.quadratic_drag
+        phys[layout.PHYS_ROT_DAMP : layout.PHYS_ROT_DAMP + 3] = self.aerodynamics.rotational_damping
+        phys[layout.PHYS_MOTOR_TAU] = self.actuator.time_constant
+        phys[layout.PHYS_MOTOR_MIN] = self.actuator.min_speed
+        phys[layout.PHYS_MOTOR_MAX] = self.actuator.max_speed
+        phys[layout.PHYS_GIMBAL_LIMIT] = math.radians(self.gimbal_limit_deg)
+        return phys
