@@ -23,6 +23,7 @@ keeps them usable from a batched driver and portable to other backends.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -65,6 +66,24 @@ from .wind import (
 
 #: Random stream of the sensor noise (turbulence uses wind.TURBULENCE_STREAM).
 SENSOR_STREAM = 1
+
+
+class FlightSetup(NamedTuple):
+    """The constants of one flight, as the loop's functions take them (all tuples)."""
+
+    options: tuple  #: layout.OPT_* integer options
+    par: tuple  #: vehicle parameters, layout.PAR_*
+    gains: tuple  #: PD gains, layout.KP_* / KD_*
+    phys: tuple  #: further physical constants, layout.PHYS_*
+    mixer: tuple  #: allocation matrix, row by row
+    mixer_inv: tuple  #: its inverse
+    h_control: float  #: control interval (s)
+    rotors_model: bool  #: the rotor actuator (not the seed's ideal one)
+    lag: bool  #: rotors with a first-order lag
+    gyroscopic: bool  #: gyroscopic torque on
+    use_sensors: bool  #: sensor noise or bias on
+    sensors: tuple  #: (noise std, bias) per state
+    sensor_key: int  #: key of the sensor noise stream
 
 
 def switch_tag(code: int) -> tuple:
@@ -129,6 +148,132 @@ def noisy(state, sigma, bias, key, sample):
     )  # fmt: skip
 
 
+@njit(cache=True, inline="always")
+def prepare(options_array, par_array, gains_array, phys_array, mixer_array, mixer_inv_array,
+            sensor_array, h, general):  # fmt: skip
+    """The per-flight constants of the loop as a :class:`FlightSetup`."""
+    options = as_tuple(options_array, N_OPTION)
+    phys = as_tuple(phys_array, N_PHYS)
+    rotors_model = general != 0 and options[layout.OPT_ACTUATOR] == layout.ACTUATOR_ROTORS
+    return FlightSetup(
+        options,
+        as_tuple(par_array, N_PARAM),
+        as_tuple(gains_array, N_GAIN),
+        phys,
+        as_rows(mixer_array, N_ROTOR, N_ROTOR),
+        as_rows(mixer_inv_array, N_ROTOR, N_ROTOR),
+        h * options[layout.OPT_CONTROL_DECIMATION],
+        rotors_model,
+        rotors_model and phys[layout.PHYS_MOTOR_TAU] > 0.0,
+        general != 0 and options[layout.OPT_GYROSCOPIC] != 0,
+        general != 0 and options[layout.OPT_SENSORS] != 0,
+        (as_tuple(sensor_array[0], N_STATE), as_tuple(sensor_array[1], N_STATE)),
+        stream_key(options[layout.OPT_SENSOR_SEED], SENSOR_STREAM),
+    )
+
+
+@njit(cache=True, inline="always")
+def control_update(k, t, observed, x, memory, setup, controller, setpoints, open_loop):
+    """Sense, control and allocate at control sample ``k`` (time ``t``).
+
+    Parameters
+    ----------
+    k : int
+        Sample index of the control sample.
+    t : float
+        Its time (s).
+    observed : tuple of float
+        The plant's Euler-angle state now.
+    x : tuple of float
+        The plant state (its rotor speeds may be set to the new command).
+    memory : tuple
+        What the controller keeps between samples: (measurement at the previous
+        control sample, open-loop table row, rotor speed command).
+    setup : tuple
+        :func:`prepare` of the flight.
+    controller : int
+        layout.CONTROLLER_* code.
+    setpoints, open_loop : numpy.ndarray
+        The flight's setpoint and open-loop tables.
+
+    Returns
+    -------
+    tuple
+        (bad_index or -1, u, w_sq, w_command, saturated, x, memory): the
+        inputs U1..U4, the squared rotor speeds they ask for (inverse of eq. (7)),
+        the rotor speed command, whether the allocation cut the request, the
+        plant state and the new memory. A bad index >= 0 names a non-finite
+        input (layout.N_STATE + j) or squared rotor speed (+ layout.N_INPUT).
+    """
+    options, par, phys, mixer, mixer_inv = (
+        setup.options,
+        setup.par,
+        setup.phys,
+        setup.mixer,
+        setup.mixer_inv,
+    )
+    measured_before, table, w_command = memory
+    measured = observed
+    if setup.use_sensors:
+        decimation = options[layout.OPT_CONTROL_DECIMATION]
+        noise, bias = setup.sensors
+        measured = noisy(observed, noise, bias, setup.sensor_key, k // decimation)
+    if controller == layout.CONTROLLER_SEED_PD:
+        setpoint = (setpoints[k, 0], setpoints[k, 1], setpoints[k, 2], setpoints[k, 3])
+        u = seed_pd_control(
+            measured, measured_before, k == 0, setpoint, setup.gains, par,
+            options[layout.OPT_THRUST_LAW], setup.h_control,
+        )  # fmt: skip
+    else:
+        table = table_row(open_loop, t, table)
+        row = (open_loop[table, 1], open_loop[table, 2], open_loop[table, 3],
+               open_loop[table, 4])  # fmt: skip
+        u = row
+        if options[layout.OPT_OPEN_LOOP_KIND] == layout.OPEN_LOOP_ROTOR_SPEEDS:
+            u = mix(mixer, (row[0] * row[0], row[1] * row[1], row[2] * row[2],
+                            row[3] * row[3]))  # fmt: skip
+    memory = (measured, table, w_command)
+    saturated = False
+    # The inverse of eq. (7) (the report's eq. (8) has sign errors).
+    w_sq = mix(mixer_inv, u)
+    bad = first_nonfinite(u)
+    if bad >= 0:
+        return N_STATE + bad, u, w_sq, w_command, saturated, x, memory
+    bad = first_nonfinite(w_sq)
+    if bad >= 0:
+        return N_STATE + layout.N_INPUT + bad, u, w_sq, w_command, saturated, x, memory
+    if setup.rotors_model:
+        allocated, saturated = allocate(
+            mixer, mixer_inv, u, phys[layout.PHYS_MOTOR_MIN], phys[layout.PHYS_MOTOR_MAX]
+        )
+        w_command = rotor_speeds(allocated)
+    elif setup.gyroscopic:
+        # The seed's ideal actuator needs no rotor speeds; the gyroscopic torque does.
+        w_command = rotor_speeds((max(w_sq[0], 0.0), max(w_sq[1], 0.0),
+                                  max(w_sq[2], 0.0), max(w_sq[3], 0.0)))  # fmt: skip
+    if (setup.rotors_model or setup.gyroscopic) and (not setup.lag or k == 0):
+        # Without a lag the rotors follow at once; with one they start at the first command.
+        x = with_rotors(x, w_command)
+    return -1, u, w_sq, w_command, saturated, x, (measured, table, w_command)
+
+
+@njit(cache=True, inline="always")
+def log_sample(log, k, observed, x, u, w_sq, saturated, wind, setup, has_wind):
+    """Log what only the loop knows at sample k; :func:`complete_log` derives the rest."""
+    store(log, k, 0, observed)
+    store_quaternion(log, k, layout.LOG_QUATERNION, x)
+    store(log, k, layout.LOG_U, u)
+    store(log, k, layout.LOG_W_SQ, w_sq)
+    if setup.rotors_model:
+        rotors = rotors_of(x)
+        applied = applied_inputs(rotors, u, setup.mixer, layout.ACTUATOR_ROTORS)
+        store(log, k, layout.LOG_U_APPLIED, applied)
+        store(log, k, layout.LOG_W, rotors)
+        log[k, layout.LOG_SATURATED] = 1.0 if saturated else 0.0
+    if has_wind:
+        store(log, k, layout.LOG_WIND, wind)
+
+
 @njit(cache=True)
 def _fly(
     x, integrator_tag, controller_tag, general_tag, initial_euler, options_array, par_array,
@@ -149,18 +294,10 @@ def _fly(
     controller = len(controller_tag)
     general = len(general_tag)
     n = log.shape[0]
-    options = as_tuple(options_array, N_OPTION)
-    mixer = as_rows(mixer_array, N_ROTOR, N_ROTOR)
-    mixer_inv = as_rows(mixer_inv_array, N_ROTOR, N_ROTOR)
-    par = as_tuple(par_array, N_PARAM)
-    gains = as_tuple(gains_array, N_GAIN)
-    phys = as_tuple(phys_array, N_PHYS)
+    setup = prepare(options_array, par_array, gains_array, phys_array, mixer_array,
+                    mixer_inv_array, sensor_array, h, general)  # fmt: skip
+    options, par, phys, mixer = setup.options, setup.par, setup.phys, setup.mixer
     decimation = options[layout.OPT_CONTROL_DECIMATION]
-    h_control = h * decimation
-    rotors_model = general != 0 and options[layout.OPT_ACTUATOR] == layout.ACTUATOR_ROTORS
-    lag = rotors_model and phys[layout.PHYS_MOTOR_TAU] > 0.0
-    gyroscopic = general != 0 and options[layout.OPT_GYROSCOPIC] != 0
-    w_min, w_max = phys[layout.PHYS_MOTOR_MIN], phys[layout.PHYS_MOTOR_MAX]
 
     turbulence = general != 0 and options[layout.OPT_TURBULENCE] != 0
     has_wind = general != 0 and (turbulence or wind_events.shape[0] > 0)
@@ -171,74 +308,28 @@ def _fly(
         gust_state = dryden_initial(dryden_p0, turbulence_key)
     gust = (0.0, 0.0, 0.0)
     wind = (0.0, 0.0, 0.0)
-    sensor_key = stream_key(options[layout.OPT_SENSOR_SEED], SENSOR_STREAM)
-    sensors = (as_tuple(sensor_array[0], N_STATE), as_tuple(sensor_array[1], N_STATE))
 
     observed = as_tuple(initial_euler, N_STATE)
-    measured_before = observed
+    memory = (observed, 0, (0.0, 0.0, 0.0, 0.0))
     u = (0.0, 0.0, 0.0, 0.0)
     w_sq = (0.0, 0.0, 0.0, 0.0)
     w_command = (0.0, 0.0, 0.0, 0.0)
     saturated = False
-    table = 0
     for k in range(n):
         t = k * h
         observed = observe(x, observed)
         if k % decimation == 0:
-            sample = k // decimation
-            measured = observed
-            if general != 0 and options[layout.OPT_SENSORS] != 0:
-                measured = noisy(observed, sensors[0], sensors[1], sensor_key, sample)
-            if controller == layout.CONTROLLER_SEED_PD:
-                setpoint = (setpoints[k, 0], setpoints[k, 1], setpoints[k, 2], setpoints[k, 3])
-                u = seed_pd_control(
-                    measured, measured_before, k == 0, setpoint, gains, par,
-                    options[layout.OPT_THRUST_LAW], h_control,
-                )  # fmt: skip
-            else:
-                table = table_row(open_loop, t, table)
-                row = (open_loop[table, 1], open_loop[table, 2], open_loop[table, 3],
-                       open_loop[table, 4])  # fmt: skip
-                u = row
-                if options[layout.OPT_OPEN_LOOP_KIND] == layout.OPEN_LOOP_ROTOR_SPEEDS:
-                    u = mix(mixer, (row[0] * row[0], row[1] * row[1], row[2] * row[2],
-                                    row[3] * row[3]))  # fmt: skip
-            measured_before = measured
-            bad = first_nonfinite(u)
+            bad, u, w_sq, w_command, saturated, x, memory = control_update(
+                k, t, observed, x, memory, setup, controller, setpoints, open_loop
+            )
             if bad >= 0:
-                return layout.STATUS_NONFINITE, k, N_STATE + bad
-            # The inverse of eq. (7) (the report's eq. (8) has sign errors).
-            w_sq = mix(mixer_inv, u)
-            bad = first_nonfinite(w_sq)
-            if bad >= 0:
-                return layout.STATUS_NONFINITE, k, N_STATE + layout.N_INPUT + bad
-            if rotors_model:
-                allocated, saturated = allocate(mixer, mixer_inv, u, w_min, w_max)
-                w_command = rotor_speeds(allocated)
-            elif gyroscopic:
-                # The seed's ideal actuator needs no rotor speeds; the gyroscopic torque does.
-                w_command = rotor_speeds((max(w_sq[0], 0.0), max(w_sq[1], 0.0),
-                                          max(w_sq[2], 0.0), max(w_sq[3], 0.0)))  # fmt: skip
-            if general != 0 and (not lag or k == 0):
-                # Without a lag the rotors follow at once; with one they start at the first command.
-                x = with_rotors(x, w_command)
-
-        # Only what the loop alone knows is logged here; complete_log derives the rest.
-        store(log, k, 0, observed)
-        store_quaternion(log, k, layout.LOG_QUATERNION, x)
-        store(log, k, layout.LOG_U, u)
-        store(log, k, layout.LOG_W_SQ, w_sq)
-        if rotors_model:
-            rotors = rotors_of(x)
-            store(log, k, layout.LOG_U_APPLIED, applied_inputs(rotors, u, mixer, 1))
-            store(log, k, layout.LOG_W, rotors)
-            log[k, layout.LOG_SATURATED] = 1.0 if saturated else 0.0
+                return layout.STATUS_NONFINITE, k, bad
         if turbulence:
             gust = dryden_output(gust_state, dryden_c)
         if has_wind:
             steady = deterministic_wind(wind_events, t)
             wind = (steady[0] + gust[0], steady[1] + gust[1], steady[2] + gust[2])
-            store(log, k, layout.LOG_WIND, wind)
+        log_sample(log, k, observed, x, u, w_sq, saturated, wind, setup, has_wind)
         if k == n - 1:
             break
 

@@ -1,0 +1,124 @@
+"""An adaptive reference solution, for validation only: scipy's DOP853 at rtol 1e-10.
+
+The plant is integrated by :func:`scipy.integrate.solve_ivp` between control
+samples, with the control held, so the result differs from the compiled
+integrators only by their truncation error: the order-of-convergence tests
+measure against it. Control, sensing, allocation and logging are the very
+functions of the compiled loop (:mod:`quadsim.kernels`), called from Python.
+
+It is slow (a Python call per right-hand-side evaluation) and deterministic:
+turbulence and sensor noise are refused. Deterministic wind is evaluated at
+the solver's own times rather than held over plant steps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from . import layout
+from .kernels import complete_log, control_update, log_sample, prepare
+from .model import ModelOptions
+from .params import Preset
+from .plant import finish_step, observe, plant_derivative
+from .result import SimulationResult
+from .scenario import StepScenario
+from .wind import deterministic_wind
+
+#: Tolerances of the reference solution.
+REFERENCE_RTOL = 1e-10
+REFERENCE_ATOL = 1e-12
+
+
+def simulate_reference(
+    chosen: Preset,
+    scenario: StepScenario,
+    options: ModelOptions,
+    rtol: float = REFERENCE_RTOL,
+    atol: float = REFERENCE_ATOL,
+) -> SimulationResult:
+    """Fly ``scenario`` with the adaptive reference integrator; see the module docstring.
+
+    Raises
+    ------
+    ValueError
+        If scipy is missing, or the options include turbulence or sensor noise.
+    """
+    try:
+        from scipy.integrate import solve_ivp
+    except ImportError as error:  # pragma: no cover - scipy is a test dependency
+        raise ValueError("integrator 'reference' needs scipy: pip install scipy") from error
+    if options.wind.turbulence is not None or options.sensors.enabled:
+        raise ValueError(
+            "integrator 'reference' is deterministic: it takes neither wind.turbulence nor sensors"
+        )
+    # Imported here: simulation imports this module lazily, for integrator = "reference".
+    from .simulation import build_result, kernel_arguments
+
+    call = kernel_arguments(chosen, scenario, dataclasses.replace(options, integrator="euler"))
+    (x0, _, controller_tag, general_tag, initial_euler, option_array, par, gains, phys_array,
+     mixer, mixer_inv, h, setpoints, open_loop, wind_events, _, sensors,
+     log) = call.arguments  # fmt: skip
+    general = len(general_tag)
+    setup = prepare(option_array, par, gains, phys_array, mixer, mixer_inv, sensors, h, general)
+    has_wind = wind_events.shape[0] > 0
+    decimation = int(option_array[layout.OPT_CONTROL_DECIMATION])
+    n = log.shape[0]
+
+    x = tuple(float(v) for v in x0)
+    observed = tuple(float(v) for v in initial_euler)
+    memory = (observed, 0, (0.0,) * layout.N_ROTOR)
+    status, n_valid, bad = layout.STATUS_OK, n, -1
+    for k0 in range(0, n, decimation):
+        t0 = k0 * h
+        observed = observe(x, observed)
+        bad, u, w_sq, w_command, saturated, x, memory = control_update(
+            k0, t0, observed, x, memory, setup, len(controller_tag), setpoints, open_loop
+        )
+        if bad >= 0:
+            status, n_valid = layout.STATUS_NONFINITE, k0
+            break
+        command = u + w_command
+        k_end = min(k0 + decimation, n)
+
+        def context_at(t, command=command):
+            wind = deterministic_wind(wind_events, t) if has_wind else (0.0, 0.0, 0.0)
+            return command, wind, setup.par, setup.phys, setup.options, setup.mixer, general_tag
+
+        solution = None
+        if k0 < n - 1:
+            solution = solve_ivp(
+                lambda t, y, context_at=context_at: np.array(
+                    plant_derivative(tuple(y), t, context_at(t))
+                ),
+                (t0, k_end * h if k_end < n else (n - 1) * h),
+                np.array(x),
+                method="DOP853",
+                rtol=rtol,
+                atol=atol,
+                dense_output=True,
+            )
+        observed_k = observed
+        for k in range(k0, k_end):
+            xk = x
+            if k > k0:
+                xk = tuple(solution.sol(k * h))
+                observed_k = observe(xk, observed_k)
+            wind = context_at(k * h)[1]
+            log_sample(log, k, observed_k, xk, u, w_sq, saturated, wind, setup, has_wind)
+        if solution is None:
+            break
+        end = solution.y[:, -1]
+        if not solution.success or not np.all(np.isfinite(end)):
+            status, n_valid = layout.STATUS_NONFINITE, k_end
+            bad = int(np.flatnonzero(~np.isfinite(end))[0]) if not np.all(np.isfinite(end)) else 0
+            break
+        x, out_of_domain = finish_step(tuple(float(v) for v in end), setup.phys)
+        if out_of_domain:
+            status, n_valid, bad = layout.STATUS_GIMBAL_LOCK, k_end, layout.THETA
+            break
+        if k_end >= n:
+            break
+    complete_log(log, n_valid, option_array[layout.OPT_ACTUATOR] == layout.ACTUATOR_IDEAL)
+    return build_result(chosen, call, status, n_valid, bad)
