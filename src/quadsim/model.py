@@ -290,7 +290,7 @@ class ModelOptions:
         whole = round(steps)
         if whole < 1 or abs(steps - whole) > 1e-9 * max(1.0, steps):
             raise ValueError(
-                f"control_rate {self.control_rate} Hz must divide the plant rate {1.0 / dt:g} Hz "
+                f"control_rate {self.control_rate:g} Hz must divide the plant rate {1.0 / dt:g} Hz "
                 "into a whole number of steps"
             )
         return whole
