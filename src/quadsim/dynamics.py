@@ -207,6 +207,15 @@ def body_angular_acceleration(p, q, r, U2, U3, U4, Ix, Iy, Iz):
 
 
 @njit(cache=True, inline="always")
+def rates_derivative(p, q, r, torque, par):
+    """Eq. (24) for a torque 3-tuple, inertias from the parameter tuple (rad/s^2)."""
+    return body_angular_acceleration(
+        p, q, r, torque[0], torque[1], torque[2],
+        par[layout.PAR_IX], par[layout.PAR_IY], par[layout.PAR_IZ],
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
 def euler_body_derivative_loads(state, trig, U1, torque, acceleration, par):
     """Derivative of the 12-element Euler-angle state under given loads.
 
@@ -241,10 +250,7 @@ def euler_body_derivative_loads(state, trig, U1, torque, acceleration, par):
         sphi, cphi, stheta, ctheta, spsi, cpsi, U1, par[layout.PAR_MASS], par[layout.PAR_G]
     )
     dphi, dtheta, dpsi = euler_angle_rates(sphi, cphi, stheta, ctheta, p, q, r)
-    dp, dq, dr = body_angular_acceleration(
-        p, q, r, torque[0], torque[1], torque[2],
-        par[layout.PAR_IX], par[layout.PAR_IY], par[layout.PAR_IZ],
-    )  # fmt: skip
+    dp, dq, dr = rates_derivative(p, q, r, torque, par)
     # Order of layout.STATE_NAMES: x, y, z, vx, vy, vz, phi, theta, psi, p, q, r.
     return (
         state[layout.VX], state[layout.VY], state[layout.VZ],
@@ -352,10 +358,7 @@ def quaternion_body_derivative_loads(state, rotation, U1, torque, acceleration, 
     body_z = (rotation[0][2], rotation[1][2], rotation[2][2])
     ax, ay, az = thrust_acceleration(body_z, U1, par[layout.PAR_MASS], par[layout.PAR_G])
     dqw, dqx, dqy, dqz = quaternion_rate(qw, qx, qy, qz, p, q, r)
-    dp, dq, dr = body_angular_acceleration(
-        p, q, r, torque[0], torque[1], torque[2],
-        par[layout.PAR_IX], par[layout.PAR_IY], par[layout.PAR_IZ],
-    )  # fmt: skip
+    dp, dq, dr = rates_derivative(p, q, r, torque, par)
     return (
         state[layout.VX], state[layout.VY], state[layout.VZ],
         ax + acceleration[0], ay + acceleration[1], az + acceleration[2],
