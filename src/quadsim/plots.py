@@ -94,3 +94,48 @@ def overview_figure(result: SimulationResult) -> Figure:
     figure.suptitle(f"quadsim: seed manoeuvre, preset '{result.preset}'")
     figure.subplots_adjust(left=0.07, right=0.97, bottom=0.07, top=0.91, wspace=0.22, hspace=0.32)
     return figure
+
+
+#: MATLAB's default colour order, for panels with several lines.
+LINE_COLOURS = ("#0072BD", "#D95319", "#EDB120", "#7E2F8E")
+
+
+@dataclass(frozen=True)
+class StatePanel:
+    """One panel of :func:`flight_figure`: several channels on one axis."""
+
+    title: str
+    ylabel: str
+    channels: tuple[str, ...]
+
+
+#: Panels of :func:`flight_figure`, for flights without setpoints (open loop).
+FLIGHT_PANELS = (
+    StatePanel("Position vs. Time", "Position (m)", ("x", "y", "z")),
+    StatePanel("Attitude vs. Time", "Angle (rad)", ("phi", "theta", "psi")),
+    StatePanel("Body Rates vs. Time", "Rate (rad/s)", ("p", "q", "r")),
+    StatePanel("Rotor Speeds vs. Time", "Speed (rad/s)", ("w1", "w2", "w3", "w4")),
+)
+
+
+def flight_figure(result: SimulationResult, title: str) -> Figure:
+    """Position, Euler angles, body rates and rotor speeds of a flight on a 2 x 2 grid.
+
+    For the quaternion body the angles are those derived from the quaternion
+    (:attr:`SimulationResult.states`).
+    """
+    figure = Figure(figsize=(2 * FIGURE_SIZE_IN[0], 2 * FIGURE_SIZE_IN[1]), dpi=FIGURE_DPI)
+    axes = figure.subplots(2, 2)
+    for ax, panel in zip(axes.flat, FLIGHT_PANELS, strict=True):
+        for channel, colour in zip(panel.channels, LINE_COLOURS, strict=False):
+            ax.plot(result.t, result[channel], color=colour, linewidth=0.8, label=channel)
+        if result.t.size:
+            ax.set_xlim(0.0, float(result.t[-1]) if result.t[-1] > 0.0 else 1.0)
+        ax.set_title(panel.title, fontweight="bold")
+        ax.set_xlabel("Time (sec)")
+        ax.set_ylabel(panel.ylabel)
+        ax.grid(True, color="0.85", linewidth=0.6)
+        ax.legend(loc="upper right", frameon=True, fancybox=False, edgecolor="0.2")
+    figure.suptitle(title)
+    figure.subplots_adjust(left=0.07, right=0.97, bottom=0.07, top=0.91, wspace=0.22, hspace=0.32)
+    return figure

@@ -3,6 +3,12 @@
 :func:`reproduce` flies the seed manoeuvre and computes the metrics;
 :func:`write_outputs` writes the files; :func:`format_table` renders the
 comparison with the published values. The CLI only strings them together.
+
+The pieces that measure one closed-loop flight (:func:`measure_channels`) and
+write its figures and metrics (:func:`write_flight_figures`,
+:func:`write_metrics`) are shared with ``quadsim run``
+(:mod:`quadsim.scenario_file`), so a scenario file of the seed's manoeuvre
+gives the same files as the reproduction, byte for byte.
 """
 
 from __future__ import annotations
@@ -11,6 +17,8 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
+
+import matplotlib
 
 from .files import atomic_open
 from .metrics import SeedMetrics, StepMetrics, seed_metrics, step_metrics
@@ -32,6 +40,9 @@ METRIC_KEYS = (
 )
 #: Formats the figures are written in.
 FIGURE_FORMATS = ("png", "svg")
+#: Salt of the ids matplotlib gives SVG elements: fixed, so the same figure gives
+#: the same file (matplotlib draws a random salt per file otherwise).
+SVG_HASH_SALT = "quadsim"
 
 
 @dataclass(frozen=True)
@@ -50,7 +61,7 @@ class ChannelOutcome:
 
 @dataclass(frozen=True)
 class PresetOutcome:
-    """One preset's reproduced flight and its per-channel metrics."""
+    """One closed-loop flight of a preset (the reproduction or a scenario file) and its metrics."""
 
     preset: Preset
     scenario: StepScenario
@@ -60,6 +71,72 @@ class PresetOutcome:
     def channel(self, name: str) -> ChannelOutcome:
         """Return the outcome of channel ``name``."""
         return self.channels[CHANNELS.index(name)]
+
+
+def seed_time_offset(scenario: StepScenario) -> float:
+    """Time (s) the seed's ``t98`` is counted from: one sample after the step.
+
+    The author's script steps at sample 1000 of its one-based loop, i.e. at
+    t = 0.999 s, and subtracts 1 s = 1000 dt from the 98 % time. The same rule,
+    (step index + 1) dt, gives exactly 1.0 for the seed's manoeuvre and keeps
+    the metric meaningful for a step at any other time or step size.
+    """
+    return (scenario.step_index + 1) * scenario.dt
+
+
+def _undefined_channel(channel: str) -> ChannelOutcome:
+    """A channel without metrics: every value NaN (``null`` in ``metrics.json``)."""
+    nan = math.nan
+    return ChannelOutcome(
+        channel=channel,
+        seed=SeedMetrics(t98=nan, overshoot_pct=nan),
+        step=StepMetrics(nan, nan, nan, nan, nan, nan, nan, nan, nan),
+    )
+
+
+def measure_channels(
+    result: SimulationResult, scenario: StepScenario
+) -> tuple[ChannelOutcome, ...]:
+    """The seed's metric and the ``stepinfo`` metrics of each channel of a flight.
+
+    The seed's metric (t98, overshoot) is taken against the channel's step
+    amplitude, from :func:`seed_time_offset`; the ``stepinfo`` metrics are
+    measured from ``scenario.step_time``.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A closed-loop flight of ``scenario``.
+    scenario : StepScenario
+        What was flown: the step time and each channel's amplitude.
+
+    Returns
+    -------
+    tuple of ChannelOutcome
+        One per channel of :data:`quadsim.scenario.CHANNELS`. A channel that was
+        not stepped (amplitude 0), or any channel of a flight that did not run
+        to its end or ends less than two samples after the step, has every
+        metric NaN: a step response is not defined there.
+    """
+    measurable = result.success and result.t.size >= scenario.step_index + 2
+    channels = []
+    for channel, index, amplitude in zip(
+        CHANNELS, CHANNEL_STATE_INDEX, scenario.amplitudes, strict=True
+    ):
+        if not measurable or amplitude == 0.0:
+            channels.append(_undefined_channel(channel))
+            continue
+        y = result.states[:, index]
+        channels.append(
+            ChannelOutcome(
+                channel=channel,
+                seed=seed_metrics(
+                    result.t, y, amplitude=amplitude, time_offset=seed_time_offset(scenario)
+                ),
+                step=step_metrics(result.t, y, step_time=scenario.step_time),
+            )
+        )
+    return tuple(channels)
 
 
 def reproduce_preset(name: str) -> PresetOutcome:
@@ -76,19 +153,7 @@ def reproduce_preset(name: str) -> PresetOutcome:
     result = simulate(chosen, scenario)
     if not result.success:
         raise RuntimeError(f"preset {name!r}: the seed manoeuvre failed: {result.message}")
-    channels = []
-    for channel, index, amplitude in zip(
-        CHANNELS, CHANNEL_STATE_INDEX, scenario.amplitudes, strict=True
-    ):
-        y = result.states[:, index]
-        channels.append(
-            ChannelOutcome(
-                channel=channel,
-                seed=seed_metrics(result.t, y, amplitude=amplitude),
-                step=step_metrics(result.t, y, step_time=scenario.step_time),
-            )
-        )
-    return PresetOutcome(chosen, scenario, result, tuple(channels))
+    return PresetOutcome(chosen, scenario, result, measure_channels(result, scenario))
 
 
 def reproduce(names: tuple[str, ...]) -> tuple[PresetOutcome, ...]:
@@ -96,7 +161,7 @@ def reproduce(names: tuple[str, ...]) -> tuple[PresetOutcome, ...]:
     return tuple(reproduce_preset(name) for name in names)
 
 
-def _json_number(value: float) -> float | None:
+def json_number(value: float) -> float | None:
     """JSON has no NaN: a metric that does not exist is written as null."""
     return value if math.isfinite(value) else None
 
@@ -105,7 +170,7 @@ def metrics_document(outcomes: tuple[PresetOutcome, ...]) -> dict:
     """The content of ``metrics.json``: preset -> channel -> metric -> value."""
     return {
         outcome.preset.name: {
-            channel.channel: {k: _json_number(v) for k, v in channel.as_dict().items()}
+            channel.channel: {k: json_number(v) for k, v in channel.as_dict().items()}
             for channel in outcome.channels
         }
         for outcome in outcomes
@@ -122,22 +187,58 @@ def write_outputs(outcomes: tuple[PresetOutcome, ...], out_dir: str | Path) -> l
     for outcome in outcomes:
         folder = root / outcome.preset.name
         folder.mkdir(parents=True, exist_ok=True)
-        for style in CHANNEL_STYLES:
-            figure = channel_figure(outcome.result, style.channel)
-            for fmt in FIGURE_FORMATS:
-                written.append(_save_figure(figure, folder / f"{style.channel}.{fmt}", fmt))
-        written.append(
-            _save_figure(overview_figure(outcome.result), folder / "responses.png", "png")
-        )
+        written.extend(write_flight_figures(outcome.result, folder))
         csv_path = folder / "trajectory.csv"
         outcome.result.to_csv(csv_path, columns=SEED_CSV_COLUMNS)
         written.append(csv_path)
+    written.extend(write_metrics(outcomes, root))
+    return written
 
+
+def write_flight_figures(
+    result: SimulationResult, folder: str | Path, title: str | None = None
+) -> list[Path]:
+    """Write the four channel figures (.png, .svg) and ``responses.png`` of a flight.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The flight drawn.
+    folder : path-like
+        Existing folder the files go into.
+    title : str, optional
+        Title of the 2 x 2 overview; default that of
+        :func:`quadsim.plots.overview_figure`.
+
+    Returns
+    -------
+    list of Path
+        The files written, atomically.
+    """
+    folder = Path(folder)
+    written = []
+    for style in CHANNEL_STYLES:
+        figure = channel_figure(result, style.channel)
+        for fmt in FIGURE_FORMATS:
+            written.append(save_figure(figure, folder / f"{style.channel}.{fmt}", fmt))
+    overview = overview_figure(result)
+    if title is not None:
+        overview.suptitle(title)
+    written.append(save_figure(overview, folder / "responses.png", "png"))
+    return written
+
+
+def write_metrics(outcomes: tuple[PresetOutcome, ...], root: str | Path) -> list[Path]:
+    """Write ``metrics.json`` (:func:`metrics_document`) and ``metrics.csv`` into ``root``.
+
+    Returns the two paths; both files are written atomically. A NaN metric is
+    ``null`` in the JSON and an empty cell in the CSV.
+    """
+    root = Path(root)
     json_path = root / "metrics.json"
     with atomic_open(json_path) as handle:
         json.dump(metrics_document(outcomes), handle, indent=2)
         handle.write("\n")
-    written.append(json_path)
 
     csv_path = root / "metrics.csv"
     with atomic_open(csv_path) as handle:
@@ -147,13 +248,22 @@ def write_outputs(outcomes: tuple[PresetOutcome, ...], out_dir: str | Path) -> l
                 values = channel.as_dict()
                 cells = ("" if math.isnan(values[k]) else repr(values[k]) for k in METRIC_KEYS)
                 handle.write(",".join((outcome.preset.name, channel.channel, *cells)) + "\n")
-    written.append(csv_path)
-    return written
+    return [json_path, csv_path]
 
 
-def _save_figure(figure, path: Path, fmt: str) -> Path:
-    with atomic_open(path, "wb") as handle:
-        figure.savefig(handle, format=fmt)
+def save_figure(figure, path: str | Path, fmt: str) -> Path:
+    """Save ``figure`` to ``path`` atomically in format ``fmt``; return the path.
+
+    SVG files carry no date and use fixed element ids, so the same figure
+    always gives the same bytes (PNG files already do).
+    """
+    path = Path(path)
+    options = {"metadata": {"Date": None}} if fmt == "svg" else {}
+    with (
+        matplotlib.rc_context({"svg.hashsalt": SVG_HASH_SALT}),
+        atomic_open(path, "wb") as handle,
+    ):
+        figure.savefig(handle, format=fmt, **options)
     return path
 
 

@@ -1,0 +1,919 @@
+"""Scenario files: one TOML file describes one flight of ``quadsim run``.
+
+:func:`load_scenario` reads a file (schema in ``docs/scenarios.md``), checks
+every key and value, and returns a :class:`RunSpec`: the library objects the
+file maps to (:class:`~quadsim.params.Preset`,
+:class:`~quadsim.scenario.StepScenario`, :class:`~quadsim.model.ModelOptions`).
+Everything is checked before anything runs, including the cross-checks the
+compiled loop makes (:func:`quadsim.simulation.kernel_arguments`); every
+problem is a :class:`ScenarioFileError` whose text is one line,
+``<file>: <key>: <reason>``, naming the dotted key.
+
+The second half writes what ``quadsim run`` writes (:func:`write_run`) and
+prints (:func:`format_run_summary`); the figures and metrics of a closed-loop
+flight come from the same functions as ``quadsim reproduce``'s
+(:mod:`quadsim.reproduce`), so the seed's manoeuvre gives the same files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import importlib.util
+import json
+import math
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import layout
+from .files import atomic_open
+from .mixer import FRAMES
+from .model import (
+    ACTUATORS,
+    ATTITUDES,
+    CONTROLLERS,
+    INTEGRATORS,
+    OPEN_LOOP_KINDS,
+    Actuator,
+    Aerodynamics,
+    ModelOptions,
+    OpenLoop,
+    Sensors,
+)
+from .params import PRESET_NAMES, Preset, ThrustLaw, VehicleParams, preset
+from .plots import flight_figure
+from .reproduce import (
+    ChannelOutcome,
+    PresetOutcome,
+    format_overshoot,
+    format_seconds,
+    json_number,
+    measure_channels,
+    save_figure,
+    write_flight_figures,
+    write_metrics,
+)
+from .result import QUATERNION_NAMES, SimulationResult
+from .scenario import StepScenario
+from .wind import DrydenTurbulence, Wind, WindGust, WindStep
+
+# --- The schema: the keys of each table -------------------------------------------
+ROOT_KEYS = (
+    "name", "description", "vehicle", "controller", "setpoints", "open_loop", "simulation",
+    "initial", "actuator", "aerodynamics", "wind", "sensors", "output",
+)  # fmt: skip
+VEHICLE_KEYS = ("preset", *layout.PARAM_FIELDS, "frame")
+CONTROLLER_KEYS = ("type", "thrust_law", "rate", "gains")
+#: Setpoint keys in the order of :attr:`StepScenario.amplitudes`.
+SETPOINT_CHANNELS = ("z", "phi", "theta", "psi")
+SETPOINT_KEYS = ("step_time", *SETPOINT_CHANNELS)
+OPEN_LOOP_KEYS = ("kind", "values", "table")
+SIMULATION_KEYS = ("duration", "dt", "integrator", "attitude", "gimbal_limit_deg")
+INITIAL_KEYS = ("position", "velocity", "euler", "quaternion", "body_rates")
+ACTUATOR_KEYS = ("model", "min_speed", "max_speed", "time_constant", "gyroscopic", "rotor_inertia")
+AERODYNAMICS_KEYS = ("linear_drag", "quadratic_drag", "rotational_damping")
+WIND_KEYS = ("constant", "step", "gust", "turbulence")
+WIND_STEP_KEYS = ("time", "velocity")
+WIND_GUST_KEYS = ("start", "duration", "amplitude")
+TURBULENCE_KEYS = ("sigma", "length_scale", "airspeed", "seed")
+SENSOR_KEYS = ("seed", "noise", "bias")
+OUTPUT_KEYS = ("figures",)
+
+#: ``vehicle.preset`` values: a preset, or "none" (all eight parameters given).
+PRESET_NONE = "none"
+VEHICLE_PRESETS = (*PRESET_NAMES, PRESET_NONE)
+#: Preset whose vehicle, gains and thrust law apply when the file names none.
+DEFAULT_PRESET = "script"
+#: Name of the configuration when the vehicle is given in full.
+CUSTOM_PRESET_NAME = "custom"
+#: Appended to a preset's name when the file changes any of its values.
+MODIFIED_SUFFIX = "-modified"
+THRUST_LAWS = tuple(law.value for law in ThrustLaw)
+#: Whether figures are written unless ``output.figures`` says otherwise.
+DEFAULT_FIGURES = True
+#: Seeds are unsigned counters of :mod:`quadsim.rng`; these are the library's limits.
+SENSOR_SEED_LIMIT = 2**63
+TURBULENCE_SEED_LIMIT = 2**64
+
+#: Integers with more digits than this are described by their length in messages.
+_LONGEST_INTEGER_SHOWN = 20
+_XYZ = ("x", "y", "z")
+_DRYDEN_AXES = ("u", "v", "w")
+_QUATERNION = ("qw", "qx", "qy", "qz")
+_OPEN_LOOP_LABELS = (
+    ("inputs", ("U1", "U2", "U3", "U4")),
+    ("rotor_speeds", ("w1", "w2", "w3", "w4")),
+)
+
+#: Names the library's own messages start with, and the file key each one is.
+_LIBRARY_KEYS = (
+    ("actuator.max_speed", "actuator.max_speed"),
+    ("actuator.min_speed", "actuator.min_speed"),
+    ("actuator.time_constant", "actuator.time_constant"),
+    ("control_rate", "controller.rate"),
+    ("gimbal_limit_deg", "simulation.gimbal_limit_deg"),
+    ("rotor_inertia", "actuator.rotor_inertia"),
+    ("step_time", "setpoints.step_time"),
+    ("duration", "simulation.duration"),
+    ("dt", "simulation.dt"),
+    ("initial_quaternion", "initial.quaternion"),
+    ("open_loop.table", "open_loop.table"),
+    ("wind", "wind"),
+)
+
+# --- Outputs of ``quadsim run`` -------------------------------------------------
+#: Folder under which ``quadsim run`` writes ``<name>/`` when no ``--out`` is given.
+RUN_OUTPUT_ROOT = "out"
+TRAJECTORY_FILE = "trajectory.csv"
+RUN_FILE = "run.json"
+OVERVIEW_FILE = "responses.png"
+
+
+class ScenarioFileError(ValueError):
+    """A scenario file that cannot be flown; ``str()`` is one line naming file and key.
+
+    Attributes
+    ----------
+    path : str
+        The file, as given.
+    key : str or None
+        Dotted key concerned (``vehicle.mass``, ``wind.gust[0].duration``);
+        None for a file that cannot be read or parsed.
+    reason : str
+        What is wrong, with the value found.
+    """
+
+    def __init__(self, path: str, key: str | None, reason: str):
+        self.path = path
+        self.key = key
+        # One line whatever the reason: messages are read in logs and terminals.
+        self.reason = " ".join(str(reason).split())
+        where = f"{path}: {key}" if key else path
+        super().__init__(f"{where}: {self.reason}")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything one scenario file asks for: the flight and what to write.
+
+    Attributes
+    ----------
+    name : str
+        Name of the run (default the file's stem); ``quadsim run`` writes into
+        ``out/<name>`` by default.
+    description : str
+        Free text from the file.
+    preset : Preset
+        Vehicle, gains and thrust law.
+    scenario : StepScenario
+        Setpoint steps (none in open loop), duration, step size, initial state.
+    options : ModelOptions
+        The model beyond the seed, the controller and the open-loop inputs.
+    figures : bool
+        Whether ``quadsim run`` writes figures.
+    """
+
+    name: str
+    description: str
+    preset: Preset
+    scenario: StepScenario
+    options: ModelOptions
+    figures: bool = DEFAULT_FIGURES
+
+    @property
+    def closed_loop(self) -> bool:
+        """True if the seed's PD controller flies the setpoints."""
+        return self.options.controller != "none"
+
+    def simulate(self) -> SimulationResult:
+        """Fly the run: :func:`quadsim.simulate` of its preset, scenario and options."""
+        from .simulation import simulate
+
+        return simulate(self.preset, self.scenario, self.options)
+
+
+# --- Reading the file -------------------------------------------------------------
+def load_scenario(path: str | os.PathLike) -> RunSpec:
+    """Read, check and translate a scenario file.
+
+    Parameters
+    ----------
+    path : path-like
+        A TOML file in the schema of ``docs/scenarios.md``.
+
+    Returns
+    -------
+    RunSpec
+        The flight, ready to :meth:`RunSpec.simulate`.
+
+    Raises
+    ------
+    ScenarioFileError
+        For a file that cannot be read or parsed, an unknown key, a value of
+        the wrong type or out of range, or a combination the model cannot fly
+        (e.g. a motor maximum below the hover speed). Its text is one line:
+        ``<file>: <key>: <reason>``.
+    """
+    source = str(path)
+    data = _read_toml(Path(path), source)
+    return _run_spec(source, Path(path).stem, data)
+
+
+def _read_toml(path: Path, source: str) -> dict:
+    try:
+        with open(path, "rb") as handle:
+            return tomllib.load(handle)
+    except FileNotFoundError:
+        raise ScenarioFileError(source, None, "no such file") from None
+    except IsADirectoryError:
+        raise ScenarioFileError(source, None, "is a directory, not a scenario file") from None
+    except OSError as error:
+        raise ScenarioFileError(source, None, f"cannot read: {error.strerror}") from None
+    except UnicodeDecodeError as error:
+        raise ScenarioFileError(source, None, f"not UTF-8 text: {error}") from None
+    except tomllib.TOMLDecodeError as error:
+        raise ScenarioFileError(source, None, f"invalid TOML: {error}") from None
+
+
+def _describe(value: object) -> str:
+    """A value as the file spells it, for messages."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, list):
+        return "an array"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, int):
+        digits = str(abs(value))
+        # tomllib reads integers of any size; a huge one is described, not printed.
+        if len(digits) > _LONGEST_INTEGER_SHOWN:
+            return f"an integer of {len(digits)} digits"
+        return str(value)
+    return f"{value} ({type(value).__name__})"
+
+
+def _suggestion(word: str, choices: tuple[str, ...]) -> str:
+    close = difflib.get_close_matches(word, choices, n=1)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def _strip_name(message: str, name: str) -> str:
+    """The library's message without its leading ``name``, if it starts with it."""
+    rest = message[len(name) :]
+    if message.startswith(name) and rest[:1] == " " and rest[1:2].isalnum():
+        return rest[1:]
+    return message
+
+
+def _blame(source: str, message: str, fallback: str) -> ScenarioFileError:
+    """The file error for a library ``ValueError``: the key its message names, or ``fallback``."""
+    for name, key in _LIBRARY_KEYS:
+        if message.startswith(name) and message[len(name) : len(name) + 1] in (" ", ":", ""):
+            return ScenarioFileError(source, key, _strip_name(message, name))
+    return ScenarioFileError(source, fallback, message)
+
+
+def _build(source: str, fallback: str, factory, *args, **kwargs):
+    """Call a library constructor; turn its ``ValueError`` into a :class:`ScenarioFileError`.
+
+    The values are checked one by one before; what is left are the checks of
+    combinations the constructors make (e.g. a step time after the end).
+    """
+    try:
+        return factory(*args, **kwargs)
+    except ValueError as error:
+        raise _blame(source, str(error), fallback) from None
+
+
+def _number(source: str, key: str, value: object, *, positive=False, nonnegative=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioFileError(source, key, f"must be a number, got {_describe(value)}")
+    try:
+        number = float(value)
+    except OverflowError:  # an integer beyond the float range
+        number = math.inf
+    if not math.isfinite(number):
+        raise ScenarioFileError(source, key, f"must be finite, got {_describe(value)}")
+    if positive and value <= 0:
+        raise ScenarioFileError(source, key, f"must be positive, got {_describe(value)}")
+    if nonnegative and value < 0:
+        raise ScenarioFileError(source, key, f"must be non-negative, got {_describe(value)}")
+    return number
+
+
+class _Table:
+    """One table of the file: its keys checked against the schema, typed access by name.
+
+    Parameters
+    ----------
+    source : str
+        The file, for messages.
+    data : dict
+        The table as :mod:`tomllib` parsed it; empty for a table the file omits.
+    prefix : str
+        Dotted key of the table ("" for the root).
+    allowed : tuple of str
+        Keys the schema knows here.
+    """
+
+    def __init__(self, source: str, data: dict, prefix: str, allowed: tuple[str, ...]):
+        self.source = source
+        self.data = data
+        self.prefix = prefix
+        for name in data:
+            if name not in allowed:
+                where = f"[{prefix}]" if prefix else "[root]"
+                hint = _suggestion(name, allowed) or f"; keys here: {', '.join(allowed)}"
+                raise self.error(name, f"unknown key in {where}{hint}")
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.data
+
+    def key(self, name: str) -> str:
+        """The dotted key of ``name`` in this table."""
+        return f"{self.prefix}.{name}" if self.prefix else name
+
+    def error(self, name: str, reason: str) -> ScenarioFileError:
+        """A :class:`ScenarioFileError` about key ``name`` of this table."""
+        return ScenarioFileError(self.source, self.key(name), reason)
+
+    def _missing(self, name: str) -> ScenarioFileError:
+        return self.error(name, "missing (required)")
+
+    def number(self, name, default=None, *, required=False, positive=False, nonnegative=False):
+        """A finite float (an integer is fine, a boolean is not), or ``default``."""
+        if name not in self.data:
+            if required:
+                raise self._missing(name)
+            return default
+        return _number(
+            self.source, self.key(name), self.data[name], positive=positive, nonnegative=nonnegative
+        )
+
+    def integer(self, name: str, default: int, limit: int) -> int:
+        """An integer in [0, limit), or ``default``."""
+        if name not in self.data:
+            return default
+        value = self.data[name]
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(name, f"must be an integer, got {_describe(value)}")
+        if not 0 <= value < limit:
+            raise self.error(name, f"must lie in [0, 2^{limit.bit_length() - 1}), got {value}")
+        return value
+
+    def boolean(self, name: str, default: bool) -> bool:
+        """true or false, or ``default``."""
+        value = self.data.get(name, default)
+        if not isinstance(value, bool):
+            raise self.error(name, f"must be true or false, got {_describe(value)}")
+        return value
+
+    def string(self, name: str, default: str) -> str:
+        """A string, or ``default``."""
+        value = self.data.get(name, default)
+        if not isinstance(value, str):
+            raise self.error(name, f"must be a string, got {_describe(value)}")
+        return value
+
+    def choice(self, name: str, choices: tuple[str, ...], default=None, *, required=False):
+        """One of ``choices``, or ``default``."""
+        if name not in self.data:
+            if required:
+                raise self.error(name, f"missing (required): one of {_quoted(choices)}")
+            return default
+        value = self.string(name, "")
+        if value not in choices:
+            raise self.error(
+                name,
+                f"must be one of {_quoted(choices)}; got {_describe(value)}"
+                + _suggestion(value, choices),
+            )
+        return value
+
+    def vector(self, name, labels, default=None, *, required=False, **flags):
+        """A tuple of ``len(labels)`` finite floats, or ``default``."""
+        if name not in self.data:
+            if required:
+                raise self._missing(name)
+            return default
+        key = self.key(name)
+        return _vector(self.source, key, self.data[name], labels, **flags)
+
+    def table(self, name: str, allowed: tuple[str, ...]) -> _Table:
+        """The sub-table ``name`` (empty if the file omits it)."""
+        value = self.data.get(name, {})
+        if not isinstance(value, dict):
+            raise self.error(name, f"must be a table ([{self.key(name)}]), got {_describe(value)}")
+        return _Table(self.source, value, self.key(name), allowed)
+
+    def tables(self, name: str, allowed: tuple[str, ...]) -> list[_Table]:
+        """The array of tables ``name`` (``[[name]]``; empty if the file omits it)."""
+        value = self.data.get(name, [])
+        if not isinstance(value, list) or not all(isinstance(item, dict) for item in value):
+            raise self.error(
+                name, f"must be an array of tables ([[{self.key(name)}]]), got {_describe(value)}"
+            )
+        return [
+            _Table(self.source, item, f"{self.key(name)}[{i}]", allowed)
+            for i, item in enumerate(value)
+        ]
+
+
+def _quoted(choices: tuple[str, ...]) -> str:
+    return ", ".join(repr(choice) for choice in choices)
+
+
+def _vector(source: str, key: str, value: object, labels: tuple[str, ...], **flags):
+    if not isinstance(value, list):
+        raise ScenarioFileError(
+            source,
+            key,
+            f"must be an array of {len(labels)} numbers [{', '.join(labels)}], "
+            f"got {_describe(value)}",
+        )
+    if len(value) != len(labels):
+        raise ScenarioFileError(
+            source, key, f"must have {len(labels)} entries [{', '.join(labels)}], got {len(value)}"
+        )
+    return tuple(_number(source, f"{key}[{i}]", entry, **flags) for i, entry in enumerate(value))
+
+
+def _run_spec(source: str, stem: str, data: dict) -> RunSpec:
+    """Translate the parsed file ``data`` into a :class:`RunSpec`, checking every key."""
+    root = _Table(source, data, "", ROOT_KEYS)
+    name = root.string("name", stem)
+    if not name or name in (".", "..") or any(c in name for c in "/\\\0"):
+        raise root.error("name", f"must be usable as a folder name, got {_describe(name)}")
+    description = root.string("description", "")
+
+    controller = root.table("controller", CONTROLLER_KEYS)
+    defaults = ModelOptions()
+    controller_type = controller.choice("type", CONTROLLERS, defaults.controller)
+    open_loop_flight = controller_type == "none"
+    if open_loop_flight:
+        # Silently ignoring them would fly something other than what the file says.
+        for name_only_pd in ("thrust_law", "gains"):
+            if name_only_pd in controller:
+                raise controller.error(name_only_pd, "only used with controller.type = 'seed-pd'")
+        if "setpoints" in root:
+            raise root.error("setpoints", "only used with controller.type = 'seed-pd'")
+    elif "open_loop" in root:
+        raise root.error("open_loop", "only used with controller.type = 'none'")
+
+    vehicle = root.table("vehicle", VEHICLE_KEYS)
+    chosen = _preset(source, vehicle, controller)
+    scenario = _scenario(source, root, open_loop_flight)
+    options = _options(source, root, vehicle, controller, controller_type)
+    figures = root.table("output", OUTPUT_KEYS).boolean("figures", DEFAULT_FIGURES)
+    _check_flight(source, chosen, scenario, options)
+    return RunSpec(name, description, chosen, scenario, options, figures)
+
+
+def _preset(source: str, vehicle: _Table, controller: _Table) -> Preset:
+    """Vehicle, gains and thrust law: a preset, its overrides, or a vehicle given in full."""
+    given = {
+        field: vehicle.number(field, positive=True)
+        for field in layout.PARAM_FIELDS
+        if field in vehicle
+    }
+    complete = len(given) == len(layout.PARAM_FIELDS)
+    base_name = vehicle.choice(
+        "preset", VEHICLE_PRESETS, PRESET_NONE if complete else DEFAULT_PRESET
+    )
+    custom = base_name == PRESET_NONE
+    if custom:
+        missing = [field for field in layout.PARAM_FIELDS if field not in given]
+        if missing:
+            raise vehicle.error(
+                missing[0],
+                f"missing: preset = 'none' needs all of {', '.join(layout.PARAM_FIELDS)} "
+                f"(missing {', '.join(missing)})",
+            )
+        base = preset(DEFAULT_PRESET)
+        params = _build(source, "vehicle", VehicleParams, **given)
+    else:
+        base = preset(base_name)
+        params = _build(source, "vehicle", dataclasses.replace, base.vehicle, **given)
+
+    gain_table = controller.table("gains", layout.GAIN_FIELDS)
+    gain_values = {
+        field: gain_table.number(field, nonnegative=True)
+        for field in layout.GAIN_FIELDS
+        if field in gain_table
+    }
+    gains = _build(source, "controller.gains", dataclasses.replace, base.gains, **gain_values)
+    law = controller.choice("thrust_law", THRUST_LAWS)
+    thrust_law = base.thrust_law if law is None else ThrustLaw(law)
+
+    changed = [
+        *(f"vehicle.{f}" for f in layout.PARAM_FIELDS
+          if getattr(params, f) != getattr(base.vehicle, f)),
+        *(f"controller.gains.{f}" for f in layout.GAIN_FIELDS
+          if getattr(gains, f) != getattr(base.gains, f)),
+        *(["controller.thrust_law"] if thrust_law is not base.thrust_law else []),
+    ]  # fmt: skip
+    if custom:
+        return Preset(
+            name=CUSTOM_PRESET_NAME,
+            description=f"vehicle given in full in {source}; gains and thrust law of "
+            f"preset {DEFAULT_PRESET!r} unless changed there",
+            vehicle=params,
+            gains=gains,
+            thrust_law=thrust_law,
+        )
+    if not changed:
+        # Same values, same preset: its name keeps the outputs those of the preset.
+        return base
+    return Preset(
+        name=f"{base.name}{MODIFIED_SUFFIX}",
+        description=f"{base.description}; changed by {source}: {', '.join(changed)}",
+        vehicle=params,
+        gains=gains,
+        thrust_law=thrust_law,
+    )
+
+
+def _scenario(source: str, root: _Table, open_loop_flight: bool) -> StepScenario:
+    """Steps, duration, step size and initial state."""
+    seed = StepScenario.seed()
+    simulation = root.table("simulation", SIMULATION_KEYS)
+    duration = simulation.number("duration", seed.duration, positive=True)
+    dt = simulation.number("dt", seed.dt, positive=True)
+
+    if open_loop_flight:
+        amplitudes, step_time = (0.0,) * len(SETPOINT_CHANNELS), 0.0
+    elif "setpoints" in root:
+        setpoints = root.table("setpoints", SETPOINT_KEYS)
+        step_time = setpoints.number("step_time", seed.step_time, nonnegative=True)
+        amplitudes = tuple(setpoints.number(channel, 0.0) for channel in SETPOINT_CHANNELS)
+    else:
+        # No [setpoints]: the seed's manoeuvre, every channel stepped.
+        amplitudes, step_time = seed.amplitudes, seed.step_time
+
+    initial = root.table("initial", INITIAL_KEYS)
+    if "euler" in initial and "quaternion" in initial:
+        raise initial.error("quaternion", "give initial.euler or initial.quaternion, not both")
+    zero = (0.0, 0.0, 0.0)
+    state = (
+        *initial.vector("position", _XYZ, zero),
+        *initial.vector("velocity", _XYZ, zero),
+        *initial.vector("euler", ("phi", "theta", "psi"), zero),
+        *initial.vector("body_rates", ("p", "q", "r"), zero),
+    )
+    quaternion = initial.vector("quaternion", _QUATERNION)
+    if quaternion is not None and math.hypot(*quaternion) == 0.0:
+        raise initial.error("quaternion", "must have a non-zero norm, got [0, 0, 0, 0]")
+    return _build(
+        source,
+        "simulation",
+        StepScenario,
+        amplitudes=amplitudes,
+        step_time=step_time,
+        duration=duration,
+        dt=dt,
+        initial_state=state,
+        initial_quaternion=quaternion,
+    )
+
+
+def _open_loop(source: str, root: _Table) -> OpenLoop:
+    """The inputs of an open-loop flight: constant ``values`` or a time ``table``."""
+    if "open_loop" not in root:
+        raise root.error(
+            "open_loop", "missing: controller.type = 'none' needs an [open_loop] table"
+        )
+    table = root.table("open_loop", OPEN_LOOP_KEYS)
+    kind = table.choice("kind", OPEN_LOOP_KINDS, required=True)
+    labels = dict(_OPEN_LOOP_LABELS)[kind]
+    # Rotor speeds are magnitudes; torques and even thrust may be negative.
+    speeds = kind == "rotor_speeds"
+    if "values" in table and "table" in table:
+        raise table.error("table", "give open_loop.values or open_loop.table, not both")
+    if "values" in table:
+        values = table.vector("values", labels, nonnegative=speeds)
+        return _build(source, table.key("values"), OpenLoop.constant, kind, values)
+    if "table" not in table:
+        raise table.error(
+            "values",
+            f"missing: give open_loop.values [{', '.join(labels)}] or open_loop.table "
+            f"(rows [t, {', '.join(labels)}])",
+        )
+    rows = table.data["table"]
+    key = table.key("table")
+    if not isinstance(rows, list) or not rows:
+        raise ScenarioFileError(
+            source, key, f"must be a non-empty array of rows [t, {', '.join(labels)}], "
+            f"got {_describe(rows)}"
+        )  # fmt: skip
+    parsed = []
+    for i, row in enumerate(rows):
+        row_key = f"{key}[{i}]"
+        time, *values = _vector(source, row_key, row, ("t", *labels))
+        if time < 0.0:
+            raise ScenarioFileError(source, f"{row_key}[0]", f"must be non-negative, got {time!r}")
+        for j, value in enumerate(values, start=1):
+            if speeds and value < 0.0:
+                raise ScenarioFileError(
+                    source, f"{row_key}[{j}]", f"must be non-negative, got {value!r}"
+                )
+        parsed.append((time, *values))
+    return _build(source, key, OpenLoop, kind=kind, table=tuple(parsed))
+
+
+def _wind(source: str, root: _Table) -> Wind:
+    """Constant wind, steps, gusts and turbulence."""
+    table = root.table("wind", WIND_KEYS)
+    constant = table.vector("constant", _XYZ, Wind().constant)
+    steps = tuple(
+        _build(
+            source,
+            step.prefix,
+            WindStep,
+            time=step.number("time", required=True),
+            velocity=step.vector("velocity", _XYZ, required=True),
+        )
+        for step in table.tables("step", WIND_STEP_KEYS)
+    )
+    gusts = tuple(
+        _build(
+            source,
+            gust.prefix,
+            WindGust,
+            start=gust.number("start", required=True),
+            duration=gust.number("duration", required=True, positive=True),
+            amplitude=gust.vector("amplitude", _XYZ, required=True),
+        )
+        for gust in table.tables("gust", WIND_GUST_KEYS)
+    )
+    turbulence = None
+    if "turbulence" in table:
+        dryden = table.table("turbulence", TURBULENCE_KEYS)
+        turbulence = _build(
+            source,
+            dryden.prefix,
+            DrydenTurbulence,
+            sigma=dryden.vector("sigma", _DRYDEN_AXES, required=True, nonnegative=True),
+            length_scale=dryden.vector("length_scale", _DRYDEN_AXES, required=True, positive=True),
+            airspeed=dryden.number("airspeed", required=True, positive=True),
+            seed=dryden.integer("seed", 0, TURBULENCE_SEED_LIMIT),
+        )
+    return _build(source, "wind", Wind, constant, steps, gusts, turbulence)
+
+
+def _options(
+    source: str, root: _Table, vehicle: _Table, controller: _Table, controller_type: str
+) -> ModelOptions:
+    """Everything about the model beyond the vehicle and the manoeuvre."""
+    defaults = ModelOptions()
+    simulation = root.table("simulation", SIMULATION_KEYS)
+
+    actuator_table = root.table("actuator", ACTUATOR_KEYS)
+    ideal = defaults.actuator
+    actuator = _build(
+        source,
+        "actuator",
+        Actuator,
+        model=actuator_table.choice("model", ACTUATORS, ideal.model),
+        min_speed=actuator_table.number("min_speed", ideal.min_speed, nonnegative=True),
+        max_speed=actuator_table.number("max_speed", ideal.max_speed, positive=True),
+        time_constant=actuator_table.number("time_constant", ideal.time_constant, nonnegative=True),
+    )
+
+    aero_table = root.table("aerodynamics", AERODYNAMICS_KEYS)
+    still = defaults.aerodynamics
+    aerodynamics = _build(
+        source,
+        "aerodynamics",
+        Aerodynamics,
+        **{
+            name: aero_table.vector(name, _XYZ, getattr(still, name), nonnegative=True)
+            for name in AERODYNAMICS_KEYS
+        },
+    )
+
+    sensor_table = root.table("sensors", SENSOR_KEYS)
+    noise = sensor_table.table("noise", layout.STATE_NAMES)
+    bias = sensor_table.table("bias", layout.STATE_NAMES)
+    sensors = _build(
+        source,
+        "sensors",
+        Sensors,
+        noise=tuple(noise.number(n, 0.0, nonnegative=True) for n in layout.STATE_NAMES),
+        bias=tuple(bias.number(n, 0.0) for n in layout.STATE_NAMES),
+        seed=sensor_table.integer("seed", defaults.sensors.seed, SENSOR_SEED_LIMIT),
+    )
+
+    return _build(
+        source,
+        "simulation",
+        ModelOptions,
+        attitude=simulation.choice("attitude", ATTITUDES, defaults.attitude),
+        integrator=simulation.choice("integrator", INTEGRATORS, defaults.integrator),
+        frame=vehicle.choice("frame", FRAMES, defaults.frame),
+        control_rate=controller.number("rate", defaults.control_rate, positive=True),
+        controller=controller_type,
+        open_loop=_open_loop(source, root) if controller_type == "none" else None,
+        actuator=actuator,
+        gyroscopic=actuator_table.boolean("gyroscopic", defaults.gyroscopic),
+        rotor_inertia=actuator_table.number(
+            "rotor_inertia", defaults.rotor_inertia, nonnegative=True
+        ),
+        aerodynamics=aerodynamics,
+        wind=_wind(source, root),
+        sensors=sensors,
+        gimbal_limit_deg=simulation.number(
+            "gimbal_limit_deg", defaults.gimbal_limit_deg, positive=True
+        ),
+    )
+
+
+def _check_flight(source: str, chosen: Preset, scenario: StepScenario, options: ModelOptions):
+    """The checks the compiled loop makes before it flies, made now (nothing runs yet)."""
+    # Imported here: the kernels need numba, which reading a file alone does not.
+    from .simulation import kernel_arguments
+
+    checked = options
+    if options.integrator == "reference":
+        for module in ("scipy", "quadsim.reference"):
+            if importlib.util.find_spec(module) is None:
+                raise ScenarioFileError(
+                    source,
+                    "simulation.integrator",
+                    f"'reference' needs the module {module}, which is not installed",
+                )
+        # The reference integrator is deterministic (quadsim.reference refuses the rest).
+        if options.wind.turbulence is not None:
+            raise ScenarioFileError(
+                source, "wind.turbulence", "integrator 'reference' takes no turbulence"
+            )
+        if options.sensors.enabled:
+            raise ScenarioFileError(
+                source, "sensors", "integrator 'reference' takes no sensor noise or bias"
+            )
+        # Otherwise it flies the compiled loop's model: the same combinations are checked.
+        checked = dataclasses.replace(options, integrator="euler")
+    try:
+        kernel_arguments(chosen, scenario, checked)
+    except ValueError as error:
+        raise _blame(source, str(error), "simulation") from None
+
+
+# --- What ``quadsim run`` writes and prints ---------------------------------------
+@dataclass(frozen=True, eq=False)
+class RunOutcome:
+    """A flown :class:`RunSpec`: its result and, in closed loop, each channel's metrics."""
+
+    spec: RunSpec
+    result: SimulationResult
+    channels: tuple[ChannelOutcome, ...]
+
+    @property
+    def preset_outcome(self) -> PresetOutcome | None:
+        """The closed-loop outcome in the reproduction's form; None in open loop."""
+        if not self.spec.closed_loop:
+            return None
+        return PresetOutcome(self.spec.preset, self.spec.scenario, self.result, self.channels)
+
+
+def fly(spec: RunSpec) -> RunOutcome:
+    """Fly ``spec`` and, in closed loop, measure every channel (:func:`measure_channels`)."""
+    result = spec.simulate()
+    channels = measure_channels(result, spec.scenario) if spec.closed_loop else ()
+    return RunOutcome(spec, result, channels)
+
+
+def overview_title(spec: RunSpec) -> str:
+    """Title of ``responses.png``; for the seed's file that of ``quadsim reproduce``."""
+    if spec.closed_loop:
+        return f"quadsim: {spec.name} manoeuvre, preset '{spec.preset.name}'"
+    return f"quadsim: {spec.name}, open loop, preset '{spec.preset.name}'"
+
+
+def run_document(outcome: RunOutcome, source: str | None, files: list[str]) -> dict:
+    """The content of ``run.json``: what was flown and how the flight ended.
+
+    Keys are documented in ``docs/scenarios.md``; a value that does not exist
+    (e.g. the time of the first saturated sample when none was) is null.
+    """
+    spec, result = outcome.spec, outcome.result
+    saturation = result.saturation
+    final_state = None
+    if result.t.size:
+        names = (*layout.STATE_NAMES, *QUATERNION_NAMES)
+        values = (*result.states[-1], *result.quaternion[-1])
+        final_state = {name: json_number(float(v)) for name, v in zip(names, values, strict=True)}
+    return {
+        "name": spec.name,
+        "description": spec.description,
+        "scenario_file": source,
+        "preset": spec.preset.name,
+        "controller": spec.options.controller,
+        "attitude": spec.options.attitude,
+        "integrator": spec.options.integrator,
+        "status": result.status,
+        "message": result.message,
+        "samples": int(result.t.size),
+        "final_time": json_number(float(result.t[-1])) if result.t.size else None,
+        "saturation": {
+            "samples": saturation.samples,
+            "duration": saturation.duration,
+            "first_time": json_number(saturation.first_time),
+            "intervals": saturation.intervals,
+        },
+        "negative_rotor_speed_requests": [
+            {"motor": m.motor, "samples": m.samples, "first_time": m.first_time}
+            for m in result.motor_infeasibility
+        ],
+        "final_state": final_state,
+        "files": files,
+    }
+
+
+def write_run(outcome: RunOutcome, out_dir: str | os.PathLike, source: str | None = None):
+    """Write the files of ``quadsim run`` into ``out_dir``, each atomically.
+
+    ``trajectory.csv`` (every column), in closed loop ``metrics.json`` and
+    ``metrics.csv`` (those of ``quadsim reproduce`` for this one preset), the
+    figures unless the file turned them off, and ``run.json`` last.
+
+    Parameters
+    ----------
+    outcome : RunOutcome
+        The flown run (:func:`fly`).
+    out_dir : path-like
+        Folder, created if needed.
+    source : str, optional
+        The scenario file, recorded in ``run.json``.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    spec, result = outcome.spec, outcome.result
+    root = Path(out_dir)
+    root.mkdir(parents=True, exist_ok=True)
+    written = [root / TRAJECTORY_FILE]
+    result.to_csv(written[0])
+    closed = outcome.preset_outcome
+    if closed is not None:
+        written.extend(write_metrics((closed,), root))
+    if spec.figures and closed is not None:
+        written.extend(write_flight_figures(result, root, title=overview_title(spec)))
+    elif spec.figures:
+        figure = flight_figure(result, overview_title(spec))
+        written.append(save_figure(figure, root / OVERVIEW_FILE, "png"))
+    run_path = root / RUN_FILE
+    document = run_document(outcome, source, [path.name for path in written])
+    with atomic_open(run_path) as handle:
+        json.dump(document, handle, indent=2)
+        handle.write("\n")
+    written.append(run_path)
+    return written
+
+
+def format_run_summary(outcome: RunOutcome) -> str:
+    """What ``quadsim run`` prints: the metrics per channel (or the final state), the status."""
+    spec, result = outcome.spec, outcome.result
+    options = spec.options
+    lines = [
+        f"{spec.name}: preset '{spec.preset.name}', controller {options.controller}, "
+        f"{options.attitude} body, {options.integrator} integrator, dt = {spec.scenario.dt:g} s",
+    ]
+    if spec.closed_loop:
+        header = (
+            f"{'channel':<9} {'step':>9} {'t98 (s)':>9} {'overshoot (%)':>14} "
+            f"{'rise time (s)':>14} {'2% settling time (s)':>21}"
+        )
+        lines += [header, "-" * len(header)]
+        units = ("m", "rad", "rad", "rad")
+        for channel, amplitude, unit in zip(
+            outcome.channels, spec.scenario.amplitudes, units, strict=True
+        ):
+            step = f"{amplitude:g} {unit}" if amplitude else "-"
+            lines.append(
+                f"{channel.channel:<9} {step:>9} {format_seconds(channel.seed.t98):>9} "
+                f"{format_overshoot(channel.seed.overshoot_pct):>14} "
+                f"{format_seconds(channel.step.rise_time):>14} "
+                f"{format_seconds(channel.step.settling_time):>21}"
+            )
+    elif result.t.size:
+        final = result.states[-1]
+        lines.append(f"final state at t = {result.t[-1]:.6g} s:")
+        groups = (
+            ("position (m)", ("x", "y", "z")),
+            ("velocity (m/s)", ("vx", "vy", "vz")),
+            ("Euler angles (rad)", ("phi", "theta", "psi")),
+            ("body rates (rad/s)", ("p", "q", "r")),
+        )
+        for label, names in groups:
+            cells = "".join(f"  {n} = {final[layout.STATE_NAMES.index(n)]:>11.6g}" for n in names)
+            lines.append(f"  {label:<20}{cells}")
+    lines.append(f"status: {result.status}: {result.message}")
+    return "\n".join(lines)
