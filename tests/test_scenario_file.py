@@ -331,6 +331,8 @@ BAD_FILES = [
     (DRAG + "[wind.turbulence]\nsigma = [1, 1, 1]\nairspeed = 10\n",
      "wind.turbulence.length_scale", "missing"),
     ("[sensors]\nseed = 1.5\n", "sensors.seed", "must be an integer"),
+    (DRAG + "[wind.turbulence]\nsigma = [1, 1, 1]\nlength_scale = [9, 9, 9]\nairspeed = 10\n"
+     "seed = 9223372036854775808\n", "wind.turbulence.seed", "must lie in [0, 2^63)"),
     ("[sensors.noise]\nz = -0.1\n", "sensors.noise.z", "non-negative"),
     ('[controller]\ntype = "none"\n', "open_loop", "needs an [open_loop] table"),
     ('[controller]\ntype = "none"\n[open_loop]\nvalues = [1, 1, 1, 1]\n', "open_loop.kind",

@@ -93,9 +93,10 @@ MODIFIED_SUFFIX = "-modified"
 THRUST_LAWS = tuple(law.value for law in ThrustLaw)
 #: Whether figures are written unless ``output.figures`` says otherwise.
 DEFAULT_FIGURES = True
-#: Seeds are unsigned counters of :mod:`quadsim.rng`; these are the library's limits.
+#: Seeds travel to the compiled loop in an int64 array, so both stay below 2^63
+#: (``DrydenTurbulence`` itself would take up to 2^64, which that array cannot hold).
 SENSOR_SEED_LIMIT = 2**63
-TURBULENCE_SEED_LIMIT = 2**64
+TURBULENCE_SEED_LIMIT = 2**63
 
 #: Integers with more digits than this are described by their length in messages.
 _LONGEST_INTEGER_SHOWN = 20
