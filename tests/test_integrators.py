@@ -47,13 +47,16 @@ def test_order_of_convergence_against_dop853(reference, integrator, order):
 def test_reference_refuses_stochastic_options():
     from quadsim.wind import DrydenTurbulence, Wind
 
-    options = ModelOptions(
-        integrator="reference",
-        aerodynamics=quadsim.model.Aerodynamics(linear_drag=(0.1, 0.1, 0.1)),
-        wind=Wind(turbulence=DrydenTurbulence((1.0, 1.0, 1.0), (50.0, 50.0, 50.0), 10.0)),
-    )
     with pytest.raises(ValueError, match="deterministic"):
-        quadsim.simulate(SCRIPT, StepScenario(duration=0.1, step_time=0.0), options)
+        ModelOptions(
+            integrator="reference",
+            aerodynamics=quadsim.model.Aerodynamics(linear_drag=(0.1, 0.1, 0.1)),
+            wind=Wind(turbulence=DrydenTurbulence((1.0, 1.0, 1.0), (50.0, 50.0, 50.0), 10.0)),
+        )
+    with pytest.raises(ValueError, match="deterministic"):
+        ModelOptions(
+            integrator="reference", sensors=quadsim.model.Sensors(seed=1, bias=(0.1,) * 12)
+        )
 
 
 def free_fall(integrator: str, dt: float = 0.01, duration: float = 2.0):

@@ -264,6 +264,13 @@ class ModelOptions:
                 "control_rate",
                 require_float("control_rate", self.control_rate, positive=True),
             )
+        if self.integrator == "reference" and (
+            self.wind.turbulence is not None or self.sensors.enabled
+        ):
+            raise ValueError(
+                "integrator 'reference' is deterministic: it takes neither wind.turbulence "
+                "nor sensors"
+            )
         if self.controller == "none" and self.open_loop is None:
             raise ValueError('controller = "none" needs an open_loop table of inputs')
         if self.controller != "none" and self.open_loop is not None:
@@ -296,8 +303,13 @@ class ModelOptions:
         return whole
 
     def integrator_code(self) -> int:
-        """The compiled loop's code of the integrator (not for ``reference``)."""
-        return dict(INTEGRATOR_CODES)[self.integrator]
+        """The compiled loop's code of the integrator.
+
+        The ``reference`` flies the same model with its own stepping
+        (:mod:`quadsim.reference`); the arrays it shares with the compiled loop
+        carry explicit Euler's code.
+        """
+        return dict(INTEGRATOR_CODES).get(self.integrator, layout.INTEGRATOR_EULER)
 
     def physics_array(self) -> np.ndarray:
         """Further physical constants in the kernel layout (layout.PHYS_*)."""

@@ -13,8 +13,6 @@ the solver's own times rather than held over plant steps.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
 from . import layout
@@ -43,20 +41,17 @@ def simulate_reference(
     Raises
     ------
     ValueError
-        If scipy is missing, or the options include turbulence or sensor noise.
+        If scipy is missing. (ModelOptions already refuses turbulence and sensor
+        noise with this integrator.)
     """
     try:
         from scipy.integrate import solve_ivp
     except ImportError as error:  # pragma: no cover - scipy is a test dependency
         raise ValueError("integrator 'reference' needs scipy: pip install scipy") from error
-    if options.wind.turbulence is not None or options.sensors.enabled:
-        raise ValueError(
-            "integrator 'reference' is deterministic: it takes neither wind.turbulence nor sensors"
-        )
     # Imported here: simulation imports this module lazily, for integrator = "reference".
     from .simulation import build_result, kernel_arguments
 
-    call = kernel_arguments(chosen, scenario, dataclasses.replace(options, integrator="euler"))
+    call = kernel_arguments(chosen, scenario, options)
     (x0, _, controller_tag, general_tag, initial_euler, option_array, par, gains, phys_array,
      mixer, mixer_inv, h, setpoints, open_loop, wind_events, _, sensors,
      log) = call.arguments  # fmt: skip

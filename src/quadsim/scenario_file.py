@@ -739,28 +739,12 @@ def _check_flight(source: str, chosen: Preset, scenario: StepScenario, options: 
     # Imported here: the kernels need numba, which reading a file alone does not.
     from .simulation import kernel_arguments
 
-    checked = options
-    if options.integrator == "reference":
-        for module in ("scipy", "quadsim.reference"):
-            if importlib.util.find_spec(module) is None:
-                raise ScenarioFileError(
-                    source,
-                    "simulation.integrator",
-                    f"'reference' needs the module {module}, which is not installed",
-                )
-        # The reference integrator is deterministic (quadsim.reference refuses the rest).
-        if options.wind.turbulence is not None:
-            raise ScenarioFileError(
-                source, "wind.turbulence", "integrator 'reference' takes no turbulence"
-            )
-        if options.sensors.enabled:
-            raise ScenarioFileError(
-                source, "sensors", "integrator 'reference' takes no sensor noise or bias"
-            )
-        # Otherwise it flies the compiled loop's model: the same combinations are checked.
-        checked = dataclasses.replace(options, integrator="euler")
+    if options.integrator == "reference" and importlib.util.find_spec("scipy") is None:
+        raise ScenarioFileError(
+            source, "simulation.integrator", "'reference' needs scipy, which is not installed"
+        )
     try:
-        kernel_arguments(chosen, scenario, checked)
+        kernel_arguments(chosen, scenario, options)
     except ValueError as error:
         raise _blame(source, str(error), "simulation") from None
 

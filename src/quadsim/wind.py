@@ -153,7 +153,8 @@ class DrydenTurbulence:
     airspeed : float
         Airspeed V converting scale lengths to correlation times T = L / V (m/s), > 0.
     seed : int
-        Seed of the turbulence stream, 0 <= seed < 2^64.
+        Seed of the turbulence stream, 0 <= seed < 2^63 (the compiled loop
+        carries it as a signed 64-bit integer).
 
     Raises
     ------
@@ -173,9 +174,9 @@ class DrydenTurbulence:
         )
         airspeed = require_float("DrydenTurbulence.airspeed", self.airspeed, positive=True)
         seed = self.seed
-        if isinstance(seed, bool) or not isinstance(seed, Integral) or not 0 <= seed < 2**64:
+        if isinstance(seed, bool) or not isinstance(seed, Integral) or not 0 <= seed < 2**63:
             raise ValueError(
-                f"DrydenTurbulence.seed must be an integer in [0, 2**64), got {seed!r}"
+                f"DrydenTurbulence.seed must be an integer in [0, 2**63), got {seed!r}"
             )
         object.__setattr__(self, "sigma", sigma)
         object.__setattr__(self, "length_scale", length)
