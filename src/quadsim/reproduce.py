@@ -15,6 +15,9 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -180,19 +183,33 @@ def metrics_document(outcomes: tuple[PresetOutcome, ...]) -> dict:
 def write_outputs(outcomes: tuple[PresetOutcome, ...], out_dir: str | Path) -> list[Path]:
     """Write figures, trajectories and metrics of ``outcomes`` under ``out_dir``.
 
-    Every file is written atomically. Returns the paths written.
+    Every file is written atomically. Presets are written in parallel, one
+    process each up to the number of cores: drawing the figures is most of the
+    command's time. Returns the paths written.
     """
     root = Path(out_dir)
-    written: list[Path] = []
-    for outcome in outcomes:
-        folder = root / outcome.preset.name
+    folders = [root / outcome.preset.name for outcome in outcomes]
+    for folder in folders:
         folder.mkdir(parents=True, exist_ok=True)
-        written.extend(write_flight_figures(outcome.result, folder))
-        csv_path = folder / "trajectory.csv"
-        outcome.result.to_csv(csv_path, columns=SEED_CSV_COLUMNS)
-        written.append(csv_path)
+    workers = min(len(outcomes), os.cpu_count() or 1)
+    if workers > 1:
+        # fork: the children start with quadsim and matplotlib already imported.
+        context = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+            per_preset = list(pool.map(_write_preset_files, outcomes, folders))
+    else:
+        per_preset = [_write_preset_files(o, f) for o, f in zip(outcomes, folders, strict=True)]
+    written = [path for paths in per_preset for path in paths]
     written.extend(write_metrics(outcomes, root))
     return written
+
+
+def _write_preset_files(outcome: PresetOutcome, folder: Path) -> list[Path]:
+    """One preset's figures and trajectory (runs in a worker process)."""
+    written = write_flight_figures(outcome.result, folder)
+    csv_path = folder / "trajectory.csv"
+    outcome.result.to_csv(csv_path, columns=SEED_CSV_COLUMNS)
+    return [*written, csv_path]
 
 
 def write_flight_figures(
@@ -258,12 +275,16 @@ def save_figure(figure, path: str | Path, fmt: str) -> Path:
     always gives the same bytes (PNG files already do).
     """
     path = Path(path)
-    options = {"metadata": {"Date": None}} if fmt == "svg" else {}
+    if fmt != "svg":
+        with atomic_open(path, "wb") as handle:
+            figure.savefig(handle, format=fmt)
+        return path
+    # rc_context costs tens of milliseconds a call, so only SVG files pay for it.
     with (
         matplotlib.rc_context({"svg.hashsalt": SVG_HASH_SALT}),
         atomic_open(path, "wb") as handle,
     ):
-        figure.savefig(handle, format=fmt, **options)
+        figure.savefig(handle, format=fmt, metadata={"Date": None})
     return path
 
 
