@@ -26,6 +26,7 @@ test: lint
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_seed_flight.py
+	$(BIN)/python benchmarks/bench_model_options.py
 
 # Refresh the figures the README shows from a fresh reproduction.
 figures: reproduce
@@ -34,4 +35,4 @@ figures: reproduce
 	done
 
 clean:
-	rm -rf out .pytest_cache .ruff_cache
+	rm -rf out .pytest_cache .ruff_cache .numba-cache
