@@ -85,3 +85,116 @@ def seed_pd_control(state, previous, first, setpoint, gains, par, thrust_law, h)
     U3 = e_theta * gains[layout.KP_THETA] - gains[layout.KD_THETA] * dtheta
     U4 = e_psi * gains[layout.KP_PSI] - gains[layout.KD_PSI] * dpsi
     return U1, U2, U3, U4
+
+
+# --- PID with anti-windup --------------------------------------------------------------
+
+
+@njit(cache=True, inline="always")
+def pid_channel(error, rate, integral, filtered_rate, ctrl, block, h):
+    """One PID channel: derivative on the measurement, optional filter, limits, anti-windup.
+
+    u = Kp e + I - Kd y'_f, clipped to [min, max]. The derivative acts on the
+    measurement's rate (eq. (29): no kick on setpoint steps), through a
+    first-order filter y'_f += h / (T_f + h) (y' - y'_f) when T_f > 0. The
+    integral I (in output units) then advances for the next sample:
+
+    * no anti-windup: I += Ki e h;
+    * clamping: the same, except while the output is clipped and the error
+      would drive it further out (conditional integration);
+    * back-calculation: I += h (Ki e + (u_clipped - u) / T_t).
+
+    Parameters
+    ----------
+    error, rate : float
+        Setpoint minus measurement, and the measurement's backward difference.
+    integral, filtered_rate : float
+        The channel's memory from the previous sample.
+    ctrl : tuple of float
+        Controller parameters (layout.CTRL_*).
+    block : int
+        Start of this channel's block (layout.CTRL_PID + i * layout.CTRL_PID_SIZE).
+    h : float
+        Control interval (s).
+
+    Returns
+    -------
+    tuple of float
+        (u, new integral, new filtered rate).
+    """
+    kp, ki, kd = (
+        ctrl[block + layout.PID_KP],
+        ctrl[block + layout.PID_KI],
+        ctrl[block + layout.PID_KD],
+    )
+    time_constant = ctrl[block + layout.PID_FILTER]
+    low, high = ctrl[block + layout.PID_MIN], ctrl[block + layout.PID_MAX]
+    mode = ctrl[block + layout.PID_ANTI_WINDUP]
+    if time_constant > 0.0:
+        filtered_rate = filtered_rate + h / (time_constant + h) * (rate - filtered_rate)
+    else:
+        filtered_rate = rate
+    unclipped = kp * error + integral - kd * filtered_rate
+    u = min(max(unclipped, low), high)
+    if mode == layout.ANTI_WINDUP_BACK_CALCULATION:
+        integral += h * (ki * error + (u - unclipped) / ctrl[block + layout.PID_TRACKING])
+    elif mode == layout.ANTI_WINDUP_CLAMPING:
+        pushing_out = (unclipped > high and error > 0.0) or (unclipped < low and error < 0.0)
+        if not pushing_out:
+            integral += ki * error * h
+    else:
+        integral += ki * error * h
+    return u, integral, filtered_rate
+
+
+@njit(cache=True, inline="always")
+def pid_control(state, previous, first, setpoint, memory, ctrl, h):
+    """PID loops for altitude, roll, pitch and yaw; the altitude integral replaces m g.
+
+    The altitude channel's output is the vertical force, divided by
+    cos(phi) cos(theta) into the thrust as in eq. (25); its integral starts at
+    the weight the controller assumes (layout.PID_INTEGRAL0), so the flight
+    starts in hover and any mass error is integrated away.
+
+    Parameters
+    ----------
+    state, previous : tuple of float
+        Measured state now and one control sample earlier.
+    first : bool
+        True on the first sample (derivatives are zero).
+    setpoint : tuple of float
+        z (m), phi, theta, psi (rad) desired.
+    memory : tuple of float
+        8 entries: the four integrals, then the four filtered rates.
+    ctrl : tuple of float
+        Controller parameters (layout.CTRL_*).
+    h : float
+        Control interval (s).
+
+    Returns
+    -------
+    tuple
+        (U1..U4, new memory).
+    """
+    z, phi, theta, psi = layout.Z, layout.PHI, layout.THETA, layout.PSI
+    size = layout.CTRL_PID_SIZE
+    u_z, i_z, r_z = pid_channel(
+        setpoint[0] - state[z], backward_difference(state[z], previous[z], h, first),
+        memory[0], memory[4], ctrl, layout.CTRL_PID, h,
+    )  # fmt: skip
+    u_phi, i_phi, r_phi = pid_channel(
+        setpoint[1] - state[phi], backward_difference(state[phi], previous[phi], h, first),
+        memory[1], memory[5], ctrl, layout.CTRL_PID + size, h,
+    )  # fmt: skip
+    u_theta, i_theta, r_theta = pid_channel(
+        setpoint[2] - state[theta], backward_difference(state[theta], previous[theta], h, first),
+        memory[2], memory[6], ctrl, layout.CTRL_PID + 2 * size, h,
+    )  # fmt: skip
+    u_psi, i_psi, r_psi = pid_channel(
+        setpoint[3] - state[psi], backward_difference(state[psi], previous[psi], h, first),
+        memory[3], memory[7], ctrl, layout.CTRL_PID + 3 * size, h,
+    )  # fmt: skip
+    tilt = math.cos(state[phi]) * math.cos(state[theta])
+    u = (u_z / tilt, u_phi, u_theta, u_psi)
+    new_memory = (i_z, i_phi, i_theta, i_psi, r_z, r_phi, r_theta, r_psi)
+    return u, new_memory

@@ -30,10 +30,11 @@ from numba import njit
 
 from . import layout
 from .actuators import allocate, mix, rotor_speeds
-from .controllers import seed_pd_control
+from .controllers import pid_control, seed_pd_control
 from .dynamics import quaternion_from_euler
 from .integrators import euler_step, rk4_step, semi_implicit_euler_step
 from .layout import (
+    N_CTRL,
     N_EULER_PLANT,
     N_GAIN,
     N_OPTION,
@@ -54,6 +55,7 @@ from .plant import (
     velocity_mask,
     with_rotors,
 )
+from .position_control import cascade_control, geometric_control
 from .rng import normal_pair, stream_key
 from .tuples import as_rows, as_tuple
 from .wind import (
@@ -73,6 +75,8 @@ class FlightSetup(NamedTuple):
 
     options: tuple  #: layout.OPT_* integer options
     par: tuple  #: vehicle parameters, layout.PAR_*
+    control_par: tuple  #: the vehicle as the controllers assume it (their mass)
+    ctrl: tuple  #: controller parameters beyond Table 2, layout.CTRL_*
     gains: tuple  #: PD gains, layout.KP_* / KD_*
     phys: tuple  #: further physical constants, layout.PHYS_*
     mixer: tuple  #: allocation matrix, row by row
@@ -150,14 +154,20 @@ def noisy(state, sigma, bias, key, sample):
 
 @njit(cache=True, inline="always")
 def prepare(options_array, par_array, gains_array, phys_array, mixer_array, mixer_inv_array,
-            sensor_array, h, general):  # fmt: skip
+            sensor_array, ctrl_array, h, general):  # fmt: skip
     """The per-flight constants of the loop as a :class:`FlightSetup`."""
     options = as_tuple(options_array, N_OPTION)
     phys = as_tuple(phys_array, N_PHYS)
+    par = as_tuple(par_array, N_PARAM)
+    ctrl = as_tuple(ctrl_array, N_CTRL)
+    mass = ctrl[layout.CTRL_MASS]
+    control_par = (mass, par[1], par[2], par[3], par[4], par[5], par[6], par[7])
     rotors_model = general != 0 and options[layout.OPT_ACTUATOR] == layout.ACTUATOR_ROTORS
     return FlightSetup(
         options,
-        as_tuple(par_array, N_PARAM),
+        par,
+        control_par,
+        ctrl,
         as_tuple(gains_array, N_GAIN),
         phys,
         as_rows(mixer_array, N_ROTOR, N_ROTOR),
@@ -173,7 +183,26 @@ def prepare(options_array, par_array, gains_array, phys_array, mixer_array, mixe
 
 
 @njit(cache=True, inline="always")
-def control_update(k, t, observed, x, memory, setup, controller, setpoints, open_loop):
+def initial_controller_state(setup, controller):
+    """A controller's memory at t = 0; the PID's altitude integral starts at its initial value."""
+    start = 0.0
+    if controller == layout.CONTROLLER_PID:
+        start = setup.ctrl[layout.CTRL_PID + layout.PID_INTEGRAL0]
+    return (start, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@njit(cache=True, inline="always")
+def reference_row(reference, k):
+    """Row k of the reference table as a tuple (layout.REF_*); row 0 if the table is a stub."""
+    i = min(k, reference.shape[0] - 1)
+    return (reference[i, 0], reference[i, 1], reference[i, 2], reference[i, 3],
+            reference[i, 4], reference[i, 5], reference[i, 6], reference[i, 7],
+            reference[i, 8], reference[i, 9])  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def control_update(k, t, observed, x, memory, setup, controller, setpoints, reference,
+                   open_loop):  # fmt: skip
     """Sense, control and allocate at control sample ``k`` (time ``t``).
 
     Parameters
@@ -188,13 +217,15 @@ def control_update(k, t, observed, x, memory, setup, controller, setpoints, open
         The plant state (its rotor speeds may be set to the new command).
     memory : tuple
         What the controller keeps between samples: (measurement at the previous
-        control sample, open-loop table row, rotor speed command).
+        control sample, open-loop table row, rotor speed command, the
+        controller's own state of layout.N_CONTROLLER_STATE floats).
     setup : tuple
         :func:`prepare` of the flight.
     controller : int
         layout.CONTROLLER_* code.
-    setpoints, open_loop : numpy.ndarray
-        The flight's setpoint and open-loop tables.
+    setpoints, reference, open_loop : numpy.ndarray
+        The flight's setpoint (n, 4), reference trajectory (n, 10) and
+        open-loop tables.
 
     Returns
     -------
@@ -205,25 +236,33 @@ def control_update(k, t, observed, x, memory, setup, controller, setpoints, open
         plant state and the new memory. A bad index >= 0 names a non-finite
         input (layout.N_STATE + j) or squared rotor speed (+ layout.N_INPUT).
     """
-    options, par, phys, mixer, mixer_inv = (
-        setup.options,
-        setup.par,
-        setup.phys,
-        setup.mixer,
-        setup.mixer_inv,
-    )
-    measured_before, table, w_command = memory
+    options, phys, mixer, mixer_inv = setup.options, setup.phys, setup.mixer, setup.mixer_inv
+    measured_before, table, w_command, controller_state = memory
     measured = observed
     if setup.use_sensors:
         decimation = options[layout.OPT_CONTROL_DECIMATION]
         noise, bias = setup.sensors
         measured = noisy(observed, noise, bias, setup.sensor_key, k // decimation)
+    first = k == 0
+    h_control = setup.h_control
     if controller == layout.CONTROLLER_SEED_PD:
         setpoint = (setpoints[k, 0], setpoints[k, 1], setpoints[k, 2], setpoints[k, 3])
         u = seed_pd_control(
-            measured, measured_before, k == 0, setpoint, setup.gains, par,
-            options[layout.OPT_THRUST_LAW], setup.h_control,
+            measured, measured_before, first, setpoint, setup.gains, setup.control_par,
+            options[layout.OPT_THRUST_LAW], h_control,
         )  # fmt: skip
+    elif controller == layout.CONTROLLER_PID:
+        setpoint = (setpoints[k, 0], setpoints[k, 1], setpoints[k, 2], setpoints[k, 3])
+        u, controller_state = pid_control(
+            measured, measured_before, first, setpoint, controller_state, setup.ctrl, h_control
+        )
+    elif controller == layout.CONTROLLER_CASCADE:
+        u, controller_state = cascade_control(
+            measured, measured_before, first, reference_row(reference, k), controller_state,
+            setup.ctrl, setup.control_par, h_control,
+        )  # fmt: skip
+    elif controller == layout.CONTROLLER_GEOMETRIC:
+        u = geometric_control(measured, reference_row(reference, k), setup.ctrl, setup.control_par)
     else:
         table = table_row(open_loop, t, table)
         row = (open_loop[table, 1], open_loop[table, 2], open_loop[table, 3],
@@ -232,7 +271,7 @@ def control_update(k, t, observed, x, memory, setup, controller, setpoints, open
         if options[layout.OPT_OPEN_LOOP_KIND] == layout.OPEN_LOOP_ROTOR_SPEEDS:
             u = mix(mixer, (row[0] * row[0], row[1] * row[1], row[2] * row[2],
                             row[3] * row[3]))  # fmt: skip
-    memory = (measured, table, w_command)
+    memory = (measured, table, w_command, controller_state)
     saturated = False
     # The inverse of eq. (7) (the report's eq. (8) has sign errors).
     w_sq = mix(mixer_inv, u)
@@ -254,7 +293,7 @@ def control_update(k, t, observed, x, memory, setup, controller, setpoints, open
     if (setup.rotors_model or setup.gyroscopic) and (not setup.lag or k == 0):
         # Without a lag the rotors follow at once; with one they start at the first command.
         x = with_rotors(x, w_command)
-    return -1, u, w_sq, w_command, saturated, x, (measured, table, w_command)
+    return -1, u, w_sq, w_command, saturated, x, (measured, table, w_command, controller_state)
 
 
 @njit(cache=True, inline="always")
@@ -277,8 +316,8 @@ def log_sample(log, k, observed, x, u, w_sq, saturated, wind, setup, has_wind):
 @njit(cache=True)
 def _fly(
     x, integrator_tag, controller_tag, general_tag, initial_euler, options_array, par_array,
-    gains_array, phys_array, mixer_array, mixer_inv_array, h, setpoints, open_loop,
-    wind_events, dryden, sensor_array, log,
+    gains_array, phys_array, mixer_array, mixer_inv_array, ctrl_array, h, setpoints,
+    reference, open_loop, wind_events, dryden, sensor_array, log,
 ):  # fmt: skip
     """The time loop shared by both plants; see the module docstring and :func:`fly_euler`.
 
@@ -295,7 +334,7 @@ def _fly(
     general = len(general_tag)
     n = log.shape[0]
     setup = prepare(options_array, par_array, gains_array, phys_array, mixer_array,
-                    mixer_inv_array, sensor_array, h, general)  # fmt: skip
+                    mixer_inv_array, sensor_array, ctrl_array, h, general)  # fmt: skip
     options, par, phys, mixer = setup.options, setup.par, setup.phys, setup.mixer
     decimation = options[layout.OPT_CONTROL_DECIMATION]
 
@@ -310,7 +349,7 @@ def _fly(
     wind = (0.0, 0.0, 0.0)
 
     observed = as_tuple(initial_euler, N_STATE)
-    memory = (observed, 0, (0.0, 0.0, 0.0, 0.0))
+    memory = (observed, 0, (0.0, 0.0, 0.0, 0.0), initial_controller_state(setup, controller))
     u = (0.0, 0.0, 0.0, 0.0)
     w_sq = (0.0, 0.0, 0.0, 0.0)
     w_command = (0.0, 0.0, 0.0, 0.0)
@@ -320,7 +359,7 @@ def _fly(
         observed = observe(x, observed)
         if k % decimation == 0:
             bad, u, w_sq, w_command, saturated, x, memory = control_update(
-                k, t, observed, x, memory, setup, controller, setpoints, open_loop
+                k, t, observed, x, memory, setup, controller, setpoints, reference, open_loop
             )
             if bad >= 0:
                 return layout.STATUS_NONFINITE, k, bad
@@ -371,10 +410,14 @@ _FLY_PARAMETERS = """
         Vehicle parameters, PD gains and further physical constants (kernel layouts).
     mixer, mixer_inv : numpy.ndarray
         Allocation matrix of the frame (4, 4) and its inverse.
+    ctrl : numpy.ndarray
+        Controller parameters beyond Table 2 (layout.CTRL_*).
     h : float
         Plant step (s); the controller runs every ``options[OPT_CONTROL_DECIMATION]`` steps.
     setpoints : numpy.ndarray
         (n, 4) z (m), phi, theta, psi (rad) desired at each sample.
+    reference : numpy.ndarray
+        (n, 10) reference trajectory for tracking controllers (layout.REF_*), or a stub.
     open_loop : numpy.ndarray
         (m, 5) rows (t, v1..v4) held from t on: U1..U4 or rotor speeds.
     wind_events : numpy.ndarray
@@ -402,24 +445,24 @@ _FLY_PARAMETERS = """
 @njit(cache=True)
 def fly_euler(
     x0, integrator, controller, general, initial_euler, options, par, gains, phys, mixer,
-    mixer_inv, h, setpoints, open_loop, wind_events, dryden, sensors, log,
+    mixer_inv, ctrl, h, setpoints, reference, open_loop, wind_events, dryden, sensors, log,
 ):  # fmt: skip
     return _fly(
         as_tuple(x0, N_EULER_PLANT), integrator, controller, general, initial_euler, options,
-        par, gains, phys, mixer, mixer_inv, h, setpoints, open_loop, wind_events, dryden,
-        sensors, log,
+        par, gains, phys, mixer, mixer_inv, ctrl, h, setpoints, reference, open_loop,
+        wind_events, dryden, sensors, log,
     )  # fmt: skip
 
 
 @njit(cache=True)
 def fly_quaternion(
     x0, integrator, controller, general, initial_euler, options, par, gains, phys, mixer,
-    mixer_inv, h, setpoints, open_loop, wind_events, dryden, sensors, log,
+    mixer_inv, ctrl, h, setpoints, reference, open_loop, wind_events, dryden, sensors, log,
 ):  # fmt: skip
     return _fly(
         as_tuple(x0, N_QUATERNION_PLANT), integrator, controller, general, initial_euler,
-        options, par, gains, phys, mixer, mixer_inv, h, setpoints, open_loop, wind_events,
-        dryden, sensors, log,
+        options, par, gains, phys, mixer, mixer_inv, ctrl, h, setpoints, reference, open_loop,
+        wind_events, dryden, sensors, log,
     )  # fmt: skip
 
 

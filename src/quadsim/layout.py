@@ -75,8 +75,10 @@ N_OPTION = 12
 
 #: Integrators (OPT_INTEGRATOR).
 INTEGRATOR_EULER, INTEGRATOR_SEMI_IMPLICIT, INTEGRATOR_RK4 = 0, 1, 2
-#: Controllers (OPT_CONTROLLER): open loop from a table, or the seed's PD.
-CONTROLLER_NONE, CONTROLLER_SEED_PD = 0, 1
+#: Controllers (OPT_CONTROLLER): open loop from a table, the seed's PD, a PID per
+#: channel, cascaded position control, the geometric SE(3) tracking controller.
+CONTROLLER_NONE, CONTROLLER_SEED_PD, CONTROLLER_PID = 0, 1, 2
+CONTROLLER_CASCADE, CONTROLLER_GEOMETRIC = 3, 4
 #: Actuators (OPT_ACTUATOR): the seed's ideal one applies U1..U4 as commanded;
 #: rotors allocate them to speed-limited, optionally lagging rotors.
 ACTUATOR_IDEAL, ACTUATOR_ROTORS = 0, 1
@@ -93,6 +95,35 @@ PHYS_MOTOR_MIN = 11  #: minimum rotor speed (rad/s)
 PHYS_MOTOR_MAX = 12  #: maximum rotor speed (rad/s)
 PHYS_GIMBAL_LIMIT = 13  #: |theta| (rad) at which the Euler-angle body stops
 N_PHYS = 14
+
+# --- Controller parameters beyond Table 2 (a float64 array, these indices) ----------
+#: The mass the controllers assume (kg); the vehicle's unless a mismatch is studied.
+CTRL_MASS = 0
+#: PID: per channel (z, phi, theta, psi) a block of CTRL_PID_SIZE values from CTRL_PID.
+CTRL_PID = 1
+PID_KP, PID_KI, PID_KD, PID_FILTER, PID_MIN, PID_MAX, PID_ANTI_WINDUP = 0, 1, 2, 3, 4, 5, 6
+PID_TRACKING, PID_INTEGRAL0 = 7, 8
+CTRL_PID_SIZE = 9
+#: PID anti-windup modes (PID_ANTI_WINDUP).
+ANTI_WINDUP_NONE, ANTI_WINDUP_CLAMPING, ANTI_WINDUP_BACK_CALCULATION = 0, 1, 2
+#: Cascade: position and velocity gains, tilt and thrust limits, attitude PD gains.
+CTRL_CASCADE = CTRL_PID + 4 * CTRL_PID_SIZE  # 37
+CAS_KP_XY, CAS_KP_Z, CAS_KV_XY, CAS_KV_Z, CAS_KI_XY, CAS_KI_Z = 0, 1, 2, 3, 4, 5
+CAS_INTEGRAL_LIMIT, CAS_MAX_TILT, CAS_THRUST_MIN, CAS_THRUST_MAX = 6, 7, 8, 9
+CAS_KP_ATTITUDE = 10  #: 3 entries: phi, theta, psi
+CAS_KD_ATTITUDE = 13  #: 3 entries
+CTRL_CASCADE_SIZE = 16
+#: Geometric SE(3) controller: position, velocity, attitude and rate gains, thrust limit.
+CTRL_GEOMETRIC = CTRL_CASCADE + CTRL_CASCADE_SIZE  # 53
+GEO_KX, GEO_KV, GEO_KR, GEO_KW, GEO_THRUST_MAX = 0, 1, 2, 3, 4
+CTRL_GEOMETRIC_SIZE = 5
+N_CTRL = CTRL_GEOMETRIC + CTRL_GEOMETRIC_SIZE  # 58
+#: Memory a controller keeps between samples (integrals, filtered derivatives).
+N_CONTROLLER_STATE = 8
+
+# --- Reference trajectory table for tracking controllers (n, these columns) -------
+REF_POSITION, REF_VELOCITY, REF_ACCELERATION, REF_YAW = 0, 3, 6, 9
+N_REFERENCE = 10
 
 # --- Columns of the per-sample log the kernel fills --------------------------------
 #: 0-11: the state in Euler-angle form (STATE_NAMES), derived for the quaternion body.

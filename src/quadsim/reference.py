@@ -16,7 +16,13 @@ from __future__ import annotations
 import numpy as np
 
 from . import layout
-from .kernels import complete_log, control_update, log_sample, prepare
+from .kernels import (
+    complete_log,
+    control_update,
+    initial_controller_state,
+    log_sample,
+    prepare,
+)
 from .model import ModelOptions
 from .params import Preset
 from .plant import finish_step, observe, plant_derivative
@@ -53,23 +59,35 @@ def simulate_reference(
 
     call = kernel_arguments(chosen, scenario, options)
     (x0, _, controller_tag, general_tag, initial_euler, option_array, par, gains, phys_array,
-     mixer, mixer_inv, h, setpoints, open_loop, wind_events, _, sensors,
+     mixer, mixer_inv, ctrl, h, setpoints, reference, open_loop, wind_events, _, sensors,
      log) = call.arguments  # fmt: skip
     general = len(general_tag)
-    setup = prepare(option_array, par, gains, phys_array, mixer, mixer_inv, sensors, h, general)
+    setup = prepare(
+        option_array, par, gains, phys_array, mixer, mixer_inv, sensors, ctrl, h, general
+    )
     has_wind = wind_events.shape[0] > 0
     decimation = int(option_array[layout.OPT_CONTROL_DECIMATION])
     n = log.shape[0]
 
     x = tuple(float(v) for v in x0)
     observed = tuple(float(v) for v in initial_euler)
-    memory = (observed, 0, (0.0,) * layout.N_ROTOR)
+    controller = len(controller_tag)
+    memory = (observed, 0, (0.0,) * layout.N_ROTOR, initial_controller_state(setup, controller))
     status, n_valid, bad = layout.STATUS_OK, n, -1
     for k0 in range(0, n, decimation):
         t0 = k0 * h
         observed = observe(x, observed)
         bad, u, w_sq, w_command, saturated, x, memory = control_update(
-            k0, t0, observed, x, memory, setup, len(controller_tag), setpoints, open_loop
+            k0,
+            t0,
+            observed,
+            x,
+            memory,
+            setup,
+            len(controller_tag),
+            setpoints,
+            reference,
+            open_loop,
         )
         if bad >= 0:
             status, n_valid = layout.STATUS_NONFINITE, k0

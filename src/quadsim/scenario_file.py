@@ -36,10 +36,15 @@ from .model import (
     CONTROLLERS,
     INTEGRATORS,
     OPEN_LOOP_KINDS,
+    TRACKING_CONTROLLERS,
     Actuator,
     Aerodynamics,
+    CascadeController,
+    GeometricController,
     ModelOptions,
     OpenLoop,
+    PIDChannel,
+    PIDController,
     Sensors,
 )
 from .params import PRESET_NAMES, Preset, ThrustLaw, VehicleParams, preset
@@ -61,11 +66,28 @@ from .wind import DrydenTurbulence, Wind, WindGust, WindStep
 
 # --- The schema: the keys of each table -------------------------------------------
 ROOT_KEYS = (
-    "name", "description", "vehicle", "controller", "setpoints", "open_loop", "simulation",
-    "initial", "actuator", "aerodynamics", "wind", "sensors", "output",
+    "name", "description", "vehicle", "controller", "setpoints", "open_loop", "trajectory",
+    "simulation", "initial", "actuator", "aerodynamics", "wind", "sensors", "output",
 )  # fmt: skip
 VEHICLE_KEYS = ("preset", *layout.PARAM_FIELDS, "frame")
-CONTROLLER_KEYS = ("type", "thrust_law", "rate", "gains")
+CONTROLLER_KEYS = (
+    "type", "thrust_law", "rate", "gains", "assumed_mass", "pid", "cascade", "geometric"
+)  # fmt: skip
+PID_CHANNELS = ("altitude", "roll", "pitch", "yaw")
+PID_KEYS = (
+    "kp", "ki", "kd", "derivative_filter", "output_min", "output_max", "anti_windup",
+    "tracking_time",
+)  # fmt: skip
+CASCADE_KEYS = (
+    "kp_xy", "kp_z", "kv_xy", "kv_z", "ki_xy", "ki_z", "integral_limit", "max_tilt_deg",
+    "thrust_min", "thrust_max", "kp_attitude", "kd_attitude",
+)  # fmt: skip
+GEOMETRIC_KEYS = ("kx", "kv", "kr", "kw", "thrust_max")
+TRAJECTORY_TYPES = ("hover", "waypoints", "minimum-snap", "circle", "figure-eight")
+TRAJECTORY_KEYS = (
+    "type", "position", "yaw", "times", "points", "radius", "period", "size", "center",
+    "ramp_time",
+)  # fmt: skip
 #: Setpoint keys in the order of :attr:`StepScenario.amplitudes`.
 SETPOINT_CHANNELS = ("z", "phi", "theta", "psi")
 SETPOINT_KEYS = ("step_time", *SETPOINT_CHANNELS)
@@ -185,8 +207,13 @@ class RunSpec:
 
     @property
     def closed_loop(self) -> bool:
-        """True if the seed's PD controller flies the setpoints."""
-        return self.options.controller != "none"
+        """True if a controller (the seed's PD or the PID) flies setpoint steps."""
+        return self.options.controller in ("seed-pd", "pid")
+
+    @property
+    def tracking(self) -> bool:
+        """True if a tracking controller follows a trajectory."""
+        return self.options.controller in TRACKING_CONTROLLERS
 
     def simulate(self) -> SimulationResult:
         """Fly the run: :func:`quadsim.simulate` of its preset, scenario and options."""
@@ -457,19 +484,28 @@ def _run_spec(source: str, stem: str, data: dict) -> RunSpec:
     defaults = ModelOptions()
     controller_type = controller.choice("type", CONTROLLERS, defaults.controller)
     open_loop_flight = controller_type == "none"
-    if open_loop_flight:
-        # Silently ignoring them would fly something other than what the file says.
-        for name_only_pd in ("thrust_law", "gains"):
-            if name_only_pd in controller:
-                raise controller.error(name_only_pd, "only used with controller.type = 'seed-pd'")
-        if "setpoints" in root:
-            raise root.error("setpoints", "only used with controller.type = 'seed-pd'")
-    elif "open_loop" in root:
+    tracking = controller_type in TRACKING_CONTROLLERS
+    # Silently ignoring a key would fly something other than what the file says.
+    for name_only, used_by in (
+        ("thrust_law", ("seed-pd",)), ("gains", ("seed-pd",)), ("pid", ("pid",)),
+        ("cascade", ("cascade",)), ("geometric", ("geometric",)),
+    ):  # fmt: skip
+        if name_only in controller and controller_type not in used_by:
+            raise controller.error(name_only, f"only used with controller.type = {used_by[0]!r}")
+    if "setpoints" in root and (open_loop_flight or tracking):
+        raise root.error("setpoints", "only used with controller.type = 'seed-pd' or 'pid'")
+    if "open_loop" in root and not open_loop_flight:
         raise root.error("open_loop", "only used with controller.type = 'none'")
+    if "trajectory" in root and not tracking:
+        raise root.error("trajectory", "only used with controller.type = 'cascade' or 'geometric'")
+    if tracking and "trajectory" not in root:
+        raise root.error(
+            "trajectory", f"missing: controller.type = {controller_type!r} follows one"
+        )
 
     vehicle = root.table("vehicle", VEHICLE_KEYS)
     chosen = _preset(source, vehicle, controller)
-    scenario = _scenario(source, root, open_loop_flight)
+    scenario = _scenario(source, root, open_loop_flight or tracking)
     options = _options(source, root, vehicle, controller, controller_type)
     figures = root.table("output", OUTPUT_KEYS).boolean("figures", DEFAULT_FIGURES)
     _check_flight(source, chosen, scenario, options)
@@ -667,6 +703,106 @@ def _wind(source: str, root: _Table) -> Wind:
     return _build(source, "wind", Wind, constant, steps, gusts, turbulence)
 
 
+def _pid(source: str, controller: _Table) -> PIDController:
+    """[controller.pid.<channel>] tables; omitted channels and keys keep the defaults."""
+    pid_table = controller.table("pid", PID_CHANNELS)
+    defaults = PIDController()
+    channels = {}
+    for channel in PID_CHANNELS:
+        table = pid_table.table(channel, PID_KEYS)
+        base = getattr(defaults, channel)
+        values = {
+            name: table.number(name, getattr(base, name), nonnegative=True)
+            for name in ("kp", "ki", "kd", "derivative_filter")
+        }
+        values["tracking_time"] = table.number("tracking_time", base.tracking_time, positive=True)
+        values["output_min"] = table.number("output_min", base.output_min)
+        values["output_max"] = table.number("output_max", base.output_max)
+        values["anti_windup"] = table.choice(
+            "anti_windup", ("none", "clamping", "back-calculation"), base.anti_windup
+        )
+        channels[channel] = _build(source, table.prefix, PIDChannel, **values)
+    return PIDController(**channels)
+
+
+def _cascade(source: str, controller: _Table) -> CascadeController:
+    """[controller.cascade]; omitted keys keep the defaults."""
+    table = controller.table("cascade", CASCADE_KEYS)
+    base = CascadeController()
+    values = {
+        name: table.number(name, getattr(base, name), nonnegative=True)
+        for name in CASCADE_KEYS
+        if name not in ("kp_attitude", "kd_attitude")
+    }
+    for name in ("kp_attitude", "kd_attitude"):
+        values[name] = table.vector(
+            name, ("roll", "pitch", "yaw"), getattr(base, name), nonnegative=True
+        )
+    return _build(source, table.prefix, CascadeController, **values)
+
+
+def _geometric(source: str, controller: _Table) -> GeometricController:
+    """[controller.geometric]; omitted keys keep the defaults."""
+    table = controller.table("geometric", GEOMETRIC_KEYS)
+    base = GeometricController()
+    values = {
+        name: table.number(name, getattr(base, name), positive=True) for name in GEOMETRIC_KEYS
+    }
+    return _build(source, table.prefix, GeometricController, **values)
+
+
+def _trajectory(source: str, root: _Table):
+    """[trajectory]: what a tracking controller follows (:mod:`quadsim.trajectories`)."""
+    from . import trajectories
+
+    table = root.table("trajectory", TRAJECTORY_KEYS)
+    kind = table.choice("type", TRAJECTORY_TYPES, required=True)
+    yaw = table.number("yaw", 0.0)
+    used = {
+        "hover": ("position",),
+        "waypoints": ("times", "points"),
+        "minimum-snap": ("times", "points"),
+        "circle": ("radius", "period", "center", "ramp_time"),
+        "figure-eight": ("size", "period", "center", "ramp_time"),
+    }[kind]
+    for name in TRAJECTORY_KEYS:
+        if name in table and name not in (*used, "type", "yaw"):
+            raise table.error(name, f"not used by trajectory.type = {kind!r}")
+    if kind == "hover":
+        position = table.vector("position", _XYZ, (0.0, 0.0, 1.0))
+        return _build(source, table.prefix, trajectories.Hover, position=position, yaw=yaw)
+    if kind in ("waypoints", "minimum-snap"):
+        times_value = table.data.get("times")
+        points_value = table.data.get("points")
+        if not isinstance(times_value, list):
+            raise table.error(
+                "times", f"missing or not a list of times (s), got {_describe(times_value)}"
+            )
+        if not isinstance(points_value, list):
+            raise table.error(
+                "points", f"missing or not a list of [x, y, z], got {_describe(points_value)}"
+            )
+        times = tuple(
+            _number(source, f"{table.key('times')}[{i}]", v) for i, v in enumerate(times_value)
+        )
+        points = tuple(
+            _vector(source, f"{table.key('points')}[{i}]", v, _XYZ)
+            for i, v in enumerate(points_value)
+        )
+        factory = trajectories.Waypoints if kind == "waypoints" else trajectories.MinimumSnap
+        return _build(source, table.prefix, factory, times=times, points=points, yaw=yaw)
+    period = table.number("period", required=True, positive=True)
+    center = table.vector("center", _XYZ, (0.0, 0.0, 1.0))
+    ramp = table.number("ramp_time", 0.0, nonnegative=True)
+    if kind == "circle":
+        radius = table.number("radius", required=True, positive=True)
+        return _build(source, table.prefix, trajectories.Circle, radius=radius, period=period,
+                      center=center, yaw=yaw, ramp_time=ramp)  # fmt: skip
+    size = table.number("size", required=True, positive=True)
+    return _build(source, table.prefix, trajectories.FigureEight, size=size, period=period,
+                  center=center, yaw=yaw, ramp_time=ramp)  # fmt: skip
+
+
 def _options(
     source: str, root: _Table, vehicle: _Table, controller: _Table, controller_type: str
 ) -> ModelOptions:
@@ -720,6 +856,11 @@ def _options(
         control_rate=controller.number("rate", defaults.control_rate, positive=True),
         controller=controller_type,
         open_loop=_open_loop(source, root) if controller_type == "none" else None,
+        pid=_pid(source, controller),
+        cascade=_cascade(source, controller),
+        geometric=_geometric(source, controller),
+        trajectory=_trajectory(source, root) if "trajectory" in root else None,
+        controller_mass=controller.number("assumed_mass", None, positive=True),
         actuator=actuator,
         gyroscopic=actuator_table.boolean("gyroscopic", defaults.gyroscopic),
         rotor_inertia=actuator_table.number(
@@ -757,6 +898,7 @@ class RunOutcome:
     spec: RunSpec
     result: SimulationResult
     channels: tuple[ChannelOutcome, ...]
+    tracking: object | None = None  #: trajectories.TrackingMetrics of a tracking run
 
     @property
     def preset_outcome(self) -> PresetOutcome | None:
@@ -770,7 +912,13 @@ def fly(spec: RunSpec) -> RunOutcome:
     """Fly ``spec`` and, in closed loop, measure every channel (:func:`measure_channels`)."""
     result = spec.simulate()
     channels = measure_channels(result, spec.scenario) if spec.closed_loop else ()
-    return RunOutcome(spec, result, channels)
+    tracking = None
+    if spec.tracking and result.t.size:
+        from .trajectories import tracking_errors
+
+        reference = spec.options.trajectory.reference_table(result.t)
+        tracking = tracking_errors(result.t, result.states[:, :3], reference)
+    return RunOutcome(spec, result, channels, tracking)
 
 
 def overview_title(spec: RunSpec) -> str:
@@ -778,6 +926,16 @@ def overview_title(spec: RunSpec) -> str:
     if spec.closed_loop:
         return f"quadsim: {spec.name} manoeuvre, preset '{spec.preset.name}'"
     return f"quadsim: {spec.name}, open loop, preset '{spec.preset.name}'"
+
+
+def tracking_document(tracking) -> dict:
+    """Tracking metrics as JSON: RMS, maximum and final position error (m), RMS per axis."""
+    return {
+        "rms": json_number(float(tracking.rms)),
+        "max": json_number(float(tracking.max)),
+        "final": json_number(float(tracking.final)),
+        "rms_axis": [json_number(float(v)) for v in tracking.rms_axis],
+    }
 
 
 def run_document(outcome: RunOutcome, source: str | None, files: list[str]) -> dict:
@@ -816,6 +974,7 @@ def run_document(outcome: RunOutcome, source: str | None, files: list[str]) -> d
             for m in result.motor_infeasibility
         ],
         "final_state": final_state,
+        "tracking": None if outcome.tracking is None else tracking_document(outcome.tracking),
         "files": files,
     }
 
@@ -849,6 +1008,14 @@ def write_run(outcome: RunOutcome, out_dir: str | os.PathLike, source: str | Non
     closed = outcome.preset_outcome
     if closed is not None:
         written.extend(write_metrics((closed,), root))
+    if outcome.tracking is not None:
+        metrics_path = root / "metrics.json"
+        with atomic_open(metrics_path) as handle:
+            json.dump(
+                {spec.name: {"tracking": tracking_document(outcome.tracking)}}, handle, indent=2
+            )
+            handle.write("\n")
+        written.append(metrics_path)
     if spec.figures and closed is not None:
         written.extend(write_flight_figures(result, root, title=overview_title(spec)))
     elif spec.figures:
@@ -888,7 +1055,13 @@ def format_run_summary(outcome: RunOutcome) -> str:
                 f"{format_seconds(channel.step.rise_time):>14} "
                 f"{format_seconds(channel.step.settling_time):>21}"
             )
-    elif result.t.size:
+    elif outcome.tracking is not None:
+        track = outcome.tracking
+        lines.append(
+            f"tracking error: rms {track.rms:.4g} m, max {track.max:.4g} m, "
+            f"final {track.final:.4g} m"
+        )
+    if not spec.closed_loop and result.t.size:
         final = result.states[-1]
         lines.append(f"final state at t = {result.t[-1]:.6g} s:")
         groups = (

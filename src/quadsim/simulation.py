@@ -120,9 +120,7 @@ def kernel_arguments(chosen: Preset, scenario: StepScenario, options: ModelOptio
 
     option_codes = np.zeros(layout.N_OPTION, dtype=np.int64)
     option_codes[layout.OPT_INTEGRATOR] = options.integrator_code()
-    option_codes[layout.OPT_CONTROLLER] = (
-        layout.CONTROLLER_NONE if options.controller == "none" else layout.CONTROLLER_SEED_PD
-    )
+    option_codes[layout.OPT_CONTROLLER] = options.controller_code()
     option_codes[layout.OPT_THRUST_LAW] = chosen.thrust_law.code
     option_codes[layout.OPT_CONTROL_DECIMATION] = decimation
     option_codes[layout.OPT_ACTUATOR] = (
@@ -154,8 +152,17 @@ def kernel_arguments(chosen: Preset, scenario: StepScenario, options: ModelOptio
         options.frame, vehicle.thrust_factor, vehicle.torque_factor, vehicle.arm_length
     )
     setpoints = scenario.setpoint_table()
-    if options.controller == "none":
+    reference = np.zeros((1, layout.N_REFERENCE))
+    if options.trajectory is not None:
+        reference = np.ascontiguousarray(options.trajectory.reference_table(scenario.times()))
+        if reference.shape != (n, layout.N_REFERENCE) or not np.all(np.isfinite(reference)):
+            raise ValueError("trajectory.reference_table(t) must give finite values, shape (n, 10)")
+    if options.controller in ("none", "cascade", "geometric"):
+        # No angle setpoints; the tracking controllers' altitude and yaw are the reference's.
         setpoints[:] = 0.0
+        if options.controller != "none":
+            setpoints[:, layout.SP_Z] = reference[:, layout.REF_POSITION + 2]
+            setpoints[:, layout.SP_PSI] = reference[:, layout.REF_YAW]
     log = np.zeros((n, layout.N_LOG))
     general = int(
         options.actuator.model == "rotors" or options.aerodynamics.enabled or options.gyroscopic
@@ -166,7 +173,8 @@ def kernel_arguments(chosen: Preset, scenario: StepScenario, options: ModelOptio
         x0, switch_tag(option_codes[layout.OPT_INTEGRATOR]),
         switch_tag(option_codes[layout.OPT_CONTROLLER]), switch_tag(general),
         np.array(euler_state), option_codes, vehicle.to_array(), chosen.gains.to_array(),
-        options.physics_array(), mixer, mixer_inverse(mixer), dt, setpoints, open_loop,
+        options.physics_array(), mixer, mixer_inverse(mixer),
+        options.controller_array(vehicle.mass, vehicle.g), dt, setpoints, reference, open_loop,
         wind.event_table(), dryden_arrays, sensors, log,
     )  # fmt: skip
     return KernelCall(kernel, arguments, log, setpoints, scenario.times())
