@@ -3,11 +3,15 @@
 Bad input never produces a traceback: it is one line on stderr and exit
 status 2, and nothing is written. ``quadsim run`` exits with status 1 when the
 flight itself fails (non-finite state, gimbal lock), after writing what it has.
+``quadsim tune`` exits with status 2 when the specification cannot be met,
+after printing the best gains found.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import sys
 import time
 from collections.abc import Sequence
@@ -15,11 +19,14 @@ from pathlib import Path
 
 from .files import check_writable_dir
 from .params import PRESET_NAMES
+from .scenario import CHANNELS
 
 #: Exit status of ``quadsim run`` when the flight stopped early (status not "success").
 EXIT_FLIGHT_FAILED = 1
 #: Exit status for bad input (as argparse uses).
 EXIT_USAGE = 2
+#: Exit status of ``quadsim tune`` when the specification is not met.
+EXIT_NOT_MET = 2
 #: Exit status when interrupted by Ctrl-C (128 + SIGINT).
 EXIT_INTERRUPTED = 130
 
@@ -71,6 +78,46 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--out", default=None, metavar="DIR", help="output folder (default out/<name of the run>)"
     )
+    linearize = commands.add_parser(
+        "linearize",
+        help="A and B at hover of a scenario's vehicle, and its PD loops' poles",
+        description=(
+            "Linearise the seed's Euler-angle rigid body (eqs. (16), (19), (24)) at hover of "
+            "the scenario's vehicle: print A and B, the open-loop eigenvalues, and each PD "
+            "channel's closed-loop poles, damping ratio and natural frequency. Writes nothing."
+        ),
+    )
+    linearize.add_argument("scenario", metavar="SCENARIO", help="the scenario file (.toml)")
+    tune = commands.add_parser(
+        "tune",
+        help="gains of one channel that meet a step-response specification",
+        description=(
+            "Search the gains of one channel of the scenario's controller, simulating the "
+            "scenario's flight, until its step response meets the targets. Exit status 0 if "
+            "they are met, 2 if not (the best gains found are printed) or for bad input."
+        ),
+    )
+    tune.add_argument("scenario", metavar="SCENARIO", help="the scenario file (.toml)")
+    tune.add_argument(
+        "--target",
+        required=True,
+        metavar="SPEC",
+        help="comma-separated targets METRIC<=VALUE or METRIC>=VALUE, metrics of stepinfo: "
+        "settling_time, rise_time, peak_time (s), overshoot, undershoot (%%), ...; "
+        "e.g. 'settling_time<=1.5,overshoot<=5'",
+    )
+    tune.add_argument(
+        "--channel",
+        choices=CHANNELS,
+        default=None,
+        help="channel to tune (default: the one the scenario steps)",
+    )
+    tune.add_argument(
+        "--out",
+        default=None,
+        metavar="FILE",
+        help="also write the gains and metrics to this JSON file (default: write nothing)",
+    )
     return parser
 
 
@@ -112,6 +159,95 @@ def _run_scenario(args: argparse.Namespace) -> int:
     return 0
 
 
+def _changed_options(options) -> list[str]:
+    """Fields of ``options`` that differ from the seed's model."""
+    from .model import ModelOptions
+
+    default = ModelOptions()
+    return [
+        field.name
+        for field in dataclasses.fields(options)
+        if getattr(options, field.name) != getattr(default, field.name)
+    ]
+
+
+def _run_linearize(args: argparse.Namespace) -> int:
+    from .analysis import channel_loops, format_channel_loops, format_linearization, linearize
+    from .scenario_file import load_scenario
+
+    spec = load_scenario(args.scenario)
+    chosen = spec.preset
+    linearization = linearize(chosen)
+    vehicle = chosen.vehicle
+    print(
+        f"{spec.name}: preset {chosen.name}, linearised at hover (all states 0, "
+        f"U1 = m g = {vehicle.mass * vehicle.g:.6g} N, U2 = U3 = U4 = 0)"
+    )
+    print("model: the seed's Euler-angle rigid body, eqs. (16), (19), (24); ideal actuator")
+    changed = [name for name in _changed_options(spec.options) if name != "controller"]
+    if changed:
+        print(f"note: not linearised: the scenario's {', '.join(changed)}")
+    print()
+    print(format_linearization(linearization))
+    print()
+    if spec.options.controller != "seed-pd":
+        print(
+            f"no closed loops printed: the scenario's controller is "
+            f"{spec.options.controller!r}, not the seed's PD ('seed-pd')"
+        )
+        return 0
+    print(
+        f"closed loops of the seed PD at hover (continuous-time idealisation, "
+        f"{chosen.thrust_law.value} thrust law):"
+    )
+    print(format_channel_loops(channel_loops(chosen)))
+    return 0
+
+
+def _run_tune(args: argparse.Namespace) -> int:
+    from .scenario_file import load_scenario
+    from .tuning import format_tune_result, parse_targets, select_channel, tunable_controller
+    from .tuning import tune as tune_gains
+
+    # Everything is checked before the first flight: bad input costs no search.
+    spec = load_scenario(args.scenario)
+    targets = parse_targets(args.target)
+    tunable_controller(spec.options.controller)
+    channel = select_channel(spec, args.channel)
+    out = None
+    if args.out is not None:
+        out = Path(args.out)
+        if out.is_dir():
+            raise UsageError(f"--out {args.out!r} is a directory; give a file name")
+        check_writable_dir(out.parent, "--out")
+    start = time.perf_counter()
+    result = tune_gains(spec, targets, channel=channel)
+    elapsed = time.perf_counter() - start
+    print(f"{spec.name}: tuning {channel} ({result.controller}) for {args.target}")
+    print()
+    print(format_tune_result(result))
+    print()
+    verdict = "met" if result.met else "NOT met: the gains above are the best found"
+    print(f"specification {verdict} ({result.evaluations} flights in {elapsed:.2f} s)")
+    if out is not None:
+        from .files import atomic_open
+
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_open(out) as handle:
+            json.dump({"scenario_file": args.scenario, **result.as_dict()}, handle, indent=2)
+            handle.write("\n")
+        print(f"wrote {out}")
+    if not result.met:
+        missed = ", ".join(
+            f"{t} (best {getattr(result.metrics, t.metric):.4g})"
+            for t in result.targets
+            if not t.met(result.metrics)
+        )
+        print(f"quadsim: specification not met: {missed}", file=sys.stderr)
+        return EXIT_NOT_MET
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``quadsim`` command; return its exit status."""
     parser = build_parser()
@@ -121,6 +257,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _run_reproduce(args)
         if args.command == "run":
             return _run_scenario(args)
+        if args.command == "linearize":
+            return _run_linearize(args)
+        if args.command == "tune":
+            return _run_tune(args)
         raise UsageError(f"unknown command {args.command!r}")  # pragma: no cover
     except (UsageError, ValueError) as error:
         print(f"quadsim: error: {error}", file=sys.stderr)
