@@ -238,6 +238,57 @@ def check_loop_quaternion(result, spec):
     )
 
 
+def check_pd_mass_error(result, spec):
+    # Eq. (25) at rest: Kp e + m_c g = m g, so the PD settles short by (m - m_c) g / Kp.
+    error = (spec.preset.vehicle.mass - spec.options.controller_mass) * G / spec.preset.gains.kp_z
+    assert 1.0 - result["z"][-1] == pytest.approx(error, rel=1e-6)
+
+
+def check_pid_mass_error(result, spec):
+    assert spec.preset.vehicle.mass > spec.options.controller_mass
+    assert np.abs(result["z"][result.t >= 20.999] - 1.0).max() < 1e-4
+
+
+def check_pid_anti_windup(result, spec):
+    assert result.saturation.samples > 0
+    metrics = step_metrics(result.t, result["z"], step_time=0.5, final=5.0)
+    assert metrics.overshoot < 20.0
+
+
+def check_cascade_step(result, spec):
+    assert result["x"][-1] == pytest.approx(1.0, abs=0.02)
+    assert np.abs(result["z"] - 1.0).max() < 0.02
+
+
+def check_cascade_wind(result, spec):
+    last = result.t >= 15.0
+    assert np.linalg.norm(result.states[last, :3] - (0.0, 0.0, 1.0), axis=1).max() < 0.01
+
+
+def check_cascade_circle(result, spec):
+    after_ramp = result.t >= 10.0
+    radius = np.hypot(result["x"][after_ramp], result["y"][after_ramp])
+    assert np.abs(radius - 1.0).max() < 0.05
+
+
+def check_geometric_figure_eight(result, spec):
+    reference = spec.options.trajectory.reference_table(result.t)
+    assert np.sqrt(np.mean(np.sum((result.states[:, :3] - reference[:, :3]) ** 2, axis=1))) < 0.1
+
+
+def check_geometric_flip_recovery(result, spec):
+    assert result["qw"][0] == pytest.approx(0.0, abs=1e-12)  # starts upside down
+    np.testing.assert_allclose(result.states[-1, :3], (0.0, 0.0, 1.0), atol=0.01)
+    assert abs(result["phi"][-1]) < math.radians(1.0)
+
+
+def check_minimum_snap(result, spec):
+    path = spec.options.trajectory
+    for time, point in zip(path.times[1:], path.points[1:], strict=True):
+        k = round(time / spec.scenario.dt)
+        assert np.linalg.norm(result.states[k, :3] - point) < 0.1
+
+
 CHECKS = {
     name.removeprefix("check_"): value
     for name, value in dict(globals()).items()

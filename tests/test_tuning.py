@@ -258,3 +258,23 @@ def test_cli_tune_needs_a_channel_when_several_step():
     completed = run_cli("tune", str(SCENARIOS / "seed.toml"), "--target", "settling_time<=2")
     assert completed.returncode == 2
     assert "choose the channel" in completed.stderr and completed.stderr.count("\n") == 1
+
+
+def test_tuned_pid_altitude_gains_meet_the_target_when_flown_again():
+    """The PID's kp, ki and kd are tuned together; the result is checked by flying it anew."""
+    spec = load_scenario(SCENARIOS / "pid_mass_error.toml")
+    result = tune(spec, "settling_time<=4,overshoot<=5")
+    assert result.met and result.controller == "pid" and result.channel == "altitude"
+    assert set(result.gains) == {"altitude_kp", "altitude_ki", "altitude_kd"}
+    assert result.initial_metrics.overshoot > 5.0  # the scenario's gains miss it
+    pid = spec.options.pid
+    altitude = dataclasses.replace(
+        pid.altitude,
+        kp=result.gains["altitude_kp"],
+        ki=result.gains["altitude_ki"],
+        kd=result.gains["altitude_kd"],
+    )
+    options = dataclasses.replace(spec.options, pid=dataclasses.replace(pid, altitude=altitude))
+    flown = quadsim.simulate(spec.preset, spec.scenario, options)
+    again = quadsim.step_metrics(flown.t, flown["z"], step_time=spec.scenario.step_time)
+    assert again.settling_time <= 4.0 and again.overshoot <= 5.0

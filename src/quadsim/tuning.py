@@ -242,7 +242,30 @@ def _write_seed_pd(spec: RunSpec, gains: Mapping[str, float]) -> RunSpec:
     return dataclasses.replace(spec, preset=tuned)
 
 
-#: The controllers :func:`tune` knows. The seed's PD keeps its gains in ``preset.gains``.
+#: The PID's gains as tune names them: "<channel>_<kp|ki|kd>".
+PID_GAIN_ROLES = (("kp", "p"), ("ki", "i"), ("kd", "d"))
+
+
+def _read_pid(spec: RunSpec) -> dict[str, float]:
+    pid = spec.options.pid
+    return {
+        f"{channel}_{gain}": getattr(getattr(pid, channel), gain)
+        for channel in CHANNELS
+        for gain, _ in PID_GAIN_ROLES
+    }
+
+
+def _write_pid(spec: RunSpec, gains: Mapping[str, float]) -> RunSpec:
+    pid = spec.options.pid
+    for name, value in gains.items():
+        channel, gain = name.rsplit("_", 1)
+        loop = dataclasses.replace(getattr(pid, channel), **{gain: value})
+        pid = dataclasses.replace(pid, **{channel: loop})
+    return dataclasses.replace(spec, options=dataclasses.replace(spec.options, pid=pid))
+
+
+#: The controllers :func:`tune` knows. The seed's PD keeps its gains in ``preset.gains``,
+#: the PID in ``options.pid``.
 TUNABLE_CONTROLLERS = (
     TunableController(
         name="seed-pd",
@@ -251,6 +274,15 @@ TUNABLE_CONTROLLERS = (
         ),
         read=_read_seed_pd,
         write=_write_seed_pd,
+    ),
+    TunableController(
+        name="pid",
+        channel_gains=tuple(
+            (channel, tuple((f"{channel}_{gain}", role) for gain, role in PID_GAIN_ROLES))
+            for channel in CHANNELS
+        ),
+        read=_read_pid,
+        write=_write_pid,
     ),
 )
 
