@@ -9,8 +9,6 @@ and python-control's step_info on the continuous loops.
 from __future__ import annotations
 
 import math
-import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -19,6 +17,7 @@ import numpy as np
 import pytest
 
 import quadsim
+from cli_helpers import run_cli
 from quadsim import layout
 from quadsim.analysis import channel_loops, linearize, seed_pd_feedback
 from quadsim.dynamics import euler_body_derivative
@@ -39,17 +38,6 @@ NON_HOVER = (
     ),
     ((0.0,) * 6 + (0.0, 1.3, 0.0) + (0.0, 0.0, 5.0), (6.3765, 0.0, 0.0, 0.0)),
 )
-
-
-def run_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "quadsim", *args],
-        capture_output=True,
-        text=True,
-        env=dict(os.environ),
-        timeout=300,
-        check=False,
-    )
 
 
 def central_jacobian(config: str, state, inputs, h: float = 1e-6) -> np.ndarray:

@@ -5,29 +5,18 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from cli_helpers import run_cli
 from quadsim.files import atomic_open
 
 CHANNEL_FILES = ("altitude", "roll", "pitch", "yaw")
 CSV_HEADER = (
     "t,x,y,z,vx,vy,vz,phi,theta,psi,p,q,r,U1,U2,U3,U4,w1,w2,w3,w4,z_des,phi_des,theta_des,psi_des"
 )
-
-
-def run_cli(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "quadsim", *args],
-        capture_output=True,
-        text=True,
-        env={**os.environ, **(env or {})},
-        timeout=300,
-        check=False,
-    )
 
 
 @pytest.fixture(scope="module")

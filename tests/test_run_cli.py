@@ -8,15 +8,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import subprocess
-import sys
 from pathlib import Path
 
 import control
 import numpy as np
 import pytest
 
+from cli_helpers import run_cli
 from quadsim.cli import main
 from quadsim.metrics import step_metrics
 from quadsim.result import CSV_COLUMNS, SEED_CSV_COLUMNS
@@ -29,18 +28,6 @@ CHANNEL_FIGURES = tuple(
 )
 # Table 1 (both presets) and the script's yaw inertia.
 MASS, G, B, IX = 0.65, 9.81, 3.13e-5, 7.5e-3
-
-
-def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "quadsim", *args],
-        capture_output=True,
-        text=True,
-        env=dict(os.environ),
-        cwd=cwd,
-        timeout=300,
-        check=False,
-    )
 
 
 # --- The seed's file and the reproduction -------------------------------------------

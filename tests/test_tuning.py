@@ -8,14 +8,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 import quadsim
+from cli_helpers import run_cli
 from quadsim.scenario_file import load_scenario
 from quadsim.tuning import (
     TARGET_METRICS,
@@ -29,18 +27,6 @@ from quadsim.tuning import (
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 SINGLE_ROLL = SCENARIOS / "single_roll.toml"
-
-
-def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "quadsim", *args],
-        capture_output=True,
-        text=True,
-        env=dict(os.environ),
-        cwd=cwd,
-        timeout=300,
-        check=False,
-    )
 
 
 def fly_again(spec, gains: dict[str, float], state_name: str) -> quadsim.StepMetrics:
