@@ -249,6 +249,27 @@ def load_scenario(path: str | os.PathLike) -> RunSpec:
     return _run_spec(source, Path(path).stem, data)
 
 
+def run_spec_from_dict(data: dict, source: str = "<scenario>", name: str = "scenario") -> RunSpec:
+    """Check and translate a scenario already parsed into a dict (the TOML's tables).
+
+    Parameters
+    ----------
+    data : dict
+        The scenario in the schema of ``docs/scenarios.md``, as :mod:`tomllib`
+        parses it; it is not modified.
+    source : str
+        What to name in error messages in place of a file name.
+    name : str
+        The run's name when ``data`` has no ``name`` key.
+
+    Raises
+    ------
+    ScenarioFileError
+        As :func:`load_scenario`, with ``source`` in place of the file.
+    """
+    return _run_spec(source, name, data)
+
+
 def _read_toml(path: Path, source: str) -> dict:
     try:
         with open(path, "rb") as handle:
