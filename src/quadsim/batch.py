@@ -89,9 +89,7 @@ def fly_batch(runs: Sequence, *, threads: int | None = None, record_every: int |
             reached = np.flatnonzero(d >= 0.98)
             tt = result.t[k0:] - result.t[k0]
             metrics[f"{channel}_t98"][i] = tt[reached[0]] if reached.size else math.nan
-            m = step_metrics(
-                result.t, y, step_time=result.t[k0], initial=y[k0], final=amplitude
-            )
+            m = step_metrics(result.t, y, step_time=result.t[k0], initial=y[k0], final=amplitude)
             metrics[f"{channel}_overshoot"][i] = m.overshoot
             metrics[f"{channel}_settling_time"][i] = m.settling_time
             metrics[f"{channel}_rise_time"][i] = m.rise_time

@@ -8,11 +8,10 @@ exists (as in the author's script).
 
 from __future__ import annotations
 
-import math
-
 from numba import njit
 
 from . import layout
+from .trig import cos
 
 
 @njit(cache=True, inline="always")
@@ -68,7 +67,7 @@ def seed_pd_control(state, previous, first, setpoint, gains, par, thrust_law, h)
     dpsi = backward_difference(psi, previous[layout.PSI], h, first)
 
     e_z = setpoint[layout.SP_Z] - z
-    tilt = math.cos(phi) * math.cos(theta)
+    tilt = cos(phi) * cos(theta)
     mass, g = par[layout.PAR_MASS], par[layout.PAR_G]
     kp_z, kd_z = gains[layout.KP_Z], gains[layout.KD_Z]
     if thrust_law == layout.THRUST_LAW_ACCELERATION:
@@ -194,7 +193,7 @@ def pid_control(state, previous, first, setpoint, memory, ctrl, h):
         setpoint[3] - state[psi], backward_difference(state[psi], previous[psi], h, first),
         memory[3], memory[7], ctrl, layout.CTRL_PID + 3 * size, h,
     )  # fmt: skip
-    tilt = math.cos(state[phi]) * math.cos(state[theta])
+    tilt = cos(state[phi]) * cos(state[theta])
     u = (u_z / tilt, u_phi, u_theta, u_psi)
     new_memory = (i_z, i_phi, i_theta, i_psi, r_z, r_phi, r_theta, r_psi)
     return u, new_memory

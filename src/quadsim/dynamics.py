@@ -18,11 +18,10 @@ the loads beyond the seed's and the rotor states.
 
 from __future__ import annotations
 
-import math
-
 from numba import njit
 
 from . import layout
+from .trig import asin, atan2, sin_cos
 
 
 @njit(cache=True, inline="always")
@@ -53,10 +52,15 @@ def body_z_in_earth(sphi, cphi, stheta, ctheta, spsi, cpsi):
 
 @njit(cache=True, inline="always")
 def angle_trig(phi, theta, psi):
-    """Sines and cosines (sphi, cphi, stheta, ctheta, spsi, cpsi) of the Euler angles."""
-    sphi, cphi = math.sin(phi), math.cos(phi)
-    stheta, ctheta = math.sin(theta), math.cos(theta)
-    return sphi, cphi, stheta, ctheta, math.sin(psi), math.cos(psi)
+    """Sines and cosines (sphi, cphi, stheta, ctheta, spsi, cpsi) of the Euler angles.
+
+    :mod:`quadsim.trig` rather than the C library, so that loops over many
+    vehicles vectorise.
+    """
+    sphi, cphi = sin_cos(phi)
+    stheta, ctheta = sin_cos(theta)
+    spsi, cpsi = sin_cos(psi)
+    return sphi, cphi, stheta, ctheta, spsi, cpsi
 
 
 @njit(cache=True, inline="always")
@@ -105,8 +109,8 @@ def body_rate_matrix(phi, theta):
     tuple of tuple of float
         The 3x3 matrix, row by row.
     """
-    sphi, cphi = math.sin(phi), math.cos(phi)
-    stheta, ctheta = math.sin(theta), math.cos(theta)
+    sphi, cphi = sin_cos(phi)
+    stheta, ctheta = sin_cos(theta)
     return (
         (1.0, 0.0, -stheta),
         (0.0, cphi, sphi * ctheta),
@@ -314,9 +318,9 @@ def quaternion_rate(qw, qx, qy, qz, p, q, r):
 @njit(cache=True, inline="always")
 def quaternion_from_euler(phi, theta, psi):
     """Unit quaternion (qw, qx, qy, qz) of yaw psi, then pitch theta, then roll phi (rad)."""
-    cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
-    cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
-    cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
+    sr, cr = sin_cos(0.5 * phi)
+    sp, cp = sin_cos(0.5 * theta)
+    sy, cy = sin_cos(0.5 * psi)
     return (
         cr * cp * cy + sr * sp * sy,
         sr * cp * cy - cr * sp * sy,
@@ -328,10 +332,10 @@ def quaternion_from_euler(phi, theta, psi):
 @njit(cache=True, inline="always")
 def euler_from_quaternion(qw, qx, qy, qz):
     """Roll, pitch, yaw (rad) of a unit quaternion; roll and yaw in (-pi, pi]."""
-    phi = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+    phi = atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
     sin_theta = min(1.0, max(-1.0, 2.0 * (qw * qy - qz * qx)))
-    psi = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    return phi, math.asin(sin_theta), psi
+    psi = atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return phi, asin(sin_theta), psi
 
 
 @njit(cache=True, inline="always")

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
@@ -256,7 +257,8 @@ def quaternion_with_rotors(x, w):
 @njit(cache=True, inline="always")
 def unwrap_angle(angle, reference):
     """``angle`` shifted by a multiple of 2 pi to lie within pi of ``reference``."""
-    return angle + 2.0 * math.pi * round((reference - angle) / (2.0 * math.pi))
+    # np.rint rounds half to even like round() but stays a float, so the loop vectorises.
+    return angle + 2.0 * math.pi * np.rint((reference - angle) / (2.0 * math.pi))
 
 
 @njit(cache=True, inline="always")
