@@ -4,7 +4,9 @@ Bad input never produces a traceback: it is one line on stderr and exit
 status 2, and nothing is written. ``quadsim run`` exits with status 1 when the
 flight itself fails (non-finite state, gimbal lock), after writing what it has.
 ``quadsim tune`` exits with status 2 when the specification cannot be met,
-after printing the best gains found.
+after printing the best gains found. ``quadsim sweep`` exits with status 130
+when interrupted (the chunks written are whole; ``--resume`` continues) and 1
+when a chunk cannot be computed.
 """
 
 from __future__ import annotations
@@ -117,6 +119,39 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="FILE",
         help="also write the gains and metrics to this JSON file (default: write nothing)",
+    )
+    sweep = commands.add_parser(
+        "sweep",
+        help="fly many variants of a scenario file: grids and Monte Carlo",
+        description=(
+            "Fly every variant a sweep spec (docs/sweeps.md) makes of its base scenario, "
+            "chunk by chunk, in this process or on a Dask cluster, and write one table row "
+            "per flight (flights.parquet), summary.json and summary plots. Exit status 2 "
+            "for bad input, 130 when interrupted (--resume continues)."
+        ),
+    )
+    sweep.add_argument("spec", metavar="SPEC", help="the sweep spec (.toml)")
+    sweep.add_argument(
+        "--out", default=None, metavar="DIR", help="output folder (default out/sweeps/<name>)"
+    )
+    where = sweep.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="fly on a local Dask cluster of N single-threaded worker processes",
+    )
+    where.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="fly on the Dask cluster of this scheduler, e.g. tcp://host:8786",
+    )
+    sweep.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep the complete chunks an earlier run of the same spec left in DIR",
     )
     return parser
 
@@ -248,6 +283,45 @@ def _run_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_sweep(args: argparse.Namespace) -> int:
+    from .sweep import (
+        ChunkError,
+        Progress,
+        SweepInterrupted,
+        default_out,
+        format_summary,
+        run_sweep,
+    )
+    from .sweep_spec import load_sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be at least 1, got {args.workers}")
+    # The spec, the folder and the cluster are all checked before the first flight.
+    spec = load_sweep(args.spec)
+    out = args.out if args.out is not None else default_out(spec)
+    try:
+        result = run_sweep(
+            spec,
+            out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            progress=Progress(sys.stderr),
+        )
+    except SweepInterrupted as stop:
+        print(
+            f"quadsim: interrupted: {stop.done} of {stop.total} chunks done in {stop.out}; "
+            "run the same command with --resume to continue",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    except ChunkError as error:
+        print(f"quadsim: error: {error}", file=sys.stderr)
+        return EXIT_FLIGHT_FAILED
+    print(format_summary(result))
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``quadsim`` command; return its exit status."""
     parser = build_parser()
@@ -261,6 +335,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _run_linearize(args)
         if args.command == "tune":
             return _run_tune(args)
+        if args.command == "sweep":
+            return _run_sweep(args)
         raise UsageError(f"unknown command {args.command!r}")  # pragma: no cover
     except (UsageError, ValueError) as error:
         print(f"quadsim: error: {error}", file=sys.stderr)
