@@ -241,7 +241,9 @@ class DaskCluster:
             )  # fmt: skip
             chunk_of[future.key] = chunk
             self.futures.append(future)
-        for future in as_completed(self.futures):
+        # Our client's loop, not the default client's: with another client in this
+        # process, a lost and recomputed chunk would otherwise be awaited on two loops.
+        for future in as_completed(self.futures, loop=self.client.loop):
             chunk = chunk_of[future.key]
             try:
                 table = future.result()

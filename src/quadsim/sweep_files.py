@@ -169,13 +169,19 @@ def chunk_is_complete(spec: SweepSpec, out: Path, chunk: int, fmt: str) -> bool:
     if not path.is_file():
         return False
     try:
-        table = read_table(path, fmt, column_kinds(spec))
-    except Exception:  # any unreadable file is recomputed, whatever pyarrow raises
+        if fmt == "parquet":
+            import pyarrow.parquet as pq
+
+            # Reading the flight numbers alone is enough, and fast for many chunks.
+            columns = tuple(pq.read_schema(path).names)
+            flights = pq.read_table(path, columns=["flight"]).column("flight").to_numpy()
+        else:
+            table = read_table(path, fmt, column_kinds(spec))
+            columns, flights = tuple(table), table["flight"]
+    except Exception:  # any unreadable file is flown again, whatever pyarrow raises
         return False
     start, stop = spec.chunk_bounds(chunk)
-    return tuple(table) == table_columns(spec) and np.array_equal(
-        table["flight"], np.arange(start, stop)
-    )
+    return columns == table_columns(spec) and np.array_equal(flights, np.arange(start, stop))
 
 
 # --- The output folder ---------------------------------------------------------------
@@ -259,7 +265,8 @@ def plan_output(spec: SweepSpec, out, resume: bool, fmt: str | None = None) -> O
         )
     done = frozenset(c for c in range(spec.n_chunks) if chunk_is_complete(spec, out, c, fmt))
     if not resume and chunks:
-        state = "a complete" if len(done) == spec.n_chunks else f"{len(done)} of {spec.n_chunks}"
+        total = spec.n_chunks
+        state = f"all {total}" if len(done) == total else f"{len(done)} of {total}"
         raise SweepOutputError(
             f"--out {str(out)!r}: already holds {state} chunks of this sweep; pass --resume "
             "to continue it, or remove the folder to start over"
