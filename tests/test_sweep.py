@@ -6,6 +6,7 @@ example spec in sweeps/ runs (and the physics of mass_error.toml checks out).
 from __future__ import annotations
 
 import copy
+import io
 import itertools
 import json
 import math
@@ -20,7 +21,7 @@ from quadsim import scenario_file as sf
 from quadsim.batch import METRIC_COLUMNS, fly_batch
 from quadsim.cli import main
 from quadsim.scenario_file import run_spec_from_dict
-from quadsim.sweep import SweepInterrupted, run_chunk, run_sweep
+from quadsim.sweep import Progress, SweepInterrupted, run_chunk, run_sweep
 from quadsim.sweep_files import (
     FORMATS,
     SweepOutputError,
@@ -309,3 +310,26 @@ def test_every_example_is_listed_in_the_docs():
     docs = (SWEEPS.parent / "docs" / "sweeps.md").read_text()
     for path in EXAMPLES:
         assert f"`{path.name}`" in docs, path.name
+
+
+def test_figures_can_be_turned_off(tmp_path):
+    spec = load_sweep(write_spec(tmp_path, "[plots]\nfigures = false\n" + RANDOM_SPEC))
+    result = run_sweep(spec, tmp_path / "out")
+    assert result.plots == () and not (tmp_path / "out" / "plots").exists()
+    assert result.summary["files"] == ["flights.parquet", "summary.json"]
+
+
+def test_progress_is_one_rewritten_line_on_a_terminal_else_lines():
+    lines = io.StringIO()
+    progress = Progress(lines, interval=0.0, tty=False)
+    progress.update("mc", 4, 8, 4, 8000)
+    progress.update("mc", 8, 8, 4, 8000)
+    progress.close()
+    text = lines.getvalue().splitlines()
+    assert len(text) == 2 and text[1].startswith("mc: 8/8 flights (100%), ")
+    assert "flights/s" in text[1] and "vehicle-steps/s" in text[1] and text[1].endswith("left")
+    terminal = io.StringIO()
+    progress = Progress(terminal, tty=True)
+    progress.update("mc", 8, 8, 8, 16000)
+    progress.close()
+    assert terminal.getvalue().startswith("\rmc: 8/8 flights") and terminal.getvalue()[-1] == "\n"

@@ -50,6 +50,8 @@ SCHEDULER_TIMEOUT = 5.0
 ALLOWED_FAILURES = 10
 #: Times a chunk whose function raised is tried again on the cluster.
 CHUNK_RETRIES = 2
+#: Seconds between rewrites of the progress line on a terminal.
+TTY_INTERVAL = 0.2
 #: Quantiles of ``summary.json``, with their names.
 QUANTILES = (("p05", 0.05), ("p25", 0.25), ("median", 0.5), ("p75", 0.75), ("p95", 0.95))
 
@@ -257,8 +259,9 @@ class DaskCluster:
 class Progress:
     """Flights done, flights and vehicle-steps per second and time left, on ``stream``.
 
-    On a terminal one line is rewritten in place; otherwise a line is printed
-    at most every ``interval`` seconds (0: after every chunk).
+    On a terminal one line is rewritten in place, at most every
+    :data:`TTY_INTERVAL` s; otherwise a line is printed at most every
+    ``interval`` seconds (0: after every chunk). The last chunk is always shown.
     """
 
     def __init__(self, stream=None, interval: float = 5.0, tty: bool | None = None):
@@ -275,7 +278,8 @@ class Progress:
         self.flights += flights
         self.steps += steps
         now = time.perf_counter()
-        if not self.tty and now - self.last < self.interval and done < total:
+        interval = TTY_INTERVAL if self.tty else self.interval
+        if now - self.last < interval and done < total:
             return
         self.last = now
         elapsed = max(now - self.started, 1e-9)
