@@ -1,24 +1,31 @@
-"""Many flights in one call: :func:`fly_batch` (interface; compiled kernel to come).
+"""Many flights in one call: :func:`fly_batch`, and its inputs :class:`BatchInputs`.
 
-TEMPORARY STUB: flies each run with :func:`quadsim.simulate` and measures it in
-Python. The compiled batched kernel replaces the body of :func:`fly_batch`
-with the same inputs, columns and meanings.
+:func:`fly_batch` flies a list of :class:`~quadsim.scenario_file.RunSpec` (or
+of ``(preset, scenario, options)`` triples) through the compiled batched loop
+of :mod:`quadsim.batch_kernel`, which uses the same equation functions as a
+single flight and gives the same numbers. Flights that share their model
+structure (body, integrator, controller, step size, length, tables) fly
+together; the others form groups of their own.
 
-Metrics are measured against the commanded value, so they can be accumulated
-while the flight runs (no trajectory is kept): for each stepped channel of
-:data:`quadsim.scenario.CHANNELS`, with y0 its value at the step sample and A
-the setpoint after the step,
+Metrics are accumulated while the flight runs, so no trajectory is kept; they
+are measured against the commanded value. For each stepped channel of
+:data:`quadsim.scenario.CHANNELS`, with y0 its value at the step sample,
+A the setpoint after the step and D = A - y0 (the definitions are those of
+:func:`quadsim.metrics.step_metrics` with ``initial=y0, final=A``):
 
 - ``<channel>_t98``: time after the step of the first sample with
-  (y - y0) / (A - y0) >= 0.98 (s);
-- ``<channel>_overshoot``: 100 max(0, max((y - y0) / (A - y0)) - 1) (%);
+  sign(D) (y - y0 - 0.98 D) >= 0 (s);
+- ``<channel>_overshoot``: ``stepinfo`` overshoot (%);
 - ``<channel>_settling_time``: time after the step of the sample following the
-  last one with |(y - y0) / (A - y0) - 1| >= 0.02 (s), NaN if the last is outside;
+  last one with |(y - y0) / D - 1| >= 0.02 (s); NaN if the last valid sample
+  is outside the band;
 - ``<channel>_rise_time``: 10 % to 90 % of the way (s);
-- ``<channel>_final_error``: y at the last valid sample minus A.
+- ``<channel>_final_error``: y at the last valid sample minus A (m or rad).
 
-A channel that is not stepped (A == y0) has NaN metrics except its final
-error. Tracking runs add ``position_error_rms``, ``position_error_max`` (m).
+A channel that is not stepped (D == 0), or a flight with fewer than two valid
+samples from the step on, has NaN metrics except its final error. Tracking
+flights (cascade, geometric) add ``position_error_rms`` and
+``position_error_max`` (m) over their valid samples.
 """
 
 from __future__ import annotations
@@ -27,10 +34,21 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from .metrics import step_metrics
-from .scenario import CHANNEL_STATE_INDEX, CHANNELS
+from . import layout
+from .batch_kernel import (
+    BLOCK_SIZES,
+    fly_each_euler,
+    fly_each_quaternion,
+    fly_vectorised_euler,
+    fly_vectorised_quaternion,
+)
+from .kernels import fly_euler, switch_tag
+from .params import Preset
+from .scenario import CHANNELS
+from .simulation import FlightArrays, flight_arrays
 
 #: Per-channel metric names, in column order.
 CHANNEL_METRICS = ("t98", "overshoot", "settling_time", "rise_time", "final_error")
@@ -41,11 +59,29 @@ METRIC_COLUMNS = (
     "position_error_rms",
     "position_error_max",
 )
+#: Status names by layout.STATUS_* code (as :class:`~quadsim.result.SimulationResult` has them).
+STATUS_NAMES = {
+    layout.STATUS_OK: "success",
+    layout.STATUS_NONFINITE: "nonfinite",
+    layout.STATUS_GIMBAL_LOCK: "gimbal_lock",
+}
+#: Vehicles per block of the vectorised loop: a block's scratch table (about 80
+#: rows of ``block`` floats) stays in the level-1 cache.
+DEFAULT_BLOCK = 32
+#: The step metrics' fractions of the step (stepinfo's defaults and the seed's 98 %).
+RISE_LIMITS = (0.1, 0.9)
+REACHED_FRACTION = 0.98
+SETTLING_BAND = 0.02
+#: The per-flight arrays of :class:`~quadsim.simulation.FlightArrays` a batch stacks.
+_PER_FLIGHT = (
+    "x0", "initial_euler", "options", "par", "gains", "phys", "mixer", "mixer_inv", "ctrl",
+    "sensors",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
 class BatchResult:
-    """Per-flight outcomes of :func:`fly_batch`.
+    """Per-flight outcomes of :func:`fly_batch`, in the order of its runs.
 
     Attributes
     ----------
@@ -54,8 +90,9 @@ class BatchResult:
     metrics : dict of str to numpy.ndarray
         :data:`METRIC_COLUMNS`, each (N,) float64.
     trajectories : numpy.ndarray or None
-        (N, n_recorded, 12) Euler-angle states every ``record_every`` samples
-        when asked for, else None.
+        (N, n_recorded, 12) Euler-angle states (layout.STATE_NAMES) every
+        ``record_every`` samples from sample 0 when asked for, else None;
+        NaN from the first invalid sample of a flight that stopped.
     """
 
     status: np.ndarray
@@ -67,37 +104,244 @@ class BatchResult:
         return {"status": self.status, **self.metrics}
 
 
-def fly_batch(runs: Sequence, *, threads: int | None = None, record_every: int | None = None):
-    """Fly every :class:`~quadsim.scenario_file.RunSpec` of ``runs``; see the module docstring."""
-    n = len(runs)
-    metrics = {name: np.full(n, math.nan) for name in METRIC_COLUMNS}
-    status = np.empty(n, dtype=object)
-    for i, run in enumerate(runs):
-        result = run.simulate()
-        status[i] = result.status
-        metrics["t_end"][i] = result.t[-1]
-        scenario = run.scenario
-        k0 = scenario.step_index
-        for channel, index, amplitude in zip(
-            CHANNELS, CHANNEL_STATE_INDEX, scenario.amplitudes, strict=True
-        ):
-            y = result.states[:, index]
-            metrics[f"{channel}_final_error"][i] = y[-1] - amplitude
-            if y.size < k0 + 2 or y[k0] == amplitude:
-                continue
-            d = (y[k0:] - y[k0]) / (amplitude - y[k0])
-            reached = np.flatnonzero(d >= 0.98)
-            tt = result.t[k0:] - result.t[k0]
-            metrics[f"{channel}_t98"][i] = tt[reached[0]] if reached.size else math.nan
-            m = step_metrics(result.t, y, step_time=result.t[k0], initial=y[k0], final=amplitude)
-            metrics[f"{channel}_overshoot"][i] = m.overshoot
-            metrics[f"{channel}_settling_time"][i] = m.settling_time
-            metrics[f"{channel}_rise_time"][i] = m.rise_time
-        if run.tracking:
-            from .trajectories import tracking_errors
+def _flight(run) -> tuple:
+    """(preset, scenario, options) of a RunSpec or of such a triple."""
+    if isinstance(run, tuple) and len(run) == 3 and isinstance(run[0], Preset):
+        return run
+    if all(hasattr(run, name) for name in ("preset", "scenario", "options")):
+        return run.preset, run.scenario, run.options
+    raise ValueError(f"runs: expected RunSpec or (Preset, StepScenario, ModelOptions), got {run!r}")
 
-            reference = run.options.trajectory.reference_table(result.t)
-            errors = tracking_errors(result.t, result.states[:, :3], reference)
-            metrics["position_error_rms"][i] = errors.rms
-            metrics["position_error_max"][i] = errors.max
-    return BatchResult(status.astype(str), metrics)
+
+def _group_key(arrays: FlightArrays, n: int) -> tuple:
+    """What flights must share to fly in one batch: everything but the per-vehicle columns."""
+    options = arrays.options.copy()
+    options[[layout.OPT_TURBULENCE_SEED, layout.OPT_SENSOR_SEED]] = 0
+    tables = (arrays.reference, arrays.open_loop, arrays.wind_events, *arrays.dryden)
+    return (
+        arrays.kernel is fly_euler, len(arrays.integrator), len(arrays.controller),
+        len(arrays.general), options.tobytes(), arrays.h, n,
+        *(table.shape for table in tables), *(table.tobytes() for table in tables),
+    )  # fmt: skip
+
+
+def _rows(arrays: list[np.ndarray]) -> np.ndarray:
+    """Stack per-flight arrays as the rows of one C-ordered table (first axis: flights)."""
+    return np.ascontiguousarray(np.stack(arrays))
+
+
+@dataclass(frozen=True)
+class BatchInputs:
+    """One group's flights as the batched loops take them: one row per flight.
+
+    Built by :meth:`from_flights`; see :mod:`quadsim.batch_kernel`.
+    """
+
+    first: FlightArrays  #: the first flight's arrays: the group's options and tables
+    n: int  #: samples per flight
+    x0: np.ndarray
+    initial_euler: np.ndarray
+    options: np.ndarray  #: per flight: they differ only in their seeds
+    par: np.ndarray
+    gains: np.ndarray
+    phys: np.ndarray
+    mixer: np.ndarray
+    mixer_inv: np.ndarray
+    ctrl: np.ndarray
+    sensors: np.ndarray
+    steps: np.ndarray
+
+    @classmethod
+    def from_flights(cls, flights: list[tuple[FlightArrays, object]]) -> BatchInputs:
+        """Pack ``(flight_arrays, scenario)`` pairs that share a :func:`_group_key`."""
+        arrays = [a for a, _ in flights]
+        # Tracking and open-loop flights have no setpoint step; their amplitudes are 0.
+        steps = [
+            np.array((*scenario.amplitudes, scenario.step_index), dtype=float)
+            for _, scenario in flights
+        ]
+        return cls(
+            first=arrays[0],
+            n=flights[0][1].n_samples,
+            steps=_rows(steps),
+            **{name: _rows([getattr(a, name) for a in arrays]) for name in _PER_FLIGHT},
+        )
+
+    @property
+    def size(self) -> int:
+        """Number of flights."""
+        return self.x0.shape[0]
+
+    @property
+    def vectorised(self) -> bool:
+        """True if the batch flies the seed's model, which the vectorised loop runs."""
+        first = self.first
+        return (
+            len(first.general) == 0
+            and len(first.controller) == layout.CONTROLLER_SEED_PD
+            and first.options[layout.OPT_CONTROL_DECIMATION] == 1
+        )
+
+    def fly(self, block: int = DEFAULT_BLOCK, record_every: int = 0, workers: int = 1):
+        """Run the compiled loop; returns (accumulators, status, n_valid, record).
+
+        ``block`` is the vectorised loop's, ``workers`` the other loop's parallelism.
+        """
+        first = self.first
+        acc = np.empty((layout.N_ACCUMULATOR, self.size))
+        status = np.empty(self.size, dtype=np.int64)
+        n_valid = np.empty(self.size, dtype=np.int64)
+        if record_every > 0:
+            rows = (self.n + record_every - 1) // record_every
+            record = np.full((rows, layout.N_STATE, self.size), math.nan)
+        else:
+            record = np.empty((1, layout.N_STATE, 1))
+        thresholds = (*RISE_LIMITS, REACHED_FRACTION, SETTLING_BAND)
+        euler = first.kernel is fly_euler
+        if self.vectorised:
+            kernel = fly_vectorised_euler if euler else fly_vectorised_quaternion
+            kernel(
+                first.integrator, switch_tag(block), first.options, first.h, self.n, self.x0,
+                self.initial_euler, self.par, self.gains, self.phys, self.ctrl, self.steps,
+                thresholds, record_every, acc, status, n_valid, record,
+            )  # fmt: skip
+        else:
+            kernel = fly_each_euler if euler else fly_each_quaternion
+            kernel(
+                self.x0, first.integrator, first.controller, first.general, self.initial_euler,
+                self.options, self.par, self.gains, self.phys, self.mixer, self.mixer_inv,
+                self.ctrl, first.h, self.n, self.steps, first.reference, first.open_loop,
+                first.wind_events, first.dryden, self.sensors, thresholds,
+                min(workers, self.size), record_every, acc, status, n_valid, record,
+            )  # fmt: skip
+        return acc, status, n_valid, record
+
+
+def metrics_of(acc: np.ndarray, n_valid: np.ndarray, steps: np.ndarray, h: float, tracking: bool):
+    """The :data:`METRIC_COLUMNS` of a group from its accumulators (vectorised over flights)."""
+    size = acc.shape[1]
+    t_last = (n_valid - 1) * h
+    metrics = {"t_end": t_last}
+    k0 = steps[:, layout.STEP_SAMPLE].astype(np.int64)
+    measurable = n_valid >= k0 + 2
+
+    def time_of(sample):
+        """Time after the step of a sample index held as a float (-1: none), NaN if none."""
+        found = sample >= 0.0
+        safe = np.where(found, sample, 0.0).astype(np.int64)
+        return np.where(found & measurable, safe * h - k0 * h, math.nan)
+
+    for c, channel in enumerate(CHANNELS):
+        block = acc[c * layout.ACC_CHANNEL_SIZE : (c + 1) * layout.ACC_CHANNEL_SIZE]
+        amplitude = steps[:, layout.STEP_AMPLITUDE + c]
+        y0 = block[layout.ACC_INITIAL]
+        D = amplitude - y0
+        defined = measurable & (D != 0.0)
+        nan = np.full(size, math.nan)
+        metrics[f"{channel}_t98"] = np.where(defined, time_of(block[layout.ACC_FIRST_98]), nan)
+        d_os = np.abs(block[layout.ACC_PEAK]) - np.abs(D)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            overshoot = np.where(d_os > 0, np.abs(100.0 * d_os / D), 0.0)
+        metrics[f"{channel}_overshoot"] = np.where(defined, overshoot, nan)
+        last_outside = block[layout.ACC_LAST_OUTSIDE]
+        settled = np.where(last_outside < 0.0, k0, last_outside + 1).astype(np.int64)
+        settling = np.where(settled < n_valid, settled * h - k0 * h, math.nan)
+        metrics[f"{channel}_settling_time"] = np.where(defined, settling, nan)
+        lower, upper = block[layout.ACC_FIRST_LOWER], block[layout.ACC_FIRST_UPPER]
+        rise = np.where((lower >= 0) & (upper >= 0), upper * h - lower * h, math.nan)
+        metrics[f"{channel}_rise_time"] = np.where(defined, rise, nan)
+        metrics[f"{channel}_final_error"] = block[layout.ACC_LAST_VALUE] - amplitude
+    nan = np.full(size, math.nan)
+    if tracking:
+        metrics["position_error_rms"] = np.sqrt(acc[layout.ACC_POSITION_SQ] / n_valid)
+        metrics["position_error_max"] = acc[layout.ACC_POSITION_MAX].copy()
+    else:
+        metrics["position_error_rms"] = nan
+        metrics["position_error_max"] = nan.copy()
+    return metrics
+
+
+def fly_batch(
+    runs: Sequence,
+    *,
+    threads: int | None = None,
+    block: int = DEFAULT_BLOCK,
+    record_every: int = 0,
+) -> BatchResult:
+    """Fly many flights in the compiled batched loop.
+
+    Parameters
+    ----------
+    runs : sequence
+        :class:`~quadsim.scenario_file.RunSpec` objects or
+        ``(Preset, StepScenario, ModelOptions)`` triples. The DOP853 reference
+        integrator is not available here.
+    threads : int, optional
+        Cores to use (numba threads); default all numba has.
+    block : int
+        Vehicles per block of the vectorised loop, one of
+        :data:`quadsim.batch_kernel.BLOCK_SIZES`; results do not depend on it.
+    record_every : int
+        If > 0, also return the Euler-angle states every this many samples
+        (memory: N x ceil(n / record_every) x 12 floats); 0 (default): none.
+
+    Returns
+    -------
+    BatchResult
+        Status and metrics of each flight (see the module docstring), in order.
+
+    Raises
+    ------
+    ValueError
+        For an empty ``runs``, a bad ``threads``, ``block`` or ``record_every``,
+        flights of different lengths when recording, or a flight the single
+        path would refuse (same messages).
+    """
+    if len(runs) == 0:
+        raise ValueError("runs: give at least one flight")
+    if block not in BLOCK_SIZES or isinstance(block, bool):
+        raise ValueError(f"block must be one of {BLOCK_SIZES}, got {block!r}")
+    if not isinstance(record_every, int | np.integer) or record_every < 0:
+        raise ValueError(f"record_every must be an integer >= 0, got {record_every!r}")
+    available = numba.config.NUMBA_NUM_THREADS
+    if threads is not None and (
+        not isinstance(threads, int | np.integer) or not 1 <= threads <= available
+    ):
+        raise ValueError(f"threads must be an integer in [1, {available}], got {threads!r}")
+
+    flights = []
+    for run in runs:
+        chosen, scenario, options = _flight(run)
+        if options.integrator == "reference":
+            raise ValueError("integrator 'reference' (DOP853) is not available in batches")
+        flights.append((flight_arrays(chosen, scenario, options), scenario))
+    groups: dict[tuple, list[int]] = {}
+    for i, (arrays, scenario) in enumerate(flights):
+        groups.setdefault(_group_key(arrays, scenario.n_samples), []).append(i)
+    lengths = {scenario.n_samples for _, scenario in flights}
+    if record_every and len(lengths) > 1:
+        raise ValueError("record_every: flights of different lengths cannot be recorded together")
+
+    n_runs = len(flights)
+    status = np.empty(n_runs, dtype=object)
+    metrics = {name: np.empty(n_runs) for name in METRIC_COLUMNS}
+    trajectories = None
+    previous_threads = numba.get_num_threads()
+    used = available if threads is None else int(threads)
+    numba.set_num_threads(used)
+    try:
+        for members in groups.values():
+            inputs = BatchInputs.from_flights([flights[i] for i in members])
+            acc, codes, n_valid, record = inputs.fly(block, record_every, workers=used)
+            tracking = len(inputs.first.controller) >= layout.CONTROLLER_CASCADE
+            group = metrics_of(acc, n_valid, inputs.steps, inputs.first.h, tracking)
+            for name in METRIC_COLUMNS:
+                metrics[name][members] = group[name]
+            status[members] = [STATUS_NAMES[int(code)] for code in codes]
+            if record_every:
+                if trajectories is None:
+                    trajectories = np.empty((n_runs, record.shape[0], layout.N_STATE))
+                trajectories[members] = np.transpose(record, (2, 0, 1))
+    finally:
+        numba.set_num_threads(previous_threads)
+    return BatchResult(status.astype(str), metrics, trajectories)

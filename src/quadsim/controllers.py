@@ -29,7 +29,8 @@ def backward_difference(current, previous, h, first):
     """
     if first:
         return 0.0
-    return (current - previous) / h
+    # Times the reciprocal, which compilers hoist out of the loop (a division is slow).
+    return (current - previous) * (1.0 / h)
 
 
 @njit(cache=True, inline="always")

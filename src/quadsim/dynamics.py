@@ -134,8 +134,9 @@ def euler_rate_matrix(sphi, cphi, stheta, ctheta):
     tuple of tuple of float
         The 3x3 matrix, row by row.
     """
-    ttheta = stheta / ctheta
+    # One division: divisions are the slowest arithmetic in the loops.
     sec_theta = 1.0 / ctheta
+    ttheta = stheta * sec_theta
     return (
         (1.0, sphi * ttheta, cphi * ttheta),
         (0.0, cphi, -sphi),
@@ -169,7 +170,8 @@ def thrust_acceleration(body_z, U1, mass, g):
     g : float
         Gravitational acceleration (m/s^2).
     """
-    return body_z[0] * U1 / mass, body_z[1] * U1 / mass, body_z[2] * U1 / mass - g
+    specific_thrust = U1 / mass
+    return body_z[0] * specific_thrust, body_z[1] * specific_thrust, body_z[2] * specific_thrust - g
 
 
 @njit(cache=True, inline="always")
@@ -204,9 +206,9 @@ def body_angular_acceleration(p, q, r, U2, U3, U4, Ix, Iy, Iz):
         Principal moments of inertia (kg m^2).
     """
     return (
-        U2 / Ix + q * r * (Iy - Iz) / Ix,
-        U3 / Iy + r * p * (Iz - Ix) / Iy,
-        U4 / Iz + p * q * (Ix - Iy) / Iz,
+        (U2 + q * r * (Iy - Iz)) / Ix,
+        (U3 + r * p * (Iz - Ix)) / Iy,
+        (U4 + p * q * (Ix - Iy)) / Iz,
     )
 
 
@@ -333,7 +335,9 @@ def quaternion_from_euler(phi, theta, psi):
 def euler_from_quaternion(qw, qx, qy, qz):
     """Roll, pitch, yaw (rad) of a unit quaternion; roll and yaw in (-pi, pi]."""
     phi = atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
-    sin_theta = min(1.0, max(-1.0, 2.0 * (qw * qy - qz * qx)))
+    sin_theta = 2.0 * (qw * qy - qz * qx)
+    # Clipped by selects: numba's min() and max() stop a loop around them from vectorising.
+    sin_theta = 1.0 if sin_theta > 1.0 else (-1.0 if sin_theta < -1.0 else sin_theta)
     psi = atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     return phi, asin(sin_theta), psi
 

@@ -27,6 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 from . import layout
 from .actuators import allocate, mix, rotor_speeds
@@ -57,7 +58,7 @@ from .plant import (
 )
 from .position_control import cascade_control, geometric_control
 from .rng import normal_pair, stream_key
-from .tuples import as_rows, as_tuple
+from .tuples import all_finite, as_rows, as_tuple, first_nonfinite
 from .wind import (
     TURBULENCE_STREAM,
     deterministic_wind,
@@ -93,15 +94,6 @@ class FlightSetup(NamedTuple):
 def switch_tag(code: int) -> tuple:
     """A tuple of length ``code``: how a compile-time switch is passed to the loop."""
     return (0,) * int(code)
-
-
-@njit(cache=True, inline="always")
-def first_nonfinite(values):
-    """Index of the first non-finite entry of a tuple of floats, or -1 if all are finite."""
-    for i in range(len(values)):
-        if not math.isfinite(values[i]):
-            return i
-    return -1
 
 
 @njit(cache=True, inline="always")
@@ -157,9 +149,19 @@ def prepare(options_array, par_array, gains_array, phys_array, mixer_array, mixe
             sensor_array, ctrl_array, h, general):  # fmt: skip
     """The per-flight constants of the loop as a :class:`FlightSetup`."""
     options = as_tuple(options_array, N_OPTION)
-    phys = as_tuple(phys_array, N_PHYS)
-    par = as_tuple(par_array, N_PARAM)
-    ctrl = as_tuple(ctrl_array, N_CTRL)
+    return setup_of(
+        options, as_tuple(par_array, N_PARAM), as_tuple(gains_array, N_GAIN),
+        as_tuple(phys_array, N_PHYS), as_rows(mixer_array, N_ROTOR, N_ROTOR),
+        as_rows(mixer_inv_array, N_ROTOR, N_ROTOR),
+        (as_tuple(sensor_array[0], N_STATE), as_tuple(sensor_array[1], N_STATE)),
+        as_tuple(ctrl_array, N_CTRL), h, general,
+        stream_key(options[layout.OPT_SENSOR_SEED], SENSOR_STREAM),
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def setup_of(options, par, gains, phys, mixer, mixer_inv, sensors, ctrl, h, general, sensor_key):
+    """A :class:`FlightSetup` from its constants as tuples (see :func:`prepare`)."""
     mass = ctrl[layout.CTRL_MASS]
     control_par = (mass, par[1], par[2], par[3], par[4], par[5], par[6], par[7])
     rotors_model = general != 0 and options[layout.OPT_ACTUATOR] == layout.ACTUATOR_ROTORS
@@ -168,17 +170,17 @@ def prepare(options_array, par_array, gains_array, phys_array, mixer_array, mixe
         par,
         control_par,
         ctrl,
-        as_tuple(gains_array, N_GAIN),
+        gains,
         phys,
-        as_rows(mixer_array, N_ROTOR, N_ROTOR),
-        as_rows(mixer_inv_array, N_ROTOR, N_ROTOR),
+        mixer,
+        mixer_inv,
         h * options[layout.OPT_CONTROL_DECIMATION],
         rotors_model,
         rotors_model and phys[layout.PHYS_MOTOR_TAU] > 0.0,
         general != 0 and options[layout.OPT_GYROSCOPIC] != 0,
         general != 0 and options[layout.OPT_SENSORS] != 0,
-        (as_tuple(sensor_array[0], N_STATE), as_tuple(sensor_array[1], N_STATE)),
-        stream_key(options[layout.OPT_SENSOR_SEED], SENSOR_STREAM),
+        sensors,
+        sensor_key,
     )
 
 
@@ -201,7 +203,7 @@ def reference_row(reference, k):
 
 
 @njit(cache=True, inline="always")
-def control_update(k, t, observed, x, memory, setup, controller, setpoints, reference,
+def control_update(k, t, observed, x, memory, setup, controller, setpoint, reference,
                    open_loop):  # fmt: skip
     """Sense, control and allocate at control sample ``k`` (time ``t``).
 
@@ -223,9 +225,10 @@ def control_update(k, t, observed, x, memory, setup, controller, setpoints, refe
         :func:`prepare` of the flight.
     controller : int
         layout.CONTROLLER_* code.
-    setpoints, reference, open_loop : numpy.ndarray
-        The flight's setpoint (n, 4), reference trajectory (n, 10) and
-        open-loop tables.
+    setpoint : tuple of float
+        z (m), phi, theta, psi (rad) desired now (seed PD and PID).
+    reference, open_loop : numpy.ndarray
+        The flight's reference trajectory (n, 10) and open-loop tables.
 
     Returns
     -------
@@ -246,13 +249,11 @@ def control_update(k, t, observed, x, memory, setup, controller, setpoints, refe
     first = k == 0
     h_control = setup.h_control
     if controller == layout.CONTROLLER_SEED_PD:
-        setpoint = (setpoints[k, 0], setpoints[k, 1], setpoints[k, 2], setpoints[k, 3])
         u = seed_pd_control(
             measured, measured_before, first, setpoint, setup.gains, setup.control_par,
             options[layout.OPT_THRUST_LAW], h_control,
         )  # fmt: skip
     elif controller == layout.CONTROLLER_PID:
-        setpoint = (setpoints[k, 0], setpoints[k, 1], setpoints[k, 2], setpoints[k, 3])
         u, controller_state = pid_control(
             measured, measured_before, first, setpoint, controller_state, setup.ctrl, h_control
         )
@@ -275,12 +276,11 @@ def control_update(k, t, observed, x, memory, setup, controller, setpoints, refe
     saturated = False
     # The inverse of eq. (7) (the report's eq. (8) has sign errors).
     w_sq = mix(mixer_inv, u)
-    bad = first_nonfinite(u)
-    if bad >= 0:
-        return N_STATE + bad, u, w_sq, w_command, saturated, x, memory
-    bad = first_nonfinite(w_sq)
-    if bad >= 0:
-        return N_STATE + layout.N_INPUT + bad, u, w_sq, w_command, saturated, x, memory
+    if not all_finite(u):
+        return N_STATE + first_nonfinite(u), u, w_sq, w_command, saturated, x, memory
+    if not all_finite(w_sq):
+        bad = N_STATE + layout.N_INPUT + first_nonfinite(w_sq)
+        return bad, u, w_sq, w_command, saturated, x, memory
     if setup.rotors_model:
         allocated, saturated = allocate(
             mixer, mixer_inv, u, phys[layout.PHYS_MOTOR_MIN], phys[layout.PHYS_MOTOR_MAX]
@@ -313,6 +313,59 @@ def log_sample(log, k, observed, x, u, w_sq, saturated, wind, setup, has_wind):
         store(log, k, layout.LOG_WIND, wind)
 
 
+@njit(cache=True, inline="always")
+def current_wind(gust_state, wind_events, dryden_c, t, turbulence):
+    """The wind at time t (m/s, Earth frame): the event table's plus the turbulence's."""
+    gust = (0.0, 0.0, 0.0)
+    if turbulence:
+        gust = dryden_output(gust_state, dryden_c)
+    steady = deterministic_wind(wind_events, t)
+    return steady[0] + gust[0], steady[1] + gust[1], steady[2] + gust[2]
+
+
+def integrate(integrator, derivative, x, t, h, context):
+    """One step of the rule whose layout.INTEGRATOR_* code is ``len(integrator)``."""
+    code = len(integrator)
+    if code == layout.INTEGRATOR_RK4:
+        return rk4_step(derivative, x, t, h, context)
+    if code == layout.INTEGRATOR_SEMI_IMPLICIT:
+        return semi_implicit_euler_step(
+            derivative, x, t, h, context, velocity_mask(x), position_mask(x)
+        )
+    return euler_step(derivative, x, t, h, context)
+
+
+@overload(integrate, inline="always")
+def _integrate(integrator, derivative, x, t, h, context):
+    # Picked while compiling: only the rule that runs is compiled into the loop.
+    code = len(integrator)
+    if code == layout.INTEGRATOR_RK4:
+        return lambda integrator, derivative, x, t, h, context: rk4_step(
+            derivative, x, t, h, context
+        )
+    if code == layout.INTEGRATOR_SEMI_IMPLICIT:
+        return lambda integrator, derivative, x, t, h, context: semi_implicit_euler_step(
+            derivative, x, t, h, context, velocity_mask(x), position_mask(x)
+        )
+    return lambda integrator, derivative, x, t, h, context: euler_step(derivative, x, t, h, context)
+
+
+@njit(cache=True, inline="always")
+def advance_plant(
+    x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag,
+    derivative=plant_derivative,
+):  # fmt: skip
+    """The plant state one step of ``h`` later, inputs and wind held over the step.
+
+    ``command`` is U1..U4 followed by the four rotor speed commands (rad/s);
+    the rest is what :func:`quadsim.plant.loads` takes; ``integrator`` is the
+    :func:`switch_tag` of the rule. ``derivative`` is
+    :func:`quadsim.plant.plant_derivative` or its inlined twin.
+    """
+    context = (command, wind, par, phys, options, mixer, general_tag)
+    return integrate(integrator, derivative, x, t, h, context)
+
+
 @njit(cache=True)
 def _fly(
     x, integrator_tag, controller_tag, general_tag, initial_euler, options_array, par_array,
@@ -329,13 +382,12 @@ def _fly(
     gyroscopic torque or sensor model) the loop does only what the seed's
     model needs. Tags are dispatched by type, as fast as any call.
     """
-    integrator = len(integrator_tag)
     controller = len(controller_tag)
     general = len(general_tag)
     n = log.shape[0]
     setup = prepare(options_array, par_array, gains_array, phys_array, mixer_array,
                     mixer_inv_array, sensor_array, ctrl_array, h, general)  # fmt: skip
-    options, par, phys, mixer = setup.options, setup.par, setup.phys, setup.mixer
+    options, phys = setup.options, setup.phys
     decimation = options[layout.OPT_CONTROL_DECIMATION]
 
     turbulence = general != 0 and options[layout.OPT_TURBULENCE] != 0
@@ -345,7 +397,6 @@ def _fly(
     gust_state = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if turbulence:
         gust_state = dryden_initial(dryden_p0, turbulence_key)
-    gust = (0.0, 0.0, 0.0)
     wind = (0.0, 0.0, 0.0)
 
     observed = as_tuple(initial_euler, N_STATE)
@@ -358,34 +409,24 @@ def _fly(
         t = k * h
         observed = observe(x, observed)
         if k % decimation == 0:
+            setpoint = (setpoints[k, 0], setpoints[k, 1], setpoints[k, 2], setpoints[k, 3])
             bad, u, w_sq, w_command, saturated, x, memory = control_update(
-                k, t, observed, x, memory, setup, controller, setpoints, reference, open_loop
+                k, t, observed, x, memory, setup, controller, setpoint, reference, open_loop
             )
             if bad >= 0:
                 return layout.STATUS_NONFINITE, k, bad
-        if turbulence:
-            gust = dryden_output(gust_state, dryden_c)
         if has_wind:
-            steady = deterministic_wind(wind_events, t)
-            wind = (steady[0] + gust[0], steady[1] + gust[1], steady[2] + gust[2])
+            wind = current_wind(gust_state, wind_events, dryden_c, t, turbulence)
         log_sample(log, k, observed, x, u, w_sq, saturated, wind, setup, has_wind)
         if k == n - 1:
             break
 
-        context = (u + w_command, wind, par, phys, options, mixer, general_tag)
-        if integrator == layout.INTEGRATOR_RK4:
-            x = rk4_step(plant_derivative, x, t, h, context)
-        elif integrator == layout.INTEGRATOR_SEMI_IMPLICIT:
-            x = semi_implicit_euler_step(
-                plant_derivative, x, t, h, context, velocity_mask(x), position_mask(x)
-            )
-        else:
-            x = euler_step(plant_derivative, x, t, h, context)
+        x = advance_plant(x, t, h, u + w_command, wind, setup.par, phys, options, setup.mixer,
+                          integrator_tag, general_tag)  # fmt: skip
         if turbulence:
             gust_state = dryden_step(gust_state, dryden_phi, dryden_chol, turbulence_key, k)
-        bad = first_nonfinite(x)
-        if bad >= 0:
-            return layout.STATUS_NONFINITE, k + 1, bad
+        if not all_finite(x):
+            return layout.STATUS_NONFINITE, k + 1, first_nonfinite(x)
         x, out_of_domain = finish_step(x, phys)
         if out_of_domain:
             return layout.STATUS_GIMBAL_LOCK, k + 1, layout.THETA

@@ -142,3 +142,22 @@ STATUS_OK = 0
 STATUS_NONFINITE = 1
 #: The Euler-angle body reached the pitch limit near +-90 deg (gimbal lock).
 STATUS_GIMBAL_LOCK = 2
+
+# --- Batched flights: per-vehicle step manoeuvre and metric accumulators ------------
+#: Rows of the (N_STEP, N) step table: the four setpoints after the step, its sample.
+STEP_AMPLITUDE = 0  #: 4 rows: z (m), phi, theta, psi (rad); 0 before the step
+STEP_SAMPLE = 4
+N_STEP = 5
+#: Rows per channel (z, phi, theta, psi) of the (N_ACCUMULATOR, N) metric accumulators.
+ACC_INITIAL = 0  #: value at the step sample
+ACC_FIRST_LOWER = 1  #: first sample at or past the lower rise limit (-1: none yet)
+ACC_FIRST_UPPER = 2  #: first sample at or past the upper rise limit
+ACC_FIRST_98 = 3  #: first sample at or past 98 % of the step
+ACC_LAST_OUTSIDE = 4  #: last sample outside the settling band
+ACC_PEAK = 5  #: largest excursion toward the setpoint, sign(D) (y - y0)
+ACC_LAST_VALUE = 6  #: value at the last valid sample
+ACC_CHANNEL_SIZE = 7
+#: After the four channel blocks: sum of squared and largest position error (tracking).
+ACC_POSITION_SQ = 4 * ACC_CHANNEL_SIZE
+ACC_POSITION_MAX = ACC_POSITION_SQ + 1
+N_ACCUMULATOR = ACC_POSITION_MAX + 1

@@ -321,6 +321,29 @@ def _plant_derivative(x, t, context):
     )
 
 
+def plant_derivative_inlined(x, t, context):
+    """:func:`plant_derivative`, inlined into its caller (see below)."""
+    return plant_derivative(x, t, context)
+
+
+# The same functions compiled to be inlined: a loop over vehicles can only be
+# vectorised if it calls nothing, while the single flight keeps its one call,
+# which stops RK4's four evaluations from bloating its loop.
+_euler_derivative_inlined = njit(cache=True, inline="always")(euler_plant_derivative.py_func)
+_quaternion_derivative_inlined = njit(cache=True, inline="always")(
+    quaternion_plant_derivative.py_func
+)
+
+
+@overload(plant_derivative_inlined, inline="always")
+def _plant_derivative_inlined(x, t, context):
+    return _pick(
+        x,
+        lambda x, t, context: _euler_derivative_inlined(x, t, context),
+        lambda x, t, context: _quaternion_derivative_inlined(x, t, context),
+    )
+
+
 def observe(x, previous):
     """The Euler-angle state (12 entries) of a plant state (either body)."""
     return euler_observe(x, previous) if _is_euler(x) else quaternion_observe(x, previous)

@@ -85,7 +85,7 @@ def simulate_reference(
             memory,
             setup,
             len(controller_tag),
-            setpoints,
+            tuple(float(v) for v in setpoints[k0]),
             reference,
             open_loop,
         )

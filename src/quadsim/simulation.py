@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -79,8 +80,48 @@ def initial_attitude(scenario: StepScenario) -> tuple[tuple[float, ...], tuple[f
     return (*state[:6], *angles, *state[9:]), quaternion
 
 
+class FlightArrays(NamedTuple):
+    """One flight's constants in the compiled loops' layouts (see :func:`flight_arrays`)."""
+
+    kernel: object  #: kernels.fly_euler or kernels.fly_quaternion
+    x0: np.ndarray
+    integrator: tuple
+    controller: tuple
+    general: tuple
+    initial_euler: np.ndarray
+    options: np.ndarray
+    par: np.ndarray
+    gains: np.ndarray
+    phys: np.ndarray
+    mixer: np.ndarray
+    mixer_inv: np.ndarray
+    ctrl: np.ndarray
+    h: float
+    reference: np.ndarray
+    open_loop: np.ndarray
+    wind_events: np.ndarray
+    dryden: tuple
+    sensors: np.ndarray
+
+
 def kernel_arguments(chosen: Preset, scenario: StepScenario, options: ModelOptions) -> KernelCall:
-    """Validate a flight and pack everything the compiled loop takes.
+    """Validate a flight and pack everything the compiled loop takes (see :func:`flight_arrays`)."""
+    arrays = flight_arrays(chosen, scenario, options)
+    setpoints = scenario.setpoint_table()
+    if options.controller in ("none", "cascade", "geometric"):
+        # No angle setpoints; the tracking controllers' altitude and yaw are the reference's.
+        setpoints[:] = 0.0
+        if options.controller != "none":
+            setpoints[:, layout.SP_Z] = arrays.reference[:, layout.REF_POSITION + 2]
+            setpoints[:, layout.SP_PSI] = arrays.reference[:, layout.REF_YAW]
+    log = np.zeros((scenario.n_samples, layout.N_LOG))
+    # The loop's argument order: the constants up to h, the setpoint table, the rest, the log.
+    arguments = (*arrays[1:14], setpoints, *arrays[14:], log)
+    return KernelCall(arrays.kernel, arguments, log, setpoints, scenario.times())
+
+
+def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions) -> FlightArrays:
+    """Validate a flight and give its constants as the compiled loops take them.
 
     Raises
     ------
@@ -151,33 +192,24 @@ def kernel_arguments(chosen: Preset, scenario: StepScenario, options: ModelOptio
     mixer = frame_mixer(
         options.frame, vehicle.thrust_factor, vehicle.torque_factor, vehicle.arm_length
     )
-    setpoints = scenario.setpoint_table()
     reference = np.zeros((1, layout.N_REFERENCE))
     if options.trajectory is not None:
         reference = np.ascontiguousarray(options.trajectory.reference_table(scenario.times()))
         if reference.shape != (n, layout.N_REFERENCE) or not np.all(np.isfinite(reference)):
             raise ValueError("trajectory.reference_table(t) must give finite values, shape (n, 10)")
-    if options.controller in ("none", "cascade", "geometric"):
-        # No angle setpoints; the tracking controllers' altitude and yaw are the reference's.
-        setpoints[:] = 0.0
-        if options.controller != "none":
-            setpoints[:, layout.SP_Z] = reference[:, layout.REF_POSITION + 2]
-            setpoints[:, layout.SP_PSI] = reference[:, layout.REF_YAW]
-    log = np.zeros((n, layout.N_LOG))
     general = int(
         options.actuator.model == "rotors" or options.aerodynamics.enabled or options.gyroscopic
         or wind.turbulence is not None or wind.event_table().shape[0] > 0
         or options.sensors.enabled
     )  # fmt: skip
-    arguments = (
-        x0, switch_tag(option_codes[layout.OPT_INTEGRATOR]),
+    return FlightArrays(
+        kernel, x0, switch_tag(option_codes[layout.OPT_INTEGRATOR]),
         switch_tag(option_codes[layout.OPT_CONTROLLER]), switch_tag(general),
         np.array(euler_state), option_codes, vehicle.to_array(), chosen.gains.to_array(),
         options.physics_array(), mixer, mixer_inverse(mixer),
-        options.controller_array(vehicle.mass, vehicle.g), dt, setpoints, reference, open_loop,
-        wind.event_table(), dryden_arrays, sensors, log,
+        options.controller_array(vehicle.mass, vehicle.g), dt, reference, open_loop,
+        wind.event_table(), dryden_arrays, sensors,
     )  # fmt: skip
-    return KernelCall(kernel, arguments, log, setpoints, scenario.times())
 
 
 def _failure_message(t_fail: float, status: int, bad_index: int, gimbal_limit: float) -> str:

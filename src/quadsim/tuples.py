@@ -11,6 +11,8 @@ time. Their plain-Python bodies are what runs with ``NUMBA_DISABLE_JIT=1``.
 
 from __future__ import annotations
 
+import math
+
 from numba import types
 from numba.extending import overload
 from numba.np.unsafe.ndarray import to_fixed_tuple
@@ -120,4 +122,128 @@ def _as_rows_compiled(array, rows, columns):
         namespace = {"to_fixed_tuple": to_fixed_tuple}
         exec(f"def impl(array, rows, columns):\n    return ({items},)\n", namespace)
         return namespace["impl"]
+    return None
+
+
+def all_finite(values):
+    """True if every float of the tuple is finite.
+
+    Compiled as a sum of ``v * 0.0`` (0 for finite v, NaN otherwise): no
+    branches, so loops over vehicles that check their state still vectorise.
+    """
+    return all(math.isfinite(v) for v in values)
+
+
+@overload(all_finite, inline="always")
+def _all_finite_compiled(values):
+    if isinstance(values, types.UniTuple):
+        items = " + ".join(f"values[{i}] * 0.0" for i in range(values.count))
+        namespace = {"math": math}
+        exec(f"def impl(values):\n    return math.isfinite({items})\n", namespace)
+        return namespace["impl"]
+    return None
+
+
+def first_nonfinite(values):
+    """Index of the first non-finite float of the tuple, or -1 if all are finite."""
+    return next((i for i, v in enumerate(values) if not math.isfinite(v)), -1)
+
+
+@overload(first_nonfinite, inline="always")
+def _first_nonfinite_compiled(values):
+    if isinstance(values, types.UniTuple):
+        # Nested selects from the last entry back: no loop, no indexing at run time.
+        expression = "-1"
+        for i in reversed(range(values.count)):
+            expression = f"({i} if not math.isfinite(values[{i}]) else {expression})"
+        namespace = {"math": math}
+        exec(f"def impl(values):\n    return {expression}\n", namespace)
+        return namespace["impl"]
+    return None
+
+
+def column(array, start, j, template):
+    """``array[start + i, j]`` for i < len(template), as a tuple of floats.
+
+    A column of a structure-of-arrays table (quantities on rows, vehicles
+    along columns); ``template`` is any tuple of the wanted length, whose type
+    fixes the length at compile time.
+    """
+    return tuple(float(array[start + i, j]) for i in range(len(template)))
+
+
+@overload(column, inline="always")
+def _column_compiled(array, start, j, template):
+    if isinstance(array, types.Array) and isinstance(template, types.BaseTuple):
+        return _unrolled("array[start + {i}, j]", len(template), "array, start, j, template")
+    return None
+
+
+def store_column(array, start, j, values):
+    """Write the tuple ``values`` into ``array[start:start + len(values), j]``."""
+    for i, v in enumerate(values):
+        array[start + i, j] = v
+
+
+@overload(store_column, inline="always")
+def _store_column_compiled(array, start, j, values):
+    if isinstance(array, types.Array) and isinstance(values, types.BaseTuple):
+        lines = "".join(f"    array[start + {i}, j] = values[{i}]\n" for i in range(len(values)))
+        namespace: dict = {}
+        exec(f"def impl(array, start, j, values):\n{lines}", namespace)
+        return namespace["impl"]
+    return None
+
+
+def lane(array, row, j, template, block):
+    """``array[(row + i) * len(block) + j]`` for i < len(template), as a tuple of floats.
+
+    ``array`` is a flat structure-of-arrays scratch table of ``len(block)``
+    vehicles per row. ``block`` is a tuple whose length is the block size: a
+    compile-time constant, which lets LLVM prove that rows never overlap and
+    vectorise a loop over j.
+    """
+    width = len(block)
+    return tuple(float(array[(row + i) * width + j]) for i in range(len(template)))
+
+
+@overload(lane, inline="always")
+def _lane_compiled(array, row, j, template, block):
+    if isinstance(array, types.Array) and isinstance(block, types.BaseTuple):
+        width = len(block)
+        return _unrolled(
+            f"array[(row + {{i}}) * {width} + j]", len(template), "array, row, j, template, block"
+        )
+    return None
+
+
+def store_lane(array, row, j, values, block):
+    """Write ``values`` into rows ``row``, ``row + 1``, ... of vehicle j (see :func:`lane`)."""
+    width = len(block)
+    for i, v in enumerate(values):
+        array[(row + i) * width + j] = v
+
+
+@overload(store_lane, inline="always")
+def _store_lane_compiled(array, row, j, values, block):
+    if isinstance(array, types.Array) and isinstance(block, types.BaseTuple):
+        width = len(block)
+        lines = "".join(
+            f"    array[(row + {i}) * {width} + j] = values[{i}]\n" for i in range(len(values))
+        )
+        namespace: dict = {}
+        exec(f"def impl(array, row, j, values, block):\n{lines}", namespace)
+        return namespace["impl"]
+    return None
+
+
+def head(values, template):
+    """The first ``len(template)`` entries of the tuple ``values``."""
+    return tuple(values[: len(template)])
+
+
+@overload(head, inline="always")
+def _head_compiled(values, template):
+    if isinstance(values, types.BaseTuple) and isinstance(template, types.BaseTuple):
+        return _unrolled("values[{i}]", len(template), "values, template")
     return None

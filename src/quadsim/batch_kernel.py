@@ -1,0 +1,483 @@
+"""The compiled loops of many flights at once.
+
+Two loops, both parallel over cores (numba ``prange``) and both built from
+the functions a single flight uses, so that a flight gives the same numbers
+alone or in a batch:
+
+* :func:`fly_vectorised_euler` / :func:`fly_vectorised_quaternion`, for the
+  seed's model (ideal actuator, no further loads, seed PD on every sample)
+  with either body and any integrator. Vehicles are cut into blocks of
+  ``block``; a block keeps its vehicles' state in small structure-of-arrays
+  tables (quantities x vehicles) that stay in the level-1 cache, and for each
+  sample one loop over the block's vehicles observes, controls, integrates
+  and checks them. That loop has no branch on vehicle data and calls only
+  inlined arithmetic (:mod:`quadsim.trig` in place of the C library's
+  trigonometry), so LLVM turns it into vector code that advances several
+  vehicles per instruction.
+* :func:`fly_each_euler` / :func:`fly_each_quaternion`, for every other model:
+  each vehicle flies through the single-flight loop
+  (:func:`quadsim.kernels.fly_euler`) into a log that each thread reuses.
+
+Per-vehicle inputs are tables with one row per vehicle (the arrays of
+:func:`quadsim.simulation.flight_arrays` stacked); the options and the tables
+(reference, open-loop inputs, wind events, turbulence filter) are the batch's.
+Both loops accumulate the same step metrics (layout.ACC_*) with
+:func:`accumulate`, and record the Euler-angle state every ``record_every``
+samples only if asked, so memory does not grow with the number of samples.
+
+The loops compile with numpy's error model: a division by zero gives an
+infinity or NaN (which the checks then catch) instead of raising, so the loop
+over vehicles has no exception path and can be vectorised.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+from numba.extending import overload
+
+from . import layout
+from .controllers import seed_pd_control
+from .kernels import advance_plant, fly_euler, fly_quaternion
+from .layout import N_GAIN, N_OPTION, N_PARAM, N_PHYS, N_STATE
+from .plant import finish_step, observe, plant_derivative_inlined
+from .tuples import all_finite, as_tuple, column, head, lane, store_column, store_lane
+
+_STATE = (0.0,) * N_STATE
+_PARAM = (0.0,) * N_PARAM
+_GAIN = (0.0,) * N_GAIN
+_PHYS = (0.0,) * N_PHYS
+_FOUR = (0.0,) * 4
+_STEP = (0.0,) * layout.N_STEP
+_CHANNEL_STATE = (layout.Z, layout.PHI, layout.THETA, layout.PSI)
+_NO_MIXER = (_FOUR, _FOUR, _FOUR, _FOUR)
+#: The physical constants before the pitch limit, all the seed's model reads.
+_PHYS_BEFORE_GIMBAL = (0.0,) * layout.PHYS_GIMBAL_LIMIT
+#: Block sizes the vectorised loop is compiled for (vehicles per block).
+BLOCK_SIZES = (8, 16, 32, 64, 128)
+_ACC_CHANNEL = (0.0,) * layout.ACC_CHANNEL_SIZE
+#: Templates of the two plant states (their lengths pick the body at compile time),
+#: and of their bodies without the rotors.
+_EULER_PLANT = (0.0,) * layout.N_EULER_PLANT
+_QUATERNION_PLANT = (0.0,) * layout.N_QUATERNION_PLANT
+_EULER_BODY = (0.0,) * (layout.N_EULER_PLANT - layout.N_ROTOR)
+_QUATERNION_BODY = (0.0,) * (layout.N_QUATERNION_PLANT - layout.N_ROTOR)
+
+
+@njit(cache=True, inline="always")
+def accumulate_channel(acc, k, k0, y, amplitude, thresholds):
+    """One channel's step-metric accumulators (layout.ACC_*) after sample k."""
+    lower, upper, reached, band = thresholds
+    after = k >= k0
+    y0 = y if k == k0 else acc[layout.ACC_INITIAL]
+    d = y - y0
+    D = amplitude - y0
+    sign = math.copysign(1.0, D)
+    kf = float(k)
+    first_lower = acc[layout.ACC_FIRST_LOWER]
+    first_upper = acc[layout.ACC_FIRST_UPPER]
+    first_98 = acc[layout.ACC_FIRST_98]
+    # The tests of quadsim.metrics.step_metrics (rise and reach written term for term).
+    if after and first_lower < 0.0 and sign * (d - lower * D) >= 0.0:
+        first_lower = kf
+    if after and first_upper < 0.0 and sign * (d - upper * D) >= 0.0:
+        first_upper = kf
+    if after and first_98 < 0.0 and sign * (d - reached * D) >= 0.0:
+        first_98 = kf
+    last_outside = acc[layout.ACC_LAST_OUTSIDE]
+    # |d / D - 1| >= band, without a division.
+    if after and abs(d - D) >= band * abs(D):
+        last_outside = kf
+    peak = acc[layout.ACC_PEAK]
+    excursion = sign * d
+    # A select, not max(): numba's max() stops the loop around it from vectorising.
+    if after and excursion > peak:
+        peak = excursion
+    return (y0, first_lower, first_upper, first_98, last_outside, peak, y)
+
+
+@njit(cache=True, error_model="numpy")
+def _accumulate_one(acc, channel, v, valid, k, k0, y, amplitude, thresholds):
+    """Channel ``channel``'s accumulators of vehicle v after sample k (if it is valid)."""
+    start = channel * layout.ACC_CHANNEL_SIZE
+    old = column(acc, start, v, _ACC_CHANNEL)
+    new = accumulate_channel(old, k, k0, y, amplitude, thresholds)
+    store_column(acc, start, v, new if valid else old)
+
+
+@njit(cache=True, error_model="numpy")
+def accumulate(acc, v, valid, k, k0, observed, amplitudes, thresholds, reference, tracking):
+    """Vehicle v's accumulators (column v of ``acc``) after its Euler-angle state at k.
+
+    An invalid sample leaves them as they are. (Calls, not inlined: numba's
+    inliner mixed up the four inlined copies of ``_accumulate_one``.)
+    """
+    _accumulate_one(acc, 0, v, valid, k, k0, observed[layout.Z], amplitudes[0], thresholds)
+    _accumulate_one(acc, 1, v, valid, k, k0, observed[layout.PHI], amplitudes[1], thresholds)
+    _accumulate_one(acc, 2, v, valid, k, k0, observed[layout.THETA], amplitudes[2], thresholds)
+    _accumulate_one(acc, 3, v, valid, k, k0, observed[layout.PSI], amplitudes[3], thresholds)
+    if tracking:
+        i = min(k, reference.shape[0] - 1)
+        ex = observed[layout.X] - reference[i, layout.REF_POSITION]
+        ey = observed[layout.Y] - reference[i, layout.REF_POSITION + 1]
+        ez = observed[layout.Z] - reference[i, layout.REF_POSITION + 2]
+        e2 = ex * ex + ey * ey + ez * ez
+        old = (acc[layout.ACC_POSITION_SQ, v], acc[layout.ACC_POSITION_MAX, v])
+        new = (old[0] + e2, max(old[1], math.sqrt(e2)))
+        store_column(acc, layout.ACC_POSITION_SQ, v, new if valid else old)
+
+
+@njit(cache=True, inline="always")
+def start_accumulators(acc, v):
+    """Column v of ``acc`` before the first sample: nothing found yet."""
+    for c in range(layout.N_ACCUMULATOR):
+        acc[c, v] = -1.0
+    for c in range(4):
+        acc[c * layout.ACC_CHANNEL_SIZE + layout.ACC_PEAK, v] = -math.inf
+    acc[layout.ACC_POSITION_SQ, v] = 0.0
+    acc[layout.ACC_POSITION_MAX, v] = 0.0
+
+
+# --- The vectorised loop: the seed's model -------------------------------------------
+# A block's scratch table: one flat array, rows of ``block`` vehicles. One array
+# with a row width fixed at compile time lets LLVM prove that no store of one
+# vehicle's row can alias another row, the condition for vectorising.
+_S_PREVIOUS = 0  #: 4 rows: z, phi, theta, psi observed at the previous sample
+_S_PAR = _S_PREVIOUS + 4
+_S_GAIN = _S_PAR + N_PARAM
+_S_STEP = _S_GAIN + N_GAIN
+_S_MASS = _S_STEP + layout.N_STEP  #: the mass the controller assumes
+_S_GIMBAL = _S_MASS + 1  #: the Euler-angle body's pitch limit
+_S_STATUS = _S_GIMBAL + 1
+_S_VALID = _S_STATUS + 1
+_S_ACC = _S_VALID + 1  #: the four channels' accumulators
+_S_BODY = _S_ACC + 4 * layout.ACC_CHANNEL_SIZE  #: then the plant state without rotors
+
+
+@njit(cache=True, inline="always")
+def _previous_state(previous):
+    """A 12-entry state holding the previous sample's z, phi, theta, psi (all the PD reads)."""
+    return (0.0, 0.0, previous[0], 0.0, 0.0, 0.0, previous[1], previous[2], previous[3],
+            0.0, 0.0, 0.0)  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _plant_of(scratch, j, body, block):
+    """Vehicle j's plant state from the scratch table (the ideal actuator's rotors are 0)."""
+    return lane(scratch, _S_BODY, j, body, block) + (0.0, 0.0, 0.0, 0.0)
+
+
+@njit(cache=True, inline="always")
+def _accumulate_lane(scratch, channel, j, valid, k, k0, y, amplitude, thresholds, block):
+    """Channel ``channel``'s accumulators of vehicle j after sample k, if it is valid."""
+    row = _S_ACC + channel * layout.ACC_CHANNEL_SIZE
+    old = lane(scratch, row, j, _ACC_CHANNEL, block)
+    new = accumulate_channel(old, k, k0, y, amplitude, thresholds)
+    store_lane(scratch, row, j, new if valid else old, block)
+
+
+@njit(cache=True, inline="always")
+def _vectorised_sample(scratch, j, k, t, last, h, options, integrator, body, block, thresholds):
+    """Sample k of vehicle j of a seed-model block: what kernels._fly does, without branches."""
+    vehicle = lane(scratch, _S_PAR, j, _PARAM, block)
+    control_par = (scratch[_S_MASS * len(block) + j], vehicle[1], vehicle[2], vehicle[3],
+                   vehicle[4], vehicle[5], vehicle[6], vehicle[7])  # fmt: skip
+    phys = _PHYS_BEFORE_GIMBAL + (scratch[_S_GIMBAL * len(block) + j],)
+    step = lane(scratch, _S_STEP, j, _STEP, block)
+    k0 = step[layout.STEP_SAMPLE]
+    amplitudes = (step[0], step[1], step[2], step[3])
+    x = _plant_of(scratch, j, body, block)
+    previous = _previous_state(lane(scratch, _S_PREVIOUS, j, _FOUR, block))
+    observed = observe(x, previous)
+    setpoint = amplitudes if k >= k0 else (0.0, 0.0, 0.0, 0.0)
+    # What control_update does for the seed's PD with the ideal actuator.
+    u = seed_pd_control(observed, previous, k == 0, setpoint,
+                        lane(scratch, _S_GAIN, j, _GAIN, block), control_par,
+                        options[layout.OPT_THRUST_LAW], h)  # fmt: skip
+    status = scratch[_S_STATUS * len(block) + j]
+    valid = status == layout.STATUS_OK and all_finite(u)
+    # The four channels written out: a loop here would stop the loop over vehicles
+    # around this function from being vectorised (only innermost loops are).
+    _accumulate_lane(scratch, 0, j, valid, k, k0, observed[layout.Z], amplitudes[0], thresholds,
+                     block)  # fmt: skip
+    _accumulate_lane(scratch, 1, j, valid, k, k0, observed[layout.PHI], amplitudes[1],
+                     thresholds, block)  # fmt: skip
+    _accumulate_lane(scratch, 2, j, valid, k, k0, observed[layout.THETA], amplitudes[2],
+                     thresholds, block)  # fmt: skip
+    _accumulate_lane(scratch, 3, j, valid, k, k0, observed[layout.PSI], amplitudes[3],
+                     thresholds, block)  # fmt: skip
+    x = advance_plant(x, t, h, u + (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), vehicle, phys,
+                      options, _NO_MIXER, integrator, (), plant_derivative_inlined)  # fmt: skip
+    finite = all_finite(x)
+    x, out_of_domain = finish_step(x, phys)
+    # A failed input stops the flight at k, a failed step at k + 1 (as kernels._fly does).
+    input_failed = status == layout.STATUS_OK and not valid
+    stopped = valid and not last and (not finite or out_of_domain)
+    code = layout.STATUS_NONFINITE if not finite else layout.STATUS_GIMBAL_LOCK
+    new_status = layout.STATUS_NONFINITE if input_failed else (code if stopped else status)
+    n_valid = scratch[_S_VALID * len(block) + j]
+    n_valid = float(k) if input_failed else (float(k + 1) if stopped else n_valid)
+    scratch[_S_STATUS * len(block) + j] = new_status
+    scratch[_S_VALID * len(block) + j] = n_valid
+    store_lane(scratch, _S_BODY, j, head(x, body), block)
+    store_lane(scratch, _S_PREVIOUS, j, (observed[layout.Z], observed[layout.PHI],
+                                         observed[layout.THETA], observed[layout.PSI]),
+               block)  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def _fly_vectorised_block(
+    body, block, integrator, options, h, n, lo, count, x0, initial_euler, par, gains, phys,
+    ctrl, steps, thresholds, record_every, acc, status_out, n_valid_out, record,
+):  # fmt: skip
+    """Fly vehicles lo .. lo + count - 1 of a seed-model batch from start to end.
+
+    Lanes past ``count`` (the last block of a batch) fly a copy of vehicle lo
+    and are dropped.
+    """
+    width = len(block)
+    scratch = np.empty((_S_BODY + len(body)) * width)
+    for j in range(width):
+        v = lo + j if j < count else lo
+        for i in range(len(body)):
+            scratch[(_S_BODY + i) * width + j] = x0[v, i]
+        for c, index in enumerate((layout.Z, layout.PHI, layout.THETA, layout.PSI)):
+            scratch[(_S_PREVIOUS + c) * width + j] = initial_euler[v, index]
+        for i in range(N_PARAM):
+            scratch[(_S_PAR + i) * width + j] = par[v, i]
+        for i in range(N_GAIN):
+            scratch[(_S_GAIN + i) * width + j] = gains[v, i]
+        for i in range(layout.N_STEP):
+            scratch[(_S_STEP + i) * width + j] = steps[v, i]
+        scratch[_S_MASS * width + j] = ctrl[v, layout.CTRL_MASS]
+        scratch[_S_GIMBAL * width + j] = phys[v, layout.PHYS_GIMBAL_LIMIT]
+        scratch[_S_STATUS * width + j] = layout.STATUS_OK
+        scratch[_S_VALID * width + j] = n
+        for c in range(4):
+            start = _S_ACC + c * layout.ACC_CHANNEL_SIZE
+            for i in range(layout.ACC_CHANNEL_SIZE):
+                scratch[(start + i) * width + j] = -1.0
+            scratch[(start + layout.ACC_PEAK) * width + j] = -math.inf
+    for k in range(n):
+        t = k * h
+        if record_every > 0 and k % record_every == 0:
+            _record_vectorised(record, k // record_every, scratch, lo, count, k, body, block)
+        last = k == n - 1
+        for j in range(width):
+            _vectorised_sample(scratch, j, k, t, last, h, options, integrator, body, block,
+                               thresholds)  # fmt: skip
+    for j in range(count):
+        v = lo + j
+        for i in range(4 * layout.ACC_CHANNEL_SIZE):
+            acc[i, v] = scratch[(_S_ACC + i) * width + j]
+        acc[layout.ACC_POSITION_SQ, v] = math.nan
+        acc[layout.ACC_POSITION_MAX, v] = math.nan
+        status_out[v] = int(scratch[_S_STATUS * width + j])
+        n_valid_out[v] = int(scratch[_S_VALID * width + j])
+
+
+@njit(cache=True, error_model="numpy")
+def _record_vectorised(record, row, scratch, lo, count, k, body, block):
+    """Store the Euler-angle states of a block's valid vehicles at sample k in ``record[row]``."""
+    width = len(block)
+    for j in range(count):
+        x = _plant_of(scratch, j, body, block)
+        observed = observe(x, _previous_state(lane(scratch, _S_PREVIOUS, j, _FOUR, block)))
+        valid = k < scratch[_S_VALID * width + j]
+        for i in range(N_STATE):
+            record[row, i, lo + j] = observed[i] if valid else math.nan
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _fly_vectorised(
+    body, integrator_tag, block, options_array, h, n, x0, initial_euler, par, gains, phys, ctrl,
+    steps, thresholds, record_every, acc, status, n_valid, record,
+):  # fmt: skip
+    options = as_tuple(options_array, N_OPTION)
+    vehicles = x0.shape[0]
+    width = len(block)
+    for b in prange((vehicles + width - 1) // width):
+        lo = b * width
+        _fly_vectorised_block(
+            body, block, integrator_tag, options, h, n, lo, min(width, vehicles - lo), x0,
+            initial_euler, par, gains, phys, ctrl, steps, thresholds, record_every, acc, status,
+            n_valid, record,
+        )  # fmt: skip
+
+
+_VECTORISED_PARAMETERS = """
+    Parameters
+    ----------
+    integrator : tuple
+        :func:`quadsim.kernels.switch_tag` of the integrator's code.
+    block : tuple
+        :func:`quadsim.kernels.switch_tag` of the vehicles per block, one of
+        :data:`BLOCK_SIZES` (a compile-time constant, see :func:`quadsim.tuples.lane`).
+    options : numpy.ndarray
+        int64 options of the batch, layout.OPT_*.
+    h : float
+        Plant and control step (s).
+    n : int
+        Samples per flight.
+    x0, initial_euler, par, gains, phys, ctrl : numpy.ndarray
+        One row per vehicle: initial plant state (16 or 17), initial Euler-angle
+        state (12), parameters, gains, physical and controller constants (kernel layouts).
+    steps : numpy.ndarray
+        (N, layout.N_STEP): setpoints after the step, and the step's sample.
+    thresholds : tuple of float
+        (lower rise limit, upper rise limit, reached fraction, settling band).
+    record_every : int
+        Record the Euler-angle states every this many samples; 0: never.
+    acc : numpy.ndarray
+        (layout.N_ACCUMULATOR, N) output: the metric accumulators.
+    status, n_valid : numpy.ndarray
+        (N,) int64 outputs: layout.STATUS_* and the valid samples of each vehicle.
+    record : numpy.ndarray
+        (ceil(n / record_every), 12, N) output when recording, else any (1, 12, 1).
+"""
+
+
+@njit(cache=True, error_model="numpy")
+def fly_vectorised_euler(
+    integrator, block, options, h, n, x0, initial_euler, par, gains, phys, ctrl, steps,
+    thresholds, record_every, acc, status, n_valid, record,
+):  # fmt: skip
+    _fly_vectorised(
+        _EULER_BODY, integrator, block, options, h, n, x0, initial_euler, par, gains, phys, ctrl,
+        steps, thresholds, record_every, acc, status, n_valid, record,
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def fly_vectorised_quaternion(
+    integrator, block, options, h, n, x0, initial_euler, par, gains, phys, ctrl, steps,
+    thresholds, record_every, acc, status, n_valid, record,
+):  # fmt: skip
+    _fly_vectorised(
+        _QUATERNION_BODY, integrator, block, options, h, n, x0, initial_euler, par, gains, phys,
+        ctrl, steps, thresholds, record_every, acc, status, n_valid, record,
+    )  # fmt: skip
+
+
+fly_vectorised_euler.__doc__ = "Fly a seed-model batch (Euler angles).\n" + _VECTORISED_PARAMETERS
+fly_vectorised_quaternion.__doc__ = (
+    "Fly a seed-model batch, quaternion body.\n" + _VECTORISED_PARAMETERS
+)
+
+
+# --- Every other model: one single-flight loop per vehicle ---------------------------
+
+
+def fly_plant(plant, *arguments):
+    """:func:`~quadsim.kernels.fly_euler` or :func:`~quadsim.kernels.fly_quaternion`,
+    picked by the length of the tuple ``plant``."""
+    kernel = fly_euler if len(plant) == layout.N_EULER_PLANT else fly_quaternion
+    return kernel(*arguments)
+
+
+@overload(fly_plant)
+def _fly_plant(plant, *arguments):
+    # Picked while compiling, so only the body that flies is compiled.
+    kernel = fly_euler if len(plant) == layout.N_EULER_PLANT else fly_quaternion
+
+    def impl(plant, *arguments):
+        return kernel(*arguments)
+
+    return impl
+
+
+@njit(cache=True, error_model="numpy")
+def _measure_log(log, count, v, k0, amplitudes, thresholds, reference, tracking, acc):
+    """Accumulate the metrics of the first ``count`` rows of a flight's log into column v."""
+    start_accumulators(acc, v)
+    for k in range(count):
+        observed = as_tuple(log[k], N_STATE)
+        accumulate(acc, v, True, k, k0, observed, amplitudes, thresholds, reference, tracking)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _fly_each(
+    plant, x0, integrator, controller, general, initial_euler, options, par, gains, phys,
+    mixer, mixer_inv, ctrl, h, n, steps, reference, open_loop, wind_events, dryden, sensors,
+    thresholds, workers, record_every, acc, status, n_valid, record,
+):  # fmt: skip
+    vehicles = x0.shape[0]
+    tracking = len(controller) >= layout.CONTROLLER_CASCADE
+    for w in prange(workers):
+        log = np.zeros((n, layout.N_LOG))
+        setpoints = np.zeros((n, layout.N_SETPOINT))
+        for v in range(w, vehicles, workers):
+            k0 = int(steps[v, layout.STEP_SAMPLE])
+            amplitudes = as_tuple(steps[v], 4)
+            for k in range(n):
+                for c in range(layout.N_SETPOINT):
+                    setpoints[k, c] = amplitudes[c] if k >= k0 else 0.0
+            code, valid, _ = fly_plant(
+                plant, x0[v], integrator, controller, general, initial_euler[v], options[v],
+                par[v], gains[v], phys[v], mixer[v], mixer_inv[v], ctrl[v], h, setpoints,
+                reference, open_loop, wind_events, dryden, sensors[v], log,
+            )  # fmt: skip
+            status[v] = code
+            n_valid[v] = valid
+            _measure_log(log, valid, v, k0, amplitudes, thresholds, reference, tracking, acc)
+            if record_every > 0:
+                for row in range(record.shape[0]):
+                    k = row * record_every
+                    for i in range(N_STATE):
+                        record[row, i, v] = log[k, i] if k < valid else math.nan
+
+
+_EACH_PARAMETERS = """
+    Parameters
+    ----------
+    x0, initial_euler, options, par, gains, phys, mixer, mixer_inv, ctrl, sensors : numpy.ndarray
+        One entry per vehicle (first axis) of what :func:`quadsim.kernels.fly_euler` takes.
+    integrator, controller, general : tuple
+        The batch's :func:`quadsim.kernels.switch_tag` tags.
+    h : float
+        Plant step (s).
+    n : int
+        Samples per flight.
+    steps : numpy.ndarray
+        (N, layout.N_STEP): setpoints after the step, and the step's sample.
+    reference, open_loop, wind_events, dryden
+        The batch's tables, as :func:`quadsim.kernels.fly_euler` takes them.
+    thresholds : tuple of float
+        (lower rise limit, upper rise limit, reached fraction, settling band).
+    workers : int
+        Logs to use in parallel (one per thread); vehicle v flies in log v mod workers.
+    record_every, acc, status, n_valid, record
+        As for :func:`fly_vectorised_euler`.
+"""
+
+
+@njit(cache=True, error_model="numpy")
+def fly_each_euler(
+    x0, integrator, controller, general, initial_euler, options, par, gains, phys, mixer,
+    mixer_inv, ctrl, h, n, steps, reference, open_loop, wind_events, dryden, sensors,
+    thresholds, workers, record_every, acc, status, n_valid, record,
+):  # fmt: skip
+    _fly_each(
+        _EULER_PLANT, x0, integrator, controller, general, initial_euler, options, par, gains,
+        phys, mixer, mixer_inv, ctrl, h, n, steps, reference, open_loop, wind_events, dryden,
+        sensors, thresholds, workers, record_every, acc, status, n_valid, record,
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def fly_each_quaternion(
+    x0, integrator, controller, general, initial_euler, options, par, gains, phys, mixer,
+    mixer_inv, ctrl, h, n, steps, reference, open_loop, wind_events, dryden, sensors,
+    thresholds, workers, record_every, acc, status, n_valid, record,
+):  # fmt: skip
+    _fly_each(
+        _QUATERNION_PLANT, x0, integrator, controller, general, initial_euler, options, par,
+        gains, phys, mixer, mixer_inv, ctrl, h, n, steps, reference, open_loop, wind_events,
+        dryden, sensors, thresholds, workers, record_every, acc, status, n_valid, record,
+    )  # fmt: skip
+
+
+fly_each_euler.__doc__ = "Fly a batch of Euler-angle plants one by one.\n" + _EACH_PARAMETERS
+fly_each_quaternion.__doc__ = "Fly a batch of quaternion plants one by one.\n" + _EACH_PARAMETERS

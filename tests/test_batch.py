@@ -1,0 +1,176 @@
+"""The batched loops against single flights: same numbers, whatever the batching."""
+
+import copy
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadsim.batch import METRIC_COLUMNS, fly_batch
+from quadsim.metrics import step_metrics
+from quadsim.scenario import CHANNEL_STATE_INDEX, CHANNELS
+from quadsim.scenario_file import run_spec_from_dict
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def scenario_data(name: str, duration: float = 3.0) -> dict:
+    with open(SCENARIOS / f"{name}.toml", "rb") as handle:
+        data = tomllib.load(handle)
+    data.setdefault("simulation", {})["duration"] = duration
+    return data
+
+
+def variant(data: dict, **changes) -> object:
+    """The run of ``data`` with dotted keys changed: variant(d, **{"vehicle.mass": 0.7})."""
+    data = copy.deepcopy(data)
+    for key, value in changes.items():
+        *tables, last = key.split(".")
+        node = data
+        for table in tables:
+            node = node.setdefault(table, {})
+        node[last] = value
+    return run_spec_from_dict(data, source="test", name="variant")
+
+
+def seed_variants(count: int, body: str = "euler", integrator: str = "euler") -> list:
+    """Seed-model flights with their own mass, inertia, gains, start and step."""
+    base = scenario_data("seed")
+    base["simulation"].update(attitude=body, integrator=integrator)
+    rng = np.random.default_rng(7)
+    runs = []
+    for _ in range(count):
+        runs.append(
+            variant(
+                base,
+                **{
+                    "vehicle.preset": "script",
+                    "vehicle.mass": float(rng.uniform(0.5, 0.8)),
+                    "vehicle.Ix": float(rng.uniform(6e-3, 9e-3)),
+                    "controller.gains.kp_z": float(rng.uniform(1.0, 2.5)),
+                    "setpoints.z": float(rng.uniform(0.5, 2.0)),
+                    "setpoints.phi": float(rng.uniform(-1.0, 1.0)),
+                    "setpoints.step_time": float(rng.uniform(0.2, 1.5)),
+                    "initial.position": [0.0, 0.0, float(rng.uniform(0.0, 0.5))],
+                },
+            )
+        )
+    return runs
+
+
+def expected_metrics(run) -> dict:
+    """The batch's metrics computed independently from a single flight's log."""
+    result = run.simulate()
+    scenario = run.scenario
+    k0 = scenario.step_index
+    t = result.t
+    out = {"t_end": t[-1]}
+    for channel, index, amplitude in zip(
+        CHANNELS, CHANNEL_STATE_INDEX, scenario.amplitudes, strict=True
+    ):
+        y = result.states[:, index]
+        out[f"{channel}_final_error"] = y[-1] - amplitude
+        names = ("t98", "overshoot", "settling_time", "rise_time")
+        if y.size < k0 + 2 or y[k0] == amplitude:
+            out.update({f"{channel}_{name}": math.nan for name in names})
+            continue
+        m = step_metrics(t, y, step_time=t[k0], initial=y[k0], final=amplitude)
+        D = amplitude - y[k0]
+        reached = np.flatnonzero(np.sign(D) * (y[k0:] - y[k0] - 0.98 * D) >= 0)
+        out[f"{channel}_t98"] = t[k0 + reached[0]] - t[k0] if reached.size else math.nan
+        out[f"{channel}_overshoot"] = m.overshoot
+        out[f"{channel}_settling_time"] = m.settling_time
+        out[f"{channel}_rise_time"] = m.rise_time
+    return result, out
+
+
+def assert_tables_equal(a, b):
+    np.testing.assert_array_equal(a.status, b.status)
+    for name in METRIC_COLUMNS:
+        np.testing.assert_array_equal(a.metrics[name], b.metrics[name], err_msg=name)
+
+
+@pytest.mark.parametrize(
+    ("body", "integrator"), [("euler", "euler"), ("quaternion", "rk4")], ids=["seed", "rk4-q"]
+)
+def test_vectorised_batch_equals_single_flights(body, integrator):
+    runs = seed_variants(5, body, integrator)
+    batch = fly_batch(runs, record_every=1)
+    assert list(batch.status) == ["success"] * len(runs)
+    for i, run in enumerate(runs):
+        result, expected = expected_metrics(run)
+        np.testing.assert_allclose(batch.trajectories[i], result.states, rtol=0, atol=1e-12)
+        for name, value in expected.items():
+            got = batch.metrics[name][i]
+            if math.isnan(value):
+                assert math.isnan(got), name
+            else:
+                assert got == pytest.approx(value, rel=1e-12, abs=1e-12), name
+
+
+def test_general_batch_equals_single_flights():
+    """PID in Dryden turbulence, each flight with its own seed and mass: the general loop."""
+    base = scenario_data("turbulence")
+    base["controller"] = {"type": "pid", "assumed_mass": 0.65}
+    runs = [
+        variant(base, **{"wind.turbulence.seed": seed, "vehicle.mass": mass})
+        for seed, mass in ((1, 0.6), (2, 0.7), (3, 0.65))
+    ]
+    batch = fly_batch(runs, record_every=10)
+    for i, run in enumerate(runs):
+        result, expected = expected_metrics(run)
+        np.testing.assert_array_equal(batch.trajectories[i], result.states[::10])
+        for name, value in expected.items():
+            np.testing.assert_allclose(batch.metrics[name][i], value, rtol=1e-12, atol=1e-12)
+    # The seeds matter: the three flights differ.
+    assert len(set(batch.metrics["altitude_final_error"])) == 3
+
+
+def test_tracking_batch_measures_position_error():
+    runs = [variant(scenario_data("cascade_circle", 4.0))]
+    batch = fly_batch(runs)
+    result = runs[0].simulate()
+    reference = runs[0].options.trajectory.reference_table(result.t)
+    error = np.linalg.norm(result.states[:, :3] - reference[:, :3], axis=1)
+    assert batch.metrics["position_error_rms"][0] == pytest.approx(np.sqrt(np.mean(error**2)))
+    assert batch.metrics["position_error_max"][0] == pytest.approx(error.max())
+
+
+def test_results_do_not_depend_on_batch_size_block_or_threads():
+    runs = seed_variants(37)
+    reference = fly_batch(runs, block=32, threads=2)
+    assert_tables_equal(fly_batch(runs, block=8, threads=1), reference)
+    alone = fly_batch(runs[5:6], block=32)
+    for name in METRIC_COLUMNS:
+        np.testing.assert_array_equal(alone.metrics[name], reference.metrics[name][5:6])
+
+
+def test_a_failing_vehicle_stops_alone_and_says_when():
+    base = scenario_data("seed")
+    runs = [
+        variant(base),
+        variant(base, **{"setpoints.theta": 1.6, "controller.gains.kp_theta": 20.0}),
+    ]
+    single = runs[1].simulate()
+    assert single.status == "gimbal_lock"
+    batch = fly_batch(runs)
+    assert list(batch.status) == ["success", "gimbal_lock"]
+    assert batch.metrics["t_end"][1] == single.t[-1]
+    assert batch.metrics["t_end"][0] == 3.0
+
+
+@pytest.mark.parametrize(
+    ("keyword", "value", "message"),
+    [("block", 7, "block must be one of"), ("threads", 0, "threads must be"),
+     ("record_every", -1, "record_every must be")],
+)  # fmt: skip
+def test_bad_arguments_are_refused(keyword, value, message):
+    with pytest.raises(ValueError, match=message):
+        fly_batch(seed_variants(1), **{keyword: value})
+
+
+def test_no_runs_is_refused():
+    with pytest.raises(ValueError, match="at least one flight"):
+        fly_batch([])
