@@ -29,6 +29,7 @@ test: lint
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_seed_flight.py
 	$(BIN)/python benchmarks/bench_model_options.py
+	$(BIN)/python benchmarks/bench_batch.py
 
 # Refresh the figures the README shows from a fresh reproduction.
 figures: reproduce

@@ -276,6 +276,23 @@ def check_minimum_snap(result, spec):
         assert np.linalg.norm(result.states[k, :3] - point) < 0.1
 
 
+def _gust_lifts_then_settles(result):
+    z, t = result["z"], result.t
+    before = z[np.searchsorted(t, 4.0)]
+    during = z[(t >= 4.0) & (t <= 7.0)]
+    assert during.max() > before + 1e-3  # the upward gust lifts the vehicle
+    assert abs(z[-1] - 1.0) < 0.05  # and the controller brings it back
+
+
+def check_gusty_pd(result, spec):
+    # The vehicle weighs what the PD assumes, so it returns to the setpoint after the gust.
+    _gust_lifts_then_settles(result)
+
+
+def check_gusty_pid(result, spec):
+    _gust_lifts_then_settles(result)
+
+
 CHECKS = {
     name.removeprefix("check_"): value
     for name, value in dict(globals()).items()

@@ -301,9 +301,19 @@ def test_example_sweep_runs(path, tmp_path, capsys):
         assert np.allclose(table["altitude_final_error"], expected, rtol=0, atol=1e-4)
     if path.stem == "altitude_gains":
         assert (out / "plots" / "heatmap.png").is_file()
-    if path.stem == "monte_carlo":
+    if path.stem.startswith("monte_carlo_"):
         assert np.all(np.abs(table["vehicle.mass"] / 0.65 - 1) <= 0.2)
-        assert np.all(np.abs(table["initial.position[2]"]) <= 0.2)
+        assert np.all(np.abs(table["vehicle.Ix"] / 7.5e-3 - 1) <= 0.3)
+        assert len(set(table["wind.turbulence.seed"])) > 0.99 * spec.n_flights
+    if path.stem == "monte_carlo_pd":
+        # A heavier or lighter vehicle than the PD assumes settles off the setpoint,
+        # by (m / m_c - 1) g / Kp (script law): only near-nominal masses come within 2 %.
+        settled = np.isfinite(table["altitude_settling_time"])
+        error = (table["vehicle.mass"] / 0.65 - 1) * 9.81 / 1.8
+        assert np.all(np.abs(error[settled]) < 0.03)
+        assert settled.mean() < 0.1
+    if path.stem == "monte_carlo_pid":
+        assert np.isfinite(table["altitude_settling_time"]).mean() > 0.9
 
 
 def test_every_example_is_listed_in_the_docs():
