@@ -101,7 +101,8 @@ def test_vectorised_batch_equals_single_flights(body, integrator):
     assert list(batch.status) == ["success"] * len(runs)
     for i, run in enumerate(runs):
         result, expected = expected_metrics(run)
-        np.testing.assert_allclose(batch.trajectories[i], result.states, rtol=0, atol=1e-12)
+        # The same functions in the same order: the same bits, vectorised or not.
+        np.testing.assert_array_equal(batch.trajectories[i], result.states)
         for name, value in expected.items():
             got = batch.metrics[name][i]
             if math.isnan(value):

@@ -6,6 +6,7 @@ Each example is checked against what its feature must do, from physics worked ou
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -16,6 +17,7 @@ import numpy as np
 import pytest
 
 from cli_helpers import run_cli
+from quadsim import simulate
 from quadsim.cli import main
 from quadsim.metrics import step_metrics
 from quadsim.result import CSV_COLUMNS, SEED_CSV_COLUMNS
@@ -276,21 +278,24 @@ def check_minimum_snap(result, spec):
         assert np.linalg.norm(result.states[k, :3] - point) < 0.1
 
 
-def _gust_lifts_then_settles(result):
-    z, t = result["z"], result.t
-    before = z[np.searchsorted(t, 4.0)]
-    during = z[(t >= 4.0) & (t <= 7.0)]
-    assert during.max() > before + 1e-3  # the upward gust lifts the vehicle
-    assert abs(z[-1] - 1.0) < 0.05  # and the controller brings it back
+def _gust_lifts_then_settles(result, spec):
+    """Against the same flight without the gust: lifted while it blows, back on the setpoint."""
+    wind = dataclasses.replace(spec.options.wind, gusts=())
+    calm = simulate(spec.preset, spec.scenario, dataclasses.replace(spec.options, wind=wind))
+    lift = result["z"] - calm["z"]
+    during = (result.t >= 4.0) & (result.t <= 8.0)
+    assert lift[during].max() > 0.01  # the 1 m/s upward gust, through the drag
+    assert abs(lift[:4000]).max() == 0.0  # nothing differs before it
+    assert abs(result["z"][-1] - 1.0) < 0.05
 
 
 def check_gusty_pd(result, spec):
     # The vehicle weighs what the PD assumes, so it returns to the setpoint after the gust.
-    _gust_lifts_then_settles(result)
+    _gust_lifts_then_settles(result, spec)
 
 
 def check_gusty_pid(result, spec):
-    _gust_lifts_then_settles(result)
+    _gust_lifts_then_settles(result, spec)
 
 
 CHECKS = {
