@@ -45,7 +45,11 @@ def flights(vehicles: int, seconds: float, attitude: str = "euler", integrator: 
     from quadsim.model import ModelOptions
 
     chosen = quadsim.preset("script")
-    scenario = dataclasses.replace(quadsim.StepScenario.seed(), duration=seconds)
+    seed = quadsim.StepScenario.seed()
+    # Short runs (the interpreted baseline) step at half time so that they are closed-loop.
+    scenario = dataclasses.replace(
+        seed, duration=seconds, step_time=min(seed.step_time, seconds / 2)
+    )
     options = ModelOptions(attitude=attitude, integrator=integrator)
     masses = np.linspace(0.8, 1.2, vehicles) * chosen.vehicle.mass
     return [
@@ -161,7 +165,7 @@ def main() -> None:
     inputs = inputs_of(runs)
     _, _, _, record = inputs.fly(record_every=inputs.n - 1)
     agreement = np.max(np.abs(record[-1] - numpy_end))
-    python_rate = time_interpreted(8, 50)
+    python_rate = time_interpreted(8, 500)
 
     print(f"machine: {os.cpu_count()} cores, numba {numba.__version__}, "
           f"{numba.config.NUMBA_NUM_THREADS} threads; {args.vehicles} vehicles x "

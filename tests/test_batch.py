@@ -141,9 +141,9 @@ def test_tracking_batch_measures_position_error():
 
 def test_results_do_not_depend_on_batch_size_block_or_threads():
     runs = seed_variants(37)
-    reference = fly_batch(runs, block=32, threads=2)
+    reference = fly_batch(runs, threads=2)  # the default block, 16
     assert_tables_equal(fly_batch(runs, block=8, threads=1), reference)
-    alone = fly_batch(runs[5:6], block=32)
+    alone = fly_batch(runs[5:6])
     for name in METRIC_COLUMNS:
         np.testing.assert_array_equal(alone.metrics[name], reference.metrics[name][5:6])
 

@@ -31,11 +31,13 @@ flights (cascade, geometric) add ``position_error_rms`` and
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numba
 import numpy as np
+from numba.core.errors import NumbaIRAssumptionWarning
 
 from . import layout
 from .batch_kernel import (
@@ -65,9 +67,9 @@ STATUS_NAMES = {
     layout.STATUS_NONFINITE: "nonfinite",
     layout.STATUS_GIMBAL_LOCK: "gimbal_lock",
 }
-#: Vehicles per block of the vectorised loop: a block's scratch table (about 80
-#: rows of ``block`` floats) stays in the level-1 cache.
-DEFAULT_BLOCK = 32
+#: Vehicles per block of the vectorised loop: a block's scratch table (about 70
+#: rows of ``block`` floats) stays in the level-1 cache; 16 measured fastest here.
+DEFAULT_BLOCK = 16
 #: The step metrics' fractions of the step (stepinfo's defaults and the seed's 98 %).
 RISE_LIMITS = (0.1, 0.9)
 REACHED_FRACTION = 0.98
@@ -198,22 +200,26 @@ class BatchInputs:
             record = np.empty((1, layout.N_STATE, 1))
         thresholds = (*RISE_LIMITS, REACHED_FRACTION, SETTLING_BAND)
         euler = first.kernel is fly_euler
-        if self.vectorised:
-            kernel = fly_vectorised_euler if euler else fly_vectorised_quaternion
-            kernel(
-                first.integrator, switch_tag(block), first.options, first.h, self.n, self.x0,
-                self.initial_euler, self.par, self.gains, self.phys, self.ctrl, self.steps,
-                thresholds, record_every, acc, status, n_valid, record,
-            )  # fmt: skip
-        else:
-            kernel = fly_each_euler if euler else fly_each_quaternion
-            kernel(
-                self.x0, first.integrator, first.controller, first.general, self.initial_euler,
-                self.options, self.par, self.gains, self.phys, self.mixer, self.mixer_inv,
-                self.ctrl, first.h, self.n, self.steps, first.reference, first.open_loop,
-                first.wind_events, first.dryden, self.sensors, thresholds,
-                min(workers, self.size), record_every, acc, status, n_valid, record,
-            )  # fmt: skip
+        with warnings.catch_warnings():
+            # numba's inliner reports internal checks while it first compiles these loops
+            # ("variable ... is not in scope"); they concern numba, not the flights.
+            warnings.simplefilter("ignore", NumbaIRAssumptionWarning)
+            if self.vectorised:
+                kernel = fly_vectorised_euler if euler else fly_vectorised_quaternion
+                kernel(
+                    first.integrator, switch_tag(block), first.options, first.h, self.n, self.x0,
+                    self.initial_euler, self.par, self.gains, self.phys, self.ctrl, self.steps,
+                    thresholds, record_every, acc, status, n_valid, record,
+                )  # fmt: skip
+            else:
+                kernel = fly_each_euler if euler else fly_each_quaternion
+                kernel(
+                    self.x0, first.integrator, first.controller, first.general, self.initial_euler,
+                    self.options, self.par, self.gains, self.phys, self.mixer, self.mixer_inv,
+                    self.ctrl, first.h, self.n, self.steps, first.reference, first.open_loop,
+                    first.wind_events, first.dryden, self.sensors, thresholds,
+                    min(workers, self.size), record_every, acc, status, n_valid, record,
+                )  # fmt: skip
         return acc, status, n_valid, record
 
 

@@ -329,9 +329,16 @@ def plant_derivative_inlined(x, t, context):
 # The same functions compiled to be inlined: a loop over vehicles can only be
 # vectorised if it calls nothing, while the single flight keeps its one call,
 # which stops RK4's four evaluations from bloating its loop.
-_euler_derivative_inlined = njit(cache=True, inline="always")(euler_plant_derivative.py_func)
+def _python_function(function):
+    """The Python function under a numba dispatcher (itself when the JIT is disabled)."""
+    return getattr(function, "py_func", function)
+
+
+_euler_derivative_inlined = njit(cache=True, inline="always")(
+    _python_function(euler_plant_derivative)
+)
 _quaternion_derivative_inlined = njit(cache=True, inline="always")(
-    quaternion_plant_derivative.py_func
+    _python_function(quaternion_plant_derivative)
 )
 
 
