@@ -286,7 +286,7 @@ def _read_toml(path: Path, source: str) -> dict:
         raise ScenarioFileError(source, None, f"invalid TOML: {error}") from None
 
 
-def _describe(value: object) -> str:
+def describe(value: object) -> str:
     """A value as the file spells it, for messages."""
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -307,8 +307,9 @@ def _describe(value: object) -> str:
     return f"{value} ({type(value).__name__})"
 
 
-def _suggestion(word: str, choices: tuple[str, ...]) -> str:
-    close = difflib.get_close_matches(word, choices, n=1)
+def suggest(word: str, choices) -> str:
+    """ "; did you mean 'x'?" for the closest of ``choices`` to a misspelt ``word``, or ""."""
+    close = difflib.get_close_matches(word, list(choices), n=1)
     return f"; did you mean {close[0]!r}?" if close else ""
 
 
@@ -342,17 +343,17 @@ def _build(source: str, fallback: str, factory, *args, **kwargs):
 
 def _number(source: str, key: str, value: object, *, positive=False, nonnegative=False) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ScenarioFileError(source, key, f"must be a number, got {_describe(value)}")
+        raise ScenarioFileError(source, key, f"must be a number, got {describe(value)}")
     try:
         number = float(value)
     except OverflowError:  # an integer beyond the float range
         number = math.inf
     if not math.isfinite(number):
-        raise ScenarioFileError(source, key, f"must be finite, got {_describe(value)}")
+        raise ScenarioFileError(source, key, f"must be finite, got {describe(value)}")
     if positive and value <= 0:
-        raise ScenarioFileError(source, key, f"must be positive, got {_describe(value)}")
+        raise ScenarioFileError(source, key, f"must be positive, got {describe(value)}")
     if nonnegative and value < 0:
-        raise ScenarioFileError(source, key, f"must be non-negative, got {_describe(value)}")
+        raise ScenarioFileError(source, key, f"must be non-negative, got {describe(value)}")
     return number
 
 
@@ -378,7 +379,7 @@ class _Table:
         for name in data:
             if name not in allowed:
                 where = f"[{prefix}]" if prefix else "[root]"
-                hint = _suggestion(name, allowed) or f"; keys here: {', '.join(allowed)}"
+                hint = suggest(name, allowed) or f"; keys here: {', '.join(allowed)}"
                 raise self.error(name, f"unknown key in {where}{hint}")
 
     def __contains__(self, name: str) -> bool:
@@ -411,7 +412,7 @@ class _Table:
             return default
         value = self.data[name]
         if isinstance(value, bool) or not isinstance(value, int):
-            raise self.error(name, f"must be an integer, got {_describe(value)}")
+            raise self.error(name, f"must be an integer, got {describe(value)}")
         if not 0 <= value < limit:
             raise self.error(name, f"must lie in [0, 2^{limit.bit_length() - 1}), got {value}")
         return value
@@ -420,14 +421,14 @@ class _Table:
         """true or false, or ``default``."""
         value = self.data.get(name, default)
         if not isinstance(value, bool):
-            raise self.error(name, f"must be true or false, got {_describe(value)}")
+            raise self.error(name, f"must be true or false, got {describe(value)}")
         return value
 
     def string(self, name: str, default: str) -> str:
         """A string, or ``default``."""
         value = self.data.get(name, default)
         if not isinstance(value, str):
-            raise self.error(name, f"must be a string, got {_describe(value)}")
+            raise self.error(name, f"must be a string, got {describe(value)}")
         return value
 
     def choice(self, name: str, choices: tuple[str, ...], default=None, *, required=False):
@@ -440,8 +441,8 @@ class _Table:
         if value not in choices:
             raise self.error(
                 name,
-                f"must be one of {_quoted(choices)}; got {_describe(value)}"
-                + _suggestion(value, choices),
+                f"must be one of {_quoted(choices)}; got {describe(value)}"
+                + suggest(value, choices),
             )
         return value
 
@@ -458,7 +459,7 @@ class _Table:
         """The sub-table ``name`` (empty if the file omits it)."""
         value = self.data.get(name, {})
         if not isinstance(value, dict):
-            raise self.error(name, f"must be a table ([{self.key(name)}]), got {_describe(value)}")
+            raise self.error(name, f"must be a table ([{self.key(name)}]), got {describe(value)}")
         return _Table(self.source, value, self.key(name), allowed)
 
     def tables(self, name: str, allowed: tuple[str, ...]) -> list[_Table]:
@@ -466,7 +467,7 @@ class _Table:
         value = self.data.get(name, [])
         if not isinstance(value, list) or not all(isinstance(item, dict) for item in value):
             raise self.error(
-                name, f"must be an array of tables ([[{self.key(name)}]]), got {_describe(value)}"
+                name, f"must be an array of tables ([[{self.key(name)}]]), got {describe(value)}"
             )
         return [
             _Table(self.source, item, f"{self.key(name)}[{i}]", allowed)
@@ -484,7 +485,7 @@ def _vector(source: str, key: str, value: object, labels: tuple[str, ...], **fla
             source,
             key,
             f"must be an array of {len(labels)} numbers [{', '.join(labels)}], "
-            f"got {_describe(value)}",
+            f"got {describe(value)}",
         )
     if len(value) != len(labels):
         raise ScenarioFileError(
@@ -498,7 +499,7 @@ def _run_spec(source: str, stem: str, data: dict) -> RunSpec:
     root = _Table(source, data, "", ROOT_KEYS)
     name = root.string("name", stem)
     if not name or name in (".", "..") or any(c in name for c in "/\\\0"):
-        raise root.error("name", f"must be usable as a folder name, got {_describe(name)}")
+        raise root.error("name", f"must be usable as a folder name, got {describe(name)}")
     description = root.string("description", "")
 
     controller = root.table("controller", CONTROLLER_KEYS)
@@ -667,7 +668,7 @@ def _open_loop(source: str, root: _Table) -> OpenLoop:
     if not isinstance(rows, list) or not rows:
         raise ScenarioFileError(
             source, key, f"must be a non-empty array of rows [t, {', '.join(labels)}], "
-            f"got {_describe(rows)}"
+            f"got {describe(rows)}"
         )  # fmt: skip
     parsed = []
     for i, row in enumerate(rows):
@@ -797,11 +798,11 @@ def _trajectory(source: str, root: _Table):
         points_value = table.data.get("points")
         if not isinstance(times_value, list):
             raise table.error(
-                "times", f"missing or not a list of times (s), got {_describe(times_value)}"
+                "times", f"missing or not a list of times (s), got {describe(times_value)}"
             )
         if not isinstance(points_value, list):
             raise table.error(
-                "points", f"missing or not a list of [x, y, z], got {_describe(points_value)}"
+                "points", f"missing or not a list of [x, y, z], got {describe(points_value)}"
             )
         times = tuple(
             _number(source, f"{table.key('times')}[{i}]", v) for i, v in enumerate(times_value)

@@ -19,7 +19,6 @@ not change the draws of the others.
 from __future__ import annotations
 
 import copy
-import difflib
 import hashlib
 import json
 import math
@@ -33,7 +32,13 @@ import numpy as np
 from . import layout
 from . import scenario_file as sf
 from .batch import METRIC_COLUMNS
-from .scenario_file import RunSpec, ScenarioFileError, run_spec_from_dict
+from .scenario_file import (
+    RunSpec,
+    ScenarioFileError,
+    describe,
+    run_spec_from_dict,
+    suggest,
+)
 
 #: Top-level keys of a sweep spec.
 SPEC_KEYS = ("name", "description", "scenario", "chunk_size", "grid", "random", "plots")
@@ -454,23 +459,6 @@ def _read_toml(path: Path, source: str, key: str | None) -> dict:
         raise SweepSpecError(source, key, f"{where}invalid TOML: {error}") from None
 
 
-def _describe(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, dict):
-        return "a table"
-    if isinstance(value, list):
-        return "an array"
-    return repr(value)
-
-
-def _suggest(word: str, choices) -> str:
-    close = difflib.get_close_matches(word, list(choices), n=1)
-    return f"; did you mean {close[0]!r}?" if close else ""
-
-
 def _is_number(value) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
 
@@ -512,18 +500,18 @@ class _Reader:
                 raise self.error(
                     name,
                     "unknown key in [root]"
-                    + (_suggest(name, SPEC_KEYS) or f"; keys here: {', '.join(SPEC_KEYS)}"),
+                    + (suggest(name, SPEC_KEYS) or f"; keys here: {', '.join(SPEC_KEYS)}"),
                 )
         name = data.get("name", self.path.stem)
         if not _folder_name(name):
-            raise self.error("name", f"must be usable as a folder name, got {_describe(name)}")
+            raise self.error("name", f"must be usable as a folder name, got {describe(name)}")
         description = data.get("description", "")
         if not isinstance(description, str):
-            raise self.error("description", f"must be a string, got {_describe(description)}")
+            raise self.error("description", f"must be a string, got {describe(description)}")
         chunk_size = data.get("chunk_size", DEFAULT_CHUNK_SIZE)
         if not _is_integer(chunk_size) or chunk_size <= 0:
             raise self.error(
-                "chunk_size", f"must be a positive integer, got {_describe(chunk_size)}"
+                "chunk_size", f"must be a positive integer, got {describe(chunk_size)}"
             )
         figures, heatmap = self._plots(data.get("plots", {}))
 
@@ -566,21 +554,21 @@ class _Reader:
     # --- top-level pieces
     def _plots(self, table) -> tuple[bool, str | None]:
         if not isinstance(table, dict):
-            raise self.error("plots", f"must be a table ([plots]), got {_describe(table)}")
+            raise self.error("plots", f"must be a table ([plots]), got {describe(table)}")
         for name in table:
             if name not in PLOT_KEYS:
                 raise self.error(
-                    f"plots.{name}", "unknown key in [plots]" + _suggest(name, PLOT_KEYS)
+                    f"plots.{name}", "unknown key in [plots]" + suggest(name, PLOT_KEYS)
                 )
         figures = table.get("figures", True)
         if not isinstance(figures, bool):
-            raise self.error("plots.figures", f"must be true or false, got {_describe(figures)}")
+            raise self.error("plots.figures", f"must be true or false, got {describe(figures)}")
         heatmap = table.get("heatmap")
         if heatmap is not None and heatmap not in METRIC_COLUMNS:
             raise self.error(
                 "plots.heatmap",
-                f"must be a metric column ({', '.join(METRIC_COLUMNS)}), got {_describe(heatmap)}"
-                + (_suggest(heatmap, METRIC_COLUMNS) if isinstance(heatmap, str) else ""),
+                f"must be a metric column ({', '.join(METRIC_COLUMNS)}), got {describe(heatmap)}"
+                + (suggest(heatmap, METRIC_COLUMNS) if isinstance(heatmap, str) else ""),
             )
         return figures, heatmap
 
@@ -589,7 +577,7 @@ class _Reader:
             raise self.error("scenario", "missing (required): the base scenario file")
         relative = data["scenario"]
         if not isinstance(relative, str) or not relative:
-            raise self.error("scenario", f"must be a file name, got {_describe(relative)}")
+            raise self.error("scenario", f"must be a file name, got {describe(relative)}")
         path = self.path.parent / relative
         return str(path), _read_toml(path, self.source, "scenario")
 
@@ -614,7 +602,7 @@ class _Reader:
                 raise self.error(
                     key,
                     "unknown parameter path"
-                    + (_suggest(path, schema_paths()) or " (see docs/scenarios.md)"),
+                    + (suggest(path, schema_paths()) or " (see docs/scenarios.md)"),
                 )
             child = schema[name]
             walked = f"{walked}.{name}" if walked else name
@@ -713,7 +701,7 @@ class _Reader:
     # --- [grid]
     def _grid(self, table, base, defaults, prepared) -> list[GridAxis]:
         if not isinstance(table, dict):
-            raise self.error("grid", f"must be a table ([grid]), got {_describe(table)}")
+            raise self.error("grid", f"must be a table ([grid]), got {describe(table)}")
         axes = []
         for path, value in self._flatten(table, lambda v: any(k in v for k in LINSPACE_KEYS)):
             key = _quoted_key("grid", path)
@@ -727,7 +715,7 @@ class _Reader:
             for name in value:
                 if name not in LINSPACE_KEYS:
                     raise self.error(
-                        key, f"unknown key {name!r} in a range" + _suggest(name, LINSPACE_KEYS)
+                        key, f"unknown key {name!r} in a range" + suggest(name, LINSPACE_KEYS)
                     )
             for name in LINSPACE_KEYS:
                 if name not in value:
@@ -735,16 +723,14 @@ class _Reader:
             start, stop, num = (value[name] for name in LINSPACE_KEYS)
             for name, number in (("start", start), ("stop", stop)):
                 if not _is_number(number) or not math.isfinite(number):
-                    raise self.error(
-                        key, f"{name} must be a finite number, got {_describe(number)}"
-                    )
+                    raise self.error(key, f"{name} must be a finite number, got {describe(number)}")
             if not _is_integer(num) or num < 1:
-                raise self.error(key, f"num must be an integer >= 1, got {_describe(num)}")
+                raise self.error(key, f"num must be an integer >= 1, got {describe(num)}")
             values = tuple(float(v) for v in np.linspace(start, stop, num))
             return GridAxis(path, values, "float")
         if not isinstance(value, list):
             raise self.error(
-                key, f"must be a list of values or {{ start, stop, num }}, got {_describe(value)}"
+                key, f"must be a list of values or {{ start, stop, num }}, got {describe(value)}"
             )
         if not value:
             raise self.error(key, "empty list: give at least one value")
@@ -774,18 +760,18 @@ class _Reader:
         if table is None:
             return [], 1, DEFAULT_SEED
         if not isinstance(table, dict):
-            raise self.error("random", f"must be a table ([random]), got {_describe(table)}")
+            raise self.error("random", f"must be a table ([random]), got {describe(table)}")
         if "samples" not in table:
             raise self.error("random.samples", "missing (required): draws per grid point")
         samples = table["samples"]
         if not _is_integer(samples) or samples <= 0:
             raise self.error(
-                "random.samples", f"must be a positive integer, got {_describe(samples)}"
+                "random.samples", f"must be a positive integer, got {describe(samples)}"
             )
         seed = table.get("seed", DEFAULT_SEED)
         if not _is_integer(seed) or not 0 <= seed < SEED_LIMIT:
             raise self.error(
-                "random.seed", f"must be an integer in [0, 2^63), got {_describe(seed)}"
+                "random.seed", f"must be an integer in [0, 2^63), got {describe(seed)}"
             )
         parameters = []
         entries = {k: v for k, v in table.items() if k not in RANDOM_SETTINGS}
@@ -795,7 +781,7 @@ class _Reader:
             key = _quoted_key("random", path)
             if "." not in path and not isinstance(value, dict):
                 raise self.error(
-                    f"random.{path}", "unknown key in [random]" + _suggest(path, RANDOM_SETTINGS)
+                    f"random.{path}", "unknown key in [random]" + suggest(path, RANDOM_SETTINGS)
                 )
             base_value = self._walk(key, path, base, defaults)
             self._materialise(path, base, defaults, prepared)
@@ -808,7 +794,7 @@ class _Reader:
     def _parameter(self, key: str, path: str, value, base_value) -> RandomParameter:
         if not isinstance(value, dict):
             raise self.error(
-                key, f"must be a table such as {{ uniform = [low, high] }}, got {_describe(value)}"
+                key, f"must be a table such as {{ uniform = [low, high] }}, got {describe(value)}"
             )
         choices = ", ".join(DISTRIBUTIONS)
         for name in value:
@@ -816,7 +802,7 @@ class _Reader:
                 raise self.error(
                     key,
                     f"unknown distribution {name!r}"
-                    + (_suggest(name, RANDOM_PARAMETER_KEYS) or f"; one of {choices}"),
+                    + (suggest(name, RANDOM_PARAMETER_KEYS) or f"; one of {choices}"),
                 )
         given = [name for name in DISTRIBUTIONS if name in value]
         if len(given) != 1:
@@ -829,7 +815,7 @@ class _Reader:
         check = _is_integer if distribution == "integers" else _is_number
         if not all(check(v) for v in bounds) or not all(math.isfinite(v) for v in bounds):
             kind = "integers" if distribution == "integers" else "finite numbers"
-            raise self.error(key, f"{distribution} bounds must be {kind}, got {_describe(bounds)}")
+            raise self.error(key, f"{distribution} bounds must be {kind}, got {describe(bounds)}")
         if distribution == "normal":
             if high < 0:
                 raise self.error(key, f"normal = [mean, std]: std must be >= 0, got {high!r}")
@@ -844,7 +830,7 @@ class _Reader:
             low, high = float(low), float(high)
         relative = value.get("relative", False)
         if not isinstance(relative, bool):
-            raise self.error(key, f"relative must be true or false, got {_describe(relative)}")
+            raise self.error(key, f"relative must be true or false, got {describe(relative)}")
         base = None
         if relative:
             if distribution == "integers":
@@ -857,7 +843,7 @@ class _Reader:
                 )
             if not _is_number(base_value):
                 raise self.error(
-                    key, f"relative needs a numeric base value; {path} is {_describe(base_value)}"
+                    key, f"relative needs a numeric base value; {path} is {describe(base_value)}"
                 )
             if base_value == 0:
                 raise self.error(
@@ -893,12 +879,12 @@ class _Reader:
             for path, value in first.items():
                 alone = self._try(spec, {path: value})
                 if alone is not None:
-                    raise self.error(keys[path], f"first value {_describe(value)}: {alone}")
+                    raise self.error(keys[path], f"first value {describe(value)}: {alone}")
             raise self.error(keys[spec.parameters[0]], f"the first flight: {problem}")
         for path, label, value in self._extremes(spec):
             problem = self._try(spec, {**first, path: value})
             if problem is not None:
-                raise self.error(keys[path], f"{label} {_describe(value)}: {problem}")
+                raise self.error(keys[path], f"{label} {describe(value)}: {problem}")
 
     @staticmethod
     def _try(spec: SweepSpec, overrides: dict) -> str | None:
