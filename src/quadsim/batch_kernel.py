@@ -41,17 +41,14 @@ from numba.extending import overload
 from . import layout
 from .controllers import seed_pd_control
 from .kernels import advance_plant, fly_euler, fly_quaternion
-from .layout import N_GAIN, N_OPTION, N_PARAM, N_PHYS, N_STATE
+from .layout import N_GAIN, N_OPTION, N_PARAM, N_STATE
 from .plant import finish_step, observe, plant_derivative_inlined
 from .tuples import all_finite, as_tuple, column, head, lane, store_column, store_lane
 
-_STATE = (0.0,) * N_STATE
 _PARAM = (0.0,) * N_PARAM
 _GAIN = (0.0,) * N_GAIN
-_PHYS = (0.0,) * N_PHYS
 _FOUR = (0.0,) * 4
 _STEP = (0.0,) * layout.N_STEP
-_CHANNEL_STATE = (layout.Z, layout.PHI, layout.THETA, layout.PSI)
 _NO_MIXER = (_FOUR, _FOUR, _FOUR, _FOUR)
 #: The physical constants before the pitch limit, all the seed's model reads.
 _PHYS_BEFORE_GIMBAL = (0.0,) * layout.PHYS_GIMBAL_LIMIT
