@@ -120,7 +120,7 @@ def test_translational_acceleration_is_transpose_of_eq15():
     rng = np.random.default_rng(4)
     for phi, theta, psi in random_angles(100, seed=5):
         U1 = float(rng.uniform(0.0, 20.0))
-        got = np.array(translational_acceleration(*sincos(phi, theta, psi), U1, MASS, G))
+        got = np.array(translational_acceleration(*sincos(phi, theta, psi), U1, 1.0 / MASS, G))
         R = R_earth_to_body(phi, theta, psi)
         expected = R.T @ np.array([0.0, 0.0, U1]) / MASS - np.array([0.0, 0.0, G])
         np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
@@ -142,7 +142,8 @@ def test_body_angular_acceleration_is_eulers_equation(inertia_diag):
     for _ in range(100):
         omega = rng.uniform(-10.0, 10.0, 3)
         torque = rng.uniform(-0.5, 0.5, 3)
-        got = np.array(body_angular_acceleration(*omega, *torque, *inertia_diag))
+        inverse = tuple(1.0 / i for i in inertia_diag)
+        got = np.array(body_angular_acceleration(*omega, *torque, inertia_diag, inverse))
         expected = euler_rigid_body_numpy(omega, torque, inertia)
         np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12 * np.max(np.abs(expected)))
 

@@ -21,6 +21,11 @@ def test_vehicle_array_layout():
     assert packed[layout.PAR_IX] == packed[layout.PAR_IY] == 7.5e-3
     assert packed[layout.PAR_IZ] == 1.3e-2
     assert packed[layout.PAR_G] == 9.81
+    # The reciprocals the equations of motion multiply by.
+    assert packed.size == layout.N_PARAM
+    assert packed[layout.PAR_INV_MASS] * 0.65 == pytest.approx(1.0, rel=1e-16)
+    assert packed[layout.PAR_INV_IX] == packed[layout.PAR_INV_IY] == 1.0 / 7.5e-3
+    assert packed[layout.PAR_INV_IZ] == 1.0 / 1.3e-2
 
 
 def test_gain_array_layout():

@@ -8,23 +8,8 @@ structure (body, integrator, controller, step size, length, tables) fly
 together; the others form groups of their own.
 
 Metrics are accumulated while the flight runs, so no trajectory is kept; they
-are measured against the commanded value. For each stepped channel of
-:data:`quadsim.scenario.CHANNELS`, with y0 its value at the step sample,
-A the setpoint after the step and D = A - y0 (the definitions are those of
-:func:`quadsim.metrics.step_metrics` with ``initial=y0, final=A``):
-
-- ``<channel>_t98``: time after the step of the first sample with
-  sign(D) (y - y0 - 0.98 D) >= 0 (s);
-- ``<channel>_overshoot``: ``stepinfo`` overshoot (%);
-- ``<channel>_settling_time``: time after the step of the sample following the
-  last one with |(y - y0) / D - 1| >= 0.02 (s); NaN if the last valid sample
-  is outside the band;
-- ``<channel>_rise_time``: 10 % to 90 % of the way (s);
-- ``<channel>_final_error``: y at the last valid sample minus A (m or rad).
-
-A channel that is not stepped (D == 0), or a flight with fewer than two valid
-samples from the step on, has NaN metrics except its final error. Tracking
-flights (cascade, geometric) add ``position_error_rms`` and
+are measured against the commanded value, as :mod:`quadsim.step_accumulators`
+describes. Tracking flights (cascade, geometric) add ``position_error_rms`` and
 ``position_error_max`` (m) over their valid samples.
 """
 
@@ -49,18 +34,9 @@ from .batch_kernel import (
 )
 from .kernels import fly_euler, switch_tag
 from .params import Preset
-from .scenario import CHANNELS
 from .simulation import FlightArrays, flight_arrays
+from .step_accumulators import METRIC_COLUMNS, THRESHOLDS, metrics_of
 
-#: Per-channel metric names, in column order.
-CHANNEL_METRICS = ("t98", "overshoot", "settling_time", "rise_time", "final_error")
-#: Metric columns of every flight, in order (besides ``status``).
-METRIC_COLUMNS = (
-    "t_end",
-    *(f"{channel}_{metric}" for channel in CHANNELS for metric in CHANNEL_METRICS),
-    "position_error_rms",
-    "position_error_max",
-)
 #: Status names by layout.STATUS_* code (as :class:`~quadsim.result.SimulationResult` has them).
 STATUS_NAMES = {
     layout.STATUS_OK: "success",
@@ -70,10 +46,6 @@ STATUS_NAMES = {
 #: Vehicles per block of the vectorised loop: a block's scratch table (about 70
 #: rows of ``block`` floats) stays in the level-1 cache; 16 measured fastest here.
 DEFAULT_BLOCK = 16
-#: The step metrics' fractions of the step (stepinfo's defaults and the seed's 98 %).
-RISE_LIMITS = (0.1, 0.9)
-REACHED_FRACTION = 0.98
-SETTLING_BAND = 0.02
 #: The per-flight arrays of :class:`~quadsim.simulation.FlightArrays` a batch stacks.
 _PER_FLIGHT = (
     "x0", "initial_euler", "options", "par", "gains", "phys", "mixer", "mixer_inv", "ctrl",
@@ -115,14 +87,18 @@ def _flight(run) -> tuple:
     raise ValueError(f"runs: expected RunSpec or (Preset, StepScenario, ModelOptions), got {run!r}")
 
 
-def _group_key(arrays: FlightArrays, n: int) -> tuple:
-    """What flights must share to fly in one batch: everything but the per-vehicle columns."""
+def _group_key(arrays: FlightArrays, scenario) -> tuple:
+    """What flights must share to fly in one batch: everything but the per-vehicle columns.
+
+    That includes the step's sample, so that the vectorised loop starts the
+    metrics of all its vehicles at one sample.
+    """
     options = arrays.options.copy()
     options[[layout.OPT_TURBULENCE_SEED, layout.OPT_SENSOR_SEED]] = 0
     tables = (arrays.reference, arrays.open_loop, arrays.wind_events, *arrays.dryden)
     return (
         arrays.kernel is fly_euler, len(arrays.integrator), len(arrays.controller),
-        len(arrays.general), options.tobytes(), arrays.h, n,
+        len(arrays.general), options.tobytes(), arrays.h, scenario.n_samples, scenario.step_index,
         *(table.shape for table in tables), *(table.tobytes() for table in tables),
     )  # fmt: skip
 
@@ -141,6 +117,7 @@ class BatchInputs:
 
     first: FlightArrays  #: the first flight's arrays: the group's options and tables
     n: int  #: samples per flight
+    k0: int  #: the step's sample
     x0: np.ndarray
     initial_euler: np.ndarray
     options: np.ndarray  #: per flight: they differ only in their seeds
@@ -158,13 +135,11 @@ class BatchInputs:
         """Pack ``(flight_arrays, scenario)`` pairs that share a :func:`_group_key`."""
         arrays = [a for a, _ in flights]
         # Tracking and open-loop flights have no setpoint step; their amplitudes are 0.
-        steps = [
-            np.array((*scenario.amplitudes, scenario.step_index), dtype=float)
-            for _, scenario in flights
-        ]
+        steps = [np.array(scenario.amplitudes, dtype=float) for _, scenario in flights]
         return cls(
             first=arrays[0],
             n=flights[0][1].n_samples,
+            k0=flights[0][1].step_index,
             steps=_rows(steps),
             **{name: _rows([getattr(a, name) for a in arrays]) for name in _PER_FLIGHT},
         )
@@ -198,7 +173,6 @@ class BatchInputs:
             record = np.full((rows, layout.N_STATE, self.size), math.nan)
         else:
             record = np.empty((1, layout.N_STATE, 1))
-        thresholds = (*RISE_LIMITS, REACHED_FRACTION, SETTLING_BAND)
         euler = first.kernel is fly_euler
         with warnings.catch_warnings():
             # numba's inliner reports internal checks while it first compiles these loops
@@ -207,64 +181,21 @@ class BatchInputs:
             if self.vectorised:
                 kernel = fly_vectorised_euler if euler else fly_vectorised_quaternion
                 kernel(
-                    first.integrator, switch_tag(block), first.options, first.h, self.n, self.x0,
+                    first.integrator, switch_tag(block), first.options, first.h, self.n, self.k0,
+                    self.x0,
                     self.initial_euler, self.par, self.gains, self.phys, self.ctrl, self.steps,
-                    thresholds, record_every, acc, status, n_valid, record,
+                    THRESHOLDS, record_every, acc, status, n_valid, record,
                 )  # fmt: skip
             else:
                 kernel = fly_each_euler if euler else fly_each_quaternion
                 kernel(
                     self.x0, first.integrator, first.controller, first.general, self.initial_euler,
                     self.options, self.par, self.gains, self.phys, self.mixer, self.mixer_inv,
-                    self.ctrl, first.h, self.n, self.steps, first.reference, first.open_loop,
-                    first.wind_events, first.dryden, self.sensors, thresholds,
+                    self.ctrl, first.h, self.n, self.k0, self.steps, first.reference,
+                    first.open_loop, first.wind_events, first.dryden, self.sensors, THRESHOLDS,
                     min(workers, self.size), record_every, acc, status, n_valid, record,
                 )  # fmt: skip
         return acc, status, n_valid, record
-
-
-def metrics_of(acc: np.ndarray, n_valid: np.ndarray, steps: np.ndarray, h: float, tracking: bool):
-    """The :data:`METRIC_COLUMNS` of a group from its accumulators (vectorised over flights)."""
-    size = acc.shape[1]
-    t_last = (n_valid - 1) * h
-    metrics = {"t_end": t_last}
-    k0 = steps[:, layout.STEP_SAMPLE].astype(np.int64)
-    measurable = n_valid >= k0 + 2
-
-    def time_of(sample):
-        """Time after the step of a sample index held as a float (-1: none), NaN if none."""
-        found = sample >= 0.0
-        safe = np.where(found, sample, 0.0).astype(np.int64)
-        return np.where(found & measurable, safe * h - k0 * h, math.nan)
-
-    for c, channel in enumerate(CHANNELS):
-        block = acc[c * layout.ACC_CHANNEL_SIZE : (c + 1) * layout.ACC_CHANNEL_SIZE]
-        amplitude = steps[:, layout.STEP_AMPLITUDE + c]
-        y0 = block[layout.ACC_INITIAL]
-        D = amplitude - y0
-        defined = measurable & (D != 0.0)
-        nan = np.full(size, math.nan)
-        metrics[f"{channel}_t98"] = np.where(defined, time_of(block[layout.ACC_FIRST_98]), nan)
-        d_os = np.abs(block[layout.ACC_PEAK]) - np.abs(D)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            overshoot = np.where(d_os > 0, np.abs(100.0 * d_os / D), 0.0)
-        metrics[f"{channel}_overshoot"] = np.where(defined, overshoot, nan)
-        last_outside = block[layout.ACC_LAST_OUTSIDE]
-        settled = np.where(last_outside < 0.0, k0, last_outside + 1).astype(np.int64)
-        settling = np.where(settled < n_valid, settled * h - k0 * h, math.nan)
-        metrics[f"{channel}_settling_time"] = np.where(defined, settling, nan)
-        lower, upper = block[layout.ACC_FIRST_LOWER], block[layout.ACC_FIRST_UPPER]
-        rise = np.where((lower >= 0) & (upper >= 0), upper * h - lower * h, math.nan)
-        metrics[f"{channel}_rise_time"] = np.where(defined, rise, nan)
-        metrics[f"{channel}_final_error"] = block[layout.ACC_LAST_VALUE] - amplitude
-    nan = np.full(size, math.nan)
-    if tracking:
-        metrics["position_error_rms"] = np.sqrt(acc[layout.ACC_POSITION_SQ] / n_valid)
-        metrics["position_error_max"] = acc[layout.ACC_POSITION_MAX].copy()
-    else:
-        metrics["position_error_rms"] = nan
-        metrics["position_error_max"] = nan.copy()
-    return metrics
 
 
 def fly_batch(
@@ -323,7 +254,7 @@ def fly_batch(
         flights.append((flight_arrays(chosen, scenario, options), scenario))
     groups: dict[tuple, list[int]] = {}
     for i, (arrays, scenario) in enumerate(flights):
-        groups.setdefault(_group_key(arrays, scenario.n_samples), []).append(i)
+        groups.setdefault(_group_key(arrays, scenario), []).append(i)
     lengths = {scenario.n_samples for _, scenario in flights}
     if record_every and len(lengths) > 1:
         raise ValueError("record_every: flights of different lengths cannot be recorded together")
@@ -340,7 +271,7 @@ def fly_batch(
             inputs = BatchInputs.from_flights([flights[i] for i in members])
             acc, codes, n_valid, record = inputs.fly(block, record_every, workers=used)
             tracking = len(inputs.first.controller) >= layout.CONTROLLER_CASCADE
-            group = metrics_of(acc, n_valid, inputs.steps, inputs.first.h, tracking)
+            group = metrics_of(acc, n_valid, inputs.k0, inputs.steps, inputs.first.h, tracking)
             for name in METRIC_COLUMNS:
                 metrics[name][members] = group[name]
             status[members] = [STATUS_NAMES[int(code)] for code in codes]

@@ -21,8 +21,8 @@ alone or in a batch:
 Per-vehicle inputs are tables with one row per vehicle (the arrays of
 :func:`quadsim.simulation.flight_arrays` stacked); the options and the tables
 (reference, open-loop inputs, wind events, turbulence filter) are the batch's.
-Both loops accumulate the same step metrics (layout.ACC_*) with
-:func:`accumulate`, and record the Euler-angle state every ``record_every``
+Both loops accumulate the same step metrics (layout.ACC_*) with the functions
+of :mod:`quadsim.step_accumulators`, and record the Euler-angle state every ``record_every``
 samples only if asked, so memory does not grow with the number of samples.
 
 The loops compile with numpy's error model: a division by zero gives an
@@ -41,9 +41,11 @@ from numba.extending import overload
 from . import layout
 from .controllers import seed_pd_control
 from .kernels import advance_plant, fly_euler, fly_quaternion
-from .layout import N_GAIN, N_OPTION, N_PARAM, N_STATE
+from .layout import N_GAIN, N_OPTION, N_PARAM, N_STATE, N_STEP
 from .plant import finish_step, observe, plant_derivative_inlined
+from .step_accumulators import accumulate_channel, running_at_step, start_channel
 from .tuples import all_finite, as_tuple, column, head, lane, store_column, store_lane
+from .vector_width import prefer_512_bit_vectors
 
 _PARAM = (0.0,) * N_PARAM
 _GAIN = (0.0,) * N_GAIN
@@ -54,7 +56,8 @@ _NO_MIXER = (_FOUR, _FOUR, _FOUR, _FOUR)
 _PHYS_BEFORE_GIMBAL = (0.0,) * layout.PHYS_GIMBAL_LIMIT
 #: Block sizes the vectorised loop is compiled for (vehicles per block).
 BLOCK_SIZES = (8, 16, 32, 64, 128)
-_ACC_CHANNEL = (0.0,) * layout.ACC_CHANNEL_SIZE
+_ACC_CONSTANTS = (0.0,) * layout.ACC_CONSTANTS
+_ACC_RUNNING = (0.0,) * layout.ACC_RUNNING
 #: Templates of the two plant states (their lengths pick the body at compile time),
 #: and of their bodies without the rotors.
 _EULER_PLANT = (0.0,) * layout.N_EULER_PLANT
@@ -63,76 +66,55 @@ _EULER_BODY = (0.0,) * (layout.N_EULER_PLANT - layout.N_ROTOR)
 _QUATERNION_BODY = (0.0,) * (layout.N_QUATERNION_PLANT - layout.N_ROTOR)
 
 
-@njit(cache=True, inline="always")
-def accumulate_channel(acc, k, k0, y, amplitude, thresholds):
-    """One channel's step-metric accumulators (layout.ACC_*) after sample k."""
-    lower, upper, reached, band = thresholds
-    after = k >= k0
-    y0 = y if k == k0 else acc[layout.ACC_INITIAL]
-    d = y - y0
-    D = amplitude - y0
-    sign = math.copysign(1.0, D)
-    kf = float(k)
-    first_lower = acc[layout.ACC_FIRST_LOWER]
-    first_upper = acc[layout.ACC_FIRST_UPPER]
-    first_98 = acc[layout.ACC_FIRST_98]
-    # The tests of quadsim.metrics.step_metrics (rise and reach written term for term).
-    if after and first_lower < 0.0 and sign * (d - lower * D) >= 0.0:
-        first_lower = kf
-    if after and first_upper < 0.0 and sign * (d - upper * D) >= 0.0:
-        first_upper = kf
-    if after and first_98 < 0.0 and sign * (d - reached * D) >= 0.0:
-        first_98 = kf
-    last_outside = acc[layout.ACC_LAST_OUTSIDE]
-    # |d / D - 1| >= band, without a division.
-    if after and abs(d - D) >= band * abs(D):
-        last_outside = kf
-    peak = acc[layout.ACC_PEAK]
-    excursion = sign * d
-    # A select, not max(): numba's max() stops the loop around it from vectorising.
-    if after and excursion > peak:
-        peak = excursion
-    return (y0, first_lower, first_upper, first_98, last_outside, peak, y)
-
-
 @njit(cache=True, error_model="numpy")
-def _accumulate_one(acc, channel, v, valid, k, k0, y, amplitude, thresholds):
-    """Channel ``channel``'s accumulators of vehicle v after sample k (if it is valid)."""
+def _accumulate_column(acc, channel, v, k, y):
+    """Channel ``channel``'s running accumulators of vehicle v after a valid sample k."""
     start = channel * layout.ACC_CHANNEL_SIZE
-    old = column(acc, start, v, _ACC_CHANNEL)
-    new = accumulate_channel(old, k, k0, y, amplitude, thresholds)
-    store_column(acc, start, v, new if valid else old)
+    constants = column(acc, start, v, _ACC_CONSTANTS)
+    running = column(acc, start + layout.ACC_CONSTANTS, v, _ACC_RUNNING)
+    store_column(acc, start + layout.ACC_CONSTANTS, v,
+                 accumulate_channel(constants, running, k, y, True))  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy")
-def accumulate(acc, v, valid, k, k0, observed, amplitudes, thresholds, reference, tracking):
-    """Vehicle v's accumulators (column v of ``acc``) after its Euler-angle state at k.
+def _start_column(acc, channel, v, y0, setpoint, thresholds):
+    """Channel ``channel``'s accumulators of vehicle v at the step sample, value y0."""
+    start = channel * layout.ACC_CHANNEL_SIZE
+    store_column(acc, start, v, start_channel(y0, setpoint, thresholds))
+    last = acc[start + layout.ACC_LAST_VALUE, v]
+    store_column(acc, start + layout.ACC_CONSTANTS, v, running_at_step(last))
 
-    An invalid sample leaves them as they are. (Calls, not inlined: numba's
-    inliner mixed up the four inlined copies of ``_accumulate_one``.)
+
+@njit(cache=True, error_model="numpy")
+def accumulate(acc, v, k, k0, observed, setpoints, thresholds, reference, tracking):
+    """Vehicle v's accumulators (column v of ``acc``) after its valid Euler-angle state at k.
+
+    (Calls, not inlined: numba's inliner mixed up four inlined copies of one function.)
     """
-    _accumulate_one(acc, 0, v, valid, k, k0, observed[layout.Z], amplitudes[0], thresholds)
-    _accumulate_one(acc, 1, v, valid, k, k0, observed[layout.PHI], amplitudes[1], thresholds)
-    _accumulate_one(acc, 2, v, valid, k, k0, observed[layout.THETA], amplitudes[2], thresholds)
-    _accumulate_one(acc, 3, v, valid, k, k0, observed[layout.PSI], amplitudes[3], thresholds)
+    channels = (observed[layout.Z], observed[layout.PHI], observed[layout.THETA],
+                observed[layout.PSI])  # fmt: skip
+    if k == k0:
+        for c in range(4):
+            _start_column(acc, c, v, channels[c], setpoints[c], thresholds)
+    for c in range(4):
+        _accumulate_column(acc, c, v, k, channels[c])
     if tracking:
         i = min(k, reference.shape[0] - 1)
         ex = observed[layout.X] - reference[i, layout.REF_POSITION]
         ey = observed[layout.Y] - reference[i, layout.REF_POSITION + 1]
         ez = observed[layout.Z] - reference[i, layout.REF_POSITION + 2]
         e2 = ex * ex + ey * ey + ez * ez
-        old = (acc[layout.ACC_POSITION_SQ, v], acc[layout.ACC_POSITION_MAX, v])
-        new = (old[0] + e2, max(old[1], math.sqrt(e2)))
-        store_column(acc, layout.ACC_POSITION_SQ, v, new if valid else old)
+        acc[layout.ACC_POSITION_SQ, v] += e2
+        acc[layout.ACC_POSITION_MAX, v] = max(acc[layout.ACC_POSITION_MAX, v], math.sqrt(e2))
 
 
 @njit(cache=True, inline="always")
 def start_accumulators(acc, v):
-    """Column v of ``acc`` before the first sample: nothing found yet."""
-    for c in range(layout.N_ACCUMULATOR):
-        acc[c, v] = -1.0
+    """Column v of ``acc`` before the first sample: nothing measured yet."""
     for c in range(4):
-        acc[c * layout.ACC_CHANNEL_SIZE + layout.ACC_PEAK, v] = -math.inf
+        start = c * layout.ACC_CHANNEL_SIZE
+        store_column(acc, start, v, _ACC_CONSTANTS)
+        store_column(acc, start + layout.ACC_CONSTANTS, v, running_at_step(math.nan))
     acc[layout.ACC_POSITION_SQ, v] = 0.0
     acc[layout.ACC_POSITION_MAX, v] = 0.0
 
@@ -149,7 +131,8 @@ _S_MASS = _S_STEP + layout.N_STEP  #: the mass the controller assumes
 _S_GIMBAL = _S_MASS + 1  #: the Euler-angle body's pitch limit
 _S_STATUS = _S_GIMBAL + 1
 _S_VALID = _S_STATUS + 1
-_S_ACC = _S_VALID + 1  #: the four channels' accumulators
+_S_MEASURED = _S_VALID + 1  #: 1 if this sample of the vehicle is valid, else 0
+_S_ACC = _S_MEASURED + 1  #: the four channels' accumulators
 _S_BODY = _S_ACC + 4 * layout.ACC_CHANNEL_SIZE  #: then the plant state without rotors
 
 
@@ -167,44 +150,64 @@ def _plant_of(scratch, j, body, block):
 
 
 @njit(cache=True, inline="always")
-def _accumulate_lane(scratch, channel, j, valid, k, k0, y, amplitude, thresholds, block):
-    """Channel ``channel``'s accumulators of vehicle j after sample k, if it is valid."""
+def _accumulate_lane(scratch, channel, j, valid, k, y, block):
+    """Channel ``channel``'s running accumulators of vehicle j after sample k."""
     row = _S_ACC + channel * layout.ACC_CHANNEL_SIZE
-    old = lane(scratch, row, j, _ACC_CHANNEL, block)
-    new = accumulate_channel(old, k, k0, y, amplitude, thresholds)
-    store_lane(scratch, row, j, new if valid else old, block)
+    constants = lane(scratch, row, j, _ACC_CONSTANTS, block)
+    running = lane(scratch, row + layout.ACC_CONSTANTS, j, _ACC_RUNNING, block)
+    store_lane(scratch, row + layout.ACC_CONSTANTS, j,
+               accumulate_channel(constants, running, k, y, valid), block)  # fmt: skip
 
 
 @njit(cache=True, inline="always")
-def _vectorised_sample(scratch, j, k, t, last, h, options, integrator, body, block, thresholds):
+def _measure_lane(scratch, j, k, block):
+    """Vehicle j's accumulators after sample k, whose observed values are in _S_PREVIOUS.
+
+    A loop of its own, after the one that flies the sample: a short loop body
+    with no long dependency chain, which the processor overlaps across vehicles.
+    """
+    valid = scratch[_S_MEASURED * len(block) + j] != 0.0
+    observed = lane(scratch, _S_PREVIOUS, j, _FOUR, block)
+    # The four channels written out: a loop here would stop the loop over vehicles
+    # around this function from being vectorised (only innermost loops are).
+    _accumulate_lane(scratch, 0, j, valid, k, observed[0], block)
+    _accumulate_lane(scratch, 1, j, valid, k, observed[1], block)
+    _accumulate_lane(scratch, 2, j, valid, k, observed[2], block)
+    _accumulate_lane(scratch, 3, j, valid, k, observed[3], block)
+
+
+@njit(cache=True, inline="always")
+def _start_lane(scratch, j, body, block, thresholds):
+    """Vehicle j's accumulators at the step sample (before it is accumulated)."""
+    x = _plant_of(scratch, j, body, block)
+    observed = observe(x, _previous_state(lane(scratch, _S_PREVIOUS, j, _FOUR, block)))
+    setpoints = lane(scratch, _S_STEP, j, _STEP, block)
+    for c, index in enumerate((layout.Z, layout.PHI, layout.THETA, layout.PSI)):
+        row = _S_ACC + c * layout.ACC_CHANNEL_SIZE
+        store_lane(scratch, row, j, start_channel(observed[index], setpoints[c], thresholds),
+                   block)  # fmt: skip
+        last = scratch[(row + layout.ACC_LAST_VALUE) * len(block) + j]
+        store_lane(scratch, row + layout.ACC_CONSTANTS, j, running_at_step(last), block)
+
+
+@njit(cache=True, inline="always")
+def _vectorised_sample(scratch, j, k, k0, t, last, h, options, integrator, body, block):
     """Sample k of vehicle j of a seed-model block: what kernels._fly does, without branches."""
     vehicle = lane(scratch, _S_PAR, j, _PARAM, block)
     control_par = (scratch[_S_MASS * len(block) + j], vehicle[1], vehicle[2], vehicle[3],
                    vehicle[4], vehicle[5], vehicle[6], vehicle[7])  # fmt: skip
     phys = _PHYS_BEFORE_GIMBAL + (scratch[_S_GIMBAL * len(block) + j],)
-    step = lane(scratch, _S_STEP, j, _STEP, block)
-    k0 = step[layout.STEP_SAMPLE]
-    amplitudes = (step[0], step[1], step[2], step[3])
     x = _plant_of(scratch, j, body, block)
     previous = _previous_state(lane(scratch, _S_PREVIOUS, j, _FOUR, block))
     observed = observe(x, previous)
-    setpoint = amplitudes if k >= k0 else (0.0, 0.0, 0.0, 0.0)
+    setpoint = lane(scratch, _S_STEP, j, _STEP, block) if k >= k0 else (0.0, 0.0, 0.0, 0.0)
     # What control_update does for the seed's PD with the ideal actuator.
     u = seed_pd_control(observed, previous, k == 0, setpoint,
                         lane(scratch, _S_GAIN, j, _GAIN, block), control_par,
                         options[layout.OPT_THRUST_LAW], h)  # fmt: skip
     status = scratch[_S_STATUS * len(block) + j]
     valid = status == layout.STATUS_OK and all_finite(u)
-    # The four channels written out: a loop here would stop the loop over vehicles
-    # around this function from being vectorised (only innermost loops are).
-    _accumulate_lane(scratch, 0, j, valid, k, k0, observed[layout.Z], amplitudes[0], thresholds,
-                     block)  # fmt: skip
-    _accumulate_lane(scratch, 1, j, valid, k, k0, observed[layout.PHI], amplitudes[1],
-                     thresholds, block)  # fmt: skip
-    _accumulate_lane(scratch, 2, j, valid, k, k0, observed[layout.THETA], amplitudes[2],
-                     thresholds, block)  # fmt: skip
-    _accumulate_lane(scratch, 3, j, valid, k, k0, observed[layout.PSI], amplitudes[3],
-                     thresholds, block)  # fmt: skip
+    scratch[_S_MEASURED * len(block) + j] = 1.0 if valid else 0.0
     x = advance_plant(x, t, h, u + (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), vehicle, phys,
                       options, _NO_MIXER, integrator, (), plant_derivative_inlined)  # fmt: skip
     finite = all_finite(x)
@@ -226,7 +229,7 @@ def _vectorised_sample(scratch, j, k, t, last, h, options, integrator, body, blo
 
 @njit(cache=True, error_model="numpy")
 def _fly_vectorised_block(
-    body, block, integrator, options, h, n, lo, count, x0, initial_euler, par, gains, phys,
+    body, block, integrator, options, h, n, k0, lo, count, x0, initial_euler, par, gains, phys,
     ctrl, steps, thresholds, record_every, acc, status_out, n_valid_out, record,
 ):  # fmt: skip
     """Fly vehicles lo .. lo + count - 1 of a seed-model batch from start to end.
@@ -234,6 +237,7 @@ def _fly_vectorised_block(
     Lanes past ``count`` (the last block of a batch) fly a copy of vehicle lo
     and are dropped.
     """
+    prefer_512_bit_vectors()
     width = len(block)
     scratch = np.empty((_S_BODY + len(body)) * width)
     for j in range(width):
@@ -253,18 +257,21 @@ def _fly_vectorised_block(
         scratch[_S_STATUS * width + j] = layout.STATUS_OK
         scratch[_S_VALID * width + j] = n
         for c in range(4):
-            start = _S_ACC + c * layout.ACC_CHANNEL_SIZE
-            for i in range(layout.ACC_CHANNEL_SIZE):
-                scratch[(start + i) * width + j] = -1.0
-            scratch[(start + layout.ACC_PEAK) * width + j] = -math.inf
+            row = _S_ACC + c * layout.ACC_CHANNEL_SIZE
+            store_lane(scratch, row, j, _ACC_CONSTANTS, block)
+            store_lane(scratch, row + layout.ACC_CONSTANTS, j, running_at_step(math.nan), block)
     for k in range(n):
         t = k * h
         if record_every > 0 and k % record_every == 0:
             _record_vectorised(record, k // record_every, scratch, lo, count, k, body, block)
+        if k == k0:
+            for j in range(width):
+                _start_lane(scratch, j, body, block, thresholds)
         last = k == n - 1
         for j in range(width):
-            _vectorised_sample(scratch, j, k, t, last, h, options, integrator, body, block,
-                               thresholds)  # fmt: skip
+            _vectorised_sample(scratch, j, k, k0, t, last, h, options, integrator, body, block)
+        for j in range(width):
+            _measure_lane(scratch, j, k, block)
     for j in range(count):
         v = lo + j
         for i in range(4 * layout.ACC_CHANNEL_SIZE):
@@ -289,8 +296,8 @@ def _record_vectorised(record, row, scratch, lo, count, k, body, block):
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _fly_vectorised(
-    body, integrator_tag, block, options_array, h, n, x0, initial_euler, par, gains, phys, ctrl,
-    steps, thresholds, record_every, acc, status, n_valid, record,
+    body, integrator_tag, block, options_array, h, n, k0, x0, initial_euler, par, gains, phys,
+    ctrl, steps, thresholds, record_every, acc, status, n_valid, record,
 ):  # fmt: skip
     options = as_tuple(options_array, N_OPTION)
     vehicles = x0.shape[0]
@@ -298,7 +305,7 @@ def _fly_vectorised(
     for b in prange((vehicles + width - 1) // width):
         lo = b * width
         _fly_vectorised_block(
-            body, block, integrator_tag, options, h, n, lo, min(width, vehicles - lo), x0,
+            body, block, integrator_tag, options, h, n, k0, lo, min(width, vehicles - lo), x0,
             initial_euler, par, gains, phys, ctrl, steps, thresholds, record_every, acc, status,
             n_valid, record,
         )  # fmt: skip
@@ -318,13 +325,15 @@ _VECTORISED_PARAMETERS = """
         Plant and control step (s).
     n : int
         Samples per flight.
+    k0 : int
+        The step's sample (the batch's).
     x0, initial_euler, par, gains, phys, ctrl : numpy.ndarray
         One row per vehicle: initial plant state (16 or 17), initial Euler-angle
         state (12), parameters, gains, physical and controller constants (kernel layouts).
     steps : numpy.ndarray
-        (N, layout.N_STEP): setpoints after the step, and the step's sample.
+        (N, layout.N_STEP): setpoints after the step.
     thresholds : tuple of float
-        (lower rise limit, upper rise limit, reached fraction, settling band).
+        :data:`quadsim.step_accumulators.THRESHOLDS`.
     record_every : int
         Record the Euler-angle states every this many samples; 0: never.
     acc : numpy.ndarray
@@ -338,22 +347,22 @@ _VECTORISED_PARAMETERS = """
 
 @njit(cache=True, error_model="numpy")
 def fly_vectorised_euler(
-    integrator, block, options, h, n, x0, initial_euler, par, gains, phys, ctrl, steps,
+    integrator, block, options, h, n, k0, x0, initial_euler, par, gains, phys, ctrl, steps,
     thresholds, record_every, acc, status, n_valid, record,
 ):  # fmt: skip
     _fly_vectorised(
-        _EULER_BODY, integrator, block, options, h, n, x0, initial_euler, par, gains, phys, ctrl,
-        steps, thresholds, record_every, acc, status, n_valid, record,
+        _EULER_BODY, integrator, block, options, h, n, k0, x0, initial_euler, par, gains, phys,
+        ctrl, steps, thresholds, record_every, acc, status, n_valid, record,
     )  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy")
 def fly_vectorised_quaternion(
-    integrator, block, options, h, n, x0, initial_euler, par, gains, phys, ctrl, steps,
+    integrator, block, options, h, n, k0, x0, initial_euler, par, gains, phys, ctrl, steps,
     thresholds, record_every, acc, status, n_valid, record,
 ):  # fmt: skip
     _fly_vectorised(
-        _QUATERNION_BODY, integrator, block, options, h, n, x0, initial_euler, par, gains, phys,
+        _QUATERNION_BODY, integrator, block, options, h, n, k0, x0, initial_euler, par, gains, phys,
         ctrl, steps, thresholds, record_every, acc, status, n_valid, record,
     )  # fmt: skip
 
@@ -386,18 +395,18 @@ def _fly_plant(plant, *arguments):
 
 
 @njit(cache=True, error_model="numpy")
-def _measure_log(log, count, v, k0, amplitudes, thresholds, reference, tracking, acc):
+def _measure_log(log, count, v, k0, setpoints, thresholds, reference, tracking, acc):
     """Accumulate the metrics of the first ``count`` rows of a flight's log into column v."""
     start_accumulators(acc, v)
     for k in range(count):
         observed = as_tuple(log[k], N_STATE)
-        accumulate(acc, v, True, k, k0, observed, amplitudes, thresholds, reference, tracking)
+        accumulate(acc, v, k, k0, observed, setpoints, thresholds, reference, tracking)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _fly_each(
     plant, x0, integrator, controller, general, initial_euler, options, par, gains, phys,
-    mixer, mixer_inv, ctrl, h, n, steps, reference, open_loop, wind_events, dryden, sensors,
+    mixer, mixer_inv, ctrl, h, n, k0, steps, reference, open_loop, wind_events, dryden, sensors,
     thresholds, workers, record_every, acc, status, n_valid, record,
 ):  # fmt: skip
     vehicles = x0.shape[0]
@@ -406,8 +415,7 @@ def _fly_each(
         log = np.zeros((n, layout.N_LOG))
         setpoints = np.zeros((n, layout.N_SETPOINT))
         for v in range(w, vehicles, workers):
-            k0 = int(steps[v, layout.STEP_SAMPLE])
-            amplitudes = as_tuple(steps[v], 4)
+            amplitudes = as_tuple(steps[v], N_STEP)
             for k in range(n):
                 for c in range(layout.N_SETPOINT):
                     setpoints[k, c] = amplitudes[c] if k >= k0 else 0.0
@@ -435,10 +443,10 @@ _EACH_PARAMETERS = """
         The batch's :func:`quadsim.kernels.switch_tag` tags.
     h : float
         Plant step (s).
-    n : int
-        Samples per flight.
+    n, k0 : int
+        Samples per flight, and the step's sample.
     steps : numpy.ndarray
-        (N, layout.N_STEP): setpoints after the step, and the step's sample.
+        (N, layout.N_STEP): setpoints after the step.
     reference, open_loop, wind_events, dryden
         The batch's tables, as :func:`quadsim.kernels.fly_euler` takes them.
     thresholds : tuple of float
@@ -453,12 +461,12 @@ _EACH_PARAMETERS = """
 @njit(cache=True, error_model="numpy")
 def fly_each_euler(
     x0, integrator, controller, general, initial_euler, options, par, gains, phys, mixer,
-    mixer_inv, ctrl, h, n, steps, reference, open_loop, wind_events, dryden, sensors,
+    mixer_inv, ctrl, h, n, k0, steps, reference, open_loop, wind_events, dryden, sensors,
     thresholds, workers, record_every, acc, status, n_valid, record,
 ):  # fmt: skip
     _fly_each(
         _EULER_PLANT, x0, integrator, controller, general, initial_euler, options, par, gains,
-        phys, mixer, mixer_inv, ctrl, h, n, steps, reference, open_loop, wind_events, dryden,
+        phys, mixer, mixer_inv, ctrl, h, n, k0, steps, reference, open_loop, wind_events, dryden,
         sensors, thresholds, workers, record_every, acc, status, n_valid, record,
     )  # fmt: skip
 
@@ -466,12 +474,12 @@ def fly_each_euler(
 @njit(cache=True, error_model="numpy")
 def fly_each_quaternion(
     x0, integrator, controller, general, initial_euler, options, par, gains, phys, mixer,
-    mixer_inv, ctrl, h, n, steps, reference, open_loop, wind_events, dryden, sensors,
+    mixer_inv, ctrl, h, n, k0, steps, reference, open_loop, wind_events, dryden, sensors,
     thresholds, workers, record_every, acc, status, n_valid, record,
 ):  # fmt: skip
     _fly_each(
         _QUATERNION_PLANT, x0, integrator, controller, general, initial_euler, options, par,
-        gains, phys, mixer, mixer_inv, ctrl, h, n, steps, reference, open_loop, wind_events,
+        gains, phys, mixer, mixer_inv, ctrl, h, n, k0, steps, reference, open_loop, wind_events,
         dryden, sensors, thresholds, workers, record_every, acc, status, n_valid, record,
     )  # fmt: skip
 

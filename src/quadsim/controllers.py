@@ -48,7 +48,7 @@ def seed_pd_control(state, previous, first, setpoint, gains, par, thrust_law, h)
     gains : tuple of float
         PD gains in the kernel layout, 8 entries.
     par : tuple of float
-        Vehicle parameters in the kernel layout, 8 entries.
+        Vehicle parameters in the kernel layout, the first 8 (layout.PARAM_FIELDS).
     thrust_law : int
         ``layout.THRUST_LAW_FORCE`` (eq. (25)) or ``layout.THRUST_LAW_ACCELERATION``
         (the author's script).

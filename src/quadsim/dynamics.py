@@ -156,7 +156,7 @@ def euler_angle_rates(sphi, cphi, stheta, ctheta, p, q, r):
 
 
 @njit(cache=True, inline="always")
-def thrust_acceleration(body_z, U1, mass, g):
+def thrust_acceleration(body_z, U1, inverse_mass, g):
     """Earth-frame acceleration under thrust along ``body_z`` and gravity, eq. (16) (m/s^2).
 
     Parameters
@@ -165,17 +165,17 @@ def thrust_acceleration(body_z, U1, mass, g):
         The body z axis in Earth coordinates (unit vector).
     U1 : float
         Total thrust (N).
-    mass : float
-        Vehicle mass (kg).
+    inverse_mass : float
+        1 / m, the reciprocal of the vehicle mass (1/kg).
     g : float
         Gravitational acceleration (m/s^2).
     """
-    specific_thrust = U1 / mass
+    specific_thrust = U1 * inverse_mass
     return body_z[0] * specific_thrust, body_z[1] * specific_thrust, body_z[2] * specific_thrust - g
 
 
 @njit(cache=True, inline="always")
-def translational_acceleration(sphi, cphi, stheta, ctheta, spsi, cpsi, U1, mass, g):
+def translational_acceleration(sphi, cphi, stheta, ctheta, spsi, cpsi, U1, inverse_mass, g):
     """Earth-frame acceleration (x'', y'', z'') under thrust and gravity, eq. (16) (m/s^2).
 
     Parameters
@@ -184,16 +184,17 @@ def translational_acceleration(sphi, cphi, stheta, ctheta, spsi, cpsi, U1, mass,
         Sines and cosines of roll, pitch and yaw.
     U1 : float
         Total thrust along the body z axis (N).
-    mass : float
-        Vehicle mass (kg).
+    inverse_mass : float
+        1 / m (1/kg).
     g : float
         Gravitational acceleration (m/s^2).
     """
-    return thrust_acceleration(body_z_in_earth(sphi, cphi, stheta, ctheta, spsi, cpsi), U1, mass, g)
+    body_z = body_z_in_earth(sphi, cphi, stheta, ctheta, spsi, cpsi)
+    return thrust_acceleration(body_z, U1, inverse_mass, g)
 
 
 @njit(cache=True, inline="always")
-def body_angular_acceleration(p, q, r, U2, U3, U4, Ix, Iy, Iz):
+def body_angular_acceleration(p, q, r, U2, U3, U4, inertia, inverse_inertia):
     """Euler's rotation equations for a principal-axis body, eq. (24) (rad/s^2).
 
     Parameters
@@ -202,13 +203,16 @@ def body_angular_acceleration(p, q, r, U2, U3, U4, Ix, Iy, Iz):
         Body angular rates (rad/s).
     U2, U3, U4 : float
         Body torques about x, y, z, eq. (21) (N m).
-    Ix, Iy, Iz : float
-        Principal moments of inertia (kg m^2).
+    inertia : tuple of float
+        Principal moments of inertia Ix, Iy, Iz (kg m^2).
+    inverse_inertia : tuple of float
+        Their reciprocals 1/Ix, 1/Iy, 1/Iz (1/(kg m^2)), computed once per flight.
     """
+    Ix, Iy, Iz = inertia
     return (
-        (U2 + q * r * (Iy - Iz)) / Ix,
-        (U3 + r * p * (Iz - Ix)) / Iy,
-        (U4 + p * q * (Ix - Iy)) / Iz,
+        (U2 + q * r * (Iy - Iz)) * inverse_inertia[0],
+        (U3 + r * p * (Iz - Ix)) * inverse_inertia[1],
+        (U4 + p * q * (Ix - Iy)) * inverse_inertia[2],
     )
 
 
@@ -217,7 +221,8 @@ def rates_derivative(p, q, r, torque, par):
     """Eq. (24) for a torque 3-tuple, inertias from the parameter tuple (rad/s^2)."""
     return body_angular_acceleration(
         p, q, r, torque[0], torque[1], torque[2],
-        par[layout.PAR_IX], par[layout.PAR_IY], par[layout.PAR_IZ],
+        (par[layout.PAR_IX], par[layout.PAR_IY], par[layout.PAR_IZ]),
+        (par[layout.PAR_INV_IX], par[layout.PAR_INV_IY], par[layout.PAR_INV_IZ]),
     )  # fmt: skip
 
 
@@ -253,7 +258,7 @@ def euler_body_derivative_loads(state, trig, U1, torque, acceleration, par):
     sphi, cphi, stheta, ctheta, spsi, cpsi = trig
     p, q, r = state[layout.P], state[layout.Q], state[layout.R]
     ax, ay, az = translational_acceleration(
-        sphi, cphi, stheta, ctheta, spsi, cpsi, U1, par[layout.PAR_MASS], par[layout.PAR_G]
+        sphi, cphi, stheta, ctheta, spsi, cpsi, U1, par[layout.PAR_INV_MASS], par[layout.PAR_G]
     )
     dphi, dtheta, dpsi = euler_angle_rates(sphi, cphi, stheta, ctheta, p, q, r)
     dp, dq, dr = rates_derivative(p, q, r, torque, par)
@@ -277,7 +282,7 @@ def euler_body_derivative(state, u, par):
     u : tuple of float
         Inputs U1 (N), U2, U3, U4 (N m).
     par : tuple of float
-        Vehicle parameters in the kernel layout, 8 entries.
+        Vehicle parameters in the kernel layout (layout.PAR_*).
 
     Returns
     -------
@@ -364,7 +369,7 @@ def quaternion_body_derivative_loads(state, rotation, U1, torque, acceleration, 
     )  # fmt: skip
     p, q, r = state[layout.QP_P], state[layout.QP_Q], state[layout.QP_R]
     body_z = (rotation[0][2], rotation[1][2], rotation[2][2])
-    ax, ay, az = thrust_acceleration(body_z, U1, par[layout.PAR_MASS], par[layout.PAR_G])
+    ax, ay, az = thrust_acceleration(body_z, U1, par[layout.PAR_INV_MASS], par[layout.PAR_G])
     dqw, dqx, dqy, dqz = quaternion_rate(qw, qx, qy, qz, p, q, r)
     dp, dq, dr = rates_derivative(p, q, r, torque, par)
     return (

@@ -47,11 +47,14 @@ SETPOINT_NAMES = ("z_des", "phi_des", "theta_des", "psi_des")
 
 # --- Vehicle parameters (see :class:`quadsim.params.VehicleParams`) -------------
 PAR_MASS, PAR_ARM, PAR_B, PAR_D, PAR_IX, PAR_IY, PAR_IZ, PAR_G = range(8)
-N_PARAM = 8
 #: VehicleParams field stored at each index.
 PARAM_FIELDS = (
     "mass", "arm_length", "thrust_factor", "torque_factor", "Ix", "Iy", "Iz", "g"
 )  # fmt: skip
+#: Then 1/m and 1/Ix, 1/Iy, 1/Iz, computed once per flight: the equations of
+#: motion multiply by them, since a division costs several multiplications.
+PAR_INV_MASS, PAR_INV_IX, PAR_INV_IY, PAR_INV_IZ = range(8, 12)
+N_PARAM = 12
 
 # --- PD gains, Table 2: proportional then derivative, per channel ----------------
 KP_Z, KP_PHI, KP_THETA, KP_PSI, KD_Z, KD_PHI, KD_THETA, KD_PSI = range(8)
@@ -143,20 +146,27 @@ STATUS_NONFINITE = 1
 #: The Euler-angle body reached the pitch limit near +-90 deg (gimbal lock).
 STATUS_GIMBAL_LOCK = 2
 
-# --- Batched flights: per-vehicle step manoeuvre and metric accumulators ------------
-#: Rows of the (N_STEP, N) step table: the four setpoints after the step, its sample.
-STEP_AMPLITUDE = 0  #: 4 rows: z (m), phi, theta, psi (rad); 0 before the step
-STEP_SAMPLE = 4
-N_STEP = 5
-#: Rows per channel (z, phi, theta, psi) of the (N_ACCUMULATOR, N) metric accumulators.
-ACC_INITIAL = 0  #: value at the step sample
-ACC_FIRST_LOWER = 1  #: first sample at or past the lower rise limit (-1: none yet)
-ACC_FIRST_UPPER = 2  #: first sample at or past the upper rise limit
-ACC_FIRST_98 = 3  #: first sample at or past 98 % of the step
-ACC_LAST_OUTSIDE = 4  #: last sample outside the settling band
-ACC_PEAK = 5  #: largest excursion toward the setpoint, sign(D) (y - y0)
-ACC_LAST_VALUE = 6  #: value at the last valid sample
-ACC_CHANNEL_SIZE = 7
+# --- Batched flights: per-vehicle setpoints and metric accumulators ---------------
+#: Columns of the (N, N_STEP) step table: the four setpoints after the step (z in m;
+#: phi, theta, psi in rad). The step's sample is the batch's (one per group).
+STEP_AMPLITUDE = 0
+N_STEP = 4
+#: Rows per channel (z, phi, theta, psi) of the (N_ACCUMULATOR, N) metric accumulators
+#: (quadsim.step_accumulators): first what the step sample fixes, with y0 the value at
+#: the step and D = setpoint - y0 ...
+ACC_INITIAL = 0  #: y0
+ACC_SIGN = 1  #: sign(D)
+ACC_STEP = 2  #: D
+ACC_LEVEL = 3  #: 3 rows: |D| times the lower and upper rise limits and the reached fraction
+ACC_BAND = 6  #: |D| times the settling band
+ACC_CONSTANTS = 7
+#: ... then what every sample updates.
+ACC_BEFORE = 7  #: 3 rows: samples from the step on whose peak was below each ACC_LEVEL
+ACC_LAST_OUTSIDE = 10  #: last sample outside the settling band (-1: none)
+ACC_PEAK = 11  #: largest excursion toward the setpoint, sign(D) (y - y0)
+ACC_LAST_VALUE = 12  #: value at the last valid sample
+ACC_CHANNEL_SIZE = 13
+ACC_RUNNING = ACC_CHANNEL_SIZE - ACC_CONSTANTS
 #: After the four channel blocks: sum of squared and largest position error (tracking).
 ACC_POSITION_SQ = 4 * ACC_CHANNEL_SIZE
 ACC_POSITION_MAX = ACC_POSITION_SQ + 1

@@ -67,8 +67,13 @@ class VehicleParams:
             object.__setattr__(self, field.name, value)
 
     def to_array(self) -> np.ndarray:
-        """Return the parameters in the kernel layout of :mod:`quadsim.layout`."""
-        return np.array([getattr(self, name) for name in layout.PARAM_FIELDS])
+        """Return the parameters in the kernel layout of :mod:`quadsim.layout`.
+
+        That is the fields of ``layout.PARAM_FIELDS``, then 1/m, 1/Ix, 1/Iy, 1/Iz.
+        """
+        physical = [getattr(self, name) for name in layout.PARAM_FIELDS]
+        inverse = [1.0 / value for value in (self.mass, self.Ix, self.Iy, self.Iz)]
+        return np.array(physical + inverse)
 
 
 @dataclass(frozen=True)

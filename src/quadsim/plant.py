@@ -112,8 +112,8 @@ def drag_acceleration(rotation, velocity, wind, par, phys, enabled):
     if not enabled:
         return 0.0, 0.0, 0.0
     fx, fy, fz = aerodynamic_force(rotation, velocity, wind, phys)
-    mass = par[layout.PAR_MASS]
-    return fx / mass, fy / mass, fz / mass
+    inverse_mass = par[layout.PAR_INV_MASS]
+    return fx * inverse_mass, fy * inverse_mass, fz * inverse_mass
 
 
 @njit(cache=True, inline="always")

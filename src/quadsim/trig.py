@@ -2,7 +2,7 @@
 
 A call to the C library's ``sin`` is opaque to LLVM: a loop over vehicles that
 makes one runs one vehicle at a time. These functions are plain arithmetic
-(multiplications, additions, one division, ``floor`` and ``sqrt``) with
+(fused multiply-adds, one division, ``floor`` and ``sqrt``) with
 selects instead of branches, so LLVM turns a loop of them into AVX/AVX-512
 code that works on 4 or 8 vehicles at once. Every path of quadsim (single
 flight, batch, reference, tests) uses them for the attitude equations, so a
@@ -25,6 +25,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+from .fused import fma
 
 # pi/2 in three parts: the first two have trailing zero bits, so q * part is exact.
 _PIO2_1 = 2.0 * 7.85398125648498535156e-1
@@ -59,11 +61,13 @@ def sin_cos(x):
     """sin x and cos x together (x in rad), as the pair (sin, cos)."""
     # numpy's floor stays a float (math.floor would give an int64).
     q = np.floor(x * _TWO_OVER_PI + 0.5)
-    r = ((x - q * _PIO2_1) - q * _PIO2_2) - q * _PIO2_3
+    r = fma(-q, _PIO2_3, fma(-q, _PIO2_2, fma(-q, _PIO2_1, x)))
     rr = r * r
-    s = r + r * rr * (((((_S0 * rr + _S1) * rr + _S2) * rr + _S3) * rr + _S4) * rr + _S5)
-    c = 1.0 - 0.5 * rr + rr * rr * (((((_C0 * rr + _C1) * rr + _C2) * rr + _C3) * rr + _C4) * rr
-                                    + _C5)  # fmt: skip
+    # Horner's rule in fused multiply-adds: half the instructions, one rounding per link.
+    s = fma(fma(fma(fma(fma(_S0, rr, _S1), rr, _S2), rr, _S3), rr, _S4), rr, _S5)
+    c = fma(fma(fma(fma(fma(_C0, rr, _C1), rr, _C2), rr, _C3), rr, _C4), rr, _C5)
+    s = fma(r * rr, s, r)
+    c = fma(rr * rr, c, fma(-0.5, rr, 1.0))
     # Quadrant q mod 4 (exact in floating point): rotate (s, c) by q quarter turns.
     quadrant = q - 4.0 * np.floor(0.25 * q)
     odd = quadrant == 1.0 or quadrant == 3.0
@@ -87,14 +91,19 @@ def cos(x):
 
 
 @njit(cache=True, inline="always")
-def _atan_unit(t):
-    """atan t (rad) for 0 <= t <= 1: one reduction step, then the rational approximation."""
-    large = t > _ATAN_SMALL
-    u = (t - 1.0) / (t + 1.0) if large else t
+def _atan_ratio(small, big):
+    """atan(small / big) (rad) for 0 <= small <= big, one reduction step, then the rational
+    approximation. One division: past the reduction bound, atan t = pi/4 + atan u with
+    u = (t - 1) / (t + 1) = (small - big) / (small + big), taken in one step."""
+    large = small > _ATAN_SMALL * big
+    numerator = small - big if large else small
+    denominator = small + big if large else big
+    # atan(0 / 0) is 0 here: the angle of the origin.
+    u = numerator / denominator if big > 0.0 else 0.0
     uu = u * u
-    p = (((_P0 * uu + _P1) * uu + _P2) * uu + _P3) * uu + _P4
-    q = ((((uu + _Q0) * uu + _Q1) * uu + _Q2) * uu + _Q3) * uu + _Q4
-    v = u + u * (uu * p / q)
+    p = fma(fma(fma(fma(_P0, uu, _P1), uu, _P2), uu, _P3), uu, _P4)
+    q = fma(fma(fma(fma(uu + _Q0, uu, _Q1), uu, _Q2), uu, _Q3), uu, _Q4)
+    v = fma(u, uu * p / q, u)
     return (_PIO4 + (v + _PIO4_LO)) if large else v
 
 
@@ -104,8 +113,7 @@ def atan2(y, x):
     ax, ay = abs(x), abs(y)
     big = ax if ax > ay else ay
     small = ay if ax > ay else ax
-    ratio = small / big if big > 0.0 else 0.0
-    angle = _atan_unit(ratio)
+    angle = _atan_ratio(small, big)
     angle = ((_PIO2 - angle) + _PIO2_LO) if ay > ax else angle
     angle = ((_PI_HI - angle) + _PI_LO) if x < 0.0 else angle
     angle = math.copysign(angle, y)

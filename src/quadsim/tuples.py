@@ -17,16 +17,21 @@ from numba import types
 from numba.extending import overload
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
+from .fused import fma
+
 
 def add_scaled(base, scale, step):
-    """Return ``base + scale * step`` element by element (tuples of equal length)."""
-    return tuple(b + scale * s for b, s in zip(base, step, strict=True))
+    """Return ``base + scale * step`` element by element (tuples of equal length).
+
+    Each element is one fused multiply-add (:func:`quadsim.fused.fma`): one rounding.
+    """
+    return tuple(fma(scale, s, b) for b, s in zip(base, step, strict=True))
 
 
 def _unrolled(expression: str, length: int, arguments: str):
     """Compile ``lambda arguments: (expression(i) for i in range(length))`` as a tuple builder."""
     items = ", ".join(expression.format(i=i) for i in range(length))
-    namespace: dict = {}
+    namespace: dict = {"fma": fma}
     exec(f"def impl({arguments}):\n    return ({items},)\n", namespace)
     return namespace["impl"]
 
@@ -36,17 +41,17 @@ def _add_scaled_compiled(base, scale, step):
     if isinstance(base, types.UniTuple) and isinstance(step, types.UniTuple):
         if base.count != step.count:
             raise TypeError(f"add_scaled: tuples of length {base.count} and {step.count}")
-        return _unrolled("base[{i}] + scale * step[{i}]", base.count, "base, scale, step")
+        return _unrolled("fma(scale, step[{i}], base[{i}])", base.count, "base, scale, step")
     return None
 
 
 def add_scaled_where(mask, base, scale, step):
     """``base + scale * step`` where ``mask`` is 1, ``base`` where it is 0 (element-wise).
 
-    Written as ``base + mask * (scale * step)``, exact for finite steps, so the
-    compiled version has no branches.
+    Written as ``base + mask * (scale * step)`` (one fused multiply-add), exact
+    for finite steps, so the compiled version has no branches.
     """
-    return tuple(b + m * (scale * s) for m, b, s in zip(mask, base, step, strict=True))
+    return tuple(fma(m, scale * s, b) for m, b, s in zip(mask, base, step, strict=True))
 
 
 @overload(add_scaled_where, inline="always")
@@ -56,7 +61,7 @@ def _add_scaled_where_compiled(mask, base, scale, step):
         if step.count != length or len(mask) != length:
             raise TypeError("add_scaled_where: tuples of different lengths")
         return _unrolled(
-            "base[{i}] + mask[{i}] * (scale * step[{i}])",
+            "fma(mask[{i}], scale * step[{i}], base[{i}])",
             length,
             "mask, base, scale, step",
         )
@@ -64,9 +69,10 @@ def _add_scaled_where_compiled(mask, base, scale, step):
 
 
 def rk4_combination(base, h, k1, k2, k3, k4):
-    """The classic Runge-Kutta update ``base + h/6 (k1 + 2 k2 + 2 k3 + k4)``."""
+    """The classic Runge-Kutta update ``base + h/6 (k1 + 2 k2 + 2 k3 + k4)`` (fused
+    multiply-adds)."""
     return tuple(
-        b + h / 6.0 * (a + 2.0 * c + 2.0 * d + e)
+        fma(h / 6.0, fma(2.0, d, fma(2.0, c, a)) + e, b)
         for b, a, c, d, e in zip(base, k1, k2, k3, k4, strict=True)
     )
 
@@ -75,7 +81,7 @@ def rk4_combination(base, h, k1, k2, k3, k4):
 def _rk4_combination_compiled(base, h, k1, k2, k3, k4):
     if isinstance(base, types.UniTuple):
         return _unrolled(
-            "base[{i}] + h / 6.0 * (k1[{i}] + 2.0 * k2[{i}] + 2.0 * k3[{i}] + k4[{i}])",
+            "fma(h / 6.0, fma(2.0, k3[{i}], fma(2.0, k2[{i}], k1[{i}])) + k4[{i}], base[{i}])",
             base.count,
             "base, h, k1, k2, k3, k4",
         )
@@ -128,8 +134,9 @@ def _as_rows_compiled(array, rows, columns):
 def all_finite(values):
     """True if every float of the tuple is finite.
 
-    Compiled as a sum of ``v * 0.0`` (0 for finite v, NaN otherwise): no
-    branches, so loops over vehicles that check their state still vectorise.
+    Compiled as a sum of ``v * 0.0`` (0 for finite v, NaN otherwise), one
+    fused multiply-add per value: no branches, so loops over vehicles that
+    check their state still vectorise.
     """
     return all(math.isfinite(v) for v in values)
 
@@ -137,9 +144,11 @@ def all_finite(values):
 @overload(all_finite, inline="always")
 def _all_finite_compiled(values):
     if isinstance(values, types.UniTuple):
-        items = " + ".join(f"values[{i}] * 0.0" for i in range(values.count))
-        namespace = {"math": math}
-        exec(f"def impl(values):\n    return math.isfinite({items})\n", namespace)
+        total = "0.0"
+        for i in range(values.count):
+            total = f"fma(values[{i}], 0.0, {total})"
+        namespace = {"math": math, "fma": fma}
+        exec(f"def impl(values):\n    return math.isfinite({total})\n", namespace)
         return namespace["impl"]
     return None
 
