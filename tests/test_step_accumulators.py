@@ -71,9 +71,9 @@ def test_accumulated_metrics_equal_step_metrics_of_the_valid_record(seed):
     D = setpoint - valid[k0]
     reached = np.flatnonzero(np.sign(D) * (valid[k0:] - valid[k0] - 0.98 * D) >= 0)
     t98 = t[k0 + reached[0]] - t[k0] if reached.size else math.nan
-    np.testing.assert_allclose(got["altitude_t98"][0], t98, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(got["altitude_rise_time"][0], m.rise_time, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(got["altitude_settling_time"][0], m.settling_time, rtol=0, atol=1e-12)
+    for name, expected in (("t98", t98), ("rise_time", m.rise_time),
+                           ("settling_time", m.settling_time)):  # fmt: skip
+        np.testing.assert_allclose(got[f"altitude_{name}"][0], expected, rtol=0, atol=1e-12)
     np.testing.assert_allclose(got["altitude_overshoot"][0], m.overshoot, rtol=1e-12, atol=1e-12)
     assert got["altitude_final_error"][0] == valid[-1] - setpoint
     assert got["t_end"][0] == (n_valid - 1) * h
@@ -89,4 +89,5 @@ def test_a_level_never_reached_and_a_flight_too_short_give_nan():
     assert got["altitude_overshoot"][0] == 0.0
     # One valid sample after the step is too few to measure anything but the final value.
     short = metrics_of(acc, np.array([k0 + 1]), k0, np.array([[setpoint, 0, 0, 0]]), 1e-3, False)
-    assert all(math.isnan(short[f"altitude_{name}"][0]) for name in ("t98", "overshoot", "rise_time"))
+    for name in ("t98", "overshoot", "rise_time"):
+        assert math.isnan(short[f"altitude_{name}"][0])

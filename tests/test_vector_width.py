@@ -15,13 +15,14 @@ def _loop(x, out):
         out[i] = s * c + x[i]
 
 
-@njit(cache=True)
+# Not cached: a function loaded from the cache has no LLVM IR to inspect.
+@njit
 def _marked(x, out):
     prefer_512_bit_vectors()
     _loop(x, out)
 
 
-@njit(cache=True)
+@njit
 def _loop_compiled(x, out):
     _loop(x, out)
 
