@@ -6,11 +6,14 @@ script preset, each vehicle with its own mass, 1 ms steps):
 * the compiled batched loop (:mod:`quadsim.batch_kernel`) on all cores, for
   the seed's model (Euler angles, PD, explicit Euler) and for the quaternion
   body with RK4;
-* plain Python: the very same loop and equation functions run by the
-  interpreter (``NUMBA_DISABLE_JIT=1`` in a child process), few vehicles and steps;
-* NumPy: one step of the seed's model for all vehicles at once as array
-  expressions (written here, checked against the compiled loop), the time
-  loop in Python.
+* plain Python: one step of the seed's model written here (:func:`seed_step`)
+  as a loop over time and vehicles in the interpreter, on the first vehicles;
+* NumPy: the same step for all vehicles at once as array expressions, the
+  time loop in Python.
+
+Both baselines are checked against the compiled loop's end states. (The
+compiled loop itself run by the interpreter, ``NUMBA_DISABLE_JIT=1``, is no
+fair baseline: its fused multiply-adds are computed exactly with rationals.)
 
 Usage::
 
@@ -24,17 +27,17 @@ on this 2-core machine.
 from __future__ import annotations
 
 import argparse
-import json
+import math
 import os
 import statistics
-import subprocess
-import sys
 import time
 
 import numpy as np
 
 SEED_TARGET = 2e8
 QUATERNION_RK4_TARGET = 5e7
+#: Vehicles the plain-Python baseline flies (it is slow).
+PYTHON_VEHICLES = 8
 
 
 def flights(vehicles: int, seconds: float, attitude: str = "euler", integrator: str = "euler"):
@@ -78,81 +81,87 @@ def time_compiled(inputs, repeats: int) -> float:
     return inputs.size * (inputs.n - 1) / statistics.median(times)
 
 
-def numpy_seed_steps(runs, steps: int) -> tuple[float, np.ndarray]:
-    """Vehicle-steps per second of the seed's step as NumPy array code, and the end state."""
-    from quadsim import layout
+def seed_step(x, previous, first, setpoint, mass, constants, lib):
+    """One explicit-Euler step of the seed's model under its PD (the script's thrust law).
 
+    ``x`` and ``previous`` are lists of the 12 state components, each a float
+    (the plain-Python loop, ``lib=math``) or an array over vehicles (NumPy,
+    ``lib=numpy``): the same arithmetic serves both baselines.
+    """
+    g, ix, iy, iz, h, gains = constants
+    z, phi, theta, psi = x[2], x[6], x[7], x[8]
+    rates = [0.0 * v for v in (z, phi, theta, psi)] if first else [
+        (now - before) / h for now, before in zip((z, phi, theta, psi),
+                                                   (previous[2], previous[6], previous[7],
+                                                    previous[8]), strict=True)
+    ]  # fmt: skip
+    e_z, e_phi, e_theta, e_psi = (s - v for s, v in zip(setpoint, (z, phi, theta, psi),
+                                                        strict=True))  # fmt: skip
+    sphi, cphi, sth, cth = lib.sin(phi), lib.cos(phi), lib.sin(theta), lib.cos(theta)
+    spsi, cpsi = lib.sin(psi), lib.cos(psi)
+    u1 = mass * (g + gains.kp_z * e_z - gains.kd_z * rates[0]) / (cphi * cth)
+    u2 = gains.kp_phi * e_phi - gains.kd_phi * rates[1]
+    u3 = gains.kp_theta * e_theta - gains.kd_theta * rates[2]
+    u4 = gains.kp_psi * e_psi - gains.kd_psi * rates[3]
+    p, q, r = x[9], x[10], x[11]
+    derivative = (
+        x[3], x[4], x[5],
+        (sth * cphi * cpsi + spsi * sphi) * u1 / mass,
+        (spsi * sth * cphi - cpsi * sphi) * u1 / mass,
+        cphi * cth * u1 / mass - g,
+        p + sphi * sth / cth * q + cphi * sth / cth * r,
+        cphi * q - sphi * r,
+        sphi / cth * q + cphi / cth * r,
+        (u2 + q * r * (iy - iz)) / ix, (u3 + r * p * (iz - ix)) / iy,
+        (u4 + p * q * (ix - iy)) / iz,
+    )  # fmt: skip
+    return [v + h * d for v, d in zip(x, derivative, strict=True)]
+
+
+def _seed_constants(runs):
+    """(constants, masses, step sample, setpoint) of the benchmark's flights."""
     chosen, scenario, _ = runs[0]
-    gains = chosen.gains
-    mass = np.array([run[0].vehicle.mass for run in runs])
-    g, ix, iy, iz = (getattr(chosen.vehicle, name) for name in ("g", "Ix", "Iy", "Iz"))
-    h = scenario.dt
-    k0 = scenario.step_index
-    target = np.array(scenario.amplitudes)[:, None]
-    x = np.zeros((layout.N_STATE, len(runs)))
-    previous = x.copy()
+    vehicle = chosen.vehicle
+    constants = (vehicle.g, vehicle.Ix, vehicle.Iy, vehicle.Iz, scenario.dt, chosen.gains)
+    masses = np.array([run[0].vehicle.mass for run in runs])
+    return constants, masses, scenario.step_index, tuple(scenario.amplitudes)
+
+
+def numpy_seed_steps(runs, steps: int) -> tuple[float, np.ndarray]:
+    """Vehicle-steps per second of the seed's step as NumPy array code, and the end states."""
+    constants, masses, k0, amplitudes = _seed_constants(runs)
+    x = [np.zeros(len(runs)) for _ in range(12)]
+    previous = x
     start = time.perf_counter()
     for k in range(steps):
-        z, phi, theta, psi = x[layout.Z], x[layout.PHI], x[layout.THETA], x[layout.PSI]
-        rates = np.zeros((4, len(runs))) if k == 0 else (
-            x[[layout.Z, layout.PHI, layout.THETA, layout.PSI]]
-            - previous[[layout.Z, layout.PHI, layout.THETA, layout.PSI]]) / h  # fmt: skip
-        setpoint = target if k >= k0 else np.zeros_like(target)
-        error = setpoint - np.stack((z, phi, theta, psi))
-        sphi, cphi, sth, cth, spsi, cpsi = (np.sin(phi), np.cos(phi), np.sin(theta),
-                                            np.cos(theta), np.sin(psi), np.cos(psi))  # fmt: skip
-        u1 = mass * (g + gains.kp_z * error[0] - gains.kd_z * rates[0]) / (cphi * cth)
-        u2 = gains.kp_phi * error[1] - gains.kd_phi * rates[1]
-        u3 = gains.kp_theta * error[2] - gains.kd_theta * rates[2]
-        u4 = gains.kp_psi * error[3] - gains.kd_psi * rates[3]
-        p, q, r = x[layout.P], x[layout.Q], x[layout.R]
-        derivative = np.stack((
-            x[layout.VX], x[layout.VY], x[layout.VZ],
-            (sth * cphi * cpsi + spsi * sphi) * u1 / mass,
-            (spsi * sth * cphi - cpsi * sphi) * u1 / mass,
-            cphi * cth * u1 / mass - g,
-            p + sphi * sth / cth * q + cphi * sth / cth * r,
-            cphi * q - sphi * r,
-            sphi / cth * q + cphi / cth * r,
-            (u2 + q * r * (iy - iz)) / ix, (u3 + r * p * (iz - ix)) / iy,
-            (u4 + p * q * (ix - iy)) / iz,
-        ))  # fmt: skip
-        previous = x
-        x = x + h * derivative
+        setpoint = amplitudes if k >= k0 else (0.0, 0.0, 0.0, 0.0)
+        x, previous = seed_step(x, previous, k == 0, setpoint, masses, constants, np), x
     elapsed = time.perf_counter() - start
-    return len(runs) * steps / elapsed, x
+    return len(runs) * steps / elapsed, np.array(x)
 
 
-def time_interpreted(vehicles: int, steps: int) -> float:
-    """Vehicle-steps per second of the batched loop interpreted (child process)."""
-    child = subprocess.run(
-        [sys.executable, __file__, "--child", "--vehicles", str(vehicles),
-         "--seconds", str(steps * 1e-3)],
-        env={**os.environ, "NUMBA_DISABLE_JIT": "1"}, capture_output=True, text=True,
-        check=True,
-    )  # fmt: skip
-    return json.loads(child.stdout)["rate"]
-
-
-def child(vehicles: int, seconds: float) -> None:
-    """Run by time_interpreted with the JIT off: one timed batch."""
-    inputs = inputs_of(flights(vehicles, seconds))
+def python_seed_steps(runs, steps: int) -> tuple[float, np.ndarray]:
+    """Vehicle-steps per second of the same step as a plain-Python loop, and the end states."""
+    constants, masses, k0, amplitudes = _seed_constants(runs)
+    ends = []
     start = time.perf_counter()
-    inputs.fly(block=8)
+    for mass in masses:
+        x = [0.0] * 12
+        previous = x
+        for k in range(steps):
+            setpoint = amplitudes if k >= k0 else (0.0, 0.0, 0.0, 0.0)
+            x, previous = seed_step(x, previous, k == 0, setpoint, mass, constants, math), x
+        ends.append(x)
     elapsed = time.perf_counter() - start
-    print(json.dumps({"rate": inputs.size * (inputs.n - 1) / elapsed}))
+    return len(runs) * steps / elapsed, np.array(ends).T
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--vehicles", type=int, default=4096)
     parser.add_argument("--seconds", type=float, default=10.0)
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--repeats", type=int, default=9)
     args = parser.parse_args()
-    if args.child:
-        child(args.vehicles, args.seconds)
-        return
 
     import numba
 
@@ -161,11 +170,13 @@ def main() -> None:
     quaternion = time_compiled(
         inputs_of(flights(args.vehicles, args.seconds, "quaternion", "rk4")), args.repeats
     )
-    numpy_rate, numpy_end = numpy_seed_steps(runs, round(args.seconds / 1e-3))
+    steps = round(args.seconds / 1e-3)
+    numpy_rate, numpy_end = numpy_seed_steps(runs, steps)
+    python_rate, python_end = python_seed_steps(runs[:PYTHON_VEHICLES], steps)
     inputs = inputs_of(runs)
     _, _, _, record = inputs.fly(record_every=inputs.n - 1)
-    agreement = np.max(np.abs(record[-1] - numpy_end))
-    python_rate = time_interpreted(8, 500)
+    numpy_agreement = np.max(np.abs(record[-1] - numpy_end))
+    python_agreement = np.max(np.abs(record[-1][:, :PYTHON_VEHICLES] - python_end))
 
     print(f"machine: {os.cpu_count()} cores, numba {numba.__version__}, "
           f"{numba.config.NUMBA_NUM_THREADS} threads; {args.vehicles} vehicles x "
@@ -182,10 +193,13 @@ def main() -> None:
     print(
         f"seed model, NumPy arrays:          {numpy_rate:10.3g} vehicle-steps/s "
         f"-> compiled is {seed / numpy_rate:.0f}x faster "
-        f"(end states agree to {agreement:.1e})"
+        f"(end states agree to {numpy_agreement:.1e})"
     )
-    print(f"seed model, plain Python (same code, JIT off): {python_rate:10.3g} vehicle-steps/s "
-          f"-> compiled is {seed / python_rate:.0f}x faster")  # fmt: skip
+    print(
+        f"seed model, plain Python loop:     {python_rate:10.3g} vehicle-steps/s "
+        f"-> compiled is {seed / python_rate:.0f}x faster "
+        f"(end states of {PYTHON_VEHICLES} vehicles agree to {python_agreement:.1e})"
+    )
 
 
 if __name__ == "__main__":

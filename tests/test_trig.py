@@ -76,5 +76,8 @@ def test_asin_matches_the_c_library_up_to_the_ends():
 
 def test_a_loop_of_sin_cos_is_vectorised():
     """The reason the module exists: LLVM emits packed (vector) arithmetic for it."""
-    assembly = "\n".join(_sin_cos_all.inspect_asm().values())
+    # A fresh dispatcher: one loaded from the cache has no assembly to show.
+    fresh = njit(_sin_cos_all.py_func)
+    fresh(np.linspace(-1.0, 1.0, 8))
+    assembly = "\n".join(fresh.inspect_asm().values())
     assert "pd\t%ymm" in assembly or "pd\t%zmm" in assembly

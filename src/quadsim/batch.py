@@ -43,8 +43,9 @@ STATUS_NAMES = {
     layout.STATUS_NONFINITE: "nonfinite",
     layout.STATUS_GIMBAL_LOCK: "gimbal_lock",
 }
-#: Vehicles per block of the vectorised loop: a block's scratch table (about 70
-#: rows of ``block`` floats) stays in the level-1 cache; 16 measured fastest here.
+#: Vehicles per block of the vectorised loop: a block's scratch table (about 100
+#: rows of ``block`` floats) stays in the level-1 cache. 16 and 32 measured within
+#: noise of each other here (16 ahead in four of five interleaved runs); 8 and 64 slower.
 DEFAULT_BLOCK = 16
 #: The per-flight arrays of :class:`~quadsim.simulation.FlightArrays` a batch stacks.
 _PER_FLIGHT = (

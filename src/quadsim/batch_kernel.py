@@ -130,7 +130,7 @@ _S_STEP = _S_GAIN + N_GAIN
 _S_MASS = _S_STEP + layout.N_STEP  #: the mass the controller assumes
 _S_GIMBAL = _S_MASS + 1  #: the Euler-angle body's pitch limit
 _S_STATUS = _S_GIMBAL + 1
-_S_VALID = _S_STATUS + 1
+_S_VALID = _S_STATUS + 1  #: valid samples so far
 _S_MEASURED = _S_VALID + 1  #: 1 if this sample of the vehicle is valid, else 0
 _S_ACC = _S_MEASURED + 1  #: the four channels' accumulators
 _S_BODY = _S_ACC + 4 * layout.ACC_CHANNEL_SIZE  #: then the plant state without rotors
@@ -166,7 +166,10 @@ def _measure_lane(scratch, j, k, block):
     A loop of its own, after the one that flies the sample: a short loop body
     with no long dependency chain, which the processor overlaps across vehicles.
     """
-    valid = scratch[_S_MEASURED * len(block) + j] != 0.0
+    measured = scratch[_S_MEASURED * len(block) + j]
+    valid = measured != 0.0
+    # The valid samples are those up to the flight's stop, so counting them gives n_valid.
+    scratch[_S_VALID * len(block) + j] += measured
     observed = lane(scratch, _S_PREVIOUS, j, _FOUR, block)
     # The four channels written out: a loop here would stop the loop over vehicles
     # around this function from being vectorised (only innermost loops are).
@@ -217,10 +220,7 @@ def _vectorised_sample(scratch, j, k, k0, t, last, h, options, integrator, body,
     stopped = valid and not last and (not finite or out_of_domain)
     code = layout.STATUS_NONFINITE if not finite else layout.STATUS_GIMBAL_LOCK
     new_status = layout.STATUS_NONFINITE if input_failed else (code if stopped else status)
-    n_valid = scratch[_S_VALID * len(block) + j]
-    n_valid = float(k) if input_failed else (float(k + 1) if stopped else n_valid)
     scratch[_S_STATUS * len(block) + j] = new_status
-    scratch[_S_VALID * len(block) + j] = n_valid
     store_lane(scratch, _S_BODY, j, head(x, body), block)
     store_lane(scratch, _S_PREVIOUS, j, (observed[layout.Z], observed[layout.PHI],
                                          observed[layout.THETA], observed[layout.PSI]),
@@ -255,7 +255,7 @@ def _fly_vectorised_block(
         scratch[_S_MASS * width + j] = ctrl[v, layout.CTRL_MASS]
         scratch[_S_GIMBAL * width + j] = phys[v, layout.PHYS_GIMBAL_LIMIT]
         scratch[_S_STATUS * width + j] = layout.STATUS_OK
-        scratch[_S_VALID * width + j] = n
+        scratch[_S_VALID * width + j] = 0.0
         for c in range(4):
             row = _S_ACC + c * layout.ACC_CHANNEL_SIZE
             store_lane(scratch, row, j, _ACC_CONSTANTS, block)
@@ -289,7 +289,7 @@ def _record_vectorised(record, row, scratch, lo, count, k, body, block):
     for j in range(count):
         x = _plant_of(scratch, j, body, block)
         observed = observe(x, _previous_state(lane(scratch, _S_PREVIOUS, j, _FOUR, block)))
-        valid = k < scratch[_S_VALID * width + j]
+        valid = scratch[_S_STATUS * width + j] == layout.STATUS_OK  # not stopped yet
         for i in range(N_STATE):
             record[row, i, lo + j] = observed[i] if valid else math.nan
 

@@ -18,7 +18,7 @@ import math
 from fractions import Fraction
 
 from numba import types
-from numba.extending import intrinsic, overload
+from numba.extending import lower_builtin, type_callable
 
 
 def _exact_fma(a: float, b: float, c: float) -> float:
@@ -52,20 +52,23 @@ def fma(a: float, b: float, c: float) -> float:
     return _interpreted_fma(a, b, c)
 
 
-@intrinsic
-def _llvm_fma(typingctx, a, b, c):
-    """``llvm.fma.f64`` on three float64 values."""
-    signature = types.float64(types.float64, types.float64, types.float64)
+# Typed and lowered directly (numba's low-level extension API): each call compiles to
+# one ``llvm.fma.f64`` in place, with no function to inline, which keeps the large
+# batched loops quick to compile.
+@type_callable(fma)
+def _type_fma(context):
+    def typer(a, b, c):
+        if all(isinstance(t, types.Number) for t in (a, b, c)):
+            return types.float64
+        return None
 
-    def codegen(context, builder, sig, args):
-        return builder.fma(*args)
-
-    return signature, codegen
+    return typer
 
 
-@overload(fma, inline="always")
-def _fma_compiled(a, b, c):
-    def impl(a, b, c):
-        return _llvm_fma(float(a), float(b), float(c))
-
-    return impl
+@lower_builtin(fma, types.Number, types.Number, types.Number)
+def _lower_fma(context, builder, signature, args):
+    a, b, c = (
+        context.cast(builder, value, kind, types.float64)
+        for value, kind in zip(args, signature.args, strict=True)
+    )
+    return builder.fma(a, b, c)

@@ -74,15 +74,12 @@ _WORDS_PER_FLIGHT = 4
 _SCAN_BLOCK = 1 << 16
 
 
-class SweepSpecError(ValueError):
-    """A sweep spec that cannot run; ``str()`` is one line, ``<file>: <key>: <reason>``."""
+class SweepSpecError(ScenarioFileError):
+    """A sweep spec that cannot run; ``str()`` is one line, ``<file>: <key>: <reason>``.
 
-    def __init__(self, path: str, key: str | None, reason: str):
-        self.path = path
-        self.key = key
-        self.reason = " ".join(str(reason).split())
-        where = f"{path}: {key}" if key else path
-        super().__init__(f"{where}: {self.reason}")
+    The scenario loader's error with the sweep's file and key: the same
+    attributes (``path``, ``key``, ``reason``) and the same one-line message.
+    """
 
 
 # --- The scenario schema, as paths ------------------------------------------------

@@ -60,7 +60,7 @@ _ATAN_SMALL = 0.66
 def sin_cos(x):
     """sin x and cos x together (x in rad), as the pair (sin, cos)."""
     # numpy's floor stays a float (math.floor would give an int64).
-    q = np.floor(x * _TWO_OVER_PI + 0.5)
+    q = np.floor(fma(x, _TWO_OVER_PI, 0.5))
     r = fma(-q, _PIO2_3, fma(-q, _PIO2_2, fma(-q, _PIO2_1, x)))
     rr = r * r
     # Horner's rule in fused multiply-adds: half the instructions, one rounding per link.
@@ -69,7 +69,7 @@ def sin_cos(x):
     s = fma(r * rr, s, r)
     c = fma(rr * rr, c, fma(-0.5, rr, 1.0))
     # Quadrant q mod 4 (exact in floating point): rotate (s, c) by q quarter turns.
-    quadrant = q - 4.0 * np.floor(0.25 * q)
+    quadrant = fma(-4.0, np.floor(0.25 * q), q)
     odd = quadrant == 1.0 or quadrant == 3.0
     sine = c if odd else s
     cosine = s if odd else c
