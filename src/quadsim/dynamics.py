@@ -148,10 +148,12 @@ def euler_rate_matrix(sphi, cphi, stheta, ctheta):
 def euler_angle_rates(sphi, cphi, stheta, ctheta, p, q, r):
     """Euler-angle rates (phi', theta', psi') from body rates, eq. (19) (rad/s)."""
     m = euler_rate_matrix(sphi, cphi, stheta, ctheta)
+    # The first column (1, 0, 0) written out: LLVM may not drop 0 * p (NaN for an
+    # infinite p) or 0 + y (+0 for y = -0), and for finite values the result is the same.
     return (
-        m[0][0] * p + m[0][1] * q + m[0][2] * r,
-        m[1][0] * p + m[1][1] * q + m[1][2] * r,
-        m[2][0] * p + m[2][1] * q + m[2][2] * r,
+        p + m[0][1] * q + m[0][2] * r,
+        m[1][1] * q + m[1][2] * r,
+        m[2][1] * q + m[2][2] * r,
     )
 
 

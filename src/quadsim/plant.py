@@ -162,8 +162,10 @@ def loads(rotation, velocity, rates, rotors, t, context):
     """
     command, wind, par, phys, options, mixer, general_tag = context
     if len(general_tag) == 0:
-        # The seed's model: U1..U4 act as commanded; nothing else acts.
-        return command[0], (command[1], command[2], command[3]), (0.0, 0.0, 0.0), (0.0,) * 4
+        # The seed's model: U1..U4 act as commanded; nothing else acts. The extra
+        # acceleration is -0.0, which compilers drop from a sum (y + -0.0 is y for every
+        # y, including -0.0), where y + 0.0 costs an addition.
+        return command[0], (command[1], command[2], command[3]), (-0.0, -0.0, -0.0), (0.0,) * 4
     actuator = options[layout.OPT_ACTUATOR]
     aerodynamics = options[layout.OPT_AERODYNAMICS] != 0
     U1, U2, U3, U4 = applied_inputs(rotors, command, mixer, actuator)

@@ -2,7 +2,7 @@
 
 A call to the C library's ``sin`` is opaque to LLVM: a loop over vehicles that
 makes one runs one vehicle at a time. These functions are plain arithmetic
-(fused multiply-adds, one division, ``floor`` and ``sqrt``) with
+(fused multiply-adds, one division, ``sqrt`` and integer tests of a float's bits) with
 selects instead of branches, so LLVM turns a loop of them into AVX/AVX-512
 code that works on 4 or 8 vehicles at once. Every path of quadsim (single
 flight, batch, reference, tests) uses them for the attitude equations, so a
@@ -23,9 +23,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
+from .float_bits import float_bits
 from .fused import fma
 
 # pi/2 in three parts: the first two have trailing zero bits, so q * part is exact.
@@ -33,6 +33,8 @@ _PIO2_1 = 2.0 * 7.85398125648498535156e-1
 _PIO2_2 = 2.0 * 3.77489470793079817668e-8
 _PIO2_3 = 2.0 * 2.69515142907905952645e-15
 _TWO_OVER_PI = 2.0 / math.pi
+#: Adding it to a float of magnitude below 2^51 rounds it to an integer (ulp 1 above 2^52).
+_ROUNDING_SHIFT = 1.5 * 2.0**52
 
 # Minimax coefficients on [-pi/4, pi/4] (Cephes sin.c): sin r = r + r^3 S(r^2),
 # cos r = 1 - r^2 / 2 + r^4 C(r^2).
@@ -59,8 +61,10 @@ _ATAN_SMALL = 0.66
 @njit(cache=True, inline="always")
 def sin_cos(x):
     """sin x and cos x together (x in rad), as the pair (sin, cos)."""
-    # numpy's floor stays a float (math.floor would give an int64).
-    q = np.floor(fma(x, _TWO_OVER_PI, 0.5))
+    # x 2/pi rounded to the nearest integer n, plus 1.5 2^52: for |n| < 2^51 the sum's
+    # unit in the last place is 1, so it holds n exactly, with n mod 4 in its low bits.
+    shifted = fma(x, _TWO_OVER_PI, _ROUNDING_SHIFT)
+    q = shifted - _ROUNDING_SHIFT
     r = fma(-q, _PIO2_3, fma(-q, _PIO2_2, fma(-q, _PIO2_1, x)))
     rr = r * r
     # Horner's rule in fused multiply-adds: half the instructions, one rounding per link.
@@ -68,13 +72,14 @@ def sin_cos(x):
     c = fma(fma(fma(fma(fma(_C0, rr, _C1), rr, _C2), rr, _C3), rr, _C4), rr, _C5)
     s = fma(r * rr, s, r)
     c = fma(rr * rr, c, fma(-0.5, rr, 1.0))
-    # Quadrant q mod 4 (exact in floating point): rotate (s, c) by q quarter turns.
-    quadrant = fma(-4.0, np.floor(0.25 * q), q)
-    odd = quadrant == 1.0 or quadrant == 3.0
+    # Rotate (s, c) by n quarter turns: swap for odd n, negate the sine for n mod 4 in
+    # {2, 3} and the cosine for n mod 4 in {1, 2}. (2^51 + n mod 4 is n mod 4.)
+    n = float_bits(shifted)
+    odd = (n & 1) != 0
     sine = c if odd else s
     cosine = s if odd else c
-    sine = -sine if quadrant >= 2.0 else sine
-    cosine = -cosine if quadrant == 1.0 or quadrant == 2.0 else cosine
+    sine = -sine if (n & 2) != 0 else sine
+    cosine = -cosine if ((n + 1) & 2) != 0 else cosine
     return sine, cosine
 
 
