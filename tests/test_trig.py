@@ -37,7 +37,7 @@ def _asin_all(s):
     return out
 
 
-@pytest.mark.parametrize("bound", [1.0, 10.0, 1e3, 1e5])
+@pytest.mark.parametrize("bound", [1.0, 10.0, 1e3, 1e5, 1e12])
 def test_sin_cos_match_the_c_library(bound):
     x = np.random.default_rng(1).uniform(-bound, bound, 200_000)
     out = _sin_cos_all(x)

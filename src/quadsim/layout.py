@@ -154,9 +154,9 @@ N_STEP = 4
 #: Rows per channel (z, phi, theta, psi) of the (N_ACCUMULATOR, N) metric accumulators
 #: (quadsim.step_accumulators): first what the step sample fixes, with y0 the value at
 #: the step and D = setpoint - y0 ...
-ACC_INITIAL = 0  #: y0
+ACC_OFFSET = 0  #: -sign(D) y0, so that sign(D) (y - y0) is one fma
 ACC_SIGN = 1  #: sign(D)
-ACC_STEP = 2  #: D
+ACC_SIZE = 2  #: |D|
 ACC_LEVEL = 3  #: 3 rows: |D| times the lower and upper rise limits and the reached fraction
 ACC_BAND = 6  #: |D| times the settling band
 ACC_CONSTANTS = 7

@@ -18,8 +18,8 @@ its value at the step sample, A the setpoint after the step and D = A - y0
 A channel that is not stepped (D == 0), or a flight with fewer than two valid
 samples from the step on, has NaN metrics except its final error.
 
-How: at the step sample :func:`start_channel` fixes y0, D, sign(D) and the
-levels to reach; then :func:`accumulate_channel` takes every sample. The first
+How: at the step sample :func:`start_channel` fixes sign(D), |D|, -sign(D) y0
+and the levels to reach; then :func:`accumulate_channel` takes every sample. The first
 sample that reaches a level is the first whose running peak reaches it, and
 the peak never decreases, so that sample is k0 + the number of samples whose
 peak was still below the level: one comparison and one addition per level,
@@ -40,6 +40,7 @@ import numpy as np
 from numba import njit
 
 from . import layout
+from .fused import fma
 from .scenario import CHANNELS
 
 #: Per-channel metric names, in column order.
@@ -61,7 +62,7 @@ THRESHOLDS = (*RISE_LIMITS, REACHED_FRACTION, SETTLING_BAND)
 
 @njit(cache=True, inline="always")
 def start_channel(y0, setpoint, thresholds):
-    """The constant accumulators (ACC_INITIAL .. ACC_BAND) of a channel at the step sample.
+    """The constant accumulators (ACC_OFFSET .. ACC_BAND) of a channel at the step sample.
 
     Parameters
     ----------
@@ -75,7 +76,8 @@ def start_channel(y0, setpoint, thresholds):
     lower, upper, reached, band = thresholds
     D = setpoint - y0
     size = abs(D)
-    return (y0, math.copysign(1.0, D), D, lower * size, upper * size, reached * size,
+    sign = math.copysign(1.0, D)
+    return (-sign * y0, sign, size, lower * size, upper * size, reached * size,
             band * size)  # fmt: skip
 
 
@@ -97,16 +99,18 @@ def accumulate_channel(constants, running, k, y, valid):
     counts: those go on growing past the last valid sample, and
     :func:`metrics_of` reads that as "not reached".
     """
-    y0, sign, D, lower, upper, reached, band = constants
+    offset, sign, size, lower, upper, reached, band = constants
     before_lower, before_upper, before_reached, last_outside, peak, last = running
-    d = (y if valid else math.nan) - y0
-    excursion = sign * d
+    # sign(D) (y - y0) as fl(sign y + offset): rounding to nearest commutes with a change
+    # of sign, so this is sign(D) fl(y - y0) exactly, in one instruction.
+    excursion = fma(sign, y if valid else math.nan, offset)
     # Selects, not max() or branches: numba's max() stops the loop around it vectorising.
     peak = excursion if excursion > peak else peak
     before_lower += 1.0 if peak < lower else 0.0
     before_upper += 1.0 if peak < upper else 0.0
     before_reached += 1.0 if peak < reached else 0.0
-    last_outside = float(k) if abs(d - D) >= band else last_outside
+    # |fl(d - D)| = |fl(sign(D) d - |D|)| by the same symmetry, with d = fl(y - y0).
+    last_outside = float(k) if abs(excursion - size) >= band else last_outside
     return (before_lower, before_upper, before_reached, last_outside, peak,
             y if valid else last)  # fmt: skip
 
@@ -150,13 +154,13 @@ def metrics_of(
     for c, channel in enumerate(CHANNELS):
         block = acc[c * layout.ACC_CHANNEL_SIZE : (c + 1) * layout.ACC_CHANNEL_SIZE]
         setpoint = setpoints[:, layout.STEP_AMPLITUDE + c]
-        D = block[layout.ACC_STEP]
-        defined = measurable & (D != 0.0)
+        size = block[layout.ACC_SIZE]
+        defined = measurable & (size != 0.0)
         reached, found = first_sample(block[layout.ACC_BEFORE + 2])
         metrics[f"{channel}_t98"] = np.where(defined & found, reached * h - k0 * h, nan)
-        d_os = np.abs(block[layout.ACC_PEAK]) - np.abs(D)
+        d_os = np.abs(block[layout.ACC_PEAK]) - size
         with np.errstate(divide="ignore", invalid="ignore"):
-            overshoot = np.where(d_os > 0, np.abs(100.0 * d_os / D), 0.0)
+            overshoot = np.where(d_os > 0, np.abs(100.0 * d_os / size), 0.0)
         metrics[f"{channel}_overshoot"] = np.where(defined, overshoot, nan)
         last_outside = block[layout.ACC_LAST_OUTSIDE]
         settled = np.where(last_outside < 0.0, k0, last_outside + 1).astype(np.int64)

@@ -10,7 +10,7 @@ batched flight and a single one compute bit-identical numbers.
 
 Method (S. L. Moshier, *Methods and Programs for Mathematical Functions*, 1989,
 the Cephes library): sine and cosine reduce x by the nearest multiple of pi/2
-in three parts (Cody–Waite, exact for |x| < 2^29 pi/2), then evaluate
+in two parts (Cody–Waite with fused multiply-adds; the tests reach |x| = 1e12), then evaluate
 minimax polynomials on [-pi/4, pi/4]; the arc tangent reduces to |t| <= 0.66
 and evaluates a degree 4/5 rational minimax approximation, and pi/2, pi/4 are
 kept as two-part constants. The tests compare with the C library over
@@ -28,10 +28,6 @@ from numba import njit
 from .float_bits import float_bits
 from .fused import fma
 
-# pi/2 in three parts: the first two have trailing zero bits, so q * part is exact.
-_PIO2_1 = 2.0 * 7.85398125648498535156e-1
-_PIO2_2 = 2.0 * 3.77489470793079817668e-8
-_PIO2_3 = 2.0 * 2.69515142907905952645e-15
 _TWO_OVER_PI = 2.0 / math.pi
 #: Adding it to a float of magnitude below 2^51 rounds it to an integer (ulp 1 above 2^52).
 _ROUNDING_SHIFT = 1.5 * 2.0**52
@@ -65,7 +61,8 @@ def sin_cos(x):
     # unit in the last place is 1, so it holds n exactly, with n mod 4 in its low bits.
     shifted = fma(x, _TWO_OVER_PI, _ROUNDING_SHIFT)
     q = shifted - _ROUNDING_SHIFT
-    r = fma(-q, _PIO2_3, fma(-q, _PIO2_2, fma(-q, _PIO2_1, x)))
+    # Cody-Waite in two parts: inside an fma the product q _PIO2 is exact.
+    r = fma(-q, _PIO2_LO, fma(-q, _PIO2, x))
     rr = r * r
     # Horner's rule in fused multiply-adds: half the instructions, one rounding per link.
     s = fma(fma(fma(fma(fma(_S0, rr, _S1), rr, _S2), rr, _S3), rr, _S4), rr, _S5)
