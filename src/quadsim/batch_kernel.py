@@ -40,10 +40,10 @@ from numba.extending import overload
 
 from . import layout
 from .controllers import seed_pd_control
-from .kernels import advance_plant, fly_euler, fly_quaternion
+from .kernels import advance_plant, control_parameters, fly_euler, fly_quaternion
 from .layout import N_GAIN, N_OPTION, N_PARAM, N_STATE, N_STEP
 from .plant import finish_step, observe, plant_derivative_inlined
-from .step_accumulators import accumulate_channel, running_at_step, start_channel
+from .step_accumulators import accumulate_channel, channel_at_step
 from .tuples import all_finite, as_tuple, column, head, lane, store_column, store_lane
 from .vector_width import prefer_512_bit_vectors
 
@@ -80,9 +80,8 @@ def _accumulate_column(acc, channel, v, k, y):
 def _start_column(acc, channel, v, y0, setpoint, thresholds):
     """Channel ``channel``'s accumulators of vehicle v at the step sample, value y0."""
     start = channel * layout.ACC_CHANNEL_SIZE
-    store_column(acc, start, v, start_channel(y0, setpoint, thresholds))
     last = acc[start + layout.ACC_LAST_VALUE, v]
-    store_column(acc, start + layout.ACC_CONSTANTS, v, running_at_step(last))
+    store_column(acc, start, v, channel_at_step(y0, setpoint, thresholds, last))
 
 
 @njit(cache=True, error_model="numpy")
@@ -109,12 +108,11 @@ def accumulate(acc, v, k, k0, observed, setpoints, thresholds, reference, tracki
 
 
 @njit(cache=True, inline="always")
-def start_accumulators(acc, v):
+def start_accumulators(acc, v, thresholds):
     """Column v of ``acc`` before the first sample: nothing measured yet."""
     for c in range(4):
-        start = c * layout.ACC_CHANNEL_SIZE
-        store_column(acc, start, v, _ACC_CONSTANTS)
-        store_column(acc, start + layout.ACC_CONSTANTS, v, running_at_step(math.nan))
+        store_column(acc, c * layout.ACC_CHANNEL_SIZE, v,
+                     channel_at_step(0.0, 0.0, thresholds, math.nan))  # fmt: skip
     acc[layout.ACC_POSITION_SQ, v] = 0.0
     acc[layout.ACC_POSITION_MAX, v] = 0.0
 
@@ -180,25 +178,23 @@ def _measure_lane(scratch, j, k, block):
 
 
 @njit(cache=True, inline="always")
-def _start_lane(scratch, j, body, block, thresholds):
-    """Vehicle j's accumulators at the step sample (before it is accumulated)."""
-    x = _plant_of(scratch, j, body, block)
-    observed = observe(x, _previous_state(lane(scratch, _S_PREVIOUS, j, _FOUR, block)))
+def _start_lane(scratch, j, block, thresholds):
+    """Vehicle j's accumulators at the step sample, after the sample pass has stored its
+    observed values in _S_PREVIOUS and before they are accumulated."""
+    observed = lane(scratch, _S_PREVIOUS, j, _FOUR, block)
     setpoints = lane(scratch, _S_STEP, j, _STEP, block)
-    for c, index in enumerate((layout.Z, layout.PHI, layout.THETA, layout.PSI)):
+    for c in range(4):
         row = _S_ACC + c * layout.ACC_CHANNEL_SIZE
-        store_lane(scratch, row, j, start_channel(observed[index], setpoints[c], thresholds),
-                   block)  # fmt: skip
         last = scratch[(row + layout.ACC_LAST_VALUE) * len(block) + j]
-        store_lane(scratch, row + layout.ACC_CONSTANTS, j, running_at_step(last), block)
+        store_lane(scratch, row, j, channel_at_step(observed[c], setpoints[c], thresholds, last),
+                   block)  # fmt: skip
 
 
 @njit(cache=True, inline="always")
 def _vectorised_sample(scratch, j, k, k0, t, last, h, options, integrator, body, block):
     """Sample k of vehicle j of a seed-model block: what kernels._fly does, without branches."""
     vehicle = lane(scratch, _S_PAR, j, _PARAM, block)
-    control_par = (scratch[_S_MASS * len(block) + j], vehicle[1], vehicle[2], vehicle[3],
-                   vehicle[4], vehicle[5], vehicle[6], vehicle[7])  # fmt: skip
+    control_par = control_parameters(vehicle, scratch[_S_MASS * len(block) + j])
     phys = _PHYS_BEFORE_GIMBAL + (scratch[_S_GIMBAL * len(block) + j],)
     x = _plant_of(scratch, j, body, block)
     previous = _previous_state(lane(scratch, _S_PREVIOUS, j, _FOUR, block))
@@ -257,19 +253,18 @@ def _fly_vectorised_block(
         scratch[_S_STATUS * width + j] = layout.STATUS_OK
         scratch[_S_VALID * width + j] = 0.0
         for c in range(4):
-            row = _S_ACC + c * layout.ACC_CHANNEL_SIZE
-            store_lane(scratch, row, j, _ACC_CONSTANTS, block)
-            store_lane(scratch, row + layout.ACC_CONSTANTS, j, running_at_step(math.nan), block)
+            store_lane(scratch, _S_ACC + c * layout.ACC_CHANNEL_SIZE, j,
+                       channel_at_step(0.0, 0.0, thresholds, math.nan), block)  # fmt: skip
     for k in range(n):
         t = k * h
         if record_every > 0 and k % record_every == 0:
             _record_vectorised(record, k // record_every, scratch, lo, count, k, body, block)
-        if k == k0:
-            for j in range(width):
-                _start_lane(scratch, j, body, block, thresholds)
         last = k == n - 1
         for j in range(width):
             _vectorised_sample(scratch, j, k, k0, t, last, h, options, integrator, body, block)
+        if k == k0:
+            for j in range(width):
+                _start_lane(scratch, j, block, thresholds)
         for j in range(width):
             _measure_lane(scratch, j, k, block)
     for j in range(count):
@@ -397,7 +392,7 @@ def _fly_plant(plant, *arguments):
 @njit(cache=True, error_model="numpy")
 def _measure_log(log, count, v, k0, setpoints, thresholds, reference, tracking, acc):
     """Accumulate the metrics of the first ``count`` rows of a flight's log into column v."""
-    start_accumulators(acc, v)
+    start_accumulators(acc, v, thresholds)
     for k in range(count):
         observed = as_tuple(log[k], N_STATE)
         accumulate(acc, v, k, k0, observed, setpoints, thresholds, reference, tracking)

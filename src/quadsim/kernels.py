@@ -160,10 +160,16 @@ def prepare(options_array, par_array, gains_array, phys_array, mixer_array, mixe
 
 
 @njit(cache=True, inline="always")
+def control_parameters(par, mass):
+    """The vehicle parameters a controller sees: the eight physical entries
+    (layout.PARAM_FIELDS), with the mass it assumes (kg) in place of the vehicle's."""
+    return (mass, par[1], par[2], par[3], par[4], par[5], par[6], par[7])
+
+
+@njit(cache=True, inline="always")
 def setup_of(options, par, gains, phys, mixer, mixer_inv, sensors, ctrl, h, general, sensor_key):
     """A :class:`FlightSetup` from its constants as tuples (see :func:`prepare`)."""
-    mass = ctrl[layout.CTRL_MASS]
-    control_par = (mass, par[1], par[2], par[3], par[4], par[5], par[6], par[7])
+    control_par = control_parameters(par, ctrl[layout.CTRL_MASS])
     rotors_model = general != 0 and options[layout.OPT_ACTUATOR] == layout.ACTUATOR_ROTORS
     return FlightSetup(
         options,

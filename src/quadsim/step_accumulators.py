@@ -91,6 +91,14 @@ def running_at_step(last):
 
 
 @njit(cache=True, inline="always")
+def channel_at_step(y0, setpoint, thresholds, last):
+    """All of a channel's accumulators at the step sample: :func:`start_channel`'s
+    constants, then :func:`running_at_step`. (With y0 = setpoint = 0 and ``last`` NaN:
+    the accumulators before the first sample, read only from the step on.)"""
+    return start_channel(y0, setpoint, thresholds) + running_at_step(last)
+
+
+@njit(cache=True, inline="always")
 def accumulate_channel(constants, running, k, y, valid):
     """A channel's running accumulators after sample k, whose value is y.
 
