@@ -162,6 +162,26 @@ def test_a_failing_vehicle_stops_alone_and_says_when():
     assert batch.metrics["t_end"][0] == 3.0
 
 
+@pytest.mark.parametrize("duration", [3.0, 3.001, 3.002, 3.003])
+def test_metrics_of_every_length_and_step_sample_equal_single_flights(duration):
+    """The vectorised loop measures 4 samples at a time, aligned on the step sample:
+    flights of every length mod 4, steps at any sample, and a flight that stops."""
+    base = scenario_data("seed", duration)
+    steps = [variant(base, **{"setpoints.step_time": t}) for t in (0.0, 0.5, 0.999, 1.002)]
+    failing = variant(base, **{"setpoints.theta": 1.6, "controller.gains.kp_theta": 20.0})
+    runs = [*steps, failing]
+    batch = fly_batch(runs)
+    assert list(batch.status) == ["success"] * len(steps) + ["gimbal_lock"]
+    for i, run in enumerate(runs):
+        _, expected = expected_metrics(run)
+        for name, value in expected.items():
+            got = batch.metrics[name][i]
+            if math.isnan(value):
+                assert math.isnan(got), name
+            else:
+                assert got == pytest.approx(value, rel=1e-12, abs=1e-12), name
+
+
 @pytest.mark.parametrize(
     ("keyword", "value", "message"),
     [("block", 7, "block must be one of"), ("threads", 0, "threads must be"),

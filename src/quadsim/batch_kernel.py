@@ -122,15 +122,23 @@ def start_accumulators(acc, v, thresholds):
 # with a row width fixed at compile time lets LLVM prove that no store of one
 # vehicle's row can alias another row, the condition for vectorising.
 _S_PREVIOUS = 0  #: 4 rows: z, phi, theta, psi observed at the previous sample
-_S_PAR = _S_PREVIOUS + 4
+_S_MEASURED = _S_PREVIOUS + 4  #: 1 if that sample of the vehicle is valid, else 0
+#: Samples per metrics pass. The pass loads and stores each accumulator once for this
+#: many samples: those loads and stores, not its arithmetic, were most of its cost.
+HISTORY = 4
+#: Rows per sample kept for the metrics pass: _S_PREVIOUS and _S_MEASURED.
+_SLOT = 5
+#: HISTORY slots of _SLOT rows: the samples since the last metrics pass, sample k in
+#: slot (k - k0) mod HISTORY, so that no pass spans the step sample.
+_S_HISTORY = _S_MEASURED + 1
+_S_PAR = _S_HISTORY + HISTORY * _SLOT
 _S_GAIN = _S_PAR + N_PARAM
 _S_STEP = _S_GAIN + N_GAIN
 _S_MASS = _S_STEP + layout.N_STEP  #: the mass the controller assumes
 _S_GIMBAL = _S_MASS + 1  #: the Euler-angle body's pitch limit
 _S_STATUS = _S_GIMBAL + 1
 _S_VALID = _S_STATUS + 1  #: valid samples so far
-_S_MEASURED = _S_VALID + 1  #: 1 if this sample of the vehicle is valid, else 0
-_S_ACC = _S_MEASURED + 1  #: the four channels' accumulators
+_S_ACC = _S_VALID + 1  #: the four channels' accumulators
 _S_BODY = _S_ACC + 4 * layout.ACC_CHANNEL_SIZE  #: then the plant state without rotors
 
 
@@ -148,33 +156,60 @@ def _plant_of(scratch, j, body, block):
 
 
 @njit(cache=True, inline="always")
-def _accumulate_lane(scratch, channel, j, valid, k, y, block):
-    """Channel ``channel``'s running accumulators of vehicle j after sample k."""
+def _history(scratch, j, row, block):
+    """Row ``row`` of each history slot of vehicle j, oldest slot first (a HISTORY-tuple)."""
+    width = len(block)
+    return (scratch[(_S_HISTORY + row) * width + j],
+            scratch[(_S_HISTORY + _SLOT + row) * width + j],
+            scratch[(_S_HISTORY + 2 * _SLOT + row) * width + j],
+            scratch[(_S_HISTORY + 3 * _SLOT + row) * width + j])  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _accumulate_lane(scratch, channel, j, valid, k, block):
+    """Channel ``channel``'s running accumulators of vehicle j after the HISTORY samples
+    from k on (``valid``: which of them are valid)."""
     row = _S_ACC + channel * layout.ACC_CHANNEL_SIZE
     constants = lane(scratch, row, j, _ACC_CONSTANTS, block)
     running = lane(scratch, row + layout.ACC_CONSTANTS, j, _ACC_RUNNING, block)
-    store_lane(scratch, row + layout.ACC_CONSTANTS, j,
-               accumulate_channel(constants, running, k, y, valid), block)  # fmt: skip
+    y = _history(scratch, j, channel, block)
+    # Written out for HISTORY = 4: a loop would stop the loop over vehicles vectorising.
+    running = accumulate_channel(constants, running, k, y[0], valid[0])
+    running = accumulate_channel(constants, running, k + 1, y[1], valid[1])
+    running = accumulate_channel(constants, running, k + 2, y[2], valid[2])
+    running = accumulate_channel(constants, running, k + 3, y[3], valid[3])
+    store_lane(scratch, row + layout.ACC_CONSTANTS, j, running, block)
 
 
 @njit(cache=True, inline="always")
 def _measure_lane(scratch, j, k, block):
-    """Vehicle j's accumulators after sample k, whose observed values are in _S_PREVIOUS.
+    """Vehicle j's accumulators after the HISTORY samples from k on (in the history).
 
     A loop of its own, after the one that flies the sample: a short loop body
     with no long dependency chain, which the processor overlaps across vehicles.
     """
-    measured = scratch[_S_MEASURED * len(block) + j]
-    valid = measured != 0.0
+    measured = _history(scratch, j, 4, block)
+    valid = (measured[0] != 0.0, measured[1] != 0.0, measured[2] != 0.0, measured[3] != 0.0)
     # The valid samples are those up to the flight's stop, so counting them gives n_valid.
-    scratch[_S_VALID * len(block) + j] += measured
-    observed = lane(scratch, _S_PREVIOUS, j, _FOUR, block)
-    # The four channels written out: a loop here would stop the loop over vehicles
-    # around this function from being vectorised (only innermost loops are).
-    _accumulate_lane(scratch, 0, j, valid, k, observed[0], block)
-    _accumulate_lane(scratch, 1, j, valid, k, observed[1], block)
-    _accumulate_lane(scratch, 2, j, valid, k, observed[2], block)
-    _accumulate_lane(scratch, 3, j, valid, k, observed[3], block)
+    scratch[_S_VALID * len(block) + j] += measured[0] + measured[1] + measured[2] + measured[3]
+    # The four channels written out, for the same reason as the samples.
+    _accumulate_lane(scratch, 0, j, valid, k, block)
+    _accumulate_lane(scratch, 1, j, valid, k, block)
+    _accumulate_lane(scratch, 2, j, valid, k, block)
+    _accumulate_lane(scratch, 3, j, valid, k, block)
+
+
+@njit(cache=True, inline="always")
+def _keep_sample(scratch, slot, block):
+    """Copy the block's last sample (_S_PREVIOUS and _S_MEASURED) into history slot ``slot``.
+
+    A plain copy of consecutive rows: the slot is known only at run time, and a store at
+    a row known only at run time would stop the sample pass from vectorising.
+    """
+    width = len(block)
+    start = (_S_HISTORY + slot * _SLOT) * width
+    for i in range(_SLOT * width):
+        scratch[start + i] = scratch[_S_PREVIOUS * width + i]
 
 
 @njit(cache=True, inline="always")
@@ -252,6 +287,9 @@ def _fly_vectorised_block(
         scratch[_S_GIMBAL * width + j] = phys[v, layout.PHYS_GIMBAL_LIMIT]
         scratch[_S_STATUS * width + j] = layout.STATUS_OK
         scratch[_S_VALID * width + j] = 0.0
+        # The first pass may begin past slot 0: the slots before hold no sample.
+        for slot in range(HISTORY):
+            scratch[(_S_HISTORY + slot * _SLOT + 4) * width + j] = 0.0
         for c in range(4):
             store_lane(scratch, _S_ACC + c * layout.ACC_CHANNEL_SIZE, j,
                        channel_at_step(0.0, 0.0, thresholds, math.nan), block)  # fmt: skip
@@ -265,8 +303,15 @@ def _fly_vectorised_block(
         if k == k0:
             for j in range(width):
                 _start_lane(scratch, j, block, thresholds)
-        for j in range(width):
-            _measure_lane(scratch, j, k, block)
+        slot = (k - k0) % HISTORY
+        _keep_sample(scratch, slot, block)
+        if slot == HISTORY - 1 or last:
+            # The slots after the last sample hold the previous pass's: not valid now.
+            for later in range(slot + 1, HISTORY):
+                for j in range(width):
+                    scratch[(_S_HISTORY + later * _SLOT + 4) * width + j] = 0.0
+            for j in range(width):
+                _measure_lane(scratch, j, k - slot, block)
     for j in range(count):
         v = lo + j
         for i in range(4 * layout.ACC_CHANNEL_SIZE):
