@@ -86,6 +86,16 @@ def expected_metrics(run) -> dict:
     return result, out
 
 
+def assert_metrics_match(batch, i, expected: dict):
+    """Flight i's batch metrics equal ``expected`` to 1e-12 (NaN where it is NaN)."""
+    for name, value in expected.items():
+        got = batch.metrics[name][i]
+        if math.isnan(value):
+            assert math.isnan(got), name
+        else:
+            assert got == pytest.approx(value, rel=1e-12, abs=1e-12), name
+
+
 def assert_tables_equal(a, b):
     np.testing.assert_array_equal(a.status, b.status)
     for name in METRIC_COLUMNS:
@@ -103,12 +113,7 @@ def test_vectorised_batch_equals_single_flights(body, integrator):
         result, expected = expected_metrics(run)
         # The same functions in the same order: the same bits, vectorised or not.
         np.testing.assert_array_equal(batch.trajectories[i], result.states)
-        for name, value in expected.items():
-            got = batch.metrics[name][i]
-            if math.isnan(value):
-                assert math.isnan(got), name
-            else:
-                assert got == pytest.approx(value, rel=1e-12, abs=1e-12), name
+        assert_metrics_match(batch, i, expected)
 
 
 def test_general_batch_equals_single_flights():
@@ -173,13 +178,7 @@ def test_metrics_of_every_length_and_step_sample_equal_single_flights(duration):
     batch = fly_batch(runs)
     assert list(batch.status) == ["success"] * len(steps) + ["gimbal_lock"]
     for i, run in enumerate(runs):
-        _, expected = expected_metrics(run)
-        for name, value in expected.items():
-            got = batch.metrics[name][i]
-            if math.isnan(value):
-                assert math.isnan(got), name
-            else:
-                assert got == pytest.approx(value, rel=1e-12, abs=1e-12), name
+        assert_metrics_match(batch, i, expected_metrics(run)[1])
 
 
 @pytest.mark.parametrize(

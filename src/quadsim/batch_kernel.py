@@ -13,7 +13,8 @@ alone or in a batch:
   and checks them. That loop has no branch on vehicle data and calls only
   inlined arithmetic (:mod:`quadsim.trig` in place of the C library's
   trigonometry), so LLVM turns it into vector code that advances several
-  vehicles per instruction.
+  vehicles per instruction. The block keeps its last :data:`HISTORY`
+  samples, and a second loop accumulates their metrics every HISTORY samples.
 * :func:`fly_each_euler` / :func:`fly_each_quaternion`, for every other model:
   each vehicle flies through the single-flight loop
   (:func:`quadsim.kernels.fly_euler`) into a log that each thread reuses.
@@ -128,6 +129,7 @@ _S_MEASURED = _S_PREVIOUS + 4  #: 1 if that sample of the vehicle is valid, else
 HISTORY = 4
 #: Rows per sample kept for the metrics pass: _S_PREVIOUS and _S_MEASURED.
 _SLOT = 5
+_SLOT_MEASURED = _S_MEASURED - _S_PREVIOUS  #: the row of the valid flag within a slot
 #: HISTORY slots of _SLOT rows: the samples since the last metrics pass, sample k in
 #: slot (k - k0) mod HISTORY, so that no pass spans the step sample.
 _S_HISTORY = _S_MEASURED + 1
@@ -188,7 +190,7 @@ def _measure_lane(scratch, j, k, block):
     A loop of its own, after the one that flies the sample: a short loop body
     with no long dependency chain, which the processor overlaps across vehicles.
     """
-    measured = _history(scratch, j, 4, block)
+    measured = _history(scratch, j, _SLOT_MEASURED, block)
     valid = (measured[0] != 0.0, measured[1] != 0.0, measured[2] != 0.0, measured[3] != 0.0)
     # The valid samples are those up to the flight's stop, so counting them gives n_valid.
     scratch[_S_VALID * len(block) + j] += measured[0] + measured[1] + measured[2] + measured[3]
@@ -289,7 +291,7 @@ def _fly_vectorised_block(
         scratch[_S_VALID * width + j] = 0.0
         # The first pass may begin past slot 0: the slots before hold no sample.
         for slot in range(HISTORY):
-            scratch[(_S_HISTORY + slot * _SLOT + 4) * width + j] = 0.0
+            scratch[(_S_HISTORY + slot * _SLOT + _SLOT_MEASURED) * width + j] = 0.0
         for c in range(4):
             store_lane(scratch, _S_ACC + c * layout.ACC_CHANNEL_SIZE, j,
                        channel_at_step(0.0, 0.0, thresholds, math.nan), block)  # fmt: skip
@@ -309,7 +311,7 @@ def _fly_vectorised_block(
             # The slots after the last sample hold the previous pass's: not valid now.
             for later in range(slot + 1, HISTORY):
                 for j in range(width):
-                    scratch[(_S_HISTORY + later * _SLOT + 4) * width + j] = 0.0
+                    scratch[(_S_HISTORY + later * _SLOT + _SLOT_MEASURED) * width + j] = 0.0
             for j in range(width):
                 _measure_lane(scratch, j, k - slot, block)
     for j in range(count):
