@@ -144,6 +144,24 @@ _S_ACC = _S_VALID + 1  #: the four channels' accumulators
 _S_BODY = _S_ACC + 4 * layout.ACC_CHANNEL_SIZE  #: then the plant state without rotors
 
 
+#: Bytes a block's scratch table is aligned to: a cache line, the size of a 512-bit vector.
+_ALIGNMENT = 64
+
+
+@njit(cache=True, inline="always")
+def _aligned_empty(size):
+    """An uninitialised float64 array of ``size`` entries that starts on a cache line.
+
+    numba aligns what it allocates to 32 bytes only: in a parallel loop, one thread's
+    tables began half-way into a cache line, so that each 512-bit load and store of its
+    vehicles spanned two lines (and the speed depended on where a run's memory fell).
+    """
+    per_line = _ALIGNMENT // 8
+    buffer = np.empty(size + per_line - 1)
+    skip = (-(buffer.ctypes.data // 8)) % per_line
+    return buffer[skip : skip + size]
+
+
 @njit(cache=True, inline="always")
 def _previous_state(previous):
     """A 12-entry state holding the previous sample's z, phi, theta, psi (all the PD reads)."""
@@ -272,7 +290,7 @@ def _fly_vectorised_block(
     """
     prefer_512_bit_vectors()
     width = len(block)
-    scratch = np.empty((_S_BODY + len(body)) * width)
+    scratch = _aligned_empty((_S_BODY + len(body)) * width)
     for j in range(width):
         v = lo + j if j < count else lo
         for i in range(len(body)):
