@@ -194,3 +194,12 @@ def test_bad_arguments_are_refused(keyword, value, message):
 def test_no_runs_is_refused():
     with pytest.raises(ValueError, match="at least one flight"):
         fly_batch([])
+
+
+@pytest.mark.parametrize("size", [1, 7, 8, 1000, 1877])
+def test_scratch_tables_start_on_a_cache_line(size):
+    from quadsim.batch_kernel import _ALIGNMENT, _aligned_empty
+
+    table = _aligned_empty(size)
+    assert table.shape == (size,)
+    assert table.ctypes.data % _ALIGNMENT == 0
