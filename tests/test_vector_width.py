@@ -1,5 +1,7 @@
 """The 512-bit vector hint: only the marked function gets it, and results do not change."""
 
+import re
+
 import llvmlite.binding as llvm
 import numpy as np
 from numba import njit
@@ -38,10 +40,17 @@ def test_only_the_marked_function_asks_for_512_bit_vectors():
     _loop_compiled(x, plain)
     marked_ir = _marked.inspect_llvm(_marked.signatures[0])
     plain_ir = _loop_compiled.inspect_llvm(_loop_compiled.signatures[0])
-    assert '"prefer-vector-width"="512"' in marked_ir
-    assert '"prefer-vector-width"="512"' not in plain_ir
+    for attribute in ('"prefer-vector-width"="512"', '"stackrealign"'):
+        assert attribute in marked_ir
+        assert attribute not in plain_ir
+    marked_asm = _marked.inspect_asm(_marked.signatures[0])
     if _has_avx512():
-        assert "zmm" in _marked.inspect_asm(_marked.signatures[0])
+        assert "zmm" in marked_asm
+    # The realigned frame: the prologue rounds the stack pointer down (to the largest
+    # alignment its spills need: 64 bytes in the batched loop, less in this small one).
+    realign = re.compile(r"andq\t\$-\d+, %rsp")
+    assert realign.search(marked_asm)
+    assert not realign.search(_loop_compiled.inspect_asm(_loop_compiled.signatures[0]))
     # Wider vectors, the same arithmetic in each lane: the same bits.
     np.testing.assert_array_equal(marked, plain)
 

@@ -9,10 +9,19 @@ process (``NUMBA_CPU_FEATURES``), which would reach every numba function of
 the user's program; :func:`prefer_512_bit_vectors` marks only the function
 that calls it, with LLVM's function attribute ``"prefer-vector-width"="512"``.
 
-The attribute changes only how wide the vector instructions are: each lane
-does the same IEEE arithmetic in the same order, so results are bit for bit
-those of 256-bit or scalar code. On a processor without AVX-512 it does
-nothing. Without the JIT (``NUMBA_DISABLE_JIT=1``) the call does nothing.
+It also marks the function ``"stackrealign"``: its prologue then aligns the
+stack to 64 bytes, so that the 512-bit registers LLVM spills there each sit
+in one cache line. Without it the stack is aligned to 16 bytes only, and
+where a thread's stack happened to fall decided how many of the loop's
+spills spanned two lines: one thread of the seed-model batch ran at 1.17, 1.20
+and 1.37e8 vehicle-steps/s in three processes, and at 1.32, 1.38 and 1.38e8
+with the realigned stack.
+
+The attributes change only how wide the vector instructions are and where
+spills go: each lane does the same IEEE arithmetic in the same order, so
+results are bit for bit those of 256-bit or scalar code. On a processor
+without AVX-512 the width hint does nothing. Without the JIT
+(``NUMBA_DISABLE_JIT=1``) the call does nothing.
 """
 
 from __future__ import annotations
@@ -20,12 +29,13 @@ from __future__ import annotations
 from numba import types
 from numba.extending import intrinsic, overload
 
-#: LLVM's string attribute, as the IR spells it.
-_ATTRIBUTE = '"prefer-vector-width"="512"'
+#: LLVM's string attributes, as the IR spells them.
+_ATTRIBUTES = ('"prefer-vector-width"="512"', '"stackrealign"')
 
 
 def prefer_512_bit_vectors() -> None:
-    """Let LLVM vectorise the calling compiled function with 512-bit registers.
+    """Let LLVM vectorise the calling compiled function with 512-bit registers, and
+    align its stack frame for them.
 
     Call it first in a numba function that is not inlined (``inline="never"``,
     numba's default); it has no run-time cost.
@@ -34,12 +44,13 @@ def prefer_512_bit_vectors() -> None:
 
 @intrinsic
 def _mark_function(typingctx):
-    """Add :data:`_ATTRIBUTE` to the LLVM function being compiled."""
+    """Add :data:`_ATTRIBUTES` to the LLVM function being compiled."""
 
     def codegen(context, builder, signature, args):
         # llvmlite's FunctionAttributes accepts only attributes without values;
         # the set underneath holds any string and prints it as written.
-        set.add(builder.function.attributes, _ATTRIBUTE)
+        for attribute in _ATTRIBUTES:
+            set.add(builder.function.attributes, attribute)
         return context.get_dummy_value()
 
     return types.void(), codegen
