@@ -11,6 +11,7 @@ from quadsim.metrics import step_metrics
 from quadsim.step_accumulators import (
     THRESHOLDS,
     accumulate_channel,
+    accumulate_samples,
     metrics_of,
     running_at_step,
     start_channel,
@@ -91,3 +92,26 @@ def test_a_level_never_reached_and_a_flight_too_short_give_nan():
     short = metrics_of(acc, np.array([k0 + 1]), k0, np.array([[setpoint, 0, 0, 0]]), 1e-3, False)
     for name in ("t98", "overshoot", "rise_time"):
         assert math.isnan(short[f"altitude_{name}"][0])
+
+
+@njit(cache=True)
+def _accumulate_four(constants, running, k, values, valid):
+    return accumulate_samples(constants, running, k, values, valid)
+
+
+def test_accumulate_samples_is_accumulate_channel_sample_by_sample():
+    constants = start_channel(0.1, 1.0, THRESHOLDS)
+    running = running_at_step(math.nan)
+    values = (0.05, 0.2, 0.95, 1.03)
+    valid = (1.0, 1.0, 1.0, 0.0)  # the last sample is past the flight's stop
+    expected = running
+    for i in range(4):
+        expected = accumulate_channel(constants, expected, 7 + i, values[i], valid[i] != 0.0)
+    got = _accumulate_four(constants, running, 7, values, valid)
+    assert got == expected
+    assert accumulate_samples(constants, running, 7, values, valid) == expected
+    # Only the first sample is below the 10 % level (0.09 from y0): 0.2 - 0.1 reaches it.
+    assert got[0] == 1.0
+    # The invalid last sample changes neither the peak nor the last value.
+    assert got[4] == pytest.approx(0.85)
+    assert got[5] == 0.95

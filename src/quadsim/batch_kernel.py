@@ -44,8 +44,18 @@ from .controllers import seed_pd_control
 from .kernels import advance_plant, control_parameters, fly_euler, fly_quaternion
 from .layout import N_GAIN, N_OPTION, N_PARAM, N_STATE, N_STEP
 from .plant import finish_step, observe, plant_derivative_inlined
-from .step_accumulators import accumulate_channel, channel_at_step
-from .tuples import all_finite, as_tuple, column, head, lane, store_column, store_lane
+from .step_accumulators import accumulate_channel, accumulate_samples, channel_at_step
+from .tuples import (
+    all_finite,
+    as_tuple,
+    column,
+    head,
+    lane,
+    store_column,
+    store_lane,
+    strided_lane,
+    total,
+)  # fmt: skip
 from .vector_width import prefer_512_bit_vectors
 
 _PARAM = (0.0,) * N_PARAM
@@ -133,6 +143,7 @@ _SLOT_MEASURED = _S_MEASURED - _S_PREVIOUS  #: the row of the valid flag within 
 #: HISTORY slots of _SLOT rows: the samples since the last metrics pass, sample k in
 #: slot (k - k0) mod HISTORY, so that no pass spans the step sample.
 _S_HISTORY = _S_MEASURED + 1
+_HISTORY = (0.0,) * HISTORY  #: a template of the samples in the history
 _S_PAR = _S_HISTORY + HISTORY * _SLOT
 _S_GAIN = _S_PAR + N_PARAM
 _S_STEP = _S_GAIN + N_GAIN
@@ -178,26 +189,18 @@ def _plant_of(scratch, j, body, block):
 @njit(cache=True, inline="always")
 def _history(scratch, j, row, block):
     """Row ``row`` of each history slot of vehicle j, oldest slot first (a HISTORY-tuple)."""
-    width = len(block)
-    return (scratch[(_S_HISTORY + row) * width + j],
-            scratch[(_S_HISTORY + _SLOT + row) * width + j],
-            scratch[(_S_HISTORY + 2 * _SLOT + row) * width + j],
-            scratch[(_S_HISTORY + 3 * _SLOT + row) * width + j])  # fmt: skip
+    return strided_lane(scratch, _S_HISTORY + row, _SLOT, j, _HISTORY, block)
 
 
 @njit(cache=True, inline="always")
-def _accumulate_lane(scratch, channel, j, valid, k, block):
+def _accumulate_lane(scratch, channel, j, measured, k, block):
     """Channel ``channel``'s running accumulators of vehicle j after the HISTORY samples
-    from k on (``valid``: which of them are valid)."""
+    from k on (``measured``: their valid flags)."""
     row = _S_ACC + channel * layout.ACC_CHANNEL_SIZE
     constants = lane(scratch, row, j, _ACC_CONSTANTS, block)
     running = lane(scratch, row + layout.ACC_CONSTANTS, j, _ACC_RUNNING, block)
-    y = _history(scratch, j, channel, block)
-    # Written out for HISTORY = 4: a loop would stop the loop over vehicles vectorising.
-    running = accumulate_channel(constants, running, k, y[0], valid[0])
-    running = accumulate_channel(constants, running, k + 1, y[1], valid[1])
-    running = accumulate_channel(constants, running, k + 2, y[2], valid[2])
-    running = accumulate_channel(constants, running, k + 3, y[3], valid[3])
+    running = accumulate_samples(constants, running, k, _history(scratch, j, channel, block),
+                                 measured)  # fmt: skip
     store_lane(scratch, row + layout.ACC_CONSTANTS, j, running, block)
 
 
@@ -209,14 +212,13 @@ def _measure_lane(scratch, j, k, block):
     with no long dependency chain, which the processor overlaps across vehicles.
     """
     measured = _history(scratch, j, _SLOT_MEASURED, block)
-    valid = (measured[0] != 0.0, measured[1] != 0.0, measured[2] != 0.0, measured[3] != 0.0)
     # The valid samples are those up to the flight's stop, so counting them gives n_valid.
-    scratch[_S_VALID * len(block) + j] += measured[0] + measured[1] + measured[2] + measured[3]
-    # The four channels written out, for the same reason as the samples.
-    _accumulate_lane(scratch, 0, j, valid, k, block)
-    _accumulate_lane(scratch, 1, j, valid, k, block)
-    _accumulate_lane(scratch, 2, j, valid, k, block)
-    _accumulate_lane(scratch, 3, j, valid, k, block)
+    scratch[_S_VALID * len(block) + j] += total(measured)
+    # The four channels written out: a loop would stop the loop over vehicles vectorising.
+    _accumulate_lane(scratch, 0, j, measured, k, block)
+    _accumulate_lane(scratch, 1, j, measured, k, block)
+    _accumulate_lane(scratch, 2, j, measured, k, block)
+    _accumulate_lane(scratch, 3, j, measured, k, block)
 
 
 @njit(cache=True, inline="always")

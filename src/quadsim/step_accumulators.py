@@ -38,6 +38,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 from . import layout
 from .fused import fma
@@ -121,6 +122,29 @@ def accumulate_channel(constants, running, k, y, valid):
     last_outside = float(k) if abs(excursion - size) >= band else last_outside
     return (before_lower, before_upper, before_reached, last_outside, peak,
             y if valid else last)  # fmt: skip
+
+
+def accumulate_samples(constants, running, k, values, valid):
+    """:func:`accumulate_channel` over samples k, k + 1, ...: their values and whether
+    each is valid (nonzero) are the tuples ``values`` and ``valid``."""
+    for i in range(len(values)):
+        running = accumulate_channel(constants, running, k + i, values[i], valid[i] != 0.0)
+    return running
+
+
+@overload(accumulate_samples, inline="always")
+def _accumulate_samples_compiled(constants, running, k, values, valid):
+    # One call per sample, written out: a loop here would stop the batched loop over
+    # vehicles that calls this from vectorising.
+    lines = "".join(
+        f"    running = accumulate_channel(constants, running, k + {i}, values[{i}], "
+        f"valid[{i}] != 0.0)\n"
+        for i in range(len(values))
+    )
+    namespace: dict = {"accumulate_channel": accumulate_channel}
+    exec(f"def impl(constants, running, k, values, valid):\n{lines}    return running\n",
+         namespace)  # fmt: skip
+    return namespace["impl"]
 
 
 def metrics_of(

@@ -226,6 +226,42 @@ def _lane_compiled(array, row, j, template, block):
     return None
 
 
+def strided_lane(array, row, stride, j, template, block):
+    """``array[(row + i * stride) * len(block) + j]`` for i < len(template): vehicle j's
+    entry in every ``stride``-th row from ``row`` on, as a tuple (see :func:`lane`)."""
+    width = len(block)
+    return tuple(float(array[(row + i * stride) * width + j]) for i in range(len(template)))
+
+
+@overload(strided_lane, inline="always")
+def _strided_lane_compiled(array, row, stride, j, template, block):
+    if isinstance(array, types.Array) and isinstance(block, types.BaseTuple):
+        width = len(block)
+        return _unrolled(
+            f"array[(row + {{i}} * stride) * {width} + j]", len(template),
+            "array, row, stride, j, template, block",
+        )  # fmt: skip
+    return None
+
+
+def total(values):
+    """The sum of a tuple of floats, left to right (0.0 for an empty one)."""
+    result = values[0] if values else 0.0
+    for v in values[1:]:
+        result += v
+    return result
+
+
+@overload(total, inline="always")
+def _total_compiled(values):
+    if isinstance(values, types.BaseTuple):
+        terms = " + ".join(f"values[{i}]" for i in range(len(values))) or "0.0"
+        namespace: dict = {}
+        exec(f"def impl(values):\n    return {terms}\n", namespace)
+        return namespace["impl"]
+    return None
+
+
 def store_lane(array, row, j, values, block):
     """Write ``values`` into rows ``row``, ``row + 1``, ... of vehicle j (see :func:`lane`)."""
     width = len(block)
