@@ -55,7 +55,7 @@ from .tuples import (
     store_lane,
     strided_lane,
     total,
-)  # fmt: skip
+)
 from .vector_width import prefer_512_bit_vectors
 
 _PARAM = (0.0,) * N_PARAM
