@@ -5,7 +5,7 @@ script preset, each vehicle with its own mass, 1 ms steps):
 
 * the compiled batched loop (:mod:`quadsim.batch_kernel`) on all cores, for
   the seed's model (Euler angles, PD, explicit Euler) and for the quaternion
-  body with RK4;
+  body with RK4, and for the seed's model on one thread (how far it scales);
 * plain Python: one step of the seed's model written here (:func:`seed_step`)
   as a loop over time and vehicles in the interpreter, on the first vehicles;
 * NumPy: the same step for all vehicles at once as array expressions, the
@@ -167,6 +167,12 @@ def main() -> None:
 
     runs = flights(args.vehicles, args.seconds)
     seed = time_compiled(inputs_of(runs), args.repeats)
+    # The same on one thread: how far the cores scale (on a shared machine, less when
+    # another tenant takes part of a core).
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    seed_one_thread = time_compiled(inputs_of(runs), args.repeats)
+    numba.set_num_threads(threads)
     quaternion = time_compiled(
         inputs_of(flights(args.vehicles, args.seconds, "quaternion", "rk4")), args.repeats
     )
@@ -184,6 +190,10 @@ def main() -> None:
     print(
         f"seed model, compiled batch:        {seed:10.3g} vehicle-steps/s "
         f"(target {SEED_TARGET:.0e}: {'met' if seed >= SEED_TARGET else 'NOT met'})"
+    )
+    print(
+        f"seed model, compiled, 1 thread:    {seed_one_thread:10.3g} vehicle-steps/s "
+        f"-> {threads} threads are {seed / seed_one_thread:.2f}x faster"
     )
     print(
         f"quaternion + RK4, compiled batch:  {quaternion:10.3g} vehicle-steps/s "
