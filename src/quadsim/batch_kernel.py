@@ -138,7 +138,7 @@ _S_MEASURED = _S_PREVIOUS + 4  #: 1 if that sample of the vehicle is valid, else
 #: many samples: those loads and stores, not its arithmetic, were most of its cost.
 HISTORY = 4
 #: Rows per sample kept for the metrics pass: _S_PREVIOUS and _S_MEASURED.
-_SLOT = 5
+_SLOT = _S_MEASURED + 1 - _S_PREVIOUS
 _SLOT_MEASURED = _S_MEASURED - _S_PREVIOUS  #: the row of the valid flag within a slot
 #: HISTORY slots of _SLOT rows: the samples since the last metrics pass, sample k in
 #: slot (k - k0) mod HISTORY, so that no pass spans the step sample.
@@ -219,6 +219,15 @@ def _measure_lane(scratch, j, k, block):
     _accumulate_lane(scratch, 1, j, measured, k, block)
     _accumulate_lane(scratch, 2, j, measured, k, block)
     _accumulate_lane(scratch, 3, j, measured, k, block)
+
+
+@njit(cache=True, inline="always")
+def _clear_valid_flags(scratch, first, block):
+    """Mark history slots ``first`` .. HISTORY - 1 of every vehicle as holding no valid sample."""
+    width = len(block)
+    for slot in range(first, HISTORY):
+        for j in range(width):
+            scratch[(_S_HISTORY + slot * _SLOT + _SLOT_MEASURED) * width + j] = 0.0
 
 
 @njit(cache=True, inline="always")
@@ -309,12 +318,11 @@ def _fly_vectorised_block(
         scratch[_S_GIMBAL * width + j] = phys[v, layout.PHYS_GIMBAL_LIMIT]
         scratch[_S_STATUS * width + j] = layout.STATUS_OK
         scratch[_S_VALID * width + j] = 0.0
-        # The first pass may begin past slot 0: the slots before hold no sample.
-        for slot in range(HISTORY):
-            scratch[(_S_HISTORY + slot * _SLOT + _SLOT_MEASURED) * width + j] = 0.0
         for c in range(4):
             store_lane(scratch, _S_ACC + c * layout.ACC_CHANNEL_SIZE, j,
                        channel_at_step(0.0, 0.0, thresholds, math.nan), block)  # fmt: skip
+    # The first pass may begin past slot 0: the slots before hold no sample.
+    _clear_valid_flags(scratch, 0, block)
     for k in range(n):
         t = k * h
         if record_every > 0 and k % record_every == 0:
@@ -329,9 +337,7 @@ def _fly_vectorised_block(
         _keep_sample(scratch, slot, block)
         if slot == HISTORY - 1 or last:
             # The slots after the last sample hold the previous pass's: not valid now.
-            for later in range(slot + 1, HISTORY):
-                for j in range(width):
-                    scratch[(_S_HISTORY + later * _SLOT + _SLOT_MEASURED) * width + j] = 0.0
+            _clear_valid_flags(scratch, slot + 1, block)
             for j in range(width):
                 _measure_lane(scratch, j, k - slot, block)
     for j in range(count):
