@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 from dataclasses import fields
+from fractions import Fraction
 
+import numpy as np
 import pytest
 
 from quadsim import PDGains, VehicleParams, layout, preset
@@ -72,6 +74,20 @@ def test_gains_refuse_negative_values():
 def test_require_float_names_the_key(value, kwargs, match):
     with pytest.raises(ValueError, match=f"^key {match}"):
         require_float("key", value, **kwargs)
+
+
+def test_require_float_takes_any_real_number_but_a_boolean():
+    # The fast path for float and int must not narrow what is accepted.
+    for value in (2.5, 3, np.float64(2.5), np.int64(3), np.float32(0.5), Fraction(1, 4)):
+        number = require_float("key", value)
+        assert type(number) is float and number == float(value)
+    for value in (True, np.bool_(True), "1", None):
+        with pytest.raises(ValueError, match=r"^key must be a number"):
+            require_float("key", value)
+    assert require_floats("pair", np.array([1.0, 2.0]), ("a", "b")) == (1.0, 2.0)
+    assert require_floats("pair", [np.float64(1.0), 2], ("a", "b")) == (1.0, 2.0)
+    with pytest.raises(ValueError, match=r"pair.a must be a number"):
+        require_floats("pair", [False, 2.0], ("a", "b"))
 
 
 def test_require_floats_names_the_entry():

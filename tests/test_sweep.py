@@ -33,6 +33,8 @@ from quadsim.sweep_files import (
 from quadsim.sweep_spec import (
     RandomParameter,
     draw,
+    flight_overrides,
+    flight_scenario,
     flight_values,
     load_sweep,
     scenario_schema,
@@ -280,6 +282,35 @@ def test_sweeping_a_key_leaves_the_base_scenario_unchanged(tmp_path):
     # Only the vector whose element is swept is written out, at its default.
     assert spec.base["initial"] == {"position": [0.0, 0.0, 0.0]}
     assert "vehicle" not in spec.base
+
+
+def test_each_flights_scenario_is_a_copy_of_the_base_with_its_values(tmp_path):
+    # flight_scenario copies only the tables and lists on the swept paths: check that no
+    # flight's values leak into the base or into another flight's scenario.
+    extra = """
+[wind]
+gust = [{ start = 0.5, duration = 0.2, amplitude = [1.0, 0.0, 0.0] }]
+
+[aerodynamics]
+linear_drag = [0.1, 0.1, 0.1]
+"""
+    base = BASE + extra
+    spec = load_sweep(write_spec(tmp_path, """[grid]
+"wind.gust[0].amplitude[1]" = [0.5, 1.5]
+"vehicle.mass" = [0.6, 0.7]
+""", base=base))  # fmt: skip
+    pristine = copy.deepcopy(spec.base)
+    values = flight_values(spec, 0, spec.n_flights)
+    scenarios = [flight_scenario(spec, flight_overrides(spec, values, row))
+                 for row in range(spec.n_flights)]  # fmt: skip
+    assert spec.base == pristine
+    for row, data in enumerate(scenarios):
+        expected = copy.deepcopy(pristine)
+        expected["wind"]["gust"][0]["amplitude"][1] = values["wind.gust[0].amplitude[1]"][row]
+        expected.setdefault("vehicle", {})["mass"] = values["vehicle.mass"][row]
+        assert data == expected
+    # What no path touches is shared, not copied.
+    assert scenarios[0]["aerodynamics"] is spec.base["aerodynamics"]
 
 
 # --- The examples ----------------------------------------------------------------------

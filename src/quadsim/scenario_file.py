@@ -5,7 +5,7 @@ every key and value, and returns a :class:`RunSpec`: the library objects the
 file maps to (:class:`~quadsim.params.Preset`,
 :class:`~quadsim.scenario.StepScenario`, :class:`~quadsim.model.ModelOptions`).
 Everything is checked before anything runs, including the cross-checks the
-compiled loop makes (:func:`quadsim.simulation.kernel_arguments`); every
+compiled loop makes (:func:`quadsim.simulation.flight_arrays`); every
 problem is a :class:`ScenarioFileError` whose text is one line,
 ``<file>: <key>: <reason>``, naming the dotted key.
 
@@ -342,7 +342,8 @@ def _build(source: str, fallback: str, factory, *args, **kwargs):
 
 
 def _number(source: str, key: str, value: object, *, positive=False, nonnegative=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
+    # The exact type first: isinstance against a union costs several times this test.
+    if type(value) is not float and (isinstance(value, bool) or not isinstance(value, int | float)):
         raise ScenarioFileError(source, key, f"must be a number, got {describe(value)}")
     try:
         number = float(value)
@@ -528,7 +529,7 @@ def _run_spec(source: str, stem: str, data: dict) -> RunSpec:
     vehicle = root.table("vehicle", VEHICLE_KEYS)
     chosen = _preset(source, vehicle, controller)
     scenario = _scenario(source, root, open_loop_flight or tracking)
-    options = _options(source, root, vehicle, controller, controller_type)
+    options = _options(source, root, vehicle, controller, controller_type, defaults)
     figures = root.table("output", OUTPUT_KEYS).boolean("figures", DEFAULT_FIGURES)
     _check_flight(source, chosen, scenario, options)
     return RunSpec(name, description, chosen, scenario, options, figures)
@@ -826,10 +827,11 @@ def _trajectory(source: str, root: _Table):
 
 
 def _options(
-    source: str, root: _Table, vehicle: _Table, controller: _Table, controller_type: str
-) -> ModelOptions:
-    """Everything about the model beyond the vehicle and the manoeuvre."""
-    defaults = ModelOptions()
+    source: str, root: _Table, vehicle: _Table, controller: _Table, controller_type: str,
+    defaults: ModelOptions,
+) -> ModelOptions:  # fmt: skip
+    """Everything about the model beyond the vehicle and the manoeuvre (``defaults``:
+    ``ModelOptions()``, what every key left out keeps)."""
     simulation = root.table("simulation", SIMULATION_KEYS)
 
     actuator_table = root.table("actuator", ACTUATOR_KEYS)
@@ -844,30 +846,14 @@ def _options(
         time_constant=actuator_table.number("time_constant", ideal.time_constant, nonnegative=True),
     )
 
-    aero_table = root.table("aerodynamics", AERODYNAMICS_KEYS)
-    still = defaults.aerodynamics
-    aerodynamics = _build(
-        source,
-        "aerodynamics",
-        Aerodynamics,
-        **{
-            name: aero_table.vector(name, _XYZ, getattr(still, name), nonnegative=True)
-            for name in AERODYNAMICS_KEYS
-        },
+    # A table left out keeps the default object, already checked (sweeps load thousands
+    # of variants of one file).
+    aerodynamics = (
+        _aerodynamics(source, root, defaults.aerodynamics)
+        if "aerodynamics" in root
+        else defaults.aerodynamics
     )
-
-    sensor_table = root.table("sensors", SENSOR_KEYS)
-    noise = sensor_table.table("noise", layout.STATE_NAMES)
-    bias = sensor_table.table("bias", layout.STATE_NAMES)
-    sensors = _build(
-        source,
-        "sensors",
-        Sensors,
-        noise=tuple(noise.number(n, 0.0, nonnegative=True) for n in layout.STATE_NAMES),
-        bias=tuple(bias.number(n, 0.0) for n in layout.STATE_NAMES),
-        seed=sensor_table.integer("seed", defaults.sensors.seed, SENSOR_SEED_LIMIT),
-    )
-
+    sensors = _sensors(source, root, defaults.sensors) if "sensors" in root else defaults.sensors
     return _build(
         source,
         "simulation",
@@ -878,9 +864,11 @@ def _options(
         control_rate=controller.number("rate", defaults.control_rate, positive=True),
         controller=controller_type,
         open_loop=_open_loop(source, root) if controller_type == "none" else None,
-        pid=_pid(source, controller),
-        cascade=_cascade(source, controller),
-        geometric=_geometric(source, controller),
+        pid=_pid(source, controller) if "pid" in controller else defaults.pid,
+        cascade=_cascade(source, controller) if "cascade" in controller else defaults.cascade,
+        geometric=(
+            _geometric(source, controller) if "geometric" in controller else defaults.geometric
+        ),
         trajectory=_trajectory(source, root) if "trajectory" in root else None,
         controller_mass=controller.number("assumed_mass", None, positive=True),
         actuator=actuator,
@@ -897,17 +885,46 @@ def _options(
     )
 
 
+def _aerodynamics(source: str, root: _Table, still: Aerodynamics) -> Aerodynamics:
+    """[aerodynamics]; omitted keys keep those of ``still``."""
+    table = root.table("aerodynamics", AERODYNAMICS_KEYS)
+    return _build(
+        source,
+        "aerodynamics",
+        Aerodynamics,
+        **{
+            name: table.vector(name, _XYZ, getattr(still, name), nonnegative=True)
+            for name in AERODYNAMICS_KEYS
+        },
+    )
+
+
+def _sensors(source: str, root: _Table, default: Sensors) -> Sensors:
+    """[sensors]: noise and bias per state (0 if omitted), and the seed (``default``'s)."""
+    table = root.table("sensors", SENSOR_KEYS)
+    noise = table.table("noise", layout.STATE_NAMES)
+    bias = table.table("bias", layout.STATE_NAMES)
+    return _build(
+        source,
+        "sensors",
+        Sensors,
+        noise=tuple(noise.number(n, 0.0, nonnegative=True) for n in layout.STATE_NAMES),
+        bias=tuple(bias.number(n, 0.0) for n in layout.STATE_NAMES),
+        seed=table.integer("seed", default.seed, SENSOR_SEED_LIMIT),
+    )
+
+
 def _check_flight(source: str, chosen: Preset, scenario: StepScenario, options: ModelOptions):
     """The checks the compiled loop makes before it flies, made now (nothing runs yet)."""
     # Imported here: the kernels need numba, which reading a file alone does not.
-    from .simulation import kernel_arguments
+    from .simulation import flight_arrays
 
     if options.integrator == "reference" and importlib.util.find_spec("scipy") is None:
         raise ScenarioFileError(
             source, "simulation.integrator", "'reference' needs scipy, which is not installed"
         )
     try:
-        kernel_arguments(chosen, scenario, options)
+        flight_arrays(chosen, scenario, options)
     except ValueError as error:
         raise _blame(source, str(error), "simulation") from None
 

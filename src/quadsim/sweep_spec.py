@@ -371,17 +371,26 @@ def path_tokens(path: str) -> tuple:
 
 
 def _assign(data: dict, tokens: tuple, value) -> None:
-    """Set ``data`` at ``tokens``, creating the tables on the way that are not there."""
+    """Set ``data`` at ``tokens``, creating the tables on the way that are not there.
+
+    Each table and list on the way is replaced by a shallow copy first, so that
+    whatever ``data`` shares with another scenario is left as it was.
+    """
     node = data
     for token in tokens[:-1]:
         if isinstance(token, str) and token not in node:
             node[token] = {}
+        node[token] = copy.copy(node[token])
         node = node[token]
     node[tokens[-1]] = value
 
 
 def flight_scenario(spec: SweepSpec, overrides: dict) -> dict:
-    """The scenario of one flight: a deep copy of the base with ``overrides`` set.
+    """The scenario of one flight: the base with ``overrides`` set.
+
+    Only the tables and lists on the overrides' paths are copied: the scenario
+    loader does not modify what it reads, so the rest is shared with the base,
+    which is left unchanged.
 
     Parameters
     ----------
@@ -390,7 +399,7 @@ def flight_scenario(spec: SweepSpec, overrides: dict) -> dict:
     overrides : dict of str to object
         Parameter path to a Python value (numpy scalars are converted).
     """
-    data = copy.deepcopy(spec.base)
+    data = dict(spec.base)
     for path, value in overrides.items():
         _assign(data, path_tokens(path), value.item() if isinstance(value, np.generic) else value)
     return data

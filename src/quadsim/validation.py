@@ -19,7 +19,9 @@ def require_float(name: str, value: object, *, positive: bool = False, nonnegati
     positive, nonnegative : bool
         Also require ``value > 0`` or ``value >= 0``.
     """
-    if isinstance(value, bool) or not isinstance(value, Real):
+    # The exact types first: a sweep checks hundreds of numbers per flight, and
+    # isinstance against the abstract Real costs several times this test.
+    if type(value) not in (float, int) and (isinstance(value, bool) or not isinstance(value, Real)):
         raise ValueError(f"{name} must be a number, got {value!r}")
     number = float(value)
     if not math.isfinite(number):
@@ -36,7 +38,9 @@ def require_floats(name: str, values: object, labels: Sequence[str]) -> tuple[fl
 
     The message names the entry, e.g. ``initial_state.phi``.
     """
-    if isinstance(values, str) or not isinstance(values, Sequence | tuple):
+    if type(values) not in (tuple, list) and (
+        isinstance(values, str) or not isinstance(values, Sequence | tuple)
+    ):
         try:
             values = tuple(values)  # numpy arrays and other iterables
         except TypeError:
@@ -45,6 +49,10 @@ def require_floats(name: str, values: object, labels: Sequence[str]) -> tuple[fl
         raise ValueError(
             f"{name} must have {len(labels)} entries ({', '.join(labels)}), got {len(values)}"
         )
+    # The entry's name is formatted only for an entry that is not a finite float.
     return tuple(
-        require_float(f"{name}.{label}", value) for label, value in zip(labels, values, strict=True)
+        value
+        if type(value) is float and math.isfinite(value)
+        else require_float(f"{name}.{label}", value)
+        for label, value in zip(labels, values, strict=True)
     )
