@@ -30,6 +30,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_seed_flight.py
 	$(BIN)/python benchmarks/bench_model_options.py
 	$(BIN)/python benchmarks/bench_batch.py
+	$(BIN)/python benchmarks/bench_sweep.py
 
 # Refresh the figures the README shows from a fresh reproduction.
 figures: reproduce
