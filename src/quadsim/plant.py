@@ -44,6 +44,7 @@ from .dynamics import (
     quaternion_to_rotation,
     rotation_earth_to_body_trig,
 )
+from .llvm_inline import inline_in_llvm
 
 #: Semi-implicit Euler: which plant entries are velocity-like (advanced first).
 EULER_VELOCITY_MASK = (0, 0, 0, 1, 1, 1, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1)
@@ -330,18 +331,31 @@ def plant_derivative_inlined(x, t, context):
 
 # The same functions compiled to be inlined: a loop over vehicles can only be
 # vectorised if it calls nothing, while the single flight keeps its one call,
-# which stops RK4's four evaluations from bloating its loop.
+# which stops RK4's four evaluations from bloating its loop. Each is compiled
+# once, with the equations' own small functions inlined into it, and LLVM then
+# inlines it at every call (quadsim/llvm_inline.py: far faster to compile than
+# numba inlining it at each integrator stage).
 def _python_function(function):
     """The Python function under a numba dispatcher (itself when the JIT is disabled)."""
     return getattr(function, "py_func", function)
 
 
-_euler_derivative_inlined = njit(cache=True, inline="always")(
-    _python_function(euler_plant_derivative)
-)
-_quaternion_derivative_inlined = njit(cache=True, inline="always")(
+_euler_derivative_body = njit(cache=True, inline="always")(_python_function(euler_plant_derivative))
+_quaternion_derivative_body = njit(cache=True, inline="always")(
     _python_function(quaternion_plant_derivative)
 )
+
+
+@njit(cache=True, error_model="numpy")
+def _euler_derivative_inlined(x, t, context):
+    inline_in_llvm()
+    return _euler_derivative_body(x, t, context)
+
+
+@njit(cache=True, error_model="numpy")
+def _quaternion_derivative_inlined(x, t, context):
+    inline_in_llvm()
+    return _quaternion_derivative_body(x, t, context)
 
 
 @overload(plant_derivative_inlined, inline="always")
