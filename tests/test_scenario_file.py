@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from quadsim import layout
@@ -402,3 +403,24 @@ def test_the_runspec_is_frozen(tmp_path):
     spec = load_scenario(write(tmp_path, ""))
     with pytest.raises(dataclasses.FrozenInstanceError):
         spec.name = "other"  # type: ignore[misc]
+
+
+def test_checked_flight_gives_the_arrays_of_its_run_spec():
+    # A sweep flies the arrays the loader's check built: they must be the RunSpec's own.
+    from quadsim.scenario_file import checked_flight_from_dict, run_spec_from_dict
+    from quadsim.simulation import flight_arrays
+
+    data = {"setpoints": {"z": 1.0}, "vehicle": {"mass": 0.7},
+            "wind": {"constant": [1.0, 0.0, 0.0]},
+            "aerodynamics": {"linear_drag": [0.1, 0.1, 0.1]}}  # fmt: skip
+    run, arrays = checked_flight_from_dict(data)
+    assert run == run_spec_from_dict(data)
+    expected = flight_arrays(run.preset, run.scenario, run.options)
+    for name, value in expected._asdict().items():
+        if isinstance(value, np.ndarray):
+            np.testing.assert_array_equal(getattr(arrays, name), value, err_msg=name)
+        elif isinstance(value, tuple) and value and isinstance(value[0], np.ndarray):
+            for mine, theirs in zip(getattr(arrays, name), value, strict=True):
+                np.testing.assert_array_equal(mine, theirs, err_msg=name)
+        else:
+            assert getattr(arrays, name) == value, name

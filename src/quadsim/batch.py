@@ -199,6 +199,12 @@ class BatchInputs:
         return acc, status, n_valid, record
 
 
+def require_batchable(options) -> None:
+    """Raise ``ValueError`` for a flight the batched loops cannot fly (the DOP853 reference)."""
+    if options.integrator == "reference":
+        raise ValueError("integrator 'reference' (DOP853) is not available in batches")
+
+
 def fly_batch(
     runs: Sequence,
     *,
@@ -237,6 +243,17 @@ def fly_batch(
     """
     if len(runs) == 0:
         raise ValueError("runs: give at least one flight")
+    _check_settings(threads, block, record_every)  # before any flight is built
+    flights = []
+    for run in runs:
+        chosen, scenario, options = _flight(run)
+        require_batchable(options)
+        flights.append((flight_arrays(chosen, scenario, options), scenario))
+    return fly_flights(flights, threads=threads, block=block, record_every=record_every)
+
+
+def _check_settings(threads, block, record_every) -> None:
+    """Refuse a bad ``threads``, ``block`` or ``record_every`` of :func:`fly_batch`."""
     if block not in BLOCK_SIZES or isinstance(block, bool):
         raise ValueError(f"block must be one of {BLOCK_SIZES}, got {block!r}")
     if not isinstance(record_every, int | np.integer) or record_every < 0:
@@ -247,12 +264,28 @@ def fly_batch(
     ):
         raise ValueError(f"threads must be an integer in [1, {available}], got {threads!r}")
 
-    flights = []
-    for run in runs:
-        chosen, scenario, options = _flight(run)
-        if options.integrator == "reference":
-            raise ValueError("integrator 'reference' (DOP853) is not available in batches")
-        flights.append((flight_arrays(chosen, scenario, options), scenario))
+
+def fly_flights(
+    flights: Sequence,
+    *,
+    threads: int | None = None,
+    block: int = DEFAULT_BLOCK,
+    record_every: int = 0,
+) -> BatchResult:
+    """:func:`fly_batch` of flights whose arrays are built already.
+
+    Parameters
+    ----------
+    flights : sequence
+        ``(FlightArrays, StepScenario)`` pairs, at least one:
+        :func:`quadsim.simulation.flight_arrays` of each flight (which checks
+        it) and its scenario; none with the reference integrator.
+    threads, block, record_every
+        As for :func:`fly_batch`.
+    """
+    if len(flights) == 0:
+        raise ValueError("flights: give at least one flight")
+    _check_settings(threads, block, record_every)
     groups: dict[tuple, list[int]] = {}
     for i, (arrays, scenario) in enumerate(flights):
         groups.setdefault(_group_key(arrays, scenario), []).append(i)
@@ -265,7 +298,7 @@ def fly_batch(
     metrics = {name: np.empty(n_runs) for name in METRIC_COLUMNS}
     trajectories = None
     previous_threads = numba.get_num_threads()
-    used = available if threads is None else int(threads)
+    used = numba.config.NUMBA_NUM_THREADS if threads is None else int(threads)
     numba.set_num_threads(used)
     try:
         for members in groups.values():

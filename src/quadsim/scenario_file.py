@@ -26,6 +26,7 @@ import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from . import layout
 from .files import atomic_open
@@ -63,6 +64,9 @@ from .reproduce import (
 from .result import QUATERNION_NAMES, SimulationResult
 from .scenario import StepScenario
 from .wind import DrydenTurbulence, Wind, WindGust, WindStep
+
+if TYPE_CHECKING:  # the kernels need numba, which reading a file alone does not
+    from .simulation import FlightArrays
 
 # --- The schema: the keys of each table -------------------------------------------
 ROOT_KEYS = (
@@ -246,7 +250,7 @@ def load_scenario(path: str | os.PathLike) -> RunSpec:
     """
     source = str(path)
     data = _read_toml(Path(path), source)
-    return _run_spec(source, Path(path).stem, data)
+    return _run_spec(source, Path(path).stem, data)[0]
 
 
 def run_spec_from_dict(data: dict, source: str = "<scenario>", name: str = "scenario") -> RunSpec:
@@ -266,6 +270,18 @@ def run_spec_from_dict(data: dict, source: str = "<scenario>", name: str = "scen
     ------
     ScenarioFileError
         As :func:`load_scenario`, with ``source`` in place of the file.
+    """
+    return _run_spec(source, name, data)[0]
+
+
+def checked_flight_from_dict(
+    data: dict, source: str = "<scenario>", name: str = "scenario"
+) -> tuple[RunSpec, FlightArrays]:
+    """:func:`run_spec_from_dict`, and the flight's arrays that its last check built.
+
+    The arrays are :func:`quadsim.simulation.flight_arrays` of the RunSpec, what
+    :func:`quadsim.batch.fly_flights` takes: a sweep flies them without building
+    them a second time.
     """
     return _run_spec(source, name, data)
 
@@ -495,8 +511,9 @@ def _vector(source: str, key: str, value: object, labels: tuple[str, ...], **fla
     return tuple(_number(source, f"{key}[{i}]", entry, **flags) for i, entry in enumerate(value))
 
 
-def _run_spec(source: str, stem: str, data: dict) -> RunSpec:
-    """Translate the parsed file ``data`` into a :class:`RunSpec`, checking every key."""
+def _run_spec(source: str, stem: str, data: dict) -> tuple[RunSpec, FlightArrays]:
+    """Translate the parsed file ``data`` into a :class:`RunSpec`, checking every key;
+    also the flight arrays that the last check built."""
     root = _Table(source, data, "", ROOT_KEYS)
     name = root.string("name", stem)
     if not name or name in (".", "..") or any(c in name for c in "/\\\0"):
@@ -531,8 +548,8 @@ def _run_spec(source: str, stem: str, data: dict) -> RunSpec:
     scenario = _scenario(source, root, open_loop_flight or tracking)
     options = _options(source, root, vehicle, controller, controller_type, defaults)
     figures = root.table("output", OUTPUT_KEYS).boolean("figures", DEFAULT_FIGURES)
-    _check_flight(source, chosen, scenario, options)
-    return RunSpec(name, description, chosen, scenario, options, figures)
+    arrays = _check_flight(source, chosen, scenario, options)
+    return RunSpec(name, description, chosen, scenario, options, figures), arrays
 
 
 def _preset(source: str, vehicle: _Table, controller: _Table) -> Preset:
@@ -914,8 +931,11 @@ def _sensors(source: str, root: _Table, default: Sensors) -> Sensors:
     )
 
 
-def _check_flight(source: str, chosen: Preset, scenario: StepScenario, options: ModelOptions):
-    """The checks the compiled loop makes before it flies, made now (nothing runs yet)."""
+def _check_flight(
+    source: str, chosen: Preset, scenario: StepScenario, options: ModelOptions
+) -> FlightArrays:
+    """The checks the compiled loop makes before it flies, made now (nothing runs yet):
+    the flight's arrays, which those checks build."""
     # Imported here: the kernels need numba, which reading a file alone does not.
     from .simulation import flight_arrays
 
@@ -924,7 +944,7 @@ def _check_flight(source: str, chosen: Preset, scenario: StepScenario, options: 
             source, "simulation.integrator", "'reference' needs scipy, which is not installed"
         )
     try:
-        flight_arrays(chosen, scenario, options)
+        return flight_arrays(chosen, scenario, options)
     except ValueError as error:
         raise _blame(source, str(error), "simulation") from None
 

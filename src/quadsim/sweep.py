@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .batch import METRIC_COLUMNS, fly_batch
+from .batch import METRIC_COLUMNS, fly_flights, require_batchable
 from .files import atomic_open
 from .scenario import CHANNELS
 from .scenario_file import SETPOINT_CHANNELS, ScenarioFileError, run_spec_from_dict
@@ -41,7 +41,7 @@ from .sweep_files import (
     table_path,
     write_table,
 )
-from .sweep_spec import SweepSpec, flight_overrides, flight_run_spec, flight_values
+from .sweep_spec import SweepSpec, checked_flight, flight_overrides, flight_values
 
 #: Seconds to wait for a Dask scheduler to answer before giving up.
 SCHEDULER_TIMEOUT = 5.0
@@ -94,7 +94,7 @@ def run_chunk(spec: SweepSpec, chunk: int, threads: int | None = None) -> dict:
     chunk : int
         Chunk number, from 0.
     threads : int, optional
-        Threads of :func:`quadsim.batch.fly_batch` (default: its own choice).
+        Threads of :func:`quadsim.batch.fly_flights` (default: its own choice).
 
     Returns
     -------
@@ -107,18 +107,21 @@ def run_chunk(spec: SweepSpec, chunk: int, threads: int | None = None) -> dict:
     """
     start, stop = spec.chunk_bounds(chunk)
     values = flight_values(spec, start, stop)
-    runs, flown = [], []
+    flights, flown = [], []
     for row in range(stop - start):
         try:
-            runs.append(flight_run_spec(spec, flight_overrides(spec, values, row), start + row))
+            run, arrays = checked_flight(spec, flight_overrides(spec, values, row), start + row)
         except ScenarioFileError:
             continue
+        require_batchable(run.options)
+        # The arrays the loader's check built: what fly_batch would build again.
+        flights.append((arrays, run.scenario))
         flown.append(row)
     n = stop - start
     status = np.full(n, INVALID_STATUS, dtype=object)
     metrics = {name: np.full(n, math.nan) for name in METRIC_COLUMNS}
-    if runs:
-        flown_table = fly_batch(runs, threads=threads).table()
+    if flights:
+        flown_table = fly_flights(flights, threads=threads).table()
         status[flown] = flown_table["status"]
         for name in METRIC_COLUMNS:
             metrics[name][flown] = flown_table[name]
@@ -132,7 +135,7 @@ def run_chunk(spec: SweepSpec, chunk: int, threads: int | None = None) -> dict:
 
 # --- Where chunks run --------------------------------------------------------------
 class InProcess:
-    """Chunks one after another in this process; fly_batch uses every core."""
+    """Chunks one after another in this process; fly_flights uses every core."""
 
     def __enter__(self) -> InProcess:
         return self
@@ -231,7 +234,7 @@ class DaskCluster:
         from distributed import as_completed
 
         # Workers of a local cluster have one core each; remote ones, as many as
-        # fly_batch finds (run them with --nthreads 1, docs/sweeps.md).
+        # fly_flights finds (run them with --nthreads 1, docs/sweeps.md).
         threads = 1 if self.workers is not None else None
         token = uuid.uuid4().hex[:8]
         chunk_of = {}

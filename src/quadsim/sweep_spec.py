@@ -413,8 +413,16 @@ def flight_run_spec(spec: SweepSpec, overrides: dict, flight: int) -> RunSpec:
     ScenarioFileError
         If the scenario loader refuses the values (e.g. a drawn negative mass).
     """
+    return checked_flight(spec, overrides, flight)[0]
+
+
+def checked_flight(spec: SweepSpec, overrides: dict, flight: int) -> tuple:
+    """:func:`flight_run_spec`, and the flight's arrays that the loader's check built
+    (:func:`quadsim.scenario_file.checked_flight_from_dict`)."""
     data = flight_scenario(spec, overrides)
-    return run_spec_from_dict(data, source=spec.scenario_source, name=f"{spec.name}-{flight}")
+    return sf.checked_flight_from_dict(
+        data, source=spec.scenario_source, name=f"{spec.name}-{flight}"
+    )
 
 
 def flight_overrides(spec: SweepSpec, columns: dict, row: int) -> dict:
