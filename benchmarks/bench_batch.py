@@ -3,7 +3,7 @@
 Measured in the same run, on the same flights (the seed's manoeuvre with the
 script preset, each vehicle with its own mass, 1 ms steps):
 
-* the compiled batched loop (:mod:`quadsim.batch_kernel`) on all cores, for
+* the compiled batched loop (:mod:`quadsim.engine.batch_kernel`) on all cores, for
   the seed's model (Euler angles, PD, explicit Euler) and for the quaternion
   body with RK4, and for the seed's model on one thread (how far it scales);
 * plain Python: one step of the seed's model written here (:func:`seed_step`)
@@ -45,7 +45,7 @@ def flights(vehicles: int, seconds: float, attitude: str = "euler", integrator: 
     import dataclasses
 
     import quadsim
-    from quadsim.model import ModelOptions
+    from quadsim.sim.options import ModelOptions
 
     chosen = quadsim.preset("script")
     seed = quadsim.StepScenario.seed()
@@ -64,8 +64,8 @@ def flights(vehicles: int, seconds: float, attitude: str = "euler", integrator: 
 
 def inputs_of(runs):
     """The packed inputs of a list of flights that fly as one group."""
-    from quadsim.batch import BatchInputs
-    from quadsim.simulation import flight_arrays
+    from quadsim.sim.batch import BatchInputs
+    from quadsim.sim.flight_arrays import flight_arrays
 
     return BatchInputs.from_flights([(flight_arrays(*run), run[1]) for run in runs])
 

@@ -25,8 +25,8 @@ FULL_PHYSICS_TARGET = 2e6
 
 def configurations():
     """(label, ModelOptions) pairs, the seed's first."""
-    from quadsim.model import Actuator, Aerodynamics, ModelOptions
-    from quadsim.wind import DrydenTurbulence, Wind
+    from quadsim.physics.wind import DrydenTurbulence, Wind
+    from quadsim.sim.options import Actuator, Aerodynamics, ModelOptions
 
     rows = [("seed: euler body, explicit euler", ModelOptions())]
     for attitude in ("euler", "quaternion"):
@@ -54,7 +54,7 @@ def configurations():
 
 def median_flight_seconds(options, repeats: int) -> tuple[float, int]:
     import quadsim
-    from quadsim.simulation import kernel_arguments
+    from quadsim.sim.flight_arrays import kernel_arguments
 
     chosen = quadsim.preset("script")
     scenario = quadsim.StepScenario.seed()

@@ -31,8 +31,8 @@ REPRODUCE_TARGET_S = 3.0
 def time_kernel(repeats: int) -> dict:
     """Median wall time of the kernel alone and of simulate(), over ``repeats`` flights."""
     import quadsim
-    from quadsim.model import ModelOptions
-    from quadsim.simulation import kernel_arguments
+    from quadsim.sim.flight_arrays import kernel_arguments
+    from quadsim.sim.options import ModelOptions
 
     chosen = quadsim.preset("script")
     scenario = quadsim.StepScenario.seed()

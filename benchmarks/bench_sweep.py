@@ -4,11 +4,11 @@ A Monte Carlo sweep of the seed's manoeuvre (``scenarios/seed.toml``: 10 s at
 1 ms, the script preset) over the vehicle's mass (+-20 %) and its roll and
 pitch inertias (+-30 %), cut into chunks. Measured in the same run:
 
-* the sweep: :func:`quadsim.sweep.run_sweep` in this process, from the spec to
+* the sweep: :func:`quadsim.sweep.runner.run_sweep` in this process, from the spec to
   the written table (chunks, summary, no figures);
 * its parts, on one chunk: building the flights from the spec (the scenario
   loader, one flight at a time in Python) and flying them in the compiled
-  batched loop alone (:meth:`quadsim.batch.BatchInputs.fly`), the baseline:
+  batched loop alone (:meth:`quadsim.sim.batch.BatchInputs.fly`), the baseline:
   how close the sweep comes to the loop it drives.
 
 Usage::
@@ -66,10 +66,10 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
 
-    from quadsim.batch import BatchInputs
-    from quadsim.simulation import flight_arrays
-    from quadsim.sweep import run_chunk, run_sweep
-    from quadsim.sweep_spec import flight_overrides, flight_run_spec, flight_values, load_sweep
+    from quadsim.sim.batch import BatchInputs
+    from quadsim.sim.flight_arrays import flight_arrays
+    from quadsim.sweep.runner import run_chunk, run_sweep
+    from quadsim.sweep.spec import flight_overrides, flight_run_spec, flight_values, load_sweep
 
     with tempfile.TemporaryDirectory() as folder:
         spec = load_sweep(write_spec(Path(folder), args.flights, args.chunk_size))

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from quadsim.sweep_files import column_kinds, read_table
-from quadsim.sweep_spec import load_sweep
+from quadsim.sweep.spec import load_sweep
+from quadsim.sweep.store import column_kinds, read_table
 
 ROOT = Path(__file__).resolve().parents[1]
 CONTROLLERS = (("monte_carlo_pd", "seed PD"), ("monte_carlo_pid", "PID"))

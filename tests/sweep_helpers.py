@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quadsim.sweep_files import column_kinds, read_table
+from quadsim.sweep.store import column_kinds, read_table
 
 #: A short flight: altitude and roll stepped, 2 s (2000 steps).
 BASE = """
@@ -51,5 +51,5 @@ def assert_tables_equal(a: dict, b: dict) -> None:
 
 
 def final_table(result) -> dict:
-    """The ``flights`` table a :class:`quadsim.sweep.SweepResult` wrote, as numpy arrays."""
+    """The ``flights`` table a :class:`quadsim.sweep.runner.SweepResult` wrote, as numpy arrays."""
     return read_table(result.table, result.table.suffix[1:], column_kinds(result.spec))

@@ -10,12 +10,12 @@ from numba import njit
 
 import quadsim
 from quadsim import StepScenario
-from quadsim.actuators import allocate
-from quadsim.integrators import rk4_step
-from quadsim.mixer import frame_mixer, mixer_inverse, rotor_positions
-from quadsim.model import Actuator, ModelOptions, OpenLoop
-from quadsim.plant import finish_step, plant_derivative
-from quadsim.simulation import hover_rotor_speed
+from quadsim.engine.integrators import rk4_step
+from quadsim.engine.plant import finish_step, plant_derivative
+from quadsim.physics.actuators import allocate
+from quadsim.physics.mixer import frame_mixer, mixer_inverse, rotor_positions
+from quadsim.sim.flight_arrays import hover_rotor_speed
+from quadsim.sim.options import Actuator, ModelOptions, OpenLoop
 
 SCRIPT = quadsim.preset("script")
 B, D, ARM = 3.13e-5, 7.5e-7, 0.23
@@ -150,15 +150,15 @@ def test_gyroscopic_torque_conserves_total_angular_momentum():
     mixer = frame_mixer("+", B, D, ARM)
     par = tuple(float(v) for v in SCRIPT.vehicle.to_array())
     phys = tuple(float(v) for v in ModelOptions(gyroscopic=True).physics_array())
-    options = np.zeros(quadsim.layout.N_OPTION, dtype=np.int64)
-    options[quadsim.layout.OPT_GYROSCOPIC] = 1
+    options = np.zeros(quadsim._jit.layout.N_OPTION, dtype=np.int64)
+    options[quadsim._jit.layout.OPT_GYROSCOPIC] = 1
     rotor_speeds = (400.0, 200.0, 400.0, 200.0)  # unequal: net rotor momentum about z
     context = ((0.0,) * 8, (0.0, 0.0, 0.0), par, phys, tuple(int(v) for v in options),
                rows(mixer), (0,))  # fmt: skip
     q0 = (1.0, 0.0, 0.0, 0.0)
     x = (0.0,) * 6 + q0 + (0.5, -0.3, 0.2) + rotor_speeds
     inertia = np.diag([par[4], par[5], par[6]])
-    j_r = phys[quadsim.layout.PHYS_ROTOR_INERTIA]
+    j_r = phys[quadsim._jit.layout.PHYS_ROTOR_INERTIA]
     h = -j_r * np.dot(mixer[3] / D, rotor_speeds)
 
     def inertial_momentum(state, rotor_term):

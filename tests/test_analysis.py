@@ -18,10 +18,10 @@ import pytest
 
 import quadsim
 from cli_helpers import run_cli
-from quadsim import layout
-from quadsim.analysis import channel_loops, linearize, seed_pd_feedback
-from quadsim.dynamics import euler_body_derivative
-from quadsim.params import preset
+from quadsim._jit import layout
+from quadsim.analysis.linearisation import channel_loops, linearize, seed_pd_feedback
+from quadsim.physics.dynamics import euler_body_derivative
+from quadsim.physics.params import preset
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 S = {name: i for i, name in enumerate(layout.STATE_NAMES)}

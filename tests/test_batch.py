@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadsim.batch import METRIC_COLUMNS, fly_batch
-from quadsim.metrics import step_metrics
-from quadsim.scenario import CHANNEL_STATE_INDEX, CHANNELS
-from quadsim.scenario_file import run_spec_from_dict
+from quadsim.analysis.metrics import step_metrics
+from quadsim.io.scenario_file import run_spec_from_dict
+from quadsim.sim.batch import METRIC_COLUMNS, fly_batch
+from quadsim.sim.scenario import CHANNEL_STATE_INDEX, CHANNELS
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -198,7 +198,7 @@ def test_no_runs_is_refused():
 
 @pytest.mark.parametrize("size", [1, 7, 8, 1000, 1877])
 def test_scratch_tables_start_on_a_cache_line(size):
-    from quadsim.batch_kernel import _ALIGNMENT, _aligned_empty
+    from quadsim.engine.batch_kernel import _ALIGNMENT, _aligned_empty
 
     table = _aligned_empty(size)
     assert table.shape == (size,)

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from cli_helpers import run_cli
-from quadsim import compile_cache
-from quadsim.files import atomic_open
+from quadsim._jit import cache as compile_cache
+from quadsim._util.files import atomic_open
 
 CHANNEL_FILES = ("altitude", "roll", "pitch", "yaw")
 CSV_HEADER = (

@@ -22,20 +22,20 @@ from pathlib import Path
 import pytest
 from numba.core.errors import NumbaIRAssumptionWarning
 
-from quadsim import compile_cache
-from quadsim.compile_notice import CompileNotice
+from quadsim._jit import cache as compile_cache
+from quadsim._jit.notice import CompileNotice
 
-PACKAGE = Path(compile_cache.__file__).resolve().parent
+PACKAGE = Path(compile_cache.__file__).resolve().parent.parent
 ROLL = 0.3  # rad
 
 QUATERNION_OF_ROLL = f"""
 import numpy as np
 import quadsim
-from quadsim.kernels import quaternions_of_euler_angles
+from quadsim.engine.kernels import quaternions_of_euler_angles
 states = np.zeros((1, 12))
 states[0, 6] = {ROLL!r}
 print(repr(float(quaternions_of_euler_angles(states)[0, 0])))
-print(quadsim.compile_cache.LOCATION.path)
+print(quadsim._jit.cache.LOCATION.path)
 """
 
 
@@ -85,7 +85,7 @@ def test_an_edit_of_an_inlined_equation_changes_the_result(package_copy):
     assert printed(again)[0] == qw
 
     # Change the sign of qw in dynamics.py only; kernels.py, which inlines it, is untouched.
-    dynamics = package_copy / "quadsim" / "dynamics.py"
+    dynamics = package_copy / "quadsim" / "physics" / "dynamics.py"
     source = dynamics.read_text()
     formula = "        cr * cp * cy + sr * sp * sy,\n"
     assert source.count(formula) == 1
@@ -176,7 +176,7 @@ class _Event:
 
 
 def test_a_long_compile_prints_one_line_and_hides_numbas_warnings(recwarn):
-    from quadsim.kernels import fly_euler
+    from quadsim.engine.kernels import fly_euler
 
     stream = io.StringIO()
     notice = CompileNotice(stream=stream, delay=0.0)
@@ -190,14 +190,14 @@ def test_a_long_compile_prints_one_line_and_hides_numbas_warnings(recwarn):
     notice.on_end(inner)
     notice.on_end(outer)
     text = stream.getvalue()
-    assert text.startswith("quadsim: compiling kernels.fly_euler (first use")
+    assert text.startswith("quadsim: compiling engine.kernels.fly_euler (first use")
     assert text.endswith(" s\n") and " done in " in text
     assert text.count("\n") == 1
     assert not [w for w in recwarn if issubclass(w.category, NumbaIRAssumptionWarning)]
 
 
 def test_a_short_compile_or_one_of_other_code_prints_nothing():
-    from quadsim.kernels import fly_euler
+    from quadsim.engine.kernels import fly_euler
 
     stream = io.StringIO()
     notice = CompileNotice(stream=stream, delay=60.0)

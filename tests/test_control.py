@@ -10,8 +10,10 @@ import pytest
 
 import quadsim
 from quadsim import StepScenario
-from quadsim.controllers import pid_channel
-from quadsim.model import (
+from quadsim.control.controllers import pid_channel
+from quadsim.control.trajectories import FigureEight, Hover, MinimumSnap, Waypoints, tracking_errors
+from quadsim.physics.wind import Wind
+from quadsim.sim.options import (
     Actuator,
     Aerodynamics,
     CascadeController,
@@ -19,8 +21,6 @@ from quadsim.model import (
     PIDChannel,
     PIDController,
 )
-from quadsim.trajectories import FigureEight, Hover, MinimumSnap, Waypoints, tracking_errors
-from quadsim.wind import Wind
 
 G, NOMINAL_MASS = 9.81, 0.65
 HEAVY = 1.2 * NOMINAL_MASS
@@ -98,9 +98,9 @@ def test_anti_windup_keeps_the_overshoot_down_when_the_motors_saturate():
 
 
 def test_pid_channel_filter_limits_and_anti_windup_by_hand():
-    ctrl = np.zeros(quadsim.layout.N_CTRL)
-    block = quadsim.layout.CTRL_PID
-    ctrl[block : block + quadsim.layout.CTRL_PID_SIZE] = PIDChannel(
+    ctrl = np.zeros(quadsim._jit.layout.N_CTRL)
+    block = quadsim._jit.layout.CTRL_PID
+    ctrl[block : block + quadsim._jit.layout.CTRL_PID_SIZE] = PIDChannel(
         kp=2.0, ki=1.0, kd=0.5, derivative_filter=0.1, output_min=-1.0, output_max=1.0,
         anti_windup="clamping",
     ).block()  # fmt: skip

@@ -2,7 +2,7 @@
 
 Independent references: hand-counted bytes, tracemalloc's record of what numpy
 really allocates, the undecimated flight's own trajectory (every Nth row) and
-``quadsim.metrics`` (numpy, not the compiled accumulators) on its full record.
+``quadsim.analysis.metrics`` (numpy, not the compiled accumulators) on its full record.
 """
 
 from __future__ import annotations
@@ -18,13 +18,14 @@ import pytest
 
 import quadsim
 from cli_helpers import run_cli
-from quadsim import layout, simulation
-from quadsim.metrics import seed_metrics, step_metrics
-from quadsim.model import ModelOptions
-from quadsim.reproduce import seed_time_offset
-from quadsim.scenario_file import ScenarioFileError, fly, load_scenario, run_spec_from_dict
-from quadsim.simulation import FlightTooLargeError, flight_memory, parse_memory_size
-from quadsim.step_accumulators import N_ACCUMULATOR_SINGLE
+from quadsim._jit import layout
+from quadsim.analysis.measure import fly, seed_time_offset
+from quadsim.analysis.metrics import seed_metrics, step_metrics
+from quadsim.engine.accumulators import N_ACCUMULATOR_SINGLE
+from quadsim.io.scenario_file import ScenarioFileError, load_scenario, run_spec_from_dict
+from quadsim.sim import simulation
+from quadsim.sim.memory import FlightTooLargeError, flight_memory, parse_memory_size
+from quadsim.sim.options import ModelOptions
 from sweep_helpers import write_spec
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -178,7 +179,7 @@ def test_decimated_step_flights_measure_every_sample(name, duration):
     k0 = scenario.step_index
     stepped = 0
     for index, amplitude, ours, theirs in zip(
-        quadsim.scenario.CHANNEL_STATE_INDEX, scenario.amplitudes, decimated.channels,
+        quadsim.sim.scenario.CHANNEL_STATE_INDEX, scenario.amplitudes, decimated.channels,
         full.channels, strict=True,
     ):  # fmt: skip
         if amplitude == 0.0:
@@ -326,7 +327,7 @@ def test_sweep_refuses_tracking_flights_above_the_budget(tmp_path):
 
 def test_sweep_flights_need_no_log(tmp_path, monkeypatch):
     """The same budget that refuses a 20 s single flight accepts it in a sweep."""
-    from quadsim.sweep_spec import load_sweep
+    from quadsim.sweep.spec import load_sweep
 
     monkeypatch.setenv(BUDGET, "2M")
     spec = write_spec(tmp_path, '[grid]\n"simulation.duration" = [5.0, 20.0]\n')

@@ -8,13 +8,13 @@ from pathlib import Path
 
 import pytest
 
-import quadsim.metrics
-import quadsim.simulation
+import quadsim.analysis.metrics
+import quadsim.sim.simulation
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
-@pytest.mark.parametrize("module", [quadsim.simulation, quadsim.metrics])
+@pytest.mark.parametrize("module", [quadsim.sim.simulation, quadsim.analysis.metrics])
 def test_docstring_examples(module):
     outcome = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
     assert outcome.attempted > 0

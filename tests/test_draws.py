@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadsim.sweep_spec import RandomParameter, draw, flight_values, load_sweep
+from quadsim.sweep.spec import RandomParameter, draw, flight_values, load_sweep
 
 MASK = (1 << 64) - 1
 PHILOX_M = (0xD2E7470EE14C6C93, 0xCA5A826395121157)

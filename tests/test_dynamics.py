@@ -1,4 +1,4 @@
-"""Tests for quadsim.dynamics and quadsim.integrators against numpy and closed forms.
+"""Tests for quadsim.physics.dynamics and quadsim.engine.integrators against numpy and closed forms.
 
 The reference matrices are built here from the seed report's elementary
 rotations (eqs. (9)-(11)) and Euler's rotation equations (eq. (20)) with
@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 import quadsim
-from quadsim import layout
-from quadsim.dynamics import (
+from quadsim._jit import layout
+from quadsim.engine.integrators import explicit_euler_step
+from quadsim.physics.dynamics import (
     body_angular_acceleration,
     body_rate_matrix,
     euler_body_derivative,
@@ -20,8 +21,7 @@ from quadsim.dynamics import (
     rotation_earth_to_body,
     translational_acceleration,
 )
-from quadsim.integrators import explicit_euler_step
-from quadsim.scenario import StepScenario
+from quadsim.sim.scenario import StepScenario
 
 SCRIPT = quadsim.preset("script").vehicle
 PAR = tuple(float(v) for v in SCRIPT.to_array())

@@ -9,8 +9,8 @@ import pytest
 
 import quadsim
 from quadsim import StepScenario
-from quadsim.model import Aerodynamics, ModelOptions, OpenLoop, Sensors
-from quadsim.wind import DrydenTurbulence, Wind, WindGust, WindStep, dryden_series
+from quadsim.physics.wind import DrydenTurbulence, Wind, WindGust, WindStep, dryden_series
+from quadsim.sim.options import Aerodynamics, ModelOptions, OpenLoop, Sensors
 
 SCRIPT = quadsim.preset("script")
 MASS, G = 0.65, 9.81

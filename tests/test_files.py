@@ -1,6 +1,6 @@
 """Output paths: every command that takes ``--out`` refuses an empty, too long or otherwise
 invalid path with one line and exit status 2, before any flight and without writing anything
-(``quadsim.files.check_writable_dir`` / ``check_writable_file``)."""
+(``quadsim._util.files.check_writable_dir`` / ``check_writable_file``)."""
 
 from __future__ import annotations
 
@@ -11,12 +11,12 @@ from pathlib import Path
 
 import pytest
 
-import quadsim.reproduce
-import quadsim.scenario_file
-import quadsim.sweep
-import quadsim.tuning
+import quadsim.analysis.tuning
+import quadsim.io.scenario_file
+import quadsim.report.reproduce
+import quadsim.sweep.runner
+from quadsim._util.files import check_writable_dir, check_writable_file
 from quadsim.cli import main
-from quadsim.files import check_writable_dir, check_writable_file
 from sweep_helpers import write_spec
 
 SCENARIO = "[setpoints]\nz = 1.0\n\n[simulation]\nduration = 2.0\n"
@@ -97,10 +97,10 @@ def test_an_invalid_out_exits_2_with_one_line_before_any_flight(
     tmp_path, monkeypatch, capsys, command, out, reason
 ):
     # Any flight would fail the test: each command's flying function is replaced.
-    monkeypatch.setattr(quadsim.reproduce, "reproduce", _no_flight)
-    monkeypatch.setattr(quadsim.scenario_file, "fly", _no_flight)
-    monkeypatch.setattr(quadsim.tuning, "tune", _no_flight)
-    monkeypatch.setattr(quadsim.sweep, "run_chunk", _no_flight)
+    monkeypatch.setattr(quadsim.report.reproduce, "reproduce", _no_flight)
+    monkeypatch.setattr(quadsim.io.scenario_file, "fly", _no_flight)
+    monkeypatch.setattr(quadsim.analysis.tuning, "tune", _no_flight)
+    monkeypatch.setattr(quadsim.sweep.runner, "run_chunk", _no_flight)
     argv = _command(tmp_path, command, out)
     monkeypatch.chdir(tmp_path)
     before = sorted(os.listdir(tmp_path))

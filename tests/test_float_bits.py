@@ -5,7 +5,7 @@ import math
 import numpy as np
 from numba import njit
 
-from quadsim.float_bits import float_bits
+from quadsim._jit.float_bits import float_bits
 
 
 @njit(cache=True)

@@ -6,7 +6,7 @@ from fractions import Fraction
 import numpy as np
 from numba import njit
 
-from quadsim.fused import _exact_fma, fma
+from quadsim._jit.fused import _exact_fma, fma
 
 
 @njit(cache=True)

@@ -17,10 +17,11 @@ from pathlib import Path
 
 import pytest
 
-from quadsim import scenario_file, sweep_spec, toml_input
 from quadsim.cli import main
-from quadsim.scenario_file import ScenarioFileError, load_scenario
-from quadsim.sweep_spec import SweepSpecError, load_sweep
+from quadsim.io import scenario_file, toml_input
+from quadsim.io.scenario_file import ScenarioFileError, load_scenario
+from quadsim.sweep import spec as sweep_spec
+from quadsim.sweep.spec import SweepSpecError, load_sweep
 from sweep_helpers import BASE, write_spec
 
 SEED = Path(__file__).resolve().parents[1] / "scenarios" / "seed.toml"

@@ -10,7 +10,7 @@ import pytest
 
 import quadsim
 from quadsim import StepScenario, VehicleParams
-from quadsim.model import ModelOptions, OpenLoop
+from quadsim.sim.options import ModelOptions, OpenLoop
 
 SCRIPT = quadsim.preset("script")
 #: A smooth closed-loop manoeuvre: all four loops stepped, 50 Hz control.
@@ -45,17 +45,17 @@ def test_order_of_convergence_against_dop853(reference, integrator, order):
 
 
 def test_reference_refuses_stochastic_options():
-    from quadsim.wind import DrydenTurbulence, Wind
+    from quadsim.physics.wind import DrydenTurbulence, Wind
 
     with pytest.raises(ValueError, match="deterministic"):
         ModelOptions(
             integrator="reference",
-            aerodynamics=quadsim.model.Aerodynamics(linear_drag=(0.1, 0.1, 0.1)),
+            aerodynamics=quadsim.sim.options.Aerodynamics(linear_drag=(0.1, 0.1, 0.1)),
             wind=Wind(turbulence=DrydenTurbulence((1.0, 1.0, 1.0), (50.0, 50.0, 50.0), 10.0)),
         )
     with pytest.raises(ValueError, match="deterministic"):
         ModelOptions(
-            integrator="reference", sensors=quadsim.model.Sensors(seed=1, bias=(0.1,) * 12)
+            integrator="reference", sensors=quadsim.sim.options.Sensors(seed=1, bias=(0.1,) * 12)
         )
 
 

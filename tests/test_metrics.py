@@ -1,4 +1,4 @@
-"""Tests for quadsim.metrics against python-control's step_info.
+"""Tests for quadsim.analysis.metrics against python-control's step_info.
 
 Reference values come from ``control.step_info`` or from signals whose answer
 is known by construction, never from the code under test.
@@ -10,7 +10,7 @@ import control
 import numpy as np
 import pytest
 
-from quadsim.metrics import SeedMetrics, StepMetrics, seed_metrics, step_metrics
+from quadsim.analysis.metrics import SeedMetrics, StepMetrics, seed_metrics, step_metrics
 
 # step_info key -> StepMetrics field.
 FIELD_OF_KEY = {

@@ -1,4 +1,4 @@
-"""Tests for quadsim.mixer: the allocation matrix of eq. (7) and its inverse.
+"""Tests for quadsim.physics.mixer: the allocation matrix of eq. (7) and its inverse.
 
 Expected values come from the seed report's equations typed in here, from an
 inverse derived by hand below, and from numpy linear algebra; never from the
@@ -8,7 +8,7 @@ code under test.
 import numpy as np
 import pytest
 
-from quadsim.mixer import mixer_inverse, plus_mixer
+from quadsim.physics.mixer import mixer_inverse, plus_mixer
 
 # Table 1 of the seed report.
 B_TABLE1 = 3.13e-5  # thrust factor b (N s^2)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quadsim.scenario_file import load_scenario
+from quadsim.io.scenario_file import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ("seed", "quaternion", "motors", "turbulence", "sensors", "pid_anti_windup",
@@ -28,7 +28,7 @@ SCENARIOS = ("seed", "quaternion", "motors", "turbulence", "sensors", "pid_anti_
 _FLY = """
 import dataclasses, sys
 import numpy as np
-from quadsim.scenario_file import load_scenario
+from quadsim.io.scenario_file import load_scenario
 out = {}
 for name in sys.argv[2:]:
     spec = load_scenario(f"scenarios/{name}.toml")

@@ -8,8 +8,9 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from quadsim import PDGains, VehicleParams, layout, preset
-from quadsim.validation import require_float, require_floats
+from quadsim import PDGains, VehicleParams, preset
+from quadsim._jit import layout
+from quadsim._util.validation import require_float, require_floats
 
 
 def test_vehicle_array_layout():

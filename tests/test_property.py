@@ -1,7 +1,7 @@
 """Property-based tests of the file loaders and the CLI (hypothesis).
 
 Documents are generated from the schema's own keys (the scenario loader's
-``*_KEYS`` tuples through :func:`quadsim.sweep_spec.scenario_schema`, the
+``*_KEYS`` tuples through :func:`quadsim.sweep.spec.scenario_schema`, the
 sweep spec's ``SPEC_KEYS``), with values of the right and the wrong types and
 extreme floats (nan, inf, 1e308, -0.0, subnormals, integers beyond 64 bits,
 strings, arrays, tables), written as TOML files and read back. The property:
@@ -27,12 +27,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from quadsim import model, scenario_file, sweep_spec
-from quadsim.batch import METRIC_COLUMNS
 from quadsim.cli import main
-from quadsim.mixer import FRAMES
-from quadsim.scenario_file import RunSpec, ScenarioFileError, load_scenario
-from quadsim.sweep_spec import SweepSpec, SweepSpecError, load_sweep
+from quadsim.io import scenario_file
+from quadsim.io.scenario_file import RunSpec, ScenarioFileError, load_scenario
+from quadsim.physics.mixer import FRAMES
+from quadsim.sim import options as model
+from quadsim.sim.batch import METRIC_COLUMNS
+from quadsim.sweep import spec as sweep_spec
+from quadsim.sweep.spec import SweepSpec, SweepSpecError, load_sweep
 
 SETTINGS = settings(
     max_examples=250,

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from quadsim import StepScenario, simulate
-from quadsim.reproduce import format_overshoot, format_table, metrics_document, reproduce
-from quadsim.scenario import CHANNEL_STATE_INDEX, CHANNELS
+from quadsim.report.reproduce import format_overshoot, format_table, metrics_document, reproduce
+from quadsim.sim.scenario import CHANNEL_STATE_INDEX, CHANNELS
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Tests for quadsim.rng: the reference SplitMix64 sequence, determinism, statistics.
+"""Tests for quadsim._jit.rng: the reference SplitMix64 sequence, determinism, statistics.
 
 Statistical bounds are 5 standard errors of the estimate (a false failure has
 probability below 1e-6 per check); the Kolmogorov–Smirnov tests use p > 1e-3.
@@ -12,7 +12,7 @@ import pytest
 from numba import njit
 from scipy import stats
 
-from quadsim.rng import normal_pair, splitmix64, stream_key, uniform
+from quadsim._jit.rng import normal_pair, splitmix64, stream_key, uniform
 
 N = 1_000_000
 MASK = (1 << 64) - 1

@@ -18,9 +18,10 @@ import pytest
 
 from cli_helpers import run_cli
 from quadsim import simulate
+from quadsim.analysis.measure import fly
+from quadsim.analysis.metrics import step_metrics
 from quadsim.cli import main
-from quadsim.metrics import step_metrics
-from quadsim.scenario_file import fly, load_scenario
+from quadsim.io.scenario_file import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 EXAMPLES = sorted(SCENARIOS.glob("*.toml"))

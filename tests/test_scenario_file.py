@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadsim import layout
-from quadsim.model import Actuator, Aerodynamics, ModelOptions, OpenLoop, Sensors
-from quadsim.params import PDGains, ThrustLaw, VehicleParams, preset
-from quadsim.scenario import StepScenario
-from quadsim.scenario_file import RunSpec, ScenarioFileError, load_scenario
-from quadsim.wind import DrydenTurbulence, Wind, WindGust, WindStep
+from quadsim._jit import layout
+from quadsim.io.scenario_file import RunSpec, ScenarioFileError, load_scenario
+from quadsim.physics.params import PDGains, ThrustLaw, VehicleParams, preset
+from quadsim.physics.wind import DrydenTurbulence, Wind, WindGust, WindStep
+from quadsim.sim.options import Actuator, Aerodynamics, ModelOptions, OpenLoop, Sensors
+from quadsim.sim.scenario import StepScenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 EXAMPLES = sorted(SCENARIOS.glob("*.toml"))
@@ -408,8 +408,8 @@ def test_the_runspec_is_frozen(tmp_path):
 def test_checked_flight_gives_the_arrays_of_its_run_spec():
     # A sweep flies the arrays the loader's check built: they must hold the file's values
     # (written out here) where the compiled loops read them.
-    from quadsim.scenario_file import checked_flight_from_dict, run_spec_from_dict
-    from quadsim.wind import WIND_CONSTANT
+    from quadsim.io.scenario_file import checked_flight_from_dict, run_spec_from_dict
+    from quadsim.physics.wind import WIND_CONSTANT
 
     data = {"setpoints": {"z": 1.0}, "vehicle": {"mass": 0.7},
             "wind": {"constant": [1.0, 0.0, 0.0]},

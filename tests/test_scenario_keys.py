@@ -18,8 +18,8 @@ from pathlib import Path
 
 import pytest
 
-from quadsim.scenario_file import load_scenario
-from quadsim.sweep_spec import schema_paths
+from quadsim.io.scenario_file import load_scenario
+from quadsim.sweep.spec import schema_paths
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "scenarios.md"
 PID_CHANNELS = ("altitude", "roll", "pitch", "yaw")
@@ -365,7 +365,7 @@ def dataclass_view(spec):
 
 def test_an_unknown_key_is_still_refused(tmp_path):
     # The cases above would pass vacuously if the loader ignored keys: it refuses a misspelt one.
-    from quadsim.scenario_file import ScenarioFileError
+    from quadsim.io.scenario_file import ScenarioFileError
 
     (tmp_path / "bad.toml").write_text(
         to_toml({"controller": {"type": "cascade"}, "trajectory": {"type": "hover", "yaww": 0.3}})

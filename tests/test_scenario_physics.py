@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from quadsim.scenario_file import load_scenario
+from quadsim.io.scenario_file import load_scenario
 
 # The script preset (Table 1, the script's Iz).
 M, G, B, D = 0.65, 9.81, 3.13e-5, 7.5e-7

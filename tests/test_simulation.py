@@ -14,8 +14,9 @@ import pytest
 import scipy.linalg
 
 import quadsim
-from quadsim import StepScenario, layout
-from quadsim.result import SEED_CSV_COLUMNS
+from quadsim import StepScenario
+from quadsim._jit import layout
+from quadsim.sim.result import SEED_CSV_COLUMNS
 
 SCRIPT = quadsim.preset("script")
 REPORT = quadsim.preset("report")

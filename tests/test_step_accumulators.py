@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from numba import njit
 
-from quadsim import layout
-from quadsim.metrics import step_metrics
-from quadsim.step_accumulators import (
+from quadsim._jit import layout
+from quadsim.analysis.metrics import step_metrics
+from quadsim.engine.accumulators import (
     THRESHOLDS,
     accumulate_channel,
     accumulate_samples,

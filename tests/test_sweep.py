@@ -16,20 +16,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import quadsim.sweep
-from quadsim.batch import METRIC_COLUMNS, fly_batch
+import quadsim.sweep.runner
 from quadsim.cli import main
-from quadsim.scenario_file import run_spec_from_dict
-from quadsim.sweep import Progress, SweepInterrupted, plan_work, run_chunk, run_sweep
-from quadsim.sweep_files import (
-    FORMATS,
-    SweepOutputError,
-    chunk_path,
-    column_kinds,
-    read_table,
-    table_columns,
-)
-from quadsim.sweep_spec import (
+from quadsim.io.scenario_file import run_spec_from_dict
+from quadsim.sim.batch import METRIC_COLUMNS, fly_batch
+from quadsim.sweep.runner import Progress, SweepInterrupted, plan_work, run_chunk, run_sweep
+from quadsim.sweep.spec import (
     RandomParameter,
     draw,
     flight_overrides,
@@ -38,6 +30,14 @@ from quadsim.sweep_spec import (
     load_sweep,
     scenario_schema,
     schema_paths,
+)
+from quadsim.sweep.store import (
+    FORMATS,
+    SweepOutputError,
+    chunk_path,
+    column_kinds,
+    read_table,
+    table_columns,
 )
 from sweep_helpers import BASE, RANDOM_SPEC, assert_tables_equal, final_table, write_spec
 
@@ -418,7 +418,7 @@ seed = 3
 
 
 def test_above_the_exact_count_limit_the_steps_are_bounded_by_the_ranges(tmp_path, monkeypatch):
-    monkeypatch.setattr(quadsim.sweep, "_EXACT_STEPS_LIMIT", 0)
+    monkeypatch.setattr(quadsim.sweep.runner, "_EXACT_STEPS_LIMIT", 0)
     spec = load_sweep(write_spec(tmp_path, """[random]
 samples = 7
 "simulation.duration" = { normal = [5.0, 0.1] }

@@ -16,13 +16,13 @@ import time
 
 import pytest
 
-import quadsim.sweep
-import quadsim.sweep_spec
+import quadsim.sweep.runner
+import quadsim.sweep.spec
 from cli_helpers import run_cli
 from quadsim.cli import main
-from quadsim.sweep import ChunkError, run_sweep
-from quadsim.sweep_files import chunk_is_complete, column_kinds, read_table
-from quadsim.sweep_spec import load_sweep
+from quadsim.sweep.runner import ChunkError, run_sweep
+from quadsim.sweep.spec import load_sweep
+from quadsim.sweep.store import chunk_is_complete, column_kinds, read_table
 from sweep_helpers import BASE, RANDOM_SPEC, assert_tables_equal, final_table, write_spec
 
 GOOD = '[grid]\n"vehicle.mass" = [0.6, 0.7]\n'
@@ -204,7 +204,7 @@ def test_anything_but_a_dask_scheduler_is_one_line_exit_2(tmp_path, request, por
 
 def test_a_dask_worker_is_not_a_scheduler(tmp_path):
     distributed = pytest.importorskip("distributed")
-    from quadsim.sweep import SchedulerError, check_scheduler
+    from quadsim.sweep.runner import SchedulerError, check_scheduler
 
     # In this process (inproc:// addresses): nothing leaves the machine.
     with distributed.LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
@@ -319,7 +319,7 @@ def test_the_planned_work_is_one_line_on_stderr_before_the_first_flight(tmp_path
 )  # fmt: skip
 def test_too_many_vehicle_steps_are_refused_before_any_flight(tmp_path, monkeypatch, capsys,
                                                               body, key, reason):  # fmt: skip
-    monkeypatch.setattr(quadsim.sweep, "run_chunk", _no_flight)
+    monkeypatch.setattr(quadsim.sweep.runner, "run_chunk", _no_flight)
     spec = write_spec(tmp_path, body, base=BASE.replace("duration = 2.0", "duration = 50.0")
                       if key == "scenario" else BASE)  # fmt: skip
     out = tmp_path / "out"
@@ -334,7 +334,7 @@ def test_too_many_vehicle_steps_are_refused_before_any_flight(tmp_path, monkeypa
 def test_the_issues_case_a_duration_grid_reaching_1e9_s_never_starts(tmp_path, monkeypatch,
                                                                      capsys):  # fmt: skip
     # Refused for its vehicle-steps here, or for a flight's memory by the scenario checks.
-    monkeypatch.setattr(quadsim.sweep, "run_chunk", _no_flight)
+    monkeypatch.setattr(quadsim.sweep.runner, "run_chunk", _no_flight)
     spec = write_spec(tmp_path, '[grid]\n"simulation.duration" = { start = 2, stop = 1e9, '
                       'num = 5 }\n')  # fmt: skip
     assert main(["sweep", str(spec), "--out", str(tmp_path / "out")]) == 2
@@ -353,7 +353,7 @@ def test_a_chunk_that_cannot_be_computed_exits_1_with_one_line(tmp_path, monkeyp
     def broken(spec, chunk, threads=None):
         raise ChunkError(f"chunk {chunk} failed: RuntimeError: no quadsim on the worker")
 
-    monkeypatch.setattr(quadsim.sweep, "run_chunk", broken)
+    monkeypatch.setattr(quadsim.sweep.runner, "run_chunk", broken)
     assert main(["sweep", str(write_spec(tmp_path, GOOD)), "--out", str(tmp_path / "out")]) == 1
     err = capsys.readouterr().err.splitlines()
     assert err[-1] == "quadsim: error: chunk 0 failed: RuntimeError: no quadsim on the worker"
@@ -364,7 +364,7 @@ def test_an_os_error_while_writing_exits_2_with_one_line(tmp_path, monkeypatch, 
     def full_disk(*args, **kwargs):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(quadsim.sweep, "write_table", full_disk)
+    monkeypatch.setattr(quadsim.sweep.runner, "write_table", full_disk)
     assert main(["sweep", str(write_spec(tmp_path, GOOD)), "--out", str(tmp_path / "out")]) == 2
     captured = capsys.readouterr()
     assert captured.err.splitlines()[-1] == "quadsim: error: [Errno 28] No space left on device"
@@ -375,7 +375,7 @@ def test_ctrl_c_while_the_spec_is_read_exits_130(tmp_path, monkeypatch, capsys):
     def interrupted(path):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(quadsim.sweep_spec, "load_sweep", interrupted)
+    monkeypatch.setattr(quadsim.sweep.spec, "load_sweep", interrupted)
     assert main(["sweep", str(write_spec(tmp_path, GOOD)), "--out", str(tmp_path / "out")]) == 130
     assert capsys.readouterr().err.splitlines() == [
         "quadsim: interrupted; files already written are complete"
@@ -385,7 +385,7 @@ def test_ctrl_c_while_the_spec_is_read_exits_130(tmp_path, monkeypatch, capsys):
 def test_ctrl_c_between_chunks_exits_130_naming_the_chunks_done(tmp_path, monkeypatch, capsys):
     # The interruption injected where a Ctrl-C lands: while the loop writes chunk 1's file.
     written = []
-    original = quadsim.sweep.write_table
+    original = quadsim.sweep.runner.write_table
 
     def interrupt_on_the_second(path, table, fmt):
         if written:
@@ -393,7 +393,7 @@ def test_ctrl_c_between_chunks_exits_130_naming_the_chunks_done(tmp_path, monkey
         written.append(original(path, table, fmt))
         return written[-1]
 
-    monkeypatch.setattr(quadsim.sweep, "write_table", interrupt_on_the_second)
+    monkeypatch.setattr(quadsim.sweep.runner, "write_table", interrupt_on_the_second)
     out = tmp_path / "out"
     spec = write_spec(tmp_path, "chunk_size = 1\n" + GOOD)
     assert main(["sweep", str(spec), "--out", str(out)]) == 130
@@ -424,7 +424,7 @@ def test_the_default_out_is_out_sweeps_name_under_the_current_folder(tmp_path, m
 #: the machine (no race between the signal and the sweep).
 WAIT_AFTER_TWO_CHUNKS = """
 import sys, time
-import quadsim.sweep as sweep
+import quadsim.sweep.runner as sweep
 from quadsim.cli import main
 write_table, written = sweep.write_table, []
 def write_then_wait(*args):

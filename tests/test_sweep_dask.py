@@ -10,9 +10,9 @@ import signal
 import pytest
 
 from cli_helpers import run_cli
-from quadsim.sweep import run_sweep
-from quadsim.sweep_files import column_kinds, read_table
-from quadsim.sweep_spec import load_sweep
+from quadsim.sweep.runner import run_sweep
+from quadsim.sweep.spec import load_sweep
+from quadsim.sweep.store import column_kinds, read_table
 from sweep_helpers import BASE, assert_tables_equal, final_table, write_spec
 
 distributed = pytest.importorskip("distributed")

@@ -1,4 +1,4 @@
-"""Tests for quadsim.trajectories.
+"""Tests for quadsim.control.trajectories.
 
 References are independent of the code under test: closed forms, scipy's
 degree-7 interpolating spline, polynomials built and integrated here with
@@ -13,7 +13,7 @@ import pytest
 from numpy.polynomial import polynomial as poly
 from scipy.interpolate import make_interp_spline
 
-from quadsim.trajectories import (
+from quadsim.control.trajectories import (
     REFERENCE_COLUMNS,
     Circle,
     FigureEight,

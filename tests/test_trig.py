@@ -7,7 +7,7 @@ import pytest
 from numba import njit
 
 from cpu_helpers import requires_x86_avx
-from quadsim import trig
+from quadsim._jit import trig
 
 #: A few units in the last place of results of order 1 (the C library is
 #: itself correctly rounded to within 1 ulp).

@@ -1,6 +1,6 @@
 """Tuning: strict targets, gains that really meet them when flown again, honest failure, the CLI.
 
-Every tuned result is checked by flying it again here, independently of quadsim.tuning:
+Every tuned result is checked by flying it again here, independently of quadsim.analysis.tuning:
 quadsim.simulate with the gains put into the preset by hand, measured with step_metrics.
 """
 
@@ -15,8 +15,7 @@ import pytest
 
 import quadsim
 from cli_helpers import run_cli
-from quadsim.scenario_file import load_scenario
-from quadsim.tuning import (
+from quadsim.analysis.tuning import (
     TARGET_METRICS,
     Target,
     default_bounds,
@@ -25,6 +24,7 @@ from quadsim.tuning import (
     tunable_controller,
     tune,
 )
+from quadsim.io.scenario_file import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 SINGLE_ROLL = SCENARIOS / "single_roll.toml"

@@ -3,7 +3,7 @@
 import numpy as np
 from numba import njit
 
-from quadsim.tuples import lane, strided_lane, total
+from quadsim._jit.tuples import lane, strided_lane, total
 
 _BLOCK = (0,) * 4  # four vehicles per row
 _THREE = (0.0,) * 3

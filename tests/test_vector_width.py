@@ -7,8 +7,8 @@ import pytest
 from numba import njit
 
 from cpu_helpers import has_avx512, requires_x86_64
-from quadsim.trig import sin_cos
-from quadsim.vector_width import prefer_512_bit_vectors
+from quadsim._jit.trig import sin_cos
+from quadsim.engine.vector_width import prefer_512_bit_vectors
 
 
 @njit(cache=True, inline="always")

@@ -4,11 +4,11 @@ from pathlib import Path
 
 import pytest
 
-from quadsim.batch import BatchInputs
-from quadsim.kernels import fly_euler
-from quadsim.scenario_file import load_scenario
-from quadsim.simulation import flight_arrays
-from quadsim.sweep_spec import checked_flight, flight_overrides, flight_values, load_sweep
+from quadsim.engine.kernels import fly_euler
+from quadsim.io.scenario_file import load_scenario
+from quadsim.sim.batch import BatchInputs
+from quadsim.sim.flight_arrays import flight_arrays
+from quadsim.sweep.spec import checked_flight, flight_overrides, flight_values, load_sweep
 from quadsim.warmup import ALL_VARIANTS, DEFAULT_VARIANTS, warmup
 
 ROOT = Path(__file__).resolve().parents[1]

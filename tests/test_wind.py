@@ -1,4 +1,4 @@
-"""Tests for quadsim.wind: event table, deterministic wind, Dryden discretisation and statistics.
+"""Tests for quadsim.physics.wind: event table, deterministic wind, Dryden filters, statistics.
 
 References are independent of the module: analytic gust values, scipy's
 ``expm``, Lyapunov solvers and quadrature, the forming filters' frequency
@@ -14,8 +14,8 @@ import pytest
 from numba import njit
 from scipy import integrate, linalg, signal
 
-from quadsim.rng import stream_key
-from quadsim.wind import (
+from quadsim._jit.rng import stream_key
+from quadsim.physics.wind import (
     TURBULENCE_STREAM,
     WIND_CONSTANT,
     WIND_GUST,

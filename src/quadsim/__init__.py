@@ -6,12 +6,12 @@ reproduced exactly, with compiled time loops.
 
 # First: it chooses where compiled code is cached, which numba fixes for each function
 # when the function is compiled with cache=True, that is when its module is imported.
-from . import compile_cache, compile_notice  # noqa: F401  (isort: first)
-from .metrics import SeedMetrics, StepMetrics, seed_metrics, step_metrics
-from .params import PRESET_NAMES, PDGains, Preset, ThrustLaw, VehicleParams, preset
-from .result import SimulationResult
-from .scenario import CHANNELS, StepScenario
-from .simulation import simulate
+from quadsim._jit import cache, notice  # noqa: F401  (isort: first)
+from quadsim.analysis.metrics import SeedMetrics, StepMetrics, seed_metrics, step_metrics
+from quadsim.physics.params import PRESET_NAMES, PDGains, Preset, ThrustLaw, VehicleParams, preset
+from quadsim.sim.result import SimulationResult
+from quadsim.sim.scenario import CHANNELS, StepScenario
+from quadsim.sim.simulation import simulate
 
 __all__ = [
     "CHANNELS",

@@ -19,9 +19,9 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from .files import check_writable_dir, check_writable_file
-from .params import PRESET_NAMES
-from .scenario import CHANNELS
+from quadsim._util.files import check_writable_dir, check_writable_file
+from quadsim.physics.params import PRESET_NAMES
+from quadsim.sim.scenario import CHANNELS
 
 #: Exit status of ``quadsim run`` when the flight stopped early (status not "success").
 EXIT_FLIGHT_FAILED = 1
@@ -204,7 +204,7 @@ def _size(bytes_: int) -> str:
 
 
 def _run_cache(args: argparse.Namespace) -> int:
-    from . import compile_cache
+    from quadsim._jit import cache as compile_cache
 
     location = compile_cache.LOCATION
     if args.clear:
@@ -242,7 +242,7 @@ def _run_warmup(args: argparse.Namespace) -> int:
 
 
 def _run_reproduce(args: argparse.Namespace) -> int:
-    from .reproduce import format_table, reproduce, write_outputs
+    from quadsim.report.reproduce import format_table, reproduce, write_outputs
 
     out_dir = check_writable_dir(args.out, "--out")
     names = PRESET_NAMES if args.preset == "all" else (args.preset,)
@@ -258,7 +258,9 @@ def _run_reproduce(args: argparse.Namespace) -> int:
 
 
 def _run_scenario(args: argparse.Namespace) -> int:
-    from .scenario_file import RUN_OUTPUT_ROOT, fly, format_run_summary, load_scenario, write_run
+    from quadsim.analysis.measure import fly
+    from quadsim.io.scenario_file import load_scenario
+    from quadsim.report.run_outputs import RUN_OUTPUT_ROOT, format_run_summary, write_run
 
     # Both checks come before the flight: a bad file or folder writes nothing.
     spec = load_scenario(args.scenario)
@@ -281,7 +283,7 @@ def _run_scenario(args: argparse.Namespace) -> int:
 
 def _changed_options(options) -> list[str]:
     """Fields of ``options`` that differ from the seed's model."""
-    from .model import ModelOptions
+    from quadsim.sim.options import ModelOptions
 
     default = ModelOptions()
     return [
@@ -292,8 +294,13 @@ def _changed_options(options) -> list[str]:
 
 
 def _run_linearize(args: argparse.Namespace) -> int:
-    from .analysis import channel_loops, format_channel_loops, format_linearization, linearize
-    from .scenario_file import load_scenario
+    from quadsim.analysis.linearisation import (
+        channel_loops,
+        format_channel_loops,
+        format_linearization,
+        linearize,
+    )
+    from quadsim.io.scenario_file import load_scenario
 
     spec = load_scenario(args.scenario)
     chosen = spec.preset
@@ -325,9 +332,14 @@ def _run_linearize(args: argparse.Namespace) -> int:
 
 
 def _run_tune(args: argparse.Namespace) -> int:
-    from .scenario_file import load_scenario
-    from .tuning import format_tune_result, parse_targets, select_channel, tunable_controller
-    from .tuning import tune as tune_gains
+    from quadsim.analysis.tuning import (
+        format_tune_result,
+        parse_targets,
+        select_channel,
+        tunable_controller,
+    )
+    from quadsim.analysis.tuning import tune as tune_gains
+    from quadsim.io.scenario_file import load_scenario
 
     # Everything is checked before the first flight: bad input costs no search.
     spec = load_scenario(args.scenario)
@@ -345,7 +357,7 @@ def _run_tune(args: argparse.Namespace) -> int:
     verdict = "met" if result.met else "NOT met: the gains above are the best found"
     print(f"specification {verdict} ({result.evaluations} flights in {elapsed:.2f} s)")
     if out is not None:
-        from .files import atomic_open
+        from quadsim._util.files import atomic_open
 
         out.parent.mkdir(parents=True, exist_ok=True)
         with atomic_open(out) as handle:
@@ -364,7 +376,10 @@ def _run_tune(args: argparse.Namespace) -> int:
 
 
 def _run_sweep(args: argparse.Namespace) -> int:
-    from .sweep import (
+    from quadsim.sweep import require_sweep_extra
+
+    require_sweep_extra()
+    from quadsim.sweep.runner import (
         SCHEDULER_TIMEOUT,
         ChunkError,
         Progress,
@@ -373,7 +388,7 @@ def _run_sweep(args: argparse.Namespace) -> int:
         format_summary,
         run_sweep,
     )
-    from .sweep_spec import load_sweep
+    from quadsim.sweep.spec import load_sweep
 
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be at least 1, got {args.workers}")

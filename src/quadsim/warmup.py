@@ -2,13 +2,13 @@
 
 numba compiles one variant of the time loop for each combination of body,
 integrator, controller and "anything beyond the seed's model"
-(:func:`quadsim.kernels.switch_tag`), the first time a flight needs it, and
-caches it (:mod:`quadsim.compile_cache`). :func:`warmup` flies a few samples
+(:func:`quadsim.engine.kernels.switch_tag`), the first time a flight needs it, and
+caches it (:mod:`quadsim._jit.cache`). :func:`warmup` flies a few samples
 of one small scenario per variant, so that a user's first real run of any
 example loads its machine code instead of compiling it.
 
 Each variant is a scenario document, loaded by the same loader as a file
-(:func:`quadsim.scenario_file.run_spec_from_dict`), so that it compiles
+(:func:`quadsim.io.scenario_file.run_spec_from_dict`), so that it compiles
 exactly what a file of that kind flies. ``tests/test_warmup.py`` checks that
 the variants cover every file in ``scenarios/`` and ``sweeps/``.
 """
@@ -19,7 +19,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from .scenario_file import RunSpec, run_spec_from_dict
+from quadsim.io.scenario_file import RunSpec, run_spec_from_dict
 
 #: A few samples: enough to compile and run every branch's code once.
 _SHORT = {"duration": 0.004, "dt": 0.001}
@@ -41,7 +41,7 @@ class Variant:
     document : dict
         The scenario file's tables, as :func:`tomllib.loads` would give them.
     batch : bool
-        Fly it through :func:`quadsim.batch.fly_batch` (the loops sweeps use)
+        Fly it through :func:`quadsim.sim.batch.fly_batch` (the loops sweeps use)
         instead of :func:`quadsim.simulate`.
     """
 
@@ -119,7 +119,7 @@ def warmup(
     report : callable, optional
         Called as ``report(variant, seconds)`` after each variant.
     """
-    from .batch import fly_batch
+    from quadsim.sim.batch import fly_batch
 
     start = time.perf_counter()
     for variant in variants:

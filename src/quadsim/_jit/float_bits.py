@@ -1,0 +1,51 @@
+"""The bit pattern of a float as an integer, in compiled code and in the interpreter.
+
+:func:`quadsim._jit.trig.sin_cos` rounds x * 2/pi to an integer n by adding
+1.5 * 2**52 (after which the float's unit in the last place is 1, so n sits in
+its low mantissa bits) and reads n mod 4 from those bits: integer tests
+instead of the float arithmetic and compares that take n mod 4 otherwise. A
+bit pattern is a reinterpretation, not a conversion, so this is defined for
+every float (NaN and infinities included), unlike a float-to-integer
+conversion of an out-of-range value.
+"""
+
+from __future__ import annotations
+
+import struct
+
+from llvmlite import ir
+from numba import types
+from numba.extending import lower_builtin, type_callable
+
+
+def float_bits(x: float) -> int:
+    """The IEEE 754 binary64 bit pattern of ``x``, as a signed 64-bit integer.
+
+    Parameters
+    ----------
+    x : float
+        Any float.
+
+    Returns
+    -------
+    int
+        The integer with the same 64 bits (sign bit first).
+    """
+    return struct.unpack("<q", struct.pack("<d", x))[0]
+
+
+# Typed and lowered directly, like quadsim._jit.fused.fma: one bitcast in place, which costs
+# no instruction (the vector register is read as integers).
+@type_callable(float_bits)
+def _type_float_bits(context):
+    def typer(x):
+        return types.int64 if isinstance(x, types.Float) else None
+
+    return typer
+
+
+@lower_builtin(float_bits, types.Float)
+def _lower_float_bits(context, builder, signature, args):
+    (x,) = args
+    value = context.cast(builder, x, signature.args[0], types.float64)
+    return builder.bitcast(value, ir.IntType(64))

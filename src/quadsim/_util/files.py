@@ -1,0 +1,171 @@
+"""Atomic file output: a file is either absent or complete, never half-written."""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import math
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO
+
+
+def _current_umask() -> int:
+    """The process umask (reading it means setting it, so it is put straight back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike, mode: str = "w") -> Iterator[IO]:
+    """Open a temporary file beside ``path``; rename it onto ``path`` on success.
+
+    If the block raises (or the process is interrupted), the temporary file is
+    removed and ``path`` keeps its previous content, if any.
+
+    Parameters
+    ----------
+    path : path-like
+        Final file name; its directory must exist.
+    mode : {"w", "wb"}
+        Text (UTF-8, ``\\n`` line ends) or binary.
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
+    target = Path(path)
+    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        # mkstemp creates the file private (0600); give it the mode a plain open() would.
+        os.fchmod(fd, 0o666 & ~_current_umask())
+        encoding = None if "b" in mode else "utf-8"
+        newline = None if "b" in mode else "\n"
+        with os.fdopen(fd, mode, encoding=encoding, newline=newline) as handle:
+            yield handle
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp_name, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp_name)
+        raise
+
+
+#: Longest file name (one path component, bytes) when the file system does not say.
+NAME_MAX = 255
+#: Longest path (bytes) when the file system does not say.
+PATH_MAX = 4096
+
+
+def _limit(probe: Path, name: str, default: int) -> int:
+    """``os.pathconf`` of the existing folder ``probe``, or ``default`` where unknown."""
+    try:
+        value = os.pathconf(probe, name)
+    except (OSError, ValueError, AttributeError):  # no pathconf (Windows), or no limit known
+        return default
+    return value if value is not None and value > 0 else default
+
+
+def _check_path_text(path: str | os.PathLike, name: str) -> Path:
+    """Refuse an empty path, a NUL byte and a path that cannot be encoded; return the Path."""
+    text = os.fspath(path)
+    if isinstance(text, bytes):
+        text = os.fsdecode(text)
+    # Path("") is ".", the current folder: an empty --out would write there unasked.
+    if text.strip() == "":
+        raise ValueError(f"{name} {text!r}: empty path; give a folder or file name")
+    if "\0" in text:
+        raise ValueError(f"{name} {text!r}: contains a NUL byte")
+    try:
+        os.fsencode(text)
+    except UnicodeError as error:
+        raise ValueError(f"{name} {text!r}: cannot be encoded as a file name ({error})") from None
+    return Path(text)
+
+
+def _nearest_existing(target: Path, name: str) -> Path:
+    """``target`` or its nearest ancestor that exists (``.`` for a relative path's start)."""
+    probe = target
+    while True:
+        try:
+            if probe.exists():
+                return probe
+        except OSError as error:
+            # A name too long does not exist; _check_lengths names it. Anything else
+            # (a symlink loop, say) is named here, before any work.
+            if error.errno != errno.ENAMETOOLONG:
+                raise ValueError(f"{name} {str(target)!r}: {error.strerror or error}") from None
+        if probe.parent == probe:
+            return probe
+        probe = probe.parent
+
+
+def _check_lengths(target: Path, probe: Path, name: str) -> None:
+    """Refuse a component longer than NAME_MAX or a path longer than PATH_MAX bytes."""
+    folder = probe if probe.is_dir() else probe.parent
+    name_max = _limit(folder, "PC_NAME_MAX", NAME_MAX)
+    path_max = _limit(folder, "PC_PATH_MAX", PATH_MAX)
+    for part in target.parts:
+        size = len(os.fsencode(part))
+        if size > name_max:
+            raise ValueError(
+                f"{name}: the name {part[:24]!r}... is {size} bytes long, longer than the "
+                f"file system allows ({name_max} bytes)"
+            )
+    size = len(os.fsencode(str(target.absolute())))
+    if size > path_max:
+        raise ValueError(
+            f"{name}: the path is {size} bytes long, longer than the file system allows "
+            f"({path_max} bytes)"
+        )
+
+
+def check_writable_dir(path: str | os.PathLike, name: str = "out") -> Path:
+    """Check, without writing anything, that ``path`` is or can become a writable directory.
+
+    Every command that writes a folder calls this before any flight, so a bad
+    path costs no work.
+
+    Raises
+    ------
+    ValueError
+        Naming ``name`` and the path, if it is empty or holds a NUL byte, a
+        component is longer than the file system's NAME_MAX (or the whole
+        path than PATH_MAX), a component is a file, or the nearest existing
+        ancestor is not writable.
+    """
+    target = _check_path_text(path, name)
+    probe = _nearest_existing(target, name)
+    _check_lengths(target, probe, name)
+    if probe.exists() and not probe.is_dir():
+        raise ValueError(f"{name} {str(target)!r}: {str(probe)!r} is not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ValueError(f"{name} {str(target)!r}: {str(probe)!r} is not writable")
+    return target
+
+
+def check_writable_file(path: str | os.PathLike, name: str = "out") -> Path:
+    """Check, without writing anything, that a file can be written at ``path``.
+
+    The checks of :func:`check_writable_dir` on its folder and on the name,
+    and that ``path`` is not a directory.
+
+    Raises
+    ------
+    ValueError
+        Naming ``name`` and the path.
+    """
+    target = _check_path_text(path, name)
+    probe = _nearest_existing(target, name)
+    _check_lengths(target, probe, name)
+    if target.is_dir() or os.fspath(path).endswith(("/", os.sep)):
+        raise ValueError(f"{name} {str(target)!r} is a directory; give a file name")
+    check_writable_dir(target.parent, name)
+    return target
+
+
+def json_number(value: float) -> float | None:
+    """JSON has no NaN: a metric that does not exist is written as null."""
+    return value if math.isfinite(value) else None

@@ -1,0 +1,3 @@
+"""Measuring and designing: step metrics, flights measured per channel,
+linearisation at hover, gain tuning.
+"""

@@ -1,0 +1,1 @@
+"""Controllers (the seed's PD, PID, cascade, geometric) and reference trajectories."""

@@ -1,0 +1,496 @@
+"""The compiled loops of many flights at once.
+
+Two loops, both parallel over cores (numba ``prange``) and both built from
+the functions a single flight uses, so that a flight gives the same numbers
+alone or in a batch:
+
+* :func:`fly_vectorised_euler` / :func:`fly_vectorised_quaternion`, for the
+  seed's model (ideal actuator, no further loads, seed PD on every sample)
+  with either body and any integrator. Vehicles are cut into blocks of
+  ``block``; a block keeps its vehicles' state in small structure-of-arrays
+  tables (quantities x vehicles) that stay in the level-1 cache, and for each
+  sample one loop over the block's vehicles observes, controls, integrates
+  and checks them. That loop has no branch on vehicle data and calls only
+  inlined arithmetic (:mod:`quadsim._jit.trig` in place of the C library's
+  trigonometry), so LLVM turns it into vector code that advances several
+  vehicles per instruction. The block keeps its last :data:`HISTORY`
+  samples, and a second loop accumulates their metrics every HISTORY samples.
+* :func:`fly_each_euler` / :func:`fly_each_quaternion`, for every other model:
+  each vehicle flies through the single-flight loop
+  (:func:`quadsim.engine.kernels.fly_euler`), which accumulates its metrics while it
+  flies, into a log of the recorded samples only that each thread reuses.
+
+Per-vehicle inputs are tables with one row per vehicle (the arrays of
+:func:`quadsim.sim.flight_arrays.flight_arrays` stacked); the options and the tables
+(reference, open-loop inputs, wind events, turbulence filter) are the batch's.
+Both loops accumulate the same step metrics (layout.ACC_*) with the functions
+of :mod:`quadsim.engine.accumulators`, and record the Euler-angle state every ``record_every``
+samples only if asked, so memory does not grow with the number of samples.
+
+The loops compile with numpy's error model: a division by zero gives an
+infinity or NaN (which the checks then catch) instead of raising, so the loop
+over vehicles has no exception path and can be vectorised.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+from numba.extending import overload
+
+from quadsim._jit import layout
+from quadsim._jit.layout import N_GAIN, N_OPTION, N_PARAM, N_STATE
+from quadsim._jit.tuples import (
+    all_finite,
+    as_tuple,
+    head,
+    lane,
+    store_lane,
+    strided_lane,
+    total,
+)
+from quadsim.control.controllers import seed_pd_control
+from quadsim.engine.accumulators import (
+    MEASURE_STEP,
+    accumulate_samples,
+    channel_at_step,
+)
+from quadsim.engine.kernels import advance_plant, control_parameters, fly_euler, fly_quaternion
+from quadsim.engine.plant import finish_step, observe, plant_derivative_inlined
+from quadsim.engine.vector_width import prefer_512_bit_vectors
+
+_PARAM = (0.0,) * N_PARAM
+_GAIN = (0.0,) * N_GAIN
+_FOUR = (0.0,) * 4
+_STEP = (0.0,) * layout.N_STEP
+_NO_MIXER = (_FOUR, _FOUR, _FOUR, _FOUR)
+#: The physical constants before the pitch limit, all the seed's model reads.
+_PHYS_BEFORE_GIMBAL = (0.0,) * layout.PHYS_GIMBAL_LIMIT
+#: Block sizes the vectorised loop is compiled for (vehicles per block).
+BLOCK_SIZES = (8, 16, 32, 64, 128)
+_ACC_CONSTANTS = (0.0,) * layout.ACC_CONSTANTS
+_ACC_RUNNING = (0.0,) * layout.ACC_RUNNING
+#: Templates of the two plant states (their lengths pick the body at compile time),
+#: and of their bodies without the rotors.
+_EULER_PLANT = (0.0,) * layout.N_EULER_PLANT
+_QUATERNION_PLANT = (0.0,) * layout.N_QUATERNION_PLANT
+_EULER_BODY = (0.0,) * (layout.N_EULER_PLANT - layout.N_ROTOR)
+_QUATERNION_BODY = (0.0,) * (layout.N_QUATERNION_PLANT - layout.N_ROTOR)
+
+
+# --- The vectorised loop: the seed's model -------------------------------------------
+# A block's scratch table: one flat array, rows of ``block`` vehicles. One array
+# with a row width fixed at compile time lets LLVM prove that no store of one
+# vehicle's row can alias another row, the condition for vectorising.
+_S_PREVIOUS = 0  #: 4 rows: z, phi, theta, psi observed at the previous sample
+_S_MEASURED = _S_PREVIOUS + 4  #: 1 if that sample of the vehicle is valid, else 0
+#: Samples per metrics pass. The pass loads and stores each accumulator once for this
+#: many samples: those loads and stores, not its arithmetic, were most of its cost.
+HISTORY = 4
+#: Rows per sample kept for the metrics pass: _S_PREVIOUS and _S_MEASURED.
+_SLOT = _S_MEASURED + 1 - _S_PREVIOUS
+_SLOT_MEASURED = _S_MEASURED - _S_PREVIOUS  #: the row of the valid flag within a slot
+#: HISTORY slots of _SLOT rows: the samples since the last metrics pass, sample k in
+#: slot (k - k0) mod HISTORY, so that no pass spans the step sample.
+_S_HISTORY = _S_MEASURED + 1
+_HISTORY = (0.0,) * HISTORY  #: a template of the samples in the history
+_S_PAR = _S_HISTORY + HISTORY * _SLOT
+_S_GAIN = _S_PAR + N_PARAM
+_S_STEP = _S_GAIN + N_GAIN
+_S_MASS = _S_STEP + layout.N_STEP  #: the mass the controller assumes
+_S_GIMBAL = _S_MASS + 1  #: the Euler-angle body's pitch limit
+_S_STATUS = _S_GIMBAL + 1
+_S_VALID = _S_STATUS + 1  #: valid samples so far
+_S_ACC = _S_VALID + 1  #: the four channels' accumulators
+_S_BODY = _S_ACC + 4 * layout.ACC_CHANNEL_SIZE  #: then the plant state without rotors
+
+
+#: Bytes a block's scratch table is aligned to: a cache line, the size of a 512-bit vector.
+_ALIGNMENT = 64
+
+
+@njit(cache=True, inline="always")
+def _aligned_empty(size):
+    """An uninitialised float64 array of ``size`` entries that starts on a cache line.
+
+    numba aligns what it allocates to 32 bytes only: in a parallel loop, one thread's
+    tables began half-way into a cache line, so that each 512-bit load and store of its
+    vehicles spanned two lines (and the speed depended on where a run's memory fell).
+    """
+    per_line = _ALIGNMENT // 8
+    buffer = np.empty(size + per_line - 1)
+    skip = (-(buffer.ctypes.data // 8)) % per_line
+    return buffer[skip : skip + size]
+
+
+@njit(cache=True, inline="always")
+def _previous_state(previous):
+    """A 12-entry state holding the previous sample's z, phi, theta, psi (all the PD reads)."""
+    return (0.0, 0.0, previous[0], 0.0, 0.0, 0.0, previous[1], previous[2], previous[3],
+            0.0, 0.0, 0.0)  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _plant_of(scratch, j, body, block):
+    """Vehicle j's plant state from the scratch table (the ideal actuator's rotors are 0)."""
+    return lane(scratch, _S_BODY, j, body, block) + (0.0, 0.0, 0.0, 0.0)
+
+
+@njit(cache=True, inline="always")
+def _history(scratch, j, row, block):
+    """Row ``row`` of each history slot of vehicle j, oldest slot first (a HISTORY-tuple)."""
+    return strided_lane(scratch, _S_HISTORY + row, _SLOT, j, _HISTORY, block)
+
+
+@njit(cache=True, inline="always")
+def _accumulate_lane(scratch, channel, j, measured, k, block):
+    """Channel ``channel``'s running accumulators of vehicle j after the HISTORY samples
+    from k on (``measured``: their valid flags)."""
+    row = _S_ACC + channel * layout.ACC_CHANNEL_SIZE
+    constants = lane(scratch, row, j, _ACC_CONSTANTS, block)
+    running = lane(scratch, row + layout.ACC_CONSTANTS, j, _ACC_RUNNING, block)
+    running = accumulate_samples(constants, running, k, _history(scratch, j, channel, block),
+                                 measured)  # fmt: skip
+    store_lane(scratch, row + layout.ACC_CONSTANTS, j, running, block)
+
+
+@njit(cache=True, inline="always")
+def _measure_lane(scratch, j, k, block):
+    """Vehicle j's accumulators after the HISTORY samples from k on (in the history).
+
+    A loop of its own, after the one that flies the sample: a short loop body
+    with no long dependency chain, which the processor overlaps across vehicles.
+    """
+    measured = _history(scratch, j, _SLOT_MEASURED, block)
+    # The valid samples are those up to the flight's stop, so counting them gives n_valid.
+    scratch[_S_VALID * len(block) + j] += total(measured)
+    # The four channels written out: a loop would stop the loop over vehicles vectorising.
+    _accumulate_lane(scratch, 0, j, measured, k, block)
+    _accumulate_lane(scratch, 1, j, measured, k, block)
+    _accumulate_lane(scratch, 2, j, measured, k, block)
+    _accumulate_lane(scratch, 3, j, measured, k, block)
+
+
+@njit(cache=True, inline="always")
+def _clear_valid_flags(scratch, first, block):
+    """Mark history slots ``first`` .. HISTORY - 1 of every vehicle as holding no valid sample."""
+    width = len(block)
+    for slot in range(first, HISTORY):
+        for j in range(width):
+            scratch[(_S_HISTORY + slot * _SLOT + _SLOT_MEASURED) * width + j] = 0.0
+
+
+@njit(cache=True, inline="always")
+def _keep_sample(scratch, slot, block):
+    """Copy the block's last sample (_S_PREVIOUS and _S_MEASURED) into history slot ``slot``.
+
+    A plain copy of consecutive rows: the slot is known only at run time, and a store at
+    a row known only at run time would stop the sample pass from vectorising.
+    """
+    width = len(block)
+    start = (_S_HISTORY + slot * _SLOT) * width
+    for i in range(_SLOT * width):
+        scratch[start + i] = scratch[_S_PREVIOUS * width + i]
+
+
+@njit(cache=True, inline="always")
+def _start_lane(scratch, j, block, thresholds):
+    """Vehicle j's accumulators at the step sample, after the sample pass has stored its
+    observed values in _S_PREVIOUS and before they are accumulated."""
+    observed = lane(scratch, _S_PREVIOUS, j, _FOUR, block)
+    setpoints = lane(scratch, _S_STEP, j, _STEP, block)
+    for c in range(4):
+        row = _S_ACC + c * layout.ACC_CHANNEL_SIZE
+        last = scratch[(row + layout.ACC_LAST_VALUE) * len(block) + j]
+        store_lane(scratch, row, j, channel_at_step(observed[c], setpoints[c], thresholds, last),
+                   block)  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _vectorised_sample(scratch, j, k, k0, t, last, h, options, integrator, body, block):
+    """Sample k of vehicle j of a seed-model block: what kernels._fly does, without branches."""
+    vehicle = lane(scratch, _S_PAR, j, _PARAM, block)
+    control_par = control_parameters(vehicle, scratch[_S_MASS * len(block) + j])
+    phys = _PHYS_BEFORE_GIMBAL + (scratch[_S_GIMBAL * len(block) + j],)
+    x = _plant_of(scratch, j, body, block)
+    previous = _previous_state(lane(scratch, _S_PREVIOUS, j, _FOUR, block))
+    observed = observe(x, previous)
+    setpoint = lane(scratch, _S_STEP, j, _STEP, block) if k >= k0 else (0.0, 0.0, 0.0, 0.0)
+    # What control_update does for the seed's PD with the ideal actuator.
+    u = seed_pd_control(observed, previous, k == 0, setpoint,
+                        lane(scratch, _S_GAIN, j, _GAIN, block), control_par,
+                        options[layout.OPT_THRUST_LAW], h)  # fmt: skip
+    status = scratch[_S_STATUS * len(block) + j]
+    valid = status == layout.STATUS_OK and all_finite(u)
+    scratch[_S_MEASURED * len(block) + j] = 1.0 if valid else 0.0
+    x = advance_plant(x, t, h, u + (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), vehicle, phys,
+                      options, _NO_MIXER, integrator, (), plant_derivative_inlined)  # fmt: skip
+    finite = all_finite(x)
+    x, out_of_domain = finish_step(x, phys)
+    # A failed input stops the flight at k, a failed step at k + 1 (as kernels._fly does).
+    input_failed = status == layout.STATUS_OK and not valid
+    stopped = valid and not last and (not finite or out_of_domain)
+    code = layout.STATUS_NONFINITE if not finite else layout.STATUS_GIMBAL_LOCK
+    new_status = layout.STATUS_NONFINITE if input_failed else (code if stopped else status)
+    scratch[_S_STATUS * len(block) + j] = new_status
+    store_lane(scratch, _S_BODY, j, head(x, body), block)
+    store_lane(scratch, _S_PREVIOUS, j, (observed[layout.Z], observed[layout.PHI],
+                                         observed[layout.THETA], observed[layout.PSI]),
+               block)  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def _fly_vectorised_block(
+    body, block, integrator, options, h, n, k0, lo, count, x0, initial_euler, par, gains, phys,
+    ctrl, steps, thresholds, record_every, acc, status_out, n_valid_out, record,
+):  # fmt: skip
+    """Fly vehicles lo .. lo + count - 1 of a seed-model batch from start to end.
+
+    Lanes past ``count`` (the last block of a batch) fly a copy of vehicle lo
+    and are dropped.
+    """
+    prefer_512_bit_vectors()
+    width = len(block)
+    scratch = _aligned_empty((_S_BODY + len(body)) * width)
+    for j in range(width):
+        v = lo + j if j < count else lo
+        for i in range(len(body)):
+            scratch[(_S_BODY + i) * width + j] = x0[v, i]
+        for c, index in enumerate((layout.Z, layout.PHI, layout.THETA, layout.PSI)):
+            scratch[(_S_PREVIOUS + c) * width + j] = initial_euler[v, index]
+        for i in range(N_PARAM):
+            scratch[(_S_PAR + i) * width + j] = par[v, i]
+        for i in range(N_GAIN):
+            scratch[(_S_GAIN + i) * width + j] = gains[v, i]
+        for i in range(layout.N_STEP):
+            scratch[(_S_STEP + i) * width + j] = steps[v, i]
+        scratch[_S_MASS * width + j] = ctrl[v, layout.CTRL_MASS]
+        scratch[_S_GIMBAL * width + j] = phys[v, layout.PHYS_GIMBAL_LIMIT]
+        scratch[_S_STATUS * width + j] = layout.STATUS_OK
+        scratch[_S_VALID * width + j] = 0.0
+        for c in range(4):
+            store_lane(scratch, _S_ACC + c * layout.ACC_CHANNEL_SIZE, j,
+                       channel_at_step(0.0, 0.0, thresholds, math.nan), block)  # fmt: skip
+    # The first pass may begin past slot 0: the slots before hold no sample.
+    _clear_valid_flags(scratch, 0, block)
+    for k in range(n):
+        t = k * h
+        if record_every > 0 and k % record_every == 0:
+            _record_vectorised(record, k // record_every, scratch, lo, count, k, body, block)
+        last = k == n - 1
+        for j in range(width):
+            _vectorised_sample(scratch, j, k, k0, t, last, h, options, integrator, body, block)
+        if k == k0:
+            for j in range(width):
+                _start_lane(scratch, j, block, thresholds)
+        slot = (k - k0) % HISTORY
+        _keep_sample(scratch, slot, block)
+        if slot == HISTORY - 1 or last:
+            # The slots after the last sample hold the previous pass's: not valid now.
+            _clear_valid_flags(scratch, slot + 1, block)
+            for j in range(width):
+                _measure_lane(scratch, j, k - slot, block)
+    for j in range(count):
+        v = lo + j
+        for i in range(4 * layout.ACC_CHANNEL_SIZE):
+            acc[i, v] = scratch[(_S_ACC + i) * width + j]
+        acc[layout.ACC_POSITION_SQ, v] = math.nan
+        acc[layout.ACC_POSITION_MAX, v] = math.nan
+        status_out[v] = int(scratch[_S_STATUS * width + j])
+        n_valid_out[v] = int(scratch[_S_VALID * width + j])
+
+
+@njit(cache=True, error_model="numpy")
+def _record_vectorised(record, row, scratch, lo, count, k, body, block):
+    """Store the Euler-angle states of a block's valid vehicles at sample k in ``record[row]``."""
+    width = len(block)
+    for j in range(count):
+        x = _plant_of(scratch, j, body, block)
+        observed = observe(x, _previous_state(lane(scratch, _S_PREVIOUS, j, _FOUR, block)))
+        valid = scratch[_S_STATUS * width + j] == layout.STATUS_OK  # not stopped yet
+        for i in range(N_STATE):
+            record[row, i, lo + j] = observed[i] if valid else math.nan
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _fly_vectorised(
+    body, integrator_tag, block, options_array, h, n, k0, x0, initial_euler, par, gains, phys,
+    ctrl, steps, thresholds, record_every, acc, status, n_valid, record,
+):  # fmt: skip
+    options = as_tuple(options_array, N_OPTION)
+    vehicles = x0.shape[0]
+    width = len(block)
+    for b in prange((vehicles + width - 1) // width):
+        lo = b * width
+        _fly_vectorised_block(
+            body, block, integrator_tag, options, h, n, k0, lo, min(width, vehicles - lo), x0,
+            initial_euler, par, gains, phys, ctrl, steps, thresholds, record_every, acc, status,
+            n_valid, record,
+        )  # fmt: skip
+
+
+_VECTORISED_PARAMETERS = """
+    Parameters
+    ----------
+    integrator : tuple
+        :func:`quadsim.engine.kernels.switch_tag` of the integrator's code.
+    block : tuple
+        :func:`quadsim.engine.kernels.switch_tag` of the vehicles per block, one of
+        :data:`BLOCK_SIZES` (a compile-time constant, see :func:`quadsim._jit.tuples.lane`).
+    options : numpy.ndarray
+        int64 options of the batch, layout.OPT_*.
+    h : float
+        Plant and control step (s).
+    n : int
+        Samples per flight.
+    k0 : int
+        The step's sample (the batch's).
+    x0, initial_euler, par, gains, phys, ctrl : numpy.ndarray
+        One row per vehicle: initial plant state (16 or 17), initial Euler-angle
+        state (12), parameters, gains, physical and controller constants (kernel layouts).
+    steps : numpy.ndarray
+        (N, layout.N_STEP): setpoints after the step.
+    thresholds : tuple of float
+        :data:`quadsim.engine.accumulators.THRESHOLDS`.
+    record_every : int
+        Record the Euler-angle states every this many samples; 0: never.
+    acc : numpy.ndarray
+        (layout.N_ACCUMULATOR, N) output: the metric accumulators.
+    status, n_valid : numpy.ndarray
+        (N,) int64 outputs: layout.STATUS_* and the valid samples of each vehicle.
+    record : numpy.ndarray
+        (ceil(n / record_every), 12, N) output when recording, else any (1, 12, 1).
+"""
+
+
+@njit(cache=True, error_model="numpy")
+def fly_vectorised_euler(
+    integrator, block, options, h, n, k0, x0, initial_euler, par, gains, phys, ctrl, steps,
+    thresholds, record_every, acc, status, n_valid, record,
+):  # fmt: skip
+    _fly_vectorised(
+        _EULER_BODY, integrator, block, options, h, n, k0, x0, initial_euler, par, gains, phys,
+        ctrl, steps, thresholds, record_every, acc, status, n_valid, record,
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def fly_vectorised_quaternion(
+    integrator, block, options, h, n, k0, x0, initial_euler, par, gains, phys, ctrl, steps,
+    thresholds, record_every, acc, status, n_valid, record,
+):  # fmt: skip
+    _fly_vectorised(
+        _QUATERNION_BODY, integrator, block, options, h, n, k0, x0, initial_euler, par, gains, phys,
+        ctrl, steps, thresholds, record_every, acc, status, n_valid, record,
+    )  # fmt: skip
+
+
+fly_vectorised_euler.__doc__ = "Fly a seed-model batch (Euler angles).\n" + _VECTORISED_PARAMETERS
+fly_vectorised_quaternion.__doc__ = (
+    "Fly a seed-model batch, quaternion body.\n" + _VECTORISED_PARAMETERS
+)
+
+
+# --- Every other model: one single-flight loop per vehicle ---------------------------
+
+
+def fly_plant(plant, *arguments):
+    """:func:`~quadsim.engine.kernels.fly_euler` or :func:`~quadsim.engine.kernels.fly_quaternion`,
+    picked by the length of the tuple ``plant``."""
+    kernel = fly_euler if len(plant) == layout.N_EULER_PLANT else fly_quaternion
+    return kernel(*arguments)
+
+
+@overload(fly_plant)
+def _fly_plant(plant, *arguments):
+    # Picked while compiling, so only the body that flies is compiled.
+    kernel = fly_euler if len(plant) == layout.N_EULER_PLANT else fly_quaternion
+
+    def impl(plant, *arguments):
+        return kernel(*arguments)
+
+    return impl
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _fly_each(
+    plant, x0, integrator, controller, general, initial_euler, options, par, gains, phys,
+    mixer, mixer_inv, ctrl, h, n, k0, steps, reference, open_loop, wind_events, dryden, sensors,
+    thresholds, workers, record_every, acc, status, n_valid, record,
+):  # fmt: skip
+    vehicles = x0.shape[0]
+    # The loop measures while it flies, so its log holds only the recorded samples
+    # (with nothing recorded, sample 0 alone): memory does not grow with n.
+    every = record_every if record_every > 0 else n
+    rows = (n + every - 1) // every
+    for w in prange(workers):
+        log = np.zeros((rows, layout.N_LOG))
+        for v in range(w, vehicles, workers):
+            code, valid, _ = fly_plant(
+                plant, x0[v], integrator, controller, general, initial_euler[v], options[v],
+                par[v], gains[v], phys[v], mixer[v], mixer_inv[v], ctrl[v], h, n, k0, steps[v],
+                reference, open_loop, wind_events, dryden, sensors[v], every, MEASURE_STEP,
+                thresholds, acc, v, log,
+            )  # fmt: skip
+            status[v] = code
+            n_valid[v] = valid
+            if record_every > 0:
+                for row in range(record.shape[0]):
+                    for i in range(N_STATE):
+                        record[row, i, v] = log[row, i] if row * every < valid else math.nan
+
+
+_EACH_PARAMETERS = """
+    Parameters
+    ----------
+    x0, initial_euler, options, par, gains, phys, mixer, mixer_inv, ctrl, sensors : numpy.ndarray
+        One entry per vehicle (first axis) of what :func:`quadsim.engine.kernels.fly_euler` takes.
+    integrator, controller, general : tuple
+        The batch's :func:`quadsim.engine.kernels.switch_tag` tags.
+    h : float
+        Plant step (s).
+    n, k0 : int
+        Samples per flight, and the step's sample.
+    steps : numpy.ndarray
+        (N, layout.N_STEP): setpoints after the step.
+    reference, open_loop, wind_events, dryden
+        The batch's tables, as :func:`quadsim.engine.kernels.fly_euler` takes them.
+    thresholds : tuple of float
+        (lower rise limit, upper rise limit, reached fraction, settling band).
+    workers : int
+        Logs to use in parallel (one per thread); vehicle v flies in log v mod workers.
+    record_every, acc, status, n_valid, record
+        As for :func:`fly_vectorised_euler`.
+"""
+
+
+@njit(cache=True, error_model="numpy")
+def fly_each_euler(
+    x0, integrator, controller, general, initial_euler, options, par, gains, phys, mixer,
+    mixer_inv, ctrl, h, n, k0, steps, reference, open_loop, wind_events, dryden, sensors,
+    thresholds, workers, record_every, acc, status, n_valid, record,
+):  # fmt: skip
+    _fly_each(
+        _EULER_PLANT, x0, integrator, controller, general, initial_euler, options, par, gains,
+        phys, mixer, mixer_inv, ctrl, h, n, k0, steps, reference, open_loop, wind_events, dryden,
+        sensors, thresholds, workers, record_every, acc, status, n_valid, record,
+    )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def fly_each_quaternion(
+    x0, integrator, controller, general, initial_euler, options, par, gains, phys, mixer,
+    mixer_inv, ctrl, h, n, k0, steps, reference, open_loop, wind_events, dryden, sensors,
+    thresholds, workers, record_every, acc, status, n_valid, record,
+):  # fmt: skip
+    _fly_each(
+        _QUATERNION_PLANT, x0, integrator, controller, general, initial_euler, options, par,
+        gains, phys, mixer, mixer_inv, ctrl, h, n, k0, steps, reference, open_loop, wind_events,
+        dryden, sensors, thresholds, workers, record_every, acc, status, n_valid, record,
+    )  # fmt: skip
+
+
+fly_each_euler.__doc__ = "Fly a batch of Euler-angle plants one by one.\n" + _EACH_PARAMETERS
+fly_each_quaternion.__doc__ = "Fly a batch of quaternion plants one by one.\n" + _EACH_PARAMETERS

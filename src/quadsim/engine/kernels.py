@@ -1,0 +1,606 @@
+"""Compiled time loops: the only hot loops in quadsim.
+
+:func:`fly_euler` and :func:`fly_quaternion` run one flight of the Euler-angle
+or the quaternion plant. Both call the one loop :func:`_fly`, which numba
+specialises for each plant's state (see the end of :mod:`quadsim.engine.plant`),
+so every option (integrator, control rate, controller, actuator,
+aerodynamics, wind, sensors) exists once, in one loop, for both bodies. Per sample k the loop
+
+1. observes the plant (the Euler-angle state and the quaternion);
+2. on control samples: adds sensor noise to what the controller sees, runs the
+   controller (or reads the open-loop table), and turns U1..U4 into rotor
+   speed commands (ideal actuator, or allocation within the speed limits);
+3. logs the sample (every ``record_every``-th sample into the next row of the
+   log) and, when asked, accumulates its step metrics
+   (:mod:`quadsim.engine.accumulators`), so that a decimated log loses no metric;
+4. advances the turbulence and integrates the plant one step with the control
+   held, then checks that the state is finite and within its body's domain.
+
+State, inputs and parameters travel as tuples of floats, so the loop body
+works in registers; arrays appear only as read-only tables and the caller's
+preallocated log. Loops never allocate their outputs or read files, which
+keeps them usable from a batched driver and portable to other backends.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+from numba.extending import overload
+
+from quadsim._jit import layout
+from quadsim._jit.layout import (
+    N_CTRL,
+    N_EULER_PLANT,
+    N_GAIN,
+    N_OPTION,
+    N_PARAM,
+    N_PHYS,
+    N_QUATERNION_PLANT,
+    N_ROTOR,
+    N_SETPOINT,
+    N_STATE,
+)
+from quadsim._jit.rng import normal_pair, stream_key
+from quadsim._jit.tuples import all_finite, as_rows, as_tuple, first_nonfinite
+from quadsim.control.controllers import pid_control, seed_pd_control
+from quadsim.control.position import cascade_control, geometric_control
+from quadsim.engine.accumulators import (
+    MEASURE_NONE,
+    MEASURE_SEED,
+    accumulate,
+    accumulate_seed,
+    accumulate_tracking,
+    start_accumulators,
+)
+from quadsim.engine.integrators import euler_step, rk4_step, semi_implicit_euler_step
+from quadsim.engine.plant import (
+    applied_inputs,
+    finish_step,
+    observe,
+    plant_derivative,
+    position_mask,
+    rotors_of,
+    store_quaternion,
+    velocity_mask,
+    with_rotors,
+)
+from quadsim.physics.actuators import allocate, mix, rotor_speeds
+from quadsim.physics.dynamics import quaternion_from_euler
+from quadsim.physics.wind import (
+    TURBULENCE_STREAM,
+    deterministic_wind,
+    dryden_initial,
+    dryden_output,
+    dryden_step,
+)
+
+#: Random stream of the sensor noise (turbulence uses wind.TURBULENCE_STREAM).
+SENSOR_STREAM = 1
+
+
+class FlightSetup(NamedTuple):
+    """The constants of one flight, as the loop's functions take them (all tuples)."""
+
+    options: tuple  #: layout.OPT_* integer options
+    par: tuple  #: vehicle parameters, layout.PAR_*
+    control_par: tuple  #: the vehicle as the controllers assume it (their mass)
+    ctrl: tuple  #: controller parameters beyond Table 2, layout.CTRL_*
+    gains: tuple  #: PD gains, layout.KP_* / KD_*
+    phys: tuple  #: further physical constants, layout.PHYS_*
+    mixer: tuple  #: allocation matrix, row by row
+    mixer_inv: tuple  #: its inverse
+    h_control: float  #: control interval (s)
+    rotors_model: bool  #: the rotor actuator (not the seed's ideal one)
+    lag: bool  #: rotors with a first-order lag
+    gyroscopic: bool  #: gyroscopic torque on
+    use_sensors: bool  #: sensor noise or bias on
+    sensors: tuple  #: (noise std, bias) per state
+    sensor_key: int  #: key of the sensor noise stream
+
+
+def switch_tag(code: int) -> tuple:
+    """A tuple of length ``code``: how a compile-time switch is passed to the loop."""
+    return (0,) * int(code)
+
+
+@njit(cache=True, inline="always")
+def store(log, k, column, values):
+    """Copy a tuple of floats into row ``k`` of ``log`` from ``column`` on."""
+    for i in range(len(values)):
+        log[k, column + i] = values[i]
+
+
+@njit(cache=True, inline="always")
+def signed_sqrt(values):
+    """sign(v) sqrt(|v|) of a 4-tuple: a rotor speed that shows an infeasible request."""
+    return (
+        math.copysign(math.sqrt(abs(values[0])), values[0]),
+        math.copysign(math.sqrt(abs(values[1])), values[1]),
+        math.copysign(math.sqrt(abs(values[2])), values[2]),
+        math.copysign(math.sqrt(abs(values[3])), values[3]),
+    )
+
+
+@njit(cache=True, inline="always")
+def table_row(table, t, row):
+    """Advance ``row`` to the last row of ``table`` whose time (column 0) is <= t."""
+    while row + 1 < table.shape[0] and table[row + 1, 0] <= t + 1e-12:
+        row += 1
+    return row
+
+
+@njit(cache=True, inline="always")
+def noisy(state, sigma, bias, key, sample):
+    """What the sensors report: the state plus bias and seeded Gaussian noise.
+
+    Draw i of control sample j uses counter 6 j + i // 2 of the sensor stream,
+    so the noise of a sample is a pure function of (seed, j).
+    """
+    n = (
+        normal_pair(key, 6 * sample), normal_pair(key, 6 * sample + 1),
+        normal_pair(key, 6 * sample + 2), normal_pair(key, 6 * sample + 3),
+        normal_pair(key, 6 * sample + 4), normal_pair(key, 6 * sample + 5),
+    )  # fmt: skip
+    return (
+        state[0] + bias[0] + sigma[0] * n[0][0], state[1] + bias[1] + sigma[1] * n[0][1],
+        state[2] + bias[2] + sigma[2] * n[1][0], state[3] + bias[3] + sigma[3] * n[1][1],
+        state[4] + bias[4] + sigma[4] * n[2][0], state[5] + bias[5] + sigma[5] * n[2][1],
+        state[6] + bias[6] + sigma[6] * n[3][0], state[7] + bias[7] + sigma[7] * n[3][1],
+        state[8] + bias[8] + sigma[8] * n[4][0], state[9] + bias[9] + sigma[9] * n[4][1],
+        state[10] + bias[10] + sigma[10] * n[5][0], state[11] + bias[11] + sigma[11] * n[5][1],
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def prepare(options_array, par_array, gains_array, phys_array, mixer_array, mixer_inv_array,
+            sensor_array, ctrl_array, h, general):  # fmt: skip
+    """The per-flight constants of the loop as a :class:`FlightSetup`."""
+    options = as_tuple(options_array, N_OPTION)
+    return setup_of(
+        options, as_tuple(par_array, N_PARAM), as_tuple(gains_array, N_GAIN),
+        as_tuple(phys_array, N_PHYS), as_rows(mixer_array, N_ROTOR, N_ROTOR),
+        as_rows(mixer_inv_array, N_ROTOR, N_ROTOR),
+        (as_tuple(sensor_array[0], N_STATE), as_tuple(sensor_array[1], N_STATE)),
+        as_tuple(ctrl_array, N_CTRL), h, general,
+        stream_key(options[layout.OPT_SENSOR_SEED], SENSOR_STREAM),
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def control_parameters(par, mass):
+    """The vehicle parameters a controller sees: the eight physical entries
+    (layout.PARAM_FIELDS), with the mass it assumes (kg) in place of the vehicle's."""
+    return (mass, par[1], par[2], par[3], par[4], par[5], par[6], par[7])
+
+
+@njit(cache=True, inline="always")
+def setup_of(options, par, gains, phys, mixer, mixer_inv, sensors, ctrl, h, general, sensor_key):
+    """A :class:`FlightSetup` from its constants as tuples (see :func:`prepare`)."""
+    control_par = control_parameters(par, ctrl[layout.CTRL_MASS])
+    rotors_model = general != 0 and options[layout.OPT_ACTUATOR] == layout.ACTUATOR_ROTORS
+    return FlightSetup(
+        options,
+        par,
+        control_par,
+        ctrl,
+        gains,
+        phys,
+        mixer,
+        mixer_inv,
+        h * options[layout.OPT_CONTROL_DECIMATION],
+        rotors_model,
+        rotors_model and phys[layout.PHYS_MOTOR_TAU] > 0.0,
+        general != 0 and options[layout.OPT_GYROSCOPIC] != 0,
+        general != 0 and options[layout.OPT_SENSORS] != 0,
+        sensors,
+        sensor_key,
+    )
+
+
+@njit(cache=True, inline="always")
+def initial_controller_state(setup, controller):
+    """A controller's memory at t = 0; the PID's altitude integral starts at its initial value."""
+    start = 0.0
+    if controller == layout.CONTROLLER_PID:
+        start = setup.ctrl[layout.CTRL_PID + layout.PID_INTEGRAL0]
+    return (start, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@njit(cache=True, inline="always")
+def reference_row(reference, k):
+    """Row k of the reference table as a tuple (layout.REF_*); row 0 if the table is a stub."""
+    i = min(k, reference.shape[0] - 1)
+    return (reference[i, 0], reference[i, 1], reference[i, 2], reference[i, 3],
+            reference[i, 4], reference[i, 5], reference[i, 6], reference[i, 7],
+            reference[i, 8], reference[i, 9])  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def control_update(k, t, observed, x, memory, setup, controller, setpoint, reference,
+                   open_loop):  # fmt: skip
+    """Sense, control and allocate at control sample ``k`` (time ``t``).
+
+    Parameters
+    ----------
+    k : int
+        Sample index of the control sample.
+    t : float
+        Its time (s).
+    observed : tuple of float
+        The plant's Euler-angle state now.
+    x : tuple of float
+        The plant state (its rotor speeds may be set to the new command).
+    memory : tuple
+        What the controller keeps between samples: (measurement at the previous
+        control sample, open-loop table row, rotor speed command, the
+        controller's own state of layout.N_CONTROLLER_STATE floats).
+    setup : tuple
+        :func:`prepare` of the flight.
+    controller : int
+        layout.CONTROLLER_* code.
+    setpoint : tuple of float
+        z (m), phi, theta, psi (rad) desired now (seed PD and PID).
+    reference, open_loop : numpy.ndarray
+        The flight's reference trajectory (n, 10) and open-loop tables.
+
+    Returns
+    -------
+    tuple
+        (bad_index or -1, u, w_sq, w_command, saturated, x, memory): the
+        inputs U1..U4, the squared rotor speeds they ask for (inverse of eq. (7)),
+        the rotor speed command, whether the allocation cut the request, the
+        plant state and the new memory. A bad index >= 0 names a non-finite
+        input (layout.N_STATE + j) or squared rotor speed (+ layout.N_INPUT).
+    """
+    options, phys, mixer, mixer_inv = setup.options, setup.phys, setup.mixer, setup.mixer_inv
+    measured_before, table, w_command, controller_state = memory
+    measured = observed
+    if setup.use_sensors:
+        decimation = options[layout.OPT_CONTROL_DECIMATION]
+        noise, bias = setup.sensors
+        measured = noisy(observed, noise, bias, setup.sensor_key, k // decimation)
+    first = k == 0
+    h_control = setup.h_control
+    if controller == layout.CONTROLLER_SEED_PD:
+        u = seed_pd_control(
+            measured, measured_before, first, setpoint, setup.gains, setup.control_par,
+            options[layout.OPT_THRUST_LAW], h_control,
+        )  # fmt: skip
+    elif controller == layout.CONTROLLER_PID:
+        u, controller_state = pid_control(
+            measured, measured_before, first, setpoint, controller_state, setup.ctrl, h_control
+        )
+    elif controller == layout.CONTROLLER_CASCADE:
+        u, controller_state = cascade_control(
+            measured, measured_before, first, reference_row(reference, k), controller_state,
+            setup.ctrl, setup.control_par, h_control,
+        )  # fmt: skip
+    elif controller == layout.CONTROLLER_GEOMETRIC:
+        u = geometric_control(measured, reference_row(reference, k), setup.ctrl, setup.control_par)
+    else:
+        table = table_row(open_loop, t, table)
+        row = (open_loop[table, 1], open_loop[table, 2], open_loop[table, 3],
+               open_loop[table, 4])  # fmt: skip
+        u = row
+        if options[layout.OPT_OPEN_LOOP_KIND] == layout.OPEN_LOOP_ROTOR_SPEEDS:
+            u = mix(mixer, (row[0] * row[0], row[1] * row[1], row[2] * row[2],
+                            row[3] * row[3]))  # fmt: skip
+    memory = (measured, table, w_command, controller_state)
+    saturated = False
+    # The inverse of eq. (7) (the report's eq. (8) has sign errors).
+    w_sq = mix(mixer_inv, u)
+    if not all_finite(u):
+        return N_STATE + first_nonfinite(u), u, w_sq, w_command, saturated, x, memory
+    if not all_finite(w_sq):
+        bad = N_STATE + layout.N_INPUT + first_nonfinite(w_sq)
+        return bad, u, w_sq, w_command, saturated, x, memory
+    if setup.rotors_model:
+        allocated, saturated = allocate(
+            mixer, mixer_inv, u, phys[layout.PHYS_MOTOR_MIN], phys[layout.PHYS_MOTOR_MAX]
+        )
+        w_command = rotor_speeds(allocated)
+    elif setup.gyroscopic:
+        # The seed's ideal actuator needs no rotor speeds; the gyroscopic torque does.
+        w_command = rotor_speeds((max(w_sq[0], 0.0), max(w_sq[1], 0.0),
+                                  max(w_sq[2], 0.0), max(w_sq[3], 0.0)))  # fmt: skip
+    if (setup.rotors_model or setup.gyroscopic) and (not setup.lag or k == 0):
+        # Without a lag the rotors follow at once; with one they start at the first command.
+        x = with_rotors(x, w_command)
+    return -1, u, w_sq, w_command, saturated, x, (measured, table, w_command, controller_state)
+
+
+@njit(cache=True, inline="always")
+def log_sample(log, k, observed, x, u, w_sq, saturated, wind, setup, has_wind):
+    """Log what only the loop knows at sample k; :func:`complete_log` derives the rest."""
+    store(log, k, 0, observed)
+    store_quaternion(log, k, layout.LOG_QUATERNION, x)
+    store(log, k, layout.LOG_U, u)
+    store(log, k, layout.LOG_W_SQ, w_sq)
+    if setup.rotors_model:
+        rotors = rotors_of(x)
+        applied = applied_inputs(rotors, u, setup.mixer, layout.ACTUATOR_ROTORS)
+        store(log, k, layout.LOG_U_APPLIED, applied)
+        store(log, k, layout.LOG_W, rotors)
+        log[k, layout.LOG_SATURATED] = 1.0 if saturated else 0.0
+    if has_wind:
+        store(log, k, layout.LOG_WIND, wind)
+
+
+@njit(cache=True, inline="always")
+def current_wind(gust_state, wind_events, dryden_c, t, turbulence):
+    """The wind at time t (m/s, Earth frame): the event table's plus the turbulence's."""
+    gust = (0.0, 0.0, 0.0)
+    if turbulence:
+        gust = dryden_output(gust_state, dryden_c)
+    steady = deterministic_wind(wind_events, t)
+    return steady[0] + gust[0], steady[1] + gust[1], steady[2] + gust[2]
+
+
+def integrate(integrator, derivative, x, t, h, context):
+    """One step of the rule whose layout.INTEGRATOR_* code is ``len(integrator)``."""
+    code = len(integrator)
+    if code == layout.INTEGRATOR_RK4:
+        return rk4_step(derivative, x, t, h, context)
+    if code == layout.INTEGRATOR_SEMI_IMPLICIT:
+        return semi_implicit_euler_step(
+            derivative, x, t, h, context, velocity_mask(x), position_mask(x)
+        )
+    return euler_step(derivative, x, t, h, context)
+
+
+@overload(integrate, inline="always")
+def _integrate(integrator, derivative, x, t, h, context):
+    # Picked while compiling: only the rule that runs is compiled into the loop.
+    code = len(integrator)
+    if code == layout.INTEGRATOR_RK4:
+        return lambda integrator, derivative, x, t, h, context: rk4_step(
+            derivative, x, t, h, context
+        )
+    if code == layout.INTEGRATOR_SEMI_IMPLICIT:
+        return lambda integrator, derivative, x, t, h, context: semi_implicit_euler_step(
+            derivative, x, t, h, context, velocity_mask(x), position_mask(x)
+        )
+    return lambda integrator, derivative, x, t, h, context: euler_step(derivative, x, t, h, context)
+
+
+@njit(cache=True, inline="always")
+def advance_plant(
+    x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag,
+    derivative=plant_derivative,
+):  # fmt: skip
+    """The plant state one step of ``h`` later, inputs and wind held over the step.
+
+    ``command`` is U1..U4 followed by the four rotor speed commands (rad/s);
+    the rest is what :func:`quadsim.engine.plant.loads` takes; ``integrator`` is the
+    :func:`switch_tag` of the rule. ``derivative`` is
+    :func:`quadsim.engine.plant.plant_derivative` or its inlined twin.
+    """
+    context = (command, wind, par, phys, options, mixer, general_tag)
+    return integrate(integrator, derivative, x, t, h, context)
+
+
+@njit(cache=True)
+def _fly(
+    x, integrator_tag, controller_tag, general_tag, initial_euler, options_array, par_array,
+    gains_array, phys_array, mixer_array, mixer_inv_array, ctrl_array, h, n, k0, step,
+    reference, open_loop, wind_events, dryden, sensor_array, record_every, measure, thresholds,
+    acc, v, log,
+):  # fmt: skip
+    """The time loop shared by both plants; see the module docstring and :func:`fly_euler`.
+
+    The integrator, the controller and whether any option beyond the seed's
+    model is on arrive as *tags*: tuples whose length is the code (see
+    :func:`switch_tag`). A tuple's length is part of its type, so numba
+    compiles each combination separately, with the branches it does not use
+    removed: with ``general = 0`` (the seed's ideal actuator, no drag, wind,
+    gyroscopic torque or sensor model) the loop does only what the seed's
+    model needs. Tags are dispatched by type, as fast as any call.
+    """
+    controller = len(controller_tag)
+    general = len(general_tag)
+    tracking = controller >= layout.CONTROLLER_CASCADE
+    stepped = as_tuple(step, N_SETPOINT)
+    still = (0.0, 0.0, 0.0, 0.0)
+    setup = prepare(options_array, par_array, gains_array, phys_array, mixer_array,
+                    mixer_inv_array, sensor_array, ctrl_array, h, general)  # fmt: skip
+    options, phys = setup.options, setup.phys
+    decimation = options[layout.OPT_CONTROL_DECIMATION]
+
+    turbulence = general != 0 and options[layout.OPT_TURBULENCE] != 0
+    has_wind = general != 0 and (turbulence or wind_events.shape[0] > 0)
+    dryden_phi, dryden_chol, dryden_c, dryden_p0 = dryden
+    turbulence_key = stream_key(options[layout.OPT_TURBULENCE_SEED], TURBULENCE_STREAM)
+    gust_state = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    if turbulence:
+        gust_state = dryden_initial(dryden_p0, turbulence_key)
+    wind = (0.0, 0.0, 0.0)
+
+    observed = as_tuple(initial_euler, N_STATE)
+    memory = (observed, 0, (0.0, 0.0, 0.0, 0.0), initial_controller_state(setup, controller))
+    u = (0.0, 0.0, 0.0, 0.0)
+    w_sq = (0.0, 0.0, 0.0, 0.0)
+    w_command = (0.0, 0.0, 0.0, 0.0)
+    saturated = False
+    if measure != MEASURE_NONE:
+        start_accumulators(acc, v, thresholds)
+    row = 0  # the log's next row, and the sample it is for
+    row_sample = 0
+    for k in range(n):
+        t = k * h
+        observed = observe(x, observed)
+        if k % decimation == 0:
+            setpoint = stepped if k >= k0 else still
+            bad, u, w_sq, w_command, saturated, x, memory = control_update(
+                k, t, observed, x, memory, setup, controller, setpoint, reference, open_loop
+            )
+            if bad >= 0:
+                return layout.STATUS_NONFINITE, k, bad
+        if has_wind:
+            wind = current_wind(gust_state, wind_events, dryden_c, t, turbulence)
+        if k == row_sample:
+            log_sample(log, row, observed, x, u, w_sq, saturated, wind, setup, has_wind)
+            row += 1
+            row_sample += record_every
+        if measure != MEASURE_NONE:
+            # The sample is valid: its control was finite (a step that fails counts from k + 1).
+            accumulate(acc, v, k, k0, observed, stepped, thresholds, reference, tracking)
+            if measure == MEASURE_SEED:
+                accumulate_seed(acc, v, k, observed, stepped, thresholds)
+                if tracking:
+                    accumulate_tracking(acc, v, k, observed, reference)
+        if k == n - 1:
+            break
+
+        x = advance_plant(x, t, h, u + w_command, wind, setup.par, phys, options, setup.mixer,
+                          integrator_tag, general_tag)  # fmt: skip
+        if turbulence:
+            gust_state = dryden_step(gust_state, dryden_phi, dryden_chol, turbulence_key, k)
+        if not all_finite(x):
+            return layout.STATUS_NONFINITE, k + 1, first_nonfinite(x)
+        x, out_of_domain = finish_step(x, phys)
+        if out_of_domain:
+            return layout.STATUS_GIMBAL_LOCK, k + 1, layout.THETA
+    return layout.STATUS_OK, n, -1
+
+
+_FLY_PARAMETERS = """
+    Parameters
+    ----------
+    x0 : numpy.ndarray
+        Initial plant state: 16 entries (Euler angles) or 17 (quaternion).
+    integrator, controller : tuple
+        :func:`switch_tag` of the layout.INTEGRATOR_* and layout.CONTROLLER_* codes.
+    general : tuple
+        :func:`switch_tag` of 1 if any option beyond the seed's model is on (rotor
+        actuator, drag, wind, gyroscopic torque, sensors), else of 0.
+    initial_euler : numpy.ndarray
+        The initial state in Euler-angle form (12,) (continuity reference of angles).
+    options : numpy.ndarray
+        int64 options, layout.OPT_*.
+    par, gains, phys : numpy.ndarray
+        Vehicle parameters, PD gains and further physical constants (kernel layouts).
+    mixer, mixer_inv : numpy.ndarray
+        Allocation matrix of the frame (4, 4) and its inverse.
+    ctrl : numpy.ndarray
+        Controller parameters beyond Table 2 (layout.CTRL_*).
+    h : float
+        Plant step (s); the controller runs every ``options[OPT_CONTROL_DECIMATION]`` steps.
+    n : int
+        Samples to fly.
+    k0 : int
+        The step's sample: the setpoints are 0 before it and ``step`` from it on.
+    step : numpy.ndarray
+        (4,) z (m), phi, theta, psi (rad) desired from sample k0 on (seed PD and PID).
+    reference : numpy.ndarray
+        (n, 10) reference trajectory for tracking controllers (layout.REF_*), or a stub.
+    open_loop : numpy.ndarray
+        (m, 5) rows (t, v1..v4) held from t on: U1..U4 or rotor speeds.
+    wind_events : numpy.ndarray
+        (e, 6) deterministic wind events (:meth:`quadsim.physics.wind.Wind.event_table`).
+    dryden : tuple of numpy.ndarray
+        (phi, chol, c, p_inf_chol) of :func:`quadsim.physics.wind.dryden_discretisation`.
+    sensors : numpy.ndarray
+        (2, 12): noise standard deviation and bias of each measured state.
+    record_every : int
+        Log samples 0, record_every, 2 record_every, ... into consecutive rows; >= 1.
+    measure : int
+        What to accumulate while flying (:data:`quadsim.engine.accumulators.MEASURE_NONE`,
+        ``MEASURE_STEP`` or ``MEASURE_SEED``).
+    thresholds : tuple of float
+        :data:`quadsim.engine.accumulators.THRESHOLDS`.
+    acc : numpy.ndarray
+        Accumulators (rows, N), column ``v`` filled when measuring: layout.N_ACCUMULATOR
+        rows, :data:`~quadsim.engine.accumulators.N_ACCUMULATOR_SINGLE` for MEASURE_SEED.
+    v : int
+        The column of ``acc``.
+    log : numpy.ndarray
+        (ceil(n / record_every), layout.N_LOG) preallocated output, one row per
+        logged sample.
+
+    Returns
+    -------
+    status : int
+        ``layout.STATUS_OK``, ``STATUS_NONFINITE`` or ``STATUS_GIMBAL_LOCK``.
+    n_valid : int
+        Number of leading samples flown that are complete and valid (the log holds
+        those of them that were logged).
+    bad_index : int
+        On failure, the state index concerned, ``layout.N_STATE + j`` for input j,
+        or ``layout.N_STATE + layout.N_INPUT + j`` for the squared speed of rotor j;
+        -1 on success.
+"""
+
+
+@njit(cache=True)
+def fly_euler(
+    x0, integrator, controller, general, initial_euler, options, par, gains, phys, mixer,
+    mixer_inv, ctrl, h, n, k0, step, reference, open_loop, wind_events, dryden, sensors,
+    record_every, measure, thresholds, acc, v, log,
+):  # fmt: skip
+    return _fly(
+        as_tuple(x0, N_EULER_PLANT), integrator, controller, general, initial_euler, options,
+        par, gains, phys, mixer, mixer_inv, ctrl, h, n, k0, step, reference, open_loop,
+        wind_events, dryden, sensors, record_every, measure, thresholds, acc, v, log,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def fly_quaternion(
+    x0, integrator, controller, general, initial_euler, options, par, gains, phys, mixer,
+    mixer_inv, ctrl, h, n, k0, step, reference, open_loop, wind_events, dryden, sensors,
+    record_every, measure, thresholds, acc, v, log,
+):  # fmt: skip
+    return _fly(
+        as_tuple(x0, N_QUATERNION_PLANT), integrator, controller, general, initial_euler,
+        options, par, gains, phys, mixer, mixer_inv, ctrl, h, n, k0, step, reference,
+        open_loop, wind_events, dryden, sensors, record_every, measure, thresholds, acc, v, log,
+    )  # fmt: skip
+
+
+fly_euler.__doc__ = "Fly the Euler-angle plant, filling ``log``.\n" + _FLY_PARAMETERS
+fly_quaternion.__doc__ = "Fly the quaternion plant, filling ``log``.\n" + _FLY_PARAMETERS
+
+
+@njit(cache=True)
+def complete_log(log, n_valid, ideal_actuator):
+    """Fill the log columns the loop leaves to be derived after the flight.
+
+    Deriving them here keeps work off the loop's critical path: this loop has
+    independent iterations and runs at the machine's throughput.
+
+    Parameters
+    ----------
+    log : numpy.ndarray
+        The flight's log, (n, layout.N_LOG).
+    n_valid : int
+        Rows to complete.
+    ideal_actuator : bool
+        The seed's actuator flew: the applied inputs are the commanded ones, and
+        the logged rotor speed is sign(w^2) sqrt(|w^2|) of the request.
+    """
+    if not ideal_actuator:
+        return
+    for k in range(n_valid):
+        u = (log[k, layout.LOG_U], log[k, layout.LOG_U + 1], log[k, layout.LOG_U + 2],
+             log[k, layout.LOG_U + 3])  # fmt: skip
+        w_sq = (log[k, layout.LOG_W_SQ], log[k, layout.LOG_W_SQ + 1],
+                log[k, layout.LOG_W_SQ + 2], log[k, layout.LOG_W_SQ + 3])  # fmt: skip
+        store(log, k, layout.LOG_U_APPLIED, u)
+        store(log, k, layout.LOG_W, signed_sqrt(w_sq))
+
+
+@njit(cache=True)
+def quaternions_of_euler_angles(states):
+    """Quaternions (n, 4) of the Euler angles of states (n, 12); for the Euler-angle body's log."""
+    out = np.empty((states.shape[0], 4))
+    for k in range(states.shape[0]):
+        quaternion = quaternion_from_euler(
+            states[k, layout.PHI], states[k, layout.THETA], states[k, layout.PSI]
+        )
+        for i in range(4):
+            out[k, i] = quaternion[i]
+    return out

@@ -1,0 +1,1 @@
+"""Reading scenario files: TOML input, the loader and its one-line errors."""

@@ -1,0 +1,955 @@
+"""Scenario files: one TOML file describes one flight of ``quadsim run``.
+
+:func:`load_scenario` reads a file (schema in ``docs/scenarios.md``), checks
+every key and value, and returns a :class:`RunSpec`: the library objects the
+file maps to (:class:`~quadsim.physics.params.Preset`,
+:class:`~quadsim.sim.scenario.StepScenario`, :class:`~quadsim.sim.options.ModelOptions`).
+Everything is checked before anything runs, including the cross-checks the
+compiled loop makes (:func:`quadsim.sim.flight_arrays.flight_arrays`); every
+problem is a :class:`ScenarioFileError` whose text is one line,
+``<file>: <key>: <reason>``, naming the dotted key.
+
+What ``quadsim run`` then writes and prints is :mod:`quadsim.report.run_outputs`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import importlib.util
+import json
+import math
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from quadsim._jit import layout
+from quadsim.io.toml_input import read_toml
+from quadsim.physics.mixer import FRAMES
+from quadsim.physics.params import PRESET_NAMES, Preset, ThrustLaw, VehicleParams, preset
+from quadsim.physics.wind import DrydenTurbulence, Wind, WindGust, WindStep
+from quadsim.sim.options import (
+    ACTUATORS,
+    ATTITUDES,
+    CONTROLLERS,
+    INTEGRATORS,
+    OPEN_LOOP_KINDS,
+    TRACKING_CONTROLLERS,
+    Actuator,
+    Aerodynamics,
+    CascadeController,
+    GeometricController,
+    ModelOptions,
+    OpenLoop,
+    PIDChannel,
+    PIDController,
+    Sensors,
+)
+from quadsim.sim.run_spec import DEFAULT_FIGURES, RunSpec
+from quadsim.sim.scenario import StepScenario
+
+if TYPE_CHECKING:  # the kernels need numba, which reading a file alone does not
+    from quadsim.sim.flight_arrays import FlightArrays
+
+# --- The schema: the keys of each table -------------------------------------------
+ROOT_KEYS = (
+    "name", "description", "vehicle", "controller", "setpoints", "open_loop", "trajectory",
+    "simulation", "initial", "actuator", "aerodynamics", "wind", "sensors", "output",
+)  # fmt: skip
+VEHICLE_KEYS = ("preset", *layout.PARAM_FIELDS, "frame")
+CONTROLLER_KEYS = (
+    "type", "thrust_law", "rate", "gains", "assumed_mass", "pid", "cascade", "geometric"
+)  # fmt: skip
+PID_CHANNELS = ("altitude", "roll", "pitch", "yaw")
+PID_KEYS = (
+    "kp", "ki", "kd", "derivative_filter", "output_min", "output_max", "anti_windup",
+    "tracking_time",
+)  # fmt: skip
+CASCADE_KEYS = (
+    "kp_xy", "kp_z", "kv_xy", "kv_z", "ki_xy", "ki_z", "integral_limit", "max_tilt_deg",
+    "thrust_min", "thrust_max", "kp_attitude", "kd_attitude",
+)  # fmt: skip
+GEOMETRIC_KEYS = ("kx", "kv", "kr", "kw", "thrust_max")
+TRAJECTORY_TYPES = ("hover", "waypoints", "minimum-snap", "circle", "figure-eight")
+TRAJECTORY_KEYS = (
+    "type", "position", "yaw", "times", "points", "radius", "period", "size", "center",
+    "ramp_time",
+)  # fmt: skip
+#: Setpoint keys in the order of :attr:`StepScenario.amplitudes`.
+SETPOINT_CHANNELS = ("z", "phi", "theta", "psi")
+SETPOINT_KEYS = ("step_time", *SETPOINT_CHANNELS)
+OPEN_LOOP_KEYS = ("kind", "values", "table")
+SIMULATION_KEYS = ("duration", "dt", "integrator", "attitude", "gimbal_limit_deg")
+INITIAL_KEYS = ("position", "velocity", "euler", "quaternion", "body_rates")
+ACTUATOR_KEYS = ("model", "min_speed", "max_speed", "time_constant", "gyroscopic", "rotor_inertia")
+AERODYNAMICS_KEYS = ("linear_drag", "quadratic_drag", "rotational_damping")
+WIND_KEYS = ("constant", "step", "gust", "turbulence")
+WIND_STEP_KEYS = ("time", "velocity")
+WIND_GUST_KEYS = ("start", "duration", "amplitude")
+TURBULENCE_KEYS = ("sigma", "length_scale", "airspeed", "seed")
+SENSOR_KEYS = ("seed", "noise", "bias")
+OUTPUT_KEYS = ("figures", "record_every")
+#: Root keys of a sweep spec that no scenario file has: a file with one is a sweep spec.
+SWEEP_SPEC_ONLY_KEYS = ("scenario", "chunk_size", "grid", "random", "plots")
+
+#: ``vehicle.preset`` values: a preset, or "none" (all eight parameters given).
+PRESET_NONE = "none"
+VEHICLE_PRESETS = (*PRESET_NAMES, PRESET_NONE)
+#: Preset whose vehicle, gains and thrust law apply when the file names none.
+DEFAULT_PRESET = "script"
+#: Name of the configuration when the vehicle is given in full.
+CUSTOM_PRESET_NAME = "custom"
+#: Appended to a preset's name when the file changes any of its values.
+MODIFIED_SUFFIX = "-modified"
+THRUST_LAWS = tuple(law.value for law in ThrustLaw)
+#: ``output.record_every`` is an integer in [1, this).
+RECORD_EVERY_LIMIT = 2**63
+#: Seeds travel to the compiled loop in an int64 array, so both stay below 2^63
+#: (``DrydenTurbulence`` itself would take up to 2^64, which that array cannot hold).
+SENSOR_SEED_LIMIT = 2**63
+TURBULENCE_SEED_LIMIT = 2**63
+#: Most samples (time steps, ``duration / dt + 1``) in one flight: beyond, a typo in
+#: ``dt`` or ``duration`` is likelier than a plan (10^9 steps take minutes to fly).
+MAX_SAMPLES = 10**9
+#: Most waypoints of a ``waypoints`` trajectory.
+MAX_WAYPOINTS = 10_000
+#: Most waypoints of a ``minimum-snap`` trajectory: its dense linear system of
+#: 16 (n - 1) unknowns takes about a second to solve at 200.
+MAX_MINIMUM_SNAP_POINTS = 200
+
+#: Integers with more digits than this are described by their length in messages.
+_LONGEST_INTEGER_SHOWN = 20
+_XYZ = ("x", "y", "z")
+_DRYDEN_AXES = ("u", "v", "w")
+_QUATERNION = ("qw", "qx", "qy", "qz")
+_OPEN_LOOP_LABELS = (
+    ("inputs", ("U1", "U2", "U3", "U4")),
+    ("rotor_speeds", ("w1", "w2", "w3", "w4")),
+)
+
+#: Names the library's own messages start with, and the file key each one is.
+_LIBRARY_KEYS = (
+    ("actuator.max_speed", "actuator.max_speed"),
+    ("actuator.min_speed", "actuator.min_speed"),
+    ("actuator.time_constant", "actuator.time_constant"),
+    ("control_rate", "controller.rate"),
+    ("gimbal_limit_deg", "simulation.gimbal_limit_deg"),
+    ("rotor_inertia", "actuator.rotor_inertia"),
+    ("step_time", "setpoints.step_time"),
+    ("duration", "simulation.duration"),
+    ("dt", "simulation.dt"),
+    ("initial_quaternion", "initial.quaternion"),
+    ("open_loop.table", "open_loop.table"),
+    ("wind", "wind"),
+)
+
+
+class ScenarioFileError(ValueError):
+    """A scenario file that cannot be flown; ``str()`` is one line naming file and key.
+
+    Attributes
+    ----------
+    path : str
+        The file, as given.
+    key : str or None
+        Dotted key concerned (``vehicle.mass``, ``wind.gust[0].duration``);
+        None for a file that cannot be read or parsed.
+    reason : str
+        What is wrong, with the value found.
+    """
+
+    def __init__(self, path: str, key: str | None, reason: str):
+        self.path = path
+        self.key = key
+        # One line whatever the reason: messages are read in logs and terminals.
+        self.reason = " ".join(str(reason).split())
+        where = f"{path}: {key}" if key else path
+        super().__init__(f"{where}: {self.reason}")
+
+
+# --- Reading the file -------------------------------------------------------------
+def load_scenario(path: str | os.PathLike) -> RunSpec:
+    """Read, check and translate a scenario file.
+
+    Parameters
+    ----------
+    path : path-like
+        A TOML file in the schema of ``docs/scenarios.md``.
+
+    Returns
+    -------
+    RunSpec
+        The flight, ready to :meth:`RunSpec.simulate`.
+
+    Raises
+    ------
+    ScenarioFileError
+        For a file that cannot be read or parsed, an unknown key, a value of
+        the wrong type or out of range, or a combination the model cannot fly
+        (e.g. a motor maximum below the hover speed). Its text is one line:
+        ``<file>: <key>: <reason>``.
+    """
+    source = str(path)
+    data = _read_toml(Path(path), source)
+    sweep_keys = [key for key in SWEEP_SPEC_ONLY_KEYS if key in data]
+    if sweep_keys:
+        raise ScenarioFileError(
+            source,
+            sweep_keys[0],
+            "a key of sweep specs, not of scenario files: this file looks like a sweep spec "
+            "(docs/sweeps.md), which `quadsim sweep` reads",
+        )
+    return _run_spec(source, Path(path).stem, data)[0]
+
+
+def run_spec_from_dict(data: dict, source: str = "<scenario>", name: str = "scenario") -> RunSpec:
+    """Check and translate a scenario already parsed into a dict (the TOML's tables).
+
+    Parameters
+    ----------
+    data : dict
+        The scenario in the schema of ``docs/scenarios.md``, as :mod:`tomllib`
+        parses it; it is not modified.
+    source : str
+        What to name in error messages in place of a file name.
+    name : str
+        The run's name when ``data`` has no ``name`` key.
+
+    Raises
+    ------
+    ScenarioFileError
+        As :func:`load_scenario`, with ``source`` in place of the file.
+    """
+    return _run_spec(source, name, data)[0]
+
+
+def checked_flight_from_dict(
+    data: dict, source: str = "<scenario>", name: str = "scenario", *, batch: bool = False
+) -> tuple[RunSpec, FlightArrays]:
+    """:func:`run_spec_from_dict`, and the flight's arrays that its last check built.
+
+    The arrays are :func:`quadsim.sim.flight_arrays.flight_arrays` of the RunSpec, what
+    :func:`quadsim.sim.batch.fly_flights` takes: a sweep flies them without building
+    them a second time. With ``batch`` the memory check is that of a batched
+    flight (:func:`quadsim.sim.memory.batch_flight_memory`: no log), not of
+    :func:`quadsim.simulate`'s.
+    """
+    return _run_spec(source, name, data, batch=batch)
+
+
+def _read_toml(path: Path, source: str) -> dict:
+    """The parsed file (:func:`quadsim.io.toml_input.read_toml`), or a ScenarioFileError."""
+    return read_toml(path, lambda why: ScenarioFileError(source, None, why), "a scenario file")
+
+
+def describe(value: object) -> str:
+    """A value as the file spells it, for messages."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, list):
+        return "an array"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, int):
+        digits = str(abs(value))
+        # tomllib reads integers of any size; a huge one is described, not printed.
+        if len(digits) > _LONGEST_INTEGER_SHOWN:
+            return f"an integer of {len(digits)} digits"
+        return str(value)
+    return f"{value} ({type(value).__name__})"
+
+
+def suggest(word: str, choices) -> str:
+    """ "; did you mean 'x'?" for the closest of ``choices`` to a misspelt ``word``, or ""."""
+    close = difflib.get_close_matches(word, list(choices), n=1)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def _strip_name(message: str, name: str) -> str:
+    """The library's message without its leading ``name``, if it starts with it."""
+    rest = message[len(name) :]
+    if message.startswith(name) and rest[:1] == " " and rest[1:2].isalnum():
+        return rest[1:]
+    return message
+
+
+def _blame(source: str, message: str, fallback: str) -> ScenarioFileError:
+    """The file error for a library ``ValueError``: the key its message names, or ``fallback``."""
+    for name, key in _LIBRARY_KEYS:
+        if message.startswith(name) and message[len(name) : len(name) + 1] in (" ", ":", ""):
+            return ScenarioFileError(source, key, _strip_name(message, name))
+    return ScenarioFileError(source, fallback, message)
+
+
+def _build(source: str, fallback: str, factory, *args, **kwargs):
+    """Call a library constructor; turn its ``ValueError`` into a :class:`ScenarioFileError`.
+
+    The values are checked one by one before; what is left are the checks of
+    combinations the constructors make (e.g. a step time after the end).
+    """
+    try:
+        return factory(*args, **kwargs)
+    except ValueError as error:
+        raise _blame(source, str(error), fallback) from None
+
+
+def _number(source: str, key: str, value: object, *, positive=False, nonnegative=False) -> float:
+    # The exact type first: isinstance against a union costs several times this test.
+    if type(value) is not float and (isinstance(value, bool) or not isinstance(value, int | float)):
+        raise ScenarioFileError(source, key, f"must be a number, got {describe(value)}")
+    try:
+        number = float(value)
+    except OverflowError:  # an integer beyond the float range
+        number = math.inf
+    if not math.isfinite(number):
+        raise ScenarioFileError(source, key, f"must be finite, got {describe(value)}")
+    if positive and value <= 0:
+        raise ScenarioFileError(source, key, f"must be positive, got {describe(value)}")
+    if nonnegative and value < 0:
+        raise ScenarioFileError(source, key, f"must be non-negative, got {describe(value)}")
+    return number
+
+
+class _Table:
+    """One table of the file: its keys checked against the schema, typed access by name.
+
+    Parameters
+    ----------
+    source : str
+        The file, for messages.
+    data : dict
+        The table as :mod:`tomllib` parsed it; empty for a table the file omits.
+    prefix : str
+        Dotted key of the table ("" for the root).
+    allowed : tuple of str
+        Keys the schema knows here.
+    """
+
+    def __init__(self, source: str, data: dict, prefix: str, allowed: tuple[str, ...]):
+        self.source = source
+        self.data = data
+        self.prefix = prefix
+        for name in data:
+            if name not in allowed:
+                where = f"[{prefix}]" if prefix else "[root]"
+                hint = suggest(name, allowed) or f"; keys here: {', '.join(allowed)}"
+                raise self.error(name, f"unknown key in {where}{hint}")
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.data
+
+    def key(self, name: str) -> str:
+        """The dotted key of ``name`` in this table."""
+        return f"{self.prefix}.{name}" if self.prefix else name
+
+    def error(self, name: str, reason: str) -> ScenarioFileError:
+        """A :class:`ScenarioFileError` about key ``name`` of this table."""
+        return ScenarioFileError(self.source, self.key(name), reason)
+
+    def _missing(self, name: str) -> ScenarioFileError:
+        return self.error(name, "missing (required)")
+
+    def number(self, name, default=None, *, required=False, positive=False, nonnegative=False):
+        """A finite float (an integer is fine, a boolean is not), or ``default``."""
+        if name not in self.data:
+            if required:
+                raise self._missing(name)
+            return default
+        return _number(
+            self.source, self.key(name), self.data[name], positive=positive, nonnegative=nonnegative
+        )
+
+    def integer(self, name: str, default: int, limit: int) -> int:
+        """An integer in [0, limit), or ``default``."""
+        if name not in self.data:
+            return default
+        value = self.data[name]
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(name, f"must be an integer, got {describe(value)}")
+        if not 0 <= value < limit:
+            raise self.error(name, f"must lie in [0, 2^{limit.bit_length() - 1}), got {value}")
+        return value
+
+    def boolean(self, name: str, default: bool) -> bool:
+        """true or false, or ``default``."""
+        value = self.data.get(name, default)
+        if not isinstance(value, bool):
+            raise self.error(name, f"must be true or false, got {describe(value)}")
+        return value
+
+    def string(self, name: str, default: str) -> str:
+        """A string, or ``default``."""
+        value = self.data.get(name, default)
+        if not isinstance(value, str):
+            raise self.error(name, f"must be a string, got {describe(value)}")
+        return value
+
+    def choice(self, name: str, choices: tuple[str, ...], default=None, *, required=False):
+        """One of ``choices``, or ``default``."""
+        if name not in self.data:
+            if required:
+                raise self.error(name, f"missing (required): one of {_quoted(choices)}")
+            return default
+        value = self.string(name, "")
+        if value not in choices:
+            raise self.error(
+                name,
+                f"must be one of {_quoted(choices)}; got {describe(value)}"
+                + suggest(value, choices),
+            )
+        return value
+
+    def vector(self, name, labels, default=None, *, required=False, **flags):
+        """A tuple of ``len(labels)`` finite floats, or ``default``."""
+        if name not in self.data:
+            if required:
+                raise self._missing(name)
+            return default
+        key = self.key(name)
+        return _vector(self.source, key, self.data[name], labels, **flags)
+
+    def table(self, name: str, allowed: tuple[str, ...]) -> _Table:
+        """The sub-table ``name`` (empty if the file omits it)."""
+        value = self.data.get(name, {})
+        if not isinstance(value, dict):
+            raise self.error(name, f"must be a table ([{self.key(name)}]), got {describe(value)}")
+        return _Table(self.source, value, self.key(name), allowed)
+
+    def tables(self, name: str, allowed: tuple[str, ...]) -> list[_Table]:
+        """The array of tables ``name`` (``[[name]]``; empty if the file omits it)."""
+        value = self.data.get(name, [])
+        if not isinstance(value, list) or not all(isinstance(item, dict) for item in value):
+            raise self.error(
+                name, f"must be an array of tables ([[{self.key(name)}]]), got {describe(value)}"
+            )
+        return [
+            _Table(self.source, item, f"{self.key(name)}[{i}]", allowed)
+            for i, item in enumerate(value)
+        ]
+
+
+def _quoted(choices: tuple[str, ...]) -> str:
+    return ", ".join(repr(choice) for choice in choices)
+
+
+def _vector(source: str, key: str, value: object, labels: tuple[str, ...], **flags):
+    if not isinstance(value, list):
+        raise ScenarioFileError(
+            source,
+            key,
+            f"must be an array of {len(labels)} numbers [{', '.join(labels)}], "
+            f"got {describe(value)}",
+        )
+    if len(value) != len(labels):
+        raise ScenarioFileError(
+            source, key, f"must have {len(labels)} entries [{', '.join(labels)}], got {len(value)}"
+        )
+    return tuple(_number(source, f"{key}[{i}]", entry, **flags) for i, entry in enumerate(value))
+
+
+def _run_spec(
+    source: str, stem: str, data: dict, batch: bool = False
+) -> tuple[RunSpec, FlightArrays]:
+    """Translate the parsed file ``data`` into a :class:`RunSpec`, checking every key;
+    also the flight arrays that the last check built."""
+    root = _Table(source, data, "", ROOT_KEYS)
+    name = root.string("name", stem)
+    if not name or name in (".", "..") or any(c in name for c in "/\\\0"):
+        raise root.error("name", f"must be usable as a folder name, got {describe(name)}")
+    description = root.string("description", "")
+
+    controller = root.table("controller", CONTROLLER_KEYS)
+    defaults = ModelOptions()
+    controller_type = controller.choice("type", CONTROLLERS, defaults.controller)
+    open_loop_flight = controller_type == "none"
+    tracking = controller_type in TRACKING_CONTROLLERS
+    # Silently ignoring a key would fly something other than what the file says.
+    for name_only, used_by in (
+        ("thrust_law", ("seed-pd",)), ("gains", ("seed-pd",)), ("pid", ("pid",)),
+        ("cascade", ("cascade",)), ("geometric", ("geometric",)),
+    ):  # fmt: skip
+        if name_only in controller and controller_type not in used_by:
+            raise controller.error(name_only, f"only used with controller.type = {used_by[0]!r}")
+    if "setpoints" in root and (open_loop_flight or tracking):
+        raise root.error("setpoints", "only used with controller.type = 'seed-pd' or 'pid'")
+    if "open_loop" in root and not open_loop_flight:
+        raise root.error("open_loop", "only used with controller.type = 'none'")
+    if "trajectory" in root and not tracking:
+        raise root.error("trajectory", "only used with controller.type = 'cascade' or 'geometric'")
+    if tracking and "trajectory" not in root:
+        raise root.error(
+            "trajectory", f"missing: controller.type = {controller_type!r} follows one"
+        )
+
+    vehicle = root.table("vehicle", VEHICLE_KEYS)
+    chosen = _preset(source, vehicle, controller)
+    scenario = _scenario(source, root, open_loop_flight or tracking)
+    options = _options(source, root, vehicle, controller, controller_type, defaults)
+    output = root.table("output", OUTPUT_KEYS)
+    figures = output.boolean("figures", DEFAULT_FIGURES)
+    record_every = output.integer("record_every", 1, RECORD_EVERY_LIMIT)
+    if record_every < 1:
+        raise output.error("record_every", f"must be at least 1, got {record_every}")
+    if record_every > 1 and options.integrator == "reference":
+        raise output.error("record_every", "the reference integrator logs every sample")
+    arrays = _check_flight(source, chosen, scenario, options, record_every, batch=batch)
+    spec = RunSpec(name, description, chosen, scenario, options, figures, record_every)
+    return spec, arrays
+
+
+def _preset(source: str, vehicle: _Table, controller: _Table) -> Preset:
+    """Vehicle, gains and thrust law: a preset, its overrides, or a vehicle given in full."""
+    given = {
+        field: vehicle.number(field, positive=True)
+        for field in layout.PARAM_FIELDS
+        if field in vehicle
+    }
+    complete = len(given) == len(layout.PARAM_FIELDS)
+    base_name = vehicle.choice(
+        "preset", VEHICLE_PRESETS, PRESET_NONE if complete else DEFAULT_PRESET
+    )
+    custom = base_name == PRESET_NONE
+    if custom:
+        missing = [field for field in layout.PARAM_FIELDS if field not in given]
+        if missing:
+            raise vehicle.error(
+                missing[0],
+                f"missing: preset = 'none' needs all of {', '.join(layout.PARAM_FIELDS)} "
+                f"(missing {', '.join(missing)})",
+            )
+        base = preset(DEFAULT_PRESET)
+        params = _build(source, "vehicle", VehicleParams, **given)
+    else:
+        base = preset(base_name)
+        params = _build(source, "vehicle", dataclasses.replace, base.vehicle, **given)
+
+    gain_table = controller.table("gains", layout.GAIN_FIELDS)
+    gain_values = {
+        field: gain_table.number(field, nonnegative=True)
+        for field in layout.GAIN_FIELDS
+        if field in gain_table
+    }
+    gains = _build(source, "controller.gains", dataclasses.replace, base.gains, **gain_values)
+    law = controller.choice("thrust_law", THRUST_LAWS)
+    thrust_law = base.thrust_law if law is None else ThrustLaw(law)
+
+    changed = [
+        *(f"vehicle.{f}" for f in layout.PARAM_FIELDS
+          if getattr(params, f) != getattr(base.vehicle, f)),
+        *(f"controller.gains.{f}" for f in layout.GAIN_FIELDS
+          if getattr(gains, f) != getattr(base.gains, f)),
+        *(["controller.thrust_law"] if thrust_law is not base.thrust_law else []),
+    ]  # fmt: skip
+    if custom:
+        return Preset(
+            name=CUSTOM_PRESET_NAME,
+            description=f"vehicle given in full in {source}; gains and thrust law of "
+            f"preset {DEFAULT_PRESET!r} unless changed there",
+            vehicle=params,
+            gains=gains,
+            thrust_law=thrust_law,
+        )
+    if not changed:
+        # Same values, same preset: its name keeps the outputs those of the preset.
+        return base
+    return Preset(
+        name=f"{base.name}{MODIFIED_SUFFIX}",
+        description=f"{base.description}; changed by {source}: {', '.join(changed)}",
+        vehicle=params,
+        gains=gains,
+        thrust_law=thrust_law,
+    )
+
+
+def _scenario(source: str, root: _Table, open_loop_flight: bool) -> StepScenario:
+    """Steps, duration, step size and initial state."""
+    seed = StepScenario.seed()
+    simulation = root.table("simulation", SIMULATION_KEYS)
+    duration = simulation.number("duration", seed.duration, positive=True)
+    dt = simulation.number("dt", seed.dt, positive=True)
+    _check_samples(simulation, duration, dt)
+
+    if open_loop_flight:
+        amplitudes, step_time = (0.0,) * len(SETPOINT_CHANNELS), 0.0
+    elif "setpoints" in root:
+        setpoints = root.table("setpoints", SETPOINT_KEYS)
+        step_time = setpoints.number("step_time", seed.step_time, nonnegative=True)
+        amplitudes = tuple(setpoints.number(channel, 0.0) for channel in SETPOINT_CHANNELS)
+    else:
+        # No [setpoints]: the seed's manoeuvre, every channel stepped.
+        amplitudes, step_time = seed.amplitudes, seed.step_time
+
+    initial = root.table("initial", INITIAL_KEYS)
+    if "euler" in initial and "quaternion" in initial:
+        raise initial.error("quaternion", "give initial.euler or initial.quaternion, not both")
+    zero = (0.0, 0.0, 0.0)
+    state = (
+        *initial.vector("position", _XYZ, zero),
+        *initial.vector("velocity", _XYZ, zero),
+        *initial.vector("euler", ("phi", "theta", "psi"), zero),
+        *initial.vector("body_rates", ("p", "q", "r"), zero),
+    )
+    quaternion = initial.vector("quaternion", _QUATERNION)
+    if quaternion is not None and math.hypot(*quaternion) == 0.0:
+        raise initial.error("quaternion", "must have a non-zero norm, got [0, 0, 0, 0]")
+    return _build(
+        source,
+        "simulation",
+        StepScenario,
+        amplitudes=amplitudes,
+        step_time=step_time,
+        duration=duration,
+        dt=dt,
+        initial_state=state,
+        initial_quaternion=quaternion,
+    )
+
+
+def _check_samples(simulation: _Table, duration: float, dt: float) -> None:
+    """Refuse more than :data:`MAX_SAMPLES` samples before anything is allocated."""
+    ratio = duration / dt
+    # StepScenario.n_samples, once the ratio is known to fit an integer (1e300 or inf would
+    # not, and is refused as it is).
+    samples = math.floor(ratio + 1e-9) + 1 if ratio < 2.0 * MAX_SAMPLES else ratio
+    if samples > MAX_SAMPLES:
+        name = "dt" if "dt" in simulation or "duration" not in simulation else "duration"
+        raise simulation.error(
+            name,
+            f"simulation.duration = {duration:g} s at simulation.dt = {dt:g} s is "
+            f"{samples:.3g} samples, more than the {MAX_SAMPLES} a flight may have",
+        )
+
+
+def _open_loop(source: str, root: _Table) -> OpenLoop:
+    """The inputs of an open-loop flight: constant ``values`` or a time ``table``."""
+    if "open_loop" not in root:
+        raise root.error(
+            "open_loop", "missing: controller.type = 'none' needs an [open_loop] table"
+        )
+    table = root.table("open_loop", OPEN_LOOP_KEYS)
+    kind = table.choice("kind", OPEN_LOOP_KINDS, required=True)
+    labels = dict(_OPEN_LOOP_LABELS)[kind]
+    # Rotor speeds are magnitudes; torques and even thrust may be negative.
+    speeds = kind == "rotor_speeds"
+    if "values" in table and "table" in table:
+        raise table.error("table", "give open_loop.values or open_loop.table, not both")
+    if "values" in table:
+        values = table.vector("values", labels, nonnegative=speeds)
+        return _build(source, table.key("values"), OpenLoop.constant, kind, values)
+    if "table" not in table:
+        raise table.error(
+            "values",
+            f"missing: give open_loop.values [{', '.join(labels)}] or open_loop.table "
+            f"(rows [t, {', '.join(labels)}])",
+        )
+    rows = table.data["table"]
+    key = table.key("table")
+    if not isinstance(rows, list) or not rows:
+        raise ScenarioFileError(
+            source, key, f"must be a non-empty array of rows [t, {', '.join(labels)}], "
+            f"got {describe(rows)}"
+        )  # fmt: skip
+    parsed = []
+    for i, row in enumerate(rows):
+        row_key = f"{key}[{i}]"
+        time, *values = _vector(source, row_key, row, ("t", *labels))
+        if time < 0.0:
+            raise ScenarioFileError(source, f"{row_key}[0]", f"must be non-negative, got {time!r}")
+        for j, value in enumerate(values, start=1):
+            if speeds and value < 0.0:
+                raise ScenarioFileError(
+                    source, f"{row_key}[{j}]", f"must be non-negative, got {value!r}"
+                )
+        parsed.append((time, *values))
+    return _build(source, key, OpenLoop, kind=kind, table=tuple(parsed))
+
+
+def _wind(source: str, root: _Table) -> Wind:
+    """Constant wind, steps, gusts and turbulence."""
+    table = root.table("wind", WIND_KEYS)
+    constant = table.vector("constant", _XYZ, Wind().constant)
+    steps = tuple(
+        _build(
+            source,
+            step.prefix,
+            WindStep,
+            time=step.number("time", required=True),
+            velocity=step.vector("velocity", _XYZ, required=True),
+        )
+        for step in table.tables("step", WIND_STEP_KEYS)
+    )
+    gusts = tuple(
+        _build(
+            source,
+            gust.prefix,
+            WindGust,
+            start=gust.number("start", required=True),
+            duration=gust.number("duration", required=True, positive=True),
+            amplitude=gust.vector("amplitude", _XYZ, required=True),
+        )
+        for gust in table.tables("gust", WIND_GUST_KEYS)
+    )
+    turbulence = None
+    if "turbulence" in table:
+        dryden = table.table("turbulence", TURBULENCE_KEYS)
+        turbulence = _build(
+            source,
+            dryden.prefix,
+            DrydenTurbulence,
+            sigma=dryden.vector("sigma", _DRYDEN_AXES, required=True, nonnegative=True),
+            length_scale=dryden.vector("length_scale", _DRYDEN_AXES, required=True, positive=True),
+            airspeed=dryden.number("airspeed", required=True, positive=True),
+            seed=dryden.integer("seed", 0, TURBULENCE_SEED_LIMIT),
+        )
+    return _build(source, "wind", Wind, constant, steps, gusts, turbulence)
+
+
+def _pid(source: str, controller: _Table) -> PIDController:
+    """[controller.pid.<channel>] tables; omitted channels and keys keep the defaults."""
+    pid_table = controller.table("pid", PID_CHANNELS)
+    defaults = PIDController()
+    channels = {}
+    for channel in PID_CHANNELS:
+        table = pid_table.table(channel, PID_KEYS)
+        base = getattr(defaults, channel)
+        values = {
+            name: table.number(name, getattr(base, name), nonnegative=True)
+            for name in ("kp", "ki", "kd", "derivative_filter")
+        }
+        values["tracking_time"] = table.number("tracking_time", base.tracking_time, positive=True)
+        values["output_min"] = table.number("output_min", base.output_min)
+        values["output_max"] = table.number("output_max", base.output_max)
+        values["anti_windup"] = table.choice(
+            "anti_windup", ("none", "clamping", "back-calculation"), base.anti_windup
+        )
+        channels[channel] = _build(source, table.prefix, PIDChannel, **values)
+    return PIDController(**channels)
+
+
+def _cascade(source: str, controller: _Table) -> CascadeController:
+    """[controller.cascade]; omitted keys keep the defaults."""
+    table = controller.table("cascade", CASCADE_KEYS)
+    base = CascadeController()
+    values = {
+        name: table.number(name, getattr(base, name), nonnegative=True)
+        for name in CASCADE_KEYS
+        if name not in ("kp_attitude", "kd_attitude")
+    }
+    for name in ("kp_attitude", "kd_attitude"):
+        values[name] = table.vector(
+            name, ("roll", "pitch", "yaw"), getattr(base, name), nonnegative=True
+        )
+    return _build(source, table.prefix, CascadeController, **values)
+
+
+def _geometric(source: str, controller: _Table) -> GeometricController:
+    """[controller.geometric]; omitted keys keep the defaults."""
+    table = controller.table("geometric", GEOMETRIC_KEYS)
+    base = GeometricController()
+    values = {
+        name: table.number(name, getattr(base, name), positive=True) for name in GEOMETRIC_KEYS
+    }
+    return _build(source, table.prefix, GeometricController, **values)
+
+
+def _trajectory(source: str, root: _Table):
+    """[trajectory]: what a tracking controller follows (:mod:`quadsim.control.trajectories`)."""
+    from quadsim.control import trajectories
+
+    table = root.table("trajectory", TRAJECTORY_KEYS)
+    kind = table.choice("type", TRAJECTORY_TYPES, required=True)
+    yaw = table.number("yaw", 0.0)
+    used = {
+        "hover": ("position",),
+        "waypoints": ("times", "points"),
+        "minimum-snap": ("times", "points"),
+        "circle": ("radius", "period", "center", "ramp_time"),
+        "figure-eight": ("size", "period", "center", "ramp_time"),
+    }[kind]
+    for name in TRAJECTORY_KEYS:
+        if name in table and name not in (*used, "type", "yaw"):
+            raise table.error(name, f"not used by trajectory.type = {kind!r}")
+    if kind == "hover":
+        position = table.vector("position", _XYZ, (0.0, 0.0, 1.0))
+        return _build(source, table.prefix, trajectories.Hover, position=position, yaw=yaw)
+    if kind in ("waypoints", "minimum-snap"):
+        times_value = table.data.get("times")
+        points_value = table.data.get("points")
+        if not isinstance(times_value, list):
+            raise table.error(
+                "times", f"missing or not a list of times (s), got {describe(times_value)}"
+            )
+        if not isinstance(points_value, list):
+            raise table.error(
+                "points", f"missing or not a list of [x, y, z], got {describe(points_value)}"
+            )
+        limit = MAX_WAYPOINTS if kind == "waypoints" else MAX_MINIMUM_SNAP_POINTS
+        for name, value in (("points", points_value), ("times", times_value)):
+            if len(value) > limit:
+                raise table.error(
+                    name,
+                    f"{len(value)} entries, more than the {limit} a {kind!r} trajectory may have",
+                )
+        times = tuple(
+            _number(source, f"{table.key('times')}[{i}]", v) for i, v in enumerate(times_value)
+        )
+        points = tuple(
+            _vector(source, f"{table.key('points')}[{i}]", v, _XYZ)
+            for i, v in enumerate(points_value)
+        )
+        factory = trajectories.Waypoints if kind == "waypoints" else trajectories.MinimumSnap
+        return _build(source, table.prefix, factory, times=times, points=points, yaw=yaw)
+    period = table.number("period", required=True, positive=True)
+    center = table.vector("center", _XYZ, (0.0, 0.0, 1.0))
+    ramp = table.number("ramp_time", 0.0, nonnegative=True)
+    if kind == "circle":
+        radius = table.number("radius", required=True, positive=True)
+        return _build(source, table.prefix, trajectories.Circle, radius=radius, period=period,
+                      center=center, yaw=yaw, ramp_time=ramp)  # fmt: skip
+    size = table.number("size", required=True, positive=True)
+    return _build(source, table.prefix, trajectories.FigureEight, size=size, period=period,
+                  center=center, yaw=yaw, ramp_time=ramp)  # fmt: skip
+
+
+def _options(
+    source: str, root: _Table, vehicle: _Table, controller: _Table, controller_type: str,
+    defaults: ModelOptions,
+) -> ModelOptions:  # fmt: skip
+    """Everything about the model beyond the vehicle and the manoeuvre (``defaults``:
+    ``ModelOptions()``, what every key left out keeps)."""
+    simulation = root.table("simulation", SIMULATION_KEYS)
+
+    actuator_table = root.table("actuator", ACTUATOR_KEYS)
+    ideal = defaults.actuator
+    actuator = _build(
+        source,
+        "actuator",
+        Actuator,
+        model=actuator_table.choice("model", ACTUATORS, ideal.model),
+        min_speed=actuator_table.number("min_speed", ideal.min_speed, nonnegative=True),
+        max_speed=actuator_table.number("max_speed", ideal.max_speed, positive=True),
+        time_constant=actuator_table.number("time_constant", ideal.time_constant, nonnegative=True),
+    )
+
+    # A table left out keeps the default object, already checked (sweeps load thousands
+    # of variants of one file).
+    aerodynamics = (
+        _aerodynamics(source, root, defaults.aerodynamics)
+        if "aerodynamics" in root
+        else defaults.aerodynamics
+    )
+    sensors = _sensors(source, root, defaults.sensors) if "sensors" in root else defaults.sensors
+    return _build(
+        source,
+        "simulation",
+        ModelOptions,
+        attitude=simulation.choice("attitude", ATTITUDES, defaults.attitude),
+        integrator=simulation.choice("integrator", INTEGRATORS, defaults.integrator),
+        frame=vehicle.choice("frame", FRAMES, defaults.frame),
+        control_rate=controller.number("rate", defaults.control_rate, positive=True),
+        controller=controller_type,
+        open_loop=_open_loop(source, root) if controller_type == "none" else None,
+        pid=_pid(source, controller) if "pid" in controller else defaults.pid,
+        cascade=_cascade(source, controller) if "cascade" in controller else defaults.cascade,
+        geometric=(
+            _geometric(source, controller) if "geometric" in controller else defaults.geometric
+        ),
+        trajectory=_trajectory(source, root) if "trajectory" in root else None,
+        controller_mass=controller.number("assumed_mass", None, positive=True),
+        actuator=actuator,
+        gyroscopic=actuator_table.boolean("gyroscopic", defaults.gyroscopic),
+        rotor_inertia=actuator_table.number(
+            "rotor_inertia", defaults.rotor_inertia, nonnegative=True
+        ),
+        aerodynamics=aerodynamics,
+        wind=_wind(source, root),
+        sensors=sensors,
+        gimbal_limit_deg=simulation.number(
+            "gimbal_limit_deg", defaults.gimbal_limit_deg, positive=True
+        ),
+    )
+
+
+def _aerodynamics(source: str, root: _Table, still: Aerodynamics) -> Aerodynamics:
+    """[aerodynamics]; omitted keys keep those of ``still``."""
+    table = root.table("aerodynamics", AERODYNAMICS_KEYS)
+    return _build(
+        source,
+        "aerodynamics",
+        Aerodynamics,
+        **{
+            name: table.vector(name, _XYZ, getattr(still, name), nonnegative=True)
+            for name in AERODYNAMICS_KEYS
+        },
+    )
+
+
+def _sensors(source: str, root: _Table, default: Sensors) -> Sensors:
+    """[sensors]: noise and bias per state (0 if omitted), and the seed (``default``'s)."""
+    table = root.table("sensors", SENSOR_KEYS)
+    noise = table.table("noise", layout.STATE_NAMES)
+    bias = table.table("bias", layout.STATE_NAMES)
+    return _build(
+        source,
+        "sensors",
+        Sensors,
+        noise=tuple(noise.number(n, 0.0, nonnegative=True) for n in layout.STATE_NAMES),
+        bias=tuple(bias.number(n, 0.0) for n in layout.STATE_NAMES),
+        seed=table.integer("seed", default.seed, SENSOR_SEED_LIMIT),
+    )
+
+
+def _check_flight(
+    source: str, chosen: Preset, scenario: StepScenario, options: ModelOptions,
+    record_every: int = 1, *, batch: bool = False,
+) -> FlightArrays:  # fmt: skip
+    """The checks the compiled loop makes before it flies, made now (nothing runs yet):
+    the flight's memory against the budget first, then the flight's arrays, which
+    those checks build."""
+    # Imported here: the kernels need numba, which reading a file alone does not.
+    from quadsim.sim.flight_arrays import flight_arrays
+    from quadsim.sim.memory import (
+        FlightTooLargeError,
+        batch_flight_memory,
+        check_flight_memory,
+        format_size,
+        memory_budget,
+    )
+
+    if options.integrator == "reference" and importlib.util.find_spec("scipy") is None:
+        raise ScenarioFileError(
+            source, "simulation.integrator", "'reference' needs scipy, which is not installed"
+        )
+    try:
+        budget = memory_budget()
+    except ValueError as error:
+        raise ScenarioFileError(source, None, str(error)) from None
+    if batch:
+        needed = batch_flight_memory(scenario, options)
+        if needed > budget:
+            raise ScenarioFileError(
+                source, "simulation.duration",
+                f"{scenario.duration:g} s at simulation.dt = {scenario.dt:g} s: each flight's "
+                f"trajectory tables need {format_size(needed)}, above the memory budget "
+                f"of {format_size(budget)} (set QUADSIM_MEMORY_BUDGET); shorten the "
+                "flights or raise simulation.dt",
+            )  # fmt: skip
+    else:
+        try:
+            check_flight_memory(
+                scenario, options, record_every, budget=budget,
+                setting="[output] record_every = {N}",
+                measured="the metrics are still measured on every sample",
+                alternative="fly it in a sweep (metrics only)",
+            )  # fmt: skip
+        except FlightTooLargeError as error:
+            reason = str(error).replace(" at dt = ", " at simulation.dt = ", 1)
+            raise ScenarioFileError(source, "simulation.duration", reason) from None
+    try:
+        return flight_arrays(chosen, scenario, options)
+    except ValueError as error:
+        raise _blame(source, str(error), "simulation") from None

@@ -1,0 +1,205 @@
+"""Vehicle parameters, PD gains and the two presets of the seed report.
+
+The seed report prints one set of numbers (Table 1 and eq. (25)); the author's
+script that produced the report's figures used another (see
+``shared/seed/script-facts.md``). Both are kept as presets so a user can run
+either and see where the published numbers come from:
+
+``report``
+    Table 1 as printed (Iz = 7.5e-3 kg m^2) and the thrust law of eq. (25),
+    whose PD output is a force.
+``script``
+    What produced the published numbers: Iz = 1.3e-2 kg m^2 and a thrust law
+    whose PD output is an acceleration, scaled by the mass.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from enum import Enum
+
+import numpy as np
+
+from quadsim._jit import layout
+from quadsim._util.validation import require_float
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Physical parameters of a "+" quadcopter (Table 1 of the seed report).
+
+    Parameters
+    ----------
+    mass : float
+        Vehicle mass m (kg).
+    arm_length : float
+        Distance l from the centre of gravity to each rotor axis (m).
+    thrust_factor : float
+        b in F_i = b w_i^2, eq. (1) (N s^2, i.e. N per (rad/s)^2).
+    torque_factor : float
+        d in T_i = d w_i^2, eq. (2) (N m s^2).
+    Ix, Iy, Iz : float
+        Principal moments of inertia about the body axes, eq. (22) (kg m^2;
+        Table 1's "N s^2" is a unit slip).
+    g : float
+        Gravitational acceleration (m/s^2).
+
+    Raises
+    ------
+    ValueError
+        If any value is not a positive finite number; the message names it.
+    """
+
+    mass: float
+    arm_length: float
+    thrust_factor: float
+    torque_factor: float
+    Ix: float
+    Iy: float
+    Iz: float
+    g: float
+
+    def __post_init__(self) -> None:
+        for field in fields(self):
+            value = require_float(
+                f"VehicleParams.{field.name}", getattr(self, field.name), positive=True
+            )
+            object.__setattr__(self, field.name, value)
+
+    def to_array(self) -> np.ndarray:
+        """Return the parameters in the kernel layout of :mod:`quadsim._jit.layout`.
+
+        That is the fields of ``layout.PARAM_FIELDS``, then 1/m, 1/Ix, 1/Iy, 1/Iz.
+        """
+        physical = [getattr(self, name) for name in layout.PARAM_FIELDS]
+        inverse = [1.0 / value for value in (self.mass, self.Ix, self.Iy, self.Iz)]
+        return np.array(physical + inverse)
+
+
+@dataclass(frozen=True)
+class PDGains:
+    """Proportional and derivative gains of the seed's four PD loops (Table 2).
+
+    Units depend on the thrust law for altitude: with the ``force`` law Kp_z is
+    in N/m and Kd_z in N s/m; with the ``acceleration`` law in 1/s^2 and 1/s.
+    Attitude gains are in N m/rad (Kp) and N m s/rad (Kd).
+
+    Raises
+    ------
+    ValueError
+        If any gain is negative or not finite; the message names it.
+    """
+
+    kp_z: float
+    kp_phi: float
+    kp_theta: float
+    kp_psi: float
+    kd_z: float
+    kd_phi: float
+    kd_theta: float
+    kd_psi: float
+
+    def __post_init__(self) -> None:
+        for field in fields(self):
+            value = require_float(
+                f"PDGains.{field.name}", getattr(self, field.name), nonnegative=True
+            )
+            object.__setattr__(self, field.name, value)
+
+    def to_array(self) -> np.ndarray:
+        """Return the gains in the kernel layout of :mod:`quadsim._jit.layout`."""
+        return np.array([getattr(self, name) for name in layout.GAIN_FIELDS])
+
+
+class ThrustLaw(Enum):
+    """How the altitude PD output becomes the total thrust U1.
+
+    ``FORCE``
+        Eq. (25) as printed: U1 = (Kp e_z + m g - Kd z') / (cos phi cos theta).
+        Closed loop z'' = (Kp e - Kd z') / m.
+    ``ACCELERATION``
+        The author's script: U1 = m (g + Kp e_z - Kd z') / (cos phi cos theta).
+        Closed loop z'' = Kp e - Kd z'.
+    """
+
+    FORCE = "force"
+    ACCELERATION = "acceleration"
+
+    @property
+    def code(self) -> int:
+        """Integer the compiled kernel switches on (:mod:`quadsim._jit.layout`)."""
+        if self is ThrustLaw.FORCE:
+            return layout.THRUST_LAW_FORCE
+        return layout.THRUST_LAW_ACCELERATION
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A named, complete configuration: vehicle, gains and thrust law."""
+
+    name: str
+    description: str
+    vehicle: VehicleParams
+    gains: PDGains
+    thrust_law: ThrustLaw
+
+
+def _table1(Iz: float) -> VehicleParams:
+    """Table 1 of the seed report, with the yaw inertia given."""
+    return VehicleParams(
+        mass=0.65,
+        arm_length=0.23,
+        thrust_factor=3.13e-5,
+        torque_factor=7.5e-7,
+        Ix=7.5e-3,
+        Iy=7.5e-3,
+        Iz=Iz,
+        g=9.81,
+    )
+
+
+def _table2() -> PDGains:
+    """Table 2 of the seed report."""
+    return PDGains(
+        kp_z=1.8,
+        kp_phi=0.4,
+        kp_theta=0.6,
+        kp_psi=0.3,
+        kd_z=2.0,
+        kd_phi=0.2,
+        kd_theta=0.2,
+        kd_psi=0.2,
+    )
+
+
+#: Names accepted by :func:`preset`, in the order ``quadsim reproduce`` runs them.
+PRESET_NAMES = ("script", "report")
+
+
+def preset(name: str) -> Preset:
+    """Return the preset called ``name`` (one of :data:`PRESET_NAMES`).
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is not a known preset.
+    """
+    if name == "report":
+        return Preset(
+            name="report",
+            description="Table 1 as printed (Iz = 7.5e-3 kg m^2) and the thrust law of eq. (25)",
+            vehicle=_table1(Iz=7.5e-3),
+            gains=_table2(),
+            thrust_law=ThrustLaw.FORCE,
+        )
+    if name == "script":
+        return Preset(
+            name="script",
+            description=(
+                "the author's script: Iz = 1.3e-2 kg m^2, U1 = m (g + Kp e - Kd z') / (c c)"
+            ),
+            vehicle=_table1(Iz=1.3e-2),
+            gains=_table2(),
+            thrust_law=ThrustLaw.ACCELERATION,
+        )
+    raise ValueError(f"preset must be one of {', '.join(PRESET_NAMES)}; got {name!r}")

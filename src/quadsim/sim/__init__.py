@@ -1,0 +1,3 @@
+"""Flying: model options, scenarios, run specifications, ``simulate``, batches,
+the reference integrator and results.
+"""

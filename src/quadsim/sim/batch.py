@@ -1,0 +1,312 @@
+"""Many flights in one call: :func:`fly_batch`, and its inputs :class:`BatchInputs`.
+
+:func:`fly_batch` flies a list of :class:`~quadsim.io.scenario_file.RunSpec` (or
+of ``(preset, scenario, options)`` triples) through the compiled batched loop
+of :mod:`quadsim.engine.batch_kernel`, which uses the same equation functions as a
+single flight and gives the same numbers. Flights that share their model
+structure (body, integrator, controller, step size, length, tables) fly
+together; the others form groups of their own.
+
+Metrics are accumulated while the flight runs, so no trajectory is kept; they
+are measured against the commanded value, as :mod:`quadsim.engine.accumulators`
+describes. Tracking flights (cascade, geometric) add ``position_error_rms`` and
+``position_error_max`` (m) over their valid samples.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from quadsim._jit import layout
+from quadsim.engine.accumulators import METRIC_COLUMNS, THRESHOLDS, metrics_of
+from quadsim.engine.batch_kernel import (
+    BLOCK_SIZES,
+    fly_each_euler,
+    fly_each_quaternion,
+    fly_vectorised_euler,
+    fly_vectorised_quaternion,
+)
+from quadsim.engine.kernels import fly_euler, switch_tag
+from quadsim.physics.params import Preset
+from quadsim.sim.flight_arrays import FlightArrays, flight_arrays
+
+#: Status names by layout.STATUS_* code (as :class:`~quadsim.sim.result.SimulationResult` has them).
+STATUS_NAMES = {
+    layout.STATUS_OK: "success",
+    layout.STATUS_NONFINITE: "nonfinite",
+    layout.STATUS_GIMBAL_LOCK: "gimbal_lock",
+}
+#: Vehicles per block of the vectorised loop: a block's scratch table (about 100
+#: rows of ``block`` floats) stays in the level-1 cache. 16 and 32 measured within
+#: noise of each other here (16 ahead in four of five interleaved runs); 8 and 64 slower.
+DEFAULT_BLOCK = 16
+#: The per-flight arrays of :class:`~quadsim.sim.flight_arrays.FlightArrays` a batch stacks.
+_PER_FLIGHT = (
+    "x0", "initial_euler", "options", "par", "gains", "phys", "mixer", "mixer_inv", "ctrl",
+    "sensors",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Per-flight outcomes of :func:`fly_batch`, in the order of its runs.
+
+    Attributes
+    ----------
+    status : numpy.ndarray
+        (N,) str: "success", "nonfinite" or "gimbal_lock".
+    metrics : dict of str to numpy.ndarray
+        :data:`METRIC_COLUMNS`, each (N,) float64.
+    trajectories : numpy.ndarray or None
+        (N, n_recorded, 12) Euler-angle states (layout.STATE_NAMES) every
+        ``record_every`` samples from sample 0 when asked for, else None;
+        NaN from the first invalid sample of a flight that stopped.
+    """
+
+    status: np.ndarray
+    metrics: dict
+    trajectories: np.ndarray | None = None
+
+    def table(self) -> dict:
+        """Columns ``status`` then :data:`METRIC_COLUMNS`, one row per flight."""
+        return {"status": self.status, **self.metrics}
+
+
+def _flight(run) -> tuple:
+    """(preset, scenario, options) of a RunSpec or of such a triple."""
+    if isinstance(run, tuple) and len(run) == 3 and isinstance(run[0], Preset):
+        return run
+    if all(hasattr(run, name) for name in ("preset", "scenario", "options")):
+        return run.preset, run.scenario, run.options
+    raise ValueError(f"runs: expected RunSpec or (Preset, StepScenario, ModelOptions), got {run!r}")
+
+
+def _group_key(arrays: FlightArrays, scenario) -> tuple:
+    """What flights must share to fly in one batch: everything but the per-vehicle columns.
+
+    That includes the step's sample, so that the vectorised loop starts the
+    metrics of all its vehicles at one sample.
+    """
+    options = arrays.options.copy()
+    options[[layout.OPT_TURBULENCE_SEED, layout.OPT_SENSOR_SEED]] = 0
+    tables = (arrays.reference, arrays.open_loop, arrays.wind_events, *arrays.dryden)
+    return (
+        arrays.kernel is fly_euler, len(arrays.integrator), len(arrays.controller),
+        len(arrays.general), options.tobytes(), arrays.h, scenario.n_samples, scenario.step_index,
+        *(table.shape for table in tables), *(table.tobytes() for table in tables),
+    )  # fmt: skip
+
+
+def _rows(arrays: list[np.ndarray]) -> np.ndarray:
+    """Stack per-flight arrays as the rows of one C-ordered table (first axis: flights)."""
+    return np.ascontiguousarray(np.stack(arrays))
+
+
+@dataclass(frozen=True)
+class BatchInputs:
+    """One group's flights as the batched loops take them: one row per flight.
+
+    Built by :meth:`from_flights`; see :mod:`quadsim.engine.batch_kernel`.
+    """
+
+    first: FlightArrays  #: the first flight's arrays: the group's options and tables
+    n: int  #: samples per flight
+    k0: int  #: the step's sample
+    x0: np.ndarray
+    initial_euler: np.ndarray
+    options: np.ndarray  #: per flight: they differ only in their seeds
+    par: np.ndarray
+    gains: np.ndarray
+    phys: np.ndarray
+    mixer: np.ndarray
+    mixer_inv: np.ndarray
+    ctrl: np.ndarray
+    sensors: np.ndarray
+    steps: np.ndarray
+
+    @classmethod
+    def from_flights(cls, flights: list[tuple[FlightArrays, object]]) -> BatchInputs:
+        """Pack ``(flight_arrays, scenario)`` pairs that share a :func:`_group_key`."""
+        arrays = [a for a, _ in flights]
+        # Tracking and open-loop flights have no setpoint step; their amplitudes are 0.
+        steps = [np.array(scenario.amplitudes, dtype=float) for _, scenario in flights]
+        return cls(
+            first=arrays[0],
+            n=flights[0][1].n_samples,
+            k0=flights[0][1].step_index,
+            steps=_rows(steps),
+            **{name: _rows([getattr(a, name) for a in arrays]) for name in _PER_FLIGHT},
+        )
+
+    @property
+    def size(self) -> int:
+        """Number of flights."""
+        return self.x0.shape[0]
+
+    @property
+    def vectorised(self) -> bool:
+        """True if the batch flies the seed's model, which the vectorised loop runs."""
+        first = self.first
+        return (
+            len(first.general) == 0
+            and len(first.controller) == layout.CONTROLLER_SEED_PD
+            and first.options[layout.OPT_CONTROL_DECIMATION] == 1
+        )
+
+    def fly(self, block: int = DEFAULT_BLOCK, record_every: int = 0, workers: int = 1):
+        """Run the compiled loop; returns (accumulators, status, n_valid, record).
+
+        ``block`` is the vectorised loop's, ``workers`` the other loop's parallelism.
+        """
+        first = self.first
+        acc = np.empty((layout.N_ACCUMULATOR, self.size))
+        status = np.empty(self.size, dtype=np.int64)
+        n_valid = np.empty(self.size, dtype=np.int64)
+        if record_every > 0:
+            rows = (self.n + record_every - 1) // record_every
+            record = np.full((rows, layout.N_STATE, self.size), math.nan)
+        else:
+            record = np.empty((1, layout.N_STATE, 1))
+        euler = first.kernel is fly_euler
+        if self.vectorised:
+            kernel = fly_vectorised_euler if euler else fly_vectorised_quaternion
+            kernel(
+                first.integrator, switch_tag(block), first.options, first.h, self.n, self.k0,
+                self.x0,
+                self.initial_euler, self.par, self.gains, self.phys, self.ctrl, self.steps,
+                THRESHOLDS, record_every, acc, status, n_valid, record,
+            )  # fmt: skip
+        else:
+            kernel = fly_each_euler if euler else fly_each_quaternion
+            kernel(
+                self.x0, first.integrator, first.controller, first.general, self.initial_euler,
+                self.options, self.par, self.gains, self.phys, self.mixer, self.mixer_inv,
+                self.ctrl, first.h, self.n, self.k0, self.steps, first.reference,
+                first.open_loop, first.wind_events, first.dryden, self.sensors, THRESHOLDS,
+                min(workers, self.size), record_every, acc, status, n_valid, record,
+            )  # fmt: skip
+        return acc, status, n_valid, record
+
+
+def require_batchable(options) -> None:
+    """Raise ``ValueError`` for a flight the batched loops cannot fly (the DOP853 reference)."""
+    if options.integrator == "reference":
+        raise ValueError("integrator 'reference' (DOP853) is not available in batches")
+
+
+def fly_batch(
+    runs: Sequence,
+    *,
+    threads: int | None = None,
+    block: int = DEFAULT_BLOCK,
+    record_every: int = 0,
+) -> BatchResult:
+    """Fly many flights in the compiled batched loop.
+
+    Parameters
+    ----------
+    runs : sequence
+        :class:`~quadsim.io.scenario_file.RunSpec` objects or
+        ``(Preset, StepScenario, ModelOptions)`` triples. The DOP853 reference
+        integrator is not available here.
+    threads : int, optional
+        Cores to use (numba threads); default all numba has.
+    block : int
+        Vehicles per block of the vectorised loop, one of
+        :data:`quadsim.engine.batch_kernel.BLOCK_SIZES`; results do not depend on it.
+    record_every : int
+        If > 0, also return the Euler-angle states every this many samples
+        (memory: N x ceil(n / record_every) x 12 floats); 0 (default): none.
+
+    Returns
+    -------
+    BatchResult
+        Status and metrics of each flight (see the module docstring), in order.
+
+    Raises
+    ------
+    ValueError
+        For an empty ``runs``, a bad ``threads``, ``block`` or ``record_every``,
+        flights of different lengths when recording, or a flight the single
+        path would refuse (same messages).
+    """
+    if len(runs) == 0:
+        raise ValueError("runs: give at least one flight")
+    _check_settings(threads, block, record_every)  # before any flight is built
+    flights = []
+    for run in runs:
+        chosen, scenario, options = _flight(run)
+        require_batchable(options)
+        flights.append((flight_arrays(chosen, scenario, options), scenario))
+    return fly_flights(flights, threads=threads, block=block, record_every=record_every)
+
+
+def _check_settings(threads, block, record_every) -> None:
+    """Refuse a bad ``threads``, ``block`` or ``record_every`` of :func:`fly_batch`."""
+    if block not in BLOCK_SIZES or isinstance(block, bool):
+        raise ValueError(f"block must be one of {BLOCK_SIZES}, got {block!r}")
+    if not isinstance(record_every, int | np.integer) or record_every < 0:
+        raise ValueError(f"record_every must be an integer >= 0, got {record_every!r}")
+    available = numba.config.NUMBA_NUM_THREADS
+    if threads is not None and (
+        not isinstance(threads, int | np.integer) or not 1 <= threads <= available
+    ):
+        raise ValueError(f"threads must be an integer in [1, {available}], got {threads!r}")
+
+
+def fly_flights(
+    flights: Sequence,
+    *,
+    threads: int | None = None,
+    block: int = DEFAULT_BLOCK,
+    record_every: int = 0,
+) -> BatchResult:
+    """:func:`fly_batch` of flights whose arrays are built already.
+
+    Parameters
+    ----------
+    flights : sequence
+        ``(FlightArrays, StepScenario)`` pairs, at least one:
+        :func:`quadsim.sim.flight_arrays.flight_arrays` of each flight (which checks
+        it) and its scenario; none with the reference integrator.
+    threads, block, record_every
+        As for :func:`fly_batch`.
+    """
+    if len(flights) == 0:
+        raise ValueError("flights: give at least one flight")
+    _check_settings(threads, block, record_every)
+    groups: dict[tuple, list[int]] = {}
+    for i, (arrays, scenario) in enumerate(flights):
+        groups.setdefault(_group_key(arrays, scenario), []).append(i)
+    lengths = {scenario.n_samples for _, scenario in flights}
+    if record_every and len(lengths) > 1:
+        raise ValueError("record_every: flights of different lengths cannot be recorded together")
+
+    n_runs = len(flights)
+    status = np.empty(n_runs, dtype=object)
+    metrics = {name: np.empty(n_runs) for name in METRIC_COLUMNS}
+    trajectories = None
+    previous_threads = numba.get_num_threads()
+    used = numba.config.NUMBA_NUM_THREADS if threads is None else int(threads)
+    numba.set_num_threads(used)
+    try:
+        for members in groups.values():
+            inputs = BatchInputs.from_flights([flights[i] for i in members])
+            acc, codes, n_valid, record = inputs.fly(block, record_every, workers=used)
+            tracking = len(inputs.first.controller) >= layout.CONTROLLER_CASCADE
+            group = metrics_of(acc, n_valid, inputs.k0, inputs.steps, inputs.first.h, tracking)
+            for name in METRIC_COLUMNS:
+                metrics[name][members] = group[name]
+            status[members] = [STATUS_NAMES[int(code)] for code in codes]
+            if record_every:
+                if trajectories is None:
+                    trajectories = np.empty((n_runs, record.shape[0], layout.N_STATE))
+                trajectories[members] = np.transpose(record, (2, 0, 1))
+    finally:
+        numba.set_num_threads(previous_threads)
+    return BatchResult(status.astype(str), metrics, trajectories)

@@ -1,0 +1,317 @@
+"""The arrays one compiled flight takes, and its result: built once, checked, run."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from quadsim._jit import layout
+from quadsim.engine.accumulators import (
+    MEASURE_NONE,
+    MEASURE_SEED,
+    N_ACCUMULATOR_SINGLE,
+    THRESHOLDS,
+)
+from quadsim.engine.kernels import complete_log, fly_euler, fly_quaternion, switch_tag
+from quadsim.physics.dynamics import euler_from_quaternion, quaternion_from_euler
+from quadsim.physics.mixer import frame_mixer, mixer_inverse
+from quadsim.physics.params import Preset
+from quadsim.physics.wind import dryden_discretisation
+from quadsim.sim.options import ModelOptions
+from quadsim.sim.result import (
+    STATUS_GIMBAL_LOCK,
+    STATUS_NONFINITE,
+    STATUS_SUCCESS,
+    SimulationResult,
+    find_motor_infeasibility,
+    find_saturation,
+)
+from quadsim.sim.scenario import StepScenario
+
+_STATUS_NAMES = (
+    (layout.STATUS_OK, STATUS_SUCCESS),
+    (layout.STATUS_NONFINITE, STATUS_NONFINITE),
+    (layout.STATUS_GIMBAL_LOCK, STATUS_GIMBAL_LOCK),
+)
+
+
+@dataclass(frozen=True, eq=False)
+class KernelCall:
+    """A compiled flight ready to run: ``kernel(*arguments)`` fills ``log``.
+
+    ``log``, ``setpoints`` and ``times`` hold the logged samples only: every
+    ``record_every``-th sample from sample 0. With ``record_every > 1`` the
+    loop also fills ``acc`` (:data:`~quadsim.engine.accumulators.N_ACCUMULATOR_SINGLE`
+    accumulators), the metrics of every sample.
+    """
+
+    kernel: object
+    arguments: tuple
+    log: np.ndarray
+    setpoints: np.ndarray
+    times: np.ndarray
+    record_every: int = 1
+    acc: np.ndarray | None = None
+
+    @property
+    def options(self) -> np.ndarray:
+        """The integer options (layout.OPT_*) of the flight."""
+        return self.arguments[5]
+
+    @property
+    def physics(self) -> np.ndarray:
+        """The further physical constants (layout.PHYS_*) of the flight."""
+        return self.arguments[8]
+
+    @property
+    def h(self) -> float:
+        """The plant step (s)."""
+        return self.arguments[12]
+
+    def logged(self, n_valid: int) -> int:
+        """How many of the first ``n_valid`` samples the log holds."""
+        return (n_valid + self.record_every - 1) // self.record_every
+
+    def run(self) -> tuple[int, int, int]:
+        """Fly, complete the log; return the kernel's (status, n_valid, bad_index)."""
+        status, n_valid, bad_index = self.kernel(*self.arguments)
+        ideal = self.options[layout.OPT_ACTUATOR] == layout.ACTUATOR_IDEAL
+        complete_log(self.log, self.logged(n_valid), ideal)
+        return status, n_valid, bad_index
+
+
+def hover_rotor_speed(chosen: Preset, frame: str) -> float:
+    """Rotor speed (rad/s) at which the rotors of ``frame`` together lift m g."""
+    vehicle = chosen.vehicle
+    mixer = frame_mixer(frame, vehicle.thrust_factor, vehicle.torque_factor, vehicle.arm_length)
+    return math.sqrt(vehicle.mass * vehicle.g / mixer[0].sum())
+
+
+def initial_attitude(scenario: StepScenario) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The initial 12-entry Euler-angle state and quaternion of a scenario."""
+    state = scenario.initial_state
+    if scenario.initial_quaternion is None:
+        return state, quaternion_from_euler(
+            state[layout.PHI], state[layout.THETA], state[layout.PSI]
+        )
+    quaternion = scenario.initial_quaternion
+    angles = euler_from_quaternion(*quaternion)
+    return (*state[:6], *angles, *state[9:]), quaternion
+
+
+class FlightArrays(NamedTuple):
+    """One flight's constants in the compiled loops' layouts (see :func:`flight_arrays`)."""
+
+    kernel: object  #: kernels.fly_euler or kernels.fly_quaternion
+    x0: np.ndarray
+    integrator: tuple
+    controller: tuple
+    general: tuple
+    initial_euler: np.ndarray
+    options: np.ndarray
+    par: np.ndarray
+    gains: np.ndarray
+    phys: np.ndarray
+    mixer: np.ndarray
+    mixer_inv: np.ndarray
+    ctrl: np.ndarray
+    h: float
+    reference: np.ndarray
+    open_loop: np.ndarray
+    wind_events: np.ndarray
+    dryden: tuple
+    sensors: np.ndarray
+
+
+def kernel_arguments(
+    chosen: Preset, scenario: StepScenario, options: ModelOptions, record_every: int = 1
+) -> KernelCall:
+    """Validate a flight and pack everything the compiled loop takes (see :func:`flight_arrays`).
+
+    The log holds every ``record_every``-th sample from sample 0; above 1 the
+    loop accumulates the metrics of every sample (:class:`KernelCall`).
+    """
+    arrays = flight_arrays(chosen, scenario, options)
+    n = scenario.n_samples
+    k0 = scenario.step_index
+    # What the loop's controllers see: the seed PD and the PID step from sample k0 on.
+    closed_loop = options.controller in ("seed-pd", "pid")
+    step = np.array(scenario.amplitudes if closed_loop else (0.0,) * layout.N_SETPOINT)
+    # The logged samples and their setpoints, as the result gives them.
+    recorded = np.arange(0, n, record_every)
+    times = recorded * scenario.dt
+    setpoints = np.zeros((recorded.size, layout.N_SETPOINT))
+    if closed_loop:
+        # Rows from the first logged sample at or after k0 (a slice: faster than a mask).
+        setpoints[-(-k0 // record_every) :, :] = scenario.amplitudes
+    elif options.controller != "none":
+        # The tracking controllers' altitude and yaw are the reference's.
+        setpoints[:, layout.SP_Z] = arrays.reference[recorded, layout.REF_POSITION + 2]
+        setpoints[:, layout.SP_PSI] = arrays.reference[recorded, layout.REF_YAW]
+    log = np.zeros((recorded.size, layout.N_LOG))
+    measure = MEASURE_SEED if record_every > 1 else MEASURE_NONE
+    acc = np.zeros((N_ACCUMULATOR_SINGLE if measure else 0, 1))
+    # The loop's argument order: the constants up to h, the step, the rest, the log.
+    arguments = (
+        *arrays[1:14], n, k0, step, *arrays[14:], record_every, measure, THRESHOLDS, acc, 0, log,
+    )  # fmt: skip
+    return KernelCall(
+        arrays.kernel, arguments, log, setpoints, times, record_every,
+        acc[:, 0] if measure else None,
+    )  # fmt: skip
+
+
+def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions) -> FlightArrays:
+    """Validate a flight and give its constants as the compiled loops take them.
+
+    Raises
+    ------
+    ValueError
+        For combinations the parts cannot check alone: a control rate that
+        does not divide the plant rate, a motor maximum below the hover speed,
+        wind without drag to act through.
+    """
+    vehicle = chosen.vehicle
+    dt = scenario.dt
+    n = scenario.n_samples
+    decimation = options.control_decimation(dt)
+    if options.actuator.model == "rotors":
+        hover = hover_rotor_speed(chosen, options.frame)
+        if options.actuator.max_speed < hover:
+            raise ValueError(
+                f"actuator.max_speed {options.actuator.max_speed:g} rad/s is below the hover "
+                f"speed {hover:.4g} rad/s of this vehicle"
+            )
+    wind = options.wind
+    if (wind.event_table().shape[0] or wind.turbulence is not None) and not (
+        any(options.aerodynamics.linear_drag) or any(options.aerodynamics.quadratic_drag)
+    ):
+        raise ValueError(
+            "wind acts on the vehicle only through drag: give aerodynamics.linear_drag "
+            "or aerodynamics.quadratic_drag"
+        )
+
+    euler_state, quaternion = initial_attitude(scenario)
+    rotors = (0.0,) * layout.N_ROTOR
+    if options.attitude == "quaternion":
+        kernel = fly_quaternion
+        x0 = np.array((*euler_state[:6], *quaternion, *euler_state[9:], *rotors))
+    else:
+        kernel = fly_euler
+        x0 = np.array((*euler_state, *rotors))
+
+    option_codes = np.zeros(layout.N_OPTION, dtype=np.int64)
+    option_codes[layout.OPT_INTEGRATOR] = options.integrator_code()
+    option_codes[layout.OPT_CONTROLLER] = options.controller_code()
+    option_codes[layout.OPT_THRUST_LAW] = chosen.thrust_law.code
+    option_codes[layout.OPT_CONTROL_DECIMATION] = decimation
+    option_codes[layout.OPT_ACTUATOR] = (
+        layout.ACTUATOR_ROTORS if options.actuator.model == "rotors" else layout.ACTUATOR_IDEAL
+    )
+    open_loop = np.zeros((1, 5))
+    if options.open_loop is not None:
+        open_loop = options.open_loop.as_array()
+        option_codes[layout.OPT_OPEN_LOOP_KIND] = (
+            layout.OPEN_LOOP_ROTOR_SPEEDS
+            if options.open_loop.kind == "rotor_speeds"
+            else layout.OPEN_LOOP_INPUTS
+        )
+    option_codes[layout.OPT_AERODYNAMICS] = int(options.aerodynamics.enabled)
+    option_codes[layout.OPT_GYROSCOPIC] = int(options.gyroscopic)
+    if wind.turbulence is not None:
+        option_codes[layout.OPT_TURBULENCE] = 1
+        option_codes[layout.OPT_TURBULENCE_SEED] = wind.turbulence.seed
+        dryden = dryden_discretisation(wind.turbulence, dt)
+        dryden_arrays = (dryden.phi, dryden.chol, dryden.c, dryden.p_inf_chol)
+    else:
+        dryden_arrays = (np.zeros((3, 2, 2)), np.zeros((3, 2, 2)), np.zeros((3, 2)),
+                         np.zeros((3, 2, 2)))  # fmt: skip
+    sensors = np.array((options.sensors.noise, options.sensors.bias))
+    option_codes[layout.OPT_SENSORS] = int(options.sensors.enabled)
+    option_codes[layout.OPT_SENSOR_SEED] = options.sensors.seed
+
+    mixer = frame_mixer(
+        options.frame, vehicle.thrust_factor, vehicle.torque_factor, vehicle.arm_length
+    )
+    reference = np.zeros((1, layout.N_REFERENCE))
+    if options.trajectory is not None:
+        reference = np.ascontiguousarray(options.trajectory.reference_table(scenario.times()))
+        if reference.shape != (n, layout.N_REFERENCE) or not np.all(np.isfinite(reference)):
+            raise ValueError("trajectory.reference_table(t) must give finite values, shape (n, 10)")
+    general = int(
+        options.actuator.model == "rotors" or options.aerodynamics.enabled or options.gyroscopic
+        or wind.turbulence is not None or wind.event_table().shape[0] > 0
+        or options.sensors.enabled
+    )  # fmt: skip
+    return FlightArrays(
+        kernel, x0, switch_tag(option_codes[layout.OPT_INTEGRATOR]),
+        switch_tag(option_codes[layout.OPT_CONTROLLER]), switch_tag(general),
+        np.array(euler_state), option_codes, vehicle.to_array(), chosen.gains.to_array(),
+        options.physics_array(), mixer, mixer_inverse(mixer),
+        options.controller_array(vehicle.mass, vehicle.g), dt, reference, open_loop,
+        wind.event_table(), dryden_arrays, sensors,
+    )  # fmt: skip
+
+
+def _failure_message(t_fail: float, status: int, bad_index: int, gimbal_limit: float) -> str:
+    if status == layout.STATUS_GIMBAL_LOCK:
+        return (
+            f"pitch passed +-{math.degrees(gimbal_limit):.4g} deg at t = {t_fail:.6g} s: "
+            "the Euler-angle body is singular at +-90 deg (gimbal lock); "
+            "fly attitude = 'quaternion' to pass through it"
+        )
+    if bad_index >= layout.N_STATE + layout.N_INPUT:
+        what = f"squared speed of rotor {bad_index - layout.N_STATE - layout.N_INPUT + 1}"
+    elif bad_index >= layout.N_STATE:
+        what = f"input {layout.INPUT_NAMES[bad_index - layout.N_STATE]}"
+    else:
+        what = f"state {layout.STATE_NAMES[bad_index]}"
+    return f"{what} became non-finite at t = {t_fail:.6g} s; the flight stopped there"
+
+
+def build_result(chosen: Preset, call: KernelCall, status: int, n_valid: int, bad_index: int):
+    """Turn a finished kernel call into a :class:`SimulationResult` with its message."""
+    logged = call.logged(n_valid)
+    t = call.times[:logged]
+    log = call.log[:logged]
+    outcome = dict(_STATUS_NAMES)[status]
+    h = call.h
+    if status == layout.STATUS_OK:
+        message = f"flew {n_valid} samples to t = {(n_valid - 1) * h:.6g} s"
+        if call.record_every > 1:
+            message += f", logged every {call.record_every}th ({t.size} samples)"
+    else:
+        message = _failure_message(
+            n_valid * h, status, bad_index, call.physics[layout.PHYS_GIMBAL_LIMIT]
+        )
+    result = SimulationResult(
+        t=t,
+        log=log,
+        setpoints=call.setpoints[:logged],
+        status=outcome,
+        message=message,
+        preset=chosen.name,
+        attitude="euler" if call.kernel is fly_euler else "quaternion",
+        record_every=call.record_every,
+        samples=n_valid,
+        accumulated=call.acc,
+    )
+    infeasible = find_motor_infeasibility(t, result.motor_speed_sq)
+    actuator = call.options[layout.OPT_ACTUATOR]
+    if infeasible and actuator == layout.ACTUATOR_IDEAL:
+        details = "; ".join(
+            f"motor {m.motor}: {m.samples} samples from t = {m.first_time:.6g} s"
+            for m in infeasible
+        )
+        message += f"; rotor speed squared negative (ideal actuator, not clipped) for {details}"
+    saturation = find_saturation(t, result.saturated)
+    if saturation.samples:
+        message += (
+            f"; rotors saturated on {saturation.samples} samples ({saturation.duration:.6g} s "
+            f"in {saturation.intervals} stretches) from t = {saturation.first_time:.6g} s"
+        )
+    return dataclasses.replace(result, message=message)

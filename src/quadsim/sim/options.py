@@ -1,0 +1,552 @@
+"""Model options beyond the seed: body, integrator, frame, rates, actuator,
+aerodynamics, wind and sensors. Every option has the seed's behaviour as its
+default, so ``ModelOptions()`` is the seed's model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from quadsim._jit import layout
+from quadsim._util.validation import require_float, require_floats
+from quadsim.physics.mixer import FRAMES
+from quadsim.physics.wind import Wind
+
+#: Attitude representations.
+ATTITUDES = ("euler", "quaternion")
+#: Integrators of the compiled loop, and the adaptive validation reference.
+INTEGRATORS = ("euler", "semi-implicit", "rk4", "reference")
+INTEGRATOR_CODES = (
+    ("euler", layout.INTEGRATOR_EULER),
+    ("semi-implicit", layout.INTEGRATOR_SEMI_IMPLICIT),
+    ("rk4", layout.INTEGRATOR_RK4),
+)
+#: Controllers: the seed's PD loops, PID loops, cascaded position control, the
+#: geometric SE(3) tracking controller, or none (open loop from a table).
+CONTROLLERS = ("seed-pd", "pid", "cascade", "geometric", "none")
+CONTROLLER_CODES = (
+    ("none", layout.CONTROLLER_NONE),
+    ("seed-pd", layout.CONTROLLER_SEED_PD),
+    ("pid", layout.CONTROLLER_PID),
+    ("cascade", layout.CONTROLLER_CASCADE),
+    ("geometric", layout.CONTROLLER_GEOMETRIC),
+)
+#: Controllers that follow a reference trajectory.
+TRACKING_CONTROLLERS = ("cascade", "geometric")
+#: PID anti-windup schemes.
+ANTI_WINDUP = (
+    ("none", layout.ANTI_WINDUP_NONE),
+    ("clamping", layout.ANTI_WINDUP_CLAMPING),
+    ("back-calculation", layout.ANTI_WINDUP_BACK_CALCULATION),
+)
+#: Actuator models.
+ACTUATORS = ("ideal", "rotors")
+#: What an open-loop table holds.
+OPEN_LOOP_KINDS = ("inputs", "rotor_speeds")
+#: The author's script's motor limit (rad/s), the default maximum rotor speed.
+SCRIPT_MAX_ROTOR_SPEED = 1000.0
+#: The author's script's rotor inertia J_R (kg m^2).
+SCRIPT_ROTOR_INERTIA = 6.5e-5
+#: Default pitch at which the Euler-angle body stops, short of the singularity (deg).
+DEFAULT_GIMBAL_LIMIT_DEG = 89.0
+
+
+def _choice(name: str, value: object, choices: tuple[str, ...]) -> str:
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """How U1..U4 reach the body.
+
+    Parameters
+    ----------
+    model : {"ideal", "rotors"}
+        ``ideal`` (the seed's): U1..U4 act as commanded, whatever rotor speeds
+        they need. ``rotors``: the request is allocated to rotors within
+        [min_speed, max_speed] (thrust first, then roll and pitch, then yaw;
+        see :mod:`quadsim.physics.actuators`), optionally through a first-order lag.
+    min_speed, max_speed : float
+        Rotor speed limits (rad/s); default 0 and 1000 (the author's script).
+    time_constant : float
+        First-order motor time constant (s); 0 means the rotors follow at once.
+    """
+
+    model: str = "ideal"
+    min_speed: float = 0.0
+    max_speed: float = SCRIPT_MAX_ROTOR_SPEED
+    time_constant: float = 0.0
+
+    def __post_init__(self) -> None:
+        _choice("actuator.model", self.model, ACTUATORS)
+        low = require_float("actuator.min_speed", self.min_speed, nonnegative=True)
+        high = require_float("actuator.max_speed", self.max_speed, positive=True)
+        if high <= low:
+            raise ValueError(f"actuator.max_speed ({high}) must exceed actuator.min_speed ({low})")
+        tau = require_float("actuator.time_constant", self.time_constant, nonnegative=True)
+        object.__setattr__(self, "min_speed", low)
+        object.__setattr__(self, "max_speed", high)
+        object.__setattr__(self, "time_constant", tau)
+
+
+@dataclass(frozen=True)
+class Aerodynamics:
+    """Translational drag and rotational damping (all zero: the seed's "no drag").
+
+    Parameters
+    ----------
+    linear_drag : tuple of float
+        Per body axis x, y, z (N s/m): force -k v_i on the air-relative velocity.
+    quadratic_drag : tuple of float
+        Per body axis (N s^2/m^2): force -k |v| v_i.
+    rotational_damping : tuple of float
+        About body x, y, z (N m s/rad): torque -k omega_i.
+    """
+
+    linear_drag: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    quadratic_drag: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rotational_damping: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("linear_drag", "quadratic_drag", "rotational_damping"):
+            values = require_floats(f"aerodynamics.{name}", getattr(self, name), ("x", "y", "z"))
+            for axis, value in zip("xyz", values, strict=True):
+                require_float(f"aerodynamics.{name}.{axis}", value, nonnegative=True)
+            object.__setattr__(self, name, values)
+
+    @property
+    def enabled(self) -> bool:
+        """True if any coefficient is non-zero."""
+        return any(self.linear_drag + self.quadratic_drag + self.rotational_damping)
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """Noise and bias on what the controller sees; the true state is still logged.
+
+    Parameters
+    ----------
+    noise : tuple of float
+        Standard deviation of Gaussian noise on each of the 12 states
+        (order :data:`quadsim._jit.layout.STATE_NAMES`; SI units, rad).
+    bias : tuple of float
+        Constant offset of each measured state.
+    seed : int
+        Seed of the noise: the same seed gives the same flight bit for bit.
+    """
+
+    noise: tuple[float, ...] = (0.0,) * layout.N_STATE
+    bias: tuple[float, ...] = (0.0,) * layout.N_STATE
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        noise = require_floats("sensors.noise", self.noise, layout.STATE_NAMES)
+        for name, value in zip(layout.STATE_NAMES, noise, strict=True):
+            require_float(f"sensors.noise.{name}", value, nonnegative=True)
+        object.__setattr__(self, "noise", noise)
+        object.__setattr__(
+            self, "bias", require_floats("sensors.bias", self.bias, layout.STATE_NAMES)
+        )
+        _require_seed("sensors.seed", self.seed)
+
+    @property
+    def enabled(self) -> bool:
+        """True if any noise or bias is non-zero."""
+        return any(self.noise) or any(self.bias)
+
+
+def _require_seed(name: str, seed: object) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not 0 <= seed < 2**63:
+        raise ValueError(f"{name} must be an integer in [0, 2^63), got {seed!r}")
+    return int(seed)
+
+
+@dataclass(frozen=True)
+class OpenLoop:
+    """Inputs held from given times on, for ``controller = "none"``.
+
+    Parameters
+    ----------
+    kind : {"inputs", "rotor_speeds"}
+        Whether each row holds U1 (N), U2..U4 (N m) or rotor speeds w1..w4 (rad/s).
+    table : tuple of tuple of float
+        Rows (t, v1, v2, v3, v4), t increasing from 0; each row holds from its
+        time until the next row's. One row at t = 0 is a constant input.
+    """
+
+    kind: str = "inputs"
+    table: tuple[tuple[float, float, float, float, float], ...] = ((0.0, 0.0, 0.0, 0.0, 0.0),)
+
+    def __post_init__(self) -> None:
+        _choice("open_loop.kind", self.kind, OPEN_LOOP_KINDS)
+        if len(self.table) == 0:
+            raise ValueError("open_loop.table must have at least one row")
+        labels = ("t", "v1", "v2", "v3", "v4")
+        rows = tuple(
+            require_floats(f"open_loop.table[{i}]", row, labels) for i, row in enumerate(self.table)
+        )
+        if rows[0][0] != 0.0:
+            raise ValueError(f"open_loop.table must start at t = 0, got t = {rows[0][0]}")
+        for i in range(1, len(rows)):
+            if rows[i][0] <= rows[i - 1][0]:
+                raise ValueError(
+                    f"open_loop.table times must increase; row {i} has t = {rows[i][0]}"
+                )
+        if self.kind == "rotor_speeds":
+            for i, row in enumerate(rows):
+                if min(row[1:]) < 0.0:
+                    raise ValueError(
+                        f"open_loop.table[{i}]: rotor speeds must be >= 0, got {row[1:]}"
+                    )
+        object.__setattr__(self, "table", rows)
+
+    def as_array(self) -> np.ndarray:
+        """The table as an (m, 5) array for the kernel."""
+        return np.array(self.table, dtype=float)
+
+    @classmethod
+    def constant(cls, kind: str, values) -> OpenLoop:
+        """A constant input (U1..U4 or rotor speeds) from t = 0 on."""
+        return cls(kind=kind, table=((0.0, *values),))
+
+
+def _limit(name: str, value: object) -> float:
+    """A finite number or +-infinity (an output limit that does not limit)."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    if math.isnan(float(value)):
+        raise ValueError(f"{name} must not be NaN")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class PIDChannel:
+    """One PID loop: u = Kp e + I - Kd y'_f, clipped, with anti-windup.
+
+    Parameters
+    ----------
+    kp, ki, kd : float
+        Gains (altitude: N/m, N/(m s), N s/m, output a vertical force;
+        attitude: N m/rad, N m/(rad s), N m s/rad).
+    derivative_filter : float
+        Time constant of a first-order filter on the measured rate (s); 0 = none.
+    output_min, output_max : float
+        Output limits (N or N m); +-inf for none.
+    anti_windup : {"none", "clamping", "back-calculation"}
+        How the integral is kept from winding up while the output is clipped.
+    tracking_time : float
+        Back-calculation time constant T_t (s).
+    """
+
+    kp: float
+    ki: float = 0.0
+    kd: float = 0.0
+    derivative_filter: float = 0.0
+    output_min: float = -math.inf
+    output_max: float = math.inf
+    anti_windup: str = "clamping"
+    tracking_time: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "ki", "kd", "derivative_filter"):
+            require_float(f"pid.{name}", getattr(self, name), nonnegative=True)
+        low, high = (
+            _limit("pid.output_min", self.output_min),
+            _limit("pid.output_max", self.output_max),
+        )
+        if not low < high:
+            raise ValueError(f"pid.output_min ({low}) must be below pid.output_max ({high})")
+        _choice("pid.anti_windup", self.anti_windup, tuple(name for name, _ in ANTI_WINDUP))
+        require_float("pid.tracking_time", self.tracking_time, positive=True)
+
+    def block(self, integral0: float = 0.0) -> list[float]:
+        """The channel's parameters in kernel order (layout.PID_*)."""
+        return [
+            self.kp, self.ki, self.kd, self.derivative_filter, self.output_min, self.output_max,
+            float(dict(ANTI_WINDUP)[self.anti_windup]), self.tracking_time, integral0,
+        ]  # fmt: skip
+
+
+@dataclass(frozen=True)
+class PIDController:
+    """PID loops for altitude, roll, pitch and yaw; the altitude integral replaces m g.
+
+    The altitude output is the vertical force; divided by cos(phi) cos(theta)
+    it is the thrust, as in eq. (25). Its integral starts at the weight the
+    controllers assume (``ModelOptions.controller_mass`` times g), so the
+    flight starts in hover; a mass error is then integrated away, the point
+    of the seed's conclusion. Default altitude gains put the three poles of
+    m s^3 + Kd s^2 + Kp s + Ki at -1.2 rad/s for the seed's 0.65 kg
+    (Kp = 3 a^2 m, Ki = a^3 m, Kd = 3 a m, rounded); the angle loops keep
+    Table 2's PD gains with no integral.
+    """
+
+    altitude: PIDChannel = field(default_factory=lambda: PIDChannel(kp=2.8, ki=1.1, kd=2.3))
+    roll: PIDChannel = field(default_factory=lambda: PIDChannel(kp=0.4, kd=0.2))
+    pitch: PIDChannel = field(default_factory=lambda: PIDChannel(kp=0.6, kd=0.2))
+    yaw: PIDChannel = field(default_factory=lambda: PIDChannel(kp=0.3, kd=0.2))
+
+    def __post_init__(self) -> None:
+        for name in ("altitude", "roll", "pitch", "yaw"):
+            if not isinstance(getattr(self, name), PIDChannel):
+                raise ValueError(f"pid.{name} must be a PIDChannel, got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
+class CascadeController:
+    """Cascaded position control (see :func:`quadsim.control.position.cascade_control`).
+
+    Parameters
+    ----------
+    kp_xy, kp_z : float
+        Position gains (1/s).
+    kv_xy, kv_z : float
+        Velocity gains (1/s).
+    ki_xy, ki_z : float
+        Velocity-loop integral gains (1/s^2); they hold position against steady wind.
+    integral_limit : float
+        Bound of each velocity-loop integral (m/s^2).
+    max_tilt_deg : float
+        Largest tilt of the thrust from vertical (deg).
+    thrust_min, thrust_max : float
+        Thrust limits (N).
+    kp_attitude, kd_attitude : tuple of float
+        Attitude PD gains about roll, pitch, yaw (N m/rad, N m s/rad); stiffer
+        than Table 2's so the inner loop is faster than the outer ones.
+    """
+
+    kp_xy: float = 1.0
+    kp_z: float = 1.5
+    kv_xy: float = 2.0
+    kv_z: float = 3.0
+    ki_xy: float = 0.5
+    ki_z: float = 0.5
+    integral_limit: float = 3.0
+    max_tilt_deg: float = 30.0
+    thrust_min: float = 0.0
+    thrust_max: float = math.inf
+    kp_attitude: tuple[float, float, float] = (1.0, 1.0, 0.3)
+    kd_attitude: tuple[float, float, float] = (0.15, 0.15, 0.2)
+
+    def __post_init__(self) -> None:
+        for name in ("kp_xy", "kp_z", "kv_xy", "kv_z", "ki_xy", "ki_z", "integral_limit",
+                     "thrust_min"):  # fmt: skip
+            require_float(f"cascade.{name}", getattr(self, name), nonnegative=True)
+        tilt = require_float("cascade.max_tilt_deg", self.max_tilt_deg, positive=True)
+        if tilt >= 90.0:
+            raise ValueError(f"cascade.max_tilt_deg must be below 90, got {tilt}")
+        if not _limit("cascade.thrust_max", self.thrust_max) > self.thrust_min:
+            raise ValueError("cascade.thrust_max must exceed cascade.thrust_min")
+        for name in ("kp_attitude", "kd_attitude"):
+            values = require_floats(
+                f"cascade.{name}", getattr(self, name), ("roll", "pitch", "yaw")
+            )
+            object.__setattr__(self, name, values)
+
+    def block(self) -> list[float]:
+        """The parameters in kernel order (layout.CAS_*)."""
+        return [
+            self.kp_xy, self.kp_z, self.kv_xy, self.kv_z, self.ki_xy, self.ki_z,
+            self.integral_limit, math.radians(self.max_tilt_deg), self.thrust_min,
+            self.thrust_max, *self.kp_attitude, *self.kd_attitude,
+        ]  # fmt: skip
+
+
+@dataclass(frozen=True)
+class GeometricController:
+    """The geometric SE(3) tracking controller (Lee, Leok and McClamroch, 2010).
+
+    Parameters
+    ----------
+    kx, kv : float
+        Position (N/m) and velocity (N s/m) gains.
+    kr, kw : float
+        Attitude (N m/rad) and angular-rate (N m s/rad) gains.
+    thrust_max : float
+        Thrust limit (N); thrust is never negative.
+    """
+
+    kx: float = 5.0
+    kv: float = 3.2
+    kr: float = 0.8
+    kw: float = 0.14
+    thrust_max: float = math.inf
+
+    def __post_init__(self) -> None:
+        for name in ("kx", "kv", "kr", "kw"):
+            require_float(f"geometric.{name}", getattr(self, name), positive=True)
+        if not _limit("geometric.thrust_max", self.thrust_max) > 0.0:
+            raise ValueError("geometric.thrust_max must be positive")
+
+    def block(self) -> list[float]:
+        """The parameters in kernel order (layout.GEO_*)."""
+        return [self.kx, self.kv, self.kr, self.kw, self.thrust_max]
+
+
+@dataclass(frozen=True)
+class ModelOptions:
+    """Everything about the model beyond the vehicle, the gains and the manoeuvre.
+
+    The defaults are the seed's model: Euler angles, explicit Euler, "+" frame,
+    control at every plant step, the seed's PD controller, an ideal actuator,
+    no gyroscopic torque, no drag, no wind, perfect sensors.
+
+    Parameters
+    ----------
+    attitude : {"euler", "quaternion"}
+        Attitude representation of the rigid body.
+    integrator : {"euler", "semi-implicit", "rk4", "reference"}
+        Time-stepping rule; ``reference`` is scipy's adaptive DOP853 at
+        rtol 1e-10, for validation only (slow; needs scipy).
+    frame : {"+", "x"}
+        Rotor layout (:mod:`quadsim.physics.mixer`).
+    control_rate : float or None
+        Controller rate (Hz); None runs it at every plant step. Must divide
+        the plant rate 1/dt into a whole number of steps.
+    controller : {"seed-pd", "pid", "cascade", "geometric", "none"}
+        The seed's PD loops, PID loops (``pid``), cascaded position control
+        (``cascade``) or the geometric SE(3) controller (``geometric``) following
+        ``trajectory``, or an open-loop table (``open_loop``).
+    pid, cascade, geometric : PIDController, CascadeController, GeometricController
+        Parameters of those controllers.
+    trajectory : object or None
+        What the tracking controllers follow: anything with
+        ``reference_table(t) -> (n, 10)`` (:mod:`quadsim.control.trajectories`).
+    controller_mass : float or None
+        The mass the controllers assume (kg); None: the vehicle's. A different
+        value studies a mass error.
+    open_loop : OpenLoop or None
+        The inputs for ``controller = "none"``.
+    actuator : Actuator
+        Ideal (the seed's) or speed-limited, lagging rotors.
+    gyroscopic : bool
+        Include the rotors' gyroscopic torque (needs rotor speeds).
+    rotor_inertia : float
+        J_R (kg m^2), default the author's script's 6.5e-5.
+    aerodynamics : Aerodynamics
+        Drag and rotational damping.
+    wind : Wind
+        Constant wind, steps, gusts and Dryden turbulence; acts through drag.
+    sensors : Sensors
+        Noise and bias on what the controller sees.
+    gimbal_limit_deg : float
+        |pitch| at which the Euler-angle body stops with status "gimbal_lock" (deg).
+    """
+
+    attitude: str = "euler"
+    integrator: str = "euler"
+    frame: str = "+"
+    control_rate: float | None = None
+    controller: str = "seed-pd"
+    open_loop: OpenLoop | None = None
+    pid: PIDController = field(default_factory=PIDController)
+    cascade: CascadeController = field(default_factory=CascadeController)
+    geometric: GeometricController = field(default_factory=GeometricController)
+    trajectory: object | None = None
+    controller_mass: float | None = None
+    actuator: Actuator = field(default_factory=Actuator)
+    gyroscopic: bool = False
+    rotor_inertia: float = SCRIPT_ROTOR_INERTIA
+    aerodynamics: Aerodynamics = field(default_factory=Aerodynamics)
+    wind: Wind = field(default_factory=Wind)
+    sensors: Sensors = field(default_factory=Sensors)
+    gimbal_limit_deg: float = DEFAULT_GIMBAL_LIMIT_DEG
+
+    def __post_init__(self) -> None:
+        _choice("attitude", self.attitude, ATTITUDES)
+        _choice("integrator", self.integrator, INTEGRATORS)
+        _choice("frame", self.frame, FRAMES)
+        _choice("controller", self.controller, CONTROLLERS)
+        if self.control_rate is not None:
+            object.__setattr__(
+                self,
+                "control_rate",
+                require_float("control_rate", self.control_rate, positive=True),
+            )
+        if self.integrator == "reference" and (
+            self.wind.turbulence is not None or self.sensors.enabled
+        ):
+            raise ValueError(
+                "integrator 'reference' is deterministic: it takes neither wind.turbulence "
+                "nor sensors"
+            )
+        if self.controller == "none" and self.open_loop is None:
+            raise ValueError('controller = "none" needs an open_loop table of inputs')
+        if self.controller != "none" and self.open_loop is not None:
+            raise ValueError('open_loop is only used with controller = "none"')
+        if self.controller in TRACKING_CONTROLLERS and self.trajectory is None:
+            raise ValueError(f'controller = "{self.controller}" needs a trajectory to follow')
+        if self.trajectory is not None and not hasattr(self.trajectory, "reference_table"):
+            raise ValueError(f"trajectory must have reference_table(t), got {self.trajectory!r}")
+        if self.controller_mass is not None:
+            require_float("controller_mass", self.controller_mass, positive=True)
+        if not isinstance(self.gyroscopic, bool):
+            raise ValueError(f"gyroscopic must be true or false, got {self.gyroscopic!r}")
+        require_float("rotor_inertia", self.rotor_inertia, nonnegative=True)
+        limit = require_float("gimbal_limit_deg", self.gimbal_limit_deg, positive=True)
+        if limit >= 90.0:
+            raise ValueError(f"gimbal_limit_deg must be below 90, got {limit}")
+        parts = (
+            ("actuator", Actuator), ("aerodynamics", Aerodynamics), ("wind", Wind),
+            ("sensors", Sensors),
+        )  # fmt: skip
+        for name, kind in parts:
+            if not isinstance(getattr(self, name), kind):
+                raise ValueError(f"{name} must be a {kind.__name__}, got {getattr(self, name)!r}")
+
+    def control_decimation(self, dt: float) -> int:
+        """Plant steps per control step at plant step ``dt`` (s)."""
+        if self.control_rate is None:
+            return 1
+        steps = 1.0 / (self.control_rate * dt)
+        whole = round(steps)
+        if whole < 1 or abs(steps - whole) > 1e-9 * max(1.0, steps):
+            raise ValueError(
+                f"control_rate {self.control_rate:g} Hz must divide the plant rate {1.0 / dt:g} Hz "
+                "into a whole number of steps"
+            )
+        return whole
+
+    def controller_code(self) -> int:
+        """The compiled loop's code of the controller."""
+        return dict(CONTROLLER_CODES)[self.controller]
+
+    def controller_array(self, vehicle_mass: float, g: float) -> np.ndarray:
+        """Controller parameters in the kernel layout (layout.CTRL_*)."""
+        mass = vehicle_mass if self.controller_mass is None else self.controller_mass
+        pid = self.pid
+        values = [
+            mass,
+            *pid.altitude.block(integral0=mass * g),
+            *pid.roll.block(), *pid.pitch.block(), *pid.yaw.block(),
+            *self.cascade.block(),
+            *self.geometric.block(),
+        ]  # fmt: skip
+        return np.array(values, dtype=float)
+
+    def integrator_code(self) -> int:
+        """The compiled loop's code of the integrator.
+
+        The ``reference`` flies the same model with its own stepping
+        (:mod:`quadsim.sim.reference`); the arrays it shares with the compiled loop
+        carry explicit Euler's code.
+        """
+        return dict(INTEGRATOR_CODES).get(self.integrator, layout.INTEGRATOR_EULER)
+
+    def physics_array(self) -> np.ndarray:
+        """Further physical constants in the kernel layout (layout.PHYS_*)."""
+        phys = np.zeros(layout.N_PHYS)
+        phys[layout.PHYS_ROTOR_INERTIA] = self.rotor_inertia
+        phys[layout.PHYS_DRAG_LIN : layout.PHYS_DRAG_LIN + 3] = self.aerodynamics.linear_drag
+        phys[layout.PHYS_DRAG_QUAD : layout.PHYS_DRAG_QUAD + 3] = self.aerodynamics.quadratic_drag
+        phys[layout.PHYS_ROT_DAMP : layout.PHYS_ROT_DAMP + 3] = self.aerodynamics.rotational_damping
+        phys[layout.PHYS_MOTOR_TAU] = self.actuator.time_constant
+        phys[layout.PHYS_MOTOR_MIN] = self.actuator.min_speed
+        phys[layout.PHYS_MOTOR_MAX] = self.actuator.max_speed
+        phys[layout.PHYS_GIMBAL_LIMIT] = math.radians(self.gimbal_limit_deg)
+        return phys

@@ -1,0 +1,136 @@
+"""An adaptive reference solution, for validation only: scipy's DOP853 at rtol 1e-10.
+
+The plant is integrated by :func:`scipy.integrate.solve_ivp` between control
+samples, with the control held, so the result differs from the compiled
+integrators only by their truncation error: the order-of-convergence tests
+measure against it. Control, sensing, allocation and logging are the very
+functions of the compiled loop (:mod:`quadsim.engine.kernels`), called from Python.
+
+It is slow (a Python call per right-hand-side evaluation) and deterministic:
+turbulence and sensor noise are refused. Deterministic wind is evaluated at
+the solver's own times rather than held over plant steps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadsim._jit import layout
+from quadsim.engine.kernels import (
+    complete_log,
+    control_update,
+    initial_controller_state,
+    log_sample,
+    prepare,
+)
+from quadsim.engine.plant import finish_step, observe, plant_derivative
+from quadsim.physics.params import Preset
+from quadsim.physics.wind import deterministic_wind
+from quadsim.sim.flight_arrays import build_result, kernel_arguments
+from quadsim.sim.options import ModelOptions
+from quadsim.sim.result import SimulationResult
+from quadsim.sim.scenario import StepScenario
+
+#: Tolerances of the reference solution.
+REFERENCE_RTOL = 1e-10
+REFERENCE_ATOL = 1e-12
+
+
+def simulate_reference(
+    chosen: Preset,
+    scenario: StepScenario,
+    options: ModelOptions,
+    rtol: float = REFERENCE_RTOL,
+    atol: float = REFERENCE_ATOL,
+) -> SimulationResult:
+    """Fly ``scenario`` with the adaptive reference integrator; see the module docstring.
+
+    Raises
+    ------
+    ValueError
+        If scipy is missing. (ModelOptions already refuses turbulence and sensor
+        noise with this integrator.)
+    """
+    try:
+        from scipy.integrate import solve_ivp
+    except ImportError as error:  # pragma: no cover - scipy is a test dependency
+        raise ValueError("integrator 'reference' needs scipy: pip install scipy") from error
+    call = kernel_arguments(chosen, scenario, options)
+    (x0, _, controller_tag, general_tag, initial_euler, option_array, par, gains, phys_array,
+     mixer, mixer_inv, ctrl, h, _, _, _, reference, open_loop, wind_events, _, sensors,
+     *_, log) = call.arguments  # fmt: skip
+    setpoints = call.setpoints  # every sample: this integrator logs them all
+    general = len(general_tag)
+    setup = prepare(
+        option_array, par, gains, phys_array, mixer, mixer_inv, sensors, ctrl, h, general
+    )
+    has_wind = wind_events.shape[0] > 0
+    decimation = int(option_array[layout.OPT_CONTROL_DECIMATION])
+    n = log.shape[0]
+
+    x = tuple(float(v) for v in x0)
+    observed = tuple(float(v) for v in initial_euler)
+    controller = len(controller_tag)
+    memory = (observed, 0, (0.0,) * layout.N_ROTOR, initial_controller_state(setup, controller))
+    status, n_valid, bad = layout.STATUS_OK, n, -1
+    for k0 in range(0, n, decimation):
+        t0 = k0 * h
+        observed = observe(x, observed)
+        bad, u, w_sq, w_command, saturated, x, memory = control_update(
+            k0,
+            t0,
+            observed,
+            x,
+            memory,
+            setup,
+            len(controller_tag),
+            tuple(float(v) for v in setpoints[k0]),
+            reference,
+            open_loop,
+        )
+        if bad >= 0:
+            status, n_valid = layout.STATUS_NONFINITE, k0
+            break
+        command = u + w_command
+        k_end = min(k0 + decimation, n)
+
+        def context_at(t, command=command):
+            wind = deterministic_wind(wind_events, t) if has_wind else (0.0, 0.0, 0.0)
+            return command, wind, setup.par, setup.phys, setup.options, setup.mixer, general_tag
+
+        solution = None
+        if k0 < n - 1:
+            solution = solve_ivp(
+                lambda t, y, context_at=context_at: np.array(
+                    plant_derivative(tuple(y), t, context_at(t))
+                ),
+                (t0, k_end * h if k_end < n else (n - 1) * h),
+                np.array(x),
+                method="DOP853",
+                rtol=rtol,
+                atol=atol,
+                dense_output=True,
+            )
+        observed_k = observed
+        for k in range(k0, k_end):
+            xk = x
+            if k > k0:
+                xk = tuple(solution.sol(k * h))
+                observed_k = observe(xk, observed_k)
+            wind = context_at(k * h)[1]
+            log_sample(log, k, observed_k, xk, u, w_sq, saturated, wind, setup, has_wind)
+        if solution is None:
+            break
+        end = solution.y[:, -1]
+        if not solution.success or not np.all(np.isfinite(end)):
+            status, n_valid = layout.STATUS_NONFINITE, k_end
+            bad = int(np.flatnonzero(~np.isfinite(end))[0]) if not np.all(np.isfinite(end)) else 0
+            break
+        x, out_of_domain = finish_step(tuple(float(v) for v in end), setup.phys)
+        if out_of_domain:
+            status, n_valid, bad = layout.STATUS_GIMBAL_LOCK, k_end, layout.THETA
+            break
+        if k_end >= n:
+            break
+    complete_log(log, n_valid, option_array[layout.OPT_ACTUATOR] == layout.ACTUATOR_IDEAL)
+    return build_result(chosen, call, status, n_valid, bad)

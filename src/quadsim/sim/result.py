@@ -1,0 +1,297 @@
+"""The result of one simulated flight: named channels, status, CSV output."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadsim._jit import layout
+from quadsim._util.files import atomic_open
+
+#: Motor-speed column names, in rotor order.
+MOTOR_NAMES = ("w1", "w2", "w3", "w4")
+#: The columns of the seed reproduction's ``trajectory.csv``.
+SEED_CSV_COLUMNS = (
+    "t",
+    *layout.STATE_NAMES,
+    *layout.INPUT_NAMES,
+    *MOTOR_NAMES,
+    *layout.SETPOINT_NAMES,
+)
+#: Quaternion column names, scalar first.
+QUATERNION_NAMES = ("qw", "qx", "qy", "qz")
+#: Further columns of the extended model.
+EXTRA_CSV_COLUMNS = (
+    *QUATERNION_NAMES,
+    "U1_applied", "U2_applied", "U3_applied", "U4_applied",
+    "w1_sq", "w2_sq", "w3_sq", "w4_sq",
+    "wind_x", "wind_y", "wind_z",
+    "saturated",
+)  # fmt: skip
+#: Every column of :meth:`SimulationResult.table`, the default of ``to_csv``.
+CSV_COLUMNS = SEED_CSV_COLUMNS + EXTRA_CSV_COLUMNS
+
+#: Log column of each named channel other than t and the setpoints.
+_LOG_COLUMN = (
+    *((name, i) for i, name in enumerate(layout.STATE_NAMES)),
+    *((name, layout.LOG_U + i) for i, name in enumerate(layout.INPUT_NAMES)),
+    *((name, layout.LOG_W + i) for i, name in enumerate(MOTOR_NAMES)),
+    *((f"U{i + 1}_applied", layout.LOG_U_APPLIED + i) for i in range(4)),
+    *((f"w{i + 1}_sq", layout.LOG_W_SQ + i) for i in range(4)),
+    *((f"wind_{axis}", layout.LOG_WIND + i) for i, axis in enumerate("xyz")),
+    ("saturated", layout.LOG_SATURATED),
+)
+
+#: Rows of ``trajectory.csv`` turned into text at a time.
+_CSV_BLOCK = 4096
+#: Values of :attr:`SimulationResult.status`.
+STATUS_SUCCESS = "success"
+STATUS_NONFINITE = "nonfinite"
+STATUS_GIMBAL_LOCK = "gimbal_lock"
+
+
+@dataclass(frozen=True)
+class MotorInfeasibility:
+    """Where the controller asked one rotor for a negative squared speed.
+
+    Attributes
+    ----------
+    motor : int
+        Rotor number, 1 to 4.
+    samples : int
+        Number of samples with w^2 < 0.
+    first_time : float
+        Time of the first such sample (s).
+    """
+
+    motor: int
+    samples: int
+    first_time: float
+
+
+@dataclass(frozen=True)
+class Saturation:
+    """When and for how long the rotor allocation had to cut the request.
+
+    Attributes
+    ----------
+    samples : int
+        Number of samples flown with a saturated allocation.
+    duration : float
+        Their total duration (s), samples times the step.
+    first_time : float
+        Time of the first saturated sample (s); NaN if none.
+    intervals : int
+        Number of separate saturated stretches.
+    """
+
+    samples: int
+    duration: float
+    first_time: float
+    intervals: int
+
+
+def find_motor_infeasibility(t: np.ndarray, motor_speed_sq: np.ndarray):
+    """Return a :class:`MotorInfeasibility` for each rotor asked for w^2 < 0.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times (s), shape (n,).
+    motor_speed_sq : numpy.ndarray
+        Squared rotor speeds (rad^2/s^2), shape (n, rotors).
+    """
+    found = []
+    for i in range(motor_speed_sq.shape[1]):
+        negative = np.flatnonzero(motor_speed_sq[:, i] < 0.0)
+        if negative.size:
+            found.append(MotorInfeasibility(i + 1, int(negative.size), float(t[negative[0]])))
+    return tuple(found)
+
+
+def find_saturation(t: np.ndarray, saturated: np.ndarray) -> Saturation:
+    """Summarise a per-sample saturation flag."""
+    flags = np.asarray(saturated, dtype=bool)
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    starts = np.flatnonzero(flags & ~np.concatenate(([False], flags[:-1])))
+    return Saturation(
+        samples=int(flags.sum()),
+        duration=float(flags.sum()) * dt,
+        first_time=float(t[starts[0]]) if starts.size else float("nan"),
+        intervals=int(starts.size),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Time histories of one flight.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Sample times (s), shape (n,).
+    log : numpy.ndarray
+        Everything logged per sample, shape (n, layout.N_LOG); read it through
+        the properties or by channel name (``result["z"]``).
+    setpoints : numpy.ndarray
+        z (m), phi, theta, psi (rad) desired, shape (n, 4); zero in open loop.
+    status : str
+        ``"success"``; ``"nonfinite"`` when the state or the inputs stopped
+        being finite; ``"gimbal_lock"`` when the Euler-angle body reached its
+        pitch limit. The arrays then end at the last valid sample.
+    message : str
+        What happened, in words: on failure the time and the state concerned;
+        on success infeasible rotor-speed requests and saturation.
+    preset : str
+        Name of the configuration flown.
+    attitude : str
+        The body flown, "euler" or "quaternion".
+    record_every : int
+        The arrays hold every this many samples flown, from sample 0 (1: all).
+    samples : int or None
+        Samples flown validly (None: those of ``t``).
+    accumulated : numpy.ndarray or None
+        With ``record_every > 1``: the step-metric accumulators of every sample
+        flown (:mod:`quadsim.engine.accumulators`, N_ACCUMULATOR_SINGLE rows), from
+        which :func:`quadsim.analysis.measure.fly` measures the flight; else None.
+    """
+
+    t: np.ndarray
+    log: np.ndarray
+    setpoints: np.ndarray
+    status: str
+    message: str
+    preset: str
+    attitude: str = "euler"
+    record_every: int = 1
+    samples: int | None = None
+    accumulated: np.ndarray | None = None
+
+    @property
+    def success(self) -> bool:
+        """True if the flight ran to its end."""
+        return self.status == STATUS_SUCCESS
+
+    @property
+    def states(self) -> np.ndarray:
+        """The state in Euler-angle form, shape (n, 12), columns layout.STATE_NAMES.
+
+        For the quaternion body the angles are derived from the quaternion,
+        roll and yaw kept continuous.
+        """
+        return self.log[:, : layout.N_STATE]
+
+    @property
+    def inputs(self) -> np.ndarray:
+        """U1 (N), U2, U3, U4 (N m) as the controller commanded them, shape (n, 4)."""
+        return self.log[:, layout.LOG_U : layout.LOG_U + 4]
+
+    @property
+    def applied_inputs(self) -> np.ndarray:
+        """U1..U4 the actuator produced, shape (n, 4): equal to ``inputs`` when ideal."""
+        return self.log[:, layout.LOG_U_APPLIED : layout.LOG_U_APPLIED + 4]
+
+    @property
+    def motor_speed_sq(self) -> np.ndarray:
+        """Squared rotor speeds w_i^2 = (M^-1 U)_i requested (rad^2/s^2), shape (n, 4).
+
+        Negative where the request is infeasible for rotors that spin one way.
+        """
+        return self.log[:, layout.LOG_W_SQ : layout.LOG_W_SQ + 4]
+
+    @property
+    def motor_speeds(self) -> np.ndarray:
+        """Rotor speeds (rad/s), shape (n, 4).
+
+        With the rotor actuator, the rotors' actual speeds. With the seed's
+        ideal actuator, sqrt(w_i^2) of the request, and -sqrt(|w_i^2|) where
+        w_i^2 < 0: the request is logged rather than clipped, and its sign
+        shows it could not be met (see :attr:`motor_infeasibility`).
+        """
+        return self.log[:, layout.LOG_W : layout.LOG_W + 4]
+
+    @property
+    def quaternion(self) -> np.ndarray:
+        """Attitude quaternion (qw, qx, qy, qz), body to Earth, shape (n, 4).
+
+        The quaternion body's own; for the Euler-angle body, computed here from
+        the angles (kept out of the time loop, which does not need it).
+        """
+        if self.attitude == "euler":
+            from quadsim.engine.kernels import quaternions_of_euler_angles
+
+            return quaternions_of_euler_angles(np.ascontiguousarray(self.states))
+        return self.log[:, layout.LOG_QUATERNION : layout.LOG_QUATERNION + 4]
+
+    @property
+    def wind(self) -> np.ndarray:
+        """Wind velocity in the Earth frame (m/s), shape (n, 3)."""
+        return self.log[:, layout.LOG_WIND : layout.LOG_WIND + 3]
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """True where the rotor allocation had to cut the request, shape (n,)."""
+        return self.log[:, layout.LOG_SATURATED] != 0.0
+
+    @property
+    def motor_infeasibility(self) -> tuple[MotorInfeasibility, ...]:
+        """One entry per rotor that was asked for w^2 < 0 at some sample."""
+        return find_motor_infeasibility(self.t, self.motor_speed_sq)
+
+    @property
+    def saturation(self) -> Saturation:
+        """When and how long the rotors saturated."""
+        return find_saturation(self.t, self.saturated)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """Return the channel called ``name`` (any of :data:`CSV_COLUMNS`)."""
+        if name == "t":
+            return self.t
+        if name in layout.SETPOINT_NAMES:
+            return self.setpoints[:, layout.SETPOINT_NAMES.index(name)]
+        if name in QUATERNION_NAMES:
+            return self.quaternion[:, QUATERNION_NAMES.index(name)]
+        for channel, column in _LOG_COLUMN:
+            if channel == name:
+                return self.log[:, column]
+        raise KeyError(f"unknown channel {name!r}; channels are {', '.join(CSV_COLUMNS)}")
+
+    def table(self, columns: tuple[str, ...] = CSV_COLUMNS) -> np.ndarray:
+        """The named channels side by side, shape (n, len(columns))."""
+        # The Euler-angle body's quaternion is computed on request: do it once.
+        quaternion = self.quaternion if set(columns) & set(QUATERNION_NAMES) else None
+
+        def column(name: str) -> np.ndarray:
+            if name in QUATERNION_NAMES:
+                return quaternion[:, QUATERNION_NAMES.index(name)]
+            return self[name]
+
+        return np.column_stack([column(name) for name in columns])
+
+    def to_csv(self, path: str | os.PathLike, columns: tuple[str, ...] = CSV_COLUMNS) -> None:
+        """Write ``columns`` (default all), one row per sample, atomically.
+
+        Floats are written in their shortest round-trip form, so reading the
+        file back gives the same float64 values bit for bit.
+        """
+        table = self.table(columns)
+        with atomic_open(path, "w") as handle:
+            handle.write(",".join(columns) + "\n")
+            if not table.shape[0]:
+                handle.write("\n")
+            # In blocks of rows: a row's text is some 40 times its floats' bytes.
+            for start in range(0, table.shape[0], _CSV_BLOCK):
+                rows = table[start : start + _CSV_BLOCK].tolist()
+                handle.write("\n".join(",".join(map(repr, row)) for row in rows))
+                handle.write("\n")
+
+    def to_pandas(self):
+        """Return every channel as a ``pandas.DataFrame`` indexed by time (pandas optional)."""
+        try:
+            import pandas as pd
+        except ImportError as error:  # pragma: no cover - depends on the environment
+            raise ImportError("to_pandas() needs pandas: pip install pandas") from error
+        frame = pd.DataFrame(self.table(), columns=list(CSV_COLUMNS))
+        return frame.set_index("t")

@@ -1,0 +1,67 @@
+"""A run specification: one flight and what to write about it, as a scenario file gives it.
+
+The scenario loader (:mod:`quadsim.io.scenario_file`) returns one; analysis
+(:func:`quadsim.analysis.measure.fly`), tuning and sweeps take it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from quadsim.physics.params import Preset
+from quadsim.sim.options import TRACKING_CONTROLLERS, ModelOptions
+from quadsim.sim.result import SimulationResult
+from quadsim.sim.scenario import StepScenario
+
+#: Whether figures are written unless ``output.figures`` says otherwise.
+DEFAULT_FIGURES = True
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything one scenario file asks for: the flight and what to write.
+
+    Attributes
+    ----------
+    name : str
+        Name of the run (default the file's stem); ``quadsim run`` writes into
+        ``out/<name>`` by default.
+    description : str
+        Free text from the file.
+    preset : Preset
+        Vehicle, gains and thrust law.
+    scenario : StepScenario
+        Setpoint steps (none in open loop), duration, step size, initial state.
+    options : ModelOptions
+        The model beyond the seed, the controller and the open-loop inputs.
+    figures : bool
+        Whether ``quadsim run`` writes figures.
+    record_every : int
+        The trajectory keeps every this many samples (``output.record_every``);
+        the metrics are those of every sample.
+    """
+
+    name: str
+    description: str
+    preset: Preset
+    scenario: StepScenario
+    options: ModelOptions
+    figures: bool = DEFAULT_FIGURES
+    record_every: int = 1
+
+    @property
+    def closed_loop(self) -> bool:
+        """True if a controller (the seed's PD or the PID) flies setpoint steps."""
+        return self.options.controller in ("seed-pd", "pid")
+
+    @property
+    def tracking(self) -> bool:
+        """True if a tracking controller follows a trajectory."""
+        return self.options.controller in TRACKING_CONTROLLERS
+
+    def simulate(self) -> SimulationResult:
+        """Fly the run: :func:`quadsim.simulate` of its preset, scenario and options."""
+        # Imported here: reading a scenario file does not need the compiled loops.
+        from quadsim.sim.simulation import simulate
+
+        return simulate(self.preset, self.scenario, self.options, record_every=self.record_every)

@@ -1,0 +1,1024 @@
+"""Sweep specifications: many variants of one scenario file (``docs/sweeps.md``).
+
+A sweep spec is a TOML file naming a base scenario file (``docs/scenarios.md``)
+and the parameters to vary: a full-factorial ``[grid]`` and seeded ``[random]``
+draws. :func:`load_sweep` checks all of it before anything runs, including the
+scenario loader's own checks on the first flight and on the flights at every
+parameter's extreme values, and returns a :class:`SweepSpec`: plain, picklable
+data from which any flight can be rebuilt on any machine.
+
+Flight ``i`` belongs to grid point ``i // samples`` (grid points in row-major
+order, the first grid key slowest) and is random sample ``i % samples`` there.
+Its random draws are a pure function of ``(seed, i, parameter path)``: numpy's
+counter-based Philox generator keyed by the seed and a hash of the path, at
+counter ``i``. So a chunk of flights draws the same numbers whatever the chunk
+size, the chunk order or the machine that flies it, and adding a parameter does
+not change the draws of the others.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import re
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from quadsim._jit import layout
+from quadsim.io import scenario_file as sf
+from quadsim.io.scenario_file import (
+    RunSpec,
+    ScenarioFileError,
+    describe,
+    run_spec_from_dict,
+    suggest,
+)
+from quadsim.io.toml_input import read_toml
+from quadsim.sim.batch import METRIC_COLUMNS
+
+#: Top-level keys of a sweep spec.
+SPEC_KEYS = ("name", "description", "scenario", "chunk_size", "grid", "random", "plots")
+#: Keys of a ``{ start, stop, num }`` grid axis (numpy.linspace).
+LINSPACE_KEYS = ("start", "stop", "num")
+#: Distributions of ``[random]`` parameters.
+DISTRIBUTIONS = ("uniform", "normal", "integers")
+#: Keys of one ``[random]`` parameter besides its distribution.
+RANDOM_PARAMETER_KEYS = (*DISTRIBUTIONS, "relative")
+#: Settings of ``[random]`` (every other key there is a parameter path).
+RANDOM_SETTINGS = ("samples", "seed")
+PLOT_KEYS = ("figures", "heatmap")
+DEFAULT_CHUNK_SIZE = 256
+DEFAULT_SEED = 0
+#: Seeds and integer draws stay within int64, like the scenario files' seeds.
+SEED_LIMIT = 2**63
+#: Integer draws map a 53-bit uniform onto the range; wider ranges would leave gaps.
+INTEGER_RANGE_LIMIT = 2**53
+#: Folder under which a sweep writes ``<name>/`` when no ``--out`` is given.
+SWEEP_OUTPUT_ROOT = "out/sweeps"
+#: Most flights in one sweep: beyond, a typo in a grid is likelier than a plan (split it).
+MAX_FLIGHTS = 10**9
+#: Most values of one grid axis (``num`` of a range): each is held as a Python float.
+MAX_GRID_VALUES = 10**6
+#: Most flights in one chunk (``chunk_size``): a chunk's arrays are held in memory at once.
+MAX_CHUNK_SIZE = 2**20
+#: Version of the table layout; part of the digest, so a change never mixes layouts.
+TABLE_LAYOUT_VERSION = 1
+
+_NAME = r"[A-Za-z_][A-Za-z0-9_]*"
+_SEGMENT = rf"{_NAME}(?:\[\d+\])*"
+_PATH = re.compile(rf"{_SEGMENT}(?:\.{_SEGMENT})*")
+_TOKEN = re.compile(rf"({_NAME})|\[(\d+)\]")
+#: Raw 64-bit words of Philox per flight and parameter (one counter block).
+_WORDS_PER_FLIGHT = 4
+#: Flights drawn at once when scanning a whole sweep for extremes.
+_SCAN_BLOCK = 1 << 16
+
+
+class SweepSpecError(ScenarioFileError):
+    """A sweep spec that cannot run; ``str()`` is one line, ``<file>: <key>: <reason>``.
+
+    The scenario loader's error with the sweep's file and key: the same
+    attributes (``path``, ``key``, ``reason``) and the same one-line message.
+    """
+
+
+# --- The scenario schema, as paths ------------------------------------------------
+class _Tables(dict):
+    """An array of tables (``[[wind.gust]]``): an index, then these keys."""
+
+
+def _leaves(keys) -> dict:
+    return dict.fromkeys(keys)
+
+
+def scenario_schema() -> dict:
+    """The scenario file's tables and keys (``docs/scenarios.md``), as nested dicts.
+
+    A value of None is a key holding a value; a dict is a table; a ``_Tables``
+    is an array of tables. Built from the scenario loader's own key tuples, so
+    a key it gains is sweepable at once; ``name``, ``description`` and
+    ``[output]`` are left out, as they change no flight.
+    """
+    tables = ("gains", "pid", "cascade", "geometric")
+    return {
+        "vehicle": _leaves(sf.VEHICLE_KEYS),
+        "controller": {
+            **_leaves(k for k in sf.CONTROLLER_KEYS if k not in tables),
+            "gains": _leaves(layout.GAIN_FIELDS),
+            "pid": {channel: _leaves(sf.PID_KEYS) for channel in sf.PID_CHANNELS},
+            "cascade": _leaves(sf.CASCADE_KEYS),
+            "geometric": _leaves(sf.GEOMETRIC_KEYS),
+        },
+        "setpoints": _leaves(sf.SETPOINT_KEYS),
+        "open_loop": _leaves(sf.OPEN_LOOP_KEYS),
+        "trajectory": _leaves(sf.TRAJECTORY_KEYS),
+        "simulation": _leaves(sf.SIMULATION_KEYS),
+        "initial": _leaves(sf.INITIAL_KEYS),
+        "actuator": _leaves(sf.ACTUATOR_KEYS),
+        "aerodynamics": _leaves(sf.AERODYNAMICS_KEYS),
+        "wind": {
+            "constant": None,
+            "step": _Tables(_leaves(sf.WIND_STEP_KEYS)),
+            "gust": _Tables(_leaves(sf.WIND_GUST_KEYS)),
+            "turbulence": _leaves(sf.TURBULENCE_KEYS),
+        },
+        "sensors": {
+            "seed": None,
+            "noise": _leaves(layout.STATE_NAMES),
+            "bias": _leaves(layout.STATE_NAMES),
+        },
+    }
+
+
+def schema_paths(schema: dict | None = None, prefix: str = "") -> list[str]:
+    """Every parameter path of the schema (arrays of tables shown with ``[0]``)."""
+    schema = scenario_schema() if schema is None else schema
+    paths = []
+    for name, child in schema.items():
+        path = f"{prefix}{name}"
+        if isinstance(child, _Tables):
+            paths.extend(schema_paths(child, f"{path}[0]."))
+        elif isinstance(child, dict):
+            paths.extend(schema_paths(child, f"{path}."))
+        else:
+            paths.append(path)
+    return paths
+
+
+def _defaults(run: RunSpec) -> dict:
+    """Values of keys a base scenario may omit, read from its RunSpec (what it flies).
+
+    Used for a relative draw and to sweep one element of an omitted vector;
+    any other omitted key must be written in the base scenario to be used so.
+    """
+    vehicle, gains = run.preset.vehicle, run.preset.gains
+    scenario, options = run.scenario, run.options
+    state = list(scenario.initial_state)
+    values = {f"vehicle.{f}": getattr(vehicle, f) for f in layout.PARAM_FIELDS}
+    values |= {f"controller.gains.{f}": getattr(gains, f) for f in layout.GAIN_FIELDS}
+    values |= {
+        "initial.position": state[layout.X : layout.Z + 1],
+        "initial.velocity": state[layout.VX : layout.VZ + 1],
+        "initial.euler": state[layout.PHI : layout.PSI + 1],
+        "initial.body_rates": state[layout.P : layout.R + 1],
+        "simulation.duration": scenario.duration,
+        "simulation.dt": scenario.dt,
+        "setpoints.step_time": scenario.step_time,
+        "wind.constant": list(options.wind.constant),
+    }
+    values |= {
+        f"setpoints.{channel}": amplitude
+        for channel, amplitude in zip(sf.SETPOINT_CHANNELS, scenario.amplitudes, strict=True)
+    }
+    values |= {
+        f"aerodynamics.{name}": list(getattr(options.aerodynamics, name))
+        for name in sf.AERODYNAMICS_KEYS
+    }
+    return values
+
+
+# --- The parsed spec -------------------------------------------------------------
+@dataclass(frozen=True)
+class GridAxis:
+    """One ``[grid]`` key: a parameter and the values it takes, in order.
+
+    Attributes
+    ----------
+    path : str
+        Parameter path, e.g. ``vehicle.mass`` or ``initial.position[2]``.
+    values : tuple
+        Python numbers, strings or booleans (one type per axis).
+    kind : {"float", "int", "bool", "str"}
+        Column type in the table.
+    """
+
+    path: str
+    values: tuple
+    kind: str
+
+
+@dataclass(frozen=True)
+class RandomParameter:
+    """One ``[random]`` parameter.
+
+    Attributes
+    ----------
+    path : str
+        Parameter path.
+    distribution : {"uniform", "normal", "integers"}
+        ``uniform = [low, high]``, ``normal = [mean, std]``, ``integers = [low, high]``
+        (both ends included).
+    bounds : tuple
+        The two numbers after the distribution's name.
+    relative : bool
+        If true the value is ``base * (1 + draw)``.
+    base : float or None
+        The base scenario's value, for a relative draw.
+    key : int
+        64-bit hash of ``path``: with the seed, the Philox key of its draws.
+    """
+
+    path: str
+    distribution: str
+    bounds: tuple
+    relative: bool = False
+    base: float | None = None
+    key: int = 0
+
+    @property
+    def kind(self) -> str:
+        """Column type in the table: ``int`` for integer draws, else ``float``."""
+        return "int" if self.distribution == "integers" else "float"
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A checked sweep: the base scenario and the parameters, as plain data.
+
+    Attributes
+    ----------
+    name : str
+        Name of the sweep (default the spec file's stem).
+    description : str
+        Free text.
+    source : str
+        The spec file, as given (for messages).
+    scenario_source : str
+        The base scenario file, resolved against the spec's folder.
+    base : dict
+        The base scenario as :mod:`tomllib` parsed it, with the omitted vectors
+        whose elements are swept written out at their defaults. Never modified.
+    chunk_size : int
+        Flights per chunk.
+    grid : tuple of GridAxis
+        Full-factorial axes, first slowest.
+    random : tuple of RandomParameter
+        Randomly drawn parameters.
+    samples : int
+        Random draws per grid point (1 without ``[random]``).
+    seed : int
+        Seed of the draws.
+    figures : bool
+        Whether summary plots are written.
+    heatmap : str or None
+        Metric column of the two-parameter heatmap; None for the default.
+    digest : str
+        SHA-256 of the spec's and the base scenario's parsed content.
+    """
+
+    name: str
+    description: str
+    source: str
+    scenario_source: str
+    base: dict
+    chunk_size: int
+    grid: tuple[GridAxis, ...]
+    random: tuple[RandomParameter, ...]
+    samples: int
+    seed: int
+    figures: bool
+    heatmap: str | None
+    digest: str
+
+    @property
+    def grid_shape(self) -> tuple[int, ...]:
+        """Number of values of each grid axis."""
+        return tuple(len(axis.values) for axis in self.grid)
+
+    @property
+    def n_flights(self) -> int:
+        """Flights in the sweep: grid points times samples."""
+        return math.prod(self.grid_shape) * self.samples
+
+    @property
+    def n_chunks(self) -> int:
+        """Chunks of :attr:`chunk_size` consecutive flights (the last may be shorter)."""
+        return -(-self.n_flights // self.chunk_size)
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        """Swept parameter paths in column order: grid keys, then random ones."""
+        return (*(axis.path for axis in self.grid), *(p.path for p in self.random))
+
+    def chunk_bounds(self, chunk: int) -> tuple[int, int]:
+        """First flight and one past the last of ``chunk``."""
+        if not 0 <= chunk < self.n_chunks:
+            raise ValueError(f"chunk must lie in [0, {self.n_chunks}), got {chunk}")
+        start = chunk * self.chunk_size
+        return start, min(start + self.chunk_size, self.n_flights)
+
+    def parameter_kinds(self) -> dict[str, str]:
+        """Column type of each swept parameter ("float", "int", "bool" or "str")."""
+        return {axis.path: axis.kind for axis in self.grid} | {p.path: p.kind for p in self.random}
+
+
+# --- Flights ---------------------------------------------------------------------
+_DTYPES = {"float": np.float64, "int": np.int64, "bool": np.bool_, "str": np.str_}
+
+
+def draw(parameter: RandomParameter, seed: int, start: int, stop: int) -> np.ndarray:
+    """The values of ``parameter`` for flights ``start`` to ``stop - 1``.
+
+    Flight ``i`` reads the four 64-bit words of Philox counter block ``i``
+    under the key ``(seed, parameter.key)``; only numpy's raw bit stream is
+    used (stable across numpy versions), turned into numbers here:
+    53-bit uniforms, Box-Muller normals and scaled integers.
+
+    Returns
+    -------
+    numpy.ndarray
+        float64 values (int64 for ``integers``), ``base * (1 + draw)`` if relative.
+    """
+    n = stop - start
+    generator = np.random.Philox(key=np.array([seed, parameter.key], dtype=np.uint64))
+    generator.advance(start)
+    words = generator.random_raw(n * _WORDS_PER_FLIGHT).reshape(n, _WORDS_PER_FLIGHT)
+    unit = (words[:, 0] >> np.uint64(11)).astype(np.float64) * 2.0**-53  # [0, 1)
+    low, high = parameter.bounds
+    if parameter.distribution == "integers":
+        return low + np.floor(unit * (high - low + 1)).astype(np.int64)
+    if parameter.distribution == "uniform":
+        values = low + (high - low) * unit
+    else:
+        # Box-Muller; 1 - unit lies in (0, 1], so the logarithm is finite.
+        angle = (words[:, 1] >> np.uint64(11)).astype(np.float64) * 2.0**-53
+        values = low + high * np.sqrt(-2.0 * np.log1p(-unit)) * np.cos(2.0 * np.pi * angle)
+    if parameter.relative:
+        values = parameter.base * (1.0 + values)
+    return values
+
+
+def flight_values(spec: SweepSpec, start: int, stop: int) -> dict[str, np.ndarray]:
+    """Every swept parameter's value for flights ``start`` to ``stop - 1``, by path.
+
+    A pure function of the spec and the flight numbers: any split into chunks
+    gives the same values.
+    """
+    flights = np.arange(start, stop, dtype=np.int64)
+    columns = {}
+    if spec.grid:
+        indices = np.unravel_index(flights // spec.samples, spec.grid_shape)
+        for axis, index in zip(spec.grid, indices, strict=True):
+            columns[axis.path] = np.asarray(axis.values, dtype=_DTYPES[axis.kind])[index]
+    for parameter in spec.random:
+        columns[parameter.path] = draw(parameter, spec.seed, start, stop)
+    return columns
+
+
+def path_tokens(path: str) -> tuple:
+    """``initial.position[2]`` -> ``("initial", "position", 2)``."""
+    return tuple(name if name else int(index) for name, index in _TOKEN.findall(path))
+
+
+def _assign(data: dict, tokens: tuple, value) -> None:
+    """Set ``data`` at ``tokens``, creating the tables on the way that are not there.
+
+    Each table and list on the way is replaced by a shallow copy first, so that
+    whatever ``data`` shares with another scenario is left as it was.
+    """
+    node = data
+    for token in tokens[:-1]:
+        if isinstance(token, str) and token not in node:
+            node[token] = {}
+        node[token] = copy.copy(node[token])
+        node = node[token]
+    node[tokens[-1]] = value
+
+
+def flight_scenario(spec: SweepSpec, overrides: dict) -> dict:
+    """The scenario of one flight: the base with ``overrides`` set.
+
+    Only the tables and lists on the overrides' paths are copied: the scenario
+    loader does not modify what it reads, so the rest is shared with the base,
+    which is left unchanged.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep.
+    overrides : dict of str to object
+        Parameter path to a Python value (numpy scalars are converted).
+    """
+    data = dict(spec.base)
+    for path, value in overrides.items():
+        _assign(data, path_tokens(path), value.item() if isinstance(value, np.generic) else value)
+    return data
+
+
+def flight_run_spec(spec: SweepSpec, overrides: dict, flight: int) -> RunSpec:
+    """The :class:`RunSpec` of flight number ``flight`` with its parameter values.
+
+    Raises
+    ------
+    ScenarioFileError
+        If the scenario loader refuses the values (e.g. a drawn negative mass).
+    """
+    return checked_flight(spec, overrides, flight)[0]
+
+
+def checked_flight(spec: SweepSpec, overrides: dict, flight: int) -> tuple:
+    """:func:`flight_run_spec`, and the flight's arrays that the loader's check built
+    (:func:`quadsim.io.scenario_file.checked_flight_from_dict`)."""
+    data = flight_scenario(spec, overrides)
+    # Checked as a batched flight: the batch keeps no log, so only its tables count.
+    return sf.checked_flight_from_dict(
+        data, source=spec.scenario_source, name=f"{spec.name}-{flight}", batch=True
+    )
+
+
+def flight_overrides(spec: SweepSpec, columns: dict, row: int) -> dict:
+    """Row ``row`` of :func:`flight_values`' columns as Python values by path."""
+    return {path: columns[path][row].item() for path in spec.parameters}
+
+
+# --- Reading and checking a spec -------------------------------------------------
+def load_sweep(path) -> SweepSpec:
+    """Read and check a sweep spec; nothing is flown or written.
+
+    Parameters
+    ----------
+    path : path-like
+        The TOML spec (``docs/sweeps.md``).
+
+    Returns
+    -------
+    SweepSpec
+
+    Raises
+    ------
+    SweepSpecError
+        One line, ``<file>: <key>: <reason>``, for anything the sweep could not
+        run: an unknown key or parameter path (with the closest one suggested),
+        a bad value or bound, an unreadable base scenario, or a parameter value
+        the scenario loader refuses at the first flight or at an extreme.
+    """
+    source = str(path)
+    data = _read_toml(Path(path), source, None)
+    return _Reader(source, Path(path)).spec(data)
+
+
+def _read_toml(path: Path, source: str, key: str | None) -> dict:
+    """The parsed file ``path`` (:func:`quadsim.io.toml_input.read_toml`), or a SweepSpecError
+    about ``key`` of ``source`` (None: the spec itself) naming ``path``."""
+    where = f"{path}: " if key else ""
+    what = "a scenario file" if key else "a sweep spec"
+    return read_toml(path, lambda reason: SweepSpecError(source, key, f"{where}{reason}"), what)
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _is_integer(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _folder_name(name) -> bool:
+    """True for a string usable as one folder name (the default output is out/sweeps/<name>)."""
+    return (
+        isinstance(name, str)
+        and name not in ("", ".", "..")
+        and not any(c in name for c in "/\\\0")
+    )
+
+
+def _quoted_key(table: str, path: str) -> str:
+    return f'{table}."{path}"'
+
+
+_ABSENT = object()
+
+
+def _not_finite(value) -> str | None:
+    """Why the number ``value`` cannot be a float value of a sweep, or None if it can."""
+    if isinstance(value, int):
+        # tomllib reads integers of any size; beyond the float range they have no float.
+        return None if abs(value) <= sys.float_info.max else "beyond the float range"
+    return None if math.isfinite(value) else "NaN and infinities are not allowed"
+
+
+class _Reader:
+    """Checks one spec file; every error names the file and the key."""
+
+    def __init__(self, source: str, path: Path):
+        self.source = source
+        self.path = path
+        self.schema = scenario_schema()
+
+    def error(self, key: str | None, reason: str) -> SweepSpecError:
+        return SweepSpecError(self.source, key, reason)
+
+    def spec(self, data: dict) -> SweepSpec:
+        scenario_keys = [k for k in data if k in sf.ROOT_KEYS and k not in SPEC_KEYS]
+        if scenario_keys and "scenario" not in data:
+            raise self.error(
+                scenario_keys[0],
+                "a key of scenario files, not of sweep specs: this file looks like a scenario "
+                "(docs/scenarios.md), which `quadsim run` flies; a sweep spec names its base "
+                f'scenario with scenario = "{self.path.name}"',
+            )
+        for name in data:
+            if name not in SPEC_KEYS:
+                raise self.error(
+                    name,
+                    "unknown key in [root]"
+                    + (suggest(name, SPEC_KEYS) or f"; keys here: {', '.join(SPEC_KEYS)}"),
+                )
+        name = data.get("name", self.path.stem)
+        if not _folder_name(name):
+            raise self.error("name", f"must be usable as a folder name, got {describe(name)}")
+        description = data.get("description", "")
+        if not isinstance(description, str):
+            raise self.error("description", f"must be a string, got {describe(description)}")
+        chunk_size = data.get("chunk_size", DEFAULT_CHUNK_SIZE)
+        if not _is_integer(chunk_size) or chunk_size <= 0:
+            raise self.error(
+                "chunk_size", f"must be a positive integer, got {describe(chunk_size)}"
+            )
+        if chunk_size > MAX_CHUNK_SIZE:
+            raise self.error(
+                "chunk_size", f"{describe(chunk_size)} is more than the {MAX_CHUNK_SIZE} allowed"
+            )
+        figures, heatmap = self._plots(data.get("plots", {}))
+
+        scenario_source, base = self._base(data)
+        try:
+            base_run = run_spec_from_dict(base, source=scenario_source, name=name)
+        except ScenarioFileError as error:
+            raise self.error("scenario", str(error)) from None
+        defaults = _defaults(base_run)
+        prepared = copy.deepcopy(base)
+
+        grid = self._grid(data.get("grid", {}), base, defaults, prepared)
+        random, samples, seed = self._random(data.get("random"), base, defaults, prepared)
+        self._check_overlaps(grid, random)
+        if not grid and not random:
+            raise self.error("grid", "nothing to sweep: give a [grid] or a [random] table")
+        flights = math.prod(len(axis.values) for axis in grid) * samples
+        if flights > MAX_FLIGHTS:
+            raise self.error(
+                "grid" if grid else "random.samples",
+                f"{flights} flights is more than {MAX_FLIGHTS}; split the sweep",
+            )
+
+        digest = hashlib.sha256(
+            json.dumps(
+                {"layout": TABLE_LAYOUT_VERSION, "sweep": data, "scenario": base},
+                sort_keys=True,
+                default=str,
+            ).encode()
+        ).hexdigest()
+        spec = SweepSpec(
+            name=name, description=description, source=self.source,
+            scenario_source=scenario_source, base=prepared, chunk_size=chunk_size,
+            grid=tuple(grid), random=tuple(random), samples=samples, seed=seed,
+            figures=figures, heatmap=heatmap, digest=digest,
+        )  # fmt: skip
+        self._check_flights(spec)
+        return spec
+
+    # --- top-level pieces
+    def _plots(self, table) -> tuple[bool, str | None]:
+        if not isinstance(table, dict):
+            raise self.error("plots", f"must be a table ([plots]), got {describe(table)}")
+        for name in table:
+            if name not in PLOT_KEYS:
+                raise self.error(
+                    f"plots.{name}", "unknown key in [plots]" + suggest(name, PLOT_KEYS)
+                )
+        figures = table.get("figures", True)
+        if not isinstance(figures, bool):
+            raise self.error("plots.figures", f"must be true or false, got {describe(figures)}")
+        heatmap = table.get("heatmap")
+        if heatmap is not None and heatmap not in METRIC_COLUMNS:
+            raise self.error(
+                "plots.heatmap",
+                f"must be a metric column ({', '.join(METRIC_COLUMNS)}), got {describe(heatmap)}"
+                + (suggest(heatmap, METRIC_COLUMNS) if isinstance(heatmap, str) else ""),
+            )
+        return figures, heatmap
+
+    def _base(self, data: dict) -> tuple[str, dict]:
+        if "scenario" not in data:
+            raise self.error("scenario", "missing (required): the base scenario file")
+        relative = data["scenario"]
+        if not isinstance(relative, str) or not relative:
+            raise self.error("scenario", f"must be a file name, got {describe(relative)}")
+        path = self.path.parent / relative
+        base = _read_toml(path, self.source, "scenario")
+        marks = [key for key in sf.SWEEP_SPEC_ONLY_KEYS if key in base]
+        if marks:
+            raise self.error(
+                "scenario", f"{path}: is a sweep spec (it has {marks[0]!r}), not a scenario file"
+            )
+        return str(path), base
+
+    # --- paths
+    def _walk(self, key: str, path: str, base: dict, defaults: dict):
+        """Check ``path`` against the schema and the base; return its base value or _ABSENT."""
+        if not isinstance(path, str) or not _PATH.fullmatch(path):
+            raise self.error(
+                key, "not a parameter path: dotted keys of the scenario with optional [i] indices"
+            )
+        segments = [
+            (name, [int(i) for i in re.findall(r"\[(\d+)\]", segment)])
+            for segment in path.split(".")
+            for name in [segment.split("[")[0]]
+        ]
+        schema, value, walked = self.schema, base, ""
+        for number, (name, indices) in enumerate(segments):
+            last = number == len(segments) - 1
+            if schema is None or name not in schema:
+                if name in ("name", "description", "output") and number == 0:
+                    raise self.error(key, f"{name!r} changes no flight; it cannot be swept")
+                raise self.error(
+                    key,
+                    "unknown parameter path"
+                    + (suggest(path, schema_paths()) or " (see docs/scenarios.md)"),
+                )
+            child = schema[name]
+            walked = f"{walked}.{name}" if walked else name
+            value = value.get(name, _ABSENT) if isinstance(value, dict) else _ABSENT
+            if isinstance(child, _Tables):
+                if len(indices) != 1:
+                    raise self.error(
+                        key, f"{walked} is an array of tables: give one index, e.g. {walked}[0]"
+                    )
+                count = len(value) if isinstance(value, list) else 0
+                if indices[0] >= count:
+                    raise self.error(
+                        key,
+                        f"the base scenario has {count} [[{walked}]] table(s); "
+                        f"{walked}[{indices[0]}] must be written there to be swept",
+                    )
+                value = value[indices[0]]
+                walked = f"{walked}[{indices[0]}]"
+                schema = child
+            elif isinstance(child, dict):
+                if indices:
+                    raise self.error(key, f"{walked} is a table, not a vector")
+                if last:
+                    raise self.error(
+                        key, f"{walked} is a table; give one of its keys: {', '.join(child)}"
+                    )
+                schema = child
+            else:
+                if not last:
+                    raise self.error(key, f"{walked} holds a value, not a table")
+                if walked.startswith("setpoints.") and "setpoints" not in base:
+                    raise self.error(
+                        key,
+                        "the base scenario has no [setpoints] table, so it flies the seed's "
+                        "four steps; write [setpoints] there to sweep its keys",
+                    )
+                if value is _ABSENT and walked in defaults:
+                    value = copy.deepcopy(defaults[walked])
+                if not indices:
+                    if isinstance(value, list):
+                        raise self.error(
+                            key, f"{walked} is a vector; sweep its elements, e.g. {walked}[0]"
+                        )
+                    return value
+                if value is _ABSENT:
+                    raise self.error(
+                        key,
+                        f"{walked} is not in the base scenario; write it there in full "
+                        "to sweep one of its elements",
+                    )
+                for index in indices:
+                    if not isinstance(value, list) or index >= len(value):
+                        size = len(value) if isinstance(value, list) else 0
+                        raise self.error(key, f"index {index} out of range ({size} entries)")
+                    value = value[index]
+                if isinstance(value, list):
+                    raise self.error(key, "names a vector; add an index for one element")
+                return value
+        raise AssertionError("unreachable")  # pragma: no cover
+
+    def _materialise(self, path: str, base: dict, defaults: dict, prepared: dict) -> None:
+        """Write out the omitted vector an indexed path sweeps an element of."""
+        tokens = path_tokens(path)
+        if not isinstance(tokens[-1], int):
+            return
+        names = [t for t in tokens if isinstance(t, str)]
+        leaf = ".".join(names)
+        node = base
+        for name in names:
+            node = node.get(name, _ABSENT) if isinstance(node, dict) else _ABSENT
+        if node is _ABSENT and leaf in defaults:
+            target = prepared
+            for name in names[:-1]:
+                target = target.setdefault(name, {})
+            target.setdefault(names[-1], list(defaults[leaf]))
+
+    def _flatten(self, table: dict, leaf_value, prefix: str = "") -> list[tuple[str, object]]:
+        """Keys of [grid] or [random] as paths; unquoted dotted keys arrive as nested tables."""
+        items = []
+        for name, value in table.items():
+            path = f"{prefix}{name}"
+            if isinstance(value, dict) and not leaf_value(value) and self._is_table(path):
+                items.extend(self._flatten(value, leaf_value, f"{path}."))
+            else:
+                items.append((path, value))
+        return items
+
+    def _is_table(self, path: str) -> bool:
+        node = self.schema
+        for name in path.split("."):
+            if not isinstance(node, dict) or name not in node or node[name] is None:
+                return False
+            node = node[name]
+        return not isinstance(node, _Tables)
+
+    # --- [grid]
+    def _grid(self, table, base, defaults, prepared) -> list[GridAxis]:
+        if not isinstance(table, dict):
+            raise self.error("grid", f"must be a table ([grid]), got {describe(table)}")
+        axes = []
+        points = 1
+        for path, value in self._flatten(table, lambda v: any(k in v for k in LINSPACE_KEYS)):
+            key = _quoted_key("grid", path)
+            self._walk(key, path, base, defaults)
+            self._materialise(path, base, defaults, prepared)
+            axes.append(self._axis(key, path, value))
+            # Checked axis by axis, so that no later axis is built for a grid already too big.
+            points *= len(axes[-1].values)
+            if points > MAX_FLIGHTS:
+                raise self.error(
+                    key, f"the grid has {points} points up to here, more than the "
+                    f"{MAX_FLIGHTS} flights a sweep may have; split the sweep",
+                )  # fmt: skip
+        return axes
+
+    def _axis(self, key: str, path: str, value) -> GridAxis:
+        if isinstance(value, dict):
+            for name in value:
+                if name not in LINSPACE_KEYS:
+                    raise self.error(
+                        key, f"unknown key {name!r} in a range" + suggest(name, LINSPACE_KEYS)
+                    )
+            for name in LINSPACE_KEYS:
+                if name not in value:
+                    raise self.error(key, f"a range needs start, stop and num; {name} is missing")
+            start, stop, num = (value[name] for name in LINSPACE_KEYS)
+            for name, number in (("start", start), ("stop", stop)):
+                if not _is_number(number) or _not_finite(number):
+                    raise self.error(key, f"{name} must be a finite number, got {describe(number)}")
+            # Floats: numpy makes an object array of an integer beyond 64 bits.
+            start, stop = float(start), float(stop)
+            if not _is_integer(num) or num < 1:
+                raise self.error(key, f"num must be an integer >= 1, got {describe(num)}")
+            if num > MAX_GRID_VALUES:
+                raise self.error(
+                    key, f"num = {describe(num)} is more than the {MAX_GRID_VALUES} values "
+                    "an axis may have",
+                )  # fmt: skip
+            values = tuple(float(v) for v in np.linspace(start, stop, num))
+            return GridAxis(path, values, "float")
+        if not isinstance(value, list):
+            raise self.error(
+                key, f"must be a list of values or {{ start, stop, num }}, got {describe(value)}"
+            )
+        if not value:
+            raise self.error(key, "empty list: give at least one value")
+        if all(isinstance(v, bool) for v in value):
+            kind = "bool"
+        elif all(_is_integer(v) for v in value):
+            kind = "int"
+            if not all(-SEED_LIMIT <= v < SEED_LIMIT for v in value):
+                raise self.error(key, "integers must lie in [-2^63, 2^63)")
+        elif all(_is_number(v) for v in value):
+            kind = "float"
+            for i, v in enumerate(value):
+                if reason := _not_finite(v):
+                    raise self.error(key, f"value [{i}] is {describe(v)}: {reason}")
+            value = [float(v) for v in value]
+        elif all(isinstance(v, str) for v in value):
+            kind = "str"
+        else:
+            raise self.error(
+                key,
+                "values must all be numbers, all strings or all booleans "
+                "(sweep a vector element by element, e.g. initial.position[2])",
+            )
+        return GridAxis(path, tuple(value), kind)
+
+    # --- [random]
+    def _random(self, table, base, defaults, prepared):
+        if table is None:
+            return [], 1, DEFAULT_SEED
+        if not isinstance(table, dict):
+            raise self.error("random", f"must be a table ([random]), got {describe(table)}")
+        if "samples" not in table:
+            raise self.error("random.samples", "missing (required): draws per grid point")
+        samples = table["samples"]
+        if not _is_integer(samples) or samples <= 0:
+            raise self.error(
+                "random.samples", f"must be a positive integer, got {describe(samples)}"
+            )
+        if samples > MAX_FLIGHTS:
+            raise self.error(
+                "random.samples",
+                f"{describe(samples)} is more than the {MAX_FLIGHTS} flights a sweep may have",
+            )
+        seed = table.get("seed", DEFAULT_SEED)
+        if not _is_integer(seed) or not 0 <= seed < SEED_LIMIT:
+            raise self.error(
+                "random.seed", f"must be an integer in [0, 2^63), got {describe(seed)}"
+            )
+        parameters = []
+        entries = {k: v for k, v in table.items() if k not in RANDOM_SETTINGS}
+        for path, value in self._flatten(
+            entries, lambda v: any(k in v for k in RANDOM_PARAMETER_KEYS)
+        ):
+            key = _quoted_key("random", path)
+            if "." not in path and not isinstance(value, dict):
+                raise self.error(
+                    f"random.{path}", "unknown key in [random]" + suggest(path, RANDOM_SETTINGS)
+                )
+            base_value = self._walk(key, path, base, defaults)
+            self._materialise(path, base, defaults, prepared)
+            parameters.append(self._parameter(key, path, value, base_value))
+        if not parameters:
+            raise self.error("random", "no parameter to draw: add e.g. \"vehicle.mass\" = "
+                             "{ uniform = [-0.1, 0.1], relative = true }")  # fmt: skip
+        return parameters, samples, seed
+
+    def _parameter(self, key: str, path: str, value, base_value) -> RandomParameter:
+        if not isinstance(value, dict):
+            raise self.error(
+                key, f"must be a table such as {{ uniform = [low, high] }}, got {describe(value)}"
+            )
+        choices = ", ".join(DISTRIBUTIONS)
+        for name in value:
+            if name not in RANDOM_PARAMETER_KEYS:
+                raise self.error(
+                    key,
+                    f"unknown distribution {name!r}"
+                    + (suggest(name, RANDOM_PARAMETER_KEYS) or f"; one of {choices}"),
+                )
+        given = [name for name in DISTRIBUTIONS if name in value]
+        if len(given) != 1:
+            raise self.error(key, f"give exactly one distribution of {choices}, got {len(given)}")
+        distribution = given[0]
+        bounds = value[distribution]
+        if not isinstance(bounds, list) or len(bounds) != 2:
+            raise self.error(key, f"{distribution} must be an array of two numbers")
+        low, high = bounds
+        check = _is_integer if distribution == "integers" else _is_number
+        names = ("mean", "std") if distribution == "normal" else ("low", "high")
+        for name, v in zip(names, bounds, strict=True):
+            if not check(v):
+                kind = "an integer" if distribution == "integers" else "a number"
+                raise self.error(
+                    key, f"{distribution} = [{', '.join(names)}]: {name} must be {kind}, "
+                    f"got {describe(v)}",
+                )  # fmt: skip
+            # Integer draws are checked against their own range below.
+            if distribution != "integers" and (reason := _not_finite(v)):
+                raise self.error(
+                    key, f"{distribution} = [{', '.join(names)}]: {name} is {describe(v)}: "
+                    f"{reason}",
+                )  # fmt: skip
+        if distribution == "normal":
+            if high < 0:
+                raise self.error(key, f"normal = [mean, std]: std must be >= 0, got {high!r}")
+        elif low > high:
+            raise self.error(key, f"{distribution} = [low, high]: low {low!r} > high {high!r}")
+        if distribution == "integers":
+            if low < -SEED_LIMIT or high >= SEED_LIMIT:
+                raise self.error(key, "integers bounds must lie in [-2^63, 2^63)")
+            if high - low >= INTEGER_RANGE_LIMIT:
+                raise self.error(key, "integers range must be narrower than 2^53")
+        else:
+            low, high = float(low), float(high)
+            # high - low beyond the float range would draw infinities and NaN (inf * 0). Normal
+            # draws beyond it are found by the scan of the values drawn (_extremes).
+            if distribution == "uniform" and not math.isfinite(high - low):
+                raise self.error(
+                    key, f"uniform = [{low!r}, {high!r}]: high - low is beyond the float range"
+                )
+        relative = value.get("relative", False)
+        if not isinstance(relative, bool):
+            raise self.error(key, f"relative must be true or false, got {describe(relative)}")
+        base = None
+        if relative:
+            if distribution == "integers":
+                raise self.error(key, "relative is for uniform and normal draws, not integers")
+            if base_value is _ABSENT:
+                raise self.error(
+                    key,
+                    f"relative: {path} is not in the base scenario and has no default to read; "
+                    "write its value there",
+                )
+            if not _is_number(base_value):
+                raise self.error(
+                    key, f"relative needs a numeric base value; {path} is {describe(base_value)}"
+                )
+            if base_value == 0:
+                raise self.error(
+                    key, "relative to a base value of 0 is always 0; give absolute bounds"
+                )
+            base = float(base_value)
+        digest = hashlib.sha256(path.encode()).digest()
+        return RandomParameter(
+            path, distribution, (low, high), relative, base, int.from_bytes(digest[:8], "little")
+        )
+
+    def _check_overlaps(self, grid, random) -> None:
+        seen = []
+        for table, path in [("grid", a.path) for a in grid] + [("random", p.path) for p in random]:
+            tokens = path_tokens(path)
+            for other_table, other in seen:
+                short = min(len(tokens), len(other))
+                if tokens[:short] == other[:short]:
+                    where = "both [grid] and [random]" if table != other_table else f"[{table}]"
+                    raise self.error(
+                        _quoted_key(table, path), f"sets the same value as another key in {where}"
+                    )
+            seen.append((table, tokens))
+
+    # --- the flights themselves
+    def _check_flights(self, spec: SweepSpec) -> None:
+        """Build the first flight and every parameter's extremes with the scenario loader."""
+        first = flight_overrides(spec, flight_values(spec, 0, 1), 0)
+        keys = {a.path: _quoted_key("grid", a.path) for a in spec.grid}
+        keys |= {p.path: _quoted_key("random", p.path) for p in spec.random}
+        problem = self._try(spec, first)
+        if problem is not None:
+            for path, value in first.items():
+                alone = self._try(spec, {path: value})
+                if alone is not None:
+                    raise self.error(keys[path], f"first value {describe(value)}: {alone}")
+            raise self.error(keys[spec.parameters[0]], f"the first flight: {problem}")
+        for path, label, value in self._extremes(spec):
+            problem = self._try(spec, {**first, path: value})
+            if problem is not None:
+                raise self.error(keys[path], f"{label} {describe(value)}: {problem}")
+
+    @staticmethod
+    def _try(spec: SweepSpec, overrides: dict) -> str | None:
+        try:
+            flight_run_spec(spec, overrides, 0)
+        except ScenarioFileError as error:
+            return str(error)
+        return None
+
+    @staticmethod
+    def _extremes(spec: SweepSpec):
+        """(path, label, value) of the lowest and highest value each parameter takes."""
+        for axis in spec.grid:
+            if axis.kind in ("float", "int"):
+                yield axis.path, "lowest value", min(axis.values)
+                yield axis.path, "highest value", max(axis.values)
+            else:
+                for value in dict.fromkeys(axis.values):
+                    yield axis.path, "value", value
+        for parameter in spec.random:
+            if parameter.distribution == "normal":
+                # Unbounded: scan the values the sweep will really draw.
+                low, high = math.inf, -math.inf
+                for start in range(0, spec.n_flights, _SCAN_BLOCK):
+                    values = draw(
+                        parameter, spec.seed, start, min(start + _SCAN_BLOCK, spec.n_flights)
+                    )
+                    low, high = min(low, float(values.min())), max(high, float(values.max()))
+                yield parameter.path, "lowest value drawn", low
+                yield parameter.path, "highest value drawn", high
+                continue
+            low, high = parameter.bounds
+            if parameter.distribution == "integers":
+                yield parameter.path, "lowest value", int(low)
+                yield parameter.path, "highest value", int(high)
+            else:
+                scale = parameter.base if parameter.relative else None
+                values = [v if scale is None else scale * (1.0 + v) for v in (low, high)]
+                yield parameter.path, "lowest value", min(values)
+                yield parameter.path, "highest value", max(values)
+
+
+def stepped_channels(spec: SweepSpec, table: dict) -> dict[str, np.ndarray]:
+    """For each channel the base scenario (or a swept setpoint) steps: which flights step it.
+
+    A channel is stepped in a flight when its setpoint amplitude is not 0; the
+    amplitudes are the base scenario's unless ``setpoints.<channel>`` is swept.
+    Open-loop and tracking flights step none.
+    """
+    base = run_spec_from_dict(spec.base, source=spec.scenario_source)
+    n = len(table["flight"])
+    if not base.closed_loop:
+        return {}
+    stepped = {}
+    for channel, key, amplitude in zip(
+        layout.CHANNELS, sf.SETPOINT_CHANNELS, base.scenario.amplitudes, strict=True
+    ):
+        column = table.get(f"setpoints.{key}")
+        mask = np.full(n, amplitude != 0.0) if column is None else np.asarray(column) != 0.0
+        if mask.any():
+            stepped[channel] = mask
+    return stepped
