@@ -13,6 +13,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -24,6 +25,8 @@ from quadsim.sweep.runner import ChunkError, run_sweep
 from quadsim.sweep.spec import load_sweep
 from quadsim.sweep.store import chunk_is_complete, column_kinds, read_table
 from sweep_helpers import BASE, RANDOM_SPEC, assert_tables_equal, final_table, write_spec
+
+ROOT = Path(__file__).resolve().parents[1]
 
 GOOD = '[grid]\n"vehicle.mass" = [0.6, 0.7]\n'
 #: (id, spec body, base scenario, key in the message, reason in the message)
@@ -481,3 +484,24 @@ def test_sigint_leaves_whole_chunks_exits_130_and_resume_finishes_the_same_table
     )
     table = read_table(out / "flights.parquet", "parquet", column_kinds(spec))
     assert_tables_equal(table, reference)
+
+
+@pytest.mark.parametrize("missing", ["dask", "pyarrow"])
+def test_without_the_sweep_extra_a_sweep_says_what_to_install(tmp_path, missing):
+    # A fresh interpreter in which the module cannot be imported (None in sys.modules
+    # makes `import` raise ImportError), as when quadsim is installed without [sweep].
+    out = tmp_path / "out"
+    code = (
+        f"import sys; sys.modules[{missing!r}] = None\n"
+        "from quadsim.cli import main\n"
+        f"raise SystemExit(main(['sweep', 'sweeps/mass_error.toml', '--out', {str(out)!r}]))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120
+    )
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1, done.stderr
+    assert lines[0].startswith("quadsim: error: sweeps need ")
+    assert missing in lines[0] and "pip install 'quadsim[sweep]'" in lines[0]
+    assert not out.exists()
