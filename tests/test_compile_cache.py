@@ -113,7 +113,7 @@ def test_without_a_writable_folder_it_compiles_with_one_line_of_warning(package_
     lines = [
         line
         for line in completed.stderr.strip().splitlines()
-        if not line.startswith("quadsim: compiling kernels.quaternions_of_euler_angles (no ")
+        if not line.startswith("quadsim: compiling engine.kernels.quaternions_of_euler_angles (no ")
     ]
     assert len(lines) == 1, completed.stderr
     assert lines[0].startswith("quadsim: warning: no writable cache folder")

@@ -23,13 +23,13 @@ from quadsim.analysis.measure import fly, seed_time_offset
 from quadsim.analysis.metrics import seed_metrics, step_metrics
 from quadsim.engine.accumulators import N_ACCUMULATOR_SINGLE
 from quadsim.io.scenario_file import ScenarioFileError, load_scenario, run_spec_from_dict
-from quadsim.sim import simulation
+from quadsim.sim import memory
 from quadsim.sim.memory import FlightTooLargeError, flight_memory, parse_memory_size
 from quadsim.sim.options import ModelOptions
 from sweep_helpers import write_spec
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
-BUDGET = simulation.MEMORY_BUDGET_VARIABLE
+BUDGET = memory.MEMORY_BUDGET_VARIABLE
 
 
 def _file(name: str, **changes) -> dict:
@@ -90,7 +90,7 @@ def test_flight_memory_is_what_numpy_allocates(name, record_every):
     else:
         # A bound: the trajectory's working arrays are counted at the largest shipped's,
         # and every other counted array is really there.
-        workspace = 8000 * 8 * simulation.TRAJECTORY_WORKSPACE
+        workspace = 8000 * 8 * memory.TRAJECTORY_WORKSPACE
         assert expected - workspace <= growth <= expected
 
 
@@ -107,14 +107,14 @@ def test_parse_memory_size():
 
 def test_default_budget_is_half_the_available_memory(monkeypatch):
     monkeypatch.delenv(BUDGET, raising=False)
-    monkeypatch.setattr(simulation, "_available_memory", lambda: 10 * 2**30)
-    assert simulation.memory_budget() == 5 * 2**30
-    monkeypatch.setattr(simulation, "_available_memory", lambda: 100 * 2**20)
-    assert simulation.memory_budget() == 64 * 2**20  # never below 64 MiB
-    monkeypatch.setattr(simulation, "_available_memory", lambda: None)
-    assert simulation.memory_budget() == simulation.FALLBACK_MEMORY_BUDGET
+    monkeypatch.setattr(memory, "_available_memory", lambda: 10 * 2**30)
+    assert memory.memory_budget() == 5 * 2**30
+    monkeypatch.setattr(memory, "_available_memory", lambda: 100 * 2**20)
+    assert memory.memory_budget() == 64 * 2**20  # never below 64 MiB
+    monkeypatch.setattr(memory, "_available_memory", lambda: None)
+    assert memory.memory_budget() == memory.FALLBACK_MEMORY_BUDGET
     monkeypatch.setenv(BUDGET, "3M")
-    assert simulation.memory_budget() == 3 * 2**20
+    assert memory.memory_budget() == 3 * 2**20
 
 
 def test_simulate_refuses_before_allocating(monkeypatch):
@@ -125,7 +125,7 @@ def test_simulate_refuses_before_allocating(monkeypatch):
 
     monkeypatch.setenv(BUDGET, "11G")
     for function in ("zeros", "empty", "arange", "full"):
-        monkeypatch.setattr(simulation.np, function, no_allocation)
+        monkeypatch.setattr(memory.np, function, no_allocation)
     for duration in (1e5, 1e9):
         with pytest.raises(FlightTooLargeError) as caught:
             quadsim.simulate("script", quadsim.StepScenario(duration=duration))

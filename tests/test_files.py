@@ -98,7 +98,7 @@ def test_an_invalid_out_exits_2_with_one_line_before_any_flight(
 ):
     # Any flight would fail the test: each command's flying function is replaced.
     monkeypatch.setattr(quadsim.report.reproduce, "reproduce", _no_flight)
-    monkeypatch.setattr(quadsim.io.scenario_file, "fly", _no_flight)
+    monkeypatch.setattr(quadsim.analysis.measure, "fly", _no_flight)
     monkeypatch.setattr(quadsim.analysis.tuning, "tune", _no_flight)
     monkeypatch.setattr(quadsim.sweep.runner, "run_chunk", _no_flight)
     argv = _command(tmp_path, command, out)
