@@ -24,16 +24,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from quadsim._jit import layout
+from quadsim.io import schema
 from quadsim.io.toml_input import read_toml
-from quadsim.physics.mixer import FRAMES
-from quadsim.physics.params import PRESET_NAMES, Preset, ThrustLaw, VehicleParams, preset
+from quadsim.physics.params import Preset, ThrustLaw, VehicleParams, preset
 from quadsim.physics.wind import DrydenTurbulence, Wind, WindGust, WindStep
 from quadsim.sim.options import (
-    ACTUATORS,
-    ATTITUDES,
-    CONTROLLERS,
-    INTEGRATORS,
-    OPEN_LOOP_KINDS,
     TRACKING_CONTROLLERS,
     Actuator,
     Aerodynamics,
@@ -45,77 +40,63 @@ from quadsim.sim.options import (
     PIDController,
     Sensors,
 )
-from quadsim.sim.run_spec import DEFAULT_FIGURES, RunSpec
+from quadsim.sim.run_spec import RunSpec
 from quadsim.sim.scenario import StepScenario
 
 if TYPE_CHECKING:  # the kernels need numba, which reading a file alone does not
     from quadsim.sim.flight_arrays import FlightArrays
 
-# --- The schema: the keys of each table -------------------------------------------
-ROOT_KEYS = (
-    "name", "description", "vehicle", "controller", "setpoints", "open_loop", "trajectory",
-    "simulation", "initial", "actuator", "aerodynamics", "wind", "sensors", "output",
-)  # fmt: skip
-VEHICLE_KEYS = ("preset", *layout.PARAM_FIELDS, "frame")
-CONTROLLER_KEYS = (
-    "type", "thrust_law", "rate", "gains", "assumed_mass", "pid", "cascade", "geometric"
-)  # fmt: skip
-PID_CHANNELS = ("altitude", "roll", "pitch", "yaw")
-PID_KEYS = (
-    "kp", "ki", "kd", "derivative_filter", "output_min", "output_max", "anti_windup",
-    "tracking_time",
-)  # fmt: skip
-CASCADE_KEYS = (
-    "kp_xy", "kp_z", "kv_xy", "kv_z", "ki_xy", "ki_z", "integral_limit", "max_tilt_deg",
-    "thrust_min", "thrust_max", "kp_attitude", "kd_attitude",
-)  # fmt: skip
-GEOMETRIC_KEYS = ("kx", "kv", "kr", "kw", "thrust_max")
-TRAJECTORY_TYPES = ("hover", "waypoints", "minimum-snap", "circle", "figure-eight")
-TRAJECTORY_KEYS = (
-    "type", "position", "yaw", "times", "points", "radius", "period", "size", "center",
-    "ramp_time",
-)  # fmt: skip
+# --- The schema (quadsim.io.schema), by the names the loader's users know ------------
+ROOT_KEYS = schema.SCENARIO.names
+VEHICLE_KEYS = schema.VEHICLE.names
+CONTROLLER_KEYS = schema.table("controller").names
+PID_CHANNELS = schema.PID_CHANNELS
+PID_KEYS = schema.table("controller.pid.altitude").names
+CASCADE_KEYS = schema.CASCADE.names
+GEOMETRIC_KEYS = schema.GEOMETRIC.names
+TRAJECTORY_TYPES = schema.TRAJECTORY_TYPES
+TRAJECTORY_KEYS = schema.TRAJECTORY.names
 #: Setpoint keys in the order of :attr:`StepScenario.amplitudes`.
-SETPOINT_CHANNELS = ("z", "phi", "theta", "psi")
-SETPOINT_KEYS = ("step_time", *SETPOINT_CHANNELS)
-OPEN_LOOP_KEYS = ("kind", "values", "table")
-SIMULATION_KEYS = ("duration", "dt", "integrator", "attitude", "gimbal_limit_deg")
-INITIAL_KEYS = ("position", "velocity", "euler", "quaternion", "body_rates")
-ACTUATOR_KEYS = ("model", "min_speed", "max_speed", "time_constant", "gyroscopic", "rotor_inertia")
-AERODYNAMICS_KEYS = ("linear_drag", "quadratic_drag", "rotational_damping")
-WIND_KEYS = ("constant", "step", "gust", "turbulence")
-WIND_STEP_KEYS = ("time", "velocity")
-WIND_GUST_KEYS = ("start", "duration", "amplitude")
-TURBULENCE_KEYS = ("sigma", "length_scale", "airspeed", "seed")
-SENSOR_KEYS = ("seed", "noise", "bias")
-OUTPUT_KEYS = ("figures", "record_every")
+SETPOINT_CHANNELS = schema.SETPOINT_CHANNELS
+SETPOINT_KEYS = schema.SETPOINTS.names
+OPEN_LOOP_KEYS = schema.OPEN_LOOP.names
+SIMULATION_KEYS = schema.SIMULATION.names
+INITIAL_KEYS = schema.INITIAL.names
+ACTUATOR_KEYS = schema.ACTUATOR.names
+AERODYNAMICS_KEYS = schema.AERODYNAMICS.names
+WIND_KEYS = schema.WIND.names
+WIND_STEP_KEYS = schema.table("wind.step").names
+WIND_GUST_KEYS = schema.table("wind.gust").names
+TURBULENCE_KEYS = schema.table("wind.turbulence").names
+SENSOR_KEYS = schema.SENSORS.names
+OUTPUT_KEYS = schema.OUTPUT.names
 #: Root keys of a sweep spec that no scenario file has: a file with one is a sweep spec.
 SWEEP_SPEC_ONLY_KEYS = ("scenario", "chunk_size", "grid", "random", "plots")
 
 #: ``vehicle.preset`` values: a preset, or "none" (all eight parameters given).
 PRESET_NONE = "none"
-VEHICLE_PRESETS = (*PRESET_NAMES, PRESET_NONE)
+VEHICLE_PRESETS = schema.VEHICLE["preset"].choices
 #: Preset whose vehicle, gains and thrust law apply when the file names none.
-DEFAULT_PRESET = "script"
+DEFAULT_PRESET = schema.VEHICLE["preset"].default
 #: Name of the configuration when the vehicle is given in full.
 CUSTOM_PRESET_NAME = "custom"
 #: Appended to a preset's name when the file changes any of its values.
 MODIFIED_SUFFIX = "-modified"
-THRUST_LAWS = tuple(law.value for law in ThrustLaw)
+THRUST_LAWS = schema.THRUST_LAW.choices
 #: ``output.record_every`` is an integer in [1, this).
-RECORD_EVERY_LIMIT = 2**63
+RECORD_EVERY_LIMIT = schema.OUTPUT["record_every"].high
 #: Seeds travel to the compiled loop in an int64 array, so both stay below 2^63
 #: (``DrydenTurbulence`` itself would take up to 2^64, which that array cannot hold).
-SENSOR_SEED_LIMIT = 2**63
-TURBULENCE_SEED_LIMIT = 2**63
+SENSOR_SEED_LIMIT = schema.SENSORS["seed"].high
+TURBULENCE_SEED_LIMIT = schema.table("wind.turbulence")["seed"].high
 #: Most samples (time steps, ``duration / dt + 1``) in one flight: beyond, a typo in
 #: ``dt`` or ``duration`` is likelier than a plan (10^9 steps take minutes to fly).
 MAX_SAMPLES = 10**9
 #: Most waypoints of a ``waypoints`` trajectory.
-MAX_WAYPOINTS = 10_000
+MAX_WAYPOINTS = schema.MAX_WAYPOINTS
 #: Most waypoints of a ``minimum-snap`` trajectory: its dense linear system of
 #: 16 (n - 1) unknowns takes about a second to solve at 200.
-MAX_MINIMUM_SNAP_POINTS = 200
+MAX_MINIMUM_SNAP_POINTS = schema.MAX_MINIMUM_SNAP_POINTS
 
 #: Integers with more digits than this are described by their length in messages.
 _LONGEST_INTEGER_SHOWN = 20
@@ -128,20 +109,7 @@ _OPEN_LOOP_LABELS = (
 )
 
 #: Names the library's own messages start with, and the file key each one is.
-_LIBRARY_KEYS = (
-    ("actuator.max_speed", "actuator.max_speed"),
-    ("actuator.min_speed", "actuator.min_speed"),
-    ("actuator.time_constant", "actuator.time_constant"),
-    ("control_rate", "controller.rate"),
-    ("gimbal_limit_deg", "simulation.gimbal_limit_deg"),
-    ("rotor_inertia", "actuator.rotor_inertia"),
-    ("step_time", "setpoints.step_time"),
-    ("duration", "simulation.duration"),
-    ("dt", "simulation.dt"),
-    ("initial_quaternion", "initial.quaternion"),
-    ("open_loop.table", "open_loop.table"),
-    ("wind", "wind"),
-)
+_LIBRARY_KEYS = schema.library_names()
 
 
 class ScenarioFileError(ValueError):
@@ -297,7 +265,8 @@ def _build(source: str, fallback: str, factory, *args, **kwargs):
         raise _blame(source, str(error), fallback) from None
 
 
-def _number(source: str, key: str, value: object, *, positive=False, nonnegative=False) -> float:
+def _number(source: str, key: str, value: object, spec: schema.Key | None = None) -> float:
+    """``value`` as a finite float in the range of ``spec`` (any finite float without one)."""
     # The exact type first: isinstance against a union costs several times this test.
     if type(value) is not float and (isinstance(value, bool) or not isinstance(value, int | float)):
         raise ScenarioFileError(source, key, f"must be a number, got {describe(value)}")
@@ -307,11 +276,29 @@ def _number(source: str, key: str, value: object, *, positive=False, nonnegative
         number = math.inf
     if not math.isfinite(number):
         raise ScenarioFileError(source, key, f"must be finite, got {describe(value)}")
-    if positive and value <= 0:
-        raise ScenarioFileError(source, key, f"must be positive, got {describe(value)}")
-    if nonnegative and value < 0:
-        raise ScenarioFileError(source, key, f"must be non-negative, got {describe(value)}")
+    if spec is not None and (reason := _out_of_range(value, spec)):
+        raise ScenarioFileError(source, key, f"{reason}, got {describe(value)}")
     return number
+
+
+def _out_of_range(value, spec: schema.Key) -> str | None:
+    """Why the number ``value`` is outside ``spec``'s range, or None."""
+    low, high = spec.low, spec.high
+    if low is not None:
+        if spec.low_open and value <= low:
+            return "must be positive" if low == 0 else f"must be above {low:g}"
+        if value < low:
+            return "must be non-negative" if low == 0 else f"must be at least {low:g}"
+    if high is not None:
+        if spec.high_open and value >= high:
+            return f"must be below {high:g}"
+        if value > high:
+            return f"must be at most {high:g}"
+    return None
+
+
+#: What :meth:`_Table.get` returns for a key left out: the schema's default.
+_SCHEMA_DEFAULT = object()
 
 
 class _Table:
@@ -325,17 +312,22 @@ class _Table:
         The table as :mod:`tomllib` parsed it; empty for a table the file omits.
     prefix : str
         Dotted key of the table ("" for the root).
-    allowed : tuple of str
-        Keys the schema knows here.
+    spec : quadsim.io.schema.Table
+        The table's schema: its keys, their types, ranges and defaults.
     """
 
-    def __init__(self, source: str, data: dict, prefix: str, allowed: tuple[str, ...]):
+    __slots__ = ("data", "prefix", "source", "spec")
+
+    def __init__(self, source: str, data: dict, prefix: str, spec: schema.Table):
         self.source = source
         self.data = data
         self.prefix = prefix
+        self.spec = spec
+        known = spec.by_name
         for name in data:
-            if name not in allowed:
+            if name not in known:
                 where = f"[{prefix}]" if prefix else "[root]"
+                allowed = spec.names
                 hint = suggest(name, allowed) or f"; keys here: {', '.join(allowed)}"
                 raise self.error(name, f"unknown key in {where}{hint}")
 
@@ -350,84 +342,77 @@ class _Table:
         """A :class:`ScenarioFileError` about key ``name`` of this table."""
         return ScenarioFileError(self.source, self.key(name), reason)
 
-    def _missing(self, name: str) -> ScenarioFileError:
-        return self.error(name, "missing (required)")
+    def get(self, name: str, default=_SCHEMA_DEFAULT):
+        """The value of key ``name``, checked against its schema entry.
 
-    def number(self, name, default=None, *, required=False, positive=False, nonnegative=False):
-        """A finite float (an integer is fine, a boolean is not), or ``default``."""
+        A key left out is refused if the schema requires it; else it is
+        ``default``, or the schema's default when none is given (the loader
+        gives one where it depends on the file, e.g. the preset's mass).
+        Numbers come back as floats, vectors as tuples of floats.
+        """
+        spec = self.spec.by_name[name]
         if name not in self.data:
-            if required:
-                raise self._missing(name)
-            return default
-        return _number(
-            self.source, self.key(name), self.data[name], positive=positive, nonnegative=nonnegative
-        )
-
-    def integer(self, name: str, default: int, limit: int) -> int:
-        """An integer in [0, limit), or ``default``."""
-        if name not in self.data:
-            return default
+            if spec.required:
+                if spec.kind == "choice":
+                    raise self.error(name, f"missing (required): one of {_quoted(spec.choices)}")
+                raise self.error(name, "missing (required)")
+            return spec.default if default is _SCHEMA_DEFAULT else default
         value = self.data[name]
+        kind = spec.kind
+        if kind == "number":
+            return _number(self.source, self.key(name), value, spec)
+        if kind == "vector":
+            return _vector(self.source, self.key(name), value, spec.labels, spec)
+        if kind == "choice":
+            if not isinstance(value, str):
+                raise self.error(name, f"must be a string, got {describe(value)}")
+            if value not in spec.choices:
+                raise self.error(
+                    name,
+                    f"must be one of {_quoted(spec.choices)}; got {describe(value)}"
+                    + suggest(value, spec.choices),
+                )
+            return value
+        if kind == "boolean":
+            if not isinstance(value, bool):
+                raise self.error(name, f"must be true or false, got {describe(value)}")
+            return value
+        if kind == "string":
+            if not isinstance(value, str):
+                raise self.error(name, f"must be a string, got {describe(value)}")
+            return value
+        if kind == "integer":
+            return self._integer(name, value, spec)
+        raise AssertionError(f"{self.key(name)}: kind {kind!r} is read by its own code")
+
+    def _integer(self, name: str, value, spec: schema.Key) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.error(name, f"must be an integer, got {describe(value)}")
-        if not 0 <= value < limit:
-            raise self.error(name, f"must lie in [0, 2^{limit.bit_length() - 1}), got {value}")
+        low, high = spec.low, spec.high
+        if low is not None and value < low and low != 0:
+            raise self.error(name, f"must be at least {low}, got {describe(value)}")
+        if (low is not None and value < low) or (high is not None and value >= high):
+            span = f"[{low}, 2^{high.bit_length() - 1})"
+            raise self.error(name, f"must lie in {span}, got {describe(value)}")
         return value
 
-    def boolean(self, name: str, default: bool) -> bool:
-        """true or false, or ``default``."""
-        value = self.data.get(name, default)
-        if not isinstance(value, bool):
-            raise self.error(name, f"must be true or false, got {describe(value)}")
-        return value
-
-    def string(self, name: str, default: str) -> str:
-        """A string, or ``default``."""
-        value = self.data.get(name, default)
-        if not isinstance(value, str):
-            raise self.error(name, f"must be a string, got {describe(value)}")
-        return value
-
-    def choice(self, name: str, choices: tuple[str, ...], default=None, *, required=False):
-        """One of ``choices``, or ``default``."""
-        if name not in self.data:
-            if required:
-                raise self.error(name, f"missing (required): one of {_quoted(choices)}")
-            return default
-        value = self.string(name, "")
-        if value not in choices:
-            raise self.error(
-                name,
-                f"must be one of {_quoted(choices)}; got {describe(value)}"
-                + suggest(value, choices),
-            )
-        return value
-
-    def vector(self, name, labels, default=None, *, required=False, **flags):
-        """A tuple of ``len(labels)`` finite floats, or ``default``."""
-        if name not in self.data:
-            if required:
-                raise self._missing(name)
-            return default
-        key = self.key(name)
-        return _vector(self.source, key, self.data[name], labels, **flags)
-
-    def table(self, name: str, allowed: tuple[str, ...]) -> _Table:
+    def table(self, name: str) -> _Table:
         """The sub-table ``name`` (empty if the file omits it)."""
         value = self.data.get(name, {})
         if not isinstance(value, dict):
             raise self.error(name, f"must be a table ([{self.key(name)}]), got {describe(value)}")
-        return _Table(self.source, value, self.key(name), allowed)
+        return _Table(self.source, value, self.key(name), self.spec.by_name[name])
 
-    def tables(self, name: str, allowed: tuple[str, ...]) -> list[_Table]:
+    def tables(self, name: str) -> list[_Table]:
         """The array of tables ``name`` (``[[name]]``; empty if the file omits it)."""
         value = self.data.get(name, [])
         if not isinstance(value, list) or not all(isinstance(item, dict) for item in value):
             raise self.error(
                 name, f"must be an array of tables ([[{self.key(name)}]]), got {describe(value)}"
             )
+        spec = self.spec.by_name[name].table
         return [
-            _Table(self.source, item, f"{self.key(name)}[{i}]", allowed)
+            _Table(self.source, item, f"{self.key(name)}[{i}]", spec)
             for i, item in enumerate(value)
         ]
 
@@ -436,7 +421,10 @@ def _quoted(choices: tuple[str, ...]) -> str:
     return ", ".join(repr(choice) for choice in choices)
 
 
-def _vector(source: str, key: str, value: object, labels: tuple[str, ...], **flags):
+def _vector(
+    source: str, key: str, value: object, labels: tuple[str, ...], spec: schema.Key | None = None
+):
+    """``value`` as a tuple of ``len(labels)`` finite floats, each in ``spec``'s range."""
     if not isinstance(value, list):
         raise ScenarioFileError(
             source,
@@ -448,7 +436,7 @@ def _vector(source: str, key: str, value: object, labels: tuple[str, ...], **fla
         raise ScenarioFileError(
             source, key, f"must have {len(labels)} entries [{', '.join(labels)}], got {len(value)}"
         )
-    return tuple(_number(source, f"{key}[{i}]", entry, **flags) for i, entry in enumerate(value))
+    return tuple(_number(source, f"{key}[{i}]", entry, spec) for i, entry in enumerate(value))
 
 
 def _run_spec(
@@ -456,24 +444,25 @@ def _run_spec(
 ) -> tuple[RunSpec, FlightArrays]:
     """Translate the parsed file ``data`` into a :class:`RunSpec`, checking every key;
     also the flight arrays that the last check built."""
-    root = _Table(source, data, "", ROOT_KEYS)
-    name = root.string("name", stem)
+    root = _Table(source, data, "", schema.SCENARIO)
+    name = root.get("name", stem)
     if not name or name in (".", "..") or any(c in name for c in "/\\\0"):
         raise root.error("name", f"must be usable as a folder name, got {describe(name)}")
-    description = root.string("description", "")
+    description = root.get("description")
 
-    controller = root.table("controller", CONTROLLER_KEYS)
+    controller = root.table("controller")
     defaults = ModelOptions()
-    controller_type = controller.choice("type", CONTROLLERS, defaults.controller)
+    controller_type = controller.get("type")
     open_loop_flight = controller_type == "none"
     tracking = controller_type in TRACKING_CONTROLLERS
     # Silently ignoring a key would fly something other than what the file says.
-    for name_only, used_by in (
-        ("thrust_law", ("seed-pd",)), ("gains", ("seed-pd",)), ("pid", ("pid",)),
-        ("cascade", ("cascade",)), ("geometric", ("geometric",)),
-    ):  # fmt: skip
-        if name_only in controller and controller_type not in used_by:
-            raise controller.error(name_only, f"only used with controller.type = {used_by[0]!r}")
+    for owner, entries in schema.CONTROLLER_KEYS.items():
+        if owner != controller_type:
+            for entry in entries:
+                if entry.name in controller:
+                    raise controller.error(
+                        entry.name, f"only used with controller.type = {owner!r}"
+                    )
     if "setpoints" in root and (open_loop_flight or tracking):
         raise root.error("setpoints", "only used with controller.type = 'seed-pd' or 'pid'")
     if "open_loop" in root and not open_loop_flight:
@@ -485,15 +474,13 @@ def _run_spec(
             "trajectory", f"missing: controller.type = {controller_type!r} follows one"
         )
 
-    vehicle = root.table("vehicle", VEHICLE_KEYS)
+    vehicle = root.table("vehicle")
     chosen = _preset(source, vehicle, controller)
     scenario = _scenario(source, root, open_loop_flight or tracking)
     options = _options(source, root, vehicle, controller, controller_type, defaults)
-    output = root.table("output", OUTPUT_KEYS)
-    figures = output.boolean("figures", DEFAULT_FIGURES)
-    record_every = output.integer("record_every", 1, RECORD_EVERY_LIMIT)
-    if record_every < 1:
-        raise output.error("record_every", f"must be at least 1, got {record_every}")
+    output = root.table("output")
+    figures = output.get("figures")
+    record_every = output.get("record_every")
     if record_every > 1 and options.integrator == "reference":
         raise output.error("record_every", "the reference integrator logs every sample")
     arrays = _check_flight(source, chosen, scenario, options, record_every, batch=batch)
@@ -503,15 +490,9 @@ def _run_spec(
 
 def _preset(source: str, vehicle: _Table, controller: _Table) -> Preset:
     """Vehicle, gains and thrust law: a preset, its overrides, or a vehicle given in full."""
-    given = {
-        field: vehicle.number(field, positive=True)
-        for field in layout.PARAM_FIELDS
-        if field in vehicle
-    }
+    given = {field: vehicle.get(field) for field in layout.PARAM_FIELDS if field in vehicle}
     complete = len(given) == len(layout.PARAM_FIELDS)
-    base_name = vehicle.choice(
-        "preset", VEHICLE_PRESETS, PRESET_NONE if complete else DEFAULT_PRESET
-    )
+    base_name = vehicle.get("preset", PRESET_NONE if complete else DEFAULT_PRESET)
     custom = base_name == PRESET_NONE
     if custom:
         missing = [field for field in layout.PARAM_FIELDS if field not in given]
@@ -527,14 +508,12 @@ def _preset(source: str, vehicle: _Table, controller: _Table) -> Preset:
         base = preset(base_name)
         params = _build(source, "vehicle", dataclasses.replace, base.vehicle, **given)
 
-    gain_table = controller.table("gains", layout.GAIN_FIELDS)
+    gain_table = controller.table("gains")
     gain_values = {
-        field: gain_table.number(field, nonnegative=True)
-        for field in layout.GAIN_FIELDS
-        if field in gain_table
+        field: gain_table.get(field) for field in layout.GAIN_FIELDS if field in gain_table
     }
     gains = _build(source, "controller.gains", dataclasses.replace, base.gains, **gain_values)
-    law = controller.choice("thrust_law", THRUST_LAWS)
+    law = controller.get("thrust_law")
     thrust_law = base.thrust_law if law is None else ThrustLaw(law)
 
     changed = [
@@ -567,33 +546,32 @@ def _preset(source: str, vehicle: _Table, controller: _Table) -> Preset:
 
 def _scenario(source: str, root: _Table, open_loop_flight: bool) -> StepScenario:
     """Steps, duration, step size and initial state."""
-    seed = StepScenario.seed()
-    simulation = root.table("simulation", SIMULATION_KEYS)
-    duration = simulation.number("duration", seed.duration, positive=True)
-    dt = simulation.number("dt", seed.dt, positive=True)
+    simulation = root.table("simulation")
+    duration = simulation.get("duration")
+    dt = simulation.get("dt")
     _check_samples(simulation, duration, dt)
 
     if open_loop_flight:
         amplitudes, step_time = (0.0,) * len(SETPOINT_CHANNELS), 0.0
     elif "setpoints" in root:
-        setpoints = root.table("setpoints", SETPOINT_KEYS)
-        step_time = setpoints.number("step_time", seed.step_time, nonnegative=True)
-        amplitudes = tuple(setpoints.number(channel, 0.0) for channel in SETPOINT_CHANNELS)
+        setpoints = root.table("setpoints")
+        step_time = setpoints.get("step_time")
+        amplitudes = tuple(setpoints.get(channel) for channel in SETPOINT_CHANNELS)
     else:
         # No [setpoints]: the seed's manoeuvre, every channel stepped.
+        seed = StepScenario.seed()
         amplitudes, step_time = seed.amplitudes, seed.step_time
 
-    initial = root.table("initial", INITIAL_KEYS)
+    initial = root.table("initial")
     if "euler" in initial and "quaternion" in initial:
         raise initial.error("quaternion", "give initial.euler or initial.quaternion, not both")
-    zero = (0.0, 0.0, 0.0)
     state = (
-        *initial.vector("position", _XYZ, zero),
-        *initial.vector("velocity", _XYZ, zero),
-        *initial.vector("euler", ("phi", "theta", "psi"), zero),
-        *initial.vector("body_rates", ("p", "q", "r"), zero),
+        *initial.get("position"),
+        *initial.get("velocity"),
+        *initial.get("euler"),
+        *initial.get("body_rates"),
     )
-    quaternion = initial.vector("quaternion", _QUATERNION)
+    quaternion = initial.get("quaternion")
     if quaternion is not None and math.hypot(*quaternion) == 0.0:
         raise initial.error("quaternion", "must have a non-zero norm, got [0, 0, 0, 0]")
     return _build(
@@ -630,15 +608,15 @@ def _open_loop(source: str, root: _Table) -> OpenLoop:
         raise root.error(
             "open_loop", "missing: controller.type = 'none' needs an [open_loop] table"
         )
-    table = root.table("open_loop", OPEN_LOOP_KEYS)
-    kind = table.choice("kind", OPEN_LOOP_KINDS, required=True)
-    labels = dict(_OPEN_LOOP_LABELS)[kind]
+    table = root.table("open_loop")
+    kind = table.get("kind")
+    labels = schema.OPEN_LOOP_LABELS[kind]
     # Rotor speeds are magnitudes; torques and even thrust may be negative.
-    speeds = kind == "rotor_speeds"
+    entry = _NONNEGATIVE if kind == "rotor_speeds" else None
     if "values" in table and "table" in table:
         raise table.error("table", "give open_loop.values or open_loop.table, not both")
     if "values" in table:
-        values = table.vector("values", labels, nonnegative=speeds)
+        values = _vector(source, table.key("values"), table.data["values"], labels, entry)
         return _build(source, table.key("values"), OpenLoop.constant, kind, values)
     if "table" not in table:
         raise table.error(
@@ -660,7 +638,7 @@ def _open_loop(source: str, root: _Table) -> OpenLoop:
         if time < 0.0:
             raise ScenarioFileError(source, f"{row_key}[0]", f"must be non-negative, got {time!r}")
         for j, value in enumerate(values, start=1):
-            if speeds and value < 0.0:
+            if entry is not None and value < 0.0:
                 raise ScenarioFileError(
                     source, f"{row_key}[{j}]", f"must be non-negative, got {value!r}"
                 )
@@ -668,91 +646,71 @@ def _open_loop(source: str, root: _Table) -> OpenLoop:
     return _build(source, key, OpenLoop, kind=kind, table=tuple(parsed))
 
 
+#: The range of a rotor speed of an open-loop flight (the schema's ``values`` take any sign).
+_NONNEGATIVE = schema.Key("rotor speed", "number", "", low=0.0)
+
+
 def _wind(source: str, root: _Table) -> Wind:
     """Constant wind, steps, gusts and turbulence."""
-    table = root.table("wind", WIND_KEYS)
-    constant = table.vector("constant", _XYZ, Wind().constant)
+    table = root.table("wind")
+    constant = table.get("constant")
     steps = tuple(
-        _build(
-            source,
-            step.prefix,
-            WindStep,
-            time=step.number("time", required=True),
-            velocity=step.vector("velocity", _XYZ, required=True),
-        )
-        for step in table.tables("step", WIND_STEP_KEYS)
+        _build(source, step.prefix, WindStep, time=step.get("time"), velocity=step.get("velocity"))
+        for step in table.tables("step")
     )
     gusts = tuple(
         _build(
             source,
             gust.prefix,
             WindGust,
-            start=gust.number("start", required=True),
-            duration=gust.number("duration", required=True, positive=True),
-            amplitude=gust.vector("amplitude", _XYZ, required=True),
+            start=gust.get("start"),
+            duration=gust.get("duration"),
+            amplitude=gust.get("amplitude"),
         )
-        for gust in table.tables("gust", WIND_GUST_KEYS)
+        for gust in table.tables("gust")
     )
     turbulence = None
     if "turbulence" in table:
-        dryden = table.table("turbulence", TURBULENCE_KEYS)
+        dryden = table.table("turbulence")
         turbulence = _build(
             source,
             dryden.prefix,
             DrydenTurbulence,
-            sigma=dryden.vector("sigma", _DRYDEN_AXES, required=True, nonnegative=True),
-            length_scale=dryden.vector("length_scale", _DRYDEN_AXES, required=True, positive=True),
-            airspeed=dryden.number("airspeed", required=True, positive=True),
-            seed=dryden.integer("seed", 0, TURBULENCE_SEED_LIMIT),
+            sigma=dryden.get("sigma"),
+            length_scale=dryden.get("length_scale"),
+            airspeed=dryden.get("airspeed"),
+            seed=dryden.get("seed"),
         )
     return _build(source, "wind", Wind, constant, steps, gusts, turbulence)
 
 
 def _pid(source: str, controller: _Table) -> PIDController:
     """[controller.pid.<channel>] tables; omitted channels and keys keep the defaults."""
-    pid_table = controller.table("pid", PID_CHANNELS)
+    pid_table = controller.table("pid")
     defaults = PIDController()
     channels = {}
     for channel in PID_CHANNELS:
-        table = pid_table.table(channel, PID_KEYS)
+        table = pid_table.table(channel)
         base = getattr(defaults, channel)
-        values = {
-            name: table.number(name, getattr(base, name), nonnegative=True)
-            for name in ("kp", "ki", "kd", "derivative_filter")
-        }
-        values["tracking_time"] = table.number("tracking_time", base.tracking_time, positive=True)
-        values["output_min"] = table.number("output_min", base.output_min)
-        values["output_max"] = table.number("output_max", base.output_max)
-        values["anti_windup"] = table.choice(
-            "anti_windup", ("none", "clamping", "back-calculation"), base.anti_windup
-        )
+        # The library's defaults (output limits: none, +-inf, which a file cannot spell).
+        values = {name: table.get(name, getattr(base, name)) for name in PID_KEYS}
         channels[channel] = _build(source, table.prefix, PIDChannel, **values)
     return PIDController(**channels)
 
 
 def _cascade(source: str, controller: _Table) -> CascadeController:
     """[controller.cascade]; omitted keys keep the defaults."""
-    table = controller.table("cascade", CASCADE_KEYS)
+    table = controller.table("cascade")
     base = CascadeController()
-    values = {
-        name: table.number(name, getattr(base, name), nonnegative=True)
-        for name in CASCADE_KEYS
-        if name not in ("kp_attitude", "kd_attitude")
-    }
-    for name in ("kp_attitude", "kd_attitude"):
-        values[name] = table.vector(
-            name, ("roll", "pitch", "yaw"), getattr(base, name), nonnegative=True
-        )
+    values = {name: table.get(name, getattr(base, name)) for name in CASCADE_KEYS}
     return _build(source, table.prefix, CascadeController, **values)
 
 
 def _geometric(source: str, controller: _Table) -> GeometricController:
     """[controller.geometric]; omitted keys keep the defaults."""
-    table = controller.table("geometric", GEOMETRIC_KEYS)
+    table = controller.table("geometric")
     base = GeometricController()
-    values = {
-        name: table.number(name, getattr(base, name), positive=True) for name in GEOMETRIC_KEYS
-    }
+    values = {name: table.get(name, getattr(base, name)) for name in GEOMETRIC_KEYS}
     return _build(source, table.prefix, GeometricController, **values)
 
 
@@ -760,21 +718,15 @@ def _trajectory(source: str, root: _Table):
     """[trajectory]: what a tracking controller follows (:mod:`quadsim.control.trajectories`)."""
     from quadsim.control import trajectories
 
-    table = root.table("trajectory", TRAJECTORY_KEYS)
-    kind = table.choice("type", TRAJECTORY_TYPES, required=True)
-    yaw = table.number("yaw", 0.0)
-    used = {
-        "hover": ("position",),
-        "waypoints": ("times", "points"),
-        "minimum-snap": ("times", "points"),
-        "circle": ("radius", "period", "center", "ramp_time"),
-        "figure-eight": ("size", "period", "center", "ramp_time"),
-    }[kind]
+    table = root.table("trajectory")
+    kind = table.get("type")
+    yaw = table.get("yaw")
+    used = schema.TRAJECTORY_USES[kind]
     for name in TRAJECTORY_KEYS:
         if name in table and name not in (*used, "type", "yaw"):
             raise table.error(name, f"not used by trajectory.type = {kind!r}")
     if kind == "hover":
-        position = table.vector("position", _XYZ, (0.0, 0.0, 1.0))
+        position = table.get("position")
         return _build(source, table.prefix, trajectories.Hover, position=position, yaw=yaw)
     if kind in ("waypoints", "minimum-snap"):
         times_value = table.data.get("times")
@@ -797,20 +749,27 @@ def _trajectory(source: str, root: _Table):
         times = tuple(
             _number(source, f"{table.key('times')}[{i}]", v) for i, v in enumerate(times_value)
         )
+        labels = table.spec["points"].labels
         points = tuple(
-            _vector(source, f"{table.key('points')}[{i}]", v, _XYZ)
+            _vector(source, f"{table.key('points')}[{i}]", v, labels)
             for i, v in enumerate(points_value)
         )
         factory = trajectories.Waypoints if kind == "waypoints" else trajectories.MinimumSnap
         return _build(source, table.prefix, factory, times=times, points=points, yaw=yaw)
-    period = table.number("period", required=True, positive=True)
-    center = table.vector("center", _XYZ, (0.0, 0.0, 1.0))
-    ramp = table.number("ramp_time", 0.0, nonnegative=True)
+    period = table.get("period")
+    if period is None:
+        raise table.error("period", "missing (required)")
+    center = table.get("center")
+    ramp = table.get("ramp_time")
     if kind == "circle":
-        radius = table.number("radius", required=True, positive=True)
+        radius = table.get("radius")
+        if radius is None:
+            raise table.error("radius", "missing (required)")
         return _build(source, table.prefix, trajectories.Circle, radius=radius, period=period,
                       center=center, yaw=yaw, ramp_time=ramp)  # fmt: skip
-    size = table.number("size", required=True, positive=True)
+    size = table.get("size")
+    if size is None:
+        raise table.error("size", "missing (required)")
     return _build(source, table.prefix, trajectories.FigureEight, size=size, period=period,
                   center=center, yaw=yaw, ramp_time=ramp)  # fmt: skip
 
@@ -821,18 +780,17 @@ def _options(
 ) -> ModelOptions:  # fmt: skip
     """Everything about the model beyond the vehicle and the manoeuvre (``defaults``:
     ``ModelOptions()``, what every key left out keeps)."""
-    simulation = root.table("simulation", SIMULATION_KEYS)
+    simulation = root.table("simulation")
 
-    actuator_table = root.table("actuator", ACTUATOR_KEYS)
-    ideal = defaults.actuator
+    actuator_table = root.table("actuator")
     actuator = _build(
         source,
         "actuator",
         Actuator,
-        model=actuator_table.choice("model", ACTUATORS, ideal.model),
-        min_speed=actuator_table.number("min_speed", ideal.min_speed, nonnegative=True),
-        max_speed=actuator_table.number("max_speed", ideal.max_speed, positive=True),
-        time_constant=actuator_table.number("time_constant", ideal.time_constant, nonnegative=True),
+        model=actuator_table.get("model"),
+        min_speed=actuator_table.get("min_speed"),
+        max_speed=actuator_table.get("max_speed"),
+        time_constant=actuator_table.get("time_constant"),
     )
 
     # A table left out keeps the default object, already checked (sweeps load thousands
@@ -847,10 +805,10 @@ def _options(
         source,
         "simulation",
         ModelOptions,
-        attitude=simulation.choice("attitude", ATTITUDES, defaults.attitude),
-        integrator=simulation.choice("integrator", INTEGRATORS, defaults.integrator),
-        frame=vehicle.choice("frame", FRAMES, defaults.frame),
-        control_rate=controller.number("rate", defaults.control_rate, positive=True),
+        attitude=simulation.get("attitude"),
+        integrator=simulation.get("integrator"),
+        frame=vehicle.get("frame"),
+        control_rate=controller.get("rate"),
         controller=controller_type,
         open_loop=_open_loop(source, root) if controller_type == "none" else None,
         pid=_pid(source, controller) if "pid" in controller else defaults.pid,
@@ -859,47 +817,40 @@ def _options(
             _geometric(source, controller) if "geometric" in controller else defaults.geometric
         ),
         trajectory=_trajectory(source, root) if "trajectory" in root else None,
-        controller_mass=controller.number("assumed_mass", None, positive=True),
+        controller_mass=controller.get("assumed_mass"),
         actuator=actuator,
-        gyroscopic=actuator_table.boolean("gyroscopic", defaults.gyroscopic),
-        rotor_inertia=actuator_table.number(
-            "rotor_inertia", defaults.rotor_inertia, nonnegative=True
-        ),
+        gyroscopic=actuator_table.get("gyroscopic"),
+        rotor_inertia=actuator_table.get("rotor_inertia"),
         aerodynamics=aerodynamics,
         wind=_wind(source, root),
         sensors=sensors,
-        gimbal_limit_deg=simulation.number(
-            "gimbal_limit_deg", defaults.gimbal_limit_deg, positive=True
-        ),
+        gimbal_limit_deg=simulation.get("gimbal_limit_deg"),
     )
 
 
 def _aerodynamics(source: str, root: _Table, still: Aerodynamics) -> Aerodynamics:
     """[aerodynamics]; omitted keys keep those of ``still``."""
-    table = root.table("aerodynamics", AERODYNAMICS_KEYS)
+    table = root.table("aerodynamics")
     return _build(
         source,
         "aerodynamics",
         Aerodynamics,
-        **{
-            name: table.vector(name, _XYZ, getattr(still, name), nonnegative=True)
-            for name in AERODYNAMICS_KEYS
-        },
+        **{name: table.get(name, getattr(still, name)) for name in AERODYNAMICS_KEYS},
     )
 
 
 def _sensors(source: str, root: _Table, default: Sensors) -> Sensors:
     """[sensors]: noise and bias per state (0 if omitted), and the seed (``default``'s)."""
-    table = root.table("sensors", SENSOR_KEYS)
-    noise = table.table("noise", layout.STATE_NAMES)
-    bias = table.table("bias", layout.STATE_NAMES)
+    table = root.table("sensors")
+    noise = table.table("noise")
+    bias = table.table("bias")
     return _build(
         source,
         "sensors",
         Sensors,
-        noise=tuple(noise.number(n, 0.0, nonnegative=True) for n in layout.STATE_NAMES),
-        bias=tuple(bias.number(n, 0.0) for n in layout.STATE_NAMES),
-        seed=table.integer("seed", default.seed, SENSOR_SEED_LIMIT),
+        noise=tuple(noise.get(n) for n in layout.STATE_NAMES),
+        bias=tuple(bias.get(n) for n in layout.STATE_NAMES),
+        seed=table.get("seed", default.seed),
     )
 
 

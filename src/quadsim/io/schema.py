@@ -1,0 +1,1200 @@
+"""The scenario file's schema: every table and key declared once.
+
+Each key of a scenario file (``docs/scenarios.md``) is one :class:`Key` here: its
+type, allowed range or choices, default, unit and a one-line description; tables
+are :class:`Table` and arrays of tables (``[[wind.gust]]``) :class:`TableArray`.
+Everything else is derived from :data:`SCENARIO`:
+
+- the loader (:mod:`quadsim.io.scenario_file`): which keys a table has (unknown
+  keys refused with a "did you mean" hint), the type and range checks, the defaults;
+- the sweep's parameter paths (:func:`sweep_tree`, :func:`sweep_paths`);
+- a JSON Schema (draft 2020-12) for editors (:func:`json_schema`, ``quadsim schema``);
+- the key tables of ``docs/scenarios.md`` (:func:`markdown_table`,
+  ``quadsim schema --markdown``; a test checks the doc against them).
+
+The layer is a few frozen dataclasses rather than a library (msgspec, pydantic,
+attrs + cattrs): none is a dependency of quadsim, the loader must name the file's
+dotted key in a one-line message (``<file>: <key>: <reason>``) which those would
+have to be taught anyway, and a sweep loads a scenario per flight, so the checks
+stay plain dictionary look-ups.
+
+Controllers
+-----------
+The ``[controller]`` table holds the keys every controller reads (``type``,
+``rate``, ``assumed_mass``) and, from :data:`CONTROLLER_KEYS`, the keys and
+sub-tables of each controller type, keyed by its name. A new controller adds
+its entry there (e.g. ``"lqr": (Table("lqr", ...),)``): the loader then refuses
+those keys with any other ``controller.type``, and the sweep paths, the JSON
+Schema and the doc table follow.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+from quadsim._jit import layout
+from quadsim.physics.mixer import FRAMES
+from quadsim.physics.params import PRESET_NAMES, ThrustLaw, preset
+from quadsim.sim import options as model
+from quadsim.sim.run_spec import DEFAULT_FIGURES
+from quadsim.sim.scenario import StepScenario
+
+#: Upper end (excluded) of the integer keys (seeds, record_every): they travel in int64 arrays.
+INT64_LIMIT = 2**63
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key holding a value.
+
+    Attributes
+    ----------
+    name : str
+        The key in its table.
+    kind : {"number", "integer", "boolean", "string", "choice", "vector", "numbers", "vectors"}
+        ``number``: a finite float (an integer is fine, a boolean is not);
+        ``vector``: an array of ``len(labels)`` numbers; ``numbers``: an array of
+        numbers of any length up to ``max_items``; ``vectors``: an array of vectors.
+    description : str
+        One line: what the key does.
+    unit : str
+        SI unit ("" for none).
+    default : object
+        The value when the key is left out; None when there is none (the key is
+        required, or leaving it out means something the description says).
+    default_doc : str or None
+        How the docs print the default when it is not a literal (e.g. "preset's (0.65)").
+    low, high : float or None
+        Range of a number (of each entry of a vector); None for unbounded.
+    low_open, high_open : bool
+        Whether ``low`` / ``high`` are excluded.
+    choices : tuple of str
+        The strings a ``choice`` takes.
+    labels : tuple of str
+        Names of a vector's entries (``("x", "y", "z")``).
+    max_items : int or None
+        Most entries of a ``numbers`` or ``vectors`` array.
+    required : bool
+        Whether the file must give it (when its table is there).
+    type_doc : str or None
+        The docs' type column, when the generated one would say less.
+    sweep : bool
+        Whether a sweep may vary it (a parameter path).
+    library : str
+        The name the library's own messages give this value, when the loader hands
+        it to a constructor whose checks of combinations may refuse it
+        (``"control_rate"`` for ``controller.rate``): such a message is blamed on this key.
+    """
+
+    name: str
+    kind: str
+    description: str
+    unit: str = ""
+    default: object = None
+    default_doc: str | None = None
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple[str, ...] = ()
+    labels: tuple[str, ...] = ()
+    max_items: int | None = None
+    required: bool = False
+    type_doc: str | None = None
+    sweep: bool = True
+    library: str = ""
+
+    @property
+    def positive(self) -> bool:
+        """Whether the value (each entry) must be > 0."""
+        return self.low == 0 and self.low_open
+
+    @property
+    def nonnegative(self) -> bool:
+        """Whether the value (each entry) must be >= 0."""
+        return self.low == 0 and not self.low_open
+
+
+@dataclass(frozen=True)
+class Table:
+    """A table of keys and sub-tables.
+
+    Attributes
+    ----------
+    name : str
+        The table's key in its parent ("" for the root).
+    entries : tuple
+        Its :class:`Key`, :class:`Table` and :class:`TableArray` entries, in document order.
+    description : str
+        One line: what the table holds.
+    row : Key or None
+        For a table of uniform keys (``[sensors.noise]``): how the parent's doc
+        table lists it, as one row.
+    sweep : bool
+        Whether a sweep may vary its keys.
+    library : str
+        As :attr:`Key.library`, for a message about the whole table.
+    """
+
+    name: str
+    entries: tuple
+    description: str = ""
+    row: Key | None = None
+    sweep: bool = True
+    library: str = ""
+    by_name: dict = field(init=False, repr=False, compare=False)
+    names: tuple[str, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        by_name = {entry.name: entry for entry in self.entries}
+        if len(by_name) != len(self.entries):
+            raise ValueError(f"table {self.name!r} declares a key twice")
+        object.__setattr__(self, "by_name", by_name)
+        object.__setattr__(self, "names", tuple(by_name))
+
+    def __getitem__(self, name: str):
+        return self.by_name[name]
+
+    def leaves(self) -> Iterator[Key]:
+        """Its keys holding values (not its sub-tables)."""
+        return (entry for entry in self.entries if isinstance(entry, Key))
+
+
+@dataclass(frozen=True)
+class TableArray:
+    """An array of tables (``[[wind.gust]]``), each of ``table``'s keys."""
+
+    name: str
+    table: Table
+
+    @property
+    def description(self) -> str:
+        return self.table.description
+
+    @property
+    def sweep(self) -> bool:
+        return self.table.sweep
+
+
+# --- Helpers of the declarations ---------------------------------------------------
+def _number(name, description, unit="", default=None, **kw) -> Key:
+    return Key(name, "number", description, unit, default, **kw)
+
+
+def _positive(name, description, unit="", default=None, **kw) -> Key:
+    return Key(name, "number", description, unit, default, low=0.0, low_open=True, **kw)
+
+
+def _nonnegative(name, description, unit="", default=None, **kw) -> Key:
+    return Key(name, "number", description, unit, default, low=0.0, **kw)
+
+
+def _choice(name, choices, description, default=None, **kw) -> Key:
+    return Key(name, "choice", description, "", default, choices=tuple(choices), **kw)
+
+
+def _vector(name, labels, description, unit="", default=None, **kw) -> Key:
+    return Key(name, "vector", description, unit, default, labels=tuple(labels), **kw)
+
+
+def _seed(description) -> Key:
+    return Key(
+        "seed",
+        "integer",
+        description,
+        default=0,
+        low=0,
+        high=INT64_LIMIT,
+        high_open=True,
+    )
+
+
+XYZ = ("x", "y", "z")
+_ZERO3 = (0.0, 0.0, 0.0)
+_SEED = StepScenario.seed()
+_OPTIONS = model.ModelOptions()
+_SCRIPT = preset("script")
+_REPORT = preset("report")
+
+# --- [vehicle] ---------------------------------------------------------------------
+_VEHICLE_DOC = {
+    "mass": ("kg", "m"),
+    "arm_length": ("m", "l, centre of gravity to rotor axis"),
+    "thrust_factor": ("N s²", "b in F = b w²"),
+    "torque_factor": ("N m s²", "d in T = d w²"),
+    "Ix": ("kg m²", "principal moment of inertia about x"),
+    "Iy": ("kg m²", "principal moment of inertia about y"),
+    "Iz": ("kg m²", "principal moment of inertia about z"),
+    "g": ("m/s²", "gravitational acceleration"),
+}
+
+
+def _preset_default(name: str) -> str:
+    script, report = getattr(_SCRIPT.vehicle, name), getattr(_REPORT.vehicle, name)
+    if script == report:
+        return f"preset's ({script:g})"
+    return f"preset's ({script:g} `script`, {report:g} `report`)"
+
+
+VEHICLE = Table(
+    "vehicle",
+    (
+        _choice(
+            "preset",
+            (*PRESET_NAMES, "none"),
+            "the configuration the vehicle, the gains and the thrust law start from "
+            '(`quadsim.physics.params.preset`). `"none"`: the vehicle is given in full (all '
+            "eight keys required), with the gains and thrust law of `script` unless "
+            "`[controller]` changes them",
+            default="script",
+            default_doc='`"script"`; `"none"` when all eight parameters below are given',
+        ),
+        *(
+            _positive(f, _VEHICLE_DOC[f][1], _VEHICLE_DOC[f][0], default_doc=_preset_default(f))
+            for f in layout.PARAM_FIELDS
+        ),
+        _choice(
+            "frame",
+            FRAMES,
+            'rotor layout; `"x"` is `"+"` turned by 45° about z. With the ideal actuator only '
+            "the rotor speeds differ",
+            default=_OPTIONS.frame,
+        ),
+    ),
+    "the vehicle: a preset, its overrides, or all eight parameters",
+)
+
+# --- [controller] ------------------------------------------------------------------
+_GAIN_DOC = {
+    "kp_z": ("acceleration law: 1/s²; force law: N/m", "altitude proportional gain"),
+    "kd_z": ("acceleration law: 1/s; force law: N s/m", "altitude derivative gain"),
+    "kp_phi": ("N m/rad", "roll proportional gain"),
+    "kp_theta": ("N m/rad", "pitch proportional gain"),
+    "kp_psi": ("N m/rad", "yaw proportional gain"),
+    "kd_phi": ("N m s/rad", "roll derivative gain"),
+    "kd_theta": ("N m s/rad", "pitch derivative gain"),
+    "kd_psi": ("N m s/rad", "yaw derivative gain"),
+}
+GAINS = Table(
+    "gains",
+    tuple(
+        _nonnegative(
+            f,
+            _GAIN_DOC[f][1],
+            _GAIN_DOC[f][0],
+            default_doc=f"preset's ({getattr(_SCRIPT.gains, f):g})",
+        )
+        for f in layout.GAIN_FIELDS
+    ),
+    "the seed's PD gains (Table 2), overriding the preset's",
+)
+THRUST_LAW = _choice(
+    "thrust_law",
+    (law.value for law in ThrustLaw),
+    "`acceleration`: U1 = m (g + Kp e \N{MINUS SIGN} Kd ż)/(cos φ cos θ), the author's script; "
+    "`force`: eq. (25), U1 = (Kp e + m g \N{MINUS SIGN} Kd ż)/(cos φ cos θ)",
+    default_doc="the preset's (`script`: acceleration, `report`: force)",
+)
+
+PID_CHANNELS = ("altitude", "roll", "pitch", "yaw")
+_PID_DEFAULTS = model.PIDController()
+_PID_GAIN_UNITS = (
+    "altitude N/m, N/(m s), N s/m (output: vertical force); angles N m/rad, N m/(rad s), N m s/rad"
+)
+
+
+def _pid_channel(channel: str) -> Table:
+    base = getattr(_PID_DEFAULTS, channel)
+    gain = "u = kp e + I \N{MINUS SIGN} kd y\N{PRIME}_f, derivative on the measurement: {} gain"
+    return Table(
+        channel,
+        (
+            _nonnegative("kp", gain.format("proportional"), _PID_GAIN_UNITS, base.kp),
+            _nonnegative("ki", gain.format("integral"), _PID_GAIN_UNITS, base.ki),
+            _nonnegative("kd", gain.format("derivative"), _PID_GAIN_UNITS, base.kd),
+            _nonnegative(
+                "derivative_filter",
+                "time constant of a first-order filter on the measured rate; 0 = none",
+                "s",
+                base.derivative_filter,
+            ),
+            _number(
+                "output_min",
+                "lower output limit; give the limits for anti-windup to act",
+                "N or N m",
+                default_doc="no limit",
+            ),
+            _number("output_max", "upper output limit", "N or N m", default_doc="no limit"),
+            _choice(
+                "anti_windup",
+                (name for name, _ in model.ANTI_WINDUP),
+                "conditional integration while clipped, or back-calculation with `tracking_time`",
+                default=base.anti_windup,
+            ),
+            _positive("tracking_time", "back-calculation time constant", "s", base.tracking_time),
+        ),
+        f"the {channel} PID loop",
+    )
+
+
+PID = Table("pid", tuple(_pid_channel(c) for c in PID_CHANNELS), "the PID loops, per channel")
+
+_CASCADE_DEFAULTS = model.CascadeController()
+_CASCADE_DOC = {
+    "kp_xy": ("1/s", "horizontal position gain"),
+    "kp_z": ("1/s", "vertical position gain"),
+    "kv_xy": ("1/s", "horizontal velocity gain"),
+    "kv_z": ("1/s", "vertical velocity gain"),
+    "ki_xy": ("1/s²", "horizontal integral gain"),
+    "ki_z": ("1/s²", "vertical integral gain"),
+    "integral_limit": ("m/s²", "limit of the velocity loop's integral"),
+    "thrust_min": ("N", "lowest thrust"),
+}
+CASCADE = Table(
+    "cascade",
+    (
+        *(
+            _nonnegative(name, doc, unit, getattr(_CASCADE_DEFAULTS, name))
+            for name, (unit, doc) in _CASCADE_DOC.items()
+            if name != "thrust_min"
+        ),
+        Key(
+            "max_tilt_deg",
+            "number",
+            "largest tilt the position loops command",
+            "deg",
+            _CASCADE_DEFAULTS.max_tilt_deg,
+            low=0.0,
+            low_open=True,
+            high=90.0,
+            high_open=True,
+        ),
+        _nonnegative("thrust_min", "lowest thrust", "N", _CASCADE_DEFAULTS.thrust_min),
+        _nonnegative("thrust_max", "highest thrust", "N", default_doc="no limit"),
+        _vector(
+            "kp_attitude",
+            ("roll", "pitch", "yaw"),
+            "attitude proportional gains",
+            "N m/rad",
+            _CASCADE_DEFAULTS.kp_attitude,
+            low=0.0,
+        ),
+        _vector(
+            "kd_attitude",
+            ("roll", "pitch", "yaw"),
+            "attitude derivative gains",
+            "N m s/rad",
+            _CASCADE_DEFAULTS.kd_attitude,
+            low=0.0,
+        ),
+    ),
+    "cascaded position control's gains and limits",
+)
+_GEOMETRIC_DEFAULTS = model.GeometricController()
+GEOMETRIC = Table(
+    "geometric",
+    (
+        _positive("kx", "position gain", "N/m", _GEOMETRIC_DEFAULTS.kx),
+        _positive("kv", "velocity gain", "N s/m", _GEOMETRIC_DEFAULTS.kv),
+        _positive("kr", "attitude gain", "N m/rad", _GEOMETRIC_DEFAULTS.kr),
+        _positive("kw", "angular-rate gain", "N m s/rad", _GEOMETRIC_DEFAULTS.kw),
+        _positive("thrust_max", "highest thrust", "N", default_doc="no limit"),
+    ),
+    "the geometric SE(3) controller's gains (Lee, Leok and McClamroch 2010)",
+)
+
+#: The keys and sub-tables of ``[controller]`` that one controller type alone reads,
+#: by ``controller.type``: the loader refuses them with any other type.
+CONTROLLER_KEYS: dict[str, tuple] = {
+    "seed-pd": (THRUST_LAW, GAINS),
+    "pid": (PID,),
+    "cascade": (CASCADE,),
+    "geometric": (GEOMETRIC,),
+    "none": (),
+}
+#: Controller types that follow a ``[trajectory]`` (the others fly ``[setpoints]`` or open loop).
+TRACKING_CONTROLLERS = model.TRACKING_CONTROLLERS
+
+
+def _controller_table() -> Table:
+    own = [entry for entries in CONTROLLER_KEYS.values() for entry in entries]
+    return Table(
+        "controller",
+        (
+            _choice(
+                "type",
+                model.CONTROLLERS,
+                "the seed's four PD loops or PID loops flying `[setpoints]`; cascaded position "
+                "control or the geometric SE(3) controller following `[trajectory]`; or open "
+                "loop from `[open_loop]` (see `docs/control.md`)",
+                default=_OPTIONS.controller,
+            ),
+            _positive(
+                "assumed_mass",
+                "the mass every controller assumes (the seed's m in eq. (25), the PID's "
+                "initial integral m g, the tracking controllers' m); set it below "
+                "`vehicle.mass` to study a mass error",
+                "kg",
+                default_doc="the vehicle's",
+            ),
+            *(entry for entry in own if isinstance(entry, Key)),
+            _positive(
+                "rate",
+                "controller rate; 1/(rate dt) must be a whole number of plant steps. The "
+                "open-loop table is also sampled at this rate",
+                "Hz",
+                default_doc="every plant step",
+                library="control_rate",
+            ),
+            *(entry for entry in own if not isinstance(entry, Key)),
+        ),
+        "the controller and its gains",
+    )
+
+
+def controller_owner(name: str) -> tuple[str, ...]:
+    """The controller types that read ``[controller]``'s key ``name`` (all: ``()``)."""
+    return tuple(
+        kind
+        for kind, entries in CONTROLLER_KEYS.items()
+        if any(entry.name == name for entry in entries)
+    )
+
+
+# --- The manoeuvre -----------------------------------------------------------------
+TRAJECTORY_TYPES = ("hover", "waypoints", "minimum-snap", "circle", "figure-eight")
+#: Most waypoints of a ``waypoints`` trajectory.
+MAX_WAYPOINTS = 10_000
+#: Most waypoints of a ``minimum-snap`` trajectory: its dense linear system of
+#: 16 (n - 1) unknowns takes about a second to solve at 200.
+MAX_MINIMUM_SNAP_POINTS = 200
+#: The trajectory keys each type reads besides ``type`` and ``yaw``.
+TRAJECTORY_USES = {
+    "hover": ("position",),
+    "waypoints": ("times", "points"),
+    "minimum-snap": ("times", "points"),
+    "circle": ("radius", "period", "center", "ramp_time"),
+    "figure-eight": ("size", "period", "center", "ramp_time"),
+}
+TRAJECTORY = Table(
+    "trajectory",
+    (
+        _choice(
+            "type",
+            TRAJECTORY_TYPES,
+            "the reference (`quadsim.control.trajectories`)",
+            required=True,
+        ),
+        _number("yaw", "reference heading (all types)", "rad", 0.0),
+        _vector("position", XYZ, "the point held (hover)", "m", (0.0, 0.0, 1.0)),
+        Key(
+            "times",
+            "numbers",
+            "when each point is reached (waypoints, minimum-snap)",
+            "s",
+            max_items=MAX_WAYPOINTS,
+            type_doc="floats from 0, increasing",
+        ),
+        Key(
+            "points",
+            "vectors",
+            "the waypoints (waypoints, minimum-snap); `waypoints` holds each from its time on, "
+            "`minimum-snap` flies piecewise 7th-order polynomials through them minimising "
+            "∫ snap² (Mellinger and Kumar 2011), at rest at both ends",
+            "m",
+            labels=XYZ,
+            max_items=MAX_WAYPOINTS,
+            type_doc="arrays of 3 floats",
+        ),
+        _positive("radius", "radius of the circle (circle)", "m"),
+        _positive("size", "x = size sin(ωt), y = size/2 sin(2ωt) (figure-eight)", "m"),
+        _positive("period", "one lap (circle, figure-eight)", "s"),
+        _vector("center", XYZ, "centre of the lap (circle, figure-eight)", "m", (0.0, 0.0, 1.0)),
+        _nonnegative(
+            "ramp_time",
+            "the angular rate ramps smoothly from 0 over this time (circle, figure-eight)",
+            "s",
+            0.0,
+        ),
+    ),
+    "what a tracking controller follows",
+)
+
+#: Setpoint keys in the order of :attr:`StepScenario.amplitudes`.
+SETPOINT_CHANNELS = ("z", "phi", "theta", "psi")
+SETPOINTS = Table(
+    "setpoints",
+    (
+        _nonnegative(
+            "step_time",
+            "the seed's: sample 1000 of the script's one-based loop",
+            "s",
+            _SEED.step_time,
+            type_doc="float ≥ 0, ≤ duration",
+            library="step_time",
+        ),
+        _number("z", "altitude step", "m", 0.0),
+        _number("phi", "roll step", "rad", 0.0),
+        _number("theta", "pitch step", "rad", 0.0),
+        _number("psi", "yaw step", "rad", 0.0),
+    ),
+    "the steps of a `seed-pd` or `pid` flight",
+)
+
+OPEN_LOOP_LABELS = {"inputs": ("U1", "U2", "U3", "U4"), "rotor_speeds": ("w1", "w2", "w3", "w4")}
+OPEN_LOOP = Table(
+    "open_loop",
+    (
+        _choice(
+            "kind",
+            model.OPEN_LOOP_KINDS,
+            "what the four values are: rotor speeds w1..w4 (rad/s, ≥ 0), or U1 (N), U2, U3, U4 "
+            "(N m)",
+            required=True,
+        ),
+        Key(
+            "values",
+            "vector",
+            "constant inputs from t = 0",
+            "rad/s or N, N m",
+            labels=("v1", "v2", "v3", "v4"),
+            type_doc="array of 4 floats",
+        ),
+        Key(
+            "table",
+            "vectors",
+            "inputs held from each row's t until the next row's; t starts at 0 and increases",
+            "s, then as `values`",
+            labels=("t", "v1", "v2", "v3", "v4"),
+            type_doc="array of rows `[t, v1, v2, v3, v4]`",
+            library="open_loop.table",
+        ),
+    ),
+    "the inputs of an open-loop flight (give exactly one of values and table)",
+)
+
+# --- [simulation], [initial] -------------------------------------------------------
+SIMULATION = Table(
+    "simulation",
+    (
+        _positive(
+            "duration",
+            "samples run from 0 to `duration` inclusive",
+            "s",
+            _SEED.duration,
+            type_doc="float > 0, ≥ dt",
+            library="duration",
+        ),
+        _positive("dt", "plant step", "s", _SEED.dt, library="dt"),
+        _choice(
+            "integrator",
+            model.INTEGRATORS,
+            "explicit Euler (the seed's), semi-implicit Euler, classic RK4, or scipy's "
+            "adaptive DOP853 (validation only: slow, needs scipy, no turbulence or sensor "
+            "noise)",
+            default=_OPTIONS.integrator,
+        ),
+        _choice(
+            "attitude",
+            model.ATTITUDES,
+            "attitude representation of the body",
+            default=_OPTIONS.attitude,
+        ),
+        Key(
+            "gimbal_limit_deg",
+            "number",
+            "\\|θ\\| at which the Euler-angle body stops with status `gimbal_lock`",
+            "deg",
+            _OPTIONS.gimbal_limit_deg,
+            low=0.0,
+            low_open=True,
+            high=90.0,
+            high_open=True,
+            library="gimbal_limit_deg",
+        ),
+    ),
+    "duration, step, integrator and body",
+)
+INITIAL = Table(
+    "initial",
+    (
+        _vector("position", XYZ, "Earth frame, z up", "m", _ZERO3),
+        _vector("velocity", ("vx", "vy", "vz"), "Earth frame", "m/s", _ZERO3),
+        _vector(
+            "euler", ("phi", "theta", "psi"), "roll, pitch, yaw (eq. (12) order)", "rad", _ZERO3
+        ),
+        _vector(
+            "quaternion",
+            ("qw", "qx", "qy", "qz"),
+            "body to Earth, scalar first; normalised; non-zero norm. Either `euler` or "
+            "`quaternion`, not both. Works with either body",
+            default_doc="none",
+            library="initial_quaternion",
+        ),
+        _vector("body_rates", ("p", "q", "r"), "body angular rates", "rad/s", _ZERO3),
+    ),
+    "the initial state",
+)
+
+# --- Model options -----------------------------------------------------------------
+_ACTUATOR = _OPTIONS.actuator
+ACTUATOR = Table(
+    "actuator",
+    (
+        _choice(
+            "model",
+            model.ACTUATORS,
+            "`ideal` (the seed's): U1..U4 act as commanded. `rotors`: allocated to rotors "
+            "within the limits below, through a lag",
+            default=_ACTUATOR.model,
+        ),
+        _nonnegative(
+            "min_speed",
+            "lowest rotor speed (`rotors` only)",
+            "rad/s",
+            _ACTUATOR.min_speed,
+            library="actuator.min_speed",
+        ),
+        _positive(
+            "max_speed",
+            "highest rotor speed (`rotors` only); must reach the vehicle's hover speed, "
+            "sqrt(m g / Σ b)",
+            "rad/s",
+            _ACTUATOR.max_speed,
+            type_doc="float > `min_speed`",
+            default_doc=f"{_ACTUATOR.max_speed} (the script's motor limit)",
+            library="actuator.max_speed",
+        ),
+        _nonnegative(
+            "time_constant",
+            "first-order motor lag (`rotors` only); 0: the rotors follow at once",
+            "s",
+            _ACTUATOR.time_constant,
+            library="actuator.time_constant",
+        ),
+        Key(
+            "gyroscopic",
+            "boolean",
+            "add the rotors' gyroscopic torque",
+            default=_OPTIONS.gyroscopic,
+        ),
+        _nonnegative(
+            "rotor_inertia",
+            "rotor inertia of the gyroscopic torque",
+            "kg m²",
+            _OPTIONS.rotor_inertia,
+            default_doc=f"{_OPTIONS.rotor_inertia:g} (the script's J_R)",
+            library="rotor_inertia",
+        ),
+    ),
+    "the rotors: ideal or allocated within limits through a lag",
+)
+_STILL = _OPTIONS.aerodynamics
+AERODYNAMICS = Table(
+    "aerodynamics",
+    (
+        _vector(
+            "linear_drag",
+            XYZ,
+            "force \N{MINUS SIGN}k v on the air-relative velocity, per body axis",
+            "N s/m",
+            _STILL.linear_drag,
+            low=0.0,
+        ),
+        _vector(
+            "quadratic_drag",
+            XYZ,
+            "force \N{MINUS SIGN}k \\|v\\| v, per body axis",
+            "N s²/m²",
+            _STILL.quadratic_drag,
+            low=0.0,
+        ),
+        _vector(
+            "rotational_damping",
+            XYZ,
+            "torque \N{MINUS SIGN}k ω, per body axis",
+            "N m s/rad",
+            _STILL.rotational_damping,
+            low=0.0,
+        ),
+    ),
+    "drag and rotational damping (all zero by default)",
+)
+WIND = Table(
+    "wind",
+    (
+        _vector("constant", XYZ, "steady wind", "m/s", _ZERO3),
+        TableArray(
+            "step",
+            Table(
+                "step",
+                (
+                    _number("time", "time of the step", "s", required=True),
+                    _vector("velocity", XYZ, "velocity added", "m/s", required=True),
+                ),
+                "a wind step, added from its time on",
+            ),
+        ),
+        TableArray(
+            "gust",
+            Table(
+                "gust",
+                (
+                    _number("start", "start of the gust", "s", required=True),
+                    _positive("duration", "length of the gust", "s", required=True),
+                    _vector("amplitude", XYZ, "peak velocity A, at mid-gust", "m/s", required=True),
+                ),
+                "a 1 \N{MINUS SIGN} cos gust",
+            ),
+        ),
+        Table(
+            "turbulence",
+            (
+                _vector(
+                    "sigma",
+                    ("u", "v", "w"),
+                    "standard deviations; 0 switches an axis off",
+                    "m/s",
+                    low=0.0,
+                    required=True,
+                ),
+                _vector(
+                    "length_scale",
+                    ("u", "v", "w"),
+                    "scale lengths L",
+                    "m",
+                    low=0.0,
+                    low_open=True,
+                    required=True,
+                ),
+                _positive("airspeed", "airspeed V; correlation times L / V", "m/s", required=True),
+                _seed("the same seed gives the same flight bit for bit"),
+            ),
+            "Dryden turbulence along the Earth x, y, z axes",
+        ),
+    ),
+    "air velocity in the Earth frame, z up",
+    library="wind",
+)
+SENSORS = Table(
+    "sensors",
+    (
+        _seed("seed of the noise"),
+        Table(
+            "noise",
+            tuple(
+                _nonnegative(n, f"standard deviation of the noise on {n}", default=0.0)
+                for n in layout.STATE_NAMES
+            ),
+            "standard deviations of Gaussian noise, by state",
+            row=Key(
+                "noise",
+                "number",
+                "standard deviation of Gaussian noise",
+                "the state's (m, m/s, rad, rad/s)",
+                default_doc="every state 0",
+                type_doc="table: state name → float ≥ 0",
+            ),
+        ),
+        Table(
+            "bias",
+            tuple(_number(n, f"constant offset on {n}", default=0.0) for n in layout.STATE_NAMES),
+            "constant offsets, by state",
+            row=Key(
+                "bias",
+                "number",
+                "constant offset",
+                "the state's",
+                default_doc="every state 0",
+                type_doc="table: state name → float",
+            ),
+        ),
+    ),
+    "noise and bias on what the controller sees",
+)
+OUTPUT = Table(
+    "output",
+    (
+        Key("figures", "boolean", "write the figures", default=DEFAULT_FIGURES, sweep=False),
+        Key(
+            "record_every",
+            "integer",
+            "keep every Nth sample in `trajectory.csv`, the figures and the result (samples "
+            "0, N, 2N, …); the metrics are still those of every sample (see below). Not with "
+            '`integrator = "reference"`',
+            default=1,
+            low=1,
+            high=INT64_LIMIT,
+            high_open=True,
+            sweep=False,
+            type_doc="integer ≥ 1",
+        ),
+    ),
+    "what `quadsim run` writes",
+    sweep=False,
+)
+
+#: The whole scenario file.
+SCENARIO = Table(
+    "",
+    (
+        Key(
+            "name",
+            "string",
+            "name of the run; `quadsim run` writes into `out/<name>` unless `--out` is given, "
+            "so it must be usable as a folder name (no `/` or `\\`)",
+            default_doc="the file name without `.toml`",
+            sweep=False,
+        ),
+        Key("description", "string", "free text, copied into `run.json`", default="", sweep=False),
+        VEHICLE,
+        _controller_table(),
+        SETPOINTS,
+        OPEN_LOOP,
+        TRAJECTORY,
+        SIMULATION,
+        INITIAL,
+        ACTUATOR,
+        AERODYNAMICS,
+        WIND,
+        SENSORS,
+        OUTPUT,
+    ),
+    "a quadsim scenario file: one flight of `quadsim run` (docs/scenarios.md)",
+)
+
+
+def table(path: str) -> Table:
+    """The table at dotted ``path`` of :data:`SCENARIO` (``"wind.gust"``: a gust's table)."""
+    node = SCENARIO
+    for name in path.split(".") if path else ():
+        node = node[name]
+        if isinstance(node, TableArray):
+            node = node.table
+    if not isinstance(node, Table):
+        raise KeyError(f"{path!r} is not a table of the scenario schema")
+    return node
+
+
+def library_names() -> tuple[tuple[str, str], ...]:
+    """(name in the library's messages, dotted file key) of every key and table that
+    declares a :attr:`Key.library` name, longest name first."""
+    found = []
+
+    def walk(node: Table, prefix: str) -> None:
+        for entry in node.entries:
+            path = f"{prefix}{entry.name}"
+            inner = entry.table if isinstance(entry, TableArray) else entry
+            if inner.library:
+                found.append((inner.library, path))
+            if isinstance(inner, Table):
+                walk(inner, f"{path}.")
+
+    walk(SCENARIO, "")
+    return tuple(sorted(found, key=lambda pair: -len(pair[0])))
+
+
+# --- The sweep's parameter paths -----------------------------------------------------
+class TablesNode(dict):
+    """In :func:`sweep_tree`: an array of tables (``[[wind.gust]]``), then these keys."""
+
+
+def sweep_tree(node: Table = SCENARIO) -> dict:
+    """The sweepable tables and keys as nested dicts: None a key, a dict a table,
+    a :class:`TablesNode` an array of tables (``name``, ``description`` and
+    ``[output]`` change no flight and are left out)."""
+    tree = {}
+    for entry in node.entries:
+        if not entry.sweep:
+            continue
+        if isinstance(entry, TableArray):
+            tree[entry.name] = TablesNode(sweep_tree(entry.table))
+        elif isinstance(entry, Table):
+            tree[entry.name] = sweep_tree(entry)
+        else:
+            tree[entry.name] = None
+    return tree
+
+
+def sweep_paths() -> list[str]:
+    """Every parameter path a sweep may vary (arrays of tables shown with ``[0]``)."""
+    return list(_paths(SCENARIO, "", sweep_only=True))
+
+
+def _paths(node: Table, prefix: str, *, sweep_only: bool) -> Iterator[str]:
+    for entry in node.entries:
+        if sweep_only and not entry.sweep:
+            continue
+        path = f"{prefix}{entry.name}"
+        if isinstance(entry, TableArray):
+            yield from _paths(entry.table, f"{path}[0].", sweep_only=sweep_only)
+        elif isinstance(entry, Table):
+            yield from _paths(entry, f"{path}.", sweep_only=sweep_only)
+        else:
+            yield path
+
+
+def key_paths() -> list[str]:
+    """Every key of the scenario file (arrays of tables shown with ``[0]``)."""
+    return list(_paths(SCENARIO, "", sweep_only=False))
+
+
+# --- JSON Schema for editors ---------------------------------------------------------
+JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
+
+
+def json_schema() -> dict:
+    """The scenario file as a JSON Schema (draft 2020-12), for editors.
+
+    Every table is an object that refuses unknown keys (``additionalProperties``
+    false); every key has its description (with its unit), default, choices
+    (``enum``) and range. The units are also in the annotation ``x-unit``.
+    Cross-key rules (a key used only by one controller type, the vehicle given in
+    full, step time within the duration) are the loader's alone.
+    """
+    document = _json_table(SCENARIO)
+    return {
+        "$schema": JSON_SCHEMA_DIALECT,
+        "$id": "https://quadsim.invalid/schemas/scenario.json",
+        "title": "quadsim scenario file",
+        **document,
+    }
+
+
+def _json_table(node: Table) -> dict:
+    properties = {}
+    for entry in node.entries:
+        if isinstance(entry, TableArray):
+            properties[entry.name] = {
+                "type": "array",
+                "description": entry.description,
+                "items": _json_table(entry.table),
+            }
+        elif isinstance(entry, Table):
+            properties[entry.name] = _json_table(entry)
+        else:
+            properties[entry.name] = _json_key(entry)
+    result = {"type": "object"}
+    if node.description:
+        result["description"] = node.description
+    result["properties"] = properties
+    required = [e.name for e in node.entries if isinstance(e, Key) and e.required]
+    if required:
+        result["required"] = required
+    result["additionalProperties"] = False
+    return result
+
+
+def _json_number(key: Key, kind: str = "number") -> dict:
+    number: dict = {"type": kind}
+    if key.low is not None:
+        number["exclusiveMinimum" if key.low_open else "minimum"] = key.low
+    if key.high is not None:
+        number["exclusiveMaximum" if key.high_open else "maximum"] = key.high
+    return number
+
+
+def _json_key(key: Key) -> dict:
+    description = key.description.replace("`", "").replace("\\|", "|")
+    if key.unit:
+        description += f" [{key.unit}]"
+    result: dict = {"description": description}
+    if key.kind in ("number", "integer"):
+        result |= _json_number(key, key.kind)
+    elif key.kind == "boolean":
+        result["type"] = "boolean"
+    elif key.kind == "string":
+        result["type"] = "string"
+    elif key.kind == "choice":
+        result["type"] = "string"
+        result["enum"] = list(key.choices)
+    elif key.kind == "vector":
+        result |= _json_vector(key)
+    elif key.kind == "numbers":
+        result |= {"type": "array", "items": {"type": "number"}, "minItems": 1}
+        if key.max_items is not None:
+            result["maxItems"] = key.max_items
+    elif key.kind == "vectors":
+        result |= {"type": "array", "items": _json_vector(key), "minItems": 1}
+        if key.max_items is not None:
+            result["maxItems"] = key.max_items
+    else:  # pragma: no cover - a kind added without its JSON form
+        raise AssertionError(f"no JSON Schema for kind {key.kind!r}")
+    default = _json_default(key.default)
+    if default is not None:
+        result["default"] = default
+    if key.unit:
+        result["x-unit"] = key.unit
+    return result
+
+
+def _json_vector(key: Key) -> dict:
+    return {
+        "type": "array",
+        "items": _json_number(key),
+        "minItems": len(key.labels),
+        "maxItems": len(key.labels),
+    }
+
+
+def _json_default(value):
+    if isinstance(value, tuple):
+        return list(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+# --- The docs' key tables -------------------------------------------------------------
+def _format_number(value) -> str:
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def _doc_default(key: Key) -> str:
+    if key.default_doc is not None:
+        return key.default_doc
+    value = key.default
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return f"`{'true' if value else 'false'}`"
+    if isinstance(value, str):
+        return f'`"{value}"`'
+    if isinstance(value, tuple):
+        return "`[" + ", ".join(f"{v:g}" for v in value) + "]`"
+    return _format_number(value)
+
+
+def _bound(value) -> str:
+    if value == INT64_LIMIT:
+        return "2^63"
+    return f"{value:g}"
+
+
+def _range_doc(key: Key, what: str) -> str:
+    low, high = key.low, key.high
+    if low is not None and high is not None:
+        left, right = "(" if key.low_open else "[", ")" if key.high_open else "]"
+        return f"{what} in {left}{_bound(low)}, {_bound(high)}{right}"
+    if low is not None:
+        return f"{what} {'>' if key.low_open else '≥'} {_bound(low)}"
+    if high is not None:
+        return f"{what} {'<' if key.high_open else '≤'} {_bound(high)}"
+    return what
+
+
+def _doc_type(key: Key) -> str:
+    if key.type_doc is not None:
+        text = key.type_doc
+    elif key.kind == "number":
+        text = _range_doc(key, "float")
+    elif key.kind == "integer":
+        text = _range_doc(key, "integer")
+    elif key.kind == "choice":
+        quoted = [f'`"{c}"`' for c in key.choices]
+        text = quoted[0] if len(quoted) == 1 else ", ".join(quoted[:-1]) + " or " + quoted[-1]
+    elif key.kind == "vector":
+        text = "`[" + ", ".join(key.labels) + "]`"
+        if key.low is not None:
+            text += ", " + _range_doc(key, "floats")
+    else:
+        text = key.kind
+    return f"{text}, **required**" if key.required else text
+
+
+def _doc_row(key: Key, shown: str, defaults: str | None = None) -> str:
+    default = _doc_default(key) if defaults is None else defaults
+    cells = (f"`{shown}`", _doc_type(key), key.unit, default, key.description)
+    return "| " + " | ".join(cells) + " |"
+
+
+def markdown_table(path: str) -> str:
+    """The docs' table of the keys of the table at dotted ``path`` (``"controller.pid.*"``:
+    the keys every PID channel has, with each channel's default).
+
+    One row per key holding a value (and per table declared with a ``row``);
+    the table's other sub-tables have their own.
+    """
+    lines = ["| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
+    if path.endswith(".*"):
+        family = [t for t in table(path[:-2]).entries if isinstance(t, Table)]
+        first = family[0]
+        for key in first.leaves():
+            defaults = [_doc_default(t[key.name]) for t in family]
+            if len(set(defaults)) == 1:
+                shown = defaults[0]
+            else:
+                shown = ", ".join(f"{t.name} {d}" for t, d in zip(family, defaults, strict=True))
+            lines.append(_doc_row(key, key.name, shown))
+        return "\n".join(lines)
+    for entry in table(path).entries:
+        if isinstance(entry, Key):
+            lines.append(_doc_row(entry, entry.name))
+        elif isinstance(entry, Table) and entry.row is not None:
+            prefix = f"{path}." if path else ""
+            lines.append(_doc_row(entry.row, f"[{prefix}{entry.name}]"))
+    return "\n".join(lines)
+
+
+#: Marks around a generated table in ``docs/scenarios.md``: ``<!-- schema: PATH -->``,
+#: the table, then :data:`DOC_END`.
+DOC_BEGIN = "<!-- schema: {path} -->"
+DOC_END = "<!-- /schema -->"
+
+
+def doc_tables() -> list[str]:
+    """The dotted paths of the tables ``docs/scenarios.md`` shows, in its order."""
+    paths = [""]
+    for entry in SCENARIO.entries:
+        if isinstance(entry, Table):
+            paths.extend(_doc_paths(entry, entry.name))
+    return paths
+
+
+def _doc_paths(node: Table, path: str) -> list[str]:
+    if path == "controller.pid":
+        return ["controller.pid.*"]
+    paths = [path] if any(isinstance(e, Key) for e in node.entries) else []
+    for entry in node.entries:
+        if isinstance(entry, TableArray):
+            paths.extend(_doc_paths(entry.table, f"{path}.{entry.name}"))
+        elif isinstance(entry, Table) and entry.row is None:
+            paths.extend(_doc_paths(entry, f"{path}.{entry.name}"))
+    return paths
+
+
+def render_doc(text: str) -> str:
+    """``text`` (``docs/scenarios.md``) with every generated table written anew.
+
+    Raises
+    ------
+    ValueError
+        If a mark is not closed, or the doc's marks are not :func:`doc_tables`.
+    """
+    out, rest, found = [], text, []
+    opening = DOC_BEGIN.split("{path}")[0]
+    while (start := rest.find(opening)) != -1:
+        head_end = rest.index("-->", start) + len("-->")
+        path = rest[start + len(opening) : head_end - len("-->")].strip()
+        end = rest.find(DOC_END, head_end)
+        if end == -1:
+            raise ValueError(f"the mark of {path!r} is not closed by {DOC_END}")
+        out.append(rest[:head_end])
+        out.append("\n" + markdown_table(path) + "\n")
+        rest = rest[end:]
+        found.append(path)
+        out.append(rest[: len(DOC_END)])
+        rest = rest[len(DOC_END) :]
+    out.append(rest)
+    if found != doc_tables():
+        raise ValueError(f"the doc's generated tables are {found}, the schema's {doc_tables()}")
+    return "".join(out)
+
+
+def markdown() -> str:
+    """Every generated key table, each under its mark (``quadsim schema --markdown``)."""
+    return "\n\n".join(
+        f"{DOC_BEGIN.format(path=p)}\n{markdown_table(p)}\n{DOC_END}" for p in doc_tables()
+    )
