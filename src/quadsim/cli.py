@@ -192,7 +192,43 @@ def build_parser() -> argparse.ArgumentParser:
     warm.add_argument(
         "--list", action="store_true", help="list the variants without compiling anything"
     )
+    schema = commands.add_parser(
+        "schema",
+        help="write the JSON Schema of scenario files, for editors",
+        description=(
+            "Write the scenario files' schema as a JSON Schema (draft 2020-12), for an editor "
+            "that checks and completes TOML against one (taplo, VS Code's Even Better TOML): "
+            "every table and key with its description, unit, default, choices and range. "
+            "With --markdown, the key tables of docs/scenarios.md instead."
+        ),
+    )
+    schema.add_argument("--out", metavar="FILE", help="write to FILE (default: standard output)")
+    schema.add_argument(
+        "--markdown",
+        action="store_true",
+        help="the key tables of docs/scenarios.md (Markdown) instead of the JSON Schema",
+    )
     return parser
+
+
+def _run_schema(args) -> int:
+    from quadsim.io import schema
+
+    out = None if args.out is None else check_writable_file(args.out, "--out")
+    if args.markdown:
+        text = schema.markdown() + "\n"
+    else:
+        text = json.dumps(schema.json_schema(), indent=2, ensure_ascii=False) + "\n"
+    if out is None:
+        sys.stdout.write(text)
+        return 0
+    from quadsim._util.files import atomic_open
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_open(out) as handle:
+        handle.write(text)
+    print(f"wrote {out}")
+    return 0
 
 
 def _size(bytes_: int) -> str:
@@ -446,6 +482,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _run_cache(args)
         if args.command == "warmup":
             return _run_warmup(args)
+        if args.command == "schema":
+            return _run_schema(args)
         raise UsageError(f"unknown command {args.command!r}")  # pragma: no cover
     except (UsageError, ValueError) as error:
         print(f"quadsim: error: {error}", file=sys.stderr)

@@ -220,7 +220,7 @@ _REPORT = preset("report")
 
 # --- [vehicle] ---------------------------------------------------------------------
 _VEHICLE_DOC = {
-    "mass": ("kg", "m"),
+    "mass": ("kg", "mass m"),
     "arm_length": ("m", "l, centre of gravity to rotor axis"),
     "thrust_factor": ("N s²", "b in F = b w²"),
     "torque_factor": ("N m s²", "d in T = d w²"),
@@ -866,10 +866,15 @@ SCENARIO = Table(
 )
 
 
+#: How the docs and :func:`markdown_table` name the root table.
+ROOT = "root"
+
+
 def table(path: str) -> Table:
-    """The table at dotted ``path`` of :data:`SCENARIO` (``"wind.gust"``: a gust's table)."""
+    """The table at dotted ``path`` of :data:`SCENARIO` (``"wind.gust"``: a gust's table;
+    ``""`` or :data:`ROOT`: the root)."""
     node = SCENARIO
-    for name in path.split(".") if path else ():
+    for name in path.split(".") if path and path != ROOT else ():
         node = node[name]
         if isinstance(node, TableArray):
             node = node.table
@@ -997,7 +1002,7 @@ def _json_number(key: Key, kind: str = "number") -> dict:
 
 
 def _json_key(key: Key) -> dict:
-    description = key.description.replace("`", "").replace("\\|", "|")
+    description = _plain(key.description)
     if key.unit:
         description += f" [{key.unit}]"
     result: dict = {"description": description}
@@ -1025,9 +1030,16 @@ def _json_key(key: Key) -> dict:
     default = _json_default(key.default)
     if default is not None:
         result["default"] = default
+    elif key.default_doc:
+        result["description"] += f"; default: {_plain(key.default_doc)}"
     if key.unit:
         result["x-unit"] = key.unit
     return result
+
+
+def _plain(text: str) -> str:
+    """Markdown of the docs as plain text (editors show descriptions as they are)."""
+    return text.replace("`", "").replace("\\|", "|")
 
 
 def _json_vector(key: Key) -> dict:
@@ -1133,7 +1145,7 @@ def markdown_table(path: str) -> str:
         if isinstance(entry, Key):
             lines.append(_doc_row(entry, entry.name))
         elif isinstance(entry, Table) and entry.row is not None:
-            prefix = f"{path}." if path else ""
+            prefix = f"{path}." if path and path != ROOT else ""
             lines.append(_doc_row(entry.row, f"[{prefix}{entry.name}]"))
     return "\n".join(lines)
 
@@ -1146,7 +1158,7 @@ DOC_END = "<!-- /schema -->"
 
 def doc_tables() -> list[str]:
     """The dotted paths of the tables ``docs/scenarios.md`` shows, in its order."""
-    paths = [""]
+    paths = [ROOT]
     for entry in SCENARIO.entries:
         if isinstance(entry, Table):
             paths.extend(_doc_paths(entry, entry.name))

@@ -31,6 +31,7 @@ import numpy as np
 
 from quadsim._jit import layout
 from quadsim.io import scenario_file as sf
+from quadsim.io import schema
 from quadsim.io.scenario_file import (
     RunSpec,
     ScenarioFileError,
@@ -87,59 +88,28 @@ class SweepSpecError(ScenarioFileError):
     """
 
 
-# --- The scenario schema, as paths ------------------------------------------------
-class _Tables(dict):
-    """An array of tables (``[[wind.gust]]``): an index, then these keys."""
-
-
-def _leaves(keys) -> dict:
-    return dict.fromkeys(keys)
+# --- The scenario schema, as paths (quadsim.io.schema) ----------------------------
+#: An array of tables (``[[wind.gust]]``) in :func:`scenario_schema`: an index, then these keys.
+_Tables = schema.TablesNode
 
 
 def scenario_schema() -> dict:
-    """The scenario file's tables and keys (``docs/scenarios.md``), as nested dicts.
+    """The scenario file's sweepable tables and keys (:mod:`quadsim.io.schema`), as nested dicts.
 
     A value of None is a key holding a value; a dict is a table; a ``_Tables``
-    is an array of tables. Built from the scenario loader's own key tuples, so
-    a key it gains is sweepable at once; ``name``, ``description`` and
-    ``[output]`` are left out, as they change no flight.
+    is an array of tables. Derived from the schema the loader reads, so a key it
+    gains is sweepable at once; ``name``, ``description`` and ``[output]`` are
+    left out, as they change no flight.
     """
-    tables = ("gains", "pid", "cascade", "geometric")
-    return {
-        "vehicle": _leaves(sf.VEHICLE_KEYS),
-        "controller": {
-            **_leaves(k for k in sf.CONTROLLER_KEYS if k not in tables),
-            "gains": _leaves(layout.GAIN_FIELDS),
-            "pid": {channel: _leaves(sf.PID_KEYS) for channel in sf.PID_CHANNELS},
-            "cascade": _leaves(sf.CASCADE_KEYS),
-            "geometric": _leaves(sf.GEOMETRIC_KEYS),
-        },
-        "setpoints": _leaves(sf.SETPOINT_KEYS),
-        "open_loop": _leaves(sf.OPEN_LOOP_KEYS),
-        "trajectory": _leaves(sf.TRAJECTORY_KEYS),
-        "simulation": _leaves(sf.SIMULATION_KEYS),
-        "initial": _leaves(sf.INITIAL_KEYS),
-        "actuator": _leaves(sf.ACTUATOR_KEYS),
-        "aerodynamics": _leaves(sf.AERODYNAMICS_KEYS),
-        "wind": {
-            "constant": None,
-            "step": _Tables(_leaves(sf.WIND_STEP_KEYS)),
-            "gust": _Tables(_leaves(sf.WIND_GUST_KEYS)),
-            "turbulence": _leaves(sf.TURBULENCE_KEYS),
-        },
-        "sensors": {
-            "seed": None,
-            "noise": _leaves(layout.STATE_NAMES),
-            "bias": _leaves(layout.STATE_NAMES),
-        },
-    }
+    return schema.sweep_tree()
 
 
-def schema_paths(schema: dict | None = None, prefix: str = "") -> list[str]:
-    """Every parameter path of the schema (arrays of tables shown with ``[0]``)."""
-    schema = scenario_schema() if schema is None else schema
+def schema_paths(tree: dict | None = None, prefix: str = "") -> list[str]:
+    """Every parameter path of ``tree`` (default: the schema's; arrays of tables with ``[0]``)."""
+    if tree is None:
+        return schema.sweep_paths()
     paths = []
-    for name, child in schema.items():
+    for name, child in tree.items():
         path = f"{prefix}{name}"
         if isinstance(child, _Tables):
             paths.extend(schema_paths(child, f"{path}[0]."))
