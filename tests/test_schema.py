@@ -24,6 +24,8 @@ from quadsim.sweep.spec import schema_paths
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "scenarios.md"
+#: The JSON Schema kept in the repository, which .taplo.toml points editors to.
+COMMITTED = ROOT / "docs" / "scenario.schema.json"
 EXAMPLES = sorted((ROOT / "scenarios").glob("*.toml"))
 
 
@@ -33,7 +35,7 @@ CHECKED = {
     "type", "properties", "additionalProperties", "required", "enum", "items", "minItems",
     "maxItems", "minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum",
 }  # fmt: skip
-ANNOTATIONS = {"$schema", "$id", "title", "description", "default", "x-unit"}
+ANNOTATIONS = {"$schema", "title", "description", "default", "x-unit"}
 
 
 def _is_type(value, kind: str) -> bool:
@@ -182,6 +184,16 @@ def test_the_json_schema_refuses_a_bad_file(text, expected):
     assert len(problems) == 1 and problems[0].startswith(expected), problems
     with pytest.raises(ScenarioFileError):  # and the loader agrees
         run_spec_from_dict(tomllib.loads(text))
+
+
+def test_the_committed_json_schema_is_current():
+    assert json.loads(COMMITTED.read_text()) == json.loads(json.dumps(schema.json_schema())), (
+        "run: quadsim schema --out docs/scenario.schema.json"
+    )
+    taplo = tomllib.loads((ROOT / ".taplo.toml").read_text())
+    (rule,) = taplo["rule"]
+    assert rule["include"] == ["scenarios/*.toml"]
+    assert rule["schema"]["path"] == "docs/scenario.schema.json"
 
 
 # --- The doc's key tables -------------------------------------------------------------------

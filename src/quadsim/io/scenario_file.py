@@ -1,7 +1,9 @@
 """Scenario files: one TOML file describes one flight of ``quadsim run``.
 
-:func:`load_scenario` reads a file (schema in ``docs/scenarios.md``), checks
-every key and value, and returns a :class:`RunSpec`: the library objects the
+:func:`load_scenario` reads a file, checks every key and value against the
+schema (:mod:`quadsim.io.schema`: which keys each table has, their types,
+ranges and defaults; listed in ``docs/scenarios.md``), checks the combinations
+the schema cannot express, and returns a :class:`RunSpec`: the library objects the
 file maps to (:class:`~quadsim.physics.params.Preset`,
 :class:`~quadsim.sim.scenario.StepScenario`, :class:`~quadsim.sim.options.ModelOptions`).
 Everything is checked before anything runs, including the cross-checks the
@@ -100,14 +102,6 @@ MAX_MINIMUM_SNAP_POINTS = schema.MAX_MINIMUM_SNAP_POINTS
 
 #: Integers with more digits than this are described by their length in messages.
 _LONGEST_INTEGER_SHOWN = 20
-_XYZ = ("x", "y", "z")
-_DRYDEN_AXES = ("u", "v", "w")
-_QUATERNION = ("qw", "qx", "qy", "qz")
-_OPEN_LOOP_LABELS = (
-    ("inputs", ("U1", "U2", "U3", "U4")),
-    ("rotor_speeds", ("w1", "w2", "w3", "w4")),
-)
-
 #: Names the library's own messages start with, and the file key each one is.
 _LIBRARY_KEYS = schema.library_names()
 

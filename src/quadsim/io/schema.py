@@ -962,7 +962,6 @@ def json_schema() -> dict:
     document = _json_table(SCENARIO)
     return {
         "$schema": JSON_SCHEMA_DIALECT,
-        "$id": "https://quadsim.invalid/schemas/scenario.json",
         "title": "quadsim scenario file",
         **document,
     }
