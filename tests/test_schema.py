@@ -276,6 +276,29 @@ def test_the_loader_reads_the_schemas_ranges(tmp_path):
     assert caught.value.reason == "must be below 90, got 95"
 
 
+@pytest.mark.parametrize(
+    ("text", "key", "hint"),
+    [
+        ("mass = 0.7\n", "mass", "; 'mass' is a key of [vehicle]"),
+        ("[controller]\nkp_z = 1.0\n", "controller.kp_z",
+         "; 'kp_z' is a key of [controller.gains], [controller.cascade]"),
+        ("[simulation]\nyaw = 0.1\n", "simulation.yaw", "; 'yaw' is a key of [trajectory]"),
+        ("[wind]\namplitude = [1, 0, 0]\n", "wind.amplitude",
+         "; 'amplitude' is a key of [[wind.gust]]"),
+        ("[vehicle]\nkp = 1.0\n", "vehicle.kp",
+         "; 'kp' is a key of [controller.pid.altitude], [controller.pid.roll], ..."),
+        # A close match in the table itself comes first; no key anywhere: this table's keys.
+        ("[vehicle]\nmas = 1.0\n", "vehicle.mas", "; did you mean 'mass'?"),
+        ("[output]\nzzz = 1\n", "output.zzz", "; keys here: figures, record_every"),
+    ],
+)  # fmt: skip
+def test_an_unknown_key_names_the_table_that_has_it(text, key, hint):
+    with pytest.raises(ScenarioFileError) as caught:
+        run_spec_from_dict(tomllib.loads(text))
+    assert caught.value.key == key
+    assert caught.value.reason.endswith(hint), caught.value.reason
+
+
 # --- The controller section -----------------------------------------------------------------
 def test_every_controller_type_has_its_entry():
     assert tuple(schema.CONTROLLER_KEYS) == model.CONTROLLERS

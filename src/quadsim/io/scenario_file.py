@@ -322,7 +322,11 @@ class _Table:
             if name not in known:
                 where = f"[{prefix}]" if prefix else "[root]"
                 allowed = spec.names
-                hint = suggest(name, allowed) or f"; keys here: {', '.join(allowed)}"
+                hint = (
+                    suggest(name, allowed)
+                    or _elsewhere(name)
+                    or f"; keys here: {', '.join(allowed)}"
+                )
                 raise self.error(name, f"unknown key in {where}{hint}")
 
     def __contains__(self, name: str) -> bool:
@@ -409,6 +413,15 @@ class _Table:
             _Table(self.source, item, f"{self.key(name)}[{i}]", spec)
             for i, item in enumerate(value)
         ]
+
+
+def _elsewhere(name: str) -> str:
+    """ "; it is a key of [x]" for a key of another table of the schema, or ""."""
+    tables = schema.tables_with(name)
+    if not tables:
+        return ""
+    shown = ", ".join(tables[:2]) + (", ..." if len(tables) > 2 else "")
+    return f"; {name!r} is a key of {shown}"
 
 
 def _quoted(choices: tuple[str, ...]) -> str:
@@ -687,25 +700,19 @@ def _pid(source: str, controller: _Table) -> PIDController:
         table = pid_table.table(channel)
         base = getattr(defaults, channel)
         # The library's defaults (output limits: none, +-inf, which a file cannot spell).
-        values = {name: table.get(name, getattr(base, name)) for name in PID_KEYS}
+        values = {name: table.get(name, getattr(base, name)) for name in table.spec.names}
         channels[channel] = _build(source, table.prefix, PIDChannel, **values)
     return PIDController(**channels)
 
 
-def _cascade(source: str, controller: _Table) -> CascadeController:
-    """[controller.cascade]; omitted keys keep the defaults."""
-    table = controller.table("cascade")
-    base = CascadeController()
-    values = {name: table.get(name, getattr(base, name)) for name in CASCADE_KEYS}
-    return _build(source, table.prefix, CascadeController, **values)
-
-
-def _geometric(source: str, controller: _Table) -> GeometricController:
-    """[controller.geometric]; omitted keys keep the defaults."""
-    table = controller.table("geometric")
-    base = GeometricController()
-    values = {name: table.get(name, getattr(base, name)) for name in GEOMETRIC_KEYS}
-    return _build(source, table.prefix, GeometricController, **values)
+def _configuration(source: str, parent: _Table, name: str, factory):
+    """The table ``name`` of ``parent`` as the dataclass ``factory`` whose fields are its keys
+    (``[controller.cascade]`` -> :class:`CascadeController`); omitted keys keep the
+    dataclass's defaults (e.g. no thrust limit, +inf, which a file cannot spell)."""
+    table = parent.table(name)
+    base = factory()
+    values = {key: table.get(key, getattr(base, key)) for key in table.spec.names}
+    return _build(source, table.prefix, factory, **values)
 
 
 def _trajectory(source: str, root: _Table):
@@ -806,9 +813,15 @@ def _options(
         controller=controller_type,
         open_loop=_open_loop(source, root) if controller_type == "none" else None,
         pid=_pid(source, controller) if "pid" in controller else defaults.pid,
-        cascade=_cascade(source, controller) if "cascade" in controller else defaults.cascade,
+        cascade=(
+            _configuration(source, controller, "cascade", CascadeController)
+            if "cascade" in controller
+            else defaults.cascade
+        ),
         geometric=(
-            _geometric(source, controller) if "geometric" in controller else defaults.geometric
+            _configuration(source, controller, "geometric", GeometricController)
+            if "geometric" in controller
+            else defaults.geometric
         ),
         trajectory=_trajectory(source, root) if "trajectory" in root else None,
         controller_mass=controller.get("assumed_mass"),

@@ -901,6 +901,32 @@ def library_names() -> tuple[tuple[str, str], ...]:
     return tuple(sorted(found, key=lambda pair: -len(pair[0])))
 
 
+def tables_with(name: str) -> tuple[str, ...]:
+    """The tables of :data:`SCENARIO` that have a key ``name``, as a file spells their
+    headers (``("[controller.gains]",)``, ``("[[wind.step]]",)``), in document order."""
+    return _TABLES_BY_KEY.get(name, ())
+
+
+def _tables_by_key() -> dict[str, tuple[str, ...]]:
+    found: dict[str, list[str]] = {}
+
+    def walk(node: Table, path: str, header: str) -> None:
+        for entry in node.entries:
+            child = f"{path}.{entry.name}" if path else entry.name
+            if isinstance(entry, TableArray):
+                walk(entry.table, child, f"[[{child}]]")
+            elif isinstance(entry, Table):
+                walk(entry, child, f"[{child}]")
+            elif header:
+                found.setdefault(entry.name, []).append(header)
+
+    walk(SCENARIO, "", "")
+    return {name: tuple(headers) for name, headers in found.items()}
+
+
+_TABLES_BY_KEY = _tables_by_key()
+
+
 # --- The sweep's parameter paths -----------------------------------------------------
 class TablesNode(dict):
     """In :func:`sweep_tree`: an array of tables (``[[wind.gust]]``), then these keys."""
