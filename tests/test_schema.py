@@ -15,18 +15,21 @@ import tomllib
 from pathlib import Path
 
 import pytest
+from hypothesis import given
 
 from quadsim.cli import main
 from quadsim.io import schema
 from quadsim.io.scenario_file import ScenarioFileError, load_scenario, run_spec_from_dict
 from quadsim.sim import options as model
 from quadsim.sweep.spec import schema_paths
+from test_property import SETTINGS, scenarios  # documents of the schema's keys, right and wrong
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "scenarios.md"
 #: The JSON Schema kept in the repository, which .taplo.toml points editors to.
 COMMITTED = ROOT / "docs" / "scenario.schema.json"
 EXAMPLES = sorted((ROOT / "scenarios").glob("*.toml"))
+JSON_SCHEMA = schema.json_schema()
 
 
 # --- A validator of the JSON Schema subset quadsim emits -----------------------------------
@@ -162,6 +165,18 @@ def test_every_key_of_the_json_schema_is_described():
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
 def test_every_example_is_valid_against_the_json_schema(path):
     assert violations(tomllib.loads(path.read_text()), schema.json_schema()) == []
+
+
+@SETTINGS
+@given(data=scenarios)
+def test_what_the_loader_accepts_the_json_schema_accepts(data):
+    # The JSON Schema is never stricter than the loader (so an editor never flags a file
+    # that flies), and so every refusal of the schema is also the loader's.
+    try:
+        run_spec_from_dict(data)
+    except ScenarioFileError:
+        return  # refused: the loader also has the rules that join keys
+    assert violations(data, JSON_SCHEMA) == []
 
 
 @pytest.mark.parametrize(
