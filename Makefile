@@ -6,7 +6,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: reproduce test lint bench figures clean
+.PHONY: reproduce test lint bench figures schema clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -32,12 +32,19 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_model_options.py
 	$(BIN)/python benchmarks/bench_batch.py
 	$(BIN)/python benchmarks/bench_sweep.py
+	$(BIN)/python benchmarks/bench_scenario_load.py
 
 # Refresh the figures the README shows from a fresh reproduction.
 figures: reproduce
 	for preset in script report; do \
 	  mkdir -p docs/figures/$$preset && cp out/reproduce/$$preset/*.png docs/figures/$$preset/; \
 	done
+
+# After a change to the scenario schema (src/quadsim/io/schema.py): write the key tables of
+# docs/scenarios.md and the editors' JSON Schema anew (tests/test_schema.py checks both).
+schema: $(STAMP)
+	$(BIN)/python -c "from quadsim.io import schema; schema.update_doc('docs/scenarios.md')"
+	$(BIN)/quadsim schema --out docs/scenario.schema.json
 
 # Also the compiled machine code quadsim keeps in the package folder (quadsim cache).
 clean:

@@ -203,7 +203,7 @@ def test_the_json_schema_refuses_a_bad_file(text, expected):
 
 def test_the_committed_json_schema_is_current():
     assert json.loads(COMMITTED.read_text()) == json.loads(json.dumps(schema.json_schema())), (
-        "run: quadsim schema --out docs/scenario.schema.json"
+        "run: make schema"
     )
     taplo = tomllib.loads((ROOT / ".taplo.toml").read_text())
     (rule,) = taplo["rule"]
@@ -214,7 +214,7 @@ def test_the_committed_json_schema_is_current():
 # --- The doc's key tables -------------------------------------------------------------------
 def test_the_doc_shows_the_generated_tables():
     text = DOC.read_text()
-    assert schema.render_doc(text) == text, "run: quadsim schema --markdown; see docs/scenarios.md"
+    assert schema.render_doc(text) == text, "run: make schema"
     for path in schema.doc_tables():
         assert schema.markdown_table(path) in text
 

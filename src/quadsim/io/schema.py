@@ -1235,3 +1235,16 @@ def markdown() -> str:
     return "\n\n".join(
         f"{DOC_BEGIN.format(path=p)}\n{markdown_table(p)}\n{DOC_END}" for p in doc_tables()
     )
+
+
+def update_doc(path) -> bool:
+    """Write the generated tables into the doc ``path`` (``docs/scenarios.md``); return
+    whether it changed. Its marks must already be there (:func:`render_doc`)."""
+    from pathlib import Path
+
+    doc = Path(path)
+    text = doc.read_text(encoding="utf-8")
+    new = render_doc(text)
+    if new != text:
+        doc.write_text(new, encoding="utf-8")
+    return new != text
