@@ -13,19 +13,31 @@ Everything else is derived from :data:`SCENARIO`:
   ``quadsim schema --markdown``; a test checks the doc against them).
 
 The layer is a few frozen dataclasses rather than a library (msgspec, pydantic,
-attrs + cattrs): none is a dependency of quadsim, the loader must name the file's
-dotted key in a one-line message (``<file>: <key>: <reason>``) which those would
-have to be taught anyway, and a sweep loads a scenario per flight, so the checks
-stay plain dictionary look-ups.
+attrs + cattrs): none is a dependency of quadsim (nor installed where this was
+written, so none was measured against it); the loader must name the file's dotted
+key in a one-line message (``<file>: <key>: <reason>``, with "did you mean"
+hints), which those would have to be taught anyway; and a sweep loads a scenario
+per flight, so a check stays a dictionary look-up and a comparison.
+``benchmarks/bench_scenario_load.py`` measures the loader: with this layer it
+takes the CPU time the hand-written checks it replaced took, within noise.
 
 Controllers
 -----------
 The ``[controller]`` table holds the keys every controller reads (``type``,
 ``rate``, ``assumed_mass``) and, from :data:`CONTROLLER_KEYS`, the keys and
-sub-tables of each controller type, keyed by its name. A new controller adds
-its entry there (e.g. ``"lqr": (Table("lqr", ...),)``): the loader then refuses
-those keys with any other ``controller.type``, and the sweep paths, the JSON
-Schema and the doc table follow.
+sub-tables of each controller type, keyed by its name. A new controller:
+
+1. adds its name to the controller types (``quadsim.sim.options.CONTROLLERS``,
+   or its registry) and its entry to :data:`CONTROLLER_KEYS`, e.g.
+   ``"lqr": (Table("lqr", (_nonnegative("q_position", "...", "1/m^2", 1.0), ...)),)``,
+   each key with its default from the controller's configuration dataclass;
+2. reads its table in the loader with ``_configuration(source, controller, "lqr",
+   LQRController)`` (the table's keys are the dataclass's fields);
+3. adds the mark ``<!-- schema: controller.lqr -->`` / ``<!-- /schema -->`` to
+   ``docs/scenarios.md`` and runs ``make schema``.
+
+The loader then refuses those keys with any other ``controller.type``; the
+sweep paths, the JSON Schema and the doc's table follow from the entry.
 """
 
 from __future__ import annotations
@@ -41,6 +53,8 @@ from quadsim.sim import options as model
 from quadsim.sim.run_spec import DEFAULT_FIGURES
 from quadsim.sim.scenario import StepScenario
 
+#: What a :class:`Key` may hold.
+KINDS = ("number", "integer", "boolean", "string", "choice", "vector", "numbers", "vectors")
 #: Upper end (excluded) of the integer keys (seeds, record_every): they travel in int64 arrays.
 INT64_LIMIT = 2**63
 
@@ -106,15 +120,14 @@ class Key:
     sweep: bool = True
     library: str = ""
 
-    @property
-    def positive(self) -> bool:
-        """Whether the value (each entry) must be > 0."""
-        return self.low == 0 and self.low_open
-
-    @property
-    def nonnegative(self) -> bool:
-        """Whether the value (each entry) must be >= 0."""
-        return self.low == 0 and not self.low_open
+    def __post_init__(self) -> None:
+        # A declaration the loader, the JSON Schema or the docs could not read fails at import.
+        if self.kind not in KINDS:
+            raise ValueError(f"key {self.name!r}: kind must be one of {KINDS}, got {self.kind!r}")
+        if (self.kind == "choice") != bool(self.choices):
+            raise ValueError(f"key {self.name!r}: choices are for (and needed by) a choice")
+        if self.kind in ("vector", "vectors") and not self.labels:
+            raise ValueError(f"key {self.name!r}: a {self.kind} needs the labels of its entries")
 
 
 @dataclass(frozen=True)
