@@ -791,6 +791,10 @@ WIND = Table(
     "air velocity in the Earth frame, z up",
     library="wind",
 )
+#: The unit of each state (``layout.STATE_NAMES``): position, velocity, Euler angles, body rates.
+_STATE_UNITS = dict(
+    zip(layout.STATE_NAMES, ("m",) * 3 + ("m/s",) * 3 + ("rad",) * 3 + ("rad/s",) * 3, strict=True)
+)
 SENSORS = Table(
     "sensors",
     (
@@ -798,7 +802,7 @@ SENSORS = Table(
         Table(
             "noise",
             tuple(
-                _nonnegative(n, f"standard deviation of the noise on {n}", default=0.0)
+                _nonnegative(n, f"standard deviation of the noise on {n}", _STATE_UNITS[n], 0.0)
                 for n in layout.STATE_NAMES
             ),
             "standard deviations of Gaussian noise, by state",
@@ -813,7 +817,10 @@ SENSORS = Table(
         ),
         Table(
             "bias",
-            tuple(_number(n, f"constant offset on {n}", default=0.0) for n in layout.STATE_NAMES),
+            tuple(
+                _number(n, f"constant offset on {n}", _STATE_UNITS[n], 0.0)
+                for n in layout.STATE_NAMES
+            ),
             "constant offsets, by state",
             row=Key(
                 "bias",
