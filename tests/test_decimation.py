@@ -125,7 +125,7 @@ def test_simulate_refuses_before_allocating(monkeypatch):
 
     monkeypatch.setenv(BUDGET, "11G")
     for function in ("zeros", "empty", "arange", "full"):
-        monkeypatch.setattr(memory.np, function, no_allocation)
+        monkeypatch.setattr(np, function, no_allocation)
     for duration in (1e5, 1e9):
         with pytest.raises(FlightTooLargeError) as caught:
             quadsim.simulate("script", quadsim.StepScenario(duration=duration))
