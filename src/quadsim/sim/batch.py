@@ -15,6 +15,8 @@ describes. Tracking flights (cascade, geometric) add ``position_error_rms`` and
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -142,6 +144,29 @@ class BatchInputs:
             steps=_rows(steps),
             **{name: _rows([getattr(a, name) for a in arrays]) for name in _PER_FLIGHT},
         )
+
+    @classmethod
+    def repeated(cls, arrays: FlightArrays, scenario, count: int) -> BatchInputs:
+        """``count`` copies of one flight, as :meth:`from_flights` of ``count`` equal pairs.
+
+        A sweep writes each flight's values into the rows (:mod:`quadsim.sweep.vary`).
+        """
+        step = np.array(scenario.amplitudes, dtype=float)
+        return cls(
+            first=arrays,
+            n=scenario.n_samples,
+            k0=scenario.step_index,
+            steps=np.repeat(step[None], count, axis=0),
+            **{name: np.repeat(getattr(arrays, name)[None], count, axis=0) for name in _PER_FLIGHT},
+        )
+
+    def take(self, rows: np.ndarray) -> BatchInputs:
+        """The flights ``rows`` (indices or a boolean mask), in that order."""
+        return dataclasses.replace(
+            self,
+            **{name: np.ascontiguousarray(getattr(self, name)[rows])
+               for name in (*_PER_FLIGHT, "steps")},
+        )  # fmt: skip
 
     @property
     def size(self) -> int:
@@ -291,22 +316,54 @@ def fly_flights(
     status = np.empty(n_runs, dtype=object)
     metrics = {name: np.empty(n_runs) for name in METRIC_COLUMNS}
     trajectories = None
-    previous_threads = numba.get_num_threads()
-    used = numba.config.NUMBA_NUM_THREADS if threads is None else int(threads)
-    numba.set_num_threads(used)
-    try:
+    with _numba_threads(threads) as used:
         for members in groups.values():
             inputs = BatchInputs.from_flights([flights[i] for i in members])
-            acc, codes, n_valid, record = inputs.fly(block, record_every, workers=used)
-            tracking = len(inputs.first.controller) >= layout.CONTROLLER_CASCADE
-            group = metrics_of(acc, n_valid, inputs.k0, inputs.steps, inputs.first.h, tracking)
+            codes, group, record = _fly_group(inputs, block, record_every, used)
             for name in METRIC_COLUMNS:
                 metrics[name][members] = group[name]
-            status[members] = [STATUS_NAMES[int(code)] for code in codes]
+            status[members] = codes
             if record_every:
                 if trajectories is None:
                     trajectories = np.empty((n_runs, record.shape[0], layout.N_STATE))
                 trajectories[members] = np.transpose(record, (2, 0, 1))
-    finally:
-        numba.set_num_threads(previous_threads)
     return BatchResult(status.astype(str), metrics, trajectories)
+
+
+def fly_inputs(
+    inputs: BatchInputs, *, threads: int | None = None, block: int = DEFAULT_BLOCK
+) -> BatchResult:
+    """:func:`fly_flights` of one group's flights already stacked (no trajectories).
+
+    Parameters
+    ----------
+    inputs : BatchInputs
+        Flights that share a :func:`_group_key`, e.g. :meth:`BatchInputs.repeated`
+        with each flight's values written into its row.
+    threads, block
+        As for :func:`fly_batch`.
+    """
+    _check_settings(threads, block, 0)
+    with _numba_threads(threads) as used:
+        codes, metrics, _ = _fly_group(inputs, block, 0, used)
+    return BatchResult(np.asarray(codes, dtype=object).astype(str), metrics)
+
+
+@contextlib.contextmanager
+def _numba_threads(threads: int | None):
+    """Numba's thread count set to ``threads`` (default all it has) within the block."""
+    used = numba.config.NUMBA_NUM_THREADS if threads is None else int(threads)
+    previous = numba.get_num_threads()
+    numba.set_num_threads(used)
+    try:
+        yield used
+    finally:
+        numba.set_num_threads(previous)
+
+
+def _fly_group(inputs: BatchInputs, block: int, record_every: int, workers: int):
+    """Fly one group: its status names, metric columns and the record of :meth:`BatchInputs.fly`."""
+    acc, codes, n_valid, record = inputs.fly(block, record_every, workers=workers)
+    tracking = len(inputs.first.controller) >= layout.CONTROLLER_CASCADE
+    metrics = metrics_of(acc, n_valid, inputs.k0, inputs.steps, inputs.first.h, tracking)
+    return [STATUS_NAMES[int(code)] for code in codes], metrics, record

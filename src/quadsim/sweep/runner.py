@@ -25,7 +25,7 @@ import numpy as np
 
 from quadsim._util.files import atomic_open
 from quadsim.io.scenario_file import ScenarioFileError, run_spec_from_dict
-from quadsim.sim.batch import METRIC_COLUMNS, fly_flights, require_batchable
+from quadsim.sim.batch import METRIC_COLUMNS, fly_flights, fly_inputs, require_batchable
 from quadsim.sweep import require_sweep_extra
 from quadsim.sweep.spec import (
     SweepSpec,
@@ -48,6 +48,7 @@ from quadsim.sweep.store import (
     table_path,
     write_table,
 )
+from quadsim.sweep.vary import chunk_inputs, fallback_reason, first_flight
 
 #: Seconds to wait for a Dask scheduler to answer before giving up (``--scheduler-timeout``).
 SCHEDULER_TIMEOUT = 10.0
@@ -129,21 +130,32 @@ def run_chunk(spec: SweepSpec, chunk: int, threads: int | None = None) -> dict:
     """
     start, stop = spec.chunk_bounds(chunk)
     values = flight_values(spec, start, stop)
-    flights, flown = [], []
-    for row in range(stop - start):
-        try:
-            run, arrays = checked_flight(spec, flight_overrides(spec, values, row), start + row)
-        except ScenarioFileError:
-            continue
-        require_batchable(run.options)
-        # The arrays the loader's check built: what fly_batch would build again.
-        flights.append((arrays, run.scenario))
-        flown.append(row)
     n = stop - start
     status = np.full(n, INVALID_STATUS, dtype=object)
     metrics = {name: np.full(n, math.nan) for name in METRIC_COLUMNS}
-    if flights:
-        flown_table = fly_flights(flights, threads=threads).table()
+    flown_table = None
+    first = first_flight(spec)
+    if fallback_reason(spec, first[0]) is None:
+        # Checked once at load: the values are written straight into the arrays.
+        inputs, valid = chunk_inputs(spec, start, stop, values, first)
+        flown = np.flatnonzero(valid)
+        if flown.size:
+            varied = inputs if flown.size == n else inputs.take(flown)
+            flown_table = fly_inputs(varied, threads=threads).table()
+    else:
+        flights, flown = [], []
+        for row in range(n):
+            try:
+                run, arrays = checked_flight(spec, flight_overrides(spec, values, row), start + row)
+            except ScenarioFileError:
+                continue
+            require_batchable(run.options)
+            # The arrays the loader's check built: what fly_batch would build again.
+            flights.append((arrays, run.scenario))
+            flown.append(row)
+        if flights:
+            flown_table = fly_flights(flights, threads=threads).table()
+    if flown_table is not None:
         status[flown] = flown_table["status"]
         for name in METRIC_COLUMNS:
             metrics[name][flown] = flown_table[name]
