@@ -122,8 +122,6 @@ def fallback_reason(spec: SweepSpec, run=None) -> str | None:
         what, index = entry
         if what == "par" and index in _HOVER_FIELDS and run.options.actuator.model == "rotors":
             return f"{path}: the rotor actuator's hover speed is checked flight by flight"
-        if path == "wind.turbulence.seed" and run.options.wind.turbulence is None:
-            return f"{path}: the base scenario has no turbulence; the seed adds it"
         euler = what == "state" and layout.PHI <= index <= layout.PSI
         if euler and run.options.attitude == "quaternion":
             return f"{path}: the quaternion body's initial attitude is converted per flight"
