@@ -6,10 +6,13 @@ pitch inertias (+-30 %), cut into chunks. Measured in the same run:
 
 * the sweep: :func:`quadsim.sweep.runner.run_sweep` in this process, from the spec to
   the written table (chunks, summary, no figures);
-* its parts, on one chunk: building the flights from the spec (the scenario
-  loader, one flight at a time in Python) and flying them in the compiled
-  batched loop alone (:meth:`quadsim.sim.batch.BatchInputs.fly`), the baseline:
-  how close the sweep comes to the loop it drives.
+* its parts, on one chunk: building the flights' arrays from the spec as the
+  sweep does (:func:`quadsim.sweep.vary.chunk_inputs`: the first flight built
+  once, the values written into the stacked arrays), and, for comparison,
+  through the scenario loader one flight at a time in Python (what every
+  flight cost before); and flying them in the compiled batched loop alone
+  (:meth:`quadsim.sim.batch.BatchInputs.fly`), the baseline: how close the
+  sweep comes to the loop it drives.
 
 Usage::
 
@@ -70,6 +73,7 @@ def main() -> None:
     from quadsim.sim.flight_arrays import flight_arrays
     from quadsim.sweep.runner import run_chunk, run_sweep
     from quadsim.sweep.spec import flight_overrides, flight_run_spec, flight_values, load_sweep
+    from quadsim.sweep.vary import chunk_inputs
 
     with tempfile.TemporaryDirectory() as folder:
         spec = load_sweep(write_spec(Path(folder), args.flights, args.chunk_size))
@@ -86,6 +90,7 @@ def main() -> None:
                     for row in range(stop - start)]  # fmt: skip
 
         loader = median_time(build, args.repeats)
+        varied = median_time(lambda: chunk_inputs(spec, start, stop, values), args.repeats)
         runs = build()
         inputs = BatchInputs.from_flights(
             [(flight_arrays(run.preset, run.scenario, run.options), run.scenario) for run in runs]
@@ -103,8 +108,12 @@ def main() -> None:
         f"({sweep_rate * steps:.3g} vehicle-steps/s, {sweep:.2f} s in all)"
     )
     print(
-        f"  building the flights:     {chunk / loader:10.4g} flights/s "
-        f"({loader / chunk * 1e3:.3f} ms per flight)"
+        f"  building the flights:     {chunk / varied:10.4g} flights/s "
+        f"({varied / chunk * 1e3:.4f} ms per flight, values written into the arrays)"
+    )
+    print(
+        f"  (through the loader:      {chunk / loader:10.4g} flights/s, "
+        f"{loader / chunk * 1e3:.3f} ms per flight)"
     )
     print(
         f"  compiled loop alone:      {loop_rate:10.4g} flights/s "

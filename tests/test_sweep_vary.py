@@ -98,9 +98,18 @@ PID = [
     for key in PID_VARIED_KEYS
 ]
 EULER = [f"initial.euler[{i}]" for i in range(3)]
+DRAG = [
+    f"aerodynamics.{name}[{i}]"
+    for name in ("linear_drag", "quadratic_drag", "rotational_damping")
+    for i in range(3)
+]
+SENSORS = [f"sensors.{kind}.{state}" for kind in ("noise", "bias") for state in layout.STATE_NAMES]
 BASES = {
-    "seed-pd-turbulence": (SEED_PD_TURBULENCE, [*COMMON, *GAINS, *EULER, "wind.turbulence.seed"]),
-    "pid-quaternion-x": (PID_QUATERNION_X, [*COMMON, *PID]),
+    "seed-pd-turbulence": (
+        SEED_PD_TURBULENCE,
+        [*COMMON, *GAINS, *EULER, *SENSORS, "wind.turbulence.seed"],
+    ),
+    "pid-quaternion-x": (PID_QUATERNION_X, [*COMMON, *PID, *DRAG]),
     "force-law-x-rk4": (FORCE_LAW_X_RK4, [*COMMON, *GAINS, *EULER]),
 }
 
@@ -123,6 +132,9 @@ def _ranges(path: str) -> tuple[str, float, float, bool]:
         return "uniform", 0.0, 0.05, False
     if path.startswith("controller.pid."):
         return "uniform", 0.0, 3.0, False
+    if path.startswith(("aerodynamics.", "sensors.noise")):
+        # Positive: drag and noise stay on in every flight, as in the first.
+        return "uniform", 0.001, 0.5, False
     return "uniform", -0.5, 0.5, False
 
 
@@ -209,7 +221,7 @@ def test_every_directly_written_path_is_covered_by_the_random_specs():
     ]
     written = {path for path in candidates if varied_entry(path) is not None}
     assert written == drawn
-    assert len(written) == 8 + 8 + 1 + 4 * len(PID_VARIED_KEYS) + 4 + 12 + 2
+    assert len(written) == 8 + 8 + 1 + 4 * len(PID_VARIED_KEYS) + 4 + 12 + 2 + 9 + 24
 
 
 # --- Derived entries against values computed by hand -----------------------------------
@@ -318,6 +330,35 @@ def test_a_singular_mixer_is_an_invalid_flight_as_the_loader_says(tmp_path):
     assert list(valid) == [True, True, True, False]
     cond = np.linalg.cond(inputs.mixer[3])
     assert cond > 1 / np.finfo(float).eps > np.linalg.cond(inputs.mixer[2])
+
+
+def test_wind_with_no_drag_left_is_an_invalid_flight_as_the_loader_says(tmp_path):
+    base = SEED_PD_TURBULENCE.replace(
+        "linear_drag = [0.25, 0.25, 0.25]",
+        "linear_drag = [0.25, 0.25, 0.25]\nrotational_damping = [0.01, 0.01, 0.01]",
+    )
+    axes = "".join(f'"aerodynamics.linear_drag[{i}]" = [0.25, 0.0]\n' for i in range(3))
+    spec = load_sweep(write_spec(tmp_path, f"[grid]\n{axes}", base=base))
+    inputs, valid = chunk_inputs(spec, *spec.chunk_bounds(0))
+    # Only the last flight has no linear (and no quadratic) drag for the gust to act through.
+    assert list(valid) == [True] * 7 + [False]
+    assert list(inputs.phys[7, layout.PHYS_DRAG_LIN : layout.PHYS_DRAG_LIN + 3]) == [0.0] * 3
+    with pytest.raises(ValueError, match="wind: acts on the vehicle only through drag"):
+        checked_flight(spec, flight_overrides(spec, flight_values(spec, 7, 8), 0), 7)
+
+
+def test_values_that_switch_drag_off_build_that_chunk_through_the_loader(tmp_path):
+    spec = load_sweep(
+        write_spec(
+            tmp_path,
+            'chunk_size = 2\n[grid]\n"aerodynamics.linear_drag[0]" = [0.25, 0.5, 0.0]\n',
+            base=BASE + "[aerodynamics]\nlinear_drag = [0.25, 0.0, 0.0]\n",
+        )
+    )
+    assert fallback_reason(spec) is None
+    assert chunk_inputs(spec, *spec.chunk_bounds(0)) is not None
+    # Flight 2 flies without drag: the model of another compiled variant than flight 0's.
+    assert chunk_inputs(spec, *spec.chunk_bounds(1)) is None
 
 
 # --- What falls back to the loader -------------------------------------------------------

@@ -135,13 +135,16 @@ def run_chunk(spec: SweepSpec, chunk: int, threads: int | None = None) -> dict:
     metrics = {name: np.full(n, math.nan) for name in METRIC_COLUMNS}
     flown_table = None
     first = first_flight(spec)
+    # Checked once at load: the values are written straight into the arrays.
+    varied = None
     if fallback_reason(spec, first[0]) is None:
-        # Checked once at load: the values are written straight into the arrays.
-        inputs, valid = chunk_inputs(spec, start, stop, values, first)
+        varied = chunk_inputs(spec, start, stop, values, first)
+    if varied is not None:
+        inputs, valid = varied
         flown = np.flatnonzero(valid)
         if flown.size:
-            varied = inputs if flown.size == n else inputs.take(flown)
-            flown_table = fly_inputs(varied, threads=threads).table()
+            inputs = inputs if flown.size == n else inputs.take(flown)
+            flown_table = fly_inputs(inputs, threads=threads).table()
     else:
         flights, flown = [], []
         for row in range(n):

@@ -13,17 +13,21 @@ arrays, and so the table, are those of the per-flight path bit for bit
 (``tests/test_sweep_vary.py``).
 
 This holds for the parameters of :func:`varied_entry` whose validity the load's
-checks settle: each is checked alone (a positive mass, a non-negative gain, a
-finite setpoint, a seed in range), so a value between two accepted extremes is
-accepted too, whatever the others are. The one check that couples parameters,
-the mixer's condition number when the arm length, thrust factor or torque
-factor are swept, is made here for every flight. A sweep of any other parameter
-(the step size, the duration or the step time, which change the flight's
-length; wind events, turbulence intensities, drag, actuator limits, trajectory
-keys, PID output limits, string and boolean keys), or of the mass, ``g`` or the
-thrust factor of a vehicle with rotor actuators (whose hover speed is checked
-against the motor limit), goes through the scenario loader flight by flight
-(:func:`fallback_reason` says why).
+checks settle: each is checked alone (a positive mass, a non-negative gain or
+drag, a finite setpoint, a seed in range), so a value between two accepted
+extremes is accepted too, whatever the others are. The checks that couple
+parameters are made here for every flight: the mixer's condition number when
+the arm length, thrust factor or torque factor are swept, and wind with some
+drag to act through when drag is swept; a flight that fails one is invalid, as
+the loader would have it. A chunk whose values switch drag or sensor noise on
+or off against the first flight (another compiled model) is built through the
+loader. A sweep of any other parameter (the step size, the duration or the step
+time, which change the flight's length; wind events and turbulence intensities,
+whose tables the flights of a batch share; actuator limits, trajectory keys,
+PID output limits, string and boolean keys), of ``initial.euler`` on the
+quaternion body, or of the mass, ``g`` or the thrust factor of a vehicle with
+rotor actuators (whose hover speed is checked against the motor limit), goes
+through the scenario loader flight by flight (:func:`fallback_reason` says why).
 """
 
 from __future__ import annotations
@@ -61,6 +65,10 @@ _HOVER_FIELDS = (layout.PAR_MASS, layout.PAR_G, layout.PAR_B)
 _INITIAL = {"position": layout.X, "velocity": layout.VX, "euler": layout.PHI,
             "body_rates": layout.P}  # fmt: skip
 _INDEXED = re.compile(r"initial\.(\w+)\[(\d)\]")
+#: Aerodynamic vectors and the physics-array index of their first entry.
+_DRAG = {"linear_drag": layout.PHYS_DRAG_LIN, "quadratic_drag": layout.PHYS_DRAG_QUAD,
+         "rotational_damping": layout.PHYS_ROT_DAMP}  # fmt: skip
+_AERODYNAMICS = re.compile(r"aerodynamics\.(\w+)\[(\d)\]")
 
 
 def varied_entry(path: str) -> tuple[str, int] | None:
@@ -69,8 +77,9 @@ def varied_entry(path: str) -> tuple[str, int] | None:
     Returns
     -------
     tuple of (str, int) or None
-        ``("par", i)``, ``("gains", i)``, ``("ctrl", i)``, ``("steps", i)``,
-        ``("options", i)`` or ``("state", i)`` (an index of the 12-entry
+        ``("par", i)``, ``("gains", i)``, ``("ctrl", i)``, ``("phys", i)``,
+        ``("steps", i)``, ``("options", i)``, ``("sensors", i)`` (flat index of
+        the (noise, bias) table), ``("state", i)`` (an index of the 12-entry
         Euler-angle state, written into ``initial_euler`` and ``x0``), or
         ``("assumed_mass", 0)`` (the controller's mass, whose initial integral
         follows).
@@ -78,11 +87,12 @@ def varied_entry(path: str) -> tuple[str, int] | None:
     parts = path.split(".")
     if parts[0] == "vehicle" and len(parts) == 2 and parts[1] in layout.PARAM_FIELDS:
         return "par", layout.PARAM_FIELDS.index(parts[1])
-    if parts[:2] == ["controller", "gains"] and len(parts) == 3:
+    if parts[:2] == ["controller", "gains"] and len(parts) == 3 and parts[2] in layout.GAIN_FIELDS:
         return "gains", layout.GAIN_FIELDS.index(parts[2])
     if path == "controller.assumed_mass":
         return "assumed_mass", 0
-    if parts[:2] == ["controller", "pid"] and len(parts) == 4 and parts[3] in PID_VARIED_KEYS:
+    pid = parts[:2] == ["controller", "pid"] and len(parts) == 4
+    if pid and parts[2] in PID_CHANNELS and parts[3] in PID_VARIED_KEYS:
         channel = PID_CHANNELS.index(parts[2])
         return "ctrl", layout.CTRL_PID + channel * layout.CTRL_PID_SIZE + PID_VARIED_KEYS[parts[3]]
     if parts[0] == "setpoints" and len(parts) == 2 and parts[1] in SETPOINT_CHANNELS:
@@ -94,6 +104,14 @@ def varied_entry(path: str) -> tuple[str, int] | None:
     match = _INDEXED.fullmatch(path)
     if match and match[1] in _INITIAL and int(match[2]) < 3:
         return "state", _INITIAL[match[1]] + int(match[2])
+    match = _AERODYNAMICS.fullmatch(path)
+    if match and match[1] in _DRAG and int(match[2]) < 3:
+        return "phys", _DRAG[match[1]] + int(match[2])
+    sensors = parts[0] == "sensors" and len(parts) == 3 and parts[1] in ("noise", "bias")
+    if sensors and parts[2] in layout.STATE_NAMES:
+        # The sensors array is (noise, bias), one entry per state.
+        row = ("noise", "bias").index(parts[1])
+        return "sensors", row * layout.N_STATE + layout.STATE_NAMES.index(parts[2])
     return None
 
 
@@ -151,12 +169,15 @@ def chunk_inputs(
 
     Returns
     -------
-    inputs : quadsim.sim.batch.BatchInputs
-        One row per flight, equal to ``BatchInputs.from_flights`` of the flights
-        the scenario loader builds (:func:`quadsim.sweep.spec.checked_flight`).
-    valid : numpy.ndarray
-        (stop - start,) bool: False for a flight the loader would refuse (a
-        singular mixer); its row holds what was written, not a flight to fly.
+    tuple of (BatchInputs, numpy.ndarray) or None
+        The flights' :class:`~quadsim.sim.batch.BatchInputs`, one row per
+        flight, equal to ``BatchInputs.from_flights`` of the flights the
+        scenario loader builds (:func:`quadsim.sweep.spec.checked_flight`),
+        and a (stop - start,) bool array, False for a flight the loader would
+        refuse (a singular mixer; wind with no drag left to act through),
+        whose row is not a flight to fly. None when the values switch drag or
+        sensor noise on or off against the first flight, which makes flights
+        of another compiled model: build that chunk through the loader.
 
     Raises
     ------
@@ -175,6 +196,7 @@ def chunk_inputs(
     valid = np.ones(n, dtype=bool)
     quaternion = run.options.attitude == "quaternion"
     swept_par = set()
+    swept_arrays = set()
     assumed = None
     for path in spec.parameters:
         what, index = varied_entry(path)
@@ -191,8 +213,11 @@ def chunk_inputs(
             # The quaternion body's x0 holds four attitude entries where the Euler body has three.
             shifted = quaternion and index > layout.PSI
             inputs.x0[:, index + 1 if shifted else index] = column
-        else:  # gains, ctrl, steps
+        elif what == "sensors":
+            inputs.sensors.reshape(n, -1)[:, index] = _columns(columns[path], np.float64)
+        else:  # gains, ctrl, phys, steps
             getattr(inputs, what)[:, index] = _columns(columns[path], np.float64)
+        swept_arrays.add(what)
     par = inputs.par
     for field in swept_par & _INVERSES.keys():
         # VehicleParams.to_array: 1.0 / value, correctly rounded as in Python.
@@ -201,6 +226,20 @@ def chunk_inputs(
         _controller_mass(inputs, run, assumed)
     if swept_par & set(_MIXER_FIELDS):
         valid &= _mixers(inputs, run.options.frame)
+    if "phys" in swept_arrays:
+        coefficients = inputs.phys[:, layout.PHYS_DRAG_LIN : layout.PHYS_ROT_DAMP + 3]
+        enabled = run.options.aerodynamics.enabled
+        if not np.array_equal(coefficients.any(axis=1), np.full(n, enabled)):
+            return None  # drag switched on or off: another compiled model
+        wind = run.options.wind
+        if wind.event_table().shape[0] or wind.turbulence is not None:
+            # flight_arrays' check: wind acts on the vehicle only through drag.
+            valid &= coefficients[:, : layout.PHYS_ROT_DAMP - layout.PHYS_DRAG_LIN].any(axis=1)
+    enabled = run.options.sensors.enabled
+    if "sensors" in swept_arrays and not np.array_equal(
+        inputs.sensors.any(axis=(1, 2)), np.full(n, enabled)
+    ):
+        return None  # noise or bias switched on or off: another compiled model
     return inputs, valid
 
 
