@@ -153,7 +153,7 @@ def _columns(values: np.ndarray, dtype) -> np.ndarray:
 
 def chunk_inputs(
     spec: SweepSpec, start: int, stop: int, columns: dict | None = None, first=None
-) -> tuple[BatchInputs, np.ndarray]:
+) -> tuple[BatchInputs, np.ndarray] | None:
     """The per-flight arrays of flights ``start`` to ``stop - 1``, with no loader pass per flight.
 
     Parameters
