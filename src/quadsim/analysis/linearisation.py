@@ -3,9 +3,11 @@
 :func:`linearize` differentiates the seed's Euler-angle rigid body, eqs. (16),
 (19) and (24), as compiled once in :func:`quadsim.physics.dynamics.euler_body_derivative`,
 about any operating point: x' = f(x, u) becomes x' ≈ f(x0, u0) + A (x - x0) +
-B (u - u0). The Jacobians come from central differences refined by Richardson
-extrapolation (Ridders' algorithm), which also estimates their error; no
-equation of the model is written again here.
+B (u - u0) (the computation is :func:`quadsim.physics.jacobian.body_jacobians`,
+which the LQR's design in :mod:`quadsim.control.lqr` also calls). The Jacobians
+come from central differences refined by Richardson extrapolation (Ridders'
+algorithm), which also estimates their error; no equation of the model is written
+again here.
 
 :func:`channel_loops` closes the seed's four PD loops, eqs. (25)-(28), around
 the hover linearisation and returns each channel's 2 x 2 closed loop with its
@@ -28,12 +30,10 @@ import numpy as np
 
 from quadsim._jit import layout
 from quadsim._util.validation import require_floats
-from quadsim.physics.dynamics import euler_body_derivative
+from quadsim.physics.jacobian import METHODS, body_jacobians
 from quadsim.physics.params import Preset, ThrustLaw, preset
 from quadsim.sim.scenario import CHANNEL_STATE_INDEX
 
-#: Linearisation methods of :func:`linearize`.
-METHODS = ("richardson", "central")
 #: The seed PD's gains of each channel: (channel, proportional, derivative).
 SEED_PD_CHANNEL_GAINS = (
     ("altitude", "kp_z", "kd_z"),
@@ -46,19 +46,6 @@ SEED_PD_CHANNEL_GAINS = (
 CHANNEL_RATE_INDEX = (layout.VZ, layout.P, layout.Q, layout.R)
 #: Input each channel's PD drives, eqs. (25)-(28).
 CHANNEL_INPUT_INDEX = (layout.U1, layout.U2, layout.U3, layout.U4)
-
-# Ridders' algorithm (Numerical Recipes, dfridr): each step divides h by _SHRINK; the
-# tableau stops when a new order is worse than the best by _SAFE.
-_SHRINK = 1.4
-_TABLEAU = 10
-_SAFE = 2.0
-# The first (largest) step, relative to max(1, |value|): large enough that the
-# extrapolation, not rounding, sets the error (about 1e-12 here).
-_FIRST_STEP = 0.1
-# Plain central differences: the step that balances truncation and rounding for O(1) terms.
-_CENTRAL_STEP = 1e-6
-# An operating point this close to cos(theta) = 0 (rad) is refused: eq. (19) is singular there.
-_GIMBAL_MARGIN = 1e-6
 
 
 def _control_module():
@@ -257,52 +244,6 @@ def hover_inputs(config: str | Preset = "script") -> tuple[float, float, float, 
     return (vehicle.mass * vehicle.g, 0.0, 0.0, 0.0)
 
 
-def _gimbal_distance(theta: float) -> float:
-    """Distance (rad) from theta to the nearest pitch where cos(theta) = 0."""
-    return abs(math.remainder(theta - math.pi / 2.0, math.pi))
-
-
-def _ridders(f, point: np.ndarray, j: int, step: float) -> tuple[np.ndarray, np.ndarray]:
-    """Derivative of the vector function ``f`` along coordinate ``j``, with its error estimate.
-
-    Central differences at steps ``step``, ``step/1.4``, ... are extrapolated
-    to zero step in a Neville tableau (Ridders' algorithm); for each output the
-    entry with the smallest estimated error is kept, and the tableau stops once
-    higher orders only get worse.
-    """
-    n_out = f(point).size
-    table = np.empty((_TABLEAU, _TABLEAU, n_out))
-    best = np.zeros(n_out)
-    error = np.full(n_out, np.inf)
-    done = np.zeros(n_out, dtype=bool)
-    h = step
-    for i in range(_TABLEAU):
-        if i:
-            h /= _SHRINK
-        up, down = point.copy(), point.copy()
-        up[j] += h
-        down[j] -= h
-        # The step actually taken, after rounding of point +- h.
-        table[0, i] = (f(up) - f(down)) / (up[j] - down[j])
-        if i == 0:
-            best[:] = table[0, 0]
-            continue
-        factor = _SHRINK * _SHRINK
-        for k in range(1, i + 1):
-            table[k, i] = (table[k - 1, i] * factor - table[k - 1, i - 1]) / (factor - 1.0)
-            factor *= _SHRINK * _SHRINK
-            estimate = np.maximum(
-                np.abs(table[k, i] - table[k - 1, i]), np.abs(table[k, i] - table[k - 1, i - 1])
-            )
-            better = (estimate <= error) & ~done
-            best[better] = table[k, i][better]
-            error[better] = estimate[better]
-        done |= np.abs(table[i, i] - table[i - 1, i - 1]) >= _SAFE * error
-        if done.all():
-            break
-    return best, error
-
-
 def linearize(
     config: str | Preset = "script",
     state: Sequence[float] | None = None,
@@ -348,47 +289,18 @@ def linearize(
     u0 = hover_inputs(chosen) if inputs is None else inputs
     x0 = require_floats("state", x0, layout.STATE_NAMES)
     u0 = require_floats("inputs", u0, layout.INPUT_NAMES)
-    distance = _gimbal_distance(x0[layout.THETA])
-    if distance < _GIMBAL_MARGIN:
-        raise ValueError(
-            f"state.theta = {x0[layout.THETA]!r} is at gimbal lock (cos theta = 0): "
-            "eq. (19) is singular there"
-        )
-    par = tuple(float(v) for v in chosen.vehicle.to_array())
-    n_x, n_u = layout.N_STATE, layout.N_INPUT
-
-    def f(point: np.ndarray) -> np.ndarray:
-        values = point.tolist()
-        return np.array(euler_body_derivative(tuple(values[:n_x]), tuple(values[n_x:]), par))
-
-    point = np.array((*x0, *u0))
-    jacobian = np.empty((n_x, n_x + n_u))
-    error = np.full((n_x, n_x + n_u), np.nan)
-    for j in range(n_x + n_u):
-        scale = max(1.0, abs(point[j]))
-        if method == "central":
-            h = _CENTRAL_STEP * scale
-            up, down = point.copy(), point.copy()
-            up[j] += h
-            down[j] -= h
-            jacobian[:, j] = (f(up) - f(down)) / (up[j] - down[j])
-            continue
-        step = _FIRST_STEP * scale
-        if j == layout.THETA:
-            # Keep every evaluation on this side of the singularity of eq. (19).
-            step = min(step, 0.25 * distance)
-        jacobian[:, j], error[:, j] = _ridders(f, point, j, step)
+    jacobians = body_jacobians(tuple(chosen.vehicle.to_array()), x0, u0, method)
     return Linearization(
-        A=jacobian[:, :n_x],
-        B=jacobian[:, n_x:],
-        state=np.array(x0),
-        inputs=np.array(u0),
-        derivative=f(point),
+        A=jacobians.A,
+        B=jacobians.B,
+        state=jacobians.state,
+        inputs=jacobians.inputs,
+        derivative=jacobians.derivative,
         state_names=layout.STATE_NAMES,
         input_names=layout.INPUT_NAMES,
         method=method,
-        A_error=error[:, :n_x],
-        B_error=error[:, n_x:],
+        A_error=jacobians.A_error,
+        B_error=jacobians.B_error,
         config=chosen.name,
     )
 
