@@ -15,11 +15,13 @@ import argparse
 import dataclasses
 import json
 import sys
+import textwrap
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
 from quadsim._util.files import check_writable_dir, check_writable_file
+from quadsim.control.registry import CONTROLLERS
 from quadsim.physics.params import PRESET_NAMES
 from quadsim.sim.scenario import CHANNELS
 
@@ -42,6 +44,34 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         raise UsageError(message)
+
+
+class _LineFormatter(argparse.HelpFormatter):
+    """Wraps each line of a description or epilog by itself, continuing it under its text,
+    so that a list (the controllers) stays a list and a paragraph wraps as usual."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        filled = []
+        for line in text.splitlines():
+            body = line.lstrip()
+            lead = indent + line[: len(line) - len(body)]
+            # A list entry "name  summary" continues under its summary.
+            gap = body.find("  ")
+            start = gap + len(body[gap:]) - len(body[gap:].lstrip()) if gap > 0 else 0
+            filled.append(
+                textwrap.fill(
+                    body, width, initial_indent=lead, subsequent_indent=lead + " " * start
+                )
+            )
+        return "\n".join(filled)
+
+
+def _controllers_help() -> str:
+    """The controllers a scenario's ``controller.type`` names, one line each (the registry's)."""
+    width = max(len(record.name) for record in CONTROLLERS)
+    lines = [f"  {record.name:<{width}}  {record.summary}" for record in CONTROLLERS]
+    # The entries line up: the formatter continues each under its summary.
+    return "controllers (controller.type in the scenario file):\n" + "\n".join(lines)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -75,6 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
             "trajectory.csv, run.json, in closed loop metrics.json and metrics.csv, and the "
             "figures. Exit status 1 if the flight stops early, 2 for a bad file."
         ),
+        epilog=_controllers_help(),
+        formatter_class=_LineFormatter,
     )
     run.add_argument("scenario", metavar="SCENARIO", help="the scenario file (.toml)")
     run.add_argument(
@@ -96,7 +128,10 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Search the gains of one channel of the scenario's controller, simulating the "
             "scenario's flight, until its step response meets the targets. Exit status 0 if "
-            "they are met, 2 if not (the best gains found are printed) or for bad input."
+            "they are met, 2 if not (the best gains found are printed) or for bad input. "
+            "Controllers with gains it searches: "
+            + ", ".join(record.name for record in CONTROLLERS if record.tunable)
+            + "."
         ),
     )
     tune.add_argument("scenario", metavar="SCENARIO", help="the scenario file (.toml)")

@@ -83,9 +83,11 @@ N_OPTION = 12
 #: Integrators (OPT_INTEGRATOR).
 INTEGRATOR_EULER, INTEGRATOR_SEMI_IMPLICIT, INTEGRATOR_RK4 = 0, 1, 2
 #: Controllers (OPT_CONTROLLER): open loop from a table, the seed's PD, a PID per
-#: channel, cascaded position control, the geometric SE(3) tracking controller.
+#: channel, cascaded position control, the geometric SE(3) tracking controller, the
+#: LQR about hover. What each one is (tracking or not, ...) is its record in
+#: quadsim.control.registry, not its number.
 CONTROLLER_NONE, CONTROLLER_SEED_PD, CONTROLLER_PID = 0, 1, 2
-CONTROLLER_CASCADE, CONTROLLER_GEOMETRIC = 3, 4
+CONTROLLER_CASCADE, CONTROLLER_GEOMETRIC, CONTROLLER_LQR = 3, 4, 5
 #: Actuators (OPT_ACTUATOR): the seed's ideal one applies U1..U4 as commanded;
 #: rotors allocate them to speed-limited, optionally lagging rotors.
 ACTUATOR_IDEAL, ACTUATOR_ROTORS = 0, 1
@@ -124,7 +126,10 @@ CTRL_CASCADE_SIZE = 16
 CTRL_GEOMETRIC = CTRL_CASCADE + CTRL_CASCADE_SIZE  # 53
 GEO_KX, GEO_KV, GEO_KR, GEO_KW, GEO_THRUST_MAX = 0, 1, 2, 3, 4
 CTRL_GEOMETRIC_SIZE = 5
-N_CTRL = CTRL_GEOMETRIC + CTRL_GEOMETRIC_SIZE  # 58
+#: LQR about hover: its gain K (N_INPUT x N_STATE), row by row (quadsim.control.lqr).
+CTRL_LQR = CTRL_GEOMETRIC + CTRL_GEOMETRIC_SIZE  # 58
+CTRL_LQR_SIZE = N_INPUT * N_STATE  # 48
+N_CTRL = CTRL_LQR + CTRL_LQR_SIZE  # 106
 #: Memory a controller keeps between samples (integrals, filtered derivatives).
 N_CONTROLLER_STATE = 8
 

@@ -56,3 +56,19 @@ def require_floats(name: str, values: object, labels: Sequence[str]) -> tuple[fl
         else require_float(f"{name}.{label}", value)
         for label, value in zip(labels, values, strict=True)
     )
+
+
+def require_choice(name: str, value: object, choices: tuple[str, ...]) -> str:
+    """Return ``value`` if it is one of ``choices``, or raise ``ValueError`` listing them."""
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r}")
+    return value
+
+
+def require_limit(name: str, value: object) -> float:
+    """A finite number or +-infinity (an output limit that does not limit), as a float."""
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    if math.isnan(float(value)):
+        raise ValueError(f"{name} must not be NaN")
+    return float(value)

@@ -9,9 +9,10 @@ measures it. The search is scipy's differential evolution on the logarithms of
 the gains, within bounds, with a fixed seed: the same call gives the same gains.
 
 Which gains a controller has is listed once per controller
-(:data:`TUNABLE_CONTROLLERS`): a name per gain and channel, its role (``p``,
-``i`` or ``d``) and how to read and write it in a :class:`RunSpec`. A
-controller with more gains, a PID with ``ki``, is added by one more entry.
+(:data:`TUNABLE_CONTROLLERS`, for the registry's records marked ``tunable``): a
+name per gain and channel, its role (``p``, ``i`` or ``d``) and how to read and
+write it in a :class:`RunSpec`. A controller with more gains, a PID with ``ki``,
+is added by one more entry and its record's ``tunable``.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from quadsim._util.files import json_number
 from quadsim._util.validation import require_float
 from quadsim.analysis.linearisation import SEED_PD_CHANNEL_GAINS, channel_loops
 from quadsim.analysis.metrics import StepMetrics, step_metrics
+from quadsim.control import registry
 from quadsim.sim.run_spec import RunSpec
 from quadsim.sim.scenario import CHANNEL_STATE_INDEX, CHANNELS
 
@@ -264,10 +266,10 @@ def _write_pid(spec: RunSpec, gains: Mapping[str, float]) -> RunSpec:
     return dataclasses.replace(spec, options=dataclasses.replace(spec.options, pid=pid))
 
 
-#: The controllers :func:`tune` knows. The seed's PD keeps its gains in ``preset.gains``,
-#: the PID in ``options.pid``.
-TUNABLE_CONTROLLERS = (
-    TunableController(
+#: How :func:`tune` reads and writes each controller's gains, by controller name. The
+#: seed's PD keeps its gains in ``preset.gains``, the PID in ``options.pid``.
+_GAINS = {
+    "seed-pd": TunableController(
         name="seed-pd",
         channel_gains=tuple(
             (channel, ((kp, "p"), (kd, "d"))) for channel, kp, kd in SEED_PD_CHANNEL_GAINS
@@ -275,7 +277,7 @@ TUNABLE_CONTROLLERS = (
         read=_read_seed_pd,
         write=_write_seed_pd,
     ),
-    TunableController(
+    "pid": TunableController(
         name="pid",
         channel_gains=tuple(
             (channel, tuple((f"{channel}_{gain}", role) for gain, role in PID_GAIN_ROLES))
@@ -284,7 +286,10 @@ TUNABLE_CONTROLLERS = (
         read=_read_pid,
         write=_write_pid,
     ),
-)
+}
+#: The controllers :func:`tune` knows: those whose record says ``tunable``
+#: (:mod:`quadsim.control.registry`), in the registry's order.
+TUNABLE_CONTROLLERS = tuple(_GAINS[r.name] for r in registry.CONTROLLERS if r.tunable)
 
 
 def tunable_controller(name: str) -> TunableController:

@@ -47,7 +47,9 @@ from quadsim._jit.layout import (
 from quadsim._jit.rng import normal_pair, stream_key
 from quadsim._jit.tuples import all_finite, as_rows, as_tuple, first_nonfinite
 from quadsim.control.controllers import pid_control, seed_pd_control
+from quadsim.control.lqr import lqr_control
 from quadsim.control.position import cascade_control, geometric_control
+from quadsim.control.registry import TRACKS_BY_CODE
 from quadsim.engine.accumulators import (
     MEASURE_NONE,
     MEASURE_SEED,
@@ -281,6 +283,8 @@ def control_update(k, t, observed, x, memory, setup, controller, setpoint, refer
         )  # fmt: skip
     elif controller == layout.CONTROLLER_GEOMETRIC:
         u = geometric_control(measured, reference_row(reference, k), setup.ctrl, setup.control_par)
+    elif controller == layout.CONTROLLER_LQR:
+        u = lqr_control(measured, setpoint, setup.ctrl, setup.control_par)
     else:
         table = table_row(open_loop, t, table)
         row = (open_loop[table, 1], open_loop[table, 2], open_loop[table, 3],
@@ -402,7 +406,7 @@ def _fly(
     """
     controller = len(controller_tag)
     general = len(general_tag)
-    tracking = controller >= layout.CONTROLLER_CASCADE
+    tracking = TRACKS_BY_CODE[controller]
     stepped = as_tuple(step, N_SETPOINT)
     still = (0.0, 0.0, 0.0, 0.0)
     setup = prepare(options_array, par_array, gains_array, phys_array, mixer_array,

@@ -24,6 +24,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from quadsim._jit import layout
+from quadsim.control import registry
+from quadsim.control.registry import SETPOINT_CONTROLLERS, TRACKING_CONTROLLERS
 from quadsim.io.toml_input import read_toml
 from quadsim.physics.mixer import FRAMES
 from quadsim.physics.params import PRESET_NAMES, Preset, ThrustLaw, VehicleParams, preset
@@ -34,11 +36,11 @@ from quadsim.sim.options import (
     CONTROLLERS,
     INTEGRATORS,
     OPEN_LOOP_KINDS,
-    TRACKING_CONTROLLERS,
     Actuator,
     Aerodynamics,
     CascadeController,
     GeometricController,
+    LQRController,
     ModelOptions,
     OpenLoop,
     PIDChannel,
@@ -57,9 +59,9 @@ ROOT_KEYS = (
     "simulation", "initial", "actuator", "aerodynamics", "wind", "sensors", "output",
 )  # fmt: skip
 VEHICLE_KEYS = ("preset", *layout.PARAM_FIELDS, "frame")
-CONTROLLER_KEYS = (
-    "type", "thrust_law", "rate", "gains", "assumed_mass", "pid", "cascade", "geometric"
-)  # fmt: skip
+#: Each controller's own table, [controller.<table>], from its record.
+CONTROLLER_TABLES = tuple(r.table for r in registry.CONTROLLERS if r.table is not None)
+CONTROLLER_KEYS = ("type", "thrust_law", "rate", "gains", "assumed_mass", *CONTROLLER_TABLES)
 PID_CHANNELS = ("altitude", "roll", "pitch", "yaw")
 PID_KEYS = (
     "kp", "ki", "kd", "derivative_filter", "output_min", "output_max", "anti_windup",
@@ -70,6 +72,7 @@ CASCADE_KEYS = (
     "thrust_min", "thrust_max", "kp_attitude", "kd_attitude",
 )  # fmt: skip
 GEOMETRIC_KEYS = ("kx", "kv", "kr", "kw", "thrust_max")
+LQR_KEYS = ("q", "r")
 TRAJECTORY_TYPES = ("hover", "waypoints", "minimum-snap", "circle", "figure-eight")
 TRAJECTORY_KEYS = (
     "type", "position", "yaw", "times", "points", "radius", "period", "size", "center",
@@ -139,6 +142,9 @@ _LIBRARY_KEYS = (
     ("duration", "simulation.duration"),
     ("dt", "simulation.dt"),
     ("initial_quaternion", "initial.quaternion"),
+    ("lqr.q", "controller.lqr.q"),
+    ("lqr.r", "controller.lqr.r"),
+    ("lqr", "controller.lqr"),
     ("open_loop.table", "open_loop.table"),
     ("wind", "wind"),
 )
@@ -465,21 +471,24 @@ def _run_spec(
     controller = root.table("controller", CONTROLLER_KEYS)
     defaults = ModelOptions()
     controller_type = controller.choice("type", CONTROLLERS, defaults.controller)
+    record = registry.controller(controller_type)
     open_loop_flight = controller_type == "none"
-    tracking = controller_type in TRACKING_CONTROLLERS
+    tracking = record.tracks_trajectory
     # Silently ignoring a key would fly something other than what the file says.
     for name_only, used_by in (
-        ("thrust_law", ("seed-pd",)), ("gains", ("seed-pd",)), ("pid", ("pid",)),
-        ("cascade", ("cascade",)), ("geometric", ("geometric",)),
+        ("thrust_law", ("seed-pd",)), ("gains", ("seed-pd",)),
+        *((r.table, (r.name,)) for r in registry.CONTROLLERS if r.table is not None),
     ):  # fmt: skip
         if name_only in controller and controller_type not in used_by:
             raise controller.error(name_only, f"only used with controller.type = {used_by[0]!r}")
-    if "setpoints" in root and (open_loop_flight or tracking):
-        raise root.error("setpoints", "only used with controller.type = 'seed-pd' or 'pid'")
+    if "setpoints" in root and not record.setpoint_steps:
+        used_by = _or(SETPOINT_CONTROLLERS)
+        raise root.error("setpoints", f"only used with controller.type = {used_by}")
     if "open_loop" in root and not open_loop_flight:
         raise root.error("open_loop", "only used with controller.type = 'none'")
     if "trajectory" in root and not tracking:
-        raise root.error("trajectory", "only used with controller.type = 'cascade' or 'geometric'")
+        used_by = _or(TRACKING_CONTROLLERS)
+        raise root.error("trajectory", f"only used with controller.type = {used_by}")
     if tracking and "trajectory" not in root:
         raise root.error(
             "trajectory", f"missing: controller.type = {controller_type!r} follows one"
@@ -487,7 +496,7 @@ def _run_spec(
 
     vehicle = root.table("vehicle", VEHICLE_KEYS)
     chosen = _preset(source, vehicle, controller)
-    scenario = _scenario(source, root, open_loop_flight or tracking)
+    scenario = _scenario(source, root, not record.setpoint_steps)
     options = _options(source, root, vehicle, controller, controller_type, defaults)
     output = root.table("output", OUTPUT_KEYS)
     figures = output.boolean("figures", DEFAULT_FIGURES)
@@ -756,6 +765,29 @@ def _geometric(source: str, controller: _Table) -> GeometricController:
     return _build(source, table.prefix, GeometricController, **values)
 
 
+def _lqr(source: str, controller: _Table) -> LQRController:
+    """[controller.lqr]: the diagonal weights q (12 states) and r (4 inputs)."""
+    table = controller.table("lqr", LQR_KEYS)
+    base = LQRController()
+    return _build(
+        source,
+        table.prefix,
+        LQRController,
+        q=table.vector("q", layout.STATE_NAMES, base.q, nonnegative=True),
+        r=table.vector("r", layout.INPUT_NAMES, base.r, positive=True),
+    )
+
+
+#: The reader of each controller's [controller.<table>], by table (a record's ``table``).
+_CONTROLLER_READERS = {"pid": _pid, "cascade": _cascade, "geometric": _geometric, "lqr": _lqr}
+
+
+def _or(names: tuple[str, ...]) -> str:
+    """'a', 'b' or 'c': controller names for a message."""
+    quoted = [repr(name) for name in names]
+    return quoted[0] if len(quoted) == 1 else f"{', '.join(quoted[:-1])} or {quoted[-1]}"
+
+
 def _trajectory(source: str, root: _Table):
     """[trajectory]: what a tracking controller follows (:mod:`quadsim.control.trajectories`)."""
     from quadsim.control import trajectories
@@ -853,11 +885,13 @@ def _options(
         control_rate=controller.number("rate", defaults.control_rate, positive=True),
         controller=controller_type,
         open_loop=_open_loop(source, root) if controller_type == "none" else None,
-        pid=_pid(source, controller) if "pid" in controller else defaults.pid,
-        cascade=_cascade(source, controller) if "cascade" in controller else defaults.cascade,
-        geometric=(
-            _geometric(source, controller) if "geometric" in controller else defaults.geometric
-        ),
+        # Each controller's table, read by its reader; left out, the default object.
+        **{
+            table: _CONTROLLER_READERS[table](source, controller)
+            if table in controller
+            else getattr(defaults, table)
+            for table in CONTROLLER_TABLES
+        },
         trajectory=_trajectory(source, root) if "trajectory" in root else None,
         controller_mass=controller.number("assumed_mass", None, positive=True),
         actuator=actuator,

@@ -23,6 +23,7 @@ import numba
 import numpy as np
 
 from quadsim._jit import layout
+from quadsim.control.registry import controller_of_code
 from quadsim.engine.accumulators import METRIC_COLUMNS, THRESHOLDS, metrics_of
 from quadsim.engine.batch_kernel import (
     BLOCK_SIZES,
@@ -298,7 +299,7 @@ def fly_flights(
         for members in groups.values():
             inputs = BatchInputs.from_flights([flights[i] for i in members])
             acc, codes, n_valid, record = inputs.fly(block, record_every, workers=used)
-            tracking = len(inputs.first.controller) >= layout.CONTROLLER_CASCADE
+            tracking = controller_of_code(len(inputs.first.controller)).tracks_trajectory
             group = metrics_of(acc, n_valid, inputs.k0, inputs.steps, inputs.first.h, tracking)
             for name in METRIC_COLUMNS:
                 metrics[name][members] = group[name]

@@ -10,6 +10,7 @@ from typing import NamedTuple
 import numpy as np
 
 from quadsim._jit import layout
+from quadsim.control import registry
 from quadsim.engine.accumulators import (
     MEASURE_NONE,
     MEASURE_SEED,
@@ -138,8 +139,9 @@ def kernel_arguments(
     arrays = flight_arrays(chosen, scenario, options)
     n = scenario.n_samples
     k0 = scenario.step_index
-    # What the loop's controllers see: the seed PD and the PID step from sample k0 on.
-    closed_loop = options.controller in ("seed-pd", "pid")
+    # What the loop's controllers see: the setpoint controllers step from sample k0 on.
+    record = registry.controller(options.controller)
+    closed_loop = record.setpoint_steps
     step = np.array(scenario.amplitudes if closed_loop else (0.0,) * layout.N_SETPOINT)
     # The logged samples and their setpoints, as the result gives them.
     recorded = np.arange(0, n, record_every)
@@ -148,7 +150,7 @@ def kernel_arguments(
     if closed_loop:
         # Rows from the first logged sample at or after k0 (a slice: faster than a mask).
         setpoints[-(-k0 // record_every) :, :] = scenario.amplitudes
-    elif options.controller != "none":
+    elif record.tracks_trajectory:
         # The tracking controllers' altitude and yaw are the reference's.
         setpoints[:, layout.SP_Z] = arrays.reference[recorded, layout.REF_POSITION + 2]
         setpoints[:, layout.SP_PSI] = arrays.reference[recorded, layout.REF_YAW]
@@ -252,7 +254,7 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
         switch_tag(option_codes[layout.OPT_CONTROLLER]), switch_tag(general),
         np.array(euler_state), option_codes, vehicle.to_array(), chosen.gains.to_array(),
         options.physics_array(), mixer, mixer_inverse(mixer),
-        options.controller_array(vehicle.mass, vehicle.g), dt, reference, open_loop,
+        options.controller_array(vehicle.to_array()), dt, reference, open_loop,
         wind.event_table(), dryden_arrays, sensors,
     )  # fmt: skip
 

@@ -11,7 +11,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quadsim._jit import layout
-from quadsim._util.validation import require_float, require_floats
+from quadsim._util.validation import require_choice, require_float, require_floats
+from quadsim.control import registry
+from quadsim.control.config import (  # noqa: F401  (re-exported: configured through options)
+    ANTI_WINDUP,
+    CascadeController,
+    GeometricController,
+    PIDChannel,
+    PIDController,
+)
+from quadsim.control.lqr import LQRController
 from quadsim.physics.mixer import FRAMES
 from quadsim.physics.wind import Wind
 
@@ -24,24 +33,13 @@ INTEGRATOR_CODES = (
     ("semi-implicit", layout.INTEGRATOR_SEMI_IMPLICIT),
     ("rk4", layout.INTEGRATOR_RK4),
 )
-#: Controllers: the seed's PD loops, PID loops, cascaded position control, the
-#: geometric SE(3) tracking controller, or none (open loop from a table).
-CONTROLLERS = ("seed-pd", "pid", "cascade", "geometric", "none")
-CONTROLLER_CODES = (
-    ("none", layout.CONTROLLER_NONE),
-    ("seed-pd", layout.CONTROLLER_SEED_PD),
-    ("pid", layout.CONTROLLER_PID),
-    ("cascade", layout.CONTROLLER_CASCADE),
-    ("geometric", layout.CONTROLLER_GEOMETRIC),
-)
+#: Controllers, from their records (:mod:`quadsim.control.registry`): the seed's PD
+#: loops, PID loops, cascaded position control, the geometric SE(3) tracking
+#: controller, the LQR about hover, or none (open loop from a table).
+CONTROLLERS = registry.CONTROLLER_NAMES
+CONTROLLER_CODES = tuple((record.name, record.code) for record in registry.CONTROLLERS)
 #: Controllers that follow a reference trajectory.
-TRACKING_CONTROLLERS = ("cascade", "geometric")
-#: PID anti-windup schemes.
-ANTI_WINDUP = (
-    ("none", layout.ANTI_WINDUP_NONE),
-    ("clamping", layout.ANTI_WINDUP_CLAMPING),
-    ("back-calculation", layout.ANTI_WINDUP_BACK_CALCULATION),
-)
+TRACKING_CONTROLLERS = registry.TRACKING_CONTROLLERS
 #: Actuator models.
 ACTUATORS = ("ideal", "rotors")
 #: What an open-loop table holds.
@@ -54,10 +52,7 @@ SCRIPT_ROTOR_INERTIA = 6.5e-5
 DEFAULT_GIMBAL_LIMIT_DEG = 89.0
 
 
-def _choice(name: str, value: object, choices: tuple[str, ...]) -> str:
-    if value not in choices:
-        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r}")
-    return value
+_choice = require_choice
 
 
 @dataclass(frozen=True)
@@ -215,179 +210,6 @@ class OpenLoop:
         return cls(kind=kind, table=((0.0, *values),))
 
 
-def _limit(name: str, value: object) -> float:
-    """A finite number or +-infinity (an output limit that does not limit)."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    if math.isnan(float(value)):
-        raise ValueError(f"{name} must not be NaN")
-    return float(value)
-
-
-@dataclass(frozen=True)
-class PIDChannel:
-    """One PID loop: u = Kp e + I - Kd y'_f, clipped, with anti-windup.
-
-    Parameters
-    ----------
-    kp, ki, kd : float
-        Gains (altitude: N/m, N/(m s), N s/m, output a vertical force;
-        attitude: N m/rad, N m/(rad s), N m s/rad).
-    derivative_filter : float
-        Time constant of a first-order filter on the measured rate (s); 0 = none.
-    output_min, output_max : float
-        Output limits (N or N m); +-inf for none.
-    anti_windup : {"none", "clamping", "back-calculation"}
-        How the integral is kept from winding up while the output is clipped.
-    tracking_time : float
-        Back-calculation time constant T_t (s).
-    """
-
-    kp: float
-    ki: float = 0.0
-    kd: float = 0.0
-    derivative_filter: float = 0.0
-    output_min: float = -math.inf
-    output_max: float = math.inf
-    anti_windup: str = "clamping"
-    tracking_time: float = 1.0
-
-    def __post_init__(self) -> None:
-        for name in ("kp", "ki", "kd", "derivative_filter"):
-            require_float(f"pid.{name}", getattr(self, name), nonnegative=True)
-        low, high = (
-            _limit("pid.output_min", self.output_min),
-            _limit("pid.output_max", self.output_max),
-        )
-        if not low < high:
-            raise ValueError(f"pid.output_min ({low}) must be below pid.output_max ({high})")
-        _choice("pid.anti_windup", self.anti_windup, tuple(name for name, _ in ANTI_WINDUP))
-        require_float("pid.tracking_time", self.tracking_time, positive=True)
-
-    def block(self, integral0: float = 0.0) -> list[float]:
-        """The channel's parameters in kernel order (layout.PID_*)."""
-        return [
-            self.kp, self.ki, self.kd, self.derivative_filter, self.output_min, self.output_max,
-            float(dict(ANTI_WINDUP)[self.anti_windup]), self.tracking_time, integral0,
-        ]  # fmt: skip
-
-
-@dataclass(frozen=True)
-class PIDController:
-    """PID loops for altitude, roll, pitch and yaw; the altitude integral replaces m g.
-
-    The altitude output is the vertical force; divided by cos(phi) cos(theta)
-    it is the thrust, as in eq. (25). Its integral starts at the weight the
-    controllers assume (``ModelOptions.controller_mass`` times g), so the
-    flight starts in hover; a mass error is then integrated away, the point
-    of the seed's conclusion. Default altitude gains put the three poles of
-    m s^3 + Kd s^2 + Kp s + Ki at -1.2 rad/s for the seed's 0.65 kg
-    (Kp = 3 a^2 m, Ki = a^3 m, Kd = 3 a m, rounded); the angle loops keep
-    Table 2's PD gains with no integral.
-    """
-
-    altitude: PIDChannel = field(default_factory=lambda: PIDChannel(kp=2.8, ki=1.1, kd=2.3))
-    roll: PIDChannel = field(default_factory=lambda: PIDChannel(kp=0.4, kd=0.2))
-    pitch: PIDChannel = field(default_factory=lambda: PIDChannel(kp=0.6, kd=0.2))
-    yaw: PIDChannel = field(default_factory=lambda: PIDChannel(kp=0.3, kd=0.2))
-
-    def __post_init__(self) -> None:
-        for name in ("altitude", "roll", "pitch", "yaw"):
-            if not isinstance(getattr(self, name), PIDChannel):
-                raise ValueError(f"pid.{name} must be a PIDChannel, got {getattr(self, name)!r}")
-
-
-@dataclass(frozen=True)
-class CascadeController:
-    """Cascaded position control (see :func:`quadsim.control.position.cascade_control`).
-
-    Parameters
-    ----------
-    kp_xy, kp_z : float
-        Position gains (1/s).
-    kv_xy, kv_z : float
-        Velocity gains (1/s).
-    ki_xy, ki_z : float
-        Velocity-loop integral gains (1/s^2); they hold position against steady wind.
-    integral_limit : float
-        Bound of each velocity-loop integral (m/s^2).
-    max_tilt_deg : float
-        Largest tilt of the thrust from vertical (deg).
-    thrust_min, thrust_max : float
-        Thrust limits (N).
-    kp_attitude, kd_attitude : tuple of float
-        Attitude PD gains about roll, pitch, yaw (N m/rad, N m s/rad); stiffer
-        than Table 2's so the inner loop is faster than the outer ones.
-    """
-
-    kp_xy: float = 1.0
-    kp_z: float = 1.5
-    kv_xy: float = 2.0
-    kv_z: float = 3.0
-    ki_xy: float = 0.5
-    ki_z: float = 0.5
-    integral_limit: float = 3.0
-    max_tilt_deg: float = 30.0
-    thrust_min: float = 0.0
-    thrust_max: float = math.inf
-    kp_attitude: tuple[float, float, float] = (1.0, 1.0, 0.3)
-    kd_attitude: tuple[float, float, float] = (0.15, 0.15, 0.2)
-
-    def __post_init__(self) -> None:
-        for name in ("kp_xy", "kp_z", "kv_xy", "kv_z", "ki_xy", "ki_z", "integral_limit",
-                     "thrust_min"):  # fmt: skip
-            require_float(f"cascade.{name}", getattr(self, name), nonnegative=True)
-        tilt = require_float("cascade.max_tilt_deg", self.max_tilt_deg, positive=True)
-        if tilt >= 90.0:
-            raise ValueError(f"cascade.max_tilt_deg must be below 90, got {tilt}")
-        if not _limit("cascade.thrust_max", self.thrust_max) > self.thrust_min:
-            raise ValueError("cascade.thrust_max must exceed cascade.thrust_min")
-        for name in ("kp_attitude", "kd_attitude"):
-            values = require_floats(
-                f"cascade.{name}", getattr(self, name), ("roll", "pitch", "yaw")
-            )
-            object.__setattr__(self, name, values)
-
-    def block(self) -> list[float]:
-        """The parameters in kernel order (layout.CAS_*)."""
-        return [
-            self.kp_xy, self.kp_z, self.kv_xy, self.kv_z, self.ki_xy, self.ki_z,
-            self.integral_limit, math.radians(self.max_tilt_deg), self.thrust_min,
-            self.thrust_max, *self.kp_attitude, *self.kd_attitude,
-        ]  # fmt: skip
-
-
-@dataclass(frozen=True)
-class GeometricController:
-    """The geometric SE(3) tracking controller (Lee, Leok and McClamroch, 2010).
-
-    Parameters
-    ----------
-    kx, kv : float
-        Position (N/m) and velocity (N s/m) gains.
-    kr, kw : float
-        Attitude (N m/rad) and angular-rate (N m s/rad) gains.
-    thrust_max : float
-        Thrust limit (N); thrust is never negative.
-    """
-
-    kx: float = 5.0
-    kv: float = 3.2
-    kr: float = 0.8
-    kw: float = 0.14
-    thrust_max: float = math.inf
-
-    def __post_init__(self) -> None:
-        for name in ("kx", "kv", "kr", "kw"):
-            require_float(f"geometric.{name}", getattr(self, name), positive=True)
-        if not _limit("geometric.thrust_max", self.thrust_max) > 0.0:
-            raise ValueError("geometric.thrust_max must be positive")
-
-    def block(self) -> list[float]:
-        """The parameters in kernel order (layout.GEO_*)."""
-        return [self.kx, self.kv, self.kr, self.kw, self.thrust_max]
-
-
 @dataclass(frozen=True)
 class ModelOptions:
     """Everything about the model beyond the vehicle, the gains and the manoeuvre.
@@ -408,11 +230,13 @@ class ModelOptions:
     control_rate : float or None
         Controller rate (Hz); None runs it at every plant step. Must divide
         the plant rate 1/dt into a whole number of steps.
-    controller : {"seed-pd", "pid", "cascade", "geometric", "none"}
+    controller : {"seed-pd", "pid", "cascade", "geometric", "lqr", "none"}
         The seed's PD loops, PID loops (``pid``), cascaded position control
         (``cascade``) or the geometric SE(3) controller (``geometric``) following
-        ``trajectory``, or an open-loop table (``open_loop``).
-    pid, cascade, geometric : PIDController, CascadeController, GeometricController
+        ``trajectory``, the LQR about hover (``lqr``), or an open-loop table
+        (``open_loop``); :data:`quadsim.control.registry.CONTROLLERS` has them all.
+    pid, cascade, geometric, lqr : PIDController, CascadeController, GeometricController, \
+LQRController
         Parameters of those controllers.
     trajectory : object or None
         What the tracking controllers follow: anything with
@@ -447,6 +271,7 @@ class ModelOptions:
     pid: PIDController = field(default_factory=PIDController)
     cascade: CascadeController = field(default_factory=CascadeController)
     geometric: GeometricController = field(default_factory=GeometricController)
+    lqr: LQRController = field(default_factory=LQRController)
     trajectory: object | None = None
     controller_mass: float | None = None
     actuator: Actuator = field(default_factory=Actuator)
@@ -493,7 +318,7 @@ class ModelOptions:
             raise ValueError(f"gimbal_limit_deg must be below 90, got {limit}")
         parts = (
             ("actuator", Actuator), ("aerodynamics", Aerodynamics), ("wind", Wind),
-            ("sensors", Sensors),
+            ("sensors", Sensors), ("lqr", LQRController),
         )  # fmt: skip
         for name, kind in parts:
             if not isinstance(getattr(self, name), kind):
@@ -514,20 +339,36 @@ class ModelOptions:
 
     def controller_code(self) -> int:
         """The compiled loop's code of the controller."""
-        return dict(CONTROLLER_CODES)[self.controller]
+        return registry.controller(self.controller).code
 
-    def controller_array(self, vehicle_mass: float, g: float) -> np.ndarray:
-        """Controller parameters in the kernel layout (layout.CTRL_*)."""
-        mass = vehicle_mass if self.controller_mass is None else self.controller_mass
-        pid = self.pid
-        values = [
-            mass,
-            *pid.altitude.block(integral0=mass * g),
-            *pid.roll.block(), *pid.pitch.block(), *pid.yaw.block(),
-            *self.cascade.block(),
-            *self.geometric.block(),
-        ]  # fmt: skip
-        return np.array(values, dtype=float)
+    def controller_array(self, vehicle_par: np.ndarray) -> np.ndarray:
+        """Controller parameters in the kernel layout (layout.CTRL_*).
+
+        Parameters
+        ----------
+        vehicle_par : numpy.ndarray
+            The vehicle's parameters in the kernel layout (:meth:`VehicleParams.to_array`).
+
+        Raises
+        ------
+        ValueError
+            If the chosen controller's constants cannot be made (an LQR without
+            a stabilising gain for its weights).
+        """
+        par = np.array(vehicle_par, dtype=float)
+        if self.controller_mass is not None:
+            par[layout.PAR_MASS] = self.controller_mass
+            par[layout.PAR_INV_MASS] = 1.0 / self.controller_mass
+        values = np.zeros(layout.N_CTRL)
+        values[layout.CTRL_MASS] = par[layout.PAR_MASS]
+        # Each record packs its own block; the others' configurations stay at their defaults.
+        for record in registry.CONTROLLERS:
+            if record.pack is None or not (record.pack_always or record.name == self.controller):
+                continue
+            start, size = record.ctrl_block
+            block = record.pack(getattr(self, record.table), tuple(par.tolist()))
+            values[start : start + size] = block
+        return values
 
     def integrator_code(self) -> int:
         """The compiled loop's code of the integrator.

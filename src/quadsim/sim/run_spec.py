@@ -8,8 +8,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from quadsim.control.registry import SETPOINT_CONTROLLERS, TRACKING_CONTROLLERS
 from quadsim.physics.params import Preset
-from quadsim.sim.options import TRACKING_CONTROLLERS, ModelOptions
+from quadsim.sim.options import ModelOptions
 from quadsim.sim.result import SimulationResult
 from quadsim.sim.scenario import StepScenario
 
@@ -51,8 +52,8 @@ class RunSpec:
 
     @property
     def closed_loop(self) -> bool:
-        """True if a controller (the seed's PD or the PID) flies setpoint steps."""
-        return self.options.controller in ("seed-pd", "pid")
+        """True if a controller (the seed's PD, the PID, the LQR) flies setpoint steps."""
+        return self.options.controller in SETPOINT_CONTROLLERS
 
     @property
     def tracking(self) -> bool:

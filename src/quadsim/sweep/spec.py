@@ -104,7 +104,7 @@ def scenario_schema() -> dict:
     a key it gains is sweepable at once; ``name``, ``description`` and
     ``[output]`` are left out, as they change no flight.
     """
-    tables = ("gains", "pid", "cascade", "geometric")
+    tables = ("gains", *sf.CONTROLLER_TABLES)
     return {
         "vehicle": _leaves(sf.VEHICLE_KEYS),
         "controller": {
@@ -113,6 +113,7 @@ def scenario_schema() -> dict:
             "pid": {channel: _leaves(sf.PID_KEYS) for channel in sf.PID_CHANNELS},
             "cascade": _leaves(sf.CASCADE_KEYS),
             "geometric": _leaves(sf.GEOMETRIC_KEYS),
+            "lqr": _leaves(sf.LQR_KEYS),
         },
         "setpoints": _leaves(sf.SETPOINT_KEYS),
         "open_loop": _leaves(sf.OPEN_LOOP_KEYS),
