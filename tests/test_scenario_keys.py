@@ -109,6 +109,7 @@ DRAG = {"aerodynamics": {"linear_drag": [0.1, 0.1, 0.1]}}
 CASCADE = {"controller": {"type": "cascade"}, "trajectory": {"type": "hover"}}
 GEOMETRIC = {"controller": {"type": "geometric"}, "trajectory": {"type": "hover"}}
 PID = {"controller": {"type": "pid"}}
+LQR = {"controller": {"type": "lqr"}}
 WAYPOINTS = {
     "controller": {"type": "cascade"},
     "trajectory": {
@@ -193,6 +194,8 @@ CASES: dict[str, tuple[dict, object]] = {
         f"controller.geometric.{k}": (GEOMETRIC, v)
         for k, v in {"kx": 4.0, "kv": 3.0, "kr": 0.7, "kw": 0.12, "thrust_max": 15.0}.items()
     },
+    "controller.lqr.q": (LQR, [0.0, 0.0, 50.0, 0.0, 0.0, 2.0, 80.0, 80.0, 80.0, 1.0, 1.0, 1.0]),
+    "controller.lqr.r": (LQR, [0.5, 100.0, 100.0, 400.0]),
     "trajectory.type": (CASCADE, "circle"),  # with radius and period, below
     "trajectory.yaw": (CASCADE, 0.3),
     "trajectory.position": (CASCADE, [1.0, 0.0, 2.0]),
