@@ -81,6 +81,7 @@ ALL_VARIANTS = DEFAULT_VARIANTS + (
     Variant("pid", _PID),
     Variant("pid, drag", _with_drag(_PID)),
     Variant("pid, drag, batch", _with_drag(_PID), batch=True),
+    Variant("lqr", {**_SEED, "controller": {"type": "lqr"}}),
     Variant("cascade", _CASCADE),
     Variant("cascade, drag", _with_drag(_CASCADE)),
     Variant(

@@ -1,0 +1,154 @@
+"""The controller registry's contract: every record is reachable from everything that
+names controllers (options, scenario loader and its hints, sweeps' schema, CLI help,
+tuning, the compiled loop's arrays, the docs and the tests), in the spirit of
+python-control's test that every function refuses unknown keywords."""
+
+from __future__ import annotations
+
+import argparse
+import re
+from pathlib import Path
+
+import pytest
+
+from quadsim._jit import layout
+from quadsim.analysis.tuning import TUNABLE_CONTROLLERS, tunable_controller
+from quadsim.cli import build_parser
+from quadsim.control import registry
+from quadsim.io.scenario_file import ScenarioFileError, run_spec_from_dict
+from quadsim.physics.params import preset
+from quadsim.sim import options as model
+from quadsim.sim.flight_arrays import flight_arrays
+from quadsim.sweep.spec import schema_paths
+
+ROOT = Path(__file__).resolve().parents[1]
+RECORDS = registry.CONTROLLERS
+NAMES = [record.name for record in RECORDS]
+
+
+def minimal_document(record) -> dict:
+    """The smallest scenario that flies ``record``: what its properties say it needs."""
+    data = {"controller": {"type": record.name}, "simulation": {"duration": 2.0}}
+    if record.tracks_trajectory:
+        data["trajectory"] = {"type": "hover"}
+    elif not record.setpoint_steps:  # neither: open loop, from a table
+        data["open_loop"] = {"kind": "inputs", "values": [6.3765, 0.0, 0.0, 0.0]}
+    return data
+
+
+def test_records_are_consistent():
+    assert len(set(NAMES)) == len(NAMES)
+    assert len({r.code for r in RECORDS}) == len(RECORDS)
+    assert set(registry.TRACKING_CONTROLLERS).isdisjoint(registry.SETPOINT_CONTROLLERS)
+    # The constants' blocks fit the layout and do not overlap.
+    used = [False] * layout.N_CTRL
+    for record in RECORDS:
+        start, size = record.ctrl_block
+        assert (record.pack is None) == (size == 0), record.name
+        assert size == 0 or (start >= 1 and start + size <= layout.N_CTRL), record.name
+        for i in range(start, start + size):
+            assert not used[i], f"{record.name} overlaps at CTRL index {i}"
+            used[i] = True
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_each_record_is_reachable_from_the_options(name):
+    record = registry.controller(name)
+    assert name in model.CONTROLLERS
+    assert dict(model.CONTROLLER_CODES)[name] == record.code
+    assert (name in model.TRACKING_CONTROLLERS) == record.tracks_trajectory
+    assert registry.TRACKS_BY_CODE[record.code] == record.tracks_trajectory
+    assert registry.controller_of_code(record.code) is record
+    if record.table is not None:
+        default = getattr(model.ModelOptions(), record.table)
+        assert type(default) is record.config
+        assert default == record.config()
+        block = record.pack(default, tuple(preset("script").vehicle.to_array()))
+        assert len(block) == record.ctrl_block[1]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_each_record_is_reachable_from_the_scenario_file(name):
+    record = registry.controller(name)
+    spec = run_spec_from_dict(minimal_document(record), source="t.toml", name="t")
+    assert spec.options.controller == name
+    assert spec.closed_loop == record.setpoint_steps
+    assert spec.tracking == record.tracks_trajectory
+    arrays = flight_arrays(spec.preset, spec.scenario, spec.options)
+    assert len(arrays.controller) == record.code  # the compiled loop's switch
+    assert arrays.options[layout.OPT_CONTROLLER] == record.code
+    if record.table is not None:
+        start, size = record.ctrl_block
+        assert arrays.ctrl[start : start + size].any(), "its constants are packed"
+        # Its table loads with it and is refused with any other controller.
+        data = minimal_document(record)
+        data["controller"][record.table] = {}
+        assert run_spec_from_dict(data, source="t.toml", name="t").options.controller == name
+        other = next(r for r in RECORDS if r.name != name and r.setpoint_steps)
+        data = minimal_document(other)
+        data["controller"][record.table] = {}
+        with pytest.raises(ScenarioFileError, match=f"only used with controller.type = '{name}'"):
+            run_spec_from_dict(data, source="t.toml", name="t")
+        # The sweeps' parameter paths reach its keys.
+        assert any(p.startswith(f"controller.{record.table}.") for p in schema_paths())
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_misspelt_name_is_refused_with_a_hint(name):
+    data = minimal_document(registry.controller(name))
+    data["controller"]["type"] = name + "s"
+    with pytest.raises(ScenarioFileError) as caught:
+        run_spec_from_dict(data, source="t.toml", name="t")
+    message = str(caught.value)
+    assert message.startswith("t.toml: controller.type: must be one of ")
+    assert f"did you mean {name!r}?" in message
+    for other in NAMES:  # the choices listed are the registry's
+        assert repr(other) in message
+
+
+def _run_help() -> str:
+    """``quadsim run --help`` as the parser prints it."""
+    parser = build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return commands.choices["run"].format_help()
+
+
+def test_each_record_is_in_the_cli_help():
+    text = " ".join(_run_help().split())
+    for record in RECORDS:
+        assert f"{record.name} {' '.join(record.summary.split())}" in text, record.name
+
+
+def test_tuning_lists_the_tunable_records():
+    assert [c.name for c in TUNABLE_CONTROLLERS] == [r.name for r in RECORDS if r.tunable]
+    for record in RECORDS:
+        if record.tunable:
+            assert tunable_controller(record.name).name == record.name
+        else:
+            with pytest.raises(ValueError, match=record.name):
+                tunable_controller(record.name)
+
+
+def test_each_record_is_documented():
+    control = (ROOT / "docs" / "control.md").read_text()
+    scenarios = (ROOT / "docs" / "scenarios.md").read_text()
+    type_row = next(line for line in scenarios.splitlines() if line.startswith("| `type` |"))
+    for record in RECORDS:
+        assert re.search(rf'^\| `"{re.escape(record.name)}"` \|', control, re.M), record.name
+        assert f'`"{record.name}"`' in type_row, record.name
+        if record.table is not None:  # its table's paragraph: "`[controller.pid...]` (`pid` only)"
+            assert re.search(
+                rf"^`\[controller\.{record.table}[].].*\(`{re.escape(record.name)}` only\)",
+                scenarios,
+                re.M,
+            ), record.name
+
+
+def test_each_record_is_flown_by_a_test_and_an_example():
+    others = [p for p in (ROOT / "tests").glob("test_*.py") if p.name != Path(__file__).name]
+    texts = [p.read_text() for p in others]
+    examples = [p.read_text() for p in (ROOT / "scenarios").glob("*.toml")]
+    for record in RECORDS:
+        quoted = (f'"{record.name}"', f"'{record.name}'")
+        assert any(q in t for t in texts for q in quoted), f"no test names {record.name!r}"
+        assert any(f'type = "{record.name}"' in t for t in examples), record.name
