@@ -6,6 +6,7 @@ python-control's test that every function refuses unknown keywords."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import re
 from pathlib import Path
 
@@ -18,6 +19,7 @@ from quadsim.control import registry
 from quadsim.io.scenario_file import ScenarioFileError, run_spec_from_dict
 from quadsim.physics.params import preset
 from quadsim.sim import options as model
+from quadsim.sim import registries
 from quadsim.sim.flight_arrays import flight_arrays
 from quadsim.sweep.spec import schema_paths
 
@@ -152,3 +154,57 @@ def test_each_record_is_flown_by_a_test_and_an_example():
         quoted = (f'"{record.name}"', f"'{record.name}'")
         assert any(q in t for t in texts for q in quoted), f"no test names {record.name!r}"
         assert any(f'type = "{record.name}"' in t for t in examples), record.name
+
+
+# --- Integrators, actuator models, wind models ------------------------------------------
+def _row(name: str) -> str:
+    """The row of key ``name`` in docs/scenarios.md's tables (the first)."""
+    text = (ROOT / "docs" / "scenarios.md").read_text()
+    return next(line for line in text.splitlines() if line.startswith(f"| `{name}` |"))
+
+
+@pytest.mark.parametrize("record", registries.INTEGRATORS, ids=lambda r: r.name)
+def test_each_integrator_is_reachable(record):
+    assert record.name in model.INTEGRATORS
+    assert f'`"{record.name}"`' in _row("integrator")
+    data = {"simulation": {"integrator": record.name, "duration": 2.0}}
+    spec = run_spec_from_dict(data, source="t.toml", name="t")
+    assert spec.options.integrator == record.name
+    arrays = flight_arrays(spec.preset, spec.scenario, spec.options)
+    assert len(arrays.integrator) == record.code  # the compiled loop's switch
+    # The deterministic-only one refuses noise; the others take it.
+    data["sensors"] = {"noise": {"z": 0.01}}
+    if record.deterministic_only:
+        with pytest.raises(ScenarioFileError, match="deterministic"):
+            run_spec_from_dict(data, source="t.toml", name="t")
+    else:
+        assert run_spec_from_dict(data, source="t.toml", name="t").options.sensors.enabled
+
+
+@pytest.mark.parametrize("record", registries.ACTUATORS, ids=lambda r: r.name)
+def test_each_actuator_model_is_reachable(record):
+    assert record.name in model.ACTUATORS
+    assert f'`"{record.name}"`' in _row("model")
+    spec = run_spec_from_dict({"actuator": {"model": record.name}}, source="t.toml", name="t")
+    arrays = flight_arrays(spec.preset, spec.scenario, spec.options)
+    assert arrays.options[layout.OPT_ACTUATOR] == record.code
+    # Rotor speeds need the loop beyond the seed's model; the ideal actuator does not.
+    assert len(arrays.general) == int(record.rotor_speeds)
+
+
+@pytest.mark.parametrize("record", registries.DISTURBANCES, ids=lambda r: r.name)
+def test_each_wind_model_is_reachable(record):
+    from quadsim.io.scenario_file import WIND_KEYS
+    from quadsim.physics.wind import Wind
+
+    assert record.name in WIND_KEYS
+    assert any(p.startswith(f"wind.{record.name}") for p in schema_paths())
+    assert record.field in {f.name for f in dataclasses.fields(Wind)}
+    scenarios = (ROOT / "docs" / "scenarios.md").read_text()
+    if record.repeated:
+        assert f"`[[wind.{record.name}]]`" in scenarios
+    elif record.stateful:
+        assert f"`[wind.{record.name}]`" in scenarios
+    else:
+        assert _row(record.name)
+    assert record.name in _run_help()

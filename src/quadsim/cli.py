@@ -23,6 +23,7 @@ from pathlib import Path
 from quadsim._util.files import check_writable_dir, check_writable_file
 from quadsim.control.registry import CONTROLLERS
 from quadsim.physics.params import PRESET_NAMES
+from quadsim.sim import registries
 from quadsim.sim.scenario import CHANNELS
 
 #: Exit status of ``quadsim run`` when the flight stopped early (status not "success").
@@ -66,12 +67,20 @@ class _LineFormatter(argparse.HelpFormatter):
         return "\n".join(filled)
 
 
-def _controllers_help() -> str:
-    """The controllers a scenario's ``controller.type`` names, one line each (the registry's)."""
-    width = max(len(record.name) for record in CONTROLLERS)
-    lines = [f"  {record.name:<{width}}  {record.summary}" for record in CONTROLLERS]
+def _choices_help() -> str:
+    """The registries' options a scenario file names, one line each with its summary."""
+    sections = (
+        ("controllers (controller.type in the scenario file)", CONTROLLERS),
+        ("integrators (simulation.integrator)", registries.INTEGRATORS),
+        ("actuator models (actuator.model)", registries.ACTUATORS),
+        ("wind models (keys of [wind]; they add up)", registries.DISTURBANCES),
+    )
+    width = max(len(record.name) for _, records in sections for record in records)
     # The entries line up: the formatter continues each under its summary.
-    return "controllers (controller.type in the scenario file):\n" + "\n".join(lines)
+    return "\n\n".join(
+        f"{title}:\n" + "\n".join(f"  {r.name:<{width}}  {r.summary}" for r in records)
+        for title, records in sections
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -105,7 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
             "trajectory.csv, run.json, in closed loop metrics.json and metrics.csv, and the "
             "figures. Exit status 1 if the flight stops early, 2 for a bad file."
         ),
-        epilog=_controllers_help(),
+        epilog=_choices_help(),
         formatter_class=_LineFormatter,
     )
     run.add_argument("scenario", metavar="SCENARIO", help="the scenario file (.toml)")

@@ -30,6 +30,7 @@ from quadsim.io.toml_input import read_toml
 from quadsim.physics.mixer import FRAMES
 from quadsim.physics.params import PRESET_NAMES, Preset, ThrustLaw, VehicleParams, preset
 from quadsim.physics.wind import DrydenTurbulence, Wind, WindGust, WindStep
+from quadsim.sim import registries
 from quadsim.sim.options import (
     ACTUATORS,
     ATTITUDES,
@@ -86,7 +87,8 @@ SIMULATION_KEYS = ("duration", "dt", "integrator", "attitude", "gimbal_limit_deg
 INITIAL_KEYS = ("position", "velocity", "euler", "quaternion", "body_rates")
 ACTUATOR_KEYS = ("model", "min_speed", "max_speed", "time_constant", "gyroscopic", "rotor_inertia")
 AERODYNAMICS_KEYS = ("linear_drag", "quadratic_drag", "rotational_damping")
-WIND_KEYS = ("constant", "step", "gust", "turbulence")
+#: The wind models, one key each (:data:`quadsim.sim.registries.DISTURBANCES`).
+WIND_KEYS = tuple(record.name for record in registries.DISTURBANCES)
 WIND_STEP_KEYS = ("time", "velocity")
 WIND_GUST_KEYS = ("start", "duration", "amplitude")
 TURBULENCE_KEYS = ("sigma", "length_scale", "airspeed", "seed")

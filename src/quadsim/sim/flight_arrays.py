@@ -22,6 +22,7 @@ from quadsim.physics.dynamics import euler_from_quaternion, quaternion_from_eule
 from quadsim.physics.mixer import frame_mixer, mixer_inverse
 from quadsim.physics.params import Preset
 from quadsim.physics.wind import dryden_discretisation
+from quadsim.sim import registries
 from quadsim.sim.options import ModelOptions
 from quadsim.sim.result import (
     STATUS_GIMBAL_LOCK,
@@ -211,9 +212,7 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
     option_codes[layout.OPT_CONTROLLER] = options.controller_code()
     option_codes[layout.OPT_THRUST_LAW] = chosen.thrust_law.code
     option_codes[layout.OPT_CONTROL_DECIMATION] = decimation
-    option_codes[layout.OPT_ACTUATOR] = (
-        layout.ACTUATOR_ROTORS if options.actuator.model == "rotors" else layout.ACTUATOR_IDEAL
-    )
+    option_codes[layout.OPT_ACTUATOR] = registries.actuator(options.actuator.model).code
     open_loop = np.zeros((1, 5))
     if options.open_loop is not None:
         open_loop = options.open_loop.as_array()
@@ -245,7 +244,8 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
         if reference.shape != (n, layout.N_REFERENCE) or not np.all(np.isfinite(reference)):
             raise ValueError("trajectory.reference_table(t) must give finite values, shape (n, 10)")
     general = int(
-        options.actuator.model == "rotors" or options.aerodynamics.enabled or options.gyroscopic
+        registries.actuator(options.actuator.model).rotor_speeds
+        or options.aerodynamics.enabled or options.gyroscopic
         or wind.turbulence is not None or wind.event_table().shape[0] > 0
         or options.sensors.enabled
     )  # fmt: skip

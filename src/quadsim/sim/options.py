@@ -23,16 +23,14 @@ from quadsim.control.config import (  # noqa: F401  (re-exported: configured thr
 from quadsim.control.lqr import LQRController
 from quadsim.physics.mixer import FRAMES
 from quadsim.physics.wind import Wind
+from quadsim.sim import registries
 
 #: Attitude representations.
 ATTITUDES = ("euler", "quaternion")
-#: Integrators of the compiled loop, and the adaptive validation reference.
-INTEGRATORS = ("euler", "semi-implicit", "rk4", "reference")
-INTEGRATOR_CODES = (
-    ("euler", layout.INTEGRATOR_EULER),
-    ("semi-implicit", layout.INTEGRATOR_SEMI_IMPLICIT),
-    ("rk4", layout.INTEGRATOR_RK4),
-)
+#: Integrators of the compiled loop, and the adaptive validation reference (their
+#: records: :data:`quadsim.sim.registries.INTEGRATORS`).
+INTEGRATORS = tuple(record.name for record in registries.INTEGRATORS)
+INTEGRATOR_CODES = tuple((r.name, r.code) for r in registries.INTEGRATORS if r.compiled)
 #: Controllers, from their records (:mod:`quadsim.control.registry`): the seed's PD
 #: loops, PID loops, cascaded position control, the geometric SE(3) tracking
 #: controller, the LQR about hover, or none (open loop from a table).
@@ -40,8 +38,8 @@ CONTROLLERS = registry.CONTROLLER_NAMES
 CONTROLLER_CODES = tuple((record.name, record.code) for record in registry.CONTROLLERS)
 #: Controllers that follow a reference trajectory.
 TRACKING_CONTROLLERS = registry.TRACKING_CONTROLLERS
-#: Actuator models.
-ACTUATORS = ("ideal", "rotors")
+#: Actuator models (:data:`quadsim.sim.registries.ACTUATORS`).
+ACTUATORS = tuple(record.name for record in registries.ACTUATORS)
 #: What an open-loop table holds.
 OPEN_LOOP_KINDS = ("inputs", "rotor_speeds")
 #: The author's script's motor limit (rad/s), the default maximum rotor speed.
@@ -293,7 +291,7 @@ LQRController
                 "control_rate",
                 require_float("control_rate", self.control_rate, positive=True),
             )
-        if self.integrator == "reference" and (
+        if registries.integrator(self.integrator).deterministic_only and (
             self.wind.turbulence is not None or self.sensors.enabled
         ):
             raise ValueError(
@@ -377,7 +375,7 @@ LQRController
         (:mod:`quadsim.sim.reference`); the arrays it shares with the compiled loop
         carry explicit Euler's code.
         """
-        return dict(INTEGRATOR_CODES).get(self.integrator, layout.INTEGRATOR_EULER)
+        return registries.integrator(self.integrator).code
 
     def physics_array(self) -> np.ndarray:
         """Further physical constants in the kernel layout (layout.PHYS_*)."""
