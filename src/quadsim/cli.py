@@ -15,12 +15,15 @@ import argparse
 import dataclasses
 import json
 import sys
+import textwrap
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
 from quadsim._util.files import check_writable_dir, check_writable_file
+from quadsim.control.registry import CONTROLLERS
 from quadsim.physics.params import PRESET_NAMES
+from quadsim.sim import registries
 from quadsim.sim.scenario import CHANNELS
 
 #: Exit status of ``quadsim run`` when the flight stopped early (status not "success").
@@ -42,6 +45,42 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         raise UsageError(message)
+
+
+class _LineFormatter(argparse.HelpFormatter):
+    """Wraps each line of a description or epilog by itself, continuing it under its text,
+    so that a list (the controllers) stays a list and a paragraph wraps as usual."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        filled = []
+        for line in text.splitlines():
+            body = line.lstrip()
+            lead = indent + line[: len(line) - len(body)]
+            # A list entry "name  summary" continues under its summary.
+            gap = body.find("  ")
+            start = gap + len(body[gap:]) - len(body[gap:].lstrip()) if gap > 0 else 0
+            filled.append(
+                textwrap.fill(
+                    body, width, initial_indent=lead, subsequent_indent=lead + " " * start
+                )
+            )
+        return "\n".join(filled)
+
+
+def _choices_help() -> str:
+    """The registries' options a scenario file names, one line each with its summary."""
+    sections = (
+        ("controllers (controller.type in the scenario file)", CONTROLLERS),
+        ("integrators (simulation.integrator)", registries.INTEGRATORS),
+        ("actuator models (actuator.model)", registries.ACTUATORS),
+        ("wind models (keys of [wind]; they add up)", registries.DISTURBANCES),
+    )
+    width = max(len(record.name) for _, records in sections for record in records)
+    # The entries line up: the formatter continues each under its summary.
+    return "\n\n".join(
+        f"{title}:\n" + "\n".join(f"  {r.name:<{width}}  {r.summary}" for r in records)
+        for title, records in sections
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -75,6 +114,8 @@ def build_parser() -> argparse.ArgumentParser:
             "trajectory.csv, run.json, in closed loop metrics.json and metrics.csv, and the "
             "figures. Exit status 1 if the flight stops early, 2 for a bad file."
         ),
+        epilog=_choices_help(),
+        formatter_class=_LineFormatter,
     )
     run.add_argument("scenario", metavar="SCENARIO", help="the scenario file (.toml)")
     run.add_argument(
@@ -96,7 +137,10 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Search the gains of one channel of the scenario's controller, simulating the "
             "scenario's flight, until its step response meets the targets. Exit status 0 if "
-            "they are met, 2 if not (the best gains found are printed) or for bad input."
+            "they are met, 2 if not (the best gains found are printed) or for bad input. "
+            "Controllers with gains it searches: "
+            + ", ".join(record.name for record in CONTROLLERS if record.tunable)
+            + "."
         ),
     )
     tune.add_argument("scenario", metavar="SCENARIO", help="the scenario file (.toml)")

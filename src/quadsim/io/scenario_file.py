@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import importlib.util
 import json
 import math
@@ -26,16 +27,18 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from quadsim._jit import layout
+from quadsim.control import registry
+from quadsim.control.registry import SETPOINT_CONTROLLERS, TRACKING_CONTROLLERS
 from quadsim.io import schema
 from quadsim.io.toml_input import read_toml
 from quadsim.physics.params import Preset, ThrustLaw, VehicleParams, preset
 from quadsim.physics.wind import DrydenTurbulence, Wind, WindGust, WindStep
 from quadsim.sim.options import (
-    TRACKING_CONTROLLERS,
     Actuator,
     Aerodynamics,
     CascadeController,
     GeometricController,
+    LQRController,
     ModelOptions,
     OpenLoop,
     PIDChannel,
@@ -56,6 +59,9 @@ PID_CHANNELS = schema.PID_CHANNELS
 PID_KEYS = schema.table("controller.pid.altitude").names
 CASCADE_KEYS = schema.CASCADE.names
 GEOMETRIC_KEYS = schema.GEOMETRIC.names
+LQR_KEYS = schema.LQR.names
+#: Each controller's own table, [controller.<table>], from its record.
+CONTROLLER_TABLES = tuple(r.table for r in registry.CONTROLLERS if r.table is not None)
 TRAJECTORY_TYPES = schema.TRAJECTORY_TYPES
 TRAJECTORY_KEYS = schema.TRAJECTORY.names
 #: Setpoint keys in the order of :attr:`StepScenario.amplitudes`.
@@ -460,8 +466,9 @@ def _run_spec(
     controller = root.table("controller")
     defaults = ModelOptions()
     controller_type = controller.get("type")
+    record = registry.controller(controller_type)
     open_loop_flight = controller_type == "none"
-    tracking = controller_type in TRACKING_CONTROLLERS
+    tracking = record.tracks_trajectory
     # Silently ignoring a key would fly something other than what the file says.
     for owner, entries in schema.CONTROLLER_KEYS.items():
         if owner != controller_type:
@@ -470,12 +477,14 @@ def _run_spec(
                     raise controller.error(
                         entry.name, f"only used with controller.type = {owner!r}"
                     )
-    if "setpoints" in root and (open_loop_flight or tracking):
-        raise root.error("setpoints", "only used with controller.type = 'seed-pd' or 'pid'")
+    if "setpoints" in root and not record.setpoint_steps:
+        used_by = _or(SETPOINT_CONTROLLERS)
+        raise root.error("setpoints", f"only used with controller.type = {used_by}")
     if "open_loop" in root and not open_loop_flight:
         raise root.error("open_loop", "only used with controller.type = 'none'")
     if "trajectory" in root and not tracking:
-        raise root.error("trajectory", "only used with controller.type = 'cascade' or 'geometric'")
+        used_by = _or(TRACKING_CONTROLLERS)
+        raise root.error("trajectory", f"only used with controller.type = {used_by}")
     if tracking and "trajectory" not in root:
         raise root.error(
             "trajectory", f"missing: controller.type = {controller_type!r} follows one"
@@ -483,7 +492,7 @@ def _run_spec(
 
     vehicle = root.table("vehicle")
     chosen = _preset(source, vehicle, controller)
-    scenario = _scenario(source, root, open_loop_flight or tracking)
+    scenario = _scenario(source, root, not record.setpoint_steps)
     options = _options(source, root, vehicle, controller, controller_type, defaults)
     output = root.table("output")
     figures = output.get("figures")
@@ -715,6 +724,26 @@ def _configuration(source: str, parent: _Table, name: str, factory):
     return _build(source, table.prefix, factory, **values)
 
 
+#: The reader of each controller's [controller.<table>], by table (a record's ``table``).
+_CONTROLLER_READERS = {
+    "pid": _pid,
+    **{
+        name: functools.partial(_configuration, name=name, factory=factory)
+        for name, factory in (
+            ("cascade", CascadeController),
+            ("geometric", GeometricController),
+            ("lqr", LQRController),
+        )
+    },
+}
+
+
+def _or(names: tuple[str, ...]) -> str:
+    """'a', 'b' or 'c': controller names for a message."""
+    quoted = [repr(name) for name in names]
+    return quoted[0] if len(quoted) == 1 else f"{', '.join(quoted[:-1])} or {quoted[-1]}"
+
+
 def _trajectory(source: str, root: _Table):
     """[trajectory]: what a tracking controller follows (:mod:`quadsim.control.trajectories`)."""
     from quadsim.control import trajectories
@@ -812,17 +841,13 @@ def _options(
         control_rate=controller.get("rate"),
         controller=controller_type,
         open_loop=_open_loop(source, root) if controller_type == "none" else None,
-        pid=_pid(source, controller) if "pid" in controller else defaults.pid,
-        cascade=(
-            _configuration(source, controller, "cascade", CascadeController)
-            if "cascade" in controller
-            else defaults.cascade
-        ),
-        geometric=(
-            _configuration(source, controller, "geometric", GeometricController)
-            if "geometric" in controller
-            else defaults.geometric
-        ),
+        # Each controller's table, read by its reader; left out, the default object.
+        **{
+            table: _CONTROLLER_READERS[table](source, controller)
+            if table in controller
+            else getattr(defaults, table)
+            for table in CONTROLLER_TABLES
+        },
         trajectory=_trajectory(source, root) if "trajectory" in root else None,
         controller_mass=controller.get("assumed_mass"),
         actuator=actuator,

@@ -418,6 +418,35 @@ GEOMETRIC = Table(
     "the geometric SE(3) controller's gains (Lee, Leok and McClamroch 2010)",
 )
 
+_LQR_DEFAULTS = model.LQRController()
+LQR = Table(
+    "lqr",
+    (
+        _vector(
+            "q",
+            layout.STATE_NAMES,
+            "diagonal of Q, one weight per state; x, y, vx, vy all 0 (no position "
+            "regulation) or x and y weighted",
+            "1/m², s²/m², 1/rad², s²/rad²",
+            _LQR_DEFAULTS.q,
+            low=0.0,
+            library="lqr.q",
+        ),
+        _vector(
+            "r",
+            layout.INPUT_NAMES,
+            "diagonal of R, one weight per input; only the ratios of the weights matter",
+            "1/N², 1/(N m)²",
+            _LQR_DEFAULTS.r,
+            low=0.0,
+            low_open=True,
+            library="lqr.r",
+        ),
+    ),
+    "the LQR's weights (Bryson's rule by default; the gain comes from the linearisation at hover)",
+    library="lqr",
+)
+
 #: The keys and sub-tables of ``[controller]`` that one controller type alone reads,
 #: by ``controller.type``: the loader refuses them with any other type.
 CONTROLLER_KEYS: dict[str, tuple] = {
@@ -425,6 +454,7 @@ CONTROLLER_KEYS: dict[str, tuple] = {
     "pid": (PID,),
     "cascade": (CASCADE,),
     "geometric": (GEOMETRIC,),
+    "lqr": (LQR,),
     "none": (),
 }
 #: Controller types that follow a ``[trajectory]`` (the others fly ``[setpoints]`` or open loop).
@@ -439,9 +469,10 @@ def _controller_table() -> Table:
             _choice(
                 "type",
                 model.CONTROLLERS,
-                "the seed's four PD loops or PID loops flying `[setpoints]`; cascaded position "
-                "control or the geometric SE(3) controller following `[trajectory]`; or open "
-                "loop from `[open_loop]` (see `docs/control.md`)",
+                "the seed's four PD loops, PID loops or the LQR about hover flying `[setpoints]`; "
+                "cascaded position control or the geometric SE(3) controller following "
+                "`[trajectory]`; or open loop from `[open_loop]` (see `docs/control.md`; "
+                "`quadsim run --help` lists them from the controller registry)",
                 default=_OPTIONS.controller,
             ),
             _positive(

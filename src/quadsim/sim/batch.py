@@ -25,6 +25,7 @@ import numba
 import numpy as np
 
 from quadsim._jit import layout
+from quadsim.control.registry import controller_of_code
 from quadsim.engine.accumulators import METRIC_COLUMNS, THRESHOLDS, metrics_of
 from quadsim.engine.batch_kernel import (
     BLOCK_SIZES,
@@ -364,6 +365,6 @@ def _numba_threads(threads: int | None):
 def _fly_group(inputs: BatchInputs, block: int, record_every: int, workers: int):
     """Fly one group: its status names, metric columns and the record of :meth:`BatchInputs.fly`."""
     acc, codes, n_valid, record = inputs.fly(block, record_every, workers=workers)
-    tracking = len(inputs.first.controller) >= layout.CONTROLLER_CASCADE
+    tracking = controller_of_code(len(inputs.first.controller)).tracks_trajectory
     metrics = metrics_of(acc, n_valid, inputs.k0, inputs.steps, inputs.first.h, tracking)
     return [STATUS_NAMES[int(code)] for code in codes], metrics, record

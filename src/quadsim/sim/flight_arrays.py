@@ -10,6 +10,7 @@ from typing import NamedTuple
 import numpy as np
 
 from quadsim._jit import layout
+from quadsim.control import registry
 from quadsim.engine.accumulators import (
     MEASURE_NONE,
     MEASURE_SEED,
@@ -21,6 +22,7 @@ from quadsim.physics.dynamics import euler_from_quaternion, quaternion_from_eule
 from quadsim.physics.mixer import frame_mixer, mixer_inverse
 from quadsim.physics.params import Preset
 from quadsim.physics.wind import dryden_discretisation
+from quadsim.sim import registries
 from quadsim.sim.options import ModelOptions
 from quadsim.sim.result import (
     STATUS_GIMBAL_LOCK,
@@ -138,8 +140,9 @@ def kernel_arguments(
     arrays = flight_arrays(chosen, scenario, options)
     n = scenario.n_samples
     k0 = scenario.step_index
-    # What the loop's controllers see: the seed PD and the PID step from sample k0 on.
-    closed_loop = options.controller in ("seed-pd", "pid")
+    # What the loop's controllers see: the setpoint controllers step from sample k0 on.
+    record = registry.controller(options.controller)
+    closed_loop = record.setpoint_steps
     step = np.array(scenario.amplitudes if closed_loop else (0.0,) * layout.N_SETPOINT)
     # The logged samples and their setpoints, as the result gives them.
     recorded = np.arange(0, n, record_every)
@@ -148,7 +151,7 @@ def kernel_arguments(
     if closed_loop:
         # Rows from the first logged sample at or after k0 (a slice: faster than a mask).
         setpoints[-(-k0 // record_every) :, :] = scenario.amplitudes
-    elif options.controller != "none":
+    elif record.tracks_trajectory:
         # The tracking controllers' altitude and yaw are the reference's.
         setpoints[:, layout.SP_Z] = arrays.reference[recorded, layout.REF_POSITION + 2]
         setpoints[:, layout.SP_PSI] = arrays.reference[recorded, layout.REF_YAW]
@@ -209,9 +212,7 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
     option_codes[layout.OPT_CONTROLLER] = options.controller_code()
     option_codes[layout.OPT_THRUST_LAW] = chosen.thrust_law.code
     option_codes[layout.OPT_CONTROL_DECIMATION] = decimation
-    option_codes[layout.OPT_ACTUATOR] = (
-        layout.ACTUATOR_ROTORS if options.actuator.model == "rotors" else layout.ACTUATOR_IDEAL
-    )
+    option_codes[layout.OPT_ACTUATOR] = registries.actuator(options.actuator.model).code
     open_loop = np.zeros((1, 5))
     if options.open_loop is not None:
         open_loop = options.open_loop.as_array()
@@ -243,7 +244,8 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
         if reference.shape != (n, layout.N_REFERENCE) or not np.all(np.isfinite(reference)):
             raise ValueError("trajectory.reference_table(t) must give finite values, shape (n, 10)")
     general = int(
-        options.actuator.model == "rotors" or options.aerodynamics.enabled or options.gyroscopic
+        registries.actuator(options.actuator.model).rotor_speeds
+        or options.aerodynamics.enabled or options.gyroscopic
         or wind.turbulence is not None or wind.event_table().shape[0] > 0
         or options.sensors.enabled
     )  # fmt: skip
@@ -252,7 +254,7 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
         switch_tag(option_codes[layout.OPT_CONTROLLER]), switch_tag(general),
         np.array(euler_state), option_codes, vehicle.to_array(), chosen.gains.to_array(),
         options.physics_array(), mixer, mixer_inverse(mixer),
-        options.controller_array(vehicle.mass, vehicle.g), dt, reference, open_loop,
+        options.controller_array(vehicle.to_array()), dt, reference, open_loop,
         wind.event_table(), dryden_arrays, sensors,
     )  # fmt: skip
 
