@@ -19,7 +19,9 @@ Adding a controller (see ``docs/control.md``, "Adding a controller"):
 2. a ``layout.CONTROLLER_*`` code and, if it has constants, a layout.CTRL_* block;
 3. its record below;
 4. its branch in :func:`quadsim.engine.kernels.control_update`;
-5. a ``ModelOptions`` field and the loader's reader of its ``[controller.<table>]``;
+5. a ``ModelOptions`` field, its ``[controller.<table>]`` keys in
+   :data:`quadsim.io.schema.CONTROLLER_KEYS` and its reader in the loader's
+   ``_CONTROLLER_READERS`` (a dataclass whose fields are its keys needs none of its own);
 6. its tests, a section of ``docs/control.md`` and an example in ``scenarios/``.
 """
 
