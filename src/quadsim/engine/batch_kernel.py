@@ -57,6 +57,14 @@ from quadsim.engine.accumulators import (
     accumulate_samples,
     channel_at_step,
 )
+from quadsim.engine.inputs import (
+    BatchOutputs,
+    FlightLog,
+    FlightTables,
+    RunSettings,
+    Variant,
+    vehicle_inputs,
+)
 from quadsim.engine.kernels import advance_plant, control_parameters, fly_euler, fly_quaternion
 from quadsim.engine.plant import finish_step, observe, plant_derivative_inlined
 from quadsim.engine.vector_width import prefer_512_bit_vectors
@@ -242,32 +250,32 @@ def _vectorised_sample(scratch, j, k, k0, t, last, h, options, integrator, body,
 
 
 @njit(cache=True, error_model="numpy")
-def _fly_vectorised_block(
-    body, block, integrator, options, h, n, k0, lo, count, x0, initial_euler, par, gains, phys,
-    ctrl, steps, thresholds, record_every, acc, status_out, n_valid_out, record,
-):  # fmt: skip
+def _fly_vectorised_block(body, block, integrator, options, lo, count, inputs, settings, out):
     """Fly vehicles lo .. lo + count - 1 of a seed-model batch from start to end.
 
+    ``inputs``, ``settings`` and ``out`` are the batch's (see :func:`fly_vectorised_euler`).
     Lanes past ``count`` (the last block of a batch) fly a copy of vehicle lo
     and are dropped.
     """
     prefer_512_bit_vectors()
+    h, n, k0 = settings.h, settings.n, settings.k0
+    thresholds, record_every = settings.thresholds, settings.record_every
     width = len(block)
     scratch = _aligned_empty((_S_BODY + len(body)) * width)
     for j in range(width):
         v = lo + j if j < count else lo
         for i in range(len(body)):
-            scratch[(_S_BODY + i) * width + j] = x0[v, i]
+            scratch[(_S_BODY + i) * width + j] = inputs.x0[v, i]
         for c, index in enumerate((layout.Z, layout.PHI, layout.THETA, layout.PSI)):
-            scratch[(_S_PREVIOUS + c) * width + j] = initial_euler[v, index]
+            scratch[(_S_PREVIOUS + c) * width + j] = inputs.initial_euler[v, index]
         for i in range(N_PARAM):
-            scratch[(_S_PAR + i) * width + j] = par[v, i]
+            scratch[(_S_PAR + i) * width + j] = inputs.par[v, i]
         for i in range(N_GAIN):
-            scratch[(_S_GAIN + i) * width + j] = gains[v, i]
+            scratch[(_S_GAIN + i) * width + j] = inputs.gains[v, i]
         for i in range(layout.N_STEP):
-            scratch[(_S_STEP + i) * width + j] = steps[v, i]
-        scratch[_S_MASS * width + j] = ctrl[v, layout.CTRL_MASS]
-        scratch[_S_GIMBAL * width + j] = phys[v, layout.PHYS_GIMBAL_LIMIT]
+            scratch[(_S_STEP + i) * width + j] = inputs.step[v, i]
+        scratch[_S_MASS * width + j] = inputs.ctrl[v, layout.CTRL_MASS]
+        scratch[_S_GIMBAL * width + j] = inputs.phys[v, layout.PHYS_GIMBAL_LIMIT]
         scratch[_S_STATUS * width + j] = layout.STATUS_OK
         scratch[_S_VALID * width + j] = 0.0
         for c in range(4):
@@ -278,7 +286,7 @@ def _fly_vectorised_block(
     for k in range(n):
         t = k * h
         if record_every > 0 and k % record_every == 0:
-            _record_vectorised(record, k // record_every, scratch, lo, count, k, body, block)
+            _record_vectorised(out.record, k // record_every, scratch, lo, count, k, body, block)
         last = k == n - 1
         for j in range(width):
             _vectorised_sample(scratch, j, k, k0, t, last, h, options, integrator, body, block)
@@ -295,11 +303,11 @@ def _fly_vectorised_block(
     for j in range(count):
         v = lo + j
         for i in range(4 * layout.ACC_CHANNEL_SIZE):
-            acc[i, v] = scratch[(_S_ACC + i) * width + j]
-        acc[layout.ACC_POSITION_SQ, v] = math.nan
-        acc[layout.ACC_POSITION_MAX, v] = math.nan
-        status_out[v] = int(scratch[_S_STATUS * width + j])
-        n_valid_out[v] = int(scratch[_S_VALID * width + j])
+            out.acc[i, v] = scratch[(_S_ACC + i) * width + j]
+        out.acc[layout.ACC_POSITION_SQ, v] = math.nan
+        out.acc[layout.ACC_POSITION_MAX, v] = math.nan
+        out.status[v] = int(scratch[_S_STATUS * width + j])
+        out.n_valid[v] = int(scratch[_S_VALID * width + j])
 
 
 @njit(cache=True, error_model="numpy")
@@ -315,76 +323,64 @@ def _record_vectorised(record, row, scratch, lo, count, k, body, block):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _fly_vectorised(
-    body, integrator_tag, block, options_array, h, n, k0, x0, initial_euler, par, gains, phys,
-    ctrl, steps, thresholds, record_every, acc, status, n_valid, record,
-):  # fmt: skip
-    options = as_tuple(options_array, N_OPTION)
-    vehicles = x0.shape[0]
+def _fly_vectorised(body, variant, block, inputs, settings, out):
+    # The batch's options: its flights differ only in their seeds, which the seed's model
+    # does not read.
+    options = as_tuple(inputs.options[0], N_OPTION)
+    # Bundles and parallel regions (numba 0.68): a named tuple that holds tuples (the
+    # tags, the thresholds) cannot enter one, and stores through an array field of a named
+    # tuple made outside one are lost. So the fields enter the region alone, and the
+    # bundles are made again inside it. (Reading through ``inputs`` is safe.)
+    integrator = variant.integrator
+    h, n, k0, record_every = settings.h, settings.n, settings.k0, settings.record_every
+    measure, thresholds = settings.measure, settings.thresholds
+    acc, status, n_valid, record = out.acc, out.status, out.n_valid, out.record
+    vehicles = inputs.x0.shape[0]
     width = len(block)
     for b in prange((vehicles + width - 1) // width):
         lo = b * width
+        block_settings = RunSettings(
+            h=h, n=n, k0=k0, record_every=record_every, measure=measure, thresholds=thresholds
+        )
+        block_out = BatchOutputs(acc=acc, status=status, n_valid=n_valid, record=record)
         _fly_vectorised_block(
-            body, block, integrator_tag, options, h, n, k0, lo, min(width, vehicles - lo), x0,
-            initial_euler, par, gains, phys, ctrl, steps, thresholds, record_every, acc, status,
-            n_valid, record,
+            body, block, integrator, options, lo, min(width, vehicles - lo), inputs,
+            block_settings, block_out,
         )  # fmt: skip
 
 
 _VECTORISED_PARAMETERS = """
     Parameters
     ----------
-    integrator : tuple
-        :func:`quadsim.engine.kernels.switch_tag` of the integrator's code.
+    variant : quadsim.engine.inputs.Variant
+        The batch's tags; only the integrator's is read (the controller is the
+        seed PD, ``general`` 0).
     block : tuple
         :func:`quadsim.engine.kernels.switch_tag` of the vehicles per block, one of
         :data:`BLOCK_SIZES` (a compile-time constant, see :func:`quadsim._jit.tuples.lane`).
-    options : numpy.ndarray
-        int64 options of the batch, layout.OPT_*.
-    h : float
-        Plant and control step (s).
-    n : int
-        Samples per flight.
-    k0 : int
-        The step's sample (the batch's).
-    x0, initial_euler, par, gains, phys, ctrl : numpy.ndarray
-        One row per vehicle: initial plant state (16 or 17), initial Euler-angle
-        state (12), parameters, gains, physical and controller constants (kernel layouts).
-    steps : numpy.ndarray
-        (N, layout.N_STEP): setpoints after the step.
-    thresholds : tuple of float
-        :data:`quadsim.engine.accumulators.THRESHOLDS`.
-    record_every : int
-        Record the Euler-angle states every this many samples; 0: never.
-    acc : numpy.ndarray
-        (layout.N_ACCUMULATOR, N) output: the metric accumulators.
-    status, n_valid : numpy.ndarray
-        (N,) int64 outputs: layout.STATUS_* and the valid samples of each vehicle.
-    record : numpy.ndarray
-        (ceil(n / record_every), 12, N) output when recording, else any (1, 12, 1).
+    inputs : quadsim.engine.inputs.FlightInputs
+        The flights' arrays stacked, one row per vehicle. Read: ``x0`` (16 or 17),
+        ``initial_euler``, ``par``, ``gains``, ``phys``, ``ctrl`` and ``step``, and the
+        options of the first row (the batch's, layout.OPT_*).
+    settings : quadsim.engine.inputs.RunSettings
+        Plant and control step h (s), samples per flight n, the step's sample k0,
+        ``record_every`` (record the Euler-angle states every this many samples;
+        0: never) and the thresholds (:data:`quadsim.engine.accumulators.THRESHOLDS`).
+    out : quadsim.engine.inputs.BatchOutputs
+        Metric accumulators (layout.N_ACCUMULATOR, N), status and valid samples
+        (N,) int64, and the record (ceil(n / record_every), 12, N) when recording,
+        else any (1, 12, 1).
 """
 
 
 @njit(cache=True, error_model="numpy")
-def fly_vectorised_euler(
-    integrator, block, options, h, n, k0, x0, initial_euler, par, gains, phys, ctrl, steps,
-    thresholds, record_every, acc, status, n_valid, record,
-):  # fmt: skip
-    _fly_vectorised(
-        _EULER_BODY, integrator, block, options, h, n, k0, x0, initial_euler, par, gains, phys,
-        ctrl, steps, thresholds, record_every, acc, status, n_valid, record,
-    )  # fmt: skip
+def fly_vectorised_euler(variant, block, inputs, settings, out):
+    _fly_vectorised(_EULER_BODY, variant, block, inputs, settings, out)
 
 
 @njit(cache=True, error_model="numpy")
-def fly_vectorised_quaternion(
-    integrator, block, options, h, n, k0, x0, initial_euler, par, gains, phys, ctrl, steps,
-    thresholds, record_every, acc, status, n_valid, record,
-):  # fmt: skip
-    _fly_vectorised(
-        _QUATERNION_BODY, integrator, block, options, h, n, k0, x0, initial_euler, par, gains, phys,
-        ctrl, steps, thresholds, record_every, acc, status, n_valid, record,
-    )  # fmt: skip
+def fly_vectorised_quaternion(variant, block, inputs, settings, out):
+    _fly_vectorised(_QUATERNION_BODY, variant, block, inputs, settings, out)
 
 
 fly_vectorised_euler.__doc__ = "Fly a seed-model batch (Euler angles).\n" + _VECTORISED_PARAMETERS
@@ -415,25 +411,37 @@ def _fly_plant(plant, *arguments):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _fly_each(
-    plant, x0, integrator, controller, general, initial_euler, options, par, gains, phys,
-    mixer, mixer_inv, ctrl, h, n, k0, steps, reference, open_loop, wind_events, dryden, sensors,
-    thresholds, workers, record_every, acc, status, n_valid, record,
-):  # fmt: skip
-    vehicles = x0.shape[0]
+def _fly_each(plant, variant, inputs, tables, settings, workers, out):
+    vehicles = inputs.x0.shape[0]
+    n, record_every = settings.n, settings.record_every
     # The loop measures while it flies, so its log holds only the recorded samples
     # (with nothing recorded, sample 0 alone): memory does not grow with n.
     every = record_every if record_every > 0 else n
     rows = (n + every - 1) // every
+    h, k0, thresholds = settings.h, settings.k0, settings.thresholds
+    # The fields of the bundles enter the parallel region alone (see _fly_vectorised).
+    acc, status, n_valid, record = out.acc, out.status, out.n_valid, out.record
+    integrator, controller, general = variant.integrator, variant.controller, variant.general
+    reference, open_loop, wind_events = tables.reference, tables.open_loop, tables.wind_events
+    dryden = tables.dryden
     for w in prange(workers):
         log = np.zeros((rows, layout.N_LOG))
+        flown = RunSettings(
+            h=h, n=n, k0=k0, record_every=every, measure=MEASURE_STEP, thresholds=thresholds
+        )
+        shared = FlightTables(
+            reference=reference, open_loop=open_loop, wind_events=wind_events, dryden=dryden
+        )
+        tags = Variant(integrator=integrator, controller=controller, general=general)
         for v in range(w, vehicles, workers):
             code, valid, _ = fly_plant(
-                plant, x0[v], integrator, controller, general, initial_euler[v], options[v],
-                par[v], gains[v], phys[v], mixer[v], mixer_inv[v], ctrl[v], h, n, k0, steps[v],
-                reference, open_loop, wind_events, dryden, sensors[v], every, MEASURE_STEP,
-                thresholds, acc, v, log,
-            )  # fmt: skip
+                plant,
+                tags,
+                vehicle_inputs(inputs, v),
+                shared,
+                flown,
+                FlightLog(log=log, acc=acc, column=v),
+            )
             status[v] = code
             n_valid[v] = valid
             if record_every > 0:
@@ -445,51 +453,31 @@ def _fly_each(
 _EACH_PARAMETERS = """
     Parameters
     ----------
-    x0, initial_euler, options, par, gains, phys, mixer, mixer_inv, ctrl, sensors : numpy.ndarray
-        One entry per vehicle (first axis) of what :func:`quadsim.engine.kernels.fly_euler` takes.
-    integrator, controller, general : tuple
-        The batch's :func:`quadsim.engine.kernels.switch_tag` tags.
-    h : float
-        Plant step (s).
-    n, k0 : int
-        Samples per flight, and the step's sample.
-    steps : numpy.ndarray
-        (N, layout.N_STEP): setpoints after the step.
-    reference, open_loop, wind_events, dryden
+    variant : quadsim.engine.inputs.Variant
+        The batch's tags.
+    inputs : quadsim.engine.inputs.FlightInputs
+        The flights' arrays stacked, one row per vehicle (first axis) of what
+        :func:`quadsim.engine.kernels.fly_euler` takes.
+    tables : quadsim.engine.inputs.FlightTables
         The batch's tables, as :func:`quadsim.engine.kernels.fly_euler` takes them.
-    thresholds : tuple of float
-        (lower rise limit, upper rise limit, reached fraction, settling band).
+    settings : quadsim.engine.inputs.RunSettings
+        As for :func:`fly_vectorised_euler` (``measure`` is ignored: the loop
+        accumulates the step metrics).
     workers : int
         Logs to use in parallel (one per thread); vehicle v flies in log v mod workers.
-    record_every, acc, status, n_valid, record
+    out : quadsim.engine.inputs.BatchOutputs
         As for :func:`fly_vectorised_euler`.
 """
 
 
 @njit(cache=True, error_model="numpy")
-def fly_each_euler(
-    x0, integrator, controller, general, initial_euler, options, par, gains, phys, mixer,
-    mixer_inv, ctrl, h, n, k0, steps, reference, open_loop, wind_events, dryden, sensors,
-    thresholds, workers, record_every, acc, status, n_valid, record,
-):  # fmt: skip
-    _fly_each(
-        _EULER_PLANT, x0, integrator, controller, general, initial_euler, options, par, gains,
-        phys, mixer, mixer_inv, ctrl, h, n, k0, steps, reference, open_loop, wind_events, dryden,
-        sensors, thresholds, workers, record_every, acc, status, n_valid, record,
-    )  # fmt: skip
+def fly_each_euler(variant, inputs, tables, settings, workers, out):
+    _fly_each(_EULER_PLANT, variant, inputs, tables, settings, workers, out)
 
 
 @njit(cache=True, error_model="numpy")
-def fly_each_quaternion(
-    x0, integrator, controller, general, initial_euler, options, par, gains, phys, mixer,
-    mixer_inv, ctrl, h, n, k0, steps, reference, open_loop, wind_events, dryden, sensors,
-    thresholds, workers, record_every, acc, status, n_valid, record,
-):  # fmt: skip
-    _fly_each(
-        _QUATERNION_PLANT, x0, integrator, controller, general, initial_euler, options, par,
-        gains, phys, mixer, mixer_inv, ctrl, h, n, k0, steps, reference, open_loop, wind_events,
-        dryden, sensors, thresholds, workers, record_every, acc, status, n_valid, record,
-    )  # fmt: skip
+def fly_each_quaternion(variant, inputs, tables, settings, workers, out):
+    _fly_each(_QUATERNION_PLANT, variant, inputs, tables, settings, workers, out)
 
 
 fly_each_euler.__doc__ = "Fly a batch of Euler-angle plants one by one.\n" + _EACH_PARAMETERS

@@ -156,16 +156,19 @@ def noisy(state, sigma, bias, key, sample):
 
 
 @njit(cache=True, inline="always")
-def prepare(options_array, par_array, gains_array, phys_array, mixer_array, mixer_inv_array,
-            sensor_array, ctrl_array, h, general):  # fmt: skip
-    """The per-flight constants of the loop as a :class:`FlightSetup`."""
-    options = as_tuple(options_array, N_OPTION)
+def prepare(inputs, h, general):
+    """The per-flight constants of the loop as a :class:`FlightSetup`.
+
+    ``inputs`` is the flight's :class:`~quadsim.engine.inputs.FlightInputs`, ``h``
+    the plant step (s) and ``general`` the code of the ``general`` tag.
+    """
+    options = as_tuple(inputs.options, N_OPTION)
     return setup_of(
-        options, as_tuple(par_array, N_PARAM), as_tuple(gains_array, N_GAIN),
-        as_tuple(phys_array, N_PHYS), as_rows(mixer_array, N_ROTOR, N_ROTOR),
-        as_rows(mixer_inv_array, N_ROTOR, N_ROTOR),
-        (as_tuple(sensor_array[0], N_STATE), as_tuple(sensor_array[1], N_STATE)),
-        as_tuple(ctrl_array, N_CTRL), h, general,
+        options, as_tuple(inputs.par, N_PARAM), as_tuple(inputs.gains, N_GAIN),
+        as_tuple(inputs.phys, N_PHYS), as_rows(inputs.mixer, N_ROTOR, N_ROTOR),
+        as_rows(inputs.mixer_inv, N_ROTOR, N_ROTOR),
+        (as_tuple(inputs.sensors[0], N_STATE), as_tuple(inputs.sensors[1], N_STATE)),
+        as_tuple(inputs.ctrl, N_CTRL), h, general,
         stream_key(options[layout.OPT_SENSOR_SEED], SENSOR_STREAM),
     )  # fmt: skip
 
@@ -384,42 +387,40 @@ def advance_plant(
 
 
 @njit(cache=True)
-def _fly(
-    x, integrator_tag, controller_tag, general_tag, initial_euler, options_array, par_array,
-    gains_array, phys_array, mixer_array, mixer_inv_array, ctrl_array, h, n, k0, step,
-    reference, open_loop, wind_events, dryden, sensor_array, record_every, measure, thresholds,
-    acc, v, log,
-):  # fmt: skip
+def _fly(x, variant, inputs, tables, settings, out):
     """The time loop shared by both plants; see the module docstring and :func:`fly_euler`.
 
-    The integrator, the controller and whether any option beyond the seed's
-    model is on arrive as *tags*: tuples whose length is the code (see
-    :func:`switch_tag`). A tuple's length is part of its type, so numba
-    compiles each combination separately, with the branches it does not use
-    removed: with ``general = 0`` (the seed's ideal actuator, no drag, wind,
+    ``x`` is the initial plant state as a tuple (its length picks the body). The
+    integrator, the controller and whether any option beyond the seed's model
+    is on arrive as the tags of ``variant`` (:class:`~quadsim.engine.inputs.Variant`):
+    numba compiles each combination separately, with the branches it does not
+    use removed: with ``general = 0`` (the seed's ideal actuator, no drag, wind,
     gyroscopic torque or sensor model) the loop does only what the seed's
     model needs. Tags are dispatched by type, as fast as any call.
     """
-    controller = len(controller_tag)
-    general = len(general_tag)
+    controller = len(variant.controller)
+    general = len(variant.general)
     tracking = controller >= layout.CONTROLLER_CASCADE
-    stepped = as_tuple(step, N_SETPOINT)
+    h, n, k0 = settings.h, settings.n, settings.k0
+    record_every, measure, thresholds = settings.record_every, settings.measure, settings.thresholds
+    reference, open_loop, wind_events = tables.reference, tables.open_loop, tables.wind_events
+    log, acc, v = out.log, out.acc, out.column
+    stepped = as_tuple(inputs.step, N_SETPOINT)
     still = (0.0, 0.0, 0.0, 0.0)
-    setup = prepare(options_array, par_array, gains_array, phys_array, mixer_array,
-                    mixer_inv_array, sensor_array, ctrl_array, h, general)  # fmt: skip
+    setup = prepare(inputs, h, general)
     options, phys = setup.options, setup.phys
     decimation = options[layout.OPT_CONTROL_DECIMATION]
 
     turbulence = general != 0 and options[layout.OPT_TURBULENCE] != 0
     has_wind = general != 0 and (turbulence or wind_events.shape[0] > 0)
-    dryden_phi, dryden_chol, dryden_c, dryden_p0 = dryden
+    dryden_phi, dryden_chol, dryden_c, dryden_p0 = tables.dryden
     turbulence_key = stream_key(options[layout.OPT_TURBULENCE_SEED], TURBULENCE_STREAM)
     gust_state = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if turbulence:
         gust_state = dryden_initial(dryden_p0, turbulence_key)
     wind = (0.0, 0.0, 0.0)
 
-    observed = as_tuple(initial_euler, N_STATE)
+    observed = as_tuple(inputs.initial_euler, N_STATE)
     memory = (observed, 0, (0.0, 0.0, 0.0, 0.0), initial_controller_state(setup, controller))
     u = (0.0, 0.0, 0.0, 0.0)
     w_sq = (0.0, 0.0, 0.0, 0.0)
@@ -456,7 +457,7 @@ def _fly(
             break
 
         x = advance_plant(x, t, h, u + w_command, wind, setup.par, phys, options, setup.mixer,
-                          integrator_tag, general_tag)  # fmt: skip
+                          variant.integrator, variant.general)  # fmt: skip
         if turbulence:
             gust_state = dryden_step(gust_state, dryden_phi, dryden_chol, turbulence_key, k)
         if not all_finite(x):
@@ -470,56 +471,24 @@ def _fly(
 _FLY_PARAMETERS = """
     Parameters
     ----------
-    x0 : numpy.ndarray
-        Initial plant state: 16 entries (Euler angles) or 17 (quaternion).
-    integrator, controller : tuple
-        :func:`switch_tag` of the layout.INTEGRATOR_* and layout.CONTROLLER_* codes.
-    general : tuple
-        :func:`switch_tag` of 1 if any option beyond the seed's model is on (rotor
-        actuator, drag, wind, gyroscopic torque, sensors), else of 0.
-    initial_euler : numpy.ndarray
-        The initial state in Euler-angle form (12,) (continuity reference of angles).
-    options : numpy.ndarray
-        int64 options, layout.OPT_*.
-    par, gains, phys : numpy.ndarray
-        Vehicle parameters, PD gains and further physical constants (kernel layouts).
-    mixer, mixer_inv : numpy.ndarray
-        Allocation matrix of the frame (4, 4) and its inverse.
-    ctrl : numpy.ndarray
-        Controller parameters beyond Table 2 (layout.CTRL_*).
-    h : float
-        Plant step (s); the controller runs every ``options[OPT_CONTROL_DECIMATION]`` steps.
-    n : int
-        Samples to fly.
-    k0 : int
-        The step's sample: the setpoints are 0 before it and ``step`` from it on.
-    step : numpy.ndarray
-        (4,) z (m), phi, theta, psi (rad) desired from sample k0 on (seed PD and PID).
-    reference : numpy.ndarray
-        (n, 10) reference trajectory for tracking controllers (layout.REF_*), or a stub.
-    open_loop : numpy.ndarray
-        (m, 5) rows (t, v1..v4) held from t on: U1..U4 or rotor speeds.
-    wind_events : numpy.ndarray
-        (e, 6) deterministic wind events (:meth:`quadsim.physics.wind.Wind.event_table`).
-    dryden : tuple of numpy.ndarray
-        (phi, chol, c, p_inf_chol) of :func:`quadsim.physics.wind.dryden_discretisation`.
-    sensors : numpy.ndarray
-        (2, 12): noise standard deviation and bias of each measured state.
-    record_every : int
-        Log samples 0, record_every, 2 record_every, ... into consecutive rows; >= 1.
-    measure : int
-        What to accumulate while flying (:data:`quadsim.engine.accumulators.MEASURE_NONE`,
-        ``MEASURE_STEP`` or ``MEASURE_SEED``).
-    thresholds : tuple of float
-        :data:`quadsim.engine.accumulators.THRESHOLDS`.
-    acc : numpy.ndarray
-        Accumulators (rows, N), column ``v`` filled when measuring: layout.N_ACCUMULATOR
-        rows, :data:`~quadsim.engine.accumulators.N_ACCUMULATOR_SINGLE` for MEASURE_SEED.
-    v : int
-        The column of ``acc``.
-    log : numpy.ndarray
-        (ceil(n / record_every), layout.N_LOG) preallocated output, one row per
-        logged sample.
+    variant : quadsim.engine.inputs.Variant
+        The :func:`switch_tag` tags of the integrator, the controller and of
+        ``general`` (1 if any option beyond the seed's model is on: rotor actuator,
+        drag, wind, gyroscopic torque, sensors).
+    inputs : quadsim.engine.inputs.FlightInputs
+        The flight's arrays: initial state (16 entries for the Euler-angle body, 17
+        for the quaternion one), options, parameters, gains, mixer, controller
+        constants, sensors and the setpoints after the step.
+    tables : quadsim.engine.inputs.FlightTables
+        Reference trajectory, open-loop inputs, wind events and turbulence filter.
+    settings : quadsim.engine.inputs.RunSettings
+        Plant step h (s), samples n, the step's sample k0, ``record_every``
+        (log samples 0, r, 2 r, ... into consecutive rows; >= 1), what to measure
+        (:data:`quadsim.engine.accumulators.MEASURE_NONE`, ``MEASURE_STEP`` or
+        ``MEASURE_SEED``) and the metrics' thresholds.
+    out : quadsim.engine.inputs.FlightLog
+        The preallocated log (ceil(n / record_every), layout.N_LOG) and the
+        accumulators with the column to fill when measuring.
 
     Returns
     -------
@@ -536,33 +505,17 @@ _FLY_PARAMETERS = """
 
 
 @njit(cache=True)
-def fly_euler(
-    x0, integrator, controller, general, initial_euler, options, par, gains, phys, mixer,
-    mixer_inv, ctrl, h, n, k0, step, reference, open_loop, wind_events, dryden, sensors,
-    record_every, measure, thresholds, acc, v, log,
-):  # fmt: skip
-    return _fly(
-        as_tuple(x0, N_EULER_PLANT), integrator, controller, general, initial_euler, options,
-        par, gains, phys, mixer, mixer_inv, ctrl, h, n, k0, step, reference, open_loop,
-        wind_events, dryden, sensors, record_every, measure, thresholds, acc, v, log,
-    )  # fmt: skip
+def fly_euler(variant, inputs, tables, settings, out):
+    return _fly(as_tuple(inputs.x0, N_EULER_PLANT), variant, inputs, tables, settings, out)
 
 
 @njit(cache=True)
-def fly_quaternion(
-    x0, integrator, controller, general, initial_euler, options, par, gains, phys, mixer,
-    mixer_inv, ctrl, h, n, k0, step, reference, open_loop, wind_events, dryden, sensors,
-    record_every, measure, thresholds, acc, v, log,
-):  # fmt: skip
-    return _fly(
-        as_tuple(x0, N_QUATERNION_PLANT), integrator, controller, general, initial_euler,
-        options, par, gains, phys, mixer, mixer_inv, ctrl, h, n, k0, step, reference,
-        open_loop, wind_events, dryden, sensors, record_every, measure, thresholds, acc, v, log,
-    )  # fmt: skip
+def fly_quaternion(variant, inputs, tables, settings, out):
+    return _fly(as_tuple(inputs.x0, N_QUATERNION_PLANT), variant, inputs, tables, settings, out)
 
 
-fly_euler.__doc__ = "Fly the Euler-angle plant, filling ``log``.\n" + _FLY_PARAMETERS
-fly_quaternion.__doc__ = "Fly the quaternion plant, filling ``log``.\n" + _FLY_PARAMETERS
+fly_euler.__doc__ = "Fly the Euler-angle plant, filling ``out.log``.\n" + _FLY_PARAMETERS
+fly_quaternion.__doc__ = "Fly the quaternion plant, filling ``out.log``.\n" + _FLY_PARAMETERS
 
 
 @njit(cache=True)

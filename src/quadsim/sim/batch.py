@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 from quadsim._jit import layout
-from quadsim.engine.accumulators import METRIC_COLUMNS, THRESHOLDS, metrics_of
+from quadsim.engine.accumulators import MEASURE_STEP, METRIC_COLUMNS, THRESHOLDS, metrics_of
 from quadsim.engine.batch_kernel import (
     BLOCK_SIZES,
     fly_each_euler,
@@ -31,6 +31,7 @@ from quadsim.engine.batch_kernel import (
     fly_vectorised_euler,
     fly_vectorised_quaternion,
 )
+from quadsim.engine.inputs import BatchOutputs, FlightInputs, RunSettings
 from quadsim.engine.kernels import fly_euler, switch_tag
 from quadsim.physics.params import Preset
 from quadsim.sim.flight_arrays import FlightArrays, flight_arrays
@@ -173,23 +174,31 @@ class BatchInputs:
         else:
             record = np.empty((1, layout.N_STATE, 1))
         euler = first.kernel is fly_euler
+        # The same fields as one flight's, stacked: one row per flight.
+        inputs = FlightInputs(
+            x0=self.x0,
+            initial_euler=self.initial_euler,
+            options=self.options,
+            par=self.par,
+            gains=self.gains,
+            phys=self.phys,
+            mixer=self.mixer,
+            mixer_inv=self.mixer_inv,
+            ctrl=self.ctrl,
+            sensors=self.sensors,
+            step=self.steps,
+        )
+        settings = RunSettings(
+            h=first.h, n=self.n, k0=self.k0, record_every=record_every, measure=MEASURE_STEP,
+            thresholds=THRESHOLDS,
+        )  # fmt: skip
+        out = BatchOutputs(acc=acc, status=status, n_valid=n_valid, record=record)
         if self.vectorised:
             kernel = fly_vectorised_euler if euler else fly_vectorised_quaternion
-            kernel(
-                first.integrator, switch_tag(block), first.options, first.h, self.n, self.k0,
-                self.x0,
-                self.initial_euler, self.par, self.gains, self.phys, self.ctrl, self.steps,
-                THRESHOLDS, record_every, acc, status, n_valid, record,
-            )  # fmt: skip
+            kernel(first.variant, switch_tag(block), inputs, settings, out)
         else:
             kernel = fly_each_euler if euler else fly_each_quaternion
-            kernel(
-                self.x0, first.integrator, first.controller, first.general, self.initial_euler,
-                self.options, self.par, self.gains, self.phys, self.mixer, self.mixer_inv,
-                self.ctrl, first.h, self.n, self.k0, self.steps, first.reference,
-                first.open_loop, first.wind_events, first.dryden, self.sensors, THRESHOLDS,
-                min(workers, self.size), record_every, acc, status, n_valid, record,
-            )  # fmt: skip
+            kernel(first.variant, inputs, first.tables, settings, min(workers, self.size), out)
         return acc, status, n_valid, record
 
 

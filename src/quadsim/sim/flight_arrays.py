@@ -16,6 +16,7 @@ from quadsim.engine.accumulators import (
     N_ACCUMULATOR_SINGLE,
     THRESHOLDS,
 )
+from quadsim.engine.inputs import FlightInputs, FlightLog, FlightTables, RunSettings, Variant
 from quadsim.engine.kernels import complete_log, fly_euler, fly_quaternion, switch_tag
 from quadsim.physics.dynamics import euler_from_quaternion, quaternion_from_euler
 from quadsim.physics.mixer import frame_mixer, mixer_inverse
@@ -41,36 +42,53 @@ _STATUS_NAMES = (
 
 @dataclass(frozen=True, eq=False)
 class KernelCall:
-    """A compiled flight ready to run: ``kernel(*arguments)`` fills ``log``.
+    """A compiled flight ready to run: :meth:`run` calls ``kernel`` with its named bundles.
 
-    ``log``, ``setpoints`` and ``times`` hold the logged samples only: every
-    ``record_every``-th sample from sample 0. With ``record_every > 1`` the
-    loop also fills ``acc`` (:data:`~quadsim.engine.accumulators.N_ACCUMULATOR_SINGLE`
-    accumulators), the metrics of every sample.
+    ``log`` (``out.log``), ``setpoints`` and ``times`` hold the logged samples
+    only: every ``settings.record_every``-th sample from sample 0. With
+    ``record_every > 1`` the loop also fills ``acc``
+    (:data:`~quadsim.engine.accumulators.N_ACCUMULATOR_SINGLE` accumulators), the
+    metrics of every sample.
     """
 
-    kernel: object
-    arguments: tuple
-    log: np.ndarray
+    kernel: object  #: kernels.fly_euler or kernels.fly_quaternion
+    variant: Variant
+    inputs: FlightInputs
+    tables: FlightTables
+    settings: RunSettings
+    out: FlightLog
     setpoints: np.ndarray
     times: np.ndarray
-    record_every: int = 1
-    acc: np.ndarray | None = None
 
     @property
     def options(self) -> np.ndarray:
         """The integer options (layout.OPT_*) of the flight."""
-        return self.arguments[5]
+        return self.inputs.options
 
     @property
     def physics(self) -> np.ndarray:
         """The further physical constants (layout.PHYS_*) of the flight."""
-        return self.arguments[8]
+        return self.inputs.phys
 
     @property
     def h(self) -> float:
         """The plant step (s)."""
-        return self.arguments[12]
+        return self.settings.h
+
+    @property
+    def record_every(self) -> int:
+        """The log holds every this many samples."""
+        return self.settings.record_every
+
+    @property
+    def log(self) -> np.ndarray:
+        """The flight's log, one row per logged sample (layout.LOG_*)."""
+        return self.out.log
+
+    @property
+    def acc(self) -> np.ndarray | None:
+        """The accumulated metrics of every sample when the loop measured, else None."""
+        return self.out.acc[:, self.out.column] if self.settings.measure else None
 
     def logged(self, n_valid: int) -> int:
         """How many of the first ``n_valid`` samples the log holds."""
@@ -78,7 +96,9 @@ class KernelCall:
 
     def run(self) -> tuple[int, int, int]:
         """Fly, complete the log; return the kernel's (status, n_valid, bad_index)."""
-        status, n_valid, bad_index = self.kernel(*self.arguments)
+        status, n_valid, bad_index = self.kernel(
+            self.variant, self.inputs, self.tables, self.settings, self.out
+        )
         ideal = self.options[layout.OPT_ACTUATOR] == layout.ACTUATOR_IDEAL
         complete_log(self.log, self.logged(n_valid), ideal)
         return status, n_valid, bad_index
@@ -104,7 +124,14 @@ def initial_attitude(scenario: StepScenario) -> tuple[tuple[float, ...], tuple[f
 
 
 class FlightArrays(NamedTuple):
-    """One flight's constants in the compiled loops' layouts (see :func:`flight_arrays`)."""
+    """One flight's constants in the compiled loops' layouts (see :func:`flight_arrays`).
+
+    The fields of :class:`~quadsim.engine.inputs.FlightInputs` but the step (which
+    single and batched flights set differently), the tags of
+    :class:`~quadsim.engine.inputs.Variant` and the tables of
+    :class:`~quadsim.engine.inputs.FlightTables`: :attr:`variant`, :meth:`inputs`
+    and :attr:`tables` bundle them for the loops.
+    """
 
     kernel: object  #: kernels.fly_euler or kernels.fly_quaternion
     x0: np.ndarray
@@ -125,6 +152,37 @@ class FlightArrays(NamedTuple):
     wind_events: np.ndarray
     dryden: tuple
     sensors: np.ndarray
+
+    @property
+    def variant(self) -> Variant:
+        """The flight's compile-time tags."""
+        return Variant(integrator=self.integrator, controller=self.controller, general=self.general)
+
+    @property
+    def tables(self) -> FlightTables:
+        """The flight's time tables."""
+        return FlightTables(
+            reference=self.reference,
+            open_loop=self.open_loop,
+            wind_events=self.wind_events,
+            dryden=self.dryden,
+        )
+
+    def inputs(self, step: np.ndarray) -> FlightInputs:
+        """The flight's arrays as the loops take them, with ``step`` (setpoints after the step)."""
+        return FlightInputs(
+            x0=self.x0,
+            initial_euler=self.initial_euler,
+            options=self.options,
+            par=self.par,
+            gains=self.gains,
+            phys=self.phys,
+            mixer=self.mixer,
+            mixer_inv=self.mixer_inv,
+            ctrl=self.ctrl,
+            sensors=self.sensors,
+            step=step,
+        )
 
 
 def kernel_arguments(
@@ -152,17 +210,24 @@ def kernel_arguments(
         # The tracking controllers' altitude and yaw are the reference's.
         setpoints[:, layout.SP_Z] = arrays.reference[recorded, layout.REF_POSITION + 2]
         setpoints[:, layout.SP_PSI] = arrays.reference[recorded, layout.REF_YAW]
-    log = np.zeros((recorded.size, layout.N_LOG))
     measure = MEASURE_SEED if record_every > 1 else MEASURE_NONE
-    acc = np.zeros((N_ACCUMULATOR_SINGLE if measure else 0, 1))
-    # The loop's argument order: the constants up to h, the step, the rest, the log.
-    arguments = (
-        *arrays[1:14], n, k0, step, *arrays[14:], record_every, measure, THRESHOLDS, acc, 0, log,
-    )  # fmt: skip
+    settings = RunSettings(
+        h=arrays.h, n=n, k0=k0, record_every=record_every, measure=measure, thresholds=THRESHOLDS
+    )
     return KernelCall(
-        arrays.kernel, arguments, log, setpoints, times, record_every,
-        acc[:, 0] if measure else None,
-    )  # fmt: skip
+        kernel=arrays.kernel,
+        variant=arrays.variant,
+        inputs=arrays.inputs(step),
+        tables=arrays.tables,
+        settings=settings,
+        out=FlightLog(
+            log=np.zeros((recorded.size, layout.N_LOG)),
+            acc=np.zeros((N_ACCUMULATOR_SINGLE if measure else 0, 1)),
+            column=0,
+        ),
+        setpoints=setpoints,
+        times=times,
+    )
 
 
 def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions) -> FlightArrays:
@@ -248,13 +313,26 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
         or options.sensors.enabled
     )  # fmt: skip
     return FlightArrays(
-        kernel, x0, switch_tag(option_codes[layout.OPT_INTEGRATOR]),
-        switch_tag(option_codes[layout.OPT_CONTROLLER]), switch_tag(general),
-        np.array(euler_state), option_codes, vehicle.to_array(), chosen.gains.to_array(),
-        options.physics_array(), mixer, mixer_inverse(mixer),
-        options.controller_array(vehicle.mass, vehicle.g), dt, reference, open_loop,
-        wind.event_table(), dryden_arrays, sensors,
-    )  # fmt: skip
+        kernel=kernel,
+        x0=x0,
+        integrator=switch_tag(option_codes[layout.OPT_INTEGRATOR]),
+        controller=switch_tag(option_codes[layout.OPT_CONTROLLER]),
+        general=switch_tag(general),
+        initial_euler=np.array(euler_state),
+        options=option_codes,
+        par=vehicle.to_array(),
+        gains=chosen.gains.to_array(),
+        phys=options.physics_array(),
+        mixer=mixer,
+        mixer_inv=mixer_inverse(mixer),
+        ctrl=options.controller_array(vehicle.mass, vehicle.g),
+        h=dt,
+        reference=reference,
+        open_loop=open_loop,
+        wind_events=wind.event_table(),
+        dryden=dryden_arrays,
+        sensors=sensors,
+    )
 
 
 def _failure_message(t_fail: float, status: int, bad_index: int, gimbal_limit: float) -> str:

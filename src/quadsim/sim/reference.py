@@ -56,21 +56,18 @@ def simulate_reference(
     except ImportError as error:  # pragma: no cover - scipy is a test dependency
         raise ValueError("integrator 'reference' needs scipy: pip install scipy") from error
     call = kernel_arguments(chosen, scenario, options)
-    (x0, _, controller_tag, general_tag, initial_euler, option_array, par, gains, phys_array,
-     mixer, mixer_inv, ctrl, h, _, _, _, reference, open_loop, wind_events, _, sensors,
-     *_, log) = call.arguments  # fmt: skip
+    inputs, tables, log = call.inputs, call.tables, call.log
     setpoints = call.setpoints  # every sample: this integrator logs them all
-    general = len(general_tag)
-    setup = prepare(
-        option_array, par, gains, phys_array, mixer, mixer_inv, sensors, ctrl, h, general
-    )
-    has_wind = wind_events.shape[0] > 0
-    decimation = int(option_array[layout.OPT_CONTROL_DECIMATION])
+    general = len(call.variant.general)
+    h = call.h
+    setup = prepare(inputs, h, general)
+    has_wind = tables.wind_events.shape[0] > 0
+    decimation = int(inputs.options[layout.OPT_CONTROL_DECIMATION])
     n = log.shape[0]
 
-    x = tuple(float(v) for v in x0)
-    observed = tuple(float(v) for v in initial_euler)
-    controller = len(controller_tag)
+    x = tuple(float(v) for v in inputs.x0)
+    observed = tuple(float(v) for v in inputs.initial_euler)
+    controller = len(call.variant.controller)
     memory = (observed, 0, (0.0,) * layout.N_ROTOR, initial_controller_state(setup, controller))
     status, n_valid, bad = layout.STATUS_OK, n, -1
     for k0 in range(0, n, decimation):
@@ -83,10 +80,10 @@ def simulate_reference(
             x,
             memory,
             setup,
-            len(controller_tag),
+            controller,
             tuple(float(v) for v in setpoints[k0]),
-            reference,
-            open_loop,
+            tables.reference,
+            tables.open_loop,
         )
         if bad >= 0:
             status, n_valid = layout.STATUS_NONFINITE, k0
@@ -95,7 +92,8 @@ def simulate_reference(
         k_end = min(k0 + decimation, n)
 
         def context_at(t, command=command):
-            wind = deterministic_wind(wind_events, t) if has_wind else (0.0, 0.0, 0.0)
+            wind = deterministic_wind(tables.wind_events, t) if has_wind else (0.0, 0.0, 0.0)
+            general_tag = call.variant.general
             return command, wind, setup.par, setup.phys, setup.options, setup.mixer, general_tag
 
         solution = None
@@ -132,5 +130,5 @@ def simulate_reference(
             break
         if k_end >= n:
             break
-    complete_log(log, n_valid, option_array[layout.OPT_ACTUATOR] == layout.ACTUATOR_IDEAL)
+    complete_log(log, n_valid, inputs.options[layout.OPT_ACTUATOR] == layout.ACTUATOR_IDEAL)
     return build_result(chosen, call, status, n_valid, bad)

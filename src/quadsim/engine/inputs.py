@@ -1,0 +1,121 @@
+"""The named bundles the compiled loops take: one declaration of every argument.
+
+Every compiled entry point (:func:`quadsim.engine.kernels.fly_euler`,
+:func:`~quadsim.engine.batch_kernel.fly_vectorised_euler`,
+:func:`~quadsim.engine.batch_kernel.fly_each_euler` and their quaternion twins)
+takes a handful of these named tuples instead of a long positional list, and
+every caller builds them by field name, so that two arrays of the same type
+cannot be swapped silently. numba passes a named tuple as a struct of its
+fields: reading a field costs nothing.
+
+* :class:`Variant`: what numba compiles a loop for (switch tags);
+* :class:`FlightInputs`: the per-flight arrays. A batch passes the same
+  fields stacked, one row per vehicle (structure of arrays), and
+  :func:`vehicle_inputs` cuts vehicle v's row out of it;
+* :class:`FlightTables`: the time tables (reference, open loop, wind), shared
+  by a batch;
+* :class:`RunSettings`: the step, the length and what to record and measure;
+* :class:`FlightLog` and :class:`BatchOutputs`: the caller's preallocated outputs.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+
+class Variant(NamedTuple):
+    """The compile-time switches of a loop, each a *tag*: a tuple whose length is the code.
+
+    A tuple's length is part of its type, so numba compiles each combination
+    separately with the branches it does not use removed
+    (:func:`quadsim.engine.kernels.switch_tag` makes a tag).
+    """
+
+    integrator: tuple  #: tag of the layout.INTEGRATOR_* code
+    controller: tuple  #: tag of the layout.CONTROLLER_* code
+    general: tuple  #: tag of 1 if any option beyond the seed's model is on, else of 0
+
+
+class FlightInputs(NamedTuple):
+    """The per-flight arrays of a loop (kernel layouts of :mod:`quadsim._jit.layout`).
+
+    For one flight each field has the shape given here; for a batch each has
+    one more, leading, axis of vehicles (the flights' arrays stacked).
+    """
+
+    x0: np.ndarray  #: initial plant state: 16 entries (Euler angles) or 17 (quaternion)
+    initial_euler: np.ndarray  #: (12,) initial state in Euler-angle form (angle continuity)
+    options: np.ndarray  #: (layout.N_OPTION,) int64 options, layout.OPT_*
+    par: np.ndarray  #: (layout.N_PARAM,) vehicle parameters, layout.PAR_*
+    gains: np.ndarray  #: (layout.N_GAIN,) PD gains, layout.KP_* / KD_*
+    phys: np.ndarray  #: (layout.N_PHYS,) further physical constants, layout.PHYS_*
+    mixer: np.ndarray  #: (4, 4) allocation matrix of the frame
+    mixer_inv: np.ndarray  #: (4, 4) its inverse
+    ctrl: np.ndarray  #: (layout.N_CTRL,) controller parameters beyond Table 2, layout.CTRL_*
+    sensors: np.ndarray  #: (2, 12) noise standard deviation and bias of each measured state
+    step: np.ndarray  #: (layout.N_STEP,) z (m), phi, theta, psi (rad) desired from k0 on
+
+
+class FlightTables(NamedTuple):
+    """The tables a loop reads by time; a batch's flights share them."""
+
+    reference: np.ndarray  #: (n, 10) reference trajectory (layout.REF_*), or a (1, 10) stub
+    open_loop: np.ndarray  #: (m, 5) rows (t, v1..v4) held from t on: U1..U4 or rotor speeds
+    wind_events: np.ndarray  #: (e, 6) deterministic wind events (Wind.event_table)
+    #: (phi, chol, c, p_inf_chol) of :func:`quadsim.physics.wind.dryden_discretisation`
+    dryden: tuple
+
+
+class RunSettings(NamedTuple):
+    """How long and how finely a loop flies, and what it records and measures."""
+
+    h: float  #: plant step (s); the controller runs every options[OPT_CONTROL_DECIMATION] steps
+    n: int  #: samples to fly
+    k0: int  #: the step's sample: the setpoints are 0 before it and ``step`` from it on
+    #: single flight: log samples 0, r, 2 r, ... into consecutive rows (>= 1);
+    #: batch: record the Euler-angle states every r samples, 0 for never
+    record_every: int
+    #: what to accumulate (quadsim.engine.accumulators.MEASURE_*); the batched loops ignore it
+    measure: int
+    thresholds: tuple  #: quadsim.engine.accumulators.THRESHOLDS
+
+
+class FlightLog(NamedTuple):
+    """A single flight's preallocated outputs."""
+
+    log: np.ndarray  #: (ceil(n / record_every), layout.N_LOG), one row per logged sample
+    #: (rows, columns) accumulators, column ``column`` filled when measuring
+    #: (layout.N_ACCUMULATOR rows, N_ACCUMULATOR_SINGLE for MEASURE_SEED)
+    acc: np.ndarray
+    column: int  #: the column of ``acc``
+
+
+class BatchOutputs(NamedTuple):
+    """A batch's preallocated outputs, one column or entry per vehicle."""
+
+    acc: np.ndarray  #: (layout.N_ACCUMULATOR, N) the metric accumulators
+    status: np.ndarray  #: (N,) int64 layout.STATUS_*
+    n_valid: np.ndarray  #: (N,) int64 valid samples of each vehicle
+    #: (ceil(n / record_every), 12, N) Euler-angle states when recording, else any (1, 12, 1)
+    record: np.ndarray
+
+
+@njit(cache=True, inline="always")
+def vehicle_inputs(inputs, v):
+    """Vehicle ``v``'s :class:`FlightInputs` from a batch's stacked ones (views, no copy)."""
+    return FlightInputs(
+        x0=inputs.x0[v],
+        initial_euler=inputs.initial_euler[v],
+        options=inputs.options[v],
+        par=inputs.par[v],
+        gains=inputs.gains[v],
+        phys=inputs.phys[v],
+        mixer=inputs.mixer[v],
+        mixer_inv=inputs.mixer_inv[v],
+        ctrl=inputs.ctrl[v],
+        sensors=inputs.sensors[v],
+        step=inputs.step[v],
+    )
