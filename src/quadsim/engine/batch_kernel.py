@@ -20,9 +20,12 @@ alone or in a batch:
   (:func:`quadsim.engine.kernels.fly_euler`), which accumulates its metrics while it
   flies, into a log of the recorded samples only that each thread reuses.
 
-Per-vehicle inputs are tables with one row per vehicle (the arrays of
-:func:`quadsim.sim.flight_arrays.flight_arrays` stacked); the options and the tables
-(reference, open-loop inputs, wind events, turbulence filter) are the batch's.
+Both take the named bundles of :mod:`quadsim.engine.inputs`. The per-vehicle
+inputs are a :class:`~quadsim.engine.inputs.FlightInputs` whose fields have one
+row per vehicle (one flight's fields stacked: structure of arrays); the
+:class:`~quadsim.engine.inputs.FlightTables` (reference, open-loop inputs, wind
+events, turbulence filter) and the :class:`~quadsim.engine.inputs.RunSettings`
+are the batch's.
 Both loops accumulate the same step metrics (layout.ACC_*) with the functions
 of :mod:`quadsim.engine.accumulators`, and record the Euler-angle state every ``record_every``
 samples only if asked, so memory does not grow with the number of samples.

@@ -16,10 +16,12 @@ aerodynamics, wind, sensors) exists once, in one loop, for both bodies. Per samp
 4. advances the turbulence and integrates the plant one step with the control
    held, then checks that the state is finite and within its body's domain.
 
-State, inputs and parameters travel as tuples of floats, so the loop body
-works in registers; arrays appear only as read-only tables and the caller's
-preallocated log. Loops never allocate their outputs or read files, which
-keeps them usable from a batched driver and portable to other backends.
+The entry points take the named bundles of :mod:`quadsim.engine.inputs`
+(``fly_euler(variant, inputs, tables, settings, out)``), built by field name.
+Inside, state, inputs and parameters travel as tuples of floats, so the loop
+body works in registers; arrays appear only as read-only tables and the
+caller's preallocated log. Loops never allocate their outputs or read files,
+which keeps them usable from a batched driver and portable to other backends.
 """
 
 from __future__ import annotations
