@@ -21,3 +21,11 @@ def run_cli(
         timeout=300,
         check=False,
     )
+
+
+def stderr_lines(completed: subprocess.CompletedProcess) -> list[str]:
+    """The child's stderr lines besides the compile notice, which a cold cache prints
+    (``quadsim: compiling ... done in N s``) whichever test first flies a variant."""
+    return [
+        line for line in completed.stderr.splitlines() if not line.startswith("quadsim: compiling ")
+    ]

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import quadsim
-from cli_helpers import run_cli
+from cli_helpers import run_cli, stderr_lines
 from quadsim._jit import layout
 from quadsim.analysis.linearisation import channel_loops, linearize, seed_pd_feedback
 from quadsim.physics.dynamics import euler_body_derivative
@@ -296,7 +296,7 @@ def test_cli_linearize_prints_a_b_and_the_loops():
     altitude = next(line for line in lines if line.startswith("altitude "))
     assert "0.9245" in altitude and "-1.538+0.6343j" in altitude
     assert any(line.startswith("yaw ") and "2.108" in line for line in lines)
-    assert completed.stderr == ""
+    assert stderr_lines(completed) == []
 
 
 def test_cli_linearize_refuses_a_bad_file(tmp_path):

@@ -14,7 +14,7 @@ import control
 import pytest
 
 import quadsim
-from cli_helpers import run_cli
+from cli_helpers import run_cli, stderr_lines
 from quadsim.analysis.tuning import (
     TARGET_METRICS,
     Target,
@@ -203,7 +203,7 @@ def test_cli_tune_met_exits_0_and_writes_nothing(tmp_path):
     assert "kp_phi" in completed.stdout and "kd_phi" in completed.stdout
     assert "specification met" in completed.stdout
     assert "settling_time<=1.5 s" in completed.stdout
-    assert completed.stderr == ""
+    assert stderr_lines(completed) == []
     assert list(tmp_path.iterdir()) == []
 
 
