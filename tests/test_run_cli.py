@@ -288,6 +288,21 @@ def check_minimum_snap(result, spec):
         assert np.linalg.norm(result.states[k, :3] - point) < 0.1
 
 
+def check_lqr_step(result, spec):
+    # The seed's combined step: every channel ends within 2 % of its setpoint.
+    final = {name: result[name][-1] for name in ("z", "phi", "theta", "psi")}
+    for name, setpoint in zip(final, spec.scenario.amplitudes, strict=True):
+        assert abs(final[name] - setpoint) < 0.02 * setpoint, (name, final[name])
+
+
+def check_lqr_position(result, spec):
+    # From (1, -1, 0) to the origin at 1 m, level, within 2 cm over the last 4 s.
+    late = result.t >= 6.0
+    error = np.linalg.norm(result.states[late, :3] - (0.0, 0.0, 1.0), axis=1)
+    assert result.states[0, :3] == pytest.approx((1.0, -1.0, 0.0))
+    assert error.max() < 0.02
+
+
 def _gust_lifts_then_settles(result, spec):
     """Against the same flight without the gust: lifted while it blows, back on the setpoint."""
     wind = dataclasses.replace(spec.options.wind, gusts=())
