@@ -426,7 +426,10 @@ def test_the_default_out_is_out_sweeps_name_under_the_current_folder(tmp_path, m
 #: SIGINT: the signal then lands mid-sweep, with exactly two chunks done, however fast or slow
 #: the machine (no race between the signal and the sweep).
 WAIT_AFTER_TWO_CHUNKS = """
-import sys, time
+import signal, sys, time
+# Ctrl-C as in a terminal: a child inherits an ignored SIGINT from its parent (the full
+# suite's worker may have one), and Python then installs no KeyboardInterrupt for it.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 import quadsim.sweep.runner as sweep
 from quadsim.cli import main
 write_table, written = sweep.write_table, []
