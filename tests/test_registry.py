@@ -77,7 +77,6 @@ def test_each_record_is_reachable_from_the_scenario_file(name):
     assert spec.closed_loop == record.setpoint_steps
     assert spec.tracking == record.tracks_trajectory
     arrays = flight_arrays(spec.preset, spec.scenario, spec.options)
-    assert len(arrays.controller) == record.code  # the compiled loop's switch
     assert arrays.options[layout.OPT_CONTROLLER] == record.code
     if record.table is not None:
         start, size = record.ctrl_block
@@ -171,7 +170,7 @@ def test_each_integrator_is_reachable(record):
     spec = run_spec_from_dict(data, source="t.toml", name="t")
     assert spec.options.integrator == record.name
     arrays = flight_arrays(spec.preset, spec.scenario, spec.options)
-    assert len(arrays.integrator) == record.code  # the compiled loop's switch
+    assert arrays.options[layout.OPT_INTEGRATOR] == record.code  # the compiled loop's switch
     # The deterministic-only one refuses noise; the others take it.
     data["sensors"] = {"noise": {"z": 0.01}}
     if record.deterministic_only:

@@ -4,6 +4,7 @@ from pathlib import Path
 
 import pytest
 
+from quadsim._jit import layout
 from quadsim.engine.kernels import fly_euler
 from quadsim.io.scenario_file import load_scenario
 from quadsim.sim.batch import BatchInputs
@@ -15,15 +16,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def compiled_variant(arrays, batch: bool, vectorised: bool = False) -> tuple:
-    """What numba specialises a loop on: body, the three tags and the batched loop kind."""
-    return (
-        arrays.kernel is fly_euler,
-        len(arrays.integrator),
-        len(arrays.controller),
-        len(arrays.general),
-        batch,
-        vectorised,
-    )
+    """What numba specialises a loop on: body, the ``general`` tag, the batched loop kind
+    and, for the vectorised batch only, the integrator (the others read it at run time)."""
+    integrator = int(arrays.options[layout.OPT_INTEGRATOR]) if vectorised else None
+    return (arrays.kernel is fly_euler, len(arrays.general), batch, vectorised, integrator)
 
 
 def variant_of(variant) -> tuple:

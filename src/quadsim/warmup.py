@@ -1,9 +1,9 @@
 """Compile ahead of time the loop variants the examples use: ``quadsim warmup``.
 
-numba compiles one variant of the time loop for each combination of body,
-integrator, controller and "anything beyond the seed's model"
-(:func:`quadsim.engine.kernels.switch_tag`), the first time a flight needs it, and
-caches it (:mod:`quadsim._jit.cache`). :func:`warmup` flies a few samples
+numba compiles one variant of the time loop for each body and for "anything
+beyond the seed's model" or not (:func:`quadsim.engine.kernels.switch_tag`), and
+one of the vectorised batch per integrator, the first time a flight needs it,
+and caches it (:mod:`quadsim._jit.cache`). :func:`warmup` flies a few samples
 of one small scenario per variant, so that a user's first real run of any
 example loads its machine code instead of compiling it.
 
@@ -25,9 +25,6 @@ from quadsim.io.scenario_file import RunSpec, run_spec_from_dict
 _SHORT = {"duration": 0.004, "dt": 0.001}
 _STEP = {"step_time": 0.001, "z": 1.0}
 _DRAG = {"linear_drag": [0.1, 0.1, 0.1]}
-_QUATERNION_RK4 = {**_SHORT, "attitude": "quaternion", "integrator": "rk4"}
-_HOVER_AT_1M = {"type": "hover", "position": [0.0, 0.0, 1.0]}
-_ON_HOVER = {"position": [0.0, 0.0, 1.0]}
 
 
 @dataclass(frozen=True)
@@ -55,13 +52,7 @@ class Variant:
 
 
 _SEED = {"simulation": _SHORT, "setpoints": _STEP}
-_PID = {**_SEED, "controller": {"type": "pid"}}
-_CASCADE = {
-    "controller": {"type": "cascade"},
-    "trajectory": _HOVER_AT_1M,
-    "initial": _ON_HOVER,
-    "simulation": _SHORT,
-}
+_QUATERNION = {"simulation": {**_SHORT, "attitude": "quaternion"}, "setpoints": _STEP}
 
 
 def _with_drag(document: dict) -> dict:
@@ -74,37 +65,13 @@ DEFAULT_VARIANTS = (
     Variant("seed", _SEED),
     Variant("seed, batch", _SEED, batch=True),
 )
-#: Every variant the examples in ``scenarios/`` and ``sweeps/`` use.
+#: Every variant the examples in ``scenarios/`` and ``sweeps/`` use. The loops read the
+#: controller and the integrator at run time, so one flight of each compiles the loop
+#: for every controller and integrator of its body and model.
 ALL_VARIANTS = DEFAULT_VARIANTS + (
-    Variant("seed, drag", _with_drag(_SEED)),
-    Variant("seed, drag, batch", _with_drag(_SEED), batch=True),
-    Variant("pid", _PID),
-    Variant("pid, drag", _with_drag(_PID)),
-    Variant("pid, drag, batch", _with_drag(_PID), batch=True),
-    Variant("lqr", {**_SEED, "controller": {"type": "lqr"}}),
-    Variant("cascade", _CASCADE),
-    Variant("cascade, drag", _with_drag(_CASCADE)),
-    Variant(
-        "open loop",
-        {
-            "controller": {"type": "none"},
-            "open_loop": {"kind": "rotor_speeds", "values": [225.7] * 4},
-            "simulation": _SHORT,
-        },
-    ),
-    Variant("quaternion, rk4", {"simulation": _QUATERNION_RK4, "setpoints": _STEP}),
-    Variant(
-        "quaternion, rk4, open loop",
-        {
-            "controller": {"type": "none"},
-            "open_loop": {"kind": "inputs", "values": [6.3765, 0.0, 0.0, 0.0]},
-            "simulation": _QUATERNION_RK4,
-        },
-    ),
-    Variant(
-        "quaternion, rk4, geometric",
-        {**_CASCADE, "controller": {"type": "geometric"}, "simulation": _QUATERNION_RK4},
-    ),
+    Variant("any option", _with_drag(_SEED)),
+    Variant("any option, batch", _with_drag(_SEED), batch=True),
+    Variant("quaternion", _QUATERNION),
 )
 
 

@@ -91,8 +91,14 @@ CONTROLLER_CASCADE, CONTROLLER_GEOMETRIC, CONTROLLER_LQR = 3, 4, 5
 #: Actuators (OPT_ACTUATOR): the seed's ideal one applies U1..U4 as commanded;
 #: rotors allocate them to speed-limited, optionally lagging rotors.
 ACTUATOR_IDEAL, ACTUATOR_ROTORS = 0, 1
-#: What an open-loop table holds (OPT_OPEN_LOOP_KIND): U1..U4 or rotor speeds.
-OPEN_LOOP_INPUTS, OPEN_LOOP_ROTOR_SPEEDS = 0, 1
+#: What an open-loop table holds (OPT_OPEN_LOOP_KIND): U1..U4, rotor speeds, U1 and body
+#: rates, or U1 and Euler angles.
+OPEN_LOOP_INPUTS, OPEN_LOOP_ROTOR_SPEEDS, OPEN_LOOP_THRUST_RATES, OPEN_LOOP_ATTITUDE_THRUST = (
+    0,
+    1,
+    2,
+    3,
+)
 
 # --- Physical constants beyond Table 1 (a float64 array, these indices) ----------
 PHYS_ROTOR_INERTIA = 0  #: J_R (kg m^2)

@@ -77,14 +77,75 @@ def seed_pd_control(state, previous, first, setpoint, gains, par, thrust_law, h)
     else:
         # Eq. (25) as printed: the PD output is a force added to m g.
         U1 = (e_z * kp_z + mass * g - kd_z * dz) / tilt
-    # Eqs. (26)-(28).
-    e_phi = setpoint[layout.SP_PHI] - phi
-    e_theta = setpoint[layout.SP_THETA] - theta
-    e_psi = setpoint[layout.SP_PSI] - psi
-    U2 = e_phi * gains[layout.KP_PHI] - gains[layout.KD_PHI] * dphi
-    U3 = e_theta * gains[layout.KP_THETA] - gains[layout.KD_THETA] * dtheta
-    U4 = e_psi * gains[layout.KP_PSI] - gains[layout.KD_PSI] * dpsi
+    U2, U3, U4 = _attitude_pd(
+        (phi, theta, psi), (dphi, dtheta, dpsi),
+        (setpoint[layout.SP_PHI], setpoint[layout.SP_THETA], setpoint[layout.SP_PSI]), gains,
+    )  # fmt: skip
     return U1, U2, U3, U4
+
+
+@njit(cache=True, inline="always")
+def _attitude_pd(angles, rates, desired, gains):
+    """Eqs. (26)-(28): U2..U4 (N m) from the angles, their rates and the desired angles."""
+    U2 = (desired[0] - angles[0]) * gains[layout.KP_PHI] - gains[layout.KD_PHI] * rates[0]
+    U3 = (desired[1] - angles[1]) * gains[layout.KP_THETA] - gains[layout.KD_THETA] * rates[1]
+    U4 = (desired[2] - angles[2]) * gains[layout.KP_PSI] - gains[layout.KD_PSI] * rates[2]
+    return U2, U3, U4
+
+
+@njit(cache=True, inline="always")
+def attitude_thrust_control(state, previous, first, command, gains, h):
+    """U1..U4 for a commanded thrust and attitude: the seed's attitude PD, eqs. (26)-(28).
+
+    Parameters
+    ----------
+    state, previous : tuple of float
+        Measured state now and one control sample earlier, 12 entries each.
+    first : bool
+        True on the first sample (derivatives are zero).
+    command : tuple of float
+        U1 (N), then phi, theta, psi desired (rad).
+    gains : tuple of float
+        PD gains in the kernel layout (the attitude ones are used).
+    h : float
+        Control interval (s).
+    """
+    phi, theta, psi = state[layout.PHI], state[layout.THETA], state[layout.PSI]
+    rates = (
+        backward_difference(phi, previous[layout.PHI], h, first),
+        backward_difference(theta, previous[layout.THETA], h, first),
+        backward_difference(psi, previous[layout.PSI], h, first),
+    )
+    torques = _attitude_pd((phi, theta, psi), rates, (command[1], command[2], command[3]), gains)
+    return command[0], torques[0], torques[1], torques[2]
+
+
+@njit(cache=True, inline="always")
+def thrust_rates_control(state, command, gains):
+    """U1..U4 for a commanded thrust and body rates: a proportional rate loop.
+
+    U2..U4 = K_D (omega_d - omega) with the seed's derivative gains
+    (N m s/rad), which is the damping part of eqs. (26)-(28) acting on the
+    body rates p, q, r instead of the angles' backward differences. Without
+    coupling (the other two rates zero) each rate then follows
+    I_i d(omega_i)/dt = K_D,i (omega_d,i - omega_i): a first-order lag of time
+    constant I_i / K_D,i.
+
+    Parameters
+    ----------
+    state : tuple of float
+        Measured state, 12 entries (rates p, q, r at layout.P, Q, R).
+    command : tuple of float
+        U1 (N), then p, q, r desired (rad/s).
+    gains : tuple of float
+        PD gains in the kernel layout (the attitude derivative gains are used).
+    """
+    return (
+        command[0],
+        gains[layout.KD_PHI] * (command[1] - state[layout.P]),
+        gains[layout.KD_THETA] * (command[2] - state[layout.Q]),
+        gains[layout.KD_PSI] * (command[3] - state[layout.R]),
+    )
 
 
 # --- PID with anti-windup --------------------------------------------------------------

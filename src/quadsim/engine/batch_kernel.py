@@ -326,7 +326,7 @@ def _record_vectorised(record, row, scratch, lo, count, k, body, block):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _fly_vectorised(body, variant, block, inputs, settings, out):
+def _fly_vectorised(body, integrator, block, inputs, settings, out):
     # The batch's options: its flights differ only in their seeds, which the seed's model
     # does not read.
     options = as_tuple(inputs.options[0], N_OPTION)
@@ -334,7 +334,6 @@ def _fly_vectorised(body, variant, block, inputs, settings, out):
     # tags, the thresholds) cannot enter one, and stores through an array field of a named
     # tuple made outside one are lost. So the fields enter the region alone, and the
     # bundles are made again inside it. (Reading through ``inputs`` is safe.)
-    integrator = variant.integrator
     h, n, k0, record_every = settings.h, settings.n, settings.k0, settings.record_every
     measure, thresholds = settings.measure, settings.thresholds
     acc, status, n_valid, record = out.acc, out.status, out.n_valid, out.record
@@ -355,9 +354,10 @@ def _fly_vectorised(body, variant, block, inputs, settings, out):
 _VECTORISED_PARAMETERS = """
     Parameters
     ----------
-    variant : quadsim.engine.inputs.Variant
-        The batch's tags; only the integrator's is read (the controller is the
-        seed PD, ``general`` 0).
+    integrator : tuple
+        :func:`quadsim.engine.kernels.switch_tag` of the layout.INTEGRATOR_* code: the
+        one switch this loop takes while compiling (the controller is the seed PD,
+        every option beyond the seed's model off).
     block : tuple
         :func:`quadsim.engine.kernels.switch_tag` of the vehicles per block, one of
         :data:`BLOCK_SIZES` (a compile-time constant, see :func:`quadsim._jit.tuples.lane`).
@@ -377,13 +377,13 @@ _VECTORISED_PARAMETERS = """
 
 
 @njit(cache=True, error_model="numpy")
-def fly_vectorised_euler(variant, block, inputs, settings, out):
-    _fly_vectorised(_EULER_BODY, variant, block, inputs, settings, out)
+def fly_vectorised_euler(integrator, block, inputs, settings, out):
+    _fly_vectorised(_EULER_BODY, integrator, block, inputs, settings, out)
 
 
 @njit(cache=True, error_model="numpy")
-def fly_vectorised_quaternion(variant, block, inputs, settings, out):
-    _fly_vectorised(_QUATERNION_BODY, variant, block, inputs, settings, out)
+def fly_vectorised_quaternion(integrator, block, inputs, settings, out):
+    _fly_vectorised(_QUATERNION_BODY, integrator, block, inputs, settings, out)
 
 
 fly_vectorised_euler.__doc__ = "Fly a seed-model batch (Euler angles).\n" + _VECTORISED_PARAMETERS
@@ -424,7 +424,7 @@ def _fly_each(plant, variant, inputs, tables, settings, workers, out):
     h, k0, thresholds = settings.h, settings.k0, settings.thresholds
     # The fields of the bundles enter the parallel region alone (see _fly_vectorised).
     acc, status, n_valid, record = out.acc, out.status, out.n_valid, out.record
-    integrator, controller, general = variant.integrator, variant.controller, variant.general
+    general = variant.general
     reference, open_loop, wind_events = tables.reference, tables.open_loop, tables.wind_events
     dryden = tables.dryden
     for w in prange(workers):
@@ -435,7 +435,7 @@ def _fly_each(plant, variant, inputs, tables, settings, workers, out):
         shared = FlightTables(
             reference=reference, open_loop=open_loop, wind_events=wind_events, dryden=dryden
         )
-        tags = Variant(integrator=integrator, controller=controller, general=general)
+        tags = Variant(general=general)
         for v in range(w, vehicles, workers):
             code, valid, _ = fly_plant(
                 plant,

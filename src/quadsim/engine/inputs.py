@@ -8,7 +8,7 @@ every caller builds them by field name, so that two arrays of the same type
 cannot be swapped silently. numba passes a named tuple as a struct of its
 fields: reading a field costs nothing.
 
-* :class:`Variant`: what numba compiles a loop for (switch tags);
+* :class:`Variant`: what numba compiles a loop for (a switch tag);
 * :class:`FlightInputs`: the per-flight arrays. A batch passes the same
   fields stacked, one row per vehicle (structure of arrays), and
   :func:`vehicle_inputs` cuts vehicle v's row out of it;
@@ -27,15 +27,14 @@ from numba import njit
 
 
 class Variant(NamedTuple):
-    """The compile-time switches of a loop, each a *tag*: a tuple whose length is the code.
+    """The compile-time switch of the loops, a *tag*: a tuple whose length is the code.
 
-    A tuple's length is part of its type, so numba compiles each combination
+    A tuple's length is part of its type, so numba compiles each value
     separately with the branches it does not use removed
-    (:func:`quadsim.engine.kernels.switch_tag` makes a tag).
+    (:func:`quadsim.engine.kernels.switch_tag` makes a tag). The controller and
+    the integrator are not here: the loops read them from the options at run time.
     """
 
-    integrator: tuple  #: tag of the layout.INTEGRATOR_* code
-    controller: tuple  #: tag of the layout.CONTROLLER_* code
     general: tuple  #: tag of 1 if any option beyond the seed's model is on, else of 0
 
 
@@ -57,6 +56,21 @@ class FlightInputs(NamedTuple):
     ctrl: np.ndarray  #: (layout.N_CTRL,) controller parameters beyond Table 2, layout.CTRL_*
     sensors: np.ndarray  #: (2, 12) noise standard deviation and bias of each measured state
     step: np.ndarray  #: (layout.N_STEP,) z (m), phi, theta, psi (rad) desired from k0 on
+
+
+#: The fields of :class:`FlightInputs` that a flight's arrays give (all but the step,
+#: which single and batched flights set differently).
+PER_FLIGHT = tuple(name for name in FlightInputs._fields if name != "step")
+
+
+def inputs_of(holder, step: np.ndarray) -> FlightInputs:
+    """The :class:`FlightInputs` of ``holder``'s :data:`PER_FLIGHT` attributes and ``step``.
+
+    ``holder`` is one flight's arrays (:class:`quadsim.sim.flight_arrays.FlightArrays`)
+    or a batch's, stacked (:class:`quadsim.sim.batch.BatchInputs`): a field added to
+    :class:`FlightInputs` is then passed by every path.
+    """
+    return FlightInputs(step=step, **{name: getattr(holder, name) for name in PER_FLIGHT})
 
 
 class FlightTables(NamedTuple):

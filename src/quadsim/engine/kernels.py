@@ -30,7 +30,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 from numba.extending import overload
 
 from quadsim._jit import layout
@@ -48,9 +48,12 @@ from quadsim._jit.layout import (
 )
 from quadsim._jit.rng import normal_pair, stream_key
 from quadsim._jit.tuples import all_finite, as_rows, as_tuple, first_nonfinite
-from quadsim.control.controllers import pid_control, seed_pd_control
-from quadsim.control.lqr import lqr_control
-from quadsim.control.position import cascade_control, geometric_control
+from quadsim.control.controllers import (
+    attitude_thrust_control,
+    seed_pd_control,
+    thrust_rates_control,
+)
+from quadsim.control.dispatch import feedback_control
 from quadsim.control.registry import TRACKS_BY_CODE
 from quadsim.engine.accumulators import (
     MEASURE_NONE,
@@ -87,7 +90,7 @@ SENSOR_STREAM = 1
 
 
 class FlightSetup(NamedTuple):
-    """The constants of one flight, as the loop's functions take them (all tuples)."""
+    """The constants of one flight, as the loop's functions take them (tuples and numbers)."""
 
     options: tuple  #: layout.OPT_* integer options
     par: tuple  #: vehicle parameters, layout.PAR_*
@@ -97,13 +100,20 @@ class FlightSetup(NamedTuple):
     phys: tuple  #: further physical constants, layout.PHYS_*
     mixer: tuple  #: allocation matrix, row by row
     mixer_inv: tuple  #: its inverse
+    step: tuple  #: z (m), phi, theta, psi (rad) desired from the step's sample on
     h_control: float  #: control interval (s)
+    controller: int  #: layout.CONTROLLER_* code
+    tracking: bool  #: the controller tracks the reference trajectory
+    integrator: int  #: layout.INTEGRATOR_* code
+    general: bool  #: the loop's ``general`` tag is 1: options beyond the seed's may be on
     rotors_model: bool  #: the rotor actuator (not the seed's ideal one)
     lag: bool  #: rotors with a first-order lag
     gyroscopic: bool  #: gyroscopic torque on
     use_sensors: bool  #: sensor noise or bias on
     sensors: tuple  #: (noise std, bias) per state
     sensor_key: int  #: key of the sensor noise stream
+    turbulence: bool  #: Dryden turbulence on
+    turbulence_key: int  #: key of the turbulence's random stream
 
 
 def switch_tag(code: int) -> tuple:
@@ -160,24 +170,6 @@ def noisy(state, sigma, bias, key, sample):
 
 
 @njit(cache=True, inline="always")
-def prepare(inputs, h, general):
-    """The per-flight constants of the loop as a :class:`FlightSetup`.
-
-    ``inputs`` is the flight's :class:`~quadsim.engine.inputs.FlightInputs`, ``h``
-    the plant step (s) and ``general`` the code of the ``general`` tag.
-    """
-    options = as_tuple(inputs.options, N_OPTION)
-    return setup_of(
-        options, as_tuple(inputs.par, N_PARAM), as_tuple(inputs.gains, N_GAIN),
-        as_tuple(inputs.phys, N_PHYS), as_rows(inputs.mixer, N_ROTOR, N_ROTOR),
-        as_rows(inputs.mixer_inv, N_ROTOR, N_ROTOR),
-        (as_tuple(inputs.sensors[0], N_STATE), as_tuple(inputs.sensors[1], N_STATE)),
-        as_tuple(inputs.ctrl, N_CTRL), h, general,
-        stream_key(options[layout.OPT_SENSOR_SEED], SENSOR_STREAM),
-    )  # fmt: skip
-
-
-@njit(cache=True, inline="always")
 def control_parameters(par, mass):
     """The vehicle parameters a controller sees: the eight physical entries
     (layout.PARAM_FIELDS), with the mass it assumes (kg) in place of the vehicle's."""
@@ -185,26 +177,46 @@ def control_parameters(par, mass):
 
 
 @njit(cache=True, inline="always")
-def setup_of(options, par, gains, phys, mixer, mixer_inv, sensors, ctrl, h, general, sensor_key):
-    """A :class:`FlightSetup` from its constants as tuples (see :func:`prepare`)."""
-    control_par = control_parameters(par, ctrl[layout.CTRL_MASS])
+def prepare(inputs, h, general):
+    """The per-flight constants of the loop as a :class:`FlightSetup`.
+
+    ``inputs`` is the flight's :class:`~quadsim.engine.inputs.FlightInputs`, ``h``
+    the plant step (s) and ``general`` the code of the ``general`` tag.
+    """
+    options = as_tuple(inputs.options, N_OPTION)
+    par = as_tuple(inputs.par, N_PARAM)
+    phys = as_tuple(inputs.phys, N_PHYS)
+    ctrl = as_tuple(inputs.ctrl, N_CTRL)
+    controller = options[layout.OPT_CONTROLLER]
+    # Computed before the call: numba takes no control flow inside keyword arguments.
     rotors_model = general != 0 and options[layout.OPT_ACTUATOR] == layout.ACTUATOR_ROTORS
+    lag = rotors_model and phys[layout.PHYS_MOTOR_TAU] > 0.0
+    gyroscopic = general != 0 and options[layout.OPT_GYROSCOPIC] != 0
+    use_sensors = general != 0 and options[layout.OPT_SENSORS] != 0
+    turbulence = general != 0 and options[layout.OPT_TURBULENCE] != 0
     return FlightSetup(
-        options,
-        par,
-        control_par,
-        ctrl,
-        gains,
-        phys,
-        mixer,
-        mixer_inv,
-        h * options[layout.OPT_CONTROL_DECIMATION],
-        rotors_model,
-        rotors_model and phys[layout.PHYS_MOTOR_TAU] > 0.0,
-        general != 0 and options[layout.OPT_GYROSCOPIC] != 0,
-        general != 0 and options[layout.OPT_SENSORS] != 0,
-        sensors,
-        sensor_key,
+        options=options,
+        par=par,
+        control_par=control_parameters(par, ctrl[layout.CTRL_MASS]),
+        ctrl=ctrl,
+        gains=as_tuple(inputs.gains, N_GAIN),
+        phys=phys,
+        mixer=as_rows(inputs.mixer, N_ROTOR, N_ROTOR),
+        mixer_inv=as_rows(inputs.mixer_inv, N_ROTOR, N_ROTOR),
+        step=as_tuple(inputs.step, N_SETPOINT),
+        h_control=h * options[layout.OPT_CONTROL_DECIMATION],
+        controller=controller,
+        tracking=TRACKS_BY_CODE[controller],
+        integrator=options[layout.OPT_INTEGRATOR],
+        general=general != 0,
+        rotors_model=rotors_model,
+        lag=lag,
+        gyroscopic=gyroscopic,
+        use_sensors=use_sensors,
+        sensors=(as_tuple(inputs.sensors[0], N_STATE), as_tuple(inputs.sensors[1], N_STATE)),
+        sensor_key=stream_key(options[layout.OPT_SENSOR_SEED], SENSOR_STREAM),
+        turbulence=turbulence,
+        turbulence_key=stream_key(options[layout.OPT_TURBULENCE_SEED], TURBULENCE_STREAM),
     )
 
 
@@ -277,27 +289,25 @@ def control_update(k, t, observed, x, memory, setup, controller, setpoint, refer
             measured, measured_before, first, setpoint, setup.gains, setup.control_par,
             options[layout.OPT_THRUST_LAW], h_control,
         )  # fmt: skip
-    elif controller == layout.CONTROLLER_PID:
-        u, controller_state = pid_control(
-            measured, measured_before, first, setpoint, controller_state, setup.ctrl, h_control
-        )
-    elif controller == layout.CONTROLLER_CASCADE:
-        u, controller_state = cascade_control(
-            measured, measured_before, first, reference_row(reference, k), controller_state,
-            setup.ctrl, setup.control_par, h_control,
+    elif controller != layout.CONTROLLER_NONE:
+        u, controller_state = feedback_control(
+            controller, measured, measured_before, first, setpoint, reference_row(reference, k),
+            controller_state, setup.ctrl, setup.control_par, h_control,
         )  # fmt: skip
-    elif controller == layout.CONTROLLER_GEOMETRIC:
-        u = geometric_control(measured, reference_row(reference, k), setup.ctrl, setup.control_par)
-    elif controller == layout.CONTROLLER_LQR:
-        u = lqr_control(measured, setpoint, setup.ctrl, setup.control_par)
     else:
         table = table_row(open_loop, t, table)
         row = (open_loop[table, 1], open_loop[table, 2], open_loop[table, 3],
                open_loop[table, 4])  # fmt: skip
         u = row
-        if options[layout.OPT_OPEN_LOOP_KIND] == layout.OPEN_LOOP_ROTOR_SPEEDS:
+        kind = options[layout.OPT_OPEN_LOOP_KIND]
+        if kind == layout.OPEN_LOOP_ROTOR_SPEEDS:
             u = mix(mixer, (row[0] * row[0], row[1] * row[1], row[2] * row[2],
                             row[3] * row[3]))  # fmt: skip
+        elif kind == layout.OPEN_LOOP_THRUST_RATES:
+            u = thrust_rates_control(measured, row, setup.gains)
+        elif kind == layout.OPEN_LOOP_ATTITUDE_THRUST:
+            u = attitude_thrust_control(measured, measured_before, first, row, setup.gains,
+                                        h_control)  # fmt: skip
     memory = (measured, table, w_command, controller_state)
     saturated = False
     # The inverse of eq. (7) (the report's eq. (8) has sign errors).
@@ -350,8 +360,13 @@ def current_wind(gust_state, wind_events, dryden_c, t, turbulence):
 
 
 def integrate(integrator, derivative, x, t, h, context):
-    """One step of the rule whose layout.INTEGRATOR_* code is ``len(integrator)``."""
-    code = len(integrator)
+    """One step of the rule with layout.INTEGRATOR_* code ``integrator``.
+
+    ``integrator`` is the code itself, read at run time (the single-flight
+    loops), or its :func:`switch_tag`, fixed while compiling (the vectorised
+    batch, whose loop over vehicles must not branch).
+    """
+    code = integrator if isinstance(integrator, int) else len(integrator)
     if code == layout.INTEGRATOR_RK4:
         return rk4_step(derivative, x, t, h, context)
     if code == layout.INTEGRATOR_SEMI_IMPLICIT:
@@ -363,7 +378,20 @@ def integrate(integrator, derivative, x, t, h, context):
 
 @overload(integrate, inline="always")
 def _integrate(integrator, derivative, x, t, h, context):
-    # Picked while compiling: only the rule that runs is compiled into the loop.
+    if isinstance(integrator, types.Integer):
+        # A branch per step, on a value that never changes: predicted, and cheaper
+        # than compiling the loop once per rule.
+        def at_run_time(integrator, derivative, x, t, h, context):
+            if integrator == layout.INTEGRATOR_RK4:
+                return rk4_step(derivative, x, t, h, context)
+            if integrator == layout.INTEGRATOR_SEMI_IMPLICIT:
+                return semi_implicit_euler_step(
+                    derivative, x, t, h, context, velocity_mask(x), position_mask(x)
+                )
+            return euler_step(derivative, x, t, h, context)
+
+        return at_run_time
+    # A tag: picked while compiling, so only the rule that runs is compiled into the loop.
     code = len(integrator)
     if code == layout.INTEGRATOR_RK4:
         return lambda integrator, derivative, x, t, h, context: rk4_step(
@@ -385,70 +413,119 @@ def advance_plant(
 
     ``command`` is U1..U4 followed by the four rotor speed commands (rad/s);
     the rest is what :func:`quadsim.engine.plant.loads` takes; ``integrator`` is the
-    :func:`switch_tag` of the rule. ``derivative`` is
+    rule's code or its :func:`switch_tag` (see :func:`integrate`). ``derivative`` is
     :func:`quadsim.engine.plant.plant_derivative` or its inlined twin.
     """
     context = (command, wind, par, phys, options, mixer, general_tag)
     return integrate(integrator, derivative, x, t, h, context)
 
 
-@njit(cache=True)
-def _fly(x, variant, inputs, tables, settings, out):
-    """The time loop shared by both plants; see the module docstring and :func:`fly_euler`.
+class LoopState(NamedTuple):
+    """What the time loop carries from one sample to the next: the whole state of a flight.
 
-    ``x`` is the initial plant state as a tuple (its length picks the body). The
-    integrator, the controller and whether any option beyond the seed's model
-    is on arrive as the tags of ``variant`` (:class:`~quadsim.engine.inputs.Variant`):
-    numba compiles each combination separately, with the branches it does not
-    use removed: with ``general = 0`` (the seed's ideal actuator, no drag, wind,
-    gyroscopic torque or sensor model) the loop does only what the seed's
-    model needs. Tags are dispatched by type, as fast as any call.
+    :func:`fly_samples` takes one and gives the next; the stepper
+    (:mod:`quadsim.engine.stepping`) keeps it in an array between calls.
     """
-    controller = len(variant.controller)
-    general = len(variant.general)
-    tracking = TRACKS_BY_CODE[controller]
+
+    x: tuple  #: the plant state (body and rotor speeds)
+    observed: tuple  #: the Euler-angle state at the last sample (angle continuity)
+    #: what control_update keeps: (measurement at the last control sample, open-loop
+    #: table row, rotor speed command, the controller's own state)
+    memory: tuple
+    u: tuple  #: U1..U4 of the last control sample
+    w_sq: tuple  #: the squared rotor speeds they ask for
+    saturated: bool  #: whether the allocation cut that request
+    gust: tuple  #: the Dryden filter's state
+
+
+@njit(cache=True, inline="always")
+def initial_state(x, setup, initial_euler, tables):
+    """The :class:`LoopState` of a flight at sample 0, from its plant state ``x`` (a tuple)."""
+    gust = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    if setup.turbulence:
+        gust = dryden_initial(tables.dryden[3], setup.turbulence_key)
+    observed = as_tuple(initial_euler, N_STATE)
+    controller_state = initial_controller_state(setup, setup.controller)
+    return LoopState(
+        x=x,
+        observed=observed,
+        memory=(observed, 0, (0.0, 0.0, 0.0, 0.0), controller_state),
+        u=(0.0, 0.0, 0.0, 0.0),
+        w_sq=(0.0, 0.0, 0.0, 0.0),
+        saturated=False,
+        gust=gust,
+    )
+
+
+@njit(cache=True, inline="always")
+def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
+    """Fly samples ``k_begin`` .. ``k_end - 1`` from ``state``: the one time loop of quadsim.
+
+    Each sample is observed, controlled (on control samples), logged and
+    measured as asked, then integrated, except the flight's last (sample
+    ``settings.n - 1``), which is only observed. The whole-flight loop
+    (:func:`_fly`) calls it once for samples 0 .. n - 1; the stepper calls it for
+    one period at a time, with the state kept in between, and gets the same
+    numbers bit for bit.
+
+    Two things are fixed while compiling, because they change what every step
+    computes: the body (the length of ``state.x``) and whether any option beyond
+    the seed's model is on (``variant.general``): with ``general = 0`` (the seed's
+    ideal actuator, no drag, wind, gyroscopic torque or sensor model) the loop does
+    only what the seed's model needs. The controller and the integrator are read
+    from ``setup`` at run time, a branch that always goes the same way.
+
+    Parameters
+    ----------
+    state : LoopState
+        The flight at sample ``k_begin``.
+    k_begin, k_end : int
+        The samples to fly.
+    variant, tables, settings
+        As for :func:`fly_euler`; ``settings.record_every`` 0 logs nothing.
+    setup : FlightSetup
+        :func:`prepare` of the flight.
+    out : quadsim.engine.inputs.FlightLog
+        Where samples are logged (from row 0 at sample 0) and metrics accumulated.
+
+    Returns
+    -------
+    tuple
+        (status, samples, bad_index, state): the layout.STATUS_* code, the
+        number of valid samples from sample 0 (``k_end`` unless the flight
+        stopped), the failing index (see :func:`fly_euler`) and the state at
+        the next sample (at the failing one if it stopped).
+    """
     h, n, k0 = settings.h, settings.n, settings.k0
     record_every, measure, thresholds = settings.record_every, settings.measure, settings.thresholds
     reference, open_loop, wind_events = tables.reference, tables.open_loop, tables.wind_events
+    dryden_phi, dryden_chol, dryden_c, _ = tables.dryden
     log, acc, v = out.log, out.acc, out.column
-    stepped = as_tuple(inputs.step, N_SETPOINT)
-    still = (0.0, 0.0, 0.0, 0.0)
-    setup = prepare(inputs, h, general)
     options, phys = setup.options, setup.phys
     decimation = options[layout.OPT_CONTROL_DECIMATION]
-
-    turbulence = general != 0 and options[layout.OPT_TURBULENCE] != 0
-    has_wind = general != 0 and (turbulence or wind_events.shape[0] > 0)
-    dryden_phi, dryden_chol, dryden_c, dryden_p0 = tables.dryden
-    turbulence_key = stream_key(options[layout.OPT_TURBULENCE_SEED], TURBULENCE_STREAM)
-    gust_state = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    if turbulence:
-        gust_state = dryden_initial(dryden_p0, turbulence_key)
+    controller, tracking, stepped = setup.controller, setup.tracking, setup.step
+    turbulence = setup.turbulence
+    has_wind = setup.general and (turbulence or wind_events.shape[0] > 0)
+    still = (0.0, 0.0, 0.0, 0.0)
+    x, observed, memory = state.x, state.observed, state.memory
+    u, w_sq, saturated, gust = state.u, state.w_sq, state.saturated, state.gust
     wind = (0.0, 0.0, 0.0)
-
-    observed = as_tuple(inputs.initial_euler, N_STATE)
-    memory = (observed, 0, (0.0, 0.0, 0.0, 0.0), initial_controller_state(setup, controller))
-    u = (0.0, 0.0, 0.0, 0.0)
-    w_sq = (0.0, 0.0, 0.0, 0.0)
-    w_command = (0.0, 0.0, 0.0, 0.0)
-    saturated = False
-    if measure != MEASURE_NONE:
-        start_accumulators(acc, v, thresholds)
-    row = 0  # the log's next row, and the sample it is for
+    row = 0  # the log's next row, and the sample it is for (logging starts at sample 0)
     row_sample = 0
-    for k in range(n):
+    for k in range(k_begin, k_end):
         t = k * h
         observed = observe(x, observed)
         if k % decimation == 0:
             setpoint = stepped if k >= k0 else still
-            bad, u, w_sq, w_command, saturated, x, memory = control_update(
+            bad, u, w_sq, _, saturated, x, memory = control_update(
                 k, t, observed, x, memory, setup, controller, setpoint, reference, open_loop
             )
             if bad >= 0:
-                return layout.STATUS_NONFINITE, k, bad
+                return layout.STATUS_NONFINITE, k, bad, LoopState(x, observed, memory, u, w_sq,
+                                                                  saturated, gust)  # fmt: skip
         if has_wind:
-            wind = current_wind(gust_state, wind_events, dryden_c, t, turbulence)
-        if k == row_sample:
+            wind = current_wind(gust, wind_events, dryden_c, t, turbulence)
+        if record_every > 0 and k == row_sample:
             log_sample(log, row, observed, x, u, w_sq, saturated, wind, setup, has_wind)
             row += 1
             row_sample += record_every
@@ -462,25 +539,51 @@ def _fly(x, variant, inputs, tables, settings, out):
         if k == n - 1:
             break
 
-        x = advance_plant(x, t, h, u + w_command, wind, setup.par, phys, options, setup.mixer,
-                          variant.integrator, variant.general)  # fmt: skip
+        # memory[2]: the rotor speed command, held like U1..U4.
+        x = advance_plant(x, t, h, u + memory[2], wind, setup.par, phys, options, setup.mixer,
+                          setup.integrator, variant.general)  # fmt: skip
         if turbulence:
-            gust_state = dryden_step(gust_state, dryden_phi, dryden_chol, turbulence_key, k)
+            gust = dryden_step(gust, dryden_phi, dryden_chol, setup.turbulence_key, k)
         if not all_finite(x):
-            return layout.STATUS_NONFINITE, k + 1, first_nonfinite(x)
+            return (
+                layout.STATUS_NONFINITE,
+                k + 1,
+                first_nonfinite(x),
+                LoopState(x, observed, memory, u, w_sq, saturated, gust),
+            )
         x, out_of_domain = finish_step(x, phys)
         if out_of_domain:
-            return layout.STATUS_GIMBAL_LOCK, k + 1, layout.THETA
-    return layout.STATUS_OK, n, -1
+            return (
+                layout.STATUS_GIMBAL_LOCK,
+                k + 1,
+                layout.THETA,
+                LoopState(x, observed, memory, u, w_sq, saturated, gust),
+            )
+    return layout.STATUS_OK, min(k_end, n), -1, LoopState(x, observed, memory, u, w_sq,
+                                                          saturated, gust)  # fmt: skip
+
+
+@njit(cache=True)
+def _fly(x, variant, inputs, tables, settings, out):
+    """The whole flight of either plant; see :func:`fly_samples` and :func:`fly_euler`.
+
+    ``x`` is the initial plant state as a tuple (its length picks the body).
+    """
+    setup = prepare(inputs, settings.h, len(variant.general))
+    if settings.measure != MEASURE_NONE:
+        start_accumulators(out.acc, out.column, settings.thresholds)
+    state = initial_state(x, setup, inputs.initial_euler, tables)
+    status, n_valid, bad, _ = fly_samples(state, 0, settings.n, variant, setup, tables, settings,
+                                          out)  # fmt: skip
+    return status, n_valid, bad
 
 
 _FLY_PARAMETERS = """
     Parameters
     ----------
     variant : quadsim.engine.inputs.Variant
-        The :func:`switch_tag` tags of the integrator, the controller and of
-        ``general`` (1 if any option beyond the seed's model is on: rotor actuator,
-        drag, wind, gyroscopic torque, sensors).
+        The :func:`switch_tag` of ``general``: 1 if any option beyond the seed's
+        model is on (rotor actuator, drag, wind, gyroscopic torque, sensors).
     inputs : quadsim.engine.inputs.FlightInputs
         The flight's arrays: initial state (16 entries for the Euler-angle body, 17
         for the quaternion one), options, parameters, gains, mixer, controller

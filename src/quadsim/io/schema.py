@@ -587,22 +587,27 @@ SETPOINTS = Table(
     "the steps of a `seed-pd` or `pid` flight",
 )
 
-OPEN_LOOP_LABELS = {"inputs": ("U1", "U2", "U3", "U4"), "rotor_speeds": ("w1", "w2", "w3", "w4")}
+OPEN_LOOP_LABELS = {
+    "inputs": ("U1", "U2", "U3", "U4"),
+    "rotor_speeds": ("w1", "w2", "w3", "w4"),
+    "thrust_rates": ("U1", "p", "q", "r"),
+    "attitude_thrust": ("U1", "phi", "theta", "psi"),
+}
 OPEN_LOOP = Table(
     "open_loop",
     (
         _choice(
             "kind",
             model.OPEN_LOOP_KINDS,
-            "what the four values are: rotor speeds w1..w4 (rad/s, ≥ 0), or U1 (N), U2, U3, U4 "
-            "(N m)",
+            "what the four values are: rotor speeds w1..w4 (rad/s, ≥ 0); U1 (N), U2, U3, U4 "
+            "(N m); U1 (N) and body rates p, q, r (rad/s); or U1 (N) and phi, theta, psi (rad)",
             required=True,
         ),
         Key(
             "values",
             "vector",
             "constant inputs from t = 0",
-            "rad/s or N, N m",
+            "rad/s; N, N m; N, rad/s; or N, rad",
             labels=("v1", "v2", "v3", "v4"),
             type_doc="array of 4 floats",
         ),

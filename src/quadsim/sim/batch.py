@@ -34,7 +34,7 @@ from quadsim.engine.batch_kernel import (
     fly_vectorised_euler,
     fly_vectorised_quaternion,
 )
-from quadsim.engine.inputs import BatchOutputs, FlightInputs, RunSettings
+from quadsim.engine.inputs import PER_FLIGHT, BatchOutputs, RunSettings, inputs_of
 from quadsim.engine.kernels import fly_euler, switch_tag
 from quadsim.physics.params import Preset
 from quadsim.sim.flight_arrays import FlightArrays, flight_arrays
@@ -50,10 +50,7 @@ STATUS_NAMES = {
 #: noise of each other here (16 ahead in four of five interleaved runs); 8 and 64 slower.
 DEFAULT_BLOCK = 16
 #: The per-flight arrays of :class:`~quadsim.sim.flight_arrays.FlightArrays` a batch stacks.
-_PER_FLIGHT = (
-    "x0", "initial_euler", "options", "par", "gains", "phys", "mixer", "mixer_inv", "ctrl",
-    "sensors",
-)  # fmt: skip
+_PER_FLIGHT = PER_FLIGHT
 
 
 @dataclass(frozen=True)
@@ -81,7 +78,7 @@ class BatchResult:
         return {"status": self.status, **self.metrics}
 
 
-def _flight(run) -> tuple:
+def flight_triple(run) -> tuple:
     """(preset, scenario, options) of a RunSpec or of such a triple."""
     if isinstance(run, tuple) and len(run) == 3 and isinstance(run[0], Preset):
         return run
@@ -90,7 +87,7 @@ def _flight(run) -> tuple:
     raise ValueError(f"runs: expected RunSpec or (Preset, StepScenario, ModelOptions), got {run!r}")
 
 
-def _group_key(arrays: FlightArrays, scenario) -> tuple:
+def group_key(arrays: FlightArrays, scenario) -> tuple:
     """What flights must share to fly in one batch: everything but the per-vehicle columns.
 
     That includes the step's sample, so that the vectorised loop starts the
@@ -100,8 +97,8 @@ def _group_key(arrays: FlightArrays, scenario) -> tuple:
     options[[layout.OPT_TURBULENCE_SEED, layout.OPT_SENSOR_SEED]] = 0
     tables = (arrays.reference, arrays.open_loop, arrays.wind_events, *arrays.dryden)
     return (
-        arrays.kernel is fly_euler, len(arrays.integrator), len(arrays.controller),
-        len(arrays.general), options.tobytes(), arrays.h, scenario.n_samples, scenario.step_index,
+        arrays.kernel is fly_euler, len(arrays.general), options.tobytes(), arrays.h,
+        scenario.n_samples, scenario.step_index,
         *(table.shape for table in tables), *(table.tobytes() for table in tables),
     )  # fmt: skip
 
@@ -135,7 +132,7 @@ class BatchInputs:
 
     @classmethod
     def from_flights(cls, flights: list[tuple[FlightArrays, object]]) -> BatchInputs:
-        """Pack ``(flight_arrays, scenario)`` pairs that share a :func:`_group_key`."""
+        """Pack ``(flight_arrays, scenario)`` pairs that share a :func:`group_key`."""
         arrays = [a for a, _ in flights]
         # Tracking and open-loop flights have no setpoint step; their amplitudes are 0.
         steps = [np.array(scenario.amplitudes, dtype=float) for _, scenario in flights]
@@ -181,7 +178,7 @@ class BatchInputs:
         first = self.first
         return (
             len(first.general) == 0
-            and len(first.controller) == layout.CONTROLLER_SEED_PD
+            and first.options[layout.OPT_CONTROLLER] == layout.CONTROLLER_SEED_PD
             and first.options[layout.OPT_CONTROL_DECIMATION] == 1
         )
 
@@ -201,19 +198,7 @@ class BatchInputs:
             record = np.empty((1, layout.N_STATE, 1))
         euler = first.kernel is fly_euler
         # The same fields as one flight's, stacked: one row per flight.
-        inputs = FlightInputs(
-            x0=self.x0,
-            initial_euler=self.initial_euler,
-            options=self.options,
-            par=self.par,
-            gains=self.gains,
-            phys=self.phys,
-            mixer=self.mixer,
-            mixer_inv=self.mixer_inv,
-            ctrl=self.ctrl,
-            sensors=self.sensors,
-            step=self.steps,
-        )
+        inputs = inputs_of(self, self.steps)
         settings = RunSettings(
             h=first.h, n=self.n, k0=self.k0, record_every=record_every, measure=MEASURE_STEP,
             thresholds=THRESHOLDS,
@@ -221,7 +206,8 @@ class BatchInputs:
         out = BatchOutputs(acc=acc, status=status, n_valid=n_valid, record=record)
         if self.vectorised:
             kernel = fly_vectorised_euler if euler else fly_vectorised_quaternion
-            kernel(first.variant, switch_tag(block), inputs, settings, out)
+            integrator = switch_tag(first.options[layout.OPT_INTEGRATOR])
+            kernel(integrator, switch_tag(block), inputs, settings, out)
         else:
             kernel = fly_each_euler if euler else fly_each_quaternion
             kernel(first.variant, inputs, first.tables, settings, min(workers, self.size), out)
@@ -272,16 +258,16 @@ def fly_batch(
     """
     if len(runs) == 0:
         raise ValueError("runs: give at least one flight")
-    _check_settings(threads, block, record_every)  # before any flight is built
+    check_settings(threads, block, record_every)  # before any flight is built
     flights = []
     for run in runs:
-        chosen, scenario, options = _flight(run)
+        chosen, scenario, options = flight_triple(run)
         require_batchable(options)
         flights.append((flight_arrays(chosen, scenario, options), scenario))
     return fly_flights(flights, threads=threads, block=block, record_every=record_every)
 
 
-def _check_settings(threads, block, record_every) -> None:
+def check_settings(threads, block, record_every) -> None:
     """Refuse a bad ``threads``, ``block`` or ``record_every`` of :func:`fly_batch`."""
     if block not in BLOCK_SIZES or isinstance(block, bool):
         raise ValueError(f"block must be one of {BLOCK_SIZES}, got {block!r}")
@@ -314,10 +300,10 @@ def fly_flights(
     """
     if len(flights) == 0:
         raise ValueError("flights: give at least one flight")
-    _check_settings(threads, block, record_every)
+    check_settings(threads, block, record_every)
     groups: dict[tuple, list[int]] = {}
     for i, (arrays, scenario) in enumerate(flights):
-        groups.setdefault(_group_key(arrays, scenario), []).append(i)
+        groups.setdefault(group_key(arrays, scenario), []).append(i)
     lengths = {scenario.n_samples for _, scenario in flights}
     if record_every and len(lengths) > 1:
         raise ValueError("record_every: flights of different lengths cannot be recorded together")
@@ -326,7 +312,7 @@ def fly_flights(
     status = np.empty(n_runs, dtype=object)
     metrics = {name: np.empty(n_runs) for name in METRIC_COLUMNS}
     trajectories = None
-    with _numba_threads(threads) as used:
+    with numba_threads(threads) as used:
         for members in groups.values():
             inputs = BatchInputs.from_flights([flights[i] for i in members])
             codes, group, record = _fly_group(inputs, block, record_every, used)
@@ -348,19 +334,19 @@ def fly_inputs(
     Parameters
     ----------
     inputs : BatchInputs
-        Flights that share a :func:`_group_key`, e.g. :meth:`BatchInputs.repeated`
+        Flights that share a :func:`group_key`, e.g. :meth:`BatchInputs.repeated`
         with each flight's values written into its row.
     threads, block
         As for :func:`fly_batch`.
     """
-    _check_settings(threads, block, 0)
-    with _numba_threads(threads) as used:
+    check_settings(threads, block, 0)
+    with numba_threads(threads) as used:
         codes, metrics, _ = _fly_group(inputs, block, 0, used)
     return BatchResult(np.asarray(codes, dtype=object).astype(str), metrics)
 
 
 @contextlib.contextmanager
-def _numba_threads(threads: int | None):
+def numba_threads(threads: int | None):
     """Numba's thread count set to ``threads`` (default all it has) within the block."""
     used = numba.config.NUMBA_NUM_THREADS if threads is None else int(threads)
     previous = numba.get_num_threads()
@@ -374,6 +360,6 @@ def _numba_threads(threads: int | None):
 def _fly_group(inputs: BatchInputs, block: int, record_every: int, workers: int):
     """Fly one group: its status names, metric columns and the record of :meth:`BatchInputs.fly`."""
     acc, codes, n_valid, record = inputs.fly(block, record_every, workers=workers)
-    tracking = controller_of_code(len(inputs.first.controller)).tracks_trajectory
+    tracking = controller_of_code(inputs.first.options[layout.OPT_CONTROLLER]).tracks_trajectory
     metrics = metrics_of(acc, n_valid, inputs.k0, inputs.steps, inputs.first.h, tracking)
     return [STATUS_NAMES[int(code)] for code in codes], metrics, record

@@ -17,14 +17,21 @@ from quadsim.engine.accumulators import (
     N_ACCUMULATOR_SINGLE,
     THRESHOLDS,
 )
-from quadsim.engine.inputs import FlightInputs, FlightLog, FlightTables, RunSettings, Variant
+from quadsim.engine.inputs import (
+    FlightInputs,
+    FlightLog,
+    FlightTables,
+    RunSettings,
+    Variant,
+    inputs_of,
+)
 from quadsim.engine.kernels import complete_log, fly_euler, fly_quaternion, switch_tag
 from quadsim.physics.dynamics import euler_from_quaternion, quaternion_from_euler
 from quadsim.physics.mixer import frame_mixer, mixer_inverse
 from quadsim.physics.params import Preset
 from quadsim.physics.wind import dryden_discretisation
 from quadsim.sim import registries
-from quadsim.sim.options import ModelOptions
+from quadsim.sim.options import OPEN_LOOP_CODES, ModelOptions
 from quadsim.sim.result import (
     STATUS_GIMBAL_LOCK,
     STATUS_NONFINITE,
@@ -137,8 +144,6 @@ class FlightArrays(NamedTuple):
 
     kernel: object  #: kernels.fly_euler or kernels.fly_quaternion
     x0: np.ndarray
-    integrator: tuple
-    controller: tuple
     general: tuple
     initial_euler: np.ndarray
     options: np.ndarray
@@ -157,8 +162,8 @@ class FlightArrays(NamedTuple):
 
     @property
     def variant(self) -> Variant:
-        """The flight's compile-time tags."""
-        return Variant(integrator=self.integrator, controller=self.controller, general=self.general)
+        """The flight's compile-time tag."""
+        return Variant(general=self.general)
 
     @property
     def tables(self) -> FlightTables:
@@ -172,19 +177,7 @@ class FlightArrays(NamedTuple):
 
     def inputs(self, step: np.ndarray) -> FlightInputs:
         """The flight's arrays as the loops take them, with ``step`` (setpoints after the step)."""
-        return FlightInputs(
-            x0=self.x0,
-            initial_euler=self.initial_euler,
-            options=self.options,
-            par=self.par,
-            gains=self.gains,
-            phys=self.phys,
-            mixer=self.mixer,
-            mixer_inv=self.mixer_inv,
-            ctrl=self.ctrl,
-            sensors=self.sensors,
-            step=step,
-        )
+        return inputs_of(self, step)
 
 
 def kernel_arguments(
@@ -281,11 +274,7 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
     open_loop = np.zeros((1, 5))
     if options.open_loop is not None:
         open_loop = options.open_loop.as_array()
-        option_codes[layout.OPT_OPEN_LOOP_KIND] = (
-            layout.OPEN_LOOP_ROTOR_SPEEDS
-            if options.open_loop.kind == "rotor_speeds"
-            else layout.OPEN_LOOP_INPUTS
-        )
+        option_codes[layout.OPT_OPEN_LOOP_KIND] = OPEN_LOOP_CODES[options.open_loop.kind]
     option_codes[layout.OPT_AERODYNAMICS] = int(options.aerodynamics.enabled)
     option_codes[layout.OPT_GYROSCOPIC] = int(options.gyroscopic)
     if wind.turbulence is not None:
@@ -317,8 +306,6 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
     return FlightArrays(
         kernel=kernel,
         x0=x0,
-        integrator=switch_tag(option_codes[layout.OPT_INTEGRATOR]),
-        controller=switch_tag(option_codes[layout.OPT_CONTROLLER]),
         general=switch_tag(general),
         initial_euler=np.array(euler_state),
         options=option_codes,

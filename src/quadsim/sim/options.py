@@ -40,8 +40,15 @@ CONTROLLER_CODES = tuple((record.name, record.code) for record in registry.CONTR
 TRACKING_CONTROLLERS = registry.TRACKING_CONTROLLERS
 #: Actuator models (:data:`quadsim.sim.registries.ACTUATORS`).
 ACTUATORS = tuple(record.name for record in registries.ACTUATORS)
-#: What an open-loop table holds.
-OPEN_LOOP_KINDS = ("inputs", "rotor_speeds")
+#: What an open-loop table holds, and its layout.OPEN_LOOP_* code: U1 (N) and U2..U4 (N m);
+#: rotor speeds (rad/s); U1 and the body rates p, q, r (rad/s); U1 and the Euler angles (rad).
+OPEN_LOOP_CODES = {
+    "inputs": layout.OPEN_LOOP_INPUTS,
+    "rotor_speeds": layout.OPEN_LOOP_ROTOR_SPEEDS,
+    "thrust_rates": layout.OPEN_LOOP_THRUST_RATES,
+    "attitude_thrust": layout.OPEN_LOOP_ATTITUDE_THRUST,
+}
+OPEN_LOOP_KINDS = tuple(OPEN_LOOP_CODES)
 #: The author's script's motor limit (rad/s), the default maximum rotor speed.
 SCRIPT_MAX_ROTOR_SPEED = 1000.0
 #: The author's script's rotor inertia J_R (kg m^2).
@@ -165,8 +172,11 @@ class OpenLoop:
 
     Parameters
     ----------
-    kind : {"inputs", "rotor_speeds"}
-        Whether each row holds U1 (N), U2..U4 (N m) or rotor speeds w1..w4 (rad/s).
+    kind : {"inputs", "rotor_speeds", "thrust_rates", "attitude_thrust"}
+        What each row holds: U1 (N) and U2..U4 (N m); rotor speeds w1..w4 (rad/s);
+        U1 and the body rates p, q, r (rad/s), held by a rate loop with the
+        derivative gains; or U1 and phi, theta, psi (rad), held by the seed's
+        attitude PD (:mod:`quadsim.control.controllers`).
     table : tuple of tuple of float
         Rows (t, v1, v2, v3, v4), t increasing from 0; each row holds from its
         time until the next row's. One row at t = 0 is a constant input.

@@ -67,7 +67,7 @@ def simulate_reference(
 
     x = tuple(float(v) for v in inputs.x0)
     observed = tuple(float(v) for v in inputs.initial_euler)
-    controller = len(call.variant.controller)
+    controller = int(inputs.options[layout.OPT_CONTROLLER])
     memory = (observed, 0, (0.0,) * layout.N_ROTOR, initial_controller_state(setup, controller))
     status, n_valid, bad = layout.STATUS_OK, n, -1
     for k0 in range(0, n, decimation):

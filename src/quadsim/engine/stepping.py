@@ -1,0 +1,195 @@
+"""The steppable core: advance many vehicles a few samples at a time, state in the caller's arrays.
+
+The whole-flight loop (:func:`quadsim.engine.kernels.fly_samples`, called once
+for samples 0 .. n - 1) is also what advances a vehicle here, for as many
+samples as a call asks; between calls the vehicle's
+:class:`~quadsim.engine.kernels.LoopState` waits in one row of a float array
+the caller holds (:data:`N_CARRY` entries, laid out below). A flight stepped
+period by period therefore gives the whole flight's numbers bit for bit
+(``tests/test_stepping.py``).
+
+The control inputs come from the flight's registered controller or, for an
+open-loop flight (layout.CONTROLLER_NONE), from a one-row command table per
+vehicle that the caller rewrites before each call: U1..U4, rotor speeds,
+thrust and body rates or thrust and attitude (layout.OPEN_LOOP_*).
+
+Vehicles are spread over the cores (numba ``prange``); each runs the scalar
+loop, so the seed's model steps at the speed of :func:`fly_each_euler`, not of
+the vectorised batch.
+"""
+
+from __future__ import annotations
+
+from numba import njit, prange
+
+from quadsim._jit import layout
+from quadsim._jit.tuples import lane, store_lane
+from quadsim.engine.accumulators import MEASURE_NONE
+from quadsim.engine.inputs import FlightLog, FlightTables, RunSettings, Variant, vehicle_inputs
+from quadsim.engine.kernels import LoopState, fly_samples, initial_state, prepare
+from quadsim.engine.plant import observe
+
+# --- One vehicle's LoopState in a row of floats ---------------------------------------
+C_X = 0  #: the plant state, 16 (Euler angles) or 17 (quaternion) entries
+C_OBSERVED = C_X + layout.N_QUATERNION_PLANT  #: 12: the Euler-angle state last observed
+C_MEASURED = C_OBSERVED + layout.N_STATE  #: 12: the measurement at the last control sample
+C_TABLE_ROW = C_MEASURED + layout.N_STATE  #: 1: the open-loop table's row
+C_W_COMMAND = C_TABLE_ROW + 1  #: 4: the rotor speed command (rad/s)
+C_CONTROLLER = C_W_COMMAND + layout.N_ROTOR  #: the controller's own state
+C_U = C_CONTROLLER + layout.N_CONTROLLER_STATE  #: 4: U1..U4 of the last control sample
+C_W_SQ = C_U + layout.N_INPUT  #: 4: the squared rotor speeds they ask for
+C_SATURATED = C_W_SQ + layout.N_ROTOR  #: 1: 1.0 if the allocation cut that request
+C_GUST = C_SATURATED + 1  #: 6: the Dryden filter's state
+N_CARRY = C_GUST + 6  #: entries per vehicle
+
+#: A block of one vehicle: :func:`~quadsim._jit.tuples.lane` then reads consecutive entries.
+_ONE = (0,)
+_FOUR = (0.0,) * 4
+_STATE = (0.0,) * layout.N_STATE
+_CONTROLLER_STATE = (0.0,) * layout.N_CONTROLLER_STATE
+_GUST = (0.0,) * 6
+
+
+@njit(cache=True, inline="always")
+def _read(row, start, template):
+    """``len(template)`` consecutive floats of ``row`` from ``start``, as a tuple."""
+    return lane(row, start, 0, template, _ONE)
+
+
+@njit(cache=True, inline="always")
+def store_state(row, state):
+    """Write a :class:`~quadsim.engine.kernels.LoopState` into a carry row."""
+    measured, table, w_command, controller_state = state.memory
+    store_lane(row, C_X, 0, state.x, _ONE)
+    store_lane(row, C_OBSERVED, 0, state.observed, _ONE)
+    store_lane(row, C_MEASURED, 0, measured, _ONE)
+    row[C_TABLE_ROW] = table
+    store_lane(row, C_W_COMMAND, 0, w_command, _ONE)
+    store_lane(row, C_CONTROLLER, 0, controller_state, _ONE)
+    store_lane(row, C_U, 0, state.u, _ONE)
+    store_lane(row, C_W_SQ, 0, state.w_sq, _ONE)
+    row[C_SATURATED] = 1.0 if state.saturated else 0.0
+    store_lane(row, C_GUST, 0, state.gust, _ONE)
+
+
+@njit(cache=True, inline="always")
+def load_state(row, plant):
+    """The :class:`~quadsim.engine.kernels.LoopState` in a carry row (``plant``: a
+    template of the plant state, whose length picks the body)."""
+    memory = (
+        _read(row, C_MEASURED, _STATE),
+        int(row[C_TABLE_ROW]),
+        _read(row, C_W_COMMAND, _FOUR),
+        _read(row, C_CONTROLLER, _CONTROLLER_STATE),
+    )
+    return LoopState(
+        x=_read(row, C_X, plant),
+        observed=_read(row, C_OBSERVED, _STATE),
+        memory=memory,
+        u=_read(row, C_U, _FOUR),
+        w_sq=_read(row, C_W_SQ, _FOUR),
+        saturated=row[C_SATURATED] != 0.0,
+        gust=_read(row, C_GUST, _GUST),
+    )
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def start_each(plant, variant, inputs, tables, h, rows, carry, sample, status, observation):
+    """Put vehicles ``rows`` at sample 0 of their flights.
+
+    Parameters
+    ----------
+    plant : tuple
+        A template of the plant state (16 or 17 floats): picks the body.
+    variant, inputs, tables
+        As for :func:`quadsim.engine.batch_kernel.fly_each_euler`.
+    h : float
+        The plant step (s).
+    rows : numpy.ndarray
+        Indices of the vehicles to start (int64).
+    carry : numpy.ndarray
+        (N, N_CARRY) the vehicles' loop states, written.
+    sample, status : numpy.ndarray
+        (N,) int64: each vehicle's next sample (set to 0) and layout.STATUS_* (OK).
+    observation : numpy.ndarray
+        (N, 12) the Euler-angle state at the vehicle's next sample, written.
+    """
+    general = len(variant.general)
+    # The bundles' fields enter the parallel region alone (numba 0.68, see batch_kernel).
+    reference, open_loop, wind_events, dryden = (
+        tables.reference, tables.open_loop, tables.wind_events, tables.dryden
+    )  # fmt: skip
+    for i in prange(rows.shape[0]):
+        v = rows[i]
+        shared = FlightTables(
+            reference=reference, open_loop=open_loop, wind_events=wind_events, dryden=dryden
+        )
+        vehicle = vehicle_inputs(inputs, v)
+        setup = prepare(vehicle, h, general)
+        state = initial_state(_read(inputs.x0[v], 0, plant), setup, vehicle.initial_euler, shared)
+        store_state(carry[v], state)
+        sample[v] = 0
+        status[v] = layout.STATUS_OK
+        _observe_into(observation[v], state)
+
+
+@njit(cache=True, inline="always")
+def _observe_into(out, state):
+    """The Euler-angle state of ``state``'s plant state, into ``out`` (12 floats)."""
+    store_lane(out, 0, 0, observe(state.x, state.observed), _ONE)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def step_each(plant, variant, inputs, tables, commands, settings, samples, carry, sample, status,
+              bad, observation):  # fmt: skip
+    """Advance every running vehicle by ``samples`` plant samples.
+
+    Parameters
+    ----------
+    plant, variant, inputs, tables
+        As for :func:`start_each`.
+    commands : numpy.ndarray
+        (N, 1, 5): vehicle v's open-loop table (t = 0, then the four values of
+        its kind) in place of ``tables.open_loop``; or (0, 1, 5): the tables'.
+    settings : quadsim.engine.inputs.RunSettings
+        The plant step, the flight's length n (a vehicle stops after sample
+        n - 1) and the step's sample k0; it logs and measures nothing.
+    samples : int
+        Plant samples per call (a whole number of control periods keeps the
+        control on its grid).
+    carry, sample, status, observation
+        As for :func:`start_each`; read and written. A vehicle whose status is
+        not OK does not move.
+    bad : numpy.ndarray
+        (N,) int64: on a stop, the index that failed (see kernels.fly_euler).
+    """
+    external = commands.shape[0] > 0
+    # The bundles' fields enter the parallel region alone (numba 0.68, see batch_kernel).
+    reference, open_loop, wind_events, dryden = (
+        tables.reference, tables.open_loop, tables.wind_events, tables.dryden
+    )  # fmt: skip
+    h, n, k0, thresholds = settings.h, settings.n, settings.k0, settings.thresholds
+    general = variant.general
+    for v in prange(inputs.x0.shape[0]):
+        if status[v] != layout.STATUS_OK or sample[v] >= n:
+            continue
+        table = commands[v] if external else open_loop
+        shared = FlightTables(
+            reference=reference, open_loop=table, wind_events=wind_events, dryden=dryden
+        )
+        silent = RunSettings(
+            h=h, n=n, k0=k0, record_every=0, measure=MEASURE_NONE, thresholds=thresholds
+        )
+        nowhere = FlightLog(log=carry[v : v + 1], acc=carry[v : v + 1], column=0)
+        vehicle = vehicle_inputs(inputs, v)
+        setup = prepare(vehicle, h, len(general))
+        state = load_state(carry[v], plant)
+        begin = sample[v]
+        code, reached, failed, state = fly_samples(
+            state, begin, begin + samples, Variant(general=general), setup, shared, silent, nowhere
+        )
+        store_state(carry[v], state)
+        sample[v] = reached
+        status[v] = code
+        bad[v] = failed
+        _observe_into(observation[v], state)
