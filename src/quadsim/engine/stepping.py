@@ -93,6 +93,43 @@ def load_state(row, plant):
     )
 
 
+@njit(cache=True, error_model="numpy")
+def start_vehicle(plant, variant, vehicle, tables, h, carry, observation):
+    """Write one vehicle's :class:`~quadsim.engine.kernels.LoopState` at sample 0 into ``carry``
+    and its Euler-angle state into ``observation`` (arguments as for :func:`start_each`,
+    for one vehicle: ``vehicle`` its :class:`~quadsim.engine.inputs.FlightInputs`)."""
+    setup = prepare(vehicle, h, len(variant.general))
+    state = initial_state(_read(vehicle.x0, 0, plant), setup, vehicle.initial_euler, tables)
+    store_state(carry, state)
+    _observe_into(observation, state)
+
+
+@njit(cache=True, error_model="numpy")
+def step_vehicle(plant, variant, vehicle, tables, settings, begin, end, carry, observation):
+    """Fly one vehicle from sample ``begin`` to ``end`` from the state in ``carry``; write the
+    new state back and return (status, next sample, bad index) as :func:`fly_samples` does.
+
+    A function of its own, called from the parallel loop (as the batch calls
+    kernels.fly_euler): inlined there, the loop is too large for numba's
+    analysis of parallel loops.
+    """
+    setup = prepare(vehicle, settings.h, len(variant.general))
+    nowhere = FlightLog(log=carry.reshape((1, carry.shape[0])), acc=observation.reshape((1, 12)),
+                        column=0)  # fmt: skip
+    code, reached, failed, state = fly_samples(
+        load_state(carry, plant), begin, end, variant, setup, tables, settings, nowhere
+    )
+    store_state(carry, state)
+    _observe_into(observation, state)
+    return code, reached, failed
+
+
+@njit(cache=True, inline="always")
+def _observe_into(out, state):
+    """The Euler-angle state of ``state``'s plant state, into ``out`` (12 floats)."""
+    store_lane(out, 0, 0, observe(state.x, state.observed), _ONE)
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def start_each(plant, variant, inputs, tables, h, rows, carry, sample, status, observation):
     """Put vehicles ``rows`` at sample 0 of their flights.
@@ -114,7 +151,7 @@ def start_each(plant, variant, inputs, tables, h, rows, carry, sample, status, o
     observation : numpy.ndarray
         (N, 12) the Euler-angle state at the vehicle's next sample, written.
     """
-    general = len(variant.general)
+    general = variant.general
     # The bundles' fields enter the parallel region alone (numba 0.68, see batch_kernel).
     reference, open_loop, wind_events, dryden = (
         tables.reference, tables.open_loop, tables.wind_events, tables.dryden
@@ -124,19 +161,10 @@ def start_each(plant, variant, inputs, tables, h, rows, carry, sample, status, o
         shared = FlightTables(
             reference=reference, open_loop=open_loop, wind_events=wind_events, dryden=dryden
         )
-        vehicle = vehicle_inputs(inputs, v)
-        setup = prepare(vehicle, h, general)
-        state = initial_state(_read(inputs.x0[v], 0, plant), setup, vehicle.initial_euler, shared)
-        store_state(carry[v], state)
+        start_vehicle(plant, Variant(general=general), vehicle_inputs(inputs, v), shared, h,
+                      carry[v], observation[v])  # fmt: skip
         sample[v] = 0
         status[v] = layout.STATUS_OK
-        _observe_into(observation[v], state)
-
-
-@njit(cache=True, inline="always")
-def _observe_into(out, state):
-    """The Euler-angle state of ``state``'s plant state, into ``out`` (12 floats)."""
-    store_lane(out, 0, 0, observe(state.x, state.observed), _ONE)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -152,14 +180,15 @@ def step_each(plant, variant, inputs, tables, commands, settings, samples, carry
         (N, 1, 5): vehicle v's open-loop table (t = 0, then the four values of
         its kind) in place of ``tables.open_loop``; or (0, 1, 5): the tables'.
     settings : quadsim.engine.inputs.RunSettings
-        The plant step, the flight's length n (a vehicle stops after sample
-        n - 1) and the step's sample k0; it logs and measures nothing.
+        The plant step, the flight's length n (a vehicle stops at its last
+        sample, n - 1) and the step's sample k0; it logs and measures nothing.
     samples : int
         Plant samples per call (a whole number of control periods keeps the
         control on its grid).
     carry, sample, status, observation
-        As for :func:`start_each`; read and written. A vehicle whose status is
-        not OK does not move.
+        As for :func:`start_each`; read and written. A vehicle that stopped or
+        reached sample n - 1 does not move; one that fails keeps the sample it
+        failed at (the step's next one for a failed step, as kernels.fly_euler counts).
     bad : numpy.ndarray
         (N,) int64: on a stop, the index that failed (see kernels.fly_euler).
     """
@@ -171,7 +200,8 @@ def step_each(plant, variant, inputs, tables, commands, settings, samples, carry
     h, n, k0, thresholds = settings.h, settings.n, settings.k0, settings.thresholds
     general = variant.general
     for v in prange(inputs.x0.shape[0]):
-        if status[v] != layout.STATUS_OK or sample[v] >= n:
+        # A flight ends at its sample n - 1, which is observed but not integrated.
+        if status[v] != layout.STATUS_OK or sample[v] >= n - 1:
             continue
         table = commands[v] if external else open_loop
         shared = FlightTables(
@@ -180,16 +210,11 @@ def step_each(plant, variant, inputs, tables, commands, settings, samples, carry
         silent = RunSettings(
             h=h, n=n, k0=k0, record_every=0, measure=MEASURE_NONE, thresholds=thresholds
         )
-        nowhere = FlightLog(log=carry[v : v + 1], acc=carry[v : v + 1], column=0)
-        vehicle = vehicle_inputs(inputs, v)
-        setup = prepare(vehicle, h, len(general))
-        state = load_state(carry[v], plant)
         begin = sample[v]
-        code, reached, failed, state = fly_samples(
-            state, begin, begin + samples, Variant(general=general), setup, shared, silent, nowhere
-        )
-        store_state(carry[v], state)
-        sample[v] = reached
+        code, reached, failed = step_vehicle(
+            plant, Variant(general=general), vehicle_inputs(inputs, v), shared, silent, begin,
+            begin + samples, carry[v], observation[v],
+        )  # fmt: skip
+        sample[v] = min(reached, n - 1) if code == layout.STATUS_OK else reached
         status[v] = code
         bad[v] = failed
-        _observe_into(observation[v], state)

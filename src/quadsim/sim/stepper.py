@@ -223,7 +223,7 @@ class Stepper:
     @property
     def running(self) -> np.ndarray:
         """(N,) bool: the vehicles that the next :meth:`step` advances."""
-        return (self._status == layout.STATUS_OK) & (self._sample < self._batch.n)
+        return (self._status == layout.STATUS_OK) & (self._sample < self._batch.n - 1)
 
     @property
     def rotor_speeds(self) -> np.ndarray:
