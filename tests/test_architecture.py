@@ -84,3 +84,19 @@ def test_architecture_doc_draws_the_layers_in_the_contracts_order():
     packages = {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").exists()}
     named = {name.strip() for layer in layers for name in layer.split("|")}
     assert packages <= named, f"packages outside the layers contract: {packages - named}"
+
+
+def test_no_tracked_file_holds_a_merge_conflict_marker():
+    """A merge left README.md with its conflict markers once; nothing else checked it."""
+    listed = subprocess.run(
+        ["git", "ls-files", "*.md", "*.py", "*.toml", "*.txt", "*.cfg", "Makefile"],
+        cwd=ROOT, capture_output=True, text=True, check=True,
+    ).stdout.split()  # fmt: skip
+    markers = ("<" * 7 + " ", "=" * 7 + "\n", ">" * 7 + " ")
+    found = [
+        f"{name}:{number}"
+        for name in listed
+        for number, line in enumerate((ROOT / name).read_text(encoding="utf-8").splitlines(True), 1)
+        if line.startswith(markers)
+    ]
+    assert not found, f"merge conflict markers at {found}"

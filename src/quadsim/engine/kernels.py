@@ -64,6 +64,7 @@ from quadsim.engine.accumulators import (
     start_accumulators,
 )
 from quadsim.engine.integrators import euler_step, rk4_step, semi_implicit_euler_step
+from quadsim.engine.llvm_inline import inline_in_llvm
 from quadsim.engine.plant import (
     applied_inputs,
     finish_step,
@@ -238,10 +239,13 @@ def reference_row(reference, k):
             reference[i, 8], reference[i, 9])  # fmt: skip
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def control_update(k, t, observed, x, memory, setup, controller, setpoint, reference,
                    open_loop):  # fmt: skip
     """Sense, control and allocate at control sample ``k`` (time ``t``).
+
+    Compiled once per body and variant and inlined by LLVM (not copied by
+    numba into its caller, which took most of a loop's compile time).
 
     Parameters
     ----------
@@ -275,6 +279,7 @@ def control_update(k, t, observed, x, memory, setup, controller, setpoint, refer
         plant state and the new memory. A bad index >= 0 names a non-finite
         input (layout.N_STATE + j) or squared rotor speed (+ layout.N_INPUT).
     """
+    inline_in_llvm()
     options, phys, mixer, mixer_inv = setup.options, setup.phys, setup.mixer, setup.mixer_inv
     measured_before, table, w_command, controller_state = memory
     measured = observed
@@ -457,7 +462,7 @@ def initial_state(x, setup, initial_euler, tables):
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
     """Fly samples ``k_begin`` .. ``k_end - 1`` from ``state``: the one time loop of quadsim.
 
@@ -496,6 +501,8 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
         stopped), the failing index (see :func:`fly_euler`) and the state at
         the next sample (at the failing one if it stopped).
     """
+    # Compiled once per body and variant, for every caller, and inlined by LLVM.
+    inline_in_llvm()
     h, n, k0 = settings.h, settings.n, settings.k0
     record_every, measure, thresholds = settings.record_every, settings.measure, settings.thresholds
     reference, open_loop, wind_events = tables.reference, tables.open_loop, tables.wind_events
