@@ -18,7 +18,7 @@ Adding a controller (see ``docs/control.md``, "Adding a controller"):
    dataclass (units, defaults, checks in ``__post_init__``, a ``block`` method);
 2. a ``layout.CONTROLLER_*`` code and, if it has constants, a layout.CTRL_* block;
 3. its record below;
-4. its branch in :func:`quadsim.engine.kernels.control_update`;
+4. its branch in :func:`quadsim.control.dispatch.feedback_control`;
 5. a ``ModelOptions`` field, its ``[controller.<table>]`` keys in
    :data:`quadsim.io.schema.CONTROLLER_KEYS` and its reader in the loader's
    ``_CONTROLLER_READERS`` (a dataclass whose fields are its keys needs none of its own);

@@ -240,12 +240,12 @@ def reference_row(reference, k):
 
 
 @njit(cache=True)
-def control_update(k, t, observed, x, memory, setup, controller, setpoint, reference,
-                   open_loop):  # fmt: skip
+def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop):
     """Sense, control and allocate at control sample ``k`` (time ``t``).
 
-    Compiled once per body and variant and inlined by LLVM (not copied by
-    numba into its caller, which took most of a loop's compile time).
+    Compiled once for every body and variant (nothing here depends on either)
+    and inlined by LLVM: not copied by numba into each loop, which took most
+    of a loop's compile time.
 
     Parameters
     ----------
@@ -255,29 +255,26 @@ def control_update(k, t, observed, x, memory, setup, controller, setpoint, refer
         Its time (s).
     observed : tuple of float
         The plant's Euler-angle state now.
-    x : tuple of float
-        The plant state (its rotor speeds may be set to the new command).
     memory : tuple
         What the controller keeps between samples: (measurement at the previous
         control sample, open-loop table row, rotor speed command, the
         controller's own state of layout.N_CONTROLLER_STATE floats).
-    setup : tuple
-        :func:`prepare` of the flight.
-    controller : int
-        layout.CONTROLLER_* code.
+    setup : FlightSetup
+        :func:`prepare` of the flight (its controller among them).
     setpoint : tuple of float
-        z (m), phi, theta, psi (rad) desired now (seed PD and PID).
+        z (m), phi, theta, psi (rad) desired now (seed PD, PID and LQR).
     reference, open_loop : numpy.ndarray
         The flight's reference trajectory (n, 10) and open-loop tables.
 
     Returns
     -------
     tuple
-        (bad_index or -1, u, w_sq, w_command, saturated, x, memory): the
-        inputs U1..U4, the squared rotor speeds they ask for (inverse of eq. (7)),
-        the rotor speed command, whether the allocation cut the request, the
-        plant state and the new memory. A bad index >= 0 names a non-finite
-        input (layout.N_STATE + j) or squared rotor speed (+ layout.N_INPUT).
+        (bad_index or -1, u, w_sq, saturated, memory): the inputs U1..U4, the
+        squared rotor speeds they ask for (inverse of eq. (7)), whether the
+        allocation cut the request and the new memory, whose entry 2 is the
+        rotor speed command (:func:`command_rotors` gives it to the plant). A
+        bad index >= 0 names a non-finite input (layout.N_STATE + j) or squared
+        rotor speed (+ layout.N_INPUT).
     """
     inline_in_llvm()
     options, phys, mixer, mixer_inv = setup.options, setup.phys, setup.mixer, setup.mixer_inv
@@ -289,6 +286,7 @@ def control_update(k, t, observed, x, memory, setup, controller, setpoint, refer
         measured = noisy(observed, noise, bias, setup.sensor_key, k // decimation)
     first = k == 0
     h_control = setup.h_control
+    controller = setup.controller
     if controller == layout.CONTROLLER_SEED_PD:
         u = seed_pd_control(
             measured, measured_before, first, setpoint, setup.gains, setup.control_par,
@@ -318,10 +316,10 @@ def control_update(k, t, observed, x, memory, setup, controller, setpoint, refer
     # The inverse of eq. (7) (the report's eq. (8) has sign errors).
     w_sq = mix(mixer_inv, u)
     if not all_finite(u):
-        return N_STATE + first_nonfinite(u), u, w_sq, w_command, saturated, x, memory
+        return N_STATE + first_nonfinite(u), u, w_sq, saturated, memory
     if not all_finite(w_sq):
         bad = N_STATE + layout.N_INPUT + first_nonfinite(w_sq)
-        return bad, u, w_sq, w_command, saturated, x, memory
+        return bad, u, w_sq, saturated, memory
     if setup.rotors_model:
         allocated, saturated = allocate(
             mixer, mixer_inv, u, phys[layout.PHYS_MOTOR_MIN], phys[layout.PHYS_MOTOR_MAX]
@@ -331,10 +329,19 @@ def control_update(k, t, observed, x, memory, setup, controller, setpoint, refer
         # The seed's ideal actuator needs no rotor speeds; the gyroscopic torque does.
         w_command = rotor_speeds((max(w_sq[0], 0.0), max(w_sq[1], 0.0),
                                   max(w_sq[2], 0.0), max(w_sq[3], 0.0)))  # fmt: skip
+    return -1, u, w_sq, saturated, (measured, table, w_command, controller_state)
+
+
+@njit(cache=True, inline="always")
+def command_rotors(x, memory, setup, k):
+    """The plant state ``x`` after control sample ``k`` commanded its rotors (``memory[2]``).
+
+    Without a lag the rotors follow at once; with one they start at the first command.
+    The seed's ideal actuator needs no rotor speeds; the gyroscopic torque does.
+    """
     if (setup.rotors_model or setup.gyroscopic) and (not setup.lag or k == 0):
-        # Without a lag the rotors follow at once; with one they start at the first command.
-        x = with_rotors(x, w_command)
-    return -1, u, w_sq, w_command, saturated, x, (measured, table, w_command, controller_state)
+        return with_rotors(x, memory[2])
+    return x
 
 
 @njit(cache=True, inline="always")
@@ -510,7 +517,7 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
     log, acc, v = out.log, out.acc, out.column
     options, phys = setup.options, setup.phys
     decimation = options[layout.OPT_CONTROL_DECIMATION]
-    controller, tracking, stepped = setup.controller, setup.tracking, setup.step
+    tracking, stepped = setup.tracking, setup.step
     turbulence = setup.turbulence
     has_wind = setup.general and (turbulence or wind_events.shape[0] > 0)
     still = (0.0, 0.0, 0.0, 0.0)
@@ -524,12 +531,13 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
         observed = observe(x, observed)
         if k % decimation == 0:
             setpoint = stepped if k >= k0 else still
-            bad, u, w_sq, _, saturated, x, memory = control_update(
-                k, t, observed, x, memory, setup, controller, setpoint, reference, open_loop
+            bad, u, w_sq, saturated, memory = control_update(
+                k, t, observed, memory, setup, setpoint, reference, open_loop
             )
             if bad >= 0:
                 return layout.STATUS_NONFINITE, k, bad, LoopState(x, observed, memory, u, w_sq,
                                                                   saturated, gust)  # fmt: skip
+            x = command_rotors(x, memory, setup, k)
         if has_wind:
             wind = current_wind(gust, wind_events, dryden_c, t, turbulence)
         if record_every > 0 and k == row_sample:

@@ -17,6 +17,7 @@ import numpy as np
 
 from quadsim._jit import layout
 from quadsim.engine.kernels import (
+    command_rotors,
     complete_log,
     control_update,
     initial_controller_state,
@@ -73,14 +74,12 @@ def simulate_reference(
     for k0 in range(0, n, decimation):
         t0 = k0 * h
         observed = observe(x, observed)
-        bad, u, w_sq, w_command, saturated, x, memory = control_update(
+        bad, u, w_sq, saturated, memory = control_update(
             k0,
             t0,
             observed,
-            x,
             memory,
             setup,
-            controller,
             tuple(float(v) for v in setpoints[k0]),
             tables.reference,
             tables.open_loop,
@@ -88,6 +87,8 @@ def simulate_reference(
         if bad >= 0:
             status, n_valid = layout.STATUS_NONFINITE, k0
             break
+        x = command_rotors(x, memory, setup, k0)
+        w_command = memory[2]
         command = u + w_command
         k_end = min(k0 + decimation, n)
 
