@@ -60,7 +60,7 @@ def test_default_variants_are_those_of_the_seed_scenario_and_a_seed_model_sweep(
         examples["seed.toml"],
         examples["mass_error.toml"],
     ]
-    assert examples["mass_error.toml"][-1]  # the vectorised loop
+    assert examples["mass_error.toml"][3]  # the vectorised loop
 
 
 @pytest.mark.parametrize("variant", DEFAULT_VARIANTS, ids=lambda v: v.name)

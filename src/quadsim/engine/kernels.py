@@ -469,7 +469,7 @@ def initial_state(x, setup, initial_euler, tables):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
     """Fly samples ``k_begin`` .. ``k_end - 1`` from ``state``: the one time loop of quadsim.
 
@@ -508,8 +508,6 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
         stopped), the failing index (see :func:`fly_euler`) and the state at
         the next sample (at the failing one if it stopped).
     """
-    # Compiled once per body and variant, for every caller, and inlined by LLVM.
-    inline_in_llvm()
     h, n, k0 = settings.h, settings.n, settings.k0
     record_every, measure, thresholds = settings.record_every, settings.measure, settings.thresholds
     reference, open_loop, wind_events = tables.reference, tables.open_loop, tables.wind_events
