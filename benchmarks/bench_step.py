@@ -4,9 +4,10 @@ Every row flies ``--vehicles`` vehicles (each with its own mass) for
 ``--seconds`` s at 1 ms steps, all cores, and prints vehicle-steps per second
 (one vehicle advanced by one 1 ms plant step), medians of ``--repeats``:
 
-* the whole flight in one compiled call (:func:`quadsim.sim.batch.fly_batch`):
-  for the seed's model that is the vectorised loop, for a model with the rotor
-  actuator (motor lag) the scalar loop, one vehicle after another per core;
+* the whole flight in one compiled call (:meth:`quadsim.sim.batch.BatchInputs.fly`,
+  the inputs packed beforehand): for the seed's model that is the vectorised
+  loop, for a model with the rotor actuator (motor lag) the scalar loop, one
+  vehicle after another per core;
 * the same flights stepped from Python (:class:`quadsim.sim.stepper.Stepper`),
   one call per 10 ms period, with the flights' own controller;
 * the rotor model stepped with rotor speeds computed in NumPy each period
@@ -101,15 +102,21 @@ def main() -> None:
 
     import numba
 
-    from quadsim.sim.batch import fly_batch
+    from quadsim.sim.batch import BatchInputs
+    from quadsim.sim.flight_arrays import flight_arrays
 
     steps = args.vehicles * round(args.seconds / 1e-3)
+    threads = numba.get_num_threads()
     rows = []
     for label, rotors in (("seed model", False), ("rotor model (motor lag)", True)):
         flights = runs(args.vehicles, args.seconds, rotors)
-        whole = median_seconds(lambda flights=flights: fly_batch(flights), args.repeats)
+        # The compiled loop alone, its inputs packed once (as the stepper packs them once).
+        packed = BatchInputs.from_flights(
+            [(flight_arrays(f.preset, f.scenario, f.options), f.scenario) for f in flights]
+        )
+        whole = median_seconds(lambda packed=packed: packed.fly(workers=threads), args.repeats)
         stepping = median_seconds(stepped(flights), args.repeats)
-        rows.append((f"{label}, whole flight (fly_batch)", whole, whole))
+        rows.append((f"{label}, whole flight, one call", whole, whole))
         rows.append((f"{label}, stepped by {PERIOD * 1e3:g} ms", stepping, whole))
         if rotors:
             commanded = median_seconds(stepped(flights, "rotor_speeds"), args.repeats)

@@ -97,9 +97,14 @@ def as_tuple(array, length):
     return tuple(array[:length].tolist())
 
 
-@overload(as_tuple, inline="always")
+@overload(as_tuple, inline="always", prefer_literal=True)
 def _as_tuple_compiled(array, length):
     if isinstance(array, types.Array) and array.ndim == 1:
+        if isinstance(length, types.IntegerLiteral):
+            # One load per entry. numba's to_fixed_tuple rebuilds the tuple at every
+            # entry: 6.8 us for the 106 controller constants, paid per vehicle and call
+            # by the stepper (benchmarks/bench_step.py).
+            return _unrolled("array[{i}]", length.literal_value, "array, length")
 
         def impl(array, length):
             return to_fixed_tuple(array, length)

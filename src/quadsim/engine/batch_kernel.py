@@ -436,7 +436,11 @@ def _fly_each(plant, variant, inputs, tables, settings, workers, out):
             reference=reference, open_loop=open_loop, wind_events=wind_events, dryden=dryden
         )
         tags = Variant(general=general)
-        for v in range(w, vehicles, workers):
+        # Each worker flies a contiguous run of vehicles: interleaved (v = w, w + workers,
+        # ...), two threads wrote neighbouring columns of ``acc`` at every sample, and the
+        # shared cache lines made two threads slower than one (benchmarks/bench_step.py).
+        chunk = (vehicles + workers - 1) // workers
+        for v in range(w * chunk, min(vehicles, (w + 1) * chunk)):
             code, valid, _ = fly_plant(
                 plant,
                 tags,
@@ -467,7 +471,8 @@ _EACH_PARAMETERS = """
         As for :func:`fly_vectorised_euler` (``measure`` is ignored: the loop
         accumulates the step metrics).
     workers : int
-        Logs to use in parallel (one per thread); vehicle v flies in log v mod workers.
+        Logs to use in parallel (one per thread); worker w flies vehicles
+        w * ceil(N / workers) onwards, a contiguous run, in log w.
     out : quadsim.engine.inputs.BatchOutputs
         As for :func:`fly_vectorised_euler`.
 """
