@@ -1,38 +1,20 @@
 """The batched loops against single flights: same numbers, whatever the batching."""
 
-import copy
 import math
-import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+import scenario_helpers as helpers
 from quadsim.analysis.metrics import step_metrics
-from quadsim.io.scenario_file import run_spec_from_dict
 from quadsim.sim.batch import METRIC_COLUMNS, fly_batch
 from quadsim.sim.scenario import CHANNEL_STATE_INDEX, CHANNELS
-
-SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+from scenario_helpers import run_of as variant
 
 
 def scenario_data(name: str, duration: float = 3.0) -> dict:
-    with open(SCENARIOS / f"{name}.toml", "rb") as handle:
-        data = tomllib.load(handle)
-    data.setdefault("simulation", {})["duration"] = duration
-    return data
-
-
-def variant(data: dict, **changes) -> object:
-    """The run of ``data`` with dotted keys changed: variant(d, **{"vehicle.mass": 0.7})."""
-    data = copy.deepcopy(data)
-    for key, value in changes.items():
-        *tables, last = key.split(".")
-        node = data
-        for table in tables:
-            node = node.setdefault(table, {})
-        node[last] = value
-    return run_spec_from_dict(data, source="test", name="variant")
+    """An example scenario, 3 s long unless ``duration`` says otherwise."""
+    return helpers.scenario_data(name, duration)
 
 
 def seed_variants(count: int, body: str = "euler", integrator: str = "euler") -> list:

@@ -3,11 +3,8 @@ step, batches bit for bit, and the scenario file's checks of its weights."""
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
-import tomllib
-from pathlib import Path
 
 import control
 import numpy as np
@@ -22,27 +19,10 @@ from quadsim.physics.params import preset
 from quadsim.sim.batch import fly_batch
 from quadsim.sim.flight_arrays import flight_arrays
 from quadsim.sim.scenario import CHANNELS
+from scenario_helpers import run_of, scenario_data
 
-SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 #: Weights that also regulate the position (those of scenarios/lqr_position.toml).
 POSITION_Q = (4.0, 4.0, 100.0, 1.0, 1.0, 4.0, 100.0, 100.0, 100.0, 1.0, 1.0, 1.0)
-
-
-def scenario_data(name: str) -> dict:
-    with open(SCENARIOS / f"{name}.toml", "rb") as handle:
-        return tomllib.load(handle)
-
-
-def run_of(data: dict, **changes):
-    """The run of ``data`` with dotted keys changed: run_of(d, **{"vehicle.mass": 0.7})."""
-    data = copy.deepcopy(data)
-    for key, value in changes.items():
-        *tables, last = key.split(".")
-        node = data
-        for table in tables:
-            node = node.setdefault(table, {})
-        node[last] = value
-    return run_spec_from_dict(data, source="test.toml", name="lqr")
 
 
 def packed_gain(run) -> np.ndarray:

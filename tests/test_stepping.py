@@ -1,38 +1,14 @@
 """The steppable core (quadsim.sim.stepper): period by period equals the whole flight bit for bit,
 commands from Python do what their equations say, and bad input is refused."""
 
-import copy
 import math
-import tomllib
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from quadsim._jit import layout
-from quadsim.io.scenario_file import run_spec_from_dict
 from quadsim.sim.stepper import COMMAND_MODES, Stepper
-
-SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
-
-
-def scenario_data(name: str, duration: float) -> dict:
-    with open(SCENARIOS / f"{name}.toml", "rb") as handle:
-        data = tomllib.load(handle)
-    data.setdefault("simulation", {})["duration"] = duration
-    return data
-
-
-def run_of(data: dict, **changes):
-    """The run of ``data`` with dotted keys changed."""
-    data = copy.deepcopy(data)
-    for key, value in changes.items():
-        *tables, last = key.split(".")
-        node = data
-        for table in tables:
-            node = node.setdefault(table, {})
-        node[last] = value
-    return run_spec_from_dict(data, source="test.toml", name="test")
+from scenario_helpers import run_of, scenario_data
 
 
 def stepped_states(stepper: Stepper) -> tuple[np.ndarray, np.ndarray]:

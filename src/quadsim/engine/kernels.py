@@ -371,14 +371,9 @@ def current_wind(gust_state, wind_events, dryden_c, t, turbulence):
     return steady[0] + gust[0], steady[1] + gust[1], steady[2] + gust[2]
 
 
-def integrate(integrator, derivative, x, t, h, context):
-    """One step of the rule with layout.INTEGRATOR_* code ``integrator``.
-
-    ``integrator`` is the code itself, read at run time (the single-flight
-    loops), or its :func:`switch_tag`, fixed while compiling (the vectorised
-    batch, whose loop over vehicles must not branch).
-    """
-    code = integrator if isinstance(integrator, int) else len(integrator)
+@njit(cache=True, inline="always")
+def integrate_with_code(code, derivative, x, t, h, context):
+    """One step of the rule with layout.INTEGRATOR_* code ``code``, chosen at run time."""
     if code == layout.INTEGRATOR_RK4:
         return rk4_step(derivative, x, t, h, context)
     if code == layout.INTEGRATOR_SEMI_IMPLICIT:
@@ -388,21 +383,25 @@ def integrate(integrator, derivative, x, t, h, context):
     return euler_step(derivative, x, t, h, context)
 
 
+def integrate(integrator, derivative, x, t, h, context):
+    """One step of the rule with layout.INTEGRATOR_* code ``integrator``.
+
+    ``integrator`` is the code itself, read at run time (the single-flight
+    loops), or its :func:`switch_tag`, fixed while compiling (the vectorised
+    batch, whose loop over vehicles must not branch).
+    """
+    code = integrator if isinstance(integrator, int) else len(integrator)
+    return integrate_with_code(code, derivative, x, t, h, context)
+
+
 @overload(integrate, inline="always")
 def _integrate(integrator, derivative, x, t, h, context):
     if isinstance(integrator, types.Integer):
         # A branch per step, on a value that never changes: predicted, and cheaper
         # than compiling the loop once per rule.
-        def at_run_time(integrator, derivative, x, t, h, context):
-            if integrator == layout.INTEGRATOR_RK4:
-                return rk4_step(derivative, x, t, h, context)
-            if integrator == layout.INTEGRATOR_SEMI_IMPLICIT:
-                return semi_implicit_euler_step(
-                    derivative, x, t, h, context, velocity_mask(x), position_mask(x)
-                )
-            return euler_step(derivative, x, t, h, context)
-
-        return at_run_time
+        return lambda integrator, derivative, x, t, h, context: integrate_with_code(
+            integrator, derivative, x, t, h, context
+        )
     # A tag: picked while compiling, so only the rule that runs is compiled into the loop.
     code = len(integrator)
     if code == layout.INTEGRATOR_RK4:
