@@ -17,11 +17,10 @@ numbers bit for bit (``tests/test_stepping.py``).
 
 Example::
 
-    import numpy as np
-    import quadsim
+    from quadsim.io.scenario_file import load_scenario
     from quadsim.sim.stepper import Stepper
 
-    spec = quadsim.load_scenario("scenarios/seed.toml")
+    spec = load_scenario("scenarios/seed.toml")
     stepper = Stepper([spec] * 64)
     while stepper.running.any():
         state = stepper.step()        # (64, 12) Euler-angle states, one period later
