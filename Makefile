@@ -1,23 +1,30 @@
 # Two commands do all the set-up on a fresh clone (Python >= 3.11 on PATH as python3):
 #   make reproduce   create .venv, install quadsim, reproduce the seed report into out/reproduce
-#   make test        create .venv, install quadsim with its test tools, lint, run the tests
+#   make test        the same, plus the sweep extra and the test tools; lint, run the tests
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
+# quadsim and what it needs to run; then the sweep extra (Dask, pyarrow) and the test tools.
+# Two steps, so that `make reproduce` waits only for the first (25 s against 42 s here).
 STAMP := $(VENV)/.installed
+FULL_STAMP := $(VENV)/.installed-sweep-test
 
 .PHONY: reproduce test lint bench figures schema clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[sweep,test]'
+	$(BIN)/python -m pip install --quiet -e .
 	touch $(STAMP)
+
+$(FULL_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[sweep,test]'
+	touch $(FULL_STAMP)
 
 reproduce: $(STAMP)
 	$(BIN)/quadsim reproduce --out out/reproduce
 
-lint: $(STAMP)
+lint: $(FULL_STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/lint-imports
@@ -27,7 +34,7 @@ lint: $(STAMP)
 test: lint
 	$(BIN)/python -m pytest -n 2 --dist loadfile
 
-bench: $(STAMP)
+bench: $(FULL_STAMP)
 	$(BIN)/python benchmarks/bench_seed_flight.py
 	$(BIN)/python benchmarks/bench_model_options.py
 	$(BIN)/python benchmarks/bench_batch.py
