@@ -49,8 +49,6 @@ STATUS_NAMES = {
 #: rows of ``block`` floats) stays in the level-1 cache. 16 and 32 measured within
 #: noise of each other here (16 ahead in four of five interleaved runs); 8 and 64 slower.
 DEFAULT_BLOCK = 16
-#: The per-flight arrays of :class:`~quadsim.sim.flight_arrays.FlightArrays` a batch stacks.
-_PER_FLIGHT = PER_FLIGHT
 
 
 @dataclass(frozen=True)
@@ -141,7 +139,7 @@ class BatchInputs:
             n=flights[0][1].n_samples,
             k0=flights[0][1].step_index,
             steps=_rows(steps),
-            **{name: _rows([getattr(a, name) for a in arrays]) for name in _PER_FLIGHT},
+            **{name: _rows([getattr(a, name) for a in arrays]) for name in PER_FLIGHT},
         )
 
     @classmethod
@@ -156,7 +154,7 @@ class BatchInputs:
             n=scenario.n_samples,
             k0=scenario.step_index,
             steps=np.repeat(step[None], count, axis=0),
-            **{name: np.repeat(getattr(arrays, name)[None], count, axis=0) for name in _PER_FLIGHT},
+            **{name: np.repeat(getattr(arrays, name)[None], count, axis=0) for name in PER_FLIGHT},
         )
 
     def take(self, rows: np.ndarray) -> BatchInputs:
@@ -164,7 +162,7 @@ class BatchInputs:
         return dataclasses.replace(
             self,
             **{name: np.ascontiguousarray(getattr(self, name)[rows])
-               for name in (*_PER_FLIGHT, "steps")},
+               for name in (*PER_FLIGHT, "steps")},
         )  # fmt: skip
 
     @property

@@ -20,7 +20,7 @@ from quadsim.engine.kernels import (
     command_rotors,
     complete_log,
     control_update,
-    initial_controller_state,
+    initial_state,
     log_sample,
     prepare,
 )
@@ -67,9 +67,9 @@ def simulate_reference(
     n = log.shape[0]
 
     x = tuple(float(v) for v in inputs.x0)
-    observed = tuple(float(v) for v in inputs.initial_euler)
-    controller = int(inputs.options[layout.OPT_CONTROLLER])
-    memory = (observed, 0, (0.0,) * layout.N_ROTOR, initial_controller_state(setup, controller))
+    # The compiled loop's own start: its controller memory (no turbulence: refused here).
+    start = initial_state(x, setup, inputs.initial_euler, tables)
+    observed, memory = start.observed, start.memory
     status, n_valid, bad = layout.STATUS_OK, n, -1
     for k0 in range(0, n, decimation):
         t0 = k0 * h

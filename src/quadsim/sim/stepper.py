@@ -227,7 +227,5 @@ class Stepper:
     @property
     def rotor_speeds(self) -> np.ndarray:
         """(N, 4) each vehicle's rotor speeds now (rad/s; 0 for the seed's ideal actuator)."""
-        start = layout.N_EULER_PLANT - layout.N_ROTOR
-        if len(self._plant) == layout.N_QUATERNION_PLANT:
-            start = layout.N_QUATERNION_PLANT - layout.N_ROTOR
+        start = len(self._plant) - layout.N_ROTOR  # the rotors end the plant state
         return self._carry[:, start : start + layout.N_ROTOR].copy()
