@@ -6,8 +6,8 @@ import numpy as np
 from numba import njit
 
 from cpu_helpers import requires_x86_avx
+from quadsim._jit.llvm_inline import inline_in_llvm
 from quadsim._jit.trig import sin_cos
-from quadsim.engine.llvm_inline import inline_in_llvm
 
 
 def _rotate(x, y):

@@ -24,6 +24,8 @@ import math
 import numpy as np
 from numba import njit
 
+from quadsim._jit.llvm_inline import inline_in_llvm
+
 #: 2^64 / golden ratio, odd: SplitMix64's increment ("Weyl sequence" step).
 GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -110,7 +112,7 @@ def uniform(key, counter):
     return (float(bits >> _S12) * 2.0 + 1.0) * _INV_2_53
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def normal_pair(key, counter):
     """Two independent standard normal draws by the Box–Muller transform.
 
@@ -129,6 +131,9 @@ def normal_pair(key, counter):
     tuple of float
         (n0, n1), each N(0, 1); |n| < 8.6 because the uniforms are >= 2^-53.
     """
+    # Compiled once and inlined by LLVM: numba copying it into each of its callers'
+    # many call sites (six per sensor sample) was seconds of every first run.
+    inline_in_llvm()
     c = np.uint64(counter) * _TWO
     u0 = uniform(key, c)
     u1 = uniform(key, c + _ONE)

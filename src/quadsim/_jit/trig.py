@@ -27,6 +27,7 @@ from numba import njit
 
 from quadsim._jit.float_bits import float_bits
 from quadsim._jit.fused import fma
+from quadsim._jit.llvm_inline import inline_in_llvm
 
 _TWO_OVER_PI = 2.0 / math.pi
 #: Adding it to a float of magnitude below 2^51 rounds it to an integer (ulp 1 above 2^52).
@@ -54,9 +55,10 @@ _PI_LO = 2.0 * _PIO2_LO
 _ATAN_SMALL = 0.66
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def sin_cos(x):
     """sin x and cos x together (x in rad), as the pair (sin, cos)."""
+    inline_in_llvm()  # compiled once; LLVM inlines it, so loops still vectorise
     # x 2/pi rounded to the nearest integer n, plus 1.5 2^52: for |n| < 2^51 the sum's
     # unit in the last place is 1, so it holds n exactly, with n mod 4 in its low bits.
     shifted = fma(x, _TWO_OVER_PI, _ROUNDING_SHIFT)
@@ -109,9 +111,10 @@ def _atan_ratio(small, big):
     return (_PIO4 + (v + _PIO4_LO)) if large else v
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def atan2(y, x):
     """The angle (rad) of the point (x, y), in [-pi, pi]; atan2(0, 0) = 0."""
+    inline_in_llvm()  # compiled once; LLVM inlines it, so loops still vectorise
     ax, ay = abs(x), abs(y)
     big = ax if ax > ay else ay
     small = ay if ax > ay else ax
@@ -123,7 +126,8 @@ def atan2(y, x):
     return angle if (x == x and y == y) else math.nan
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def asin(s):
     """arcsin s (rad) for -1 <= s <= 1."""
+    inline_in_llvm()  # compiled once; LLVM inlines it, so loops still vectorise
     return atan2(s, math.sqrt((1.0 - s) * (1.0 + s)))

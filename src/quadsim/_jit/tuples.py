@@ -14,7 +14,10 @@ from __future__ import annotations
 import math
 
 from numba import types
-from numba.extending import overload
+from numba.core import cgutils
+from numba.cpython.mathimpl import is_finite
+from numba.extending import intrinsic, lower_builtin, overload, type_callable
+from numba.np.arrayobj import load_item
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from quadsim._jit.fused import fma
@@ -28,23 +31,6 @@ def add_scaled(base, scale, step):
     return tuple(fma(scale, s, b) for b, s in zip(base, step, strict=True))
 
 
-def _unrolled(expression: str, length: int, arguments: str):
-    """Compile ``lambda arguments: (expression(i) for i in range(length))`` as a tuple builder."""
-    items = ", ".join(expression.format(i=i) for i in range(length))
-    namespace: dict = {"fma": fma}
-    exec(f"def impl({arguments}):\n    return ({items},)\n", namespace)
-    return namespace["impl"]
-
-
-@overload(add_scaled, inline="always")
-def _add_scaled_compiled(base, scale, step):
-    if isinstance(base, types.UniTuple) and isinstance(step, types.UniTuple):
-        if base.count != step.count:
-            raise TypeError(f"add_scaled: tuples of length {base.count} and {step.count}")
-        return _unrolled("fma(scale, step[{i}], base[{i}])", base.count, "base, scale, step")
-    return None
-
-
 def add_scaled_where(mask, base, scale, step):
     """``base + scale * step`` where ``mask`` is 1, ``base`` where it is 0 (element-wise).
 
@@ -52,20 +38,6 @@ def add_scaled_where(mask, base, scale, step):
     for finite steps, so the compiled version has no branches.
     """
     return tuple(fma(m, scale * s, b) for m, b, s in zip(mask, base, step, strict=True))
-
-
-@overload(add_scaled_where, inline="always")
-def _add_scaled_where_compiled(mask, base, scale, step):
-    if isinstance(base, types.UniTuple) and isinstance(step, types.UniTuple):
-        length = base.count
-        if step.count != length or len(mask) != length:
-            raise TypeError("add_scaled_where: tuples of different lengths")
-        return _unrolled(
-            "fma(mask[{i}], scale * step[{i}], base[{i}])",
-            length,
-            "mask, base, scale, step",
-        )
-    return None
 
 
 def rk4_combination(base, h, k1, k2, k3, k4):
@@ -77,15 +49,119 @@ def rk4_combination(base, h, k1, k2, k3, k4):
     )
 
 
-@overload(rk4_combination, inline="always")
-def _rk4_combination_compiled(base, h, k1, k2, k3, k4):
-    if isinstance(base, types.UniTuple):
-        return _unrolled(
-            "fma(h / 6.0, fma(2.0, k3[{i}], fma(2.0, k2[{i}], k1[{i}])) + k4[{i}], base[{i}])",
-            base.count,
-            "base, h, k1, k2, k3, k4",
-        )
-    return None
+def _unrolled(expression: str, length: int, arguments: str):
+    """Compile ``lambda arguments: (expression(i) for i in range(length))`` as a tuple builder."""
+    items = ", ".join(expression.format(i=i) for i in range(length))
+    namespace: dict = {}
+    exec(f"def impl({arguments}):\n    return ({items},)\n", namespace)
+    return namespace["impl"]
+
+
+# --- Compiled: the element-wise operations written straight as LLVM IR -----------------
+# Typed and lowered like fused.fma, with the same instructions in the same order as the
+# Python bodies above: numba then types one call, not one expression per element, and
+# inlines nothing (each unrolled body had cost a compile and an inlining per call site).
+
+
+def _floats(context, builder, kind, value):
+    """The entries of a tuple value of numba type ``kind`` as LLVM doubles."""
+    return [
+        context.cast(builder, builder.extract_value(value, i), kind[i], types.float64)
+        for i in range(len(kind))
+    ]
+
+
+def _float_tuple(context, builder, values):
+    """An LLVM UniTuple(float64) value of ``values``."""
+    out = context.get_constant_undef(types.UniTuple(types.float64, len(values)))
+    for i, value in enumerate(values):
+        out = builder.insert_value(out, value, i)
+    return out
+
+
+def _float(context, builder, kind, value):
+    return context.cast(builder, value, kind, types.float64)
+
+
+def _same_length_tuples(*kinds):
+    return all(isinstance(k, types.BaseTuple) for k in kinds) and len({len(k) for k in kinds}) == 1
+
+
+@type_callable(add_scaled)
+def _type_add_scaled(context):
+    def typer(base, scale, step):
+        if _same_length_tuples(base, step) and isinstance(scale, types.Number):
+            return types.UniTuple(types.float64, len(base))
+        return None
+
+    return typer
+
+
+@lower_builtin(add_scaled, types.BaseTuple, types.Number, types.BaseTuple)
+def _lower_add_scaled(context, builder, signature, args):
+    base_type, scale_type, step_type = signature.args
+    base = _floats(context, builder, base_type, args[0])
+    scale = _float(context, builder, scale_type, args[1])
+    step = _floats(context, builder, step_type, args[2])
+    return _float_tuple(
+        context, builder, [builder.fma(scale, s, b) for b, s in zip(base, step, strict=True)]
+    )
+
+
+@type_callable(add_scaled_where)
+def _type_add_scaled_where(context):
+    def typer(mask, base, scale, step):
+        if _same_length_tuples(mask, base, step) and isinstance(scale, types.Number):
+            return types.UniTuple(types.float64, len(base))
+        return None
+
+    return typer
+
+
+@lower_builtin(add_scaled_where, types.BaseTuple, types.BaseTuple, types.Number, types.BaseTuple)
+def _lower_add_scaled_where(context, builder, signature, args):
+    mask_type, base_type, scale_type, step_type = signature.args
+    mask = _floats(context, builder, mask_type, args[0])
+    base = _floats(context, builder, base_type, args[1])
+    scale = _float(context, builder, scale_type, args[2])
+    step = _floats(context, builder, step_type, args[3])
+    return _float_tuple(
+        context,
+        builder,
+        [
+            builder.fma(m, builder.fmul(scale, s), b)
+            for m, b, s in zip(mask, base, step, strict=True)
+        ],
+    )
+
+
+@type_callable(rk4_combination)
+def _type_rk4_combination(context):
+    def typer(base, h, k1, k2, k3, k4):
+        if _same_length_tuples(base, k1, k2, k3, k4) and isinstance(h, types.Number):
+            return types.UniTuple(types.float64, len(base))
+        return None
+
+    return typer
+
+
+@lower_builtin(
+    rk4_combination, types.BaseTuple, types.Number, types.BaseTuple, types.BaseTuple,
+    types.BaseTuple, types.BaseTuple,
+)  # fmt: skip
+def _lower_rk4_combination(context, builder, signature, args):
+    kinds = signature.args
+    base, k1, k2, k3, k4 = (
+        _floats(context, builder, kinds[i], args[i]) for i in (0, 2, 3, 4, 5)
+    )  # fmt: skip
+    h = _float(context, builder, kinds[1], args[1])
+    two = context.get_constant(types.float64, 2.0)
+    sixth = builder.fdiv(h, context.get_constant(types.float64, 6.0))
+    out = []
+    for b, a, c, d, e in zip(base, k1, k2, k3, k4, strict=True):
+        weighted = builder.fadd(builder.fma(two, d, builder.fma(two, c, a)), e)
+        out.append(builder.fma(sixth, weighted, b))
+    return _float_tuple(context, builder, out)
 
 
 def as_tuple(array, length):
@@ -97,14 +173,56 @@ def as_tuple(array, length):
     return tuple(array[:length].tolist())
 
 
+@intrinsic(prefer_literal=True)
+def _loaded(typingctx, array, rows, columns):
+    """The block ``array[:rows, :columns]`` (``rows`` 0: ``array[:columns]`` of a 1-D
+    array) as a tuple, loaded entry by entry in LLVM IR.
+
+    numba's to_fixed_tuple builds its tuple in a loop that LLVM does not unroll
+    (6.8 us for the 106 controller constants, per vehicle and call of the stepper),
+    and one indexing expression per entry, unrolled in numba's IR, took seconds
+    to compile. One load per entry, written here, costs neither.
+    """
+    if not (
+        isinstance(array, types.Array)
+        and isinstance(rows, types.IntegerLiteral)
+        and isinstance(columns, types.IntegerLiteral)
+        and array.ndim == (2 if rows.literal_value else 1)
+    ):
+        return None
+    n_rows, n_columns = rows.literal_value, columns.literal_value
+    row_type = types.UniTuple(array.dtype, n_columns)
+    result = types.UniTuple(row_type, n_rows) if n_rows else row_type
+
+    def codegen(context, builder, signature, args):
+        array_type = signature.args[0]
+        view = context.make_array(array_type)(context, builder, args[0])
+
+        def row(i):
+            out = context.get_constant_undef(row_type)
+            for j in range(n_columns):
+                index = [context.get_constant(types.intp, j)]
+                if n_rows:
+                    index.insert(0, context.get_constant(types.intp, i))
+                pointer = cgutils.get_item_pointer(context, builder, array_type, view, index)
+                out = builder.insert_value(out, load_item(context, builder, array_type, pointer), j)
+            return out
+
+        if not n_rows:
+            return row(0)
+        out = context.get_constant_undef(result)
+        for i in range(n_rows):
+            out = builder.insert_value(out, row(i), i)
+        return out
+
+    return result(array, rows, columns), codegen
+
+
 @overload(as_tuple, inline="always", prefer_literal=True)
 def _as_tuple_compiled(array, length):
     if isinstance(array, types.Array) and array.ndim == 1:
         if isinstance(length, types.IntegerLiteral):
-            # One load per entry. numba's to_fixed_tuple rebuilds the tuple at every
-            # entry: 6.8 us for the 106 controller constants, paid per vehicle and call
-            # by the stepper (benchmarks/bench_step.py).
-            return _unrolled("array[{i}]", length.literal_value, "array, length")
+            return lambda array, length: _loaded(array, 0, length)
 
         def impl(array, length):
             return to_fixed_tuple(array, length)
@@ -121,18 +239,15 @@ def as_rows(array, rows, columns):
     return tuple(tuple(array[i, :columns].tolist()) for i in range(rows))
 
 
-@overload(as_rows, inline="always")
+@overload(as_rows, inline="always", prefer_literal=True)
 def _as_rows_compiled(array, rows, columns):
     if (
         isinstance(array, types.Array)
         and array.ndim == 2
         and isinstance(rows, types.IntegerLiteral)
+        and isinstance(columns, types.IntegerLiteral)
     ):
-        count = rows.literal_value
-        items = ", ".join(f"to_fixed_tuple(array[{i}], columns)" for i in range(count))
-        namespace = {"to_fixed_tuple": to_fixed_tuple}
-        exec(f"def impl(array, rows, columns):\n    return ({items},)\n", namespace)
-        return namespace["impl"]
+        return lambda array, rows, columns: _loaded(array, rows, columns)
     return None
 
 
@@ -146,16 +261,21 @@ def all_finite(values):
     return all(math.isfinite(v) for v in values)
 
 
-@overload(all_finite, inline="always")
-def _all_finite_compiled(values):
-    if isinstance(values, types.UniTuple):
-        total = "0.0"
-        for i in range(values.count):
-            total = f"fma(values[{i}], 0.0, {total})"
-        namespace = {"math": math, "fma": fma}
-        exec(f"def impl(values):\n    return math.isfinite({total})\n", namespace)
-        return namespace["impl"]
-    return None
+@type_callable(all_finite)
+def _type_all_finite(context):
+    def typer(values):
+        return types.boolean if isinstance(values, types.BaseTuple) else None
+
+    return typer
+
+
+@lower_builtin(all_finite, types.BaseTuple)
+def _lower_all_finite(context, builder, signature, args):
+    total = context.get_constant(types.float64, 0.0)
+    zero = context.get_constant(types.float64, 0.0)
+    for value in _floats(context, builder, signature.args[0], args[0]):
+        total = builder.fma(value, zero, total)
+    return is_finite(builder, total)
 
 
 def first_nonfinite(values):
@@ -163,17 +283,23 @@ def first_nonfinite(values):
     return next((i for i, v in enumerate(values) if not math.isfinite(v)), -1)
 
 
-@overload(first_nonfinite, inline="always")
-def _first_nonfinite_compiled(values):
-    if isinstance(values, types.UniTuple):
-        # Nested selects from the last entry back: no loop, no indexing at run time.
-        expression = "-1"
-        for i in reversed(range(values.count)):
-            expression = f"({i} if not math.isfinite(values[{i}]) else {expression})"
-        namespace = {"math": math}
-        exec(f"def impl(values):\n    return {expression}\n", namespace)
-        return namespace["impl"]
-    return None
+@type_callable(first_nonfinite)
+def _type_first_nonfinite(context):
+    def typer(values):
+        return types.intp if isinstance(values, types.BaseTuple) else None
+
+    return typer
+
+
+@lower_builtin(first_nonfinite, types.BaseTuple)
+def _lower_first_nonfinite(context, builder, signature, args):
+    # Nested selects from the last entry back: no loop, no branch.
+    index = context.get_constant(types.intp, -1)
+    entries = _floats(context, builder, signature.args[0], args[0])
+    for i in reversed(range(len(entries))):
+        here = context.get_constant(types.intp, i)
+        index = builder.select(is_finite(builder, entries[i]), index, here)
+    return index
 
 
 def column(array, start, j, template):

@@ -11,6 +11,7 @@ from __future__ import annotations
 from numba import njit
 
 from quadsim._jit import layout
+from quadsim._jit.llvm_inline import inline_in_llvm
 from quadsim._jit.trig import cos
 
 
@@ -208,7 +209,7 @@ def pid_channel(error, rate, integral, filtered_rate, ctrl, block, h):
     return u, integral, filtered_rate
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, no_cpython_wrapper=True)
 def pid_control(state, previous, first, setpoint, memory, ctrl, h):
     """PID loops for altitude, roll, pitch and yaw; the altitude integral replaces m g.
 
@@ -237,6 +238,7 @@ def pid_control(state, previous, first, setpoint, memory, ctrl, h):
     tuple
         (U1..U4, new memory).
     """
+    inline_in_llvm()  # compiled once, on its own; LLVM inlines it into the dispatch
     z, phi, theta, psi = layout.Z, layout.PHI, layout.THETA, layout.PSI
     size = layout.CTRL_PID_SIZE
     u_z, i_z, r_z = pid_channel(

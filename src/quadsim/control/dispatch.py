@@ -21,7 +21,7 @@ from quadsim.control.lqr import lqr_control
 from quadsim.control.position import cascade_control, geometric_control
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def feedback_control(controller, measured, previous, first, setpoint, reference, memory, ctrl,
                      par, h):  # fmt: skip
     """U1..U4 and the new memory of the controller with code ``controller`` (not the seed PD).

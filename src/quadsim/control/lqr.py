@@ -41,6 +41,7 @@ from numba import njit
 from scipy.linalg import solve_continuous_are
 
 from quadsim._jit import layout
+from quadsim._jit.llvm_inline import inline_in_llvm
 from quadsim._jit.trig import cos
 from quadsim._util.validation import require_float, require_floats
 from quadsim.physics.jacobian import body_jacobians
@@ -175,7 +176,7 @@ def _feedback(ctrl, row, e):
     return total
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, no_cpython_wrapper=True)
 def lqr_control(state, setpoint, ctrl, par):
     """The regulator's U1..U4 for one sample: U_hover - K (x - x_ref), U1 tilt-compensated.
 
@@ -195,6 +196,7 @@ def lqr_control(state, setpoint, ctrl, par):
     tuple of float
         U1 (N), U2, U3, U4 (N m).
     """
+    inline_in_llvm()  # compiled once, on its own; LLVM inlines it into the dispatch
     e = (
         state[layout.X], state[layout.Y], state[layout.Z] - setpoint[layout.SP_Z],
         state[layout.VX], state[layout.VY], state[layout.VZ],

@@ -12,6 +12,7 @@ import math
 from numba import njit
 
 from quadsim._jit import layout
+from quadsim._jit.llvm_inline import inline_in_llvm
 from quadsim.control.controllers import backward_difference
 from quadsim.physics.dynamics import rotation_earth_to_body
 
@@ -21,7 +22,7 @@ def _clip(value, low, high):
     return min(max(value, low), high)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, no_cpython_wrapper=True)
 def cascade_control(state, previous, first, reference, memory, ctrl, par, h):
     """Cascaded position control: position -> velocity -> attitude and thrust -> attitude.
 
@@ -53,6 +54,7 @@ def cascade_control(state, previous, first, reference, memory, ctrl, par, h):
     tuple
         (U1..U4, new memory).
     """
+    inline_in_llvm()  # compiled once, on its own; LLVM inlines it into the dispatch
     c = layout.CTRL_CASCADE
     kp = (ctrl[c + layout.CAS_KP_XY], ctrl[c + layout.CAS_KP_XY], ctrl[c + layout.CAS_KP_Z])
     kv = (ctrl[c + layout.CAS_KV_XY], ctrl[c + layout.CAS_KV_XY], ctrl[c + layout.CAS_KV_Z])
@@ -167,7 +169,7 @@ def attitude_error(R, Rd):
     return 2.0 * sign * x, 2.0 * sign * y, 2.0 * sign * z
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, no_cpython_wrapper=True)
 def geometric_control(state, reference, ctrl, par):
     """The geometric tracking controller on SE(3) of Lee, Leok and McClamroch (2010).
 
@@ -185,6 +187,7 @@ def geometric_control(state, reference, ctrl, par):
     tuple of float
         U1 = f (>= 0: rotors only push) (N), U2..U4 = M (N m).
     """
+    inline_in_llvm()  # compiled once, on its own; LLVM inlines it into the dispatch
     g0 = layout.CTRL_GEOMETRIC
     kx, kv = ctrl[g0 + layout.GEO_KX], ctrl[g0 + layout.GEO_KV]
     kr, kw = ctrl[g0 + layout.GEO_KR], ctrl[g0 + layout.GEO_KW]

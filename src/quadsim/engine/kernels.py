@@ -46,6 +46,7 @@ from quadsim._jit.layout import (
     N_SETPOINT,
     N_STATE,
 )
+from quadsim._jit.llvm_inline import inline_in_llvm
 from quadsim._jit.rng import normal_pair, stream_key
 from quadsim._jit.tuples import all_finite, as_rows, as_tuple, first_nonfinite
 from quadsim.control.controllers import (
@@ -64,13 +65,15 @@ from quadsim.engine.accumulators import (
     start_accumulators,
 )
 from quadsim.engine.integrators import euler_step, rk4_step, semi_implicit_euler_step
-from quadsim.engine.llvm_inline import inline_in_llvm
 from quadsim.engine.plant import (
+    _pick,
     applied_inputs,
+    euler_plant_derivative,
     finish_step,
     observe,
     plant_derivative,
     position_mask,
+    quaternion_plant_derivative,
     rotors_of,
     store_quaternion,
     velocity_mask,
@@ -177,9 +180,12 @@ def control_parameters(par, mass):
     return (mass, par[1], par[2], par[3], par[4], par[5], par[6], par[7])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, no_cpython_wrapper=True)
 def prepare(inputs, h, general):
     """The per-flight constants of the loop as a :class:`FlightSetup`.
+
+    Compiled once for every body and variant and called once per flight: not
+    inlined, since its unrolled copies of the arrays are large IR.
 
     ``inputs`` is the flight's :class:`~quadsim.engine.inputs.FlightInputs`, ``h``
     the plant step (s) and ``general`` the code of the ``general`` tag.
@@ -239,7 +245,7 @@ def reference_row(reference, k):
             reference[i, 8], reference[i, 9])  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop):
     """Sense, control and allocate at control sample ``k`` (time ``t``).
 
@@ -344,16 +350,19 @@ def command_rotors(x, memory, setup, k):
     return x
 
 
-@njit(cache=True, inline="always")
-def log_sample(log, k, observed, x, u, w_sq, saturated, wind, setup, has_wind):
-    """Log what only the loop knows at sample k; :func:`complete_log` derives the rest."""
+@njit(cache=True, no_cpython_wrapper=True)
+def log_sample(log, k, observed, rotors, u, w_sq, saturated, wind, mixer, rotors_model, has_wind):
+    """Log what only the loop knows at sample k; :func:`complete_log` derives the rest.
+
+    The same for both bodies (the loop logs the quaternion plant's quaternion),
+    so compiled once and inlined by LLVM.
+    """
+    inline_in_llvm()
     store(log, k, 0, observed)
-    store_quaternion(log, k, layout.LOG_QUATERNION, x)
     store(log, k, layout.LOG_U, u)
     store(log, k, layout.LOG_W_SQ, w_sq)
-    if setup.rotors_model:
-        rotors = rotors_of(x)
-        applied = applied_inputs(rotors, u, setup.mixer, layout.ACTUATOR_ROTORS)
+    if rotors_model:
+        applied = applied_inputs(rotors, u, mixer, layout.ACTUATOR_ROTORS)
         store(log, k, layout.LOG_U_APPLIED, applied)
         store(log, k, layout.LOG_W, rotors)
         log[k, layout.LOG_SATURATED] = 1.0 if saturated else 0.0
@@ -361,9 +370,10 @@ def log_sample(log, k, observed, x, u, w_sq, saturated, wind, setup, has_wind):
         store(log, k, layout.LOG_WIND, wind)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, no_cpython_wrapper=True)
 def current_wind(gust_state, wind_events, dryden_c, t, turbulence):
     """The wind at time t (m/s, Earth frame): the event table's plus the turbulence's."""
+    inline_in_llvm()
     gust = (0.0, 0.0, 0.0)
     if turbulence:
         gust = dryden_output(gust_state, dryden_c)
@@ -429,6 +439,70 @@ def advance_plant(
     """
     context = (command, wind, par, phys, options, mixer, general_tag)
     return integrate(integrator, derivative, x, t, h, context)
+
+
+@njit(cache=True, no_cpython_wrapper=True)
+def _step_euler_plant(x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag):
+    """One step of the Euler-angle plant (see :func:`step_plant`)."""
+    inline_in_llvm()
+    context = (command, wind, par, phys, options, mixer, general_tag)
+    return integrate_with_code(integrator, euler_plant_derivative, x, t, h, context)
+
+
+@njit(cache=True, no_cpython_wrapper=True)
+def _step_quaternion_plant(x, t, h, command, wind, par, phys, options, mixer, integrator,
+                           general_tag):  # fmt: skip
+    """One step of the quaternion plant (see :func:`step_plant`)."""
+    inline_in_llvm()
+    context = (command, wind, par, phys, options, mixer, general_tag)
+    return integrate_with_code(integrator, quaternion_plant_derivative, x, t, h, context)
+
+
+def step_plant(x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag):
+    """The plant state one step of ``h`` later (see :func:`advance_plant`), for the
+    single-flight loops: the derivative is called, not inlined.
+
+    Compiled once per body and ``general`` tag, with every integrator, and inlined
+    by LLVM into the loop.
+    """
+    return advance_plant(x, t, h, command, wind, par, phys, options, mixer, integrator,
+                         general_tag)  # fmt: skip
+
+
+@overload(step_plant, inline="always")
+def _step_plant(x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag):
+    def euler(x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag):
+        return _step_euler_plant(
+            x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag
+        )
+
+    def quaternion(x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag):
+        return _step_quaternion_plant(
+            x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag
+        )
+
+    return _pick(x, euler, quaternion)
+
+
+@njit(cache=True, no_cpython_wrapper=True)
+def measure_sample(acc, v, k, k0, observed, stepped, thresholds, reference, tracking, measure):
+    """Accumulate sample k's step metrics (and the seed's, and tracking's) into column v.
+
+    The same for every body and variant: compiled once, inlined by LLVM.
+    """
+    inline_in_llvm()
+    accumulate(acc, v, k, k0, observed, stepped, thresholds, reference, tracking)
+    if measure == MEASURE_SEED:
+        accumulate_seed(acc, v, k, observed, stepped, thresholds)
+        if tracking:
+            accumulate_tracking(acc, v, k, observed, reference)
+
+
+@njit(cache=True, no_cpython_wrapper=True)
+def turbulence_step(gust, phi, chol, key, k):
+    """:func:`quadsim.physics.wind.dryden_step`, compiled once and inlined by LLVM."""
+    inline_in_llvm()
+    return dryden_step(gust, phi, chol, key, k)
 
 
 class LoopState(NamedTuple):
@@ -521,8 +595,10 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
     x, observed, memory = state.x, state.observed, state.memory
     u, w_sq, saturated, gust = state.u, state.w_sq, state.saturated, state.gust
     wind = (0.0, 0.0, 0.0)
-    row = 0  # the log's next row, and the sample it is for (logging starts at sample 0)
-    row_sample = 0
+    # The log's next row, and the sample it is for (logging starts at sample 0). int64,
+    # not the literal 0: numba would compile log_sample for each type the row takes.
+    row = np.int64(0)
+    row_sample = np.int64(0)
     for k in range(k_begin, k_end):
         t = k * h
         observed = observe(x, observed)
@@ -538,24 +614,23 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
         if has_wind:
             wind = current_wind(gust, wind_events, dryden_c, t, turbulence)
         if record_every > 0 and k == row_sample:
-            log_sample(log, row, observed, x, u, w_sq, saturated, wind, setup, has_wind)
+            log_sample(log, row, observed, rotors_of(x), u, w_sq, saturated, wind, setup.mixer,
+                       setup.rotors_model, has_wind)  # fmt: skip
+            store_quaternion(log, row, layout.LOG_QUATERNION, x)
             row += 1
             row_sample += record_every
         if measure != MEASURE_NONE:
             # The sample is valid: its control was finite (a step that fails counts from k + 1).
-            accumulate(acc, v, k, k0, observed, stepped, thresholds, reference, tracking)
-            if measure == MEASURE_SEED:
-                accumulate_seed(acc, v, k, observed, stepped, thresholds)
-                if tracking:
-                    accumulate_tracking(acc, v, k, observed, reference)
+            measure_sample(acc, v, k, k0, observed, stepped, thresholds, reference, tracking,
+                           measure)  # fmt: skip
         if k == n - 1:
             break
 
         # memory[2]: the rotor speed command, held like U1..U4.
-        x = advance_plant(x, t, h, u + memory[2], wind, setup.par, phys, options, setup.mixer,
-                          setup.integrator, variant.general)  # fmt: skip
+        x = step_plant(x, t, h, u + memory[2], wind, setup.par, phys, options, setup.mixer,
+                       setup.integrator, variant.general)  # fmt: skip
         if turbulence:
-            gust = dryden_step(gust, dryden_phi, dryden_chol, setup.turbulence_key, k)
+            gust = turbulence_step(gust, dryden_phi, dryden_chol, setup.turbulence_key, k)
         if not all_finite(x):
             return (
                 layout.STATUS_NONFINITE,
@@ -575,7 +650,7 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
                                                           saturated, gust)  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True)
 def _fly(x, variant, inputs, tables, settings, out):
     """The whole flight of either plant; see :func:`fly_samples` and :func:`fly_euler`.
 

@@ -35,7 +35,7 @@ from numba import njit, types
 from numba.extending import overload
 
 from quadsim._jit import layout
-from quadsim.engine.llvm_inline import inline_in_llvm
+from quadsim._jit.llvm_inline import inline_in_llvm
 from quadsim.physics.actuators import mix, motor_lag_rates
 from quadsim.physics.dynamics import (
     angle_trig,
@@ -142,7 +142,7 @@ def gyroscopic_torque(rates, rotors, mixer, par, phys, enabled):
     return -rates[1] * h, rates[0] * h, 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, no_cpython_wrapper=True)
 def loads(rotation, velocity, rates, rotors, t, context):
     """Thrust, total body torque, extra acceleration and rotor accelerations.
 
@@ -161,6 +161,8 @@ def loads(rotation, velocity, rates, rotors, t, context):
     rotor_rates : tuple of float
         dw_i/dt of the motor lag (rad/s^2); zeros without it.
     """
+    # Compiled once for both bodies (and each general tag), and inlined by LLVM.
+    inline_in_llvm()
     command, wind, par, phys, options, mixer, general_tag = context
     if len(general_tag) == 0:
         # The seed's model: U1..U4 act as commanded; nothing else acts. The extra
@@ -264,10 +266,11 @@ def unwrap_angle(angle, reference):
     return angle + 2.0 * math.pi * np.rint((reference - angle) / (2.0 * math.pi))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def quaternion_observe(x, previous):
     """Euler-angle state of a quaternion plant state, roll and yaw kept continuous with
     ``previous``."""
+    inline_in_llvm()
     qw, qx, qy, qz = x[layout.QP_QW], x[layout.QP_QX], x[layout.QP_QY], x[layout.QP_QZ]
     phi, theta, psi = euler_from_quaternion(qw, qx, qy, qz)
     phi = unwrap_angle(phi, previous[layout.PHI])
@@ -277,9 +280,10 @@ def quaternion_observe(x, previous):
     return state
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def quaternion_finish_step(x, phys):
     """Renormalise the quaternion after a step (integration drifts off the unit sphere)."""
+    inline_in_llvm()
     qw, qx, qy, qz = x[layout.QP_QW], x[layout.QP_QX], x[layout.QP_QY], x[layout.QP_QZ]
     scale = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     normalised = (x[0], x[1], x[2], x[3], x[4], x[5], qw * scale, qx * scale, qy * scale,
@@ -333,7 +337,7 @@ def plant_derivative_inlined(x, t, context):
 # vectorised if it calls nothing, while the single flight keeps its one call,
 # which stops RK4's four evaluations from bloating its loop. Each is compiled
 # once, with the equations' own small functions inlined into it, and LLVM then
-# inlines it at every call (quadsim/engine/llvm_inline.py: far faster to compile than
+# inlines it at every call (quadsim/_jit/llvm_inline.py: far faster to compile than
 # numba inlining it at each integrator stage).
 def _python_function(function):
     """The Python function under a numba dispatcher (itself when the JIT is disabled)."""

@@ -21,6 +21,8 @@ import math
 
 from numba import njit
 
+from quadsim._jit.llvm_inline import inline_in_llvm
+
 
 @njit(cache=True, inline="always")
 def mix(matrix, w_sq):
@@ -46,7 +48,7 @@ def _largest_fraction(base, step, low, high):
     return max(fraction, 0.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def allocate(mixer, mixer_inv, u, w_min, w_max):
     """Squared rotor speeds within the limits that realise ``u`` as far as possible.
 
@@ -66,6 +68,7 @@ def allocate(mixer, mixer_inv, u, w_min, w_max):
     saturated : bool
         True if any part of the request had to be cut (see the module docstring).
     """
+    inline_in_llvm()  # compiled once, not copied by numba into every loop variant
     low, high = w_min * w_min, w_max * w_max
     thrust_per_w_sq = mixer[0][0] + mixer[0][1] + mixer[0][2] + mixer[0][3]
     thrust = min(max(u[0], thrust_per_w_sq * low), thrust_per_w_sq * high)

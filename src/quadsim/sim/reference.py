@@ -14,23 +14,46 @@ the solver's own times rather than held over plant steps.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from quadsim._jit import layout
-from quadsim.engine.kernels import (
-    command_rotors,
-    complete_log,
-    control_update,
-    initial_state,
-    log_sample,
-    prepare,
+from quadsim.engine import kernels
+from quadsim.engine.kernels import command_rotors, complete_log, initial_state
+from quadsim.engine.plant import (
+    finish_step,
+    observe,
+    plant_derivative,
+    rotors_of,
+    store_quaternion,
 )
-from quadsim.engine.plant import finish_step, observe, plant_derivative
 from quadsim.physics.params import Preset
 from quadsim.physics.wind import deterministic_wind
 from quadsim.sim.flight_arrays import build_result, kernel_arguments
 from quadsim.sim.options import ModelOptions
 from quadsim.sim.result import SimulationResult
 from quadsim.sim.scenario import StepScenario
+
+# The loop's own functions, callable from Python. The loops compile them without a
+# CPython wrapper (unboxing a FlightSetup is seconds of compiling), so these twins
+# are compiled only when the reference integrator runs.
+
+
+@njit(cache=True)
+def _prepare(inputs, h, general):
+    return kernels.prepare(inputs, h, general)
+
+
+@njit(cache=True)
+def _control_update(k, t, observed, memory, setup, setpoint, reference, open_loop):
+    return kernels.control_update(k, t, observed, memory, setup, setpoint, reference, open_loop)
+
+
+@njit(cache=True)
+def _log_sample(log, k, observed, rotors, u, w_sq, saturated, wind, mixer, rotors_model,
+                has_wind):  # fmt: skip
+    kernels.log_sample(log, k, observed, rotors, u, w_sq, saturated, wind, mixer, rotors_model,
+                       has_wind)  # fmt: skip
+
 
 #: Tolerances of the reference solution.
 REFERENCE_RTOL = 1e-10
@@ -61,7 +84,7 @@ def simulate_reference(
     setpoints = call.setpoints  # every sample: this integrator logs them all
     general = len(call.variant.general)
     h = call.h
-    setup = prepare(inputs, h, general)
+    setup = _prepare(inputs, h, general)
     has_wind = tables.wind_events.shape[0] > 0
     decimation = int(inputs.options[layout.OPT_CONTROL_DECIMATION])
     n = log.shape[0]
@@ -74,7 +97,7 @@ def simulate_reference(
     for k0 in range(0, n, decimation):
         t0 = k0 * h
         observed = observe(x, observed)
-        bad, u, w_sq, saturated, memory = control_update(
+        bad, u, w_sq, saturated, memory = _control_update(
             k0,
             t0,
             observed,
@@ -117,7 +140,9 @@ def simulate_reference(
                 xk = tuple(solution.sol(k * h))
                 observed_k = observe(xk, observed_k)
             wind = context_at(k * h)[1]
-            log_sample(log, k, observed_k, xk, u, w_sq, saturated, wind, setup, has_wind)
+            _log_sample(log, k, observed_k, rotors_of(xk), u, w_sq, saturated, wind, setup.mixer,
+                        setup.rotors_model, has_wind)  # fmt: skip
+            store_quaternion(log, k, layout.LOG_QUATERNION, xk)
         if solution is None:
             break
         end = solution.y[:, -1]
