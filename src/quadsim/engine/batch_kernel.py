@@ -68,7 +68,13 @@ from quadsim.engine.inputs import (
     Variant,
     vehicle_inputs,
 )
-from quadsim.engine.kernels import advance_plant, control_parameters, fly_euler, fly_quaternion
+from quadsim.engine.kernels import (
+    advance_plant,
+    control_parameters,
+    fly,
+    fly_euler,
+    fly_quaternion,
+)
 from quadsim.engine.plant import finish_step, observe, plant_derivative_inlined
 from quadsim.engine.vector_width import prefer_512_bit_vectors
 
@@ -221,7 +227,7 @@ def _start_lane(scratch, j, block, thresholds):
 
 @njit(cache=True, inline="always")
 def _vectorised_sample(scratch, j, k, k0, t, last, h, options, integrator, body, block):
-    """Sample k of vehicle j of a seed-model block: what kernels._fly does, without branches."""
+    """Sample k of vehicle j of a seed-model block: what kernels.fly does, without branches."""
     vehicle = lane(scratch, _S_PAR, j, _PARAM, block)
     control_par = control_parameters(vehicle, scratch[_S_MASS * len(block) + j])
     phys = _PHYS_BEFORE_GIMBAL + (scratch[_S_GIMBAL * len(block) + j],)
@@ -240,7 +246,7 @@ def _vectorised_sample(scratch, j, k, k0, t, last, h, options, integrator, body,
                       options, _NO_MIXER, integrator, (), plant_derivative_inlined)  # fmt: skip
     finite = all_finite(x)
     x, out_of_domain = finish_step(x, phys)
-    # A failed input stops the flight at k, a failed step at k + 1 (as kernels._fly does).
+    # A failed input stops the flight at k, a failed step at k + 1 (as kernels.fly does).
     input_failed = status == layout.STATUS_OK and not valid
     stopped = valid and not last and (not finite or out_of_domain)
     code = layout.STATUS_NONFINITE if not finite else layout.STATUS_GIMBAL_LOCK
@@ -395,20 +401,20 @@ fly_vectorised_quaternion.__doc__ = (
 # --- Every other model: one single-flight loop per vehicle ---------------------------
 
 
-def fly_plant(plant, *arguments):
+def fly_plant(plant, variant, inputs, tables, settings, out):
     """:func:`~quadsim.engine.kernels.fly_euler` or :func:`~quadsim.engine.kernels.fly_quaternion`,
     picked by the length of the tuple ``plant``."""
     kernel = fly_euler if len(plant) == layout.N_EULER_PLANT else fly_quaternion
-    return kernel(*arguments)
+    return kernel(variant, inputs, tables, settings, out)
 
 
 @overload(fly_plant)
-def _fly_plant(plant, *arguments):
+def _fly_plant(plant, variant, inputs, tables, settings, out):
     # Picked while compiling, so only the body that flies is compiled.
-    kernel = fly_euler if len(plant) == layout.N_EULER_PLANT else fly_quaternion
+    length = len(plant)
 
-    def impl(plant, *arguments):
-        return kernel(*arguments)
+    def impl(plant, variant, inputs, tables, settings, out):
+        return fly(as_tuple(inputs.x0, length), variant, inputs, tables, settings, out)
 
     return impl
 

@@ -1,7 +1,7 @@
 """Compiled time loops: the only hot loops in quadsim.
 
 :func:`fly_euler` and :func:`fly_quaternion` run one flight of the Euler-angle
-or the quaternion plant. Both call the one loop :func:`_fly`, which numba
+or the quaternion plant. Both call the one compiled loop :func:`fly`, which numba
 specialises for each plant's state (see the end of :mod:`quadsim.engine.plant`),
 so every option (integrator, control rate, controller, actuator,
 aerodynamics, wind, sensors) exists once, in one loop, for both bodies. Per sample k the loop
@@ -549,7 +549,7 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
     Each sample is observed, controlled (on control samples), logged and
     measured as asked, then integrated, except the flight's last (sample
     ``settings.n - 1``), which is only observed. The whole-flight loop
-    (:func:`_fly`) calls it once for samples 0 .. n - 1; the stepper calls it for
+    (:func:`fly`) calls it once for samples 0 .. n - 1; the stepper calls it for
     one period at a time, with the state kept in between, and gets the same
     numbers bit for bit.
 
@@ -650,11 +650,14 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
                                                           saturated, gust)  # fmt: skip
 
 
-@njit(cache=True, no_cpython_wrapper=True)
-def _fly(x, variant, inputs, tables, settings, out):
+@njit(cache=True)
+def fly(x, variant, inputs, tables, settings, out):
     """The whole flight of either plant; see :func:`fly_samples` and :func:`fly_euler`.
 
     ``x`` is the initial plant state as a tuple (its length picks the body).
+    :func:`fly_euler` and :func:`fly_quaternion`, which Python calls, pass
+    ``inputs.x0`` as one; a separate compiled entry point per body had cost a
+    second whole-program optimisation of each variant.
     """
     setup = prepare(inputs, settings.h, len(variant.general))
     if settings.measure != MEASURE_NONE:
@@ -700,14 +703,13 @@ _FLY_PARAMETERS = """
 """
 
 
-@njit(cache=True)
 def fly_euler(variant, inputs, tables, settings, out):
-    return _fly(as_tuple(inputs.x0, N_EULER_PLANT), variant, inputs, tables, settings, out)
+    return fly(tuple(inputs.x0[:N_EULER_PLANT].tolist()), variant, inputs, tables, settings, out)
 
 
-@njit(cache=True)
 def fly_quaternion(variant, inputs, tables, settings, out):
-    return _fly(as_tuple(inputs.x0, N_QUATERNION_PLANT), variant, inputs, tables, settings, out)
+    x = tuple(inputs.x0[:N_QUATERNION_PLANT].tolist())
+    return fly(x, variant, inputs, tables, settings, out)
 
 
 fly_euler.__doc__ = "Fly the Euler-angle plant, filling ``out.log``.\n" + _FLY_PARAMETERS
