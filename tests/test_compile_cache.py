@@ -176,11 +176,11 @@ class _Event:
 
 
 def test_a_long_compile_prints_one_line_and_hides_numbas_warnings(recwarn):
-    from quadsim.engine.kernels import fly_euler
+    from quadsim.engine.kernels import fly
 
     stream = io.StringIO()
     notice = CompileNotice(stream=stream, delay=0.0)
-    outer, inner = _Event(fly_euler.py_func), _Event(math.cos)
+    outer, inner = _Event(fly.py_func), _Event(math.cos)
     notice.on_start(outer)
     notice.on_start(inner)  # a nested compile says nothing of its own
     warnings.warn(NumbaIRAssumptionWarning("numba's internal check"), stacklevel=1)
@@ -190,19 +190,19 @@ def test_a_long_compile_prints_one_line_and_hides_numbas_warnings(recwarn):
     notice.on_end(inner)
     notice.on_end(outer)
     text = stream.getvalue()
-    assert text.startswith("quadsim: compiling engine.kernels.fly_euler (first use")
+    assert text.startswith("quadsim: compiling engine.kernels.fly (first use")
     assert text.endswith(" s\n") and " done in " in text
     assert text.count("\n") == 1
     assert not [w for w in recwarn if issubclass(w.category, NumbaIRAssumptionWarning)]
 
 
 def test_a_short_compile_or_one_of_other_code_prints_nothing():
-    from quadsim.engine.kernels import fly_euler
+    from quadsim.engine.kernels import fly
 
     stream = io.StringIO()
     notice = CompileNotice(stream=stream, delay=60.0)
-    notice.on_start(_Event(fly_euler.py_func))
-    notice.on_end(_Event(fly_euler.py_func))
+    notice.on_start(_Event(fly.py_func))
+    notice.on_end(_Event(fly.py_func))
     quick = CompileNotice(stream=stream, delay=0.0)
     quick.on_start(_Event(math.cos))  # not quadsim's
     quick.on_end(_Event(math.cos))

@@ -18,7 +18,7 @@ either way, so results are bit for bit those of the IR-inlined code
 
 from __future__ import annotations
 
-from numba import types
+from numba import njit, types
 from numba.extending import intrinsic, overload
 
 
@@ -48,3 +48,16 @@ def _inline_in_llvm_compiled():
         _mark_always_inline()
 
     return impl
+
+
+def compiled_once(python: bool = False):
+    """The numba decorator of a function that starts with :func:`inline_in_llvm`.
+
+    ``error_model="numpy"``: the function cannot raise (a division by zero gives
+    inf or NaN, which the loops' finiteness checks report with the sample), so
+    once inlined it leaves no exception branch behind, and a loop over vehicles
+    around it still vectorises. ``python=False`` (the default) compiles no
+    CPython wrapper, whose unboxing of large tuple arguments costs seconds of
+    compiling; give True for a function Python or the tests also call.
+    """
+    return njit(cache=True, error_model="numpy", no_cpython_wrapper=not python)

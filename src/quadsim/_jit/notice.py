@@ -8,7 +8,7 @@ fires only when it really compiles (not when it loads from the cache), starts a
 timer when an outermost compile of a quadsim function begins. If the compile
 is still running after :data:`NOTICE_DELAY` seconds, one line goes to stderr::
 
-    quadsim: compiling engine.kernels.fly_euler (first use of this variant; cached for later
+    quadsim: compiling engine.kernels.fly (first use of this variant; cached for later
     runs) ... done in 41.2 s
 
 (one line on the terminal).

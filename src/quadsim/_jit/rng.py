@@ -24,7 +24,7 @@ import math
 import numpy as np
 from numba import njit
 
-from quadsim._jit.llvm_inline import inline_in_llvm
+from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
 
 #: 2^64 / golden ratio, odd: SplitMix64's increment ("Weyl sequence" step).
 GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -112,7 +112,7 @@ def uniform(key, counter):
     return (float(bits >> _S12) * 2.0 + 1.0) * _INV_2_53
 
 
-@njit(cache=True)
+@compiled_once(python=True)
 def normal_pair(key, counter):
     """Two independent standard normal draws by the Box–Muller transform.
 

@@ -27,7 +27,7 @@ from numba import njit
 
 from quadsim._jit.float_bits import float_bits
 from quadsim._jit.fused import fma
-from quadsim._jit.llvm_inline import inline_in_llvm
+from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
 
 _TWO_OVER_PI = 2.0 / math.pi
 #: Adding it to a float of magnitude below 2^51 rounds it to an integer (ulp 1 above 2^52).
@@ -55,7 +55,7 @@ _PI_LO = 2.0 * _PIO2_LO
 _ATAN_SMALL = 0.66
 
 
-@njit(cache=True)
+@compiled_once(python=True)
 def sin_cos(x):
     """sin x and cos x together (x in rad), as the pair (sin, cos)."""
     inline_in_llvm()  # compiled once; LLVM inlines it, so loops still vectorise
@@ -111,7 +111,7 @@ def _atan_ratio(small, big):
     return (_PIO4 + (v + _PIO4_LO)) if large else v
 
 
-@njit(cache=True)
+@compiled_once(python=True)
 def atan2(y, x):
     """The angle (rad) of the point (x, y), in [-pi, pi]; atan2(0, 0) = 0."""
     inline_in_llvm()  # compiled once; LLVM inlines it, so loops still vectorise
@@ -126,7 +126,7 @@ def atan2(y, x):
     return angle if (x == x and y == y) else math.nan
 
 
-@njit(cache=True)
+@compiled_once(python=True)
 def asin(s):
     """arcsin s (rad) for -1 <= s <= 1."""
     inline_in_llvm()  # compiled once; LLVM inlines it, so loops still vectorise

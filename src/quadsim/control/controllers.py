@@ -11,7 +11,7 @@ from __future__ import annotations
 from numba import njit
 
 from quadsim._jit import layout
-from quadsim._jit.llvm_inline import inline_in_llvm
+from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
 from quadsim._jit.trig import cos
 
 
@@ -209,7 +209,7 @@ def pid_channel(error, rate, integral, filtered_rate, ctrl, block, h):
     return u, integral, filtered_rate
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@compiled_once()
 def pid_control(state, previous, first, setpoint, memory, ctrl, h):
     """PID loops for altitude, roll, pitch and yaw; the altitude integral replaces m g.
 

@@ -4,7 +4,8 @@ The time loops pick their controller at run time, by its layout.CONTROLLER_*
 code, instead of compiling one loop per controller. The seed's PD, which the
 seed's own flights run on every sample, is inlined into the loops; every other
 controller is reached through :func:`feedback_control`, a function compiled on
-its own, once, and called once per control sample. Every loop variant (both
+its own, once, and called once per control sample; each controller is compiled on its own
+too, and LLVM inlines it into this switch. Every loop variant (both
 bodies, with and without the options beyond the seed's model) calls the same
 machine code, so a controller costs its compile time once, not once per variant
 (``benchmarks/bench_compile.py``). A call per control sample costs a few

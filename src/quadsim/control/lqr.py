@@ -41,7 +41,7 @@ from numba import njit
 from scipy.linalg import solve_continuous_are
 
 from quadsim._jit import layout
-from quadsim._jit.llvm_inline import inline_in_llvm
+from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
 from quadsim._jit.trig import cos
 from quadsim._util.validation import require_float, require_floats
 from quadsim.physics.jacobian import body_jacobians
@@ -176,7 +176,7 @@ def _feedback(ctrl, row, e):
     return total
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@compiled_once()
 def lqr_control(state, setpoint, ctrl, par):
     """The regulator's U1..U4 for one sample: U_hover - K (x - x_ref), U1 tilt-compensated.
 

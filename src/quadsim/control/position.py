@@ -12,7 +12,7 @@ import math
 from numba import njit
 
 from quadsim._jit import layout
-from quadsim._jit.llvm_inline import inline_in_llvm
+from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
 from quadsim.control.controllers import backward_difference
 from quadsim.physics.dynamics import rotation_earth_to_body
 
@@ -22,7 +22,7 @@ def _clip(value, low, high):
     return min(max(value, low), high)
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@compiled_once()
 def cascade_control(state, previous, first, reference, memory, ctrl, par, h):
     """Cascaded position control: position -> velocity -> attitude and thrust -> attitude.
 
@@ -169,7 +169,7 @@ def attitude_error(R, Rd):
     return 2.0 * sign * x, 2.0 * sign * y, 2.0 * sign * z
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@compiled_once()
 def geometric_control(state, reference, ctrl, par):
     """The geometric tracking controller on SE(3) of Lee, Leok and McClamroch (2010).
 

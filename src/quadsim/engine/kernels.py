@@ -46,7 +46,7 @@ from quadsim._jit.layout import (
     N_SETPOINT,
     N_STATE,
 )
-from quadsim._jit.llvm_inline import inline_in_llvm
+from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
 from quadsim._jit.rng import normal_pair, stream_key
 from quadsim._jit.tuples import all_finite, as_rows, as_tuple, first_nonfinite
 from quadsim.control.controllers import (
@@ -66,11 +66,11 @@ from quadsim.engine.accumulators import (
 )
 from quadsim.engine.integrators import euler_step, rk4_step, semi_implicit_euler_step
 from quadsim.engine.plant import (
-    _pick,
     applied_inputs,
     euler_plant_derivative,
     finish_step,
     observe,
+    pick_by_body,
     plant_derivative,
     position_mask,
     quaternion_plant_derivative,
@@ -184,8 +184,8 @@ def control_parameters(par, mass):
 def prepare(inputs, h, general):
     """The per-flight constants of the loop as a :class:`FlightSetup`.
 
-    Compiled once for every body and variant and called once per flight: not
-    inlined, since its unrolled copies of the arrays are large IR.
+    Compiled once for every body and variant, and called (once per flight, or
+    per vehicle and period when stepping), not inlined.
 
     ``inputs`` is the flight's :class:`~quadsim.engine.inputs.FlightInputs`, ``h``
     the plant step (s) and ``general`` the code of the ``general`` tag.
@@ -245,7 +245,7 @@ def reference_row(reference, k):
             reference[i, 8], reference[i, 9])  # fmt: skip
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@compiled_once()
 def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop):
     """Sense, control and allocate at control sample ``k`` (time ``t``).
 
@@ -350,7 +350,7 @@ def command_rotors(x, memory, setup, k):
     return x
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@compiled_once()
 def log_sample(log, k, observed, rotors, u, w_sq, saturated, wind, mixer, rotors_model, has_wind):
     """Log what only the loop knows at sample k; :func:`complete_log` derives the rest.
 
@@ -370,7 +370,7 @@ def log_sample(log, k, observed, rotors, u, w_sq, saturated, wind, mixer, rotors
         store(log, k, layout.LOG_WIND, wind)
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@compiled_once()
 def current_wind(gust_state, wind_events, dryden_c, t, turbulence):
     """The wind at time t (m/s, Earth frame): the event table's plus the turbulence's."""
     inline_in_llvm()
@@ -441,7 +441,7 @@ def advance_plant(
     return integrate(integrator, derivative, x, t, h, context)
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@compiled_once()
 def _step_euler_plant(x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag):
     """One step of the Euler-angle plant (see :func:`step_plant`)."""
     inline_in_llvm()
@@ -449,7 +449,7 @@ def _step_euler_plant(x, t, h, command, wind, par, phys, options, mixer, integra
     return integrate_with_code(integrator, euler_plant_derivative, x, t, h, context)
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@compiled_once()
 def _step_quaternion_plant(x, t, h, command, wind, par, phys, options, mixer, integrator,
                            general_tag):  # fmt: skip
     """One step of the quaternion plant (see :func:`step_plant`)."""
@@ -481,10 +481,10 @@ def _step_plant(x, t, h, command, wind, par, phys, options, mixer, integrator, g
             x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag
         )
 
-    return _pick(x, euler, quaternion)
+    return pick_by_body(x, euler, quaternion)
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@compiled_once()
 def measure_sample(acc, v, k, k0, observed, stepped, thresholds, reference, tracking, measure):
     """Accumulate sample k's step metrics (and the seed's, and tracking's) into column v.
 
@@ -498,7 +498,7 @@ def measure_sample(acc, v, k, k0, observed, stepped, thresholds, reference, trac
             accumulate_tracking(acc, v, k, observed, reference)
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@compiled_once()
 def turbulence_step(gust, phi, chol, key, k):
     """:func:`quadsim.physics.wind.dryden_step`, compiled once and inlined by LLVM."""
     inline_in_llvm()

@@ -35,7 +35,7 @@ from numba import njit, types
 from numba.extending import overload
 
 from quadsim._jit import layout
-from quadsim._jit.llvm_inline import inline_in_llvm
+from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
 from quadsim.physics.actuators import mix, motor_lag_rates
 from quadsim.physics.dynamics import (
     angle_trig,
@@ -142,7 +142,7 @@ def gyroscopic_torque(rates, rotors, mixer, par, phys, enabled):
     return -rates[1] * h, rates[0] * h, 0.0
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@compiled_once()
 def loads(rotation, velocity, rates, rotors, t, context):
     """Thrust, total body torque, extra acceleration and rotor accelerations.
 
@@ -266,7 +266,7 @@ def unwrap_angle(angle, reference):
     return angle + 2.0 * math.pi * np.rint((reference - angle) / (2.0 * math.pi))
 
 
-@njit(cache=True)
+@compiled_once(python=True)
 def quaternion_observe(x, previous):
     """Euler-angle state of a quaternion plant state, roll and yaw kept continuous with
     ``previous``."""
@@ -280,7 +280,7 @@ def quaternion_observe(x, previous):
     return state
 
 
-@njit(cache=True)
+@compiled_once(python=True)
 def quaternion_finish_step(x, phys):
     """Renormalise the quaternion after a step (integration drifts off the unit sphere)."""
     inline_in_llvm()
@@ -303,7 +303,7 @@ def _is_euler(x) -> bool:
     return len(x) == layout.N_EULER_PLANT
 
 
-def _pick(x, euler_impl, quaternion_impl):
+def pick_by_body(x, euler_impl, quaternion_impl):
     """At compile time: the implementation for a plant state of numba type ``x``."""
     if isinstance(x, types.UniTuple) and x.count == layout.N_EULER_PLANT:
         return euler_impl
@@ -321,7 +321,7 @@ def plant_derivative(x, t, context):
 
 @overload(plant_derivative, inline="always")
 def _plant_derivative(x, t, context):
-    return _pick(
+    return pick_by_body(
         x,
         lambda x, t, context: euler_plant_derivative(x, t, context),
         lambda x, t, context: quaternion_plant_derivative(x, t, context),
@@ -364,7 +364,7 @@ def _quaternion_derivative_inlined(x, t, context):
 
 @overload(plant_derivative_inlined, inline="always")
 def _plant_derivative_inlined(x, t, context):
-    return _pick(
+    return pick_by_body(
         x,
         lambda x, t, context: _euler_derivative_inlined(x, t, context),
         lambda x, t, context: _quaternion_derivative_inlined(x, t, context),
@@ -378,7 +378,7 @@ def observe(x, previous):
 
 @overload(observe, inline="always")
 def _observe(x, previous):
-    return _pick(
+    return pick_by_body(
         x,
         lambda x, previous: euler_observe(x, previous),
         lambda x, previous: quaternion_observe(x, previous),
@@ -392,7 +392,7 @@ def finish_step(x, phys):
 
 @overload(finish_step, inline="always")
 def _finish_step(x, phys):
-    return _pick(
+    return pick_by_body(
         x,
         lambda x, phys: euler_finish_step(x, phys),
         lambda x, phys: quaternion_finish_step(x, phys),
@@ -406,7 +406,7 @@ def rotors_of(x):
 
 @overload(rotors_of, inline="always")
 def _rotors_of(x):
-    return _pick(x, lambda x: euler_rotors(x), lambda x: quaternion_rotors(x))
+    return pick_by_body(x, lambda x: euler_rotors(x), lambda x: quaternion_rotors(x))
 
 
 def with_rotors(x, w):
@@ -416,7 +416,9 @@ def with_rotors(x, w):
 
 @overload(with_rotors, inline="always")
 def _with_rotors(x, w):
-    return _pick(x, lambda x, w: euler_with_rotors(x, w), lambda x, w: quaternion_with_rotors(x, w))
+    return pick_by_body(
+        x, lambda x, w: euler_with_rotors(x, w), lambda x, w: quaternion_with_rotors(x, w)
+    )
 
 
 def velocity_mask(x):
@@ -426,7 +428,7 @@ def velocity_mask(x):
 
 @overload(velocity_mask, inline="always")
 def _velocity_mask(x):
-    return _pick(x, lambda x: EULER_VELOCITY_MASK, lambda x: QUATERNION_VELOCITY_MASK)
+    return pick_by_body(x, lambda x: EULER_VELOCITY_MASK, lambda x: QUATERNION_VELOCITY_MASK)
 
 
 def position_mask(x):
@@ -436,7 +438,7 @@ def position_mask(x):
 
 @overload(position_mask, inline="always")
 def _position_mask(x):
-    return _pick(x, lambda x: EULER_POSITION_MASK, lambda x: QUATERNION_POSITION_MASK)
+    return pick_by_body(x, lambda x: EULER_POSITION_MASK, lambda x: QUATERNION_POSITION_MASK)
 
 
 @njit(cache=True, inline="always")
@@ -456,4 +458,6 @@ def _store_quaternion(log, k, column, x):
     def nothing(log, k, column, x):
         return None
 
-    return _pick(x, nothing, lambda log, k, column, x: _store_plant_quaternion(log, k, column, x))
+    return pick_by_body(
+        x, nothing, lambda log, k, column, x: _store_plant_quaternion(log, k, column, x)
+    )

@@ -21,7 +21,7 @@ import math
 
 from numba import njit
 
-from quadsim._jit.llvm_inline import inline_in_llvm
+from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
 
 
 @njit(cache=True, inline="always")
@@ -48,7 +48,7 @@ def _largest_fraction(base, step, low, high):
     return max(fraction, 0.0)
 
 
-@njit(cache=True)
+@compiled_once(python=True)
 def allocate(mixer, mixer_inv, u, w_min, w_max):
     """Squared rotor speeds within the limits that realise ``u`` as far as possible.
 
