@@ -180,16 +180,18 @@ def control_parameters(par, mass):
     return (mass, par[1], par[2], par[3], par[4], par[5], par[6], par[7])
 
 
-@njit(cache=True, no_cpython_wrapper=True)
+@compiled_once()
 def prepare(inputs, h, general):
     """The per-flight constants of the loop as a :class:`FlightSetup`.
 
-    Compiled once for every body and variant, and called (once per flight, or
-    per vehicle and period when stepping), not inlined.
+    Compiled once for every body and variant and inlined by LLVM, which then
+    drops the loads of the constants a flight's loop never reads (the stepper
+    prepares each vehicle at every period).
 
     ``inputs`` is the flight's :class:`~quadsim.engine.inputs.FlightInputs`, ``h``
     the plant step (s) and ``general`` the code of the ``general`` tag.
     """
+    inline_in_llvm()
     options = as_tuple(inputs.options, N_OPTION)
     par = as_tuple(inputs.par, N_PARAM)
     phys = as_tuple(inputs.phys, N_PHYS)
