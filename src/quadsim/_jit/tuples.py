@@ -17,7 +17,7 @@ from numba import types
 from numba.core import cgutils
 from numba.cpython.mathimpl import is_finite
 from numba.extending import intrinsic, lower_builtin, overload, type_callable
-from numba.np.arrayobj import load_item
+from numba.np.arrayobj import load_item, store_item
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from quadsim._jit.fused import fma
@@ -347,32 +347,11 @@ def lane(array, row, j, template, block):
     return tuple(float(array[(row + i) * width + j]) for i in range(len(template)))
 
 
-@overload(lane, inline="always")
-def _lane_compiled(array, row, j, template, block):
-    if isinstance(array, types.Array) and isinstance(block, types.BaseTuple):
-        width = len(block)
-        return _unrolled(
-            f"array[(row + {{i}}) * {width} + j]", len(template), "array, row, j, template, block"
-        )
-    return None
-
-
 def strided_lane(array, row, stride, j, template, block):
     """``array[(row + i * stride) * len(block) + j]`` for i < len(template): vehicle j's
     entry in every ``stride``-th row from ``row`` on, as a tuple (see :func:`lane`)."""
     width = len(block)
     return tuple(float(array[(row + i * stride) * width + j]) for i in range(len(template)))
-
-
-@overload(strided_lane, inline="always")
-def _strided_lane_compiled(array, row, stride, j, template, block):
-    if isinstance(array, types.Array) and isinstance(block, types.BaseTuple):
-        width = len(block)
-        return _unrolled(
-            f"array[(row + {{i}} * stride) * {width} + j]", len(template),
-            "array, row, stride, j, template, block",
-        )  # fmt: skip
-    return None
 
 
 def total(values):
@@ -400,17 +379,120 @@ def store_lane(array, row, j, values, block):
         array[(row + i) * width + j] = v
 
 
-@overload(store_lane, inline="always")
-def _store_lane_compiled(array, row, j, values, block):
-    if isinstance(array, types.Array) and isinstance(block, types.BaseTuple):
-        width = len(block)
-        lines = "".join(
-            f"    array[(row + {i}) * {width} + j] = values[{i}]\n" for i in range(len(values))
+# Compiled: the scratch-table accesses written as LLVM IR, like the tuple operations
+# above. The batch's block loop reads and writes every lane through these, dozens of
+# call sites after inlining; one unrolled indexing expression per entry at each of them
+# was most of that loop's compile time.
+
+
+def _is_lane_access(array, integers, tuples):
+    return (
+        isinstance(array, types.Array)
+        and array.ndim == 1
+        and all(isinstance(i, types.Integer) for i in integers)
+        and all(isinstance(t, types.BaseTuple) for t in tuples)
+    )
+
+
+def _lane_pointers(context, builder, array_type, array, row, stride, j, count, width):
+    """Pointers to ``array[(row + i * stride) * width + j]`` for i < count (``stride`` an
+    LLVM integer or None for 1)."""
+    view = context.make_array(array_type)(context, builder, array)
+    pointers = []
+    for i in range(count):
+        offset = context.get_constant(types.intp, i)
+        if stride is not None:
+            offset = builder.mul(offset, stride)
+        index = builder.add(
+            builder.mul(builder.add(row, offset), context.get_constant(types.intp, width)), j
         )
-        namespace: dict = {}
-        exec(f"def impl(array, row, j, values, block):\n{lines}", namespace)
-        return namespace["impl"]
-    return None
+        pointers.append(cgutils.get_item_pointer(context, builder, array_type, view, [index]))
+    return pointers
+
+
+def _intp(context, builder, kind, value):
+    return context.cast(builder, value, kind, types.intp)
+
+
+@type_callable(lane)
+def _type_lane(context):
+    def typer(array, row, j, template, block):
+        if _is_lane_access(array, (row, j), (template, block)):
+            return types.UniTuple(types.float64, len(template))
+        return None
+
+    return typer
+
+
+@lower_builtin(lane, types.Array, types.Integer, types.Integer, types.BaseTuple, types.BaseTuple)
+def _lower_lane(context, builder, signature, args):
+    array_type, row_type, j_type, template, block = signature.args
+    row, j = _intp(context, builder, row_type, args[1]), _intp(context, builder, j_type, args[2])
+    pointers = _lane_pointers(
+        context, builder, array_type, args[0], row, None, j, len(template), len(block)
+    )
+    values = [
+        context.cast(builder, load_item(context, builder, array_type, p), array_type.dtype,
+                     types.float64)
+        for p in pointers
+    ]  # fmt: skip
+    return _float_tuple(context, builder, values)
+
+
+@type_callable(strided_lane)
+def _type_strided_lane(context):
+    def typer(array, row, stride, j, template, block):
+        if _is_lane_access(array, (row, stride, j), (template, block)):
+            return types.UniTuple(types.float64, len(template))
+        return None
+
+    return typer
+
+
+@lower_builtin(
+    strided_lane, types.Array, types.Integer, types.Integer, types.Integer, types.BaseTuple,
+    types.BaseTuple,
+)  # fmt: skip
+def _lower_strided_lane(context, builder, signature, args):
+    array_type, row_type, stride_type, j_type, template, block = signature.args
+    row, j = _intp(context, builder, row_type, args[1]), _intp(context, builder, j_type, args[3])
+    stride = _intp(context, builder, stride_type, args[2])
+    pointers = _lane_pointers(
+        context, builder, array_type, args[0], row, stride, j, len(template), len(block)
+    )
+    values = [
+        context.cast(builder, load_item(context, builder, array_type, p), array_type.dtype,
+                     types.float64)
+        for p in pointers
+    ]  # fmt: skip
+    return _float_tuple(context, builder, values)
+
+
+@type_callable(store_lane)
+def _type_store_lane(context):
+    def typer(array, row, j, values, block):
+        if _is_lane_access(array, (row, j), (values, block)):
+            return types.none
+        return None
+
+    return typer
+
+
+@lower_builtin(
+    store_lane, types.Array, types.Integer, types.Integer, types.BaseTuple, types.BaseTuple
+)
+def _lower_store_lane(context, builder, signature, args):
+    array_type, row_type, j_type, values_type, block = signature.args
+    row, j = _intp(context, builder, row_type, args[1]), _intp(context, builder, j_type, args[2])
+    pointers = _lane_pointers(
+        context, builder, array_type, args[0], row, None, j, len(values_type), len(block)
+    )
+    for i, pointer in enumerate(pointers):
+        value = context.cast(
+            builder, builder.extract_value(args[3], i), values_type[i], array_type.dtype
+        )
+        store_item(context, builder, array_type, value, pointer)
+    return context.get_dummy_value()
 
 
 def head(values, template):
