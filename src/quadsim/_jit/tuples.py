@@ -424,19 +424,24 @@ def _type_lane(context):
     return typer
 
 
-@lower_builtin(lane, types.Array, types.Integer, types.Integer, types.BaseTuple, types.BaseTuple)
-def _lower_lane(context, builder, signature, args):
-    array_type, row_type, j_type, template, block = signature.args
-    row, j = _intp(context, builder, row_type, args[1]), _intp(context, builder, j_type, args[2])
-    pointers = _lane_pointers(
-        context, builder, array_type, args[0], row, None, j, len(template), len(block)
-    )
+def _load_lane(context, builder, array_type, array, row, stride, j, count, width):
+    """The tuple of :func:`_lane_pointers`' ``count`` entries, as float64."""
+    pointers = _lane_pointers(context, builder, array_type, array, row, stride, j, count, width)
     values = [
         context.cast(builder, load_item(context, builder, array_type, p), array_type.dtype,
                      types.float64)
         for p in pointers
     ]  # fmt: skip
     return _float_tuple(context, builder, values)
+
+
+@lower_builtin(lane, types.Array, types.Integer, types.Integer, types.BaseTuple, types.BaseTuple)
+def _lower_lane(context, builder, signature, args):
+    array_type, row_type, j_type, template, block = signature.args
+    row, j = _intp(context, builder, row_type, args[1]), _intp(context, builder, j_type, args[2])
+    return _load_lane(
+        context, builder, array_type, args[0], row, None, j, len(template), len(block)
+    )
 
 
 @type_callable(strided_lane)
@@ -457,15 +462,9 @@ def _lower_strided_lane(context, builder, signature, args):
     array_type, row_type, stride_type, j_type, template, block = signature.args
     row, j = _intp(context, builder, row_type, args[1]), _intp(context, builder, j_type, args[3])
     stride = _intp(context, builder, stride_type, args[2])
-    pointers = _lane_pointers(
+    return _load_lane(
         context, builder, array_type, args[0], row, stride, j, len(template), len(block)
     )
-    values = [
-        context.cast(builder, load_item(context, builder, array_type, p), array_type.dtype,
-                     types.float64)
-        for p in pointers
-    ]  # fmt: skip
-    return _float_tuple(context, builder, values)
 
 
 @type_callable(store_lane)
