@@ -1,6 +1,6 @@
 # Two commands do all the set-up on a fresh clone (Python >= 3.11 on PATH as python3):
 #   make reproduce   create .venv, install quadsim, reproduce the seed report into out/reproduce
-#   make test        the same, plus the sweep and view extras and the test tools; lint, test
+#   make test        the same, plus the rl, sweep and view extras and the test tools; lint, test
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
@@ -33,7 +33,7 @@ $(STAMP): pyproject.toml
 # The same again: the seed's batch loop compiles while pip installs the extras.
 $(FULL_STAMP): $(STAMP)
 	PYTHONPATH=src $(BIN)/python -m quadsim warmup seed-batch >/dev/null & warm=$$!; \
-	$(PIP) --no-compile -e '.[sweep,test,view]'; installed=$$?; \
+	$(PIP) --no-compile -e '.[rl,sweep,test,view]'; installed=$$?; \
 	wait $$warm && test $$installed = 0
 	touch $(FULL_STAMP)
 

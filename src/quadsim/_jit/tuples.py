@@ -319,6 +319,35 @@ def _column_compiled(array, start, j, template):
     return None
 
 
+def row(array, v, template):
+    """``array[v, i]`` for i < len(template), as a tuple: row v of a 2-D array, read
+    without making a view of it (a view costs two atomic reference counts)."""
+    return tuple(array[v, i] for i in range(len(template)))
+
+
+@overload(row, inline="always")
+def _row_compiled(array, v, template):
+    if isinstance(array, types.Array) and array.ndim == 2 and isinstance(template, types.BaseTuple):
+        return _unrolled("array[v, {i}]", len(template), "array, v, template")
+    return None
+
+
+def store_row(array, v, values):
+    """Write the tuple ``values`` into row v of a 2-D array (see :func:`row`)."""
+    for i, value in enumerate(values):
+        array[v, i] = value
+
+
+@overload(store_row, inline="always")
+def _store_row_compiled(array, v, values):
+    if isinstance(array, types.Array) and isinstance(values, types.BaseTuple):
+        lines = "".join(f"    array[v, {i}] = values[{i}]\n" for i in range(len(values)))
+        namespace: dict = {}
+        exec(f"def impl(array, v, values):\n{lines}", namespace)
+        return namespace["impl"]
+    return None
+
+
 def store_column(array, start, j, values):
     """Write the tuple ``values`` into ``array[start:start + len(values), j]``."""
     for i, v in enumerate(values):

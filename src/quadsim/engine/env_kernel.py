@@ -1,0 +1,274 @@
+"""Many reinforcement-learning environments advanced one period per call: :func:`step_envs`.
+
+The environments of :mod:`quadsim.envs` hold N vehicles of one model, each
+with its own parameters, and advance all of them by one control period per
+call: one control sample, then ``substeps`` plant steps with the inputs held.
+The state stays in the caller's arrays between calls.
+
+The control sample is the flight loop's own (:func:`quadsim.engine.kernels.control_update`
+with the flight's open-loop kind: the action as U1..U4, rotor speeds, thrust
+and body rates, or thrust and attitude; sensor noise if the model has it),
+then the rotor command. The plant steps are those of the vectorised batch:
+vehicles in blocks whose state sits in a structure-of-arrays table, one loop
+over the block per plant step with every function inlined and no branch on
+vehicle data (:func:`quadsim.engine.kernels.advance_plant` with the inlined
+derivative, :func:`~quadsim.engine.plant.finish_step`,
+:func:`~quadsim.physics.ground.ground_contact`), so that LLVM advances several
+vehicles per instruction. A vehicle that stops (non-finite state, gimbal lock,
+touchdown) keeps the state it stopped in; its status says why.
+
+What differs from the whole-flight loop: the wind (the model's deterministic
+wind events; the turbulence filter is not carried) is sampled at the control
+sample and held over the period, like the inputs; nothing is logged or measured.
+"""
+
+from __future__ import annotations
+
+from numba import njit, prange
+
+from quadsim._jit import layout
+from quadsim._jit.layout import N_CONTROLLER_STATE, N_GAIN, N_OPTION, N_PARAM, N_PHYS, N_STATE
+from quadsim._jit.rng import stream_key
+from quadsim._jit.tuples import all_finite, as_tuple, lane, row, store_lane, store_row
+from quadsim.engine.batch_kernel import _aligned_empty
+from quadsim.engine.inputs import vehicle_inputs
+from quadsim.engine.kernels import (
+    SENSOR_STREAM,
+    FlightSetup,
+    advance_plant,
+    command_rotors,
+    control_parameters,
+    control_update,
+    prepare,
+)
+from quadsim.engine.plant import finish_step, observe, plant_derivative_inlined
+from quadsim.physics.ground import CONTACT_LANDED, CONTACT_NONE, ground_contact
+from quadsim.physics.wind import deterministic_wind
+
+#: Vehicles per block: a block's table (about 60 rows of ``block`` floats) stays in
+#: the level-1 cache; a tuple whose length is the block size, a compile-time constant.
+ENV_BLOCK = (0,) * 16
+_PARAM = (0.0,) * N_PARAM
+_GAIN = (0.0,) * N_GAIN
+_STATE = (0.0,) * N_STATE
+_PHYS = (0.0,) * N_PHYS
+_FOUR = (0.0,) * 4
+_EIGHT = (0.0,) * 8
+#: The compile-time tag of the general model (every option may be on): the environments'.
+GENERAL = (0,)
+_STILL = (0.0, 0.0, 0.0, 0.0)
+_CALM = (0.0, 0.0, 0.0)
+_NO_CONTROLLER_STATE = (0.0,) * N_CONTROLLER_STATE
+
+# A block's table: rows of ``block`` floats.
+_T_STATUS = 0
+_T_TIME = 1  #: the vehicle's time at the period's start (s)
+_T_WIND = 2  #: 3: the wind over the period (m/s, Earth frame)
+_T_COMMAND = 5  #: 8: U1..U4, then the rotor speed command (rad/s)
+_T_PAR = _T_COMMAND + 8
+_T_PHYS = _T_PAR + N_PARAM
+_T_MIXER = _T_PHYS + N_PHYS  #: 16: the allocation matrix row by row
+_T_X = _T_MIXER + 16  #: then the plant state
+
+
+@njit(cache=True, inline="always")
+def _mixer_of(table, j, block):
+    """Vehicle j's allocation matrix (4 row tuples) from the block table."""
+    return (
+        lane(table, _T_MIXER, j, _FOUR, block),
+        lane(table, _T_MIXER + 4, j, _FOUR, block),
+        lane(table, _T_MIXER + 8, j, _FOUR, block),
+        lane(table, _T_MIXER + 12, j, _FOUR, block),
+    )
+
+
+@njit(cache=True, inline="always")
+def _matrix(array, v):
+    """``array[v]`` of an (N, 4, 4) array as four row tuples, read without a view."""
+    return (
+        (array[v, 0, 0], array[v, 0, 1], array[v, 0, 2], array[v, 0, 3]),
+        (array[v, 1, 0], array[v, 1, 1], array[v, 1, 2], array[v, 1, 3]),
+        (array[v, 2, 0], array[v, 2, 1], array[v, 2, 2], array[v, 2, 3]),
+        (array[v, 3, 0], array[v, 3, 1], array[v, 3, 2], array[v, 3, 3]),
+    )
+
+
+@njit(cache=True, inline="always")
+def _sensor_rows(sensors, v):
+    """(noise std, bias) of vehicle v's (N, 2, 12) sensor array, read without a view."""
+    noise = (sensors[v, 0, 0], sensors[v, 0, 1], sensors[v, 0, 2], sensors[v, 0, 3],
+             sensors[v, 0, 4], sensors[v, 0, 5], sensors[v, 0, 6], sensors[v, 0, 7],
+             sensors[v, 0, 8], sensors[v, 0, 9], sensors[v, 0, 10], sensors[v, 0, 11])  # fmt: skip
+    bias = (sensors[v, 1, 0], sensors[v, 1, 1], sensors[v, 1, 2], sensors[v, 1, 3],
+            sensors[v, 1, 4], sensors[v, 1, 5], sensors[v, 1, 6], sensors[v, 1, 7],
+            sensors[v, 1, 8], sensors[v, 1, 9], sensors[v, 1, 10], sensors[v, 1, 11])  # fmt: skip
+    return noise, bias
+
+
+@njit(cache=True, inline="always")
+def _vehicle_setup(model, inputs, v):
+    """Vehicle v's :class:`~quadsim.engine.kernels.FlightSetup`: the model's (``model``,
+    :func:`~quadsim.engine.kernels.prepare` of the first vehicle of the block) with this
+    vehicle's parameters, gains, constants, mixers and sensors.
+
+    What :func:`~quadsim.engine.kernels.prepare` of the vehicle gives for the fields an
+    open-loop control sample reads, without making views of the vehicle's rows (their
+    reference counts were a third of a period's time at 4096 vehicles).
+    """
+    par = row(inputs.par, v, _PARAM)
+    phys = row(inputs.phys, v, _PHYS)
+    sensors = _sensor_rows(inputs.sensors, v) if model.use_sensors else model.sensors
+    # Computed before the call: numba takes no control flow inside keyword arguments.
+    lag = model.rotors_model and phys[layout.PHYS_MOTOR_TAU] > 0.0
+    return FlightSetup(
+        options=model.options,
+        par=par,
+        control_par=control_parameters(par, inputs.ctrl[v, layout.CTRL_MASS]),
+        ctrl=model.ctrl,
+        gains=row(inputs.gains, v, _GAIN),
+        phys=phys,
+        mixer=_matrix(inputs.mixer, v),
+        mixer_inv=_matrix(inputs.mixer_inv, v),
+        step=model.step,
+        h_control=model.h_control,
+        controller=model.controller,
+        tracking=model.tracking,
+        integrator=model.integrator,
+        general=model.general,
+        rotors_model=model.rotors_model,
+        lag=lag,
+        gyroscopic=model.gyroscopic,
+        use_sensors=model.use_sensors,
+        sensors=sensors,
+        sensor_key=stream_key(inputs.options[v, layout.OPT_SENSOR_SEED], SENSOR_STREAM),
+        turbulence=model.turbulence,
+        turbulence_key=model.turbulence_key,
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def _step_block(plant, integrator, inputs, reference, wind_events, h, substeps, actions, x, measured, sample,
+                status, lo, count, block):  # fmt: skip
+    """Advance vehicles lo .. lo + count - 1 by one period (see :func:`step_envs`).
+
+    Lanes past ``count`` (the last block) fly a copy of vehicle lo and are dropped.
+    """
+    width = len(block)
+    table = _aligned_empty((_T_X + len(plant)) * width)
+    options = as_tuple(inputs.options[0], N_OPTION)  # one model: the first vehicle's
+    ground = options[layout.OPT_GROUND] != 0
+    model = prepare(vehicle_inputs(inputs, lo), h, 1)
+    # Tested once per block: with the wind's call in every vehicle's control sample,
+    # even with no events, that loop took 5 times as long (measured at 4096 vehicles).
+    windy = wind_events.shape[0] > 0
+    for j in range(width):
+        v = lo + j if j < count else lo
+        k = sample[v]
+        t = k * h
+        setup = _vehicle_setup(model, inputs, v)
+        state = row(x, v, plant)
+        previous = row(measured, v, _STATE)
+        observed = observe(state, previous)
+        # The flight's memory between control samples: the last measurement, the
+        # open-loop table's row, the rotor command and no controller state (the action
+        # replaces the controller). The table is ``actions`` itself and the row v: its
+        # rows' times are +inf, so the loop's table search stays on row v (no view of it).
+        memory = (previous, v, _FOUR, _NO_CONTROLLER_STATE)
+        bad, u, _, _, memory = control_update(k, t, observed, memory, setup, _STILL,
+                                              reference, actions)  # fmt: skip
+        if j < count:
+            store_row(measured, v, memory[0])
+        state = command_rotors(state, memory, setup, k)
+        running = status[v] == layout.STATUS_OK
+        table[_T_STATUS * width + j] = (
+            status[v] if not running else (layout.STATUS_NONFINITE if bad >= 0 else status[v])
+        )  # fmt: skip
+        table[_T_TIME * width + j] = t
+        wind = _CALM
+        if windy:
+            wind = deterministic_wind(wind_events, t)
+        store_lane(table, _T_WIND, j, wind, block)
+        store_lane(table, _T_X, j, state, block)
+        store_lane(table, _T_COMMAND, j, u + memory[2], block)
+        store_lane(table, _T_PAR, j, setup.par, block)
+        store_lane(table, _T_PHYS, j, setup.phys, block)
+        for r in range(4):
+            store_lane(table, _T_MIXER + 4 * r, j, setup.mixer[r], block)
+    for s in range(substeps):
+        # Written out here, not called: through a helper inlined by numba (inline="always")
+        # this loop did not vectorise. So did a store of the state entry by entry; the
+        # state kept by a stopped vehicle is chosen as a whole tuple.
+        for j in range(width):
+            was = table[_T_STATUS * width + j]
+            t = table[_T_TIME * width + j] + s * h
+            wind = lane(table, _T_WIND, j, (0.0, 0.0, 0.0), block)
+            state = lane(table, _T_X, j, plant, block)
+            par = lane(table, _T_PAR, j, _PARAM, block)
+            phys = lane(table, _T_PHYS, j, _PHYS, block)
+            command = lane(table, _T_COMMAND, j, _EIGHT, block)
+            stepped = advance_plant(state, t, h, command, wind, par, phys, options,
+                                    _mixer_of(table, j, block), integrator, GENERAL,
+                                    plant_derivative_inlined)  # fmt: skip
+            finite = all_finite(stepped)
+            stepped, out_of_domain = finish_step(stepped, phys)
+            contact = CONTACT_NONE
+            if ground:
+                stepped, contact, _ = ground_contact(stepped, state[layout.Z],
+                                                     phys[layout.PHYS_TOUCHDOWN_SPEED],
+                                                     phys[layout.PHYS_GROUND_FRICTION])  # fmt: skip
+            touchdown = layout.STATUS_LANDED if contact == CONTACT_LANDED else layout.STATUS_CRASHED
+            code = layout.STATUS_OK
+            code = touchdown if contact != CONTACT_NONE else code
+            code = layout.STATUS_GIMBAL_LOCK if out_of_domain else code
+            code = layout.STATUS_NONFINITE if not finite else code
+            running = was == layout.STATUS_OK
+            # A stopped vehicle keeps its state and status.
+            store_lane(table, _T_X, j, stepped if running else state, block)
+            table[_T_STATUS * width + j] = code if running else was
+    for j in range(count):
+        v = lo + j
+        store_row(x, v, lane(table, _T_X, j, plant, block))
+        status[v] = int(table[_T_STATUS * width + j])
+        sample[v] += substeps
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def step_envs(plant, integrator, inputs, tables, h, substeps, actions, x, measured, sample, status):
+    """Advance every vehicle by one control period of ``substeps`` plant steps.
+
+    Parameters
+    ----------
+    plant : tuple
+        A template of the plant state (16 or 17 floats): picks the body.
+    integrator : tuple
+        :func:`quadsim.engine.kernels.switch_tag` of the model's layout.INTEGRATOR_* code.
+    inputs : quadsim.engine.inputs.FlightInputs
+        The vehicles' arrays, one row each (:class:`quadsim.sim.batch.BatchInputs`);
+        their options are the first vehicle's (one model for all).
+    tables : quadsim.engine.inputs.FlightTables
+        The model's tables: the wind events are read; the open-loop table is
+        replaced by ``actions``.
+    h : float
+        The plant step (s).
+    substeps : int
+        Plant steps per call; the control interval is ``substeps * h``.
+    actions : numpy.ndarray
+        (N, 5): vehicle v's open-loop row (+inf, then the four values of the
+        model's open-loop kind, in its units), held over the period.
+    x : numpy.ndarray
+        (N, len(plant)) the plant states; read and written.
+    measured : numpy.ndarray
+        (N, 12) the measurement at each vehicle's last control sample; read and written.
+    sample : numpy.ndarray
+        (N,) int64 each vehicle's sample (its time over ``h``); advanced by ``substeps``.
+    status : numpy.ndarray
+        (N,) int64 layout.STATUS_*; a vehicle not OK does not move.
+    """
+    blocks = (x.shape[0] + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
+    # The bundles' fields enter the parallel region alone (numba 0.68, see batch_kernel).
+    reference, wind_events = tables.reference, tables.wind_events
+    for b in prange(blocks):
+        lo = b * len(ENV_BLOCK)
+        count = min(len(ENV_BLOCK), x.shape[0] - lo)
+        _step_block(plant, integrator, inputs, reference, wind_events, h, substeps, actions, x, measured, sample, status, lo,
+                    count, ENV_BLOCK)  # fmt: skip

@@ -1,0 +1,39 @@
+"""Gymnasium environments of quadsim: ``quadsim/Hover-v0``, ``quadsim/Waypoints-v0``, ``quadsim/Track-v0``.
+
+Importing this package registers them (it needs the ``rl`` extra: ``pip install
+'quadsim[rl]'``)::
+
+    import gymnasium
+    import quadsim.envs
+
+    env = gymnasium.make("quadsim/Hover-v0", vehicle="crazyflie2", action_mode="thrust_rates")
+    envs = gymnasium.make_vec("quadsim/Hover-v0", num_envs=4096,
+                              vectorization_mode="vector_entry_point")
+
+See docs/rl.md and :mod:`quadsim.envs.environments` for the keywords, the
+observation, the reward and the terminations.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+
+from quadsim.envs.environments import QuadsimEnv, QuadsimVectorEnv, make_env, make_vector_env
+from quadsim.envs.tasks import TASKS
+
+__all__ = ["QuadsimEnv", "QuadsimVectorEnv", "TASKS", "ids"]
+
+
+def ids() -> list[str]:
+    """The registered environment ids."""
+    return [f"quadsim/{name}-v0" for name in TASKS]
+
+
+for _name in TASKS:
+    if f"quadsim/{_name}-v0" not in gymnasium.registry:
+        gymnasium.register(
+            id=f"quadsim/{_name}-v0",
+            entry_point=make_env(_name),
+            vector_entry_point=make_vector_env(_name),
+            disable_env_checker=False,
+        )

@@ -1,0 +1,193 @@
+"""N vehicles of one model stepped one control period per call, without Gymnasium: :class:`Fleet`.
+
+The environments of this package keep their vehicles here. A :class:`Fleet`
+packs one flight's arrays (:func:`quadsim.sim.flight_arrays.flight_arrays`)
+once per vehicle, as a sweep does (:meth:`quadsim.sim.batch.BatchInputs.repeated`),
+with the flight's controller replaced by the open-loop kind of the action
+mode, and advances all of them in one call of
+:func:`quadsim.engine.env_kernel.step_envs`.
+
+An *action mode* is one record of :data:`ACTION_MODES`: the open-loop kind it
+commands and how a normalised action in [-1, 1]^4 maps onto that kind's
+physical values.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadsim._jit import layout
+from quadsim.engine.env_kernel import step_envs
+from quadsim.engine.inputs import inputs_of
+from quadsim.engine.kernels import fly_euler, switch_tag
+from quadsim.io.scenario_file import RunSpec
+from quadsim.physics.dynamics import quaternion_from_euler
+from quadsim.sim.batch import BatchInputs, flight_triple, numba_threads
+from quadsim.sim.flight_arrays import flight_arrays, hover_rotor_speed
+from quadsim.sim.options import OpenLoop
+
+#: Largest body rate an action commands in mode "thrust_rates" (rad/s), per axis.
+MAX_RATE = 2.0 * math.pi
+#: Largest roll and pitch an action commands in mode "attitude_thrust" (rad); yaw spans +-pi.
+MAX_TILT = math.pi / 6.0
+
+
+@dataclass(frozen=True)
+class ActionMode:
+    """How a normalised action a in [-1, 1]^4 becomes the open-loop row of a kind.
+
+    Attributes
+    ----------
+    kind : str
+        The open-loop kind the fleet flies (:data:`quadsim.sim.options.OPEN_LOOP_KINDS`).
+    doc : str
+        What each of the four entries commands, for the docs and errors.
+    """
+
+    kind: str
+    doc: str
+
+
+#: The action modes, by name (``action_mode=`` of every task).
+ACTION_MODES = {
+    "rotor_speeds": ActionMode(
+        "rotor_speeds",
+        "the four rotor speeds, -1 the vehicle's lowest and +1 its highest (rad/s)",
+    ),
+    "thrust_rates": ActionMode(
+        "thrust_rates",
+        f"collective thrust, -1 none and +1 all rotors at their highest; then body rates "
+        f"p, q, r, +-1 = +-{MAX_RATE:.4g} rad/s (the seed's derivative gains as rate loop)",
+    ),
+    "attitude_thrust": ActionMode(
+        "attitude_thrust",
+        f"collective thrust as in thrust_rates; then roll and pitch, +-1 = +-{MAX_TILT:.4g} rad, "
+        "and yaw, +-1 = +-pi (the seed's attitude PD, eqs. (26)-(28))",
+    ),
+}
+
+
+class Fleet:
+    """N vehicles of one flight's model, advanced one control period per :meth:`step`.
+
+    Parameters
+    ----------
+    run : RunSpec
+        The model: vehicle, body, options and plant step; its controller rate
+        is the control rate (a period is one control interval). Its controller
+        and trajectory are replaced by the action mode's open-loop kind.
+    size : int
+        Number of vehicles (>= 1).
+    action_mode : str
+        A key of :data:`ACTION_MODES`.
+    threads : int, optional
+        numba threads; default all.
+    """
+
+    def __init__(
+        self, run: RunSpec, size: int, action_mode: str, threads: int | None = None
+    ) -> None:
+        if action_mode not in ACTION_MODES:
+            raise ValueError(
+                f"action_mode must be one of {sorted(ACTION_MODES)}, got {action_mode!r}"
+            )
+        if isinstance(size, bool) or not isinstance(size, int | np.integer) or size < 1:
+            raise ValueError(f"num_envs must be a whole number >= 1, got {size!r}")
+        chosen, scenario, options = flight_triple(run)
+        if options.integrator == "reference":
+            raise ValueError("integrator 'reference' (DOP853) cannot be stepped")
+        if options.wind.turbulence is not None:
+            raise ValueError("turbulence is not carried by the environments' loop: remove it")
+        mode = ACTION_MODES[action_mode]
+        options = dataclasses.replace(
+            options, controller="none", open_loop=OpenLoop(kind=mode.kind), trajectory=None
+        )
+        arrays = flight_arrays(chosen, scenario, options)
+        self.preset = chosen  #: the vehicle's parameters (quadsim.params.Preset)
+        self.action_mode = action_mode
+        self._batch = BatchInputs.repeated(arrays, scenario, int(size))
+        self._inputs = inputs_of(self._batch, self._batch.steps)
+        self._tables = arrays.tables
+        self.dt = arrays.h  #: the plant step (s)
+        self.substeps = int(arrays.options[layout.OPT_CONTROL_DECIMATION])  #: per period
+        self.period = self.substeps * self.dt  #: seconds per step (s)
+        self.euler = arrays.kernel is fly_euler  #: the Euler-angle body (else quaternion)
+        self._plant = (0.0,) * arrays.x0.size
+        self._integrator = switch_tag(arrays.options[layout.OPT_INTEGRATOR])
+        self._threads = threads
+        self.x = np.repeat(arrays.x0[None], size, axis=0)  #: (N, 16 or 17) plant states
+        self.measured = np.repeat(arrays.initial_euler[None], size, axis=0)
+        self.sample = np.zeros(size, dtype=np.int64)  #: each vehicle's sample since its reset
+        self.status = np.zeros(size, dtype=np.int64)  #: layout.STATUS_* of each vehicle
+        # The open-loop rows the kernel reads; their times +inf (see step_envs).
+        self._rows = np.zeros((size, 5))
+        self._rows[:, 0] = math.inf
+        phys = arrays.phys
+        self.min_speed = float(phys[layout.PHYS_MOTOR_MIN])  #: rad/s
+        self.max_speed = float(phys[layout.PHYS_MOTOR_MAX])  #: rad/s
+        #: Thrust of all rotors at their highest speed (N).
+        self.max_thrust = float(arrays.mixer[0].sum() * self.max_speed**2)
+        self.hover_speed = hover_rotor_speed(chosen, run.options.frame)  #: rad/s
+        self.rotors_model = arrays.options[layout.OPT_ACTUATOR] == layout.ACTUATOR_ROTORS
+
+    @property
+    def size(self) -> int:
+        """Number of vehicles."""
+        return self.x.shape[0]
+
+    def place(self, rows: np.ndarray, states: np.ndarray) -> None:
+        """Put vehicles ``rows`` at sample 0 in the 12-entry Euler-angle ``states``
+        (layout.STATE_NAMES), rotors at the hover speed, status OK."""
+        rows = np.asarray(rows, dtype=np.int64)
+        for row, state in zip(rows, np.asarray(states, dtype=float), strict=True):
+            body = list(state[:6])
+            if self.euler:
+                body += list(state[6:12])
+            else:
+                body += list(quaternion_from_euler(*state[6:9])) + list(state[9:12])
+            rotors = self.hover_speed if self.rotors_model else 0.0
+            self.x[row] = body + [rotors] * layout.N_ROTOR
+            self.measured[row] = state
+        self.sample[rows] = 0
+        self.status[rows] = layout.STATUS_OK
+
+    def physical(self, actions: np.ndarray) -> np.ndarray:
+        """The open-loop rows (N, 4) of normalised ``actions`` (N, 4) in [-1, 1]."""
+        a = np.asarray(actions, dtype=float)
+        if self.action_mode == "rotor_speeds":
+            return self.min_speed + 0.5 * (a + 1.0) * (self.max_speed - self.min_speed)
+        out = np.empty_like(a)
+        out[:, 0] = 0.5 * (a[:, 0] + 1.0) * self.max_thrust
+        if self.action_mode == "thrust_rates":
+            out[:, 1:] = a[:, 1:] * MAX_RATE
+        else:
+            out[:, 1:3] = a[:, 1:3] * MAX_TILT
+            out[:, 3] = a[:, 3] * math.pi
+        return out
+
+    def normalised(self, physical: np.ndarray) -> np.ndarray:
+        """The inverse of :meth:`physical`: normalised actions of open-loop rows (N, 4)."""
+        p = np.asarray(physical, dtype=float)
+        if self.action_mode == "rotor_speeds":
+            return 2.0 * (p - self.min_speed) / (self.max_speed - self.min_speed) - 1.0
+        out = np.empty_like(p)
+        out[:, 0] = 2.0 * p[:, 0] / self.max_thrust - 1.0
+        if self.action_mode == "thrust_rates":
+            out[:, 1:] = p[:, 1:] / MAX_RATE
+        else:
+            out[:, 1:3] = p[:, 1:3] / MAX_TILT
+            out[:, 3] = p[:, 3] / math.pi
+        return out
+
+    def step(self, physical: np.ndarray) -> None:
+        """Advance every running vehicle by one period with open-loop rows ``physical`` (N, 4)."""
+        self._rows[:, 1:] = physical
+        with numba_threads(self._threads):
+            step_envs(
+                self._plant, self._integrator, self._inputs, self._tables, self.dt,
+                self.substeps, self._rows, self.x, self.measured, self.sample, self.status,
+            )  # fmt: skip

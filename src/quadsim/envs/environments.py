@@ -1,0 +1,336 @@
+"""Gymnasium environments on the compiled core: :class:`QuadsimEnv` and :class:`QuadsimVectorEnv`.
+
+Both are one :class:`Episodes` of N vehicles (N = 1 for the single
+environment): the vehicles step in one compiled call
+(:func:`quadsim.engine.env_kernel.step_envs`) and are observed and rewarded in
+another (:func:`quadsim.envs.observe.observe_fleet`). Vehicle i of a vector
+environment reset with ``seed=s`` draws its episodes from the generator of
+seed ``s + i``, as Gymnasium's ``SyncVectorEnv`` seeds its copies, so its
+episodes are those of a single environment reset with ``seed=s + i``.
+
+Keywords of every task (``gymnasium.make(id, **keywords)``):
+
+vehicle : str
+    A preset or a vehicle of the library (``quadsim vehicles``); default
+    ``"crazyflie2"``, with its rotors (limits and lag), drag and the ground.
+action_mode : str
+    A key of :data:`quadsim.envs.core.ACTION_MODES`; default ``"thrust_rates"``.
+attitude : str
+    The observation's attitude: ``"matrix"`` (default) or ``"quaternion"``.
+control_rate : float
+    Steps per second (Hz); default 100. The plant steps at ``dt``.
+dt : float
+    Plant step (s); default 0.001. ``1 / control_rate`` must be a whole number of them.
+body : str
+    ``"quaternion"`` (default) or ``"euler"`` (the seed's body, which stops at gimbal lock).
+scenario : dict
+    Further tables of the scenario schema (docs/scenarios.md) merged into the
+    model: ``aerodynamics``, ``wind`` (its events; not turbulence), ``sensors``
+    (noise on what the action modes' inner loops measure), ``actuator``, ``ground``...
+max_episode_steps : int
+    Steps before truncation; default the task's duration times the control rate.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from quadsim._jit import layout
+from quadsim.envs.core import Fleet
+from quadsim.envs.observe import empty_outputs, observation_bounds, observe_fleet
+from quadsim.envs.tasks import TASKS, Task
+from quadsim.io.scenario_file import run_spec_from_dict
+from quadsim.sim.batch import STATUS_NAMES, flight_triple
+from quadsim.sim.flight_arrays import flight_arrays
+
+#: Reward scales s_p (m), s_v (m/s), s_w (rad/s) (quadsim.envs.observe).
+REWARD_SCALES = (1.0, 2.0, 5.0)
+
+
+def _document(task: Task, vehicle, body, control_rate, dt, duration, scenario) -> dict:
+    """The scenario document of an environment's model."""
+    if not isinstance(scenario, dict):
+        raise ValueError(f"scenario must be a dict of scenario tables, got {scenario!r}")
+    document = {key: dict(value) if isinstance(value, dict) else value
+                for key, value in scenario.items()}  # fmt: skip
+    vehicle_table = document.setdefault("vehicle", {})
+    vehicle_table.setdefault("preset", vehicle)
+    simulation = document.setdefault("simulation", {})
+    simulation.setdefault("dt", dt)
+    simulation.setdefault("duration", duration)
+    simulation.setdefault("attitude", body)
+    document.setdefault("controller", {}).setdefault("rate", control_rate)
+    document.setdefault("initial", {}).setdefault("position", list(task.start))
+    return document
+
+
+class Episodes:
+    """N vehicles flying episodes of one task: the state both environments share.
+
+    Parameters
+    ----------
+    task : str
+        A key of :data:`quadsim.envs.tasks.TASKS`.
+    num_envs : int
+        Number of vehicles (>= 1).
+    vehicle, action_mode, attitude, control_rate, dt, body, scenario, max_episode_steps
+        See the module docstring.
+    """
+
+    def __init__(self, task: str, num_envs: int = 1, *, vehicle: str = "crazyflie2",
+                 action_mode: str = "thrust_rates", attitude: str = "matrix",
+                 control_rate: float = 100.0, dt: float = 0.001, body: str = "quaternion",
+                 scenario: dict | None = None,
+                 max_episode_steps: int | None = None) -> None:  # fmt: skip
+        if task not in TASKS:
+            raise ValueError(f"task must be one of {sorted(TASKS)}, got {task!r}")
+        if attitude not in ("matrix", "quaternion"):
+            raise ValueError(f"attitude must be 'matrix' or 'quaternion', got {attitude!r}")
+        self.task = TASKS[task]
+        if max_episode_steps is None:
+            max_episode_steps = round(self.task.duration * control_rate)
+        if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or (
+            max_episode_steps < 1
+        ):
+            raise ValueError(f"max_episode_steps must be a whole number >= 1, got "
+                             f"{max_episode_steps!r}")  # fmt: skip
+        self.max_episode_steps = max_episode_steps
+        duration = (max_episode_steps + 1) / control_rate
+        document = _document(self.task, vehicle, body, control_rate, dt, duration, scenario or {})
+        run = run_spec_from_dict(document, source="<environment>", name=f"{task}-v0")
+        self.fleet = Fleet(run, num_envs, action_mode)
+        self.attitude = attitude
+        n = num_envs
+        self.obs, self.reward, self.terminated = empty_outputs(n, attitude)
+        self.truncated = np.zeros(n, dtype=bool)
+        self.steps = np.zeros(n, dtype=np.int64)  #: steps since each vehicle's reset
+        self.action = np.zeros((n, 4))  #: the last action of each vehicle (normalised)
+        self.waypoint = np.zeros(n, dtype=np.int64)  #: index of each vehicle's target
+        self._points = np.asarray(self.task.waypoints, dtype=float)
+        self.target = np.repeat(self._points[:1], n, axis=0)
+        self.target_velocity = np.zeros((n, 3))
+        self._reference = None
+        if self.task.trajectory is not None:
+            tracked = {**document, "controller": {"type": "geometric", "rate": control_rate},
+                       "trajectory": self.task.trajectory}  # fmt: skip
+            chosen, scenario_, options = flight_triple(
+                run_spec_from_dict(tracked, source="<environment>", name=f"{task}-v0")
+            )
+            self._reference = flight_arrays(chosen, scenario_, options).reference
+        self._box = (np.asarray(self.task.box_low, float), np.asarray(self.task.box_high, float))
+        self._scales = np.asarray(REWARD_SCALES)
+        self.rngs = [seeding.np_random(None)[0] for _ in range(n)]
+        self.hover_action = self.fleet.normalised(self._hover_rows())[0]
+
+    @property
+    def size(self) -> int:
+        """Number of vehicles."""
+        return self.fleet.size
+
+    def _hover_rows(self) -> np.ndarray:
+        """The open-loop row that holds a level vehicle still, for every vehicle (N, 4)."""
+        fleet = self.fleet
+        if fleet.action_mode == "rotor_speeds":
+            return np.full((1, 4), fleet.hover_speed)
+        weight = fleet.preset.vehicle.mass * fleet.preset.vehicle.g
+        return np.array([[weight, 0.0, 0.0, 0.0]])
+
+    def reset(self, rows: np.ndarray, seeds=None) -> None:
+        """Start new episodes of vehicles ``rows``; ``seeds`` (one per row, or None) reseed."""
+        rows = np.asarray(rows, dtype=np.int64)
+        states = np.empty((rows.size, 12))
+        for i, row in enumerate(rows):
+            if seeds is not None and seeds[i] is not None:
+                self.rngs[row] = seeding.np_random(int(seeds[i]))[0]
+            states[i] = self.task.initial_state(self.rngs[row])
+        self.fleet.place(rows, states)
+        self.steps[rows] = 0
+        self.waypoint[rows] = 0
+        self.action[rows] = self.hover_action
+        self._targets(rows)
+        # Observed alone: the other vehicles keep this step's rewards and flags.
+        obs, reward, terminated = empty_outputs(rows.size, self.attitude)
+        fleet = self.fleet
+        observe_fleet(
+            fleet.x[rows], fleet.euler, self.attitude == "matrix", self.target[rows],
+            self.target_velocity[rows], self.action[rows], fleet.status[rows], self._box[0],
+            self._box[1], self._scales, obs, reward, terminated,
+        )  # fmt: skip
+        self.obs[rows] = obs
+        self.reward[rows] = 0.0
+        self.terminated[rows] = False
+        self.truncated[rows] = False
+
+    def _targets(self, rows=slice(None)) -> None:
+        """The target point and velocity now of vehicles ``rows``."""
+        if self._reference is not None:
+            samples = np.minimum(self.fleet.sample[rows], self._reference.shape[0] - 1)
+            position = slice(layout.REF_POSITION, layout.REF_POSITION + 3)
+            velocity = slice(layout.REF_VELOCITY, layout.REF_VELOCITY + 3)
+            self.target[rows] = self._reference[samples, position]
+            self.target_velocity[rows] = self._reference[samples, velocity]
+        else:
+            self.target[rows] = self._points[np.minimum(self.waypoint[rows],
+                                                        len(self._points) - 1)]  # fmt: skip
+
+    def step(self, actions: np.ndarray) -> None:
+        """Apply normalised ``actions`` (N, 4) for one period; then observe every vehicle."""
+        self.action[:] = actions
+        self.fleet.step(self.fleet.physical(self.action))
+        self.steps += 1
+        self._targets()
+        fleet = self.fleet
+        observe_fleet(
+            fleet.x, fleet.euler, self.attitude == "matrix", self.target, self.target_velocity,
+            self.action, fleet.status, self._box[0], self._box[1], self._scales, self.obs,
+            self.reward, self.terminated,
+        )  # fmt: skip
+        if self.task.reach_radius > 0.0:
+            distance = np.linalg.norm(self.fleet.x[:, :3] - self.target, axis=1)
+            reached = (distance < self.task.reach_radius) & ~self.terminated & (
+                self.waypoint < len(self._points)
+            )  # fmt: skip
+            self.reward[reached] += self.task.reach_bonus
+            self.waypoint[reached] += 1
+        self.truncated[:] = (self.steps >= self.max_episode_steps) & ~self.terminated
+
+    def info(self, row: int) -> dict:
+        """What a vehicle's episode is at: its time (s), status and waypoint."""
+        return {
+            "t": float(self.fleet.sample[row] * self.fleet.dt),
+            "status": STATUS_NAMES[int(self.fleet.status[row])],
+            "waypoint": int(self.waypoint[row]),
+        }
+
+
+def _spaces(episodes: Episodes) -> tuple[spaces.Box, spaces.Box]:
+    """(observation space, action space) of one vehicle."""
+    high = observation_bounds(episodes.attitude)
+    observation = spaces.Box(-high, high, dtype=np.float32)
+    action = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+    return observation, action
+
+
+def _checked_actions(space: spaces.Box, actions, shape: tuple) -> np.ndarray:
+    """Actions as float arrays of ``shape``, refused with a ValueError outside ``space``."""
+    values = np.asarray(actions, dtype=float)
+    if values.shape != shape:
+        raise ValueError(f"action: expected shape {shape}, got {values.shape}")
+    if not np.all(np.isfinite(values)) or np.any(np.abs(values) > 1.0 + 1e-6):
+        raise ValueError("action: every entry must be finite and within [-1, 1]")
+    return np.clip(values, -1.0, 1.0)
+
+
+class QuadsimEnv(gymnasium.Env):
+    """One vehicle flying a task (see the module docstring for the keywords)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, task: str = "Hover", **keywords) -> None:
+        self._episodes = Episodes(task, 1, **keywords)
+        self.observation_space, self.action_space = _spaces(self._episodes)
+        self._started = False
+
+    @property
+    def fleet(self) -> Fleet:
+        """The vehicle's :class:`~quadsim.envs.core.Fleet` (its state, its parameters)."""
+        return self._episodes.fleet
+
+    @property
+    def hover_action(self) -> np.ndarray:
+        """The action that holds a level vehicle at rest (normalised)."""
+        return self._episodes.hover_action.astype(np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        episodes = self._episodes
+        episodes.rngs[0] = self.np_random
+        episodes.reset(np.array([0]))
+        self._started = True
+        return episodes.obs[0].copy(), episodes.info(0)
+
+    def step(self, action):
+        if not self._started:
+            raise gymnasium.error.ResetNeeded("call reset() before step()")
+        episodes = self._episodes
+        episodes.step(_checked_actions(self.action_space, action, (4,))[None])
+        terminated, truncated = bool(episodes.terminated[0]), bool(episodes.truncated[0])
+        if terminated or truncated:
+            self._started = False
+        return (episodes.obs[0].copy(), float(episodes.reward[0]), terminated, truncated,
+                episodes.info(0))  # fmt: skip
+
+
+class QuadsimVectorEnv(VectorEnv):
+    """``num_envs`` vehicles flying a task in one compiled call per step, with
+    Gymnasium's next-step autoreset (see the module docstring for the keywords)."""
+
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, task: str = "Hover", num_envs: int = 1, **keywords) -> None:
+        self._episodes = Episodes(task, num_envs, **keywords)
+        self.num_envs = self._episodes.size
+        self.single_observation_space, self.single_action_space = _spaces(self._episodes)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+
+    @property
+    def fleet(self) -> Fleet:
+        """The vehicles' :class:`~quadsim.envs.core.Fleet`."""
+        return self._episodes.fleet
+
+    def reset(self, *, seed=None, options: dict | None = None):
+        super().reset(seed=seed)
+        n = self.num_envs
+        if seed is None:
+            seeds = [None] * n
+        elif isinstance(seed, int | np.integer):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"seed: expected {n} seeds, got {len(seeds)}")
+        self._episodes.reset(np.arange(n), seeds)
+        self._autoreset[:] = False
+        return self._episodes.obs.copy(), self._infos()
+
+    def step(self, actions):
+        episodes = self._episodes
+        actions = _checked_actions(self.single_action_space, actions, (self.num_envs, 4))
+        restart = np.flatnonzero(self._autoreset)
+        episodes.step(actions)
+        if restart.size:
+            # Next-step autoreset: these vehicles' actions are ignored; they start again.
+            episodes.reset(restart)
+        self._autoreset[:] = episodes.terminated | episodes.truncated
+        return (episodes.obs.copy(), episodes.reward.copy(), episodes.terminated.copy(),
+                episodes.truncated.copy(), self._infos())  # fmt: skip
+
+    def _infos(self) -> dict:
+        fleet = self._episodes.fleet
+        return {"t": fleet.sample * fleet.dt, "status": fleet.status.copy(),
+                "waypoint": self._episodes.waypoint.copy()}  # fmt: skip
+
+
+def make_env(task: str):
+    """The entry point of task ``task`` for :func:`gymnasium.register`."""
+
+    def entry(**keywords):
+        return QuadsimEnv(task, **keywords)
+
+    return entry
+
+
+def make_vector_env(task: str):
+    """The vector entry point of task ``task`` for :func:`gymnasium.register`."""
+
+    def entry(num_envs: int = 1, **keywords):
+        return QuadsimVectorEnv(task, num_envs, **keywords)
+
+    return entry

@@ -1,0 +1,142 @@
+"""The environments' observations, rewards and terminations, compiled: :func:`observe_fleet`.
+
+One parallel loop over the vehicles after each step, writing into the
+caller's arrays: no Python per vehicle.
+
+Observation of a vehicle (float32), in this order:
+
+* position error p - p_target (m, Earth frame, z up), 3;
+* velocity error v - v_target (m/s, Earth frame), 3;
+* attitude: the rotation matrix body -> Earth row by row (9) or the unit
+  quaternion body -> Earth, scalar first (4);
+* body rates p, q, r (rad/s), 3;
+* the previous action (normalised, [-1, 1]), 4.
+
+Reward: ``exp(-(|e_p| / s_p + |e_v| / s_v + |omega| / s_w))``, in (0, 1], 1
+exactly at the target at rest and level in rate; 0 on the step that ends in a
+termination.
+
+Terminated: the vehicle stopped (touchdown, landed or crashed; a non-finite
+state; gimbal lock of the Euler-angle body), left the box, or moved or spun
+faster than the observation's bounds (:data:`MAX_SPEED`, :data:`MAX_SPIN`): the
+observation of that last step is clipped to its space.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from quadsim._jit import layout
+from quadsim.physics.dynamics import quaternion_from_euler, quaternion_to_rotation
+
+#: Observation entries before the attitude, and after it.
+N_BEFORE_ATTITUDE = 6
+N_AFTER_ATTITUDE = 7
+#: Bounds of the observation's position error (m), velocity error (m/s) and body rates
+#: (rad/s): a vehicle beyond them is terminated (the tasks' boxes are within 6 m).
+MAX_DISTANCE = 10.0
+MAX_SPEED = 20.0
+MAX_SPIN = 50.0
+#: Attitude entries of each observation kind.
+ATTITUDE_SIZES = {"matrix": 9, "quaternion": 4}
+
+
+@njit(cache=True, inline="always")
+def _attitude(x, euler):
+    """The quaternion body -> Earth and the body rates of a plant state row."""
+    if euler:
+        q = quaternion_from_euler(x[layout.PHI], x[layout.THETA], x[layout.PSI])
+        return q, (x[layout.P], x[layout.Q], x[layout.R])
+    q = (x[layout.QP_QW], x[layout.QP_QX], x[layout.QP_QY], x[layout.QP_QZ])
+    return q, (x[layout.QP_P], x[layout.QP_Q], x[layout.QP_R])
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def observe_fleet(x, euler, matrix, target, target_velocity, previous_action, status, box_low,
+                  box_high, scales, obs, reward, terminated):  # fmt: skip
+    """Observations, rewards and terminations of every vehicle (see the module docstring).
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        (N, 16 or 17) plant states.
+    euler, matrix : bool
+        The Euler-angle body (else quaternion); observe the rotation matrix (else
+        the quaternion).
+    target, target_velocity : numpy.ndarray
+        (N, 3) where each vehicle should be (m) and how fast it should move (m/s).
+    previous_action : numpy.ndarray
+        (N, 4) the action just applied.
+    status : numpy.ndarray
+        (N,) int64 layout.STATUS_*.
+    box_low, box_high : numpy.ndarray
+        (3,) the box the vehicles must stay in (m).
+    scales : numpy.ndarray
+        (3,) s_p (m), s_v (m/s), s_w (rad/s) of the reward.
+    obs, reward, terminated : numpy.ndarray
+        (N, size) float32, (N,) float64 and (N,) bool, written.
+    """
+    for v in prange(x.shape[0]):
+        row = x[v]
+        q, rates = _attitude(row, euler)
+        ep = (row[0] - target[v, 0], row[1] - target[v, 1], row[2] - target[v, 2])
+        ev = (row[3] - target_velocity[v, 0], row[4] - target_velocity[v, 1],
+              row[5] - target_velocity[v, 2])  # fmt: skip
+        fast = False
+        for i in range(3):
+            fast = fast or abs(ep[i]) > MAX_DISTANCE or abs(ev[i]) > MAX_SPEED
+            obs[v, i] = min(max(ep[i], -MAX_DISTANCE), MAX_DISTANCE)
+            obs[v, 3 + i] = min(max(ev[i], -MAX_SPEED), MAX_SPEED)
+        j = N_BEFORE_ATTITUDE
+        if matrix:
+            rotation = quaternion_to_rotation(q[0], q[1], q[2], q[3])
+            for r in range(3):
+                for c in range(3):
+                    obs[v, j] = rotation[r][c]
+                    j += 1
+        else:
+            for i in range(4):
+                obs[v, j + i] = q[i]
+            j += 4
+        for i in range(3):
+            fast = fast or abs(rates[i]) > MAX_SPIN
+            obs[v, j + i] = min(max(rates[i], -MAX_SPIN), MAX_SPIN)
+        for i in range(4):
+            obs[v, j + 3 + i] = previous_action[v, i]
+        outside = False
+        finite = True
+        for i in range(3):
+            outside = outside or row[i] < box_low[i] or row[i] > box_high[i]
+        for i in range(x.shape[1]):
+            finite = finite and math.isfinite(row[i])
+        done = status[v] != layout.STATUS_OK or outside or fast or not finite
+        terminated[v] = done
+        distance = math.sqrt(ep[0] ** 2 + ep[1] ** 2 + ep[2] ** 2)
+        speed = math.sqrt(ev[0] ** 2 + ev[1] ** 2 + ev[2] ** 2)
+        spin = math.sqrt(rates[0] ** 2 + rates[1] ** 2 + rates[2] ** 2)
+        cost = distance / scales[0] + speed / scales[1] + spin / scales[2]
+        reward[v] = 0.0 if done else math.exp(-cost)
+
+
+def observation_bounds(attitude: str) -> np.ndarray:
+    """The upper bounds of an observation's entries (the lower ones are their negatives)."""
+    attitude_size = ATTITUDE_SIZES[attitude]
+    return np.array([MAX_DISTANCE] * 3 + [MAX_SPEED] * 3 + [1.0] * attitude_size
+                    + [MAX_SPIN] * 3 + [1.0] * 4, dtype=np.float32)  # fmt: skip
+
+
+def observation_size(attitude: str) -> int:
+    """Entries of an observation with ``attitude`` "matrix" or "quaternion"."""
+    return N_BEFORE_ATTITUDE + ATTITUDE_SIZES[attitude] + N_AFTER_ATTITUDE
+
+
+def empty_outputs(size: int, attitude: str):
+    """(obs, reward, terminated) arrays for ``size`` vehicles."""
+    return (
+        np.zeros((size, observation_size(attitude)), dtype=np.float32),
+        np.zeros(size),
+        np.zeros(size, dtype=bool),
+    )

@@ -1,0 +1,94 @@
+"""The tasks of the environments: where a vehicle starts and what it must do.
+
+A task is one :class:`Task` record of :data:`TASKS`; the environments
+(:mod:`quadsim.envs.environments`) are the same code for every task. Positions
+are in metres in the Earth frame, z up, the ground at z = 0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: Start distribution shared by the tasks: half-widths around the task's start point.
+START_POSITION_SPREAD = (0.5, 0.5, 0.5)  #: m
+START_VELOCITY_SPREAD = 0.5  #: m/s, each component
+START_TILT_SPREAD = 0.3  #: rad, roll and pitch
+START_RATE_SPREAD = 0.5  #: rad/s, each body rate
+
+
+@dataclass(frozen=True)
+class Task:
+    """One task: its start distribution, its targets, its box and its length.
+
+    Attributes
+    ----------
+    name : str
+        The id's task part (``quadsim/<name>-v0``).
+    doc : str
+        One sentence: what the vehicle must do.
+    start : tuple of float
+        Centre of the start distribution (m).
+    duration : float
+        Episode length before truncation (s).
+    box_low, box_high : tuple of float
+        The box a vehicle must stay in (m); leaving it terminates.
+    waypoints : tuple of tuple of float
+        The points to visit in order (Waypoints), or the one point to hold (Hover).
+    reach_radius : float
+        Distance (m) at which a waypoint counts as reached and the next one is
+        the target; reaching one adds :attr:`reach_bonus` to that step's reward.
+    trajectory : dict or None
+        A ``[trajectory]`` table of the scenario schema to follow (Track).
+    """
+
+    name: str
+    doc: str
+    start: tuple = (0.0, 0.0, 1.0)
+    duration: float = 5.0
+    box_low: tuple = (-3.0, -3.0, 0.0)
+    box_high: tuple = (3.0, 3.0, 4.0)
+    waypoints: tuple = ((0.0, 0.0, 1.0),)
+    reach_radius: float = 0.0
+    reach_bonus: float = 0.0
+    trajectory: dict | None = field(default=None)
+
+    def initial_state(self, rng: np.random.Generator) -> np.ndarray:
+        """A start in the 12-entry Euler-angle layout, drawn from ``rng`` (uniform spreads)."""
+        state = np.zeros(12)
+        state[0:3] = np.asarray(self.start) + rng.uniform(-1.0, 1.0, 3) * START_POSITION_SPREAD
+        state[3:6] = rng.uniform(-START_VELOCITY_SPREAD, START_VELOCITY_SPREAD, 3)
+        state[6:8] = rng.uniform(-START_TILT_SPREAD, START_TILT_SPREAD, 2)
+        state[8] = rng.uniform(-math.pi, math.pi)
+        state[9:12] = rng.uniform(-START_RATE_SPREAD, START_RATE_SPREAD, 3)
+        return state
+
+
+#: The tasks, by name.
+TASKS = {
+    "Hover": Task(
+        name="Hover",
+        doc="reach and hold the point (0, 0, 1) m from a random start around it",
+    ),
+    "Waypoints": Task(
+        name="Waypoints",
+        doc="visit (1, 0, 1), (1, 1, 1.5), (0, 1, 1) and (0, 0, 1) m in order, then hold the last",
+        start=(0.0, 0.0, 1.0),
+        duration=10.0,
+        waypoints=((1.0, 0.0, 1.0), (1.0, 1.0, 1.5), (0.0, 1.0, 1.0), (0.0, 0.0, 1.0)),
+        reach_radius=0.2,
+        reach_bonus=10.0,
+    ),
+    "Track": Task(
+        name="Track",
+        doc="follow a 2 m figure-eight of period 8 s around (0, 0, 1) m",
+        start=(0.0, 0.0, 1.0),
+        duration=10.0,
+        trajectory={
+            "type": "figure-eight", "size": 2.0, "period": 8.0, "center": [0.0, 0.0, 1.0],
+            "ramp_time": 2.0,
+        },  # fmt: skip
+    ),
+}
