@@ -285,6 +285,11 @@ class QuadsimVectorEnv(VectorEnv):
         """The vehicles' :class:`~quadsim.envs.core.Fleet`."""
         return self._episodes.fleet
 
+    @property
+    def hover_action(self) -> np.ndarray:
+        """The action that holds a level vehicle at rest (normalised), one vehicle's (4,)."""
+        return self._episodes.hover_action.astype(np.float32)
+
     def reset(self, *, seed=None, options: dict | None = None):
         super().reset(seed=seed)
         n = self.num_envs
