@@ -14,7 +14,7 @@ vehicle : str
     A preset or a vehicle of the library (``quadsim vehicles``); default
     ``"crazyflie2"``, with its rotors (limits and lag), drag and the ground.
 action_mode : str
-    A key of :data:`quadsim.envs.core.ACTION_MODES`; default ``"thrust_rates"``.
+    A key of :data:`quadsim.sim.fleet.ACTION_MODES`; default ``"thrust_rates"``.
 attitude : str
     The observation's attitude: ``"matrix"`` (default) or ``"quaternion"``.
 control_rate : float
@@ -41,7 +41,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from quadsim._jit import layout
-from quadsim.envs.core import Fleet
+from quadsim.sim.fleet import Fleet
 from quadsim.envs.observe import empty_outputs, observation_bounds, observe_fleet
 from quadsim.envs.tasks import TASKS, Task
 from quadsim.io.scenario_file import run_spec_from_dict
@@ -238,7 +238,7 @@ class QuadsimEnv(gymnasium.Env):
 
     @property
     def fleet(self) -> Fleet:
-        """The vehicle's :class:`~quadsim.envs.core.Fleet` (its state, its parameters)."""
+        """The vehicle's :class:`~quadsim.sim.fleet.Fleet` (its state, its parameters)."""
         return self._episodes.fleet
 
     @property
@@ -282,7 +282,7 @@ class QuadsimVectorEnv(VectorEnv):
 
     @property
     def fleet(self) -> Fleet:
-        """The vehicles' :class:`~quadsim.envs.core.Fleet`."""
+        """The vehicles' :class:`~quadsim.sim.fleet.Fleet`."""
         return self._episodes.fleet
 
     @property

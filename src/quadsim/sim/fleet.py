@@ -1,6 +1,7 @@
-"""N vehicles of one model stepped one control period per call, without Gymnasium: :class:`Fleet`.
+"""N vehicles of one model stepped one control period per call: :class:`Fleet`.
 
-The environments of this package keep their vehicles here. A :class:`Fleet`
+The Gymnasium environments (:mod:`quadsim.envs`) keep their vehicles here; it
+needs no Gymnasium. A :class:`Fleet`
 packs one flight's arrays (:func:`quadsim.sim.flight_arrays.flight_arrays`)
 once per vehicle, as a sweep does (:meth:`quadsim.sim.batch.BatchInputs.repeated`),
 with the flight's controller replaced by the open-loop kind of the action
