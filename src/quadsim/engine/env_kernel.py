@@ -5,10 +5,11 @@ with its own parameters, and advance all of them by one control period per
 call: one control sample, then ``substeps`` plant steps with the inputs held.
 The state stays in the caller's arrays between calls.
 
-The control sample is the flight loop's own (:func:`quadsim.engine.kernels.control_update`
-with the flight's open-loop kind: the action as U1..U4, rotor speeds, thrust
-and body rates, or thrust and attitude; sensor noise if the model has it),
-then the rotor command. The plant steps are those of the vectorised batch:
+The control sample is the open-loop branch of the flight loop's own
+(:func:`quadsim.engine.kernels.control_update`): the measurement (with the
+model's sensor noise), the inputs of the flight's open-loop kind (the action
+as U1..U4, rotor speeds, thrust and body rates, or thrust and attitude), then
+the rotor command. The plant steps are those of the vectorised batch:
 vehicles in blocks whose state sits in a structure-of-arrays table, one loop
 over the block per plant step with every function inlined and no branch on
 vehicle data (:func:`quadsim.engine.kernels.advance_plant` with the inlined
@@ -36,10 +37,12 @@ from quadsim.engine.kernels import (
     SENSOR_STREAM,
     FlightSetup,
     advance_plant,
+    command_of,
     command_rotors,
     control_parameters,
-    control_update,
+    open_loop_inputs,
     prepare,
+    sensed,
 )
 from quadsim.engine.plant import finish_step, observe, plant_derivative_inlined
 from quadsim.physics.ground import CONTACT_LANDED, CONTACT_NONE, ground_contact
@@ -56,7 +59,6 @@ _FOUR = (0.0,) * 4
 _EIGHT = (0.0,) * 8
 #: The compile-time tag of the general model (every option may be on): the environments'.
 GENERAL = (0,)
-_STILL = (0.0, 0.0, 0.0, 0.0)
 _CALM = (0.0, 0.0, 0.0)
 _NO_CONTROLLER_STATE = (0.0,) * N_CONTROLLER_STATE
 
@@ -147,8 +149,8 @@ def _vehicle_setup(model, inputs, v):
 
 
 @njit(cache=True, error_model="numpy")
-def _step_block(plant, integrator, inputs, reference, wind_events, h, substeps, actions, x, measured, sample,
-                status, lo, count, block):  # fmt: skip
+def _step_block(plant, integrator, inputs, wind_events, h, substeps, actions, x, measured_out,
+                sample, status, lo, count, block):  # fmt: skip
     """Advance vehicles lo .. lo + count - 1 by one period (see :func:`step_envs`).
 
     Lanes past ``count`` (the last block) fly a copy of vehicle lo and are dropped.
@@ -167,17 +169,18 @@ def _step_block(plant, integrator, inputs, reference, wind_events, h, substeps, 
         t = k * h
         setup = _vehicle_setup(model, inputs, v)
         state = row(x, v, plant)
-        previous = row(measured, v, _STATE)
-        observed = observe(state, previous)
-        # The flight's memory between control samples: the last measurement, the
-        # open-loop table's row, the rotor command and no controller state (the action
-        # replaces the controller). The table is ``actions`` itself and the row v: its
-        # rows' times are +inf, so the loop's table search stays on row v (no view of it).
-        memory = (previous, v, _FOUR, _NO_CONTROLLER_STATE)
-        bad, u, _, _, memory = control_update(k, t, observed, memory, setup, _STILL,
-                                              reference, actions)  # fmt: skip
+        previous = row(measured_out, v, _STATE)
+        # The open-loop branch of the flight loop's control sample
+        # (kernels.control_update), called part by part with tuples: a call that takes
+        # arrays counts references to them, atomically, and the two threads' counts on
+        # the same arrays took most of a period's time.
+        measured = sensed(observe(state, previous), setup, k)
+        action = (actions[v, 0], actions[v, 1], actions[v, 2], actions[v, 3])
+        u = open_loop_inputs(action, measured, previous, k == 0, setup)
+        bad, _, _, w_command = command_of(u, _FOUR, setup)
+        memory = (measured, 0, w_command, _NO_CONTROLLER_STATE)
         if j < count:
-            store_row(measured, v, memory[0])
+            store_row(measured_out, v, measured)
         state = command_rotors(state, memory, setup, k)
         running = status[v] == layout.STATUS_OK
         table[_T_STATUS * width + j] = (
@@ -253,8 +256,8 @@ def step_envs(plant, integrator, inputs, tables, h, substeps, actions, x, measur
     substeps : int
         Plant steps per call; the control interval is ``substeps * h``.
     actions : numpy.ndarray
-        (N, 5): vehicle v's open-loop row (+inf, then the four values of the
-        model's open-loop kind, in its units), held over the period.
+        (N, 4): vehicle v's open-loop row (the four values of the model's
+        open-loop kind, in its units), held over the period.
     x : numpy.ndarray
         (N, len(plant)) the plant states; read and written.
     measured : numpy.ndarray
@@ -266,9 +269,9 @@ def step_envs(plant, integrator, inputs, tables, h, substeps, actions, x, measur
     """
     blocks = (x.shape[0] + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
     # The bundles' fields enter the parallel region alone (numba 0.68, see batch_kernel).
-    reference, wind_events = tables.reference, tables.wind_events
+    wind_events = tables.wind_events
     for b in prange(blocks):
         lo = b * len(ENV_BLOCK)
         count = min(len(ENV_BLOCK), x.shape[0] - lo)
-        _step_block(plant, integrator, inputs, reference, wind_events, h, substeps, actions, x, measured, sample, status, lo,
+        _step_block(plant, integrator, inputs, wind_events, h, substeps, actions, x, measured, sample, status, lo,
                     count, ENV_BLOCK)  # fmt: skip

@@ -286,13 +286,9 @@ def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop
         rotor speed (+ layout.N_INPUT).
     """
     inline_in_llvm()
-    options, phys, mixer, mixer_inv = setup.options, setup.phys, setup.mixer, setup.mixer_inv
+    options = setup.options
     measured_before, table, w_command, controller_state = memory
-    measured = observed
-    if setup.use_sensors:
-        decimation = options[layout.OPT_CONTROL_DECIMATION]
-        noise, bias = setup.sensors
-        measured = noisy(observed, noise, bias, setup.sensor_key, k // decimation)
+    measured = sensed(observed, setup, k)
     first = k == 0
     h_control = setup.h_control
     controller = setup.controller
@@ -310,25 +306,55 @@ def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop
         table = table_row(open_loop, t, table)
         row = (open_loop[table, 1], open_loop[table, 2], open_loop[table, 3],
                open_loop[table, 4])  # fmt: skip
-        u = row
-        kind = options[layout.OPT_OPEN_LOOP_KIND]
-        if kind == layout.OPEN_LOOP_ROTOR_SPEEDS:
-            u = mix(mixer, (row[0] * row[0], row[1] * row[1], row[2] * row[2],
-                            row[3] * row[3]))  # fmt: skip
-        elif kind == layout.OPEN_LOOP_THRUST_RATES:
-            u = thrust_rates_control(measured, row, setup.gains)
-        elif kind == layout.OPEN_LOOP_ATTITUDE_THRUST:
-            u = attitude_thrust_control(measured, measured_before, first, row, setup.gains,
-                                        h_control)  # fmt: skip
-    memory = (measured, table, w_command, controller_state)
+        u = open_loop_inputs(row, measured, measured_before, first, setup)
+    bad, w_sq, saturated, w_command = command_of(u, w_command, setup)
+    return bad, u, w_sq, saturated, (measured, table, w_command, controller_state)
+
+
+@njit(cache=True, inline="always")
+def sensed(observed, setup, k):
+    """What the controller measures at control sample k: ``observed`` with the sensors'
+    noise and bias when the flight has them."""
+    if setup.use_sensors:
+        decimation = setup.options[layout.OPT_CONTROL_DECIMATION]
+        noise, bias = setup.sensors
+        return noisy(observed, noise, bias, setup.sensor_key, k // decimation)
+    return observed
+
+
+@njit(cache=True, inline="always")
+def open_loop_inputs(row, measured, measured_before, first, setup):
+    """U1..U4 of an open-loop row of the flight's kind (layout.OPEN_LOOP_*): the row
+    itself, the rotor speeds' loads (eq. (7)), or the thrust-and-rates or the
+    thrust-and-attitude inner loop on the measured state."""
+    kind = setup.options[layout.OPT_OPEN_LOOP_KIND]
+    u = row
+    if kind == layout.OPEN_LOOP_ROTOR_SPEEDS:
+        u = mix(setup.mixer, (row[0] * row[0], row[1] * row[1], row[2] * row[2],
+                              row[3] * row[3]))  # fmt: skip
+    elif kind == layout.OPEN_LOOP_THRUST_RATES:
+        u = thrust_rates_control(measured, row, setup.gains)
+    elif kind == layout.OPEN_LOOP_ATTITUDE_THRUST:
+        u = attitude_thrust_control(measured, measured_before, first, row, setup.gains,
+                                    setup.h_control)  # fmt: skip
+    return u
+
+
+@njit(cache=True, inline="always")
+def command_of(u, w_command, setup):
+    """The rotors' command for inputs ``u``: (bad index or -1, the squared rotor speeds
+    they ask for, whether the allocation cut them, the rotor speed command).
+
+    ``w_command`` (the previous command) is kept where the actuator needs none.
+    """
+    phys, mixer, mixer_inv = setup.phys, setup.mixer, setup.mixer_inv
     saturated = False
     # The inverse of eq. (7) (the report's eq. (8) has sign errors).
     w_sq = mix(mixer_inv, u)
     if not all_finite(u):
-        return N_STATE + first_nonfinite(u), u, w_sq, saturated, memory
+        return N_STATE + first_nonfinite(u), w_sq, saturated, w_command
     if not all_finite(w_sq):
-        bad = N_STATE + layout.N_INPUT + first_nonfinite(w_sq)
-        return bad, u, w_sq, saturated, memory
+        return N_STATE + layout.N_INPUT + first_nonfinite(w_sq), w_sq, saturated, w_command
     if setup.rotors_model:
         allocated, saturated = allocate(
             mixer, mixer_inv, u, phys[layout.PHYS_MOTOR_MIN], phys[layout.PHYS_MOTOR_MAX]
@@ -338,7 +364,7 @@ def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop
         # The seed's ideal actuator needs no rotor speeds; the gyroscopic torque does.
         w_command = rotor_speeds((max(w_sq[0], 0.0), max(w_sq[1], 0.0),
                                   max(w_sq[2], 0.0), max(w_sq[3], 0.0)))  # fmt: skip
-    return -1, u, w_sq, saturated, (measured, table, w_command, controller_state)
+    return -1, w_sq, saturated, w_command
 
 
 @njit(cache=True, inline="always")

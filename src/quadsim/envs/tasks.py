@@ -12,11 +12,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-#: Start distribution shared by the tasks: half-widths around the task's start point.
-START_POSITION_SPREAD = (0.5, 0.5, 0.5)  #: m
-START_VELOCITY_SPREAD = 0.5  #: m/s, each component
-START_TILT_SPREAD = 0.3  #: rad, roll and pitch
-START_RATE_SPREAD = 0.5  #: rad/s, each body rate
+#: Start distribution shared by the tasks: half-widths of a uniform draw around the task's
+#: start point, level and at rest, in the 12-entry Euler-angle layout (layout.STATE_NAMES):
+#: position 0.5 m, velocity 0.5 m/s, roll and pitch 0.3 rad, any yaw, body rates 0.5 rad/s.
+START_SPREAD = np.array([0.5] * 3 + [0.5] * 3 + [0.3, 0.3, math.pi] + [0.5] * 3)
 
 
 @dataclass(frozen=True)
@@ -56,14 +55,14 @@ class Task:
     trajectory: dict | None = field(default=None)
 
     def initial_state(self, rng: np.random.Generator) -> np.ndarray:
-        """A start in the 12-entry Euler-angle layout, drawn from ``rng`` (uniform spreads)."""
-        state = np.zeros(12)
-        state[0:3] = np.asarray(self.start) + rng.uniform(-1.0, 1.0, 3) * START_POSITION_SPREAD
-        state[3:6] = rng.uniform(-START_VELOCITY_SPREAD, START_VELOCITY_SPREAD, 3)
-        state[6:8] = rng.uniform(-START_TILT_SPREAD, START_TILT_SPREAD, 2)
-        state[8] = rng.uniform(-math.pi, math.pi)
-        state[9:12] = rng.uniform(-START_RATE_SPREAD, START_RATE_SPREAD, 3)
-        return state
+        """A start in the 12-entry Euler-angle layout, drawn from ``rng``: uniform within
+        :data:`START_SPREAD` of the task's start point, level and at rest (one draw of
+        12 numbers)."""
+        return self._start_centre + rng.uniform(-1.0, 1.0, 12) * START_SPREAD
+
+    @property
+    def _start_centre(self) -> np.ndarray:
+        return np.concatenate((self.start, np.zeros(9)))
 
 
 #: The tasks, by name.

@@ -24,9 +24,8 @@ import numpy as np
 from quadsim._jit import layout
 from quadsim.engine.env_kernel import step_envs
 from quadsim.engine.inputs import inputs_of
-from quadsim.engine.kernels import fly_euler, switch_tag
+from quadsim.engine.kernels import fly_euler, quaternions_of_euler_angles, switch_tag
 from quadsim.io.scenario_file import RunSpec
-from quadsim.physics.dynamics import quaternion_from_euler
 from quadsim.sim.batch import BatchInputs, flight_triple, numba_threads
 from quadsim.sim.flight_arrays import flight_arrays, hover_rotor_speed
 from quadsim.sim.options import OpenLoop
@@ -124,9 +123,7 @@ class Fleet:
         self.measured = np.repeat(arrays.initial_euler[None], size, axis=0)
         self.sample = np.zeros(size, dtype=np.int64)  #: each vehicle's sample since its reset
         self.status = np.zeros(size, dtype=np.int64)  #: layout.STATUS_* of each vehicle
-        # The open-loop rows the kernel reads; their times +inf (see step_envs).
-        self._rows = np.zeros((size, 5))
-        self._rows[:, 0] = math.inf
+        self._rows = np.zeros((size, 4))  # the open-loop rows the kernel reads
         phys = arrays.phys
         self.min_speed = float(phys[layout.PHYS_MOTOR_MIN])  #: rad/s
         self.max_speed = float(phys[layout.PHYS_MOTOR_MAX])  #: rad/s
@@ -134,6 +131,15 @@ class Fleet:
         self.max_thrust = float(arrays.mixer[0].sum() * self.max_speed**2)
         self.hover_speed = hover_rotor_speed(chosen, run.options.frame)  #: rad/s
         self.rotors_model = arrays.options[layout.OPT_ACTUATOR] == layout.ACTUATOR_ROTORS
+        # The action mode's map, physical = offset + scale * action, entry by entry.
+        if action_mode == "rotor_speeds":
+            half = 0.5 * (self.max_speed - self.min_speed)
+            self._offset, self._scale = np.full(4, self.min_speed + half), np.full(4, half)
+        else:
+            angles = (MAX_RATE,) * 3 if action_mode == "thrust_rates" else (
+                MAX_TILT, MAX_TILT, math.pi)  # fmt: skip
+            self._offset = np.array([0.5 * self.max_thrust, 0.0, 0.0, 0.0])
+            self._scale = np.array([0.5 * self.max_thrust, *angles])
 
     @property
     def size(self) -> int:
@@ -144,49 +150,31 @@ class Fleet:
         """Put vehicles ``rows`` at sample 0 in the 12-entry Euler-angle ``states``
         (layout.STATE_NAMES), rotors at the hover speed, status OK."""
         rows = np.asarray(rows, dtype=np.int64)
-        for row, state in zip(rows, np.asarray(states, dtype=float), strict=True):
-            body = list(state[:6])
-            if self.euler:
-                body += list(state[6:12])
-            else:
-                body += list(quaternion_from_euler(*state[6:9])) + list(state[9:12])
-            rotors = self.hover_speed if self.rotors_model else 0.0
-            self.x[row] = body + [rotors] * layout.N_ROTOR
-            self.measured[row] = state
+        states = np.asarray(states, dtype=float).reshape(rows.size, layout.N_STATE)
+        rotors = self.hover_speed if self.rotors_model else 0.0
+        if self.euler:
+            body = states
+        else:
+            body = np.concatenate(
+                (states[:, :6], quaternions_of_euler_angles(states), states[:, 9:]), axis=1
+            )
+        self.x[rows, : body.shape[1]] = body
+        self.x[rows, body.shape[1] :] = rotors
+        self.measured[rows] = states
         self.sample[rows] = 0
         self.status[rows] = layout.STATUS_OK
 
     def physical(self, actions: np.ndarray) -> np.ndarray:
         """The open-loop rows (N, 4) of normalised ``actions`` (N, 4) in [-1, 1]."""
-        a = np.asarray(actions, dtype=float)
-        if self.action_mode == "rotor_speeds":
-            return self.min_speed + 0.5 * (a + 1.0) * (self.max_speed - self.min_speed)
-        out = np.empty_like(a)
-        out[:, 0] = 0.5 * (a[:, 0] + 1.0) * self.max_thrust
-        if self.action_mode == "thrust_rates":
-            out[:, 1:] = a[:, 1:] * MAX_RATE
-        else:
-            out[:, 1:3] = a[:, 1:3] * MAX_TILT
-            out[:, 3] = a[:, 3] * math.pi
-        return out
+        return self._offset + self._scale * np.asarray(actions, dtype=float)
 
     def normalised(self, physical: np.ndarray) -> np.ndarray:
         """The inverse of :meth:`physical`: normalised actions of open-loop rows (N, 4)."""
-        p = np.asarray(physical, dtype=float)
-        if self.action_mode == "rotor_speeds":
-            return 2.0 * (p - self.min_speed) / (self.max_speed - self.min_speed) - 1.0
-        out = np.empty_like(p)
-        out[:, 0] = 2.0 * p[:, 0] / self.max_thrust - 1.0
-        if self.action_mode == "thrust_rates":
-            out[:, 1:] = p[:, 1:] / MAX_RATE
-        else:
-            out[:, 1:3] = p[:, 1:3] / MAX_TILT
-            out[:, 3] = p[:, 3] / math.pi
-        return out
+        return (np.asarray(physical, dtype=float) - self._offset) / self._scale
 
     def step(self, physical: np.ndarray) -> None:
         """Advance every running vehicle by one period with open-loop rows ``physical`` (N, 4)."""
-        self._rows[:, 1:] = physical
+        self._rows[:] = physical
         with numba_threads(self._threads):
             step_envs(
                 self._plant, self._integrator, self._inputs, self._tables, self.dt,

@@ -1,0 +1,97 @@
+"""Environment steps per second of quadsim's vector env, against Gymnasium's SyncVectorEnv.
+
+Each row steps ``quadsim/Hover-v0`` (Crazyflie 2.x, rotors with their lag, drag,
+the ground; quaternion body; actions "thrust_rates") at 100 Hz control, 10
+plant steps of 1 ms per env step, with actions drawn around the hover action
+(episodes end and autoreset as in training), and prints env-steps per second
+(one vehicle advanced by one env step), the median of ``--repeats`` runs of
+``--steps`` steps:
+
+* ``native``: ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``,
+  every vehicle stepped in one compiled call, observations and rewards in another;
+* ``sync``: Gymnasium's ``SyncVectorEnv`` of the single environment (one Python
+  ``step`` per vehicle), the baseline, measured in the same run;
+* ``rotorpy``: RotorPy's batched environment, where it is installed (it is not a
+  dependency of quadsim; the row says so when it is missing).
+
+The ratio column is native over sync at the same N. Usage::
+
+    python benchmarks/bench_envs.py [--sizes 1 64 4096] [--steps S] [--repeats R]
+
+Prints figures; asserts nothing. The target of issue 16 is >= 1e7 env-steps/s at N = 4096.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import statistics
+import time
+
+import gymnasium
+import numpy as np
+
+import quadsim.envs  # noqa: F401  (registers the ids)
+
+ENV_ID = "quadsim/Hover-v0"
+
+
+def actions_for(envs, steps: int, seed: int = 0) -> np.ndarray:
+    """``steps`` batches of actions: the hover action plus uniform noise of +-0.1."""
+    hover = envs.unwrapped.hover_action if hasattr(envs, "unwrapped") else envs.hover_action
+    rng = np.random.default_rng(seed)
+    noise = rng.uniform(-0.1, 0.1, (steps, envs.num_envs, 4))
+    return np.clip(hover + noise, -1.0, 1.0).astype(np.float32)
+
+
+def steps_per_second(envs, steps: int, repeats: int) -> float:
+    """Median env-steps per second of ``steps`` steps, after one untimed run (compile, caches)."""
+    actions = actions_for(envs, steps)
+    envs.reset(seed=0)
+    for k in range(min(steps, 5)):
+        envs.step(actions[k])
+    rates = []
+    for _ in range(repeats):
+        envs.reset(seed=0)
+        start = time.perf_counter()
+        for k in range(steps):
+            envs.step(actions[k])
+        rates.append(envs.num_envs * steps / (time.perf_counter() - start))
+    return statistics.median(rates)
+
+
+def native(n: int):
+    return gymnasium.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point")
+
+
+def sync(n: int):
+    envs = gymnasium.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync")
+    envs.hover_action = envs.envs[0].unwrapped.hover_action
+    return envs
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 4096])
+    parser.add_argument("--steps", type=int, default=200, help="env steps per timed run")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--sync-steps", type=int, default=20,
+        help="env steps per timed run of the SyncVectorEnv baseline (it is slow at large N)",
+    )  # fmt: skip
+    args = parser.parse_args()
+    print(f"{ENV_ID}: 100 Hz control, 10 plant steps of 1 ms per env step; median of "
+          f"{args.repeats} runs")  # fmt: skip
+    print(f"{'N':>6} {'native (env-steps/s)':>22} {'sync (env-steps/s)':>20} {'ratio':>8}")
+    for n in args.sizes:
+        fast = steps_per_second(native(n), args.steps, args.repeats)
+        slow = steps_per_second(sync(n), args.sync_steps, args.repeats)
+        print(f"{n:>6} {fast:>22.3g} {slow:>20.3g} {fast / slow:>8.1f}")
+    if importlib.util.find_spec("rotorpy") is None:
+        print("rotorpy: not installed (not a dependency of quadsim); its row is not measured")
+    else:  # pragma: no cover - not installed on the project's machines
+        print("rotorpy: installed, but its batched environment is not wired into this script")
+
+
+if __name__ == "__main__":
+    main()
