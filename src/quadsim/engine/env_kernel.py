@@ -62,6 +62,8 @@ GENERAL = (0,)
 _CALM = (0.0, 0.0, 0.0)
 _NO_CONTROLLER_STATE = (0.0,) * N_CONTROLLER_STATE
 
+#: The table's status of a vehicle that does not move this period (stopped or held).
+_NOT_MOVING = -1.0
 # A block's table: rows of ``block`` floats.
 _T_STATUS = 0
 _T_TIME = 1  #: the vehicle's time at the period's start (s)
@@ -149,8 +151,8 @@ def _vehicle_setup(model, inputs, v):
 
 
 @njit(cache=True, error_model="numpy")
-def _step_block(plant, integrator, inputs, wind_events, h, substeps, actions, x, measured_out,
-                sample, status, lo, count, block):  # fmt: skip
+def _step_block(plant, integrator, inputs, wind_events, h, substeps, actions, held, x,
+                measured_out, sample, status, lo, count, block):  # fmt: skip
     """Advance vehicles lo .. lo + count - 1 by one period (see :func:`step_envs`).
 
     Lanes past ``count`` (the last block) fly a copy of vehicle lo and are dropped.
@@ -179,13 +181,12 @@ def _step_block(plant, integrator, inputs, wind_events, h, substeps, actions, x,
         u = open_loop_inputs(action, measured, previous, k == 0, setup)
         bad, _, _, w_command = command_of(u, _FOUR, setup)
         memory = (measured, 0, w_command, _NO_CONTROLLER_STATE)
-        if j < count:
+        running = status[v] == layout.STATUS_OK and not held[v]
+        if j < count and running:
             store_row(measured_out, v, measured)
         state = command_rotors(state, memory, setup, k)
-        running = status[v] == layout.STATUS_OK
-        table[_T_STATUS * width + j] = (
-            status[v] if not running else (layout.STATUS_NONFINITE if bad >= 0 else status[v])
-        )  # fmt: skip
+        code = layout.STATUS_NONFINITE if bad >= 0 else layout.STATUS_OK
+        table[_T_STATUS * width + j] = code if running else _NOT_MOVING
         table[_T_TIME * width + j] = t
         wind = _CALM
         if windy:
@@ -230,13 +231,15 @@ def _step_block(plant, integrator, inputs, wind_events, h, substeps, actions, x,
             table[_T_STATUS * width + j] = code if running else was
     for j in range(count):
         v = lo + j
-        store_row(x, v, lane(table, _T_X, j, plant, block))
-        status[v] = int(table[_T_STATUS * width + j])
-        sample[v] += substeps
+        if status[v] == layout.STATUS_OK and not held[v]:
+            store_row(x, v, lane(table, _T_X, j, plant, block))
+            status[v] = int(table[_T_STATUS * width + j])
+            sample[v] += substeps
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def step_envs(plant, integrator, inputs, tables, h, substeps, actions, x, measured, sample, status):
+def step_envs(plant, integrator, inputs, tables, h, substeps, actions, held, x, measured, sample,
+              status):  # fmt: skip
     """Advance every vehicle by one control period of ``substeps`` plant steps.
 
     Parameters
@@ -258,6 +261,9 @@ def step_envs(plant, integrator, inputs, tables, h, substeps, actions, x, measur
     actions : numpy.ndarray
         (N, 4): vehicle v's open-loop row (the four values of the model's
         open-loop kind, in its units), held over the period.
+    held : numpy.ndarray
+        (N,) bool: vehicles that do not move this period (their state, sample and
+        measurement stay as they are).
     x : numpy.ndarray
         (N, len(plant)) the plant states; read and written.
     measured : numpy.ndarray
@@ -265,7 +271,8 @@ def step_envs(plant, integrator, inputs, tables, h, substeps, actions, x, measur
     sample : numpy.ndarray
         (N,) int64 each vehicle's sample (its time over ``h``); advanced by ``substeps``.
     status : numpy.ndarray
-        (N,) int64 layout.STATUS_*; a vehicle not OK does not move.
+        (N,) int64 layout.STATUS_*; a vehicle not OK does not move, and one that stops
+        keeps the state it stopped in.
     """
     blocks = (x.shape[0] + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
     # The bundles' fields enter the parallel region alone (numba 0.68, see batch_kernel).
@@ -273,5 +280,5 @@ def step_envs(plant, integrator, inputs, tables, h, substeps, actions, x, measur
     for b in prange(blocks):
         lo = b * len(ENV_BLOCK)
         count = min(len(ENV_BLOCK), x.shape[0] - lo)
-        _step_block(plant, integrator, inputs, wind_events, h, substeps, actions, x, measured, sample, status, lo,
-                    count, ENV_BLOCK)  # fmt: skip
+        _step_block(plant, integrator, inputs, wind_events, h, substeps, actions, held, x,
+                    measured, sample, status, lo, count, ENV_BLOCK)  # fmt: skip

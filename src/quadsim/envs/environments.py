@@ -140,9 +140,9 @@ class Episodes:
         weight = fleet.preset.vehicle.mass * fleet.preset.vehicle.g
         return np.array([[weight, 0.0, 0.0, 0.0]])
 
-    def reset(self, rows: np.ndarray, seeds=None) -> None:
-        """Start new episodes of vehicles ``rows``; ``seeds`` (one per row, or None) reseed."""
-        rows = np.asarray(rows, dtype=np.int64)
+    def _start(self, rows: np.ndarray, seeds=None) -> None:
+        """Put vehicles ``rows`` at the start of new episodes, drawn from their generators;
+        ``seeds`` (one per row, or None) reseed them first."""
         states = np.empty((rows.size, 12))
         for i, row in enumerate(rows):
             if seeds is not None and seeds[i] is not None:
@@ -152,52 +152,67 @@ class Episodes:
         self.steps[rows] = 0
         self.waypoint[rows] = 0
         self.action[rows] = self.hover_action
-        self._targets(rows)
-        # Observed alone: the other vehicles keep this step's rewards and flags.
-        obs, reward, terminated = empty_outputs(rows.size, self.attitude)
-        fleet = self.fleet
-        observe_fleet(
-            fleet.x[rows], fleet.euler, self.attitude == "matrix", self.target[rows],
-            self.target_velocity[rows], self.action[rows], fleet.status[rows], self._box[0],
-            self._box[1], self._scales, obs, reward, terminated,
-        )  # fmt: skip
-        self.obs[rows] = obs
-        self.reward[rows] = 0.0
-        self.terminated[rows] = False
-        self.truncated[rows] = False
 
-    def _targets(self, rows=slice(None)) -> None:
-        """The target point and velocity now of vehicles ``rows``."""
+    def reset(self, seeds=None) -> None:
+        """Start new episodes of every vehicle and observe them; ``seeds`` as for :meth:`step`."""
+        self._start(np.arange(self.size), seeds)
+        self._observe()
+        self.reward[:] = 0.0
+        self.truncated[:] = False
+
+    def _targets(self) -> None:
+        """The target point and velocity of every vehicle now."""
         if self._reference is not None:
-            samples = np.minimum(self.fleet.sample[rows], self._reference.shape[0] - 1)
+            samples = np.minimum(self.fleet.sample, self._reference.shape[0] - 1)
             position = slice(layout.REF_POSITION, layout.REF_POSITION + 3)
             velocity = slice(layout.REF_VELOCITY, layout.REF_VELOCITY + 3)
-            self.target[rows] = self._reference[samples, position]
-            self.target_velocity[rows] = self._reference[samples, velocity]
-        else:
-            self.target[rows] = self._points[np.minimum(self.waypoint[rows],
-                                                        len(self._points) - 1)]  # fmt: skip
+            self.target[:] = self._reference[samples, position]
+            self.target_velocity[:] = self._reference[samples, velocity]
+        elif len(self._points) > 1:
+            self.target[:] = self._points[np.minimum(self.waypoint, len(self._points) - 1)]
 
-    def step(self, actions: np.ndarray) -> None:
-        """Apply normalised ``actions`` (N, 4) for one period; then observe every vehicle."""
-        self.action[:] = actions
-        self.fleet.step(self.fleet.physical(self.action))
-        self.steps += 1
-        self._targets()
+    def _observe(self) -> None:
         fleet = self.fleet
         observe_fleet(
             fleet.x, fleet.euler, self.attitude == "matrix", self.target, self.target_velocity,
             self.action, fleet.status, self._box[0], self._box[1], self._scales, self.obs,
             self.reward, self.terminated,
         )  # fmt: skip
+
+    def step(self, actions: np.ndarray, restart: np.ndarray | None = None) -> None:
+        """Apply normalised ``actions`` (N, 4) for one period; then observe every vehicle.
+
+        Vehicles ``restart`` (indices) start new episodes instead, their actions ignored:
+        they are observed at their start, with reward 0 and neither flag (Gymnasium's
+        next-step autoreset), in the same compiled calls as the others.
+        """
+        held = None
+        if restart is not None and restart.size:
+            self._start(restart)
+            held = np.zeros(self.size, dtype=bool)
+            held[restart] = True
+            actions = np.where(held[:, None], self.action, actions)
+        self.action[:] = actions
+        self.fleet.step(self.fleet.physical(self.action), held)
+        self.steps += 1
+        self._targets()
+        self._observe()
         if self.task.reach_radius > 0.0:
             distance = np.linalg.norm(self.fleet.x[:, :3] - self.target, axis=1)
             reached = (distance < self.task.reach_radius) & ~self.terminated & (
                 self.waypoint < len(self._points)
             )  # fmt: skip
+            if held is not None:
+                reached &= ~held
             self.reward[reached] += self.task.reach_bonus
             self.waypoint[reached] += 1
+            self._targets()
         self.truncated[:] = (self.steps >= self.max_episode_steps) & ~self.terminated
+        if held is not None:
+            self.steps[held] = 0
+            self.reward[held] = 0.0
+            self.terminated[held] = False
+            self.truncated[held] = False
 
     def info(self, row: int) -> dict:
         """What a vehicle's episode is at: its time (s), status and waypoint."""
@@ -250,7 +265,7 @@ class QuadsimEnv(gymnasium.Env):
         super().reset(seed=seed)
         episodes = self._episodes
         episodes.rngs[0] = self.np_random
-        episodes.reset(np.array([0]))
+        episodes.reset()
         self._started = True
         return episodes.obs[0].copy(), episodes.info(0)
 
@@ -301,18 +316,15 @@ class QuadsimVectorEnv(VectorEnv):
             seeds = list(seed)
             if len(seeds) != n:
                 raise ValueError(f"seed: expected {n} seeds, got {len(seeds)}")
-        self._episodes.reset(np.arange(n), seeds)
+        self._episodes.reset(seeds)
         self._autoreset[:] = False
         return self._episodes.obs.copy(), self._infos()
 
     def step(self, actions):
         episodes = self._episodes
         actions = _checked_actions(self.single_action_space, actions, (self.num_envs, 4))
-        restart = np.flatnonzero(self._autoreset)
-        episodes.step(actions)
-        if restart.size:
-            # Next-step autoreset: these vehicles' actions are ignored; they start again.
-            episodes.reset(restart)
+        # Next-step autoreset: the vehicles whose episode ended start again, actions ignored.
+        episodes.step(actions, restart=np.flatnonzero(self._autoreset))
         self._autoreset[:] = episodes.terminated | episodes.truncated
         return (episodes.obs.copy(), episodes.reward.copy(), episodes.terminated.copy(),
                 episodes.truncated.copy(), self._infos())  # fmt: skip

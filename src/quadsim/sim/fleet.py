@@ -124,6 +124,7 @@ class Fleet:
         self.sample = np.zeros(size, dtype=np.int64)  #: each vehicle's sample since its reset
         self.status = np.zeros(size, dtype=np.int64)  #: layout.STATUS_* of each vehicle
         self._rows = np.zeros((size, 4))  # the open-loop rows the kernel reads
+        self._none_held = np.zeros(size, dtype=bool)
         phys = arrays.phys
         self.min_speed = float(phys[layout.PHYS_MOTOR_MIN])  #: rad/s
         self.max_speed = float(phys[layout.PHYS_MOTOR_MAX])  #: rad/s
@@ -172,11 +173,13 @@ class Fleet:
         """The inverse of :meth:`physical`: normalised actions of open-loop rows (N, 4)."""
         return (np.asarray(physical, dtype=float) - self._offset) / self._scale
 
-    def step(self, physical: np.ndarray) -> None:
-        """Advance every running vehicle by one period with open-loop rows ``physical`` (N, 4)."""
+    def step(self, physical: np.ndarray, held: np.ndarray | None = None) -> None:
+        """Advance every running vehicle by one period with open-loop rows ``physical`` (N, 4);
+        vehicles where ``held`` (N,) is True stay as they are."""
         self._rows[:] = physical
         with numba_threads(self._threads):
             step_envs(
                 self._plant, self._integrator, self._inputs, self._tables, self.dt,
-                self.substeps, self._rows, self.x, self.measured, self.sample, self.status,
+                self.substeps, self._rows, self._none_held if held is None else held, self.x,
+                self.measured, self.sample, self.status,
             )  # fmt: skip
