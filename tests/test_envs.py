@@ -11,8 +11,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import quadsim.envs
-from quadsim.sim.fleet import ACTION_MODES, Fleet
 from quadsim.envs.environments import QuadsimEnv, QuadsimVectorEnv
+from quadsim.sim.fleet import ACTION_MODES, Fleet
 from scenario_helpers import run_of, scenario_data
 
 TASKS = ("Hover", "Waypoints", "Track")
@@ -103,7 +103,7 @@ def test_observations_stay_in_their_space_over_random_rollouts():
         space = envs.single_observation_space
         ended = 0
         for _ in range(200):
-            obs, _, terminated, truncated, _ = envs.step(envs.action_space.sample())
+            obs, _, terminated, _, _ = envs.step(envs.action_space.sample())
             assert obs.dtype == np.float32
             assert np.all(obs >= space.low) and np.all(obs <= space.high)
             ended += int(terminated.sum())
@@ -117,7 +117,7 @@ def test_the_hover_action_holds_a_level_vehicle_at_the_target(mode):
     target = np.array([[0.0, 0.0, 1.0] + [0.0] * 9])
     env.fleet.place(np.array([0]), target)
     for k in range(500):
-        obs, reward, terminated, truncated, _ = env.step(env.hover_action)
+        _, reward, terminated, truncated, _ = env.step(env.hover_action)
         # The action is float32: its rounding leaves a residual acceleration of ~1e-6 m/s^2.
         assert reward > 1.0 - 1e-5
         assert not terminated

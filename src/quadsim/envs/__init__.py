@@ -1,4 +1,4 @@
-"""Gymnasium environments of quadsim: ``quadsim/Hover-v0``, ``quadsim/Waypoints-v0``, ``quadsim/Track-v0``.
+"""Gymnasium environments: ``quadsim/Hover-v0``, ``quadsim/Waypoints-v0``, ``quadsim/Track-v0``.
 
 Importing this package registers them (it needs the ``rl`` extra: ``pip install
 'quadsim[rl]'``)::
@@ -21,7 +21,7 @@ import gymnasium
 from quadsim.envs.environments import QuadsimEnv, QuadsimVectorEnv, make_env, make_vector_env
 from quadsim.envs.tasks import TASKS
 
-__all__ = ["QuadsimEnv", "QuadsimVectorEnv", "TASKS", "ids"]
+__all__ = ["TASKS", "QuadsimEnv", "QuadsimVectorEnv", "ids"]
 
 
 def ids() -> list[str]:

@@ -33,6 +33,8 @@ max_episode_steps : int
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import gymnasium
 import numpy as np
 from gymnasium import spaces
@@ -41,11 +43,11 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from quadsim._jit import layout
-from quadsim.sim.fleet import Fleet
 from quadsim.envs.observe import empty_outputs, observation_bounds, observe_fleet
 from quadsim.envs.tasks import TASKS, Task
 from quadsim.io.scenario_file import run_spec_from_dict
 from quadsim.sim.batch import STATUS_NAMES, flight_triple
+from quadsim.sim.fleet import Fleet
 from quadsim.sim.flight_arrays import flight_arrays
 
 #: Reward scales s_p (m), s_v (m/s), s_w (rad/s) (quadsim.envs.observe).
@@ -94,8 +96,10 @@ class Episodes:
         self.task = TASKS[task]
         if max_episode_steps is None:
             max_episode_steps = round(self.task.duration * control_rate)
-        if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or (
-            max_episode_steps < 1
+        if (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, int)
+            or (max_episode_steps < 1)
         ):
             raise ValueError(f"max_episode_steps must be a whole number >= 1, got "
                              f"{max_episode_steps!r}")  # fmt: skip
@@ -244,7 +248,7 @@ def _checked_actions(space: spaces.Box, actions, shape: tuple) -> np.ndarray:
 class QuadsimEnv(gymnasium.Env):
     """One vehicle flying a task (see the module docstring for the keywords)."""
 
-    metadata = {"render_modes": []}
+    metadata: ClassVar[dict] = {"render_modes": []}
 
     def __init__(self, task: str = "Hover", **keywords) -> None:
         self._episodes = Episodes(task, 1, **keywords)
@@ -285,7 +289,7 @@ class QuadsimVectorEnv(VectorEnv):
     """``num_envs`` vehicles flying a task in one compiled call per step, with
     Gymnasium's next-step autoreset (see the module docstring for the keywords)."""
 
-    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata: ClassVar[dict] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, task: str = "Hover", num_envs: int = 1, **keywords) -> None:
         self._episodes = Episodes(task, num_envs, **keywords)

@@ -86,8 +86,11 @@ TASKS = {
         start=(0.0, 0.0, 1.0),
         duration=10.0,
         trajectory={
-            "type": "figure-eight", "size": 2.0, "period": 8.0, "center": [0.0, 0.0, 1.0],
+            "type": "figure-eight",
+            "size": 2.0,
+            "period": 8.0,
+            "center": [0.0, 0.0, 1.0],
             "ramp_time": 2.0,
-        },  # fmt: skip
+        },
     ),
 }

@@ -25,7 +25,6 @@ from quadsim._jit import layout
 from quadsim.engine.env_kernel import step_envs
 from quadsim.engine.inputs import inputs_of
 from quadsim.engine.kernels import fly_euler, quaternions_of_euler_angles, switch_tag
-from quadsim.io.scenario_file import RunSpec
 from quadsim.sim.batch import BatchInputs, flight_triple, numba_threads
 from quadsim.sim.flight_arrays import flight_arrays, hover_rotor_speed
 from quadsim.sim.options import OpenLoop
@@ -76,8 +75,9 @@ class Fleet:
 
     Parameters
     ----------
-    run : RunSpec
-        The model: vehicle, body, options and plant step; its controller rate
+    run : RunSpec or tuple
+        A :class:`~quadsim.io.scenario_file.RunSpec` or ``(Preset, StepScenario,
+        ModelOptions)``: the model: vehicle, body, options and plant step; its controller rate
         is the control rate (a period is one control interval). Its controller
         and trajectory are replaced by the action mode's open-loop kind.
     size : int
@@ -88,9 +88,7 @@ class Fleet:
         numba threads; default all.
     """
 
-    def __init__(
-        self, run: RunSpec, size: int, action_mode: str, threads: int | None = None
-    ) -> None:
+    def __init__(self, run, size: int, action_mode: str, threads: int | None = None) -> None:
         if action_mode not in ACTION_MODES:
             raise ValueError(
                 f"action_mode must be one of {sorted(ACTION_MODES)}, got {action_mode!r}"
