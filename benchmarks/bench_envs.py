@@ -11,8 +11,9 @@ plant steps of 1 ms per env step, with actions drawn around the hover action
   every vehicle stepped in one compiled call, observations and rewards in another;
 * ``sync``: Gymnasium's ``SyncVectorEnv`` of the single environment (one Python
   ``step`` per vehicle), the baseline, measured in the same run;
-* ``rotorpy``: RotorPy's batched environment, where it is installed (it is not a
-  dependency of quadsim; the row says so when it is missing).
+* ``rotorpy``: RotorPy 3.0's batched ``QuadrotorEnv`` where it installs. It is not a
+  dependency of quadsim, and it needs PyTorch and stable-baselines3 (on Linux PyPI's
+  PyTorch brings gigabytes of CUDA wheels): the script says when it is missing.
 
 The ratio column is native over sync at the same N. Usage::
 
@@ -87,8 +88,11 @@ def main() -> None:
         fast = steps_per_second(native(n), args.steps, args.repeats)
         slow = steps_per_second(sync(n), args.sync_steps, args.repeats)
         print(f"{n:>6} {fast:>22.3g} {slow:>20.3g} {fast / slow:>8.1f}")
-    if importlib.util.find_spec("rotorpy") is None:
-        print("rotorpy: not installed (not a dependency of quadsim); its row is not measured")
+    missing = [name for name in ("rotorpy", "torch", "stable_baselines3")
+               if importlib.util.find_spec(name) is None]  # fmt: skip
+    if missing:
+        print(f"rotorpy: not measured ({', '.join(missing)} not installed; quadsim depends on "
+              "none of them)")  # fmt: skip
     else:  # pragma: no cover - not installed on the project's machines
         print("rotorpy: installed, but its batched environment is not wired into this script")
 
