@@ -41,6 +41,14 @@ def test_check_env_passes_with_the_quaternion_observation():
     assert env.observation_space.shape == (17,)
 
 
+def test_a_short_episode_is_truncated_at_its_length():
+    env = QuadsimEnv("Hover", max_episode_steps=3)
+    env.reset(seed=0)
+    env.fleet.place(np.array([0]), np.array([[0.0, 0.0, 1.0] + [0.0] * 9]))
+    flags = [env.step(env.hover_action)[3] for _ in range(3)]
+    assert flags == [False, False, True]
+
+
 def test_the_ids_are_registered():
     assert quadsim.envs.ids() == [f"quadsim/{task}-v0" for task in TASKS]
     for env_id in quadsim.envs.ids():

@@ -29,6 +29,9 @@ scenario : dict
     (noise on what the action modes' inner loops measure), ``actuator``, ``ground``...
 max_episode_steps : int
     Steps before truncation; default the task's duration times the control rate.
+threads : int
+    numba threads a step runs on; default all. On a loaded machine fewer can be
+    faster: each step's parallel loops wait for their slowest thread.
 """
 
 from __future__ import annotations
@@ -46,7 +49,7 @@ from quadsim._jit import layout
 from quadsim.envs.observe import empty_outputs, observation_bounds, observe_fleet
 from quadsim.envs.tasks import TASKS, Task
 from quadsim.io.scenario_file import run_spec_from_dict
-from quadsim.sim.batch import STATUS_NAMES, flight_triple
+from quadsim.sim.batch import STATUS_NAMES, flight_triple, numba_threads
 from quadsim.sim.fleet import Fleet
 from quadsim.sim.flight_arrays import flight_arrays
 
@@ -67,6 +70,9 @@ def _document(task: Task, vehicle, body, control_rate, dt, duration, scenario) -
     simulation.setdefault("duration", duration)
     simulation.setdefault("attitude", body)
     document.setdefault("controller", {}).setdefault("rate", control_rate)
+    # No setpoint step (the actions replace the controller): an episode may be shorter
+    # than the seed's step time.
+    document.setdefault("setpoints", {}).setdefault("step_time", 0.0)
     document.setdefault("initial", {}).setdefault("position", list(task.start))
     return document
 
@@ -80,15 +86,15 @@ class Episodes:
         A key of :data:`quadsim.envs.tasks.TASKS`.
     num_envs : int
         Number of vehicles (>= 1).
-    vehicle, action_mode, attitude, control_rate, dt, body, scenario, max_episode_steps
+    vehicle, action_mode, attitude, control_rate, dt, body, scenario, max_episode_steps, threads
         See the module docstring.
     """
 
     def __init__(self, task: str, num_envs: int = 1, *, vehicle: str = "crazyflie2",
                  action_mode: str = "thrust_rates", attitude: str = "matrix",
                  control_rate: float = 100.0, dt: float = 0.001, body: str = "quaternion",
-                 scenario: dict | None = None,
-                 max_episode_steps: int | None = None) -> None:  # fmt: skip
+                 scenario: dict | None = None, max_episode_steps: int | None = None,
+                 threads: int | None = None) -> None:  # fmt: skip
         if task not in TASKS:
             raise ValueError(f"task must be one of {sorted(TASKS)}, got {task!r}")
         if attitude not in ("matrix", "quaternion"):
@@ -107,7 +113,7 @@ class Episodes:
         duration = (max_episode_steps + 1) / control_rate
         document = _document(self.task, vehicle, body, control_rate, dt, duration, scenario or {})
         run = run_spec_from_dict(document, source="<environment>", name=f"{task}-v0")
-        self.fleet = Fleet(run, num_envs, action_mode)
+        self.fleet = Fleet(run, num_envs, action_mode, threads)
         self.attitude = attitude
         n = num_envs
         self.obs, self.reward, self.terminated = empty_outputs(n, attitude)
@@ -120,8 +126,10 @@ class Episodes:
         self.target_velocity = np.zeros((n, 3))
         self._reference = None
         if self.task.trajectory is not None:
-            tracked = {**document, "controller": {"type": "geometric", "rate": control_rate},
-                       "trajectory": self.task.trajectory}  # fmt: skip
+            # The model with the tracking controller that gives the reference (no setpoints).
+            tracked = {key: value for key, value in document.items() if key != "setpoints"}
+            tracked.update(controller={"type": "geometric", "rate": control_rate},
+                           trajectory=self.task.trajectory)  # fmt: skip
             chosen, scenario_, options = flight_triple(
                 run_spec_from_dict(tracked, source="<environment>", name=f"{task}-v0")
             )
@@ -177,11 +185,12 @@ class Episodes:
 
     def _observe(self) -> None:
         fleet = self.fleet
-        observe_fleet(
-            fleet.x, fleet.euler, self.attitude == "matrix", self.target, self.target_velocity,
-            self.action, fleet.status, self._box[0], self._box[1], self._scales, self.obs,
-            self.reward, self.terminated,
-        )  # fmt: skip
+        with numba_threads(fleet.threads):
+            observe_fleet(
+                fleet.x, fleet.euler, self.attitude == "matrix", self.target,
+                self.target_velocity, self.action, fleet.status, self._box[0], self._box[1],
+                self._scales, self.obs, self.reward, self.terminated,
+            )  # fmt: skip
 
     def step(self, actions: np.ndarray, restart: np.ndarray | None = None) -> None:
         """Apply normalised ``actions`` (N, 4) for one period; then observe every vehicle.
@@ -310,7 +319,9 @@ class QuadsimVectorEnv(VectorEnv):
         return self._episodes.hover_action.astype(np.float32)
 
     def reset(self, *, seed=None, options: dict | None = None):
-        super().reset(seed=seed)
+        # VectorEnv.reset seeds the vector env's own generator and takes one int only: a
+        # list of seeds (one per vehicle, as SyncVectorEnv takes) leaves that one unseeded.
+        super().reset(seed=int(seed) if isinstance(seed, int | np.integer) else None)
         n = self.num_envs
         if seed is None:
             seeds = [None] * n

@@ -116,7 +116,11 @@ class Fleet:
         self.euler = arrays.kernel is fly_euler  #: the Euler-angle body (else quaternion)
         self._plant = (0.0,) * arrays.x0.size
         self._integrator = switch_tag(arrays.options[layout.OPT_INTEGRATOR])
-        self._threads = threads
+        if threads is not None and (
+            isinstance(threads, bool) or not isinstance(threads, int) or threads < 1
+        ):
+            raise ValueError(f"threads must be a whole number >= 1, got {threads!r}")
+        self.threads = threads  #: numba threads of a step (None: all)
         self.x = np.repeat(arrays.x0[None], size, axis=0)  #: (N, 16 or 17) plant states
         self.measured = np.repeat(arrays.initial_euler[None], size, axis=0)
         self.sample = np.zeros(size, dtype=np.int64)  #: each vehicle's sample since its reset
@@ -175,7 +179,7 @@ class Fleet:
         """Advance every running vehicle by one period with open-loop rows ``physical`` (N, 4);
         vehicles where ``held`` (N,) is True stay as they are."""
         self._rows[:] = physical
-        with numba_threads(self._threads):
+        with numba_threads(self.threads):
             step_envs(
                 self._plant, self._integrator, self._inputs, self._tables, self.dt,
                 self.substeps, self._rows, self._none_held if held is None else held, self.x,
