@@ -244,8 +244,9 @@ def _spaces(episodes: Episodes) -> tuple[spaces.Box, spaces.Box]:
     return observation, action
 
 
-def _checked_actions(space: spaces.Box, actions, shape: tuple) -> np.ndarray:
-    """Actions as float arrays of ``shape``, refused with a ValueError outside ``space``."""
+def _checked_actions(actions, shape: tuple) -> np.ndarray:
+    """Actions as a float array of ``shape``, refused with a ValueError outside the action
+    space [-1, 1] (a rounding's worth beyond it is clipped)."""
     values = np.asarray(actions, dtype=float)
     if values.shape != shape:
         raise ValueError(f"action: expected shape {shape}, got {values.shape}")
@@ -254,7 +255,23 @@ def _checked_actions(space: spaces.Box, actions, shape: tuple) -> np.ndarray:
     return np.clip(values, -1.0, 1.0)
 
 
-class QuadsimEnv(gymnasium.Env):
+class _OnEpisodes:
+    """What both environments show of their :class:`Episodes` (``self._episodes``)."""
+
+    _episodes: Episodes
+
+    @property
+    def fleet(self) -> Fleet:
+        """The vehicles' :class:`~quadsim.sim.fleet.Fleet` (states, parameters, action map)."""
+        return self._episodes.fleet
+
+    @property
+    def hover_action(self) -> np.ndarray:
+        """The action that holds a level vehicle at rest (normalised), one vehicle's (4,)."""
+        return self._episodes.hover_action.astype(np.float32)
+
+
+class QuadsimEnv(_OnEpisodes, gymnasium.Env):
     """One vehicle flying a task (see the module docstring for the keywords)."""
 
     metadata: ClassVar[dict] = {"render_modes": []}
@@ -263,16 +280,6 @@ class QuadsimEnv(gymnasium.Env):
         self._episodes = Episodes(task, 1, **keywords)
         self.observation_space, self.action_space = _spaces(self._episodes)
         self._started = False
-
-    @property
-    def fleet(self) -> Fleet:
-        """The vehicle's :class:`~quadsim.sim.fleet.Fleet` (its state, its parameters)."""
-        return self._episodes.fleet
-
-    @property
-    def hover_action(self) -> np.ndarray:
-        """The action that holds a level vehicle at rest (normalised)."""
-        return self._episodes.hover_action.astype(np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -286,7 +293,7 @@ class QuadsimEnv(gymnasium.Env):
         if not self._started:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         episodes = self._episodes
-        episodes.step(_checked_actions(self.action_space, action, (4,))[None])
+        episodes.step(_checked_actions(action, (4,))[None])
         terminated, truncated = bool(episodes.terminated[0]), bool(episodes.truncated[0])
         if terminated or truncated:
             self._started = False
@@ -294,7 +301,7 @@ class QuadsimEnv(gymnasium.Env):
                 episodes.info(0))  # fmt: skip
 
 
-class QuadsimVectorEnv(VectorEnv):
+class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
     """``num_envs`` vehicles flying a task in one compiled call per step, with
     Gymnasium's next-step autoreset (see the module docstring for the keywords)."""
 
@@ -307,16 +314,6 @@ class QuadsimVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
-
-    @property
-    def fleet(self) -> Fleet:
-        """The vehicles' :class:`~quadsim.sim.fleet.Fleet`."""
-        return self._episodes.fleet
-
-    @property
-    def hover_action(self) -> np.ndarray:
-        """The action that holds a level vehicle at rest (normalised), one vehicle's (4,)."""
-        return self._episodes.hover_action.astype(np.float32)
 
     def reset(self, *, seed=None, options: dict | None = None):
         # VectorEnv.reset seeds the vector env's own generator and takes one int only: a
@@ -337,7 +334,7 @@ class QuadsimVectorEnv(VectorEnv):
 
     def step(self, actions):
         episodes = self._episodes
-        actions = _checked_actions(self.single_action_space, actions, (self.num_envs, 4))
+        actions = _checked_actions(actions, (self.num_envs, 4))
         # Next-step autoreset: the vehicles whose episode ended start again, actions ignored.
         episodes.step(actions, restart=np.flatnonzero(self._autoreset))
         self._autoreset[:] = episodes.terminated | episodes.truncated
