@@ -35,22 +35,15 @@ def atomic_open(path: str | os.PathLike, mode: str = "w") -> Iterator[IO]:
     """
     if mode not in ("w", "wb"):
         raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
-    target = Path(path)
-    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        # mkstemp creates the file private (0600); give it the mode a plain open() would.
-        os.fchmod(fd, 0o666 & ~_current_umask())
-        encoding = None if "b" in mode else "utf-8"
-        newline = None if "b" in mode else "\n"
-        with os.fdopen(fd, mode, encoding=encoding, newline=newline) as handle:
-            yield handle
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp_name, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp_name)
-        raise
+    encoding = None if "b" in mode else "utf-8"
+    newline = None if "b" in mode else "\n"
+    with (
+        _replacing(Path(path), ".tmp") as (fd, _),
+        os.fdopen(fd, mode, encoding=encoding, newline=newline) as handle,
+    ):
+        yield handle
+        handle.flush()
+        os.fsync(handle.fileno())
 
 
 @contextlib.contextmanager
@@ -70,16 +63,22 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         Final file name; its directory must exist.
     """
     target = Path(path)
-    fd, tmp_name = tempfile.mkstemp(
-        dir=target.parent, prefix=f".{target.name}.", suffix=f".tmp{target.suffix}"
-    )
-    try:
-        # mkstemp creates the file private (0600); give it the mode a plain open() would.
-        os.fchmod(fd, 0o666 & ~_current_umask())
+    with _replacing(target, f".tmp{target.suffix}") as (fd, tmp_name):
         os.close(fd)
         yield Path(tmp_name)
         with open(tmp_name, "rb") as handle:
             os.fsync(handle.fileno())
+
+
+@contextlib.contextmanager
+def _replacing(target: Path, suffix: str) -> Iterator[tuple[int, str]]:
+    """A new temporary file beside ``target``, as (descriptor, name): renamed onto
+    ``target`` when the block ends, removed if it raises (or is interrupted)."""
+    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=suffix)
+    try:
+        # mkstemp creates the file private (0600); give it the mode a plain open() would.
+        os.fchmod(fd, 0o666 & ~_current_umask())
+        yield fd, tmp_name
         os.replace(tmp_name, target)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

@@ -58,11 +58,8 @@ class Task:
         """A start in the 12-entry Euler-angle layout, drawn from ``rng``: uniform within
         :data:`START_SPREAD` of the task's start point, level and at rest (one draw of
         12 numbers)."""
-        return self._start_centre + rng.uniform(-1.0, 1.0, 12) * START_SPREAD
-
-    @property
-    def _start_centre(self) -> np.ndarray:
-        return np.concatenate((self.start, np.zeros(9)))
+        centre = np.concatenate((self.start, np.zeros(9)))
+        return centre + rng.uniform(-1.0, 1.0, 12) * START_SPREAD
 
 
 #: The tasks, by name.
