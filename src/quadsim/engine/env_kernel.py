@@ -40,6 +40,7 @@ from quadsim.engine.kernels import (
     command_of,
     command_rotors,
     control_parameters,
+    has_lag,
     open_loop_inputs,
     prepare,
     sensed,
@@ -123,7 +124,7 @@ def _vehicle_setup(model, inputs, v):
     phys = row(inputs.phys, v, _PHYS)
     sensors = _sensor_rows(inputs.sensors, v) if model.use_sensors else model.sensors
     # Computed before the call: numba takes no control flow inside keyword arguments.
-    lag = model.rotors_model and phys[layout.PHYS_MOTOR_TAU] > 0.0
+    lag = has_lag(model.rotors_model, phys)
     return FlightSetup(
         options=model.options,
         par=par,

@@ -181,6 +181,12 @@ def control_parameters(par, mass):
     return (mass, par[1], par[2], par[3], par[4], par[5], par[6], par[7])
 
 
+@njit(cache=True, inline="always")
+def has_lag(rotors_model, phys):
+    """True for rotors with a first-order lag (a positive time constant)."""
+    return rotors_model and phys[layout.PHYS_MOTOR_TAU] > 0.0
+
+
 @compiled_once()
 def prepare(inputs, h, general):
     """The per-flight constants of the loop as a :class:`FlightSetup`.
@@ -200,7 +206,7 @@ def prepare(inputs, h, general):
     controller = options[layout.OPT_CONTROLLER]
     # Computed before the call: numba takes no control flow inside keyword arguments.
     rotors_model = general != 0 and options[layout.OPT_ACTUATOR] == layout.ACTUATOR_ROTORS
-    lag = rotors_model and phys[layout.PHYS_MOTOR_TAU] > 0.0
+    lag = has_lag(rotors_model, phys)
     gyroscopic = general != 0 and options[layout.OPT_GYROSCOPIC] != 0
     use_sensors = general != 0 and options[layout.OPT_SENSORS] != 0
     turbulence = general != 0 and options[layout.OPT_TURBULENCE] != 0
