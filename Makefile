@@ -11,7 +11,9 @@ STAMP := $(VENV)/.installed
 FULL_STAMP := $(VENV)/.installed-sweep-test
 PIP := $(BIN)/python -m pip install --quiet
 # The compiler's packages, at the bounds pyproject.toml gives them, go in first: then the seed's
-# loop compiles (30 s) on one core while pip installs the rest on the other. They go in without
+# loop compiles (20-30 s) on one core while pip installs the rest on the other, and once pip is
+# done the variants of the other examples (anything beyond the seed's model, the quaternion
+# body) compile on that core, so that no example's first run waits for a compile. They go in without
 # their bytecode (--no-compile saves 9 s before the compile can start): the compile imports
 # what it needs of them and writes its bytecode then. So do the extras, whose modules the tests
 # import. The venv's own pip (>= 22.3 with Python 3.11) installs all of it; no upgrade first.
@@ -27,7 +29,8 @@ $(STAMP): pyproject.toml
 	$(PIP) --no-compile $(JIT_DEPS)
 	PYTHONPATH=src $(BIN)/python -m quadsim warmup seed >/dev/null & warm=$$!; \
 	$(PIP) -e .; installed=$$?; \
-	wait $$warm && test $$installed = 0
+	PYTHONPATH=src $(BIN)/python -m quadsim warmup any-option quaternion >/dev/null & more=$$!; \
+	wait $$warm && wait $$more && test $$installed = 0
 	touch $(STAMP)
 
 # The same again: the seed's batch loop compiles while pip installs the extras.

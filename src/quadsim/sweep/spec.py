@@ -76,6 +76,9 @@ _PATH = re.compile(rf"{_SEGMENT}(?:\.{_SEGMENT})*")
 _TOKEN = re.compile(rf"({_NAME})|\[(\d+)\]")
 #: Raw 64-bit words of Philox per flight and parameter (one counter block).
 _WORDS_PER_FLIGHT = 4
+#: Standard deviations within which an environment keeps its normal draws (clipped beyond):
+#: the ends its check flies (:func:`randomisation`). 4 std clip 6e-5 of the draws.
+NORMAL_SPAN = 4.0
 #: Flights drawn at once when scanning a whole sweep for extremes.
 _SCAN_BLOCK = 1 << 16
 
@@ -308,7 +311,23 @@ def draw(parameter: RandomParameter, seed: int, start: int, stop: int) -> np.nda
     generator = np.random.Philox(key=np.array([seed, parameter.key], dtype=np.uint64))
     generator.advance(start)
     words = generator.random_raw(n * _WORDS_PER_FLIGHT).reshape(n, _WORDS_PER_FLIGHT)
-    unit = (words[:, 0] >> np.uint64(11)).astype(np.float64) * 2.0**-53  # [0, 1)
+    # 53-bit uniforms in [0, 1).
+    unit, angle = ((words[:, i] >> np.uint64(11)).astype(np.float64) * 2.0**-53 for i in (0, 1))
+    return parameter_values(parameter, unit, angle)
+
+
+def parameter_values(parameter: RandomParameter, unit: np.ndarray, angle: np.ndarray):
+    """The values of ``parameter`` made from two arrays of uniforms in [0, 1).
+
+    ``unit`` alone gives a uniform or integer draw; a normal draw is Box-Muller
+    of both. Sweeps take the uniforms from Philox (:func:`draw`), the
+    environments from each vehicle's generator (:mod:`quadsim.envs`).
+
+    Returns
+    -------
+    numpy.ndarray
+        float64 values (int64 for ``integers``), ``base * (1 + draw)`` if relative.
+    """
     low, high = parameter.bounds
     if parameter.distribution == "integers":
         return low + np.floor(unit * (high - low + 1)).astype(np.int64)
@@ -316,7 +335,6 @@ def draw(parameter: RandomParameter, seed: int, start: int, stop: int) -> np.nda
         values = low + (high - low) * unit
     else:
         # Box-Muller; 1 - unit lies in (0, 1], so the logarithm is finite.
-        angle = (words[:, 1] >> np.uint64(11)).astype(np.float64) * 2.0**-53
         values = low + high * np.sqrt(-2.0 * np.log1p(-unit)) * np.cos(2.0 * np.pi * angle)
     if parameter.relative:
         values = parameter.base * (1.0 + values)
@@ -440,6 +458,70 @@ def load_sweep(path, scenario=None) -> SweepSpec:
     return _Reader(source, Path(path)).spec(data)
 
 
+def normal_range(parameter: RandomParameter, span: float | None) -> tuple:
+    """The bounds of ``parameter``'s draw before a relative scaling: its own for uniform and
+    integer draws, mean -+ ``span`` std for a normal one (its (mean, std) if span is None)."""
+    low, high = parameter.bounds
+    if parameter.distribution == "normal" and span is not None:
+        return low - span * high, low + span * high
+    return low, high
+
+
+def randomisation(entries, base: dict, source: str, table: str) -> SweepSpec:
+    """Check the domain randomisation of an environment: ``[random]`` parameters without
+    ``samples`` and ``seed``, drawn anew for every episode (:mod:`quadsim.envs`).
+
+    Each parameter's distribution is read as a sweep's ``[random]`` table reads
+    it, and checked the same way: with the scenario loader, at the first draw
+    and at each parameter's extremes, the others at their base values. A
+    normal draw has no extremes: the environment keeps it within
+    :data:`NORMAL_SPAN` standard deviations, and those ends are checked.
+
+    Parameters
+    ----------
+    entries : dict
+        Parameter path to distribution, e.g.
+        ``{"vehicle.mass": {"uniform": [-0.2, 0.2], "relative": True}}``.
+    base : dict
+        The environment's scenario document.
+    source, table : str
+        How messages name the environment and the keyword (``<source>: <table>."path": ...``).
+
+    Returns
+    -------
+    SweepSpec
+        A spec of one flight whose :attr:`~SweepSpec.random` are the parameters
+        and whose :attr:`~SweepSpec.base` is ``base`` with the omitted vectors
+        that the paths index written out.
+
+    Raises
+    ------
+    SweepSpecError
+        As :func:`load_sweep` does, naming ``table`` and the path.
+    """
+    if not isinstance(entries, dict):
+        raise SweepSpecError(source, table, f"must be a dict of parameter paths to "
+                             f"distributions, got {describe(entries)}")  # fmt: skip
+    for setting in RANDOM_SETTINGS:
+        if setting in entries:
+            raise SweepSpecError(
+                source, f"{table}.{setting}", "belongs to sweep specs: an environment draws "
+                "every episode's values from the generator its reset seeds",
+            )  # fmt: skip
+    reader = _Reader(source, Path(source), random_table=table, normal_span=NORMAL_SPAN)
+    base_run = run_spec_from_dict(base, source=source, name=table)
+    prepared = copy.deepcopy(base)
+    parameters = reader.parameters(entries, base, _defaults(base_run), prepared)
+    reader._check_overlaps([], parameters)
+    spec = SweepSpec(
+        name=table, description="", source=source, scenario_source=source, base=prepared,
+        chunk_size=1, grid=(), random=tuple(parameters), samples=1, seed=DEFAULT_SEED,
+        figures=False, heatmap=None, digest="",
+    )  # fmt: skip
+    reader._check_flights(spec)
+    return spec
+
+
 def _read_toml(path: Path, source: str, key: str | None) -> dict:
     """The parsed file ``path`` (:func:`quadsim.io.toml_input.read_toml`), or a SweepSpecError
     about ``key`` of ``source`` (None: the spec itself) naming ``path``."""
@@ -483,10 +565,15 @@ def _not_finite(value) -> str | None:
 class _Reader:
     """Checks one spec file; every error names the file and the key."""
 
-    def __init__(self, source: str, path: Path):
+    def __init__(self, source: str, path: Path, random_table: str = "random",
+                 normal_span: float | None = None):  # fmt: skip
         self.source = source
         self.path = path
         self.schema = scenario_schema()
+        #: The table of the random parameters, as messages name it.
+        self.random_table = random_table
+        #: Normal draws checked within mean +- normal_span std (None: the values drawn).
+        self.normal_span = normal_span
 
     def error(self, key: str | None, reason: str) -> SweepSpecError:
         return SweepSpecError(self.source, key, reason)
@@ -809,23 +896,30 @@ class _Reader:
             raise self.error(
                 "random.seed", f"must be an integer in [0, 2^63), got {describe(seed)}"
             )
-        parameters = []
         entries = {k: v for k, v in table.items() if k not in RANDOM_SETTINGS}
+        return self.parameters(entries, base, defaults, prepared), samples, seed
+
+    def parameters(self, entries, base, defaults, prepared) -> list[RandomParameter]:
+        """The random parameters of ``entries`` (paths to distributions), checked against the
+        base scenario; omitted vectors they index are written out in ``prepared``."""
+        name = self.random_table
+        parameters = []
         for path, value in self._flatten(
             entries, lambda v: any(k in v for k in RANDOM_PARAMETER_KEYS)
         ):
-            key = _quoted_key("random", path)
+            key = _quoted_key(name, path)
             if "." not in path and not isinstance(value, dict):
                 raise self.error(
-                    f"random.{path}", "unknown key in [random]" + suggest(path, RANDOM_SETTINGS)
-                )
+                    f"{name}.{path}", f"unknown key in [{name}]" + (
+                        suggest(path, RANDOM_SETTINGS) if name == "random" else "")
+                )  # fmt: skip
             base_value = self._walk(key, path, base, defaults)
             self._materialise(path, base, defaults, prepared)
             parameters.append(self._parameter(key, path, value, base_value))
         if not parameters:
-            raise self.error("random", "no parameter to draw: add e.g. \"vehicle.mass\" = "
+            raise self.error(name, "no parameter to draw: add e.g. \"vehicle.mass\" = "
                              "{ uniform = [-0.1, 0.1], relative = true }")  # fmt: skip
-        return parameters, samples, seed
+        return parameters
 
     def _parameter(self, key: str, path: str, value, base_value) -> RandomParameter:
         if not isinstance(value, dict):
@@ -910,7 +1004,8 @@ class _Reader:
 
     def _check_overlaps(self, grid, random) -> None:
         seen = []
-        for table, path in [("grid", a.path) for a in grid] + [("random", p.path) for p in random]:
+        tables = [("grid", a.path) for a in grid] + [(self.random_table, p.path) for p in random]
+        for table, path in tables:
             tokens = path_tokens(path)
             for other_table, other in seen:
                 short = min(len(tokens), len(other))
@@ -926,7 +1021,7 @@ class _Reader:
         """Build the first flight and every parameter's extremes with the scenario loader."""
         first = flight_overrides(spec, flight_values(spec, 0, 1), 0)
         keys = {a.path: _quoted_key("grid", a.path) for a in spec.grid}
-        keys |= {p.path: _quoted_key("random", p.path) for p in spec.random}
+        keys |= {p.path: _quoted_key(self.random_table, p.path) for p in spec.random}
         problem = self._try(spec, first)
         if problem is not None:
             for path, value in first.items():
@@ -947,8 +1042,7 @@ class _Reader:
             return str(error)
         return None
 
-    @staticmethod
-    def _extremes(spec: SweepSpec):
+    def _extremes(self, spec: SweepSpec):
         """(path, label, value) of the lowest and highest value each parameter takes."""
         for axis in spec.grid:
             if axis.kind in ("float", "int"):
@@ -958,7 +1052,7 @@ class _Reader:
                 for value in dict.fromkeys(axis.values):
                     yield axis.path, "value", value
         for parameter in spec.random:
-            if parameter.distribution == "normal":
+            if parameter.distribution == "normal" and self.normal_span is None:
                 # Unbounded: scan the values the sweep will really draw.
                 low, high = math.inf, -math.inf
                 for start in range(0, spec.n_flights, _SCAN_BLOCK):
@@ -969,7 +1063,7 @@ class _Reader:
                 yield parameter.path, "lowest value drawn", low
                 yield parameter.path, "highest value drawn", high
                 continue
-            low, high = parameter.bounds
+            low, high = normal_range(parameter, self.normal_span)
             if parameter.distribution == "integers":
                 yield parameter.path, "lowest value", int(low)
                 yield parameter.path, "highest value", int(high)

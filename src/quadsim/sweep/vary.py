@@ -191,67 +191,87 @@ def chunk_inputs(
     if reason is not None:
         raise ValueError(f"{spec.source}: {reason}")
     require_batchable(run.options)
-    n = stop - start
-    inputs = BatchInputs.repeated(arrays, run.scenario, n)
+    inputs = BatchInputs.repeated(arrays, run.scenario, stop - start)
+    valid = write_values(inputs, run.options, {path: columns[path] for path in spec.parameters})
+    return None if valid is None else (inputs, valid)
+
+
+def write_values(inputs: BatchInputs, options, columns: dict) -> np.ndarray | None:
+    """Write parameter values into a batch's rows, with the entries derived from them.
+
+    Parameters
+    ----------
+    inputs : BatchInputs
+        The rows, each a copy of one flight's arrays (changed in place).
+    options : ModelOptions
+        That flight's model options.
+    columns : dict of str to numpy.ndarray
+        Parameter path (:func:`varied_entry` is not None) to one value per row.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        As :func:`chunk_inputs`: a bool per row, False for a row the loader
+        would refuse; None when the values switch drag or sensor noise on or off.
+    """
+    n = inputs.size
     valid = np.ones(n, dtype=bool)
-    quaternion = run.options.attitude == "quaternion"
+    quaternion = options.attitude == "quaternion"
     swept_par = set()
     swept_arrays = set()
     assumed = None
-    for path in spec.parameters:
+    for path, column in columns.items():
         what, index = varied_entry(path)
         if what == "par":
-            inputs.par[:, index] = _columns(columns[path], np.float64)
+            inputs.par[:, index] = _columns(column, np.float64)
             swept_par.add(index)
         elif what == "assumed_mass":
-            assumed = _columns(columns[path], np.float64)
+            assumed = _columns(column, np.float64)
         elif what == "options":
-            inputs.options[:, index] = _columns(columns[path], np.int64)
+            inputs.options[:, index] = _columns(column, np.int64)
         elif what == "state":
-            column = _columns(columns[path], np.float64)
+            column = _columns(column, np.float64)
             inputs.initial_euler[:, index] = column
             # The quaternion body's x0 holds four attitude entries where the Euler body has three.
             shifted = quaternion and index > layout.PSI
             inputs.x0[:, index + 1 if shifted else index] = column
         elif what == "sensors":
-            inputs.sensors.reshape(n, -1)[:, index] = _columns(columns[path], np.float64)
+            inputs.sensors.reshape(n, -1)[:, index] = _columns(column, np.float64)
         else:  # gains, ctrl, phys, steps
-            getattr(inputs, what)[:, index] = _columns(columns[path], np.float64)
+            getattr(inputs, what)[:, index] = _columns(column, np.float64)
         swept_arrays.add(what)
     par = inputs.par
     for field in swept_par & _INVERSES.keys():
         # VehicleParams.to_array: 1.0 / value, correctly rounded as in Python.
         par[:, _INVERSES[field]] = 1.0 / par[:, field]
     if assumed is not None or swept_par & {layout.PAR_MASS, layout.PAR_G}:
-        _controller_mass(inputs, run, assumed)
+        _controller_mass(inputs, options, assumed)
     if swept_par & set(_MIXER_FIELDS):
-        valid &= _mixers(inputs, run.options.frame)
+        valid &= _mixers(inputs, options.frame)
     if "phys" in swept_arrays:
         coefficients = inputs.phys[:, layout.PHYS_DRAG_LIN : layout.PHYS_ROT_DAMP + 3]
-        enabled = run.options.aerodynamics.enabled
-        if not np.array_equal(coefficients.any(axis=1), np.full(n, enabled)):
+        if not np.array_equal(coefficients.any(axis=1), np.full(n, options.aerodynamics.enabled)):
             return None  # drag switched on or off: another compiled model
-        wind = run.options.wind
+        wind = options.wind
         if wind.event_table().shape[0] or wind.turbulence is not None:
             # flight_arrays' check: wind acts on the vehicle only through drag.
             valid &= coefficients[:, : layout.PHYS_ROT_DAMP - layout.PHYS_DRAG_LIN].any(axis=1)
-    enabled = run.options.sensors.enabled
     if "sensors" in swept_arrays and not np.array_equal(
-        inputs.sensors.any(axis=(1, 2)), np.full(n, enabled)
+        inputs.sensors.any(axis=(1, 2)), np.full(n, options.sensors.enabled)
     ):
         return None  # noise or bias switched on or off: another compiled model
-    return inputs, valid
+    return valid
 
 
-def _controller_mass(inputs: BatchInputs, run, assumed: np.ndarray | None) -> None:
+def _controller_mass(inputs: BatchInputs, options, assumed: np.ndarray | None) -> None:
     """ModelOptions.controller_array's mass-dependent entries: the mass the controller
     assumes (the vehicle's unless given) and the PID's initial altitude integral, m g."""
     if assumed is not None:
         mass = assumed
-    elif run.options.controller_mass is None:
+    elif options.controller_mass is None:
         mass = inputs.par[:, layout.PAR_MASS]
     else:
-        mass = np.full(inputs.size, run.options.controller_mass)
+        mass = np.full(inputs.size, options.controller_mass)
     inputs.ctrl[:, layout.CTRL_MASS] = mass
     inputs.ctrl[:, layout.CTRL_PID + layout.PID_INTEGRAL0] = mass * inputs.par[:, layout.PAR_G]
 
