@@ -27,6 +27,16 @@ scenario : dict
     Further tables of the scenario schema (docs/scenarios.md) merged into the
     model: ``aerodynamics``, ``wind`` (its events; not turbulence), ``sensors``
     (noise on what the action modes' inner loops measure), ``actuator``, ``ground``...
+randomize : dict
+    Domain randomisation: parameter paths of the scenario schema to
+    distributions, in the syntax of a sweep's ``[random]`` table
+    (docs/sweeps.md), e.g. ``{"vehicle.mass": {"uniform": [-0.2, 0.2],
+    "relative": True}}``. Each vehicle draws new values at the start of every
+    episode, from its generator. Any path a sweep writes straight into the
+    arrays, of the vehicle (``vehicle.*``), the inner loops' gains
+    (``controller.gains.*``), the drag (``aerodynamics.*[i]``) and the sensors
+    (``sensors.noise.*``, ``sensors.bias.*``). Normal draws are kept within
+    4 standard deviations. Checked once, here, as a sweep spec is.
 max_episode_steps : int
     Steps before truncation; default the task's duration times the control rate.
 threads : int
@@ -48,10 +58,12 @@ from gymnasium.vector.utils import batch_space
 from quadsim._jit import layout
 from quadsim.envs.observe import empty_outputs, observation_bounds, observe_fleet
 from quadsim.envs.tasks import TASKS, Task
-from quadsim.io.scenario_file import run_spec_from_dict
+from quadsim.io.scenario_file import ScenarioFileError, run_spec_from_dict
 from quadsim.sim.batch import STATUS_NAMES, flight_triple, numba_threads
 from quadsim.sim.fleet import Fleet
 from quadsim.sim.flight_arrays import flight_arrays
+from quadsim.sweep.spec import flight_run_spec, parameter_values, randomisation, value_range
+from quadsim.sweep.vary import varied_entry, write_values
 
 #: Reward scales s_p (m), s_v (m/s), s_w (rad/s) (quadsim.envs.observe).
 REWARD_SCALES = (1.0, 2.0, 5.0)
@@ -93,7 +105,8 @@ class Episodes:
     def __init__(self, task: str, num_envs: int = 1, *, vehicle: str = "crazyflie2",
                  action_mode: str = "thrust_rates", attitude: str = "matrix",
                  control_rate: float = 100.0, dt: float = 0.001, body: str = "quaternion",
-                 scenario: dict | None = None, max_episode_steps: int | None = None,
+                 scenario: dict | None = None, randomize: dict | None = None,
+                 max_episode_steps: int | None = None,
                  threads: int | None = None) -> None:  # fmt: skip
         if task not in TASKS:
             raise ValueError(f"task must be one of {sorted(TASKS)}, got {task!r}")
@@ -114,6 +127,10 @@ class Episodes:
         document = _document(self.task, vehicle, body, control_rate, dt, duration, scenario or {})
         run = run_spec_from_dict(document, source="<environment>", name=f"{task}-v0")
         self.fleet = Fleet(run, num_envs, action_mode, threads)
+        #: The randomised parameters (quadsim.sweep.spec.RandomParameter), drawn per episode.
+        self.randomized = () if randomize is None else _randomized(randomize, document, run)
+        #: Each randomised parameter's value in each vehicle's episode, by path.
+        self.parameters = {p.path: np.full(num_envs, np.nan) for p in self.randomized}
         self.attitude = attitude
         n = num_envs
         self.obs, self.reward, self.terminated = empty_outputs(n, attitude)
@@ -137,20 +154,14 @@ class Episodes:
         self._box = (np.asarray(self.task.box_low, float), np.asarray(self.task.box_high, float))
         self._scales = np.asarray(REWARD_SCALES)
         self.rngs = [seeding.np_random(None)[0] for _ in range(n)]
-        self.hover_action = self.fleet.normalised(self._hover_rows())[0]
+        first = np.zeros(1, dtype=np.int64)
+        #: The action that holds the scenario's vehicle level and still (before randomisation).
+        self.hover_action = self.fleet.normalised(self.fleet.hover_rows(first), first)[0]
 
     @property
     def size(self) -> int:
         """Number of vehicles."""
         return self.fleet.size
-
-    def _hover_rows(self) -> np.ndarray:
-        """The open-loop row that holds a level vehicle still, for every vehicle (N, 4)."""
-        fleet = self.fleet
-        if fleet.action_mode == "rotor_speeds":
-            return np.full((1, 4), fleet.hover_speed)
-        weight = fleet.preset.vehicle.mass * fleet.preset.vehicle.g
-        return np.array([[weight, 0.0, 0.0, 0.0]])
 
     def _start(self, rows: np.ndarray, seeds=None) -> None:
         """Put vehicles ``rows`` at the start of new episodes, drawn from their generators;
@@ -160,10 +171,30 @@ class Episodes:
             if seeds is not None and seeds[i] is not None:
                 self.rngs[row] = seeding.np_random(int(seeds[i]))[0]
             states[i] = self.task.initial_state(self.rngs[row])
+            for parameter in self.randomized:
+                unit, angle = self.rngs[row].random(2)
+                value = parameter_values(parameter, unit, angle)
+                self.parameters[parameter.path][row] = np.clip(value, *value_range(parameter))
+        if self.randomized:
+            self._write_parameters(rows)
         self.fleet.place(rows, states)
         self.steps[rows] = 0
         self.waypoint[rows] = 0
-        self.action[rows] = self.hover_action
+        self.action[rows] = self.fleet.normalised(self.fleet.hover_rows(rows), rows)
+
+    def _write_parameters(self, rows: np.ndarray) -> None:
+        """Give vehicles ``rows`` the parameter values of their new episodes."""
+        inputs = self.fleet.parameters(rows)
+        columns = {path: values[rows] for path, values in self.parameters.items()}
+        valid = write_values(inputs, self.fleet.options, columns)
+        if valid is None or not valid.all():
+            row = rows[0] if valid is None else rows[np.flatnonzero(~valid)[0]]
+            drawn = ", ".join(f"{path} = {values[row]:.6g}" for path, values in
+                              self.parameters.items())  # fmt: skip
+            raise ValueError(f"randomize: vehicle {row} drew {drawn}, a model the environment "
+                             "cannot fly (drag or sensor noise switched off, or a singular "
+                             "mixer)")  # fmt: skip
+        self.fleet.set_parameters(rows, inputs)
 
     def reset(self, seeds=None) -> None:
         """Start new episodes of every vehicle and observe them; ``seeds`` as for :meth:`step`."""
@@ -228,12 +259,48 @@ class Episodes:
             self.truncated[held] = False
 
     def info(self, row: int) -> dict:
-        """What a vehicle's episode is at: its time (s), status and waypoint."""
-        return {
+        """What a vehicle's episode is at: its time (s), status and waypoint, and the
+        values of its randomised parameters (``"parameters"``, by path) if any."""
+        info = {
             "t": float(self.fleet.sample[row] * self.fleet.dt),
             "status": STATUS_NAMES[int(self.fleet.status[row])],
             "waypoint": int(self.waypoint[row]),
         }
+        if self.parameters:
+            info["parameters"] = {path: float(v[row]) for path, v in self.parameters.items()}
+        return info
+
+
+#: The arrays an environment's randomised parameters may be written into
+#: (quadsim.sweep.vary.varied_entry): the vehicle, the gains, the drag, the sensors.
+RANDOMIZED_ARRAYS = ("par", "gains", "phys", "sensors")
+
+
+def _randomized(randomize, document: dict, run) -> tuple:
+    """The checked random parameters of keyword ``randomize`` (see the module docstring)."""
+    spec = randomisation(randomize, document, "<environment>", "randomize")
+    for parameter in spec.random:
+        entry = varied_entry(parameter.path)
+        if entry is None or entry[0] not in RANDOMIZED_ARRAYS:
+            raise ValueError(
+                f'<environment>: randomize."{parameter.path}": not drawn per episode; an '
+                "environment draws vehicle.*, controller.gains.*, aerodynamics.*[i] and "
+                "sensors.noise.* / sensors.bias.*"
+            )
+    if run.options.actuator.model == "rotors":
+        # The rotors must reach the hover speed of every draw: check the heaviest, jointly
+        # (the hover speed sqrt(m g / 4 b) grows with m and g and falls with b).
+        worst = {"vehicle.mass": 1, "vehicle.g": 1, "vehicle.thrust_factor": 0}
+        corner = {p.path: value_range(p)[worst[p.path]] for p in spec.random
+                  if p.path in worst}  # fmt: skip
+        if len(corner) > 1:
+            try:
+                flight_run_spec(spec, corner, 0)
+            except ScenarioFileError as error:
+                values = ", ".join(f"{path} = {value:.6g}" for path, value in corner.items())
+                raise ValueError(f"<environment>: randomize: the heaviest draw ({values}): "
+                                 f"{error.key}: {error.reason}") from None  # fmt: skip
+    return spec.random
 
 
 def _spaces(episodes: Episodes) -> tuple[spaces.Box, spaces.Box]:
@@ -342,9 +409,13 @@ class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
                 episodes.truncated.copy(), self._infos())  # fmt: skip
 
     def _infos(self) -> dict:
-        fleet = self._episodes.fleet
-        return {"t": fleet.sample * fleet.dt, "status": fleet.status.copy(),
-                "waypoint": self._episodes.waypoint.copy()}  # fmt: skip
+        episodes = self._episodes
+        fleet = episodes.fleet
+        infos = {"t": fleet.sample * fleet.dt, "status": fleet.status.copy(),
+                 "waypoint": episodes.waypoint.copy()}  # fmt: skip
+        if episodes.parameters:
+            infos["parameters"] = {path: v.copy() for path, v in episodes.parameters.items()}
+        return infos
 
 
 def make_env(task: str):

@@ -23,7 +23,7 @@ import numpy as np
 
 from quadsim._jit import layout
 from quadsim.engine.env_kernel import step_envs
-from quadsim.engine.inputs import inputs_of
+from quadsim.engine.inputs import PER_FLIGHT, inputs_of
 from quadsim.engine.kernels import fly_euler, quaternions_of_euler_angles, switch_tag
 from quadsim.sim.batch import BatchInputs, flight_triple, numba_threads
 from quadsim.sim.flight_arrays import flight_arrays, hover_rotor_speed
@@ -106,6 +106,7 @@ class Fleet:
         )
         arrays = flight_arrays(chosen, scenario, options)
         self.preset = chosen  #: the vehicle's parameters (quadsim.params.Preset)
+        self.options = options  #: the model's options (quadsim.sim.options.ModelOptions)
         self.action_mode = action_mode
         self._batch = BatchInputs.repeated(arrays, scenario, int(size))
         self._inputs = inputs_of(self._batch, self._batch.steps)
@@ -128,21 +129,39 @@ class Fleet:
         self._rows = np.zeros((size, 4))  # the open-loop rows the kernel reads
         self._none_held = np.zeros(size, dtype=bool)
         phys = arrays.phys
+        # The scenario's vehicle; a vehicle given other parameters (set_parameters) has its own.
         self.min_speed = float(phys[layout.PHYS_MOTOR_MIN])  #: rad/s
         self.max_speed = float(phys[layout.PHYS_MOTOR_MAX])  #: rad/s
         #: Thrust of all rotors at their highest speed (N).
         self.max_thrust = float(arrays.mixer[0].sum() * self.max_speed**2)
         self.hover_speed = hover_rotor_speed(chosen, run.options.frame)  #: rad/s
         self.rotors_model = arrays.options[layout.OPT_ACTUATOR] == layout.ACTUATOR_ROTORS
-        # The action mode's map, physical = offset + scale * action, entry by entry.
-        if action_mode == "rotor_speeds":
-            half = 0.5 * (self.max_speed - self.min_speed)
-            self._offset, self._scale = np.full(4, self.min_speed + half), np.full(4, half)
-        else:
-            angles = (MAX_RATE,) * 3 if action_mode == "thrust_rates" else (
-                MAX_TILT, MAX_TILT, math.pi)  # fmt: skip
-            self._offset = np.array([0.5 * self.max_thrust, 0.0, 0.0, 0.0])
-            self._scale = np.array([0.5 * self.max_thrust, *angles])
+        # Each vehicle's hover speed and action map, physical = offset + scale * action entry
+        # by entry, from its own arrays.
+        self._hover_speeds = np.empty(size)
+        self._offset, self._scale = np.empty((size, 4)), np.empty((size, 4))
+        self._vehicle_constants(np.arange(size))
+
+    def _vehicle_constants(self, rows: np.ndarray) -> None:
+        """The hover speeds and action maps of vehicles ``rows``, from their arrays."""
+        batch = self._batch
+        par, phys = batch.par[rows], batch.phys[rows]
+        lift = batch.mixer[rows, 0].sum(axis=1)  # thrust per squared rotor speed, N s^2
+        # hover_rotor_speed's operations, vehicle by vehicle.
+        self._hover_speeds[rows] = np.sqrt(par[:, layout.PAR_MASS] * par[:, layout.PAR_G] / lift)
+        low, high = phys[:, layout.PHYS_MOTOR_MIN], phys[:, layout.PHYS_MOTOR_MAX]
+        if self.action_mode == "rotor_speeds":
+            half = 0.5 * (high - low)
+            self._offset[rows] = (low + half)[:, None]
+            self._scale[rows] = half[:, None]
+            return
+        angles = (MAX_RATE,) * 3 if self.action_mode == "thrust_rates" else (
+            MAX_TILT, MAX_TILT, math.pi)  # fmt: skip
+        half_thrust = 0.5 * (lift * high**2)
+        self._offset[rows] = 0.0
+        self._offset[rows, 0] = half_thrust
+        self._scale[rows, 0] = half_thrust
+        self._scale[rows, 1:] = angles
 
     @property
     def size(self) -> int:
@@ -151,10 +170,10 @@ class Fleet:
 
     def place(self, rows: np.ndarray, states: np.ndarray) -> None:
         """Put vehicles ``rows`` at sample 0 in the 12-entry Euler-angle ``states``
-        (layout.STATE_NAMES), rotors at the hover speed, status OK."""
+        (layout.STATE_NAMES), rotors at their hover speed, status OK."""
         rows = np.asarray(rows, dtype=np.int64)
         states = np.asarray(states, dtype=float).reshape(rows.size, layout.N_STATE)
-        rotors = self.hover_speed if self.rotors_model else 0.0
+        rotors = self._hover_speeds[rows, None] if self.rotors_model else 0.0
         if self.euler:
             body = states
         else:
@@ -167,13 +186,38 @@ class Fleet:
         self.sample[rows] = 0
         self.status[rows] = layout.STATUS_OK
 
+    def parameters(self, rows: np.ndarray) -> BatchInputs:
+        """A copy of the per-vehicle arrays of vehicles ``rows`` (indices), to change and give
+        back to :meth:`set_parameters`."""
+        return self._batch.take(rows)
+
+    def set_parameters(self, rows: np.ndarray, inputs: BatchInputs) -> None:
+        """Give vehicles ``rows`` the arrays ``inputs`` (one row each, as :meth:`parameters`
+        gives them): from their next step on they fly them."""
+        for name in PER_FLIGHT:
+            getattr(self._batch, name)[rows] = getattr(inputs, name)
+        self._vehicle_constants(rows)
+
+    def hover_rows(self, rows: np.ndarray) -> np.ndarray:
+        """The open-loop rows (len(rows), 4) that hold vehicles ``rows`` level and still."""
+        if self.action_mode == "rotor_speeds":
+            return np.repeat(self._hover_speeds[rows, None], 4, axis=1)
+        par = self._batch.par[rows]
+        hover = np.zeros((len(rows), 4))
+        hover[:, 0] = par[:, layout.PAR_MASS] * par[:, layout.PAR_G]
+        return hover
+
     def physical(self, actions: np.ndarray) -> np.ndarray:
-        """The open-loop rows (N, 4) of normalised ``actions`` (N, 4) in [-1, 1]."""
+        """The open-loop rows (N, 4) of normalised ``actions`` (N, 4) in [-1, 1], each
+        vehicle's by its own map (its rotor limits and thrust factor)."""
         return self._offset + self._scale * np.asarray(actions, dtype=float)
 
-    def normalised(self, physical: np.ndarray) -> np.ndarray:
-        """The inverse of :meth:`physical`: normalised actions of open-loop rows (N, 4)."""
-        return (np.asarray(physical, dtype=float) - self._offset) / self._scale
+    def normalised(self, physical: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """The inverse of :meth:`physical`: normalised actions of the open-loop rows
+        ``physical`` of vehicles ``rows`` (default all)."""
+        offset, scale = (self._offset, self._scale) if rows is None else (
+            self._offset[rows], self._scale[rows])  # fmt: skip
+        return (np.asarray(physical, dtype=float) - offset) / scale
 
     def step(self, physical: np.ndarray, held: np.ndarray | None = None) -> None:
         """Advance every running vehicle by one period with open-loop rows ``physical`` (N, 4);

@@ -458,12 +458,14 @@ def load_sweep(path, scenario=None) -> SweepSpec:
     return _Reader(source, Path(path)).spec(data)
 
 
-def normal_range(parameter: RandomParameter, span: float | None) -> tuple:
-    """The bounds of ``parameter``'s draw before a relative scaling: its own for uniform and
-    integer draws, mean -+ ``span`` std for a normal one (its (mean, std) if span is None)."""
+def value_range(parameter: RandomParameter, span: float | None = NORMAL_SPAN) -> tuple:
+    """The lowest and highest value ``parameter`` takes: its bounds, or mean -+ ``span`` std
+    for a normal draw; relative draws scaled by their base."""
     low, high = parameter.bounds
-    if parameter.distribution == "normal" and span is not None:
-        return low - span * high, low + span * high
+    if parameter.distribution == "normal":
+        low, high = low - span * high, low + span * high
+    if parameter.relative:
+        low, high = sorted(parameter.base * (1.0 + v) for v in (low, high))
     return low, high
 
 
@@ -1063,15 +1065,10 @@ class _Reader:
                 yield parameter.path, "lowest value drawn", low
                 yield parameter.path, "highest value drawn", high
                 continue
-            low, high = normal_range(parameter, self.normal_span)
-            if parameter.distribution == "integers":
-                yield parameter.path, "lowest value", int(low)
-                yield parameter.path, "highest value", int(high)
-            else:
-                scale = parameter.base if parameter.relative else None
-                values = [v if scale is None else scale * (1.0 + v) for v in (low, high)]
-                yield parameter.path, "lowest value", min(values)
-                yield parameter.path, "highest value", max(values)
+            low, high = value_range(parameter, self.normal_span)
+            cast = int if parameter.distribution == "integers" else float
+            yield parameter.path, "lowest value", cast(low)
+            yield parameter.path, "highest value", cast(high)
 
 
 def stepped_channels(spec: SweepSpec, table: dict) -> dict[str, np.ndarray]:
