@@ -53,6 +53,15 @@ def test_records_are_consistent():
             used[i] = True
 
 
+@pytest.mark.parametrize("name", [r.name for r in RECORDS if r.config is not None])
+def test_each_configuration_scales_to_another_vehicle(name):
+    # The loader scales every controller's defaults to a library vehicle's mass and inertia
+    # (docs/vehicles.md); ratios of 1 give the configuration back.
+    config = registry.controller(name).config()
+    assert config.scaled(1.0, (1.0, 1.0, 1.0)) == config
+    assert config.scaled(2.0, (3.0, 4.0, 5.0)) != config
+
+
 @pytest.mark.parametrize("name", NAMES)
 def test_each_record_is_reachable_from_the_options(name):
     record = registry.controller(name)

@@ -123,6 +123,15 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--out", default=None, metavar="DIR", help="output folder (default out/<name of the run>)"
     )
+    run.add_argument(
+        "--vehicle",
+        metavar="NAME",
+        help=(
+            "fly the scenario on this vehicle (quadsim vehicles) instead: its parameters, rotors, "
+            "drag and PD gains, the other controllers' gains scaled by mass and inertia "
+            "(docs/vehicles.md); the run is named <name>-NAME"
+        ),
+    )
     linearize = commands.add_parser(
         "linearize",
         help="A and B at hover of a scenario's vehicle, and its PD loops' poles",
@@ -468,7 +477,14 @@ def _run_scenario(args: argparse.Namespace) -> int:
     from quadsim.report.run_outputs import RUN_OUTPUT_ROOT, format_run_summary, write_run
 
     # Both checks come before the flight: a bad file or folder writes nothing.
-    spec = load_scenario(args.scenario)
+    if args.vehicle is not None:
+        from quadsim.physics.vehicles import vehicle
+
+        try:
+            vehicle(args.vehicle)
+        except ValueError as error:
+            raise UsageError(f"--vehicle: {error}") from None
+    spec = load_scenario(args.scenario, vehicle=args.vehicle)
     out = args.out if args.out is not None else Path(RUN_OUTPUT_ROOT) / spec.name
     out_dir = check_writable_dir(out, "--out")
     start = time.perf_counter()

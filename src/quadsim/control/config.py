@@ -5,6 +5,7 @@ layout (layout.CTRL_*). Their records are in :mod:`quadsim.control.registry`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -59,6 +60,14 @@ class PIDChannel:
         require_choice("pid.anti_windup", self.anti_windup, tuple(name for name, _ in ANTI_WINDUP))
         require_float("pid.tracking_time", self.tracking_time, positive=True)
 
+    def scaled(self, factor: float) -> PIDChannel:
+        """The channel with its gains and output limits times ``factor`` (the mass or the
+        inertia of another vehicle over this one's): the same loop, in acceleration."""
+        return dataclasses.replace(
+            self, kp=self.kp * factor, ki=self.ki * factor, kd=self.kd * factor,
+            output_min=self.output_min * factor, output_max=self.output_max * factor,
+        )  # fmt: skip
+
     def block(self, integral0: float = 0.0) -> list[float]:
         """The channel's parameters in kernel order (layout.PID_*)."""
         return [
@@ -90,6 +99,16 @@ class PIDController:
         for name in ("altitude", "roll", "pitch", "yaw"):
             if not isinstance(getattr(self, name), PIDChannel):
                 raise ValueError(f"pid.{name} must be a PIDChannel, got {getattr(self, name)!r}")
+
+    def scaled(self, mass: float, inertia: tuple[float, float, float]) -> PIDController:
+        """The loops for a vehicle ``mass`` times as heavy, with ``inertia`` times the
+        moments of inertia about x, y, z: altitude's force gains times the mass ratio, each
+        angle's torque gains times its inertia ratio. With an ideal actuator that vehicle
+        then flies exactly this one's closed loop (``tests/test_vehicle_scaling.py``)."""
+        return PIDController(
+            altitude=self.altitude.scaled(mass), roll=self.roll.scaled(inertia[0]),
+            pitch=self.pitch.scaled(inertia[1]), yaw=self.yaw.scaled(inertia[2]),
+        )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -143,6 +162,17 @@ class CascadeController:
             )
             object.__setattr__(self, name, values)
 
+    def scaled(self, mass: float, inertia: tuple[float, float, float]) -> CascadeController:
+        """The controller for a vehicle ``mass`` times as heavy with ``inertia`` times the
+        moments of inertia (x, y, z): the position and velocity loops command accelerations
+        and stay; the thrust limits scale with the mass, the attitude gains (torques) with
+        each axis's inertia. With an ideal actuator the same closed loop."""
+        return dataclasses.replace(
+            self, thrust_min=self.thrust_min * mass, thrust_max=self.thrust_max * mass,
+            kp_attitude=tuple(k * r for k, r in zip(self.kp_attitude, inertia, strict=True)),
+            kd_attitude=tuple(k * r for k, r in zip(self.kd_attitude, inertia, strict=True)),
+        )  # fmt: skip
+
     def block(self) -> list[float]:
         """The parameters in kernel order (layout.CAS_*)."""
         return [
@@ -177,6 +207,17 @@ class GeometricController:
             require_float(f"geometric.{name}", getattr(self, name), positive=True)
         if not require_limit("geometric.thrust_max", self.thrust_max) > 0.0:
             raise ValueError("geometric.thrust_max must be positive")
+
+    def scaled(self, mass: float, inertia: tuple[float, float, float]) -> GeometricController:
+        """The controller for a vehicle ``mass`` times as heavy with ``inertia`` times the
+        moments of inertia (x, y, z): kx, kv and the thrust limit times the mass ratio; kr
+        and kw, one gain for the three axes, times the mean of the roll and pitch ratios.
+        With an ideal actuator and the three ratios equal, the same closed loop."""
+        tilt = 0.5 * (inertia[0] + inertia[1])
+        return GeometricController(
+            kx=self.kx * mass, kv=self.kv * mass, kr=self.kr * tilt, kw=self.kw * tilt,
+            thrust_max=self.thrust_max * mass,
+        )  # fmt: skip
 
     def block(self) -> list[float]:
         """The parameters in kernel order (layout.GEO_*)."""

@@ -94,6 +94,16 @@ class LQRController:
         object.__setattr__(self, "q", q)
         object.__setattr__(self, "r", r)
 
+    def scaled(self, mass: float, inertia: tuple[float, float, float]) -> LQRController:
+        """The weights for a vehicle ``mass`` times as heavy with ``inertia`` times the moments
+        of inertia (x, y, z): each input's weight over the square of its ratio (U1 a force,
+        U2..U4 torques), so that the optimal gain is this one's with each input's row times
+        its ratio, and the closed loop (ideal actuator, equal ratios) the same."""
+        ratios = (mass, *inertia)
+        return LQRController(
+            q=self.q, r=tuple(w / (k * k) for w, k in zip(self.r, ratios, strict=True))
+        )
+
     @property
     def regulates_position(self) -> bool:
         """True if the design includes x, y, vx, vy (their weights are not all 0)."""

@@ -15,7 +15,8 @@ reachable from each of them, from ``docs/control.md`` and from a test.
 Adding a controller (see ``docs/control.md``, "Adding a controller"):
 
 1. its module in ``quadsim/control/`` with the compiled law and its configuration
-   dataclass (units, defaults, checks in ``__post_init__``, a ``block`` method);
+   dataclass (units, defaults, checks in ``__post_init__``, a ``block`` method, a
+   ``scaled(mass, inertia)`` method for vehicles of other mass and inertia);
 2. a ``layout.CONTROLLER_*`` code and, if it has constants, a layout.CTRL_* block;
 3. its record below;
 4. its branch in :func:`quadsim.control.dispatch.feedback_control`;

@@ -138,13 +138,16 @@ class ScenarioFileError(ValueError):
 
 
 # --- Reading the file -------------------------------------------------------------
-def load_scenario(path: str | os.PathLike) -> RunSpec:
+def load_scenario(path: str | os.PathLike, *, vehicle: str | None = None) -> RunSpec:
     """Read, check and translate a scenario file.
 
     Parameters
     ----------
     path : path-like
         A TOML file in the schema of ``docs/scenarios.md``.
+    vehicle : str, optional
+        Fly the scenario on this vehicle instead (``quadsim run --vehicle``; see
+        :func:`run_spec_from_dict`).
 
     Returns
     -------
@@ -169,10 +172,12 @@ def load_scenario(path: str | os.PathLike) -> RunSpec:
             "a key of sweep specs, not of scenario files: this file looks like a sweep spec "
             "(docs/sweeps.md), which `quadsim sweep` reads",
         )
-    return _run_spec(source, Path(path).stem, data)[0]
+    return _run_spec(source, Path(path).stem, data, other=vehicle)[0]
 
 
-def run_spec_from_dict(data: dict, source: str = "<scenario>", name: str = "scenario") -> RunSpec:
+def run_spec_from_dict(
+    data: dict, source: str = "<scenario>", name: str = "scenario", *, vehicle: str | None = None
+) -> RunSpec:
     """Check and translate a scenario already parsed into a dict (the TOML's tables).
 
     Parameters
@@ -184,13 +189,23 @@ def run_spec_from_dict(data: dict, source: str = "<scenario>", name: str = "scen
         What to name in error messages in place of a file name.
     name : str
         The run's name when ``data`` has no ``name`` key.
+    vehicle : str, optional
+        A preset or a library vehicle (``quadsim vehicles``) to fly the scenario
+        on instead of its own. ``data`` is checked as written first. Then what
+        it says about its vehicle gives way to the new one's: the ``[vehicle]``
+        table, the rotors' limits, lag and inertia (:data:`VEHICLE_KEYS`), the
+        drag coefficients (to a library vehicle's) and the seed PD's gains. The controllers'
+        configurations, the mass the controller assumes and the open-loop inputs
+        are carried over, scaled by the ratios of the masses and moments of
+        inertia (:func:`carried_over`), so that they fly the same closed loop.
+        The manoeuvre (setpoints, trajectory, start, wind) is left as it is.
 
     Raises
     ------
     ScenarioFileError
         As :func:`load_scenario`, with ``source`` in place of the file.
     """
-    return _run_spec(source, name, data)[0]
+    return _run_spec(source, name, data, other=vehicle)[0]
 
 
 def checked_flight_from_dict(
@@ -455,14 +470,21 @@ def _vector(
 
 
 def _run_spec(
-    source: str, stem: str, data: dict, batch: bool = False
+    source: str, stem: str, data: dict, batch: bool = False, other: str | None = None
 ) -> tuple[RunSpec, FlightArrays]:
     """Translate the parsed file ``data`` into a :class:`RunSpec`, checking every key;
-    also the flight arrays that the last check built."""
+    also the flight arrays that the last check built. ``other``: fly it on that vehicle,
+    the ``vehicle`` of :func:`run_spec_from_dict`."""
+    written = None
+    if other is not None:
+        written = _run_spec(source, stem, data, batch)[0]
+        data = _without_vehicle(data, other)
     root = _Table(source, data, "", schema.SCENARIO)
     name = root.get("name", stem)
     if not name or name in (".", "..") or any(c in name for c in "/\\\0"):
         raise root.error("name", f"must be usable as a folder name, got {describe(name)}")
+    if written is not None:
+        name = f"{name}-{other}"
     description = root.get("description")
 
     controller = root.table("controller")
@@ -496,6 +518,8 @@ def _run_spec(
     chosen = _preset(source, vehicle, controller)
     scenario = _scenario(source, root, not record.setpoint_steps)
     options = _options(source, root, vehicle, controller, controller_type, defaults)
+    if written is not None:
+        options = carried_over(written, chosen, options)
     output = root.table("output")
     figures = output.get("figures")
     record_every = output.get("record_every")
@@ -702,10 +726,9 @@ def _wind(source: str, root: _Table) -> Wind:
     return _build(source, "wind", Wind, constant, steps, gusts, turbulence)
 
 
-def _pid(source: str, controller: _Table) -> PIDController:
-    """[controller.pid.<channel>] tables; omitted channels and keys keep the defaults."""
+def _pid(source: str, controller: _Table, defaults: PIDController) -> PIDController:
+    """[controller.pid.<channel>] tables; omitted channels and keys keep ``defaults``'."""
     pid_table = controller.table("pid")
-    defaults = PIDController()
     channels = {}
     for channel in PID_CHANNELS:
         table = pid_table.table(channel)
@@ -716,12 +739,11 @@ def _pid(source: str, controller: _Table) -> PIDController:
     return PIDController(**channels)
 
 
-def _configuration(source: str, parent: _Table, name: str, factory):
+def _configuration(source: str, parent: _Table, base, name: str, factory):
     """The table ``name`` of ``parent`` as the dataclass ``factory`` whose fields are its keys
-    (``[controller.cascade]`` -> :class:`CascadeController`); omitted keys keep the
-    dataclass's defaults (e.g. no thrust limit, +inf, which a file cannot spell)."""
+    (``[controller.cascade]`` -> :class:`CascadeController`); omitted keys keep those of
+    ``base`` (e.g. no thrust limit, +inf, which a file cannot spell)."""
     table = parent.table(name)
-    base = factory()
     values = {key: table.get(key, getattr(base, key)) for key in table.spec.names}
     return _build(source, table.prefix, factory, **values)
 
@@ -738,6 +760,64 @@ _CONTROLLER_READERS = {
         )
     },
 }
+
+
+#: What a scenario says about its vehicle beyond [vehicle], by table: given way to another
+#: vehicle's (run_spec_from_dict's ``vehicle``).
+VEHICLE_KEYS = {
+    "actuator": ("min_speed", "max_speed", "time_constant", "rotor_inertia"),
+    "aerodynamics": ("linear_drag", "quadratic_drag"),
+    "controller": ("gains", "assumed_mass", *CONTROLLER_TABLES),
+}
+
+
+def _without_vehicle(data: dict, vehicle: str) -> dict:
+    """``data`` with its vehicle replaced by the preset or library vehicle ``vehicle``
+    and the keys of :data:`VEHICLE_KEYS` left out (``data`` is not modified); but the
+    seed's presets, which have no drag of their own, keep the file's."""
+    document = {**data, "vehicle": {"preset": vehicle}}
+    chosen = vehicles.library().get(vehicle)
+    for table, keys in VEHICLE_KEYS.items():
+        if table == "aerodynamics" and (chosen is None or chosen.ideal):
+            continue
+        if isinstance(document.get(table), dict):
+            document[table] = {k: v for k, v in document[table].items() if k not in keys}
+    return document
+
+
+def _ratios(old: VehicleParams, new: VehicleParams) -> tuple:
+    """(mass, (Ix, Iy, Iz)): vehicle ``new``'s over vehicle ``old``'s."""
+    return new.mass / old.mass, (new.Ix / old.Ix, new.Iy / old.Iy, new.Iz / old.Iz)
+
+
+def carried_over(written: RunSpec, flown: Preset, options: ModelOptions) -> ModelOptions:
+    """``options`` with the controllers, the controller's mass and the open-loop inputs of
+    ``written`` scaled from its vehicle to ``flown``'s: ``config.scaled`` of every
+    controller (:mod:`quadsim.control.config`), the assumed mass times the mass ratio,
+    open-loop forces and torques times the mass and inertia ratios, rotor speeds times
+    the ratio of the hover speeds."""
+    mass, inertia = _ratios(written.preset.vehicle, flown.vehicle)
+    old = written.options
+    assumed = None if old.controller_mass is None else old.controller_mass * mass
+    open_loop = old.open_loop
+    if open_loop is not None:
+        from quadsim.sim.flight_arrays import hover_rotor_speed  # the compiled loops' module
+
+        hover = hover_rotor_speed(flown, options.frame) / hover_rotor_speed(
+            written.preset, old.frame
+        )
+        open_loop = open_loop.scaled(mass, inertia, hover)
+    return dataclasses.replace(
+        options, controller_mass=assumed, open_loop=open_loop,
+        **{table: getattr(old, table).scaled(mass, inertia) for table in CONTROLLER_TABLES},
+    )  # fmt: skip
+
+
+def _scaled(config, vehicle: VehicleParams):
+    """A controller's configuration, written for the seed's vehicle (the default preset), as
+    the same closed loop on ``vehicle``: ``config.scaled`` by the ratios of the masses and of
+    the moments of inertia (:mod:`quadsim.control.config`, docs/vehicles.md)."""
+    return config.scaled(*_ratios(preset(DEFAULT_PRESET).vehicle, vehicle))
 
 
 def _or(names: tuple[str, ...]) -> str:
@@ -857,12 +937,19 @@ def _options(
         control_rate=controller.get("rate"),
         controller=controller_type,
         open_loop=_open_loop(source, root) if controller_type == "none" else None,
-        # Each controller's table, read by its reader; left out, the default object.
+        # Each controller's table, read by its reader; left out, the default object, which
+        # a library vehicle scales to its mass and inertia as the library gives them, so
+        # that overriding (or sweeping) its mass leaves the controller as it was designed.
         **{
-            table: _CONTROLLER_READERS[table](source, controller)
+            table: _CONTROLLER_READERS[table](source, controller, base)
             if table in controller
-            else getattr(defaults, table)
+            else base
             for table in CONTROLLER_TABLES
+            for base in [
+                _scaled(getattr(defaults, table), chosen.params)
+                if real
+                else getattr(defaults, table)
+            ]
         },
         trajectory=_trajectory(source, root) if "trajectory" in root else None,
         controller_mass=controller.get("assumed_mass"),

@@ -240,6 +240,21 @@ class OpenLoop:
                     )
         object.__setattr__(self, "table", rows)
 
+    def scaled(self, mass: float, inertia: tuple[float, float, float], hover: float) -> OpenLoop:
+        """The inputs for a vehicle ``mass`` times as heavy, with ``inertia`` times the
+        moments of inertia and ``hover`` times the hover speed: U1 times the mass ratio,
+        U2..U4 times the inertia ratios, rotor speeds times the hover ratio; rates and
+        angles stay."""
+        if self.kind == "rotor_speeds":
+            factors = (hover,) * 4
+        elif self.kind == "inputs":
+            factors = (mass, *inertia)
+        else:
+            factors = (mass, 1.0, 1.0, 1.0)
+        rows = tuple((row[0], *(v * k for v, k in zip(row[1:], factors, strict=True)))
+                     for row in self.table)  # fmt: skip
+        return OpenLoop(kind=self.kind, table=rows)
+
     def as_array(self) -> np.ndarray:
         """The table as an (m, 5) array for the kernel."""
         return np.array(self.table, dtype=float)
