@@ -6,6 +6,7 @@ v^2 / (2 mu g)), not from quadsim.physics.ground.
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -81,7 +82,10 @@ def test_a_drop_from_5_m_with_the_rotors_stopped_crashes_at_the_free_fall_speed(
     assert spec.scenario.initial_state[2] == h
     result = spec.simulate()
     assert result.status == "crashed"
-    t, speed = (float(v) for v in _touchdown(result.message))
+    t, speed = result.touchdown
+    assert _touchdown(result.message) == (f"{t:.6g}", f"{speed:.4g}")
+    # The step that touched down is not logged.
+    assert t == pytest.approx(result.t[-1] + spec.scenario.dt, abs=1e-12)
     dt = spec.scenario.dt
     # Semi-implicit Euler is within one step of the exact fall.
     assert speed == pytest.approx(math.sqrt(2 * G * h), abs=2 * G * dt)
@@ -144,6 +148,12 @@ def test_the_cli_exits_0_on_a_landing_and_1_on_a_crash(tmp_path):
     assert crashed.returncode == 1
     (line,) = stderr_lines(crashed)
     assert line.startswith("quadsim: flight stopped early (crashed): touched the ground at t = ")
+    for folder, status in (("l", "landed"), ("c", "crashed")):
+        document = json.loads((tmp_path / folder / "run.json").read_text())
+        assert document["status"] == status
+        assert document["touchdown"]["time"] == pytest.approx(document["final_time"], abs=2e-3)
+    # crash.toml: 5 m of free fall with the rotors stopped, sqrt(2 g h) within two steps.
+    assert document["touchdown"]["speed"] == pytest.approx(math.sqrt(2 * G * 5.0), abs=0.02)
 
 
 @pytest.mark.parametrize(

@@ -102,6 +102,9 @@ def run_document(outcome: RunOutcome, source: str | None, files: list[str]) -> d
             for m in result.motor_infeasibility
         ],
         "final_state": final_state,
+        "touchdown": None
+        if result.touchdown is None
+        else {"time": result.touchdown[0], "speed": result.touchdown[1]},
         "tracking": None if outcome.tracking is None else tracking_document(outcome.tracking),
         "waypoints": waypoints_document(spec.options.trajectory),
         "files": files,

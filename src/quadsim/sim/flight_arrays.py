@@ -387,6 +387,10 @@ def build_result(chosen: Preset, call: KernelCall, status: int, n_valid: int, ba
         samples=n_valid,
         accumulated=call.acc,
         reference=None if call.reference is None else call.reference[:logged],
+        # The loop returns the touchdown's descent speed in its failing-index slot.
+        touchdown=(n_valid * h, bad_index * layout.TOUCHDOWN_SPEED_UNIT)
+        if status in (layout.STATUS_LANDED, layout.STATUS_CRASHED)
+        else None,
     )
     infeasible = find_motor_infeasibility(t, result.motor_speed_sq)
     actuator = call.options[layout.OPT_ACTUATOR]

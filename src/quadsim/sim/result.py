@@ -144,7 +144,9 @@ class SimulationResult:
     status : str
         ``"success"``; ``"nonfinite"`` when the state or the inputs stopped
         being finite; ``"gimbal_lock"`` when the Euler-angle body reached its
-        pitch limit. The arrays then end at the last valid sample.
+        pitch limit; ``"landed"`` or ``"crashed"`` at a touchdown on the ground,
+        below or above ``ground.touchdown_speed``. The arrays then end at the
+        last valid sample.
     message : str
         What happened, in words: on failure the time and the state concerned;
         on success infeasible rotor-speed requests and saturation.
@@ -164,6 +166,10 @@ class SimulationResult:
         A tracking flight's position reference (x, y, z) at the logged samples
         (m), shape (n, 3): the rows of the trajectory's reference table the
         controller read. None for the other controllers.
+    touchdown : tuple of float or None
+        ``(time, speed)`` of the touchdown that ended a ``"landed"`` or
+        ``"crashed"`` flight: when (s) and how fast it was descending (m/s,
+        to 1e-9 m/s). None for any other end.
     """
 
     t: np.ndarray
@@ -177,6 +183,7 @@ class SimulationResult:
     samples: int | None = None
     accumulated: np.ndarray | None = None
     reference: np.ndarray | None = None
+    touchdown: tuple[float, float] | None = None
 
     @property
     def columns(self) -> tuple[str, ...]:
