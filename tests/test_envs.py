@@ -208,7 +208,7 @@ def test_stepping_the_seed_pd_rotor_speeds_at_1_khz_flies_the_seed_trajectory():
         (lambda: QuadsimVectorEnv("Hover", 0), "num_envs must be a whole number >= 1"),
         (lambda: vector_env(num_envs=-1), "num_envs must be a whole number >= 1"),
         (lambda: QuadsimEnv("Hover", vehicle="crazyflie3"), "crazyflie3"),
-        (lambda: QuadsimEnv("Hover", scenario={"wind": {"turbulence": {"intensity": "light"}}}),
+        (lambda: QuadsimEnv("Hover", scenario={"wind": {"turbulence": {"sigma": -1.0}}}),
          "turbulence"),
     ],
 )  # fmt: skip

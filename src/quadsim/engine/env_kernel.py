@@ -18,9 +18,13 @@ derivative, :func:`~quadsim.engine.plant.finish_step`,
 vehicles per instruction. A vehicle that stops (non-finite state, gimbal lock,
 touchdown) keeps the state it stopped in; its status says why.
 
-What differs from the whole-flight loop: the wind (the model's deterministic
-wind events; the turbulence filter is not carried) is sampled at the control
-sample and held over the period, like the inputs; nothing is logged or measured.
+What differs from the whole-flight loop: the wind is sampled at the control
+sample and held over the period, like the inputs: the model's wind events,
+plus the Dryden turbulence, whose filter steps once per period (its exact
+discretisation at the period, :func:`quadsim.physics.wind.dryden_discretisation`,
+so the wind series has the Dryden spectrum at the control rate). Each vehicle
+carries its filter's state and its random stream's key (:func:`start_gusts`).
+Nothing is logged or measured.
 """
 
 from __future__ import annotations
@@ -47,7 +51,7 @@ from quadsim.engine.kernels import (
 )
 from quadsim.engine.plant import finish_step, observe, plant_derivative_inlined
 from quadsim.physics.ground import CONTACT_LANDED, CONTACT_NONE, ground_contact
-from quadsim.physics.wind import deterministic_wind
+from quadsim.physics.wind import deterministic_wind, dryden_initial, dryden_output, dryden_step
 
 #: Vehicles per block: a block's table (about 60 rows of ``block`` floats) stays in
 #: the level-1 cache; a tuple whose length is the block size, a compile-time constant.
@@ -57,6 +61,7 @@ _GAIN = (0.0,) * N_GAIN
 _STATE = (0.0,) * N_STATE
 _PHYS = (0.0,) * N_PHYS
 _FOUR = (0.0,) * 4
+_SIX = (0.0,) * 6
 _EIGHT = (0.0,) * 8
 #: The compile-time tag of the general model (every option may be on): the environments'.
 GENERAL = (0,)
@@ -151,9 +156,18 @@ def _vehicle_setup(model, inputs, v):
     )
 
 
+@njit(cache=True)
+def start_gusts(p_inf_chol, keys, rows, gust):
+    """Draw the turbulence state of vehicles ``rows`` from its stationary distribution
+    (:func:`quadsim.physics.wind.dryden_initial`) under their stream ``keys`` (uint64)."""
+    for i in range(rows.size):
+        v = rows[i]
+        store_row(gust, v, dryden_initial(p_inf_chol, keys[v]))
+
+
 @njit(cache=True, error_model="numpy")
-def _step_block(plant, integrator, inputs, wind_events, h, substeps, actions, held, x,
-                measured_out, sample, status, lo, count, block):  # fmt: skip
+def _step_block(plant, integrator, inputs, wind_events, gusty, dryden, gust, keys, h, substeps,
+                actions, held, x, measured_out, sample, status, lo, count, block):  # fmt: skip
     """Advance vehicles lo .. lo + count - 1 by one period (see :func:`step_envs`).
 
     Lanes past ``count`` (the last block) fly a copy of vehicle lo and are dropped.
@@ -166,6 +180,7 @@ def _step_block(plant, integrator, inputs, wind_events, h, substeps, actions, he
     # Tested once per block: with the wind's call in every vehicle's control sample,
     # even with no events, that loop took 5 times as long (measured at 4096 vehicles).
     windy = wind_events.shape[0] > 0
+    phi, chol, c, _ = dryden
     for j in range(width):
         v = lo + j if j < count else lo
         k = sample[v]
@@ -192,6 +207,9 @@ def _step_block(plant, integrator, inputs, wind_events, h, substeps, actions, he
         wind = _CALM
         if windy:
             wind = deterministic_wind(wind_events, t)
+        if gusty:
+            g = dryden_output(row(gust, v, _SIX), c)
+            wind = (wind[0] + g[0], wind[1] + g[1], wind[2] + g[2])
         store_lane(table, _T_WIND, j, wind, block)
         store_lane(table, _T_X, j, state, block)
         store_lane(table, _T_COMMAND, j, u + memory[2], block)
@@ -235,12 +253,17 @@ def _step_block(plant, integrator, inputs, wind_events, h, substeps, actions, he
         if status[v] == layout.STATUS_OK and not held[v]:
             store_row(x, v, lane(table, _T_X, j, plant, block))
             status[v] = int(table[_T_STATUS * width + j])
+            if gusty:
+                # The filter's step index is the period's: its draws are a pure function
+                # of the vehicle's key and the period.
+                period = sample[v] // substeps
+                store_row(gust, v, dryden_step(row(gust, v, _SIX), phi, chol, keys[v], period))
             sample[v] += substeps
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def step_envs(plant, integrator, inputs, tables, h, substeps, actions, held, x, measured, sample,
-              status):  # fmt: skip
+def step_envs(plant, integrator, inputs, tables, turbulence, h, substeps, actions, held, x,
+              measured, sample, status):  # fmt: skip
     """Advance every vehicle by one control period of ``substeps`` plant steps.
 
     Parameters
@@ -255,6 +278,11 @@ def step_envs(plant, integrator, inputs, tables, h, substeps, actions, held, x, 
     tables : quadsim.engine.inputs.FlightTables
         The model's tables: the wind events are read; the open-loop table is
         replaced by ``actions``.
+    turbulence : tuple
+        ``(on, dryden, gust, keys)``: whether the Dryden turbulence blows; its
+        (phi, chol, c, p_inf_chol) discretised at the period (any arrays of those
+        shapes when off); (N, 6) each vehicle's filter state, stepped once per call;
+        (N,) uint64 each vehicle's stream key (:func:`start_gusts`).
     h : float
         The plant step (s).
     substeps : int
@@ -278,8 +306,10 @@ def step_envs(plant, integrator, inputs, tables, h, substeps, actions, held, x, 
     blocks = (x.shape[0] + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
     # The bundles' fields enter the parallel region alone (numba 0.68, see batch_kernel).
     wind_events = tables.wind_events
+    gusty, dryden, gust, keys = turbulence
     for b in prange(blocks):
         lo = b * len(ENV_BLOCK)
         count = min(len(ENV_BLOCK), x.shape[0] - lo)
-        _step_block(plant, integrator, inputs, wind_events, h, substeps, actions, held, x,
-                    measured, sample, status, lo, count, ENV_BLOCK)  # fmt: skip
+        _step_block(plant, integrator, inputs, wind_events, gusty, dryden, gust, keys, h,
+                    substeps, actions, held, x, measured, sample, status, lo, count,
+                    ENV_BLOCK)  # fmt: skip

@@ -25,7 +25,7 @@ body : str
     ``"quaternion"`` (default) or ``"euler"`` (the seed's body, which stops at gimbal lock).
 scenario : dict
     Further tables of the scenario schema (docs/scenarios.md) merged into the
-    model: ``aerodynamics``, ``wind`` (its events; not turbulence), ``sensors``
+    model: ``aerodynamics``, ``wind`` (its events and its turbulence), ``sensors``
     (noise on what the action modes' inner loops measure), ``actuator``, ``ground``...
 randomize : dict
     Domain randomisation: parameter paths of the scenario schema to
@@ -167,17 +167,21 @@ class Episodes:
         """Put vehicles ``rows`` at the start of new episodes, drawn from their generators;
         ``seeds`` (one per row, or None) reseed them first."""
         states = np.empty((rows.size, 12))
+        streams = np.zeros(rows.size, dtype=np.int64)  # the turbulence's, one per episode
         for i, row in enumerate(rows):
             if seeds is not None and seeds[i] is not None:
                 self.rngs[row] = seeding.np_random(int(seeds[i]))[0]
-            states[i] = self.task.initial_state(self.rngs[row])
+            rng = self.rngs[row]
+            states[i] = self.task.initial_state(rng)
             for parameter in self.randomized:
-                unit, angle = self.rngs[row].random(2)
+                unit, angle = rng.random(2)
                 value = parameter_values(parameter, unit, angle)
                 self.parameters[parameter.path][row] = np.clip(value, *value_range(parameter))
+            if self.fleet.turbulent:
+                streams[i] = rng.integers(0, 2**63)
         if self.randomized:
             self._write_parameters(rows)
-        self.fleet.place(rows, states)
+        self.fleet.place(rows, states, streams)
         self.steps[rows] = 0
         self.waypoint[rows] = 0
         self.action[rows] = self.fleet.normalised(self.fleet.hover_rows(rows), rows)

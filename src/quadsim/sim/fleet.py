@@ -22,9 +22,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadsim._jit import layout
-from quadsim.engine.env_kernel import step_envs
+from quadsim._jit.rng import stream_key
+from quadsim.engine.env_kernel import start_gusts, step_envs
 from quadsim.engine.inputs import PER_FLIGHT, inputs_of
 from quadsim.engine.kernels import fly_euler, quaternions_of_euler_angles, switch_tag
+from quadsim.physics.wind import TURBULENCE_STREAM, dryden_discretisation
 from quadsim.sim.batch import BatchInputs, flight_triple, numba_threads
 from quadsim.sim.flight_arrays import flight_arrays, hover_rotor_speed
 from quadsim.sim.options import OpenLoop
@@ -98,8 +100,6 @@ class Fleet:
         chosen, scenario, options = flight_triple(run)
         if options.integrator == "reference":
             raise ValueError("integrator 'reference' (DOP853) cannot be stepped")
-        if options.wind.turbulence is not None:
-            raise ValueError("turbulence is not carried by the environments' loop: remove it")
         mode = ACTION_MODES[action_mode]
         options = dataclasses.replace(
             options, controller="none", open_loop=OpenLoop(kind=mode.kind), trajectory=None
@@ -114,6 +114,17 @@ class Fleet:
         self.dt = arrays.h  #: the plant step (s)
         self.substeps = int(arrays.options[layout.OPT_CONTROL_DECIMATION])  #: per period
         self.period = self.substeps * self.dt  #: seconds per step (s)
+        # The turbulence steps once per period: its filter discretised at the period.
+        turbulence = options.wind.turbulence
+        self.turbulent = turbulence is not None  #: whether Dryden turbulence blows
+        dryden = arrays.tables.dryden  # zeros of the right shapes when there is none
+        if self.turbulent:
+            period = dryden_discretisation(turbulence, self.substeps * self.dt)
+            dryden = (period.phi, period.chol, period.c, period.p_inf_chol)
+        #: (N, 6) each vehicle's turbulence filter state (Dryden u1, u2, v1, v2, w1, w2, m/s)
+        self.gust = np.zeros((size, 6))
+        self._gust_keys = np.zeros(size, dtype=np.uint64)
+        self._turbulence = (self.turbulent, dryden, self.gust, self._gust_keys)
         self.euler = arrays.kernel is fly_euler  #: the Euler-angle body (else quaternion)
         self._plant = (0.0,) * arrays.x0.size
         self._integrator = switch_tag(arrays.options[layout.OPT_INTEGRATOR])
@@ -168,10 +179,16 @@ class Fleet:
         """Number of vehicles."""
         return self.x.shape[0]
 
-    def place(self, rows: np.ndarray, states: np.ndarray) -> None:
+    def place(self, rows: np.ndarray, states: np.ndarray, seeds: np.ndarray | None = None) -> None:
         """Put vehicles ``rows`` at sample 0 in the 12-entry Euler-angle ``states``
-        (layout.STATE_NAMES), rotors at their hover speed, status OK."""
+        (layout.STATE_NAMES), rotors at their hover speed, status OK; with turbulence,
+        its filter in a stationary draw of each row's new stream (``seeds``, one
+        integer in [0, 2^63) per row; default the row's number)."""
         rows = np.asarray(rows, dtype=np.int64)
+        if self.turbulent:
+            seeds = rows if seeds is None else np.asarray(seeds, dtype=np.int64)
+            self._gust_keys[rows] = [stream_key(np.uint64(s), TURBULENCE_STREAM) for s in seeds]
+            start_gusts(self._turbulence[1][3], self._gust_keys, rows, self.gust)
         states = np.asarray(states, dtype=float).reshape(rows.size, layout.N_STATE)
         rotors = self._hover_speeds[rows, None] if self.rotors_model else 0.0
         if self.euler:
@@ -225,7 +242,8 @@ class Fleet:
         self._rows[:] = physical
         with numba_threads(self.threads):
             step_envs(
-                self._plant, self._integrator, self._inputs, self._tables, self.dt,
+                self._plant, self._integrator, self._inputs, self._tables, self._turbulence,
+                self.dt,
                 self.substeps, self._rows, self._none_held if held is None else held, self.x,
                 self.measured, self.sample, self.status,
             )  # fmt: skip
