@@ -166,22 +166,25 @@ class Episodes:
     def _start(self, rows: np.ndarray, seeds=None) -> None:
         """Put vehicles ``rows`` at the start of new episodes, drawn from their generators;
         ``seeds`` (one per row, or None) reseed them first."""
-        states = np.empty((rows.size, 12))
-        streams = np.zeros(rows.size, dtype=np.int64)  # the turbulence's, one per episode
+        # Each episode draws, from its vehicle's generator and in this order: 12 uniforms
+        # for the start, two per randomised parameter, then the turbulence's stream.
+        units = np.empty((rows.size, 12 + 2 * len(self.randomized)))
+        streams = np.zeros(rows.size, dtype=np.int64)
         for i, row in enumerate(rows):
             if seeds is not None and seeds[i] is not None:
                 self.rngs[row] = seeding.np_random(int(seeds[i]))[0]
             rng = self.rngs[row]
-            states[i] = self.task.initial_state(rng)
-            for parameter in self.randomized:
-                unit, angle = rng.random(2)
-                value = parameter_values(parameter, unit, angle)
-                self.parameters[parameter.path][row] = np.clip(value, *value_range(parameter))
+            units[i] = rng.random(units.shape[1])
             if self.fleet.turbulent:
                 streams[i] = rng.integers(0, 2**63)
+            for j, parameter in enumerate(self.randomized):
+                # One vehicle at a time, as a single environment draws it: numpy's vector
+                # loops of log and cos may round otherwise than its scalar ones.
+                value = parameter_values(parameter, units[i, 12 + 2 * j], units[i, 13 + 2 * j])
+                self.parameters[parameter.path][row] = np.clip(value, *value_range(parameter))
         if self.randomized:
             self._write_parameters(rows)
-        self.fleet.place(rows, states, streams)
+        self.fleet.place(rows, self.task.initial_states(units[:, :12]), streams)
         self.steps[rows] = 0
         self.waypoint[rows] = 0
         self.action[rows] = self.fleet.normalised(self.fleet.hover_rows(rows), rows)

@@ -54,12 +54,13 @@ class Task:
     reach_bonus: float = 0.0
     trajectory: dict | None = field(default=None)
 
-    def initial_state(self, rng: np.random.Generator) -> np.ndarray:
-        """A start in the 12-entry Euler-angle layout, drawn from ``rng``: uniform within
-        :data:`START_SPREAD` of the task's start point, level and at rest (one draw of
-        12 numbers)."""
+    def initial_states(self, units: np.ndarray) -> np.ndarray:
+        """Starts in the 12-entry Euler-angle layout, one per row of ``units`` (rows of 12
+        uniforms in [0, 1) from a vehicle's generator): uniform within :data:`START_SPREAD`
+        of the task's start point, level and at rest."""
         centre = np.concatenate((self.start, np.zeros(9)))
-        return centre + rng.uniform(-1.0, 1.0, 12) * START_SPREAD
+        # -1 + 2 u: numpy's uniform(-1, 1) of the same draws, to the bit.
+        return centre + (-1.0 + 2.0 * units) * START_SPREAD
 
 
 #: The tasks, by name.
