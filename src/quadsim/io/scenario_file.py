@@ -727,7 +727,7 @@ def _wind(source: str, root: _Table) -> Wind:
 
 
 def _pid(source: str, controller: _Table, defaults: PIDController) -> PIDController:
-    """[controller.pid.<channel>] tables; omitted channels and keys keep ``defaults``'."""
+    """[controller.pid.<channel>] tables; omitted channels and keys keep those of ``defaults``."""
     pid_table = controller.table("pid")
     channels = {}
     for channel in PID_CHANNELS:

@@ -119,8 +119,8 @@ class Fleet:
         self.turbulent = turbulence is not None  #: whether Dryden turbulence blows
         dryden = arrays.tables.dryden  # zeros of the right shapes when there is none
         if self.turbulent:
-            period = dryden_discretisation(turbulence, self.substeps * self.dt)
-            dryden = (period.phi, period.chol, period.c, period.p_inf_chol)
+            filters = dryden_discretisation(turbulence, self.period)
+            dryden = (filters.phi, filters.chol, filters.c, filters.p_inf_chol)
         #: (N, 6) each vehicle's turbulence filter state (Dryden u1, u2, v1, v2, w1, w2, m/s)
         self.gust = np.zeros((size, 6))
         self._gust_keys = np.zeros(size, dtype=np.uint64)
