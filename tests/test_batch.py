@@ -180,11 +180,11 @@ def test_no_runs_is_refused():
 
 @pytest.mark.parametrize("size", [1, 7, 8, 1000, 1877])
 def test_scratch_tables_start_on_a_cache_line(size):
-    from quadsim.engine.batch_kernel import _ALIGNMENT, _aligned_empty
+    from quadsim.engine.vector_width import ALIGNMENT, aligned_empty
 
-    table = _aligned_empty(size)
+    table = aligned_empty(size)
     assert table.shape == (size,)
-    assert table.ctypes.data % _ALIGNMENT == 0
+    assert table.ctypes.data % ALIGNMENT == 0
 
 
 def open_loop_rotor_flights() -> list:

@@ -76,7 +76,7 @@ from quadsim.engine.kernels import (
     fly_quaternion,
 )
 from quadsim.engine.plant import finish_step, observe, plant_derivative_inlined
-from quadsim.engine.vector_width import prefer_512_bit_vectors
+from quadsim.engine.vector_width import aligned_empty, prefer_512_bit_vectors
 
 _PARAM = (0.0,) * N_PARAM
 _GAIN = (0.0,) * N_GAIN
@@ -122,24 +122,6 @@ _S_STATUS = _S_GIMBAL + 1
 _S_VALID = _S_STATUS + 1  #: valid samples so far
 _S_ACC = _S_VALID + 1  #: the four channels' accumulators
 _S_BODY = _S_ACC + 4 * layout.ACC_CHANNEL_SIZE  #: then the plant state without rotors
-
-
-#: Bytes a block's scratch table is aligned to: a cache line, the size of a 512-bit vector.
-_ALIGNMENT = 64
-
-
-@njit(cache=True, inline="always")
-def _aligned_empty(size):
-    """An uninitialised float64 array of ``size`` entries that starts on a cache line.
-
-    numba aligns what it allocates to 32 bytes only: in a parallel loop, one thread's
-    tables began half-way into a cache line, so that each 512-bit load and store of its
-    vehicles spanned two lines (and the speed depended on where a run's memory fell).
-    """
-    per_line = _ALIGNMENT // 8
-    buffer = np.empty(size + per_line - 1)
-    skip = (-(buffer.ctypes.data // 8)) % per_line
-    return buffer[skip : skip + size]
 
 
 @njit(cache=True, inline="always")
@@ -270,7 +252,7 @@ def _fly_vectorised_block(body, block, integrator, options, lo, count, inputs, s
     h, n, k0 = settings.h, settings.n, settings.k0
     thresholds, record_every = settings.thresholds, settings.record_every
     width = len(block)
-    scratch = _aligned_empty((_S_BODY + len(body)) * width)
+    scratch = aligned_empty((_S_BODY + len(body)) * width)
     for j in range(width):
         v = lo + j if j < count else lo
         for i in range(len(body)):

@@ -35,7 +35,6 @@ from quadsim._jit import layout
 from quadsim._jit.layout import N_CONTROLLER_STATE, N_GAIN, N_OPTION, N_PARAM, N_PHYS, N_STATE
 from quadsim._jit.rng import stream_key
 from quadsim._jit.tuples import all_finite, as_tuple, lane, row, store_lane, store_row
-from quadsim.engine.batch_kernel import _aligned_empty
 from quadsim.engine.inputs import vehicle_inputs
 from quadsim.engine.kernels import (
     SENSOR_STREAM,
@@ -50,6 +49,7 @@ from quadsim.engine.kernels import (
     sensed,
 )
 from quadsim.engine.plant import finish_step, observe, plant_derivative_inlined
+from quadsim.engine.vector_width import aligned_empty
 from quadsim.physics.ground import CONTACT_LANDED, CONTACT_NONE, ground_contact
 from quadsim.physics.wind import deterministic_wind, dryden_initial, dryden_output, dryden_step
 
@@ -173,7 +173,7 @@ def _step_block(plant, integrator, inputs, wind_events, gusty, dryden, gust, key
     Lanes past ``count`` (the last block) fly a copy of vehicle lo and are dropped.
     """
     width = len(block)
-    table = _aligned_empty((_T_X + len(plant)) * width)
+    table = aligned_empty((_T_X + len(plant)) * width)
     options = as_tuple(inputs.options[0], N_OPTION)  # one model: the first vehicle's
     ground = options[layout.OPT_GROUND] != 0
     model = prepare(vehicle_inputs(inputs, lo), h, 1)

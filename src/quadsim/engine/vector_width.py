@@ -22,11 +22,15 @@ spills go: each lane does the same IEEE arithmetic in the same order, so
 results are bit for bit those of 256-bit or scalar code. On a processor
 without AVX-512 the width hint does nothing. Without the JIT
 (``NUMBA_DISABLE_JIT=1``) the call does nothing.
+
+:func:`aligned_empty` gives the vectorised loops' block tables their cache-line
+alignment, the other half of the same concern.
 """
 
 from __future__ import annotations
 
-from numba import types
+import numpy as np
+from numba import njit, types
 from numba.extending import intrinsic, overload
 
 #: LLVM's string attributes, as the IR spells them.
@@ -63,3 +67,22 @@ def _prefer_512_bit_vectors_compiled():
         _mark_function()
 
     return impl
+
+
+#: Bytes a block's scratch table is aligned to: a cache line, the size of a 512-bit vector.
+ALIGNMENT = 64
+
+
+@njit(cache=True, inline="always")
+def aligned_empty(size):
+    """An uninitialised float64 array of ``size`` entries that starts on a cache line.
+
+    For the blocks' tables of the vectorised loops (batch_kernel, env_kernel). numba
+    aligns what it allocates to 32 bytes only: in a parallel loop, one thread's
+    tables began half-way into a cache line, so that each 512-bit load and store of its
+    vehicles spanned two lines (and the speed depended on where a run's memory fell).
+    """
+    per_line = ALIGNMENT // 8
+    buffer = np.empty(size + per_line - 1)
+    skip = (-(buffer.ctypes.data // 8)) % per_line
+    return buffer[skip : skip + size]
