@@ -13,6 +13,7 @@ from scipy import stats
 
 import quadsim.envs  # noqa: F401  (registers the ids)
 from quadsim.envs.environments import QuadsimEnv
+from quadsim.sim.flight_arrays import hover_rotor_speed
 from quadsim.sweep.spec import SweepSpecError
 
 #: Crazyflie 2.x nominal values (src/quadsim/physics/vehicle_data/crazyflie2.toml).
@@ -82,7 +83,8 @@ def test_an_episode_with_drawn_values_is_the_loaders_flight_of_those_values_bit_
         # Same seed, same start (drawn before the parameters): the same episode.
         np.testing.assert_array_equal(single.reset(seed=5 + i)[0], seen[0][i])
         # The rotors start at this vehicle's own hover speed.
-        assert single.fleet.x[0, -4:].tolist() == [single.fleet.hover_speed] * 4
+        hover = hover_rotor_speed(single.fleet.preset, single.fleet.options.frame)
+        assert single.fleet.x[0, -4:].tolist() == [hover] * 4
         for k, a in enumerate(actions):
             np.testing.assert_array_equal(single.step(a[i])[0], seen[k + 1][i])
 

@@ -46,12 +46,8 @@ def _table(config) -> dict:
         return {
             name: _table(getattr(config, name)) for name in ("altitude", "roll", "pitch", "yaw")
         }
-    values = {k: v for k, v in vars(config).items() if not isinstance(v, str)}
-    values = {k: list(v) if isinstance(v, tuple) else v for k, v in values.items()}
-    table = {k: v for k, v in values.items() if not (isinstance(v, float) and math.isinf(v))}
-    if hasattr(config, "anti_windup"):
-        table["anti_windup"] = config.anti_windup
-    return table
+    values = {k: list(v) if isinstance(v, tuple) else v for k, v in vars(config).items()}
+    return {k: v for k, v in values.items() if not (isinstance(v, float) and math.isinf(v))}
 
 
 def _flight(controller: str, scale: bool):

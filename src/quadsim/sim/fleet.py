@@ -28,7 +28,7 @@ from quadsim.engine.inputs import PER_FLIGHT, inputs_of
 from quadsim.engine.kernels import fly_euler, quaternions_of_euler_angles, switch_tag
 from quadsim.physics.wind import TURBULENCE_STREAM, dryden_discretisation
 from quadsim.sim.batch import BatchInputs, flight_triple, numba_threads
-from quadsim.sim.flight_arrays import flight_arrays, hover_rotor_speed
+from quadsim.sim.flight_arrays import flight_arrays, hover_speeds
 from quadsim.sim.options import OpenLoop
 
 #: Largest body rate an action commands in mode "thrust_rates" (rad/s), per axis.
@@ -139,27 +139,22 @@ class Fleet:
         self.status = np.zeros(size, dtype=np.int64)  #: layout.STATUS_* of each vehicle
         self._rows = np.zeros((size, 4))  # the open-loop rows the kernel reads
         self._none_held = np.zeros(size, dtype=bool)
-        phys = arrays.phys
-        # The scenario's vehicle; a vehicle given other parameters (set_parameters) has its own.
-        self.min_speed = float(phys[layout.PHYS_MOTOR_MIN])  #: rad/s
-        self.max_speed = float(phys[layout.PHYS_MOTOR_MAX])  #: rad/s
-        #: Thrust of all rotors at their highest speed (N).
-        self.max_thrust = float(arrays.mixer[0].sum() * self.max_speed**2)
-        self.hover_speed = hover_rotor_speed(chosen, run.options.frame)  #: rad/s
         self.rotors_model = arrays.options[layout.OPT_ACTUATOR] == layout.ACTUATOR_ROTORS
         # Each vehicle's hover speed and action map, physical = offset + scale * action entry
         # by entry, from its own arrays.
         self._hover_speeds = np.empty(size)
         self._offset, self._scale = np.empty((size, 4)), np.empty((size, 4))
         self._vehicle_constants(np.arange(size))
+        #: The scenario's vehicle's hover speed (rad/s); set_parameters gives a vehicle its own.
+        self.hover_speed = float(self._hover_speeds[0])
 
     def _vehicle_constants(self, rows: np.ndarray) -> None:
         """The hover speeds and action maps of vehicles ``rows``, from their arrays."""
         batch = self._batch
         par, phys = batch.par[rows], batch.phys[rows]
-        lift = batch.mixer[rows, 0].sum(axis=1)  # thrust per squared rotor speed, N s^2
-        # hover_rotor_speed's operations, vehicle by vehicle.
-        self._hover_speeds[rows] = np.sqrt(par[:, layout.PAR_MASS] * par[:, layout.PAR_G] / lift)
+        mixer = batch.mixer[rows]
+        self._hover_speeds[rows] = hover_speeds(par, mixer)
+        lift = mixer[:, 0].sum(axis=1)  # thrust per squared rotor speed, N s^2
         low, high = phys[:, layout.PHYS_MOTOR_MIN], phys[:, layout.PHYS_MOTOR_MAX]
         if self.action_mode == "rotor_speeds":
             half = 0.5 * (high - low)

@@ -119,11 +119,17 @@ class KernelCall:
         return status, n_valid, bad_index
 
 
+def hover_speeds(par: np.ndarray, mixer: np.ndarray) -> np.ndarray:
+    """Rotor speeds (rad/s) at which each vehicle's rotors together lift m g: sqrt(m g / sum
+    of mixer row 0), from rows of parameters (N, layout.N_PARAM) and mixers (N, 4, 4)."""
+    return np.sqrt(par[:, layout.PAR_MASS] * par[:, layout.PAR_G] / mixer[:, 0].sum(axis=1))
+
+
 def hover_rotor_speed(chosen: Preset, frame: str) -> float:
     """Rotor speed (rad/s) at which the rotors of ``frame`` together lift m g."""
     vehicle = chosen.vehicle
     mixer = frame_mixer(frame, vehicle.thrust_factor, vehicle.torque_factor, vehicle.arm_length)
-    return math.sqrt(vehicle.mass * vehicle.g / mixer[0].sum())
+    return float(hover_speeds(vehicle.to_array()[None], mixer[None])[0])
 
 
 def initial_attitude(scenario: StepScenario) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -341,10 +347,18 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
     )
 
 
-def _failure_message(t_fail: float, status: int, bad_index: int, gimbal_limit: float) -> str:
+def _touchdown(status: int, t_fail: float, bad_index: int) -> tuple[float, float] | None:
+    """(time, speed) of a touchdown that ended the flight, else None: the loop returns the
+    descent speed in its failing-index slot, in units of layout.TOUCHDOWN_SPEED_UNIT."""
     if status in (layout.STATUS_LANDED, layout.STATUS_CRASHED):
-        speed = bad_index * layout.TOUCHDOWN_SPEED_UNIT
-        return f"touched the ground at t = {t_fail:.6g} s descending at {speed:.4g} m/s"
+        return t_fail, bad_index * layout.TOUCHDOWN_SPEED_UNIT
+    return None
+
+
+def _failure_message(t_fail: float, status: int, bad_index: int, gimbal_limit: float) -> str:
+    touchdown = _touchdown(status, t_fail, bad_index)
+    if touchdown is not None:
+        return f"touched the ground at t = {t_fail:.6g} s descending at {touchdown[1]:.4g} m/s"
     if status == layout.STATUS_GIMBAL_LOCK:
         return (
             f"pitch passed +-{math.degrees(gimbal_limit):.4g} deg at t = {t_fail:.6g} s: "
@@ -387,10 +401,7 @@ def build_result(chosen: Preset, call: KernelCall, status: int, n_valid: int, ba
         samples=n_valid,
         accumulated=call.acc,
         reference=None if call.reference is None else call.reference[:logged],
-        # The loop returns the touchdown's descent speed in its failing-index slot.
-        touchdown=(n_valid * h, bad_index * layout.TOUCHDOWN_SPEED_UNIT)
-        if status in (layout.STATUS_LANDED, layout.STATUS_CRASHED)
-        else None,
+        touchdown=_touchdown(status, n_valid * h, bad_index),
     )
     infeasible = find_motor_infeasibility(t, result.motor_speed_sq)
     actuator = call.options[layout.OPT_ACTUATOR]
