@@ -323,8 +323,8 @@ def test_an_unwritable_out_is_one_line_exit_2_and_writes_nothing(tmp_path, capsy
     cases = [
         (str(tmp_path / "a_file" / "report.html"), "is not a directory"),
         (str(tmp_path), "is a directory"),
-        (str(tmp_path / "notes.html"), "is not a report quadsim wrote"),
-        (str(folder / "trajectory.csv"), "is not a report quadsim wrote"),
+        (str(tmp_path / "notes.html"), "is not a file quadsim report wrote"),
+        (str(folder / "trajectory.csv"), "the file name must end in .html or .htm"),
         ("", "empty path"),
     ]
     for out, needle in cases:

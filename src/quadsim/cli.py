@@ -8,20 +8,31 @@ after printing the best gains found. ``quadsim sweep`` exits with status 130
 when interrupted (the chunks written are whole; ``--resume`` continues) and 1
 when a chunk cannot be computed. ``quadsim animate`` exits with status 130
 when interrupted, leaving no partial video.
+
+SIGTERM and SIGHUP end every command as Ctrl-C does (temporary files
+removed, nothing half-written), with exit status 143 and 129 (128 + the
+signal). No command replaces a file or folder it did not write
+(:mod:`quadsim._util.outputs`); ``--force`` lets one replace a user's regular
+file. A closed standard output (``quadsim vehicles | head -1``) ends the
+command quietly with status 1, as Python's own command-line tools do.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
+import os
+import signal
 import sys
 import textwrap
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from quadsim._util.files import check_writable_dir, check_writable_file
+from quadsim._util import outputs, signals
+from quadsim._util.files import check_writable_dir
 from quadsim.control.registry import CONTROLLERS
 from quadsim.physics.params import PRESET_NAMES
 from quadsim.sim import registries
@@ -34,8 +45,19 @@ EXIT_FLIGHT_FAILED = 1
 EXIT_USAGE = 2
 #: Exit status of ``quadsim tune`` when the specification is not met.
 EXIT_NOT_MET = 2
-#: Exit status when interrupted by Ctrl-C (128 + SIGINT).
+#: Exit status when interrupted by Ctrl-C (128 + SIGINT); SIGTERM gives 143 and SIGHUP 129.
 EXIT_INTERRUPTED = 130
+#: Exit status when standard output was closed under the command (Python's own tools' status).
+EXIT_BROKEN_PIPE = 1
+#: Most worker processes ``quadsim sweep --workers`` starts, per core of the machine: past a
+#: few per core they only add start-up time and memory (each holds quadsim and Dask).
+WORKERS_PER_CORE = 4
+#: Memory one local worker process takes (bytes), checked against what is available.
+WORKER_MEMORY = 300 * 1024**2
+#: Written into the files ``quadsim schema`` and ``quadsim tune`` write: ``--out`` replaces
+#: such a file and no other.
+SCHEMA_MARK = "written by quadsim schema"
+TUNE_MARK = "quadsim tune"
 
 
 class UsageError(Exception):
@@ -82,6 +104,15 @@ def _choices_help() -> str:
     return "\n\n".join(
         f"{title}:\n" + "\n".join(f"  {r.name:<{width}}  {r.summary}" for r in records)
         for title, records in sections
+    )
+
+
+def _add_force(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace FILE even if quadsim did not write it (a regular file only; never a "
+        "device, FIFO, folder or link)",
     )
 
 
@@ -173,8 +204,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--out",
         default=None,
         metavar="FILE",
-        help="also write the gains and metrics to this JSON file (default: write nothing)",
+        help="also write the gains and metrics to this JSON file (default: write nothing); "
+        "replaces only a file quadsim tune wrote",
     )
+    _add_force(tune)
     sweep = commands.add_parser(
         "sweep",
         help="fly many variants of a scenario file: grids and Monte Carlo",
@@ -234,8 +267,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--out",
         default=None,
         metavar="FILE",
-        help="FILE.mp4 or FILE.gif (default RUN_DIR/animation.mp4)",
+        help="FILE.mp4 or FILE.gif (default RUN_DIR/animation.mp4); replaces only a video "
+        "quadsim animate wrote",
     )
+    _add_force(animate)
     animate.add_argument(
         "--fps",
         type=int,
@@ -269,8 +304,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--out",
         default=None,
         metavar="FILE",
-        help="the HTML file (default DIR/report.html); replaces only an earlier report",
+        help="the HTML file, .html or .htm (default DIR/report.html); replaces only an "
+        "earlier report",
     )
+    _add_force(report)
     cache = commands.add_parser(
         "cache",
         help="where compiled machine code is kept, and its size",
@@ -285,6 +322,17 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="remove every compiled-code folder quadsim wrote (the next runs compile again)",
     )
+    clean = commands.add_parser(
+        "clean",
+        help="remove the temporary files a killed quadsim left under a folder",
+        description=(
+            "Remove, under DIR and its folders, the temporary files and folders that a quadsim "
+            "command killed while writing left (.NAME.quadsim-PID-XXXXXXXX.tmp and the like, "
+            "whose process has ended). Nothing else is touched. The next command writing the "
+            "same path removes them too."
+        ),
+    )
+    clean.add_argument("folder", metavar="DIR", help="the folder to clean")
     warm = commands.add_parser(
         "warmup",
         help="compile ahead of time the loop variants the examples use",
@@ -329,7 +377,12 @@ def build_parser() -> argparse.ArgumentParser:
             "With --markdown, the key tables of docs/scenarios.md instead."
         ),
     )
-    schema.add_argument("--out", metavar="FILE", help="write to FILE (default: standard output)")
+    schema.add_argument(
+        "--out",
+        metavar="FILE",
+        help="write to FILE (default: standard output); replaces only a file quadsim schema wrote",
+    )
+    _add_force(schema)
     schema.add_argument(
         "--markdown",
         action="store_true",
@@ -348,11 +401,17 @@ def _run_vehicles(args) -> int:
 def _run_schema(args) -> int:
     from quadsim.io import schema
 
-    out = None if args.out is None else check_writable_file(args.out, "--out")
+    out = None
+    if args.out is not None:
+        mark = outputs.file_with_marker(SCHEMA_MARK.encode())
+        out = outputs.claim_file(args.out, mark, command="schema", force=args.force)
     if args.markdown:
         text = schema.markdown() + "\n"
+        if out is not None:  # the mark a later --out recognises, invisible in the rendered page
+            text = f"<!-- {SCHEMA_MARK} --markdown -->\n" + text
     else:
-        text = json.dumps(schema.json_schema(), indent=2, ensure_ascii=False) + "\n"
+        document = {"$comment": f"{SCHEMA_MARK}; do not edit", **schema.json_schema()}
+        text = json.dumps(document, indent=2, ensure_ascii=False) + "\n"
     if out is None:
         sys.stdout.write(text)
         return 0
@@ -399,7 +458,7 @@ def _run_report(args: argparse.Namespace) -> int:
             f"report: {args.folder!r} holds no trajectory.csv (a run's folder) nor "
             f"summary.json with flights.parquet or flights.csv (a sweep's folder){hint}"
         )
-    out = check_output(args.out if args.out is not None else folder / REPORT_FILE)
+    out = check_output(args.out if args.out is not None else folder / REPORT_FILE, force=args.force)
     require_view_extra()
     start = time.perf_counter()
     text = build(folder)
@@ -433,6 +492,21 @@ def _run_cache(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_clean(args: argparse.Namespace) -> int:
+    from quadsim._util.files import remove_stale
+
+    root = Path(args.folder)
+    if not root.is_dir() or root.is_symlink():
+        raise UsageError(f"clean: {args.folder!r} is not a folder")
+    removed = remove_stale(root)
+    for folder, names, _ in os.walk(root):
+        removed.extend(path for name in names for path in remove_stale(Path(folder) / name))
+    for path in removed:
+        print(f"removed {path}")
+    print(f"removed {len(removed)} temporary files or folders that a killed quadsim left")
+    return 0
+
+
 def _run_warmup(args: argparse.Namespace) -> int:
     from .warmup import ALL_VARIANTS, DEFAULT_VARIANTS, warmup
 
@@ -456,13 +530,22 @@ def _run_warmup(args: argparse.Namespace) -> int:
 
 
 def _run_reproduce(args: argparse.Namespace) -> int:
-    from quadsim.report.reproduce import format_table, reproduce, write_outputs
+    from quadsim.report.reproduce import (
+        format_table,
+        reproduce,
+        reproduce_folder_entries,
+        write_outputs,
+    )
 
-    out_dir = check_writable_dir(args.out, "--out")
     names = PRESET_NAMES if args.preset == "all" else (args.preset,)
     start = time.perf_counter()
-    outcomes = reproduce(names)
-    written = write_outputs(outcomes, out_dir)
+    with outputs.folder_lock(args.out, command="reproduce") as out_dir:
+        own = reproduce_folder_entries(args.out)
+        outputs.claim_folder(out_dir, own, command="reproduce")
+        outcomes = reproduce(names)
+        with outputs.replacing_folder(out_dir) as temporary:
+            written = write_outputs(outcomes, temporary)
+    written = [out_dir / path.relative_to(temporary) for path in written]
     print(format_table(outcomes))
     for outcome in outcomes:
         print(f"{outcome.preset.name}: {outcome.result.message}")
@@ -474,7 +557,12 @@ def _run_reproduce(args: argparse.Namespace) -> int:
 def _run_scenario(args: argparse.Namespace) -> int:
     from quadsim.analysis.measure import fly
     from quadsim.io.scenario_file import load_scenario
-    from quadsim.report.run_outputs import RUN_OUTPUT_ROOT, format_run_summary, write_run
+    from quadsim.report.run_outputs import (
+        RUN_OUTPUT_ROOT,
+        format_run_summary,
+        run_folder_entries,
+        write_run,
+    )
 
     # Both checks come before the flight: a bad file or folder writes nothing.
     if args.vehicle is not None:
@@ -486,10 +574,16 @@ def _run_scenario(args: argparse.Namespace) -> int:
             raise UsageError(f"--vehicle: {error}") from None
     spec = load_scenario(args.scenario, vehicle=args.vehicle)
     out = args.out if args.out is not None else Path(RUN_OUTPUT_ROOT) / spec.name
-    out_dir = check_writable_dir(out, "--out")
+    # The folder is checked and locked before the flight; a second run into it is refused
+    # at once, and the new files replace the old ones together.
+    check_writable_dir(out, "--out")
     start = time.perf_counter()
-    outcome = fly(spec)
-    written = write_run(outcome, out_dir, source=args.scenario)
+    with outputs.folder_lock(out, command="run") as out_dir:
+        outputs.claim_folder(out_dir, run_folder_entries(out_dir), command="run")
+        outcome = fly(spec)
+        with outputs.replacing_folder(out_dir) as temporary:
+            written = write_run(outcome, temporary, source=args.scenario)
+    written = [out_dir / path.relative_to(temporary) for path in written]
     print(format_run_summary(outcome))
     elapsed = time.perf_counter() - start
     print(f"wrote {len(written)} files under {out_dir} in {elapsed:.2f} s")
@@ -523,8 +617,10 @@ def _run_animate(args: argparse.Namespace) -> int:
         )
     # Everything is checked before the first frame: bad input writes nothing.
     run = animation.load_run(args.run_dir)
-    target = check_writable_file(out, "--out")
-    frames = animation.planned_frames(run, args.fps, args.speed)
+    target = outputs.claim_file(
+        out, animation.is_animation_file, command="animate", force=args.force
+    )
+    frames = animation.planned_frames(run, args.fps, args.speed, suffix)
     if suffix == ".mp4":
         animation.ffmpeg_executable()
     for note in run.notes:
@@ -607,7 +703,10 @@ def _run_tune(args: argparse.Namespace) -> int:
     targets = parse_targets(args.target)
     tunable_controller(spec.options.controller)
     channel = select_channel(spec, args.channel)
-    out = None if args.out is None else check_writable_file(args.out, "--out")
+    out = None
+    if args.out is not None:
+        mark = outputs.file_with_marker(f'"generator": "{TUNE_MARK}"'.encode())
+        out = outputs.claim_file(args.out, mark, command="tune", force=args.force)
     start = time.perf_counter()
     result = tune_gains(spec, targets, channel=channel)
     elapsed = time.perf_counter() - start
@@ -622,7 +721,8 @@ def _run_tune(args: argparse.Namespace) -> int:
 
         out.parent.mkdir(parents=True, exist_ok=True)
         with atomic_open(out) as handle:
-            json.dump({"scenario_file": args.scenario, **result.as_dict()}, handle, indent=2)
+            document = {"generator": TUNE_MARK, "scenario_file": args.scenario}
+            json.dump({**document, **result.as_dict()}, handle, indent=2)
             handle.write("\n")
         print(f"wrote {out}")
     if not result.met:
@@ -634,6 +734,26 @@ def _run_tune(args: argparse.Namespace) -> int:
         print(f"quadsim: specification not met: {missed}", file=sys.stderr)
         return EXIT_NOT_MET
     return 0
+
+
+def _check_workers(workers: int) -> None:
+    """Refuse a number of local worker processes this machine cannot hold, before any start."""
+    from quadsim.sim.memory import available_memory, format_size
+
+    cores = os.cpu_count() or 1
+    most = WORKERS_PER_CORE * cores
+    if not 1 <= workers <= most:
+        raise UsageError(
+            f"--workers must be from 1 to {most} ({WORKERS_PER_CORE} per core of this machine's "
+            f"{cores}), got {workers}; a larger cluster is one --scheduler away"
+        )
+    available = available_memory()
+    if available is not None and workers * WORKER_MEMORY > available:
+        raise UsageError(
+            f"--workers {workers}: each worker process takes about "
+            f"{format_size(WORKER_MEMORY)}, and only {format_size(available)} of memory is "
+            f"available; at most {max(1, available // WORKER_MEMORY)} fit"
+        )
 
 
 def _run_sweep(args: argparse.Namespace) -> int:
@@ -651,8 +771,8 @@ def _run_sweep(args: argparse.Namespace) -> int:
     )
     from quadsim.sweep.spec import load_sweep
 
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers must be at least 1, got {args.workers}")
+    if args.workers is not None:
+        _check_workers(args.workers)
     timeout = SCHEDULER_TIMEOUT if args.scheduler_timeout is None else args.scheduler_timeout
     if args.scheduler_timeout is not None and args.scheduler is None:
         raise UsageError("--scheduler-timeout needs --scheduler")
@@ -665,22 +785,23 @@ def _run_sweep(args: argparse.Namespace) -> int:
     spec = load_sweep(args.spec)
     out = args.out if args.out is not None else default_out(spec)
     try:
-        result = run_sweep(
-            spec,
-            out,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            resume=args.resume,
-            progress=Progress(sys.stderr),
-            timeout=timeout,
-        )
+        with outputs.folder_lock(out, command="sweep"):
+            result = run_sweep(
+                spec,
+                out,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                resume=args.resume,
+                progress=Progress(sys.stderr),
+                timeout=timeout,
+            )
     except SweepInterrupted as stop:
         print(
             f"quadsim: interrupted: {stop.done} of {stop.total} chunks done in {stop.out}; "
             "run the same command with --resume to continue",
             file=sys.stderr,
         )
-        return EXIT_INTERRUPTED
+        return signals.exit_status()
     except ChunkError as error:
         print(f"quadsim: error: {error}", file=sys.stderr)
         return EXIT_FLIGHT_FAILED
@@ -688,34 +809,42 @@ def _run_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+_COMMANDS = {
+    "reproduce": _run_reproduce,
+    "run": _run_scenario,
+    "linearize": _run_linearize,
+    "tune": _run_tune,
+    "sweep": _run_sweep,
+    "animate": _run_animate,
+    "report": _run_report,
+    "cache": _run_cache,
+    "clean": _run_clean,
+    "warmup": _run_warmup,
+    "vehicles": _run_vehicles,
+    "schema": _run_schema,
+}
+
+
+def _quiet_stdout() -> None:
+    """Point standard output at the null device: Python flushes it once more at exit, which
+    would report the closed pipe again."""
+    with contextlib.suppress(OSError, ValueError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``quadsim`` command; return its exit status."""
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
-        if args.command == "reproduce":
-            return _run_reproduce(args)
-        if args.command == "run":
-            return _run_scenario(args)
-        if args.command == "linearize":
-            return _run_linearize(args)
-        if args.command == "tune":
-            return _run_tune(args)
-        if args.command == "sweep":
-            return _run_sweep(args)
-        if args.command == "animate":
-            return _run_animate(args)
-        if args.command == "report":
-            return _run_report(args)
-        if args.command == "cache":
-            return _run_cache(args)
-        if args.command == "warmup":
-            return _run_warmup(args)
-        if args.command == "vehicles":
-            return _run_vehicles(args)
-        if args.command == "schema":
-            return _run_schema(args)
-        raise UsageError(f"unknown command {args.command!r}")  # pragma: no cover
+        with signals.interrupts_on_termination():
+            args = parser.parse_args(argv)
+            status = _COMMANDS[args.command](args)
+            sys.stdout.flush()
+            return status
+    except BrokenPipeError:
+        _quiet_stdout()
+        return EXIT_BROKEN_PIPE
     except (UsageError, ValueError) as error:
         print(f"quadsim: error: {error}", file=sys.stderr)
         return EXIT_USAGE
@@ -723,8 +852,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"quadsim: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print("quadsim: interrupted; files already written are complete", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        status = signals.exit_status()
+        by = "" if status == EXIT_INTERRUPTED else f" by {signal.Signals(status - 128).name}"
+        print(f"quadsim: interrupted{by}; files already written are complete", file=sys.stderr)
+        return status
 
 
 def console_main() -> None:

@@ -6,13 +6,15 @@ import contextlib
 import errno
 import math
 import os
+import re
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
 
-def _current_umask() -> int:
+def current_umask() -> int:
     """The process umask (reading it means setting it, so it is put straight back)."""
     mask = os.umask(0o022)
     os.umask(mask)
@@ -74,16 +76,98 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 def _replacing(target: Path, suffix: str) -> Iterator[tuple[int, str]]:
     """A new temporary file beside ``target``, as (descriptor, name): renamed onto
     ``target`` when the block ends, removed if it raises (or is interrupted)."""
-    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=suffix)
+    # The writer's PID in the name: what a killed process left is known as stale
+    # (quadsim._util.outputs.TEMPORARY) and removed by the next write of the same file.
+    remove_stale(target.parent, target.name)
+    fd, tmp_name = tempfile.mkstemp(
+        dir=target.parent, prefix=temporary_prefix(target), suffix=suffix
+    )
     try:
         # mkstemp creates the file private (0600); give it the mode a plain open() would.
-        os.fchmod(fd, 0o666 & ~_current_umask())
+        os.fchmod(fd, 0o666 & ~current_umask())
         yield fd, tmp_name
         os.replace(tmp_name, target)
-    except BaseException:
+    except BaseException as error:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp_name)
+        # A full disk fails a write() or fsync(), whose error names no file: name it.
+        if isinstance(error, OSError) and error.filename is None and error.errno:
+            raise OSError(error.errno, os.strerror(error.errno), str(target)) from None
         raise
+
+
+def temporary_prefix(target: Path) -> str:
+    """How this process's temporary names beside ``target`` start (see :data:`TEMPORARY`)."""
+    return f".{target.name}.quadsim-{os.getpid()}-"
+
+
+#: A temporary file or folder quadsim writes beside ``<name>``:
+#: ``.<name>.quadsim-<pid>-<8 characters>.tmp[<suffix>]`` (a file),
+#: ``...tmpdir`` (a folder being written) or ``...old`` (a folder being replaced).
+TEMPORARY = re.compile(
+    r"\.(?P<name>.+)\.quadsim-(?P<pid>\d+)-[A-Za-z0-9_]{8}\.(?:tmp(?:\..*)?|tmpdir|old)"
+)
+
+#: The temporary files of earlier versions: ``.<name>.<8 characters>.tmp[<suffix>]``.
+_UNTAGGED_TEMPORARY = re.compile(r"\.(?P<name>.+)\.[A-Za-z0-9_]{8}\.tmp(?:\..*)?")
+
+
+def temporary_target(name: str) -> str | None:
+    """The name of the file a temporary file named ``name`` was for; None if it is none.
+
+    Both :data:`TEMPORARY` and the untagged names of earlier versions, which a
+    caller must check against the names it writes.
+    """
+    match = TEMPORARY.fullmatch(name) or _UNTAGGED_TEMPORARY.fullmatch(name)
+    return None if match is None else match["name"]
+
+
+def _alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists (one of another user's counts as alive)."""
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def stale_temporaries(folder: Path, name: str | None = None) -> list[Path]:
+    """Temporary files and folders in ``folder`` (not below) that a process now dead left.
+
+    Parameters
+    ----------
+    folder : Path
+        Where to look.
+    name : str, optional
+        Only those beside this name (``.<name>.quadsim-...``).
+    """
+    found = []
+    with contextlib.suppress(OSError):
+        for entry in folder.iterdir():
+            match = TEMPORARY.fullmatch(entry.name)
+            if match is None or (name is not None and match["name"] != name):
+                continue
+            if entry.is_symlink() or _alive(int(match["pid"])):
+                continue
+            found.append(entry)
+    return sorted(found)
+
+
+def remove_stale(folder: Path, name: str | None = None) -> list[Path]:
+    """Remove :func:`stale_temporaries` of ``folder`` (a folder with its content); return them."""
+    removed = []
+    for entry in stale_temporaries(folder, name):
+        with contextlib.suppress(OSError):
+            if entry.is_dir():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
+            removed.append(entry)
+    return removed
 
 
 #: Longest file name (one path component, bytes) when the file system does not say.

@@ -63,6 +63,7 @@ from quadsim._util.status_line import StatusLine
 from quadsim.physics.dynamics import quaternion_to_rotation, rotation_earth_to_body
 from quadsim.physics.mixer import FRAMES, YAW_SIGNS, rotor_positions
 from quadsim.physics.params import PRESET_NAMES, preset
+from quadsim.sim.memory import MEMORY_BUDGET_VARIABLE, format_size, memory_budget
 
 #: The files a run folder holds that the animation reads.
 TRAJECTORY_FILE = "trajectory.csv"
@@ -78,6 +79,13 @@ DEFAULT_SPEED = 1.0
 #: browsers slow down delays under 2/100 s, so a GIF is limited to 50 frames/s.
 MAX_FPS = 120
 MAX_GIF_FPS = 50
+#: Written into every video (a GIF's comment, an MP4's metadata): ``--out`` replaces such a
+#: file, and no other (:func:`is_animation_file`).
+GENERATOR = "written by quadsim animate"
+#: Bytes of a GIF searched for :data:`GENERATOR` (its comment precedes the first frame).
+_GIF_HEAD_BYTES = 65536
+#: Largest MP4 ``moov`` box searched for :data:`GENERATOR` (faststart puts it first).
+_MP4_MOOV_BYTES = 64 * 2**20
 #: More frames than this are refused (a long run at speed 1): a higher speed gives fewer.
 MAX_FRAMES = 100_000
 #: The vehicle's arm is drawn at least this share of the scene's size.
@@ -708,6 +716,7 @@ class _CompactPillowWriter(PillowWriter):
             append_images=self._frames[1:],
             duration=(10 * np.diff(ends)).tolist(),
             loop=0,
+            comment=GENERATOR.encode(),
         )
 
 
@@ -728,6 +737,39 @@ class _FFMpegWriter(FFMpegWriter):
             stderr=subprocess.PIPE,
             process_group=0,
         )
+
+
+def _mp4_moov(handle) -> bytes:
+    """The content of an MP4's top-level ``moov`` box (its metadata); b"" if none is found."""
+    while True:
+        header = handle.read(8)
+        if len(header) < 8:
+            return b""
+        size, kind = int.from_bytes(header[:4], "big"), header[4:]
+        start = 8
+        if size == 1:  # a 64-bit size follows
+            size, start = int.from_bytes(handle.read(8), "big"), 16
+        if kind == b"moov":
+            length = (size - start) if size >= start else _MP4_MOOV_BYTES
+            return handle.read(min(length, _MP4_MOOV_BYTES))
+        if size < start:  # size 0: the box runs to the end of the file
+            return b""
+        handle.seek(size - start, os.SEEK_CUR)
+
+
+def is_animation_file(path: str | os.PathLike) -> bool:
+    """True if ``path`` is a regular file holding :data:`GENERATOR`: a video this command wrote."""
+    path = Path(path)
+    marker = GENERATOR.encode()
+    if path.is_symlink() or not path.is_file():
+        return False
+    try:
+        with open(path, "rb") as handle:
+            if path.suffix.lower() == ".mp4":
+                return marker in _mp4_moov(handle)
+            return marker in handle.read(_GIF_HEAD_BYTES)
+    except OSError:
+        return False
 
 
 def ffmpeg_executable() -> str:
@@ -757,8 +799,9 @@ def _writer(suffix: str, fps: int, name: str):
         writer = _FFMpegWriter(
             fps=fps,
             codec="h264",
-            metadata={"title": name},
-            extra_args=["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"],
+            metadata={"title": name, "comment": GENERATOR},
+            # faststart: the metadata (moov) at the start, where is_animation_file reads it.
+            extra_args=["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-movflags", "+faststart"],
         )
         return writer, {"animation.ffmpeg_path": executable}
     return _CompactPillowWriter(fps=fps), {}
@@ -887,13 +930,42 @@ def _why(error: Exception) -> str:
     return str(error)
 
 
-def planned_frames(run: RunData, fps: int, speed: float) -> int:
-    """Frames :func:`render` would write; ValueError above :data:`MAX_FRAMES`."""
+def frames_memory(frames: int, suffix: str, dpi: float = FIGURE_DPI) -> int:
+    """Bytes :func:`render` holds for ``frames`` frames of the format ``suffix``.
+
+    A GIF is encoded at the end, so every frame is held, at one byte a pixel in
+    its palette form (:class:`_CompactPillowWriter`); an MP4 is streamed to
+    ffmpeg, so only a few frames are held at any time (RGBA, four bytes a pixel).
+    """
+    width, height = (math.ceil(size * dpi) for size in FIGURE_SIZE_IN)
+    if suffix.lower() == ".gif":
+        return frames * width * height
+    return 4 * 4 * width * height
+
+
+def planned_frames(run: RunData, fps: int, speed: float, suffix: str = ".mp4") -> int:
+    """Frames :func:`render` would write.
+
+    Raises
+    ------
+    ValueError
+        Above :data:`MAX_FRAMES`, or when the frames a GIF holds
+        (:func:`frames_memory`) exceed the memory budget
+        (:func:`quadsim.sim.memory.memory_budget`).
+    """
     frames = frame_count(run.duration, fps, speed)
     if frames > MAX_FRAMES:
         raise ValueError(
             f"{run.duration:g} s at {fps} frames/s and speed {speed:g} would be {frames} frames, "
             f"more than {MAX_FRAMES}: a higher speed gives fewer"
+        )
+    needed, budget = frames_memory(frames, suffix), memory_budget()
+    if needed > budget:
+        raise ValueError(
+            f"{frames} frames of GIF would hold {format_size(needed)} in memory until the file "
+            f"is written, more than the memory budget of {format_size(budget)} "
+            f"(${MEMORY_BUDGET_VARIABLE}): write an .mp4 (streamed), or a higher --speed or "
+            "lower --fps gives fewer frames"
         )
     return frames
 
@@ -941,7 +1013,7 @@ def render(
     """
     target = Path(out)
     check_settings(fps, speed, target.suffix)
-    planned_frames(run, fps, speed)
+    planned_frames(run, fps, speed, target.suffix)
     writer, settings = _writer(target.suffix, fps, run.name)
     started = time.perf_counter()
     indices = frame_samples(run.t, fps, speed)

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from quadsim._util.files import atomic_open, check_writable_file
+from quadsim._util.outputs import claim_file
 from quadsim.sim.result import MOTOR_NAMES, QUATERNION_NAMES
 
 #: Default file name of a report, written into the folder reported on.
@@ -974,24 +975,29 @@ def is_report_file(path: str | os.PathLike) -> bool:
     return _GENERATOR_TAG.encode() in head
 
 
-def check_output(path: str | os.PathLike, name: str = "--out") -> Path:
+#: The file names a report may have.
+SUFFIXES = (".html", ".htm")
+
+
+def check_output(path: str | os.PathLike, name: str = "--out", force: bool = False) -> Path:
     """Check, writing nothing, that a report can be written at ``path``.
 
-    The checks of :func:`quadsim._util.files.check_writable_file`, and that
-    ``path`` is new or a report quadsim wrote: a report replaces no other file.
+    The rule of every output (:func:`quadsim._util.outputs.claim_file`): ``path``
+    is new or a report quadsim wrote (or, with ``force``, a regular file), and
+    its name ends in ``.html`` or ``.htm``, the one format written.
 
     Raises
     ------
     ValueError
         Naming ``name`` and the path.
     """
-    target = check_writable_file(path, name)
-    if (target.exists() or target.is_symlink()) and not is_report_file(target):
+    check_writable_file(path, name)
+    if Path(path).suffix.lower() not in SUFFIXES:
         raise ValueError(
-            f"{name} {str(target)!r}: exists and is not a report quadsim wrote; a report "
-            "replaces only an earlier report: choose another file name"
+            f"{name} {os.fspath(path)!r}: a report is an HTML page: the file name must end in "
+            f"{' or '.join(SUFFIXES)}"
         )
-    return target
+    return claim_file(path, is_report_file, command="report", name=name, force=force)
 
 
 def write_page(text: str, path: str | os.PathLike) -> Path:

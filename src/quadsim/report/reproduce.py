@@ -17,18 +17,19 @@ import json
 import math
 import multiprocessing
 import os
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import matplotlib
 
-from quadsim._util.files import atomic_open, json_number
+from quadsim._util.files import atomic_open, json_number, temporary_target
 from quadsim.analysis.measure import (
     METRIC_KEYS,
     PresetOutcome,
     measure_channels,
 )
-from quadsim.physics.params import preset
+from quadsim.physics.params import PRESET_NAMES, preset
 from quadsim.report.figures import CHANNEL_STYLES, channel_figure, overview_figure
 from quadsim.report.published import published_step
 from quadsim.sim.result import SEED_CSV_COLUMNS, SimulationResult
@@ -72,6 +73,33 @@ def metrics_document(outcomes: tuple[PresetOutcome, ...]) -> dict:
         }
         for outcome in outcomes
     }
+
+
+def reproduce_folder_entries(folder: str | os.PathLike) -> Callable[[Path], bool]:
+    """Which entries of an earlier ``quadsim reproduce --out`` folder it wrote, by name,
+    for :func:`quadsim._util.outputs.claim_folder`: the metrics at the top, and
+    a folder per preset holding only the files :func:`write_outputs` writes there
+    (and a report or video of it)."""
+    from quadsim.report.animation import is_animation_file
+    from quadsim.report.html import is_report_file
+
+    per_preset = {"trajectory.csv", "responses.png"} | {
+        f"{style.channel}.{fmt}" for style in CHANNEL_STYLES for fmt in FIGURE_FORMATS
+    }
+
+    def own_file(entry: Path, names: set[str]) -> bool:
+        if entry.is_symlink() or not entry.is_file():
+            return False
+        if entry.name in names or temporary_target(entry.name) in names:
+            return True
+        return is_report_file(entry) or is_animation_file(entry)
+
+    def own(entry: Path) -> bool:
+        if entry.name in PRESET_NAMES and entry.is_dir() and not entry.is_symlink():
+            return all(own_file(inside, per_preset) for inside in entry.iterdir())
+        return own_file(entry, {"metrics.json", "metrics.csv"})
+
+    return own
 
 
 def write_outputs(outcomes: tuple[PresetOutcome, ...], out_dir: str | Path) -> list[Path]:

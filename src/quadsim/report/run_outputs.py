@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 from quadsim._jit import layout
-from quadsim._util.files import atomic_open, json_number
+from quadsim._util.files import atomic_open, json_number, temporary_target
 from quadsim.analysis.measure import RunOutcome
 from quadsim.report.figures import flight_figure
 from quadsim.report.reproduce import (
@@ -30,6 +31,38 @@ RUN_OUTPUT_ROOT = "out"
 TRAJECTORY_FILE = "trajectory.csv"
 RUN_FILE = "run.json"
 OVERVIEW_FILE = "responses.png"
+
+
+def run_folder_entries(folder: str | os.PathLike) -> Callable[[Path], bool]:
+    """Which entries of an earlier run folder quadsim wrote, for
+    :func:`quadsim._util.outputs.claim_folder`.
+
+    Those that the folder's ``run.json`` lists (and ``run.json`` itself) as
+    regular files, a report (:func:`quadsim.report.html.is_report_file`) and a
+    video (:func:`quadsim.report.animation.is_animation_file`) of it. A folder
+    without a readable ``run.json`` has none: only an empty one may be written.
+    """
+    from quadsim.report.animation import is_animation_file
+    from quadsim.report.html import is_report_file
+
+    root = Path(folder)
+    listed: set[str] = set()
+    manifest = root / RUN_FILE
+    if manifest.is_file() and not manifest.is_symlink():
+        try:
+            files = json.loads(manifest.read_text(encoding="utf-8"))["files"]
+            listed = {RUN_FILE, *(name for name in files if isinstance(name, str))}
+        except (OSError, ValueError, KeyError, TypeError):
+            listed = set()
+
+    def own(entry: Path) -> bool:
+        if entry.is_symlink() or not entry.is_file():
+            return False
+        if entry.name in listed or temporary_target(entry.name) in listed:
+            return True
+        return is_report_file(entry) or is_animation_file(entry)
+
+    return own
 
 
 def overview_title(spec: RunSpec) -> str:

@@ -73,7 +73,7 @@ def parse_memory_size(text: str) -> int:
     return int(value)
 
 
-def _available_memory() -> int | None:
+def available_memory() -> int | None:
     """Available memory (bytes): MemAvailable of /proc/meminfo, else free physical pages."""
     try:
         with open("/proc/meminfo", encoding="ascii") as handle:
@@ -105,7 +105,7 @@ def memory_budget() -> int:
     given = os.environ.get(MEMORY_BUDGET_VARIABLE)
     if given is not None and given.strip():
         return parse_memory_size(given)
-    available = _available_memory()
+    available = available_memory()
     if not available:
         return FALLBACK_MEMORY_BUDGET
     return max(MINIMUM_DEFAULT_BUDGET, int(available * MEMORY_BUDGET_SHARE))
