@@ -283,7 +283,16 @@ def build_parser() -> argparse.ArgumentParser:
     cache.add_argument(
         "--clear",
         action="store_true",
-        help="remove every compiled-code folder quadsim wrote (the next runs compile again)",
+        help=(
+            "remove the compiled-code folders quadsim wrote (the next runs compile again); "
+            "with QUADSIM_CACHE_DIR or NUMBA_CACHE_DIR set, only those under it; a "
+            "folder that also holds files quadsim did not write is kept with them"
+        ),
+    )
+    cache.add_argument(
+        "--all",
+        action="store_true",
+        help="with --clear: every folder shown, also when QUADSIM_CACHE_DIR is set",
     )
     warm = commands.add_parser(
         "warmup",
@@ -412,14 +421,30 @@ def _run_report(args: argparse.Namespace) -> int:
 def _run_cache(args: argparse.Namespace) -> int:
     from quadsim._jit import cache as compile_cache
 
+    if args.all and not args.clear:
+        raise UsageError("--all goes with --clear (quadsim cache --clear --all)")
     location = compile_cache.LOCATION
     if args.clear:
-        files, freed = compile_cache.clear_cache()
-        print(f"removed {files} files ({_size(freed)}) of compiled code")
+        cleared = compile_cache.clear_cache(everywhere=args.all)
+        where = ", ".join(f"{root} ({source})" for source, root in cleared.roots)
+        print(f"removed {cleared.files} files ({_size(cleared.freed)}) of compiled code in {where}")
+        for folder, foreign in cleared.kept:
+            names = ", ".join(path.relative_to(folder).as_posix() for path in foreign[:3])
+            more = f" and {len(foreign) - 3} more" if len(foreign) > 3 else ""
+            print(f"kept {folder}: it holds what quadsim did not write ({names}{more})")
         return 0
     kept = "" if location.persistent else " (temporary: removed when the process ends)"
     print(f"compiled code of this version: {location.path} ({location.source}){kept}")
     print(f"key {location.key}: every source file, numba, llvmlite, Python and the processor")
+    cleared_roots = {root for _, root in compile_cache.clear_roots()}
+    every = cleared_roots == {root for _, root in compile_cache.candidate_roots()}
+    note = "" if every else "; --clear --all every one"
+    print(f"folders considered, most preferred first ('quadsim cache --clear' clears *{note}):")
+    for source, root in compile_cache.candidate_roots():
+        mark = "*" if root in cleared_roots else " "
+        refused = compile_cache.REFUSED.get(root)
+        why = f"  (not used: {refused})" if refused else ""
+        print(f"  {mark} {source:<18} {root}{why}")
     folders = compile_cache.cache_folders()
     for folder in folders:
         mark = "this version" if folder.current else "older version"
@@ -429,7 +454,7 @@ def _run_cache(args: argparse.Namespace) -> int:
     if legacy:
         print(f"  {_size(legacy_size):>10}  {len(legacy)} files of the older in-tree cache")
     total = sum(folder.size for folder in folders) + legacy_size
-    print(f"total {_size(total)}; 'quadsim cache --clear' removes it")
+    print(f"total {_size(total)}; 'quadsim cache --clear' removes what it holds under *")
     return 0
 
 

@@ -11,14 +11,29 @@ stale; the old folder stays until ``quadsim cache --clear`` removes it.
 
 The folder is, in this order of preference:
 
-1. ``$QUADSIM_CACHE_DIR/<key>`` when that variable is set (then also
-   ``$NUMBA_CACHE_DIR/<key>``, numba's own variable);
+1. ``$QUADSIM_CACHE_DIR/<key>`` when that variable is set, then
+   ``$NUMBA_CACHE_DIR/<key>`` (numba's own variable) when that one is; an
+   empty value counts as unset;
 2. ``<package>/__pycache__/numba/<key>`` when the package folder is
    writable (a clone, an editable or a user install);
 3. the user's cache folder (``$XDG_CACHE_HOME/quadsim`` or
    ``~/.cache/quadsim`` on Linux, the platform's convention elsewhere);
 4. otherwise a temporary folder of this process, removed at exit: every
    run compiles again, and one line of warning says so.
+
+A variable naming a folder that cannot be used (a file, a path below a file,
+a folder this user cannot write) is not ignored: one line of warning on
+stderr names the variable, its path and why, and the next folder of the list
+is used. A warning, not an error, because this module runs when quadsim is
+imported (by the command line, a script or a sweep's worker), where an
+exception would be a traceback and compiled code can always go somewhere.
+
+``quadsim cache --clear`` (:func:`clear_cache`) removes only key folders
+whose marker file is one quadsim wrote for that folder (:func:`marker_key`),
+and inside them only the files quadsim and numba write
+(:func:`is_compiled_file`); a folder that also holds anything else is kept
+with that content. With either variable set it clears only the folders they
+name, unless asked for every root.
 
 This module must be imported before any module that compiles with
 ``cache=True`` (``quadsim/__init__.py`` imports it first): numba picks a
@@ -33,10 +48,11 @@ import fcntl
 import hashlib
 import json
 import os
+import re
 import shutil
 import sys
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import llvmlite
@@ -49,9 +65,30 @@ from numba.misc.appdirs import AppDirs
 PACKAGE = Path(__file__).resolve().parent.parent
 #: Environment variable that names the cache's parent folder.
 ENV_CACHE_DIR = "QUADSIM_CACHE_DIR"
+#: Environment variables that name a cache parent folder, most preferred first.
+ENV_VARIABLES = (ENV_CACHE_DIR, "NUMBA_CACHE_DIR")
 #: File in each key folder that records what the key was made of; ``clear``
-#: removes only folders that hold it, so it never deletes what quadsim did not write.
+#: removes only folders whose marker quadsim wrote for them (:func:`marker_key`).
 MARKER = "quadsim-cache.json"
+#: The fields of a marker: the key and what it was made of (:func:`_platform_record`).
+MARKER_FIELDS = frozenset(("key", "numba", "llvmlite", "python", "cpu", "cpu_features", "opt"))
+#: A key as :func:`cache_key` makes it.
+_KEY = re.compile(r"[0-9a-f]{16}")
+#: Largest marker read, bytes: quadsim's are about 2 kB; a larger file is not one of them.
+_MARKER_MAX_BYTES = 65536
+#: Files numba writes in a cache folder, and the lock quadsim adds beside an index:
+#: ``<module>.<function>-<line>.py<XY>[abiflags]`` then ``.nbi`` (index), ``.<n>.nbc``
+#: (data), ``.nbi.lock`` (:func:`_index_lock`), or either of the first two followed by
+#: ``.tmp.<hex>`` (numba writes under that name, then renames).
+_COMPILED_FILE = re.compile(
+    r"(?P<module>[A-Za-z_]\w*)\.[^/]*-\d+\.py\d+[a-z]*"
+    r"\.(?:nbi|nbi\.lock|\d+\.nbc|nbi\.tmp\.[0-9a-f]+|\d+\.nbc\.tmp\.[0-9a-f]+)"
+)
+#: The temporary name :func:`_write_marker` writes the marker under (``mkstemp``'s 8 characters).
+_MARKER_TEMPORARY = re.compile(re.escape(f".{MARKER}.") + r"[a-z0-9_]{8}")
+#: A key folder's subfolder for one source folder of the package (:class:`_KeyedLocator`):
+#: its path in the package, dots for slashes.
+_SUBFOLDER = re.compile(r"[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*")
 #: Key folders kept under the package folder or the user cache: the most recently
 #: used ones (by their marker's time), so that editing or upgrading does not fill a disk.
 KEEP_VERSIONS = 4
@@ -90,20 +127,35 @@ def cache_key() -> str:
     return digest.hexdigest()[:16]
 
 
-def _writable(folder: Path) -> bool:
-    """Whether ``folder`` exists or can be made, and a file can be created in it."""
+def _unusable(root: Path, key: str) -> str | None:
+    """Why ``root/key`` cannot hold compiled code, or None when it can.
+
+    The folder is made when absent and a file is created (and removed) in it,
+    so the answer is what this process can do, root or not. The reason reads
+    after the root's path: ``"<root> is not a folder"``.
+    """
+    folder = root / key
+    if root.exists() and not root.is_dir():
+        return "is not a folder"
+    if folder.exists() and not folder.is_dir():
+        return f"holds a file named {key} where this version's folder goes"
     try:
         folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        if root.is_dir():
+            return f"is not writable ({error.strerror})"
+        return f"cannot be made ({error.strerror})"
+    try:
         tempfile.TemporaryFile(dir=folder).close()
-    except OSError:
-        return False
-    return True
+    except OSError as error:
+        return f"is not writable ({error.strerror})"
+    return None
 
 
 def candidate_roots() -> list[tuple[str, Path]]:
     """The cache's possible parent folders, most preferred first, with where each comes from."""
     roots = []
-    for variable in (ENV_CACHE_DIR, "NUMBA_CACHE_DIR"):
+    for variable in ENV_VARIABLES:
         if os.environ.get(variable):
             roots.append((f"${variable}", Path(os.environ[variable]).expanduser()))
     roots.append(("package folder", PACKAGE / "__pycache__" / "numba"))
@@ -136,21 +188,43 @@ class CacheLocation:
         return self.source != "temporary"
 
 
-def _choose_location() -> CacheLocation:
+def _named(source: str, root: Path) -> str:
+    """A root as a warning names it: ``VARIABLE=path`` for a variable's, else the path."""
+    return f"{source[1:]}={root}" if source.startswith("$") else str(root)
+
+
+def _choose_location() -> tuple[CacheLocation, dict[Path, str]]:
+    """The first usable candidate's key folder, and why each root before it was refused.
+
+    Prints one line of warning when a variable's folder was refused or none is usable.
+    """
     key = cache_key()
-    refused = []
+    refused: dict[Path, str] = {}
+    said = []
     for source, root in candidate_roots():
-        if _writable(root / key):
-            return CacheLocation(root / key, source, key)
-        refused.append(str(root))
+        reason = _unusable(root, key)
+        if reason is None:
+            location = CacheLocation(root / key, source, key)
+            chosen = [line for line in said if line.split("=", 1)[0] in ENV_VARIABLES]
+            if chosen:
+                # The user chose that folder: say why it is not used rather than ignore it.
+                # The package folder's refusal is the designed fallback: no word of it.
+                print(
+                    f"quadsim: warning: {', '.join(chosen)}; compiled code is kept in "
+                    f"{location.path} ({source}) instead",
+                    file=sys.stderr,
+                )
+            return location, refused
+        refused[root] = reason
+        said.append(f"{_named(source, root)} {reason}")
     folder = Path(tempfile.mkdtemp(prefix=f"quadsim-numba-{key}-"))
     atexit.register(shutil.rmtree, folder, ignore_errors=True)
     print(
-        f"quadsim: warning: no writable cache folder ({', '.join(refused)}); compiled code "
+        f"quadsim: warning: no writable cache folder ({', '.join(said)}); compiled code "
         f"is not kept and every run compiles again; set {ENV_CACHE_DIR} to a writable folder",
         file=sys.stderr,
     )
-    return CacheLocation(folder, "temporary", key)
+    return CacheLocation(folder, "temporary", key), refused
 
 
 def _write_marker(location: CacheLocation) -> None:
@@ -225,26 +299,134 @@ def _install_locked_save() -> None:
     cache_file.save = save
 
 
+def marker_key(folder: Path) -> str | None:
+    """The key of ``folder`` when its marker is one quadsim wrote for it, else None.
+
+    A marker quadsim wrote is a regular file (not a link) of at most
+    :data:`_MARKER_MAX_BYTES`, holding a JSON object with exactly the fields
+    :data:`MARKER_FIELDS`, all strings, whose key has :func:`cache_key`'s form
+    and is the folder's name. A file merely named like the marker (a user's,
+    or a forged one) is not enough for quadsim to remove the folder.
+    """
+    marker = folder / MARKER
+    try:
+        if folder.is_symlink() or not folder.is_dir():
+            return None
+        if marker.is_symlink() or not marker.is_file():
+            return None
+        if marker.stat().st_size > _MARKER_MAX_BYTES:
+            return None
+        record = json.loads(marker.read_text(encoding="utf-8"))
+    except (OSError, ValueError):  # ValueError: not UTF-8 or not JSON
+        return None
+    if not isinstance(record, dict) or set(record) != MARKER_FIELDS:
+        return None
+    if not all(isinstance(value, str) for value in record.values()):
+        return None
+    key = record["key"]
+    if not _KEY.fullmatch(key) or key != folder.name:
+        return None
+    return key
+
+
+def is_compiled_file(path: Path) -> bool:
+    """Whether ``path`` is a regular file (not a link) named as numba's cache files are.
+
+    numba's index (``.nbi``) and data (``.<n>.nbc``) files, the ``.nbi.lock`` quadsim
+    holds while saving, and numba's ``.tmp.<hex>`` files of an interrupted save.
+    """
+    return (
+        _COMPILED_FILE.fullmatch(path.name) is not None and not path.is_symlink() and path.is_file()
+    )
+
+
+@dataclass
+class _Removal:
+    """What removing key folders did: files removed, bytes freed, what was kept and why."""
+
+    files: int = 0
+    freed: int = 0
+    kept: list[tuple[Path, list[Path]]] = field(default_factory=list)
+
+    def unlink(self, path: Path) -> bool:
+        try:
+            size = path.lstat().st_size
+            path.unlink()
+        except FileNotFoundError:
+            return True  # another process removed it first
+        except OSError:
+            return False
+        self.files += 1
+        self.freed += size
+        return True
+
+
+def _remove_key_folder(folder: Path, removal: _Removal) -> None:
+    """Remove what quadsim and numba wrote in ``folder`` (a key folder, checked by the caller).
+
+    That is the compiled files at its top (the package's top-level modules) and in
+    its per-subpackage folders, the marker's temporary files, those subfolders
+    once empty, and finally the marker and the folder. Anything else (a user's
+    file, a link, a deeper folder) is left where it is, and then so are the
+    folder and its marker: it is recorded in ``removal.kept``.
+    """
+    foreign = []
+    try:
+        entries = sorted(folder.iterdir())
+    except OSError:
+        return
+    for entry in entries:
+        if entry.name == MARKER:
+            continue
+        if is_compiled_file(entry) or (
+            _MARKER_TEMPORARY.fullmatch(entry.name) and not entry.is_symlink() and entry.is_file()
+        ):
+            if not removal.unlink(entry):
+                foreign.append(entry)
+        elif _SUBFOLDER.fullmatch(entry.name) and entry.is_dir() and not entry.is_symlink():
+            try:
+                inner_entries = sorted(entry.iterdir())
+            except OSError:
+                inner_entries = [entry]
+            for inner in inner_entries:
+                if not (is_compiled_file(inner) and removal.unlink(inner)):
+                    foreign.append(inner)
+            with contextlib.suppress(OSError):
+                entry.rmdir()  # fails, as it should, when something was kept
+        else:
+            foreign.append(entry)
+    if foreign:
+        removal.kept.append((folder, foreign))
+        return
+    removal.unlink(folder / MARKER)
+    with contextlib.suppress(OSError):
+        folder.rmdir()
+
+
 def _prune(location: CacheLocation) -> None:
     """Remove all but the :data:`KEEP_VERSIONS` most recently used key folders beside ours.
 
     Only under the package folder and the user cache, which quadsim alone
-    writes, and only folders holding :data:`MARKER`; a folder named by the
-    user's environment variable is left to ``quadsim cache --clear``.
+    writes, only folders whose marker quadsim wrote for them
+    (:func:`marker_key`), and in them only what quadsim and numba wrote; a
+    folder named by the user's environment variable is left to ``quadsim
+    cache --clear``.
     """
     if location.source not in ("package folder", "user cache"):
         return
     used = []
     for marker in location.path.parent.glob(f"*/{MARKER}"):
+        if marker_key(marker.parent) is None:
+            continue
         with contextlib.suppress(OSError):
             used.append((marker.stat().st_mtime, marker.parent))
     used.sort(reverse=True)
     for _, folder in used[KEEP_VERSIONS:]:
         if folder != location.path:
-            shutil.rmtree(folder, ignore_errors=True)
+            _remove_key_folder(folder, _Removal())
 
 
-LOCATION = _choose_location()
+LOCATION, REFUSED = _choose_location()
 _write_marker(LOCATION)
 _prune(LOCATION)
 if _KeyedLocator not in caching.CacheImpl._locator_classes:
@@ -273,49 +455,101 @@ class CacheFolder:
     current: bool
 
 
-def cache_folders() -> list[CacheFolder]:
-    """Every key folder quadsim wrote under the candidate roots (marked by :data:`MARKER`)."""
+def clear_roots(everywhere: bool = False) -> list[tuple[str, Path]]:
+    """The roots :func:`clear_cache` clears, with where each comes from.
+
+    The roots named by :data:`ENV_VARIABLES` when either is set (the user chose
+    that location; the package folder's and the user cache's code may serve
+    other environments), else every candidate; every candidate when ``everywhere``.
+    """
+    roots = candidate_roots()
+    named = [(source, root) for source, root in roots if source.startswith("$")]
+    return roots if everywhere or not named else named
+
+
+def cache_folders(roots: list[tuple[str, Path]] | None = None) -> list[CacheFolder]:
+    """Every key folder quadsim wrote under ``roots`` (default the candidate roots).
+
+    A key folder is one whose marker quadsim wrote for it (:func:`marker_key`).
+    """
     found = {}
-    for _, root in candidate_roots():
+    for _, root in candidate_roots() if roots is None else roots:
         if not root.is_dir():
             continue
         for marker in root.glob(f"*/{MARKER}"):
             folder = marker.parent
+            if marker_key(folder) is None:
+                continue
             current = folder.name == LOCATION.key
             found[folder.resolve()] = CacheFolder(folder, _size(folder), current)
     return sorted(found.values(), key=lambda f: (not f.current, str(f.path)))
 
 
 def legacy_files() -> list[Path]:
-    """numba cache files of the package's modules left by the in-tree cache of older versions."""
-    return sorted(
-        path
-        for path in PACKAGE.rglob("__pycache__/*")
-        if path.suffix in _LEGACY_SUFFIXES and path.is_file()
-    )
+    """numba cache files of the package's modules left by the in-tree cache of older versions.
 
-
-def clear_cache() -> tuple[int, int]:
-    """Remove every key folder quadsim wrote and the legacy cache files.
-
-    This process's own folder is made again, empty, so that it can go on
-    compiling. Returns (files removed, bytes freed).
+    Only files named as numba names them (:func:`is_compiled_file`) in a
+    ``__pycache__`` folder beside the module they were compiled from.
     """
-    files = freed = 0
-    for folder in cache_folders():
-        for path in folder.path.rglob("*"):
-            with contextlib.suppress(OSError):
-                if path.is_file():
-                    files += 1
-                    freed += path.stat().st_size
-        shutil.rmtree(folder.path, ignore_errors=True)
-    for path in legacy_files():
-        with contextlib.suppress(OSError):
-            size = path.stat().st_size
-            path.unlink()
-            files += 1
-            freed += size
+    found = []
+    for top, folders, _ in os.walk(PACKAGE):  # does not follow links
+        if Path(top).name != "__pycache__":
+            continue
+        folders[:] = []  # the keyed cache below __pycache__/numba is not legacy
+        cache = Path(top)
+        for path in cache.iterdir():
+            match = _COMPILED_FILE.fullmatch(path.name)
+            if (
+                match
+                and is_compiled_file(path)
+                and (cache.parent / f"{match['module']}.py").is_file()
+            ):
+                found.append(path)
+    return sorted(found)
+
+
+@dataclass(frozen=True)
+class Cleared:
+    """What :func:`clear_cache` did.
+
+    Attributes
+    ----------
+    files : int
+        Files removed.
+    freed : int
+        Their size, bytes.
+    kept : list of (pathlib.Path, list of pathlib.Path)
+        Key folders kept because they hold something quadsim did not write, with it.
+    roots : list of (str, pathlib.Path)
+        The roots cleared (:func:`clear_roots`).
+    legacy : bool
+        Whether the legacy in-tree files were cleared too (with the package folder).
+    """
+
+    files: int
+    freed: int
+    kept: list
+    roots: list
+    legacy: bool
+
+
+def clear_cache(everywhere: bool = False) -> Cleared:
+    """Remove the key folders quadsim wrote under :func:`clear_roots` and the legacy files.
+
+    In each folder only what quadsim and numba wrote is removed; a folder that
+    holds anything else is kept with it (:attr:`Cleared.kept`). The legacy
+    in-tree files go with the package folder's cache. This process's own
+    folder is made again, empty, so that it can go on compiling.
+    """
+    roots = clear_roots(everywhere)
+    removal = _Removal()
+    for folder in cache_folders(roots):
+        _remove_key_folder(folder.path, removal)
+    legacy = any(source == "package folder" for source, _ in roots)
+    if legacy:
+        for path in legacy_files():
+            removal.unlink(path)
     with contextlib.suppress(OSError):
         LOCATION.path.mkdir(parents=True, exist_ok=True)
         _write_marker(LOCATION)
-    return files, freed
+    return Cleared(removal.files, removal.freed, removal.kept, roots, legacy)
