@@ -221,7 +221,7 @@ def test_clear_keeps_folders_whose_marker_quadsim_did_not_write_for_them(package
         (root / name).mkdir()
         (root / name / compile_cache.MARKER).write_text(text)
         (root / name / "data.txt").write_text(f"the user's data in {name}")
-        (root / name / "fly-1.py311.nbi").write_text("named like numba's, but not its folder")
+        (root / name / "kernels.fly-12.py311.nbi").write_text("numba's name, not its folder")
     (root / "linked").mkdir()
     (root / "linked" / compile_cache.MARKER).symlink_to(real / compile_cache.MARKER)
     (root / "linked" / "data.txt").write_text("the user's data in linked")

@@ -92,9 +92,6 @@ _SUBFOLDER = re.compile(r"[A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*")
 #: Key folders kept under the package folder or the user cache: the most recently
 #: used ones (by their marker's time), so that editing or upgrading does not fill a disk.
 KEEP_VERSIONS = 4
-#: Suffixes of numba's cache files, which its in-tree locator left in the package's
-#: ``__pycache__`` folders before quadsim kept a keyed cache.
-_LEGACY_SUFFIXES = (".nbi", ".nbc")
 
 
 def _sources_digest() -> hashlib._Hash:
