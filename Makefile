@@ -22,7 +22,7 @@ JIT_DEPS := $(shell grep -oE '"(numpy|numba)>=[^"]*"' pyproject.toml)
 # not to (as on this project's hosts): without it, every later run would compile them again.
 unexport PYTHONDONTWRITEBYTECODE
 
-.PHONY: reproduce test lint bench figures schema docs clean
+.PHONY: reproduce test lint faults bench figures schema docs clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -52,6 +52,12 @@ lint: $(FULL_STAMP)
 # kernels, which runs on one core per process.
 test: lint
 	$(BIN)/python -m pytest -n 2 --dist loadfile
+
+# The fault check (docs/testing.md): each deliberate fault of faults/*.toml applied alone to a
+# copy of the package, its tests run with an empty compile cache; fails if one survives. Slow
+# (each fault compiles what its tests fly), so not part of `make test`.
+faults: $(FULL_STAMP)
+	$(BIN)/python faults/run.py
 
 bench: $(FULL_STAMP)
 	$(BIN)/python benchmarks/bench_seed_flight.py

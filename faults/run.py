@@ -301,8 +301,16 @@ def summary(outcomes: list[Outcome]) -> str:
     )
 
 
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, handled like Ctrl-C; the exit status is 128 + the signal's number."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _terminate(signum, frame):
+    raise Terminated(signum)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -338,7 +346,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{len(faults)} faults: {len(faults) - bad} well-formed, {bad} invalid")
         return 1 if bad else 0
 
-    signal.signal(signal.SIGTERM, _raise_interrupt)
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, _terminate)
     runner = Runner(root, args.timeout)
     outcomes: list[Outcome] = []
     try:
@@ -359,9 +368,10 @@ def main(argv: list[str] | None = None) -> int:
                     future.cancel()
                 runner.close()
                 raise
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as interrupt:
+        runner.close()
         print("faults/run.py: interrupted; temporary copies removed", file=sys.stderr)
-        return 130
+        return 128 + getattr(interrupt, "signum", signal.SIGINT)
     finally:
         runner.close()
 
