@@ -9,10 +9,12 @@ Every ``faults/*.toml`` lists faults as ``[[fault]]`` tables (docs/testing.md)::
     replace = "the faulty text"
     tests = ["tests/test_dynamics.py::test_free_fall"]  # must fail with the fault in
 
-For each fault this script copies the repository (its working tree, without ``.git``,
-virtual environments, caches and outputs) into a temporary folder, replaces the text,
-and runs ``python -m pytest -q -x -p no:cacheprovider <tests>`` there, with PYTHONPATH at
-the copy's ``src`` and ``QUADSIM_CACHE_DIR`` at an empty folder, so no compiled code of
+First every test the faults name runs once on an unchanged copy (a test failing there
+would make its faults look caught: they are errors). Then, for each fault, this script
+copies the repository (its working tree, without ``.git``, virtual environments, caches
+and outputs) into a temporary folder, replaces the text, and runs
+``python -m pytest -q -x -p no:cacheprovider <tests>`` there, with PYTHONPATH at the copy's
+``src`` and ``QUADSIM_CACHE_DIR`` at an empty folder, so no compiled code of
 the unchanged sources is reused. pytest's exit status says what happened: 1 (a test
 failed) is *caught*, 0 is *survived*, anything else (a collection error, an interrupted
 or timed-out run) is an *error* of the list, as is an entry that does not validate.
@@ -203,17 +205,16 @@ class Runner:
         shutil.copytree(self.root, copy, symlinks=True, ignore=shutil.ignore_patterns(*IGNORED))
         return copy
 
-    def run(self, fault: Fault) -> Outcome:
-        """Apply ``fault`` to a fresh copy, run its tests there, and say what they did."""
-        if fault.problems:
-            return Outcome(fault, "invalid", detail="; ".join(fault.problems))
-        start = time.monotonic()
-        folder = Path(tempfile.mkdtemp(prefix="fault-", dir=self.parent))
+    def _tests_in_copy(self, tests: list, fault: Fault | None, prefix: str, stop_early=True):
+        """Run ``tests`` in a fresh copy, with ``fault`` applied (None: unchanged) and an
+        empty compile cache; (pytest's exit status or None on timeout, its output)."""
+        folder = Path(tempfile.mkdtemp(prefix=prefix, dir=self.parent))
         try:
             copy = self._copy(folder)
-            target = copy / fault.file
-            text = target.read_text(encoding="utf-8")
-            target.write_text(text.replace(fault.find, fault.replace, 1), encoding="utf-8")
+            if fault is not None:
+                target = copy / fault.file
+                text = target.read_text(encoding="utf-8")
+                target.write_text(text.replace(fault.find, fault.replace, 1), encoding="utf-8")
             cache = folder / "cache"
             cache.mkdir()
             env = {
@@ -223,10 +224,25 @@ class Runner:
                 "PYTHONDONTWRITEBYTECODE": "1",
             }
             env.pop("NUMBA_CACHE_DIR", None)
-            command = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider"]
-            code, output = self._pytest(command + fault.tests, copy, env)
+            command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"]
+            if stop_early:
+                command.append("-x")
+            return self._pytest(command + list(tests), copy, env)
         finally:
             shutil.rmtree(folder, ignore_errors=True)
+
+    def baseline(self, tests: list) -> tuple[int | None, str]:
+        """Run every test the faults name once, on the unchanged copy: a test that fails
+        without a fault (it needs ``.git``, a file the copy lacks, ...) would make every
+        fault it names look caught."""
+        return self._tests_in_copy(tests, None, "baseline-", stop_early=False)
+
+    def run(self, fault: Fault) -> Outcome:
+        """Apply ``fault`` to a fresh copy, run its tests there, and say what they did."""
+        if fault.problems:
+            return Outcome(fault, "invalid", detail="; ".join(fault.problems))
+        start = time.monotonic()
+        code, output = self._tests_in_copy(fault.tests, fault, "fault-")
         seconds = time.monotonic() - start
         if code == 1:
             return Outcome(fault, "caught", seconds)
@@ -313,6 +329,35 @@ def _terminate(signum, frame):
     raise Terminated(signum)
 
 
+def _check_baseline(runner: Runner, faults: list[Fault], outcomes: list[Outcome]) -> None:
+    """Run every test the valid faults name once without a fault; each fault one of whose
+    tests fails then is an error (added to ``outcomes``), not a catch."""
+    tests = list(dict.fromkeys(t for f in faults if not f.problems for t in f.tests))
+    if not tests:
+        return
+    start = time.monotonic()
+    code, output = runner.baseline(["-rfE", *tests])
+    seconds = time.monotonic() - start
+    print(f"[baseline] pytest exit status {code} in {seconds:.1f} s", file=sys.stderr, flush=True)
+    if code == 0:
+        return
+    # -rfE: one "FAILED <node id> - ..." or "ERROR <node id or file> ..." line per failure.
+    failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", output, flags=re.MULTILINE)
+    for fault in faults:
+        if fault.problems:
+            continue
+        broken = [
+            n for n in failed for t in fault.tests if n == t or n.startswith((t + "::", t + "["))
+        ]
+        broken += [t for n in failed for t in fault.tests if t.startswith(n + "::")]
+        if broken or not failed:
+            reason = ", ".join(sorted(set(broken))) or f"pytest exit status {code}"
+            outcomes.append(
+                Outcome(fault, "error", 0.0, f"its tests fail without the fault: {reason}\n"
+                        f"{_tail(output) if not failed else ''}".rstrip())
+            )  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     """The command line; returns the exit status (0: every fault caught)."""
     parser = argparse.ArgumentParser(
@@ -324,6 +369,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="faults run in parallel (default 1)")  # fmt: skip
     parser.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="SECONDS",
                         help=f"per fault (default {DEFAULT_TIMEOUT:g})")  # fmt: skip
+    parser.add_argument("--no-baseline", action="store_true",
+                        help="skip running the named tests once without any fault")  # fmt: skip
     parser.add_argument("--root", type=Path, default=ROOT, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.jobs < 1 or args.jobs > (os.cpu_count() or 1) * 4:
@@ -351,8 +398,11 @@ def main(argv: list[str] | None = None) -> int:
     runner = Runner(root, args.timeout)
     outcomes: list[Outcome] = []
     try:
+        if not args.no_baseline:
+            _check_baseline(runner, faults, outcomes)
+        pending = [f for f in faults if all(o.fault is not f for o in outcomes)]
         with concurrent.futures.ThreadPoolExecutor(max_workers=args.jobs) as pool:
-            futures = [pool.submit(runner.run, fault) for fault in faults]
+            futures = [pool.submit(runner.run, fault) for fault in pending]
             try:
                 for future in concurrent.futures.as_completed(futures):
                     outcome = future.result()

@@ -5,8 +5,8 @@ has its five keys, its ``find`` text occurs exactly once in its file (so an edit
 that a fault targets fails here, in ``make test``, not only in ``make faults``), the file
 still compiles with the replacement (a fault is semantic, not a syntax error), its tests
 name existing files and functions, and names are unique. The runner is then run on a
-small repository made here: a fault its test catches, one it misses, one whose test does
-not exist and one whose text is not in the file.
+small repository made here: a fault its test catches, one it misses, one whose test fails
+without it, one whose test does not exist and one whose text is not in the file.
 """
 
 from __future__ import annotations
@@ -107,6 +107,10 @@ def test_area():
 
 def test_perimeter_is_positive():
     assert perimeter(2, 3) > 0
+
+
+def test_square_perimeter():
+    assert perimeter(1, 1) == 5  # wrong: fails with or without a fault
 """
 LIST = """[[fault]]
 name = "area: a sum"
@@ -128,6 +132,13 @@ file = "src/shapes.py"
 find = "return width * height"
 replace = "return width - height"
 tests = ["tests/test_shapes.py::test_volume"]
+
+[[fault]]
+name = "a test that fails anyway"
+file = "src/shapes.py"
+find = "return 2 * (width + height)"
+replace = "return 2 * (width - height)"
+tests = ["tests/test_shapes.py::test_square_perimeter"]
 
 [[fault]]
 name = "text not in the file"
@@ -168,8 +179,11 @@ def test_the_runner_tells_caught_from_survived_and_invalid(small_repository):
     assert result_of(out, "perimeter: not doubled") == "survived"
     assert result_of(out, "a test that is not there") == "invalid"
     assert result_of(out, "text not in the file") == "invalid"
+    # Its test fails on the unchanged copy too: not a catch.
+    assert result_of(out, "a test that fails anyway") == "error"
+    assert "its tests fail without the fault: tests/test_shapes.py::test_square_perimeter" in out
     assert "no test 'test_volume'" in out and "find occurs 0 times" in out
-    assert out.rstrip().endswith("4 faults: 1 caught, 1 survived, 2 errors")
+    assert out.rstrip().endswith("5 faults: 1 caught, 1 survived, 3 errors")
     # The repository itself is never changed; only its copies are.
     assert (small_repository / "src" / "shapes.py").read_text() == MODULE
 
@@ -180,5 +194,5 @@ def test_only_and_list(small_repository):
     assert caught.stdout.rstrip().endswith("1 faults: 1 caught, 0 survived, 0 errors")
     listed = run_faults(small_repository, "--list")
     assert listed.returncode == 1
-    assert listed.stdout.rstrip().endswith("4 faults: 2 well-formed, 2 invalid")
+    assert listed.stdout.rstrip().endswith("5 faults: 3 well-formed, 2 invalid")
     assert "caught" not in listed.stdout  # --list runs nothing
