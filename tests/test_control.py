@@ -110,6 +110,8 @@ def test_pid_channel_filter_limits_and_anti_windup_by_hand():
     for n in range(1, 51):
         u, integral, filtered = pid_channel(0.0, 2.0, integral, filtered, ctrl, block, h)
         assert filtered == pytest.approx(2.0 * (1 - (0.1 / 0.11) ** n), rel=1e-12)
+        # No error, no integral: u = -kd times the filtered rate (it opposes the motion).
+        assert integral == 0.0 and u == pytest.approx(-0.5 * filtered, rel=1e-12)
     # A large error saturates the output; clamping stops the integral from growing.
     integral = 0.5
     u, integral_after, _ = pid_channel(10.0, 0.0, integral, 0.0, ctrl, block, h)
