@@ -226,9 +226,9 @@ table = [[0, 6.0, 0, 0, 0], [1.5, 7, 0.01, -0.02, 0.003]]
 
 
 def test_vehicle_overrides_of_a_preset(tmp_path):
-    spec = load_scenario(write(tmp_path, '[vehicle]\npreset = "report"\nIz = 0.02\nmass = 1\n'))
+    spec = load_scenario(write(tmp_path, '[vehicle]\npreset = "report"\nIz = 0.014\nmass = 1\n'))
     report = preset("report")
-    assert spec.preset.vehicle == dataclasses.replace(report.vehicle, Iz=0.02, mass=1.0)
+    assert spec.preset.vehicle == dataclasses.replace(report.vehicle, Iz=0.014, mass=1.0)
     assert spec.preset.gains == report.gains
     assert spec.preset.thrust_law is ThrustLaw.FORCE
     assert spec.preset.name == "report-modified"

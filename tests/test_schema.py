@@ -129,7 +129,8 @@ def test_the_json_schema_is_draft_2020_12():
     assert document["$schema"] == "https://json-schema.org/draft/2020-12/schema"
     assert document["type"] == "object" and document["additionalProperties"] is False
     mass = document["properties"]["vehicle"]["properties"]["mass"]
-    assert mass["type"] == "number" and mass["exclusiveMinimum"] == 0
+    # The physical range of a mass, typed here: a milligram to ten tonnes.
+    assert mass["type"] == "number" and (mass["minimum"], mass["maximum"]) == (1e-6, 1e4)
     assert mass["x-unit"] == "kg" and "[kg]" in mass["description"]
     assert "0.65" in mass["description"]  # the preset's value, as the default in words
     gimbal = document["properties"]["simulation"]["properties"]["gimbal_limit_deg"]

@@ -31,8 +31,15 @@ from quadsim.control import registry
 from quadsim.control.registry import SETPOINT_CONTROLLERS, TRACKING_CONTROLLERS
 from quadsim.io import schema
 from quadsim.io.toml_input import read_toml
-from quadsim.physics import vehicles
-from quadsim.physics.params import Preset, ThrustLaw, VehicleParams, preset
+from quadsim.physics import mixer, vehicles
+from quadsim.physics.params import (
+    INERTIA_FIELDS,
+    Preset,
+    ThrustLaw,
+    VehicleParams,
+    inertia_triangle,
+    preset,
+)
 from quadsim.physics.wind import DrydenTurbulence, Wind, WindGust, WindStep
 from quadsim.sim.options import (
     Actuator,
@@ -305,7 +312,10 @@ def _out_of_range(value, spec: schema.Key) -> str | None:
         if spec.low_open and value <= low:
             return "must be positive" if low == 0 else f"must be above {low:g}"
         if value < low:
-            return "must be non-negative" if low == 0 else f"must be at least {low:g}"
+            if low == 0:
+                return "must be non-negative"
+            # A physical range's lower end (vehicle.mass >= 1e-6 kg): zero or less is no mass.
+            return "must be positive" if value <= 0 < low else f"must be at least {low:g}"
     if high is not None:
         if spec.high_open and value >= high:
             return f"must be below {high:g}"
@@ -525,9 +535,27 @@ def _run_spec(
     record_every = output.get("record_every")
     if record_every > 1 and options.integrator == "reference":
         raise output.error("record_every", "the reference integrator logs every sample")
+    _check_ground_start(root, scenario, options)
     arrays = _check_flight(source, chosen, scenario, options, record_every, batch=batch)
     spec = RunSpec(name, description, chosen, scenario, options, figures, record_every)
     return spec, arrays
+
+
+def _check_ground_start(root: _Table, scenario: StepScenario, options: ModelOptions) -> None:
+    """Refuse a start on the ground moving downward (docs/scenarios.md, "The ground").
+
+    A touchdown is a step from above the ground to it (:mod:`quadsim.physics.ground`); a
+    vehicle that starts on it with a downward speed would lose that speed in the first
+    step's contact, as neither a landing nor a crash: the speed would vanish unreported.
+    """
+    state = scenario.initial_state
+    if options.ground.enabled and state[layout.Z] == 0.0 and state[layout.VZ] < 0.0:
+        raise root.table("initial").error(
+            "velocity",
+            f"vz = {state[layout.VZ]:g} m/s downward at initial.position z = 0 with the "
+            "ground on: the flight would start inside its touchdown, which is neither flown "
+            "nor reported; start above the ground (z > 0) to fly the touchdown, or with vz >= 0",
+        )
 
 
 def _preset(source: str, vehicle: _Table, controller: _Table) -> Preset:
@@ -545,10 +573,16 @@ def _preset(source: str, vehicle: _Table, controller: _Table) -> Preset:
                 f"(missing {', '.join(missing)})",
             )
         base = preset(DEFAULT_PRESET)
-        params = _build(source, "vehicle", VehicleParams, **given)
+        values = given
     else:
         base = vehicles.vehicle(base_name).preset
-        params = _build(source, "vehicle", dataclasses.replace, base.vehicle, **given)
+        values = {**vars(base.vehicle), **given}
+    # Checked here, where the keys are known (each key's range is the schema's): an override
+    # of one moment (a Crazyflie with Ix = 1) can break the inequality with the library's others.
+    moments = [values[name] for name in INERTIA_FIELDS]
+    if (reason := inertia_triangle(*moments, prefix="vehicle.")) is not None:
+        raise vehicle.error(max(INERTIA_FIELDS, key=values.get), reason)
+    params = _build(source, "vehicle", VehicleParams, **values)
 
     gain_table = controller.table("gains")
     gain_values = {
@@ -1046,4 +1080,13 @@ def _check_flight(
     try:
         return flight_arrays(chosen, scenario, options)
     except ValueError as error:
+        if str(error).startswith(mixer.SINGULAR):
+            # The matrix of eq. (7) is built from three keys: name them, with their values.
+            v = chosen.vehicle
+            raise ScenarioFileError(
+                source, "vehicle",
+                f"vehicle.arm_length = {v.arm_length:g} m, vehicle.thrust_factor = "
+                f"{v.thrust_factor:g} N s² and vehicle.torque_factor = {v.torque_factor:g} "
+                f"N m s² ({options.frame!r} frame): {error}",
+            ) from None  # fmt: skip
         raise _blame(source, str(error), "simulation") from None

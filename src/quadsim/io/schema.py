@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 
 from quadsim._jit import layout
 from quadsim.physics.mixer import FRAMES
-from quadsim.physics.params import ThrustLaw, preset
+from quadsim.physics.params import PARAM_RANGES, ThrustLaw, preset
 from quadsim.physics.vehicles import library
 from quadsim.sim import options as model
 from quadsim.sim.run_spec import DEFAULT_FIGURES
@@ -267,8 +267,17 @@ VEHICLE = Table(
             default="script",
             default_doc='`"script"`; `"none"` when all eight parameters below are given',
         ),
+        # The physical ranges of VehicleParams (PARAM_RANGES, declared there once): beyond
+        # them a later computation (1/I, the hover speed, the animation's scene) overflows.
         *(
-            _positive(f, _VEHICLE_DOC[f][1], _VEHICLE_DOC[f][0], default_doc=_preset_default(f))
+            _number(
+                f,
+                _VEHICLE_DOC[f][1],
+                _VEHICLE_DOC[f][0],
+                default_doc=_preset_default(f),
+                low=PARAM_RANGES[f][0],
+                high=PARAM_RANGES[f][1],
+            )
             for f in layout.PARAM_FIELDS
         ),
         _choice(

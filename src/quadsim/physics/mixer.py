@@ -26,6 +26,9 @@ import numpy as np
 
 #: Frames :func:`frame_mixer` knows.
 FRAMES = ("+", "x")
+#: How :func:`mixer_inverse`'s refusal of a singular matrix starts (the scenario loader
+#: recognises it and names the vehicle keys the matrix is built from).
+SINGULAR = "mixer is singular"
 #: Sign of each rotor's reaction (yaw) torque per unit d w^2, eq. (6).
 YAW_SIGNS = (-1.0, 1.0, -1.0, 1.0)
 
@@ -122,5 +125,5 @@ def mixer_inverse(mixer: np.ndarray) -> np.ndarray:
     if matrix.ndim != 2 or matrix.shape[0] != matrix.shape[1]:
         raise ValueError(f"mixer must be a square matrix, got shape {matrix.shape}")
     if not np.all(np.isfinite(matrix)) or np.linalg.cond(matrix) > 1.0 / np.finfo(float).eps:
-        raise ValueError("mixer is singular: thrust and torques are not independently allocable")
+        raise ValueError(f"{SINGULAR}: thrust and torques are not independently allocable")
     return np.linalg.inv(matrix)

@@ -23,6 +23,81 @@ import numpy as np
 from quadsim._jit import layout
 from quadsim._util.validation import require_float
 
+#: The range [low, high] of each vehicle parameter, in its unit (kg, m, N s², N m s², kg m²,
+#: m/s²): far wider than any multirotor (a 27 g Crazyflie to a 10 t vehicle, ten times the
+#: heaviest passenger multirotors; millimetre to 100 m arms; gravity from a small moon's to
+#: the Sun's), and narrow enough that nothing computed from them overflows: the inverses
+#: 1/m and 1/I the loops use, the hover speed sqrt(m g / (4 b)) and its square, the
+#: mixer's entries b l, and what ``quadsim animate`` draws at the arm's length. The
+#: scenario schema (``quadsim.io.schema``) declares its keys' ranges from these.
+PARAM_RANGES = {
+    "mass": (1e-6, 1e4),
+    "arm_length": (1e-4, 100.0),
+    "thrust_factor": (1e-15, 1.0),
+    "torque_factor": (1e-18, 1.0),
+    "Ix": (1e-12, 1e6),
+    "Iy": (1e-12, 1e6),
+    "Iz": (1e-12, 1e6),
+    "g": (1e-2, 300.0),
+}
+#: The principal moments' names, in the order of :func:`inertia_triangle`.
+INERTIA_FIELDS = ("Ix", "Iy", "Iz")
+#: Relative slack of the triangle inequality: a flat plate (Iz = Ix + Iy exactly, as
+#: typed in decimal) is a rigid body, and its sum's rounding must not refuse it.
+TRIANGLE_SLACK = 1e-12
+
+
+def inertia_triangle(Ix, Iy, Iz, prefix: str = "") -> str | None:
+    """Why principal moments of inertia ``Ix``, ``Iy``, ``Iz`` (kg m²) are no rigid body's,
+    or None.
+
+    Every rigid body's principal moments satisfy the triangle inequality: each is at most
+    the sum of the other two (Ix + Iy = 2 integral of z² dm + Iz >= Iz, and so on). Moments
+    that break it make the Euler equations gain energy from nothing (a Crazyflie with
+    Ix = 1 tumbles to 1e93 rad/s).
+
+    Parameters
+    ----------
+    Ix, Iy, Iz : float
+        The moments (kg m²).
+    prefix : str
+        Put before each name in the reason (``"vehicle."`` names the scenario keys).
+
+    Returns
+    -------
+    str or None
+        One line naming the moment that exceeds the sum of the others, with the values.
+    """
+    moments = (Ix, Iy, Iz)
+    for i, name in enumerate(INERTIA_FIELDS):
+        others = [INERTIA_FIELDS[j] for j in range(3) if j != i]
+        total = sum(moments[j] for j in range(3) if j != i)
+        if moments[i] > total * (1.0 + TRIANGLE_SLACK):
+            return (
+                f"{prefix}{name} = {moments[i]:g} kg m² exceeds {prefix}{others[0]} + "
+                f"{prefix}{others[1]} = {total:g} kg m²: the principal moments of inertia of "
+                "a rigid body satisfy the triangle inequality (each at most the sum of the "
+                "other two)"
+            )
+    return None
+
+
+def inertia_triangle_holds(Ix, Iy, Iz):
+    """Whether moments (floats, or numpy arrays of them: one bool per entry) satisfy the
+    triangle inequality of :func:`inertia_triangle`."""
+    scale = 1.0 + TRIANGLE_SLACK
+    return (Ix <= (Iy + Iz) * scale) & (Iy <= (Iz + Ix) * scale) & (Iz <= (Ix + Iy) * scale)
+
+
+def out_of_range(name: str, value: float) -> str | None:
+    """Why the parameter ``name`` = ``value`` is outside :data:`PARAM_RANGES`, or None."""
+    low, high = PARAM_RANGES[name]
+    if value < low:
+        return f"must be at least {low:g}, got {value!r}"
+    if value > high:
+        return f"must be at most {high:g}, got {value!r}"
+    return None
+
 
 @dataclass(frozen=True)
 class VehicleParams:
@@ -47,7 +122,9 @@ class VehicleParams:
     Raises
     ------
     ValueError
-        If any value is not a positive finite number; the message names it.
+        If any value is not a positive finite number within :data:`PARAM_RANGES`, or the
+        moments of inertia break the triangle inequality (:func:`inertia_triangle`); the
+        message names the fields.
     """
 
     mass: float
@@ -64,7 +141,11 @@ class VehicleParams:
             value = require_float(
                 f"VehicleParams.{field.name}", getattr(self, field.name), positive=True
             )
+            if (reason := out_of_range(field.name, value)) is not None:
+                raise ValueError(f"VehicleParams.{field.name} {reason}")
             object.__setattr__(self, field.name, value)
+        if (reason := inertia_triangle(self.Ix, self.Iy, self.Iz, "VehicleParams.")) is not None:
+            raise ValueError(reason)
 
     def to_array(self) -> np.ndarray:
         """Return the parameters in the kernel layout of :mod:`quadsim._jit.layout`.

@@ -37,12 +37,15 @@ from importlib import resources
 
 from quadsim.physics.mixer import FRAMES
 from quadsim.physics.params import (
+    INERTIA_FIELDS,
     PRESET_NAMES,
     SCRIPT_MAX_ROTOR_SPEED,
     PDGains,
     Preset,
     ThrustLaw,
     VehicleParams,
+    inertia_triangle,
+    out_of_range,
     preset,
 )
 
@@ -220,6 +223,13 @@ def parse_vehicle(name: str, document: dict) -> Vehicle:
         name, str(document["title"]), document["frame"], str(document.get("note", "")),
         sources, values,
     )  # fmt: skip
+    # Named as the file spells them (VehicleParams would check them too, by its own names).
+    given = {key: entry.value for key, entry in values["vehicle"].items()}
+    for key, value in given.items():
+        if (reason := out_of_range(key, value)) is not None:
+            raise ValueError(f"{where}: vehicle.{key} {reason}")
+    if (reason := inertia_triangle(*(given[k] for k in INERTIA_FIELDS), "vehicle.")) is not None:
+        raise ValueError(f"{where}: {reason}")
     vehicle.params  # noqa: B018 - checks them (positive, finite)
     if vehicle.number("actuator", "max_speed") <= vehicle.number("actuator", "min_speed"):
         raise ValueError(f"{where}: actuator.max_speed must exceed actuator.min_speed")

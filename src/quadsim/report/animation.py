@@ -62,7 +62,7 @@ from quadsim._util.files import atomic_path
 from quadsim._util.status_line import StatusLine
 from quadsim.physics.dynamics import quaternion_to_rotation, rotation_earth_to_body
 from quadsim.physics.mixer import FRAMES, YAW_SIGNS, rotor_positions
-from quadsim.physics.params import PRESET_NAMES, preset
+from quadsim.physics.params import PARAM_RANGES, PRESET_NAMES, out_of_range, preset
 
 #: The files a run folder holds that the animation reads.
 TRAJECTORY_FILE = "trajectory.csv"
@@ -154,8 +154,13 @@ class RunData:
 
 def _read_columns(path: Path, names: tuple[str, ...]) -> dict[str, np.ndarray]:
     """The columns ``names`` of a trajectory CSV that has them (others skipped)."""
-    with open(path, encoding="utf-8") as handle:
-        header = handle.readline().strip().split(",")
+    try:
+        with open(path, encoding="utf-8") as handle:
+            header = handle.readline().strip().split(",")
+    except UnicodeDecodeError as error:
+        raise ValueError(f"{path}: not UTF-8 text ({error.reason} at byte {error.start})") from None
+    except OSError as error:
+        raise ValueError(f"{path}: cannot read: {error.strerror or error}") from None
     if header == [""]:
         raise ValueError(f"{path}: empty file, no header")
     wanted = [name for name in names if name in header]
@@ -190,6 +195,8 @@ def _read_run_json(path: Path) -> dict:
         document = json.loads(path.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as error:
         raise ValueError(f"{path}: not valid JSON ({error})") from None
+    except OSError as error:
+        raise ValueError(f"{path}: cannot read: {error.strerror or error}") from None
     if not isinstance(document, dict):
         raise ValueError(f"{path}: not a JSON object")
     return document
@@ -212,6 +219,11 @@ def _vehicle(document: dict, path: Path) -> tuple[str, float, tuple[str, ...]]:
         notes.append("arm_length")
     elif isinstance(arm, bool) or not isinstance(arm, int | float) or not (0 < arm < math.inf):
         raise ValueError(f"{path}: arm_length must be a positive number of m; got {arm!r}")
+    elif (reason := out_of_range("arm_length", arm)) is not None:
+        # A hand-edited folder: the scene is sized from the arm, which must be a vehicle's
+        # (the range of the scenario key vehicle.arm_length), or the drawing overflows.
+        low, high = PARAM_RANGES["arm_length"]
+        raise ValueError(f"{path}: arm_length {reason} (a vehicle's arm: {low:g} to {high:g} m)")
     told = ()
     if notes:
         told = (

@@ -123,8 +123,13 @@ def read_trajectory(path: str | os.PathLike) -> Trajectory:
         ``t``, ``x``, ``y`` or ``z``, a row is not numbers, or it has no sample.
     """
     path = Path(path)
-    with open(path, encoding="utf-8") as handle:
-        header = handle.readline().strip()
+    try:
+        with open(path, encoding="utf-8") as handle:
+            header = handle.readline().strip()
+    except UnicodeDecodeError as error:
+        raise ValueError(f"{path}: not UTF-8 text ({error.reason} at byte {error.start})") from None
+    except OSError as error:
+        raise ValueError(f"{path}: cannot read: {error.strerror or error}") from None
     if not header:
         raise ValueError(f"{path}: empty file, no header row")
     columns = tuple(name.strip() for name in header.split(","))
@@ -162,6 +167,8 @@ def read_json_object(path: Path) -> dict | None:
         document = json.loads(path.read_text(encoding="utf-8"))
     except (UnicodeError, ValueError) as error:
         raise ValueError(f"{path}: not JSON ({error})") from None
+    except OSError as error:
+        raise ValueError(f"{path}: cannot read: {error.strerror or error}") from None
     if not isinstance(document, dict):
         raise ValueError(f"{path}: not a JSON object")
     return document

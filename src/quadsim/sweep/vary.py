@@ -17,7 +17,8 @@ checks settle: each is checked alone (a positive mass, a non-negative gain or
 drag, a finite setpoint, a seed in range), so a value between two accepted
 extremes is accepted too, whatever the others are. The checks that couple
 parameters are made here for every flight: the mixer's condition number when
-the arm length, thrust factor or torque factor are swept, and wind with some
+the arm length, thrust factor or torque factor are swept, the triangle
+inequality of the moments of inertia when one is swept, and wind with some
 drag to act through when drag is swept; a flight that fails one is invalid, as
 the loader would have it. A chunk whose values switch drag or sensor noise on
 or off against the first flight (another compiled model) is built through the
@@ -39,6 +40,7 @@ import numpy as np
 from quadsim._jit import layout
 from quadsim.io.scenario_file import PID_CHANNELS, SETPOINT_CHANNELS
 from quadsim.physics.mixer import YAW_SIGNS, rotor_positions
+from quadsim.physics.params import inertia_triangle_holds
 from quadsim.sim.batch import BatchInputs, require_batchable
 from quadsim.sweep.spec import SweepSpec, checked_flight, flight_overrides, flight_values
 
@@ -57,6 +59,8 @@ _INVERSES = {
     layout.PAR_IY: layout.PAR_INV_IY,
     layout.PAR_IZ: layout.PAR_INV_IZ,
 }
+#: The principal moments of inertia, whose triangle inequality couples them.
+_INERTIA_FIELDS = (layout.PAR_IX, layout.PAR_IY, layout.PAR_IZ)
 #: Vehicle fields the mixer is built from.
 _MIXER_FIELDS = (layout.PAR_ARM, layout.PAR_B, layout.PAR_D)
 #: Vehicle fields a rotor actuator's hover-speed check reads (mixer row 0 is b only).
@@ -248,6 +252,10 @@ def write_values(inputs: BatchInputs, options, columns: dict) -> np.ndarray | No
         _controller_mass(inputs, options, assumed)
     if swept_par & set(_MIXER_FIELDS):
         valid &= _mixers(inputs, options.frame)
+    if swept_par & set(_INERTIA_FIELDS):
+        # Two moments swept together can break the triangle inequality between the extremes
+        # the load checked one at a time (Ix high while Iz is low): the loader's check, per flight.
+        valid &= inertia_triangle_holds(*(par[:, i] for i in _INERTIA_FIELDS))
     if "phys" in swept_arrays:
         coefficients = inputs.phys[:, layout.PHYS_DRAG_LIN : layout.PHYS_ROT_DAMP + 3]
         if not np.array_equal(coefficients.any(axis=1), np.full(n, options.aerodynamics.enabled)):
