@@ -59,7 +59,25 @@ def test_each_configuration_scales_to_another_vehicle(name):
     # (docs/vehicles.md); ratios of 1 give the configuration back.
     config = registry.controller(name).config()
     assert config.scaled(1.0, (1.0, 1.0, 1.0)) == config
-    assert config.scaled(2.0, (3.0, 4.0, 5.0)) != config
+    scaled = config.scaled(2.0, (3.0, 4.0, 5.0))
+    assert scaled != config
+    # The documented scaling, computed here (docs/vehicles.md): forces times the mass ratio,
+    # each axis's torque gains times its own inertia ratio.
+    expected = {
+        "pid": lambda c: {"altitude.kp": 2.0 * c.altitude.kp, "roll.kp": 3.0 * c.roll.kp,
+                          "pitch.kd": 4.0 * c.pitch.kd, "yaw.kp": 5.0 * c.yaw.kp},
+        "cascade": lambda c: {"thrust_min": 2.0 * c.thrust_min,
+                              "kp_attitude": (3.0 * c.kp_attitude[0], 4.0 * c.kp_attitude[1],
+                                              5.0 * c.kp_attitude[2])},
+        "geometric": lambda c: {"kx": 2.0 * c.kx, "kr": 3.5 * c.kr, "kw": 3.5 * c.kw},
+        "lqr": lambda c: {"r": (c.r[0] / 4.0, c.r[1] / 9.0, c.r[2] / 16.0, c.r[3] / 25.0),
+                          "q": c.q},
+    }[name](config)  # fmt: skip
+    for path, value in expected.items():
+        got = scaled
+        for part in path.split("."):
+            got = getattr(got, part)
+        assert got == pytest.approx(value, rel=1e-12), (name, path)
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -16,6 +16,7 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from quadsim.io.scenario_file import load_scenario
@@ -359,6 +360,33 @@ def test_each_key_is_loaded_from_a_file(tmp_path, key):
         return
     assert with_key.name == "with"
     assert repr(dataclass_view(with_key)) != repr(dataclass_view(without)), key
+    # Flown: the file with the key flies to the end or to a stop the model reports.
+    result = with_key.simulate()
+    assert result.status in ("success", "nonfinite", "gimbal_lock", "landed", "crashed")
+    assert result.t.size >= 2 and np.all(np.isfinite(result.states[:-1])), key
+    if key in NOT_IN_THE_FLIGHT:
+        return
+    # And the key reaches what the compiled loop reads (many keys act only when a limit is
+    # reached, which a short case flight need not do: their arrays differ all the same).
+    assert loop_inputs(with_key) != loop_inputs(without), f"{key} does not reach the loop"
+
+
+#: Keys that change what is written or kept, not the flight.
+NOT_IN_THE_FLIGHT = {"description", "output.figures", "output.record_every"}
+
+
+def loop_inputs(spec) -> list:
+    """Every array and number the compiled loop takes for ``spec``'s flight, as bytes."""
+    from quadsim.sim.flight_arrays import flight_arrays
+
+    arrays = flight_arrays(spec.preset, spec.scenario, spec.options)
+    # The steps and the number of samples travel beside the arrays.
+    scenario = spec.scenario
+    found = [repr((scenario.amplitudes, scenario.step_time, scenario.n_samples))]
+    for value in arrays:  # a NamedTuple
+        for item in value if isinstance(value, tuple) else (value,):
+            found.append(np.asarray(item).tobytes() if not callable(item) else repr(item))
+    return found
 
 
 def dataclass_view(spec):

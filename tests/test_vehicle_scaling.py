@@ -80,6 +80,54 @@ def test_scaled_gains_fly_a_heavier_vehicle_through_the_same_closed_loop(control
     np.testing.assert_allclose(heavy.states, light.states, rtol=0, atol=1e-9 * max(moved, 1.0))
 
 
+#: Three different inertia ratios (x, y, z): a scaling that swapped two axes flies otherwise.
+#: (The heavy moments 0.0225, 0.015, 0.0325 kg m^2 are a rigid body's: each <= the others' sum.)
+AXIS_RATIOS = (3.0, 2.0, 2.5)
+#: One channel stepped at a time, so that the body turns about one axis alone and
+#: w x J w = 0: each axis's loop is then exactly that of the lighter vehicle.
+SINGLE_AXIS = {"phi": 0.2, "theta": -0.2, "psi": 0.3}
+
+
+@pytest.mark.parametrize("channel", sorted(SINGLE_AXIS))
+def test_pid_gains_scale_per_axis_with_three_different_inertia_ratios(channel):
+    setpoints = {"z": 0.0, "phi": 0.0, "theta": 0.0, "psi": 0.0, channel: SINGLE_AXIS[channel]}
+    base = {"controller": {"type": "pid"}, "setpoints": setpoints,
+            "simulation": {"duration": 2.0, "integrator": "rk4"}}  # fmt: skip
+    light = run_spec_from_dict(base, source="<light>").simulate()
+    heavy_vehicle = {"preset": "script", "mass": MASS * M_RATIO,
+                     **{axis: j * r for axis, j, r in
+                        zip(("Ix", "Iy", "Iz"), INERTIA, AXIS_RATIOS, strict=True)}}  # fmt: skip
+    config = PIDController().scaled(M_RATIO, AXIS_RATIOS)
+    # Typed by hand: the roll, pitch and yaw gains times 3, 2 and 2.5 (Table 2's 0.4, 0.6, 0.3).
+    assert (config.roll.kp, config.pitch.kp, config.yaw.kp) == pytest.approx((1.2, 1.2, 0.75))
+    heavy = run_spec_from_dict(
+        {**base, "vehicle": heavy_vehicle,
+         "controller": {"type": "pid", "pid": _table(config)}}, source="<heavy>",
+    ).simulate()  # fmt: skip
+    assert light.success and heavy.success
+    angle = {"phi": 6, "theta": 7, "psi": 8}[channel]
+    assert np.ptp(light.states[:, angle]) > 0.1  # it turned
+    np.testing.assert_allclose(heavy.states, light.states, rtol=0, atol=1e-9)
+
+
+def test_a_library_vehicle_carries_a_scenario_over_per_axis():
+    # --vehicle scales the controller by each axis's own ratio (crazyflie2 over script).
+    from quadsim.io.scenario_file import carried_over
+
+    written = run_spec_from_dict(FLIGHTS["pid"], source="<pid>")
+    flown = run_spec_from_dict(FLIGHTS["pid"], source="<pid>", vehicle="crazyflie2")
+    cf = library()["crazyflie2"].params
+    ratios = (cf.Ix / INERTIA[0], cf.Iy / INERTIA[1], cf.Iz / INERTIA[2])
+    assert len(set(ratios)) == 3  # three different ratios
+    pid = flown.options.pid
+    old = written.options.pid
+    assert (pid.roll.kp, pid.pitch.kp, pid.yaw.kp) == pytest.approx(
+        (old.roll.kp * ratios[0], old.pitch.kp * ratios[1], old.yaw.kp * ratios[2]), rel=1e-12
+    )
+    assert pid.altitude.kp == pytest.approx(old.altitude.kp * cf.mass / MASS, rel=1e-12)
+    assert carried_over(written, flown.preset, flown.options).pid == pid
+
+
 def test_the_lqr_gain_of_scaled_weights_is_the_gain_with_its_rows_scaled():
     # Riccati: with B' = B S^-1 and R' = S^-1 R S^-1, P is unchanged and K' = S K.
     from quadsim.physics.params import VehicleParams, preset

@@ -52,6 +52,49 @@ def test_every_value_cites_a_source_and_every_source_is_cited(name):
             assert entry.published or entry.source == "quadsim" or entry.note, key
 
 
+#: (vehicle, section, key): (the number as the source prints it, the value in quadsim's units
+#: by the file's stated conversion), typed from the sources (not from the files).
+PUBLISHED = {
+    ("crazyflie2", "vehicle", "mass"): ("0.027", 0.027),
+    ("crazyflie2", "vehicle", "arm_length"): ("0.046", 0.046),
+    ("crazyflie2", "vehicle", "thrust_factor"): ("23882", 0.0579 * 9.81 / 4 / (23882 / RPM) ** 2),
+    ("crazyflie2", "vehicle", "torque_factor"): ("0.005964552", 0.005964552 * 2.270e-8),
+    ("crazyflie2", "vehicle", "Ix"): ("16.571710e-6", 16.571710e-6),
+    ("crazyflie2", "vehicle", "Iy"): ("16.655602e-6", 16.655602e-6),
+    ("crazyflie2", "vehicle", "Iz"): ("29.261652e-6", 29.261652e-6),
+    ("crazyflie2", "actuator", "max_speed"): ("23882", 23882 / RPM),
+    ("crazyflie2", "actuator", "time_constant"): ("0.072", 0.072),
+    ("f450", "vehicle", "mass"): ("1.4", 1.4),
+    ("f450", "vehicle", "arm_length"): ("0.225", 0.225),
+    ("f450", "vehicle", "thrust_factor"): ("1.105e-05", 1.105e-5),
+    ("f450", "vehicle", "torque_factor"): ("1.779e-07", 1.779e-7),
+    ("f450", "vehicle", "Ix"): ("0.0241", 0.0241),
+    ("f450", "vehicle", "Iy"): ("0.0239", 0.0239),
+    ("f450", "vehicle", "Iz"): ("0.0386", 0.0386),
+    ("f450", "actuator", "max_speed"): ("1148", 1148.0 * 1.0 - 141.4),
+    ("f450", "actuator", "time_constant"): ("0.02", 0.02),
+    ("f450", "actuator", "rotor_inertia"): ("0.0001287", 1.287e-4),
+    ("x500", "vehicle", "mass"): ("0.016076923", 2.0 + 4 * 0.016076923076923075),
+    ("x500", "vehicle", "arm_length"): ("0.174", 0.174 * math.sqrt(2.0)),
+    ("x500", "vehicle", "thrust_factor"): ("8.54858e-06", 8.54858e-6),
+    ("x500", "vehicle", "torque_factor"): ("0.016", 0.016 * 8.54858e-6),
+    ("x500", "actuator", "min_speed"): ("150", 150.0),
+    ("x500", "actuator", "max_speed"): ("1000", 1000.0),
+    ("x500", "actuator", "time_constant"): ("0.0125", 0.0125),
+    ("x500", "actuator", "rotor_inertia"): ("2.6499e-5", 2.6499e-5),
+}
+
+
+@pytest.mark.parametrize("where", sorted(PUBLISHED), ids=lambda w: ".".join(w))
+def test_each_value_is_what_its_source_publishes_after_the_stated_conversion(where):
+    name, section, key = where
+    printed, expected = PUBLISHED[where]
+    entry = vehicles.vehicle(name).values[section][key]
+    assert printed in entry.published, (entry.published, printed)
+    # The files round the conversions to 4 significant figures at most.
+    assert entry.value == pytest.approx(expected, rel=5e-4), (where, entry.value, expected)
+
+
 def test_crazyflie_against_bitcraze_thrust_table():
     cf = vehicles.vehicle("crazyflie2")
     p = cf.params

@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from quadsim._jit import layout
@@ -64,8 +65,28 @@ def test_default_variants_are_those_of_the_seed_scenario_and_a_seed_model_sweep(
 
 
 @pytest.mark.parametrize("variant", DEFAULT_VARIANTS, ids=lambda v: v.name)
-def test_warmup_flies_each_variant(variant):
+def test_warmup_flies_each_variant(variant, monkeypatch):
+    # What warmup flies is caught on its way out: the flight itself, not only the report.
+    import quadsim.sim.batch as batch
+    from quadsim.sim.run_spec import RunSpec
+
+    flown = []
+    simulate, fly_batch = RunSpec.simulate, batch.fly_batch
+    monkeypatch.setattr(
+        RunSpec, "simulate", lambda self, *a, **k: flown.append(simulate(self, *a, **k))
+    )
+    monkeypatch.setattr(batch, "fly_batch", lambda *a, **k: flown.append(fly_batch(*a, **k)))
     seen = []
     seconds = warmup([variant], report=lambda v, s: seen.append((v.name, s)))
     assert [name for name, _ in seen] == [variant.name]
     assert seconds >= seen[0][1] >= 0.0
+    assert len(flown) == 1
+    # 4 ms at 1 ms: samples 0..4; the altitude step of 1 m at 1 ms has lifted it by then.
+    if variant.batch:
+        # The batch keeps metrics, not trajectories: one flight, flown to its end.
+        assert list(flown[0].status) == ["success"]
+    else:
+        z = flown[0].states[:, layout.Z]
+        assert flown[0].status == "success"
+        np.testing.assert_allclose(flown[0].t, [0.0, 0.001, 0.002, 0.003, 0.004], atol=1e-15)
+        assert z[0] == 0.0 and z[-1] > 0.0
