@@ -332,3 +332,48 @@ def test_report_refuses_an_extension_it_does_not_write(tmp_path, tiny, capsys):
     assert main(["report", str(out), "--out", str(tmp_path / "x.pdf")]) == 2
     _one_line_error(capsys, "must end in .html or .htm")
     assert not (tmp_path / "x.pdf").exists()
+
+
+# --- animate: its own videos, and the memory a GIF holds -------------------------------------
+@pytest.mark.parametrize("suffix", [".gif", ".mp4"])
+def test_animate_replaces_only_a_video_it_wrote(tmp_path, tiny, capsys, suffix):
+    from quadsim.report.animation import is_animation_file
+
+    if suffix == ".mp4":
+        pytest.importorskip("imageio_ffmpeg")
+    run = tmp_path / "run"
+    assert main(["run", str(tiny), "--out", str(run)]) == 0
+    video = tmp_path / f"flight{suffix}"
+    args = ["animate", str(run), "--fps", "10"]
+    assert main([*args, "--out", str(video)]) == 0
+    assert is_animation_file(video)
+    assert main([*args, "--out", str(video)]) == 0  # its own: replaced
+    mine = tmp_path / f"holiday{suffix}"
+    mine.write_bytes(video.read_bytes().replace(b"quadsim animate", b"someone elses!!"))
+    assert not is_animation_file(mine)
+    capsys.readouterr()
+    assert main([*args, "--out", str(mine)]) == 2
+    _one_line_error(capsys, "not a file quadsim animate wrote")
+    assert b"someone elses!!" in mine.read_bytes()
+    assert main([*args, "--out", str(mine), "--force"]) == 0
+    assert is_animation_file(mine)
+
+
+def test_a_gif_that_would_not_fit_in_memory_is_refused_before_the_first_frame(
+    tmp_path, tiny, capsys, monkeypatch
+):
+    from quadsim.report.animation import FIGURE_DPI, FIGURE_SIZE_IN
+
+    run = tmp_path / "run"
+    assert main(["run", str(tiny), "--out", str(run)]) == 0
+    # 0.2 s at 50 frames/s and speed 0.1: 101 frames of 720 x 540 one-byte pixels.
+    pixels = round(FIGURE_SIZE_IN[0] * FIGURE_DPI) * round(FIGURE_SIZE_IN[1] * FIGURE_DPI)
+    assert pixels == 720 * 540
+    args = ["animate", str(run), "--fps", "50", "--speed", "0.1", "--out"]
+    monkeypatch.setenv("QUADSIM_MEMORY_BUDGET", str(101 * pixels - 1))
+    capsys.readouterr()
+    assert main([*args, str(tmp_path / "big.gif")]) == 2
+    _one_line_error(capsys, "101 frames of GIF would hold")
+    assert not (tmp_path / "big.gif").exists()
+    monkeypatch.setenv("QUADSIM_MEMORY_BUDGET", str(101 * pixels))
+    assert main([*args, str(tmp_path / "big.gif")]) == 0
