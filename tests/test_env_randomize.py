@@ -139,7 +139,7 @@ def test_autoreset_draws_new_values_for_the_vehicles_that_restart():
                 "vehicle.mass": {"uniform": [-0.2, 0.35], "relative": True},
                 "vehicle.thrust_factor": {"uniform": [-0.5, 0.0], "relative": True},
             },
-            "the heaviest draw",
+            "the corner of the draws",
         ),
     ],
 )

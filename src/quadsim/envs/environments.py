@@ -42,10 +42,18 @@ max_episode_steps : int
 threads : int
     numba threads a step runs on; default all. On a loaded machine fewer can be
     faster: each step's parallel loops wait for their slowest thread.
+
+Each keyword is checked when the environment is made, by its own name: a value
+of the wrong type or out of range is a one-line ``ValueError`` naming it, as is
+``num_envs`` beyond the memory budget
+(:func:`quadsim.sim.fleet.check_fleet_memory`, before anything is allocated).
+An action that is not an array of real numbers of the action space's shape is
+refused the same way, and so is a step before the first ``reset()``.
 """
 
 from __future__ import annotations
 
+import math
 from typing import ClassVar
 
 import gymnasium
@@ -56,9 +64,16 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from quadsim._jit import layout
-from quadsim.envs.observe import empty_outputs, observation_bounds, observe_fleet
+from quadsim.envs.observe import (
+    ATTITUDE_SIZES,
+    N_AFTER_ATTITUDE,
+    N_BEFORE_ATTITUDE,
+    empty_outputs,
+    observation_bounds,
+    observe_fleet,
+)
 from quadsim.envs.tasks import TASKS, Task
-from quadsim.io.scenario_file import ScenarioFileError, run_spec_from_dict
+from quadsim.io.scenario_file import ScenarioFileError, describe, run_spec_from_dict
 from quadsim.sim.batch import STATUS_NAMES, flight_triple, numba_threads
 from quadsim.sim.fleet import Fleet
 from quadsim.sim.flight_arrays import flight_arrays
@@ -67,12 +82,68 @@ from quadsim.sweep.vary import varied_entry, write_values
 
 #: Reward scales s_p (m), s_v (m/s), s_w (rad/s) (quadsim.envs.observe).
 REWARD_SCALES = (1.0, 2.0, 5.0)
+#: Bytes counted per vehicle for its random generator (a numpy Generator and its
+#: PCG64 state: 0.9 kB measured with tracemalloc), in the memory check of ``num_envs``.
+GENERATOR_MEMORY = 1024
+#: The scenario keys the keywords set, by keyword: a loader error about one of them,
+#: when the scenario does not set it itself, names the keyword.
+KEYWORD_KEYS = {"controller.rate": "control_rate", "simulation.dt": "dt",
+                "simulation.attitude": "body", "vehicle.preset": "vehicle"}  # fmt: skip
+#: The scenario tables the environment writes its keywords into.
+_KEYWORD_TABLES = ("vehicle", "simulation", "controller", "setpoints", "initial")
+
+
+def _whole(name: str, value, minimum: int = 1) -> int:
+    """Keyword ``name``: a whole number (int or numpy integer, not a bool) >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise ValueError(f"{name} must be a whole number >= {minimum}, got {describe(value)}")
+    return int(value)
+
+
+def _positive(name: str, value, unit: str) -> float:
+    """Keyword ``name``: a real number (not a bool), finite and > 0, in ``unit``."""
+    number = math.nan
+    if not isinstance(value, bool) and isinstance(value, int | float | np.integer | np.floating):
+        try:
+            number = float(value)
+        except OverflowError:  # an int beyond a float
+            number = math.inf
+    if not (math.isfinite(number) and number > 0.0):
+        raise ValueError(f"{name} must be a finite number > 0 ({unit}), got {describe(value)}")
+    return number
+
+
+def _seed(value, name: str = "seed") -> int | None:
+    """A generator seed: None, or a whole number >= 0 (int or numpy integer, not a bool)."""
+    if value is None:
+        return None
+    return _whole(name, value, minimum=0)
+
+
+def _loaded(document: dict, scenario: dict, keywords: dict, name: str):
+    """The RunSpec of ``document``; a loader error about a key a keyword set (and the
+    user's ``scenario`` did not) names the keyword and its value."""
+    try:
+        return run_spec_from_dict(document, source="<environment>", name=name)
+    except ScenarioFileError as error:
+        keyword = KEYWORD_KEYS.get(error.key)
+        table, _, key = (error.key or "").partition(".")
+        given = isinstance(scenario.get(table), dict) and key in scenario[table]
+        if keyword is None or given:
+            raise
+        raise ValueError(f"{keyword} = {describe(keywords[keyword])}: {error.reason}") from None
 
 
 def _document(task: Task, vehicle, body, control_rate, dt, duration, scenario) -> dict:
     """The scenario document of an environment's model."""
     if not isinstance(scenario, dict):
-        raise ValueError(f"scenario must be a dict of scenario tables, got {scenario!r}")
+        raise ValueError(f"scenario must be a dict of scenario tables, got {describe(scenario)}")
+    for key, value in scenario.items():
+        if not isinstance(key, str):
+            raise ValueError(f"scenario: its keys must be table names (str), got {describe(key)}")
+        if key in _KEYWORD_TABLES and not isinstance(value, dict):
+            raise ValueError(f'scenario["{key}"] must be a dict (the [{key}] table), got '
+                             f"{describe(value)}")  # fmt: skip
     document = {key: dict(value) if isinstance(value, dict) else value
                 for key, value in scenario.items()}  # fmt: skip
     vehicle_table = document.setdefault("vehicle", {})
@@ -108,27 +179,35 @@ class Episodes:
                  scenario: dict | None = None, randomize: dict | None = None,
                  max_episode_steps: int | None = None,
                  threads: int | None = None) -> None:  # fmt: skip
-        if task not in TASKS:
-            raise ValueError(f"task must be one of {sorted(TASKS)}, got {task!r}")
-        if attitude not in ("matrix", "quaternion"):
-            raise ValueError(f"attitude must be 'matrix' or 'quaternion', got {attitude!r}")
+        # Every keyword checked here, by its name, before anything is built.
+        if not isinstance(task, str) or task not in TASKS:
+            raise ValueError(f"task must be one of {sorted(TASKS)}, got {describe(task)}")
+        if not isinstance(attitude, str) or attitude not in ("matrix", "quaternion"):
+            raise ValueError(f"attitude must be 'matrix' or 'quaternion', got {describe(attitude)}")
         self.task = TASKS[task]
+        keywords = {"control_rate": control_rate, "dt": dt, "body": body, "vehicle": vehicle}
+        control_rate = _positive("control_rate", control_rate, "Hz")
+        dt = _positive("dt", dt, "s")
+        num_envs = _whole("num_envs", num_envs)
         if max_episode_steps is None:
             max_episode_steps = round(self.task.duration * control_rate)
-        if (
-            isinstance(max_episode_steps, bool)
-            or not isinstance(max_episode_steps, int)
-            or (max_episode_steps < 1)
-        ):
-            raise ValueError(f"max_episode_steps must be a whole number >= 1, got "
-                             f"{max_episode_steps!r}")  # fmt: skip
-        self.max_episode_steps = max_episode_steps
-        duration = (max_episode_steps + 1) / control_rate
-        document = _document(self.task, vehicle, body, control_rate, dt, duration, scenario or {})
-        run = run_spec_from_dict(document, source="<environment>", name=f"{task}-v0")
-        self.fleet = Fleet(run, num_envs, action_mode, threads)
+            if max_episode_steps < 1:
+                raise ValueError(f"control_rate = {describe(keywords['control_rate'])} Hz: not "
+                                 f"one step in the task's {self.task.duration:g} s")  # fmt: skip
+        self.max_episode_steps = _whole("max_episode_steps", max_episode_steps)
+        duration = (self.max_episode_steps + 1) / control_rate
+        scenario = {} if scenario is None else scenario
+        document = _document(self.task, vehicle, body, control_rate, dt, duration, scenario)
+        run = _loaded(document, scenario, keywords, f"{task}-v0")
+        n_random = 0 if not isinstance(randomize, dict) else len(randomize)
+        self.fleet = Fleet(run, num_envs, action_mode, threads,
+                           extra_memory=_vehicle_memory(attitude, n_random))  # fmt: skip
         #: The randomised parameters (quadsim.sweep.spec.RandomParameter), drawn per episode.
-        self.randomized = () if randomize is None else _randomized(randomize, document, run)
+        self.randomized = () if randomize is None else _randomized(randomize, document, run,
+                                                                   self.fleet)  # fmt: skip
+        if any(varied_entry(p.path)[0] == "sensors" for p in self.randomized):
+            # Drawn noise and bias are measured even when the scenario's sensors are off.
+            self.fleet.measure_with_sensors()
         #: Each randomised parameter's value in each vehicle's episode, by path.
         self.parameters = {p.path: np.full(num_envs, np.nan) for p in self.randomized}
         self.attitude = attitude
@@ -148,7 +227,7 @@ class Episodes:
             tracked.update(controller={"type": "geometric", "rate": control_rate},
                            trajectory=self.task.trajectory)  # fmt: skip
             chosen, scenario_, options = flight_triple(
-                run_spec_from_dict(tracked, source="<environment>", name=f"{task}-v0")
+                _loaded(tracked, scenario, keywords, f"{task}-v0")
             )
             self._reference = flight_arrays(chosen, scenario_, options).reference
         self._box = (np.asarray(self.task.box_low, float), np.asarray(self.task.box_high, float))
@@ -172,7 +251,7 @@ class Episodes:
         streams = np.zeros(rows.size, dtype=np.int64)
         for i, row in enumerate(rows):
             if seeds is not None and seeds[i] is not None:
-                self.rngs[row] = seeding.np_random(int(seeds[i]))[0]
+                self.rngs[row] = seeding.np_random(seeds[i])[0]
             rng = self.rngs[row]
             units[i] = rng.random(units.shape[1])
             if self.fleet.turbulent:
@@ -193,7 +272,7 @@ class Episodes:
         """Give vehicles ``rows`` the parameter values of their new episodes."""
         inputs = self.fleet.parameters(rows)
         columns = {path: values[rows] for path, values in self.parameters.items()}
-        valid = write_values(inputs, self.fleet.options, columns)
+        valid = _write_columns(inputs, self.fleet.options, columns)
         if valid is None or not valid.all():
             row = rows[0] if valid is None else rows[np.flatnonzero(~valid)[0]]
             drawn = ", ".join(f"{path} = {values[row]:.6g}" for path, values in
@@ -283,8 +362,53 @@ class Episodes:
 RANDOMIZED_ARRAYS = ("par", "gains", "phys", "sensors")
 
 
-def _randomized(randomize, document: dict, run) -> tuple:
-    """The checked random parameters of keyword ``randomize`` (see the module docstring)."""
+def _vehicle_memory(attitude: str, n_random: int) -> int:
+    """Bytes :class:`Episodes` holds per vehicle besides its fleet (for the memory check):
+    the observation, reward, flags, step count, action, waypoint, targets, the drawn
+    parameters and a reset's uniforms (8-byte numbers, the flags 1 byte), its generator."""
+    observation = 4 * (N_BEFORE_ATTITUDE + ATTITUDE_SIZES[attitude] + N_AFTER_ATTITUDE)
+    numbers = 1 + 1 + 4 + 1 + 3 + 3 + n_random + (12 + 2 * n_random) + 1
+    return observation + 8 * numbers + 3 + GENERATOR_MEMORY
+
+
+def _write_columns(inputs, options, columns: dict) -> np.ndarray | None:
+    """:func:`quadsim.sweep.vary.write_values` of ``columns`` into ``inputs``, but for the
+    sensors' noise and bias, written as they are: the fleet measures with them whether the
+    scenario's sensors are on or off (:meth:`~quadsim.sim.fleet.Fleet.measure_with_sensors`),
+    so a draw that switches them on or off flies the same compiled model."""
+    sensors = {path: values for path, values in columns.items()
+               if varied_entry(path)[0] == "sensors"}  # fmt: skip
+    for path, values in sensors.items():
+        inputs.sensors.reshape(inputs.size, -1)[:, varied_entry(path)[1]] = values
+    return write_values(inputs, options, {p: v for p, v in columns.items() if p not in sensors})
+
+
+def _corners(random: tuple) -> list[dict]:
+    """The draws at the joint extremes of the parameters that the checks couple: every
+    corner of the vehicle's randomised fields (its mixer, hover speed and inertia checks
+    read several at once), the others at their lowest; then every parameter at its
+    lowest, and every one at its highest (the drag must stay on, and with wind some of
+    it must act on the vehicle)."""
+    ends = {p.path: value_range(p) for p in random}
+    vehicle = [path for path in ends if varied_entry(path)[0] == "par"]
+    lowest = {path: low for path, (low, _) in ends.items()}
+    corners = []
+    for number in range(2 ** len(vehicle)) if len(vehicle) > 1 else ():
+        corner = dict(lowest)
+        for bit, path in enumerate(vehicle):
+            corner[path] = ends[path][(number >> bit) & 1]
+        corners.append(corner)
+    return [*corners, lowest, {path: high for path, (_, high) in ends.items()}]
+
+
+def _randomized(randomize, document: dict, run, fleet: Fleet) -> tuple:
+    """The checked random parameters of keyword ``randomize`` (see the module docstring).
+
+    Beyond the sweep's checks (each parameter's extremes alone, with the scenario loader),
+    the draws at the corners of :func:`_corners` are checked jointly, by the loader and by
+    what a reset does with them (:func:`_write_columns`), so that no draw within the
+    ranges makes a model that a reset cannot fly.
+    """
     spec = randomisation(randomize, document, "<environment>", "randomize")
     for parameter in spec.random:
         entry = varied_entry(parameter.path)
@@ -294,19 +418,27 @@ def _randomized(randomize, document: dict, run) -> tuple:
                 "environment draws vehicle.*, controller.gains.*, aerodynamics.*[i] and "
                 "sensors.noise.* / sensors.bias.*"
             )
-    if run.options.actuator.model == "rotors":
-        # The rotors must reach the hover speed of every draw: check the heaviest, jointly
-        # (the hover speed sqrt(m g / 4 b) grows with m and g and falls with b).
-        worst = {"vehicle.mass": 1, "vehicle.g": 1, "vehicle.thrust_factor": 0}
-        corner = {p.path: value_range(p)[worst[p.path]] for p in spec.random
-                  if p.path in worst}  # fmt: skip
-        if len(corner) > 1:
-            try:
-                flight_run_spec(spec, corner, 0)
-            except ScenarioFileError as error:
-                values = ", ".join(f"{path} = {value:.6g}" for path, value in corner.items())
-                raise ValueError(f"<environment>: randomize: the heaviest draw ({values}): "
-                                 f"{error.key}: {error.reason}") from None  # fmt: skip
+    corners = _corners(spec.random)
+    inputs = fleet.parameters(np.zeros(len(corners), dtype=np.int64))
+    columns = {p.path: np.array([corner[p.path] for corner in corners]) for p in spec.random}
+    valid = _write_columns(inputs, fleet.options, columns)
+    for i, corner in enumerate(corners):
+        values = ", ".join(f"{path} = {value:.6g}" for path, value in corner.items())
+        try:
+            flight_run_spec(spec, corner, 0)
+        except ScenarioFileError as error:
+            raise ValueError(f"<environment>: randomize: the corner of the draws {values}: "
+                             f"{error.key}: {error.reason}") from None  # fmt: skip
+        if valid is None:
+            raise ValueError(
+                f"<environment>: randomize: the corner of the draws {values} switches the "
+                "drag on or off against the scenario's: give every vehicle some drag "
+                "(scenario aerodynamics) or none"
+            )
+        if not valid[i]:
+            raise ValueError(f"<environment>: randomize: the corner of the draws {values}: "
+                             "a model the environment cannot fly (a singular mixer, or wind "
+                             "with no drag to act through)")  # fmt: skip
     return spec.random
 
 
@@ -320,8 +452,17 @@ def _spaces(episodes: Episodes) -> tuple[spaces.Box, spaces.Box]:
 
 def _checked_actions(actions, shape: tuple) -> np.ndarray:
     """Actions as a float array of ``shape``, refused with a ValueError outside the action
-    space [-1, 1] (a rounding's worth beyond it is clipped)."""
-    values = np.asarray(actions, dtype=float)
+    space [-1, 1] (a rounding's worth beyond it is clipped), or when they are not real
+    numbers (floats or integers: not complex, bool, object, str or a dict)."""
+    try:
+        values = np.asarray(actions)
+    except (TypeError, ValueError):  # a ragged nesting of sequences
+        values = None
+    if values is None or values.dtype.kind not in "fiu":
+        plain = values is None or (values.dtype.kind == "O" and not isinstance(actions, np.ndarray))
+        what = type(actions).__name__ if plain else f"{values.dtype} values"
+        raise ValueError(f"action: expected real numbers (an array of shape {shape}), got {what}")
+    values = values.astype(float)
     if values.shape != shape:
         raise ValueError(f"action: expected shape {shape}, got {values.shape}")
     if not np.all(np.isfinite(values)) or np.any(np.abs(values) > 1.0 + 1e-6):
@@ -356,7 +497,7 @@ class QuadsimEnv(_OnEpisodes, gymnasium.Env):
         self._started = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
+        super().reset(seed=_seed(seed))
         episodes = self._episodes
         episodes.rngs[0] = self.np_random
         episodes.reset()
@@ -388,25 +529,32 @@ class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._started = False  # as the single env: no step before the first reset()
 
     def reset(self, *, seed=None, options: dict | None = None):
-        # VectorEnv.reset seeds the vector env's own generator and takes one int only: a
-        # list of seeds (one per vehicle, as SyncVectorEnv takes) leaves that one unseeded.
-        super().reset(seed=int(seed) if isinstance(seed, int | np.integer) else None)
         n = self.num_envs
-        if seed is None:
-            seeds = [None] * n
-        elif isinstance(seed, int | np.integer):
-            seeds = [int(seed) + i for i in range(n)]
-        else:
-            seeds = list(seed)
+        if seed is None or isinstance(seed, int | np.integer):
+            first = _seed(seed)
+            seeds = [None] * n if first is None else [first + i for i in range(n)]
+        elif isinstance(seed, list | tuple | np.ndarray):
+            seeds = [_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
             if len(seeds) != n:
                 raise ValueError(f"seed: expected {n} seeds, got {len(seeds)}")
+            first = None
+        else:
+            raise ValueError(f"seed must be a whole number >= 0, a list of {n} of them (or "
+                             f"None) or None, got {describe(seed)}")  # fmt: skip
+        # VectorEnv.reset seeds the vector env's own generator and takes one int only: a
+        # list of seeds (one per vehicle, as SyncVectorEnv takes) leaves that one unseeded.
+        super().reset(seed=first)
         self._episodes.reset(seeds)
         self._autoreset[:] = False
+        self._started = True
         return self._episodes.obs.copy(), self._infos()
 
     def step(self, actions):
+        if not self._started:
+            raise gymnasium.error.ResetNeeded("call reset() before step()")
         episodes = self._episodes
         actions = _checked_actions(actions, (self.num_envs, 4))
         # Next-step autoreset: the vehicles whose episode ended start again, actions ignored.

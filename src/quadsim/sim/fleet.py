@@ -28,13 +28,19 @@ from quadsim.engine.inputs import PER_FLIGHT, inputs_of
 from quadsim.engine.kernels import fly_euler, quaternions_of_euler_angles, switch_tag
 from quadsim.physics.wind import TURBULENCE_STREAM, dryden_discretisation
 from quadsim.sim.batch import BatchInputs, flight_triple, numba_threads
-from quadsim.sim.flight_arrays import flight_arrays, hover_speeds
+from quadsim.sim.flight_arrays import FlightArrays, flight_arrays, hover_speeds
+from quadsim.sim.memory import MEMORY_BUDGET_VARIABLE, format_size, memory_budget
 from quadsim.sim.options import OpenLoop
 
 #: Largest body rate an action commands in mode "thrust_rates" (rad/s), per axis.
 MAX_RATE = 2.0 * math.pi
 #: Largest roll and pitch an action commands in mode "attitude_thrust" (rad); yaw spans +-pi.
 MAX_TILT = math.pi / 6.0
+#: Bytes a fleet of N vehicles holds beyond its per-vehicle arrays, in the memory estimate
+#: of :func:`fleet_memory`: their temporaries while a reset or a step runs (the start's
+#: states and quaternions, the physical rows, the copies a step returns) are under half of
+#: them (measured with tracemalloc, ``tests/test_envs.py``).
+TRANSIENT_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -72,6 +78,85 @@ ACTION_MODES = {
 }
 
 
+class FleetTooLargeError(ValueError):
+    """A fleet whose arrays would exceed the memory budget; raised before any is allocated.
+
+    Attributes
+    ----------
+    needed : int
+        Bytes the fleet would allocate (:func:`fleet_memory`).
+    budget : int
+        The memory budget (bytes, :func:`quadsim.sim.memory.memory_budget`).
+    fitting : int
+        The most vehicles that fit in the budget (0 if not one does).
+    """
+
+    def __init__(self, message: str, needed: int, budget: int, fitting: int) -> None:
+        super().__init__(message)
+        self.needed = needed
+        self.budget = budget
+        self.fitting = fitting
+
+
+def vehicle_memory(arrays: FlightArrays, steps: int) -> int:
+    """Bytes a :class:`Fleet` holds per vehicle: the flight's per-vehicle arrays, repeated
+    once per vehicle (:data:`quadsim.engine.inputs.PER_FLIGHT` and the ``steps`` setpoint
+    amplitudes), and the fleet's own rows (states, measurements, turbulence filter and
+    key, sample, status, action rows and maps, hover speed).
+
+    Parameters
+    ----------
+    arrays : FlightArrays
+        One flight's arrays (what :meth:`Fleet.__init__` repeats).
+    steps : int
+        Setpoint amplitudes per flight.
+    """
+    repeated = sum(getattr(arrays, name).nbytes for name in PER_FLIGHT) + 8 * steps
+    state = arrays.x0.nbytes + arrays.initial_euler.nbytes
+    # gust (6), gust key, sample, status, open-loop row (4), held flag, hover speed,
+    # offset and scale (4 each): 8-byte numbers but the flag.
+    own = 8 * (6 + 1 + 1 + 1 + 4 + 1 + 4 + 4) + 1
+    return repeated + state + own
+
+
+def fleet_memory(size: int, per_vehicle: int) -> int:
+    """Bytes estimated for ``size`` vehicles of ``per_vehicle`` bytes each: with
+    :data:`TRANSIENT_SHARE` more for the temporaries of a reset or a step."""
+    return math.ceil(size * per_vehicle * (1.0 + TRANSIENT_SHARE))
+
+
+def check_fleet_memory(size: int, per_vehicle: int, budget: int | None = None) -> None:
+    """Refuse, before anything is allocated, ``size`` vehicles above the memory budget.
+
+    Parameters
+    ----------
+    size : int
+        Number of vehicles (``num_envs``).
+    per_vehicle : int
+        Bytes each holds (:func:`vehicle_memory` and what the caller adds per vehicle).
+    budget : int, optional
+        Bytes; default :func:`quadsim.sim.memory.memory_budget`.
+
+    Raises
+    ------
+    FleetTooLargeError
+        With one line: the estimate, the budget and how many vehicles fit.
+    """
+    needed = fleet_memory(size, per_vehicle)
+    budget = memory_budget() if budget is None else budget
+    if needed <= budget:
+        return
+    fitting = int(budget // (per_vehicle * (1.0 + TRANSIENT_SHARE)))
+    while fitting > 0 and fleet_memory(fitting, per_vehicle) > budget:
+        fitting -= 1
+    raise FleetTooLargeError(
+        f"num_envs = {size}: the vehicles need an estimated {format_size(needed)} "
+        f"({per_vehicle * (1.0 + TRANSIENT_SHARE):.0f} bytes each), above the memory budget "
+        f"of {format_size(budget)} (set {MEMORY_BUDGET_VARIABLE}); at most {fitting} fit",
+        needed, budget, fitting,
+    )  # fmt: skip
+
+
 class Fleet:
     """N vehicles of one flight's model, advanced one control period per :meth:`step`.
 
@@ -88,9 +173,19 @@ class Fleet:
         A key of :data:`ACTION_MODES`.
     threads : int, optional
         numba threads; default all.
+    extra_memory : int
+        Bytes the caller allocates per vehicle besides the fleet (the environments'
+        observations, generators...), counted with the fleet's in the memory check.
+
+    Raises
+    ------
+    FleetTooLargeError
+        If the vehicles' arrays would exceed the memory budget (checked before they are
+        allocated; :func:`check_fleet_memory`).
     """
 
-    def __init__(self, run, size: int, action_mode: str, threads: int | None = None) -> None:
+    def __init__(self, run, size: int, action_mode: str, threads: int | None = None,
+                 extra_memory: int = 0) -> None:  # fmt: skip
         if action_mode not in ACTION_MODES:
             raise ValueError(
                 f"action_mode must be one of {sorted(ACTION_MODES)}, got {action_mode!r}"
@@ -105,6 +200,8 @@ class Fleet:
             options, controller="none", open_loop=OpenLoop(kind=mode.kind), trajectory=None
         )
         arrays = flight_arrays(chosen, scenario, options)
+        # One flight's arrays are small; the N copies are what may not fit.
+        check_fleet_memory(size, vehicle_memory(arrays, len(scenario.amplitudes)) + extra_memory)
         self.preset = chosen  #: the vehicle's parameters (quadsim.params.Preset)
         self.options = options  #: the model's options (quadsim.sim.options.ModelOptions)
         self.action_mode = action_mode
@@ -209,6 +306,15 @@ class Fleet:
         for name in PER_FLIGHT:
             getattr(self._batch, name)[rows] = getattr(inputs, name)
         self._vehicle_constants(rows)
+
+    def measure_with_sensors(self) -> None:
+        """Give every vehicle's measurement its own sensor noise and bias from its next step
+        on, zero or not, as a model with sensors on has them: for an owner that draws them
+        per vehicle (:meth:`set_parameters`), where a model whose sensors are off would
+        ignore the values drawn. The compiled step reads the switch per vehicle at run
+        time, and a zero noise and bias leave a measurement equal to the state (the noise
+        draws are finite, |n| < 8.6)."""
+        self._batch.options[:, layout.OPT_SENSORS] = 1
 
     def hover_rows(self, rows: np.ndarray) -> np.ndarray:
         """The open-loop rows (len(rows), 4) that hold vehicles ``rows`` level and still."""
