@@ -155,3 +155,38 @@ def test_each_of_the_two_heaviest_ends_alone_is_accepted():
         gymnasium.make("quadsim/Hover-v0", randomize={path: {"uniform": bounds, "relative": True}})
     with pytest.raises(SweepSpecError):
         gymnasium.make("quadsim/Hover-v0", randomize={"vehicle.mass": {"uniform": [0.0, 1.0]}})
+
+
+def test_randomised_sensor_noise_and_bias_are_flown_as_the_scenario_would_fly_them():
+    # The scenario has no sensors; drawn noise and bias are measured all the same.
+    # On the body rates: what the rate loop of "thrust_rates" measures.
+    randomize = {"sensors.noise.p": {"uniform": [0.01, 0.05]},
+                 "sensors.bias.q": {"uniform": [-0.02, 0.02]}}  # fmt: skip
+    env = QuadsimEnv("Hover", randomize=randomize)
+    obs, info = env.reset(seed=4)
+    drawn = info["parameters"]
+    assert 0.01 <= drawn["sensors.noise.p"] <= 0.05
+    same = QuadsimEnv("Hover", scenario={"sensors": {
+        "noise": {"p": drawn["sensors.noise.p"]}, "bias": {"q": drawn["sensors.bias.q"]},
+    }})  # fmt: skip
+    quiet = QuadsimEnv("Hover")
+    np.testing.assert_array_equal(same.reset(seed=4)[0], obs)
+    quiet.reset(seed=4)
+    action = np.array([0.0, 0.1, -0.1, 0.0], dtype=np.float32)  # rates: the rate loop measures
+    for _ in range(20):
+        obs = env.step(action)[0]
+        np.testing.assert_array_equal(same.step(action)[0], obs)
+        quiet_obs = quiet.step(action)[0]
+    assert not np.array_equal(quiet_obs, obs)  # the noise and bias acted
+
+
+def test_draws_whose_corner_switches_the_drag_off_are_refused_at_make():
+    # Each coefficient alone may reach 0 (the others keep the drag on); all three at once
+    # would leave no drag, another compiled model: refused when made, not at a reset.
+    drag = {f"aerodynamics.linear_drag[{i}]": {"uniform": [0.0, 0.02]} for i in range(3)}
+    for path, distribution in drag.items():
+        QuadsimEnv("Hover", randomize={path: distribution})
+    with pytest.raises(ValueError, match=r"corner of the draws .*linear_drag\[2\] = 0 switches "
+                       "the drag on or off") as caught:  # fmt: skip
+        QuadsimEnv("Hover", randomize=drag)
+    assert "\n" not in str(caught.value)

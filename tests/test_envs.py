@@ -229,3 +229,285 @@ def test_bad_actions_are_a_value_error_and_step_before_reset_is_refused():
     envs.reset(seed=0)
     with pytest.raises(ValueError, match=r"expected shape \(4, 4\)"):
         envs.step(np.zeros((3, 4), dtype=np.float32))
+
+
+# --- The contract of the keywords, the seeds and the actions (issue 25, item 6) ------------
+@pytest.mark.parametrize(
+    ("keywords", "message"),
+    [
+        ({"control_rate": 0}, r"control_rate must be a finite number > 0 \(Hz\), got 0"),
+        ({"control_rate": -5.0}, "control_rate must be"),
+        ({"control_rate": math.nan}, "control_rate must be .* got nan"),
+        ({"control_rate": "100"}, "control_rate must be"),
+        ({"control_rate": True}, "control_rate must be"),
+        ({"control_rate": 0.1}, r"control_rate = 0.1 Hz: not one step in the task's 5 s"),
+        ({"control_rate": 300}, "control_rate = 300: .*divide"),
+        ({"dt": math.nan}, "dt must be a finite number > 0"),
+        ({"dt": "0.001"}, "dt must be"),
+        ({"max_episode_steps": math.nan}, "max_episode_steps must be a whole number >= 1"),
+        ({"max_episode_steps": 2.0}, "max_episode_steps must be"),
+        ({"max_episode_steps": "5"}, "max_episode_steps must be"),
+        ({"num_envs": True}, "num_envs must be a whole number >= 1, got true"),
+        ({"num_envs": 2.0}, "num_envs must be a whole number >= 1"),
+        ({"num_envs": "2"}, "num_envs must be a whole number >= 1"),
+        ({"num_envs": math.nan}, "num_envs must be a whole number >= 1"),
+        ({"num_envs": 2**63}, r"num_envs = 9223372036854775808: the vehicles need an estimated"),
+        ({"num_envs": 10**8}, r"num_envs = 100000000: .* above the memory budget"),
+        ({"scenario": {"vehicle": [1, 2]}}, r'scenario\["vehicle"\] must be a dict'),
+        ({"scenario": {"simulation": "fast"}}, r'scenario\["simulation"\] must be a dict'),
+        ({"scenario": [1]}, "scenario must be a dict"),
+        ({"scenario": {1: {}}}, "scenario: its keys must be table names"),
+        ({"vehicle": 3}, "vehicle = 3: must be a string"),
+        ({"body": "matrix"}, 'body = "matrix": must be one of'),
+    ],
+)  # fmt: skip
+def test_each_keyword_is_checked_by_its_own_name(keywords, message, monkeypatch):
+    # A fixed budget: 10**8 vehicles of ~5 kB exceed it whatever the machine's memory.
+    monkeypatch.setenv("QUADSIM_MEMORY_BUDGET", "8G")
+    num_envs = keywords.pop("num_envs", 2)
+    with pytest.raises(ValueError, match=message) as caught:
+        QuadsimVectorEnv("Hover", num_envs, **keywords)
+    assert "\n" not in str(caught.value)
+    if "num_envs" not in message:
+        with pytest.raises(ValueError, match=message):
+            QuadsimEnv("Hover", **keywords)
+
+
+def test_num_envs_beyond_the_budget_is_refused_before_anything_is_allocated(monkeypatch):
+    import tracemalloc
+
+    monkeypatch.setenv("QUADSIM_MEMORY_BUDGET", "64M")
+    QuadsimVectorEnv("Hover", 1)  # imports and one flight's set-up, outside the measure
+    tracemalloc.start()
+    with pytest.raises(
+        ValueError, match=r"num_envs = 1000000: .*budget of 64 MiB.*at most \d+ fit"
+    ):
+        QuadsimVectorEnv("Hover", 10**6)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 2 * 1024**2  # one flight's arrays, not 10**6 vehicles' (several GB)
+
+
+def test_the_memory_estimate_bounds_what_a_vector_env_allocates(monkeypatch):
+    import tracemalloc
+
+    n = 4000
+    # 3 MiB: one flight's set-up fits (the loader's check), 4000 vehicles do not; the error
+    # holds the estimate.
+    monkeypatch.setenv("QUADSIM_MEMORY_BUDGET", "3M")
+    with pytest.raises(ValueError, match="num_envs") as caught:
+        QuadsimVectorEnv("Hover", n)
+    estimate = caught.value.needed
+    monkeypatch.delenv("QUADSIM_MEMORY_BUDGET")
+    QuadsimVectorEnv("Hover", 2).reset(seed=0)  # first-use allocations outside the measure
+    tracemalloc.start()
+    envs = QuadsimVectorEnv("Hover", n)
+    envs.reset(seed=0)
+    envs.step(np.zeros((n, 4), dtype=np.float32))
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    # An upper bound, and not a wild one.
+    assert peak <= estimate <= 3 * peak
+
+
+def test_the_vector_env_refuses_a_step_before_reset_as_the_single_env_does():
+    envs = vector_env(num_envs=2)
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        envs.step(np.zeros((2, 4), dtype=np.float32))
+    single = QuadsimEnv("Hover")
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        single.step(single.hover_action)
+
+
+@pytest.mark.parametrize(
+    ("action", "message"),
+    [
+        (np.zeros((2, 4)) + 0.1j, "got complex128 values"),
+        (np.zeros((2, 4), dtype=object), "got object values"),
+        ({"thrust": 0.0}, "got dict"),
+        (np.zeros((2, 4), dtype=bool), "got bool values"),
+        ([["0"] * 4] * 2, "got <U1 values"),
+        ([[0.0] * 4, [0.0] * 3], "got list"),
+        (None, "got NoneType"),
+        (np.zeros(8), r"expected shape \(2, 4\), got \(8,\)"),
+        (np.zeros((4, 2)), r"expected shape \(2, 4\), got \(4, 2\)"),
+    ],
+)  # fmt: skip
+def test_actions_that_are_not_real_numbers_of_the_space_shape_are_refused(action, message):
+    envs = QuadsimVectorEnv("Hover", 2)
+    envs.reset(seed=0)
+    with pytest.raises(ValueError, match=f"action: .*{message}"):
+        envs.step(action)
+    single = QuadsimEnv("Hover")
+    single.reset(seed=0)
+    one = action[0] if isinstance(action, np.ndarray) and action.ndim == 2 else action
+    with pytest.raises(ValueError, match="action: "):
+        single.step(one)
+
+
+@pytest.mark.parametrize(
+    ("seed", "message"),
+    [
+        (True, "seed must be a whole number >= 0, got true"),
+        (1.5, "seed must be a whole number >= 0"),
+        (-1, "seed must be a whole number >= 0, got -1"),
+        ("7", "seed must be a whole number >= 0"),
+        ([1.5, 2], r"seed\[0\] must be a whole number >= 0, got 1.5"),
+        ([1, True], r"seed\[1\] must be a whole number >= 0, got true"),
+        ([1, 2, 3], "seed: expected 2 seeds, got 3"),
+    ],
+)
+def test_bad_seeds_are_refused_by_name(seed, message):
+    with pytest.raises(ValueError, match=message):
+        QuadsimVectorEnv("Hover", 2).reset(seed=seed)
+    if not isinstance(seed, list):
+        with pytest.raises(ValueError, match="seed must be"):
+            QuadsimEnv("Hover").reset(seed=seed)
+
+
+# --- The observation, the reward and the actions against their documented forms (item 9) ---
+def _rotation(axis: int, angle: float) -> np.ndarray:
+    """Rotation matrix (body -> Earth) of ``angle`` about Earth axis ``axis``, by hand."""
+    c, s = math.cos(angle), math.sin(angle)
+    i, j = [k for k in range(3) if k != axis]
+    rotation = np.eye(3)
+    rotation[i, i], rotation[i, j], rotation[j, i], rotation[j, j] = c, -s, s, c
+    if axis == 1:  # about y: x' = c x + s z, z' = -s x + c z
+        rotation = rotation.T
+    return rotation
+
+
+def _quaternion_product(a, b) -> np.ndarray:
+    """Hamilton product a b of quaternions (w, x, y, z)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ])  # fmt: skip
+
+
+#: A known state: roll, pitch and yaw (rad, applied yaw, then pitch, then roll: R = Rz Ry Rx),
+#: position (m), velocity (m/s) and body rates (rad/s), all entries distinct.
+ROLL, PITCH, YAW = 0.3, -0.2, 1.1
+POSITION, VELOCITY, RATES = (0.4, -0.7, 1.9), (0.25, 0.5, -0.35), (0.6, -1.2, 2.3)
+ACTION = (0.1, -0.2, 0.3, -0.4)
+
+
+def _place_known_state(env) -> None:
+    """Write the known state into the env's plant state (both bodies), as it holds it."""
+    episodes = env.unwrapped._episodes
+    x = env.fleet.x[0]
+    x[:6] = POSITION + VELOCITY
+    if env.fleet.euler:
+        x[6:9] = ROLL, PITCH, YAW
+        x[9:12] = RATES
+    else:
+        half = [(math.cos(a / 2), math.sin(a / 2)) for a in (ROLL, PITCH, YAW)]
+        qx = (half[0][0], half[0][1], 0.0, 0.0)
+        qy = (half[1][0], 0.0, half[1][1], 0.0)
+        qz = (half[2][0], 0.0, 0.0, half[2][1])
+        x[6:10] = _quaternion_product(qz, _quaternion_product(qy, qx))
+        x[10:13] = RATES
+    episodes.action[0] = ACTION
+
+
+@pytest.mark.parametrize("body", ["quaternion", "euler"])
+@pytest.mark.parametrize("attitude", ["matrix", "quaternion"])
+def test_the_observation_of_a_known_state_holds_each_entry_in_its_documented_place(body, attitude):
+    env = QuadsimEnv("Hover", body=body, attitude=attitude)
+    env.reset(seed=0)
+    _place_known_state(env)
+    episodes = env.unwrapped._episodes
+    episodes._observe()
+    rotation = _rotation(2, YAW) @ _rotation(1, PITCH) @ _rotation(0, ROLL)
+    # The textbook check of the hand matrix: a roll of +0.3 rad tips the body's z axis
+    # towards Earth -y.
+    assert _rotation(0, 0.3)[:, 2] == pytest.approx([0.0, -math.sin(0.3), math.cos(0.3)])
+    if attitude == "matrix":
+        attitude_entries = list(rotation.ravel())  # row by row: R[i, j] at 6 + 3 i + j
+    else:
+        half = [(math.cos(a / 2), math.sin(a / 2)) for a in (ROLL, PITCH, YAW)]
+        (cr, sr), (cp, sp), (cy, sy) = half
+        # q = q_z(yaw) q_y(pitch) q_x(roll) multiplied out by hand, scalar first.
+        attitude_entries = [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]  # fmt: skip
+    target = (0.0, 0.0, 1.0)
+    expected = [p - t for p, t in zip(POSITION, target, strict=True)] + list(VELOCITY)
+    expected += attitude_entries + list(RATES) + list(ACTION)
+    np.testing.assert_allclose(episodes.obs[0], np.array(expected, dtype=np.float32),
+                               rtol=0, atol=1e-6)  # fmt: skip
+
+
+def test_the_reward_of_a_known_state_is_the_documented_formula():
+    env = QuadsimEnv("Hover")
+    env.reset(seed=0)
+    _place_known_state(env)
+    episodes = env.unwrapped._episodes
+    episodes._observe()
+    # exp(-(|e_p| / 1 m + |e_v| / 2 m/s + |w| / 5 rad/s)) (docs/rl.md), by hand.
+    e_p = math.dist(POSITION, (0.0, 0.0, 1.0))
+    e_v, spin = math.hypot(*VELOCITY), math.hypot(*RATES)
+    assert episodes.reward[0] == pytest.approx(math.exp(-(e_p / 1.0 + e_v / 2.0 + spin / 5.0)),
+                                               rel=1e-12)  # fmt: skip
+    assert not episodes.terminated[0]
+    # Out of the box (z < 0): terminated, reward 0.
+    env.fleet.x[0, 2] = -0.01
+    episodes._observe()
+    assert episodes.terminated[0] and episodes.reward[0] == 0.0
+
+
+def test_the_reward_of_a_step_is_the_formula_of_the_state_it_ends_in():
+    env = QuadsimEnv("Hover")
+    env.reset(seed=3)
+    _, reward, *_ = env.step(np.array([0.2, 0.3, -0.4, 0.5], dtype=np.float32))
+    x = env.fleet.x[0]
+    e_p = math.dist(x[:3], (0.0, 0.0, 1.0))
+    e_v, spin = math.hypot(*x[3:6]), math.hypot(*x[10:13])
+    assert reward == pytest.approx(math.exp(-(e_p + e_v / 2.0 + spin / 5.0)), rel=1e-12)
+
+
+#: Crazyflie 2.x (src/quadsim/physics/vehicle_data/crazyflie2.toml): rotor speed limits
+#: (rad/s), thrust factor (N s^2), mass (kg), g (m/s^2).
+CF_MIN_SPEED, CF_MAX_SPEED, CF_THRUST_FACTOR, CF_MASS, CF_G = 0.0, 2500.0, 2.270e-8, 0.027, 9.81
+
+
+@pytest.mark.parametrize(
+    ("mode", "expected"),
+    [
+        # -1, 0, +1 of every entry: the four rotor speeds between the limits (rad/s).
+        ("rotor_speeds", [[CF_MIN_SPEED] * 4, [1250.0] * 4, [CF_MAX_SPEED] * 4]),
+        # Thrust: none, half, all four rotors at the top speed (4 b w_max^2 = 0.5675 N);
+        # body rates +-2 pi rad/s.
+        ("thrust_rates", [[0.0] + [-2 * math.pi] * 3, [0.28375, 0.0, 0.0, 0.0],
+                          [0.5675] + [2 * math.pi] * 3]),
+        # Thrust as above; roll and pitch +-pi/6, yaw +-pi (rad).
+        ("attitude_thrust", [[0.0, -math.pi / 6, -math.pi / 6, -math.pi],
+                             [0.28375, 0.0, 0.0, 0.0],
+                             [0.5675, math.pi / 6, math.pi / 6, math.pi]]),
+    ],
+)  # fmt: skip
+def test_each_action_mode_maps_minus_one_zero_and_one_onto_its_documented_commands(mode, expected):
+    assert math.isclose(4 * CF_THRUST_FACTOR * CF_MAX_SPEED**2, 0.5675)
+    env = QuadsimEnv("Hover", action_mode=mode)
+    for value, row in zip((-1.0, 0.0, 1.0), expected, strict=True):
+        physical = env.fleet.physical(np.full((1, 4), value))
+        np.testing.assert_allclose(physical[0], row, rtol=1e-12, atol=1e-12)
+    if mode != "rotor_speeds":
+        # The hover action: thrust m g = 0.26487 N, -0.0665 of the documented range.
+        hover = 2.0 * CF_MASS * CF_G / 0.5675 - 1.0
+        assert env.unwrapped._episodes.hover_action[0] == pytest.approx(hover, rel=1e-9)
+        assert hover == pytest.approx(-0.0665, abs=5e-5)
+
+
+def test_a_rotor_speed_action_spins_the_rotors_at_its_documented_speed():
+    # No lag: the rotors reach the command within the step.
+    env = QuadsimEnv(
+        "Hover", action_mode="rotor_speeds", scenario={"actuator": {"time_constant": 0.0}}
+    )
+    env.reset(seed=0)
+    env.step(np.array([0.5, -0.5, 0.0, 1.0], dtype=np.float32))
+    expected = [1250.0 * (1.0 + a) for a in (0.5, -0.5, 0.0, 1.0)]
+    np.testing.assert_allclose(env.fleet.x[0, -4:], expected, rtol=1e-12)
