@@ -247,6 +247,7 @@ def test_bad_actions_are_a_value_error_and_step_before_reset_is_refused():
         ({"max_episode_steps": math.nan}, "max_episode_steps must be a whole number >= 1"),
         ({"max_episode_steps": 2.0}, "max_episode_steps must be"),
         ({"max_episode_steps": "5"}, "max_episode_steps must be"),
+        ({"max_episode_steps": 10**8}, r"max_episode_steps = 100000000: 1e\+06 s at"),
         ({"num_envs": True}, "num_envs must be a whole number >= 1, got true"),
         ({"num_envs": 2.0}, "num_envs must be a whole number >= 1"),
         ({"num_envs": "2"}, "num_envs must be a whole number >= 1"),

@@ -36,7 +36,10 @@ randomize : dict
     arrays, of the vehicle (``vehicle.*``), the inner loops' gains
     (``controller.gains.*``), the drag (``aerodynamics.*[i]``) and the sensors
     (``sensors.noise.*``, ``sensors.bias.*``). Normal draws are kept within
-    4 standard deviations. Checked once, here, as a sweep spec is.
+    4 standard deviations. Checked once, here, as a sweep spec is, and at the joint
+    extremes of the parameters that the checks couple, so that no reset can fail on a
+    value drawn (docs/rl.md). Drawn sensor noise and bias are measured whether or not
+    the scenario's sensors are on.
 max_episode_steps : int
     Steps before truncation; default the task's duration times the control rate.
 threads : int
@@ -88,7 +91,8 @@ GENERATOR_MEMORY = 1024
 #: The scenario keys the keywords set, by keyword: a loader error about one of them,
 #: when the scenario does not set it itself, names the keyword.
 KEYWORD_KEYS = {"controller.rate": "control_rate", "simulation.dt": "dt",
-                "simulation.attitude": "body", "vehicle.preset": "vehicle"}  # fmt: skip
+                "simulation.attitude": "body", "vehicle.preset": "vehicle",
+                "simulation.duration": "max_episode_steps"}  # fmt: skip
 #: The scenario tables the environment writes its keywords into.
 _KEYWORD_TABLES = ("vehicle", "simulation", "controller", "setpoints", "initial")
 
@@ -195,6 +199,7 @@ class Episodes:
                 raise ValueError(f"control_rate = {describe(keywords['control_rate'])} Hz: not "
                                  f"one step in the task's {self.task.duration:g} s")  # fmt: skip
         self.max_episode_steps = _whole("max_episode_steps", max_episode_steps)
+        keywords["max_episode_steps"] = self.max_episode_steps
         duration = (self.max_episode_steps + 1) / control_rate
         scenario = {} if scenario is None else scenario
         document = _document(self.task, vehicle, body, control_rate, dt, duration, scenario)

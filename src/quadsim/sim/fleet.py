@@ -311,9 +311,9 @@ class Fleet:
         """Give every vehicle's measurement its own sensor noise and bias from its next step
         on, zero or not, as a model with sensors on has them: for an owner that draws them
         per vehicle (:meth:`set_parameters`), where a model whose sensors are off would
-        ignore the values drawn. The compiled step reads the switch per vehicle at run
-        time, and a zero noise and bias leave a measurement equal to the state (the noise
-        draws are finite, |n| < 8.6)."""
+        ignore the values drawn. The compiled step reads the switch at run time (no
+        other compiled model), and a zero noise and bias leave a measurement equal to the
+        state (the noise draws are finite, |n| < 8.6)."""
         self._batch.options[:, layout.OPT_SENSORS] = 1
 
     def hover_rows(self, rows: np.ndarray) -> np.ndarray:
