@@ -76,7 +76,12 @@ from quadsim.envs.observe import (
     observe_fleet,
 )
 from quadsim.envs.tasks import TASKS, Task
-from quadsim.io.scenario_file import ScenarioFileError, describe, run_spec_from_dict
+from quadsim.io.scenario_file import (
+    MAX_SAMPLES,
+    ScenarioFileError,
+    describe,
+    run_spec_from_dict,
+)
 from quadsim.sim.batch import STATUS_NAMES, flight_triple, numba_threads
 from quadsim.sim.fleet import Fleet
 from quadsim.sim.flight_arrays import flight_arrays
@@ -201,6 +206,10 @@ class Episodes:
         self.max_episode_steps = _whole("max_episode_steps", max_episode_steps)
         keywords["max_episode_steps"] = self.max_episode_steps
         duration = (self.max_episode_steps + 1) / control_rate
+        if duration / dt > MAX_SAMPLES:
+            raise ValueError(f"max_episode_steps = {self.max_episode_steps}: {duration:g} s at "
+                             f"dt = {dt:g} s is {duration / dt:.3g} plant steps, more than the "
+                             f"{MAX_SAMPLES} a flight may have")  # fmt: skip
         scenario = {} if scenario is None else scenario
         document = _document(self.task, vehicle, body, control_rate, dt, duration, scenario)
         run = _loaded(document, scenario, keywords, f"{task}-v0")
