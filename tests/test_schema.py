@@ -353,7 +353,9 @@ def test_the_sweep_paths_are_the_schemas_flight_keys():
 def test_the_command_writes_the_json_schema(tmp_path, capsys):
     out = tmp_path / "sub" / "scenario.schema.json"
     assert main(["schema", "--out", str(out)]) == 0
-    assert json.loads(out.read_text()) == json.loads(json.dumps(schema.json_schema()))
+    written = json.loads(out.read_text())
+    assert written.pop("$comment").startswith("written by quadsim schema")  # --out's mark
+    assert written == json.loads(json.dumps(schema.json_schema()))
     assert str(out) in capsys.readouterr().out
     assert main(["schema"]) == 0
     assert json.loads(capsys.readouterr().out)["title"] == "quadsim scenario file"

@@ -562,6 +562,7 @@ def _run_reproduce(args: argparse.Namespace) -> int:
         write_outputs,
     )
 
+    check_writable_dir(args.out, "--out")
     names = PRESET_NAMES if args.preset == "all" else (args.preset,)
     start = time.perf_counter()
     with outputs.folder_lock(args.out, command="reproduce") as out_dir:
