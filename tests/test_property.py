@@ -323,43 +323,75 @@ def test_the_toml_writer_round_trips():
     assert math.isnan(tomllib.loads(toml_document({"n": math.nan}))["n"])
 
 
-@SETTINGS
-@given(data=scenarios)
-def test_the_scenario_loader_accepts_or_refuses_with_its_own_error(folder, data):
-    path = write(folder, "scenario.toml", data)
-    try:
-        spec = load_scenario(path)
-    except ScenarioFileError as error:
-        message = str(error)
-        assert "\n" not in message and message.startswith(f"{path}: ")
-    else:
-        assert isinstance(spec, RunSpec)
-        assert spec.scenario.n_samples <= scenario_file.MAX_SAMPLES
+#: Fewest documents of the 250 (120 for linearize) each property must see accepted: a loader that
+#: refused everything (or a generator that made nothing valid) would pass the properties alone.
+#: Measured with derandomize on: 68 scenarios, 31 specs, 30 linearised (2026-12-23); the floors
+#: are half of that, so a change of the generators can move them a little.
+ACCEPTED_FLOOR = {"scenario": 34, "spec": 15, "linearize": 15}
 
 
-@SETTINGS
-@given(data=specs())
-def test_the_sweep_spec_loader_accepts_or_refuses_with_its_own_error(folder, data):
-    path = write(folder, "spec.toml", data)
-    try:
-        spec = load_sweep(path)
-    except SweepSpecError as error:
-        message = str(error)
-        assert "\n" not in message and message.startswith(f"{path}: ")
-    else:
-        assert isinstance(spec, SweepSpec)
-        assert spec.n_flights <= sweep_spec.MAX_FLIGHTS
+def test_the_scenario_loader_accepts_or_refuses_with_its_own_error(folder):
+    accepted = []
+
+    @SETTINGS
+    @given(data=scenarios)
+    def check(data):
+        path = write(folder, "scenario.toml", data)
+        try:
+            spec = load_scenario(path)
+        except ScenarioFileError as error:
+            message = str(error)
+            assert "\n" not in message and message.startswith(f"{path}: ")
+        else:
+            assert isinstance(spec, RunSpec)
+            assert spec.scenario.n_samples <= scenario_file.MAX_SAMPLES
+            accepted.append(path)
+
+    check()
+    print(f"accepted scenarios: {len(accepted)}")
+    assert len(accepted) >= ACCEPTED_FLOOR["scenario"]
 
 
-@settings(SETTINGS, max_examples=120)
-@given(data=scenarios)
-def test_quadsim_linearize_exits_0_1_or_2_without_a_traceback(folder, data):
-    path = write(folder, "cli.toml", data)
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        status = main(["linearize", str(path)])
-    assert status in (0, 1, 2)
-    assert "Traceback" not in err.getvalue()
-    if status == 2:
-        lines = err.getvalue().splitlines()
-        assert len(lines) == 1 and lines[0].startswith("quadsim: error: "), err.getvalue()
+def test_the_sweep_spec_loader_accepts_or_refuses_with_its_own_error(folder):
+    accepted = []
+
+    @SETTINGS
+    @given(data=specs())
+    def check(data):
+        path = write(folder, "spec.toml", data)
+        try:
+            spec = load_sweep(path)
+        except SweepSpecError as error:
+            message = str(error)
+            assert "\n" not in message and message.startswith(f"{path}: ")
+        else:
+            assert isinstance(spec, SweepSpec)
+            assert spec.n_flights <= sweep_spec.MAX_FLIGHTS
+            accepted.append(path)
+
+    check()
+    print(f"accepted specs: {len(accepted)}")
+    assert len(accepted) >= ACCEPTED_FLOOR["spec"]
+
+
+def test_quadsim_linearize_exits_0_1_or_2_without_a_traceback(folder):
+    linearised = []
+
+    @settings(SETTINGS, max_examples=120)
+    @given(data=scenarios)
+    def check(data):
+        path = write(folder, "cli.toml", data)
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            status = main(["linearize", str(path)])
+        assert status in (0, 1, 2)
+        assert "Traceback" not in err.getvalue()
+        if status == 2:
+            lines = err.getvalue().splitlines()
+            assert len(lines) == 1 and lines[0].startswith("quadsim: error: "), err.getvalue()
+        else:
+            linearised.append(path)
+
+    check()
+    print(f"linearised: {len(linearised)}")
+    assert len(linearised) >= ACCEPTED_FLOOR["linearize"]
