@@ -25,7 +25,7 @@ RANDOM_SPEC = """
 samples = 5
 seed = 11
 "vehicle.mass" = { uniform = [-0.2, 0.2], relative = true }
-"vehicle.Ix" = { normal = [0.0, 0.1], relative = true }
+"vehicle.Ix" = { normal = [0.0, 0.02], relative = true }
 "initial.position[2]" = { uniform = [0.0, 0.5] }
 "sensors.seed" = { integers = [0, 1000] }
 """

@@ -293,7 +293,8 @@ def test_an_interrupted_render_leaves_no_file_and_the_old_one_untouched(
     runs, tmp_path, monkeypatch, capsys
 ):
     target = tmp_path / "old.gif"
-    target.write_bytes(b"what was there")
+    assert main(["animate", str(runs["snap"]), "--out", str(target), "--fps", "1"]) == 0
+    before = target.read_bytes()  # an earlier video of quadsim's, which --out may replace
 
     def interrupt(self, done, total):
         if done == 3:
@@ -302,7 +303,7 @@ def test_an_interrupted_render_leaves_no_file_and_the_old_one_untouched(
     monkeypatch.setattr(animation.ProgressBar, "update", interrupt)
     assert main(["animate", str(runs["snap"]), "--out", str(target), "--fps", "10"]) == 130
     assert sorted(p.name for p in tmp_path.iterdir()) == ["old.gif"]  # no temporary left
-    assert target.read_bytes() == b"what was there"
+    assert target.read_bytes() == before
     assert "interrupted" in capsys.readouterr().err
 
 

@@ -107,11 +107,11 @@ def test_parse_memory_size():
 
 def test_default_budget_is_half_the_available_memory(monkeypatch):
     monkeypatch.delenv(BUDGET, raising=False)
-    monkeypatch.setattr(memory, "_available_memory", lambda: 10 * 2**30)
+    monkeypatch.setattr(memory, "available_memory", lambda: 10 * 2**30)
     assert memory.memory_budget() == 5 * 2**30
-    monkeypatch.setattr(memory, "_available_memory", lambda: 100 * 2**20)
+    monkeypatch.setattr(memory, "available_memory", lambda: 100 * 2**20)
     assert memory.memory_budget() == 64 * 2**20  # never below 64 MiB
-    monkeypatch.setattr(memory, "_available_memory", lambda: None)
+    monkeypatch.setattr(memory, "available_memory", lambda: None)
     assert memory.memory_budget() == memory.FALLBACK_MEMORY_BUDGET
     monkeypatch.setenv(BUDGET, "3M")
     assert memory.memory_budget() == 3 * 2**20

@@ -192,6 +192,35 @@ def test_a_second_writer_is_refused_with_the_first_ones_pid(tmp_path, tiny, caps
     assert not (tmp_path / ".run.quadsim-lock").exists()
 
 
+def test_a_report_or_video_into_a_run_folder_waits_for_no_writer_of_it(tmp_path, tiny, capsys):
+    """Written into the run folder they read, `report` and `animate` take its lock: a run
+    replacing the folder meanwhile would leave them beside another flight's files."""
+    out = tmp_path / "run"
+    assert main(["run", str(tiny), "--out", str(out)]) == 0
+    child = subprocess.Popen(
+        [sys.executable, "-c", textwrap.dedent(f"""
+            import time
+            from quadsim._util.outputs import folder_lock
+            with folder_lock({str(out)!r}, command="run"):
+                print("locked", flush=True)
+                time.sleep(60)
+        """)],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert child.stdout.readline().strip() == "locked"
+        capsys.readouterr()
+        assert main(["report", str(out)]) == 2
+        _one_line_error(capsys, f"(PID {child.pid}) is writing")
+        assert main(["animate", str(out), "--out", str(out / "a.gif"), "--fps", "5"]) == 2
+        _one_line_error(capsys, f"(PID {child.pid}) is writing")
+        assert main(["report", str(out), "--out", str(tmp_path / "elsewhere.html")]) == 0
+    finally:
+        child.kill()
+        child.wait()
+    assert not (out / "report.html").exists() and not (out / "a.gif").exists()
+
+
 def test_concurrent_runs_into_one_folder_leave_one_whole_flight(tmp_path):
     """Two flights with different durations: whichever wins, run.json, trajectory.csv and
     metrics.json describe the same one."""
@@ -377,3 +406,25 @@ def test_a_gif_that_would_not_fit_in_memory_is_refused_before_the_first_frame(
     assert not (tmp_path / "big.gif").exists()
     monkeypatch.setenv("QUADSIM_MEMORY_BUDGET", str(101 * pixels))
     assert main([*args, str(tmp_path / "big.gif")]) == 0
+
+
+def test_sigterm_stops_animate_and_leaves_no_video(tmp_path, tiny):
+    """The issue's case: SIGTERM to `quadsim animate` left `.x.gif.*.tmp.gif` behind."""
+    run = tmp_path / "run"
+    assert run_cli("run", str(tiny), "--out", str(run)).returncode == 0
+    target = tmp_path / "x.gif"
+    child = subprocess.Popen(
+        [sys.executable, "-m", "quadsim", "animate", str(run), "--out", str(target),
+         "--fps", "50", "--speed", "0.01"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 240
+    while not list(tmp_path.glob(".x.gif.quadsim-*.tmp.gif")):
+        assert child.poll() is None and time.monotonic() < deadline, child.communicate()
+        time.sleep(0.02)
+    time.sleep(0.5)  # some frames into the video
+    child.send_signal(signal.SIGTERM)
+    _, err = child.communicate(timeout=120)
+    assert child.returncode == 143, err
+    assert err.splitlines()[-1].startswith("quadsim: interrupted by SIGTERM"), err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "tiny.toml"]

@@ -106,7 +106,7 @@ def test_a_folder_holding_another_sweep_is_refused_with_one_line(tmp_path, capsy
     ("flags", "reason"),
     [
         (["--workers", "2", "--scheduler", "tcp://127.0.0.1:8786"], "not allowed with"),
-        (["--workers", "0"], "--workers must be at least 1, got 0"),
+        (["--workers", "0"], "--workers must be from 1 to"),
         (["--scheduler-timeout", "2"], "--scheduler-timeout needs --scheduler"),
         (["--scheduler", "tcp://127.0.0.1:8786", "--scheduler-timeout", "0"],
          "--scheduler-timeout must be a positive number of s, got 0"),

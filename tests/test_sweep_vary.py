@@ -122,6 +122,10 @@ def _ranges(path: str) -> tuple[str, float, float, bool]:
     """A valid (distribution, low, high, relative) for ``path``."""
     if path.endswith("seed"):
         return "integers", 0, 10**9, False
+    if path.startswith("vehicle.I"):
+        # Within +-7 % of the bases' inertias, independently drawn moments keep the triangle
+        # inequality (the script's Iz is 0.87 (Ix + Iy)), which the loader checks.
+        return "uniform", -0.07, 0.07, True
     if path.startswith(("vehicle.", "controller.gains.")):
         return "uniform", -0.3, 0.3, True
     if path == "controller.assumed_mass":
@@ -150,8 +154,9 @@ def random_spec(rng: np.random.Generator, paths: list[str]) -> str:
             elif relative:
                 # A grid of a vehicle value or a gain: a range of positive values.
                 lowest = {"vehicle.g": 9.0}.get(path, 0.0)
-                grid.append(f"{_quoted(path)} = {{ start = {lowest + 0.05}, stop = "
-                            f"{lowest + 0.05 + rng.random()}, num = 3 }}")  # fmt: skip
+                start, span = (0.007, 0.007) if path.startswith("vehicle.I") else (lowest + 0.05, 1)
+                grid.append(f"{_quoted(path)} = {{ start = {start}, stop = "
+                            f"{start + span * rng.random()}, num = 3 }}")  # fmt: skip
                 continue
             elif rng.random() < 0.3 and low <= 0 and high >= 1:
                 values = [0, 1]  # integers on a float key: the loader reads them as floats
@@ -160,7 +165,7 @@ def random_spec(rng: np.random.Generator, paths: list[str]) -> str:
             grid.append(f"{_quoted(path)} = {values}")
         elif distribution == "integers":
             random.append(f"{_quoted(path)} = {{ integers = [{low}, {high}] }}")
-        elif relative and rng.random() < 0.3:
+        elif relative and rng.random() < 0.3 and not path.startswith("vehicle.I"):
             random.append(f"{_quoted(path)} = {{ normal = [0.0, 0.05], relative = true }}")
         else:
             flag = ", relative = true" if relative else ""
@@ -231,7 +236,7 @@ def test_inverse_mass_and_inertia_and_the_pid_integral_equal_hand_values(tmp_pat
             tmp_path,
             """[grid]
 "vehicle.mass" = [0.5, 0.65, 0.8]
-"vehicle.Iz" = [0.01, 0.02]
+"vehicle.Iz" = [0.01, 0.014]
 "vehicle.g" = [9.81, 3.71]
 """,
         )
@@ -239,7 +244,7 @@ def test_inverse_mass_and_inertia_and_the_pid_integral_equal_hand_values(tmp_pat
     start, stop = spec.chunk_bounds(0)
     inputs, valid = chunk_inputs(spec, start, stop)
     assert valid.all()
-    rows = [(m, iz, g) for m in (0.5, 0.65, 0.8) for iz in (0.01, 0.02) for g in (9.81, 3.71)]
+    rows = [(m, iz, g) for m in (0.5, 0.65, 0.8) for iz in (0.01, 0.014) for g in (9.81, 3.71)]
     for row, (mass, iz, g) in enumerate(rows):
         par, ctrl = inputs.par[row], inputs.ctrl[row]
         assert par[layout.PAR_MASS] == mass and par[layout.PAR_INV_MASS] == 1.0 / mass
@@ -314,7 +319,7 @@ def test_a_singular_mixer_is_an_invalid_flight_as_the_loader_says(tmp_path):
         write_spec(
             tmp_path,
             '[grid]\n"vehicle.thrust_factor" = [3.13e-5, 1e-2]\n'
-            '"vehicle.torque_factor" = [7.5e-7, 1e-19]\n',
+            '"vehicle.torque_factor" = [7.5e-7, 1e-18]\n',
         )
     )
     inputs, valid = chunk_inputs(spec, *spec.chunk_bounds(0))

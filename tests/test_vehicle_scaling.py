@@ -133,9 +133,10 @@ def test_the_lqr_gain_of_scaled_weights_is_the_gain_with_its_rows_scaled():
     from quadsim.physics.params import VehicleParams, preset
 
     seed = preset("script").vehicle
-    ratios = (M_RATIO, 3.0, 5.0, 7.0)
+    # Three different inertia ratios that keep Iz <= Ix + Iy (the triangle inequality).
+    ratios = (M_RATIO, 3.0, 5.0, 4.0)
     scaled = {"mass": seed.mass * M_RATIO, "Ix": seed.Ix * 3.0, "Iy": seed.Iy * 5.0,
-              "Iz": seed.Iz * 7.0}  # fmt: skip
+              "Iz": seed.Iz * 4.0}  # fmt: skip
     heavy = VehicleParams(**{**vars(seed), **scaled})
     light_gain = LQRController().gain(seed.to_array())
     heavy_gain = LQRController().scaled(M_RATIO, ratios[1:]).gain(heavy.to_array())

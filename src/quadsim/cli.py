@@ -470,8 +470,9 @@ def _run_report(args: argparse.Namespace) -> int:
     out = check_output(args.out if args.out is not None else folder / REPORT_FILE, force=args.force)
     require_view_extra()
     start = time.perf_counter()
-    text = build(folder)
-    write_page(text, out)
+    with outputs.lock_if_inside(folder, out, command="report"):
+        text = build(folder)
+        write_page(text, out)
     elapsed = time.perf_counter() - start
     print(f"wrote {out} ({_size(out.stat().st_size)}) in {elapsed:.2f} s")
     return 0
@@ -642,19 +643,20 @@ def _run_animate(args: argparse.Namespace) -> int:
             "(its delays are hundredths of a second); write an .mp4 or lower --fps"
         )
     # Everything is checked before the first frame: bad input writes nothing.
-    run = animation.load_run(args.run_dir)
-    target = outputs.claim_file(
-        out, animation.is_animation_file, command="animate", force=args.force
-    )
-    frames = animation.planned_frames(run, args.fps, args.speed, suffix)
-    if suffix == ".mp4":
-        animation.ffmpeg_executable()
-    for note in run.notes:
-        print(f"note: {note}")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    rendered = animation.render(
-        run, target, args.fps, args.speed, progress=animation.ProgressBar(sys.stderr)
-    )
+    with outputs.lock_if_inside(args.run_dir, out, command="animate"):
+        run = animation.load_run(args.run_dir)
+        target = outputs.claim_file(
+            out, animation.is_animation_file, command="animate", force=args.force
+        )
+        frames = animation.planned_frames(run, args.fps, args.speed, suffix)
+        if suffix == ".mp4":
+            animation.ffmpeg_executable()
+        for note in run.notes:
+            print(f"note: {note}")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        rendered = animation.render(
+            run, target, args.fps, args.speed, progress=animation.ProgressBar(sys.stderr)
+        )
     scale = "to scale" if rendered.scale < 1.0 + 1e-9 else f"drawn {rendered.scale:.3g}x"
     print(
         f"wrote {target}: {frames} frames at {args.fps} frames/s ({frames / args.fps:.2f} s of "

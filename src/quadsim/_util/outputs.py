@@ -240,6 +240,17 @@ def _unlock(lock: Path, handle) -> None:
     handle.close()
 
 
+def lock_if_inside(
+    folder: str | os.PathLike, target: str | os.PathLike, *, command: str
+) -> contextlib.AbstractContextManager:
+    """:func:`folder_lock` of ``folder`` when the file ``target`` goes into it (a report or
+    video written into the run folder it reads), so that no run replaces the folder under
+    the reader; otherwise nothing."""
+    folder = Path(folder)
+    inside = folder.is_dir() and Path(target).parent.resolve() == folder.resolve()
+    return folder_lock(folder, command=command) if inside else contextlib.nullcontext()
+
+
 @contextlib.contextmanager
 def replacing_folder(path: str | os.PathLike) -> Iterator[Path]:
     """A new temporary folder beside ``path``; swapped in for ``path`` when the block ends.

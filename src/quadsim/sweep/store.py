@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quadsim._util.files import atomic_open, check_writable_dir
+from quadsim._util.files import atomic_open, check_writable_dir, temporary_target
 from quadsim.report.html import REPORT_FILE
 from quadsim.sim.batch import METRIC_COLUMNS
 from quadsim.sweep.spec import SweepSpec
@@ -194,8 +194,6 @@ def chunk_is_complete(spec: SweepSpec, out: Path, chunk: int, fmt: str) -> bool:
 PLOT_FILES = (
     "settling_time.png", "overshoot.png", "settled.png", "heatmap.png", "tracking_error.png"
 )  # fmt: skip
-#: A temporary file :func:`quadsim._util.files.atomic_open` leaves when killed: ``.<name>.<8>.tmp``.
-_TEMPORARY = re.compile(r"\.(?P<name>.+)\.[A-Za-z0-9_]{8}\.tmp")
 _CHUNK = re.compile(r"chunk-(?P<number>\d{6})\.(?P<fmt>[a-z]+)")
 
 
@@ -274,8 +272,8 @@ def _foreign_entry(spec: SweepSpec, out: Path, fmt: str) -> tuple[Path | None, l
             is_file = entry.is_file() and not entry.is_symlink()
             if is_file and recognise(entry.name):
                 continue
-            match = _TEMPORARY.fullmatch(entry.name)
-            if is_file and match and recognise(match["name"]):
+            target = temporary_target(entry.name)
+            if is_file and target is not None and recognise(target):
                 temporary.append(entry)
                 continue
             return entry, temporary
