@@ -428,3 +428,16 @@ def test_sigterm_stops_animate_and_leaves_no_video(tmp_path, tiny):
     assert child.returncode == 143, err
     assert err.splitlines()[-1].startswith("quadsim: interrupted by SIGTERM"), err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "tiny.toml"]
+
+
+def test_the_longest_names_leave_room_for_the_lock_and_temporary_names(tmp_path, tiny):
+    """A 255-byte name is allowed; its lock and temporary files carry a shortened tag of it."""
+    out = tmp_path / ("r" * 255)
+    assert main(["run", str(tiny), "--out", str(out)]) == 0
+    assert (out / "run.json").is_file()
+    target = tmp_path / ("s" * 250 + ".json")
+    assert main(["schema", "--out", str(target)]) == 0
+    assert main(["schema", "--out", str(target)]) == 0  # its own file, recognised again
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [out.name, target.name, "tiny.toml"]
+    )

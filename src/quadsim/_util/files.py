@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import hashlib
 import math
 import os
 import re
@@ -96,9 +97,24 @@ def _replacing(target: Path, suffix: str) -> Iterator[tuple[int, str]]:
         raise
 
 
+#: Longest name (bytes) kept whole in the names of temporary and lock files beside it; a
+#: longer one is shortened (:func:`name_tag`) so that the name with quadsim's additions
+#: (``.quadsim-<pid>-<8>.tmpdir``, at most 40 bytes) still fits in NAME_MAX (255).
+TAGGED_NAME_MAX = 200
+
+
+def name_tag(name: str) -> str:
+    """``name`` as the names of its temporary and lock files carry it: whole, or, past
+    :data:`TAGGED_NAME_MAX` bytes, its first 100 characters and a hash of the whole."""
+    if len(os.fsencode(name)) <= TAGGED_NAME_MAX:
+        return name
+    digest = hashlib.sha256(os.fsencode(name)).hexdigest()[:16]
+    return f"{name[:100]}~{digest}"
+
+
 def temporary_prefix(target: Path) -> str:
     """How this process's temporary names beside ``target`` start (see :data:`TEMPORARY`)."""
-    return f".{target.name}.quadsim-{os.getpid()}-"
+    return f".{name_tag(target.name)}.quadsim-{os.getpid()}-"
 
 
 #: A temporary file or folder quadsim writes beside ``<name>``:
@@ -149,7 +165,7 @@ def stale_temporaries(folder: Path, name: str | None = None) -> list[Path]:
     with contextlib.suppress(OSError):
         for entry in folder.iterdir():
             match = TEMPORARY.fullmatch(entry.name)
-            if match is None or (name is not None and match["name"] != name):
+            if match is None or (name is not None and match["name"] != name_tag(name)):
                 continue
             if entry.is_symlink() or _alive(int(match["pid"])):
                 continue

@@ -34,6 +34,7 @@ from quadsim._util.files import (
     check_writable_dir,
     check_writable_file,
     current_umask,
+    name_tag,
     remove_stale,
     temporary_prefix,
 )
@@ -169,7 +170,7 @@ def claim_folder(
 
 
 def _lock_path(target: Path) -> Path:
-    return target.parent / f".{target.name}.quadsim-lock"
+    return target.parent / f".{name_tag(target.name)}.quadsim-lock"
 
 
 def _holder(handle) -> str:
