@@ -12,6 +12,11 @@ is free) and replaced whole (:func:`replacing_folder`: the new files go into a
 temporary sibling folder that is then swapped in), so a reader never sees one
 flight's ``run.json`` beside another's ``trajectory.csv``.
 
+A sweep's folder is the one output continued rather than replaced (``--resume``
+adds chunks to it): :func:`quadsim.sweep.store.plan_output` applies the same rule
+entry by entry, down to the chunk files, under the same lock and with the same
+temporary names.
+
 Temporary files and folders carry the writer's PID in their names
 (:data:`TEMPORARY`); what a killed process left (``kill -9``) is removed by the
 next write to the same path (:func:`remove_stale`) and by ``quadsim clean``.
