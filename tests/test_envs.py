@@ -301,7 +301,11 @@ def test_the_memory_estimate_bounds_what_a_vector_env_allocates(monkeypatch):
         QuadsimVectorEnv("Hover", n)
     estimate = caught.value.needed
     monkeypatch.delenv("QUADSIM_MEMORY_BUDGET")
-    QuadsimVectorEnv("Hover", 2).reset(seed=0)  # first-use allocations outside the measure
+    # First-use allocations (and, on a cold cache, the compiles of reset and step) outside
+    # the measure.
+    warm = QuadsimVectorEnv("Hover", 2)
+    warm.reset(seed=0)
+    warm.step(np.zeros((2, 4), dtype=np.float32))
     tracemalloc.start()
     envs = QuadsimVectorEnv("Hover", n)
     envs.reset(seed=0)
