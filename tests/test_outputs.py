@@ -441,3 +441,21 @@ def test_the_longest_names_leave_room_for_the_lock_and_temporary_names(tmp_path,
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
         [out.name, target.name, "tiny.toml"]
     )
+
+
+def test_a_lock_inside_a_folder_blocks_its_replacement_only_while_its_writer_lives(tmp_path):
+    """`quadsim animate out/reproduce/script` locks `script` with `.script.quadsim-lock`
+    inside `out/reproduce`: reproduce may replace that folder once the animation's process
+    has ended, however it ended, and `quadsim clean` removes the lock it left."""
+    folder = tmp_path / "reproduce"
+    (folder / "script").mkdir(parents=True)
+    lock = folder / ".script.quadsim-lock"
+    lock.write_text(f"{os.getpid()}\n")
+    with pytest.raises(outputs.OutputRefusedError, match=f"PID {os.getpid()}"):
+        outputs.claim_folder(folder, lambda entry: True, command="reproduce")
+    lock.write_text(f"{_dead_pid()}\n")
+    assert outputs.claim_folder(folder, lambda entry: True, command="reproduce") == folder
+    completed = run_cli("clean", str(tmp_path))
+    assert completed.returncode == 0, completed.stderr
+    assert "removed 1 temporary or lock files" in completed.stdout
+    assert not lock.exists() and (folder / "script").is_dir()

@@ -524,12 +524,12 @@ def _run_clean(args: argparse.Namespace) -> int:
     root = Path(args.folder)
     if not root.is_dir() or root.is_symlink():
         raise UsageError(f"clean: {args.folder!r} is not a folder")
-    removed = remove_stale(root)
-    for folder, names, _ in os.walk(root):
-        removed.extend(path for name in names for path in remove_stale(Path(folder) / name))
+    removed = []
+    for folder, _, _ in os.walk(root):
+        removed += remove_stale(Path(folder)) + outputs.remove_stale_locks(Path(folder))
     for path in removed:
         print(f"removed {path}")
-    print(f"removed {len(removed)} temporary files or folders that a killed quadsim left")
+    print(f"removed {len(removed)} temporary or lock files that a killed quadsim left")
     return 0
 
 

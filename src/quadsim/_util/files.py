@@ -138,7 +138,7 @@ def temporary_target(name: str) -> str | None:
     return None if match is None else match["name"]
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
     """Whether a process ``pid`` exists (one of another user's counts as alive)."""
     if pid == os.getpid():
         return True
@@ -167,7 +167,7 @@ def stale_temporaries(folder: Path, name: str | None = None) -> list[Path]:
             match = TEMPORARY.fullmatch(entry.name)
             if match is None or (name is not None and match["name"] != name_tag(name)):
                 continue
-            if entry.is_symlink() or _alive(int(match["pid"])):
+            if entry.is_symlink() or process_alive(int(match["pid"])):
                 continue
             found.append(entry)
     return sorted(found)

@@ -40,6 +40,7 @@ from quadsim._util.files import (
     check_writable_file,
     current_umask,
     name_tag,
+    process_alive,
     remove_stale,
     temporary_prefix,
 )
@@ -164,6 +165,16 @@ def claim_folder(
     if not stat.S_ISDIR(info.st_mode):
         raise OutputRefusedError(f"{where}: is {_describe(info.st_mode) or 'a file'}, not a folder")
     for entry in sorted(target.iterdir()):
+        if _is_lock(entry):
+            # The lock of a folder inside (a report or video being written into it): quadsim's,
+            # but the folder cannot be replaced while its writer lives.
+            holder = lock_holder(entry)
+            if holder is not None:
+                raise OutputRefusedError(
+                    f"{where}: another quadsim command (PID {holder}) is writing "
+                    f"{str(target / LOCK.fullmatch(entry.name)['name'])!r}; wait for it to finish"
+                )
+            continue
         if TEMPORARY.fullmatch(entry.name) or own(entry):
             continue
         kind = "folder" if entry.is_dir() and not entry.is_symlink() else "file"
@@ -176,6 +187,31 @@ def claim_folder(
 
 def _lock_path(target: Path) -> Path:
     return target.parent / f".{name_tag(target.name)}.quadsim-lock"
+
+
+def _is_lock(entry: Path) -> bool:
+    return bool(LOCK.fullmatch(entry.name)) and entry.is_file() and not entry.is_symlink()
+
+
+def lock_holder(path: Path) -> int | None:
+    """The PID a lock file names if that process is alive, else None (a stale lock)."""
+    try:
+        pid = int(path.read_text(encoding="utf-8").strip() or 0)
+    except (OSError, ValueError):
+        return None
+    return pid if pid > 0 and process_alive(pid) else None
+
+
+def remove_stale_locks(folder: Path) -> list[Path]:
+    """Remove the lock files in ``folder`` (not below) whose writer has ended; return them."""
+    removed = []
+    with contextlib.suppress(OSError):
+        for entry in sorted(folder.iterdir()):
+            if _is_lock(entry) and lock_holder(entry) is None:
+                with contextlib.suppress(OSError):
+                    entry.unlink()
+                    removed.append(entry)
+    return removed
 
 
 def _holder(handle) -> str:
