@@ -337,8 +337,8 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Remove, under DIR and its folders, the temporary files and folders that a quadsim "
             "command killed while writing left (.NAME.quadsim-PID-XXXXXXXX.tmp and the like, "
-            "whose process has ended). Nothing else is touched. The next command writing the "
-            "same path removes them too."
+            "and .NAME.quadsim-lock, whose process has ended). Nothing else is touched. The "
+            "next command writing the same path removes them too."
         ),
     )
     clean.add_argument("folder", metavar="DIR", help="the folder to clean")
