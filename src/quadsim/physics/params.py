@@ -68,18 +68,19 @@ def inertia_triangle(Ix, Iy, Iz, prefix: str = "") -> str | None:
     str or None
         One line naming the moment that exceeds the sum of the others, with the values.
     """
+    if inertia_triangle_holds(Ix, Iy, Iz):
+        return None
+    # Only the largest moment can exceed the sum of the other two.
     moments = (Ix, Iy, Iz)
-    for i, name in enumerate(INERTIA_FIELDS):
-        others = [INERTIA_FIELDS[j] for j in range(3) if j != i]
-        total = sum(moments[j] for j in range(3) if j != i)
-        if moments[i] > total * (1.0 + TRIANGLE_SLACK):
-            return (
-                f"{prefix}{name} = {moments[i]:g} kg m² exceeds {prefix}{others[0]} + "
-                f"{prefix}{others[1]} = {total:g} kg m²: the principal moments of inertia of "
-                "a rigid body satisfy the triangle inequality (each at most the sum of the "
-                "other two)"
-            )
-    return None
+    i = max(range(3), key=moments.__getitem__)
+    name, others = INERTIA_FIELDS[i], [INERTIA_FIELDS[j] for j in range(3) if j != i]
+    total = sum(moments[j] for j in range(3) if j != i)
+    return (
+        f"{prefix}{name} = {moments[i]:g} kg m² exceeds {prefix}{others[0]} + "
+        f"{prefix}{others[1]} = {total:g} kg m²: the principal moments of inertia of "
+        "a rigid body satisfy the triangle inequality (each at most the sum of the "
+        "other two)"
+    )
 
 
 def inertia_triangle_holds(Ix, Iy, Iz):
