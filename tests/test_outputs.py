@@ -6,6 +6,7 @@ Every file, FIFO and device here is made in a temporary folder, never the machin
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -20,7 +21,7 @@ import pytest
 
 from cli_helpers import run_cli, stderr_lines
 from quadsim._util import outputs
-from quadsim._util.files import TEMPORARY, atomic_open, stale_temporaries
+from quadsim._util.files import TEMPORARY, stale_temporaries
 from quadsim.cli import WORKERS_PER_CORE, main
 
 #: A short flight that writes no figures: each run into a folder costs a fraction of a second.
@@ -166,13 +167,15 @@ def test_run_refuses_a_folder_holding_a_users_file_and_replaces_its_own(tmp_path
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
 
 
-def test_a_second_writer_is_refused_with_the_first_ones_pid(tmp_path, tiny, capsys):
-    out = tmp_path / "run"
+@contextlib.contextmanager
+def _another_writer_of(folder: Path):
+    """A child process holding the write lock of ``folder`` for the block; yields its PID.
+    Killed at the end, as a writer can be: its lock file stays, and the lock is free."""
     child = subprocess.Popen(
         [sys.executable, "-c", textwrap.dedent(f"""
-            import sys, time
+            import time
             from quadsim._util.outputs import folder_lock
-            with folder_lock({str(out)!r}, command="run"):
+            with folder_lock({str(folder)!r}, command="run"):
                 print("locked", flush=True)
                 time.sleep(60)
         """)],
@@ -180,12 +183,18 @@ def test_a_second_writer_is_refused_with_the_first_ones_pid(tmp_path, tiny, caps
     )  # fmt: skip
     try:
         assert child.stdout.readline().strip() == "locked"
-        assert main(["run", str(tiny), "--out", str(out)]) == 2
-        _one_line_error(capsys, f"another quadsim command (PID {child.pid}) is writing")
-        assert not out.exists()
+        yield child.pid
     finally:
         child.kill()
         child.wait()
+
+
+def test_a_second_writer_is_refused_with_the_first_ones_pid(tmp_path, tiny, capsys):
+    out = tmp_path / "run"
+    with _another_writer_of(out) as pid:
+        assert main(["run", str(tiny), "--out", str(out)]) == 2
+        _one_line_error(capsys, f"another quadsim command (PID {pid}) is writing")
+        assert not out.exists()
     # Its process gone, the lock is free: a stale lock file is no obstacle.
     assert (tmp_path / ".run.quadsim-lock").exists()
     assert main(["run", str(tiny), "--out", str(out)]) == 0
@@ -197,27 +206,13 @@ def test_a_report_or_video_into_a_run_folder_waits_for_no_writer_of_it(tmp_path,
     replacing the folder meanwhile would leave them beside another flight's files."""
     out = tmp_path / "run"
     assert main(["run", str(tiny), "--out", str(out)]) == 0
-    child = subprocess.Popen(
-        [sys.executable, "-c", textwrap.dedent(f"""
-            import time
-            from quadsim._util.outputs import folder_lock
-            with folder_lock({str(out)!r}, command="run"):
-                print("locked", flush=True)
-                time.sleep(60)
-        """)],
-        stdout=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    try:
-        assert child.stdout.readline().strip() == "locked"
+    with _another_writer_of(out) as pid:
         capsys.readouterr()
         assert main(["report", str(out)]) == 2
-        _one_line_error(capsys, f"(PID {child.pid}) is writing")
+        _one_line_error(capsys, f"(PID {pid}) is writing")
         assert main(["animate", str(out), "--out", str(out / "a.gif"), "--fps", "5"]) == 2
-        _one_line_error(capsys, f"(PID {child.pid}) is writing")
+        _one_line_error(capsys, f"(PID {pid}) is writing")
         assert main(["report", str(out), "--out", str(tmp_path / "elsewhere.html")]) == 0
-    finally:
-        child.kill()
-        child.wait()
     assert not (out / "report.html").exists() and not (out / "a.gif").exists()
 
 
@@ -318,8 +313,7 @@ def test_a_single_file_output_removes_the_stale_temporary_beside_it(tmp_path):
     stale.write_text("half")
     other = tmp_path / f".other.json.quadsim-{_dead_pid()}-abcdefgh.tmp"
     other.write_text("half")
-    with atomic_open(tmp_path / "notes.json") as handle:
-        handle.write("{}")
+    assert main(["schema", "--out", str(tmp_path / "notes.json")]) == 0
     assert not stale.exists() and other.exists()  # only the file written's own
 
 

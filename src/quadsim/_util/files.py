@@ -78,8 +78,8 @@ def _replacing(target: Path, suffix: str) -> Iterator[tuple[int, str]]:
     """A new temporary file beside ``target``, as (descriptor, name): renamed onto
     ``target`` when the block ends, removed if it raises (or is interrupted)."""
     # The writer's PID in the name: what a killed process left is known as stale
-    # (quadsim._util.outputs.TEMPORARY) and removed by the next write of the same file.
-    remove_stale(target.parent, target.name)
+    # (TEMPORARY) and removed by the next command that claims the same file
+    # (quadsim._util.outputs.claim_file) or by quadsim clean.
     fd, tmp_name = tempfile.mkstemp(
         dir=target.parent, prefix=temporary_prefix(target), suffix=suffix
     )

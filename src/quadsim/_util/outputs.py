@@ -19,7 +19,8 @@ temporary names.
 
 Temporary files and folders carry the writer's PID in their names
 (:data:`TEMPORARY`); what a killed process left (``kill -9``) is removed by the
-next write to the same path (:func:`remove_stale`) and by ``quadsim clean``.
+next command that claims the same path (:func:`claim_file`,
+:func:`replacing_folder`) and by ``quadsim clean``.
 """
 
 from __future__ import annotations
@@ -68,6 +69,20 @@ def _describe(mode: int) -> str | None:
     return None
 
 
+def _existing(target: Path, where: str, command: str) -> os.stat_result | None:
+    """The status of what stands at ``target`` (None if nothing); a symbolic link refused."""
+    try:
+        info = os.lstat(target)
+    except FileNotFoundError:
+        return None
+    if stat.S_ISLNK(info.st_mode):
+        raise OutputRefusedError(
+            f"{where}: is a symbolic link; quadsim {command} writes nothing through or over a "
+            "link: give the path itself or another name"
+        )
+    return info
+
+
 def claim_file(
     path: str | os.PathLike,
     recognise: Callable[[Path], bool],
@@ -76,7 +91,8 @@ def claim_file(
     name: str = "--out",
     force: bool = False,
 ) -> Path:
-    """Check, writing nothing, that ``command`` may write the file ``path``.
+    """Check, writing nothing, that ``command`` may write the file ``path``; remove the
+    temporary files a killed writer of ``path`` left beside it.
 
     Allowed: an absent path; a regular file that ``recognise`` says a
     ``quadsim command`` wrote; with ``force``, any regular file. Refused:
@@ -102,24 +118,19 @@ def claim_file(
         One line naming the option, the path and what to do.
     """
     target = check_writable_file(path, name)
-    try:
-        info = os.lstat(target)
-    except FileNotFoundError:
-        return target
     where = f"{name} {str(target)!r}"
-    if stat.S_ISLNK(info.st_mode):
-        raise OutputRefusedError(
-            f"{where}: is a symbolic link; quadsim {command} writes no file through or over a "
-            "link: give the file's own path or another name"
-        )
-    kind = _describe(info.st_mode)
-    if kind is not None:
-        raise OutputRefusedError(f"{where}: is {kind}, not a file quadsim can replace")
-    if not force and not recognise(target):
-        raise OutputRefusedError(
-            f"{where}: exists and is not a file quadsim {command} wrote; choose another name, "
-            "or pass --force to replace it"
-        )
+    info = _existing(target, where, command)
+    if info is not None:
+        kind = _describe(info.st_mode)
+        if kind is not None:
+            raise OutputRefusedError(f"{where}: is {kind}, not a file quadsim can replace")
+        if not force and not recognise(target):
+            raise OutputRefusedError(
+                f"{where}: exists and is not a file quadsim {command} wrote; choose another "
+                "name, or pass --force to replace it"
+            )
+    # What a writer of this path killed meanwhile left beside it: quadsim's, and stale.
+    remove_stale(target.parent, target.name)
     return target
 
 
@@ -153,15 +164,9 @@ def claim_folder(
     """
     target = check_writable_dir(path, name)
     where = f"{name} {str(target)!r}"
-    try:
-        info = os.lstat(target)
-    except FileNotFoundError:
+    info = _existing(target, where, command)
+    if info is None:
         return target
-    if stat.S_ISLNK(info.st_mode):
-        raise OutputRefusedError(
-            f"{where}: is a symbolic link; quadsim {command} replaces a folder whole, so give "
-            "the folder's own path"
-        )
     if not stat.S_ISDIR(info.st_mode):
         raise OutputRefusedError(f"{where}: is {_describe(info.st_mode) or 'a file'}, not a folder")
     for entry in sorted(target.iterdir()):
@@ -196,10 +201,10 @@ def _is_lock(entry: Path) -> bool:
 def lock_holder(path: Path) -> int | None:
     """The PID a lock file names if that process is alive, else None (a stale lock)."""
     try:
-        pid = int(path.read_text(encoding="utf-8").strip() or 0)
-    except (OSError, ValueError):
+        pid = _pid_in(path.read_text(encoding="utf-8"))
+    except OSError:
         return None
-    return pid if pid > 0 and process_alive(pid) else None
+    return pid if pid is not None and process_alive(pid) else None
 
 
 def remove_stale_locks(folder: Path) -> list[Path]:
@@ -214,11 +219,21 @@ def remove_stale_locks(folder: Path) -> list[Path]:
     return removed
 
 
+def _pid_in(text: str) -> int | None:
+    """The PID a lock file holds (:func:`folder_lock` writes it), or None."""
+    try:
+        pid = int(text.strip() or 0)
+    except ValueError:
+        return None
+    return pid if pid > 0 else None
+
+
 def _holder(handle) -> str:
-    """The PID written in a lock file, for the message."""
-    with contextlib.suppress(OSError, ValueError):
+    """Who holds an open lock file, for the message."""
+    with contextlib.suppress(OSError):
         handle.seek(0)
-        return f"PID {int(handle.read().strip() or 0)}"
+        if (pid := _pid_in(handle.read())) is not None:
+            return f"PID {pid}"
     return "another process"
 
 

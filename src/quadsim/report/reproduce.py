@@ -75,29 +75,33 @@ def metrics_document(outcomes: tuple[PresetOutcome, ...]) -> dict:
     }
 
 
+def is_own_file(entry: Path, names: set[str]) -> bool:
+    """Whether ``entry`` of an output folder is a regular file quadsim wrote there: one of
+    the ``names`` its command writes (or such a file's temporary), or a report or video
+    written into the folder (recognised by their marks)."""
+    from quadsim.report.animation import is_animation_file
+    from quadsim.report.html import is_report_file
+
+    if entry.is_symlink() or not entry.is_file():
+        return False
+    if entry.name in names or temporary_target(entry.name) in names:
+        return True
+    return is_report_file(entry) or is_animation_file(entry)
+
+
 def reproduce_folder_entries(folder: str | os.PathLike) -> Callable[[Path], bool]:
     """Which entries of an earlier ``quadsim reproduce --out`` folder it wrote, by name,
     for :func:`quadsim._util.outputs.claim_folder`: the metrics at the top, and
     a folder per preset holding only the files :func:`write_outputs` writes there
     (and a report or video of it)."""
-    from quadsim.report.animation import is_animation_file
-    from quadsim.report.html import is_report_file
-
     per_preset = {"trajectory.csv", "responses.png"} | {
         f"{style.channel}.{fmt}" for style in CHANNEL_STYLES for fmt in FIGURE_FORMATS
     }
 
-    def own_file(entry: Path, names: set[str]) -> bool:
-        if entry.is_symlink() or not entry.is_file():
-            return False
-        if entry.name in names or temporary_target(entry.name) in names:
-            return True
-        return is_report_file(entry) or is_animation_file(entry)
-
     def own(entry: Path) -> bool:
         if entry.name in PRESET_NAMES and entry.is_dir() and not entry.is_symlink():
-            return all(own_file(inside, per_preset) for inside in entry.iterdir())
-        return own_file(entry, {"metrics.json", "metrics.csv"})
+            return all(is_own_file(inside, per_preset) for inside in entry.iterdir())
+        return is_own_file(entry, {"metrics.json", "metrics.csv"})
 
     return own
 

@@ -13,12 +13,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 from quadsim._jit import layout
-from quadsim._util.files import atomic_open, json_number, temporary_target
+from quadsim._util.files import atomic_open, json_number
 from quadsim.analysis.measure import RunOutcome
 from quadsim.report.figures import flight_figure
 from quadsim.report.reproduce import (
     format_overshoot,
     format_seconds,
+    is_own_file,
     save_figure,
     write_flight_figures,
     write_metrics,
@@ -42,9 +43,6 @@ def run_folder_entries(folder: str | os.PathLike) -> Callable[[Path], bool]:
     video (:func:`quadsim.report.animation.is_animation_file`) of it. A folder
     without a readable ``run.json`` has none: only an empty one may be written.
     """
-    from quadsim.report.animation import is_animation_file
-    from quadsim.report.html import is_report_file
-
     root = Path(folder)
     listed: set[str] = set()
     manifest = root / RUN_FILE
@@ -55,14 +53,7 @@ def run_folder_entries(folder: str | os.PathLike) -> Callable[[Path], bool]:
         except (OSError, ValueError, KeyError, TypeError):
             listed = set()
 
-    def own(entry: Path) -> bool:
-        if entry.is_symlink() or not entry.is_file():
-            return False
-        if entry.name in listed or temporary_target(entry.name) in listed:
-            return True
-        return is_report_file(entry) or is_animation_file(entry)
-
-    return own
+    return lambda entry: is_own_file(entry, listed)
 
 
 def overview_title(spec: RunSpec) -> str:
