@@ -197,12 +197,12 @@ def _choose_location() -> tuple[CacheLocation, dict[Path, str]]:
     """
     key = cache_key()
     refused: dict[Path, str] = {}
-    said = []
+    said: list[tuple[str, str]] = []  # (source, why it was refused)
     for source, root in candidate_roots():
         reason = _unusable(root, key)
         if reason is None:
             location = CacheLocation(root / key, source, key)
-            chosen = [line for line in said if line.split("=", 1)[0] in ENV_VARIABLES]
+            chosen = [line for where, line in said if where.startswith("$")]
             if chosen:
                 # The user chose that folder: say why it is not used rather than ignore it.
                 # The package folder's refusal is the designed fallback: no word of it.
@@ -213,12 +213,13 @@ def _choose_location() -> tuple[CacheLocation, dict[Path, str]]:
                 )
             return location, refused
         refused[root] = reason
-        said.append(f"{_named(source, root)} {reason}")
+        said.append((source, f"{_named(source, root)} {reason}"))
     folder = Path(tempfile.mkdtemp(prefix=f"quadsim-numba-{key}-"))
     atexit.register(shutil.rmtree, folder, ignore_errors=True)
     print(
-        f"quadsim: warning: no writable cache folder ({', '.join(said)}); compiled code "
-        f"is not kept and every run compiles again; set {ENV_CACHE_DIR} to a writable folder",
+        f"quadsim: warning: no writable cache folder ({', '.join(line for _, line in said)}); "
+        "compiled code is not kept and every run compiles again; set "
+        f"{ENV_CACHE_DIR} to a writable folder",
         file=sys.stderr,
     )
     return CacheLocation(folder, "temporary", key), refused
