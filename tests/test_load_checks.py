@@ -266,3 +266,13 @@ def test_quadsim_animate_of_an_arm_length_of_1e308_is_one_line(run_folder):
     assert len(stderr_lines(result)) == 1 and "arm_length" in result.stderr
     assert not (run_folder / "a.gif").exists()
     shutil.rmtree(run_folder)
+
+
+# --- A control rate too low to divide the plant rate (found by the property test) ---------
+@pytest.mark.parametrize("rate", [5e-324, 2.2250738585072014e-308])
+def test_a_vanishing_control_rate_is_refused_naming_the_key(rate):
+    # 5e-324 Hz times dt underflows to 0 (a ZeroDivisionError before); 2.2e-308 Hz makes
+    # 1 / (rate dt) infinite (an OverflowError in round()).
+    message = str(refusal({"controller": {"rate": rate}}))
+    assert "controller.rate" in message and "whole number of steps" in message
+    assert "\n" not in message

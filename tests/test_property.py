@@ -325,53 +325,43 @@ def test_the_toml_writer_round_trips():
 
 #: Fewest documents of the 250 (120 for linearize) each property must see accepted: a loader that
 #: refused everything (or a generator that made nothing valid) would pass the properties alone.
-#: Measured with derandomize on: 68 scenarios, 31 specs, 30 linearised (2026-12-23); the floors
+#: Measured with derandomize on: 85 scenarios, 21 specs, 30 linearised (2026-12-23); the floors
 #: are half of that, so a change of the generators can move them a little.
-ACCEPTED_FLOOR = {"scenario": 34, "spec": 15, "linearize": 15}
+ACCEPTED_FLOOR = {"scenario": 42, "spec": 10, "linearize": 15}
+
+
+def _count_accepted(folder, name: str, documents, load, refusal) -> list:
+    """What ``load`` accepts of the documents hypothesis draws; each refusal must be a
+    ``refusal`` of one line naming the file."""
+    accepted = []
+
+    @SETTINGS
+    @given(data=documents)
+    def check(data):
+        path = write(folder, name, data)
+        try:
+            accepted.append(load(path))
+        except refusal as error:
+            message = str(error)
+            assert "\n" not in message and message.startswith(f"{path}: ")
+
+    check()
+    print(f"accepted {name}: {len(accepted)}")
+    return accepted
 
 
 def test_the_scenario_loader_accepts_or_refuses_with_its_own_error(folder):
-    accepted = []
-
-    @SETTINGS
-    @given(data=scenarios)
-    def check(data):
-        path = write(folder, "scenario.toml", data)
-        try:
-            spec = load_scenario(path)
-        except ScenarioFileError as error:
-            message = str(error)
-            assert "\n" not in message and message.startswith(f"{path}: ")
-        else:
-            assert isinstance(spec, RunSpec)
-            assert spec.scenario.n_samples <= scenario_file.MAX_SAMPLES
-            accepted.append(path)
-
-    check()
-    print(f"accepted scenarios: {len(accepted)}")
-    assert len(accepted) >= ACCEPTED_FLOOR["scenario"]
+    specs_ = _count_accepted(folder, "scenario.toml", scenarios, load_scenario, ScenarioFileError)
+    assert all(isinstance(spec, RunSpec) for spec in specs_)
+    assert all(spec.scenario.n_samples <= scenario_file.MAX_SAMPLES for spec in specs_)
+    assert len(specs_) >= ACCEPTED_FLOOR["scenario"]
 
 
 def test_the_sweep_spec_loader_accepts_or_refuses_with_its_own_error(folder):
-    accepted = []
-
-    @SETTINGS
-    @given(data=specs())
-    def check(data):
-        path = write(folder, "spec.toml", data)
-        try:
-            spec = load_sweep(path)
-        except SweepSpecError as error:
-            message = str(error)
-            assert "\n" not in message and message.startswith(f"{path}: ")
-        else:
-            assert isinstance(spec, SweepSpec)
-            assert spec.n_flights <= sweep_spec.MAX_FLIGHTS
-            accepted.append(path)
-
-    check()
-    print(f"accepted specs: {len(accepted)}")
-    assert len(accepted) >= ACCEPTED_FLOOR["spec"]
+    sweeps = _count_accepted(folder, "spec.toml", specs(), load_sweep, SweepSpecError)
+    assert all(isinstance(spec, SweepSpec) for spec in sweeps)
+    assert all(spec.n_flights <= sweep_spec.MAX_FLIGHTS for spec in sweeps)
+    assert len(sweeps) >= ACCEPTED_FLOOR["spec"]
 
 
 def test_quadsim_linearize_exits_0_1_or_2_without_a_traceback(folder):

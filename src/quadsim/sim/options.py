@@ -390,8 +390,11 @@ LQRController
         """Plant steps per control step at plant step ``dt`` (s)."""
         if self.control_rate is None:
             return 1
-        steps = 1.0 / (self.control_rate * dt)
-        whole = round(steps)
+        # A rate so low (5e-324 Hz) that rate * dt underflows, or that the steps pass what a
+        # float counts exactly, divides the plant rate into no whole number of steps either.
+        product = self.control_rate * dt
+        steps = 1.0 / product if product > 0.0 else math.inf
+        whole = round(steps) if steps < 2.0**53 else 0
         if whole < 1 or abs(steps - whole) > 1e-9 * max(1.0, steps):
             raise ValueError(
                 f"control_rate {self.control_rate:g} Hz must divide the plant rate {1.0 / dt:g} Hz "
