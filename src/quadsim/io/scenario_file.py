@@ -300,28 +300,9 @@ def _number(source: str, key: str, value: object, spec: schema.Key | None = None
         number = math.inf
     if not math.isfinite(number):
         raise ScenarioFileError(source, key, f"must be finite, got {describe(value)}")
-    if spec is not None and (reason := _out_of_range(value, spec)):
+    if spec is not None and (reason := spec.reason(value)):
         raise ScenarioFileError(source, key, f"{reason}, got {describe(value)}")
     return number
-
-
-def _out_of_range(value, spec: schema.Key) -> str | None:
-    """Why the number ``value`` is outside ``spec``'s range, or None."""
-    low, high = spec.low, spec.high
-    if low is not None:
-        if spec.low_open and value <= low:
-            return "must be positive" if low == 0 else f"must be above {low:g}"
-        if value < low:
-            if low == 0:
-                return "must be non-negative"
-            # A physical range's lower end (vehicle.mass >= 1e-6 kg): zero or less is no mass.
-            return "must be positive" if value <= 0 < low else f"must be at least {low:g}"
-    if high is not None:
-        if spec.high_open and value >= high:
-            return f"must be below {high:g}"
-        if value > high:
-            return f"must be at most {high:g}"
-    return None
 
 
 #: What :meth:`_Table.get` returns for a key left out: the schema's default.

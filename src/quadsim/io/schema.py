@@ -44,9 +44,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass, field
 
 from quadsim._jit import layout
+from quadsim._util import declare
+from quadsim._util.declare import INT64_LIMIT, KINDS, Key, Table, TableArray  # noqa: F401
 from quadsim.physics.mixer import FRAMES
 from quadsim.physics.params import PARAM_RANGES, ThrustLaw, preset
 from quadsim.physics.vehicles import library
@@ -54,175 +55,8 @@ from quadsim.sim import options as model
 from quadsim.sim.run_spec import DEFAULT_FIGURES
 from quadsim.sim.scenario import StepScenario
 
-#: What a :class:`Key` may hold.
-KINDS = ("number", "integer", "boolean", "string", "choice", "vector", "numbers", "vectors")
-#: Upper end (excluded) of the integer keys (seeds, record_every): they travel in int64 arrays.
-INT64_LIMIT = 2**63
-
-
-@dataclass(frozen=True)
-class Key:
-    """One key holding a value.
-
-    Attributes
-    ----------
-    name : str
-        The key in its table.
-    kind : {"number", "integer", "boolean", "string", "choice", "vector", "numbers", "vectors"}
-        ``number``: a finite float (an integer is fine, a boolean is not);
-        ``vector``: an array of ``len(labels)`` numbers; ``numbers``: an array of
-        numbers of any length up to ``max_items``; ``vectors``: an array of vectors.
-    description : str
-        One line: what the key does.
-    unit : str
-        SI unit ("" for none).
-    default : object
-        The value when the key is left out; None when there is none (the key is
-        required, or leaving it out means something the description says).
-    default_doc : str or None
-        How the docs print the default when it is not a literal (e.g. "preset's (0.65)").
-    low, high : float or None
-        Range of a number (of each entry of a vector); None for unbounded.
-    low_open, high_open : bool
-        Whether ``low`` / ``high`` are excluded.
-    choices : tuple of str
-        The strings a ``choice`` takes.
-    labels : tuple of str
-        Names of a vector's entries (``("x", "y", "z")``).
-    max_items : int or None
-        Most entries of a ``numbers`` or ``vectors`` array.
-    required : bool
-        Whether the file must give it (when its table is there).
-    type_doc : str or None
-        The docs' type column, when the generated one would say less.
-    sweep : bool
-        Whether a sweep may vary it (a parameter path).
-    library : str
-        The name the library's own messages give this value, when the loader hands
-        it to a constructor whose checks of combinations may refuse it
-        (``"control_rate"`` for ``controller.rate``): such a message is blamed on this key.
-    """
-
-    name: str
-    kind: str
-    description: str
-    unit: str = ""
-    default: object = None
-    default_doc: str | None = None
-    low: float | None = None
-    high: float | None = None
-    low_open: bool = False
-    high_open: bool = False
-    choices: tuple[str, ...] = ()
-    labels: tuple[str, ...] = ()
-    max_items: int | None = None
-    required: bool = False
-    type_doc: str | None = None
-    sweep: bool = True
-    library: str = ""
-
-    def __post_init__(self) -> None:
-        # A declaration the loader, the JSON Schema or the docs could not read fails at import.
-        if self.kind not in KINDS:
-            raise ValueError(f"key {self.name!r}: kind must be one of {KINDS}, got {self.kind!r}")
-        if (self.kind == "choice") != bool(self.choices):
-            raise ValueError(f"key {self.name!r}: choices are for (and needed by) a choice")
-        if self.kind in ("vector", "vectors") and not self.labels:
-            raise ValueError(f"key {self.name!r}: a {self.kind} needs the labels of its entries")
-
-
-@dataclass(frozen=True)
-class Table:
-    """A table of keys and sub-tables.
-
-    Attributes
-    ----------
-    name : str
-        The table's key in its parent ("" for the root).
-    entries : tuple
-        Its :class:`Key`, :class:`Table` and :class:`TableArray` entries, in document order.
-    description : str
-        One line: what the table holds.
-    row : Key or None
-        For a table of uniform keys (``[sensors.noise]``): how the parent's doc
-        table lists it, as one row.
-    sweep : bool
-        Whether a sweep may vary its keys.
-    library : str
-        As :attr:`Key.library`, for a message about the whole table.
-    """
-
-    name: str
-    entries: tuple
-    description: str = ""
-    row: Key | None = None
-    sweep: bool = True
-    library: str = ""
-    by_name: dict = field(init=False, repr=False, compare=False)
-    names: tuple[str, ...] = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        by_name = {entry.name: entry for entry in self.entries}
-        if len(by_name) != len(self.entries):
-            raise ValueError(f"table {self.name!r} declares a key twice")
-        object.__setattr__(self, "by_name", by_name)
-        object.__setattr__(self, "names", tuple(by_name))
-
-    def __getitem__(self, name: str):
-        return self.by_name[name]
-
-    def leaves(self) -> Iterator[Key]:
-        """Its keys holding values (not its sub-tables)."""
-        return (entry for entry in self.entries if isinstance(entry, Key))
-
-
-@dataclass(frozen=True)
-class TableArray:
-    """An array of tables (``[[wind.gust]]``), each of ``table``'s keys."""
-
-    name: str
-    table: Table
-
-    @property
-    def description(self) -> str:
-        return self.table.description
-
-    @property
-    def sweep(self) -> bool:
-        return self.table.sweep
-
-
-# --- Helpers of the declarations ---------------------------------------------------
-def _number(name, description, unit="", default=None, **kw) -> Key:
-    return Key(name, "number", description, unit, default, **kw)
-
-
-def _positive(name, description, unit="", default=None, **kw) -> Key:
-    return Key(name, "number", description, unit, default, low=0.0, low_open=True, **kw)
-
-
-def _nonnegative(name, description, unit="", default=None, **kw) -> Key:
-    return Key(name, "number", description, unit, default, low=0.0, **kw)
-
-
-def _choice(name, choices, description, default=None, **kw) -> Key:
-    return Key(name, "choice", description, "", default, choices=tuple(choices), **kw)
-
-
-def _vector(name, labels, description, unit="", default=None, **kw) -> Key:
-    return Key(name, "vector", description, unit, default, labels=tuple(labels), **kw)
-
-
-def _seed(description) -> Key:
-    return Key(
-        "seed",
-        "integer",
-        description,
-        default=0,
-        low=0,
-        high=INT64_LIMIT,
-        high_open=True,
-    )
+_number, _positive, _nonnegative = declare.number, declare.positive, declare.nonnegative
+_choice, _vector, _seed = declare.choice, declare.vector, declare.seed
 
 
 XYZ = ("x", "y", "z")

@@ -1,0 +1,459 @@
+"""Declarations of parameters and keys: each is declared once, everything else reads it.
+
+A :class:`Key` declares one value a user gives: its kind, range or choices, default,
+unit and one-line description. The scenario file's schema (:mod:`quadsim.io.schema`)
+is a tree of :class:`Table` of keys; the configuration dataclasses (a controller's
+gains, ...) declare their fields with :func:`param`, which puts the same
+declaration in the field's metadata, without its name (the field's) and default
+(the field's). From a declared dataclass come
+
+- its checks (:func:`check_fields`, called by its ``__post_init__``; the loader's
+  checks of a file read the same :class:`Key` through :meth:`Key.reason`);
+- its schema table (:func:`table_of`), hence the loader's keys, the JSON Schema,
+  the docs tables and the sweep paths;
+- its block of the compiled kernel's parameters (:func:`block_of`, :func:`pack`):
+  the offsets the compiled law reads, in field order;
+- its rule for another vehicle (:func:`scaled`), from each field's ``scale``.
+
+This module is at the bottom of the layers (``_util``) so that the physics, the
+controllers and a user's own controller can declare their parameters.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+
+#: What a :class:`Key` may hold.
+KINDS = ("number", "integer", "boolean", "string", "choice", "vector", "numbers", "vectors")
+#: Upper end (excluded) of the integer keys (seeds, record_every): they travel in int64 arrays.
+INT64_LIMIT = 2**63
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key holding a value.
+
+    Attributes
+    ----------
+    name : str
+        The key in its table.
+    kind : {"number", "integer", "boolean", "string", "choice", "vector", "numbers", "vectors"}
+        ``number``: a finite float (an integer is fine, a boolean is not);
+        ``vector``: an array of ``len(labels)`` numbers; ``numbers``: an array of
+        numbers of any length up to ``max_items``; ``vectors``: an array of vectors.
+    description : str
+        One line: what the key does.
+    unit : str
+        SI unit ("" for none).
+    default : object
+        The value when the key is left out; None when there is none (the key is
+        required, or leaving it out means something the description says).
+    default_doc : str or None
+        How the docs print the default when it is not a literal (e.g. "preset's (0.65)").
+    low, high : float or None
+        Range of a number (of each entry of a vector); None for unbounded.
+    low_open, high_open : bool
+        Whether ``low`` / ``high`` are excluded.
+    choices : tuple of str
+        The strings a ``choice`` takes.
+    labels : tuple of str
+        Names of a vector's entries (``("x", "y", "z")``).
+    max_items : int or None
+        Most entries of a ``numbers`` or ``vectors`` array.
+    required : bool
+        Whether the file must give it (when its table is there).
+    type_doc : str or None
+        The docs' type column, when the generated one would say less.
+    sweep : bool
+        Whether a sweep may vary it (a parameter path).
+    library : str
+        The name the library's own messages give this value, when the loader hands
+        it to a constructor whose checks of combinations may refuse it
+        (``"control_rate"`` for ``controller.rate``): such a message is blamed on this key.
+    """
+
+    name: str
+    kind: str
+    description: str
+    unit: str = ""
+    default: object = None
+    default_doc: str | None = None
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple[str, ...] = ()
+    labels: tuple[str, ...] = ()
+    max_items: int | None = None
+    required: bool = False
+    type_doc: str | None = None
+    sweep: bool = True
+    library: str = ""
+
+    def __post_init__(self) -> None:
+        # A declaration the loader, the JSON Schema or the docs could not read fails at import.
+        if self.kind not in KINDS:
+            raise ValueError(f"key {self.name!r}: kind must be one of {KINDS}, got {self.kind!r}")
+        if (self.kind == "choice") != bool(self.choices):
+            raise ValueError(f"key {self.name!r}: choices are for (and needed by) a choice")
+        if self.kind in ("vector", "vectors") and not self.labels:
+            raise ValueError(f"key {self.name!r}: a {self.kind} needs the labels of its entries")
+
+    def reason(self, value) -> str | None:
+        """Why the number ``value`` is outside this key's range ("must be positive"), or None."""
+        low, high = self.low, self.high
+        if low is not None:
+            if self.low_open and value <= low:
+                return "must be positive" if low == 0 else f"must be above {low:g}"
+            if value < low:
+                if low == 0:
+                    return "must be non-negative"
+                # A physical range's lower end (vehicle.mass >= 1e-6 kg): zero or less is no mass.
+                return "must be positive" if value <= 0 < low else f"must be at least {low:g}"
+        if high is not None:
+            if self.high_open and value >= high:
+                return f"must be below {high:g}"
+            if value > high:
+                return f"must be at most {high:g}"
+        return None
+
+
+@dataclass(frozen=True)
+class Table:
+    """A table of keys and sub-tables.
+
+    Attributes
+    ----------
+    name : str
+        The table's key in its parent ("" for the root).
+    entries : tuple
+        Its :class:`Key`, :class:`Table` and :class:`TableArray` entries, in document order.
+    description : str
+        One line: what the table holds.
+    row : Key or None
+        For a table of uniform keys (``[sensors.noise]``): how the parent's doc
+        table lists it, as one row.
+    sweep : bool
+        Whether a sweep may vary its keys.
+    library : str
+        As :attr:`Key.library`, for a message about the whole table.
+    """
+
+    name: str
+    entries: tuple
+    description: str = ""
+    row: Key | None = None
+    sweep: bool = True
+    library: str = ""
+    by_name: dict = field(init=False, repr=False, compare=False)
+    names: tuple[str, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        by_name = {entry.name: entry for entry in self.entries}
+        if len(by_name) != len(self.entries):
+            raise ValueError(f"table {self.name!r} declares a key twice")
+        object.__setattr__(self, "by_name", by_name)
+        object.__setattr__(self, "names", tuple(by_name))
+
+    def __getitem__(self, name: str):
+        return self.by_name[name]
+
+    def leaves(self) -> Iterator[Key]:
+        """Its keys holding values (not its sub-tables)."""
+        return (entry for entry in self.entries if isinstance(entry, Key))
+
+
+@dataclass(frozen=True)
+class TableArray:
+    """An array of tables (``[[wind.gust]]``), each of ``table``'s keys."""
+
+    name: str
+    table: Table
+
+    @property
+    def description(self) -> str:
+        return self.table.description
+
+    @property
+    def sweep(self) -> bool:
+        return self.table.sweep
+
+
+# --- Short forms of the common keys ------------------------------------------------
+def number(name, description, unit="", default=None, **kw) -> Key:
+    return Key(name, "number", description, unit, default, **kw)
+
+
+def positive(name, description, unit="", default=None, **kw) -> Key:
+    return Key(name, "number", description, unit, default, low=0.0, low_open=True, **kw)
+
+
+def nonnegative(name, description, unit="", default=None, **kw) -> Key:
+    return Key(name, "number", description, unit, default, low=0.0, **kw)
+
+
+def choice(name, choices, description, default=None, **kw) -> Key:
+    return Key(name, "choice", description, "", default, choices=tuple(choices), **kw)
+
+
+def vector(name, labels, description, unit="", default=None, **kw) -> Key:
+    return Key(name, "vector", description, unit, default, labels=tuple(labels), **kw)
+
+
+def seed(description) -> Key:
+    return Key(
+        "seed",
+        "integer",
+        description,
+        default=0,
+        low=0,
+        high=INT64_LIMIT,
+        high_open=True,
+    )
+
+
+# --- Declared dataclass fields --------------------------------------------------------
+#: The key of a field's metadata that holds its :class:`Param`.
+META = "quadsim"
+#: How a field's value changes for a vehicle of other mass and inertia (:func:`scaled`):
+#: times the mass ratio, times each axis's inertia ratio (a vector over roll, pitch, yaw),
+#: times one axis's, times the mean of the roll and pitch ratios, or times the factor its
+#: parent table is scaled by (the fields of a PID channel).
+SCALES = ("mass", "inertia", "roll", "pitch", "yaw", "tilt", "factor")
+
+
+@dataclass(frozen=True)
+class Param:
+    """A field's declaration: a :class:`Key` without the name and default (the field's).
+
+    Attributes
+    ----------
+    key : dict
+        The :class:`Key` arguments other than ``name`` and ``default``.
+    limit : bool
+        The library also takes +inf (no limit), which a file cannot spell.
+    kernel : callable, False or None
+        How the value enters the compiled law's parameter block: None as it is (a
+        number, or a vector's entries), a callable mapping it to a float (degrees to
+        radians, a choice to its code), False not at all.
+    scale : str or None
+        One of :data:`SCALES`, or None: the same for every vehicle.
+    """
+
+    key: dict
+    limit: bool = False
+    kernel: Callable | bool | None = None
+    scale: str | None = None
+
+
+def param(default=dataclasses.MISSING, *, doc: str, unit: str = "", kind: str = "number",
+          positive: bool = False, nonnegative: bool = False, limit: bool = False,
+          kernel: Callable | bool | None = None, scale: str | None = None,
+          default_factory=dataclasses.MISSING, **key):  # fmt: skip
+    """A dataclass field declared once: default, unit, range, shape, doc, kernel, scaling.
+
+    Parameters
+    ----------
+    default : object
+        The field's default (a tuple for a vector).
+    doc : str
+        One line: what it does (the schema's description).
+    unit : str
+        SI unit ("" for none).
+    kind : str
+        As :attr:`Key.kind`; ``"table"`` for a field holding a declared dataclass.
+    positive, nonnegative : bool
+        Short forms of ``low=0`` (open, closed).
+    limit : bool
+        +inf is taken (no limit): the docs print "no limit" for it.
+    kernel, scale
+        See :class:`Param`.
+    **key
+        Further :class:`Key` arguments (``low``, ``high``, ``labels``, ``choices``, ...).
+    """
+    if positive or nonnegative:
+        key.setdefault("low", 0.0)
+        key.setdefault("low_open", positive)
+    if scale is not None and scale not in SCALES:
+        raise ValueError(f"scale must be one of {SCALES}, got {scale!r}")
+    if limit:
+        key.setdefault("default_doc", "no limit")
+    spec = Param(dict(key, kind=kind, description=doc, unit=unit), limit, kernel, scale)
+    return field(default=default, default_factory=default_factory, metadata={META: spec})
+
+
+def declared(cls) -> tuple[tuple[dataclasses.Field, Param], ...]:
+    """The declared fields of the dataclass ``cls`` (instance or class), in order."""
+    return _declared(cls if isinstance(cls, type) else type(cls))
+
+
+@functools.cache
+def _declared(cls: type) -> tuple:
+    return tuple((f, f.metadata[META]) for f in dataclasses.fields(cls) if META in f.metadata)
+
+
+@functools.cache
+def keys_of(cls: type) -> tuple:
+    """The :class:`Key` (or, for a ``table`` field, the :class:`Table`) of each declared field."""
+    entries = []
+    for f, spec in declared(cls):
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        if spec.key["kind"] == "table":
+            entries.append(table_of(type(default), f.name, spec.key["description"]))
+            continue
+        # A default a file cannot spell (inf: no limit) is documented, not given.
+        if isinstance(default, float) and not math.isfinite(default):
+            default = None
+        entries.append(Key(f.name, default=default, **spec.key))
+    return tuple(entries)
+
+
+def table_of(cls: type, name: str, description: str = "", **kw) -> Table:
+    """The schema table whose keys are the declared fields of ``cls``."""
+    return Table(name, keys_of(cls), description or (cls.__doc__ or "").split("\n")[0], **kw)
+
+
+def check_fields(instance, prefix: str) -> None:
+    """Check every declared field of ``instance`` against its declaration, in place.
+
+    Numbers become floats and vectors tuples of floats; the message of a value out of
+    its declaration names ``prefix.field`` (``cascade.kp_xy must be non-negative, got -1``).
+
+    Raises
+    ------
+    ValueError
+        For the first field out of its declaration.
+    """
+    for (f, spec), key in zip(declared(instance), keys_of(type(instance)), strict=True):
+        value = getattr(instance, f.name)
+        name = f"{prefix}.{f.name}"
+        kind = spec.key["kind"]
+        if kind == "table":
+            if not isinstance(value, _declared_type(f)):
+                raise ValueError(f"{name} must be a {_declared_type(f).__name__}, got {value!r}")
+            continue
+        if kind == "number":
+            value = _library_number(name, value, key, spec.limit)
+        elif kind == "vector":
+            value = _library_vector(name, value, key)
+        elif kind == "choice" and value not in key.choices:
+            raise ValueError(
+                f"{name} must be one of {', '.join(map(repr, key.choices))}; got {value!r}"
+            )
+        object.__setattr__(instance, f.name, value)
+
+
+def _declared_type(f: dataclasses.Field) -> type:
+    default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+    return type(default)
+
+
+def _library_number(name: str, value, key: Key, limit: bool) -> float:
+    if type(value) not in (float, int) and (
+        isinstance(value, bool)
+        or (not isinstance(value, int | float) and not hasattr(value, "__float__"))
+    ):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    number = float(value)
+    if math.isnan(number):
+        raise ValueError(f"{name} must not be NaN")
+    if math.isinf(number) and not (limit and number > 0):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    reason = key.reason(number)
+    if reason:
+        raise ValueError(f"{name} {reason}, got {value!r}")
+    return number
+
+
+def _library_vector(name: str, values, key: Key) -> tuple[float, ...]:
+    if isinstance(values, str | bytes) or not hasattr(values, "__len__"):
+        raise ValueError(f"{name} must be a sequence of numbers, got {values!r}")
+    if len(values) != len(key.labels):
+        raise ValueError(
+            f"{name} must have {len(key.labels)} entries ({', '.join(key.labels)}), "
+            f"got {len(values)}"
+        )
+    return tuple(
+        _library_number(f"{name}.{label}", value, key, False)
+        for label, value in zip(key.labels, values, strict=True)
+    )
+
+
+# --- The compiled law's parameter block --------------------------------------------------
+@dataclass(frozen=True)
+class Block:
+    """Where each declared field of a configuration sits in the kernel's parameter block.
+
+    Attributes
+    ----------
+    offsets : dict
+        Field name -> index of its (first) entry from the block's start.
+    size : int
+        Entries of the block.
+    """
+
+    offsets: dict
+    size: int
+
+    def __getitem__(self, name: str) -> int:
+        return self.offsets[name]
+
+
+@functools.cache
+def block_of(cls: type, extra: tuple[str, ...] = ()) -> Block:
+    """The block of ``cls``: its kernel fields in declaration order (a vector's entries in
+    label order), then the slots ``extra`` that its packer fills (an initial integral)."""
+    offsets, size = {}, 0
+    for f, spec in declared(cls):
+        if spec.kernel is False or spec.key["kind"] == "table":
+            continue
+        offsets[f.name] = size
+        size += len(spec.key["labels"]) if spec.key["kind"] == "vector" else 1
+    for name in extra:
+        offsets[name] = size
+        size += 1
+    return Block(offsets, size)
+
+
+def pack(instance, **extra: float) -> list[float]:
+    """``instance``'s kernel fields as floats in the order of :func:`block_of`, then ``extra``."""
+    values = []
+    for f, spec in declared(instance):
+        if spec.kernel is False or spec.key["kind"] == "table":
+            continue
+        value = getattr(instance, f.name)
+        if callable(spec.kernel):
+            values.append(float(spec.kernel(value)))
+        elif spec.key["kind"] == "vector":
+            values.extend(float(v) for v in value)
+        else:
+            values.append(float(value))
+    values.extend(float(v) for v in extra.values())
+    return values
+
+
+# --- Another vehicle --------------------------------------------------------------------
+def scaled(instance, mass: float, inertia: tuple[float, float, float], factor: float = 1.0):
+    """``instance`` for a vehicle ``mass`` times as heavy with ``inertia`` times the moments
+    of inertia (x, y, z): each field times the ratio its ``scale`` names (:data:`SCALES`),
+    a declared sub-table scaled as a whole by its field's ratio."""
+    ratios = {
+        "mass": mass, "roll": inertia[0], "pitch": inertia[1], "yaw": inertia[2],
+        "tilt": 0.5 * (inertia[0] + inertia[1]), "factor": factor,
+    }  # fmt: skip
+    changes = {}
+    for f, spec in declared(instance):
+        if spec.scale is None:
+            continue
+        value = getattr(instance, f.name)
+        if spec.scale == "inertia":
+            changes[f.name] = tuple(v * r for v, r in zip(value, inertia, strict=True))
+        elif spec.key["kind"] == "table":
+            changes[f.name] = scaled(value, mass, inertia, factor=ratios[spec.scale])
+        else:
+            changes[f.name] = value * ratios[spec.scale]
+    return dataclasses.replace(instance, **changes)
