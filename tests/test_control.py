@@ -99,8 +99,8 @@ def test_anti_windup_keeps_the_overshoot_down_when_the_motors_saturate():
 
 def test_pid_channel_filter_limits_and_anti_windup_by_hand():
     ctrl = np.zeros(quadsim._jit.layout.N_CTRL)
-    block = quadsim._jit.layout.CTRL_PID
-    ctrl[block : block + quadsim._jit.layout.CTRL_PID_SIZE] = PIDChannel(
+    block = quadsim._jit.layout.CTRL_BLOCK
+    ctrl[block : block + quadsim.control.config.PID_CHANNEL.size] = PIDChannel(
         kp=2.0, ki=1.0, kd=0.5, derivative_filter=0.1, output_min=-1.0, output_max=1.0,
         anti_windup="clamping",
     ).block()  # fmt: skip

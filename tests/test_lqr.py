@@ -28,7 +28,7 @@ POSITION_Q = (4.0, 4.0, 100.0, 1.0, 1.0, 4.0, 100.0, 100.0, 100.0, 1.0, 1.0, 1.0
 def packed_gain(run) -> np.ndarray:
     """The gain K (4, 12) as the compiled loop receives it."""
     arrays = flight_arrays(run.preset, run.scenario, run.options)
-    block = arrays.ctrl[layout.CTRL_LQR : layout.CTRL_LQR + layout.CTRL_LQR_SIZE]
+    block = arrays.ctrl[layout.CTRL_BLOCK : layout.CTRL_BLOCK + layout.N_INPUT * layout.N_STATE]
     return block.reshape(layout.N_INPUT, layout.N_STATE)
 
 

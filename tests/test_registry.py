@@ -42,15 +42,10 @@ def test_records_are_consistent():
     assert len(set(NAMES)) == len(NAMES)
     assert len({r.code for r in RECORDS}) == len(RECORDS)
     assert set(registry.TRACKING_CONTROLLERS).isdisjoint(registry.SETPOINT_CONTROLLERS)
-    # The constants' blocks fit the layout and do not overlap.
-    used = [False] * layout.N_CTRL
+    # Only the flying controller's block is packed, from CTRL_BLOCK on: each must fit.
     for record in RECORDS:
-        start, size = record.ctrl_block
-        assert (record.pack is None) == (size == 0), record.name
-        assert size == 0 or (start >= 1 and start + size <= layout.N_CTRL), record.name
-        for i in range(start, start + size):
-            assert not used[i], f"{record.name} overlaps at CTRL index {i}"
-            used[i] = True
+        assert (record.config is None) == (record.block_size == 0), record.name
+        assert layout.CTRL_BLOCK + record.block_size <= layout.N_CTRL, record.name
 
 
 @pytest.mark.parametrize("name", [r.name for r in RECORDS if r.config is not None])
@@ -92,8 +87,8 @@ def test_each_record_is_reachable_from_the_options(name):
         default = getattr(model.ModelOptions(), record.table)
         assert type(default) is record.config
         assert default == record.config()
-        block = record.pack(default, tuple(preset("script").vehicle.to_array()))
-        assert len(block) == record.ctrl_block[1]
+        block = record.packed(default, tuple(preset("script").vehicle.to_array()))
+        assert len(block) == record.block_size
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -106,7 +101,7 @@ def test_each_record_is_reachable_from_the_scenario_file(name):
     arrays = flight_arrays(spec.preset, spec.scenario, spec.options)
     assert arrays.options[layout.OPT_CONTROLLER] == record.code
     if record.table is not None:
-        start, size = record.ctrl_block
+        start, size = layout.CTRL_BLOCK, record.block_size
         assert arrays.ctrl[start : start + size].any(), "its constants are packed"
         # Its table loads with it and is refused with any other controller.
         data = minimal_document(record)

@@ -11,6 +11,7 @@ import pytest
 
 import quadsim.sweep.runner
 from quadsim._jit import layout
+from quadsim.control import config
 from quadsim.sim.batch import BatchInputs
 from quadsim.sweep.runner import run_chunk
 from quadsim.sweep.spec import (
@@ -239,6 +240,8 @@ def test_inverse_mass_and_inertia_and_the_pid_integral_equal_hand_values(tmp_pat
 "vehicle.Iz" = [0.01, 0.014]
 "vehicle.g" = [9.81, 3.71]
 """,
+            # The PID flies: its block alone is packed (layout.CTRL_BLOCK).
+            base=BASE + '[controller]\ntype = "pid"\n',
         )
     )
     start, stop = spec.chunk_bounds(0)
@@ -253,7 +256,8 @@ def test_inverse_mass_and_inertia_and_the_pid_integral_equal_hand_values(tmp_pat
         assert par[layout.PAR_INV_IX] == 1.0 / 7.5e-3 == par[layout.PAR_INV_IY]
         # No assumed mass: the controllers assume the vehicle's; the PID starts at m g.
         assert ctrl[layout.CTRL_MASS] == mass
-        assert ctrl[layout.CTRL_PID + layout.PID_INTEGRAL0] == mass * g
+        integral0 = layout.CTRL_BLOCK + config.PID["altitude"] + config.PID_CHANNEL["integral0"]
+        assert ctrl[integral0] == mass * g
 
 
 def test_swept_arm_length_gives_the_hand_written_plus_mixer_and_its_inverse(tmp_path):

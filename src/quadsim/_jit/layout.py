@@ -79,7 +79,8 @@ OPT_INTEGRATOR, OPT_CONTROLLER, OPT_THRUST_LAW, OPT_CONTROL_DECIMATION = 0, 1, 2
 OPT_ACTUATOR, OPT_OPEN_LOOP_KIND, OPT_AERODYNAMICS, OPT_GYROSCOPIC = 4, 5, 6, 7
 OPT_TURBULENCE, OPT_SENSORS, OPT_TURBULENCE_SEED, OPT_SENSOR_SEED = 8, 9, 10, 11
 OPT_GROUND = 12  #: 1: the ground plane at z = 0 (quadsim.physics.ground)
-N_OPTION = 13
+OPT_TRACKING = 13  #: 1: the controller follows the reference trajectory (its record says)
+N_OPTION = 14
 
 #: Integrators (OPT_INTEGRATOR).
 INTEGRATOR_EULER, INTEGRATOR_SEMI_IMPLICIT, INTEGRATOR_RK4 = 0, 1, 2
@@ -89,6 +90,9 @@ INTEGRATOR_EULER, INTEGRATOR_SEMI_IMPLICIT, INTEGRATOR_RK4 = 0, 1, 2
 #: quadsim.control.registry, not its number.
 CONTROLLER_NONE, CONTROLLER_SEED_PD, CONTROLLER_PID = 0, 1, 2
 CONTROLLER_CASCADE, CONTROLLER_GEOMETRIC, CONTROLLER_LQR = 3, 4, 5
+#: Every controller registered by a user (quadsim.control.register): the loop calls the
+#: flight's law (FlightTables.law) through its function pointer.
+CONTROLLER_USER = 6
 #: Actuators (OPT_ACTUATOR): the seed's ideal one applies U1..U4 as commanded;
 #: rotors allocate them to speed-limited, optionally lagging rotors.
 ACTUATOR_IDEAL, ACTUATOR_ROTORS = 0, 1
@@ -117,28 +121,14 @@ N_PHYS = 16
 # --- Controller parameters beyond Table 2 (a float64 array, these indices) ----------
 #: The mass the controllers assume (kg); the vehicle's unless a mismatch is studied.
 CTRL_MASS = 0
-#: PID: per channel (z, phi, theta, psi) a block of CTRL_PID_SIZE values from CTRL_PID.
-CTRL_PID = 1
-PID_KP, PID_KI, PID_KD, PID_FILTER, PID_MIN, PID_MAX, PID_ANTI_WINDUP = 0, 1, 2, 3, 4, 5, 6
-PID_TRACKING, PID_INTEGRAL0 = 7, 8
-CTRL_PID_SIZE = 9
-#: PID anti-windup modes (PID_ANTI_WINDUP).
+#: Start of the flying controller's own block: its declared parameters
+#: (quadsim._util.declare.block_of of its configuration; quadsim.control.config), then
+#: what its packer adds. Only the flying controller's block is packed.
+CTRL_BLOCK = 1
+#: Room for the largest block (the LQR's gain, 48; a user's controller may use it all).
+N_CTRL = 64
+#: PID anti-windup modes (the code of PIDChannel.anti_windup).
 ANTI_WINDUP_NONE, ANTI_WINDUP_CLAMPING, ANTI_WINDUP_BACK_CALCULATION = 0, 1, 2
-#: Cascade: position and velocity gains, tilt and thrust limits, attitude PD gains.
-CTRL_CASCADE = CTRL_PID + 4 * CTRL_PID_SIZE  # 37
-CAS_KP_XY, CAS_KP_Z, CAS_KV_XY, CAS_KV_Z, CAS_KI_XY, CAS_KI_Z = 0, 1, 2, 3, 4, 5
-CAS_INTEGRAL_LIMIT, CAS_MAX_TILT, CAS_THRUST_MIN, CAS_THRUST_MAX = 6, 7, 8, 9
-CAS_KP_ATTITUDE = 10  #: 3 entries: phi, theta, psi
-CAS_KD_ATTITUDE = 13  #: 3 entries
-CTRL_CASCADE_SIZE = 16
-#: Geometric SE(3) controller: position, velocity, attitude and rate gains, thrust limit.
-CTRL_GEOMETRIC = CTRL_CASCADE + CTRL_CASCADE_SIZE  # 53
-GEO_KX, GEO_KV, GEO_KR, GEO_KW, GEO_THRUST_MAX = 0, 1, 2, 3, 4
-CTRL_GEOMETRIC_SIZE = 5
-#: LQR about hover: its gain K (N_INPUT x N_STATE), row by row (quadsim.control.lqr).
-CTRL_LQR = CTRL_GEOMETRIC + CTRL_GEOMETRIC_SIZE  # 58
-CTRL_LQR_SIZE = N_INPUT * N_STATE  # 48
-N_CTRL = CTRL_LQR + CTRL_LQR_SIZE  # 106
 #: Memory a controller keeps between samples (integrals, filtered derivatives).
 N_CONTROLLER_STATE = 8
 

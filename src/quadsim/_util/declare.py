@@ -21,6 +21,7 @@ controllers and a user's own controller can declare their parameters.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import functools
 import math
@@ -297,13 +298,15 @@ def _declared(cls: type) -> tuple:
 
 
 @functools.cache
-def keys_of(cls: type) -> tuple:
-    """The :class:`Key` (or, for a ``table`` field, the :class:`Table`) of each declared field."""
+def keys_of(cls: type, base=None) -> tuple:
+    """The :class:`Key` (or, for a ``table`` field, the :class:`Table`) of each declared
+    field of ``cls``, with the defaults of the instance ``base`` if given (a PID channel's
+    defaults are its controller's), else the fields' own."""
     entries = []
     for f, spec in declared(cls):
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        default = getattr(base, f.name) if base is not None else _default(f)
         if spec.key["kind"] == "table":
-            entries.append(table_of(type(default), f.name, spec.key["description"]))
+            entries.append(Table(f.name, keys_of(type(default), default), spec.key["description"]))
             continue
         # A default a file cannot spell (inf: no limit) is documented, not given.
         if isinstance(default, float) and not math.isfinite(default):
@@ -312,9 +315,19 @@ def keys_of(cls: type) -> tuple:
     return tuple(entries)
 
 
+def _default(f: dataclasses.Field):
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return None  # required
+
+
 def table_of(cls: type, name: str, description: str = "", **kw) -> Table:
-    """The schema table whose keys are the declared fields of ``cls``."""
-    return Table(name, keys_of(cls), description or (cls.__doc__ or "").split("\n")[0], **kw)
+    """The schema table whose keys are the declared fields of ``cls``, described by
+    ``description``, else by the class's ``doc`` attribute or its docstring's first line."""
+    described = description or getattr(cls, "doc", "") or (cls.__doc__ or "").split("\n")[0]
+    return Table(name, keys_of(cls), described.strip(), **kw)
 
 
 def check_fields(instance, prefix: str) -> None:
@@ -333,8 +346,8 @@ def check_fields(instance, prefix: str) -> None:
         name = f"{prefix}.{f.name}"
         kind = spec.key["kind"]
         if kind == "table":
-            if not isinstance(value, _declared_type(f)):
-                raise ValueError(f"{name} must be a {_declared_type(f).__name__}, got {value!r}")
+            if not isinstance(value, type(_default(f))):
+                raise ValueError(f"{name} must be a {type(_default(f)).__name__}, got {value!r}")
             continue
         if kind == "number":
             value = _library_number(name, value, key, spec.limit)
@@ -347,11 +360,6 @@ def check_fields(instance, prefix: str) -> None:
         object.__setattr__(instance, f.name, value)
 
 
-def _declared_type(f: dataclasses.Field) -> type:
-    default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-    return type(default)
-
-
 def _library_number(name: str, value, key: Key, limit: bool) -> float:
     if type(value) not in (float, int) and (
         isinstance(value, bool)
@@ -361,7 +369,7 @@ def _library_number(name: str, value, key: Key, limit: bool) -> float:
     number = float(value)
     if math.isnan(number):
         raise ValueError(f"{name} must not be NaN")
-    if math.isinf(number) and not (limit and number > 0):
+    if math.isinf(number) and not limit:
         raise ValueError(f"{name} must be finite, got {value!r}")
     reason = key.reason(number)
     if reason:
@@ -402,37 +410,60 @@ class Block:
     def __getitem__(self, name: str) -> int:
         return self.offsets[name]
 
+    def at(self, start: int):
+        """The offsets plus ``start``, as a named tuple of ints (``CASCADE.at(1).kp_xy``):
+        what compiled code indexes with, since numba freezes a global named tuple."""
+        return _indices(tuple(self.offsets), start)(
+            *(start + offset for offset in self.offsets.values())
+        )
+
 
 @functools.cache
-def block_of(cls: type, extra: tuple[str, ...] = ()) -> Block:
+def _indices(names: tuple[str, ...], start: int) -> type:
+    return collections.namedtuple("Indices", names)
+
+
+@functools.cache
+def block_of(cls: type) -> Block:
     """The block of ``cls``: its kernel fields in declaration order (a vector's entries in
-    label order), then the slots ``extra`` that its packer fills (an initial integral)."""
+    label order, a declared sub-table's block in place), then the slots of its class's
+    ``kernel_extra`` ((name, size) pairs) that its packer fills (an initial integral)."""
     offsets, size = {}, 0
     for f, spec in declared(cls):
-        if spec.kernel is False or spec.key["kind"] == "table":
+        kind = spec.key["kind"]
+        if spec.kernel is False:
             continue
         offsets[f.name] = size
-        size += len(spec.key["labels"]) if spec.key["kind"] == "vector" else 1
-    for name in extra:
+        if kind == "table":
+            size += block_of(type(_default(f))).size
+        else:
+            size += len(spec.key["labels"]) if kind == "vector" else 1
+    for name, extra in getattr(cls, "kernel_extra", ()):
         offsets[name] = size
-        size += 1
+        size += extra
     return Block(offsets, size)
 
 
-def pack(instance, **extra: float) -> list[float]:
-    """``instance``'s kernel fields as floats in the order of :func:`block_of`, then ``extra``."""
+def pack(instance, **extra) -> list[float]:
+    """``instance``'s kernel block (:func:`block_of`) as floats: its fields, then its
+    ``kernel_extra`` slots from ``extra`` (a float or a sequence each; zeros if not given)."""
     values = []
     for f, spec in declared(instance):
-        if spec.kernel is False or spec.key["kind"] == "table":
+        if spec.kernel is False:
             continue
         value = getattr(instance, f.name)
-        if callable(spec.kernel):
+        if spec.key["kind"] == "table":
+            values.extend(pack(value))
+        elif callable(spec.kernel):
             values.append(float(spec.kernel(value)))
         elif spec.key["kind"] == "vector":
             values.extend(float(v) for v in value)
         else:
             values.append(float(value))
-    values.extend(float(v) for v in extra.values())
+    for name, size in getattr(type(instance), "kernel_extra", ()):
+        given = extra.get(name, (0.0,) * size)
+        values.extend(float(v) for v in (given if size > 1 or not isinstance(given, int | float)
+                                         else (given,)))  # fmt: skip
     return values
 
 

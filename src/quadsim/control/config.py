@@ -1,16 +1,19 @@
-"""Configuration of the PID, cascade and geometric controllers: frozen dataclasses
-with units and defaults, checked when built, and their packing into the kernel
-layout (layout.CTRL_*). Their records are in :mod:`quadsim.control.registry`.
+"""Configuration of the PID, cascade and geometric controllers: frozen dataclasses whose
+fields are declared once (:func:`quadsim._util.declare.param`: default, unit, range,
+doc, kernel slot, scaling). Their checks, schema tables, kernel blocks and scaling to
+another vehicle all come from those declarations; their records are in
+:mod:`quadsim.control.registry`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import ClassVar
 
 from quadsim._jit import layout
-from quadsim._util.validation import require_choice, require_float, require_floats, require_limit
+from quadsim._util import declare
+from quadsim._util.declare import param
 
 #: PID anti-windup schemes.
 ANTI_WINDUP = (
@@ -20,8 +23,43 @@ ANTI_WINDUP = (
 )
 
 
+class Configuration:
+    """Base of a declared controller configuration (a frozen dataclass of :func:`param`).
+
+    Construction checks every declared field (:func:`quadsim._util.declare.check_fields`,
+    messages naming ``<prefix>.<field>``), then :meth:`validate`'s checks of combinations.
+    """
+
+    #: How messages name the configuration ("cascade"): the controller's name.
+    prefix: ClassVar[str] = ""
+    #: One line: what its ``[controller.<table>]`` holds (the schema's description).
+    doc: ClassVar[str] = ""
+    #: Slots of its kernel block beyond its fields that its packer fills: (name, size).
+    kernel_extra: ClassVar[tuple[tuple[str, int], ...]] = ()
+
+    def __post_init__(self) -> None:
+        declare.check_fields(self, self.prefix)
+        self.validate()
+
+    def validate(self) -> None:
+        """Checks of combinations of fields (each field alone is checked already)."""
+
+    def scaled(self, mass: float, inertia: tuple[float, float, float]):
+        """The configuration for a vehicle ``mass`` times as heavy with ``inertia`` times
+        the moments of inertia (x, y, z), by each field's declared ``scale``
+        (:func:`quadsim._util.declare.scaled`). With an ideal actuator that vehicle then
+        flies this one's closed loop (``tests/test_vehicle_scaling.py``)."""
+        return declare.scaled(self, mass, inertia)
+
+
+_GAIN = "u = kp e + I \N{MINUS SIGN} kd y\N{PRIME}_f, derivative on the measurement: {} gain"
+_PID_UNITS = (
+    "altitude N/m, N/(m s), N s/m (output: vertical force); angles N m/rad, N m/(rad s), N m s/rad"
+)
+
+
 @dataclass(frozen=True)
-class PIDChannel:
+class PIDChannel(Configuration):
     """One PID loop: u = Kp e + I - Kd y'_f, clipped, with anti-windup.
 
     Parameters
@@ -39,45 +77,53 @@ class PIDChannel:
         Back-calculation time constant T_t (s).
     """
 
-    kp: float
-    ki: float = 0.0
-    kd: float = 0.0
-    derivative_filter: float = 0.0
-    output_min: float = -math.inf
-    output_max: float = math.inf
-    anti_windup: str = "clamping"
-    tracking_time: float = 1.0
+    prefix: ClassVar[str] = "pid"
+    #: The integral's value at the first sample (the altitude loop's: the weight).
+    kernel_extra: ClassVar[tuple[tuple[str, int], ...]] = (("integral0", 1),)
 
-    def __post_init__(self) -> None:
-        for name in ("kp", "ki", "kd", "derivative_filter"):
-            require_float(f"pid.{name}", getattr(self, name), nonnegative=True)
-        low, high = (
-            require_limit("pid.output_min", self.output_min),
-            require_limit("pid.output_max", self.output_max),
-        )
-        if not low < high:
-            raise ValueError(f"pid.output_min ({low}) must be below pid.output_max ({high})")
-        require_choice("pid.anti_windup", self.anti_windup, tuple(name for name, _ in ANTI_WINDUP))
-        require_float("pid.tracking_time", self.tracking_time, positive=True)
+    kp: float = param(doc=_GAIN.format("proportional"), unit=_PID_UNITS, nonnegative=True,
+                      scale="factor")  # fmt: skip
+    ki: float = param(0.0, doc=_GAIN.format("integral"), unit=_PID_UNITS, nonnegative=True,
+                      scale="factor")  # fmt: skip
+    kd: float = param(0.0, doc=_GAIN.format("derivative"), unit=_PID_UNITS, nonnegative=True,
+                      scale="factor")  # fmt: skip
+    derivative_filter: float = param(
+        0.0, doc="time constant of a first-order filter on the measured rate; 0 = none",
+        unit="s", nonnegative=True,
+    )  # fmt: skip
+    output_min: float = param(
+        -math.inf, doc="lower output limit; give the limits for anti-windup to act",
+        unit="N or N m", limit=True, scale="factor",
+    )  # fmt: skip
+    output_max: float = param(math.inf, doc="upper output limit", unit="N or N m", limit=True,
+                              scale="factor")  # fmt: skip
+    anti_windup: str = param(
+        "clamping", kind="choice", choices=tuple(name for name, _ in ANTI_WINDUP),
+        doc="conditional integration while clipped, or back-calculation with `tracking_time`",
+        kernel=lambda name: dict(ANTI_WINDUP)[name],
+    )  # fmt: skip
+    tracking_time: float = param(1.0, doc="back-calculation time constant", unit="s",
+                                 positive=True)  # fmt: skip
 
-    def scaled(self, factor: float) -> PIDChannel:
+    def validate(self) -> None:
+        if not self.output_min < self.output_max:
+            raise ValueError(
+                f"pid.output_min ({self.output_min}) must be below pid.output_max "
+                f"({self.output_max})"
+            )
+
+    def scaled(self, factor: float) -> PIDChannel:  # type: ignore[override]
         """The channel with its gains and output limits times ``factor`` (the mass or the
         inertia of another vehicle over this one's): the same loop, in acceleration."""
-        return dataclasses.replace(
-            self, kp=self.kp * factor, ki=self.ki * factor, kd=self.kd * factor,
-            output_min=self.output_min * factor, output_max=self.output_max * factor,
-        )  # fmt: skip
+        return declare.scaled(self, 1.0, (1.0, 1.0, 1.0), factor=factor)
 
     def block(self, integral0: float = 0.0) -> list[float]:
-        """The channel's parameters in kernel order (layout.PID_*)."""
-        return [
-            self.kp, self.ki, self.kd, self.derivative_filter, self.output_min, self.output_max,
-            float(dict(ANTI_WINDUP)[self.anti_windup]), self.tracking_time, integral0,
-        ]  # fmt: skip
+        """The channel's kernel block (:data:`PID`), its integral starting at ``integral0``."""
+        return declare.pack(self, integral0=integral0)
 
 
 @dataclass(frozen=True)
-class PIDController:
+class PIDController(Configuration):
     """PID loops for altitude, roll, pitch and yaw; the altitude integral replaces m g.
 
     The altitude output is the vertical force; divided by cos(phi) cos(theta)
@@ -90,29 +136,23 @@ class PIDController:
     Table 2's PD gains with no integral.
     """
 
-    altitude: PIDChannel = field(default_factory=lambda: PIDChannel(kp=2.8, ki=1.1, kd=2.3))
-    roll: PIDChannel = field(default_factory=lambda: PIDChannel(kp=0.4, kd=0.2))
-    pitch: PIDChannel = field(default_factory=lambda: PIDChannel(kp=0.6, kd=0.2))
-    yaw: PIDChannel = field(default_factory=lambda: PIDChannel(kp=0.3, kd=0.2))
+    prefix: ClassVar[str] = "pid"
+    doc: ClassVar[str] = "the PID loops, per channel"
 
-    def __post_init__(self) -> None:
-        for name in ("altitude", "roll", "pitch", "yaw"):
-            if not isinstance(getattr(self, name), PIDChannel):
-                raise ValueError(f"pid.{name} must be a PIDChannel, got {getattr(self, name)!r}")
-
-    def scaled(self, mass: float, inertia: tuple[float, float, float]) -> PIDController:
-        """The loops for a vehicle ``mass`` times as heavy, with ``inertia`` times the
-        moments of inertia about x, y, z: altitude's force gains times the mass ratio, each
-        angle's torque gains times its inertia ratio. With an ideal actuator that vehicle
-        then flies exactly this one's closed loop (``tests/test_vehicle_scaling.py``)."""
-        return PIDController(
-            altitude=self.altitude.scaled(mass), roll=self.roll.scaled(inertia[0]),
-            pitch=self.pitch.scaled(inertia[1]), yaw=self.yaw.scaled(inertia[2]),
-        )  # fmt: skip
+    altitude: PIDChannel = param(
+        kind="table", doc="the altitude PID loop", scale="mass",
+        default_factory=lambda: PIDChannel(kp=2.8, ki=1.1, kd=2.3),
+    )  # fmt: skip
+    roll: PIDChannel = param(kind="table", doc="the roll PID loop", scale="roll",
+                             default_factory=lambda: PIDChannel(kp=0.4, kd=0.2))  # fmt: skip
+    pitch: PIDChannel = param(kind="table", doc="the pitch PID loop", scale="pitch",
+                              default_factory=lambda: PIDChannel(kp=0.6, kd=0.2))  # fmt: skip
+    yaw: PIDChannel = param(kind="table", doc="the yaw PID loop", scale="yaw",
+                            default_factory=lambda: PIDChannel(kp=0.3, kd=0.2))  # fmt: skip
 
 
 @dataclass(frozen=True)
-class CascadeController:
+class CascadeController(Configuration):
     """Cascaded position control (see :func:`quadsim.control.position.cascade_control`).
 
     Parameters
@@ -132,58 +172,47 @@ class CascadeController:
     kp_attitude, kd_attitude : tuple of float
         Attitude PD gains about roll, pitch, yaw (N m/rad, N m s/rad); stiffer
         than Table 2's so the inner loop is faster than the outer ones.
+
+    The position and velocity loops command accelerations and stay the same for another
+    vehicle; the thrust limits scale with the mass, the attitude gains (torques) with
+    each axis's inertia.
     """
 
-    kp_xy: float = 1.0
-    kp_z: float = 1.5
-    kv_xy: float = 2.0
-    kv_z: float = 3.0
-    ki_xy: float = 0.5
-    ki_z: float = 0.5
-    integral_limit: float = 3.0
-    max_tilt_deg: float = 30.0
-    thrust_min: float = 0.0
-    thrust_max: float = math.inf
-    kp_attitude: tuple[float, float, float] = (1.0, 1.0, 0.3)
-    kd_attitude: tuple[float, float, float] = (0.15, 0.15, 0.2)
+    prefix: ClassVar[str] = "cascade"
+    doc: ClassVar[str] = "cascaded position control's gains and limits"
 
-    def __post_init__(self) -> None:
-        for name in ("kp_xy", "kp_z", "kv_xy", "kv_z", "ki_xy", "ki_z", "integral_limit",
-                     "thrust_min"):  # fmt: skip
-            require_float(f"cascade.{name}", getattr(self, name), nonnegative=True)
-        tilt = require_float("cascade.max_tilt_deg", self.max_tilt_deg, positive=True)
-        if tilt >= 90.0:
-            raise ValueError(f"cascade.max_tilt_deg must be below 90, got {tilt}")
-        if not require_limit("cascade.thrust_max", self.thrust_max) > self.thrust_min:
+    kp_xy: float = param(1.0, doc="horizontal position gain", unit="1/s", nonnegative=True)
+    kp_z: float = param(1.5, doc="vertical position gain", unit="1/s", nonnegative=True)
+    kv_xy: float = param(2.0, doc="horizontal velocity gain", unit="1/s", nonnegative=True)
+    kv_z: float = param(3.0, doc="vertical velocity gain", unit="1/s", nonnegative=True)
+    ki_xy: float = param(0.5, doc="horizontal integral gain", unit="1/s²", nonnegative=True)
+    ki_z: float = param(0.5, doc="vertical integral gain", unit="1/s²", nonnegative=True)
+    integral_limit: float = param(3.0, doc="limit of the velocity loop's integral",
+                                  unit="m/s²", nonnegative=True)  # fmt: skip
+    max_tilt_deg: float = param(
+        30.0, doc="largest tilt the position loops command", unit="deg", positive=True,
+        high=90.0, high_open=True, kernel=math.radians,
+    )  # fmt: skip
+    thrust_min: float = param(0.0, doc="lowest thrust", unit="N", nonnegative=True,
+                              scale="mass")  # fmt: skip
+    thrust_max: float = param(math.inf, doc="highest thrust", unit="N", nonnegative=True,
+                              limit=True, scale="mass")  # fmt: skip
+    kp_attitude: tuple[float, float, float] = param(
+        (1.0, 1.0, 0.3), kind="vector", labels=("roll", "pitch", "yaw"),
+        doc="attitude proportional gains", unit="N m/rad", low=0.0, scale="inertia",
+    )  # fmt: skip
+    kd_attitude: tuple[float, float, float] = param(
+        (0.15, 0.15, 0.2), kind="vector", labels=("roll", "pitch", "yaw"),
+        doc="attitude derivative gains", unit="N m s/rad", low=0.0, scale="inertia",
+    )  # fmt: skip
+
+    def validate(self) -> None:
+        if not self.thrust_max > self.thrust_min:
             raise ValueError("cascade.thrust_max must exceed cascade.thrust_min")
-        for name in ("kp_attitude", "kd_attitude"):
-            values = require_floats(
-                f"cascade.{name}", getattr(self, name), ("roll", "pitch", "yaw")
-            )
-            object.__setattr__(self, name, values)
-
-    def scaled(self, mass: float, inertia: tuple[float, float, float]) -> CascadeController:
-        """The controller for a vehicle ``mass`` times as heavy with ``inertia`` times the
-        moments of inertia (x, y, z): the position and velocity loops command accelerations
-        and stay; the thrust limits scale with the mass, the attitude gains (torques) with
-        each axis's inertia. With an ideal actuator the same closed loop."""
-        return dataclasses.replace(
-            self, thrust_min=self.thrust_min * mass, thrust_max=self.thrust_max * mass,
-            kp_attitude=tuple(k * r for k, r in zip(self.kp_attitude, inertia, strict=True)),
-            kd_attitude=tuple(k * r for k, r in zip(self.kd_attitude, inertia, strict=True)),
-        )  # fmt: skip
-
-    def block(self) -> list[float]:
-        """The parameters in kernel order (layout.CAS_*)."""
-        return [
-            self.kp_xy, self.kp_z, self.kv_xy, self.kv_z, self.ki_xy, self.ki_z,
-            self.integral_limit, math.radians(self.max_tilt_deg), self.thrust_min,
-            self.thrust_max, *self.kp_attitude, *self.kd_attitude,
-        ]  # fmt: skip
 
 
 @dataclass(frozen=True)
-class GeometricController:
+class GeometricController(Configuration):
     """The geometric SE(3) tracking controller (Lee, Leok and McClamroch, 2010).
 
     Parameters
@@ -194,31 +223,26 @@ class GeometricController:
         Attitude (N m/rad) and angular-rate (N m s/rad) gains.
     thrust_max : float
         Thrust limit (N); thrust is never negative.
+
+    For another vehicle kx, kv and the thrust limit scale with the mass; kr and kw, one
+    gain for the three axes, with the mean of the roll and pitch inertia ratios.
     """
 
-    kx: float = 5.0
-    kv: float = 3.2
-    kr: float = 0.8
-    kw: float = 0.14
-    thrust_max: float = math.inf
+    prefix: ClassVar[str] = "geometric"
+    doc: ClassVar[str] = "the geometric SE(3) controller's gains (Lee, Leok and McClamroch 2010)"
 
-    def __post_init__(self) -> None:
-        for name in ("kx", "kv", "kr", "kw"):
-            require_float(f"geometric.{name}", getattr(self, name), positive=True)
-        if not require_limit("geometric.thrust_max", self.thrust_max) > 0.0:
-            raise ValueError("geometric.thrust_max must be positive")
+    kx: float = param(5.0, doc="position gain", unit="N/m", positive=True, scale="mass")
+    kv: float = param(3.2, doc="velocity gain", unit="N s/m", positive=True, scale="mass")
+    kr: float = param(0.8, doc="attitude gain", unit="N m/rad", positive=True, scale="tilt")
+    kw: float = param(0.14, doc="angular-rate gain", unit="N m s/rad", positive=True,
+                      scale="tilt")  # fmt: skip
+    thrust_max: float = param(math.inf, doc="highest thrust", unit="N", positive=True,
+                              limit=True, scale="mass")  # fmt: skip
 
-    def scaled(self, mass: float, inertia: tuple[float, float, float]) -> GeometricController:
-        """The controller for a vehicle ``mass`` times as heavy with ``inertia`` times the
-        moments of inertia (x, y, z): kx, kv and the thrust limit times the mass ratio; kr
-        and kw, one gain for the three axes, times the mean of the roll and pitch ratios.
-        With an ideal actuator and the three ratios equal, the same closed loop."""
-        tilt = 0.5 * (inertia[0] + inertia[1])
-        return GeometricController(
-            kx=self.kx * mass, kv=self.kv * mass, kr=self.kr * tilt, kw=self.kw * tilt,
-            thrust_max=self.thrust_max * mass,
-        )  # fmt: skip
 
-    def block(self) -> list[float]:
-        """The parameters in kernel order (layout.GEO_*)."""
-        return [self.kx, self.kv, self.kr, self.kw, self.thrust_max]
+#: Kernel blocks of the configurations: where the compiled laws read each field,
+#: counted from the start of the flying controller's block (layout.CTRL_BLOCK).
+PID_CHANNEL = declare.block_of(PIDChannel)
+PID = declare.block_of(PIDController)
+CASCADE = declare.block_of(CascadeController)
+GEOMETRIC = declare.block_of(GeometricController)

@@ -13,6 +13,12 @@ from numba import njit
 from quadsim._jit import layout
 from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
 from quadsim._jit.trig import cos
+from quadsim.control.config import PID, PID_CHANNEL
+
+#: Where the PID law reads its parameters: each channel's block in the controller array,
+#: and the offsets within a channel's block (their declarations, quadsim.control.config).
+_PID = PID.at(layout.CTRL_BLOCK)
+_CH = PID_CHANNEL.at(0)
 
 
 @njit(cache=True, inline="always")
@@ -175,7 +181,7 @@ def pid_channel(error, rate, integral, filtered_rate, ctrl, block, h):
     ctrl : tuple of float
         Controller parameters (layout.CTRL_*).
     block : int
-        Start of this channel's block (layout.CTRL_PID + i * layout.CTRL_PID_SIZE).
+        Start of this channel's block in ``ctrl`` (:data:`quadsim.control.config.PID`).
     h : float
         Control interval (s).
 
@@ -185,13 +191,13 @@ def pid_channel(error, rate, integral, filtered_rate, ctrl, block, h):
         (u, new integral, new filtered rate).
     """
     kp, ki, kd = (
-        ctrl[block + layout.PID_KP],
-        ctrl[block + layout.PID_KI],
-        ctrl[block + layout.PID_KD],
+        ctrl[block + _CH.kp],
+        ctrl[block + _CH.ki],
+        ctrl[block + _CH.kd],
     )
-    time_constant = ctrl[block + layout.PID_FILTER]
-    low, high = ctrl[block + layout.PID_MIN], ctrl[block + layout.PID_MAX]
-    mode = ctrl[block + layout.PID_ANTI_WINDUP]
+    time_constant = ctrl[block + _CH.derivative_filter]
+    low, high = ctrl[block + _CH.output_min], ctrl[block + _CH.output_max]
+    mode = ctrl[block + _CH.anti_windup]
     if time_constant > 0.0:
         filtered_rate = filtered_rate + h / (time_constant + h) * (rate - filtered_rate)
     else:
@@ -199,7 +205,7 @@ def pid_channel(error, rate, integral, filtered_rate, ctrl, block, h):
     unclipped = kp * error + integral - kd * filtered_rate
     u = min(max(unclipped, low), high)
     if mode == layout.ANTI_WINDUP_BACK_CALCULATION:
-        integral += h * (ki * error + (u - unclipped) / ctrl[block + layout.PID_TRACKING])
+        integral += h * (ki * error + (u - unclipped) / ctrl[block + _CH.tracking_time])
     elif mode == layout.ANTI_WINDUP_CLAMPING:
         pushing_out = (unclipped > high and error > 0.0) or (unclipped < low and error < 0.0)
         if not pushing_out:
@@ -215,7 +221,7 @@ def pid_control(state, previous, first, setpoint, memory, ctrl, h):
 
     The altitude channel's output is the vertical force, divided by
     cos(phi) cos(theta) into the thrust as in eq. (25); its integral starts at
-    the weight the controller assumes (layout.PID_INTEGRAL0), so the flight
+    the weight the controller assumes (its block's ``integral0``), so the flight
     starts in hover and any mass error is integrated away.
 
     Parameters
@@ -240,22 +246,21 @@ def pid_control(state, previous, first, setpoint, memory, ctrl, h):
     """
     inline_in_llvm()  # compiled once, on its own; LLVM inlines it into the dispatch
     z, phi, theta, psi = layout.Z, layout.PHI, layout.THETA, layout.PSI
-    size = layout.CTRL_PID_SIZE
     u_z, i_z, r_z = pid_channel(
         setpoint[0] - state[z], backward_difference(state[z], previous[z], h, first),
-        memory[0], memory[4], ctrl, layout.CTRL_PID, h,
+        memory[0], memory[4], ctrl, _PID.altitude, h,
     )  # fmt: skip
     u_phi, i_phi, r_phi = pid_channel(
         setpoint[1] - state[phi], backward_difference(state[phi], previous[phi], h, first),
-        memory[1], memory[5], ctrl, layout.CTRL_PID + size, h,
+        memory[1], memory[5], ctrl, _PID.roll, h,
     )  # fmt: skip
     u_theta, i_theta, r_theta = pid_channel(
         setpoint[2] - state[theta], backward_difference(state[theta], previous[theta], h, first),
-        memory[2], memory[6], ctrl, layout.CTRL_PID + 2 * size, h,
+        memory[2], memory[6], ctrl, _PID.pitch, h,
     )  # fmt: skip
     u_psi, i_psi, r_psi = pid_channel(
         setpoint[3] - state[psi], backward_difference(state[psi], previous[psi], h, first),
-        memory[3], memory[7], ctrl, layout.CTRL_PID + 3 * size, h,
+        memory[3], memory[7], ctrl, _PID.yaw, h,
     )  # fmt: skip
     tilt = cos(state[phi]) * cos(state[theta])
     u = (u_z / tilt, u_phi, u_theta, u_psi)

@@ -1,8 +1,9 @@
 """The compiled switch over the feedback controllers: one function for every loop.
 
 The time loops pick their controller at run time, by its layout.CONTROLLER_*
-code, instead of compiling one loop per controller. The seed's PD, which the
-seed's own flights run on every sample, is inlined into the loops; every other
+code, instead of compiling one loop per controller; a user's registered law
+(CONTROLLER_USER) is called through the function pointer its flight carries. The
+seed's PD, which the seed's own flights run on every sample, is inlined into the loops; every other
 controller is reached through :func:`feedback_control`, a function compiled on
 its own, once, and called once per control sample; each controller is compiled on its own
 too, and LLVM inlines it into this switch. Every loop variant (both
@@ -23,30 +24,19 @@ from quadsim.control.position import cascade_control, geometric_control
 
 
 @njit(cache=True, no_cpython_wrapper=True)
-def feedback_control(controller, measured, previous, first, setpoint, reference, memory, ctrl,
-                     par, h):  # fmt: skip
+def feedback_control(controller, c, law):
     """U1..U4 and the new memory of the controller with code ``controller`` (not the seed PD).
 
     Parameters
     ----------
     controller : int
-        layout.CONTROLLER_PID, CONTROLLER_CASCADE, CONTROLLER_GEOMETRIC or CONTROLLER_LQR.
-    measured, previous : tuple of float
-        The measured Euler-angle state now and at the previous control sample (12 each).
-    first : bool
-        True on the first sample (derivatives are zero).
-    setpoint : tuple of float
-        z (m), phi, theta, psi (rad) desired now (PID and LQR).
-    reference : tuple of float
-        The reference trajectory's row now (layout.REF_*; cascade and geometric).
-    memory : tuple of float
-        The controller's own state, layout.N_CONTROLLER_STATE entries.
-    ctrl : tuple of float
-        Controller parameters (layout.CTRL_*).
-    par : tuple of float
-        The vehicle as the controllers assume it (layout.PARAM_FIELDS, their mass).
-    h : float
-        Control interval (s).
+        layout.CONTROLLER_PID, CONTROLLER_CASCADE, CONTROLLER_GEOMETRIC, CONTROLLER_LQR or
+        CONTROLLER_USER.
+    c : quadsim.control.custom.ControlInput
+        What the controller reads at this sample (measurement, setpoint, reference row,
+        memory, parameters, the vehicle as it assumes it, interval).
+    law : quadsim.control.custom.CompiledLaw
+        The flight's registered law, called for CONTROLLER_USER (a function pointer).
 
     Returns
     -------
@@ -54,12 +44,15 @@ def feedback_control(controller, measured, previous, first, setpoint, reference,
         (U1..U4, new memory); NaN inputs for an unknown code, which the loop stops on.
     """
     if controller == layout.CONTROLLER_PID:
-        return pid_control(measured, previous, first, setpoint, memory, ctrl, h)
+        return pid_control(c.state, c.previous, c.first, c.setpoint, c.memory, c.params, c.h)
     if controller == layout.CONTROLLER_CASCADE:
-        return cascade_control(measured, previous, first, reference, memory, ctrl, par, h)
+        return cascade_control(c.state, c.previous, c.first, c.reference, c.memory, c.params,
+                               c.vehicle, c.h)  # fmt: skip
     if controller == layout.CONTROLLER_GEOMETRIC:
-        return geometric_control(measured, reference, ctrl, par), memory
+        return geometric_control(c.state, c.reference, c.params, c.vehicle), c.memory
     if controller == layout.CONTROLLER_LQR:
-        return lqr_control(measured, setpoint, ctrl, par), memory
+        return lqr_control(c.state, c.setpoint, c.params, c.vehicle), c.memory
+    if controller == layout.CONTROLLER_USER:
+        return law(c)
     nan = float("nan")
-    return (nan, nan, nan, nan), memory
+    return (nan, nan, nan, nan), c.memory

@@ -35,6 +35,7 @@ position step back, and roll and pitch setpoints only disturb it for a while.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numba import njit
@@ -42,7 +43,8 @@ from numba import njit
 from quadsim._jit import layout
 from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
 from quadsim._jit.trig import cos
-from quadsim._util.validation import require_float, require_floats
+from quadsim._util.declare import param
+from quadsim.control.config import Configuration
 from quadsim.physics.jacobian import body_jacobians
 
 #: The states the design leaves out when their weights are all 0.
@@ -59,7 +61,7 @@ DEFAULT_R = (0.25, 100.0, 100.0, 400.0)
 
 
 @dataclass(frozen=True)
-class LQRController:
+class LQRController(Configuration):
     """The weights of the linear-quadratic regulator about hover (:mod:`quadsim.control.lqr`).
 
     Parameters
@@ -75,24 +77,35 @@ class LQRController:
         Only the ratios of the weights matter.
     """
 
-    q: tuple[float, ...] = DEFAULT_Q
-    r: tuple[float, ...] = DEFAULT_R
+    prefix: ClassVar[str] = "lqr"
+    doc: ClassVar[str] = (
+        "the LQR's weights (Bryson's rule by default; the gain comes from the linearisation "
+        "at hover)"
+    )
+    #: Its kernel block: the gain K, which needs the vehicle (:meth:`block`).
+    kernel_extra: ClassVar[tuple[tuple[str, int], ...]] = (
+        ("gain", layout.N_INPUT * layout.N_STATE),
+    )
 
-    def __post_init__(self) -> None:
-        q = require_floats("lqr.q", self.q, layout.STATE_NAMES)
-        for name, value in zip(layout.STATE_NAMES, q, strict=True):
-            require_float(f"lqr.q.{name}", value, nonnegative=True)
-        r = require_floats("lqr.r", self.r, layout.INPUT_NAMES)
-        for name, value in zip(layout.INPUT_NAMES, r, strict=True):
-            require_float(f"lqr.r.{name}", value, positive=True)
-        lateral = [q[i] for i in LATERAL_STATES]
-        if any(lateral) and not (q[layout.X] > 0.0 and q[layout.Y] > 0.0):
+    q: tuple[float, ...] = param(
+        DEFAULT_Q, kind="vector", labels=layout.STATE_NAMES, low=0.0, kernel=False,
+        doc="diagonal of Q, one weight per state; x, y, vx, vy all 0 (no position "
+        "regulation) or x and y weighted",
+        unit="1/m², s²/m², 1/rad², s²/rad²", library="lqr.q",
+    )  # fmt: skip
+    r: tuple[float, ...] = param(
+        DEFAULT_R, kind="vector", labels=layout.INPUT_NAMES, positive=True, kernel=False,
+        doc="diagonal of R, one weight per input; only the ratios of the weights matter",
+        unit="1/N², 1/(N m)²", library="lqr.r",
+    )  # fmt: skip
+
+    def validate(self) -> None:
+        lateral = [self.q[i] for i in LATERAL_STATES]
+        if any(lateral) and not (self.q[layout.X] > 0.0 and self.q[layout.Y] > 0.0):
             raise ValueError(
                 "lqr.q: weight x and y, or leave x, y, vx and vy all 0 (a weighted "
                 "velocity alone leaves the position drifting, with no stabilising gain)"
             )
-        object.__setattr__(self, "q", q)
-        object.__setattr__(self, "r", r)
 
     def scaled(self, mass: float, inertia: tuple[float, float, float]) -> LQRController:
         """The weights for a vehicle ``mass`` times as heavy with ``inertia`` times the moments
@@ -120,7 +133,7 @@ class LQRController:
         return lqr_gain(par, self.q, self.r)
 
     def block(self, par) -> list[float]:
-        """The parameters in kernel order (from layout.CTRL_LQR): K row by row."""
+        """The kernel block (from layout.CTRL_BLOCK): K row by row."""
         return [float(v) for v in self.gain(par).ravel()]
 
 
@@ -182,7 +195,7 @@ def lqr_gain(par, q, r) -> np.ndarray:
 @njit(cache=True, inline="always")
 def _feedback(ctrl, row, e):
     """Row ``row`` of K times the error e: sum_j K[row, j] e[j], j in state order."""
-    start = layout.CTRL_LQR + row * layout.N_STATE
+    start = layout.CTRL_BLOCK + row * layout.N_STATE
     total = 0.0
     for j in range(layout.N_STATE):
         total += ctrl[start + j] * e[j]
@@ -200,7 +213,7 @@ def lqr_control(state, setpoint, ctrl, par):
     setpoint : tuple of float
         z (m), phi, theta, psi (rad) desired.
     ctrl : tuple of float
-        Controller parameters (layout.CTRL_*); K from layout.CTRL_LQR, row by row.
+        Controller parameters (layout.CTRL_*); K from layout.CTRL_BLOCK, row by row.
     par : tuple of float
         The vehicle as the controller assumes it (its mass), layout.PARAM_FIELDS.
 

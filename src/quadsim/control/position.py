@@ -13,8 +13,13 @@ from numba import njit
 
 from quadsim._jit import layout
 from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
+from quadsim.control.config import CASCADE, GEOMETRIC
 from quadsim.control.controllers import backward_difference
 from quadsim.physics.dynamics import rotation_earth_to_body
+
+#: Where the laws read their parameters in the controller array (their declarations' blocks).
+_CAS = CASCADE.at(layout.CTRL_BLOCK)
+_GEO = GEOMETRIC.at(layout.CTRL_BLOCK)
 
 
 @njit(cache=True, inline="always")
@@ -28,9 +33,9 @@ def cascade_control(state, previous, first, reference, memory, ctrl, par, h):
 
     1. Position loop (P): v_des = Kp (p_ref - p) + v_ref.
     2. Velocity loop (PI): a_des = Kv (v_des - v) + I + a_ref, the integral
-       bounded by ``CAS_INTEGRAL_LIMIT`` (it holds position against steady wind).
+       bounded by ``integral_limit`` (it holds position against steady wind).
     3. Thrust vector F = m (a_des + g e_z), its tilt from vertical limited to
-       ``CAS_MAX_TILT`` and its magnitude to [``CAS_THRUST_MIN``, ``CAS_THRUST_MAX``];
+       ``max_tilt_deg`` and its magnitude to [``thrust_min``, ``thrust_max``];
        roll and pitch setpoints from its direction at the reference yaw.
     4. Attitude loop: the seed's PD form, eqs. (26)-(29), with its own gains.
 
@@ -55,11 +60,10 @@ def cascade_control(state, previous, first, reference, memory, ctrl, par, h):
         (U1..U4, new memory).
     """
     inline_in_llvm()  # compiled once, on its own; LLVM inlines it into the dispatch
-    c = layout.CTRL_CASCADE
-    kp = (ctrl[c + layout.CAS_KP_XY], ctrl[c + layout.CAS_KP_XY], ctrl[c + layout.CAS_KP_Z])
-    kv = (ctrl[c + layout.CAS_KV_XY], ctrl[c + layout.CAS_KV_XY], ctrl[c + layout.CAS_KV_Z])
-    ki = (ctrl[c + layout.CAS_KI_XY], ctrl[c + layout.CAS_KI_XY], ctrl[c + layout.CAS_KI_Z])
-    limit = ctrl[c + layout.CAS_INTEGRAL_LIMIT]
+    kp = (ctrl[_CAS.kp_xy], ctrl[_CAS.kp_xy], ctrl[_CAS.kp_z])
+    kv = (ctrl[_CAS.kv_xy], ctrl[_CAS.kv_xy], ctrl[_CAS.kv_z])
+    ki = (ctrl[_CAS.ki_xy], ctrl[_CAS.ki_xy], ctrl[_CAS.ki_z])
+    limit = ctrl[_CAS.integral_limit]
     mass, g = ctrl[layout.CTRL_MASS], par[layout.PAR_G]
 
     p = (state[layout.X], state[layout.Y], state[layout.Z])
@@ -83,11 +87,11 @@ def cascade_control(state, previous, first, reference, memory, ctrl, par, h):
     # Tilt limit: keep at least cos(max tilt) of the thrust vertical.
     fz = max(fz, 1e-6 * mass * g)
     horizontal = math.sqrt(fx * fx + fy * fy)
-    max_horizontal = fz * math.tan(ctrl[c + layout.CAS_MAX_TILT])
+    max_horizontal = fz * math.tan(ctrl[_CAS.max_tilt_deg])
     if horizontal > max_horizontal:
         fx, fy = fx * max_horizontal / horizontal, fy * max_horizontal / horizontal
     thrust = math.sqrt(fx * fx + fy * fy + fz * fz)
-    U1 = _clip(thrust, ctrl[c + layout.CAS_THRUST_MIN], ctrl[c + layout.CAS_THRUST_MAX])
+    U1 = _clip(thrust, ctrl[_CAS.thrust_min], ctrl[_CAS.thrust_max])
 
     # Roll and pitch that point body z along F at the reference yaw (eq. (16) inverted).
     yaw = reference[layout.REF_YAW]
@@ -96,7 +100,7 @@ def cascade_control(state, previous, first, reference, memory, ctrl, par, h):
     theta_des = math.atan2(forward, fz)
     phi_des = math.asin(_clip(-lateral / thrust, -1.0, 1.0))
 
-    kpa, kda = c + layout.CAS_KP_ATTITUDE, c + layout.CAS_KD_ATTITUDE
+    kpa, kda = _CAS.kp_attitude, _CAS.kd_attitude
     desired = (phi_des, theta_des, yaw)
     angles = (layout.PHI, layout.THETA, layout.PSI)
     torques = (
@@ -188,9 +192,8 @@ def geometric_control(state, reference, ctrl, par):
         U1 = f (>= 0: rotors only push) (N), U2..U4 = M (N m).
     """
     inline_in_llvm()  # compiled once, on its own; LLVM inlines it into the dispatch
-    g0 = layout.CTRL_GEOMETRIC
-    kx, kv = ctrl[g0 + layout.GEO_KX], ctrl[g0 + layout.GEO_KV]
-    kr, kw = ctrl[g0 + layout.GEO_KR], ctrl[g0 + layout.GEO_KW]
+    kx, kv = ctrl[_GEO.kx], ctrl[_GEO.kv]
+    kr, kw = ctrl[_GEO.kr], ctrl[_GEO.kw]
     mass, g = ctrl[layout.CTRL_MASS], par[layout.PAR_G]
     to_body = rotation_earth_to_body(state[layout.PHI], state[layout.THETA], state[layout.PSI])
     R = (
@@ -208,7 +211,7 @@ def geometric_control(state, reference, ctrl, par):
         + mass * (reference[ra + 2] + g),
     )  # fmt: skip
     f = F[0] * R[0][2] + F[1] * R[1][2] + F[2] * R[2][2]
-    f = _clip(f, 0.0, ctrl[g0 + layout.GEO_THRUST_MAX])
+    f = _clip(f, 0.0, ctrl[_GEO.thrust_max])
     b3 = _unit(F)
     yaw = reference[layout.REF_YAW]
     b2 = _unit(_cross(b3, (math.cos(yaw), math.sin(yaw), 0.0)))

@@ -414,14 +414,18 @@ def _fly_each(plant, variant, inputs, tables, settings, workers, out):
     acc, status, n_valid, record = out.acc, out.status, out.n_valid, out.record
     general = variant.general
     reference, open_loop, wind_events = tables.reference, tables.open_loop, tables.wind_events
-    dryden = tables.dryden
+    dryden, law = tables.dryden, tables.law
     for w in prange(workers):
         log = np.zeros((rows, layout.N_LOG))
         flown = RunSettings(
             h=h, n=n, k0=k0, record_every=every, measure=MEASURE_STEP, thresholds=thresholds
         )
         shared = FlightTables(
-            reference=reference, open_loop=open_loop, wind_events=wind_events, dryden=dryden
+            reference=reference,
+            open_loop=open_loop,
+            wind_events=wind_events,
+            dryden=dryden,
+            law=law,
         )
         tags = Variant(general=general)
         # Each worker flies a contiguous run of vehicles: interleaved (v = w, w + workers,

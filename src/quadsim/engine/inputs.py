@@ -81,6 +81,8 @@ class FlightTables(NamedTuple):
     wind_events: np.ndarray  #: (e, 6) deterministic wind events (Wind.event_table)
     #: (phi, chol, c, p_inf_chol) of :func:`quadsim.physics.wind.dryden_discretisation`
     dryden: tuple
+    #: the registered controller's compiled law (quadsim.control.custom), or NO_LAW
+    law: object
 
 
 class RunSettings(NamedTuple):

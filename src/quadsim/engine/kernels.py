@@ -49,13 +49,14 @@ from quadsim._jit.layout import (
 from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
 from quadsim._jit.rng import normal_pair, stream_key
 from quadsim._jit.tuples import all_finite, as_rows, as_tuple, first_nonfinite
+from quadsim.control.config import PID, PID_CHANNEL
 from quadsim.control.controllers import (
     attitude_thrust_control,
     seed_pd_control,
     thrust_rates_control,
 )
+from quadsim.control.custom import ControlInput
 from quadsim.control.dispatch import feedback_control
-from quadsim.control.registry import TRACKS_BY_CODE
 from quadsim.engine.accumulators import (
     MEASURE_NONE,
     MEASURE_SEED,
@@ -92,6 +93,8 @@ from quadsim.physics.wind import (
 
 #: Random stream of the sensor noise (turbulence uses wind.TURBULENCE_STREAM).
 SENSOR_STREAM = 1
+#: Where the PID's altitude integral starts (its block's integral0, quadsim.control.config).
+_ALTITUDE_INTEGRAL0 = layout.CTRL_BLOCK + PID["altitude"] + PID_CHANNEL["integral0"]
 
 
 class FlightSetup(NamedTuple):
@@ -222,7 +225,7 @@ def prepare(inputs, h, general):
         step=as_tuple(inputs.step, N_SETPOINT),
         h_control=h * options[layout.OPT_CONTROL_DECIMATION],
         controller=controller,
-        tracking=TRACKS_BY_CODE[controller],
+        tracking=options[layout.OPT_TRACKING] != 0,
         integrator=options[layout.OPT_INTEGRATOR],
         general=general != 0,
         rotors_model=rotors_model,
@@ -241,7 +244,7 @@ def initial_controller_state(setup, controller):
     """A controller's memory at t = 0; the PID's altitude integral starts at its initial value."""
     start = 0.0
     if controller == layout.CONTROLLER_PID:
-        start = setup.ctrl[layout.CTRL_PID + layout.PID_INTEGRAL0]
+        start = setup.ctrl[_ALTITUDE_INTEGRAL0]
     return (start, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
@@ -255,7 +258,7 @@ def reference_row(reference, k):
 
 
 @compiled_once()
-def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop):
+def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop, law):
     """Sense, control and allocate at control sample ``k`` (time ``t``).
 
     Compiled once for every body and variant (nothing here depends on either)
@@ -280,6 +283,8 @@ def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop
         z (m), phi, theta, psi (rad) desired now (seed PD, PID and LQR).
     reference, open_loop : numpy.ndarray
         The flight's reference trajectory (n, 10) and open-loop tables.
+    law : quadsim.control.custom.CompiledLaw
+        The flight's registered control law (FlightTables.law), for CONTROLLER_USER.
 
     Returns
     -------
@@ -304,10 +309,12 @@ def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop
             options[layout.OPT_THRUST_LAW], h_control,
         )  # fmt: skip
     elif controller != layout.CONTROLLER_NONE:
-        u, controller_state = feedback_control(
-            controller, measured, measured_before, first, setpoint, reference_row(reference, k),
-            controller_state, setup.ctrl, setup.control_par, h_control,
+        sample = ControlInput(
+            t=t, h=h_control, first=first, state=measured, previous=measured_before,
+            setpoint=setpoint, reference=reference_row(reference, k), memory=controller_state,
+            params=setup.ctrl, vehicle=setup.control_par,
         )  # fmt: skip
+        u, controller_state = feedback_control(controller, sample, law)
     else:
         table = table_row(open_loop, t, table)
         row = (open_loop[table, 1], open_loop[table, 2], open_loop[table, 3],
@@ -620,6 +627,7 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
     record_every, measure, thresholds = settings.record_every, settings.measure, settings.thresholds
     reference, open_loop, wind_events = tables.reference, tables.open_loop, tables.wind_events
     dryden_phi, dryden_chol, dryden_c, _ = tables.dryden
+    law = tables.law
     log, acc, v = out.log, out.acc, out.column
     options, phys = setup.options, setup.phys
     decimation = options[layout.OPT_CONTROL_DECIMATION]
@@ -640,7 +648,7 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
         if k % decimation == 0:
             setpoint = stepped if k >= k0 else still
             bad, u, w_sq, saturated, memory = control_update(
-                k, t, observed, memory, setup, setpoint, reference, open_loop
+                k, t, observed, memory, setup, setpoint, reference, open_loop, law
             )
             if bad >= 0:
                 return layout.STATUS_NONFINITE, k, bad, LoopState(x, observed, memory, u, w_sq,

@@ -153,13 +153,17 @@ def start_each(plant, variant, inputs, tables, h, rows, carry, sample, status, o
     """
     general = variant.general
     # The bundles' fields enter the parallel region alone (numba 0.68, see batch_kernel).
-    reference, open_loop, wind_events, dryden = (
-        tables.reference, tables.open_loop, tables.wind_events, tables.dryden
+    reference, open_loop, wind_events, dryden, law = (
+        tables.reference, tables.open_loop, tables.wind_events, tables.dryden, tables.law
     )  # fmt: skip
     for i in prange(rows.shape[0]):
         v = rows[i]
         shared = FlightTables(
-            reference=reference, open_loop=open_loop, wind_events=wind_events, dryden=dryden
+            reference=reference,
+            open_loop=open_loop,
+            wind_events=wind_events,
+            dryden=dryden,
+            law=law,
         )
         start_vehicle(plant, Variant(general=general), vehicle_inputs(inputs, v), shared, h,
                       carry[v], observation[v])  # fmt: skip
@@ -194,8 +198,8 @@ def step_each(plant, variant, inputs, tables, commands, settings, samples, carry
     """
     external = commands.shape[0] > 0
     # The bundles' fields enter the parallel region alone (numba 0.68, see batch_kernel).
-    reference, open_loop, wind_events, dryden = (
-        tables.reference, tables.open_loop, tables.wind_events, tables.dryden
+    reference, open_loop, wind_events, dryden, law = (
+        tables.reference, tables.open_loop, tables.wind_events, tables.dryden, tables.law
     )  # fmt: skip
     h, n, k0, thresholds = settings.h, settings.n, settings.k0, settings.thresholds
     general = variant.general
@@ -205,7 +209,11 @@ def step_each(plant, variant, inputs, tables, commands, settings, samples, carry
             continue
         table = commands[v] if external else open_loop
         shared = FlightTables(
-            reference=reference, open_loop=table, wind_events=wind_events, dryden=dryden
+            reference=reference,
+            open_loop=table,
+            wind_events=wind_events,
+            dryden=dryden,
+            law=law,
         )
         silent = RunSettings(
             h=h, n=n, k0=k0, record_every=0, measure=MEASURE_NONE, thresholds=thresholds

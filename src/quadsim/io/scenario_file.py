@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import functools
 import importlib.util
 import json
 import math
@@ -27,8 +26,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from quadsim._jit import layout
+from quadsim._util import declare
 from quadsim.control import registry
-from quadsim.control.registry import SETPOINT_CONTROLLERS, TRACKING_CONTROLLERS
 from quadsim.io import schema
 from quadsim.io.toml_input import read_toml
 from quadsim.physics import mixer, vehicles
@@ -44,14 +43,9 @@ from quadsim.physics.wind import DrydenTurbulence, Wind, WindGust, WindStep
 from quadsim.sim.options import (
     Actuator,
     Aerodynamics,
-    CascadeController,
-    GeometricController,
     Ground,
-    LQRController,
     ModelOptions,
     OpenLoop,
-    PIDChannel,
-    PIDController,
     Sensors,
 )
 from quadsim.sim.run_spec import RunSpec
@@ -62,30 +56,13 @@ if TYPE_CHECKING:  # the kernels need numba, which reading a file alone does not
 
 # --- The schema (quadsim.io.schema), by the names the loader's users know ------------
 ROOT_KEYS = schema.SCENARIO.names
-VEHICLE_KEYS = schema.VEHICLE.names
-CONTROLLER_KEYS = schema.table("controller").names
 PID_CHANNELS = schema.PID_CHANNELS
-PID_KEYS = schema.table("controller.pid.altitude").names
-CASCADE_KEYS = schema.CASCADE.names
-GEOMETRIC_KEYS = schema.GEOMETRIC.names
-LQR_KEYS = schema.LQR.names
-#: Each controller's own table, [controller.<table>], from its record.
-CONTROLLER_TABLES = tuple(r.table for r in registry.CONTROLLERS if r.table is not None)
 TRAJECTORY_TYPES = schema.TRAJECTORY_TYPES
 TRAJECTORY_KEYS = schema.TRAJECTORY.names
 #: Setpoint keys in the order of :attr:`StepScenario.amplitudes`.
 SETPOINT_CHANNELS = schema.SETPOINT_CHANNELS
-SETPOINT_KEYS = schema.SETPOINTS.names
-OPEN_LOOP_KEYS = schema.OPEN_LOOP.names
-SIMULATION_KEYS = schema.SIMULATION.names
-INITIAL_KEYS = schema.INITIAL.names
-ACTUATOR_KEYS = schema.ACTUATOR.names
 AERODYNAMICS_KEYS = schema.AERODYNAMICS.names
 WIND_KEYS = schema.WIND.names
-WIND_STEP_KEYS = schema.table("wind.step").names
-WIND_GUST_KEYS = schema.table("wind.gust").names
-TURBULENCE_KEYS = schema.table("wind.turbulence").names
-SENSOR_KEYS = schema.SENSORS.names
 OUTPUT_KEYS = schema.OUTPUT.names
 #: Root keys of a sweep spec that no scenario file has: a file with one is a sweep spec.
 SWEEP_SPEC_ONLY_KEYS = ("scenario", "chunk_size", "grid", "random", "plots")
@@ -100,12 +77,6 @@ CUSTOM_PRESET_NAME = "custom"
 #: Appended to a preset's name when the file changes any of its values.
 MODIFIED_SUFFIX = "-modified"
 THRUST_LAWS = schema.THRUST_LAW.choices
-#: ``output.record_every`` is an integer in [1, this).
-RECORD_EVERY_LIMIT = schema.OUTPUT["record_every"].high
-#: Seeds travel to the compiled loop in an int64 array, so both stay below 2^63
-#: (``DrydenTurbulence`` itself would take up to 2^64, which that array cannot hold).
-SENSOR_SEED_LIMIT = schema.SENSORS["seed"].high
-TURBULENCE_SEED_LIMIT = schema.table("wind.turbulence")["seed"].high
 #: Most samples (time steps, ``duration / dt + 1``) in one flight: beyond, a typo in
 #: ``dt`` or ``duration`` is likelier than a plan (10^9 steps take minutes to fly).
 MAX_SAMPLES = 10**9
@@ -117,8 +88,6 @@ MAX_MINIMUM_SNAP_POINTS = schema.MAX_MINIMUM_SNAP_POINTS
 
 #: Integers with more digits than this are described by their length in messages.
 _LONGEST_INTEGER_SHOWN = 20
-#: Names the library's own messages start with, and the file key each one is.
-_LIBRARY_KEYS = schema.library_names()
 
 
 class ScenarioFileError(ValueError):
@@ -271,7 +240,8 @@ def _strip_name(message: str, name: str) -> str:
 
 def _blame(source: str, message: str, fallback: str) -> ScenarioFileError:
     """The file error for a library ``ValueError``: the key its message names, or ``fallback``."""
-    for name, key in _LIBRARY_KEYS:
+    # Names the library's own messages start with, and the file key each one is.
+    for name, key in schema.library_names():
         if message.startswith(name) and message[len(name) : len(name) + 1] in (" ", ":", ""):
             return ScenarioFileError(source, key, _strip_name(message, name))
     return ScenarioFileError(source, fallback, message)
@@ -470,6 +440,7 @@ def _run_spec(
     if other is not None:
         written = _run_spec(source, stem, data, batch)[0]
         data = _without_vehicle(data, other)
+    _load_plugin(source, data)
     root = _Table(source, data, "", schema.SCENARIO)
     name = root.get("name", stem)
     if not name or name in (".", "..") or any(c in name for c in "/\\\0"):
@@ -485,7 +456,7 @@ def _run_spec(
     open_loop_flight = controller_type == "none"
     tracking = record.tracks_trajectory
     # Silently ignoring a key would fly something other than what the file says.
-    for owner, entries in schema.CONTROLLER_KEYS.items():
+    for owner, entries in schema.controller_keys().items():
         if owner != controller_type:
             for entry in entries:
                 if entry.name in controller:
@@ -493,12 +464,12 @@ def _run_spec(
                         entry.name, f"only used with controller.type = {owner!r}"
                     )
     if "setpoints" in root and not record.setpoint_steps:
-        used_by = _or(SETPOINT_CONTROLLERS)
+        used_by = _or(registry.setpoint_names())
         raise root.error("setpoints", f"only used with controller.type = {used_by}")
     if "open_loop" in root and not open_loop_flight:
         raise root.error("open_loop", "only used with controller.type = 'none'")
     if "trajectory" in root and not tracking:
-        used_by = _or(TRACKING_CONTROLLERS)
+        used_by = _or(registry.tracking_names())
         raise root.error("trajectory", f"only used with controller.type = {used_by}")
     if tracking and "trajectory" not in root:
         raise root.error(
@@ -520,6 +491,23 @@ def _run_spec(
     arrays = _check_flight(source, chosen, scenario, options, record_every, batch=batch)
     spec = RunSpec(name, description, chosen, scenario, options, figures, record_every)
     return spec, arrays
+
+
+def _load_plugin(source: str, data: dict) -> None:
+    """Run ``[controller] plugin``, the file that registers the controller the file flies,
+    before the controller's type (whose choices it adds to) is read."""
+    controller = data.get("controller")
+    if not isinstance(controller, dict) or "plugin" not in controller:
+        return
+    value = controller["plugin"]
+    if not isinstance(value, str) or not value:
+        raise ScenarioFileError(
+            source, "controller.plugin", f"must be a file name, got {describe(value)}"
+        )
+    try:
+        registry.load_plugin(Path(source).parent / value)
+    except ValueError as error:
+        raise ScenarioFileError(source, "controller.plugin", str(error)) from None
 
 
 def _check_ground_start(root: _Table, scenario: StepScenario, options: ModelOptions) -> None:
@@ -741,40 +729,24 @@ def _wind(source: str, root: _Table) -> Wind:
     return _build(source, "wind", Wind, constant, steps, gusts, turbulence)
 
 
-def _pid(source: str, controller: _Table, defaults: PIDController) -> PIDController:
-    """[controller.pid.<channel>] tables; omitted channels and keys keep those of ``defaults``."""
-    pid_table = controller.table("pid")
-    channels = {}
-    for channel in PID_CHANNELS:
-        table = pid_table.table(channel)
-        base = getattr(defaults, channel)
-        # The library's defaults (output limits: none, +-inf, which a file cannot spell).
-        values = {name: table.get(name, getattr(base, name)) for name in table.spec.names}
-        channels[channel] = _build(source, table.prefix, PIDChannel, **values)
-    return PIDController(**channels)
-
-
-def _configuration(source: str, parent: _Table, base, name: str, factory):
-    """The table ``name`` of ``parent`` as the dataclass ``factory`` whose fields are its keys
-    (``[controller.cascade]`` -> :class:`CascadeController`); omitted keys keep those of
-    ``base`` (e.g. no thrust limit, +inf, which a file cannot spell)."""
+def _configuration(source: str, parent: _Table, base, name: str):
+    """The table ``name`` of ``parent`` as a declared configuration like ``base``, whose
+    fields are its keys (``[controller.cascade]`` -> :class:`CascadeController`, its
+    declared sub-tables such as ``[controller.pid.roll]`` read alike); omitted keys keep
+    those of ``base`` (e.g. no thrust limit, +inf, which a file cannot spell)."""
     table = parent.table(name)
-    values = {key: table.get(key, getattr(base, key)) for key in table.spec.names}
-    return _build(source, table.prefix, factory, **values)
+    values = {
+        f.name: _configuration(source, table, getattr(base, f.name), f.name)
+        if spec.key["kind"] == "table"
+        else table.get(f.name, getattr(base, f.name))
+        for f, spec in declare.declared(base)
+    }
+    return _build(source, table.prefix, type(base), **values)
 
 
-#: The reader of each controller's [controller.<table>], by table (a record's ``table``).
-_CONTROLLER_READERS = {
-    "pid": _pid,
-    **{
-        name: functools.partial(_configuration, name=name, factory=factory)
-        for name, factory in (
-            ("cascade", CascadeController),
-            ("geometric", GeometricController),
-            ("lqr", LQRController),
-        )
-    },
-}
+def _controller_tables() -> tuple[str, ...]:
+    """The ``[controller.<table>]`` of every controller with a configuration."""
+    return tuple(r.table for r in registry.records() if r.table is not None)
 
 
 #: What a scenario says about its vehicle beyond [vehicle], by table: given way to another
@@ -782,7 +754,7 @@ _CONTROLLER_READERS = {
 VEHICLE_KEYS = {
     "actuator": ("min_speed", "max_speed", "time_constant", "rotor_inertia"),
     "aerodynamics": ("linear_drag", "quadratic_drag"),
-    "controller": ("gains", "assumed_mass", *CONTROLLER_TABLES),
+    "controller": ("gains", "assumed_mass"),  # and every controller's table
 }
 
 
@@ -795,6 +767,8 @@ def _without_vehicle(data: dict, vehicle: str) -> dict:
     for table, keys in VEHICLE_KEYS.items():
         if table == "aerodynamics" and (chosen is None or chosen.ideal):
             continue
+        if table == "controller":
+            keys = (*keys, *_controller_tables())
         if isinstance(document.get(table), dict):
             document[table] = {k: v for k, v in document[table].items() if k not in keys}
     return document
@@ -822,9 +796,11 @@ def carried_over(written: RunSpec, flown: Preset, options: ModelOptions) -> Mode
             written.preset, old.frame
         )
         open_loop = open_loop.scaled(mass, inertia, hover)
+    built_in = (r.table for r in registry.BUILT_IN if r.table is not None)
+    custom = None if old.custom is None else old.custom.scaled(mass, inertia)
     return dataclasses.replace(
-        options, controller_mass=assumed, open_loop=open_loop,
-        **{table: getattr(old, table).scaled(mass, inertia) for table in CONTROLLER_TABLES},
+        options, controller_mass=assumed, open_loop=open_loop, custom=custom,
+        **{table: getattr(old, table).scaled(mass, inertia) for table in built_in},
     )  # fmt: skip
 
 
@@ -956,14 +932,18 @@ def _options(
         # a library vehicle scales to its mass and inertia as the library gives them, so
         # that overriding (or sweeping) its mass leaves the controller as it was designed.
         **{
-            table: _CONTROLLER_READERS[table](source, controller, base)
-            if table in controller
-            else base
-            for table in CONTROLLER_TABLES
+            ("custom" if record.code == layout.CONTROLLER_USER else record.table): (
+                _configuration(source, controller, base, record.table)
+                if record.table in controller
+                else base
+            )
+            for record in registry.records()
+            if record.table is not None
+            and (record.code != layout.CONTROLLER_USER or record.name == controller_type)
             for base in [
-                _scaled(getattr(defaults, table), chosen.params)
+                _scaled(defaults.configuration(record), chosen.params)
                 if real
-                else getattr(defaults, table)
+                else defaults.configuration(record)
             ]
         },
         trajectory=_trajectory(source, root) if "trajectory" in root else None,

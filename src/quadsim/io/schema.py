@@ -42,12 +42,14 @@ sweep paths, the JSON Schema and the doc's table follow from the entry.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterator
 
 from quadsim._jit import layout
 from quadsim._util import declare
 from quadsim._util.declare import INT64_LIMIT, KINDS, Key, Table, TableArray  # noqa: F401
+from quadsim.control import registry
 from quadsim.physics.mixer import FRAMES
 from quadsim.physics.params import PARAM_RANGES, ThrustLaw, preset
 from quadsim.physics.vehicles import library
@@ -158,164 +160,33 @@ THRUST_LAW = _choice(
     default_doc="the preset's (`script`: acceleration, `report`: force)",
 )
 
-PID_CHANNELS = ("altitude", "roll", "pitch", "yaw")
-_PID_DEFAULTS = model.PIDController()
-_PID_GAIN_UNITS = (
-    "altitude N/m, N/(m s), N s/m (output: vertical force); angles N m/rad, N m/(rad s), N m s/rad"
-)
+#: The PID controller's channels, its declared tables in order.
+PID_CHANNELS = tuple(f.name for f, _ in declare.declared(model.PIDController))
 
 
-def _pid_channel(channel: str) -> Table:
-    base = getattr(_PID_DEFAULTS, channel)
-    gain = "u = kp e + I \N{MINUS SIGN} kd y\N{PRIME}_f, derivative on the measurement: {} gain"
-    return Table(
-        channel,
-        (
-            _nonnegative("kp", gain.format("proportional"), _PID_GAIN_UNITS, base.kp),
-            _nonnegative("ki", gain.format("integral"), _PID_GAIN_UNITS, base.ki),
-            _nonnegative("kd", gain.format("derivative"), _PID_GAIN_UNITS, base.kd),
-            _nonnegative(
-                "derivative_filter",
-                "time constant of a first-order filter on the measured rate; 0 = none",
-                "s",
-                base.derivative_filter,
-            ),
-            _number(
-                "output_min",
-                "lower output limit; give the limits for anti-windup to act",
-                "N or N m",
-                default_doc="no limit",
-            ),
-            _number("output_max", "upper output limit", "N or N m", default_doc="no limit"),
-            _choice(
-                "anti_windup",
-                (name for name, _ in model.ANTI_WINDUP),
-                "conditional integration while clipped, or back-calculation with `tracking_time`",
-                default=base.anti_windup,
-            ),
-            _positive("tracking_time", "back-calculation time constant", "s", base.tracking_time),
-        ),
-        f"the {channel} PID loop",
-    )
+def _own_entries(record) -> tuple:
+    """The keys and sub-tables of ``[controller]`` that controller ``record`` alone reads."""
+    if record.code == layout.CONTROLLER_SEED_PD:
+        return (THRUST_LAW, GAINS)  # the preset's gains (Table 2) and the thrust law
+    if record.config is None:
+        return ()
+    return (declare.table_of(record.config, record.table, library=record.config.prefix),)
 
 
-PID = Table("pid", tuple(_pid_channel(c) for c in PID_CHANNELS), "the PID loops, per channel")
-
-_CASCADE_DEFAULTS = model.CascadeController()
-_CASCADE_DOC = {
-    "kp_xy": ("1/s", "horizontal position gain"),
-    "kp_z": ("1/s", "vertical position gain"),
-    "kv_xy": ("1/s", "horizontal velocity gain"),
-    "kv_z": ("1/s", "vertical velocity gain"),
-    "ki_xy": ("1/s²", "horizontal integral gain"),
-    "ki_z": ("1/s²", "vertical integral gain"),
-    "integral_limit": ("m/s²", "limit of the velocity loop's integral"),
-    "thrust_min": ("N", "lowest thrust"),
-}
-CASCADE = Table(
-    "cascade",
-    (
-        *(
-            _nonnegative(name, doc, unit, getattr(_CASCADE_DEFAULTS, name))
-            for name, (unit, doc) in _CASCADE_DOC.items()
-            if name != "thrust_min"
-        ),
-        Key(
-            "max_tilt_deg",
-            "number",
-            "largest tilt the position loops command",
-            "deg",
-            _CASCADE_DEFAULTS.max_tilt_deg,
-            low=0.0,
-            low_open=True,
-            high=90.0,
-            high_open=True,
-        ),
-        _nonnegative("thrust_min", "lowest thrust", "N", _CASCADE_DEFAULTS.thrust_min),
-        _nonnegative("thrust_max", "highest thrust", "N", default_doc="no limit"),
-        _vector(
-            "kp_attitude",
-            ("roll", "pitch", "yaw"),
-            "attitude proportional gains",
-            "N m/rad",
-            _CASCADE_DEFAULTS.kp_attitude,
-            low=0.0,
-        ),
-        _vector(
-            "kd_attitude",
-            ("roll", "pitch", "yaw"),
-            "attitude derivative gains",
-            "N m s/rad",
-            _CASCADE_DEFAULTS.kd_attitude,
-            low=0.0,
-        ),
-    ),
-    "cascaded position control's gains and limits",
-)
-_GEOMETRIC_DEFAULTS = model.GeometricController()
-GEOMETRIC = Table(
-    "geometric",
-    (
-        _positive("kx", "position gain", "N/m", _GEOMETRIC_DEFAULTS.kx),
-        _positive("kv", "velocity gain", "N s/m", _GEOMETRIC_DEFAULTS.kv),
-        _positive("kr", "attitude gain", "N m/rad", _GEOMETRIC_DEFAULTS.kr),
-        _positive("kw", "angular-rate gain", "N m s/rad", _GEOMETRIC_DEFAULTS.kw),
-        _positive("thrust_max", "highest thrust", "N", default_doc="no limit"),
-    ),
-    "the geometric SE(3) controller's gains (Lee, Leok and McClamroch 2010)",
-)
-
-_LQR_DEFAULTS = model.LQRController()
-LQR = Table(
-    "lqr",
-    (
-        _vector(
-            "q",
-            layout.STATE_NAMES,
-            "diagonal of Q, one weight per state; x, y, vx, vy all 0 (no position "
-            "regulation) or x and y weighted",
-            "1/m², s²/m², 1/rad², s²/rad²",
-            _LQR_DEFAULTS.q,
-            low=0.0,
-            library="lqr.q",
-        ),
-        _vector(
-            "r",
-            layout.INPUT_NAMES,
-            "diagonal of R, one weight per input; only the ratios of the weights matter",
-            "1/N², 1/(N m)²",
-            _LQR_DEFAULTS.r,
-            low=0.0,
-            low_open=True,
-            library="lqr.r",
-        ),
-    ),
-    "the LQR's weights (Bryson's rule by default; the gain comes from the linearisation at hover)",
-    library="lqr",
-)
-
-#: The keys and sub-tables of ``[controller]`` that one controller type alone reads,
-#: by ``controller.type``: the loader refuses them with any other type.
-CONTROLLER_KEYS: dict[str, tuple] = {
-    "seed-pd": (THRUST_LAW, GAINS),
-    "pid": (PID,),
-    "cascade": (CASCADE,),
-    "geometric": (GEOMETRIC,),
-    "lqr": (LQR,),
-    "none": (),
-}
-#: Controller types that follow a ``[trajectory]`` (the others fly ``[setpoints]`` or open loop).
-TRACKING_CONTROLLERS = model.TRACKING_CONTROLLERS
+def controller_keys() -> dict[str, tuple]:
+    """The keys and sub-tables of ``[controller]`` that one controller type alone reads,
+    by ``controller.type``, from the registry: the loader refuses them with any other type."""
+    return {record.name: _own_entries(record) for record in registry.records()}
 
 
 def _controller_table() -> Table:
-    own = [entry for entries in CONTROLLER_KEYS.values() for entry in entries]
+    own = [entry for entries in controller_keys().values() for entry in entries]
     return Table(
         "controller",
         (
             _choice(
                 "type",
-                model.CONTROLLERS,
+                registry.names(),
                 "the seed's four PD loops, PID loops or the LQR about hover flying `[setpoints]`; "
                 "cascaded position control or the geometric SE(3) controller following "
                 "`[trajectory]`; or open loop from `[open_loop]` (see `docs/control.md`; "
@@ -329,6 +200,14 @@ def _controller_table() -> Table:
                 "`vehicle.mass` to study a mass error",
                 "kg",
                 default_doc="the vehicle's",
+            ),
+            Key(
+                "plugin",
+                "string",
+                "a Python file that registers controllers (`quadsim.control.register`), "
+                "run before `type` is read; relative to this file. It runs as Python code "
+                "does: name only files you trust",
+                sweep=False,
             ),
             *(entry for entry in own if isinstance(entry, Key)),
             _positive(
@@ -349,7 +228,7 @@ def controller_owner(name: str) -> tuple[str, ...]:
     """The controller types that read ``[controller]``'s key ``name`` (all: ``()``)."""
     return tuple(
         kind
-        for kind, entries in CONTROLLER_KEYS.items()
+        for kind, entries in controller_keys().items()
         if any(entry.name == name for entry in entries)
     )
 
@@ -765,35 +644,59 @@ OUTPUT = Table(
     sweep=False,
 )
 
-#: The whole scenario file.
-SCENARIO = Table(
-    "",
-    (
-        Key(
-            "name",
-            "string",
-            "name of the run; `quadsim run` writes into `out/<name>` unless `--out` is given, "
-            "so it must be usable as a folder name (no `/` or `\\`)",
-            default_doc="the file name without `.toml`",
-            sweep=False,
+
+@functools.cache
+def _scenario_table(generation: int) -> Table:
+    # The controller table follows the registry: `generation` keys the cache.
+    return Table(
+        "",
+        (
+            Key(
+                "name",
+                "string",
+                "name of the run; `quadsim run` writes into `out/<name>` unless `--out` is given, "
+                "so it must be usable as a folder name (no `/` or `\\`)",
+                default_doc="the file name without `.toml`",
+                sweep=False,
+            ),
+            Key(
+                "description",
+                "string",
+                "free text, copied into `run.json`",
+                default="",
+                sweep=False,
+            ),
+            VEHICLE,
+            _controller_table(),
+            SETPOINTS,
+            OPEN_LOOP,
+            TRAJECTORY,
+            SIMULATION,
+            INITIAL,
+            ACTUATOR,
+            AERODYNAMICS,
+            WIND,
+            SENSORS,
+            GROUND,
+            OUTPUT,
         ),
-        Key("description", "string", "free text, copied into `run.json`", default="", sweep=False),
-        VEHICLE,
-        _controller_table(),
-        SETPOINTS,
-        OPEN_LOOP,
-        TRAJECTORY,
-        SIMULATION,
-        INITIAL,
-        ACTUATOR,
-        AERODYNAMICS,
-        WIND,
-        SENSORS,
-        GROUND,
-        OUTPUT,
-    ),
-    "a quadsim scenario file: one flight of `quadsim run` (docs/scenarios.md)",
-)
+        "a quadsim scenario file: one flight of `quadsim run` (docs/scenarios.md)",
+    )
+
+
+def scenario() -> Table:
+    """The whole scenario file's schema, with every controller registered so far."""
+    return _scenario_table(registry.generation())
+
+
+def __getattr__(name: str):
+    # SCENARIO follows the registry: a controller registered after this module was
+    # imported is in it (and in everything derived from it).
+    if name == "SCENARIO":
+        return scenario()
+    if name == "CONTROLLER_KEYS":
+        return controller_keys()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 #: How the docs and :func:`markdown_table` name the root table.
@@ -803,7 +706,7 @@ ROOT = "root"
 def table(path: str) -> Table:
     """The table at dotted ``path`` of :data:`SCENARIO` (``"wind.gust"``: a gust's table;
     ``""`` or :data:`ROOT`: the root)."""
-    node = SCENARIO
+    node = scenario()
     for name in path.split(".") if path and path != ROOT else ():
         node = node[name]
         if isinstance(node, TableArray):
@@ -816,6 +719,11 @@ def table(path: str) -> Table:
 def library_names() -> tuple[tuple[str, str], ...]:
     """(name in the library's messages, dotted file key) of every key and table that
     declares a :attr:`Key.library` name, longest name first."""
+    return _library_names(registry.generation())
+
+
+@functools.cache
+def _library_names(generation: int) -> tuple[tuple[str, str], ...]:
     found = []
 
     def walk(node: Table, prefix: str) -> None:
@@ -827,17 +735,18 @@ def library_names() -> tuple[tuple[str, str], ...]:
             if isinstance(inner, Table):
                 walk(inner, f"{path}.")
 
-    walk(SCENARIO, "")
+    walk(scenario(), "")
     return tuple(sorted(found, key=lambda pair: -len(pair[0])))
 
 
 def tables_with(name: str) -> tuple[str, ...]:
     """The tables of :data:`SCENARIO` that have a key ``name``, as a file spells their
     headers (``("[controller.gains]",)``, ``("[[wind.step]]",)``), in document order."""
-    return _TABLES_BY_KEY.get(name, ())
+    return _tables_by_key(registry.generation()).get(name, ())
 
 
-def _tables_by_key() -> dict[str, tuple[str, ...]]:
+@functools.cache
+def _tables_by_key(generation: int) -> dict[str, tuple[str, ...]]:
     found: dict[str, list[str]] = {}
 
     def walk(node: Table, path: str, header: str) -> None:
@@ -850,11 +759,8 @@ def _tables_by_key() -> dict[str, tuple[str, ...]]:
             elif header:
                 found.setdefault(entry.name, []).append(header)
 
-    walk(SCENARIO, "", "")
+    walk(scenario(), "", "")
     return {name: tuple(headers) for name, headers in found.items()}
-
-
-_TABLES_BY_KEY = _tables_by_key()
 
 
 # --- The sweep's parameter paths -----------------------------------------------------
@@ -862,12 +768,12 @@ class TablesNode(dict):
     """In :func:`sweep_tree`: an array of tables (``[[wind.gust]]``), then these keys."""
 
 
-def sweep_tree(node: Table = SCENARIO) -> dict:
+def sweep_tree(node: Table | None = None) -> dict:
     """The sweepable tables and keys as nested dicts: None a key, a dict a table,
     a :class:`TablesNode` an array of tables (``name``, ``description`` and
     ``[output]`` change no flight and are left out)."""
     tree = {}
-    for entry in node.entries:
+    for entry in (scenario() if node is None else node).entries:
         if not entry.sweep:
             continue
         if isinstance(entry, TableArray):
@@ -881,7 +787,7 @@ def sweep_tree(node: Table = SCENARIO) -> dict:
 
 def sweep_paths() -> list[str]:
     """Every parameter path a sweep may vary (arrays of tables shown with ``[0]``)."""
-    return list(_paths(SCENARIO, "", sweep_only=True))
+    return list(_paths(scenario(), "", sweep_only=True))
 
 
 def _paths(node: Table, prefix: str, *, sweep_only: bool) -> Iterator[str]:
@@ -899,7 +805,7 @@ def _paths(node: Table, prefix: str, *, sweep_only: bool) -> Iterator[str]:
 
 def key_paths() -> list[str]:
     """Every key of the scenario file (arrays of tables shown with ``[0]``)."""
-    return list(_paths(SCENARIO, "", sweep_only=False))
+    return list(_paths(scenario(), "", sweep_only=False))
 
 
 # --- JSON Schema for editors ---------------------------------------------------------
@@ -915,7 +821,7 @@ def json_schema() -> dict:
     Cross-key rules (a key used only by one controller type, the vehicle given in
     full, step time within the duration) are the loader's alone.
     """
-    document = _json_table(SCENARIO)
+    document = _json_table(scenario())
     return {
         "$schema": JSON_SCHEMA_DIALECT,
         "title": "quadsim scenario file",
@@ -1114,7 +1020,7 @@ DOC_END = "<!-- /schema -->"
 def doc_tables() -> list[str]:
     """The dotted paths of the tables ``docs/scenarios.md`` shows, in its order."""
     paths = [ROOT]
-    for entry in SCENARIO.entries:
+    for entry in scenario().entries:
         if isinstance(entry, Table):
             paths.extend(_doc_paths(entry, entry.name))
     return paths

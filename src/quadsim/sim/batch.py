@@ -25,7 +25,6 @@ import numba
 import numpy as np
 
 from quadsim._jit import layout
-from quadsim.control.registry import controller_of_code
 from quadsim.engine.accumulators import MEASURE_STEP, METRIC_COLUMNS, THRESHOLDS, metrics_of
 from quadsim.engine.batch_kernel import (
     BLOCK_SIZES,
@@ -97,7 +96,7 @@ def group_key(arrays: FlightArrays, scenario) -> tuple:
     options[[layout.OPT_TURBULENCE_SEED, layout.OPT_SENSOR_SEED]] = 0
     tables = (arrays.reference, arrays.open_loop, arrays.wind_events, *arrays.dryden)
     return (
-        arrays.kernel is fly_euler, len(arrays.general), options.tobytes(), arrays.h,
+        arrays.kernel is fly_euler, len(arrays.general), options.tobytes(), arrays.h, arrays.law,
         scenario.n_samples, scenario.step_index,
         *(table.shape for table in tables), *(table.tobytes() for table in tables),
     )  # fmt: skip
@@ -360,6 +359,6 @@ def numba_threads(threads: int | None):
 def _fly_group(inputs: BatchInputs, block: int, record_every: int, workers: int):
     """Fly one group: its status names, metric columns and the record of :meth:`BatchInputs.fly`."""
     acc, codes, n_valid, record = inputs.fly(block, record_every, workers=workers)
-    tracking = controller_of_code(inputs.first.options[layout.OPT_CONTROLLER]).tracks_trajectory
+    tracking = bool(inputs.first.options[layout.OPT_TRACKING])
     metrics = metrics_of(acc, n_valid, inputs.k0, inputs.steps, inputs.first.h, tracking)
     return [STATUS_NAMES[int(code)] for code in codes], metrics, record

@@ -11,6 +11,7 @@ import numpy as np
 
 from quadsim._jit import layout
 from quadsim.control import registry
+from quadsim.control.custom import NO_LAW
 from quadsim.engine.accumulators import (
     MEASURE_NONE,
     MEASURE_SEED,
@@ -171,6 +172,7 @@ class FlightArrays(NamedTuple):
     wind_events: np.ndarray
     dryden: tuple
     sensors: np.ndarray
+    law: object  #: the registered controller's compiled law, or custom.NO_LAW
 
     @property
     def variant(self) -> Variant:
@@ -185,6 +187,7 @@ class FlightArrays(NamedTuple):
             open_loop=self.open_loop,
             wind_events=self.wind_events,
             dryden=self.dryden,
+            law=self.law,
         )
 
     def inputs(self, step: np.ndarray) -> FlightInputs:
@@ -284,7 +287,9 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
 
     option_codes = np.zeros(layout.N_OPTION, dtype=np.int64)
     option_codes[layout.OPT_INTEGRATOR] = options.integrator_code()
-    option_codes[layout.OPT_CONTROLLER] = options.controller_code()
+    controller = registry.controller(options.controller)
+    option_codes[layout.OPT_CONTROLLER] = controller.code
+    option_codes[layout.OPT_TRACKING] = int(controller.tracks_trajectory)
     option_codes[layout.OPT_THRUST_LAW] = chosen.thrust_law.code
     option_codes[layout.OPT_CONTROL_DECIMATION] = decimation
     option_codes[layout.OPT_ACTUATOR] = registries.actuator(options.actuator.model).code
@@ -343,6 +348,7 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
         open_loop=open_loop,
         wind_events=wind.event_table(),
         dryden=dryden_arrays,
+        law=controller.law or NO_LAW,
         sensors=sensors,
     )
 

@@ -32,9 +32,10 @@ ATTITUDES = ("euler", "quaternion")
 #: records: :data:`quadsim.sim.registries.INTEGRATORS`).
 INTEGRATORS = tuple(record.name for record in registries.INTEGRATORS)
 INTEGRATOR_CODES = tuple((r.name, r.code) for r in registries.INTEGRATORS if r.compiled)
-#: Controllers, from their records (:mod:`quadsim.control.registry`): the seed's PD
-#: loops, PID loops, cascaded position control, the geometric SE(3) tracking
-#: controller, the LQR about hover, or none (open loop from a table).
+#: The built-in controllers, from their records (:mod:`quadsim.control.registry`): the
+#: seed's PD loops, PID loops, cascaded position control, the geometric SE(3) tracking
+#: controller, the LQR about hover, or none (open loop from a table). A registered one
+#: is in ``registry.names()``.
 CONTROLLERS = registry.CONTROLLER_NAMES
 CONTROLLER_CODES = tuple((record.name, record.code) for record in registry.CONTROLLERS)
 #: Controllers that follow a reference trajectory.
@@ -289,10 +290,15 @@ class ModelOptions:
         The seed's PD loops, PID loops (``pid``), cascaded position control
         (``cascade``) or the geometric SE(3) controller (``geometric``) following
         ``trajectory``, the LQR about hover (``lqr``), or an open-loop table
-        (``open_loop``); :data:`quadsim.control.registry.CONTROLLERS` has them all.
+        (``open_loop``), or a controller registered by
+        :func:`quadsim.control.registry.register`; :func:`quadsim.control.registry.records`
+        has them all.
     pid, cascade, geometric, lqr : PIDController, CascadeController, GeometricController, \
 LQRController
         Parameters of those controllers.
+    custom : object or None
+        The configuration of a registered controller (an instance of its record's
+        ``config``); None: its defaults.
     trajectory : object or None
         What the tracking controllers follow: anything with
         ``reference_table(t) -> (n, 10)`` (:mod:`quadsim.control.trajectories`).
@@ -329,6 +335,7 @@ LQRController
     cascade: CascadeController = field(default_factory=CascadeController)
     geometric: GeometricController = field(default_factory=GeometricController)
     lqr: LQRController = field(default_factory=LQRController)
+    custom: object | None = None
     trajectory: object | None = None
     controller_mass: float | None = None
     actuator: Actuator = field(default_factory=Actuator)
@@ -344,7 +351,7 @@ LQRController
         _choice("attitude", self.attitude, ATTITUDES)
         _choice("integrator", self.integrator, INTEGRATORS)
         _choice("frame", self.frame, FRAMES)
-        _choice("controller", self.controller, CONTROLLERS)
+        record = registry.controller(self.controller)
         if self.control_rate is not None:
             object.__setattr__(
                 self,
@@ -366,7 +373,7 @@ LQRController
             raise ValueError('controller = "none" needs an open_loop table of inputs')
         if self.controller != "none" and self.open_loop is not None:
             raise ValueError('open_loop is only used with controller = "none"')
-        if self.controller in TRACKING_CONTROLLERS and self.trajectory is None:
+        if record.tracks_trajectory and self.trajectory is None:
             raise ValueError(f'controller = "{self.controller}" needs a trajectory to follow')
         if self.trajectory is not None and not hasattr(self.trajectory, "reference_table"):
             raise ValueError(f"trajectory must have reference_table(t), got {self.trajectory!r}")
@@ -385,6 +392,27 @@ LQRController
         for name, kind in parts:
             if not isinstance(getattr(self, name), kind):
                 raise ValueError(f"{name} must be a {kind.__name__}, got {getattr(self, name)!r}")
+        if self.custom is not None and (
+            record.code != layout.CONTROLLER_USER or type(self.custom) is not record.config
+        ):
+            raise ValueError(
+                f"custom is the configuration of the registered controller that flies "
+                f"({record.config.__name__ if record.config else 'none'} for "
+                f"{self.controller!r}), got {self.custom!r}"
+            )
+
+    def configuration(self, record=None):
+        """The configuration of controller ``record`` (default: the one that flies), or None.
+
+        A built-in controller's is its field (``pid``, ``cascade``, ...); a registered
+        one's is ``custom``, or its configuration's defaults.
+        """
+        record = registry.controller(self.controller) if record is None else record
+        if record.config is None:
+            return None
+        if record.code != layout.CONTROLLER_USER:
+            return getattr(self, record.table)
+        return self.custom if self.custom is not None else record.config()
 
     def control_decimation(self, dt: float) -> int:
         """Plant steps per control step at plant step ``dt`` (s)."""
@@ -401,10 +429,6 @@ LQRController
                 "into a whole number of steps"
             )
         return whole
-
-    def controller_code(self) -> int:
-        """The compiled loop's code of the controller."""
-        return registry.controller(self.controller).code
 
     def controller_array(self, vehicle_par: np.ndarray) -> np.ndarray:
         """Controller parameters in the kernel layout (layout.CTRL_*).
@@ -426,13 +450,11 @@ LQRController
             par[layout.PAR_INV_MASS] = 1.0 / self.controller_mass
         values = np.zeros(layout.N_CTRL)
         values[layout.CTRL_MASS] = par[layout.PAR_MASS]
-        # Each record packs its own block; the others' configurations stay at their defaults.
-        for record in registry.CONTROLLERS:
-            if record.pack is None or not (record.pack_always or record.name == self.controller):
-                continue
-            start, size = record.ctrl_block
-            block = record.pack(getattr(self, record.table), tuple(par.tolist()))
-            values[start : start + size] = block
+        # Only the flying controller's block is packed: one controller reads the array.
+        record = registry.controller(self.controller)
+        if record.config is not None:
+            block = record.packed(self.configuration(record), tuple(par.tolist()))
+            values[layout.CTRL_BLOCK : layout.CTRL_BLOCK + len(block)] = block
         return values
 
     def integrator_code(self) -> int:

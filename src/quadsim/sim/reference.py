@@ -44,8 +44,10 @@ def _prepare(inputs, h, general):
 
 
 @njit(cache=True)
-def _control_update(k, t, observed, memory, setup, setpoint, reference, open_loop):
-    return kernels.control_update(k, t, observed, memory, setup, setpoint, reference, open_loop)
+def _control_update(k, t, observed, memory, setup, setpoint, reference, open_loop, law):
+    return kernels.control_update(
+        k, t, observed, memory, setup, setpoint, reference, open_loop, law
+    )
 
 
 @njit(cache=True)
@@ -106,6 +108,7 @@ def simulate_reference(
             tuple(float(v) for v in setpoints[k0]),
             tables.reference,
             tables.open_loop,
+            tables.law,
         )
         if bad >= 0:
             status, n_valid = layout.STATUS_NONFINITE, k0

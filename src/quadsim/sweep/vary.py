@@ -38,20 +38,18 @@ import re
 import numpy as np
 
 from quadsim._jit import layout
+from quadsim.control import config
 from quadsim.io.scenario_file import PID_CHANNELS, SETPOINT_CHANNELS
 from quadsim.physics.mixer import YAW_SIGNS, rotor_positions
 from quadsim.physics.params import inertia_triangle_holds
 from quadsim.sim.batch import BatchInputs, require_batchable
 from quadsim.sweep.spec import SweepSpec, checked_flight, flight_overrides, flight_values
 
-#: PID keys written straight into the controller array (each checked alone: >= 0 or > 0).
-PID_VARIED_KEYS = {
-    "kp": layout.PID_KP,
-    "ki": layout.PID_KI,
-    "kd": layout.PID_KD,
-    "derivative_filter": layout.PID_FILTER,
-    "tracking_time": layout.PID_TRACKING,
-}
+#: PID keys written straight into the controller array (each checked alone: >= 0 or > 0);
+#: where they sit comes from the PID's declaration (quadsim.control.config).
+PID_VARIED_KEYS = ("kp", "ki", "kd", "derivative_filter", "tracking_time")
+#: Where the PID's initial altitude integral (m g) sits in the controller array.
+_ALTITUDE_INTEGRAL0 = layout.CTRL_BLOCK + config.PID["altitude"] + config.PID_CHANNEL["integral0"]
 #: Vehicle fields whose inverse the parameter array also holds.
 _INVERSES = {
     layout.PAR_MASS: layout.PAR_INV_MASS,
@@ -97,8 +95,7 @@ def varied_entry(path: str) -> tuple[str, int] | None:
         return "assumed_mass", 0
     pid = parts[:2] == ["controller", "pid"] and len(parts) == 4
     if pid and parts[2] in PID_CHANNELS and parts[3] in PID_VARIED_KEYS:
-        channel = PID_CHANNELS.index(parts[2])
-        return "ctrl", layout.CTRL_PID + channel * layout.CTRL_PID_SIZE + PID_VARIED_KEYS[parts[3]]
+        return "ctrl", layout.CTRL_BLOCK + config.PID[parts[2]] + config.PID_CHANNEL[parts[3]]
     if parts[0] == "setpoints" and len(parts) == 2 and parts[1] in SETPOINT_CHANNELS:
         return "steps", SETPOINT_CHANNELS.index(parts[1])
     if path == "wind.turbulence.seed":
@@ -281,7 +278,8 @@ def _controller_mass(inputs: BatchInputs, options, assumed: np.ndarray | None) -
     else:
         mass = np.full(inputs.size, options.controller_mass)
     inputs.ctrl[:, layout.CTRL_MASS] = mass
-    inputs.ctrl[:, layout.CTRL_PID + layout.PID_INTEGRAL0] = mass * inputs.par[:, layout.PAR_G]
+    if options.controller == "pid":  # its block alone is packed
+        inputs.ctrl[:, _ALTITUDE_INTEGRAL0] = mass * inputs.par[:, layout.PAR_G]
 
 
 def _mixers(inputs: BatchInputs, frame: str) -> np.ndarray:

@@ -1,0 +1,146 @@
+"""A user's own control law, compiled into quadsim's loops without forking the package.
+
+A law is a numba function of one :class:`ControlInput` returning the inputs U1..U4 and
+its new memory::
+
+    @numba.njit
+    def law(c):
+        ...
+        return (U1, U2, U3, U4), c.memory
+
+:class:`CompiledLaw` compiles it for :data:`LAW_SIGNATURE` and hands the loops its
+address as a numba first-class function (``types.FunctionType``): the loops, compiled
+and cached once, call whichever law a flight names through that pointer, so a new law
+costs its own compile (a second or so), not the loops'. A flight that flies no user law
+carries :data:`NO_LAW`, whose NaN inputs stop a flight that would call it by mistake.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from typing import NamedTuple
+
+from numba import njit, types
+
+from quadsim._jit import layout
+
+
+class ControlInput(NamedTuple):
+    """What a control law reads at one control sample (kernel layouts of ``layout``).
+
+    A numba function reads the fields by name (``c.state[layout.Z]``); the indices of
+    the state, setpoint and reference entries are those of :mod:`quadsim._jit.layout`.
+    """
+
+    t: float  #: time of the sample (s)
+    h: float  #: control interval (s)
+    first: bool  #: the first sample: no previous measurement, derivatives are 0
+    state: tuple  #: measured Euler-angle state, 12 floats (layout.STATE_NAMES)
+    previous: tuple  #: the measurement one control sample earlier (12)
+    setpoint: tuple  #: z (m), phi, theta, psi (rad) desired now (layout.SP_*)
+    reference: tuple  #: the trajectory's row now (layout.REF_*): position, velocity, ...
+    memory: tuple  #: the law's own memory, layout.N_CONTROLLER_STATE floats, 0 at t = 0
+    params: tuple  #: the controller array (layout.N_CTRL): its block from layout.CTRL_BLOCK
+    vehicle: tuple  #: the vehicle as the controller assumes it: layout.PARAM_FIELDS, 8 floats
+
+
+def _floats(n: int):
+    return types.UniTuple(types.float64, n)
+
+
+#: The numba type of :class:`ControlInput` and a law's signature.
+CONTROL_INPUT_TYPE = types.NamedTuple(
+    (
+        types.float64, types.float64, types.boolean,
+        _floats(layout.N_STATE), _floats(layout.N_STATE), _floats(layout.N_SETPOINT),
+        _floats(layout.N_REFERENCE), _floats(layout.N_CONTROLLER_STATE),
+        _floats(layout.N_CTRL), _floats(len(layout.PARAM_FIELDS)),
+    ),
+    ControlInput,
+)  # fmt: skip
+LAW_SIGNATURE = types.Tuple((_floats(layout.N_INPUT), _floats(layout.N_CONTROLLER_STATE)))(
+    CONTROL_INPUT_TYPE
+)
+
+
+class LawError(ValueError):
+    """A control law that cannot be compiled for :data:`LAW_SIGNATURE`."""
+
+
+class CompiledLaw(types.WrapperAddressProtocol):
+    """A law compiled for :data:`LAW_SIGNATURE`, passed to the loops as a function pointer.
+
+    The compile happens on first use (:meth:`__wrapper_address__`) and is said on
+    stderr when it takes long, as quadsim's own compiles are.
+
+    Parameters
+    ----------
+    name : str
+        The controller's name, for messages.
+    law : numba dispatcher
+        The user's ``@numba.njit`` function.
+    """
+
+    def __init__(self, name: str, law) -> None:
+        if not hasattr(law, "compile") or not hasattr(law, "overloads"):
+            raise LawError(
+                f"controller {name!r}: the law must be a numba function (@numba.njit), got {law!r}"
+            )
+        self.name = name
+        self.law = law
+        self._address = None
+        self._lock = threading.Lock()
+
+    def __wrapper_address__(self) -> int:
+        with self._lock:
+            if self._address is None:
+                self._address = self._compile()
+        return self._address
+
+    def signature(self):
+        return LAW_SIGNATURE
+
+    def _compile(self) -> int:
+        started, printed = time.perf_counter(), []
+
+        def say() -> None:
+            printed.append(True)
+            print(f"quadsim: compiling controller {self.name!r} ...", end="", file=sys.stderr,
+                  flush=True)  # fmt: skip
+
+        announce = threading.Timer(1.0, say)
+        announce.daemon = True
+        announce.start()
+        try:
+            self.law.compile(LAW_SIGNATURE.args)
+            result = self.law.overloads[LAW_SIGNATURE.args]
+        except Exception as error:  # numba's typing errors are many classes and long
+            first = (str(error).strip().splitlines() or [repr(error)])[0]
+            raise LawError(
+                f"controller {self.name!r}: its law does not compile for quadsim's "
+                f"ControlInput -> ((U1, U2, U3, U4), memory of {layout.N_CONTROLLER_STATE} "
+                f"floats): {first}"
+            ) from None
+        finally:
+            announce.cancel()
+            if printed:
+                print(f" done in {time.perf_counter() - started:.1f} s", file=sys.stderr)
+        if result.signature.return_type != LAW_SIGNATURE.return_type:
+            raise LawError(
+                f"controller {self.name!r}: its law returns {result.signature.return_type}, "
+                f"not ((U1, U2, U3, U4), memory): four floats and "
+                f"{layout.N_CONTROLLER_STATE} floats"
+            )
+        return result.library.get_pointer_to_function(result.fndesc.llvm_cfunc_wrapper_name)
+
+
+@njit(cache=True)
+def _no_law(c):
+    nan = float("nan")
+    return (nan, nan, nan, nan), c.memory
+
+
+#: The law of every flight that flies no user controller.
+NO_LAW = CompiledLaw("none", _no_law)
