@@ -81,10 +81,8 @@ def test_each_record_is_reachable_from_the_options(name):
     assert name in model.CONTROLLERS
     assert dict(model.CONTROLLER_CODES)[name] == record.code
     assert (name in model.TRACKING_CONTROLLERS) == record.tracks_trajectory
-    assert registry.TRACKS_BY_CODE[record.code] == record.tracks_trajectory
-    assert registry.controller_of_code(record.code) is record
     if record.table is not None:
-        default = getattr(model.ModelOptions(), record.table)
+        default = model.ModelOptions().configuration(record)
         assert type(default) is record.config
         assert default == record.config()
         block = record.packed(default, tuple(preset("script").vehicle.to_array()))
@@ -100,6 +98,7 @@ def test_each_record_is_reachable_from_the_scenario_file(name):
     assert spec.tracking == record.tracks_trajectory
     arrays = flight_arrays(spec.preset, spec.scenario, spec.options)
     assert arrays.options[layout.OPT_CONTROLLER] == record.code
+    assert arrays.options[layout.OPT_TRACKING] == record.tracks_trajectory
     if record.table is not None:
         start, size = layout.CTRL_BLOCK, record.block_size
         assert arrays.ctrl[start : start + size].any(), "its constants are packed"

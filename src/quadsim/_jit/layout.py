@@ -92,7 +92,7 @@ CONTROLLER_NONE, CONTROLLER_SEED_PD, CONTROLLER_PID = 0, 1, 2
 CONTROLLER_CASCADE, CONTROLLER_GEOMETRIC, CONTROLLER_LQR = 3, 4, 5
 #: Every controller registered by a user (quadsim.control.register): the loop calls the
 #: flight's law (FlightTables.law) through its function pointer.
-CONTROLLER_USER = 6
+CONTROLLER_LAW = 6
 #: Actuators (OPT_ACTUATOR): the seed's ideal one applies U1..U4 as commanded;
 #: rotors allocate them to speed-limited, optionally lagging rotors.
 ACTUATOR_IDEAL, ACTUATOR_ROTORS = 0, 1

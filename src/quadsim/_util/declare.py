@@ -27,6 +27,7 @@ import functools
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 #: What a :class:`Key` may hold.
 KINDS = ("number", "integer", "boolean", "string", "choice", "vector", "numbers", "vectors")
@@ -353,6 +354,8 @@ def check_fields(instance, prefix: str) -> None:
             value = _library_number(name, value, key, spec.limit)
         elif kind == "vector":
             value = _library_vector(name, value, key)
+        elif kind == "boolean" and not isinstance(value, bool):
+            raise ValueError(f"{name} must be true or false, got {value!r}")
         elif kind == "choice" and value not in key.choices:
             raise ValueError(
                 f"{name} must be one of {', '.join(map(repr, key.choices))}; got {value!r}"
@@ -389,6 +392,33 @@ def _library_vector(name: str, values, key: Key) -> tuple[float, ...]:
         _library_number(f"{name}.{label}", value, key, False)
         for label, value in zip(key.labels, values, strict=True)
     )
+
+
+class Declared:
+    """Base of a configuration whose fields are declared with :func:`param` (a frozen
+    dataclass): construction checks every declared field (:func:`check_fields`, messages
+    naming ``<prefix>.<field>``), then :meth:`validate`'s checks of combinations."""
+
+    #: How messages name the configuration ("cascade", "actuator").
+    prefix: ClassVar[str] = ""
+    #: One line: what its table holds (the schema's description).
+    doc: ClassVar[str] = ""
+    #: Slots of its kernel block beyond its fields that its packer fills: (name, size).
+    kernel_extra: ClassVar[tuple[tuple[str, int], ...]] = ()
+
+    def __post_init__(self) -> None:
+        check_fields(self, self.prefix)
+        self.validate()
+
+    def validate(self) -> None:
+        """Checks of combinations of fields (each field alone is checked already)."""
+
+    def scaled(self, mass: float, inertia: tuple[float, float, float]):
+        """The configuration for a vehicle ``mass`` times as heavy with ``inertia`` times
+        the moments of inertia (x, y, z), by each field's declared ``scale``
+        (:func:`scaled`). With an ideal actuator that vehicle then flies this one's
+        closed loop (``tests/test_vehicle_scaling.py``)."""
+        return scaled(self, mass, inertia)
 
 
 # --- The compiled law's parameter block --------------------------------------------------

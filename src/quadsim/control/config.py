@@ -23,33 +23,9 @@ ANTI_WINDUP = (
 )
 
 
-class Configuration:
-    """Base of a declared controller configuration (a frozen dataclass of :func:`param`).
-
-    Construction checks every declared field (:func:`quadsim._util.declare.check_fields`,
-    messages naming ``<prefix>.<field>``), then :meth:`validate`'s checks of combinations.
-    """
-
-    #: How messages name the configuration ("cascade"): the controller's name.
-    prefix: ClassVar[str] = ""
-    #: One line: what its ``[controller.<table>]`` holds (the schema's description).
-    doc: ClassVar[str] = ""
-    #: Slots of its kernel block beyond its fields that its packer fills: (name, size).
-    kernel_extra: ClassVar[tuple[tuple[str, int], ...]] = ()
-
-    def __post_init__(self) -> None:
-        declare.check_fields(self, self.prefix)
-        self.validate()
-
-    def validate(self) -> None:
-        """Checks of combinations of fields (each field alone is checked already)."""
-
-    def scaled(self, mass: float, inertia: tuple[float, float, float]):
-        """The configuration for a vehicle ``mass`` times as heavy with ``inertia`` times
-        the moments of inertia (x, y, z), by each field's declared ``scale``
-        (:func:`quadsim._util.declare.scaled`). With an ideal actuator that vehicle then
-        flies this one's closed loop (``tests/test_vehicle_scaling.py``)."""
-        return declare.scaled(self, mass, inertia)
+#: The base of a controller's configuration (and of a user's): fields declared with
+#: :func:`quadsim._util.declare.param`, checked on construction, scaled by declaration.
+Configuration = declare.Declared
 
 
 _GAIN = "u = kp e + I \N{MINUS SIGN} kd y\N{PRIME}_f, derivative on the measurement: {} gain"

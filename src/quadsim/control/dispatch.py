@@ -2,7 +2,7 @@
 
 The time loops pick their controller at run time, by its layout.CONTROLLER_*
 code, instead of compiling one loop per controller; a user's registered law
-(CONTROLLER_USER) is called through the function pointer its flight carries. The
+(CONTROLLER_LAW) is called through the function pointer its flight carries. The
 seed's PD, which the seed's own flights run on every sample, is inlined into the loops; every other
 controller is reached through :func:`feedback_control`, a function compiled on
 its own, once, and called once per control sample; each controller is compiled on its own
@@ -31,12 +31,12 @@ def feedback_control(controller, c, law):
     ----------
     controller : int
         layout.CONTROLLER_PID, CONTROLLER_CASCADE, CONTROLLER_GEOMETRIC, CONTROLLER_LQR or
-        CONTROLLER_USER.
+        CONTROLLER_LAW.
     c : quadsim.control.custom.ControlInput
         What the controller reads at this sample (measurement, setpoint, reference row,
         memory, parameters, the vehicle as it assumes it, interval).
     law : quadsim.control.custom.CompiledLaw
-        The flight's registered law, called for CONTROLLER_USER (a function pointer).
+        The flight's registered law, called for CONTROLLER_LAW (a function pointer).
 
     Returns
     -------
@@ -52,7 +52,7 @@ def feedback_control(controller, c, law):
         return geometric_control(c.state, c.reference, c.params, c.vehicle), c.memory
     if controller == layout.CONTROLLER_LQR:
         return lqr_control(c.state, c.setpoint, c.params, c.vehicle), c.memory
-    if controller == layout.CONTROLLER_USER:
+    if controller == layout.CONTROLLER_LAW:
         return law(c)
     nan = float("nan")
     return (nan, nan, nan, nan), c.memory

@@ -14,7 +14,7 @@ reachable from each of them, from ``docs/control.md`` and from a test.
 
 A user's controller is a record too, added by :func:`register` with its law (a numba
 function, :mod:`quadsim.control.custom`): it flies under the code
-``layout.CONTROLLER_USER`` through a function pointer, in every loop.
+``layout.CONTROLLER_LAW`` through a function pointer, in every loop.
 
 How to add a controller, built in or your own: docs/architecture.md, "Adding an option".
 """
@@ -31,6 +31,7 @@ from pathlib import Path
 
 from quadsim._jit import layout
 from quadsim._util import declare
+from quadsim.control import rate_pid
 from quadsim.control.config import CascadeController, GeometricController, PIDController
 from quadsim.control.custom import CompiledLaw
 from quadsim.control.lqr import SUMMARY as LQR_SUMMARY
@@ -47,7 +48,7 @@ class ControllerRecord:
         ``controller.type`` in a scenario file, ``ModelOptions.controller``.
     code : int
         Its ``layout.CONTROLLER_*`` code, the compiled loop's switch
-        (``CONTROLLER_USER`` for every registered law).
+        (``CONTROLLER_LAW`` for every registered law).
     summary : str
         One line for the CLI's help and the docs.
     config : type or None
@@ -68,8 +69,9 @@ class ControllerRecord:
         and the vehicle as the controller assumes it (kernel layout, its mass); None packs
         the configuration's declared fields (:func:`quadsim._util.declare.pack`).
     law : CompiledLaw or None
-        A registered controller's compiled law; None for the built-in ones, which the
-        loop's switch calls directly.
+        The compiled law the loop calls through its function pointer (code
+        ``CONTROLLER_LAW``): a registered controller's, or a built-in one's that has no
+        branch of its own in the loop's switch (``rate-pid``); None for those that do.
     """
 
     name: str
@@ -143,6 +145,15 @@ BUILT_IN = (
         table="lqr",
         setpoint_steps=True,
         pack=lambda config, par: config.block(par),
+    ),
+    ControllerRecord(
+        name="rate-pid",
+        code=layout.CONTROLLER_LAW,
+        summary=rate_pid.SUMMARY,
+        config=rate_pid.RatePIDController,
+        table="rate-pid",
+        setpoint_steps=True,
+        law=CompiledLaw("rate-pid", rate_pid.rate_pid_law),
     ),
     ControllerRecord(
         name="none",
@@ -237,7 +248,7 @@ def register(
                 f"the {room} the controller array holds"
             )
     record = ControllerRecord(
-        name=name, code=layout.CONTROLLER_USER, summary=summary or f"{name} (registered)",
+        name=name, code=layout.CONTROLLER_LAW, summary=summary or f"{name} (registered)",
         config=config, table=name if config is not None else None,
         tracks_trajectory=tracks_trajectory, setpoint_steps=not tracks_trajectory,
         law=CompiledLaw(name, law),
@@ -341,18 +352,3 @@ CONTROLLERS = BUILT_IN
 CONTROLLER_NAMES = tuple(record.name for record in BUILT_IN)
 TRACKING_CONTROLLERS = tuple(r.name for r in BUILT_IN if r.tracks_trajectory)
 SETPOINT_CONTROLLERS = tuple(r.name for r in BUILT_IN if r.setpoint_steps)
-#: Indexed by layout.CONTROLLER_* code: whether that built-in controller follows a
-#: trajectory. A constant tuple the compiled loop reads (numba folds it); a registered
-#: controller (CONTROLLER_USER) says it with its flight's options (OPT_TRACKING).
-TRACKS_BY_CODE = tuple(
-    any(r.tracks_trajectory for r in BUILT_IN if r.code == code)
-    for code in range(layout.CONTROLLER_USER + 1)
-)
-
-
-def controller_of_code(code: int) -> ControllerRecord:
-    """The built-in record whose ``layout.CONTROLLER_*`` code is ``code``."""
-    for record in BUILT_IN:
-        if record.code == code:
-            return record
-    raise ValueError(f"no built-in controller has code {code!r}")

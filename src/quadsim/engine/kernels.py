@@ -284,7 +284,7 @@ def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop
     reference, open_loop : numpy.ndarray
         The flight's reference trajectory (n, 10) and open-loop tables.
     law : quadsim.control.custom.CompiledLaw
-        The flight's registered control law (FlightTables.law), for CONTROLLER_USER.
+        The flight's registered control law (FlightTables.law), for CONTROLLER_LAW.
 
     Returns
     -------

@@ -796,11 +796,11 @@ def carried_over(written: RunSpec, flown: Preset, options: ModelOptions) -> Mode
             written.preset, old.frame
         )
         open_loop = open_loop.scaled(mass, inertia, hover)
-    built_in = (r.table for r in registry.BUILT_IN if r.table is not None)
+    fields = (r.table for r in registry.BUILT_IN if r.table and r.code != layout.CONTROLLER_LAW)
     custom = None if old.custom is None else old.custom.scaled(mass, inertia)
     return dataclasses.replace(
         options, controller_mass=assumed, open_loop=open_loop, custom=custom,
-        **{table: getattr(old, table).scaled(mass, inertia) for table in built_in},
+        **{table: getattr(old, table).scaled(mass, inertia) for table in fields},
     )  # fmt: skip
 
 
@@ -932,14 +932,14 @@ def _options(
         # a library vehicle scales to its mass and inertia as the library gives them, so
         # that overriding (or sweeping) its mass leaves the controller as it was designed.
         **{
-            ("custom" if record.code == layout.CONTROLLER_USER else record.table): (
+            ("custom" if record.code == layout.CONTROLLER_LAW else record.table): (
                 _configuration(source, controller, base, record.table)
                 if record.table in controller
                 else base
             )
             for record in registry.records()
             if record.table is not None
-            and (record.code != layout.CONTROLLER_USER or record.name == controller_type)
+            and (record.code != layout.CONTROLLER_LAW or record.name == controller_type)
             for base in [
                 _scaled(defaults.configuration(record), chosen.params)
                 if real

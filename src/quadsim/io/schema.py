@@ -3,7 +3,7 @@
 Each key of a scenario file (``docs/scenarios.md``) is one :class:`Key` here: its
 type, allowed range or choices, default, unit and a one-line description; tables
 are :class:`Table` and arrays of tables (``[[wind.gust]]``) :class:`TableArray`.
-Everything else is derived from :data:`SCENARIO`:
+Everything else is derived from :data:`SCENARIO` (:func:`scenario`):
 
 - the loader (:mod:`quadsim.io.scenario_file`): which keys a table has (unknown
   keys refused with a "did you mean" hint), the type and range checks, the defaults;
@@ -23,21 +23,12 @@ takes the CPU time the hand-written checks it replaced took, within noise.
 
 Controllers
 -----------
-The ``[controller]`` table holds the keys every controller reads (``type``,
-``rate``, ``assumed_mass``) and, from :data:`CONTROLLER_KEYS`, the keys and
-sub-tables of each controller type, keyed by its name. A new controller:
-
-1. adds its name to the controller types (``quadsim.sim.options.CONTROLLERS``,
-   or its registry) and its entry to :data:`CONTROLLER_KEYS`, e.g.
-   ``"lqr": (Table("lqr", (_nonnegative("q_position", "...", "1/m^2", 1.0), ...)),)``,
-   each key with its default from the controller's configuration dataclass;
-2. reads its table in the loader with ``_configuration(source, controller, "lqr",
-   LQRController)`` (the table's keys are the dataclass's fields);
-3. adds the mark ``<!-- schema: controller.lqr -->`` / ``<!-- /schema -->`` to
-   ``docs/scenarios.md`` and runs ``make schema``.
-
-The loader then refuses those keys with any other ``controller.type``; the
-sweep paths, the JSON Schema and the doc's table follow from the entry.
+The ``[controller]`` table holds the keys every controller reads (``type``, ``rate``,
+``assumed_mass``, ``plugin``) and, from :func:`controller_keys`, each controller's own
+table: its configuration's declared fields (:func:`quadsim._util.declare.table_of`),
+from the controller registry, so that a controller registered at run time is in
+:data:`SCENARIO` and everything derived from it. How to add one: docs/architecture.md,
+"Adding an option".
 """
 
 from __future__ import annotations
@@ -414,41 +405,10 @@ INITIAL = Table(
 )
 
 # --- Model options -----------------------------------------------------------------
-_ACTUATOR = _OPTIONS.actuator
 ACTUATOR = Table(
     "actuator",
     (
-        _choice(
-            "model",
-            model.ACTUATORS,
-            "`ideal` (the seed's): U1..U4 act as commanded. `rotors`: allocated to rotors "
-            "within the limits below, through a lag",
-            default=_ACTUATOR.model,
-        ),
-        _nonnegative(
-            "min_speed",
-            "lowest rotor speed (`rotors` only)",
-            "rad/s",
-            _ACTUATOR.min_speed,
-            library="actuator.min_speed",
-        ),
-        _positive(
-            "max_speed",
-            "highest rotor speed (`rotors` only); must reach the vehicle's hover speed, "
-            "sqrt(m g / Σ b)",
-            "rad/s",
-            _ACTUATOR.max_speed,
-            type_doc="float > `min_speed`",
-            default_doc=f"{_ACTUATOR.max_speed} (the script's motor limit)",
-            library="actuator.max_speed",
-        ),
-        _nonnegative(
-            "time_constant",
-            "first-order motor lag (`rotors` only); 0: the rotors follow at once",
-            "s",
-            _ACTUATOR.time_constant,
-            library="actuator.time_constant",
-        ),
+        *declare.keys_of(model.Actuator),
         Key(
             "gyroscopic",
             "boolean",
@@ -466,37 +426,7 @@ ACTUATOR = Table(
     ),
     "the rotors: ideal or allocated within limits through a lag",
 )
-_STILL = _OPTIONS.aerodynamics
-AERODYNAMICS = Table(
-    "aerodynamics",
-    (
-        _vector(
-            "linear_drag",
-            XYZ,
-            "force \N{MINUS SIGN}k v on the air-relative velocity, per body axis",
-            "N s/m",
-            _STILL.linear_drag,
-            low=0.0,
-        ),
-        _vector(
-            "quadratic_drag",
-            XYZ,
-            "force \N{MINUS SIGN}k \\|v\\| v, per body axis",
-            "N s²/m²",
-            _STILL.quadratic_drag,
-            low=0.0,
-        ),
-        _vector(
-            "rotational_damping",
-            XYZ,
-            "torque \N{MINUS SIGN}k ω, per body axis",
-            "N m s/rad",
-            _STILL.rotational_damping,
-            low=0.0,
-        ),
-    ),
-    "drag and rotational damping (all zero by default)",
-)
+AERODYNAMICS = declare.table_of(model.Aerodynamics, "aerodynamics")
 WIND = Table(
     "wind",
     (
@@ -557,32 +487,7 @@ WIND = Table(
 _STATE_UNITS = dict(
     zip(layout.STATE_NAMES, ("m",) * 3 + ("m/s",) * 3 + ("rad",) * 3 + ("rad/s",) * 3, strict=True)
 )
-_GROUND = model.Ground()
-GROUND = Table(
-    "ground",
-    (
-        Key(
-            "enabled",
-            "boolean",
-            "a ground plane at z = 0: the vehicle rests on it until its thrust exceeds its "
-            "weight, slides on it with friction, and a touchdown ends the flight as `landed` or "
-            "`crashed` (docs/model.md)",
-            default=_GROUND.enabled,
-            default_doc="true for a library vehicle (`vehicle.preset`), false for the seed's "
-            "presets, whose flights have no ground",
-        ),
-        _positive(
-            "touchdown_speed",
-            "highest descent speed of a landing; touching down faster is a crash",
-            "m/s",
-            _GROUND.touchdown_speed,
-        ),
-        _nonnegative(
-            "friction", "Coulomb friction coefficient of the sliding vehicle", "", _GROUND.friction
-        ),
-    ),
-    "the ground plane at z = 0: contact, friction, landing and crashing",
-)
+GROUND = declare.table_of(model.Ground, "ground")
 SENSORS = Table(
     "sensors",
     (

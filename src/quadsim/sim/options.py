@@ -7,10 +7,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
 from quadsim._jit import layout
+from quadsim._util.declare import Declared, param
 from quadsim._util.validation import require_choice, require_float, require_floats
 from quadsim.control import registry
 from quadsim.control.config import (  # noqa: F401  (re-exported: configured through options)
@@ -59,7 +61,7 @@ _choice = require_choice
 
 
 @dataclass(frozen=True)
-class Actuator:
+class Actuator(Declared):
     """How U1..U4 reach the body.
 
     Parameters
@@ -75,25 +77,41 @@ class Actuator:
         First-order motor time constant (s); 0 means the rotors follow at once.
     """
 
-    model: str = "ideal"
-    min_speed: float = 0.0
-    max_speed: float = SCRIPT_MAX_ROTOR_SPEED
-    time_constant: float = 0.0
+    prefix: ClassVar[str] = "actuator"
 
-    def __post_init__(self) -> None:
-        _choice("actuator.model", self.model, ACTUATORS)
-        low = require_float("actuator.min_speed", self.min_speed, nonnegative=True)
-        high = require_float("actuator.max_speed", self.max_speed, positive=True)
-        if high <= low:
-            raise ValueError(f"actuator.max_speed ({high}) must exceed actuator.min_speed ({low})")
-        tau = require_float("actuator.time_constant", self.time_constant, nonnegative=True)
-        object.__setattr__(self, "min_speed", low)
-        object.__setattr__(self, "max_speed", high)
-        object.__setattr__(self, "time_constant", tau)
+    model: str = param(
+        "ideal", kind="choice", choices=ACTUATORS,
+        doc="`ideal` (the seed's): U1..U4 act as commanded. `rotors`: allocated to rotors "
+        "within the limits below, through a lag",
+    )  # fmt: skip
+    min_speed: float = param(0.0, doc="lowest rotor speed (`rotors` only)", unit="rad/s",
+                             nonnegative=True, library="actuator.min_speed")  # fmt: skip
+    max_speed: float = param(
+        SCRIPT_MAX_ROTOR_SPEED, unit="rad/s", positive=True,
+        doc="highest rotor speed (`rotors` only); must reach the vehicle's hover speed, "
+        "sqrt(m g / Σ b)",
+        type_doc="float > `min_speed`",
+        default_doc=f"{SCRIPT_MAX_ROTOR_SPEED} (the script's motor limit)",
+        library="actuator.max_speed",
+    )  # fmt: skip
+    time_constant: float = param(
+        0.0, doc="first-order motor lag (`rotors` only); 0: the rotors follow at once",
+        unit="s", nonnegative=True, library="actuator.time_constant",
+    )  # fmt: skip
+
+    def validate(self) -> None:
+        if self.max_speed <= self.min_speed:
+            raise ValueError(
+                f"actuator.max_speed ({self.max_speed}) must exceed actuator.min_speed "
+                f"({self.min_speed})"
+            )
+
+
+_XYZ = ("x", "y", "z")
 
 
 @dataclass(frozen=True)
-class Aerodynamics:
+class Aerodynamics(Declared):
     """Translational drag and rotational damping (all zero: the seed's "no drag").
 
     Parameters
@@ -106,16 +124,21 @@ class Aerodynamics:
         About body x, y, z (N m s/rad): torque -k omega_i.
     """
 
-    linear_drag: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    quadratic_drag: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    rotational_damping: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    prefix: ClassVar[str] = "aerodynamics"
+    doc: ClassVar[str] = "drag and rotational damping (all zero by default)"
 
-    def __post_init__(self) -> None:
-        for name in ("linear_drag", "quadratic_drag", "rotational_damping"):
-            values = require_floats(f"aerodynamics.{name}", getattr(self, name), ("x", "y", "z"))
-            for axis, value in zip("xyz", values, strict=True):
-                require_float(f"aerodynamics.{name}.{axis}", value, nonnegative=True)
-            object.__setattr__(self, name, values)
+    linear_drag: tuple[float, float, float] = param(
+        (0.0, 0.0, 0.0), kind="vector", labels=_XYZ, low=0.0, unit="N s/m",
+        doc="force \N{MINUS SIGN}k v on the air-relative velocity, per body axis",
+    )  # fmt: skip
+    quadratic_drag: tuple[float, float, float] = param(
+        (0.0, 0.0, 0.0), kind="vector", labels=_XYZ, low=0.0, unit="N s²/m²",
+        doc="force \N{MINUS SIGN}k \\|v\\| v, per body axis",
+    )  # fmt: skip
+    rotational_damping: tuple[float, float, float] = param(
+        (0.0, 0.0, 0.0), kind="vector", labels=_XYZ, low=0.0, unit="N m s/rad",
+        doc="torque \N{MINUS SIGN}k ω, per body axis",
+    )  # fmt: skip
 
     @property
     def enabled(self) -> bool:
@@ -131,7 +154,7 @@ DEFAULT_GROUND_FRICTION = 0.6
 
 
 @dataclass(frozen=True)
-class Ground:
+class Ground(Declared):
     """The ground plane at z = 0 (:mod:`quadsim.physics.ground`).
 
     Parameters
@@ -145,17 +168,23 @@ class Ground:
         Coulomb friction coefficient mu (-) of the sliding vehicle.
     """
 
-    enabled: bool = False
-    touchdown_speed: float = DEFAULT_TOUCHDOWN_SPEED
-    friction: float = DEFAULT_GROUND_FRICTION
+    prefix: ClassVar[str] = "ground"
+    doc: ClassVar[str] = "the ground plane at z = 0: contact, friction, landing and crashing"
 
-    def __post_init__(self) -> None:
-        if not isinstance(self.enabled, bool):
-            raise ValueError(f"ground.enabled must be true or false, got {self.enabled!r}")
-        speed = require_float("ground.touchdown_speed", self.touchdown_speed, positive=True)
-        mu = require_float("ground.friction", self.friction, nonnegative=True)
-        object.__setattr__(self, "touchdown_speed", speed)
-        object.__setattr__(self, "friction", mu)
+    enabled: bool = param(
+        False, kind="boolean",
+        doc="a ground plane at z = 0: the vehicle rests on it until its thrust exceeds its "
+        "weight, slides on it with friction, and a touchdown ends the flight as `landed` or "
+        "`crashed` (docs/model.md)",
+        default_doc="true for a library vehicle (`vehicle.preset`), false for the seed's "
+        "presets, whose flights have no ground",
+    )  # fmt: skip
+    touchdown_speed: float = param(
+        DEFAULT_TOUCHDOWN_SPEED, unit="m/s", positive=True,
+        doc="highest descent speed of a landing; touching down faster is a crash",
+    )  # fmt: skip
+    friction: float = param(DEFAULT_GROUND_FRICTION, nonnegative=True,
+                            doc="Coulomb friction coefficient of the sliding vehicle")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -393,7 +422,7 @@ LQRController
             if not isinstance(getattr(self, name), kind):
                 raise ValueError(f"{name} must be a {kind.__name__}, got {getattr(self, name)!r}")
         if self.custom is not None and (
-            record.code != layout.CONTROLLER_USER or type(self.custom) is not record.config
+            record.code != layout.CONTROLLER_LAW or type(self.custom) is not record.config
         ):
             raise ValueError(
                 f"custom is the configuration of the registered controller that flies "
@@ -410,7 +439,7 @@ LQRController
         record = registry.controller(self.controller) if record is None else record
         if record.config is None:
             return None
-        if record.code != layout.CONTROLLER_USER:
+        if record.code != layout.CONTROLLER_LAW:
             return getattr(self, record.table)
         return self.custom if self.custom is not None else record.config()
 
