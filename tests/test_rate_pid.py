@@ -64,8 +64,9 @@ def test_one_sample_equals_the_equations_by_hand():
 
 def test_the_rate_integrals_are_bounded():
     config = RatePIDController(integral_limit=0.5, rate_ki=(100.0, 100.0, 100.0))
-    _, (_, memory) = _sample(config, first=True, memory=(0.45, -0.45, 0.0) + (0.0,) * 5)
-    assert memory[0] == 0.5 and memory[1] == -0.5
+    # Roll's rate error is +0.3 rad/s, yaw's -0.65 rad/s (_sample's state and setpoints).
+    _, (_, memory) = _sample(config, first=True, memory=(0.45, 0.0, -0.45) + (0.0,) * 5)
+    assert memory[0] == 0.5 and memory[2] == -0.5
 
 
 def test_it_settles_a_step_on_any_vehicle_with_the_same_gains():
@@ -97,7 +98,7 @@ def test_it_settles_a_step_on_any_vehicle_with_the_same_gains():
 
 def test_its_table_is_read_and_checked():
     data = {"controller": {"type": "rate-pid", "rate-pid": {"rate_kp": [10.0, 12.0, 5.0]}},
-            "simulation": {"duration": 0.1}}  # fmt: skip
+            "setpoints": {"step_time": 0.0}, "simulation": {"duration": 0.1}}  # fmt: skip
     spec = run_spec_from_dict(data, source="t.toml")
     assert spec.options.custom == RatePIDController(rate_kp=(10.0, 12.0, 5.0))
     assert ModelOptions(controller="rate-pid").configuration() == RatePIDController()

@@ -55,6 +55,10 @@ def test_each_configuration_scales_to_another_vehicle(name):
     config = registry.controller(name).config()
     assert config.scaled(1.0, (1.0, 1.0, 1.0)) == config
     scaled = config.scaled(2.0, (3.0, 4.0, 5.0))
+    if name == "rate-pid":
+        # Its gains are accelerations: the same numbers fly any vehicle (docs/control.md).
+        assert scaled == config
+        return
     assert scaled != config
     # The documented scaling, computed here (docs/vehicles.md): forces times the mass ratio,
     # each axis's torque gains times its own inertia ratio.

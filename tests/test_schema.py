@@ -203,9 +203,9 @@ def test_the_json_schema_refuses_a_bad_file(text, expected):
 
 
 def test_the_committed_json_schema_is_current():
-    assert json.loads(COMMITTED.read_text()) == json.loads(json.dumps(schema.json_schema())), (
-        "run: make schema"
-    )
+    committed = json.loads(COMMITTED.read_text())
+    assert committed.pop("$comment").startswith("written by quadsim schema")  # make schema's mark
+    assert committed == json.loads(json.dumps(schema.json_schema())), "run: make schema"
     taplo = tomllib.loads((ROOT / ".taplo.toml").read_text())
     (rule,) = taplo["rule"]
     assert rule["include"] == ["scenarios/*.toml"]
@@ -297,7 +297,7 @@ def test_the_loader_reads_the_schemas_ranges(tmp_path):
     [
         ("mass = 0.7\n", "mass", "; 'mass' is a key of [vehicle]"),
         ("[controller]\nkp_z = 1.0\n", "controller.kp_z",
-         "; 'kp_z' is a key of [controller.gains], [controller.cascade]"),
+         "; 'kp_z' is a key of [controller.gains], [controller.cascade], ..."),
         ("[simulation]\nyaw = 0.1\n", "simulation.yaw", "; 'yaw' is a key of [trajectory]"),
         ("[wind]\namplitude = [1, 0, 0]\n", "wind.amplitude",
          "; 'amplitude' is a key of [[wind.gust]]"),
@@ -345,8 +345,8 @@ def test_the_sweep_paths_are_the_schemas_flight_keys():
     assert "controller.pid.yaw.tracking_time" in paths
     # 10 vehicle, 4 controller, 8 gains, 4 x 8 PID, 12 cascade, 5 geometric, 5 setpoints,
     # 3 open loop, 10 trajectory, 5 simulation, 5 initial, 6 actuator, 3 aerodynamics,
-    # 1 + 2 + 3 + 4 wind, 1 + 12 + 12 sensors, 2 LQR weights, 3 ground.
-    assert len(paths) == 10 + 4 + 8 + 32 + 12 + 5 + 5 + 3 + 10 + 5 + 5 + 6 + 3 + 10 + 25 + 2 + 3
+    # 1 + 2 + 3 + 4 wind, 1 + 12 + 12 sensors, 2 LQR weights, 7 rate PID, 3 ground.
+    assert len(paths) == 10 + 4 + 8 + 32 + 12 + 5 + 5 + 3 + 10 + 5 + 5 + 6 + 3 + 10 + 25 + 2 + 7 + 3
 
 
 # --- quadsim schema -------------------------------------------------------------------------

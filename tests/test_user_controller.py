@@ -181,7 +181,12 @@ def test_a_law_that_does_not_fit_is_refused_in_one_line():
 
     registry.register("three", three_inputs)
     spec = run_spec_from_dict(
-        {"controller": {"type": "three"}, "simulation": {"duration": 0.01}}, source="t.toml"
+        {
+            "controller": {"type": "three"},
+            "setpoints": {"step_time": 0.0},
+            "simulation": {"duration": 0.01},
+        },
+        source="t.toml",
     )
     with pytest.raises(LawError, match=r"controller 'three': its law returns") as caught:
         simulate(spec.preset, spec.scenario, spec.options)
