@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from quadsim.control import registry
 from quadsim.io.scenario_file import load_scenario
 from quadsim.sweep.spec import schema_paths
 
@@ -111,6 +112,9 @@ CASCADE = {"controller": {"type": "cascade"}, "trajectory": {"type": "hover"}}
 GEOMETRIC = {"controller": {"type": "geometric"}, "trajectory": {"type": "hover"}}
 PID = {"controller": {"type": "pid"}}
 LQR = {"controller": {"type": "lqr"}}
+RATE_PID = {"controller": {"type": "rate-pid"}}
+#: A file outside the package that registers a controller (docs/control.md).
+PLUGIN = str(Path(__file__).resolve().parents[1] / "examples" / "user_controller.py")
 WAYPOINTS = {
     "controller": {"type": "cascade"},
     "trajectory": {
@@ -197,6 +201,14 @@ CASES: dict[str, tuple[dict, object]] = {
     },
     "controller.lqr.q": (LQR, [0.0, 0.0, 50.0, 0.0, 0.0, 2.0, 80.0, 80.0, 80.0, 1.0, 1.0, 1.0]),
     "controller.lqr.r": (LQR, [0.5, 100.0, 100.0, 400.0]),
+    "controller.rate-pid.kp_z": (RATE_PID, 3.0),
+    "controller.rate-pid.kd_z": (RATE_PID, 2.5),
+    "controller.rate-pid.angle_gain": (RATE_PID, [5.0, 5.0, 2.0]),
+    "controller.rate-pid.rate_kp": (RATE_PID, [15.0, 15.0, 8.0]),
+    "controller.rate-pid.rate_ki": (RATE_PID, [1.0, 1.0, 1.0]),
+    "controller.rate-pid.rate_kd": (RATE_PID, [0.01, 0.01, 0.01]),
+    "controller.rate-pid.integral_limit": (RATE_PID, 5.0),
+    "controller.plugin": ({}, PLUGIN),
     "trajectory.type": (CASCADE, "circle"),  # with radius and period, below
     "trajectory.yaw": (CASCADE, 0.3),
     "trajectory.position": (CASCADE, [1.0, 0.0, 2.0]),
@@ -344,7 +356,10 @@ def test_the_doc_lists_every_key_of_the_loader():
     # name, description and [output] are not flight parameters, so not in the schema.
     only_documented = documented - loader
     assert {"name", "description", "output.figures"} <= only_documented
-    assert all(k in ("name", "description") or k.startswith("output.") for k in only_documented)
+    assert all(
+        k in ("name", "description", "controller.plugin") or k.startswith("output.")
+        for k in only_documented
+    )
     assert loader <= documented
 
 
@@ -357,6 +372,12 @@ def test_each_key_is_loaded_from_a_file(tmp_path, key):
     with_key = load_scenario(tmp_path / "with.toml")
     if key == "name":
         assert with_key.name == "renamed" and without.name == "base"
+        return
+    if key == "controller.plugin":
+        # It flies nothing by itself: the file ran and registered its controller.
+        assert "user-pd" in registry.names()
+        registry.unregister("user-pd")
+        registry._PLUGINS.clear()
         return
     assert with_key.name == "with"
     assert repr(dataclass_view(with_key)) != repr(dataclass_view(without)), key
