@@ -40,7 +40,7 @@ def documented_keys() -> set[str]:
             prefixes = [heading.group(1) or ""]
             continue
         if line.startswith("`["):  # a paragraph naming sub-tables, maybe with their keys
-            tables = re.findall(r"`\[\[?([a-z_.]+)\]\]?`", line.split(":")[0])
+            tables = re.findall(r"`\[\[?([a-z_.-]+)\]\]?`", line.split(":")[0])
             prefixes = [t for t in tables if not t.startswith("controller.pid.")]
             if any(t.startswith("controller.pid.") for t in tables):
                 prefixes = ["controller.pid.*"]
