@@ -1,11 +1,12 @@
 # Two commands do all the set-up on a fresh clone (Python >= 3.11 on PATH as python3):
 #   make reproduce   create .venv, install quadsim, reproduce the seed report into out/reproduce
-#   make test        the same, plus the rl, sweep and view extras and the test tools; lint, test
+#   make test        the same, plus the docs, rl, sweep and view extras and test tools; lint, test
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 # quadsim and what it needs to run; then the sweep extra (Dask, pyarrow), the view extra
-# (imageio-ffmpeg and plotly: quadsim animate's .mp4, quadsim report) and the test tools.
+# (imageio-ffmpeg and plotly: quadsim animate's .mp4, quadsim report), the rl extra (Gymnasium),
+# the docs extra (pdoc: make api) and the test tools.
 # Two steps, so that `make reproduce` waits only for the first.
 STAMP := $(VENV)/.installed
 FULL_STAMP := $(VENV)/.installed-sweep-test
@@ -22,7 +23,7 @@ JIT_DEPS := $(shell grep -oE '"(numpy|numba)>=[^"]*"' pyproject.toml)
 # not to (as on this project's hosts): without it, every later run would compile them again.
 unexport PYTHONDONTWRITEBYTECODE
 
-.PHONY: reproduce test lint faults bench figures schema docs clean
+.PHONY: reproduce test lint faults bench figures schema api docs clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -36,7 +37,7 @@ $(STAMP): pyproject.toml
 # The same again: the seed's batch loop compiles while pip installs the extras.
 $(FULL_STAMP): $(STAMP)
 	PYTHONPATH=src $(BIN)/python -m quadsim warmup seed-batch >/dev/null & warm=$$!; \
-	$(PIP) --no-compile -e '.[rl,sweep,test,view]'; installed=$$?; \
+	$(PIP) --no-compile -e '.[docs,rl,sweep,test,view]'; installed=$$?; \
 	wait $$warm && test $$installed = 0
 	touch $(FULL_STAMP)
 
@@ -79,9 +80,16 @@ schema: $(STAMP)
 	$(BIN)/python -c "from quadsim.io import schema; schema.update_doc('docs/scenarios.md')"
 	$(BIN)/quadsim schema --out docs/scenario.schema.json
 
-# After a change to a vehicle file (src/quadsim/physics/vehicle_data/): the generated part of
-# docs/vehicles.md (tests/test_vehicles.py checks it).
-docs: schema
+# The API reference of the public names (quadsim.__all__ and quadsim.envs) from their
+# docstrings, by pdoc (the docs extra), into out/api (never committed): fails on a pdoc warning,
+# a name without a docstring or a broken internal link (docs/api.md; tests/test_api_docs.py).
+api: $(FULL_STAMP)
+	$(BIN)/python tools/api_docs.py --out out/api
+
+# Everything generated from the code: the schema's tables and JSON Schema, the generated part of
+# docs/vehicles.md after a change to a vehicle file (src/quadsim/physics/vehicle_data/;
+# tests/test_vehicles.py checks it), and the API reference.
+docs: schema api
 	$(BIN)/python -c "from quadsim.report import vehicles; vehicles.update_doc('docs/vehicles.md')"
 
 # Also the compiled machine code quadsim keeps in the package folder (quadsim cache).

@@ -1,32 +1,139 @@
 """quadsim: modelling and simulation of quadcopters.
 
 The seed report's nonlinear "+" quadcopter with Euler angles and PD control,
-reproduced exactly, with compiled time loops.
+reproduced exactly, with compiled time loops, and the model, controllers,
+vehicles, analysis, batches and sweeps grown from it.
+
+Everything a user needs is a name of this module (``quadsim.__all__``)::
+
+    import quadsim
+
+    result = quadsim.simulate("script")               # the seed's flight
+    spec = quadsim.load_scenario("scenarios/cascade_step.toml")
+    options = quadsim.ModelOptions(attitude="quaternion", integrator="rk4")
+
+- one flight: `simulate`, `StepScenario`, `SimulationResult`, `CHANNELS`;
+  scenario files: `load_scenario` gives a `RunSpec` (`ScenarioFileError` when refused);
+- the vehicle and its presets: `preset`, `PRESET_NAMES`, `Preset`, `VehicleParams`,
+  `PDGains`, `ThrustLaw`; the vehicle library: `library`, `vehicle`, `Vehicle`;
+- the model beyond the seed: `ModelOptions` and its records `Actuator`, `Aerodynamics`,
+  `Ground`, `Sensors`, `OpenLoop`, `Wind`, `WindStep`, `WindGust`, `DrydenTurbulence`;
+- controllers: `PIDController`, `PIDChannel`, `CascadeController`,
+  `GeometricController`, `LQRController`; the trajectories they follow: `Hover`,
+  `Waypoints`, `MinimumSnap`, `Circle`, `FigureEight`, and `tracking_errors`;
+- many flights: `fly_batch` (`BatchResult`); flights stepped from Python: `Stepper`;
+- metrics: `step_metrics` (`StepMetrics`), `seed_metrics` (`SeedMetrics`);
+- analysis: `linearize` (`Linearization`), `channel_loops` (`ChannelLoop`),
+  `tune` (`TuneResult`);
+- sweeps (running one needs the ``sweep`` extra): `load_sweep` (`SweepSpec`,
+  `SweepSpecError`), `run_sweep` (`SweepResult`, `Progress`), `read_table`,
+  `column_kinds`.
+
+The Gymnasium environments are the entry point `quadsim.envs` (it needs the ``rl``
+extra, so ``import quadsim`` does not import it): ``import quadsim.envs`` registers
+``quadsim/Hover-v0``, ``quadsim/Waypoints-v0`` and ``quadsim/Track-v0``.
+
+These names, and those of `quadsim.envs`, are the stable surface (docs/api.md):
+they keep their meaning within a minor version. Every other module is
+reachable but internal, and may move.
 """
 
 # First: it chooses where compiled code is cached, which numba fixes for each function
 # when the function is compiled with cache=True, that is when its module is imported.
 from quadsim._jit import cache, notice  # noqa: F401  (isort: first)
-from quadsim.analysis.metrics import SeedMetrics, StepMetrics, seed_metrics, step_metrics
-from quadsim.physics.params import PRESET_NAMES, PDGains, Preset, ThrustLaw, VehicleParams, preset
-from quadsim.sim.result import SimulationResult
-from quadsim.sim.scenario import CHANNELS, StepScenario
-from quadsim.sim.simulation import simulate
 
-__all__ = [
-    "CHANNELS",
-    "PRESET_NAMES",
-    "PDGains",
-    "Preset",
-    "SeedMetrics",
-    "SimulationResult",
-    "StepMetrics",
-    "StepScenario",
-    "ThrustLaw",
-    "VehicleParams",
-    "preset",
-    "seed_metrics",
-    "simulate",
-    "step_metrics",
-]
+# isort: split
+import importlib
+
+#: Every public name and the module that defines it, in the reference's order. A name
+#: is imported on first use (``__getattr__`` below), so ``import quadsim`` does not
+#: import the compiled loops, scipy or an extra until a name that needs them is used.
+#: A moved module is one line here (tests/test_docs.py checks each module defines its names).
+_PUBLIC = {
+    # One flight
+    "simulate": "quadsim.sim.simulation",
+    "StepScenario": "quadsim.sim.scenario",
+    "SimulationResult": "quadsim.sim.result",
+    "CHANNELS": "quadsim._jit.layout",
+    # Scenario files
+    "load_scenario": "quadsim.io.scenario_file",
+    "ScenarioFileError": "quadsim.io.scenario_file",
+    "RunSpec": "quadsim.sim.run_spec",
+    # The vehicle, the gains and the seed's presets
+    "preset": "quadsim.physics.params",
+    "PRESET_NAMES": "quadsim.physics.params",
+    "Preset": "quadsim.physics.params",
+    "VehicleParams": "quadsim.physics.params",
+    "PDGains": "quadsim.physics.params",
+    "ThrustLaw": "quadsim.physics.params",
+    # The vehicle library
+    "library": "quadsim.physics.vehicles",
+    "vehicle": "quadsim.physics.vehicles",
+    "Vehicle": "quadsim.physics.vehicles",
+    # The model beyond the seed
+    "ModelOptions": "quadsim.sim.options",
+    "Actuator": "quadsim.sim.options",
+    "Aerodynamics": "quadsim.sim.options",
+    "Ground": "quadsim.sim.options",
+    "Sensors": "quadsim.sim.options",
+    "OpenLoop": "quadsim.sim.options",
+    "Wind": "quadsim.physics.wind",
+    "WindStep": "quadsim.physics.wind",
+    "WindGust": "quadsim.physics.wind",
+    "DrydenTurbulence": "quadsim.physics.wind",
+    # Controllers and trajectories
+    "PIDController": "quadsim.control.config",
+    "PIDChannel": "quadsim.control.config",
+    "CascadeController": "quadsim.control.config",
+    "GeometricController": "quadsim.control.config",
+    "LQRController": "quadsim.control.lqr",
+    "Hover": "quadsim.control.trajectories",
+    "Waypoints": "quadsim.control.trajectories",
+    "MinimumSnap": "quadsim.control.trajectories",
+    "Circle": "quadsim.control.trajectories",
+    "FigureEight": "quadsim.control.trajectories",
+    "tracking_errors": "quadsim.control.trajectories",
+    # Many flights
+    "fly_batch": "quadsim.sim.batch",
+    "BatchResult": "quadsim.sim.batch",
+    "Stepper": "quadsim.sim.stepper",
+    # Metrics
+    "step_metrics": "quadsim.analysis.metrics",
+    "StepMetrics": "quadsim.analysis.metrics",
+    "seed_metrics": "quadsim.analysis.metrics",
+    "SeedMetrics": "quadsim.analysis.metrics",
+    # Analysis
+    "linearize": "quadsim.analysis.linearisation",
+    "Linearization": "quadsim.analysis.linearisation",
+    "channel_loops": "quadsim.analysis.linearisation",
+    "ChannelLoop": "quadsim.analysis.linearisation",
+    "tune": "quadsim.analysis.tuning",
+    "TuneResult": "quadsim.analysis.tuning",
+    # Sweeps
+    "load_sweep": "quadsim.sweep.spec",
+    "SweepSpec": "quadsim.sweep.spec",
+    "SweepSpecError": "quadsim.sweep.spec",
+    "run_sweep": "quadsim.sweep.runner",
+    "SweepResult": "quadsim.sweep.runner",
+    "Progress": "quadsim.sweep.runner",
+    "read_table": "quadsim.sweep.store",
+    "column_kinds": "quadsim.sweep.store",
+}
+
+__all__ = list(_PUBLIC)
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    """Import a public name from its module on first use, then keep it here (PEP 562)."""
+    try:
+        module = _PUBLIC[name]
+    except KeyError:
+        raise AttributeError(f"module 'quadsim' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

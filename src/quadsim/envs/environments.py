@@ -501,7 +501,13 @@ class _OnEpisodes:
 
 
 class QuadsimEnv(_OnEpisodes, gymnasium.Env):
-    """One vehicle flying a task (see the module docstring for the keywords)."""
+    """One vehicle flying a task.
+
+    Made by ``gymnasium.make("quadsim/<Task>-v0", **keywords)`` (or as
+    ``QuadsimEnv(task, **keywords)``); the keywords, observation, reward and
+    terminations are in docs/rl.md and the docstring of
+    ``quadsim.envs.environments``.
+    """
 
     metadata: ClassVar[dict] = {"render_modes": []}
 
@@ -511,6 +517,24 @@ class QuadsimEnv(_OnEpisodes, gymnasium.Env):
         self._started = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode: a start drawn from the task's distribution.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Seeds the environment's generator (a whole number >= 0); None keeps
+            the generator (Gymnasium's rule: a fresh one on the first reset).
+        options : dict, optional
+            Not used.
+
+        Returns
+        -------
+        observation : numpy.ndarray
+            float32, in the order of docs/rl.md.
+        info : dict
+            ``t`` (s), ``status`` and ``waypoint``, and with ``randomize`` the
+            episode's drawn ``parameters`` by path.
+        """
         super().reset(seed=_seed(seed))
         episodes = self._episodes
         episodes.rngs[0] = self.np_random
@@ -519,6 +543,32 @@ class QuadsimEnv(_OnEpisodes, gymnasium.Env):
         return episodes.obs[0].copy(), episodes.info(0)
 
     def step(self, action):
+        """Fly one control period (1 / ``control_rate`` s) with ``action``.
+
+        Parameters
+        ----------
+        action : array_like, shape (4,)
+            Real numbers in [-1, 1], read by the ``action_mode``.
+
+        Returns
+        -------
+        observation : numpy.ndarray
+        reward : float
+        terminated : bool
+            The vehicle touched the ground, left the box or its state stopped
+            being finite.
+        truncated : bool
+            ``max_episode_steps`` were flown.
+        info : dict
+            As :meth:`reset` gives it.
+
+        Raises
+        ------
+        gymnasium.error.ResetNeeded
+            Before the first ``reset()`` and after an episode ended.
+        ValueError
+            For an action that is not real numbers of shape (4,) within [-1, 1].
+        """
         if not self._started:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         episodes = self._episodes
@@ -532,7 +582,12 @@ class QuadsimEnv(_OnEpisodes, gymnasium.Env):
 
 class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
     """``num_envs`` vehicles flying a task in one compiled call per step, with
-    Gymnasium's next-step autoreset (see the module docstring for the keywords)."""
+    Gymnasium's next-step autoreset.
+
+    Made by ``gymnasium.make_vec("quadsim/<Task>-v0", num_envs=N,
+    vectorization_mode="vector_entry_point", **keywords)``; the keywords are
+    those of :class:`QuadsimEnv`.
+    """
 
     metadata: ClassVar[dict] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
@@ -546,6 +601,25 @@ class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
         self._started = False  # as the single env: no step before the first reset()
 
     def reset(self, *, seed=None, options: dict | None = None):
+        """Start an episode for every vehicle.
+
+        Parameters
+        ----------
+        seed : int or sequence of int, optional
+            One whole number s >= 0 seeds vehicle i with s + i (its episodes are
+            those of a single environment reset with ``seed=s + i``); a sequence
+            gives each vehicle its own; None keeps the generators.
+        options : dict, optional
+            Not used.
+
+        Returns
+        -------
+        observations : numpy.ndarray
+            (num_envs, n) float32.
+        infos : dict
+            ``t`` (s), ``status`` and ``waypoint`` of every vehicle, and with
+            ``randomize`` the drawn ``parameters`` by path, each an array.
+        """
         n = self.num_envs
         if seed is None or isinstance(seed, int | np.integer):
             first = _seed(seed)
@@ -567,6 +641,30 @@ class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
         return self._episodes.obs.copy(), self._infos()
 
     def step(self, actions):
+        """Fly one control period of every vehicle.
+
+        A vehicle whose episode ended at the step before starts a new one instead
+        (next-step autoreset), its action ignored.
+
+        Parameters
+        ----------
+        actions : array_like, shape (num_envs, 4)
+            Real numbers in [-1, 1], read by the ``action_mode``.
+
+        Returns
+        -------
+        observations, rewards, terminations, truncations : numpy.ndarray
+            One row or entry per vehicle, as :meth:`QuadsimEnv.step` gives them.
+        infos : dict
+            As :meth:`reset` gives them.
+
+        Raises
+        ------
+        gymnasium.error.ResetNeeded
+            Before the first ``reset()``.
+        ValueError
+            For actions that are not real numbers of shape (num_envs, 4) within [-1, 1].
+        """
         if not self._started:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         episodes = self._episodes

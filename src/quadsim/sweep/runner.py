@@ -604,11 +604,20 @@ def plan_work(spec: SweepSpec) -> PlannedWork:
 
 # --- Progress ------------------------------------------------------------------------
 class Progress(StatusLine):
-    """Flights done, flights and vehicle-steps per second and time left, on ``stream``.
+    """Flights done, flights and vehicle-steps per second and time left, on a stream.
 
     On a terminal one line is rewritten in place, at most every
     :data:`TTY_INTERVAL` s; otherwise a line is printed at most every
     ``interval`` seconds (0: after every chunk). The last chunk is always shown.
+
+    Parameters
+    ----------
+    stream : file, optional
+        Where to write; default standard error.
+    interval : float
+        Seconds between lines when the stream is not a terminal.
+    tty : bool, optional
+        Whether the stream is a terminal; default: asked of the stream.
     """
 
     def __init__(self, stream=None, interval: float = 5.0, tty: bool | None = None):

@@ -87,7 +87,8 @@ class SweepSpecError(ScenarioFileError):
     """A sweep spec that cannot run; ``str()`` is one line, ``<file>: <key>: <reason>``.
 
     The scenario loader's error with the sweep's file and key: the same
-    attributes (``path``, ``key``, ``reason``) and the same one-line message.
+    attributes (:attr:`ScenarioFileError.path`, :attr:`ScenarioFileError.key`,
+    :attr:`ScenarioFileError.reason`) and the same one-line message.
     """
 
 
