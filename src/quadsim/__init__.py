@@ -4,7 +4,7 @@ The seed report's nonlinear "+" quadcopter with Euler angles and PD control,
 reproduced exactly, with compiled time loops, and the model, controllers,
 vehicles, analysis, batches and sweeps grown from it.
 
-Everything a user needs is a name of this module (``quadsim.__all__``)::
+Everything a user needs is a name of this module (``quadsim.__all__``), for example:
 
     import quadsim
 
@@ -26,8 +26,8 @@ Everything a user needs is a name of this module (``quadsim.__all__``)::
 - analysis: `linearize` (`Linearization`), `channel_loops` (`ChannelLoop`),
   `tune` (`TuneResult`);
 - sweeps (running one needs the ``sweep`` extra): `load_sweep` (`SweepSpec`,
-  `SweepSpecError`), `run_sweep` (`SweepResult`, `Progress`), `read_table`,
-  `column_kinds`.
+  `SweepSpecError`), `flight_values`, `run_sweep` (`SweepResult`, `Progress`),
+  `run_chunk`, `plan_work`; their tables: `read_table`, `column_kinds`.
 
 The Gymnasium environments are the entry point `quadsim.envs` (it needs the ``rl``
 extra, so ``import quadsim`` does not import it): ``import quadsim.envs`` registers
@@ -113,9 +113,12 @@ _PUBLIC = {
     "load_sweep": "quadsim.sweep.spec",
     "SweepSpec": "quadsim.sweep.spec",
     "SweepSpecError": "quadsim.sweep.spec",
+    "flight_values": "quadsim.sweep.spec",
     "run_sweep": "quadsim.sweep.runner",
     "SweepResult": "quadsim.sweep.runner",
     "Progress": "quadsim.sweep.runner",
+    "run_chunk": "quadsim.sweep.runner",
+    "plan_work": "quadsim.sweep.runner",
     "read_table": "quadsim.sweep.store",
     "column_kinds": "quadsim.sweep.store",
 }
