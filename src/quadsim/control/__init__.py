@@ -1,1 +1,2 @@
-"""Controllers (the seed's PD, PID, cascade, geometric) and reference trajectories."""
+"""Controllers (the seed's PD, PID, cascade, geometric, LQR): their configurations, their
+registry and compiled dispatch, and the reference trajectories the tracking ones follow."""

@@ -1,4 +1,6 @@
 """The compiled time loops: integrators, the plant assembled from physics and
-control, the single-flight and batched loops and their metric accumulators.
-Vector width and LLVM inlining live here, since only the engine uses them.
+control, the one time loop and what runs it (a whole flight, a batch, the steppable
+core, the environments' period kernel), their named inputs and metric accumulators.
+The batch's vector width lives here, since only the engine's vectorised loops use it;
+LLVM inlining and the other compiled helpers are quadsim._jit's.
 """
