@@ -109,10 +109,10 @@ def test_a_broken_internal_link_is_found(tmp_path):
     ]  # fmt: skip
 
 
-def test_sphinx_roles_become_references():
+def test_sphinx_roles_become_references_and_literal_markers_colons():
     tool = _tool()
     text = "See :func:`quadsim.simulate`, :class:`~quadsim.sim.run_spec.RunSpec` and :data:`X`."
-    assert (
-        tool.without_roles(text)
-        == "See `quadsim.simulate`, `quadsim.sim.run_spec.RunSpec` and `X`."
-    )
+    expected = "See `quadsim.simulate`, `quadsim.sim.run_spec.RunSpec` and `X`."
+    assert tool.without_roles(text) == expected
+    assert tool.without_roles("For example::\n\n    x = 1\n") == "For example:\n\n    x = 1\n"
+    assert tool.without_roles("Text.\n\n::\n\n    x = 1\n") == "Text.\n\n\n\n    x = 1\n"

@@ -11,9 +11,10 @@ stderr and exiting 1, when
   ...): every warning is an error;
 - a public name, or a public method or property of a public class, has no docstring of
   its own (a dataclass's generated ``Name(field=...)`` signature is not a docstring);
-- a Sphinx role (``:func:`...```) is left in a page: pdoc does not read roles, so they
-  are rewritten to plain references first (``:func:`~a.b.c``` -> ```a.b.c```, which
-  pdoc links where it documents the name) and any role that survives is a typo;
+- reStructuredText markup is left in a page: pdoc does not read Sphinx roles, so they are
+  rewritten to plain references first (``:func:`~a.b.c``` -> ```a.b.c```, which pdoc links
+  where it documents the name; a literal block's ``::`` becomes ``:``), and a role that
+  survives is a typo; nor does pdoc convert a double-backtick literal split over two lines;
 - an internal link (an ``href`` to a local ``.html`` file, with or without a
   ``#anchor``) of a generated page points at no file or no anchor.
 """
@@ -38,13 +39,19 @@ MODULES = ("quadsim", "quadsim.envs")
 #: A Sphinx cross-reference role as the docstrings write them (``:class:`~x.Y```).
 ROLE = re.compile(r":(?:py:)?(?:func|meth|class|mod|data|attr|exc|obj|const):`~?([^`]+)`")
 
-#: What is left of a role in a rendered page if the rewrite missed one.
-LEFTOVER_ROLE = re.compile(r":(?:py:)?[a-z]+:(?:<code>|`)")
+#: The end of a paragraph that introduces a literal block in reStructuredText (``Example::``).
+LITERAL_MARKER = re.compile(r"(?m)(\S)?[ \t]*::$")
+
+#: What is left of a role, or of an inline literal pdoc did not convert (one that spans two
+#: lines of its docstring), in a rendered page.
+LEFTOVER = re.compile(r":(?:py:)?[a-z]+:(?:<code>|`)|``")
 
 
 def without_roles(docstring: str) -> str:
-    """``docstring`` with each Sphinx role turned into a Markdown code span of its target."""
-    return ROLE.sub(lambda match: f"`{match.group(1)}`", docstring)
+    """``docstring`` with each Sphinx role turned into a Markdown code span of its target,
+    and each ``::`` that introduces a literal block into ``:`` (Markdown needs none)."""
+    text = ROLE.sub(lambda match: f"`{match.group(1)}`", docstring)
+    return LITERAL_MARKER.sub(lambda match: f"{match.group(1)}:" if match.group(1) else "", text)
 
 
 def load_modules() -> dict:
@@ -172,12 +179,12 @@ def broken_links(out: Path) -> list[str]:
     return broken
 
 
-def leftover_roles(out: Path) -> list[str]:
-    """Each place, with what follows it, where a page shows a Sphinx role as text."""
+def leftover_markup(out: Path) -> list[str]:
+    """Each place, with what follows it, where a page shows a Sphinx role or ``x`` as text."""
     found = []
     for page in sorted(out.rglob("*.html")):
         text = page.read_text(encoding="utf-8")
-        for match in LEFTOVER_ROLE.finditer(text):
+        for match in LEFTOVER.finditer(text):
             found.append(f"{page.relative_to(out)}: {text[match.start() : match.end() + 60]}")
     return found
 
@@ -222,7 +229,7 @@ def build(out: Path) -> list[str]:
         finally:
             pdoc.docstrings.convert = convert
     problems += [f"pdoc warning: {warning.message}" for warning in caught]
-    problems += [f"Sphinx role left: {text}" for text in leftover_roles(out)]
+    problems += [f"reST markup left: {text}" for text in leftover_markup(out)]
     problems += [f"broken link: {link}" for link in broken_links(out)]
     return problems
 

@@ -223,8 +223,8 @@ def step_metrics(
     * rise: first index with ``s*(d - lower*D) >= 0`` to first index with
       ``s*(d - upper*D) >= 0``; ``control.step_info`` raises ``IndexError``
       when a limit is never reached, here the rise fields become NaN;
-    * settling: first sample after the last one with ``|d/D - 1| >=
-      settling_threshold``;
+    * settling: first sample after the last one with
+      ``|d/D - 1| >= settling_threshold``;
     * ``settling_min/max``: ``min/max`` of ``y`` from the upper rise index on
       and of ``final``;
     * overshoot: ``|100*(|max(s*d)| - |D|)/D|`` if positive, else 0;

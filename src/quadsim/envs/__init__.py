@@ -1,7 +1,7 @@
 """Gymnasium environments: ``quadsim/Hover-v0``, ``quadsim/Waypoints-v0``, ``quadsim/Track-v0``.
 
-Importing this package registers them (it needs the ``rl`` extra: ``pip install
-'quadsim[rl]'``)::
+Importing this package registers them (it needs the ``rl`` extra,
+``pip install 'quadsim[rl]'``)::
 
     import gymnasium
     import quadsim.envs

@@ -584,9 +584,9 @@ class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
     """``num_envs`` vehicles flying a task in one compiled call per step, with
     Gymnasium's next-step autoreset.
 
-    Made by ``gymnasium.make_vec("quadsim/<Task>-v0", num_envs=N,
-    vectorization_mode="vector_entry_point", **keywords)``; the keywords are
-    those of :class:`QuadsimEnv`.
+    Made by ``gymnasium.make_vec(id, num_envs=N, **keywords)`` with
+    ``vectorization_mode="vector_entry_point"`` and ``id`` ``"quadsim/<Task>-v0"``;
+    the keywords are those of :class:`QuadsimEnv`.
     """
 
     metadata: ClassVar[dict] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}

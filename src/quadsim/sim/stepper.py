@@ -62,8 +62,8 @@ class Stepper:
     Parameters
     ----------
     runs : sequence
-        :class:`~quadsim.io.scenario_file.RunSpec` objects or ``(Preset,
-        StepScenario, ModelOptions)`` triples, at least one. They must share
+        :class:`~quadsim.io.scenario_file.RunSpec` objects or
+        ``(Preset, StepScenario, ModelOptions)`` triples, at least one. They must share
         everything but the per-vehicle values (parameters, gains, initial state,
         setpoints, seeds): body, options, step size, length and tables. A flight
         stops after its last sample (its scenario's duration).
