@@ -117,3 +117,14 @@ def test_the_public_names_are_the_objects_themselves():
     assert quadsim.seed_metrics is quadsim.analysis.metrics.seed_metrics
     with pytest.raises(AttributeError, match="no attribute 'no_such_name'"):
         quadsim.no_such_name  # noqa: B018
+
+
+def test_the_api_doc_tables_every_public_name():
+    """docs/api.md's table of the public API lists each name of quadsim.__all__, and no other."""
+    text = (ROOT / "docs" / "api.md").read_text(encoding="utf-8")
+    section = text[
+        text.index("| for | names |") : text.index("\n\n", text.index("| for | names |"))
+    ]
+    rows = [line.split("|")[2] for line in section.splitlines()[2:]]
+    tabled = [name.strip("()") for row in rows for name in re.findall(r"`([^`]+)`", row)]
+    assert sorted(tabled) == sorted(quadsim.__all__)

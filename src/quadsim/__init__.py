@@ -12,22 +12,11 @@ Everything a user needs is a name of this module (``quadsim.__all__``), for exam
     spec = quadsim.load_scenario("scenarios/cascade_step.toml")
     options = quadsim.ModelOptions(attitude="quaternion", integrator="rk4")
 
-- one flight: `simulate`, `StepScenario`, `SimulationResult`, `CHANNELS`;
-  scenario files: `load_scenario` gives a `RunSpec` (`ScenarioFileError` when refused);
-- the vehicle and its presets: `preset`, `PRESET_NAMES`, `Preset`, `VehicleParams`,
-  `PDGains`, `ThrustLaw`; the vehicle library: `library`, `vehicle`, `Vehicle`;
-- the model beyond the seed: `ModelOptions` and its records `Actuator`, `Aerodynamics`,
-  `Ground`, `Sensors`, `OpenLoop`, `Wind`, `WindStep`, `WindGust`, `DrydenTurbulence`;
-- controllers: `PIDController`, `PIDChannel`, `CascadeController`,
-  `GeometricController`, `LQRController`; the trajectories they follow: `Hover`,
-  `Waypoints`, `MinimumSnap`, `Circle`, `FigureEight`, and `tracking_errors`;
-- many flights: `fly_batch` (`BatchResult`); flights stepped from Python: `Stepper`;
-- metrics: `step_metrics` (`StepMetrics`), `seed_metrics` (`SeedMetrics`);
-- analysis: `linearize` (`Linearization`), `channel_loops` (`ChannelLoop`),
-  `tune` (`TuneResult`);
-- sweeps (running one needs the ``sweep`` extra): `load_sweep` (`SweepSpec`,
-  `SweepSpecError`), `flight_values`, `run_sweep` (`SweepResult`, `Progress`),
-  `run_chunk`, `plan_work`; their tables: `read_table`, `column_kinds`.
+They are listed below in this order: one flight, scenario files, the vehicle and
+its presets, the vehicle library, the model beyond the seed (`ModelOptions` and its
+records), controllers and trajectories, many flights (`fly_batch`, `Stepper`),
+metrics, analysis (`linearize`, `tune`) and sweeps (running one needs the
+``sweep`` extra); docs/api.md has them as a table.
 
 The Gymnasium environments are the entry point `quadsim.envs` (it needs the ``rl``
 extra, so ``import quadsim`` does not import it): ``import quadsim.envs`` registers
