@@ -1,4 +1,5 @@
-"""Controllers (the seed's PD, PID, cascade, geometric, LQR), reference trajectories, and
+"""Controllers (the seed's PD, PID, cascade, geometric, LQR, rate PID): their configurations,
+their registry and compiled dispatch, the reference trajectories the tracking ones follow, and
 what a user needs to add their own controller (docs/control.md, "Your own controller"):
 
 - :func:`register` (and :func:`unregister`) a law under a ``controller.type`` name;
