@@ -19,7 +19,7 @@ import quadsim.sim.simulation
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 #: What the README and docs may import: the package and its documented entry points (docs/api.md).
-ENTRY_POINTS = ("quadsim", "quadsim.envs")
+ENTRY_POINTS = ("quadsim", "quadsim.control", "quadsim.envs")
 #: The optional extras' modules: no public name may need one to be imported.
 EXTRA_MODULES = ("gymnasium", "dask", "distributed", "pyarrow", "plotly", "imageio_ffmpeg", "pdoc")
 IMPORT = re.compile(r"(?<![\w.])(?:from\s+(quadsim[\w.]*)\s+import\b|import\s+(quadsim[\w.]*))")

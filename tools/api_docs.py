@@ -3,8 +3,9 @@
     python tools/api_docs.py [--out out/api]
 
 The reference documents the public API only: the module ``quadsim`` (the names of
-``quadsim.__all__``) and the documented entry point ``quadsim.envs`` (the Gymnasium
-environments, which need the ``rl`` extra). The build fails, writing the reason on
+``quadsim.__all__``) and the documented entry points ``quadsim.control`` (what a user's own
+controller is written with) and ``quadsim.envs`` (the Gymnasium environments, which need the
+``rl`` extra). The build fails, writing the reason on
 stderr and exiting 1, when
 
 - pdoc warns (a name of ``__all__`` that does not resolve, a docstring it cannot parse,
@@ -34,7 +35,7 @@ from pathlib import Path
 from urllib.parse import unquote, urlsplit
 
 #: The modules the reference documents: the package and its documented entry points.
-MODULES = ("quadsim", "quadsim.envs")
+MODULES = ("quadsim", "quadsim.control", "quadsim.envs")
 
 #: A Sphinx cross-reference role as the docstrings write them (``:class:`~x.Y```).
 ROLE = re.compile(r":(?:py:)?(?:func|meth|class|mod|data|attr|exc|obj|const):`~?([^`]+)`")

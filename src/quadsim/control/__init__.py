@@ -6,7 +6,8 @@ what a user needs to add their own controller (docs/control.md, "Your own contro
 - :class:`ControlInput`, what the law reads at each control sample;
 - :class:`Configuration` and :func:`param`, to declare its parameters once;
   :func:`block_of` gives where the law finds them in ``ControlInput.params``;
-- :mod:`layout`, the indices of the state, setpoints, vehicle and controller arrays;
+- ``layout`` (``from quadsim.control import layout``), the indices of the state, setpoints,
+  vehicle and controller arrays;
 - :func:`cos` and :func:`backward_difference`, the cosine and the derivative quadsim's own
   laws use (a law that uses them computes what the built-in ones compute, to the bit).
 """
@@ -25,7 +26,6 @@ __all__ = [
     "backward_difference",
     "block_of",
     "cos",
-    "layout",
     "param",
     "register",
     "unregister",
