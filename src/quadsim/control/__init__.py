@@ -12,7 +12,7 @@ what a user needs to add their own controller (docs/control.md, "Your own contro
   laws use (a law that uses them computes what the built-in ones compute, to the bit).
 """
 
-from quadsim._jit import layout
+from quadsim._jit import layout  # noqa: F401  (re-exported for laws: not in __all__, a module)
 from quadsim._jit.trig import cos
 from quadsim._util.declare import block_of, param
 from quadsim.control.config import Configuration
