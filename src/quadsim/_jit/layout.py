@@ -7,6 +7,9 @@ per vehicle, stored as structure-of-arrays) and the Python wrappers agree
 without passing objects into ``numba``.
 """
 
+from quadsim._jit.status import Status
+
+
 # --- Rigid-body state with Euler angles (seed eqs. (16), (19), (24)) -------------
 #: Position in the Earth frame (m).
 X, Y, Z = 0, 1, 2
@@ -158,15 +161,15 @@ LOG_SATURATED = 35  #: 1 where the allocation had to cut the request, else 0
 N_LOG = 36
 
 # --- Kernel exit status -----------------------------------------------------------
-STATUS_OK = 0
-#: The state or the control input stopped being finite.
-STATUS_NONFINITE = 1
-#: The Euler-angle body reached the pitch limit near +-90 deg (gimbal lock).
-STATUS_GIMBAL_LOCK = 2
-#: Touched the ground descending at most PHYS_TOUCHDOWN_SPEED, or faster. With these two
-#: the failing index the loop returns is the descent speed in units of TOUCHDOWN_SPEED_UNIT.
-STATUS_LANDED = 3
-STATUS_CRASHED = 4
+# The codes of quadsim._jit.status.Status (declared there with their names and messages),
+# as plain ints so that the kernels' types do not change.
+STATUS_OK = int(Status.SUCCESS)
+STATUS_NONFINITE = int(Status.NONFINITE)
+STATUS_GIMBAL_LOCK = int(Status.GIMBAL_LOCK)
+#: With these two the failing index the loop returns is the descent speed in units of
+#: TOUCHDOWN_SPEED_UNIT.
+STATUS_LANDED = int(Status.LANDED)
+STATUS_CRASHED = int(Status.CRASHED)
 TOUCHDOWN_SPEED_UNIT = 1e-9  #: m/s
 
 # --- Batched flights: per-vehicle setpoints and metric accumulators ---------------

@@ -67,6 +67,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from quadsim._jit import layout
+from quadsim._jit.status import Status
 from quadsim.envs.observe import (
     ATTITUDE_SIZES,
     N_AFTER_ATTITUDE,
@@ -82,7 +83,7 @@ from quadsim.io.scenario_file import (
     describe,
     run_spec_from_dict,
 )
-from quadsim.sim.batch import STATUS_NAMES, flight_triple, numba_threads
+from quadsim.sim.batch import flight_triple, numba_threads
 from quadsim.sim.fleet import Fleet
 from quadsim.sim.flight_arrays import flight_arrays
 from quadsim.sweep.spec import flight_run_spec, parameter_values, randomisation, value_range
@@ -363,7 +364,7 @@ class Episodes:
         values of its randomised parameters (``"parameters"``, by path) if any."""
         info = {
             "t": float(self.fleet.sample[row] * self.fleet.dt),
-            "status": STATUS_NAMES[int(self.fleet.status[row])],
+            "status": Status.label_of(self.fleet.status[row]),
             "waypoint": int(self.waypoint[row]),
         }
         if self.parameters:

@@ -25,6 +25,7 @@ import numba
 import numpy as np
 
 from quadsim._jit import layout
+from quadsim._jit.status import Status
 from quadsim.control.registry import controller_of_code
 from quadsim.engine.accumulators import MEASURE_STEP, METRIC_COLUMNS, THRESHOLDS, metrics_of
 from quadsim.engine.batch_kernel import (
@@ -39,14 +40,6 @@ from quadsim.engine.kernels import fly_euler, switch_tag
 from quadsim.physics.params import Preset
 from quadsim.sim.flight_arrays import FlightArrays, flight_arrays
 
-#: Status names by layout.STATUS_* code (as :class:`~quadsim.sim.result.SimulationResult` has them).
-STATUS_NAMES = {
-    layout.STATUS_OK: "success",
-    layout.STATUS_NONFINITE: "nonfinite",
-    layout.STATUS_GIMBAL_LOCK: "gimbal_lock",
-    layout.STATUS_LANDED: "landed",
-    layout.STATUS_CRASHED: "crashed",
-}
 #: Vehicles per block of the vectorised loop: a block's scratch table (about 100
 #: rows of ``block`` floats) stays in the level-1 cache. 16 and 32 measured within
 #: noise of each other here (16 ahead in four of five interleaved runs); 8 and 64 slower.
@@ -60,7 +53,8 @@ class BatchResult:
     Attributes
     ----------
     status : numpy.ndarray
-        (N,) str: "success", "nonfinite" or "gimbal_lock".
+        (N,) str: how each flight ended, the :attr:`~quadsim._jit.status.Status.label`
+        of its :class:`~quadsim._jit.status.Status` ("success", "nonfinite", ...).
     metrics : dict of str to numpy.ndarray
         :data:`METRIC_COLUMNS`, each (N,) float64.
     trajectories : numpy.ndarray or None
@@ -362,4 +356,4 @@ def _fly_group(inputs: BatchInputs, block: int, record_every: int, workers: int)
     acc, codes, n_valid, record = inputs.fly(block, record_every, workers=workers)
     tracking = controller_of_code(inputs.first.options[layout.OPT_CONTROLLER]).tracks_trajectory
     metrics = metrics_of(acc, n_valid, inputs.k0, inputs.steps, inputs.first.h, tracking)
-    return [STATUS_NAMES[int(code)] for code in codes], metrics, record
+    return [Status.label_of(code) for code in codes], metrics, record

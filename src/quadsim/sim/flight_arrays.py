@@ -10,6 +10,7 @@ from typing import NamedTuple
 import numpy as np
 
 from quadsim._jit import layout
+from quadsim._jit.status import Status
 from quadsim.control import registry
 from quadsim.engine.accumulators import (
     MEASURE_NONE,
@@ -33,25 +34,11 @@ from quadsim.physics.wind import dryden_discretisation
 from quadsim.sim import registries
 from quadsim.sim.options import OPEN_LOOP_CODES, ModelOptions
 from quadsim.sim.result import (
-    STATUS_CRASHED,
-    STATUS_GIMBAL_LOCK,
-    STATUS_LANDED,
-    STATUS_NONFINITE,
-    STATUS_SUCCESS,
     SimulationResult,
     find_motor_infeasibility,
     find_saturation,
 )
 from quadsim.sim.scenario import StepScenario
-
-_STATUS_NAMES = (
-    (layout.STATUS_OK, STATUS_SUCCESS),
-    (layout.STATUS_NONFINITE, STATUS_NONFINITE),
-    (layout.STATUS_GIMBAL_LOCK, STATUS_GIMBAL_LOCK),
-    (layout.STATUS_LANDED, STATUS_LANDED),
-    (layout.STATUS_CRASHED, STATUS_CRASHED),
-)
-
 
 @dataclass(frozen=True, eq=False)
 class KernelCall:
@@ -379,7 +366,7 @@ def build_result(chosen: Preset, call: KernelCall, status: int, n_valid: int, ba
     logged = call.logged(n_valid)
     t = call.times[:logged]
     log = call.log[:logged]
-    outcome = dict(_STATUS_NAMES)[status]
+    outcome = Status.label_of(status)
     h = call.h
     if status == layout.STATUS_OK:
         message = f"flew {n_valid} samples to t = {(n_valid - 1) * h:.6g} s"

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadsim._jit import layout
+from quadsim._jit.status import Status
 from quadsim._util.files import atomic_open
 
 #: Motor-speed column names, in rotor order.
@@ -48,12 +49,12 @@ _LOG_COLUMN = (
 
 #: Rows of ``trajectory.csv`` turned into text at a time.
 _CSV_BLOCK = 4096
-#: Values of :attr:`SimulationResult.status`.
-STATUS_SUCCESS = "success"
-STATUS_NONFINITE = "nonfinite"
-STATUS_GIMBAL_LOCK = "gimbal_lock"
-STATUS_LANDED = "landed"
-STATUS_CRASHED = "crashed"
+#: Values of :attr:`SimulationResult.status`: labels of :class:`quadsim._jit.status.Status`.
+STATUS_SUCCESS = Status.SUCCESS.label
+STATUS_NONFINITE = Status.NONFINITE.label
+STATUS_GIMBAL_LOCK = Status.GIMBAL_LOCK.label
+STATUS_LANDED = Status.LANDED.label
+STATUS_CRASHED = Status.CRASHED.label
 
 
 @dataclass(frozen=True)
@@ -142,11 +143,10 @@ class SimulationResult:
     setpoints : numpy.ndarray
         z (m), phi, theta, psi (rad) desired, shape (n, 4); zero in open loop.
     status : str
-        ``"success"``; ``"nonfinite"`` when the state or the inputs stopped
-        being finite; ``"gimbal_lock"`` when the Euler-angle body reached its
-        pitch limit; ``"landed"`` or ``"crashed"`` at a touchdown on the ground,
-        below or above ``ground.touchdown_speed``. The arrays then end at the
-        last valid sample.
+        The :attr:`~quadsim._jit.status.Status.label` of how the flight ended
+        (:class:`~quadsim._jit.status.Status` says what each means): ``"success"``,
+        or ``"nonfinite"``, ``"gimbal_lock"``, ``"landed"``, ``"crashed"``, when
+        the arrays end at the last valid sample.
     message : str
         What happened, in words: on failure the time and the state concerned;
         on success infeasible rotor-speed requests and saturation.

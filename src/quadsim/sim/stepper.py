@@ -35,13 +35,13 @@ from collections.abc import Sequence
 import numpy as np
 
 from quadsim._jit import layout
+from quadsim._jit.status import Status
 from quadsim.engine.accumulators import MEASURE_NONE, THRESHOLDS
 from quadsim.engine.inputs import RunSettings, inputs_of
 from quadsim.engine.kernels import fly_euler
 from quadsim.engine.stepping import N_CARRY, start_each, step_each
 from quadsim.sim.batch import (
     DEFAULT_BLOCK,
-    STATUS_NAMES,
     BatchInputs,
     check_settings,
     flight_triple,
@@ -216,8 +216,9 @@ class Stepper:
 
     @property
     def status(self) -> np.ndarray:
-        """(N,) str: "success" while flying or done, "nonfinite" or "gimbal_lock" once stopped."""
-        return np.array([STATUS_NAMES[int(code)] for code in self._status])
+        """(N,) str: each vehicle's :attr:`~quadsim._jit.status.Status.label`: "success"
+        while flying or done, else how it stopped ("nonfinite", "gimbal_lock", ...)."""
+        return np.array([Status.label_of(code) for code in self._status])
 
     @property
     def running(self) -> np.ndarray:

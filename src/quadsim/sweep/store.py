@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from quadsim._jit.status import Status
 from quadsim._util.files import atomic_open, check_writable_dir, temporary_target
 from quadsim.report.html import REPORT_FILE
 from quadsim.sim.batch import METRIC_COLUMNS
@@ -46,7 +47,7 @@ SUMMARY_FILE = "summary.json"
 PLOTS_DIR = "plots"
 FORMATS = ("parquet", "csv")
 #: Status of a flight whose drawn values the scenario loader refused (nothing flown).
-INVALID_STATUS = "invalid"
+INVALID_STATUS = Status.INVALID.label
 
 
 class SweepOutputError(ValueError):
