@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from quadsim.report import animation
+from quadsim.report import scene as scenes
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ROOT / "docs" / "figures"
@@ -23,12 +24,12 @@ STILL_TIME = 3.0  # s
 
 def main() -> None:
     folder = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "out" / "minimum_snap"
-    run = animation.load_run(folder)
+    run = scenes.load_run(folder)
     fps, speed = animation.DEFAULT_FPS, animation.DEFAULT_SPEED
-    indices = animation.frame_samples(run.t, fps, speed)
-    scene = animation.Scene(run, indices, fps, speed)
+    indices = scenes.frame_samples(run.t, fps, speed)
+    scene = scenes.Scene(run, indices, fps, speed)
     scene.draw(round(STILL_TIME * fps / speed))
-    scene.figure.savefig(FIGURES / "animation.png", dpi=animation.FIGURE_DPI)
+    scene.figure.savefig(FIGURES / "animation.png", dpi=scenes.FIGURE_DPI)
     rendered = animation.render(run, FIGURES / "animation.gif", fps=10, speed=2.0, dpi=75)
     size = (FIGURES / "animation.gif").stat().st_size
     print(f"wrote animation.png and animation.gif ({rendered.frames} frames, {size} bytes)")

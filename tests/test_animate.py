@@ -31,6 +31,7 @@ from quadsim import simulate
 from quadsim.cli import main
 from quadsim.control.trajectories import MinimumSnap
 from quadsim.report import animation
+from quadsim.report import scene as scenes
 from quadsim.sim.result import SEED_CSV_COLUMNS
 from quadsim.sim.scenario import StepScenario
 
@@ -150,42 +151,42 @@ def test_a_setpoint_run_has_no_reference_columns(tmp_path):
     ],
 )
 def test_frame_count_is_floor_duration_fps_over_speed_plus_one(duration, fps, speed, frames):
-    assert animation.frame_count(duration, fps, speed) == frames
+    assert scenes.frame_count(duration, fps, speed) == frames
 
 
 def test_each_frame_shows_the_nearest_sample_the_earlier_on_a_tie():
     t = np.array([0.0, 0.3, 0.6, 0.9])  # a decimated record
     # Frame times 0, 0.1, ..., 0.9.
-    assert animation.frame_samples(t, 10, 1.0).tolist() == [0, 0, 1, 1, 1, 2, 2, 2, 3, 3]
-    assert animation.frame_samples(np.array([0.0, 1.0]), 2, 1.0).tolist() == [0, 0, 1]
-    assert animation.frame_samples(np.array([5.0]), 30, 1.0).tolist() == [0]
+    assert scenes.frame_samples(t, 10, 1.0).tolist() == [0, 0, 1, 1, 1, 2, 2, 2, 3, 3]
+    assert scenes.frame_samples(np.array([0.0, 1.0]), 2, 1.0).tolist() == [0, 0, 1]
+    assert scenes.frame_samples(np.array([5.0]), 30, 1.0).tolist() == [0]
 
 
 # --- Attitude and geometry ----------------------------------------------------------------
 def test_a_roll_turns_body_y_towards_earth_z():
     phi = 0.3
-    run = animation.RunData(
+    run = scenes.RunData(
         name="roll", t=np.array([0.0]), position=np.zeros((1, 3)), quaternion=None,
         angles=np.array([[phi, 0.0, 0.0]]), reference=None, waypoints=None, frame="+",
         arm_length=0.23,
     )  # fmt: skip
-    rotation = animation.body_to_earth(run, np.array([0]))[0]
+    rotation = run.rotations(np.array([0]))[0]
     np.testing.assert_allclose(rotation @ [0.0, 1.0, 0.0], [0.0, math.cos(phi), math.sin(phi)])
     # The same attitude as a quaternion (half-angle about x) gives the same matrix.
     half = phi / 2
     as_quaternion = dataclasses.replace(
         run, quaternion=np.array([[math.cos(half), math.sin(half), 0.0, 0.0]]), angles=None
     )
-    np.testing.assert_allclose(animation.body_to_earth(as_quaternion, np.array([0]))[0], rotation)
+    np.testing.assert_allclose(as_quaternion.rotations(np.array([0]))[0], rotation)
 
 
 def test_quaternion_and_euler_columns_give_the_same_attitude(runs):
-    full = animation.load_run(runs["snap"])
+    full = scenes.load_run(runs["snap"])
     euler_only = dataclasses.replace(full, quaternion=None, angles=_angles(runs["snap"]))
-    indices = animation.frame_samples(full.t, 10, 1.0)
+    indices = scenes.frame_samples(full.t, 10, 1.0)
     np.testing.assert_allclose(
-        animation.body_to_earth(full, indices),
-        animation.body_to_earth(euler_only, indices),
+        full.rotations(indices),
+        euler_only.rotations(indices),
         rtol=0,
         atol=1e-12,
     )
@@ -199,16 +200,16 @@ def _angles(folder: Path) -> np.ndarray:
 
 @pytest.mark.parametrize("name", ["snap", "xhover"])
 def test_the_drawn_rotors_sit_at_the_vehicles_attitude_and_drawn_arm(runs, name):
-    run = animation.load_run(runs[name])
-    indices = animation.frame_samples(run.t, 10, 1.0)
-    scene = animation.Scene(run, indices, 10, 1.0)
+    run = scenes.load_run(runs[name])
+    indices = scenes.frame_samples(run.t, 10, 1.0)
+    scene = scenes.Scene(run, indices, 10, 1.0)
     extent = np.ptp(np.concatenate([run.position, run.reference]), axis=0).max()
     drawn = max(run.arm_length, 0.05 * max(extent, 10 * run.arm_length))
     assert scene.shape.drawn_arm == pytest.approx(drawn)
     k = len(indices) - 1
     scene.draw(k)
     i = indices[k]
-    rotation = animation.body_to_earth(run, indices[k : k + 1])[0]
+    rotation = run.rotations(indices[k : k + 1])[0]
     # The mixer's layout, worked out: "+" M1 at (-l, 0); "x" M1 at (-l, -l)/sqrt(2), ...
     c = drawn / math.sqrt(2)
     layout = {

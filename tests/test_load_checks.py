@@ -224,8 +224,8 @@ def run_folder(tmp_path):
 
 @pytest.mark.parametrize("where", ["header", "row"])
 def test_a_trajectory_that_is_not_utf8_is_refused_naming_the_file(run_folder, where):
-    from quadsim.report.animation import load_run
-    from quadsim.report.html import read_run_folder
+    from quadsim.io.run_folder import read_run_folder
+    from quadsim.report.scene import load_run
 
     csv = run_folder / "trajectory.csv"
     text = csv.read_bytes()
@@ -237,8 +237,8 @@ def test_a_trajectory_that_is_not_utf8_is_refused_naming_the_file(run_folder, wh
 
 
 def test_a_run_json_that_is_not_utf8_is_refused_naming_the_file(run_folder):
-    from quadsim.report.animation import load_run
-    from quadsim.report.html import read_run_folder
+    from quadsim.io.run_folder import read_run_folder
+    from quadsim.report.scene import load_run
 
     (run_folder / "run.json").write_bytes(b'{"name": "\xff"}')
     for reader in (load_run, read_run_folder):
@@ -248,7 +248,7 @@ def test_a_run_json_that_is_not_utf8_is_refused_naming_the_file(run_folder):
 
 @pytest.mark.parametrize("arm", [1e308, 1e3, 1e-300])
 def test_animate_refuses_a_hand_edited_arm_length_naming_file_and_key(run_folder, arm):
-    from quadsim.report.animation import load_run
+    from quadsim.report.scene import load_run
 
     assert load_run(run_folder).arm_length == 0.23
     (run_folder / "run.json").write_text(json.dumps({"frame": "+", "arm_length": arm}))

@@ -385,7 +385,7 @@ def test_animate_replaces_only_a_video_it_wrote(tmp_path, tiny, capsys, suffix):
 def test_a_gif_that_would_not_fit_in_memory_is_refused_before_the_first_frame(
     tmp_path, tiny, capsys, monkeypatch
 ):
-    from quadsim.report.animation import FIGURE_DPI, FIGURE_SIZE_IN
+    from quadsim.report.scene import FIGURE_DPI, FIGURE_SIZE_IN
 
     run = tmp_path / "run"
     assert main(["run", str(tiny), "--out", str(run)]) == 0

@@ -22,7 +22,9 @@ from report_helpers import fly_grid_sweep, fly_seed, write_synthetic_run
 plotly = pytest.importorskip("plotly", reason="quadsim report needs plotly (the view extra)")
 
 from quadsim.cli import main  # noqa: E402
+from quadsim.io import run_folder  # noqa: E402
 from quadsim.report import html as report_html  # noqa: E402
+from quadsim.report import page_plots  # noqa: E402
 
 
 class Page(HTMLParser):
@@ -186,7 +188,7 @@ def test_min_max_decimation_keeps_the_ends_and_the_extremes():
     rng = np.random.default_rng(3)
     values = np.cumsum(rng.normal(size=20001))
     values[7777] = 1e3  # a spike one sample wide
-    kept = report_html.min_max_indices(values, 5000)
+    kept = page_plots.min_max_indices(values, 5000)
     assert kept.size <= 5000 and kept[0] == 0 and kept[-1] == values.size - 1
     assert np.all(np.diff(kept) > 0)
     assert 7777 in kept and int(np.argmin(values)) in kept
@@ -195,22 +197,22 @@ def test_min_max_decimation_keeps_the_ends_and_the_extremes():
 def test_run_ends_draw_the_same_line():
     t = np.arange(10001) * 1e-3
     step = np.where(t >= 1.0, 1.0, 0.0)
-    kept = report_html.run_ends(step)
+    kept = page_plots.run_ends(step)
     assert kept.tolist() == [0, 999, 1000, 10000]
     assert np.array_equal(np.interp(t, t[kept], step[kept]), step)
-    assert report_html.run_ends(np.zeros(5)).tolist() == [0, 4]
+    assert page_plots.run_ends(np.zeros(5)).tolist() == [0, 4]
 
 
 def test_a_20_s_run_keeps_at_most_5000_points_a_trace_and_200_frames(tmp_path):
     folder = write_synthetic_run(tmp_path / "long", duration=20.0)
-    trajectory = report_html.read_trajectory(folder / "trajectory.csv")
+    trajectory = run_folder.read_trajectory(folder / "trajectory.csv")
     assert len(trajectory) == 20001
-    path, frame_times = report_html.path_figure(trajectory)
-    assert len(path["frames"]) == report_html.MAX_FRAMES == frame_times.size
+    path, frame_times = page_plots.path_figure(trajectory)
+    assert len(path["frames"]) == page_plots.MAX_FRAMES == frame_times.size
     assert frame_times[0] == 0.0 and frame_times[-1] == pytest.approx(20.0)
-    figure = report_html.time_series_figure(trajectory, "quaternion")
+    figure = page_plots.time_series_figure(trajectory, "quaternion")
     lengths = {trace.name: len(trace.x) for trace in figure.data}
-    assert max(lengths.values()) <= report_html.MAX_POINTS
+    assert max(lengths.values()) <= page_plots.MAX_POINTS
     assert lengths["vx"] == 2 and lengths["z_des"] == 4  # runs of equal values: their ends
     r = next(trace for trace in figure.data if trace.name == "r")
     assert float(np.max(r.y)) == 7.5  # the one-sample spike survives
@@ -223,7 +225,7 @@ def test_a_reproduce_preset_folder_takes_its_metrics_from_the_parent(tmp_path):
     document = json.loads((tmp_path / "reproduce" / "metrics.json").read_text())
     document["script"] = document.pop("synthetic")
     (tmp_path / "reproduce" / "metrics.json").write_text(json.dumps(document))
-    loaded = report_html.read_run_folder(folder)
+    loaded = run_folder.read_run_folder(folder)
     assert loaded.run is None and loaded.metrics == {"script": document["script"]}
 
 

@@ -442,14 +442,8 @@ def _size(bytes_: int) -> str:
 
 
 def _run_report(args: argparse.Namespace) -> int:
-    from quadsim.report.html import (
-        REPORT_FILE,
-        check_output,
-        is_run_folder,
-        require_view_extra,
-        run_report,
-        write_page,
-    )
+    from quadsim.io.run_folder import REPORT_FILE, is_run_folder
+    from quadsim.report.html import check_output, require_view_extra, run_report, write_page
     from quadsim.sweep.html import is_sweep_folder, sweep_report
 
     # The folder, the output and plotly are checked before anything is read or built.
@@ -583,13 +577,9 @@ def _run_reproduce(args: argparse.Namespace) -> int:
 
 def _run_scenario(args: argparse.Namespace) -> int:
     from quadsim.analysis.measure import fly
+    from quadsim.io.run_folder import RUN_OUTPUT_ROOT
     from quadsim.io.scenario_file import load_scenario
-    from quadsim.report.run_outputs import (
-        RUN_OUTPUT_ROOT,
-        format_run_summary,
-        run_folder_entries,
-        write_run,
-    )
+    from quadsim.report.run_outputs import format_run_summary, run_folder_entries, write_run
 
     # Both checks come before the flight: a bad file or folder writes nothing.
     if args.vehicle is not None:
@@ -626,6 +616,7 @@ def _run_scenario(args: argparse.Namespace) -> int:
 
 def _run_animate(args: argparse.Namespace) -> int:
     from quadsim.report import animation
+    from quadsim.report.scene import load_run
 
     if not 1 <= args.fps <= animation.MAX_FPS:
         raise UsageError(f"--fps must be from 1 to {animation.MAX_FPS}, got {args.fps}")
@@ -644,7 +635,7 @@ def _run_animate(args: argparse.Namespace) -> int:
         )
     # Everything is checked before the first frame: bad input writes nothing.
     with outputs.lock_if_inside(args.run_dir, out, command="animate"):
-        run = animation.load_run(args.run_dir)
+        run = load_run(args.run_dir)
         target = outputs.claim_file(
             out, animation.is_animation_file, command="animate", force=args.force
         )

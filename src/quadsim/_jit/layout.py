@@ -9,7 +9,6 @@ without passing objects into ``numba``.
 
 from quadsim._jit.status import Status
 
-
 # --- Rigid-body state with Euler angles (seed eqs. (16), (19), (24)) -------------
 #: Position in the Earth frame (m).
 X, Y, Z = 0, 1, 2

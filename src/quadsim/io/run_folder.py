@@ -210,13 +210,15 @@ class Trajectory:
             return None
         return np.column_stack([self[name] for name in names])
 
-    def attitude(self) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """(quaternion (n, 4), None) when the file has qw, qx, qy, qz; else
-        (None, Euler angles (n, 3) rad) when it has phi, theta, psi; else (None, None)."""
+    def attitude(self, rows=slice(None)) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The logged attitude at ``rows`` (default all), as :func:`body_to_earth` takes it:
+        (quaternion (k, 4), None) when the file has qw, qx, qy, qz; else (None, Euler
+        angles (k, 3) rad) when it has phi, theta, psi; else (None, None)."""
         quaternion = self.stacked(QUATERNION_NAMES)
         if quaternion is not None:
-            return quaternion, None
-        return None, self.stacked(ANGLE_NAMES)
+            return quaternion[rows], None
+        angles = self.stacked(ANGLE_NAMES)
+        return None, None if angles is None else angles[rows]
 
 
 def _first_line(error: Exception) -> str:

@@ -13,7 +13,6 @@ byte.
 
 from __future__ import annotations
 
-import json
 import math
 import multiprocessing
 import os
@@ -29,14 +28,22 @@ from quadsim.analysis.measure import (
     PresetOutcome,
     measure_channels,
 )
+from quadsim.io.run_folder import (
+    FIGURE_FORMATS,
+    METRICS_FILE,
+    METRICS_TABLE_FILE,
+    OVERVIEW_FILE,
+    TRAJECTORY_FILE,
+    channel_figure_file,
+    write_json,
+    write_trajectory,
+)
 from quadsim.physics.params import PRESET_NAMES, preset
 from quadsim.report.figures import CHANNEL_STYLES, channel_figure, overview_figure
 from quadsim.report.published import published_step
 from quadsim.sim.result import SEED_CSV_COLUMNS, SimulationResult
 from quadsim.sim.scenario import CHANNELS, StepScenario
 
-#: Formats the figures are written in.
-FIGURE_FORMATS = ("png", "svg")
 #: Salt of the ids matplotlib gives SVG elements: fixed, so the same figure gives
 #: the same file (matplotlib draws a random salt per file otherwise).
 SVG_HASH_SALT = "quadsim"
@@ -94,14 +101,16 @@ def reproduce_folder_entries(folder: str | os.PathLike) -> Callable[[Path], bool
     for :func:`quadsim._util.outputs.claim_folder`: the metrics at the top, and
     a folder per preset holding only the files :func:`write_outputs` writes there
     (and a report or video of it)."""
-    per_preset = {"trajectory.csv", "responses.png"} | {
-        f"{style.channel}.{fmt}" for style in CHANNEL_STYLES for fmt in FIGURE_FORMATS
+    per_preset = {TRAJECTORY_FILE, OVERVIEW_FILE} | {
+        channel_figure_file(style.channel, fmt)
+        for style in CHANNEL_STYLES
+        for fmt in FIGURE_FORMATS
     }
 
     def own(entry: Path) -> bool:
         if entry.name in PRESET_NAMES and entry.is_dir() and not entry.is_symlink():
             return all(is_own_file(inside, per_preset) for inside in entry.iterdir())
-        return is_own_file(entry, {"metrics.json", "metrics.csv"})
+        return is_own_file(entry, {METRICS_FILE, METRICS_TABLE_FILE})
 
     return own
 
@@ -133,9 +142,7 @@ def write_outputs(outcomes: tuple[PresetOutcome, ...], out_dir: str | Path) -> l
 def _write_preset_files(outcome: PresetOutcome, folder: Path) -> list[Path]:
     """One preset's figures and trajectory (runs in a worker process)."""
     written = write_flight_figures(outcome.result, folder)
-    csv_path = folder / "trajectory.csv"
-    outcome.result.to_csv(csv_path, columns=SEED_CSV_COLUMNS)
-    return [*written, csv_path]
+    return [*written, write_trajectory(outcome.result, folder, columns=SEED_CSV_COLUMNS)]
 
 
 def write_flight_figures(
@@ -163,11 +170,12 @@ def write_flight_figures(
     for style in CHANNEL_STYLES:
         figure = channel_figure(result, style.channel)
         for fmt in FIGURE_FORMATS:
-            written.append(save_figure(figure, folder / f"{style.channel}.{fmt}", fmt))
+            path = folder / channel_figure_file(style.channel, fmt)
+            written.append(save_figure(figure, path, fmt))
     overview = overview_figure(result)
     if title is not None:
         overview.suptitle(title)
-    written.append(save_figure(overview, folder / "responses.png", "png"))
+    written.append(save_figure(overview, folder / OVERVIEW_FILE, "png"))
     return written
 
 
@@ -178,12 +186,8 @@ def write_metrics(outcomes: tuple[PresetOutcome, ...], root: str | Path) -> list
     ``null`` in the JSON and an empty cell in the CSV.
     """
     root = Path(root)
-    json_path = root / "metrics.json"
-    with atomic_open(json_path) as handle:
-        json.dump(metrics_document(outcomes), handle, indent=2)
-        handle.write("\n")
-
-    csv_path = root / "metrics.csv"
+    json_path = write_json(metrics_document(outcomes), root / METRICS_FILE)
+    csv_path = root / METRICS_TABLE_FILE
     with atomic_open(csv_path) as handle:
         handle.write(",".join(("preset", "channel", *METRIC_KEYS)) + "\n")
         for outcome in outcomes:

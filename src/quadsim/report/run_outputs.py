@@ -7,14 +7,21 @@ manoeuvre gives the same files.
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Callable
 from pathlib import Path
 
 from quadsim._jit import layout
-from quadsim._util.files import atomic_open, json_number
 from quadsim.analysis.measure import RunOutcome
+from quadsim.io.run_folder import (
+    METRICS_FILE,
+    OVERVIEW_FILE,
+    listed_files,
+    tracking_document,
+    write_json,
+    write_run_file,
+    write_trajectory,
+)
 from quadsim.report.figures import flight_figure
 from quadsim.report.reproduce import (
     format_overshoot,
@@ -24,14 +31,7 @@ from quadsim.report.reproduce import (
     write_flight_figures,
     write_metrics,
 )
-from quadsim.sim.result import QUATERNION_NAMES
 from quadsim.sim.run_spec import RunSpec
-
-#: Folder under which ``quadsim run`` writes ``<name>/`` when no ``--out`` is given.
-RUN_OUTPUT_ROOT = "out"
-TRAJECTORY_FILE = "trajectory.csv"
-RUN_FILE = "run.json"
-OVERVIEW_FILE = "responses.png"
 
 
 def run_folder_entries(folder: str | os.PathLike) -> Callable[[Path], bool]:
@@ -39,20 +39,12 @@ def run_folder_entries(folder: str | os.PathLike) -> Callable[[Path], bool]:
     :func:`quadsim._util.outputs.claim_folder`.
 
     Those that the folder's ``run.json`` lists (and ``run.json`` itself) as
-    regular files, a report (:func:`quadsim.report.html.is_report_file`) and a
-    video (:func:`quadsim.report.animation.is_animation_file`) of it. A folder
-    without a readable ``run.json`` has none: only an empty one may be written.
+    regular files (:func:`quadsim.io.run_folder.listed_files`), a report
+    (:func:`quadsim.report.html.is_report_file`) and a video
+    (:func:`quadsim.report.animation.is_animation_file`) of it. A folder without
+    a readable ``run.json`` has none: only an empty one may be written.
     """
-    root = Path(folder)
-    listed: set[str] = set()
-    manifest = root / RUN_FILE
-    if manifest.is_file() and not manifest.is_symlink():
-        try:
-            files = json.loads(manifest.read_text(encoding="utf-8"))["files"]
-            listed = {RUN_FILE, *(name for name in files if isinstance(name, str))}
-        except (OSError, ValueError, KeyError, TypeError):
-            listed = set()
-
+    listed = listed_files(folder)
     return lambda entry: is_own_file(entry, listed)
 
 
@@ -61,78 +53,6 @@ def overview_title(spec: RunSpec) -> str:
     if spec.closed_loop:
         return f"quadsim: {spec.name} manoeuvre, preset '{spec.preset.name}'"
     return f"quadsim: {spec.name}, open loop, preset '{spec.preset.name}'"
-
-
-def tracking_document(tracking) -> dict:
-    """Tracking metrics as JSON: RMS, maximum and final position error (m), RMS per axis."""
-    return {
-        "rms": json_number(float(tracking.rms)),
-        "max": json_number(float(tracking.max)),
-        "final": json_number(float(tracking.final)),
-        "rms_axis": [json_number(float(v)) for v in tracking.rms_axis],
-    }
-
-
-def waypoints_document(trajectory) -> dict | None:
-    """A trajectory's timed waypoints as JSON, ``{"times": [s], "points": [[x, y, z] m]}``;
-    None for a trajectory without waypoints (hover, circle, figure-eight) or none at all."""
-    points = getattr(trajectory, "points", None)
-    times = getattr(trajectory, "times", None)
-    if points is None or times is None:
-        return None
-    return {
-        "times": [float(t) for t in times],
-        "points": [[float(v) for v in point] for point in points],
-    }
-
-
-def run_document(outcome: RunOutcome, source: str | None, files: list[str]) -> dict:
-    """The content of ``run.json``: what was flown and how the flight ended.
-
-    Keys are documented in ``docs/scenarios.md``; a value that does not exist
-    (e.g. the time of the first saturated sample when none was) is null.
-    """
-    spec, result = outcome.spec, outcome.result
-    saturation = result.saturation
-    final_state = None
-    if result.t.size:
-        names = (*layout.STATE_NAMES, *QUATERNION_NAMES)
-        values = (*result.states[-1], *result.quaternion[-1])
-        final_state = {name: json_number(float(v)) for name, v in zip(names, values, strict=True)}
-    return {
-        "name": spec.name,
-        "description": spec.description,
-        "scenario_file": source,
-        "preset": spec.preset.name,
-        "controller": spec.options.controller,
-        "attitude": spec.options.attitude,
-        "integrator": spec.options.integrator,
-        # The vehicle's geometry, for drawing it (quadsim animate).
-        "frame": spec.options.frame,
-        "arm_length": spec.preset.vehicle.arm_length,
-        "status": result.status,
-        "message": result.message,
-        "samples": int(result.t.size),
-        "record_every": spec.record_every,
-        "final_time": json_number(float(result.t[-1])) if result.t.size else None,
-        "saturation": {
-            "samples": saturation.samples,
-            "duration": saturation.duration,
-            "first_time": json_number(saturation.first_time),
-            "intervals": saturation.intervals,
-        },
-        "negative_rotor_speed_requests": [
-            {"motor": m.motor, "samples": m.samples, "first_time": m.first_time}
-            for m in result.motor_infeasibility
-        ],
-        "final_state": final_state,
-        "touchdown": None
-        if result.touchdown is None
-        else {"time": result.touchdown[0], "speed": result.touchdown[1]},
-        "tracking": None if outcome.tracking is None else tracking_document(outcome.tracking),
-        "waypoints": waypoints_document(spec.options.trajectory),
-        "files": files,
-    }
 
 
 def write_run(outcome: RunOutcome, out_dir: str | os.PathLike, source: str | None = None):
@@ -159,30 +79,19 @@ def write_run(outcome: RunOutcome, out_dir: str | os.PathLike, source: str | Non
     spec, result = outcome.spec, outcome.result
     root = Path(out_dir)
     root.mkdir(parents=True, exist_ok=True)
-    written = [root / TRAJECTORY_FILE]
-    result.to_csv(written[0])
+    written = [write_trajectory(result, root)]
     closed = outcome.preset_outcome
     if closed is not None:
         written.extend(write_metrics((closed,), root))
     if outcome.tracking is not None:
-        metrics_path = root / "metrics.json"
-        with atomic_open(metrics_path) as handle:
-            json.dump(
-                {spec.name: {"tracking": tracking_document(outcome.tracking)}}, handle, indent=2
-            )
-            handle.write("\n")
-        written.append(metrics_path)
+        document = {spec.name: {"tracking": tracking_document(outcome.tracking)}}
+        written.append(write_json(document, root / METRICS_FILE))
     if spec.figures and closed is not None:
         written.extend(write_flight_figures(result, root, title=overview_title(spec)))
     elif spec.figures:
         figure = flight_figure(result, overview_title(spec))
         written.append(save_figure(figure, root / OVERVIEW_FILE, "png"))
-    run_path = root / RUN_FILE
-    document = run_document(outcome, source, [path.name for path in written])
-    with atomic_open(run_path) as handle:
-        json.dump(document, handle, indent=2)
-        handle.write("\n")
-    written.append(run_path)
+    written.append(write_run_file(outcome, root, source, [path.name for path in written]))
     return written
 
 

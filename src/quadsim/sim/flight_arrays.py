@@ -40,6 +40,7 @@ from quadsim.sim.result import (
 )
 from quadsim.sim.scenario import StepScenario
 
+
 @dataclass(frozen=True, eq=False)
 class KernelCall:
     """A compiled flight ready to run: :meth:`run` calls ``kernel`` with its named bundles.

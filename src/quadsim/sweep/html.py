@@ -22,12 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
+from quadsim.io.run_folder import read_json_object
 from quadsim.report.html import (
     Section,
     build_page,
     metrics_table,
     preformatted,
-    read_json_object,
     require_view_extra,
 )
 from quadsim.sweep.figures import BINS, TIME_METRICS, heatmap_cells

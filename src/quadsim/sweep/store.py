@@ -34,7 +34,7 @@ import numpy as np
 
 from quadsim._jit.status import Status
 from quadsim._util.files import atomic_open, check_writable_dir, temporary_target
-from quadsim.report.html import REPORT_FILE
+from quadsim.io.run_folder import REPORT_FILE
 from quadsim.sim.batch import METRIC_COLUMNS
 from quadsim.sweep.spec import SweepSpec
 
