@@ -92,7 +92,8 @@ def test_a_folder_quadsim_run_wrote_is_read_by_the_one_reader(tmp_path):
     assert read.run == document and read.name == "seed" == document["name"]
     assert read.trajectory.columns == CSV_COLUMNS
     assert len(read.trajectory) == document["samples"] == 10001
-    assert read.metrics is not None and "seed" in read.metrics
+    metrics = (folder / run_folder.METRICS_FILE).read_text(encoding="utf-8")
+    assert read.metrics == json.loads(metrics)
     assert read.scenario_file == document["scenario_file"]
     assert set(document["files"]) <= {entry.name for entry in folder.iterdir()}
     vehicle = read.vehicle()

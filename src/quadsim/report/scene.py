@@ -14,7 +14,8 @@ Attitude. From the quaternion columns (qw, qx, qy, qz) when the file has them
 (every ``quadsim run`` writes them, for either body); otherwise (the seed
 reproduction's 25 columns) from phi, theta, psi by the seed's R_e^b of
 eq. (13). Both matrices are the ones the flight's equations use
-(:mod:`quadsim.physics.dynamics`); the rotors sit where the mixer puts them
+(:func:`quadsim.io.run_folder.body_to_earth`, the rotations of
+:mod:`quadsim.physics.dynamics`); the rotors sit where the mixer puts them
 (:func:`quadsim.physics.mixer.rotor_positions`).
 
 Scale. A quadcopter's arm (0.23 m for the seed's) is small beside a path of
