@@ -115,7 +115,8 @@ def test_body_to_earth_is_the_physics_rotation_for_either_attitude():
 
     angles = np.array([[0.3, -0.2, 1.1], [0.0, 0.0, 0.0], [-1.0, 0.7, -2.5]])
     quaternions = np.array([quaternion_from_euler(*row) for row in angles])
-    from_quaternion = run_folder.body_to_earth(quaternion=quaternions)
+    # Scaled, as a file's rounded quaternion may be: the rotation normalises it first.
+    from_quaternion = run_folder.body_to_earth(quaternion=1.5 * quaternions)
     from_angles = run_folder.body_to_earth(angles=angles)
     for k, row in enumerate(angles):
         np.testing.assert_array_equal(from_angles[k], np.array(rotation_earth_to_body(*row)).T)
