@@ -1,1 +1,1 @@
-"""Reading scenario files: TOML input, the loader and its one-line errors."""
+"""Files in and out: TOML input, the scenario loader and its one-line errors, the run folder."""

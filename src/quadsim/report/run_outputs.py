@@ -2,7 +2,8 @@
 
 The figures and metrics of a closed-loop flight come from the same functions as
 ``quadsim reproduce``'s (:mod:`quadsim.report.reproduce`), so the seed's
-manoeuvre gives the same files.
+manoeuvre gives the same files; the run folder's format (its files' names,
+``trajectory.csv`` and ``run.json``) is :mod:`quadsim.io.run_folder`'s.
 """
 
 from __future__ import annotations
