@@ -482,8 +482,10 @@ def body_to_earth(
         w, x, y, z = np.asarray(quaternion, dtype=np.float64).T
         norm = np.sqrt(w * w + x * x + y * y + z * z)
         norm[norm == 0.0] = 1.0
-        # The pure-Python body of the compiled function works on arrays element by element.
-        rows = quaternion_to_rotation.py_func(w / norm, x / norm, y / norm, z / norm)
+        # The pure-Python body of the compiled function works on arrays element by element
+        # (under NUMBA_DISABLE_JIT=1 the function is that body, without py_func).
+        rotation = getattr(quaternion_to_rotation, "py_func", quaternion_to_rotation)
+        rows = rotation(w / norm, x / norm, y / norm, z / norm)
         return np.moveaxis(np.array(rows, dtype=np.float64), -1, 0)
     if angles is not None:
         out = np.empty((len(angles), 3, 3))
