@@ -10,8 +10,9 @@ import pytest
 
 import quadsim
 from quadsim import StepScenario
+from quadsim.analysis.tracking import tracking_errors
 from quadsim.control.controllers import pid_channel
-from quadsim.control.trajectories import FigureEight, Hover, MinimumSnap, Waypoints, tracking_errors
+from quadsim.control.trajectories import FigureEight, Hover, MinimumSnap, Waypoints
 from quadsim.physics.wind import Wind
 from quadsim.sim.options import (
     Actuator,

@@ -16,7 +16,7 @@ import numpy as np
 
 from quadsim._jit import layout
 from quadsim.analysis.metrics import SeedMetrics, StepMetrics, seed_metrics, step_metrics
-from quadsim.control.trajectories import TrackingMetrics, tracking_errors
+from quadsim.analysis.tracking import TrackingMetrics, tracking_errors
 from quadsim.engine.accumulators import metrics_of, seed_metrics_of, tracking_of
 from quadsim.physics.params import Preset
 from quadsim.sim.result import SimulationResult

@@ -294,7 +294,7 @@ def seed_metrics_of(acc: np.ndarray, n_valid: int, amplitudes, h: float, time_of
 
 def tracking_of(acc: np.ndarray, n_valid: int, first_error) -> tuple:
     """(rms, max, rms per axis, final) position errors (m) of one tracking flight from its
-    accumulators, as :func:`quadsim.control.trajectories.tracking_errors` defines them on all
+    accumulators, as :func:`quadsim.analysis.tracking.tracking_errors` defines them on all
     its samples (time averages by the trapezoid rule, equal here up to rounding).
 
     Parameters
