@@ -30,6 +30,7 @@ from hypothesis import strategies as st
 from quadsim.cli import main
 from quadsim.io import scenario_file
 from quadsim.io.scenario_file import RunSpec, ScenarioFileError, load_scenario
+from quadsim.io.schema import TablesNode
 from quadsim.physics.mixer import FRAMES
 from quadsim.sim import options as model
 from quadsim.sim.batch import METRIC_COLUMNS
@@ -140,7 +141,7 @@ def table_of(schema: dict, prefix: str = "", most: int = 3, careful: bool = Fals
     children = {}
     for name, child in schema.items():
         path = f"{prefix}{name}"
-        if isinstance(child, sweep_spec._Tables):
+        if isinstance(child, TablesNode):
             children[name] = st.lists(table_of(child, f"{path}[0].", careful=careful), max_size=2)
         elif isinstance(child, dict):
             right = table_of(child, f"{path}.", careful=careful)

@@ -16,11 +16,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import quadsim.sweep.runner
+import quadsim.sweep.plan
 from quadsim.cli import main
 from quadsim.io.scenario_file import run_spec_from_dict
 from quadsim.sim.batch import METRIC_COLUMNS, fly_batch
-from quadsim.sweep.runner import Progress, SweepInterrupted, plan_work, run_chunk, run_sweep
+from quadsim.sweep.plan import plan_work
+from quadsim.sweep.runner import Progress, SweepInterrupted, run_chunk, run_sweep
 from quadsim.sweep.spec import (
     RandomParameter,
     draw,
@@ -419,7 +420,7 @@ seed = 3
 
 
 def test_above_the_exact_count_limit_the_steps_are_bounded_by_the_ranges(tmp_path, monkeypatch):
-    monkeypatch.setattr(quadsim.sweep.runner, "_EXACT_STEPS_LIMIT", 0)
+    monkeypatch.setattr(quadsim.sweep.plan, "_EXACT_STEPS_LIMIT", 0)
     spec = load_sweep(write_spec(tmp_path, """[random]
 samples = 7
 "simulation.duration" = { normal = [5.0, 0.1] }

@@ -21,7 +21,8 @@ import quadsim.sweep.runner
 import quadsim.sweep.spec
 from cli_helpers import run_cli
 from quadsim.cli import main
-from quadsim.sweep.runner import ChunkError, run_sweep
+from quadsim.sweep.cluster import ChunkError
+from quadsim.sweep.runner import run_sweep
 from quadsim.sweep.spec import load_sweep
 from quadsim.sweep.store import chunk_is_complete, column_kinds, read_table
 from sweep_helpers import BASE, RANDOM_SPEC, assert_tables_equal, final_table, write_spec
@@ -207,7 +208,7 @@ def test_anything_but_a_dask_scheduler_is_one_line_exit_2(tmp_path, request, por
 
 def test_a_dask_worker_is_not_a_scheduler(tmp_path):
     distributed = pytest.importorskip("distributed")
-    from quadsim.sweep.runner import SchedulerError, check_scheduler
+    from quadsim.sweep.cluster import SchedulerError, check_scheduler
 
     # In this process (inproc:// addresses): nothing leaves the machine.
     with distributed.LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:

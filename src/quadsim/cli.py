@@ -788,9 +788,8 @@ def _run_sweep(args: argparse.Namespace) -> int:
     from quadsim.sweep import require_sweep_extra
 
     require_sweep_extra()
+    from quadsim.sweep.cluster import SCHEDULER_TIMEOUT, ChunkError
     from quadsim.sweep.runner import (
-        SCHEDULER_TIMEOUT,
-        ChunkError,
         Progress,
         SweepInterrupted,
         default_out,
