@@ -861,63 +861,52 @@ def _or(names: tuple[str, ...]) -> str:
 
 
 def _trajectory(source: str, root: _Table):
-    """[trajectory]: what a tracking controller follows (:mod:`quadsim.control.trajectories`)."""
-    from quadsim.control import trajectories
+    """[trajectory]: what a tracking controller follows, read as the record of its type
+    declares it (:mod:`quadsim.control.trajectories.registry`)."""
+    from quadsim.control.trajectories import registry as trajectories
 
     table = root.table("trajectory")
     kind = table.get("type")
-    yaw = table.get("yaw")
-    used = schema.TRAJECTORY_USES[kind]
+    record = trajectories.trajectory(kind)
     for name in TRAJECTORY_KEYS:
-        if name in table and name not in (*used, "type", "yaw"):
+        if name in table and name not in (*record.key_names, "type"):
             raise table.error(name, f"not used by trajectory.type = {kind!r}")
-    if kind == "hover":
-        position = table.get("position")
-        return _build(source, table.prefix, trajectories.Hover, position=position, yaw=yaw)
-    if kind in ("waypoints", "minimum-snap"):
-        times_value = table.data.get("times")
-        points_value = table.data.get("points")
-        if not isinstance(times_value, list):
-            raise table.error(
-                "times", f"missing or not a list of times (s), got {describe(times_value)}"
+    arrays = [key for key in record.keys if key.kind in ("numbers", "vectors")]
+    for key in arrays:
+        value = table.data.get(key.name)
+        if not isinstance(value, list):
+            entry = (
+                f"[{', '.join(key.labels)}]"
+                if key.kind == "vectors"
+                else f"{key.name} ({key.unit})"
             )
-        if not isinstance(points_value, list):
+            raise table.error(key.name, f"missing or not a list of {entry}, got {describe(value)}")
+    # The waypoints before their times: too many of both is said of the points.
+    for key in sorted(arrays, key=lambda key: key.kind != "vectors"):
+        if (n := len(table.data[key.name])) > record.max_points:
             raise table.error(
-                "points", f"missing or not a list of [x, y, z], got {describe(points_value)}"
+                key.name,
+                f"{n} entries, more than the {record.max_points} a {kind!r} trajectory may have",
             )
-        limit = MAX_WAYPOINTS if kind == "waypoints" else MAX_MINIMUM_SNAP_POINTS
-        for name, value in (("points", points_value), ("times", times_value)):
-            if len(value) > limit:
-                raise table.error(
-                    name,
-                    f"{len(value)} entries, more than the {limit} a {kind!r} trajectory may have",
-                )
-        times = tuple(
-            _number(source, f"{table.key('times')}[{i}]", v) for i, v in enumerate(times_value)
-        )
-        labels = table.spec["points"].labels
-        points = tuple(
-            _vector(source, f"{table.key('points')}[{i}]", v, labels)
-            for i, v in enumerate(points_value)
-        )
-        factory = trajectories.Waypoints if kind == "waypoints" else trajectories.MinimumSnap
-        return _build(source, table.prefix, factory, times=times, points=points, yaw=yaw)
-    period = table.get("period")
-    if period is None:
-        raise table.error("period", "missing (required)")
-    center = table.get("center")
-    ramp = table.get("ramp_time")
-    if kind == "circle":
-        radius = table.get("radius")
-        if radius is None:
-            raise table.error("radius", "missing (required)")
-        return _build(source, table.prefix, trajectories.Circle, radius=radius, period=period,
-                      center=center, yaw=yaw, ramp_time=ramp)  # fmt: skip
-    size = table.get("size")
-    if size is None:
-        raise table.error("size", "missing (required)")
-    return _build(source, table.prefix, trajectories.FigureEight, size=size, period=period,
-                  center=center, yaw=yaw, ramp_time=ramp)  # fmt: skip
+    values = {}
+    for key in record.keys:
+        name = key.name
+        if key.kind == "numbers":
+            values[name] = tuple(
+                _number(source, f"{table.key(name)}[{i}]", v)
+                for i, v in enumerate(table.data[name])
+            )
+        elif key.kind == "vectors":
+            values[name] = tuple(
+                _vector(source, f"{table.key(name)}[{i}]", v, key.labels)
+                for i, v in enumerate(table.data[name])
+            )
+        else:
+            values[name] = table.get(name)
+            if values[name] is None:
+                # A key without a default is required by the types that read it.
+                raise table.error(name, "missing (required)")
+    return _build(source, table.prefix, record.build, **values)
 
 
 def _options(

@@ -47,6 +47,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 from quadsim._jit import layout
+from quadsim.control.trajectories import registry as trajectory_registry
 from quadsim.physics.mixer import FRAMES
 from quadsim.physics.params import PARAM_RANGES, ThrustLaw, preset
 from quadsim.physics.vehicles import library
@@ -521,20 +522,11 @@ def controller_owner(name: str) -> tuple[str, ...]:
 
 
 # --- The manoeuvre -----------------------------------------------------------------
-TRAJECTORY_TYPES = ("hover", "waypoints", "minimum-snap", "circle", "figure-eight")
-#: Most waypoints of a ``waypoints`` trajectory.
-MAX_WAYPOINTS = 10_000
-#: Most waypoints of a ``minimum-snap`` trajectory: its dense linear system of
-#: 16 (n - 1) unknowns takes about a second to solve at 200.
-MAX_MINIMUM_SNAP_POINTS = 200
-#: The trajectory keys each type reads besides ``type`` and ``yaw``.
-TRAJECTORY_USES = {
-    "hover": ("position",),
-    "waypoints": ("times", "points"),
-    "minimum-snap": ("times", "points"),
-    "circle": ("radius", "period", "center", "ramp_time"),
-    "figure-eight": ("size", "period", "center", "ramp_time"),
-}
+#: ``trajectory.type``'s choices, from :data:`quadsim.control.trajectories.registry.TRAJECTORIES`.
+TRAJECTORY_TYPES = trajectory_registry.TRAJECTORY_NAMES
+MAX_WAYPOINTS = trajectory_registry.MAX_WAYPOINTS
+MAX_MINIMUM_SNAP_POINTS = trajectory_registry.MAX_MINIMUM_SNAP_POINTS
+#: ``type``, then the keys the trajectories' records declare.
 TRAJECTORY = Table(
     "trajectory",
     (
@@ -544,37 +536,7 @@ TRAJECTORY = Table(
             "the reference (`quadsim.control.trajectories`)",
             required=True,
         ),
-        _number("yaw", "reference heading (all types)", "rad", 0.0),
-        _vector("position", XYZ, "the point held (hover)", "m", (0.0, 0.0, 1.0)),
-        Key(
-            "times",
-            "numbers",
-            "when each point is reached (waypoints, minimum-snap)",
-            "s",
-            max_items=MAX_WAYPOINTS,
-            type_doc="floats from 0, increasing",
-        ),
-        Key(
-            "points",
-            "vectors",
-            "the waypoints (waypoints, minimum-snap); `waypoints` holds each from its time on, "
-            "`minimum-snap` flies piecewise 7th-order polynomials through them minimising "
-            "∫ snap² (Mellinger and Kumar 2011), at rest at both ends",
-            "m",
-            labels=XYZ,
-            max_items=MAX_WAYPOINTS,
-            type_doc="arrays of 3 floats",
-        ),
-        _positive("radius", "radius of the circle (circle)", "m"),
-        _positive("size", "x = size sin(ωt), y = size/2 sin(2ωt) (figure-eight)", "m"),
-        _positive("period", "one lap (circle, figure-eight)", "s"),
-        _vector("center", XYZ, "centre of the lap (circle, figure-eight)", "m", (0.0, 0.0, 1.0)),
-        _nonnegative(
-            "ramp_time",
-            "the angular rate ramps smoothly from 0 over this time (circle, figure-eight)",
-            "s",
-            0.0,
-        ),
+        *trajectory_registry.KEYS,
     ),
     "what a tracking controller follows",
 )
