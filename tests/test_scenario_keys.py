@@ -127,6 +127,15 @@ EIGHT = {
     "controller": {"type": "cascade"},
     "trajectory": {"type": "figure-eight", "size": 1.0, "period": 5.0},
 }
+LISSAJOUS = {
+    "controller": {"type": "cascade"},
+    "trajectory": {
+        "type": "lissajous",
+        "semi_axes": [1.0, 0.5, 0.2],
+        "harmonics": [1.0, 2.0, 1.0],
+        "period": 6.0,
+    },
+}
 OPEN = {
     "controller": {"type": "none"},
     "open_loop": {"kind": "rotor_speeds", "values": [225.7, 225.7, 225.7, 225.7]},
@@ -207,6 +216,9 @@ CASES: dict[str, tuple[dict, object]] = {
     "trajectory.period": (CIRCLE, 6.0),
     "trajectory.center": (CIRCLE, [0.0, 0.0, 2.0]),
     "trajectory.ramp_time": (EIGHT, 1.0),
+    "trajectory.semi_axes": (LISSAJOUS, [1.5, 0.5, 0.2]),
+    "trajectory.harmonics": (LISSAJOUS, [3.0, 2.0, 1.0]),
+    "trajectory.phase": (LISSAJOUS, [0.0, 1.5, 0.0]),
     "setpoints.step_time": ({"setpoints": {"z": 1.0}}, 0.5),
     "setpoints.z": ({"setpoints": {"phi": 0.1}}, 1.0),
     "setpoints.phi": ({"setpoints": {"z": 1.0}}, 0.1),

@@ -344,9 +344,9 @@ def test_the_sweep_paths_are_the_schemas_flight_keys():
     assert "wind.gust[0].amplitude" in paths and "sensors.noise.theta" in paths
     assert "controller.pid.yaw.tracking_time" in paths
     # 10 vehicle, 4 controller, 8 gains, 4 x 8 PID, 12 cascade, 5 geometric, 5 setpoints,
-    # 3 open loop, 10 trajectory, 5 simulation, 5 initial, 6 actuator, 3 aerodynamics,
+    # 3 open loop, 13 trajectory, 5 simulation, 5 initial, 6 actuator, 3 aerodynamics,
     # 1 + 2 + 3 + 4 wind, 1 + 12 + 12 sensors, 2 LQR weights, 3 ground.
-    assert len(paths) == 10 + 4 + 8 + 32 + 12 + 5 + 5 + 3 + 10 + 5 + 5 + 6 + 3 + 10 + 25 + 2 + 3
+    assert len(paths) == 10 + 4 + 8 + 32 + 12 + 5 + 5 + 3 + 13 + 5 + 5 + 6 + 3 + 10 + 25 + 2 + 3
 
 
 # --- quadsim schema -------------------------------------------------------------------------

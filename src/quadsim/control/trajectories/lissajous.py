@@ -18,7 +18,7 @@ class Lissajous(Trajectory):
 
     θ = 2π t / period is the common phase (ramped from rest over ``ramp_time``
     exactly as for :class:`~quadsim.control.trajectories.periodic.Circle`), A the
-    ``amplitude``, n the ``harmonics`` (how many times each axis oscillates per
+    ``semi_axes`` (the curve's half-extent along each axis), n the ``harmonics`` (how many times each axis oscillates per
     period) and φ the ``phase``. With n = (1, 2, 0), A = (a, a/2, 0) and φ = 0
     it is :class:`~quadsim.control.trajectories.periodic.FigureEight`; with
     n = (3, 2, 1) it is the classic 3:2 knot with an altitude wave. The curve
@@ -33,7 +33,7 @@ class Lissajous(Trajectory):
 
     Parameters
     ----------
-    amplitude : tuple of float
+    semi_axes : tuple of float
         (A_x, A_y, A_z) (m); a negative one mirrors its axis, 0 keeps it still.
     harmonics : tuple of float
         (n_x, n_y, n_z): oscillations of each axis per period, non-negative.
@@ -57,7 +57,7 @@ class Lissajous(Trajectory):
         period that is not positive or a negative ramp.
     """
 
-    amplitude: tuple[float, float, float]
+    semi_axes: tuple[float, float, float]
     harmonics: tuple[float, float, float]
     period: float
     phase: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -67,7 +67,7 @@ class Lissajous(Trajectory):
     duration: float = math.inf
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "amplitude", require_floats("amplitude", self.amplitude, AXES))
+        object.__setattr__(self, "semi_axes", require_floats("semi_axes", self.semi_axes, AXES))
         harmonics = require_floats("harmonics", self.harmonics, AXES)
         for label, value in zip(AXES, harmonics, strict=True):
             if value < 0.0:
@@ -82,7 +82,7 @@ class Lissajous(Trajectory):
         n = np.asarray(self.harmonics)
         # d^k/dθ^k A sin(nθ + φ) = A n^k sin(nθ + φ + kπ/2), axes last: (5, samples, 3)
         angle = n * theta[0][None, :, None] + np.asarray(self.phase) + 0.5 * math.pi * k
-        shape = np.asarray(self.amplitude) * n**k * np.sin(angle)
+        shape = np.asarray(self.semi_axes) * n**k * np.sin(angle)
         out = compose(shape, theta)
         out[0] += self.center
         return out

@@ -104,8 +104,8 @@ POINTS = Key(
 )
 RADIUS = _positive("radius", "radius of the circle (circle)", "m")
 SIZE = _positive("size", "x = size sin(ωt), y = size/2 sin(2ωt) (figure-eight)", "m")
-AMPLITUDE = _vector(
-    "amplitude",
+SEMI_AXES = _vector(
+    "semi_axes",
     "A in p = center + A sin(n θ + φ) per axis, θ = 2π t / period (lissajous)",
     "m",
 )
@@ -167,7 +167,7 @@ TRAJECTORIES = (
     TrajectoryRecord(
         name="lissajous",
         summary="a sine of one common phase per axis, with an optional smooth start",
-        keys=(YAW, AMPLITUDE, HARMONICS, PHASE, PERIOD, CENTER, RAMP_TIME),
+        keys=(YAW, SEMI_AXES, HARMONICS, PHASE, PERIOD, CENTER, RAMP_TIME),
         build=Lissajous,
     ),
 )
