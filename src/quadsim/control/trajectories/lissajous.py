@@ -18,11 +18,12 @@ class Lissajous(Trajectory):
 
     θ = 2π t / period is the common phase (ramped from rest over ``ramp_time``
     exactly as for :class:`~quadsim.control.trajectories.periodic.Circle`), A the
-    ``semi_axes`` (the curve's half-extent along each axis), n the ``harmonics`` (how many times each axis oscillates per
-    period) and φ the ``phase``. With n = (1, 2, 0), A = (a, a/2, 0) and φ = 0
-    it is :class:`~quadsim.control.trajectories.periodic.FigureEight`; with
-    n = (3, 2, 1) it is the classic 3:2 knot with an altitude wave. The curve
-    closes after one period when every n is a whole number. The yaw is held
+    ``semi_axes`` (the curve's half-extent along each axis), n the ``harmonics``
+    (how many times each axis oscillates per period) and φ the ``phase``. With
+    n = (1, 2, 0), A = (a, a/2, 0) and φ = 0 it is
+    :class:`~quadsim.control.trajectories.periodic.FigureEight`; with n = (3, 2, 1)
+    it is the classic 3:2 knot with an altitude wave. The curve closes after one
+    period when every n is a whole number. The yaw is held
     constant: a heading along the path would need the velocity's direction,
     which is undefined wherever the horizontal velocity vanishes.
 
