@@ -104,6 +104,7 @@ def sample_times(t: object) -> np.ndarray:
 
 
 def frozen(array: np.ndarray) -> np.ndarray:
+    """``array``, made read-only: a frozen trajectory's arrays cannot change under it."""
     array.flags.writeable = False
     return array
 
