@@ -271,6 +271,12 @@ def check_cascade_circle(result, spec):
     assert np.abs(radius - 1.0).max() < 0.05
 
 
+def check_cascade_lissajous(result, spec):
+    # The knot's reference within 6 cm RMS (0.044 m measured, tests/test_lissajous.py).
+    reference = spec.options.trajectory.reference_table(result.t)
+    assert np.sqrt(np.mean(np.sum((result.states[:, :3] - reference[:, :3]) ** 2, axis=1))) < 0.06
+
+
 def check_geometric_figure_eight(result, spec):
     reference = spec.options.trajectory.reference_table(result.t)
     assert np.sqrt(np.mean(np.sum((result.states[:, :3] - reference[:, :3]) ** 2, axis=1))) < 0.1
