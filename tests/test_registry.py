@@ -42,15 +42,10 @@ def test_records_are_consistent():
     assert len(set(NAMES)) == len(NAMES)
     assert len({r.code for r in RECORDS}) == len(RECORDS)
     assert set(registry.TRACKING_CONTROLLERS).isdisjoint(registry.SETPOINT_CONTROLLERS)
-    # The constants' blocks fit the layout and do not overlap.
-    used = [False] * layout.N_CTRL
+    # Only the flying controller's block is packed, from CTRL_BLOCK on: each must fit.
     for record in RECORDS:
-        start, size = record.ctrl_block
-        assert (record.pack is None) == (size == 0), record.name
-        assert size == 0 or (start >= 1 and start + size <= layout.N_CTRL), record.name
-        for i in range(start, start + size):
-            assert not used[i], f"{record.name} overlaps at CTRL index {i}"
-            used[i] = True
+        assert (record.config is None) == (record.block_size == 0), record.name
+        assert layout.CTRL_BLOCK + record.block_size <= layout.N_CTRL, record.name
 
 
 @pytest.mark.parametrize("name", [r.name for r in RECORDS if r.config is not None])
@@ -60,6 +55,10 @@ def test_each_configuration_scales_to_another_vehicle(name):
     config = registry.controller(name).config()
     assert config.scaled(1.0, (1.0, 1.0, 1.0)) == config
     scaled = config.scaled(2.0, (3.0, 4.0, 5.0))
+    if name == "rate-pid":
+        # Its gains are accelerations: the same numbers fly any vehicle (docs/control.md).
+        assert scaled == config
+        return
     assert scaled != config
     # The documented scaling, computed here (docs/vehicles.md): forces times the mass ratio,
     # each axis's torque gains times its own inertia ratio.
@@ -86,14 +85,12 @@ def test_each_record_is_reachable_from_the_options(name):
     assert name in model.CONTROLLERS
     assert dict(model.CONTROLLER_CODES)[name] == record.code
     assert (name in model.TRACKING_CONTROLLERS) == record.tracks_trajectory
-    assert registry.TRACKS_BY_CODE[record.code] == record.tracks_trajectory
-    assert registry.controller_of_code(record.code) is record
     if record.table is not None:
-        default = getattr(model.ModelOptions(), record.table)
+        default = model.ModelOptions().configuration(record)
         assert type(default) is record.config
         assert default == record.config()
-        block = record.pack(default, tuple(preset("script").vehicle.to_array()))
-        assert len(block) == record.ctrl_block[1]
+        block = record.packed(default, tuple(preset("script").vehicle.to_array()))
+        assert len(block) == record.block_size
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -105,8 +102,9 @@ def test_each_record_is_reachable_from_the_scenario_file(name):
     assert spec.tracking == record.tracks_trajectory
     arrays = flight_arrays(spec.preset, spec.scenario, spec.options)
     assert arrays.options[layout.OPT_CONTROLLER] == record.code
+    assert arrays.options[layout.OPT_TRACKING] == record.tracks_trajectory
     if record.table is not None:
-        start, size = record.ctrl_block
+        start, size = layout.CTRL_BLOCK, record.block_size
         assert arrays.ctrl[start : start + size].any(), "its constants are packed"
         # Its table loads with it and is refused with any other controller.
         data = minimal_document(record)

@@ -7,10 +7,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
 from quadsim._jit import layout
+from quadsim._util.declare import Declared, param
 from quadsim._util.validation import require_choice, require_float, require_floats
 from quadsim.control import registry
 from quadsim.control.config import (  # noqa: F401  (re-exported: configured through options)
@@ -32,9 +34,10 @@ ATTITUDES = ("euler", "quaternion")
 #: records: :data:`quadsim.sim.registries.INTEGRATORS`).
 INTEGRATORS = tuple(record.name for record in registries.INTEGRATORS)
 INTEGRATOR_CODES = tuple((r.name, r.code) for r in registries.INTEGRATORS if r.compiled)
-#: Controllers, from their records (:mod:`quadsim.control.registry`): the seed's PD
-#: loops, PID loops, cascaded position control, the geometric SE(3) tracking
-#: controller, the LQR about hover, or none (open loop from a table).
+#: The built-in controllers, from their records (:mod:`quadsim.control.registry`): the
+#: seed's PD loops, PID loops, cascaded position control, the geometric SE(3) tracking
+#: controller, the LQR about hover, or none (open loop from a table). A registered one
+#: is in ``registry.names()``.
 CONTROLLERS = registry.CONTROLLER_NAMES
 CONTROLLER_CODES = tuple((record.name, record.code) for record in registry.CONTROLLERS)
 #: Controllers that follow a reference trajectory.
@@ -58,7 +61,7 @@ _choice = require_choice
 
 
 @dataclass(frozen=True)
-class Actuator:
+class Actuator(Declared):
     """How U1..U4 reach the body.
 
     Parameters
@@ -74,25 +77,41 @@ class Actuator:
         First-order motor time constant (s); 0 means the rotors follow at once.
     """
 
-    model: str = "ideal"
-    min_speed: float = 0.0
-    max_speed: float = SCRIPT_MAX_ROTOR_SPEED
-    time_constant: float = 0.0
+    prefix: ClassVar[str] = "actuator"
 
-    def __post_init__(self) -> None:
-        _choice("actuator.model", self.model, ACTUATORS)
-        low = require_float("actuator.min_speed", self.min_speed, nonnegative=True)
-        high = require_float("actuator.max_speed", self.max_speed, positive=True)
-        if high <= low:
-            raise ValueError(f"actuator.max_speed ({high}) must exceed actuator.min_speed ({low})")
-        tau = require_float("actuator.time_constant", self.time_constant, nonnegative=True)
-        object.__setattr__(self, "min_speed", low)
-        object.__setattr__(self, "max_speed", high)
-        object.__setattr__(self, "time_constant", tau)
+    model: str = param(
+        "ideal", kind="choice", choices=ACTUATORS,
+        doc="`ideal` (the seed's): U1..U4 act as commanded. `rotors`: allocated to rotors "
+        "within the limits below, through a lag",
+    )  # fmt: skip
+    min_speed: float = param(0.0, doc="lowest rotor speed (`rotors` only)", unit="rad/s",
+                             nonnegative=True, library="actuator.min_speed")  # fmt: skip
+    max_speed: float = param(
+        SCRIPT_MAX_ROTOR_SPEED, unit="rad/s", positive=True,
+        doc="highest rotor speed (`rotors` only); must reach the vehicle's hover speed, "
+        "sqrt(m g / Σ b)",
+        type_doc="float > `min_speed`",
+        default_doc=f"{SCRIPT_MAX_ROTOR_SPEED} (the script's motor limit)",
+        library="actuator.max_speed",
+    )  # fmt: skip
+    time_constant: float = param(
+        0.0, doc="first-order motor lag (`rotors` only); 0: the rotors follow at once",
+        unit="s", nonnegative=True, library="actuator.time_constant",
+    )  # fmt: skip
+
+    def validate(self) -> None:
+        if self.max_speed <= self.min_speed:
+            raise ValueError(
+                f"actuator.max_speed ({self.max_speed}) must exceed actuator.min_speed "
+                f"({self.min_speed})"
+            )
+
+
+_XYZ = ("x", "y", "z")
 
 
 @dataclass(frozen=True)
-class Aerodynamics:
+class Aerodynamics(Declared):
     """Translational drag and rotational damping (all zero: the seed's "no drag").
 
     Parameters
@@ -105,16 +124,21 @@ class Aerodynamics:
         About body x, y, z (N m s/rad): torque -k omega_i.
     """
 
-    linear_drag: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    quadratic_drag: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    rotational_damping: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    prefix: ClassVar[str] = "aerodynamics"
+    doc: ClassVar[str] = "drag and rotational damping (all zero by default)"
 
-    def __post_init__(self) -> None:
-        for name in ("linear_drag", "quadratic_drag", "rotational_damping"):
-            values = require_floats(f"aerodynamics.{name}", getattr(self, name), ("x", "y", "z"))
-            for axis, value in zip("xyz", values, strict=True):
-                require_float(f"aerodynamics.{name}.{axis}", value, nonnegative=True)
-            object.__setattr__(self, name, values)
+    linear_drag: tuple[float, float, float] = param(
+        (0.0, 0.0, 0.0), kind="vector", labels=_XYZ, low=0.0, unit="N s/m",
+        doc="force \N{MINUS SIGN}k v on the air-relative velocity, per body axis",
+    )  # fmt: skip
+    quadratic_drag: tuple[float, float, float] = param(
+        (0.0, 0.0, 0.0), kind="vector", labels=_XYZ, low=0.0, unit="N s²/m²",
+        doc="force \N{MINUS SIGN}k \\|v\\| v, per body axis",
+    )  # fmt: skip
+    rotational_damping: tuple[float, float, float] = param(
+        (0.0, 0.0, 0.0), kind="vector", labels=_XYZ, low=0.0, unit="N m s/rad",
+        doc="torque \N{MINUS SIGN}k ω, per body axis",
+    )  # fmt: skip
 
     @property
     def enabled(self) -> bool:
@@ -130,7 +154,7 @@ DEFAULT_GROUND_FRICTION = 0.6
 
 
 @dataclass(frozen=True)
-class Ground:
+class Ground(Declared):
     """The ground plane at z = 0 (:mod:`quadsim.physics.ground`).
 
     Parameters
@@ -144,17 +168,23 @@ class Ground:
         Coulomb friction coefficient mu (-) of the sliding vehicle.
     """
 
-    enabled: bool = False
-    touchdown_speed: float = DEFAULT_TOUCHDOWN_SPEED
-    friction: float = DEFAULT_GROUND_FRICTION
+    prefix: ClassVar[str] = "ground"
+    doc: ClassVar[str] = "the ground plane at z = 0: contact, friction, landing and crashing"
 
-    def __post_init__(self) -> None:
-        if not isinstance(self.enabled, bool):
-            raise ValueError(f"ground.enabled must be true or false, got {self.enabled!r}")
-        speed = require_float("ground.touchdown_speed", self.touchdown_speed, positive=True)
-        mu = require_float("ground.friction", self.friction, nonnegative=True)
-        object.__setattr__(self, "touchdown_speed", speed)
-        object.__setattr__(self, "friction", mu)
+    enabled: bool = param(
+        False, kind="boolean",
+        doc="a ground plane at z = 0: the vehicle rests on it until its thrust exceeds its "
+        "weight, slides on it with friction, and a touchdown ends the flight as `landed` or "
+        "`crashed` (docs/model.md)",
+        default_doc="true for a library vehicle (`vehicle.preset`), false for the seed's "
+        "presets, whose flights have no ground",
+    )  # fmt: skip
+    touchdown_speed: float = param(
+        DEFAULT_TOUCHDOWN_SPEED, unit="m/s", positive=True,
+        doc="highest descent speed of a landing; touching down faster is a crash",
+    )  # fmt: skip
+    friction: float = param(DEFAULT_GROUND_FRICTION, nonnegative=True,
+                            doc="Coulomb friction coefficient of the sliding vehicle")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -289,10 +319,15 @@ class ModelOptions:
         The seed's PD loops, PID loops (``pid``), cascaded position control
         (``cascade``) or the geometric SE(3) controller (``geometric``) following
         ``trajectory``, the LQR about hover (``lqr``), or an open-loop table
-        (``open_loop``); :data:`quadsim.control.registry.CONTROLLERS` has them all.
+        (``open_loop``), or a controller registered by
+        :func:`quadsim.control.registry.register`; :func:`quadsim.control.registry.records`
+        has them all.
     pid, cascade, geometric, lqr : PIDController, CascadeController, GeometricController, \
 LQRController
         Parameters of those controllers.
+    custom : object or None
+        The configuration of a registered controller (an instance of its record's
+        ``config``); None: its defaults.
     trajectory : object or None
         What the tracking controllers follow: anything with
         ``reference_table(t) -> (n, 10)`` (:mod:`quadsim.control.trajectories`).
@@ -329,6 +364,7 @@ LQRController
     cascade: CascadeController = field(default_factory=CascadeController)
     geometric: GeometricController = field(default_factory=GeometricController)
     lqr: LQRController = field(default_factory=LQRController)
+    custom: object | None = None
     trajectory: object | None = None
     controller_mass: float | None = None
     actuator: Actuator = field(default_factory=Actuator)
@@ -344,7 +380,7 @@ LQRController
         _choice("attitude", self.attitude, ATTITUDES)
         _choice("integrator", self.integrator, INTEGRATORS)
         _choice("frame", self.frame, FRAMES)
-        _choice("controller", self.controller, CONTROLLERS)
+        record = registry.controller(self.controller)
         if self.control_rate is not None:
             object.__setattr__(
                 self,
@@ -366,7 +402,7 @@ LQRController
             raise ValueError('controller = "none" needs an open_loop table of inputs')
         if self.controller != "none" and self.open_loop is not None:
             raise ValueError('open_loop is only used with controller = "none"')
-        if self.controller in TRACKING_CONTROLLERS and self.trajectory is None:
+        if record.tracks_trajectory and self.trajectory is None:
             raise ValueError(f'controller = "{self.controller}" needs a trajectory to follow')
         if self.trajectory is not None and not hasattr(self.trajectory, "reference_table"):
             raise ValueError(f"trajectory must have reference_table(t), got {self.trajectory!r}")
@@ -385,6 +421,27 @@ LQRController
         for name, kind in parts:
             if not isinstance(getattr(self, name), kind):
                 raise ValueError(f"{name} must be a {kind.__name__}, got {getattr(self, name)!r}")
+        if self.custom is not None and (
+            record.code != layout.CONTROLLER_LAW or type(self.custom) is not record.config
+        ):
+            raise ValueError(
+                f"custom is the configuration of the registered controller that flies "
+                f"({record.config.__name__ if record.config else 'none'} for "
+                f"{self.controller!r}), got {self.custom!r}"
+            )
+
+    def configuration(self, record=None):
+        """The configuration of controller ``record`` (default: the one that flies), or None.
+
+        A built-in controller's is its field (``pid``, ``cascade``, ...); a registered
+        one's is ``custom``, or its configuration's defaults.
+        """
+        record = registry.controller(self.controller) if record is None else record
+        if record.config is None:
+            return None
+        if record.code != layout.CONTROLLER_LAW:
+            return getattr(self, record.table)
+        return self.custom if self.custom is not None else record.config()
 
     def control_decimation(self, dt: float) -> int:
         """Plant steps per control step at plant step ``dt`` (s)."""
@@ -401,10 +458,6 @@ LQRController
                 "into a whole number of steps"
             )
         return whole
-
-    def controller_code(self) -> int:
-        """The compiled loop's code of the controller."""
-        return registry.controller(self.controller).code
 
     def controller_array(self, vehicle_par: np.ndarray) -> np.ndarray:
         """Controller parameters in the kernel layout (layout.CTRL_*).
@@ -426,13 +479,11 @@ LQRController
             par[layout.PAR_INV_MASS] = 1.0 / self.controller_mass
         values = np.zeros(layout.N_CTRL)
         values[layout.CTRL_MASS] = par[layout.PAR_MASS]
-        # Each record packs its own block; the others' configurations stay at their defaults.
-        for record in registry.CONTROLLERS:
-            if record.pack is None or not (record.pack_always or record.name == self.controller):
-                continue
-            start, size = record.ctrl_block
-            block = record.pack(getattr(self, record.table), tuple(par.tolist()))
-            values[start : start + size] = block
+        # Only the flying controller's block is packed: one controller reads the array.
+        record = registry.controller(self.controller)
+        if record.config is not None:
+            block = record.packed(self.configuration(record), tuple(par.tolist()))
+            values[layout.CTRL_BLOCK : layout.CTRL_BLOCK + len(block)] = block
         return values
 
     def integrator_code(self) -> int:
