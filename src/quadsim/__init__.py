@@ -81,7 +81,8 @@ _PUBLIC = {
     "MinimumSnap": "quadsim.control.trajectories",
     "Circle": "quadsim.control.trajectories",
     "FigureEight": "quadsim.control.trajectories",
-    "tracking_errors": "quadsim.control.trajectories",
+    "Lissajous": "quadsim.control.trajectories",
+    "tracking_errors": "quadsim.analysis.tracking",
     # Many flights
     "fly_batch": "quadsim.sim.batch",
     "BatchResult": "quadsim.sim.batch",
@@ -107,7 +108,7 @@ _PUBLIC = {
     "SweepResult": "quadsim.sweep.runner",
     "Progress": "quadsim.sweep.runner",
     "run_chunk": "quadsim.sweep.runner",
-    "plan_work": "quadsim.sweep.runner",
+    "plan_work": "quadsim.sweep.plan",
     "read_table": "quadsim.sweep.store",
     "column_kinds": "quadsim.sweep.store",
 }
