@@ -44,7 +44,8 @@ MAX_CHUNK_SIZE = 2**20
 #: Version of the table layout; part of the digest, so a change never mixes layouts.
 TABLE_LAYOUT_VERSION = 1
 
-_NAME = r"[A-Za-z_][A-Za-z0-9_]*"
+#: A key: a table of a registered controller may have a hyphen (controller.rate-pid).
+_NAME = r"[A-Za-z_][A-Za-z0-9_-]*"
 _SEGMENT = rf"{_NAME}(?:\[\d+\])*"
 #: A parameter path: dotted names, each with any number of ``[index]``.
 PATH = re.compile(rf"{_SEGMENT}(?:\.{_SEGMENT})*")

@@ -313,6 +313,8 @@ class _Reader:
             base_run = run_spec_from_dict(base, source=scenario_source, name=name)
         except ScenarioFileError as error:
             raise self.error("scenario", str(error)) from None
+        # Again: the base's [controller] plugin may have registered its controller's table.
+        self.schema = scenario_schema()
         defaults = _defaults(base_run)
         prepared = copy.deepcopy(base)
 
