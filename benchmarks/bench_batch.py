@@ -180,7 +180,7 @@ def main() -> None:
     numpy_rate, numpy_end = numpy_seed_steps(runs, steps)
     python_rate, python_end = python_seed_steps(runs[:PYTHON_VEHICLES], steps)
     inputs = inputs_of(runs)
-    _, _, _, record = inputs.fly(record_every=inputs.n - 1)
+    record = inputs.fly(record_every=inputs.n - 1).record
     numpy_agreement = np.max(np.abs(record[-1] - numpy_end))
     python_agreement = np.max(np.abs(record[-1][:, :PYTHON_VEHICLES] - python_end))
 

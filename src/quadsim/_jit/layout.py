@@ -163,11 +163,10 @@ STATUS_OK = 0
 STATUS_NONFINITE = 1
 #: The Euler-angle body reached the pitch limit near +-90 deg (gimbal lock).
 STATUS_GIMBAL_LOCK = 2
-#: Touched the ground descending at most PHYS_TOUCHDOWN_SPEED, or faster. With these two
-#: the failing index the loop returns is the descent speed in units of TOUCHDOWN_SPEED_UNIT.
+#: Touched the ground descending at most PHYS_TOUCHDOWN_SPEED, or faster (the loop's
+#: FlightEnd gives the touchdown's time and speed).
 STATUS_LANDED = 3
 STATUS_CRASHED = 4
-TOUCHDOWN_SPEED_UNIT = 1e-9  #: m/s
 
 # --- Batched flights: per-vehicle setpoints and metric accumulators ---------------
 #: Columns of the (N, N_STEP) step table: the four setpoints after the step (z in m;

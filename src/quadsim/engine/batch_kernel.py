@@ -75,7 +75,7 @@ from quadsim.engine.kernels import (
     fly_euler,
     fly_quaternion,
 )
-from quadsim.engine.plant import finish_step, observe, plant_derivative_inlined
+from quadsim.engine.plant import PlantStep, finish_step, observe, plant_derivative_inlined
 from quadsim.engine.vector_width import aligned_empty, prefer_512_bit_vectors
 
 _PARAM = (0.0,) * N_PARAM
@@ -224,8 +224,11 @@ def _vectorised_sample(scratch, j, k, k0, t, last, h, options, integrator, body,
     status = scratch[_S_STATUS * len(block) + j]
     valid = status == layout.STATUS_OK and all_finite(u)
     scratch[_S_MEASURED * len(block) + j] = 1.0 if valid else 0.0
-    x = advance_plant(x, t, h, u + (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), vehicle, phys,
-                      options, _NO_MIXER, integrator, (), plant_derivative_inlined)  # fmt: skip
+    plant = PlantStep(
+        par=vehicle, phys=phys, options=options, mixer=_NO_MIXER, integrator=integrator, general=()
+    )
+    x = advance_plant(x, t, h, u + (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), plant,
+                      plant_derivative_inlined)  # fmt: skip
     finite = all_finite(x)
     x, out_of_domain = finish_step(x, phys)
     # A failed input stops the flight at k, a failed step at k + 1 (as kernels.fly does).
@@ -299,6 +302,9 @@ def _fly_vectorised_block(body, block, integrator, options, lo, count, inputs, s
         out.acc[layout.ACC_POSITION_MAX, v] = math.nan
         out.status[v] = int(scratch[_S_STATUS * width + j])
         out.n_valid[v] = int(scratch[_S_VALID * width + j])
+        # The seed's model has no ground: no flight of it ends at a touchdown.
+        out.touchdown[0, v] = math.nan
+        out.touchdown[1, v] = math.nan
 
 
 @njit(cache=True, error_model="numpy")
@@ -325,6 +331,7 @@ def _fly_vectorised(body, integrator, block, inputs, settings, out):
     h, n, k0, record_every = settings.h, settings.n, settings.k0, settings.record_every
     measure, thresholds = settings.measure, settings.thresholds
     acc, status, n_valid, record = out.acc, out.status, out.n_valid, out.record
+    touchdown = out.touchdown
     vehicles = inputs.x0.shape[0]
     width = len(block)
     for b in prange((vehicles + width - 1) // width):
@@ -332,7 +339,9 @@ def _fly_vectorised(body, integrator, block, inputs, settings, out):
         block_settings = RunSettings(
             h=h, n=n, k0=k0, record_every=record_every, measure=measure, thresholds=thresholds
         )
-        block_out = BatchOutputs(acc=acc, status=status, n_valid=n_valid, record=record)
+        block_out = BatchOutputs(
+            acc=acc, status=status, n_valid=n_valid, touchdown=touchdown, record=record
+        )
         _fly_vectorised_block(
             body, block, integrator, options, lo, min(width, vehicles - lo), inputs,
             block_settings, block_out,
@@ -359,8 +368,8 @@ _VECTORISED_PARAMETERS = """
         0: never) and the thresholds (:data:`quadsim.engine.accumulators.THRESHOLDS`).
     out : quadsim.engine.inputs.BatchOutputs
         Metric accumulators (layout.N_ACCUMULATOR, N), status and valid samples
-        (N,) int64, and the record (ceil(n / record_every), 12, N) when recording,
-        else any (1, 12, 1).
+        (N,) int64, the touchdowns (2, N) (NaN: the seed's model has no ground), and
+        the record (ceil(n / record_every), 12, N) when recording, else any (1, 12, 1).
 """
 
 
@@ -412,6 +421,7 @@ def _fly_each(plant, variant, inputs, tables, settings, workers, out):
     h, k0, thresholds = settings.h, settings.k0, settings.thresholds
     # The fields of the bundles enter the parallel region alone (see _fly_vectorised).
     acc, status, n_valid, record = out.acc, out.status, out.n_valid, out.record
+    touchdown = out.touchdown
     general = variant.general
     reference, open_loop, wind_events = tables.reference, tables.open_loop, tables.wind_events
     dryden = tables.dryden
@@ -429,7 +439,7 @@ def _fly_each(plant, variant, inputs, tables, settings, workers, out):
         # shared cache lines made two threads slower than one (benchmarks/bench_step.py).
         chunk = (vehicles + workers - 1) // workers
         for v in range(w * chunk, min(vehicles, (w + 1) * chunk)):
-            code, valid, _ = fly_plant(
+            end = fly_plant(
                 plant,
                 tags,
                 vehicle_inputs(inputs, v),
@@ -437,8 +447,11 @@ def _fly_each(plant, variant, inputs, tables, settings, workers, out):
                 flown,
                 FlightLog(log=log, acc=acc, column=v),
             )
-            status[v] = code
-            n_valid[v] = valid
+            status[v] = end.status
+            n_valid[v] = end.samples
+            touchdown[0, v] = end.touchdown_time
+            touchdown[1, v] = end.touchdown_speed
+            valid = end.samples
             if record_every > 0:
                 for row in range(record.shape[0]):
                     for i in range(N_STATE):
@@ -462,7 +475,8 @@ _EACH_PARAMETERS = """
         Logs to use in parallel (one per thread); worker w flies vehicles
         w * ceil(N / workers) onwards, a contiguous run, in log w.
     out : quadsim.engine.inputs.BatchOutputs
-        As for :func:`fly_vectorised_euler`.
+        As for :func:`fly_vectorised_euler`; ``touchdown`` holds each flight's
+        (:class:`quadsim.engine.kernels.FlightEnd`).
 """
 
 

@@ -29,16 +29,17 @@ Nothing is logged or measured.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 from numba import njit, prange
 
 from quadsim._jit import layout
-from quadsim._jit.layout import N_CONTROLLER_STATE, N_GAIN, N_OPTION, N_PARAM, N_PHYS, N_STATE
+from quadsim._jit.layout import N_GAIN, N_OPTION, N_PARAM, N_PHYS, N_STATE
 from quadsim._jit.rng import stream_key
 from quadsim._jit.tuples import all_finite, as_tuple, lane, row, store_lane, store_row
 from quadsim.engine.inputs import vehicle_inputs
 from quadsim.engine.kernels import (
     SENSOR_STREAM,
-    FlightSetup,
     advance_plant,
     command_of,
     command_rotors,
@@ -46,9 +47,10 @@ from quadsim.engine.kernels import (
     has_lag,
     open_loop_inputs,
     prepare,
+    replaced,
     sensed,
 )
-from quadsim.engine.plant import finish_step, observe, plant_derivative_inlined
+from quadsim.engine.plant import PlantStep, finish_step, observe, plant_derivative_inlined
 from quadsim.engine.vector_width import aligned_empty
 from quadsim.physics.ground import CONTACT_LANDED, CONTACT_NONE, ground_contact
 from quadsim.physics.wind import deterministic_wind, dryden_initial, dryden_output, dryden_step
@@ -66,7 +68,6 @@ _EIGHT = (0.0,) * 8
 #: The compile-time tag of the general model (every option may be on): the environments'.
 GENERAL = (0,)
 _CALM = (0.0, 0.0, 0.0)
-_NO_CONTROLLER_STATE = (0.0,) * N_CONTROLLER_STATE
 
 #: The table's status of a vehicle that does not move this period (stopped or held).
 _NOT_MOVING = -1.0
@@ -115,6 +116,21 @@ def _sensor_rows(sensors, v):
     return noise, bias
 
 
+class _VehicleSetup(NamedTuple):
+    """The fields of a :class:`~quadsim.engine.kernels.FlightSetup` that differ between
+    the vehicles of one model (see the class for their meaning)."""
+
+    par: tuple
+    control_par: tuple
+    gains: tuple
+    phys: tuple
+    mixer: tuple
+    mixer_inv: tuple
+    lag: bool
+    sensors: tuple
+    sensor_key: int
+
+
 @njit(cache=True, inline="always")
 def _vehicle_setup(model, inputs, v):
     """Vehicle v's :class:`~quadsim.engine.kernels.FlightSetup`: the model's (``model``,
@@ -130,30 +146,18 @@ def _vehicle_setup(model, inputs, v):
     sensors = _sensor_rows(inputs.sensors, v) if model.use_sensors else model.sensors
     # Computed before the call: numba takes no control flow inside keyword arguments.
     lag = has_lag(model.rotors_model, phys)
-    return FlightSetup(
-        options=model.options,
+    vehicle = _VehicleSetup(
         par=par,
         control_par=control_parameters(par, inputs.ctrl[v, layout.CTRL_MASS]),
-        ctrl=model.ctrl,
         gains=row(inputs.gains, v, _GAIN),
         phys=phys,
         mixer=_matrix(inputs.mixer, v),
         mixer_inv=_matrix(inputs.mixer_inv, v),
-        step=model.step,
-        h_control=model.h_control,
-        controller=model.controller,
-        tracking=model.tracking,
-        integrator=model.integrator,
-        general=model.general,
-        rotors_model=model.rotors_model,
         lag=lag,
-        gyroscopic=model.gyroscopic,
-        use_sensors=model.use_sensors,
         sensors=sensors,
         sensor_key=stream_key(inputs.options[v, layout.OPT_SENSOR_SEED], SENSOR_STREAM),
-        turbulence=model.turbulence,
-        turbulence_key=model.turbulence_key,
     )
+    return replaced(model, vehicle)
 
 
 @njit(cache=True)
@@ -196,11 +200,10 @@ def _step_block(plant, integrator, inputs, wind_events, gusty, dryden, gust, key
         action = (actions[v, 0], actions[v, 1], actions[v, 2], actions[v, 3])
         u = open_loop_inputs(action, measured, previous, k == 0, setup)
         bad, _, _, w_command = command_of(u, _FOUR, setup)
-        memory = (measured, 0, w_command, _NO_CONTROLLER_STATE)
         running = status[v] == layout.STATUS_OK and not held[v]
         if j < count and running:
             store_row(measured_out, v, measured)
-        state = command_rotors(state, memory, setup, k)
+        state = command_rotors(state, w_command, setup, k)
         code = layout.STATUS_NONFINITE if bad >= 0 else layout.STATUS_OK
         table[_T_STATUS * width + j] = code if running else _NOT_MOVING
         table[_T_TIME * width + j] = t
@@ -212,7 +215,7 @@ def _step_block(plant, integrator, inputs, wind_events, gusty, dryden, gust, key
             wind = (wind[0] + g[0], wind[1] + g[1], wind[2] + g[2])
         store_lane(table, _T_WIND, j, wind, block)
         store_lane(table, _T_X, j, state, block)
-        store_lane(table, _T_COMMAND, j, u + memory[2], block)
+        store_lane(table, _T_COMMAND, j, u + w_command, block)
         store_lane(table, _T_PAR, j, setup.par, block)
         store_lane(table, _T_PHYS, j, setup.phys, block)
         for r in range(4):
@@ -229,9 +232,11 @@ def _step_block(plant, integrator, inputs, wind_events, gusty, dryden, gust, key
             par = lane(table, _T_PAR, j, _PARAM, block)
             phys = lane(table, _T_PHYS, j, _PHYS, block)
             command = lane(table, _T_COMMAND, j, _EIGHT, block)
-            stepped = advance_plant(state, t, h, command, wind, par, phys, options,
-                                    _mixer_of(table, j, block), integrator, GENERAL,
-                                    plant_derivative_inlined)  # fmt: skip
+            vehicle = PlantStep(
+                par=par, phys=phys, options=options, mixer=_mixer_of(table, j, block),
+                integrator=integrator, general=GENERAL,
+            )  # fmt: skip
+            stepped = advance_plant(state, t, h, command, wind, vehicle, plant_derivative_inlined)
             finite = all_finite(stepped)
             stepped, out_of_domain = finish_step(stepped, phys)
             contact = CONTACT_NONE

@@ -113,6 +113,9 @@ class BatchOutputs(NamedTuple):
     acc: np.ndarray  #: (layout.N_ACCUMULATOR, N) the metric accumulators
     status: np.ndarray  #: (N,) int64 layout.STATUS_*
     n_valid: np.ndarray  #: (N,) int64 valid samples of each vehicle
+    #: (2, N) time (s) and descent speed (m/s) of the touchdown that ended each flight,
+    #: NaN where none did (kernels.FlightEnd)
+    touchdown: np.ndarray
     #: (ceil(n / record_every), 12, N) Euler-angle states when recording, else any (1, 12, 1)
     record: np.ndarray
 

@@ -31,6 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit, types
+from numba.core.errors import TypingError
 from numba.extending import overload
 
 from quadsim._jit import layout
@@ -66,11 +67,13 @@ from quadsim.engine.accumulators import (
 )
 from quadsim.engine.integrators import euler_step, rk4_step, semi_implicit_euler_step
 from quadsim.engine.plant import (
+    PlantStep,
     applied_inputs,
     euler_plant_derivative,
     finish_step,
     observe,
     pick_by_body,
+    plant_context,
     plant_derivative,
     position_mask,
     quaternion_plant_derivative,
@@ -119,6 +122,68 @@ class FlightSetup(NamedTuple):
     sensor_key: int  #: key of the sensor noise stream
     turbulence: bool  #: Dryden turbulence on
     turbulence_key: int  #: key of the turbulence's random stream
+
+
+class ControllerMemory(NamedTuple):
+    """What :func:`control_update` keeps from one control sample to the next."""
+
+    measured: tuple  #: the measurement at the last control sample (12 floats)
+    table_row: int  #: the open-loop table's row
+    w_command: tuple  #: the rotor speed command (rad/s), held like U1..U4
+    controller_state: tuple  #: the controller's own state, layout.N_CONTROLLER_STATE floats
+
+
+class FlightEnd(NamedTuple):
+    """How a flight's loop ended: what :func:`fly_euler` returns and each batched vehicle
+    reports."""
+
+    status: int  #: layout.STATUS_*
+    #: valid samples from sample 0 (complete and valid; the log holds those logged)
+    samples: int
+    #: on STATUS_NONFINITE or STATUS_GIMBAL_LOCK, the state index concerned,
+    #: layout.N_STATE + j for input j, or layout.N_STATE + layout.N_INPUT + j for the
+    #: squared speed of rotor j; else -1
+    bad_index: int
+    touchdown_time: float  #: s, of the touchdown that ended a landed or crashed flight; else NaN
+    touchdown_speed: float  #: m/s, the descent speed of that touchdown; else NaN
+
+
+@njit(cache=True, inline="always")
+def ended(status, samples, bad_index):
+    """The :class:`FlightEnd` of a flight that did not end at a touchdown."""
+    return FlightEnd(
+        status=status, samples=samples, bad_index=bad_index, touchdown_time=math.nan,
+        touchdown_speed=math.nan,
+    )  # fmt: skip
+
+
+def replaced(bundle, changes):
+    """``bundle`` (a named tuple) with the fields that the named tuple ``changes`` has
+    taken from it: ``bundle._replace(**changes._asdict())``, which numba 0.68 lacks.
+
+    Lets a compiled caller derive a bundle from another without listing its fields.
+    """
+    return bundle._replace(**changes._asdict())
+
+
+@overload(replaced, inline="always")
+def _replaced(bundle, changes):
+    if not isinstance(bundle, types.BaseNamedTuple) or not isinstance(
+        changes, types.BaseNamedTuple
+    ):
+        raise TypingError("replaced(bundle, changes) takes two named tuples")
+    unknown = set(changes.fields) - set(bundle.fields)
+    if unknown:
+        raise TypingError(f"replaced: {bundle.instance_class.__name__} has no {sorted(unknown)}")
+    # The constructor's arguments, generated from the two types' field names: numba takes
+    # no ** in compiled code.
+    arguments = ", ".join(
+        f"{name}=changes.{name}" if name in changes.fields else f"{name}=bundle.{name}"
+        for name in bundle.fields
+    )
+    scope = {"cls": bundle.instance_class}
+    exec(f"def impl(bundle, changes):\n    return cls({arguments})\n", scope)
+    return scope["impl"]
 
 
 def switch_tag(code: int) -> tuple:
@@ -270,10 +335,8 @@ def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop
         Its time (s).
     observed : tuple of float
         The plant's Euler-angle state now.
-    memory : tuple
-        What the controller keeps between samples: (measurement at the previous
-        control sample, open-loop table row, rotor speed command, the
-        controller's own state of layout.N_CONTROLLER_STATE floats).
+    memory : ControllerMemory
+        What the controller keeps between samples.
     setup : FlightSetup
         :func:`prepare` of the flight (its controller among them).
     setpoint : tuple of float
@@ -286,14 +349,15 @@ def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop
     tuple
         (bad_index or -1, u, w_sq, saturated, memory): the inputs U1..U4, the
         squared rotor speeds they ask for (inverse of eq. (7)), whether the
-        allocation cut the request and the new memory, whose entry 2 is the
-        rotor speed command (:func:`command_rotors` gives it to the plant). A
+        allocation cut the request and the new memory, whose ``w_command``
+        :func:`command_rotors` gives to the plant. A
         bad index >= 0 names a non-finite input (layout.N_STATE + j) or squared
         rotor speed (+ layout.N_INPUT).
     """
     inline_in_llvm()
     options = setup.options
-    measured_before, table, w_command, controller_state = memory
+    measured_before, table = memory.measured, memory.table_row
+    w_command, controller_state = memory.w_command, memory.controller_state
     measured = sensed(observed, setup, k)
     first = k == 0
     h_control = setup.h_control
@@ -314,7 +378,11 @@ def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop
                open_loop[table, 4])  # fmt: skip
         u = open_loop_inputs(row, measured, measured_before, first, setup)
     bad, w_sq, saturated, w_command = command_of(u, w_command, setup)
-    return bad, u, w_sq, saturated, (measured, table, w_command, controller_state)
+    new_memory = ControllerMemory(
+        measured=measured, table_row=table, w_command=w_command,
+        controller_state=controller_state,
+    )  # fmt: skip
+    return bad, u, w_sq, saturated, new_memory
 
 
 @njit(cache=True, inline="always")
@@ -374,14 +442,14 @@ def command_of(u, w_command, setup):
 
 
 @njit(cache=True, inline="always")
-def command_rotors(x, memory, setup, k):
-    """The plant state ``x`` after control sample ``k`` commanded its rotors (``memory[2]``).
+def command_rotors(x, w_command, setup, k):
+    """The plant state ``x`` after control sample ``k`` commanded its rotors ``w_command``.
 
     Without a lag the rotors follow at once; with one they start at the first command.
     The seed's ideal actuator needs no rotor speeds; the gyroscopic torque does.
     """
     if (setup.rotors_model or setup.gyroscopic) and (not setup.lag or k == 0):
-        return with_rotors(x, memory[2])
+        return with_rotors(x, w_command)
     return x
 
 
@@ -461,60 +529,52 @@ def _integrate(integrator, derivative, x, t, h, context):
 
 
 @njit(cache=True, inline="always")
-def advance_plant(
-    x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag,
-    derivative=plant_derivative,
-):  # fmt: skip
+def advance_plant(x, t, h, command, wind, plant, derivative=plant_derivative):
     """The plant state one step of ``h`` later, inputs and wind held over the step.
 
-    ``command`` is U1..U4 followed by the four rotor speed commands (rad/s);
-    the rest is what :func:`quadsim.engine.plant.loads` takes; ``integrator`` is the
-    rule's code or its :func:`switch_tag` (see :func:`integrate`). ``derivative`` is
-    :func:`quadsim.engine.plant.plant_derivative` or its inlined twin.
+    ``command`` is U1..U4 followed by the four rotor speed commands (rad/s),
+    ``wind`` the wind (m/s, Earth frame) and ``plant`` the
+    :class:`~quadsim.engine.plant.PlantStep` of the vehicle, whose ``integrator``
+    is the rule's code or its :func:`switch_tag` (see :func:`integrate`).
+    ``derivative`` is :func:`quadsim.engine.plant.plant_derivative` or its inlined twin.
     """
-    context = (command, wind, par, phys, options, mixer, general_tag)
-    return integrate(integrator, derivative, x, t, h, context)
+    context = plant_context(command, wind, plant)
+    return integrate(plant.integrator, derivative, x, t, h, context)
 
 
 @compiled_once()
-def _step_euler_plant(x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag):
+def _step_euler_plant(x, t, h, command, wind, plant):
     """One step of the Euler-angle plant (see :func:`step_plant`)."""
     inline_in_llvm()
-    context = (command, wind, par, phys, options, mixer, general_tag)
-    return integrate_with_code(integrator, euler_plant_derivative, x, t, h, context)
+    context = plant_context(command, wind, plant)
+    return integrate_with_code(plant.integrator, euler_plant_derivative, x, t, h, context)
 
 
 @compiled_once()
-def _step_quaternion_plant(x, t, h, command, wind, par, phys, options, mixer, integrator,
-                           general_tag):  # fmt: skip
+def _step_quaternion_plant(x, t, h, command, wind, plant):
     """One step of the quaternion plant (see :func:`step_plant`)."""
     inline_in_llvm()
-    context = (command, wind, par, phys, options, mixer, general_tag)
-    return integrate_with_code(integrator, quaternion_plant_derivative, x, t, h, context)
+    context = plant_context(command, wind, plant)
+    return integrate_with_code(plant.integrator, quaternion_plant_derivative, x, t, h, context)
 
 
-def step_plant(x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag):
+def step_plant(x, t, h, command, wind, plant):
     """The plant state one step of ``h`` later (see :func:`advance_plant`), for the
     single-flight loops: the derivative is called, not inlined.
 
     Compiled once per body and ``general`` tag, with every integrator, and inlined
     by LLVM into the loop.
     """
-    return advance_plant(x, t, h, command, wind, par, phys, options, mixer, integrator,
-                         general_tag)  # fmt: skip
+    return advance_plant(x, t, h, command, wind, plant)
 
 
 @overload(step_plant, inline="always")
-def _step_plant(x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag):
-    def euler(x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag):
-        return _step_euler_plant(
-            x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag
-        )
+def _step_plant(x, t, h, command, wind, plant):
+    def euler(x, t, h, command, wind, plant):
+        return _step_euler_plant(x, t, h, command, wind, plant)
 
-    def quaternion(x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag):
-        return _step_quaternion_plant(
-            x, t, h, command, wind, par, phys, options, mixer, integrator, general_tag
-        )
+    def quaternion(x, t, h, command, wind, plant):
+        return _step_quaternion_plant(x, t, h, command, wind, plant)
 
     return pick_by_body(x, euler, quaternion)
 
@@ -549,9 +609,7 @@ class LoopState(NamedTuple):
 
     x: tuple  #: the plant state (body and rotor speeds)
     observed: tuple  #: the Euler-angle state at the last sample (angle continuity)
-    #: what control_update keeps: (measurement at the last control sample, open-loop
-    #: table row, rotor speed command, the controller's own state)
-    memory: tuple
+    memory: ControllerMemory  #: what control_update keeps
     u: tuple  #: U1..U4 of the last control sample
     w_sq: tuple  #: the squared rotor speeds they ask for
     saturated: bool  #: whether the allocation cut that request
@@ -569,7 +627,10 @@ def initial_state(x, setup, initial_euler, tables):
     return LoopState(
         x=x,
         observed=observed,
-        memory=(observed, 0, (0.0, 0.0, 0.0, 0.0), controller_state),
+        memory=ControllerMemory(
+            measured=observed, table_row=0, w_command=(0.0, 0.0, 0.0, 0.0),
+            controller_state=controller_state,
+        ),  # fmt: skip
         u=(0.0, 0.0, 0.0, 0.0),
         w_sq=(0.0, 0.0, 0.0, 0.0),
         saturated=False,
@@ -610,11 +671,11 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
 
     Returns
     -------
-    tuple
-        (status, samples, bad_index, state): the layout.STATUS_* code, the
-        number of valid samples from sample 0 (``k_end`` unless the flight
-        stopped), the failing index (see :func:`fly_euler`) and the state at
-        the next sample (at the failing one if it stopped).
+    end : FlightEnd
+        How the samples ended; ``end.samples`` is ``k_end`` (at most n) unless the
+        flight stopped.
+    state : LoopState
+        The state at the next sample (at the failing one if it stopped).
     """
     h, n, k0 = settings.h, settings.n, settings.k0
     record_every, measure, thresholds = settings.record_every, settings.measure, settings.thresholds
@@ -634,6 +695,12 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
     # not the literal 0: numba would compile log_sample for each type the row takes.
     row = np.int64(0)
     row_sample = np.int64(0)
+    plant = PlantStep(
+        par=setup.par, phys=phys, options=options, mixer=setup.mixer,
+        integrator=setup.integrator, general=variant.general,
+    )  # fmt: skip
+    ground = len(variant.general) > 0 and options[layout.OPT_GROUND] != 0
+    end = ended(layout.STATUS_OK, min(k_end, n), -1)
     for k in range(k_begin, k_end):
         t = k * h
         observed = observe(x, observed)
@@ -643,9 +710,9 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
                 k, t, observed, memory, setup, setpoint, reference, open_loop
             )
             if bad >= 0:
-                return layout.STATUS_NONFINITE, k, bad, LoopState(x, observed, memory, u, w_sq,
-                                                                  saturated, gust)  # fmt: skip
-            x = command_rotors(x, memory, setup, k)
+                end = ended(layout.STATUS_NONFINITE, k, bad)
+                break
+            x = command_rotors(x, memory.w_command, setup, k)
         if has_wind:
             wind = current_wind(gust, wind_events, dryden_c, t, turbulence)
         if record_every > 0 and k == row_sample:
@@ -662,41 +729,32 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
             break
 
         z_before = x[layout.Z]
-        # memory[2]: the rotor speed command, held like U1..U4.
-        x = step_plant(x, t, h, u + memory[2], wind, setup.par, phys, options, setup.mixer,
-                       setup.integrator, variant.general)  # fmt: skip
+        # The rotor speed command is held like U1..U4.
+        x = step_plant(x, t, h, u + memory.w_command, wind, plant)
         if turbulence:
             gust = turbulence_step(gust, dryden_phi, dryden_chol, setup.turbulence_key, k)
         if not all_finite(x):
-            return (
-                layout.STATUS_NONFINITE,
-                k + 1,
-                first_nonfinite(x),
-                LoopState(x, observed, memory, u, w_sq, saturated, gust),
-            )
+            end = ended(layout.STATUS_NONFINITE, k + 1, first_nonfinite(x))
+            break
         x, out_of_domain = finish_step(x, phys)
         if out_of_domain:
-            return (
-                layout.STATUS_GIMBAL_LOCK,
-                k + 1,
-                layout.THETA,
-                LoopState(x, observed, memory, u, w_sq, saturated, gust),
-            )
-        if len(variant.general) > 0 and options[layout.OPT_GROUND]:
+            end = ended(layout.STATUS_GIMBAL_LOCK, k + 1, layout.THETA)
+            break
+        if ground:
             x, contact, descent = ground_contact(x, z_before, phys[layout.PHYS_TOUCHDOWN_SPEED],
                                                  phys[layout.PHYS_GROUND_FRICTION])  # fmt: skip
             if contact != CONTACT_NONE:
-                status = (
-                    layout.STATUS_LANDED if contact == CONTACT_LANDED else (layout.STATUS_CRASHED)
-                )
-                return (
-                    status,
-                    k + 1,
-                    int(descent / layout.TOUCHDOWN_SPEED_UNIT + 0.5),
-                    LoopState(x, observed, memory, u, w_sq, saturated, gust),
-                )
-    return layout.STATUS_OK, min(k_end, n), -1, LoopState(x, observed, memory, u, w_sq,
-                                                          saturated, gust)  # fmt: skip
+                landed = contact == CONTACT_LANDED
+                end = FlightEnd(
+                    status=layout.STATUS_LANDED if landed else layout.STATUS_CRASHED,
+                    samples=k + 1, bad_index=-1, touchdown_time=(k + 1) * h,
+                    touchdown_speed=descent,
+                )  # fmt: skip
+                break
+    state = LoopState(
+        x=x, observed=observed, memory=memory, u=u, w_sq=w_sq, saturated=saturated, gust=gust
+    )
+    return end, state
 
 
 @njit(cache=True)
@@ -712,9 +770,8 @@ def fly(x, variant, inputs, tables, settings, out):
     if settings.measure != MEASURE_NONE:
         start_accumulators(out.acc, out.column, settings.thresholds)
     state = initial_state(x, setup, inputs.initial_euler, tables)
-    status, n_valid, bad, _ = fly_samples(state, 0, settings.n, variant, setup, tables, settings,
-                                          out)  # fmt: skip
-    return status, n_valid, bad
+    end, _ = fly_samples(state, 0, settings.n, variant, setup, tables, settings, out)
+    return end
 
 
 _FLY_PARAMETERS = """
@@ -740,15 +797,10 @@ _FLY_PARAMETERS = """
 
     Returns
     -------
-    status : int
-        ``layout.STATUS_OK``, ``STATUS_NONFINITE`` or ``STATUS_GIMBAL_LOCK``.
-    n_valid : int
-        Number of leading samples flown that are complete and valid (the log holds
-        those of them that were logged).
-    bad_index : int
-        On failure, the state index concerned, ``layout.N_STATE + j`` for input j,
-        or ``layout.N_STATE + layout.N_INPUT + j`` for the squared speed of rotor j;
-        -1 on success.
+    FlightEnd
+        The status (layout.STATUS_*), the leading samples flown that are complete
+        and valid (the log holds those of them that were logged), the failing
+        index and the touchdown's time and speed.
 """
 
 

@@ -7,8 +7,8 @@ and, when off, leaves the seed's equations exactly as printed: the seed
 presets give the same numbers bit for bit.
 
 The derivative functions share one signature, ``f(x, t, context)``, with
-``context = (command, wind, par, phys, options, mixer, general)``, all tuples,
-so that the compiled loop passes no arrays (and no reference counts) per step:
+``context`` a :class:`PlantContext` of tuples, so that the compiled loop passes
+no arrays (and no reference counts) per step:
 
 command : 8-tuple
     U1..U4 as commanded (N, N m), then the rotor speeds commanded (rad/s).
@@ -29,6 +29,7 @@ general : tuple
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, types
@@ -51,6 +52,41 @@ EULER_VELOCITY_MASK = (0, 0, 0, 1, 1, 1, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1)
 EULER_POSITION_MASK = (1, 1, 1, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0)
 QUATERNION_VELOCITY_MASK = (0, 0, 0, 1, 1, 1, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1)
 QUATERNION_POSITION_MASK = (1, 1, 1, 0, 0, 0, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0)
+
+
+class PlantStep(NamedTuple):
+    """What a plant step needs beyond the state, time, step and held inputs: the
+    vehicle, its model and the integration rule (fields as in the module docstring)."""
+
+    par: tuple  #: vehicle parameters, layout.PAR_*
+    phys: tuple  #: further physical constants, layout.PHYS_*
+    options: tuple  #: integer options, layout.OPT_*
+    mixer: tuple  #: the 4x4 allocation matrix, row by row
+    #: layout.INTEGRATOR_* code, or its switch tag (see quadsim.engine.kernels.integrate)
+    integrator: object
+    general: tuple  #: the compile-time switch of the model (see the module docstring)
+
+
+class PlantContext(NamedTuple):
+    """The third argument of every derivative function (see the module docstring)."""
+
+    command: tuple  #: U1..U4 commanded, then the rotor speeds commanded (rad/s)
+    wind: tuple  #: wind velocity (m/s, Earth frame), held over the step
+    par: tuple  #: vehicle parameters, layout.PAR_*
+    phys: tuple  #: further physical constants, layout.PHYS_*
+    options: tuple  #: integer options, layout.OPT_*
+    mixer: tuple  #: the 4x4 allocation matrix, row by row
+    general: tuple  #: the compile-time switch of the model
+
+
+@njit(cache=True, inline="always")
+def plant_context(command, wind, plant):
+    """The :class:`PlantContext` of a step with inputs ``command`` and ``wind`` held, for
+    the vehicle and model of the :class:`PlantStep` ``plant``."""
+    return PlantContext(
+        command=command, wind=wind, par=plant.par, phys=plant.phys, options=plant.options,
+        mixer=plant.mixer, general=plant.general,
+    )  # fmt: skip
 
 
 @njit(cache=True, inline="always")
@@ -163,8 +199,10 @@ def loads(rotation, velocity, rates, rotors, t, context):
     """
     # Compiled once for both bodies (and each general tag), and inlined by LLVM.
     inline_in_llvm()
-    command, wind, par, phys, options, mixer, general_tag = context
-    if len(general_tag) == 0:
+    command, par, phys, options, mixer = (
+        context.command, context.par, context.phys, context.options, context.mixer
+    )  # fmt: skip
+    if len(context.general) == 0:
         # The seed's model: U1..U4 act as commanded; nothing else acts. The extra
         # acceleration is -0.0, which compilers drop from a sum (y + -0.0 is y for every
         # y, including -0.0), where y + 0.0 costs an addition.
@@ -172,7 +210,7 @@ def loads(rotation, velocity, rates, rotors, t, context):
     actuator = options[layout.OPT_ACTUATOR]
     aerodynamics = options[layout.OPT_AERODYNAMICS] != 0
     U1, U2, U3, U4 = applied_inputs(rotors, command, mixer, actuator)
-    acceleration = drag_acceleration(rotation, velocity, wind, par, phys, aerodynamics)
+    acceleration = drag_acceleration(rotation, velocity, context.wind, par, phys, aerodynamics)
     damping = damping_torque(rates, phys, aerodynamics)
     gyro = gyroscopic_torque(rates, rotors, mixer, par, phys, options[layout.OPT_GYROSCOPIC] != 0)
     torque = (U2 + damping[0] + gyro[0], U3 + damping[1] + gyro[1], U4 + damping[2] + gyro[2])
@@ -198,7 +236,7 @@ def euler_plant_derivative(x, t, context):
     rates = (x[layout.P], x[layout.Q], x[layout.R])
     rotors = euler_rotors(x)
     U1, torque, acceleration, rotor_rates = loads(rotation, velocity, rates, rotors, t, context)
-    par = context[2]
+    par = context.par
     return euler_body_derivative_loads(x, trig, U1, torque, acceleration, par) + rotor_rates
 
 
@@ -240,7 +278,7 @@ def quaternion_plant_derivative(x, t, context):
     rates = (x[layout.QP_P], x[layout.QP_Q], x[layout.QP_R])
     rotors = quaternion_rotors(x)
     U1, torque, acceleration, rotor_rates = loads(rotation, velocity, rates, rotors, t, context)
-    par = context[2]
+    par = context.par
     return (
         quaternion_body_derivative_loads(x, rotation, U1, torque, acceleration, par) + rotor_rates
     )

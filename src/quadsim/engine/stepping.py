@@ -26,7 +26,13 @@ from quadsim._jit import layout
 from quadsim._jit.tuples import lane, store_lane
 from quadsim.engine.accumulators import MEASURE_NONE
 from quadsim.engine.inputs import FlightLog, FlightTables, RunSettings, Variant, vehicle_inputs
-from quadsim.engine.kernels import LoopState, fly_samples, initial_state, prepare
+from quadsim.engine.kernels import (
+    ControllerMemory,
+    LoopState,
+    fly_samples,
+    initial_state,
+    prepare,
+)
 from quadsim.engine.plant import observe
 
 # --- One vehicle's LoopState in a row of floats ---------------------------------------
@@ -59,13 +65,13 @@ def _read(row, start, template):
 @njit(cache=True, inline="always")
 def store_state(row, state):
     """Write a :class:`~quadsim.engine.kernels.LoopState` into a carry row."""
-    measured, table, w_command, controller_state = state.memory
+    memory = state.memory
     store_lane(row, C_X, 0, state.x, _ONE)
     store_lane(row, C_OBSERVED, 0, state.observed, _ONE)
-    store_lane(row, C_MEASURED, 0, measured, _ONE)
-    row[C_TABLE_ROW] = table
-    store_lane(row, C_W_COMMAND, 0, w_command, _ONE)
-    store_lane(row, C_CONTROLLER, 0, controller_state, _ONE)
+    store_lane(row, C_MEASURED, 0, memory.measured, _ONE)
+    row[C_TABLE_ROW] = memory.table_row
+    store_lane(row, C_W_COMMAND, 0, memory.w_command, _ONE)
+    store_lane(row, C_CONTROLLER, 0, memory.controller_state, _ONE)
     store_lane(row, C_U, 0, state.u, _ONE)
     store_lane(row, C_W_SQ, 0, state.w_sq, _ONE)
     row[C_SATURATED] = 1.0 if state.saturated else 0.0
@@ -76,11 +82,11 @@ def store_state(row, state):
 def load_state(row, plant):
     """The :class:`~quadsim.engine.kernels.LoopState` in a carry row (``plant``: a
     template of the plant state, whose length picks the body)."""
-    memory = (
-        _read(row, C_MEASURED, _STATE),
-        int(row[C_TABLE_ROW]),
-        _read(row, C_W_COMMAND, _FOUR),
-        _read(row, C_CONTROLLER, _CONTROLLER_STATE),
+    memory = ControllerMemory(
+        measured=_read(row, C_MEASURED, _STATE),
+        table_row=int(row[C_TABLE_ROW]),
+        w_command=_read(row, C_W_COMMAND, _FOUR),
+        controller_state=_read(row, C_CONTROLLER, _CONTROLLER_STATE),
     )
     return LoopState(
         x=_read(row, C_X, plant),
@@ -107,7 +113,8 @@ def start_vehicle(plant, variant, vehicle, tables, h, carry, observation):
 @njit(cache=True, error_model="numpy")
 def step_vehicle(plant, variant, vehicle, tables, settings, begin, end, carry, observation):
     """Fly one vehicle from sample ``begin`` to ``end`` from the state in ``carry``; write the
-    new state back and return (status, next sample, bad index) as :func:`fly_samples` does.
+    new state back and return the :class:`~quadsim.engine.kernels.FlightEnd` of
+    :func:`fly_samples` (``samples``: the next sample).
 
     A function of its own, called from the parallel loop (as the batch calls
     kernels.fly_euler): inlined there, the loop is too large for numba's
@@ -116,12 +123,12 @@ def step_vehicle(plant, variant, vehicle, tables, settings, begin, end, carry, o
     setup = prepare(vehicle, settings.h, len(variant.general))
     nowhere = FlightLog(log=carry.reshape((1, carry.shape[0])), acc=observation.reshape((1, 12)),
                         column=0)  # fmt: skip
-    code, reached, failed, state = fly_samples(
+    stop, state = fly_samples(
         load_state(carry, plant), begin, end, variant, setup, tables, settings, nowhere
     )
     store_state(carry, state)
     _observe_into(observation, state)
-    return code, reached, failed
+    return stop
 
 
 @njit(cache=True, inline="always")
@@ -211,10 +218,11 @@ def step_each(plant, variant, inputs, tables, commands, settings, samples, carry
             h=h, n=n, k0=k0, record_every=0, measure=MEASURE_NONE, thresholds=thresholds
         )
         begin = sample[v]
-        code, reached, failed = step_vehicle(
+        stop = step_vehicle(
             plant, Variant(general=general), vehicle_inputs(inputs, v), shared, silent, begin,
             begin + samples, carry[v], observation[v],
         )  # fmt: skip
-        sample[v] = min(reached, n - 1) if code == layout.STATUS_OK else reached
-        status[v] = code
-        bad[v] = failed
+        reached = stop.samples
+        sample[v] = min(reached, n - 1) if stop.status == layout.STATUS_OK else reached
+        status[v] = stop.status
+        bad[v] = stop.bad_index

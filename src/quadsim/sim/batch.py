@@ -60,18 +60,24 @@ class BatchResult:
     Attributes
     ----------
     status : numpy.ndarray
-        (N,) str: "success", "nonfinite" or "gimbal_lock".
+        (N,) str: "success", "nonfinite", "gimbal_lock", "landed" or "crashed".
     metrics : dict of str to numpy.ndarray
         :data:`METRIC_COLUMNS`, each (N,) float64.
     trajectories : numpy.ndarray or None
         (N, n_recorded, 12) Euler-angle states (layout.STATE_NAMES) every
         ``record_every`` samples from sample 0 when asked for, else None;
         NaN from the first invalid sample of a flight that stopped.
+    touchdown_time, touchdown_speed : numpy.ndarray
+        (N,) float64: time (s) and descent speed (m/s) of the touchdown that ended a
+        "landed" or "crashed" flight, NaN for the others; as its single flight's
+        ``SimulationResult.touchdown``, bit for bit.
     """
 
     status: np.ndarray
     metrics: dict
     trajectories: np.ndarray | None = None
+    touchdown_time: np.ndarray | None = None
+    touchdown_speed: np.ndarray | None = None
 
     def table(self) -> dict:
         """Columns ``status`` then :data:`METRIC_COLUMNS`, one row per flight."""
@@ -183,7 +189,7 @@ class BatchInputs:
         )
 
     def fly(self, block: int = DEFAULT_BLOCK, record_every: int = 0, workers: int = 1):
-        """Run the compiled loop; returns (accumulators, status, n_valid, record).
+        """Run the compiled loop; returns its filled :class:`~quadsim.engine.inputs.BatchOutputs`.
 
         ``block`` is the vectorised loop's, ``workers`` the other loop's parallelism.
         """
@@ -191,6 +197,7 @@ class BatchInputs:
         acc = np.empty((layout.N_ACCUMULATOR, self.size))
         status = np.empty(self.size, dtype=np.int64)
         n_valid = np.empty(self.size, dtype=np.int64)
+        touchdown = np.empty((2, self.size))
         if record_every > 0:
             rows = (self.n + record_every - 1) // record_every
             record = np.full((rows, layout.N_STATE, self.size), math.nan)
@@ -203,7 +210,9 @@ class BatchInputs:
             h=first.h, n=self.n, k0=self.k0, record_every=record_every, measure=MEASURE_STEP,
             thresholds=THRESHOLDS,
         )  # fmt: skip
-        out = BatchOutputs(acc=acc, status=status, n_valid=n_valid, record=record)
+        out = BatchOutputs(
+            acc=acc, status=status, n_valid=n_valid, touchdown=touchdown, record=record
+        )
         if self.vectorised:
             kernel = fly_vectorised_euler if euler else fly_vectorised_quaternion
             integrator = switch_tag(first.options[layout.OPT_INTEGRATOR])
@@ -211,7 +220,7 @@ class BatchInputs:
         else:
             kernel = fly_each_euler if euler else fly_each_quaternion
             kernel(first.variant, inputs, first.tables, settings, min(workers, self.size), out)
-        return acc, status, n_valid, record
+        return out
 
 
 def require_batchable(options) -> None:
@@ -311,19 +320,25 @@ def fly_flights(
     n_runs = len(flights)
     status = np.empty(n_runs, dtype=object)
     metrics = {name: np.empty(n_runs) for name in METRIC_COLUMNS}
+    touchdown = np.empty((2, n_runs))
     trajectories = None
     with numba_threads(threads) as used:
         for members in groups.values():
             inputs = BatchInputs.from_flights([flights[i] for i in members])
-            codes, group, record = _fly_group(inputs, block, record_every, used)
+            codes, group, out = _fly_group(inputs, block, record_every, used)
             for name in METRIC_COLUMNS:
                 metrics[name][members] = group[name]
             status[members] = codes
+            touchdown[:, members] = out.touchdown
+            record = out.record
             if record_every:
                 if trajectories is None:
                     trajectories = np.empty((n_runs, record.shape[0], layout.N_STATE))
                 trajectories[members] = np.transpose(record, (2, 0, 1))
-    return BatchResult(status.astype(str), metrics, trajectories)
+    return BatchResult(
+        status.astype(str), metrics, trajectories, touchdown_time=touchdown[0],
+        touchdown_speed=touchdown[1],
+    )  # fmt: skip
 
 
 def fly_inputs(
@@ -341,8 +356,11 @@ def fly_inputs(
     """
     check_settings(threads, block, 0)
     with numba_threads(threads) as used:
-        codes, metrics, _ = _fly_group(inputs, block, 0, used)
-    return BatchResult(np.asarray(codes, dtype=object).astype(str), metrics)
+        codes, metrics, out = _fly_group(inputs, block, 0, used)
+    return BatchResult(
+        np.asarray(codes, dtype=object).astype(str), metrics, touchdown_time=out.touchdown[0],
+        touchdown_speed=out.touchdown[1],
+    )  # fmt: skip
 
 
 @contextlib.contextmanager
@@ -358,8 +376,8 @@ def numba_threads(threads: int | None):
 
 
 def _fly_group(inputs: BatchInputs, block: int, record_every: int, workers: int):
-    """Fly one group: its status names, metric columns and the record of :meth:`BatchInputs.fly`."""
-    acc, codes, n_valid, record = inputs.fly(block, record_every, workers=workers)
+    """Fly one group: its status names, metric columns and the outputs of :meth:`BatchInputs.fly`."""
+    out = inputs.fly(block, record_every, workers=workers)
     tracking = controller_of_code(inputs.first.options[layout.OPT_CONTROLLER]).tracks_trajectory
-    metrics = metrics_of(acc, n_valid, inputs.k0, inputs.steps, inputs.first.h, tracking)
-    return [STATUS_NAMES[int(code)] for code in codes], metrics, record
+    metrics = metrics_of(out.acc, out.n_valid, inputs.k0, inputs.steps, inputs.first.h, tracking)
+    return [STATUS_NAMES[int(code)] for code in out.status], metrics, out

@@ -25,7 +25,13 @@ from quadsim.engine.inputs import (
     Variant,
     inputs_of,
 )
-from quadsim.engine.kernels import complete_log, fly_euler, fly_quaternion, switch_tag
+from quadsim.engine.kernels import (
+    FlightEnd,
+    complete_log,
+    fly_euler,
+    fly_quaternion,
+    switch_tag,
+)
 from quadsim.physics.dynamics import euler_from_quaternion, quaternion_from_euler
 from quadsim.physics.mixer import frame_mixer, mixer_inverse
 from quadsim.physics.params import Preset
@@ -109,14 +115,12 @@ class KernelCall:
         """How many of the first ``n_valid`` samples the log holds."""
         return (n_valid + self.record_every - 1) // self.record_every
 
-    def run(self) -> tuple[int, int, int]:
-        """Fly, complete the log; return the kernel's (status, n_valid, bad_index)."""
-        status, n_valid, bad_index = self.kernel(
-            self.variant, self.inputs, self.tables, self.settings, self.out
-        )
+    def run(self) -> FlightEnd:
+        """Fly, complete the log; return the kernel's :class:`FlightEnd`."""
+        end = self.kernel(self.variant, self.inputs, self.tables, self.settings, self.out)
         ideal = self.options[layout.OPT_ACTUATOR] == layout.ACTUATOR_IDEAL
-        complete_log(self.log, self.logged(n_valid), ideal)
-        return status, n_valid, bad_index
+        complete_log(self.log, self.logged(end.samples), ideal)
+        return end
 
 
 def hover_speeds(par: np.ndarray, mixer: np.ndarray) -> np.ndarray:
@@ -347,16 +351,16 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
     )
 
 
-def _touchdown(status: int, t_fail: float, bad_index: int) -> tuple[float, float] | None:
-    """(time, speed) of a touchdown that ended the flight, else None: the loop returns the
-    descent speed in its failing-index slot, in units of layout.TOUCHDOWN_SPEED_UNIT."""
-    if status in (layout.STATUS_LANDED, layout.STATUS_CRASHED):
-        return t_fail, bad_index * layout.TOUCHDOWN_SPEED_UNIT
+def _touchdown(end: FlightEnd) -> tuple[float, float] | None:
+    """(time, speed) of the touchdown that ended the flight, else None."""
+    if end.status in (layout.STATUS_LANDED, layout.STATUS_CRASHED):
+        return end.touchdown_time, end.touchdown_speed
     return None
 
 
-def _failure_message(t_fail: float, status: int, bad_index: int, gimbal_limit: float) -> str:
-    touchdown = _touchdown(status, t_fail, bad_index)
+def _failure_message(t_fail: float, end: FlightEnd, gimbal_limit: float) -> str:
+    status, bad_index = end.status, end.bad_index
+    touchdown = _touchdown(end)
     if touchdown is not None:
         return f"touched the ground at t = {t_fail:.6g} s descending at {touchdown[1]:.4g} m/s"
     if status == layout.STATUS_GIMBAL_LOCK:
@@ -374,8 +378,9 @@ def _failure_message(t_fail: float, status: int, bad_index: int, gimbal_limit: f
     return f"{what} became non-finite at t = {t_fail:.6g} s; the flight stopped there"
 
 
-def build_result(chosen: Preset, call: KernelCall, status: int, n_valid: int, bad_index: int):
+def build_result(chosen: Preset, call: KernelCall, end: FlightEnd):
     """Turn a finished kernel call into a :class:`SimulationResult` with its message."""
+    status, n_valid = end.status, end.samples
     logged = call.logged(n_valid)
     t = call.times[:logged]
     log = call.log[:logged]
@@ -386,9 +391,7 @@ def build_result(chosen: Preset, call: KernelCall, status: int, n_valid: int, ba
         if call.record_every > 1:
             message += f", logged every {call.record_every}th ({t.size} samples)"
     else:
-        message = _failure_message(
-            n_valid * h, status, bad_index, call.physics[layout.PHYS_GIMBAL_LIMIT]
-        )
+        message = _failure_message(n_valid * h, end, call.physics[layout.PHYS_GIMBAL_LIMIT])
     result = SimulationResult(
         t=t,
         log=log,
@@ -401,7 +404,7 @@ def build_result(chosen: Preset, call: KernelCall, status: int, n_valid: int, ba
         samples=n_valid,
         accumulated=call.acc,
         reference=None if call.reference is None else call.reference[:logged],
-        touchdown=_touchdown(status, n_valid * h, bad_index),
+        touchdown=_touchdown(end),
     )
     infeasible = find_motor_infeasibility(t, result.motor_speed_sq)
     actuator = call.options[layout.OPT_ACTUATOR]

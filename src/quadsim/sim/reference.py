@@ -18,8 +18,9 @@ from numba import njit
 
 from quadsim._jit import layout
 from quadsim.engine import kernels
-from quadsim.engine.kernels import command_rotors, complete_log, initial_state
+from quadsim.engine.kernels import command_rotors, complete_log, ended, initial_state
 from quadsim.engine.plant import (
+    PlantContext,
     finish_step,
     observe,
     plant_derivative,
@@ -110,15 +111,16 @@ def simulate_reference(
         if bad >= 0:
             status, n_valid = layout.STATUS_NONFINITE, k0
             break
-        x = command_rotors(x, memory, setup, k0)
-        w_command = memory[2]
-        command = u + w_command
+        x = command_rotors(x, memory.w_command, setup, k0)
+        command = u + memory.w_command
         k_end = min(k0 + decimation, n)
 
         def context_at(t, command=command):
             wind = deterministic_wind(tables.wind_events, t) if has_wind else (0.0, 0.0, 0.0)
-            general_tag = call.variant.general
-            return command, wind, setup.par, setup.phys, setup.options, setup.mixer, general_tag
+            return PlantContext(
+                command=command, wind=wind, par=setup.par, phys=setup.phys,
+                options=setup.options, mixer=setup.mixer, general=call.variant.general,
+            )  # fmt: skip
 
         solution = None
         if k0 < n - 1:
@@ -157,4 +159,4 @@ def simulate_reference(
         if k_end >= n:
             break
     complete_log(log, n_valid, inputs.options[layout.OPT_ACTUATOR] == layout.ACTUATOR_IDEAL)
-    return build_result(chosen, call, status, n_valid, bad)
+    return build_result(chosen, call, ended(status, n_valid, bad))

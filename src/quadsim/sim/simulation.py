@@ -88,5 +88,4 @@ def simulate(
         return simulate_reference(chosen, flown, model)
 
     call = kernel_arguments(chosen, flown, model, record_every)
-    status, n_valid, bad_index = call.run()
-    return build_result(chosen, call, status, n_valid, bad_index)
+    return build_result(chosen, call, call.run())
