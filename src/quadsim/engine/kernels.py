@@ -628,9 +628,11 @@ def initial_state(x, setup, initial_euler, tables):
         x=x,
         observed=observed,
         memory=ControllerMemory(
-            measured=observed, table_row=0, w_command=(0.0, 0.0, 0.0, 0.0),
+            measured=observed,
+            table_row=0,
+            w_command=(0.0, 0.0, 0.0, 0.0),
             controller_state=controller_state,
-        ),  # fmt: skip
+        ),
         u=(0.0, 0.0, 0.0, 0.0),
         w_sq=(0.0, 0.0, 0.0, 0.0),
         saturated=False,

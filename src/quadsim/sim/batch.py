@@ -376,7 +376,7 @@ def numba_threads(threads: int | None):
 
 
 def _fly_group(inputs: BatchInputs, block: int, record_every: int, workers: int):
-    """Fly one group: its status names, metric columns and the outputs of :meth:`BatchInputs.fly`."""
+    """Fly one group: its status names, metric columns and :meth:`BatchInputs.fly`'s outputs."""
     out = inputs.fly(block, record_every, workers=workers)
     tracking = controller_of_code(inputs.first.options[layout.OPT_CONTROLLER]).tracks_trajectory
     metrics = metrics_of(out.acc, out.n_valid, inputs.k0, inputs.steps, inputs.first.h, tracking)
