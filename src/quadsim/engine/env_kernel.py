@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
 from numba import njit, prange
 
 from quadsim._jit import layout
@@ -80,6 +81,41 @@ _T_PAR = _T_COMMAND + 8
 _T_PHYS = _T_PAR + N_PARAM
 _T_MIXER = _T_PHYS + N_PHYS  #: 16: the allocation matrix row by row
 _T_X = _T_MIXER + 16  #: then the plant state
+
+
+class Turbulence(NamedTuple):
+    """The Dryden turbulence of the environments' vehicles, stepped once per period."""
+
+    on: bool  #: whether it blows
+    #: (phi, chol, c, p_inf_chol) of quadsim.physics.wind.dryden_discretisation at the
+    #: period (any arrays of those shapes when off)
+    dryden: tuple
+    gust: np.ndarray  #: (N, 6) each vehicle's filter state, stepped once per call
+    keys: np.ndarray  #: (N,) uint64 each vehicle's stream key (:func:`start_gusts`)
+
+
+class Period(NamedTuple):
+    """One control period of :func:`step_envs`: its length and the actions held over it."""
+
+    h: float  #: the plant step (s)
+    substeps: int  #: plant steps per call; the control interval is ``substeps * h``
+    #: (N, 4) vehicle v's open-loop row (the four values of the model's open-loop kind,
+    #: in its units), held over the period
+    actions: np.ndarray
+    #: (N,) bool: vehicles that do not move this period (their state, sample and
+    #: measurement stay as they are)
+    held: np.ndarray
+
+
+class Vehicles(NamedTuple):
+    """The environments' vehicles between calls, in the caller's arrays (read and written)."""
+
+    x: np.ndarray  #: (N, len(plant)) the plant states
+    measured: np.ndarray  #: (N, 12) the measurement at each vehicle's last control sample
+    sample: np.ndarray  #: (N,) int64 each vehicle's sample (its time over ``h``)
+    #: (N,) int64 layout.STATUS_*; a vehicle not OK does not move, and one that stops
+    #: keeps the state it stopped in
+    status: np.ndarray
 
 
 @njit(cache=True, inline="always")
@@ -170,12 +206,18 @@ def start_gusts(p_inf_chol, keys, rows, gust):
 
 
 @njit(cache=True, error_model="numpy")
-def _step_block(plant, integrator, inputs, wind_events, gusty, dryden, gust, keys, h, substeps,
-                actions, held, x, measured_out, sample, status, lo, count, block):  # fmt: skip
+def _step_block(plant, integrator, inputs, wind_events, turbulence, period, vehicles, lo, count,
+                block):  # fmt: skip
     """Advance vehicles lo .. lo + count - 1 by one period (see :func:`step_envs`).
 
     Lanes past ``count`` (the last block) fly a copy of vehicle lo and are dropped.
     """
+    gusty, dryden, gust, keys = (
+        turbulence.on, turbulence.dryden, turbulence.gust, turbulence.keys
+    )  # fmt: skip
+    h, substeps, actions, held = period.h, period.substeps, period.actions, period.held
+    x, measured_out = vehicles.x, vehicles.measured
+    sample, status = vehicles.sample, vehicles.status
     width = len(block)
     table = aligned_empty((_T_X + len(plant)) * width)
     options = as_tuple(inputs.options[0], N_OPTION)  # one model: the first vehicle's
@@ -267,8 +309,7 @@ def _step_block(plant, integrator, inputs, wind_events, gusty, dryden, gust, key
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def step_envs(plant, integrator, inputs, tables, turbulence, h, substeps, actions, held, x,
-              measured, sample, status):  # fmt: skip
+def step_envs(plant, integrator, inputs, tables, turbulence, period, vehicles):
     """Advance every vehicle by one control period of ``substeps`` plant steps.
 
     Parameters
@@ -283,38 +324,28 @@ def step_envs(plant, integrator, inputs, tables, turbulence, h, substeps, action
     tables : quadsim.engine.inputs.FlightTables
         The model's tables: the wind events are read; the open-loop table is
         replaced by ``actions``.
-    turbulence : tuple
-        ``(on, dryden, gust, keys)``: whether the Dryden turbulence blows; its
-        (phi, chol, c, p_inf_chol) discretised at the period (any arrays of those
-        shapes when off); (N, 6) each vehicle's filter state, stepped once per call;
-        (N,) uint64 each vehicle's stream key (:func:`start_gusts`).
-    h : float
-        The plant step (s).
-    substeps : int
-        Plant steps per call; the control interval is ``substeps * h``.
-    actions : numpy.ndarray
-        (N, 4): vehicle v's open-loop row (the four values of the model's
-        open-loop kind, in its units), held over the period.
-    held : numpy.ndarray
-        (N,) bool: vehicles that do not move this period (their state, sample and
-        measurement stay as they are).
-    x : numpy.ndarray
-        (N, len(plant)) the plant states; read and written.
-    measured : numpy.ndarray
-        (N, 12) the measurement at each vehicle's last control sample; read and written.
-    sample : numpy.ndarray
-        (N,) int64 each vehicle's sample (its time over ``h``); advanced by ``substeps``.
-    status : numpy.ndarray
-        (N,) int64 layout.STATUS_*; a vehicle not OK does not move, and one that stops
-        keeps the state it stopped in.
+    turbulence : Turbulence
+        The vehicles' Dryden turbulence.
+    period : Period
+        The period's length and the actions held over it.
+    vehicles : Vehicles
+        The vehicles' states, measurements, samples (advanced by ``period.substeps``)
+        and status.
     """
-    blocks = (x.shape[0] + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
-    # The bundles' fields enter the parallel region alone (numba 0.68, see batch_kernel).
+    # The bundles' fields enter the parallel region alone, and the bundles are made again
+    # inside it (numba 0.68, see batch_kernel).
     wind_events = tables.wind_events
-    gusty, dryden, gust, keys = turbulence
+    gusty, dryden, gust, keys = turbulence.on, turbulence.dryden, turbulence.gust, turbulence.keys
+    h, substeps, actions, held = period.h, period.substeps, period.actions, period.held
+    x, measured, sample, status = vehicles.x, vehicles.measured, vehicles.sample, vehicles.status
+    blocks = (x.shape[0] + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
     for b in prange(blocks):
         lo = b * len(ENV_BLOCK)
         count = min(len(ENV_BLOCK), x.shape[0] - lo)
-        _step_block(plant, integrator, inputs, wind_events, gusty, dryden, gust, keys, h,
-                    substeps, actions, held, x, measured, sample, status, lo, count,
-                    ENV_BLOCK)  # fmt: skip
+        _step_block(
+            plant, integrator, inputs, wind_events,
+            Turbulence(on=gusty, dryden=dryden, gust=gust, keys=keys),
+            Period(h=h, substeps=substeps, actions=actions, held=held),
+            Vehicles(x=x, measured=measured, sample=sample, status=status),
+            lo, count, ENV_BLOCK,
+        )  # fmt: skip

@@ -20,6 +20,9 @@ the vectorised batch.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
+import numpy as np
 from numba import njit, prange
 
 from quadsim._jit import layout
@@ -47,6 +50,18 @@ C_W_SQ = C_U + layout.N_INPUT  #: 4: the squared rotor speeds they ask for
 C_SATURATED = C_W_SQ + layout.N_ROTOR  #: 1: 1.0 if the allocation cut that request
 C_GUST = C_SATURATED + 1  #: 6: the Dryden filter's state
 N_CARRY = C_GUST + 6  #: entries per vehicle
+
+
+class Carried(NamedTuple):
+    """The stepped vehicles between calls, in the caller's arrays (N vehicles)."""
+
+    carry: np.ndarray  #: (N, N_CARRY) each vehicle's LoopState, laid out as above
+    sample: np.ndarray  #: (N,) int64 each vehicle's next sample
+    status: np.ndarray  #: (N,) int64 layout.STATUS_* of each vehicle
+    #: (N,) int64 on a stop, the index that failed (see kernels.FlightEnd), else -1
+    bad: np.ndarray
+    observation: np.ndarray  #: (N, 12) the Euler-angle state at each vehicle's next sample
+
 
 #: A block of one vehicle: :func:`~quadsim._jit.tuples.lane` then reads consecutive entries.
 _ONE = (0,)
@@ -138,7 +153,7 @@ def _observe_into(out, state):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def start_each(plant, variant, inputs, tables, h, rows, carry, sample, status, observation):
+def start_each(plant, variant, inputs, tables, h, rows, vehicles):
     """Put vehicles ``rows`` at sample 0 of their flights.
 
     Parameters
@@ -151,14 +166,14 @@ def start_each(plant, variant, inputs, tables, h, rows, carry, sample, status, o
         The plant step (s).
     rows : numpy.ndarray
         Indices of the vehicles to start (int64).
-    carry : numpy.ndarray
-        (N, N_CARRY) the vehicles' loop states, written.
-    sample, status : numpy.ndarray
-        (N,) int64: each vehicle's next sample (set to 0) and layout.STATUS_* (OK).
-    observation : numpy.ndarray
-        (N, 12) the Euler-angle state at the vehicle's next sample, written.
+    vehicles : Carried
+        Written for ``rows``: the loop states, the next sample (0), the status (OK),
+        the failing index (-1) and the Euler-angle state at sample 0.
     """
     general = variant.general
+    # Array fields of a bundle made outside a parallel region are written through alone.
+    carry, sample, status, bad = vehicles.carry, vehicles.sample, vehicles.status, vehicles.bad
+    observation = vehicles.observation
     # The bundles' fields enter the parallel region alone (numba 0.68, see batch_kernel).
     reference, open_loop, wind_events, dryden = (
         tables.reference, tables.open_loop, tables.wind_events, tables.dryden
@@ -172,11 +187,11 @@ def start_each(plant, variant, inputs, tables, h, rows, carry, sample, status, o
                       carry[v], observation[v])  # fmt: skip
         sample[v] = 0
         status[v] = layout.STATUS_OK
+        bad[v] = -1
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def step_each(plant, variant, inputs, tables, commands, settings, samples, carry, sample, status,
-              bad, observation):  # fmt: skip
+def step_each(plant, variant, inputs, tables, commands, settings, samples, vehicles):
     """Advance every running vehicle by ``samples`` plant samples.
 
     Parameters
@@ -192,14 +207,14 @@ def step_each(plant, variant, inputs, tables, commands, settings, samples, carry
     samples : int
         Plant samples per call (a whole number of control periods keeps the
         control on its grid).
-    carry, sample, status, observation
+    vehicles : Carried
         As for :func:`start_each`; read and written. A vehicle that stopped or
         reached sample n - 1 does not move; one that fails keeps the sample it
         failed at (the step's next one for a failed step, as kernels.fly_euler counts).
-    bad : numpy.ndarray
-        (N,) int64: on a stop, the index that failed (see kernels.fly_euler).
     """
     external = commands.shape[0] > 0
+    carry, sample, status, bad = vehicles.carry, vehicles.sample, vehicles.status, vehicles.bad
+    observation = vehicles.observation
     # The bundles' fields enter the parallel region alone (numba 0.68, see batch_kernel).
     reference, open_loop, wind_events, dryden = (
         tables.reference, tables.open_loop, tables.wind_events, tables.dryden

@@ -23,7 +23,7 @@ import numpy as np
 
 from quadsim._jit import layout
 from quadsim._jit.rng import stream_key
-from quadsim.engine.env_kernel import start_gusts, step_envs
+from quadsim.engine.env_kernel import Period, Turbulence, Vehicles, start_gusts, step_envs
 from quadsim.engine.inputs import PER_FLIGHT, inputs_of
 from quadsim.engine.kernels import fly_euler, quaternions_of_euler_angles, switch_tag
 from quadsim.physics.wind import TURBULENCE_STREAM, dryden_discretisation
@@ -221,7 +221,9 @@ class Fleet:
         #: (N, 6) each vehicle's turbulence filter state (Dryden u1, u2, v1, v2, w1, w2, m/s)
         self.gust = np.zeros((size, 6))
         self._gust_keys = np.zeros(size, dtype=np.uint64)
-        self._turbulence = (self.turbulent, dryden, self.gust, self._gust_keys)
+        self._turbulence = Turbulence(
+            on=self.turbulent, dryden=dryden, gust=self.gust, keys=self._gust_keys
+        )
         self.euler = arrays.kernel is fly_euler  #: the Euler-angle body (else quaternion)
         self._plant = (0.0,) * arrays.x0.size
         self._integrator = switch_tag(arrays.options[layout.OPT_INTEGRATOR])
@@ -280,7 +282,7 @@ class Fleet:
         if self.turbulent:
             seeds = rows if seeds is None else np.asarray(seeds, dtype=np.int64)
             self._gust_keys[rows] = [stream_key(np.uint64(s), TURBULENCE_STREAM) for s in seeds]
-            start_gusts(self._turbulence[1][3], self._gust_keys, rows, self.gust)
+            start_gusts(self._turbulence.dryden[3], self._gust_keys, rows, self.gust)
         states = np.asarray(states, dtype=float).reshape(rows.size, layout.N_STATE)
         rotors = self._hover_speeds[rows, None] if self.rotors_model else 0.0
         if self.euler:
@@ -344,7 +346,9 @@ class Fleet:
         with numba_threads(self.threads):
             step_envs(
                 self._plant, self._integrator, self._inputs, self._tables, self._turbulence,
-                self.dt,
-                self.substeps, self._rows, self._none_held if held is None else held, self.x,
-                self.measured, self.sample, self.status,
+                Period(
+                    h=self.dt, substeps=self.substeps, actions=self._rows,
+                    held=self._none_held if held is None else held,
+                ),
+                Vehicles(x=self.x, measured=self.measured, sample=self.sample, status=self.status),
             )  # fmt: skip

@@ -38,7 +38,7 @@ from quadsim._jit import layout
 from quadsim.engine.accumulators import MEASURE_NONE, THRESHOLDS
 from quadsim.engine.inputs import RunSettings, inputs_of
 from quadsim.engine.kernels import fly_euler
-from quadsim.engine.stepping import N_CARRY, start_each, step_each
+from quadsim.engine.stepping import N_CARRY, Carried, start_each, step_each
 from quadsim.sim.batch import (
     DEFAULT_BLOCK,
     STATUS_NAMES,
@@ -142,11 +142,13 @@ class Stepper:
         # An open-loop table of one row per vehicle, rewritten by each step (t = 0 held).
         shape = (size if commands != "controller" else 0, 1, 5)
         self._commands = np.zeros(shape)
-        self._carry = np.zeros((size, N_CARRY))
-        self._sample = np.zeros(size, dtype=np.int64)
-        self._status = np.zeros(size, dtype=np.int64)
-        self._bad = np.full(size, -1, dtype=np.int64)
-        self._observation = np.zeros((size, layout.N_STATE))
+        self._vehicles = Carried(
+            carry=np.zeros((size, N_CARRY)),
+            sample=np.zeros(size, dtype=np.int64),
+            status=np.zeros(size, dtype=np.int64),
+            bad=np.full(size, -1, dtype=np.int64),
+            observation=np.zeros((size, layout.N_STATE)),
+        )
         self.reset()
 
     @property
@@ -167,9 +169,8 @@ class Stepper:
         with numba_threads(self._threads):
             start_each(
                 self._plant, self._batch.first.variant, self._inputs, self._batch.first.tables,
-                self.dt, rows, self._carry, self._sample, self._status, self._observation,
+                self.dt, rows, self._vehicles,
             )  # fmt: skip
-        self._bad[rows] = -1
         return self.state
 
     def step(self, commands=None) -> np.ndarray:
@@ -199,33 +200,33 @@ class Stepper:
         with numba_threads(self._threads):
             step_each(
                 self._plant, self._batch.first.variant, self._inputs, self._batch.first.tables,
-                self._commands, self._settings, self.samples, self._carry, self._sample,
-                self._status, self._bad, self._observation,
+                self._commands, self._settings, self.samples, self._vehicles,
             )  # fmt: skip
         return self.state
 
     @property
     def state(self) -> np.ndarray:
         """(N, 12) the Euler-angle state of each vehicle now (a copy)."""
-        return self._observation.copy()
+        return self._vehicles.observation.copy()
 
     @property
     def t(self) -> np.ndarray:
         """(N,) each vehicle's time (s)."""
-        return self._sample * self.dt
+        return self._vehicles.sample * self.dt
 
     @property
     def status(self) -> np.ndarray:
         """(N,) str: "success" while flying or done, "nonfinite" or "gimbal_lock" once stopped."""
-        return np.array([STATUS_NAMES[int(code)] for code in self._status])
+        return np.array([STATUS_NAMES[int(code)] for code in self._vehicles.status])
 
     @property
     def running(self) -> np.ndarray:
         """(N,) bool: the vehicles that the next :meth:`step` advances."""
-        return (self._status == layout.STATUS_OK) & (self._sample < self._batch.n - 1)
+        vehicles = self._vehicles
+        return (vehicles.status == layout.STATUS_OK) & (vehicles.sample < self._batch.n - 1)
 
     @property
     def rotor_speeds(self) -> np.ndarray:
         """(N, 4) each vehicle's rotor speeds now (rad/s; 0 for the seed's ideal actuator)."""
         start = len(self._plant) - layout.N_ROTOR  # the rotors end the plant state
-        return self._carry[:, start : start + layout.N_ROTOR].copy()
+        return self._vehicles.carry[:, start : start + layout.N_ROTOR].copy()
