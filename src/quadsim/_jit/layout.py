@@ -151,15 +151,13 @@ N_LOG = 36
 
 # --- Kernel exit status -----------------------------------------------------------
 # The codes of quadsim._jit.status.Status (declared there with their names and messages),
-# as plain ints so that the kernels' types do not change.
+# as plain ints so that the kernels' types do not change. After a touchdown (LANDED,
+# CRASHED) the loop's FlightEnd gives its time and speed.
 STATUS_OK = int(Status.SUCCESS)
 STATUS_NONFINITE = int(Status.NONFINITE)
 STATUS_GIMBAL_LOCK = int(Status.GIMBAL_LOCK)
-#: With these two the failing index the loop returns is the descent speed in units of
-#: TOUCHDOWN_SPEED_UNIT.
 STATUS_LANDED = int(Status.LANDED)
 STATUS_CRASHED = int(Status.CRASHED)
-TOUCHDOWN_SPEED_UNIT = 1e-9  #: m/s
 
 # --- Batched flights: per-vehicle setpoints and metric accumulators ---------------
 #: Columns of the (N, N_STEP) step table: the four setpoints after the step (z in m;

@@ -29,16 +29,18 @@ Nothing is logged or measured.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
+import numpy as np
 from numba import njit, prange
 
 from quadsim._jit import layout
-from quadsim._jit.layout import N_CONTROLLER_STATE, N_GAIN, N_OPTION, N_PARAM, N_PHYS, N_STATE
+from quadsim._jit.layout import N_GAIN, N_OPTION, N_PARAM, N_PHYS, N_STATE
 from quadsim._jit.rng import stream_key
 from quadsim._jit.tuples import all_finite, as_tuple, lane, row, store_lane, store_row
 from quadsim.engine.inputs import vehicle_inputs
 from quadsim.engine.kernels import (
     SENSOR_STREAM,
-    FlightSetup,
     advance_plant,
     command_of,
     command_rotors,
@@ -46,9 +48,10 @@ from quadsim.engine.kernels import (
     has_lag,
     open_loop_inputs,
     prepare,
+    replaced,
     sensed,
 )
-from quadsim.engine.plant import finish_step, observe, plant_derivative_inlined
+from quadsim.engine.plant import PlantStep, finish_step, observe, plant_derivative_inlined
 from quadsim.engine.vector_width import aligned_empty
 from quadsim.physics.ground import CONTACT_LANDED, CONTACT_NONE, ground_contact
 from quadsim.physics.wind import deterministic_wind, dryden_initial, dryden_output, dryden_step
@@ -66,7 +69,6 @@ _EIGHT = (0.0,) * 8
 #: The compile-time tag of the general model (every option may be on): the environments'.
 GENERAL = (0,)
 _CALM = (0.0, 0.0, 0.0)
-_NO_CONTROLLER_STATE = (0.0,) * N_CONTROLLER_STATE
 
 #: The table's status of a vehicle that does not move this period (stopped or held).
 _NOT_MOVING = -1.0
@@ -79,6 +81,41 @@ _T_PAR = _T_COMMAND + 8
 _T_PHYS = _T_PAR + N_PARAM
 _T_MIXER = _T_PHYS + N_PHYS  #: 16: the allocation matrix row by row
 _T_X = _T_MIXER + 16  #: then the plant state
+
+
+class Turbulence(NamedTuple):
+    """The Dryden turbulence of the environments' vehicles, stepped once per period."""
+
+    on: bool  #: whether it blows
+    #: (phi, chol, c, p_inf_chol) of quadsim.physics.wind.dryden_discretisation at the
+    #: period (any arrays of those shapes when off)
+    dryden: tuple
+    gust: np.ndarray  #: (N, 6) each vehicle's filter state, stepped once per call
+    keys: np.ndarray  #: (N,) uint64 each vehicle's stream key (:func:`start_gusts`)
+
+
+class Period(NamedTuple):
+    """One control period of :func:`step_envs`: its length and the actions held over it."""
+
+    h: float  #: the plant step (s)
+    substeps: int  #: plant steps per call; the control interval is ``substeps * h``
+    #: (N, 4) vehicle v's open-loop row (the four values of the model's open-loop kind,
+    #: in its units), held over the period
+    actions: np.ndarray
+    #: (N,) bool: vehicles that do not move this period (their state, sample and
+    #: measurement stay as they are)
+    held: np.ndarray
+
+
+class Vehicles(NamedTuple):
+    """The environments' vehicles between calls, in the caller's arrays (read and written)."""
+
+    x: np.ndarray  #: (N, len(plant)) the plant states
+    measured: np.ndarray  #: (N, 12) the measurement at each vehicle's last control sample
+    sample: np.ndarray  #: (N,) int64 each vehicle's sample (its time over ``h``)
+    #: (N,) int64 layout.STATUS_*; a vehicle not OK does not move, and one that stops
+    #: keeps the state it stopped in
+    status: np.ndarray
 
 
 @njit(cache=True, inline="always")
@@ -115,6 +152,21 @@ def _sensor_rows(sensors, v):
     return noise, bias
 
 
+class _VehicleSetup(NamedTuple):
+    """The fields of a :class:`~quadsim.engine.kernels.FlightSetup` that differ between
+    the vehicles of one model (see the class for their meaning)."""
+
+    par: tuple
+    control_par: tuple
+    gains: tuple
+    phys: tuple
+    mixer: tuple
+    mixer_inv: tuple
+    lag: bool
+    sensors: tuple
+    sensor_key: int
+
+
 @njit(cache=True, inline="always")
 def _vehicle_setup(model, inputs, v):
     """Vehicle v's :class:`~quadsim.engine.kernels.FlightSetup`: the model's (``model``,
@@ -130,30 +182,18 @@ def _vehicle_setup(model, inputs, v):
     sensors = _sensor_rows(inputs.sensors, v) if model.use_sensors else model.sensors
     # Computed before the call: numba takes no control flow inside keyword arguments.
     lag = has_lag(model.rotors_model, phys)
-    return FlightSetup(
-        options=model.options,
+    vehicle = _VehicleSetup(
         par=par,
         control_par=control_parameters(par, inputs.ctrl[v, layout.CTRL_MASS]),
-        ctrl=model.ctrl,
         gains=row(inputs.gains, v, _GAIN),
         phys=phys,
         mixer=_matrix(inputs.mixer, v),
         mixer_inv=_matrix(inputs.mixer_inv, v),
-        step=model.step,
-        h_control=model.h_control,
-        controller=model.controller,
-        tracking=model.tracking,
-        integrator=model.integrator,
-        general=model.general,
-        rotors_model=model.rotors_model,
         lag=lag,
-        gyroscopic=model.gyroscopic,
-        use_sensors=model.use_sensors,
         sensors=sensors,
         sensor_key=stream_key(inputs.options[v, layout.OPT_SENSOR_SEED], SENSOR_STREAM),
-        turbulence=model.turbulence,
-        turbulence_key=model.turbulence_key,
     )
+    return replaced(model, vehicle)
 
 
 @njit(cache=True)
@@ -166,12 +206,18 @@ def start_gusts(p_inf_chol, keys, rows, gust):
 
 
 @njit(cache=True, error_model="numpy")
-def _step_block(plant, integrator, inputs, wind_events, gusty, dryden, gust, keys, h, substeps,
-                actions, held, x, measured_out, sample, status, lo, count, block):  # fmt: skip
+def _step_block(plant, integrator, inputs, wind_events, turbulence, period, vehicles, lo, count,
+                block):  # fmt: skip
     """Advance vehicles lo .. lo + count - 1 by one period (see :func:`step_envs`).
 
     Lanes past ``count`` (the last block) fly a copy of vehicle lo and are dropped.
     """
+    gusty, dryden, gust, keys = (
+        turbulence.on, turbulence.dryden, turbulence.gust, turbulence.keys
+    )  # fmt: skip
+    h, substeps, actions, held = period.h, period.substeps, period.actions, period.held
+    x, measured_out = vehicles.x, vehicles.measured
+    sample, status = vehicles.sample, vehicles.status
     width = len(block)
     table = aligned_empty((_T_X + len(plant)) * width)
     options = as_tuple(inputs.options[0], N_OPTION)  # one model: the first vehicle's
@@ -196,11 +242,10 @@ def _step_block(plant, integrator, inputs, wind_events, gusty, dryden, gust, key
         action = (actions[v, 0], actions[v, 1], actions[v, 2], actions[v, 3])
         u = open_loop_inputs(action, measured, previous, k == 0, setup)
         bad, _, _, w_command = command_of(u, _FOUR, setup)
-        memory = (measured, 0, w_command, _NO_CONTROLLER_STATE)
         running = status[v] == layout.STATUS_OK and not held[v]
         if j < count and running:
             store_row(measured_out, v, measured)
-        state = command_rotors(state, memory, setup, k)
+        state = command_rotors(state, w_command, setup, k)
         code = layout.STATUS_NONFINITE if bad >= 0 else layout.STATUS_OK
         table[_T_STATUS * width + j] = code if running else _NOT_MOVING
         table[_T_TIME * width + j] = t
@@ -212,7 +257,7 @@ def _step_block(plant, integrator, inputs, wind_events, gusty, dryden, gust, key
             wind = (wind[0] + g[0], wind[1] + g[1], wind[2] + g[2])
         store_lane(table, _T_WIND, j, wind, block)
         store_lane(table, _T_X, j, state, block)
-        store_lane(table, _T_COMMAND, j, u + memory[2], block)
+        store_lane(table, _T_COMMAND, j, u + w_command, block)
         store_lane(table, _T_PAR, j, setup.par, block)
         store_lane(table, _T_PHYS, j, setup.phys, block)
         for r in range(4):
@@ -229,9 +274,11 @@ def _step_block(plant, integrator, inputs, wind_events, gusty, dryden, gust, key
             par = lane(table, _T_PAR, j, _PARAM, block)
             phys = lane(table, _T_PHYS, j, _PHYS, block)
             command = lane(table, _T_COMMAND, j, _EIGHT, block)
-            stepped = advance_plant(state, t, h, command, wind, par, phys, options,
-                                    _mixer_of(table, j, block), integrator, GENERAL,
-                                    plant_derivative_inlined)  # fmt: skip
+            vehicle = PlantStep(
+                par=par, phys=phys, options=options, mixer=_mixer_of(table, j, block),
+                integrator=integrator, general=GENERAL,
+            )  # fmt: skip
+            stepped = advance_plant(state, t, h, command, wind, vehicle, plant_derivative_inlined)
             finite = all_finite(stepped)
             stepped, out_of_domain = finish_step(stepped, phys)
             contact = CONTACT_NONE
@@ -262,8 +309,7 @@ def _step_block(plant, integrator, inputs, wind_events, gusty, dryden, gust, key
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def step_envs(plant, integrator, inputs, tables, turbulence, h, substeps, actions, held, x,
-              measured, sample, status):  # fmt: skip
+def step_envs(plant, integrator, inputs, tables, turbulence, period, vehicles):
     """Advance every vehicle by one control period of ``substeps`` plant steps.
 
     Parameters
@@ -278,38 +324,28 @@ def step_envs(plant, integrator, inputs, tables, turbulence, h, substeps, action
     tables : quadsim.engine.inputs.FlightTables
         The model's tables: the wind events are read; the open-loop table is
         replaced by ``actions``.
-    turbulence : tuple
-        ``(on, dryden, gust, keys)``: whether the Dryden turbulence blows; its
-        (phi, chol, c, p_inf_chol) discretised at the period (any arrays of those
-        shapes when off); (N, 6) each vehicle's filter state, stepped once per call;
-        (N,) uint64 each vehicle's stream key (:func:`start_gusts`).
-    h : float
-        The plant step (s).
-    substeps : int
-        Plant steps per call; the control interval is ``substeps * h``.
-    actions : numpy.ndarray
-        (N, 4): vehicle v's open-loop row (the four values of the model's
-        open-loop kind, in its units), held over the period.
-    held : numpy.ndarray
-        (N,) bool: vehicles that do not move this period (their state, sample and
-        measurement stay as they are).
-    x : numpy.ndarray
-        (N, len(plant)) the plant states; read and written.
-    measured : numpy.ndarray
-        (N, 12) the measurement at each vehicle's last control sample; read and written.
-    sample : numpy.ndarray
-        (N,) int64 each vehicle's sample (its time over ``h``); advanced by ``substeps``.
-    status : numpy.ndarray
-        (N,) int64 layout.STATUS_*; a vehicle not OK does not move, and one that stops
-        keeps the state it stopped in.
+    turbulence : Turbulence
+        The vehicles' Dryden turbulence.
+    period : Period
+        The period's length and the actions held over it.
+    vehicles : Vehicles
+        The vehicles' states, measurements, samples (advanced by ``period.substeps``)
+        and status.
     """
-    blocks = (x.shape[0] + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
-    # The bundles' fields enter the parallel region alone (numba 0.68, see batch_kernel).
+    # The bundles' fields enter the parallel region alone, and the bundles are made again
+    # inside it (numba 0.68, see batch_kernel).
     wind_events = tables.wind_events
-    gusty, dryden, gust, keys = turbulence
+    gusty, dryden, gust, keys = turbulence.on, turbulence.dryden, turbulence.gust, turbulence.keys
+    h, substeps, actions, held = period.h, period.substeps, period.actions, period.held
+    x, measured, sample, status = vehicles.x, vehicles.measured, vehicles.sample, vehicles.status
+    blocks = (x.shape[0] + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
     for b in prange(blocks):
         lo = b * len(ENV_BLOCK)
         count = min(len(ENV_BLOCK), x.shape[0] - lo)
-        _step_block(plant, integrator, inputs, wind_events, gusty, dryden, gust, keys, h,
-                    substeps, actions, held, x, measured, sample, status, lo, count,
-                    ENV_BLOCK)  # fmt: skip
+        _step_block(
+            plant, integrator, inputs, wind_events,
+            Turbulence(on=gusty, dryden=dryden, gust=gust, keys=keys),
+            Period(h=h, substeps=substeps, actions=actions, held=held),
+            Vehicles(x=x, measured=measured, sample=sample, status=status),
+            lo, count, ENV_BLOCK,
+        )  # fmt: skip

@@ -20,13 +20,22 @@ the vectorised batch.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
+import numpy as np
 from numba import njit, prange
 
 from quadsim._jit import layout
 from quadsim._jit.tuples import lane, store_lane
 from quadsim.engine.accumulators import MEASURE_NONE
 from quadsim.engine.inputs import FlightLog, FlightTables, RunSettings, Variant, vehicle_inputs
-from quadsim.engine.kernels import LoopState, fly_samples, initial_state, prepare
+from quadsim.engine.kernels import (
+    ControllerMemory,
+    LoopState,
+    fly_samples,
+    initial_state,
+    prepare,
+)
 from quadsim.engine.plant import observe
 
 # --- One vehicle's LoopState in a row of floats ---------------------------------------
@@ -41,6 +50,18 @@ C_W_SQ = C_U + layout.N_INPUT  #: 4: the squared rotor speeds they ask for
 C_SATURATED = C_W_SQ + layout.N_ROTOR  #: 1: 1.0 if the allocation cut that request
 C_GUST = C_SATURATED + 1  #: 6: the Dryden filter's state
 N_CARRY = C_GUST + 6  #: entries per vehicle
+
+
+class Carried(NamedTuple):
+    """The stepped vehicles between calls, in the caller's arrays (N vehicles)."""
+
+    carry: np.ndarray  #: (N, N_CARRY) each vehicle's LoopState, laid out as above
+    sample: np.ndarray  #: (N,) int64 each vehicle's next sample
+    status: np.ndarray  #: (N,) int64 layout.STATUS_* of each vehicle
+    #: (N,) int64 on a stop, the index that failed (see kernels.FlightEnd), else -1
+    bad: np.ndarray
+    observation: np.ndarray  #: (N, 12) the Euler-angle state at each vehicle's next sample
+
 
 #: A block of one vehicle: :func:`~quadsim._jit.tuples.lane` then reads consecutive entries.
 _ONE = (0,)
@@ -59,13 +80,13 @@ def _read(row, start, template):
 @njit(cache=True, inline="always")
 def store_state(row, state):
     """Write a :class:`~quadsim.engine.kernels.LoopState` into a carry row."""
-    measured, table, w_command, controller_state = state.memory
+    memory = state.memory
     store_lane(row, C_X, 0, state.x, _ONE)
     store_lane(row, C_OBSERVED, 0, state.observed, _ONE)
-    store_lane(row, C_MEASURED, 0, measured, _ONE)
-    row[C_TABLE_ROW] = table
-    store_lane(row, C_W_COMMAND, 0, w_command, _ONE)
-    store_lane(row, C_CONTROLLER, 0, controller_state, _ONE)
+    store_lane(row, C_MEASURED, 0, memory.measured, _ONE)
+    row[C_TABLE_ROW] = memory.table_row
+    store_lane(row, C_W_COMMAND, 0, memory.w_command, _ONE)
+    store_lane(row, C_CONTROLLER, 0, memory.controller_state, _ONE)
     store_lane(row, C_U, 0, state.u, _ONE)
     store_lane(row, C_W_SQ, 0, state.w_sq, _ONE)
     row[C_SATURATED] = 1.0 if state.saturated else 0.0
@@ -76,11 +97,11 @@ def store_state(row, state):
 def load_state(row, plant):
     """The :class:`~quadsim.engine.kernels.LoopState` in a carry row (``plant``: a
     template of the plant state, whose length picks the body)."""
-    memory = (
-        _read(row, C_MEASURED, _STATE),
-        int(row[C_TABLE_ROW]),
-        _read(row, C_W_COMMAND, _FOUR),
-        _read(row, C_CONTROLLER, _CONTROLLER_STATE),
+    memory = ControllerMemory(
+        measured=_read(row, C_MEASURED, _STATE),
+        table_row=int(row[C_TABLE_ROW]),
+        w_command=_read(row, C_W_COMMAND, _FOUR),
+        controller_state=_read(row, C_CONTROLLER, _CONTROLLER_STATE),
     )
     return LoopState(
         x=_read(row, C_X, plant),
@@ -107,7 +128,8 @@ def start_vehicle(plant, variant, vehicle, tables, h, carry, observation):
 @njit(cache=True, error_model="numpy")
 def step_vehicle(plant, variant, vehicle, tables, settings, begin, end, carry, observation):
     """Fly one vehicle from sample ``begin`` to ``end`` from the state in ``carry``; write the
-    new state back and return (status, next sample, bad index) as :func:`fly_samples` does.
+    new state back and return the :class:`~quadsim.engine.kernels.FlightEnd` of
+    :func:`fly_samples` (``samples``: the next sample).
 
     A function of its own, called from the parallel loop (as the batch calls
     kernels.fly_euler): inlined there, the loop is too large for numba's
@@ -116,12 +138,12 @@ def step_vehicle(plant, variant, vehicle, tables, settings, begin, end, carry, o
     setup = prepare(vehicle, settings.h, len(variant.general))
     nowhere = FlightLog(log=carry.reshape((1, carry.shape[0])), acc=observation.reshape((1, 12)),
                         column=0)  # fmt: skip
-    code, reached, failed, state = fly_samples(
+    stop, state = fly_samples(
         load_state(carry, plant), begin, end, variant, setup, tables, settings, nowhere
     )
     store_state(carry, state)
     _observe_into(observation, state)
-    return code, reached, failed
+    return stop
 
 
 @njit(cache=True, inline="always")
@@ -131,7 +153,7 @@ def _observe_into(out, state):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def start_each(plant, variant, inputs, tables, h, rows, carry, sample, status, observation):
+def start_each(plant, variant, inputs, tables, h, rows, vehicles):
     """Put vehicles ``rows`` at sample 0 of their flights.
 
     Parameters
@@ -144,14 +166,14 @@ def start_each(plant, variant, inputs, tables, h, rows, carry, sample, status, o
         The plant step (s).
     rows : numpy.ndarray
         Indices of the vehicles to start (int64).
-    carry : numpy.ndarray
-        (N, N_CARRY) the vehicles' loop states, written.
-    sample, status : numpy.ndarray
-        (N,) int64: each vehicle's next sample (set to 0) and layout.STATUS_* (OK).
-    observation : numpy.ndarray
-        (N, 12) the Euler-angle state at the vehicle's next sample, written.
+    vehicles : Carried
+        Written for ``rows``: the loop states, the next sample (0), the status (OK),
+        the failing index (-1) and the Euler-angle state at sample 0.
     """
     general = variant.general
+    # Array fields of a bundle made outside a parallel region are written through alone.
+    carry, sample, status, bad = vehicles.carry, vehicles.sample, vehicles.status, vehicles.bad
+    observation = vehicles.observation
     # The bundles' fields enter the parallel region alone (numba 0.68, see batch_kernel).
     reference, open_loop, wind_events, dryden, law = (
         tables.reference, tables.open_loop, tables.wind_events, tables.dryden, tables.law
@@ -169,11 +191,11 @@ def start_each(plant, variant, inputs, tables, h, rows, carry, sample, status, o
                       carry[v], observation[v])  # fmt: skip
         sample[v] = 0
         status[v] = layout.STATUS_OK
+        bad[v] = -1
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def step_each(plant, variant, inputs, tables, commands, settings, samples, carry, sample, status,
-              bad, observation):  # fmt: skip
+def step_each(plant, variant, inputs, tables, commands, settings, samples, vehicles):
     """Advance every running vehicle by ``samples`` plant samples.
 
     Parameters
@@ -189,14 +211,14 @@ def step_each(plant, variant, inputs, tables, commands, settings, samples, carry
     samples : int
         Plant samples per call (a whole number of control periods keeps the
         control on its grid).
-    carry, sample, status, observation
+    vehicles : Carried
         As for :func:`start_each`; read and written. A vehicle that stopped or
         reached sample n - 1 does not move; one that fails keeps the sample it
         failed at (the step's next one for a failed step, as kernels.fly_euler counts).
-    bad : numpy.ndarray
-        (N,) int64: on a stop, the index that failed (see kernels.fly_euler).
     """
     external = commands.shape[0] > 0
+    carry, sample, status, bad = vehicles.carry, vehicles.sample, vehicles.status, vehicles.bad
+    observation = vehicles.observation
     # The bundles' fields enter the parallel region alone (numba 0.68, see batch_kernel).
     reference, open_loop, wind_events, dryden, law = (
         tables.reference, tables.open_loop, tables.wind_events, tables.dryden, tables.law
@@ -219,10 +241,11 @@ def step_each(plant, variant, inputs, tables, commands, settings, samples, carry
             h=h, n=n, k0=k0, record_every=0, measure=MEASURE_NONE, thresholds=thresholds
         )
         begin = sample[v]
-        code, reached, failed = step_vehicle(
+        stop = step_vehicle(
             plant, Variant(general=general), vehicle_inputs(inputs, v), shared, silent, begin,
             begin + samples, carry[v], observation[v],
         )  # fmt: skip
-        sample[v] = min(reached, n - 1) if code == layout.STATUS_OK else reached
-        status[v] = code
-        bad[v] = failed
+        reached = stop.samples
+        sample[v] = min(reached, n - 1) if stop.status == layout.STATUS_OK else reached
+        status[v] = stop.status
+        bad[v] = stop.bad_index
