@@ -9,7 +9,11 @@ script preset, each vehicle with its own mass, 1 ms steps):
 * plain Python: one step of the seed's model written here (:func:`seed_step`)
   as a loop over time and vehicles in the interpreter, on the first vehicles;
 * NumPy: the same step for all vehicles at once as array expressions, the
-  time loop in Python.
+  time loop in Python;
+* end to end: :func:`quadsim.sim.batch.fly_batch` of the same flights read by the
+  scenario loader (``scenarios/seed.toml``, each with its own ``vehicle.mass``),
+  packing, grouping and metrics included, against its compiled loop on inputs
+  packed beforehand, the two timed in alternation (issue 26: at least 90 %).
 
 Both baselines are checked against the compiled loop's end states. (The
 compiled loop itself run by the interpreter, ``NUMBA_DISABLE_JIT=1``, is no
@@ -31,13 +35,18 @@ import math
 import os
 import statistics
 import time
+import tomllib
+from pathlib import Path
 
 import numpy as np
 
 SEED_TARGET = 2e8
 QUATERNION_RK4_TARGET = 5e7
+#: The share of its compiled loop's rate that fly_batch reaches end to end (issue 26).
+END_TO_END_TARGET = 0.9
 #: Vehicles the plain-Python baseline flies (it is slow).
 PYTHON_VEHICLES = 8
+SEED_FILE = Path(__file__).resolve().parent.parent / "scenarios" / "seed.toml"
 
 
 def flights(vehicles: int, seconds: float, attitude: str = "euler", integrator: str = "euler"):
@@ -79,6 +88,43 @@ def time_compiled(inputs, repeats: int) -> float:
         inputs.fly()
         times.append(time.perf_counter() - start)
     return inputs.size * (inputs.n - 1) / statistics.median(times)
+
+
+def loaded_runs(vehicles: int, seconds: float) -> list:
+    """The flights of :func:`flights` as the scenario loader gives them: RunSpecs of
+    ``scenarios/seed.toml`` with ``vehicle.mass`` and ``simulation.duration`` set."""
+    import quadsim
+    from quadsim.io.scenario_file import run_spec_from_dict
+
+    data = tomllib.loads(SEED_FILE.read_text())
+    data["simulation"]["duration"] = seconds
+    data["setpoints"]["step_time"] = min(data["setpoints"]["step_time"], seconds / 2)
+    masses = np.linspace(0.8, 1.2, vehicles) * quadsim.preset("script").vehicle.mass
+    return [
+        run_spec_from_dict({**data, "vehicle": {**data["vehicle"], "mass": float(m)}})
+        for m in masses
+    ]
+
+
+def time_end_to_end(runs, repeats: int) -> tuple[float, float]:
+    """Median vehicle-steps per second of ``fly_batch(runs)`` and of its compiled loop
+    (:meth:`BatchInputs.fly` on the same flights packed beforehand), timed in turn so
+    that both see the same load of a shared machine."""
+    from quadsim.sim.batch import fly_batch
+
+    inputs = inputs_of([(run.preset, run.scenario, run.options) for run in runs])
+    fly_batch(runs)  # compile or load from the cache
+    inputs.fly()
+    whole, loop = [], []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fly_batch(runs)
+        whole.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        inputs.fly()
+        loop.append(time.perf_counter() - start)
+    steps = inputs.size * (inputs.n - 1)
+    return steps / statistics.median(whole), steps / statistics.median(loop)
 
 
 def seed_step(x, previous, first, setpoint, mass, constants, lib):
@@ -179,6 +225,7 @@ def main() -> None:
     steps = round(args.seconds / 1e-3)
     numpy_rate, numpy_end = numpy_seed_steps(runs, steps)
     python_rate, python_end = python_seed_steps(runs[:PYTHON_VEHICLES], steps)
+    end_to_end, loop = time_end_to_end(loaded_runs(args.vehicles, args.seconds), args.repeats)
     inputs = inputs_of(runs)
     _, _, _, record = inputs.fly(record_every=inputs.n - 1)
     numpy_agreement = np.max(np.abs(record[-1] - numpy_end))
@@ -209,6 +256,12 @@ def main() -> None:
         f"seed model, plain Python loop:     {python_rate:10.3g} vehicle-steps/s "
         f"-> compiled is {seed / python_rate:.0f}x faster "
         f"(end states of {PYTHON_VEHICLES} vehicles agree to {python_agreement:.1e})"
+    )
+    print(
+        f"seed model, fly_batch end to end:  {end_to_end:10.3g} vehicle-steps/s "
+        f"against its loop's {loop:.3g} (same run, in turn): {end_to_end / loop:.2f} "
+        f"(target {END_TO_END_TARGET:.2f}: "
+        f"{'met' if end_to_end >= END_TO_END_TARGET * loop else 'NOT met'})"
     )
 
 

@@ -20,6 +20,7 @@ fields: reading a field costs nothing.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
@@ -61,6 +62,42 @@ class FlightInputs(NamedTuple):
 #: The fields of :class:`FlightInputs` that a flight's arrays give (all but the step,
 #: which single and batched flights set differently).
 PER_FLIGHT = tuple(name for name in FlightInputs._fields if name != "step")
+#: The element type of each field of :class:`FlightInputs` that is not float64.
+FIELD_DTYPES = {"options": np.int64}
+
+
+def flight_record(values: dict) -> np.ndarray:
+    """One flight's :data:`PER_FLIGHT` arrays copied into one record, a structured array of
+    shape (1,) with a field of each name, shaped as the array ``values[name]``.
+
+    Flights of one kind (the same body, hence the same ``x0`` length) have records
+    of one dtype, so that a batch stacks N of them with one ``np.concatenate`` and
+    cuts the stacked fields out with :func:`stacked_fields`. Every field is 8 bytes
+    wide, so each field's view (``record[name][0]``) is aligned and C-ordered as a
+    compiled loop takes it.
+    """
+    record = np.zeros(1, _record_dtype(tuple(np.shape(values[name]) for name in PER_FLIGHT)))
+    for name in PER_FLIGHT:
+        record[name][0] = values[name]
+    return record
+
+
+@functools.cache
+def _record_dtype(shapes: tuple) -> np.dtype:
+    """The dtype of :func:`flight_record` for fields of these shapes: one object for all
+    flights of one kind, so that a batch checks its records' dtypes by identity."""
+    return np.dtype(
+        [
+            (name, FIELD_DTYPES.get(name, np.float64), shape)
+            for name, shape in zip(PER_FLIGHT, shapes, strict=True)
+        ]
+    )
+
+
+def stacked_fields(records: np.ndarray) -> dict:
+    """The :data:`PER_FLIGHT` fields of N flights' records, shape (N,), by name: C-ordered
+    (N, ...) copies, one row per flight, as the batched loops take them."""
+    return {name: np.ascontiguousarray(records[name]) for name in PER_FLIGHT}
 
 
 def inputs_of(holder, step: np.ndarray) -> FlightInputs:
@@ -117,19 +154,21 @@ class BatchOutputs(NamedTuple):
     record: np.ndarray
 
 
-@njit(cache=True, inline="always")
-def vehicle_inputs(inputs, v):
-    """Vehicle ``v``'s :class:`FlightInputs` from a batch's stacked ones (views, no copy)."""
-    return FlightInputs(
-        x0=inputs.x0[v],
-        initial_euler=inputs.initial_euler[v],
-        options=inputs.options[v],
-        par=inputs.par[v],
-        gains=inputs.gains[v],
-        phys=inputs.phys[v],
-        mixer=inputs.mixer[v],
-        mixer_inv=inputs.mixer_inv[v],
-        ctrl=inputs.ctrl[v],
-        sensors=inputs.sensors[v],
-        step=inputs.step[v],
+def _vehicle_inputs():
+    """The compiled ``vehicle_inputs(inputs, v)``: the :class:`FlightInputs` of row ``v`` of each
+    field of ``inputs``, written out from ``FlightInputs._fields`` (numba builds a named
+    tuple from its fields named one by one, not from a loop over them)."""
+    rows = ", ".join(f"{field}=inputs.{field}[v]" for field in FlightInputs._fields)
+    namespace: dict = {}
+    # Compiled under this file's name, so numba's disk cache keeps it as it keeps the others.
+    source = f"def vehicle_inputs(inputs, v):\n    return FlightInputs({rows})\n"
+    exec(compile(source, __file__, "exec"), globals(), namespace)
+    function = namespace["vehicle_inputs"]
+    function.__module__ = __name__
+    function.__doc__ = (
+        "Vehicle ``v``'s :class:`FlightInputs` from a batch's stacked ones (views, no copy)."
     )
+    return njit(cache=True, inline="always")(function)
+
+
+vehicle_inputs = _vehicle_inputs()

@@ -179,7 +179,8 @@ def load_scenario(path: str | os.PathLike, *, vehicle: str | None = None) -> Run
             "a key of sweep specs, not of scenario files: this file looks like a sweep spec "
             "(docs/sweeps.md), which `quadsim sweep` reads",
         )
-    return _run_spec(source, Path(path).stem, data, other=vehicle)[0]
+    spec, arrays = _run_spec(source, Path(path).stem, data, other=vehicle)
+    return spec.with_flight(arrays)  # flown as checked: not built, nor its memory checked, again
 
 
 def run_spec_from_dict(
@@ -212,7 +213,8 @@ def run_spec_from_dict(
     ScenarioFileError
         As :func:`load_scenario`, with ``source`` in place of the file.
     """
-    return _run_spec(source, name, data, other=vehicle)[0]
+    spec, arrays = _run_spec(source, name, data, other=vehicle)
+    return spec.with_flight(arrays)
 
 
 def checked_flight_from_dict(

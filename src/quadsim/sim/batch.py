@@ -34,10 +34,17 @@ from quadsim.engine.batch_kernel import (
     fly_vectorised_euler,
     fly_vectorised_quaternion,
 )
-from quadsim.engine.inputs import PER_FLIGHT, BatchOutputs, RunSettings, inputs_of
+from quadsim.engine.inputs import (
+    PER_FLIGHT,
+    BatchOutputs,
+    RunSettings,
+    inputs_of,
+    stacked_fields,
+)
 from quadsim.engine.kernels import fly_euler, switch_tag
 from quadsim.physics.params import Preset
 from quadsim.sim.flight_arrays import FlightArrays, flight_arrays
+from quadsim.sim.run_spec import RunSpec
 
 #: Status names by layout.STATUS_* code (as :class:`~quadsim.sim.result.SimulationResult` has them).
 STATUS_NAMES = {
@@ -87,61 +94,62 @@ def flight_triple(run) -> tuple:
     raise ValueError(f"runs: expected RunSpec or (Preset, StepScenario, ModelOptions), got {run!r}")
 
 
-def group_key(arrays: FlightArrays, scenario) -> tuple:
-    """What flights must share to fly in one batch: everything but the per-vehicle columns.
-
-    That includes the step's sample, so that the vectorised loop starts the
-    metrics of all its vehicles at one sample.
-    """
-    options = arrays.options.copy()
-    options[[layout.OPT_TURBULENCE_SEED, layout.OPT_SENSOR_SEED]] = 0
-    tables = (arrays.reference, arrays.open_loop, arrays.wind_events, *arrays.dryden)
-    return (
-        arrays.kernel is fly_euler, len(arrays.general), options.tobytes(), arrays.h,
-        scenario.n_samples, scenario.step_index,
-        *(table.shape for table in tables), *(table.tobytes() for table in tables),
-    )  # fmt: skip
+def run_arrays(run) -> tuple[FlightArrays, object]:
+    """(FlightArrays, scenario) of a RunSpec or a ``(preset, scenario, options)`` triple: a
+    loaded run's arrays, built and checked by the loader (:attr:`RunSpec.flight`), else
+    :func:`~quadsim.sim.flight_arrays.flight_arrays` of the flight (which checks it)."""
+    kept = run.flight if isinstance(run, RunSpec) else None
+    if kept is not None:  # (first: the loop over a batch's runs is most of its packing)
+        require_batchable(run.options)
+        return kept, run.scenario
+    chosen, scenario, options = flight_triple(run)
+    require_batchable(options)
+    return flight_arrays(chosen, scenario, options), scenario
 
 
-def _rows(arrays: list[np.ndarray]) -> np.ndarray:
-    """Stack per-flight arrays as the rows of one C-ordered table (first axis: flights)."""
-    return np.ascontiguousarray(np.stack(arrays))
+#: The fields of :class:`BatchInputs` beyond those of
+#: :data:`~quadsim.engine.inputs.PER_FLIGHT`, one row per flight, which it takes from
+#: :class:`~quadsim.engine.inputs.FlightInputs`.
+_GROUP_FIELDS = (("first", FlightArrays), ("n", int), ("k0", int), ("steps", np.ndarray))
 
 
-@dataclass(frozen=True)
-class BatchInputs:
+class BatchInputs(
+    dataclasses.make_dataclass(
+        "_Rows", [*_GROUP_FIELDS, *((name, np.ndarray) for name in PER_FLIGHT)], frozen=True
+    )
+):
     """One group's flights as the batched loops take them: one row per flight.
 
-    Built by :meth:`from_flights`; see :mod:`quadsim.engine.batch_kernel`.
+    Its fields are ``first`` (the first flight's :class:`FlightArrays`: the group's
+    options and tables), ``n`` (samples per flight), ``k0`` (the step's sample),
+    ``steps`` (N, 4) and each of :data:`~quadsim.engine.inputs.PER_FLIGHT`, stacked
+    (``options`` differ only in their seeds). Built by :meth:`from_flights`; see
+    :mod:`quadsim.engine.batch_kernel`.
     """
-
-    first: FlightArrays  #: the first flight's arrays: the group's options and tables
-    n: int  #: samples per flight
-    k0: int  #: the step's sample
-    x0: np.ndarray
-    initial_euler: np.ndarray
-    options: np.ndarray  #: per flight: they differ only in their seeds
-    par: np.ndarray
-    gains: np.ndarray
-    phys: np.ndarray
-    mixer: np.ndarray
-    mixer_inv: np.ndarray
-    ctrl: np.ndarray
-    sensors: np.ndarray
-    steps: np.ndarray
 
     @classmethod
     def from_flights(cls, flights: list[tuple[FlightArrays, object]]) -> BatchInputs:
-        """Pack ``(flight_arrays, scenario)`` pairs that share a :func:`group_key`."""
-        arrays = [a for a, _ in flights]
+        """Pack ``(flight_arrays, scenario)`` pairs that share a group (:attr:`FlightArrays.group`).
+
+        The flights' records are stacked with one ``np.concatenate`` and their fields cut
+        out of it, not array by array: packing costs a small part of the flights' loop.
+        """
+        first, scenario = flights[0]
+        record = first.row.dtype
+        if any(arrays.row.dtype is not record and arrays.row.dtype != record
+               for arrays, _ in flights):  # fmt: skip
+            raise ValueError("flights: give flights of one group (FlightArrays.group)")
         # Tracking and open-loop flights have no setpoint step; their amplitudes are 0.
-        steps = [np.array(scenario.amplitudes, dtype=float) for _, scenario in flights]
+        steps = np.array([scenario.amplitudes for _, scenario in flights], dtype=float)
+        # The records joined as bytes: numpy's concatenation of structured arrays compares
+        # their fields pair by pair, which costs more than the rest of the packing.
+        rows = np.concatenate([arrays.row.view(np.uint8) for arrays, _ in flights])
         return cls(
-            first=arrays[0],
-            n=flights[0][1].n_samples,
-            k0=flights[0][1].step_index,
-            steps=_rows(steps),
-            **{name: _rows([getattr(a, name) for a in arrays]) for name in PER_FLIGHT},
+            first=first.for_loop(),
+            n=scenario.n_samples,
+            k0=scenario.step_index,
+            steps=steps,
+            **stacked_fields(rows.view(record)),
         )
 
     @classmethod
@@ -152,11 +160,11 @@ class BatchInputs:
         """
         step = np.array(scenario.amplitudes, dtype=float)
         return cls(
-            first=arrays,
+            first=arrays.for_loop(),
             n=scenario.n_samples,
             k0=scenario.step_index,
             steps=np.repeat(step[None], count, axis=0),
-            **{name: np.repeat(getattr(arrays, name)[None], count, axis=0) for name in PER_FLIGHT},
+            **stacked_fields(np.repeat(arrays.row, count)),
         )
 
     def take(self, rows: np.ndarray) -> BatchInputs:
@@ -259,11 +267,7 @@ def fly_batch(
     if len(runs) == 0:
         raise ValueError("runs: give at least one flight")
     check_settings(threads, block, record_every)  # before any flight is built
-    flights = []
-    for run in runs:
-        chosen, scenario, options = flight_triple(run)
-        require_batchable(options)
-        flights.append((flight_arrays(chosen, scenario, options), scenario))
+    flights = [run_arrays(run) for run in runs]
     return fly_flights(flights, threads=threads, block=block, record_every=record_every)
 
 
@@ -302,10 +306,9 @@ def fly_flights(
         raise ValueError("flights: give at least one flight")
     check_settings(threads, block, record_every)
     groups: dict[tuple, list[int]] = {}
-    for i, (arrays, scenario) in enumerate(flights):
-        groups.setdefault(group_key(arrays, scenario), []).append(i)
-    lengths = {scenario.n_samples for _, scenario in flights}
-    if record_every and len(lengths) > 1:
+    for i, (arrays, _) in enumerate(flights):
+        groups.setdefault(arrays.group, []).append(i)
+    if record_every and len({scenario.n_samples for _, scenario in flights}) > 1:
         raise ValueError("record_every: flights of different lengths cannot be recorded together")
 
     n_runs = len(flights)
@@ -334,7 +337,7 @@ def fly_inputs(
     Parameters
     ----------
     inputs : BatchInputs
-        Flights that share a :func:`group_key`, e.g. :meth:`BatchInputs.repeated`
+        Flights that share a group (:attr:`FlightArrays.group`), e.g. :meth:`BatchInputs.repeated`
         with each flight's values written into its row.
     threads, block
         As for :func:`fly_batch`.

@@ -18,11 +18,13 @@ from quadsim.engine.accumulators import (
     THRESHOLDS,
 )
 from quadsim.engine.inputs import (
+    PER_FLIGHT,
     FlightInputs,
     FlightLog,
     FlightTables,
     RunSettings,
     Variant,
+    flight_record,
     inputs_of,
 )
 from quadsim.engine.kernels import complete_log, fly_euler, fly_quaternion, switch_tag
@@ -148,59 +150,101 @@ class FlightArrays(NamedTuple):
     """One flight's constants in the compiled loops' layouts (see :func:`flight_arrays`).
 
     The fields of :class:`~quadsim.engine.inputs.FlightInputs` but the step (which
-    single and batched flights set differently), the tags of
-    :class:`~quadsim.engine.inputs.Variant` and the tables of
-    :class:`~quadsim.engine.inputs.FlightTables`: :attr:`variant`, :meth:`inputs`
-    and :attr:`tables` bundle them for the loops.
+    single and batched flights set differently) are kept in one record, :attr:`row`
+    (:func:`~quadsim.engine.inputs.flight_record`), and read by name:
+    ``arrays.par`` is a view of the record's ``par``. The tables of
+    :class:`~quadsim.engine.inputs.FlightTables` are read by name too
+    (``arrays.reference``). :attr:`variant`, :meth:`inputs` and :attr:`tables`
+    bundle them for the loops.
     """
 
     kernel: object  #: kernels.fly_euler or kernels.fly_quaternion
-    x0: np.ndarray
-    general: tuple
-    initial_euler: np.ndarray
-    options: np.ndarray
-    par: np.ndarray
-    gains: np.ndarray
-    phys: np.ndarray
-    mixer: np.ndarray
-    mixer_inv: np.ndarray
-    ctrl: np.ndarray
-    h: float
-    reference: np.ndarray
-    open_loop: np.ndarray
-    wind_events: np.ndarray
-    dryden: tuple
-    sensors: np.ndarray
+    general: tuple  #: the tag of :class:`~quadsim.engine.inputs.Variant`
+    h: float  #: the plant step (s)
+    row: np.ndarray  #: (1,) record of the :data:`~quadsim.engine.inputs.PER_FLIGHT` arrays
+    tables: FlightTables
+    #: What flights must share to fly in one batch: everything but the per-vehicle
+    #: columns, the step's sample included, so that the vectorised loop starts the
+    #: metrics of all its vehicles at one sample (:func:`group_key`).
+    group: tuple
+
+    def __getattr__(self, name: str):
+        # Only called for names the tuple lacks: the record's fields and the tables'.
+        if name in PER_FLIGHT:
+            return self.row[name][0]
+        if name in FlightTables._fields:
+            return getattr(self.tables, name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     @property
     def variant(self) -> Variant:
         """The flight's compile-time tag."""
         return Variant(general=self.general)
 
-    @property
-    def tables(self) -> FlightTables:
-        """The flight's time tables."""
-        return FlightTables(
-            reference=self.reference,
-            open_loop=self.open_loop,
-            wind_events=self.wind_events,
-            dryden=self.dryden,
-        )
-
     def inputs(self, step: np.ndarray) -> FlightInputs:
         """The flight's arrays as the loops take them, with ``step`` (setpoints after the step)."""
         return inputs_of(self, step)
 
+    def sealed(self) -> FlightArrays:
+        """These arrays, read-only from now on (in place): what a :class:`RunSpec` keeps,
+        so that no caller changes the flight it was checked as."""
+        for array in _arrays(self):
+            array.flags.writeable = False
+        return self
+
+    def for_loop(self) -> FlightArrays:
+        """These arrays with a writable copy of each read-only one (a sealed flight's): to
+        numba a read-only array is another type, which would compile the loop again."""
+        if all(array.flags.writeable for array in _arrays(self)):
+            return self
+
+        def writable(array):
+            return array if array.flags.writeable else array.copy()
+
+        tables = self.tables
+        return self._replace(
+            row=writable(self.row),
+            tables=tables._replace(
+                reference=writable(tables.reference),
+                open_loop=writable(tables.open_loop),
+                wind_events=writable(tables.wind_events),
+                dryden=tuple(writable(array) for array in tables.dryden),
+            ),
+        )
+
+
+def _arrays(arrays: FlightArrays) -> tuple[np.ndarray, ...]:
+    """Every array a :class:`FlightArrays` holds: its record and its tables'."""
+    tables = arrays.tables
+    return (arrays.row, tables.reference, tables.open_loop, tables.wind_events, *tables.dryden)
+
+
+def group_key(
+    kernel, general: tuple, h: float, options: np.ndarray, tables: FlightTables, n: int, k0: int
+) -> tuple:
+    """The :attr:`FlightArrays.group` of a flight of ``n`` samples stepping at sample ``k0``:
+    its body, tag, step (s), options but the seeds, and its tables, shapes and bytes."""
+    shared = options.copy()
+    shared[[layout.OPT_TURBULENCE_SEED, layout.OPT_SENSOR_SEED]] = 0
+    arrays = (tables.reference, tables.open_loop, tables.wind_events, *tables.dryden)
+    return (
+        kernel is fly_euler, len(general), shared.tobytes(), h, n, k0,
+        *(table.shape for table in arrays), *(table.tobytes() for table in arrays),
+    )  # fmt: skip
+
 
 def kernel_arguments(
-    chosen: Preset, scenario: StepScenario, options: ModelOptions, record_every: int = 1
-) -> KernelCall:
+    chosen: Preset, scenario: StepScenario, options: ModelOptions, record_every: int = 1,
+    *, arrays: FlightArrays | None = None,
+) -> KernelCall:  # fmt: skip
     """Validate a flight and pack everything the compiled loop takes (see :func:`flight_arrays`).
 
     The log holds every ``record_every``-th sample from sample 0; above 1 the
     loop accumulates the metrics of every sample (:class:`KernelCall`).
+    ``arrays``: the flight's :func:`flight_arrays`, built and checked already (a
+    loaded run's, :attr:`quadsim.sim.run_spec.RunSpec.flight`); default built here.
     """
-    arrays = flight_arrays(chosen, scenario, options)
+    arrays = (flight_arrays(chosen, scenario, options) if arrays is None else arrays).for_loop()
     n = scenario.n_samples
     k0 = scenario.step_index
     # What the loop's controllers see: the setpoint controllers step from sample k0 on.
@@ -265,7 +309,8 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
                 f"speed {hover:.4g} rad/s of this vehicle"
             )
     wind = options.wind
-    if (wind.event_table().shape[0] or wind.turbulence is not None) and not (
+    events = wind.event_table()
+    if (events.shape[0] or wind.turbulence is not None) and not (
         any(options.aerodynamics.linear_drag) or any(options.aerodynamics.quadratic_drag)
     ):
         raise ValueError(
@@ -323,28 +368,32 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
     general = int(
         registries.actuator(options.actuator.model).rotor_speeds
         or options.aerodynamics.enabled or options.gyroscopic
-        or wind.turbulence is not None or wind.event_table().shape[0] > 0
+        or wind.turbulence is not None or events.shape[0] > 0
         or options.sensors.enabled or options.ground.enabled
     )  # fmt: skip
-    return FlightArrays(
-        kernel=kernel,
-        x0=x0,
-        general=switch_tag(general),
-        initial_euler=np.array(euler_state),
-        options=option_codes,
-        par=vehicle.to_array(),
-        gains=chosen.gains.to_array(),
-        phys=options.physics_array(),
-        mixer=mixer,
-        mixer_inv=mixer_inverse(mixer),
-        ctrl=options.controller_array(vehicle.to_array()),
-        h=dt,
-        reference=reference,
-        open_loop=open_loop,
-        wind_events=wind.event_table(),
+    tag = switch_tag(general)
+    tables = FlightTables(
+        reference=reference, open_loop=open_loop, wind_events=events,
         dryden=dryden_arrays,
-        sensors=sensors,
+    )  # fmt: skip
+    row = flight_record(
+        {
+            "x0": x0,
+            "initial_euler": np.array(euler_state),
+            "options": option_codes,
+            "par": vehicle.to_array(),
+            "gains": chosen.gains.to_array(),
+            "phys": options.physics_array(),
+            "mixer": mixer,
+            "mixer_inv": mixer_inverse(mixer),
+            "ctrl": options.controller_array(vehicle.to_array()),
+            "sensors": sensors,
+        }
     )
+    return FlightArrays(
+        kernel=kernel, general=tag, h=dt, row=row, tables=tables,
+        group=group_key(kernel, tag, dt, option_codes, tables, n, scenario.step_index),
+    )  # fmt: skip
 
 
 def _touchdown(status: int, t_fail: float, bad_index: int) -> tuple[float, float] | None:

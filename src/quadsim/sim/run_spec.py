@@ -6,13 +6,18 @@ The scenario loader (:mod:`quadsim.io.scenario_file`) returns one; analysis
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from quadsim.control.registry import SETPOINT_CONTROLLERS, TRACKING_CONTROLLERS
 from quadsim.physics.params import Preset
 from quadsim.sim.options import ModelOptions
 from quadsim.sim.result import SimulationResult
 from quadsim.sim.scenario import StepScenario
+
+if TYPE_CHECKING:  # the flight's arrays need numba, which reading a file alone does not
+    from quadsim.sim.flight_arrays import FlightArrays
 
 #: Whether figures are written unless ``output.figures`` says otherwise.
 DEFAULT_FIGURES = True
@@ -40,6 +45,9 @@ class RunSpec:
     record_every : int
         The trajectory keeps every this many samples (``output.record_every``);
         the metrics are those of every sample.
+    flight : FlightArrays or None
+        The flight's arrays as the scenario loader built and checked them
+        (:meth:`with_flight`), or None.
     """
 
     name: str
@@ -49,6 +57,24 @@ class RunSpec:
     options: ModelOptions
     figures: bool = DEFAULT_FIGURES
     record_every: int = 1
+    # Not an argument: dataclasses.replace, which may change the flight, leaves it None.
+    _flight: FlightArrays | None = field(default=None, init=False, repr=False, compare=False)
+
+    @property
+    def flight(self) -> FlightArrays | None:
+        """The flight's arrays (:func:`quadsim.sim.flight_arrays.flight_arrays`) as the
+        scenario loader built and checked them, memory included: read-only, flown by
+        :meth:`simulate`, :func:`quadsim.sim.batch.fly_batch` and the stepper without
+        being built again. None for a run made otherwise, or changed since
+        (``dataclasses.replace`` leaves it None)."""
+        return self._flight
+
+    def with_flight(self, arrays: FlightArrays) -> RunSpec:
+        """This run keeping ``arrays``, its flight's arrays built and checked for its
+        ``record_every`` (sealed: read-only from now on)."""
+        kept = dataclasses.replace(self)
+        object.__setattr__(kept, "_flight", arrays.sealed())
+        return kept
 
     @property
     def closed_loop(self) -> bool:
@@ -61,8 +87,15 @@ class RunSpec:
         return self.options.controller in TRACKING_CONTROLLERS
 
     def simulate(self) -> SimulationResult:
-        """Fly the run: :func:`quadsim.simulate` of its preset, scenario and options."""
+        """Fly the run: :func:`quadsim.simulate` of its preset, scenario and options, on
+        :attr:`flight` when the loader kept it (checked then: not built again)."""
         # Imported here: reading a scenario file does not need the compiled loops.
-        from quadsim.sim.simulation import simulate
+        from quadsim.sim.simulation import fly_checked, simulate
 
-        return simulate(self.preset, self.scenario, self.options, record_every=self.record_every)
+        if self._flight is None:
+            return simulate(
+                self.preset, self.scenario, self.options, record_every=self.record_every
+            )
+        return fly_checked(
+            self.preset, self.scenario, self.options, self._flight, record_every=self.record_every
+        )

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadsim.physics.params import Preset, preset
-from quadsim.sim.flight_arrays import build_result, kernel_arguments
+from quadsim.sim.flight_arrays import FlightArrays, build_result, kernel_arguments
 from quadsim.sim.memory import check_flight_memory
 from quadsim.sim.options import ModelOptions
 from quadsim.sim.reference import simulate_reference
@@ -84,9 +84,25 @@ def simulate(
     if model.integrator == "reference" and record_every != 1:
         raise ValueError("record_every: the reference integrator logs every sample")
     check_flight_memory(flown, model, record_every)
-    if model.integrator == "reference":
-        return simulate_reference(chosen, flown, model)
+    return fly_checked(chosen, flown, model, None, record_every=record_every)
 
-    call = kernel_arguments(chosen, flown, model, record_every)
+
+def fly_checked(
+    chosen: Preset,
+    scenario: StepScenario,
+    options: ModelOptions,
+    arrays: FlightArrays | None,
+    *,
+    record_every: int = 1,
+) -> SimulationResult:
+    """:func:`simulate` of a flight whose arguments and memory are checked already.
+
+    ``arrays``: the flight's :func:`~quadsim.sim.flight_arrays.flight_arrays`, built
+    and checked (a loaded run's, :attr:`quadsim.sim.run_spec.RunSpec.flight`), or
+    None to build them here. The reference integrator builds its own.
+    """
+    if options.integrator == "reference":
+        return simulate_reference(chosen, scenario, options)
+    call = kernel_arguments(chosen, scenario, options, record_every, arrays=arrays)
     status, n_valid, bad_index = call.run()
     return build_result(chosen, call, status, n_valid, bad_index)

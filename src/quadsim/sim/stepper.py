@@ -45,8 +45,8 @@ from quadsim.sim.batch import (
     BatchInputs,
     check_settings,
     flight_triple,
-    group_key,
     numba_threads,
+    run_arrays,
 )
 from quadsim.sim.flight_arrays import flight_arrays
 from quadsim.sim.options import OPEN_LOOP_KINDS, OpenLoop
@@ -105,12 +105,14 @@ class Stepper:
             chosen, scenario, options = flight_triple(run)
             if options.integrator == "reference":
                 raise ValueError("integrator 'reference' (DOP853) cannot be stepped")
-            if commands != "controller":
-                options = dataclasses.replace(
-                    options, controller="none", open_loop=OpenLoop(kind=commands), trajectory=None
-                )
+            if commands == "controller":
+                flights.append(run_arrays(run))  # a loaded run's arrays as the loader built them
+                continue
+            options = dataclasses.replace(
+                options, controller="none", open_loop=OpenLoop(kind=commands), trajectory=None
+            )
             flights.append((flight_arrays(chosen, scenario, options), scenario))
-        if len({group_key(arrays, scenario) for arrays, scenario in flights}) > 1:
+        if len({arrays.group for arrays, _ in flights}) > 1:
             raise ValueError(
                 "runs: stepped flights must share their model (body, options, step size, "
                 "length and tables); only per-vehicle values may differ"
