@@ -107,17 +107,15 @@ def run_arrays(run) -> tuple[FlightArrays, object]:
     return flight_arrays(chosen, scenario, options), scenario
 
 
-#: The fields of :class:`BatchInputs` beyond those of
-#: :data:`~quadsim.engine.inputs.PER_FLIGHT`, one row per flight, which it takes from
-#: :class:`~quadsim.engine.inputs.FlightInputs`.
+#: The fields of :class:`BatchInputs` besides :data:`~quadsim.engine.inputs.PER_FLIGHT`
+#: stacked, which come from their one declaration, :class:`~quadsim.engine.inputs.FlightInputs`.
 _GROUP_FIELDS = (("first", FlightArrays), ("n", int), ("k0", int), ("steps", np.ndarray))
+_BatchFields = dataclasses.make_dataclass(
+    "_BatchFields", [*_GROUP_FIELDS, *((name, np.ndarray) for name in PER_FLIGHT)], frozen=True
+)
 
 
-class BatchInputs(
-    dataclasses.make_dataclass(
-        "_Rows", [*_GROUP_FIELDS, *((name, np.ndarray) for name in PER_FLIGHT)], frozen=True
-    )
-):
+class BatchInputs(_BatchFields):
     """One group's flights as the batched loops take them: one row per flight.
 
     Its fields are ``first`` (the first flight's :class:`FlightArrays`: the group's

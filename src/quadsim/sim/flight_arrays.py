@@ -198,25 +198,27 @@ class FlightArrays(NamedTuple):
         if all(array.flags.writeable for array in _arrays(self)):
             return self
 
-        def writable(array):
-            return array if array.flags.writeable else array.copy()
+        def writable(value):
+            if isinstance(value, tuple):  # the Dryden filter's arrays
+                return tuple(writable(array) for array in value)
+            return value if value.flags.writeable else value.copy()
 
-        tables = self.tables
         return self._replace(
-            row=writable(self.row),
-            tables=tables._replace(
-                reference=writable(tables.reference),
-                open_loop=writable(tables.open_loop),
-                wind_events=writable(tables.wind_events),
-                dryden=tuple(writable(array) for array in tables.dryden),
-            ),
+            row=writable(self.row), tables=FlightTables(*(writable(t) for t in self.tables))
         )
+
+
+def _table_arrays(tables: FlightTables) -> tuple[np.ndarray, ...]:
+    """The arrays of a :class:`~quadsim.engine.inputs.FlightTables`, the Dryden filter's
+    one by one."""
+    return tuple(
+        array for table in tables for array in (table if isinstance(table, tuple) else (table,))
+    )
 
 
 def _arrays(arrays: FlightArrays) -> tuple[np.ndarray, ...]:
     """Every array a :class:`FlightArrays` holds: its record and its tables'."""
-    tables = arrays.tables
-    return (arrays.row, tables.reference, tables.open_loop, tables.wind_events, *tables.dryden)
+    return (arrays.row, *_table_arrays(arrays.tables))
 
 
 def group_key(
@@ -226,7 +228,7 @@ def group_key(
     its body, tag, step (s), options but the seeds, and its tables, shapes and bytes."""
     shared = options.copy()
     shared[[layout.OPT_TURBULENCE_SEED, layout.OPT_SENSOR_SEED]] = 0
-    arrays = (tables.reference, tables.open_loop, tables.wind_events, *tables.dryden)
+    arrays = _table_arrays(tables)
     return (
         kernel is fly_euler, len(general), shared.tobytes(), h, n, k0,
         *(table.shape for table in arrays), *(table.tobytes() for table in arrays),
