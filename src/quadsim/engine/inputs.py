@@ -9,9 +9,11 @@ cannot be swapped silently. numba passes a named tuple as a struct of its
 fields: reading a field costs nothing.
 
 * :class:`Variant`: what numba compiles a loop for (a switch tag);
-* :class:`FlightInputs`: the per-flight arrays. A batch passes the same
-  fields stacked, one row per vehicle (structure of arrays), and
-  :func:`vehicle_inputs` cuts vehicle v's row out of it;
+* :class:`FlightInputs`: the per-flight arrays, the one list of their names. A
+  flight keeps them in one record (:func:`flight_record`); a batch passes the
+  same fields stacked, one row per vehicle (structure of arrays,
+  :func:`stacked_fields`), and :func:`vehicle_inputs`, written from the same
+  list, cuts vehicle v's row out of it;
 * :class:`FlightTables`: the time tables (reference, open loop, wind), shared
   by a batch;
 * :class:`RunSettings`: the step, the length and what to record and measure;
