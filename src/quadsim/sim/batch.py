@@ -303,7 +303,7 @@ def fly_flights(
     if len(flights) == 0:
         raise ValueError("flights: give at least one flight")
     check_settings(threads, block, record_every)
-    groups: dict[tuple, list[int]] = {}
+    groups: dict[bytes, list[int]] = {}
     for i, (arrays, _) in enumerate(flights):
         groups.setdefault(arrays.group, []).append(i)
     if record_every and len({scenario.n_samples for _, scenario in flights}) > 1:

@@ -166,7 +166,7 @@ class FlightArrays(NamedTuple):
     #: What flights must share to fly in one batch: everything but the per-vehicle
     #: columns, the step's sample included, so that the vectorised loop starts the
     #: metrics of all its vehicles at one sample (:func:`group_key`).
-    group: tuple
+    group: bytes
 
     def __getattr__(self, name: str):
         # Only called for names the tuple lacks: the record's fields and the tables'.
@@ -223,16 +223,20 @@ def _arrays(arrays: FlightArrays) -> tuple[np.ndarray, ...]:
 
 def group_key(
     kernel, general: tuple, h: float, options: np.ndarray, tables: FlightTables, n: int, k0: int
-) -> tuple:
+) -> bytes:
     """The :attr:`FlightArrays.group` of a flight of ``n`` samples stepping at sample ``k0``:
-    its body, tag, step (s), options but the seeds, and its tables, shapes and bytes."""
+    its body, tag, step (s), options but the seeds, and its tables, shapes and bytes.
+
+    One bytes object, not a tuple: Python keeps a bytes object's hash, so that a batch
+    groups thousands of flights by their keys without hashing each key's parts again.
+    The shapes come first, which makes the tables' bytes after them unambiguous.
+    """
     shared = options.copy()
     shared[[layout.OPT_TURBULENCE_SEED, layout.OPT_SENSOR_SEED]] = 0
     arrays = _table_arrays(tables)
-    return (
-        kernel is fly_euler, len(general), shared.tobytes(), h, n, k0,
-        *(table.shape for table in arrays), *(table.tobytes() for table in arrays),
-    )  # fmt: skip
+    # repr of a float round-trips exactly: equal keys are equal steps.
+    head = repr((kernel is fly_euler, len(general), h, n, k0, *(a.shape for a in arrays)))
+    return b"".join((head.encode(), shared.tobytes(), *(a.tobytes() for a in arrays)))
 
 
 def kernel_arguments(
