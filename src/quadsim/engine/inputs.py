@@ -98,8 +98,9 @@ def _record_dtype(shapes: tuple) -> np.dtype:
 
 def stacked_fields(records: np.ndarray) -> dict:
     """The :data:`PER_FLIGHT` fields of N flights' records, shape (N,), by name: C-ordered
-    (N, ...) copies, one row per flight, as the batched loops take them."""
-    return {name: np.ascontiguousarray(records[name]) for name in PER_FLIGHT}
+    (N, ...) writable copies, one row per flight, as the batched loops take them (the
+    records may be read-only)."""
+    return {name: records[name].copy(order="C") for name in PER_FLIGHT}
 
 
 def inputs_of(holder, step: np.ndarray) -> FlightInputs:

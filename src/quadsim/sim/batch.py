@@ -140,8 +140,9 @@ class BatchInputs(_BatchFields):
         # Tracking and open-loop flights have no setpoint step; their amplitudes are 0.
         steps = np.array([scenario.amplitudes for _, scenario in flights], dtype=float)
         # The records joined as bytes: numpy's concatenation of structured arrays compares
-        # their fields pair by pair, which costs more than the rest of the packing.
-        rows = np.concatenate([arrays.row.view(np.uint8) for arrays, _ in flights])
+        # their fields pair by pair, and a view of each as bytes checks its fields too,
+        # each costing more than the rest of the packing.
+        rows = np.frombuffer(b"".join([arrays.row.tobytes() for arrays, _ in flights]), record)
         return cls(
             first=first.for_loop(),
             n=scenario.n_samples,
