@@ -383,8 +383,12 @@ def loop_inputs(spec) -> list:
     # The steps and the number of samples travel beside the arrays.
     scenario = spec.scenario
     found = [repr((scenario.amplitudes, scenario.step_time, scenario.n_samples))]
-    for value in arrays:  # a NamedTuple
-        for item in value if isinstance(value, tuple) else (value,):
+    pending = list(arrays)  # a NamedTuple, holding named tuples (the tables) of arrays
+    while pending:
+        item = pending.pop(0)
+        if isinstance(item, tuple):
+            pending[:0] = item
+        else:
             found.append(np.asarray(item).tobytes() if not callable(item) else repr(item))
     return found
 
