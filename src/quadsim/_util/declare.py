@@ -237,7 +237,7 @@ class Param:
     key : dict
         The :class:`Key` arguments other than ``name`` and ``default``.
     limit : bool
-        The library also takes +inf (no limit), which a file cannot spell.
+        The library also takes an infinite value (no limit), which a file cannot spell.
     kernel : callable, False or None
         How the value enters the compiled law's parameter block: None as it is (a
         number, or a vector's entries), a callable mapping it to a float (degrees to
@@ -271,7 +271,8 @@ def param(default=dataclasses.MISSING, *, doc: str, unit: str = "", kind: str = 
     positive, nonnegative : bool
         Short forms of ``low=0`` (open, closed).
     limit : bool
-        +inf is taken (no limit): the docs print "no limit" for it.
+        An infinite value is taken (no limit, which a file cannot spell): the docs
+        print "no limit" for it.
     kernel, scale
         See :class:`Param`.
     **key
@@ -316,6 +317,12 @@ def keys_of(cls: type, base=None) -> tuple:
     return tuple(entries)
 
 
+@functools.cache
+def _table_type(f: dataclasses.Field) -> type:
+    """The class of a ``table`` field's default (a declared configuration)."""
+    return type(_default(f))
+
+
 def _default(f: dataclasses.Field):
     if f.default is not dataclasses.MISSING:
         return f.default
@@ -347,8 +354,8 @@ def check_fields(instance, prefix: str) -> None:
         name = f"{prefix}.{f.name}"
         kind = spec.key["kind"]
         if kind == "table":
-            if not isinstance(value, type(_default(f))):
-                raise ValueError(f"{name} must be a {type(_default(f)).__name__}, got {value!r}")
+            if not isinstance(value, _table_type(f)):
+                raise ValueError(f"{name} must be a {_table_type(f).__name__}, got {value!r}")
             continue
         if kind == "number":
             value = _library_number(name, value, key, spec.limit)
@@ -465,7 +472,7 @@ def block_of(cls: type) -> Block:
             continue
         offsets[f.name] = size
         if kind == "table":
-            size += block_of(type(_default(f))).size
+            size += block_of(_table_type(f)).size
         else:
             size += len(spec.key["labels"]) if kind == "vector" else 1
     for name, extra in getattr(cls, "kernel_extra", ()):

@@ -179,7 +179,7 @@ def pid_channel(error, rate, integral, filtered_rate, ctrl, block, h):
     integral, filtered_rate : float
         The channel's memory from the previous sample.
     ctrl : tuple of float
-        Controller parameters (layout.CTRL_*).
+        The controller array (its block from layout.CTRL_BLOCK).
     block : int
         Start of this channel's block in ``ctrl`` (:data:`quadsim.control.config.PID`).
     h : float
@@ -235,7 +235,7 @@ def pid_control(state, previous, first, setpoint, memory, ctrl, h):
     memory : tuple of float
         8 entries: the four integrals, then the four filtered rates.
     ctrl : tuple of float
-        Controller parameters (layout.CTRL_*).
+        The controller array (its block from layout.CTRL_BLOCK).
     h : float
         Control interval (s).
 

@@ -22,6 +22,7 @@ import threading
 import time
 from typing import NamedTuple
 
+import numba
 from numba import njit, types
 
 from quadsim._jit import layout
@@ -84,7 +85,9 @@ class CompiledLaw(types.WrapperAddressProtocol):
     """
 
     def __init__(self, name: str, law) -> None:
-        if not hasattr(law, "compile") or not hasattr(law, "overloads"):
+        # With NUMBA_DISABLE_JIT set, njit returns the Python function: the loops call it.
+        compiled = hasattr(law, "compile") and hasattr(law, "overloads")
+        if not compiled and not (numba.config.DISABLE_JIT and callable(law)):
             raise LawError(
                 f"controller {name!r}: the law must be a numba function (@numba.njit), got {law!r}"
             )
@@ -101,6 +104,10 @@ class CompiledLaw(types.WrapperAddressProtocol):
 
     def signature(self):
         return LAW_SIGNATURE
+
+    def __call__(self, c):
+        """The law of ``c``, called from Python (the loops uncompiled: NUMBA_DISABLE_JIT)."""
+        return self.law(c)
 
     def _compile(self) -> int:
         started, printed = time.perf_counter(), []

@@ -213,7 +213,7 @@ def lqr_control(state, setpoint, ctrl, par):
     setpoint : tuple of float
         z (m), phi, theta, psi (rad) desired.
     ctrl : tuple of float
-        Controller parameters (layout.CTRL_*); K from layout.CTRL_BLOCK, row by row.
+        The controller array; K from layout.CTRL_BLOCK, row by row.
     par : tuple of float
         The vehicle as the controller assumes it (its mass), layout.PARAM_FIELDS.
 

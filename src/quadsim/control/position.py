@@ -50,7 +50,7 @@ def cascade_control(state, previous, first, reference, memory, ctrl, par, h):
     memory : tuple of float
         Controller memory; entries 0-2 are the velocity-loop integrals.
     ctrl, par : tuple of float
-        Controller parameters (layout.CTRL_*) and vehicle parameters.
+        The controller array (the cascade's block from layout.CTRL_BLOCK) and the vehicle.
     h : float
         Control interval (s).
 

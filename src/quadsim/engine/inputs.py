@@ -56,7 +56,7 @@ class FlightInputs(NamedTuple):
     phys: np.ndarray  #: (layout.N_PHYS,) further physical constants, layout.PHYS_*
     mixer: np.ndarray  #: (4, 4) allocation matrix of the frame
     mixer_inv: np.ndarray  #: (4, 4) its inverse
-    ctrl: np.ndarray  #: (layout.N_CTRL,) controller parameters beyond Table 2, layout.CTRL_*
+    ctrl: np.ndarray  #: (layout.N_CTRL,) the assumed mass, then the flying controller's block
     sensors: np.ndarray  #: (2, 12) noise standard deviation and bias of each measured state
     step: np.ndarray  #: (layout.N_STEP,) z (m), phi, theta, psi (rad) desired from k0 on
 

@@ -106,7 +106,7 @@ class FlightSetup(NamedTuple):
     options: tuple  #: layout.OPT_* integer options
     par: tuple  #: vehicle parameters, layout.PAR_*
     control_par: tuple  #: the vehicle as the controllers assume it (their mass)
-    ctrl: tuple  #: controller parameters beyond Table 2, layout.CTRL_*
+    ctrl: tuple  #: the assumed mass, then the flying controller's block (layout.CTRL_BLOCK)
     gains: tuple  #: PD gains, layout.KP_* / KD_*
     phys: tuple  #: further physical constants, layout.PHYS_*
     mixer: tuple  #: allocation matrix, row by row

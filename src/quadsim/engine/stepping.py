@@ -152,7 +152,7 @@ def _observe_into(out, state):
     store_lane(out, 0, 0, observe(state.x, state.observed), _ONE)
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def start_each(plant, variant, inputs, tables, h, rows, vehicles):
     """Put vehicles ``rows`` at sample 0 of their flights.
 
@@ -170,14 +170,20 @@ def start_each(plant, variant, inputs, tables, h, rows, vehicles):
         Written for ``rows``: the loop states, the next sample (0), the status (OK),
         the failing index (-1) and the Euler-angle state at sample 0.
     """
-    general = variant.general
-    # Array fields of a bundle made outside a parallel region are written through alone.
-    carry, sample, status, bad = vehicles.carry, vehicles.sample, vehicles.status, vehicles.bad
-    observation = vehicles.observation
-    # The bundles' fields enter the parallel region alone (numba 0.68, see batch_kernel).
-    reference, open_loop, wind_events, dryden, law = (
-        tables.reference, tables.open_loop, tables.wind_events, tables.dryden, tables.law
+    # The bundles' arrays enter the parallel loop as arguments of its own: read from a
+    # named tuple inside a parallel function, numba 0.68 dropped some of the writes to
+    # them (the samples stayed 0; tests/test_stepping.py).
+    _start_rows(
+        plant, variant.general, inputs, tables.reference, tables.open_loop, tables.wind_events,
+        tables.dryden, tables.law, h, rows, vehicles.carry, vehicles.sample, vehicles.status,
+        vehicles.bad, vehicles.observation,
     )  # fmt: skip
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _start_rows(plant, general, inputs, reference, open_loop, wind_events, dryden, law, h, rows,
+                carry, sample, status, bad, observation):  # fmt: skip
+    """:func:`start_each`'s parallel loop, its bundles taken apart."""
     for i in prange(rows.shape[0]):
         v = rows[i]
         shared = FlightTables(
@@ -194,7 +200,7 @@ def start_each(plant, variant, inputs, tables, h, rows, vehicles):
         bad[v] = -1
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def step_each(plant, variant, inputs, tables, commands, settings, samples, vehicles):
     """Advance every running vehicle by ``samples`` plant samples.
 
@@ -216,15 +222,20 @@ def step_each(plant, variant, inputs, tables, commands, settings, samples, vehic
         reached sample n - 1 does not move; one that fails keeps the sample it
         failed at (the step's next one for a failed step, as kernels.fly_euler counts).
     """
-    external = commands.shape[0] > 0
-    carry, sample, status, bad = vehicles.carry, vehicles.sample, vehicles.status, vehicles.bad
-    observation = vehicles.observation
-    # The bundles' fields enter the parallel region alone (numba 0.68, see batch_kernel).
-    reference, open_loop, wind_events, dryden, law = (
-        tables.reference, tables.open_loop, tables.wind_events, tables.dryden, tables.law
+    # As in start_each: the bundles' arrays enter the parallel loop as its arguments.
+    _step_rows(
+        plant, variant.general, inputs, tables.reference, tables.open_loop, tables.wind_events,
+        tables.dryden, tables.law, commands, settings, samples, vehicles.carry,
+        vehicles.sample, vehicles.status, vehicles.bad, vehicles.observation,
     )  # fmt: skip
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def _step_rows(plant, general, inputs, reference, open_loop, wind_events, dryden, law, commands,
+               settings, samples, carry, sample, status, bad, observation):  # fmt: skip
+    """:func:`step_each`'s parallel loop, its bundles taken apart."""
+    external = commands.shape[0] > 0
     h, n, k0, thresholds = settings.h, settings.n, settings.k0, settings.thresholds
-    general = variant.general
     for v in prange(inputs.x0.shape[0]):
         # A flight ends at its sample n - 1, which is observed but not integrated.
         if status[v] != layout.STATUS_OK or sample[v] >= n - 1:

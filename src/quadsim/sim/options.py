@@ -460,7 +460,8 @@ LQRController
         return whole
 
     def controller_array(self, vehicle_par: np.ndarray) -> np.ndarray:
-        """Controller parameters in the kernel layout (layout.CTRL_*).
+        """The controller array: the assumed mass (layout.CTRL_MASS), then the flying controller's
+        block from layout.CTRL_BLOCK.
 
         Parameters
         ----------
