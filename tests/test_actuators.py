@@ -11,7 +11,7 @@ from numba import njit
 import quadsim
 from quadsim import StepScenario
 from quadsim.engine.integrators import rk4_step
-from quadsim.engine.plant import finish_step, plant_derivative
+from quadsim.engine.plant import PlantContext, finish_step, plant_derivative
 from quadsim.physics.actuators import allocate
 from quadsim.physics.mixer import frame_mixer, mixer_inverse, rotor_positions
 from quadsim.sim.flight_arrays import hover_rotor_speed
@@ -141,7 +141,7 @@ def test_yaw_step_is_the_same_through_either_frame(frame):
 def _spin(x, context, h, steps):
     for _ in range(steps):
         x = rk4_step(plant_derivative, x, 0.0, h, context)
-        x, _ = finish_step(x, context[3])
+        x, _ = finish_step(x, context.phys)
     return x
 
 
@@ -153,8 +153,10 @@ def test_gyroscopic_torque_conserves_total_angular_momentum():
     options = np.zeros(quadsim._jit.layout.N_OPTION, dtype=np.int64)
     options[quadsim._jit.layout.OPT_GYROSCOPIC] = 1
     rotor_speeds = (400.0, 200.0, 400.0, 200.0)  # unequal: net rotor momentum about z
-    context = ((0.0,) * 8, (0.0, 0.0, 0.0), par, phys, tuple(int(v) for v in options),
-               rows(mixer), (0,))  # fmt: skip
+    context = PlantContext(
+        command=(0.0,) * 8, wind=(0.0, 0.0, 0.0), par=par, phys=phys,
+        options=tuple(int(v) for v in options), mixer=rows(mixer), general=(0,),
+    )  # fmt: skip
     q0 = (1.0, 0.0, 0.0, 0.0)
     x = (0.0,) * 6 + q0 + (0.5, -0.3, 0.2) + rotor_speeds
     inertia = np.diag([par[4], par[5], par[6]])

@@ -302,6 +302,13 @@ def check_lqr_step(result, spec):
         assert abs(final[name] - setpoint) < 0.02 * setpoint, (name, final[name])
 
 
+def check_rate_pid_step(result, spec):
+    # The angle loops over the rate loops settle every channel within 2 % of its setpoint.
+    final = {name: result[name][-1] for name in ("z", "phi", "theta", "psi")}
+    for name, setpoint in zip(final, spec.scenario.amplitudes, strict=True):
+        assert abs(final[name] - setpoint) < 0.02 * setpoint, (name, final[name])
+
+
 def check_lqr_position(result, spec):
     # From (1, -1, 0) to the origin at 1 m, level, within 2 cm over the last 4 s.
     late = result.t >= 6.0

@@ -119,7 +119,12 @@ class CompiledLaw(types.WrapperAddressProtocol):
 
         announce = threading.Timer(1.0, say)
         announce.daemon = True
-        announce.start()
+        # quadsim's own laws are announced by quadsim._jit.notice, as its loops are.
+        own = (getattr(getattr(self.law, "py_func", self.law), "__module__", "") or "").startswith(
+            "quadsim."
+        )
+        if not own:
+            announce.start()
         try:
             self.law.compile(LAW_SIGNATURE.args)
             result = self.law.overloads[LAW_SIGNATURE.args]
