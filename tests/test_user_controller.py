@@ -138,6 +138,9 @@ def test_its_parameters_reach_every_part_that_reads_a_declaration():
     arrays = flight_arrays(spec.preset, spec.scenario, spec.options)
     at = declare.block_of(record.config).at(layout.CTRL_BLOCK)
     assert arrays.ctrl[at.kp_z] == 2.5 and arrays.ctrl[at.kp_angles + 2] == 0.3
+    # Each vector takes its three entries: kd_angles starts after kp_angles' last one.
+    assert at.kd_angles == at.kp_angles + 3 and arrays.ctrl[at.kd_angles] == 0.2
+    assert declare.block_of(record.config).size == 8
     assert arrays.options[layout.OPT_CONTROLLER] == layout.CONTROLLER_LAW
 
 
