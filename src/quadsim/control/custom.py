@@ -24,6 +24,7 @@ from typing import NamedTuple
 
 import numba
 from numba import njit, types
+from numba.extending import typeof_impl
 
 from quadsim._jit import layout
 
@@ -64,6 +65,9 @@ CONTROL_INPUT_TYPE = types.NamedTuple(
 LAW_SIGNATURE = types.Tuple((_floats(layout.N_INPUT), _floats(layout.N_CONTROLLER_STATE)))(
     CONTROL_INPUT_TYPE
 )
+#: The numba type of every :class:`CompiledLaw`: one function type, so that the loops
+#: compile once for all laws.
+LAW_TYPE = types.FunctionType(LAW_SIGNATURE)
 
 
 class LawError(ValueError):
@@ -146,6 +150,13 @@ class CompiledLaw(types.WrapperAddressProtocol):
                 f"{layout.N_CONTROLLER_STATE} floats"
             )
         return result.library.get_pointer_to_function(result.fndesc.llvm_cfunc_wrapper_name)
+
+
+@typeof_impl.register(CompiledLaw)
+def _typeof_law(value, context):
+    # Every call of a loop types its arguments; numba's own rule for a function pointer
+    # builds the function type anew each time (55 us, a third of an environment's step).
+    return LAW_TYPE
 
 
 @njit(cache=True)

@@ -392,26 +392,26 @@ fly_vectorised_quaternion.__doc__ = (
 # --- Every other model: one single-flight loop per vehicle ---------------------------
 
 
-def fly_plant(plant, variant, inputs, tables, settings, out):
+def fly_plant(plant, variant, inputs, tables, law, settings, out):
     """:func:`~quadsim.engine.kernels.fly_euler` or :func:`~quadsim.engine.kernels.fly_quaternion`,
     picked by the length of the tuple ``plant``."""
     kernel = fly_euler if len(plant) == layout.N_EULER_PLANT else fly_quaternion
-    return kernel(variant, inputs, tables, settings, out)
+    return kernel(variant, inputs, tables, law, settings, out)
 
 
 @overload(fly_plant)
-def _fly_plant(plant, variant, inputs, tables, settings, out):
+def _fly_plant(plant, variant, inputs, tables, law, settings, out):
     # Picked while compiling, so only the body that flies is compiled.
     length = len(plant)
 
-    def impl(plant, variant, inputs, tables, settings, out):
-        return fly(as_tuple(inputs.x0, length), variant, inputs, tables, settings, out)
+    def impl(plant, variant, inputs, tables, law, settings, out):
+        return fly(as_tuple(inputs.x0, length), variant, inputs, tables, law, settings, out)
 
     return impl
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _fly_each(plant, variant, inputs, tables, settings, workers, out):
+def _fly_each(plant, variant, inputs, tables, law, settings, workers, out):
     vehicles = inputs.x0.shape[0]
     n, record_every = settings.n, settings.record_every
     # The loop measures while it flies, so its log holds only the recorded samples
@@ -424,7 +424,7 @@ def _fly_each(plant, variant, inputs, tables, settings, workers, out):
     touchdown = out.touchdown
     general = variant.general
     reference, open_loop, wind_events = tables.reference, tables.open_loop, tables.wind_events
-    dryden, law = tables.dryden, tables.law
+    dryden = tables.dryden
     for w in prange(workers):
         log = np.zeros((rows, layout.N_LOG))
         flown = RunSettings(
@@ -435,7 +435,6 @@ def _fly_each(plant, variant, inputs, tables, settings, workers, out):
             open_loop=open_loop,
             wind_events=wind_events,
             dryden=dryden,
-            law=law,
         )
         tags = Variant(general=general)
         # Each worker flies a contiguous run of vehicles: interleaved (v = w, w + workers,
@@ -448,6 +447,7 @@ def _fly_each(plant, variant, inputs, tables, settings, workers, out):
                 tags,
                 vehicle_inputs(inputs, v),
                 shared,
+                law,
                 flown,
                 FlightLog(log=log, acc=acc, column=v),
             )
@@ -472,6 +472,8 @@ _EACH_PARAMETERS = """
         :func:`quadsim.engine.kernels.fly_euler` takes.
     tables : quadsim.engine.inputs.FlightTables
         The batch's tables, as :func:`quadsim.engine.kernels.fly_euler` takes them.
+    law : quadsim.control.custom.CompiledLaw
+        The batch's control law, as :func:`quadsim.engine.kernels.fly_euler` takes it.
     settings : quadsim.engine.inputs.RunSettings
         As for :func:`fly_vectorised_euler` (``measure`` is ignored: the loop
         accumulates the step metrics).
@@ -485,13 +487,13 @@ _EACH_PARAMETERS = """
 
 
 @njit(cache=True, error_model="numpy")
-def fly_each_euler(variant, inputs, tables, settings, workers, out):
-    _fly_each(_EULER_PLANT, variant, inputs, tables, settings, workers, out)
+def fly_each_euler(variant, inputs, tables, law, settings, workers, out):
+    _fly_each(_EULER_PLANT, variant, inputs, tables, law, settings, workers, out)
 
 
 @njit(cache=True, error_model="numpy")
-def fly_each_quaternion(variant, inputs, tables, settings, workers, out):
-    _fly_each(_QUATERNION_PLANT, variant, inputs, tables, settings, workers, out)
+def fly_each_quaternion(variant, inputs, tables, law, settings, workers, out):
+    _fly_each(_QUATERNION_PLANT, variant, inputs, tables, law, settings, workers, out)
 
 
 fly_each_euler.__doc__ = "Fly a batch of Euler-angle plants one by one.\n" + _EACH_PARAMETERS

@@ -16,6 +16,9 @@ fields: reading a field costs nothing.
   list, cuts vehicle v's row out of it;
 * :class:`FlightTables`: the time tables (reference, open loop, wind), shared
   by a batch;
+* the flight's control law (:class:`quadsim.control.custom.CompiledLaw`), an
+  argument of its own beside the tables: numba types a bundle of arrays in C at
+  every call, but a bundle holding any other object in Python (0.2 ms a call);
 * :class:`RunSettings`: the step, the length and what to record and measure;
 * :class:`FlightLog` and :class:`BatchOutputs`: the caller's preallocated outputs.
 """
@@ -121,8 +124,6 @@ class FlightTables(NamedTuple):
     wind_events: np.ndarray  #: (e, 6) deterministic wind events (Wind.event_table)
     #: (phi, chol, c, p_inf_chol) of :func:`quadsim.physics.wind.dryden_discretisation`
     dryden: tuple
-    #: the registered controller's compiled law (quadsim.control.custom), or NO_LAW
-    law: object
 
 
 class RunSettings(NamedTuple):

@@ -347,7 +347,7 @@ def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop
     reference, open_loop : numpy.ndarray
         The flight's reference trajectory (n, 10) and open-loop tables.
     law : quadsim.control.custom.CompiledLaw
-        The flight's registered control law (FlightTables.law), for CONTROLLER_LAW.
+        The flight's registered control law, for CONTROLLER_LAW (NO_LAW if none).
 
     Returns
     -------
@@ -648,7 +648,7 @@ def initial_state(x, setup, initial_euler, tables):
 
 
 @njit(cache=True, inline="always")
-def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
+def fly_samples(state, k_begin, k_end, variant, setup, tables, law, settings, out):
     """Fly samples ``k_begin`` .. ``k_end - 1`` from ``state``: the one time loop of quadsim.
 
     Each sample is observed, controlled (on control samples), logged and
@@ -690,7 +690,6 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
     record_every, measure, thresholds = settings.record_every, settings.measure, settings.thresholds
     reference, open_loop, wind_events = tables.reference, tables.open_loop, tables.wind_events
     dryden_phi, dryden_chol, dryden_c, _ = tables.dryden
-    law = tables.law
     log, acc, v = out.log, out.acc, out.column
     options, phys = setup.options, setup.phys
     decimation = options[layout.OPT_CONTROL_DECIMATION]
@@ -768,7 +767,7 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, settings, out):
 
 
 @njit(cache=True)
-def fly(x, variant, inputs, tables, settings, out):
+def fly(x, variant, inputs, tables, law, settings, out):
     """The whole flight of either plant; see :func:`fly_samples` and :func:`fly_euler`.
 
     ``x`` is the initial plant state as a tuple (its length picks the body).
@@ -780,7 +779,7 @@ def fly(x, variant, inputs, tables, settings, out):
     if settings.measure != MEASURE_NONE:
         start_accumulators(out.acc, out.column, settings.thresholds)
     state = initial_state(x, setup, inputs.initial_euler, tables)
-    end, _ = fly_samples(state, 0, settings.n, variant, setup, tables, settings, out)
+    end, _ = fly_samples(state, 0, settings.n, variant, setup, tables, law, settings, out)
     return end
 
 
@@ -796,6 +795,9 @@ _FLY_PARAMETERS = """
         constants, sensors and the setpoints after the step.
     tables : quadsim.engine.inputs.FlightTables
         Reference trajectory, open-loop inputs, wind events and turbulence filter.
+    law : quadsim.control.custom.CompiledLaw
+        The controller's compiled law when it has one (a registered controller),
+        else :data:`~quadsim.control.custom.NO_LAW`.
     settings : quadsim.engine.inputs.RunSettings
         Plant step h (s), samples n, the step's sample k0, ``record_every``
         (log samples 0, r, 2 r, ... into consecutive rows; >= 1), what to measure
@@ -814,13 +816,14 @@ _FLY_PARAMETERS = """
 """
 
 
-def fly_euler(variant, inputs, tables, settings, out):
-    return fly(tuple(inputs.x0[:N_EULER_PLANT].tolist()), variant, inputs, tables, settings, out)
+def fly_euler(variant, inputs, tables, law, settings, out):
+    x = tuple(inputs.x0[:N_EULER_PLANT].tolist())
+    return fly(x, variant, inputs, tables, law, settings, out)
 
 
-def fly_quaternion(variant, inputs, tables, settings, out):
+def fly_quaternion(variant, inputs, tables, law, settings, out):
     x = tuple(inputs.x0[:N_QUATERNION_PLANT].tolist())
-    return fly(x, variant, inputs, tables, settings, out)
+    return fly(x, variant, inputs, tables, law, settings, out)
 
 
 fly_euler.__doc__ = "Fly the Euler-angle plant, filling ``out.log``.\n" + _FLY_PARAMETERS

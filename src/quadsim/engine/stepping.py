@@ -126,7 +126,7 @@ def start_vehicle(plant, variant, vehicle, tables, h, carry, observation):
 
 
 @njit(cache=True, error_model="numpy")
-def step_vehicle(plant, variant, vehicle, tables, settings, begin, end, carry, observation):
+def step_vehicle(plant, variant, vehicle, tables, law, settings, begin, end, carry, observation):
     """Fly one vehicle from sample ``begin`` to ``end`` from the state in ``carry``; write the
     new state back and return the :class:`~quadsim.engine.kernels.FlightEnd` of
     :func:`fly_samples` (``samples``: the next sample).
@@ -139,7 +139,7 @@ def step_vehicle(plant, variant, vehicle, tables, settings, begin, end, carry, o
     nowhere = FlightLog(log=carry.reshape((1, carry.shape[0])), acc=observation.reshape((1, 12)),
                         column=0)  # fmt: skip
     stop, state = fly_samples(
-        load_state(carry, plant), begin, end, variant, setup, tables, settings, nowhere
+        load_state(carry, plant), begin, end, variant, setup, tables, law, settings, nowhere
     )
     store_state(carry, state)
     _observe_into(observation, state)
@@ -175,13 +175,13 @@ def start_each(plant, variant, inputs, tables, h, rows, vehicles):
     # them (the samples stayed 0; tests/test_stepping.py).
     _start_rows(
         plant, variant.general, inputs, tables.reference, tables.open_loop, tables.wind_events,
-        tables.dryden, tables.law, h, rows, vehicles.carry, vehicles.sample, vehicles.status,
+        tables.dryden, h, rows, vehicles.carry, vehicles.sample, vehicles.status,
         vehicles.bad, vehicles.observation,
     )  # fmt: skip
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _start_rows(plant, general, inputs, reference, open_loop, wind_events, dryden, law, h, rows,
+def _start_rows(plant, general, inputs, reference, open_loop, wind_events, dryden, h, rows,
                 carry, sample, status, bad, observation):  # fmt: skip
     """:func:`start_each`'s parallel loop, its bundles taken apart."""
     for i in prange(rows.shape[0]):
@@ -191,7 +191,6 @@ def _start_rows(plant, general, inputs, reference, open_loop, wind_events, dryde
             open_loop=open_loop,
             wind_events=wind_events,
             dryden=dryden,
-            law=law,
         )
         start_vehicle(plant, Variant(general=general), vehicle_inputs(inputs, v), shared, h,
                       carry[v], observation[v])  # fmt: skip
@@ -201,13 +200,15 @@ def _start_rows(plant, general, inputs, reference, open_loop, wind_events, dryde
 
 
 @njit(cache=True, error_model="numpy")
-def step_each(plant, variant, inputs, tables, commands, settings, samples, vehicles):
+def step_each(plant, variant, inputs, tables, law, commands, settings, samples, vehicles):
     """Advance every running vehicle by ``samples`` plant samples.
 
     Parameters
     ----------
     plant, variant, inputs, tables
         As for :func:`start_each`.
+    law : quadsim.control.custom.CompiledLaw
+        The controller's law, as for :func:`quadsim.engine.kernels.fly_euler`.
     commands : numpy.ndarray
         (N, 1, 5): vehicle v's open-loop table (t = 0, then the four values of
         its kind) in place of ``tables.open_loop``; or (0, 1, 5): the tables'.
@@ -225,7 +226,7 @@ def step_each(plant, variant, inputs, tables, commands, settings, samples, vehic
     # As in start_each: the bundles' arrays enter the parallel loop as its arguments.
     _step_rows(
         plant, variant.general, inputs, tables.reference, tables.open_loop, tables.wind_events,
-        tables.dryden, tables.law, commands, settings, samples, vehicles.carry,
+        tables.dryden, law, commands, settings, samples, vehicles.carry,
         vehicles.sample, vehicles.status, vehicles.bad, vehicles.observation,
     )  # fmt: skip
 
@@ -246,14 +247,13 @@ def _step_rows(plant, general, inputs, reference, open_loop, wind_events, dryden
             open_loop=table,
             wind_events=wind_events,
             dryden=dryden,
-            law=law,
         )
         silent = RunSettings(
             h=h, n=n, k0=k0, record_every=0, measure=MEASURE_NONE, thresholds=thresholds
         )
         begin = sample[v]
         stop = step_vehicle(
-            plant, Variant(general=general), vehicle_inputs(inputs, v), shared, silent, begin,
+            plant, Variant(general=general), vehicle_inputs(inputs, v), shared, law, silent, begin,
             begin + samples, carry[v], observation[v],
         )  # fmt: skip
         reached = stop.samples

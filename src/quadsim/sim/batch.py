@@ -219,7 +219,8 @@ class BatchInputs(_BatchFields):
             kernel(integrator, switch_tag(block), inputs, settings, out)
         else:
             kernel = fly_each_euler if euler else fly_each_quaternion
-            kernel(first.variant, inputs, first.tables, settings, min(workers, self.size), out)
+            workers = min(workers, self.size)
+            kernel(first.variant, inputs, first.tables, first.law, settings, workers, out)
         return out
 
 
@@ -363,6 +364,10 @@ def numba_threads(threads: int | None):
     """Numba's thread count set to ``threads`` (default all it has) within the block."""
     used = numba.config.NUMBA_NUM_THREADS if threads is None else int(threads)
     previous = numba.get_num_threads()
+    if previous == used:
+        # Unchanged: no set (two sets took 15 us, a tenth of an environment's step at N = 1).
+        yield used
+        return
     numba.set_num_threads(used)
     try:
         yield used

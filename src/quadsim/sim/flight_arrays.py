@@ -12,7 +12,7 @@ import numpy as np
 from quadsim._jit import layout
 from quadsim._jit.status import Status
 from quadsim.control import registry
-from quadsim.control.custom import NO_LAW
+from quadsim.control.custom import NO_LAW, CompiledLaw
 from quadsim.engine.accumulators import (
     MEASURE_NONE,
     MEASURE_SEED,
@@ -65,6 +65,7 @@ class KernelCall:
     variant: Variant
     inputs: FlightInputs
     tables: FlightTables
+    law: CompiledLaw  #: the controller's compiled law, or NO_LAW
     settings: RunSettings
     out: FlightLog
     setpoints: np.ndarray
@@ -108,7 +109,7 @@ class KernelCall:
 
     def run(self) -> FlightEnd:
         """Fly, complete the log; return the kernel's :class:`FlightEnd`."""
-        end = self.kernel(self.variant, self.inputs, self.tables, self.settings, self.out)
+        end = self.kernel(self.variant, self.inputs, self.tables, self.law, self.settings, self.out)
         ideal = self.options[layout.OPT_ACTUATOR] == layout.ACTUATOR_IDEAL
         complete_log(self.log, self.logged(end.samples), ideal)
         return end
@@ -156,6 +157,7 @@ class FlightArrays(NamedTuple):
     h: float  #: the plant step (s)
     row: np.ndarray  #: (1,) record of the :data:`~quadsim.engine.inputs.PER_FLIGHT` arrays
     tables: FlightTables
+    law: CompiledLaw  #: the controller's compiled law (quadsim.control.custom), or NO_LAW
     #: What flights must share to fly in one batch: everything but the per-vehicle
     #: columns, the step's sample included, so that the vectorised loop starts the
     #: metrics of all its vehicles at one sample (:func:`group_key`).
@@ -196,9 +198,8 @@ class FlightArrays(NamedTuple):
                 return tuple(writable(array) for array in value)
             return value if value.flags.writeable else value.copy()
 
-        *arrays, law = self.tables
         return self._replace(
-            row=writable(self.row), tables=FlightTables(*(writable(t) for t in arrays), law)
+            row=writable(self.row), tables=FlightTables(*(writable(t) for t in self.tables))
         )
 
 
@@ -206,9 +207,7 @@ def _table_arrays(tables: FlightTables) -> tuple[np.ndarray, ...]:
     """The arrays of a :class:`~quadsim.engine.inputs.FlightTables`, the Dryden filter's
     one by one."""
     return tuple(
-        array
-        for table in tables[:-1]  # all but the law, which is no array
-        for array in (table if isinstance(table, tuple) else (table,))
+        array for table in tables for array in (table if isinstance(table, tuple) else (table,))
     )
 
 
@@ -218,8 +217,9 @@ def _arrays(arrays: FlightArrays) -> tuple[np.ndarray, ...]:
 
 
 def group_key(
-    kernel, general: tuple, h: float, options: np.ndarray, tables: FlightTables, n: int, k0: int
-) -> bytes:
+    kernel, general: tuple, h: float, options: np.ndarray, tables: FlightTables, law: CompiledLaw,
+    n: int, k0: int,
+) -> bytes:  # fmt: skip
     """The :attr:`FlightArrays.group` of a flight of ``n`` samples stepping at sample ``k0``:
     its body, tag, step (s), options but the seeds, and its tables, shapes and bytes.
 
@@ -232,8 +232,7 @@ def group_key(
     arrays = _table_arrays(tables)
     # repr of a float round-trips exactly: equal keys are equal steps.
     # The law by its controller's name: a name is registered once at a time.
-    law = tables.law.name
-    head = repr((kernel is fly_euler, len(general), h, n, k0, law, *(a.shape for a in arrays)))
+    head = repr((kernel is fly_euler, len(general), h, n, k0, law.name, *(a.shape for a in arrays)))
     return b"".join((head.encode(), shared.tobytes(), *(a.tobytes() for a in arrays)))
 
 
@@ -279,6 +278,7 @@ def kernel_arguments(
         variant=arrays.variant,
         inputs=arrays.inputs(step),
         tables=arrays.tables,
+        law=arrays.law,
         settings=settings,
         out=FlightLog(
             log=np.zeros((recorded.size, layout.N_LOG)),
@@ -381,8 +381,8 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
     tables = FlightTables(
         reference=reference, open_loop=open_loop, wind_events=events,
         dryden=dryden_arrays,
-        law=controller.law or NO_LAW,
     )  # fmt: skip
+    law = controller.law or NO_LAW
     row = flight_record(
         {
             "x0": x0,
@@ -398,8 +398,8 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
         }
     )
     return FlightArrays(
-        kernel=kernel, general=tag, h=dt, row=row, tables=tables,
-        group=group_key(kernel, tag, dt, option_codes, tables, n, scenario.step_index),
+        kernel=kernel, general=tag, h=dt, row=row, tables=tables, law=law,
+        group=group_key(kernel, tag, dt, option_codes, tables, law, n, scenario.step_index),
     )  # fmt: skip
 
 

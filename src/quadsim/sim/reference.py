@@ -109,7 +109,7 @@ def simulate_reference(
             tuple(float(v) for v in setpoints[k0]),
             tables.reference,
             tables.open_loop,
-            tables.law,
+            call.law,
         )
         if bad >= 0:
             status, n_valid = layout.STATUS_NONFINITE, k0
