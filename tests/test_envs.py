@@ -198,6 +198,57 @@ def test_stepping_the_seed_pd_rotor_speeds_at_1_khz_flies_the_seed_trajectory():
     np.testing.assert_allclose(np.array(states), whole.states, rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("controller", [{"type": "seed-pd"}, {"type": "pid"}])
+def test_the_setpoints_mode_flies_the_scenario_controller_as_the_whole_flight_does(controller):
+    # The step from t = 0, so that the whole flight's setpoints are the action at every
+    # sample; the PID's integrals are memory the fleet carries from step to step.
+    data = scenario_data("seed", 3.0)
+    data["setpoints"] = {"step_time": 0.0, "z": 0.5, "phi": 0.05, "theta": -0.05, "psi": 0.1}
+    data["controller"] = controller
+    whole = run_of(data).simulate()
+    assert whole.status == "success"
+    fleet = Fleet(run_of(data), 2, "setpoints")
+    assert fleet.substeps == 1 and fleet.euler
+    fleet.place(np.arange(2), np.repeat(whole.states[:1], 2, axis=0))
+    setpoint = np.array([[0.5, 0.05, -0.05, 0.1]] * 2)
+    states = [fleet.x[0, :12].copy()]
+    for _ in range(whole.t.size - 1):
+        fleet.step(setpoint)
+        states.append(fleet.x[0, :12].copy())
+    np.testing.assert_allclose(np.array(states), whole.states, rtol=0, atol=1e-12)
+    assert np.array_equal(fleet.x[0], fleet.x[1])
+    # Not a flight that stays put: the altitude moved towards its setpoint.
+    assert whole.states[-1, 2] > 0.25
+
+
+def test_each_vehicle_of_the_setpoints_mode_flies_its_own_controller_parameters():
+    # Vehicle 1 takes the arrays of a flight whose PID assumes another mass and has other
+    # altitude gains (its controller block differs): it flies that flight, vehicle 0 its own.
+    data = scenario_data("seed", 2.0)
+    data["setpoints"] = {"step_time": 0.0, "z": 0.5}
+    data["controller"] = {"type": "pid"}
+    other = {**data, "controller": {"type": "pid", "assumed_mass": 0.55,
+                                    "pid": {"altitude": {"kp": 3.0, "ki": 0.8, "kd": 2.5}}}}  # fmt: skip
+    fleet = Fleet(run_of(data), 2, "setpoints")
+    fleet.set_parameters(np.array([1]), Fleet(run_of(other), 1, "setpoints").parameters([0]))
+    flights = [run_of(data).simulate(), run_of(other).simulate()]
+    fleet.place(np.arange(2), np.repeat(flights[0].states[:1], 2, axis=0))
+    for _ in range(flights[0].t.size - 1):
+        fleet.step(np.array([[0.5, 0.0, 0.0, 0.0]] * 2))
+    for v, whole in enumerate(flights):
+        np.testing.assert_allclose(fleet.x[v, :12], whole.states[-1], rtol=0, atol=1e-12)
+    assert abs(flights[0].states[-1, 2] - flights[1].states[-1, 2]) > 1e-3
+
+
+def test_the_setpoints_mode_refuses_a_controller_that_takes_none():
+    # The environment's loader refuses the pairing with the setpoints it writes...
+    with pytest.raises(ValueError, match="setpoints: only used with controller.type"):
+        QuadsimEnv("Hover", action_mode="setpoints", scenario={"controller": {"type": "cascade"}})
+    # ... and a fleet, which takes any run, by the controller's name.
+    with pytest.raises(ValueError, match="'cascade' does not fly setpoints.*seed-pd, pid"):
+        Fleet(run_of(scenario_data("cascade_circle", 1.0)), 1, "setpoints")
+
+
 @pytest.mark.parametrize(
     ("make", "message"),
     [
@@ -493,6 +544,9 @@ CF_MIN_SPEED, CF_MAX_SPEED, CF_THRUST_FACTOR, CF_MASS, CF_G = 0.0, 2500.0, 2.270
         ("attitude_thrust", [[0.0, -math.pi / 6, -math.pi / 6, -math.pi],
                              [0.28375, 0.0, 0.0, 0.0],
                              [0.5675, math.pi / 6, math.pi / 6, math.pi]]),
+        # Altitude 0 .. 4 m; roll and pitch +-pi/6, yaw +-pi (rad).
+        ("setpoints", [[0.0, -math.pi / 6, -math.pi / 6, -math.pi], [2.0, 0.0, 0.0, 0.0],
+                       [4.0, math.pi / 6, math.pi / 6, math.pi]]),
     ],
 )  # fmt: skip
 def test_each_action_mode_maps_minus_one_zero_and_one_onto_its_documented_commands(mode, expected):
@@ -501,7 +555,10 @@ def test_each_action_mode_maps_minus_one_zero_and_one_onto_its_documented_comman
     for value, row in zip((-1.0, 0.0, 1.0), expected, strict=True):
         physical = env.fleet.physical(np.full((1, 4), value))
         np.testing.assert_allclose(physical[0], row, rtol=1e-12, atol=1e-12)
-    if mode != "rotor_speeds":
+    if mode == "setpoints":
+        # The hover action holds the start's altitude, 1 m: (1 - 2) / 2.
+        assert env.unwrapped._episodes.hover_action[0] == pytest.approx(-0.5, rel=1e-12)
+    elif mode != "rotor_speeds":
         # The hover action: thrust m g = 0.26487 N, -0.0665 of the documented range.
         hover = 2.0 * CF_MASS * CF_G / 0.5675 - 1.0
         assert env.unwrapped._episodes.hover_action[0] == pytest.approx(hover, rel=1e-9)

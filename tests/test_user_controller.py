@@ -119,6 +119,24 @@ def test_a_sweep_over_the_user_gain_equals_one_over_the_seed_gain(tmp_path):
         assert np.array_equal(a[name], b[name], equal_nan=True), name
 
 
+def test_the_user_controller_flies_a_vector_env_as_the_built_in_seed_pd_does():
+    from quadsim.envs.environments import QuadsimVectorEnv
+
+    runs = []
+    for controller in (BUILT_IN["controller"], _user()["controller"]):
+        envs = QuadsimVectorEnv("Hover", 3, vehicle="report", body="euler", control_rate=1000.0,
+                                action_mode="setpoints", scenario={"controller": controller})  # fmt: skip
+        observations = [envs.reset(seed=4)[0]]
+        actions = np.array([[-0.25, 0.02, -0.02, 0.05]] * 3, dtype=np.float32)
+        for _ in range(300):
+            observations.append(envs.step(actions)[0])
+        runs.append((np.array(observations), envs.fleet.x.copy()))
+    (theirs, x_theirs), (mine, x_mine) = runs
+    assert np.array_equal(mine, theirs) and np.array_equal(x_mine, x_theirs)
+    # Flown, not held: the altitude moved from the start towards the setpoint (1.5 m).
+    assert not np.array_equal(theirs[0], theirs[-1])
+
+
 def test_its_parameters_reach_every_part_that_reads_a_declaration():
     spec = run_spec_from_dict(_user(kp_z=2.5), source=str(ROOT / "t.toml"))
     record = registry.controller("user-pd")

@@ -5,15 +5,20 @@ with its own parameters, and advance all of them by one control period per
 call: one control sample, then ``substeps`` plant steps with the inputs held.
 The state stays in the caller's arrays between calls.
 
-The control sample is the open-loop branch of the flight loop's own
+The control sample is the flight loop's own
 (:func:`quadsim.engine.kernels.control_update`): the measurement (with the
-model's sensor noise), the inputs of the flight's open-loop kind (the action
-as U1..U4, rotor speeds, thrust and body rates, or thrust and attitude), then
-the rotor command. The plant steps are those of the vectorised batch:
-vehicles in blocks whose state sits in a structure-of-arrays table, one loop
-over the block per plant step with every function inlined and no branch on
-vehicle data (:func:`quadsim.engine.kernels.advance_plant` with the inlined
-derivative, :func:`~quadsim.engine.plant.finish_step`,
+model's sensor noise), the inputs, then the rotor command. The inputs are those
+of the flight's open-loop kind (the action as U1..U4, rotor speeds, thrust and
+body rates, or thrust and attitude), or, when the flight has a controller, that
+controller's (:func:`~quadsim.engine.kernels.closed_loop_inputs`, a user's law
+among them) with the action as its setpoints z, phi, theta, psi; each vehicle
+then carries the controller's memory between calls.
+
+The plant steps are those of the vectorised batch: vehicles in blocks whose
+state sits in a structure-of-arrays table, one loop over the block per plant
+step with every function inlined and no branch on vehicle data
+(:func:`quadsim.engine.kernels.advance_plant` with the inlined derivative,
+:func:`~quadsim.engine.plant.finish_step`,
 :func:`~quadsim.physics.ground.ground_contact`), so that LLVM advances several
 vehicles per instruction. A vehicle that stops (non-finite state, gimbal lock,
 touchdown) keeps the state it stopped in; its status says why.
@@ -35,17 +40,28 @@ import numpy as np
 from numba import njit, prange
 
 from quadsim._jit import layout
-from quadsim._jit.layout import N_GAIN, N_OPTION, N_PARAM, N_PHYS, N_STATE
+from quadsim._jit.layout import (
+    N_CONTROLLER_STATE,
+    N_CTRL,
+    N_GAIN,
+    N_OPTION,
+    N_PARAM,
+    N_PHYS,
+    N_REFERENCE,
+    N_STATE,
+)
 from quadsim._jit.rng import stream_key
 from quadsim._jit.tuples import all_finite, as_tuple, lane, row, store_lane, store_row
 from quadsim.engine.inputs import vehicle_inputs
 from quadsim.engine.kernels import (
     SENSOR_STREAM,
     advance_plant,
+    closed_loop_inputs,
     command_of,
     command_rotors,
     control_parameters,
     has_lag,
+    initial_controller_state,
     open_loop_inputs,
     prepare,
     replaced,
@@ -61,6 +77,10 @@ from quadsim.physics.wind import deterministic_wind, dryden_initial, dryden_outp
 ENV_BLOCK = (0,) * 16
 _PARAM = (0.0,) * N_PARAM
 _GAIN = (0.0,) * N_GAIN
+_CTRL = (0.0,) * N_CTRL
+_MEMORY = (0.0,) * N_CONTROLLER_STATE
+#: The reference row a setpoint controller is given: no trajectory.
+_NO_REFERENCE = (0.0,) * N_REFERENCE
 _STATE = (0.0,) * N_STATE
 _PHYS = (0.0,) * N_PHYS
 _FOUR = (0.0,) * 4
@@ -116,6 +136,9 @@ class Vehicles(NamedTuple):
     #: (N,) int64 layout.STATUS_*; a vehicle not OK does not move, and one that stops
     #: keeps the state it stopped in
     status: np.ndarray
+    #: (N, layout.N_CONTROLLER_STATE) each vehicle's controller memory after its last
+    #: control sample (a flight with a controller; it starts afresh at sample 0)
+    memory: np.ndarray
 
 
 @njit(cache=True, inline="always")
@@ -158,6 +181,7 @@ class _VehicleSetup(NamedTuple):
 
     par: tuple
     control_par: tuple
+    ctrl: tuple
     gains: tuple
     phys: tuple
     mixer: tuple
@@ -185,6 +209,7 @@ def _vehicle_setup(model, inputs, v):
     vehicle = _VehicleSetup(
         par=par,
         control_par=control_parameters(par, inputs.ctrl[v, layout.CTRL_MASS]),
+        ctrl=row(inputs.ctrl, v, _CTRL),
         gains=row(inputs.gains, v, _GAIN),
         phys=phys,
         mixer=_matrix(inputs.mixer, v),
@@ -206,8 +231,8 @@ def start_gusts(p_inf_chol, keys, rows, gust):
 
 
 @njit(cache=True, error_model="numpy")
-def _step_block(plant, integrator, inputs, wind_events, turbulence, period, vehicles, lo, count,
-                block):  # fmt: skip
+def _step_block(plant, integrator, inputs, wind_events, law, turbulence, period, vehicles, lo,
+                count, block):  # fmt: skip
     """Advance vehicles lo .. lo + count - 1 by one period (see :func:`step_envs`).
 
     Lanes past ``count`` (the last block) fly a copy of vehicle lo and are dropped.
@@ -217,7 +242,7 @@ def _step_block(plant, integrator, inputs, wind_events, turbulence, period, vehi
     )  # fmt: skip
     h, substeps, actions, held = period.h, period.substeps, period.actions, period.held
     x, measured_out = vehicles.x, vehicles.measured
-    sample, status = vehicles.sample, vehicles.status
+    sample, status, memory = vehicles.sample, vehicles.status, vehicles.memory
     width = len(block)
     table = aligned_empty((_T_X + len(plant)) * width)
     options = as_tuple(inputs.options[0], N_OPTION)  # one model: the first vehicle's
@@ -240,9 +265,18 @@ def _step_block(plant, integrator, inputs, wind_events, turbulence, period, vehi
         # the same arrays took most of a period's time.
         measured = sensed(observe(state, previous), setup, k)
         action = (actions[v, 0], actions[v, 1], actions[v, 2], actions[v, 3])
-        u = open_loop_inputs(action, measured, previous, k == 0, setup)
-        bad, _, _, w_command = command_of(u, _FOUR, setup)
         running = status[v] == layout.STATUS_OK and not held[v]
+        if setup.controller == layout.CONTROLLER_NONE:
+            u = open_loop_inputs(action, measured, previous, k == 0, setup)
+        else:
+            kept = initial_controller_state(setup, setup.controller) if k == 0 else row(
+                memory, v, _MEMORY)  # fmt: skip
+            u, kept = closed_loop_inputs(
+                t, k == 0, measured, previous, action, _NO_REFERENCE, kept, setup, law
+            )
+            if j < count and running:
+                store_row(memory, v, kept)
+        bad, _, _, w_command = command_of(u, _FOUR, setup)
         if j < count and running:
             store_row(measured_out, v, measured)
         state = command_rotors(state, w_command, setup, k)
@@ -309,7 +343,7 @@ def _step_block(plant, integrator, inputs, wind_events, turbulence, period, vehi
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def step_envs(plant, integrator, inputs, tables, turbulence, period, vehicles):
+def step_envs(plant, integrator, inputs, tables, law, turbulence, period, vehicles):
     """Advance every vehicle by one control period of ``substeps`` plant steps.
 
     Parameters
@@ -324,6 +358,8 @@ def step_envs(plant, integrator, inputs, tables, turbulence, period, vehicles):
     tables : quadsim.engine.inputs.FlightTables
         The model's tables: the wind events are read; the open-loop table is
         replaced by ``actions``.
+    law : quadsim.control.custom.CompiledLaw
+        The model's control law, as :func:`quadsim.engine.kernels.fly_euler` takes it.
     turbulence : Turbulence
         The vehicles' Dryden turbulence.
     period : Period
@@ -338,14 +374,15 @@ def step_envs(plant, integrator, inputs, tables, turbulence, period, vehicles):
     gusty, dryden, gust, keys = turbulence.on, turbulence.dryden, turbulence.gust, turbulence.keys
     h, substeps, actions, held = period.h, period.substeps, period.actions, period.held
     x, measured, sample, status = vehicles.x, vehicles.measured, vehicles.sample, vehicles.status
+    memory = vehicles.memory
     blocks = (x.shape[0] + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
     for b in prange(blocks):
         lo = b * len(ENV_BLOCK)
         count = min(len(ENV_BLOCK), x.shape[0] - lo)
         _step_block(
-            plant, integrator, inputs, wind_events,
+            plant, integrator, inputs, wind_events, law,
             Turbulence(on=gusty, dryden=dryden, gust=gust, keys=keys),
             Period(h=h, substeps=substeps, actions=actions, held=held),
-            Vehicles(x=x, measured=measured, sample=sample, status=status),
+            Vehicles(x=x, measured=measured, sample=sample, status=status, memory=memory),
             lo, count, ENV_BLOCK,
         )  # fmt: skip

@@ -360,25 +360,16 @@ def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop
         rotor speed (+ layout.N_INPUT).
     """
     inline_in_llvm()
-    options = setup.options
     measured_before, table = memory.measured, memory.table_row
     w_command, controller_state = memory.w_command, memory.controller_state
     measured = sensed(observed, setup, k)
     first = k == 0
-    h_control = setup.h_control
     controller = setup.controller
-    if controller == layout.CONTROLLER_SEED_PD:
-        u = seed_pd_control(
-            measured, measured_before, first, setpoint, setup.gains, setup.control_par,
-            options[layout.OPT_THRUST_LAW], h_control,
+    if controller != layout.CONTROLLER_NONE:
+        u, controller_state = closed_loop_inputs(
+            t, first, measured, measured_before, setpoint, reference_row(reference, k),
+            controller_state, setup, law,
         )  # fmt: skip
-    elif controller != layout.CONTROLLER_NONE:
-        sample = ControlInput(
-            t=t, h=h_control, first=first, state=measured, previous=measured_before,
-            setpoint=setpoint, reference=reference_row(reference, k), memory=controller_state,
-            params=setup.ctrl, vehicle=setup.control_par,
-        )  # fmt: skip
-        u, controller_state = feedback_control(controller, sample, law)
     else:
         table = table_row(open_loop, t, table)
         row = (open_loop[table, 1], open_loop[table, 2], open_loop[table, 3],
@@ -390,6 +381,47 @@ def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop
         controller_state=controller_state,
     )  # fmt: skip
     return bad, u, w_sq, saturated, new_memory
+
+
+@compiled_once()
+def closed_loop_inputs(t, first, measured, measured_before, setpoint, reference, controller_state,
+                       setup, law):  # fmt: skip
+    """U1..U4 of the flight's controller (any but open loop) at one control sample, and the
+    controller's new memory: the one call of a controller, from the flight loop
+    (:func:`control_update`) and the environments' (``setpoints`` action mode).
+
+    Parameters
+    ----------
+    t : float
+        Time of the sample (s).
+    first : bool
+        The flight's first sample (no previous measurement).
+    measured, measured_before : tuple of float
+        The measured state now and at the previous control sample (12 each).
+    setpoint : tuple of float
+        z (m), phi, theta, psi (rad) desired now.
+    reference : tuple of float
+        The reference trajectory's row now (layout.REF_*).
+    controller_state : tuple of float
+        The controller's memory (layout.N_CONTROLLER_STATE).
+    setup : FlightSetup
+        The flight's constants (its controller's code and block among them).
+    law : quadsim.control.custom.CompiledLaw
+        The flight's law, for CONTROLLER_LAW.
+    """
+    inline_in_llvm()
+    if setup.controller == layout.CONTROLLER_SEED_PD:
+        u = seed_pd_control(
+            measured, measured_before, first, setpoint, setup.gains, setup.control_par,
+            setup.options[layout.OPT_THRUST_LAW], setup.h_control,
+        )  # fmt: skip
+        return u, controller_state
+    sample = ControlInput(
+        t=t, h=setup.h_control, first=first, state=measured, previous=measured_before,
+        setpoint=setpoint, reference=reference, memory=controller_state, params=setup.ctrl,
+        vehicle=setup.control_par,
+    )  # fmt: skip
+    return feedback_control(setup.controller, sample, law)
 
 
 @njit(cache=True, inline="always")

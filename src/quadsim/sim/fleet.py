@@ -5,12 +5,12 @@ needs no Gymnasium. A :class:`Fleet`
 packs one flight's arrays (:func:`quadsim.sim.flight_arrays.flight_arrays`)
 once per vehicle, as a sweep does (:meth:`quadsim.sim.batch.BatchInputs.repeated`),
 with the flight's controller replaced by the open-loop kind of the action
-mode, and advances all of them in one call of
+mode (or kept, in mode ``setpoints``), and advances all of them in one call of
 :func:`quadsim.engine.env_kernel.step_envs`.
 
 An *action mode* is one record of :data:`ACTION_MODES`: the open-loop kind it
-commands and how a normalised action in [-1, 1]^4 maps onto that kind's
-physical values.
+commands (or the flight's own controller) and how a normalised action in
+[-1, 1]^4 maps onto that kind's physical values.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import numpy as np
 
 from quadsim._jit import layout
 from quadsim._jit.rng import stream_key
+from quadsim.control import registry
 from quadsim.engine.env_kernel import Period, Turbulence, Vehicles, start_gusts, step_envs
 from quadsim.engine.inputs import PER_FLIGHT, inputs_of
 from quadsim.engine.kernels import fly_euler, quaternions_of_euler_angles, switch_tag
@@ -34,8 +35,11 @@ from quadsim.sim.options import OpenLoop
 
 #: Largest body rate an action commands in mode "thrust_rates" (rad/s), per axis.
 MAX_RATE = 2.0 * math.pi
-#: Largest roll and pitch an action commands in mode "attitude_thrust" (rad); yaw spans +-pi.
+#: Largest roll and pitch an action commands in modes "attitude_thrust" and "setpoints"
+#: (rad); yaw spans +-pi.
 MAX_TILT = math.pi / 6.0
+#: Highest altitude setpoint of mode "setpoints" (m): -1 is the ground, +1 this.
+MAX_ALTITUDE = 4.0
 #: Bytes a fleet of N vehicles holds beyond its per-vehicle arrays, in the memory estimate
 #: of :func:`fleet_memory`: their temporaries while a reset or a step runs (the start's
 #: states and quaternions, the physical rows, the copies a step returns) are under half of
@@ -49,13 +53,14 @@ class ActionMode:
 
     Attributes
     ----------
-    kind : str
-        The open-loop kind the fleet flies (:data:`quadsim.sim.options.OPEN_LOOP_KINDS`).
+    kind : str or None
+        The open-loop kind the fleet flies (:data:`quadsim.sim.options.OPEN_LOOP_KINDS`);
+        None: the flight's own controller flies, the action its setpoints.
     doc : str
         What each of the four entries commands, for the docs and errors.
     """
 
-    kind: str
+    kind: str | None
     doc: str
 
 
@@ -74,6 +79,13 @@ ACTION_MODES = {
         "attitude_thrust",
         f"collective thrust as in thrust_rates; then roll and pitch, +-1 = +-{MAX_TILT:.4g} rad, "
         "and yaw, +-1 = +-pi (the seed's attitude PD, eqs. (26)-(28))",
+    ),
+    "setpoints": ActionMode(
+        None,
+        f"the scenario's controller's setpoints (a controller that flies [setpoints]: "
+        f"seed-pd, pid, lqr, rate-pid or your own): altitude z, -1 = 0 m and "
+        f"+1 = {MAX_ALTITUDE:g} m; then roll and pitch, +-1 = +-{MAX_TILT:.4g} rad, and yaw, "
+        "+-1 = +-pi",
     ),
 }
 
@@ -114,8 +126,8 @@ def vehicle_memory(arrays: FlightArrays, steps: int) -> int:
     repeated = sum(getattr(arrays, name).nbytes for name in PER_FLIGHT) + 8 * steps
     state = arrays.x0.nbytes + arrays.initial_euler.nbytes
     # gust (6), gust key, sample, status, open-loop row (4), held flag, hover speed,
-    # offset and scale (4 each): 8-byte numbers but the flag.
-    own = 8 * (6 + 1 + 1 + 1 + 4 + 1 + 4 + 4) + 1
+    # offset and scale (4 each), controller memory: 8-byte numbers but the flag.
+    own = 8 * (6 + 1 + 1 + 1 + 4 + 1 + 4 + 4 + layout.N_CONTROLLER_STATE) + 1
     return repeated + state + own
 
 
@@ -166,7 +178,8 @@ class Fleet:
         A :class:`~quadsim.io.scenario_file.RunSpec` or ``(Preset, StepScenario,
         ModelOptions)``: the model: vehicle, body, options and plant step; its controller rate
         is the control rate (a period is one control interval). Its controller
-        and trajectory are replaced by the action mode's open-loop kind.
+        and trajectory are replaced by the action mode's open-loop kind; in mode
+        ``setpoints`` its controller flies (one that flies setpoints).
     size : int
         Number of vehicles (>= 1).
     action_mode : str
@@ -196,9 +209,18 @@ class Fleet:
         if options.integrator == "reference":
             raise ValueError("integrator 'reference' (DOP853) cannot be stepped")
         mode = ACTION_MODES[action_mode]
-        options = dataclasses.replace(
-            options, controller="none", open_loop=OpenLoop(kind=mode.kind), trajectory=None
-        )
+        if mode.kind is None:
+            if not registry.controller(options.controller).setpoint_steps:
+                flying = [r.name for r in registry.records() if r.setpoint_steps]
+                raise ValueError(
+                    f"action_mode 'setpoints': controller {options.controller!r} does not fly "
+                    f"setpoints (z, phi, theta, psi); give one that does: {', '.join(flying)}"
+                )
+            options = dataclasses.replace(options, open_loop=None, trajectory=None)
+        else:
+            options = dataclasses.replace(
+                options, controller="none", open_loop=OpenLoop(kind=mode.kind), trajectory=None
+            )
         arrays = flight_arrays(chosen, scenario, options)
         # One flight's arrays are small; the N copies are what may not fit.
         check_fleet_memory(size, vehicle_memory(arrays, len(scenario.amplitudes)) + extra_memory)
@@ -208,6 +230,7 @@ class Fleet:
         self._batch = BatchInputs.repeated(arrays, scenario, int(size))
         self._inputs = inputs_of(self._batch, self._batch.steps)
         self._tables = arrays.tables
+        self._law = arrays.law
         self.dt = arrays.h  #: the plant step (s)
         self.substeps = int(arrays.options[layout.OPT_CONTROL_DECIMATION])  #: per period
         self.period = self.substeps * self.dt  #: seconds per step (s)
@@ -236,6 +259,8 @@ class Fleet:
         self.measured = np.repeat(arrays.initial_euler[None], size, axis=0)
         self.sample = np.zeros(size, dtype=np.int64)  #: each vehicle's sample since its reset
         self.status = np.zeros(size, dtype=np.int64)  #: layout.STATUS_* of each vehicle
+        #: (N, layout.N_CONTROLLER_STATE) each vehicle's controller memory (mode setpoints)
+        self.memory = np.zeros((size, layout.N_CONTROLLER_STATE))
         self._rows = np.zeros((size, 4))  # the open-loop rows the kernel reads
         self._none_held = np.zeros(size, dtype=bool)
         self.rotors_model = arrays.options[layout.OPT_ACTUATOR] == layout.ACTUATOR_ROTORS
@@ -259,6 +284,10 @@ class Fleet:
             half = 0.5 * (high - low)
             self._offset[rows] = (low + half)[:, None]
             self._scale[rows] = half[:, None]
+            return
+        if self.action_mode == "setpoints":
+            self._offset[rows] = (0.5 * MAX_ALTITUDE, 0.0, 0.0, 0.0)
+            self._scale[rows] = (0.5 * MAX_ALTITUDE, MAX_TILT, MAX_TILT, math.pi)
             return
         angles = (MAX_RATE,) * 3 if self.action_mode == "thrust_rates" else (
             MAX_TILT, MAX_TILT, math.pi)  # fmt: skip
@@ -294,6 +323,7 @@ class Fleet:
         self.x[rows, : body.shape[1]] = body
         self.x[rows, body.shape[1] :] = rotors
         self.measured[rows] = states
+        self.memory[rows] = 0.0
         self.sample[rows] = 0
         self.status[rows] = layout.STATUS_OK
 
@@ -319,9 +349,14 @@ class Fleet:
         self._batch.options[:, layout.OPT_SENSORS] = 1
 
     def hover_rows(self, rows: np.ndarray) -> np.ndarray:
-        """The open-loop rows (len(rows), 4) that hold vehicles ``rows`` level and still."""
+        """The open-loop rows (len(rows), 4) that hold vehicles ``rows`` level and still
+        (mode setpoints: at their altitude now, within 0 .. MAX_ALTITUDE, and yaw 0)."""
         if self.action_mode == "rotor_speeds":
             return np.repeat(self._hover_speeds[rows, None], 4, axis=1)
+        if self.action_mode == "setpoints":
+            hold = np.zeros((len(rows), 4))
+            hold[:, layout.SP_Z] = np.clip(self.x[rows, layout.Z], 0.0, MAX_ALTITUDE)
+            return hold
         par = self._batch.par[rows]
         hover = np.zeros((len(rows), 4))
         hover[:, 0] = par[:, layout.PAR_MASS] * par[:, layout.PAR_G]
@@ -345,10 +380,14 @@ class Fleet:
         self._rows[:] = physical
         with numba_threads(self.threads):
             step_envs(
-                self._plant, self._integrator, self._inputs, self._tables, self._turbulence,
+                self._plant, self._integrator, self._inputs, self._tables, self._law,
+                self._turbulence,
                 Period(
                     h=self.dt, substeps=self.substeps, actions=self._rows,
                     held=self._none_held if held is None else held,
                 ),
-                Vehicles(x=self.x, measured=self.measured, sample=self.sample, status=self.status),
+                Vehicles(
+                    x=self.x, measured=self.measured, sample=self.sample, status=self.status,
+                    memory=self.memory,
+                ),
             )  # fmt: skip
