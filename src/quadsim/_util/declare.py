@@ -25,6 +25,7 @@ import collections
 import dataclasses
 import functools
 import math
+import numbers
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import ClassVar
@@ -244,17 +245,26 @@ class Param:
         radians, a choice to its code), False not at all.
     scale : str or None
         One of :data:`SCALES`, or None: the same for every vehicle.
+    item : type or None
+        The declared class of a ``table`` field whose default is None (an optional
+        table) and of each entry of a ``tables`` field.
+    name : str or None
+        The field's key in the file when it is not the field's name (``[[wind.step]]``
+        of the field ``steps``).
     """
 
     key: dict
     limit: bool = False
     kernel: Callable | bool | None = None
     scale: str | None = None
+    item: type | None = None
+    name: str | None = None
 
 
 def param(default=dataclasses.MISSING, *, doc: str, unit: str = "", kind: str = "number",
           positive: bool = False, nonnegative: bool = False, limit: bool = False,
           kernel: Callable | bool | None = None, scale: str | None = None,
+          item: type | None = None, name: str | None = None,
           default_factory=dataclasses.MISSING, **key):  # fmt: skip
     """A dataclass field declared once: default, unit, range, shape, doc, kernel, scaling.
 
@@ -267,13 +277,15 @@ def param(default=dataclasses.MISSING, *, doc: str, unit: str = "", kind: str = 
     unit : str
         SI unit ("" for none).
     kind : str
-        As :attr:`Key.kind`; ``"table"`` for a field holding a declared dataclass.
+        As :attr:`Key.kind`; ``"table"`` for a field holding a declared dataclass (or
+        None, an optional table, whose class ``item`` gives), ``"tables"`` for a tuple of
+        ``item`` instances (an array of tables, ``[[wind.gust]]``).
     positive, nonnegative : bool
         Short forms of ``low=0`` (open, closed).
     limit : bool
         An infinite value is taken (no limit, which a file cannot spell): the docs
         print "no limit" for it.
-    kernel, scale
+    kernel, scale, item, name
         See :class:`Param`.
     **key
         Further :class:`Key` arguments (``low``, ``high``, ``labels``, ``choices``, ...).
@@ -285,7 +297,10 @@ def param(default=dataclasses.MISSING, *, doc: str, unit: str = "", kind: str = 
         raise ValueError(f"scale must be one of {SCALES}, got {scale!r}")
     if limit:
         key.setdefault("default_doc", "no limit")
-    spec = Param(dict(key, kind=kind, description=doc, unit=unit), limit, kernel, scale)
+    needs_item = kind == "tables" or (kind == "table" and default is None)
+    if needs_item and item is None:
+        raise ValueError(f"a {kind!r} field with no default instance needs its item class")
+    spec = Param(dict(key, kind=kind, description=doc, unit=unit), limit, kernel, scale, item, name)
     return field(default=default, default_factory=default_factory, metadata={META: spec})
 
 
@@ -307,8 +322,15 @@ def keys_of(cls: type, base=None) -> tuple:
     entries = []
     for f, spec in declared(cls):
         default = getattr(base, f.name) if base is not None else _default(f)
+        name, description = spec.name or f.name, spec.key["description"]
+        if spec.key["kind"] == "tables":
+            entries.append(TableArray(name, Table(name, keys_of(spec.item), description)))
+            continue
         if spec.key["kind"] == "table":
-            entries.append(Table(f.name, keys_of(type(default), default), spec.key["description"]))
+            if default is None:  # an optional table: its class's own defaults
+                entries.append(Table(name, keys_of(spec.item), description))
+            else:
+                entries.append(Table(name, keys_of(type(default), default), description))
             continue
         # A default a file cannot spell (inf: no limit) is documented, not given.
         if isinstance(default, float) and not math.isfinite(default):
@@ -319,8 +341,9 @@ def keys_of(cls: type, base=None) -> tuple:
 
 @functools.cache
 def _table_type(f: dataclasses.Field) -> type:
-    """The class of a ``table`` field's default (a declared configuration)."""
-    return type(_default(f))
+    """The class of a ``table`` field (a declared configuration): its declared item's, else
+    its default's."""
+    return f.metadata[META].item or type(_default(f))
 
 
 def _default(f: dataclasses.Field):
@@ -354,10 +377,16 @@ def check_fields(instance, prefix: str) -> None:
         name = f"{prefix}.{f.name}"
         kind = spec.key["kind"]
         if kind == "table":
-            if not isinstance(value, _table_type(f)):
-                raise ValueError(f"{name} must be a {_table_type(f).__name__}, got {value!r}")
+            optional = _default(f) is None
+            if not isinstance(value, _table_type(f)) and not (optional and value is None):
+                raise ValueError(f"{name} must be a {_table_type(f).__name__}"
+                                 f"{' or None' if optional else ''}, got {value!r}")  # fmt: skip
             continue
-        if kind == "number":
+        if kind == "tables":
+            value = _library_entries(name, value, spec.item)
+        elif kind == "integer":
+            value = _library_integer(name, value, key)
+        elif kind == "number":
             value = _library_number(name, value, key, spec.limit)
         elif kind == "vector":
             value = _library_vector(name, value, key)
@@ -385,6 +414,25 @@ def _library_number(name: str, value, key: Key, limit: bool) -> float:
     if reason:
         raise ValueError(f"{name} {reason}, got {value!r}")
     return number
+
+
+def _library_integer(name: str, value, key: Key) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    reason = key.reason(value)
+    if reason:
+        raise ValueError(f"{name} {reason}, got {value!r}")
+    return int(value)
+
+
+def _library_entries(name: str, values, item: type) -> tuple:
+    if isinstance(values, str | bytes | item) or not hasattr(values, "__iter__"):
+        raise ValueError(f"{name} must be a sequence of {item.__name__}, got {values!r}")
+    values = tuple(values)
+    for i, value in enumerate(values):
+        if not isinstance(value, item):
+            raise ValueError(f"{name}[{i}] must be a {item.__name__}, got {value!r}")
+    return values
 
 
 def _library_vector(name: str, values, key: Key) -> tuple[float, ...]:

@@ -45,6 +45,7 @@ from quadsim.control.trajectories import registry as trajectory_registry
 from quadsim.physics.mixer import FRAMES
 from quadsim.physics.params import PARAM_RANGES, ThrustLaw, preset
 from quadsim.physics.vehicles import library
+from quadsim.physics.wind import Wind
 from quadsim.sim import options as model
 from quadsim.sim.run_spec import DEFAULT_FIGURES
 from quadsim.sim.scenario import StepScenario
@@ -389,62 +390,7 @@ ACTUATOR = Table(
     "the rotors: ideal or allocated within limits through a lag",
 )
 AERODYNAMICS = declare.table_of(model.Aerodynamics, "aerodynamics")
-WIND = Table(
-    "wind",
-    (
-        _vector("constant", XYZ, "steady wind", "m/s", _ZERO3),
-        TableArray(
-            "step",
-            Table(
-                "step",
-                (
-                    _number("time", "time of the step", "s", required=True),
-                    _vector("velocity", XYZ, "velocity added", "m/s", required=True),
-                ),
-                "a wind step, added from its time on",
-            ),
-        ),
-        TableArray(
-            "gust",
-            Table(
-                "gust",
-                (
-                    _number("start", "start of the gust", "s", required=True),
-                    _positive("duration", "length of the gust", "s", required=True),
-                    _vector("amplitude", XYZ, "peak velocity A, at mid-gust", "m/s", required=True),
-                ),
-                "a 1 \N{MINUS SIGN} cos gust",
-            ),
-        ),
-        Table(
-            "turbulence",
-            (
-                _vector(
-                    "sigma",
-                    ("u", "v", "w"),
-                    "standard deviations; 0 switches an axis off",
-                    "m/s",
-                    low=0.0,
-                    required=True,
-                ),
-                _vector(
-                    "length_scale",
-                    ("u", "v", "w"),
-                    "scale lengths L",
-                    "m",
-                    low=0.0,
-                    low_open=True,
-                    required=True,
-                ),
-                _positive("airspeed", "airspeed V; correlation times L / V", "m/s", required=True),
-                _seed("the same seed gives the same flight bit for bit"),
-            ),
-            "Dryden turbulence along the Earth x, y, z axes",
-        ),
-    ),
-    "air velocity in the Earth frame, z up",
-    library="wind",
-)
+WIND = declare.table_of(Wind, "wind", library="wind")
 #: The unit of each state (``layout.STATE_NAMES``): position, velocity, Euler angles, body rates.
 _STATE_UNITS = dict(
     zip(layout.STATE_NAMES, ("m",) * 3 + ("m/s",) * 3 + ("rad",) * 3 + ("rad/s",) * 3, strict=True)

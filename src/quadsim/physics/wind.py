@@ -37,16 +37,16 @@ the difference between that convention and unit-intensity white noise.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass
 from numbers import Integral
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 from numba import njit
 
 from quadsim._jit.rng import normal_pair, stream_key
-from quadsim._util.validation import require_float, require_floats
+from quadsim._util.declare import INT64_LIMIT, Declared, param
+from quadsim._util.validation import require_float
 
 #: Event-table kind codes (column 0 of :meth:`Wind.event_table`).
 WIND_CONSTANT = 0
@@ -67,18 +67,11 @@ _AXES = ("x", "y", "z")
 _DRYDEN_AXES = ("u", "v", "w")
 
 
-def _vector(name: str, values: object, labels: tuple[str, ...], **flags) -> tuple[float, ...]:
-    """``require_floats`` with the sign checks of ``require_float`` on every entry."""
-    values = require_floats(name, values, labels)
-    return tuple(
-        require_float(f"{name}.{label}", value, **flags)
-        for label, value in zip(labels, values, strict=True)
-    )
-
-
 # --- Description of the wind ---------------------------------------------------
+# Each field is declared once (quadsim._util.declare.param): its unit, range and line of
+# doc give the checks below, the scenario schema's [wind] table, its JSON Schema and docs.
 @dataclass(frozen=True)
-class WindStep:
+class WindStep(Declared):
     """A step in wind velocity: from ``time`` on, ``velocity`` is added.
 
     Parameters
@@ -94,16 +87,16 @@ class WindStep:
         If a value is not finite; the message names it.
     """
 
-    time: float
-    velocity: tuple[float, float, float]
+    prefix: ClassVar[str] = "WindStep"
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "time", require_float("WindStep.time", self.time))
-        object.__setattr__(self, "velocity", _vector("WindStep.velocity", self.velocity, _AXES))
+    time: float = param(doc="time of the step", unit="s", required=True)
+    velocity: tuple[float, float, float] = param(
+        doc="velocity added", unit="m/s", kind="vector", labels=_AXES, required=True
+    )
 
 
 @dataclass(frozen=True)
-class WindGust:
+class WindGust(Declared):
     """A 1-cosine gust: v(t) = A/2 (1 - cos(2 pi (t - start) / duration)) during the gust.
 
     The gust is zero outside [start, start + duration] and peaks at A at
@@ -124,20 +117,18 @@ class WindGust:
         If a value is not finite or ``duration`` is not positive; the message names it.
     """
 
-    start: float
-    duration: float
-    amplitude: tuple[float, float, float]
+    prefix: ClassVar[str] = "WindGust"
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "start", require_float("WindGust.start", self.start))
-        object.__setattr__(
-            self, "duration", require_float("WindGust.duration", self.duration, positive=True)
-        )
-        object.__setattr__(self, "amplitude", _vector("WindGust.amplitude", self.amplitude, _AXES))
+    start: float = param(doc="start of the gust", unit="s", required=True)
+    duration: float = param(doc="length of the gust", unit="s", positive=True, required=True)
+    amplitude: tuple[float, float, float] = param(
+        doc="peak velocity A, at mid-gust", unit="m/s", kind="vector", labels=_AXES,
+        required=True,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
-class DrydenTurbulence:
+class DrydenTurbulence(Declared):
     """Dryden turbulence (MIL-F-8785C forms) along the Earth x, y, z axes.
 
     See the module docstring for the spectra and for the simplification of
@@ -162,26 +153,23 @@ class DrydenTurbulence:
         If a value is out of range or not finite; the message names it.
     """
 
-    sigma: tuple[float, float, float]
-    length_scale: tuple[float, float, float]
-    airspeed: float
-    seed: int = 0
+    prefix: ClassVar[str] = "DrydenTurbulence"
 
-    def __post_init__(self) -> None:
-        sigma = _vector("DrydenTurbulence.sigma", self.sigma, _DRYDEN_AXES, nonnegative=True)
-        length = _vector(
-            "DrydenTurbulence.length_scale", self.length_scale, _DRYDEN_AXES, positive=True
-        )
-        airspeed = require_float("DrydenTurbulence.airspeed", self.airspeed, positive=True)
-        seed = self.seed
-        if isinstance(seed, bool) or not isinstance(seed, Integral) or not 0 <= seed < 2**63:
-            raise ValueError(
-                f"DrydenTurbulence.seed must be an integer in [0, 2**63), got {seed!r}"
-            )
-        object.__setattr__(self, "sigma", sigma)
-        object.__setattr__(self, "length_scale", length)
-        object.__setattr__(self, "airspeed", airspeed)
-        object.__setattr__(self, "seed", int(seed))
+    sigma: tuple[float, float, float] = param(
+        doc="standard deviations; 0 switches an axis off", unit="m/s", kind="vector",
+        labels=_DRYDEN_AXES, low=0.0, required=True,
+    )  # fmt: skip
+    length_scale: tuple[float, float, float] = param(
+        doc="scale lengths L", unit="m", kind="vector", labels=_DRYDEN_AXES, positive=True,
+        required=True,
+    )  # fmt: skip
+    airspeed: float = param(
+        doc="airspeed V; correlation times L / V", unit="m/s", positive=True, required=True
+    )
+    seed: int = param(
+        0, doc="the same seed gives the same flight bit for bit", kind="integer", low=0,
+        high=INT64_LIMIT, high_open=True,
+    )  # fmt: skip
 
     @property
     def time_constants(self) -> tuple[float, float, float]:
@@ -195,7 +183,7 @@ class DrydenTurbulence:
 
 
 @dataclass(frozen=True)
-class Wind:
+class Wind(Declared):
     """Total wind: a constant plus steps plus gusts plus optional turbulence.
 
     Parameters
@@ -215,19 +203,22 @@ class Wind:
         For a non-finite constant or an entry of the wrong type; the message names it.
     """
 
-    constant: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    steps: tuple[WindStep, ...] = ()
-    gusts: tuple[WindGust, ...] = ()
-    turbulence: DrydenTurbulence | None = None
+    prefix: ClassVar[str] = "Wind"
+    doc: ClassVar[str] = "air velocity in the Earth frame, z up"
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "constant", _vector("Wind.constant", self.constant, _AXES))
-        object.__setattr__(self, "steps", _entries("Wind.steps", self.steps, WindStep))
-        object.__setattr__(self, "gusts", _entries("Wind.gusts", self.gusts, WindGust))
-        if self.turbulence is not None and not isinstance(self.turbulence, DrydenTurbulence):
-            raise ValueError(
-                f"Wind.turbulence must be a DrydenTurbulence or None, got {self.turbulence!r}"
-            )
+    constant: tuple[float, float, float] = param(
+        (0.0, 0.0, 0.0), doc="steady wind", unit="m/s", kind="vector", labels=_AXES
+    )
+    steps: tuple[WindStep, ...] = param(
+        (), doc="a wind step, added from its time on", kind="tables", item=WindStep, name="step"
+    )
+    gusts: tuple[WindGust, ...] = param(
+        (), doc="a 1 \N{MINUS SIGN} cos gust", kind="tables", item=WindGust, name="gust"
+    )
+    turbulence: DrydenTurbulence | None = param(
+        None, doc="Dryden turbulence along the Earth x, y, z axes", kind="table",
+        item=DrydenTurbulence,
+    )  # fmt: skip
 
     def event_table(self) -> np.ndarray:
         """The deterministic part as rows [kind, t0, duration, ax, ay, az] for compiled code.
@@ -273,17 +264,6 @@ class Wind:
             else:
                 raise ValueError(f"event table row {i}: unknown kind {kind!r}")
         return cls(tuple(constant.tolist()), tuple(steps), tuple(gusts), turbulence)
-
-
-def _entries(name: str, values: object, kind: type) -> tuple:
-    """Return ``values`` as a tuple of ``kind`` instances, or raise ``ValueError`` naming it."""
-    if not isinstance(values, Iterable) or isinstance(values, str | kind):
-        raise ValueError(f"{name} must be a sequence of {kind.__name__}, got {values!r}")
-    values = tuple(values)
-    for i, value in enumerate(values):
-        if not isinstance(value, kind):
-            raise ValueError(f"{name}[{i}] must be a {kind.__name__}, got {value!r}")
-    return values
 
 
 # --- Deterministic wind, compiled ----------------------------------------------
