@@ -227,8 +227,9 @@ def test_each_vehicle_of_the_setpoints_mode_flies_its_own_controller_parameters(
     data = scenario_data("seed", 2.0)
     data["setpoints"] = {"step_time": 0.0, "z": 0.5}
     data["controller"] = {"type": "pid"}
+    altitude = {"kp": 3.0, "ki": 0.8, "kd": 2.5}
     other = {**data, "controller": {"type": "pid", "assumed_mass": 0.55,
-                                    "pid": {"altitude": {"kp": 3.0, "ki": 0.8, "kd": 2.5}}}}  # fmt: skip
+                                    "pid": {"altitude": altitude}}}  # fmt: skip
     fleet = Fleet(run_of(data), 2, "setpoints")
     fleet.set_parameters(np.array([1]), Fleet(run_of(other), 1, "setpoints").parameters([0]))
     flights = [run_of(data).simulate(), run_of(other).simulate()]
@@ -242,10 +243,10 @@ def test_each_vehicle_of_the_setpoints_mode_flies_its_own_controller_parameters(
 
 def test_the_setpoints_mode_refuses_a_controller_that_takes_none():
     # The environment's loader refuses the pairing with the setpoints it writes...
-    with pytest.raises(ValueError, match="setpoints: only used with controller.type"):
+    with pytest.raises(ValueError, match=r"setpoints: only used with controller\.type"):
         QuadsimEnv("Hover", action_mode="setpoints", scenario={"controller": {"type": "cascade"}})
     # ... and a fleet, which takes any run, by the controller's name.
-    with pytest.raises(ValueError, match="'cascade' does not fly setpoints.*seed-pd, pid"):
+    with pytest.raises(ValueError, match=r"'cascade' does not fly setpoints.*seed-pd, pid"):
         Fleet(run_of(scenario_data("cascade_circle", 1.0)), 1, "setpoints")
 
 

@@ -25,6 +25,7 @@ from quadsim.sim.flight_arrays import flight_arrays
 from quadsim.sim.simulation import simulate
 from quadsim.sweep.runner import run_sweep
 from quadsim.sweep.spec import load_sweep, schema_paths
+from quadsim.sweep.store import SweepOutputError
 from sweep_helpers import final_table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -117,6 +118,13 @@ def test_a_sweep_over_the_user_gain_equals_one_over_the_seed_gain(tmp_path):
     assert list(a["status"]) == list(b["status"]) == ["success"] * 3
     for name in ("altitude_rise_time", "altitude_overshoot", "roll_settling_time"):
         assert np.array_equal(a[name], b[name], equal_nan=True), name
+    # The plugin is part of the sweep's identity: unchanged, the sweep resumes; changed, its
+    # chunks (flown by the old law) are not mixed with the new law's.
+    run_sweep(load_sweep(tmp_path / "a.toml"), tmp_path / "out-a", workers=1, resume=True)
+    plugin = tmp_path / "user_controller.py"
+    plugin.write_text(plugin.read_text() + "\n# changed\n")
+    with pytest.raises(SweepOutputError, match="controller plugin"):
+        run_sweep(load_sweep(tmp_path / "a.toml"), tmp_path / "out-a", workers=1, resume=True)
 
 
 def test_the_user_controller_flies_a_vector_env_as_the_built_in_seed_pd_does():
@@ -124,8 +132,10 @@ def test_the_user_controller_flies_a_vector_env_as_the_built_in_seed_pd_does():
 
     runs = []
     for controller in (BUILT_IN["controller"], _user()["controller"]):
-        envs = QuadsimVectorEnv("Hover", 3, vehicle="report", body="euler", control_rate=1000.0,
-                                action_mode="setpoints", scenario={"controller": controller})  # fmt: skip
+        envs = QuadsimVectorEnv(
+            "Hover", 3, vehicle="report", body="euler", control_rate=1000.0,
+            action_mode="setpoints", scenario={"controller": controller},
+        )  # fmt: skip
         observations = [envs.reset(seed=4)[0]]
         actions = np.array([[-0.25, 0.02, -0.02, 0.05]] * 3, dtype=np.float32)
         for _ in range(300):

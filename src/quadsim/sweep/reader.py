@@ -227,6 +227,17 @@ def _read_toml(path: Path, source: str, key: str | None) -> dict:
     return read_toml(path, lambda reason: SweepSpecError(source, key, f"{where}{reason}"), what)
 
 
+def _plugin_digest(scenario_source: str, base: dict) -> str | None:
+    """SHA-256 of the base scenario's ``[controller] plugin`` file (read already by the
+    scenario's loader, which registered it), or None when it names none."""
+    controller = base.get("controller")
+    if not isinstance(controller, dict) or not isinstance(controller.get("plugin"), str):
+        return None
+    return hashlib.sha256(
+        (Path(scenario_source).parent / controller["plugin"]).read_bytes()
+    ).hexdigest()
+
+
 def _is_number(value) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
 
@@ -330,12 +341,13 @@ class _Reader:
                 f"{flights} flights is more than {MAX_FLIGHTS}; split the sweep",
             )
 
+        identity = {"layout": TABLE_LAYOUT_VERSION, "sweep": data, "scenario": base}
+        plugin = _plugin_digest(scenario_source, base)
+        if plugin is not None:
+            # The law flown is the plugin's code: a resume after it changed would mix laws.
+            identity["plugin"] = plugin
         digest = hashlib.sha256(
-            json.dumps(
-                {"layout": TABLE_LAYOUT_VERSION, "sweep": data, "scenario": base},
-                sort_keys=True,
-                default=str,
-            ).encode()
+            json.dumps(identity, sort_keys=True, default=str).encode()
         ).hexdigest()
         spec = SweepSpec(
             name=name, description=description, source=self.source,

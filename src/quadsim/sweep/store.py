@@ -343,8 +343,9 @@ def plan_output(spec: SweepSpec, out, resume: bool, fmt: str | None = None) -> O
         ) from None
     if digest != spec.digest:
         raise SweepOutputError(
-            f"--out {str(out)!r}: holds a sweep of a different spec or base scenario "
-            f"({previous.get('spec_file')!s}); choose another folder or remove it"
+            f"--out {str(out)!r}: holds a sweep of a different spec or base scenario (or "
+            f"controller plugin) ({previous.get('spec_file')!s}); choose another folder or "
+            "remove it"
         )
     if previous_fmt != fmt:
         raise SweepOutputError(
