@@ -388,8 +388,7 @@ def test_each_key_is_loaded_from_a_file(tmp_path, key):
     if key == "controller.plugin":
         # It flies nothing by itself: the file ran and registered its controller.
         assert "user-pd" in registry.names()
-        registry.unregister("user-pd")
-        registry._PLUGINS.clear()
+        registry.unregister_all()
         return
     assert with_key.name == "with"
     assert repr(dataclass_view(with_key)) != repr(dataclass_view(without)), key

@@ -44,9 +44,7 @@ def _forget_registrations():
     # Every test starts and ends with the built-in controllers alone: other test files
     # in this process check the registry against the built-in list.
     yield
-    for record in registry.records()[len(registry.BUILT_IN) :]:
-        registry.unregister(record.name)
-    registry._PLUGINS.clear()
+    registry.unregister_all()
 
 
 def _user(document: dict | None = None, **gains) -> dict:

@@ -274,6 +274,15 @@ def unregister(name: str) -> None:
 _PLUGINS: dict[Path, object] = {}
 
 
+def unregister_all() -> None:
+    """Remove every registered controller and forget the plugin files run, so that the
+    next load runs them again: the clean slate of a test or a notebook. The built-in
+    controllers stay."""
+    for record in _RECORDS[len(BUILT_IN) :]:
+        unregister(record.name)
+    _PLUGINS.clear()
+
+
 def load_plugin(path) -> None:
     """Run the Python file ``path`` once in this process, for the controllers it registers.
 
