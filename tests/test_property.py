@@ -28,6 +28,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from quadsim.cli import main
+from quadsim.control import registry
 from quadsim.io import scenario_file
 from quadsim.io.scenario_file import RunSpec, ScenarioFileError, load_scenario
 from quadsim.io.schema import TablesNode
@@ -53,7 +54,7 @@ EXTREME_FLOATS = (
 HUGE_INTEGERS = (2**63, 2**63 - 1, -(2**63) - 1, 2**64, 10**30, -(10**30), 10**400)
 #: Every string a choice key of the schema takes, so that right values are generated too.
 CHOICES = (
-    *model.CONTROLLERS, *model.INTEGRATORS, *model.ATTITUDES, *model.ACTUATORS,
+    *registry.names(), *model.INTEGRATORS, *model.ATTITUDES, *model.ACTUATORS,
     *model.OPEN_LOOP_KINDS, *(name for name, _ in model.ANTI_WINDUP), *FRAMES,
     *scenario_file.VEHICLE_PRESETS, *scenario_file.THRUST_LAWS, *scenario_file.TRAJECTORY_TYPES,
 )  # fmt: skip

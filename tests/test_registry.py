@@ -24,7 +24,7 @@ from quadsim.sim.flight_arrays import flight_arrays
 from quadsim.sweep.spec import schema_paths
 
 ROOT = Path(__file__).resolve().parents[1]
-RECORDS = registry.CONTROLLERS
+RECORDS = registry.BUILT_IN
 NAMES = [record.name for record in RECORDS]
 
 
@@ -41,7 +41,7 @@ def minimal_document(record) -> dict:
 def test_records_are_consistent():
     assert len(set(NAMES)) == len(NAMES)
     assert len({r.code for r in RECORDS}) == len(RECORDS)
-    assert set(registry.TRACKING_CONTROLLERS).isdisjoint(registry.SETPOINT_CONTROLLERS)
+    assert set(registry.tracking_names()).isdisjoint(registry.setpoint_names())
     # Only the flying controller's block is packed, from CTRL_BLOCK on: each must fit.
     for record in RECORDS:
         assert (record.config is None) == (record.block_size == 0), record.name
@@ -82,9 +82,9 @@ def test_each_configuration_scales_to_another_vehicle(name):
 @pytest.mark.parametrize("name", NAMES)
 def test_each_record_is_reachable_from_the_options(name):
     record = registry.controller(name)
-    assert name in model.CONTROLLERS
-    assert dict(model.CONTROLLER_CODES)[name] == record.code
-    assert (name in model.TRACKING_CONTROLLERS) == record.tracks_trajectory
+    assert name in registry.names()
+    assert (name in registry.tracking_names()) == record.tracks_trajectory
+    assert (name in registry.setpoint_names()) == record.setpoint_steps
     if record.table is not None:
         default = model.ModelOptions().configuration(record)
         assert type(default) is record.config

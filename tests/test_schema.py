@@ -18,9 +18,9 @@ import pytest
 from hypothesis import given
 
 from quadsim.cli import main
+from quadsim.control import registry
 from quadsim.io import schema
 from quadsim.io.scenario_file import ScenarioFileError, load_scenario, run_spec_from_dict
-from quadsim.sim import options as model
 from quadsim.sweep.spec import schema_paths
 from test_property import SETTINGS, scenarios  # documents of the schema's keys, right and wrong
 
@@ -317,8 +317,8 @@ def test_an_unknown_key_names_the_table_that_has_it(text, key, hint):
 
 # --- The controller section -----------------------------------------------------------------
 def test_every_controller_type_has_its_entry():
-    assert tuple(schema.CONTROLLER_KEYS) == model.CONTROLLERS
-    assert schema.table("controller")["type"].choices == model.CONTROLLERS
+    assert tuple(schema.CONTROLLER_KEYS) == registry.names()
+    assert schema.table("controller")["type"].choices == registry.names()
 
 
 @pytest.mark.parametrize(
@@ -326,7 +326,7 @@ def test_every_controller_type_has_its_entry():
     [(owner, e.name) for owner, entries in schema.CONTROLLER_KEYS.items() for e in entries],
 )
 def test_a_controllers_key_is_refused_with_another_type(owner, name):
-    for other in model.CONTROLLERS:
+    for other in registry.names():
         if other == owner:
             continue
         value = {} if isinstance(schema.table("controller")[name], schema.Table) else "force"

@@ -66,6 +66,8 @@ def _fly(data: dict):
 def test_the_example_flies_the_built_in_seed_pd_to_the_bit():
     spec = load_scenario(EXAMPLE)
     assert spec.options.controller == "user-pd"
+    # A setpoint controller as the built-in one is: `quadsim run` reports its step metrics.
+    assert spec.closed_loop and not spec.tracking
     mine = simulate(spec.preset, spec.scenario, spec.options)
     theirs = _fly(BUILT_IN)
     assert mine.status == theirs.status == "success"

@@ -33,7 +33,7 @@ from pathlib import Path
 
 from quadsim._util import outputs, signals
 from quadsim._util.files import check_writable_dir
-from quadsim.control.registry import CONTROLLERS
+from quadsim.control.registry import BUILT_IN
 from quadsim.physics.params import PRESET_NAMES
 from quadsim.sim import registries
 from quadsim.sim.result import STATUS_LANDED
@@ -94,7 +94,7 @@ class _LineFormatter(argparse.HelpFormatter):
 def _choices_help() -> str:
     """The registries' options a scenario file names, one line each with its summary."""
     sections = (
-        ("controllers (controller.type in the scenario file)", CONTROLLERS),
+        ("controllers (controller.type in the scenario file)", BUILT_IN),
         ("integrators (simulation.integrator)", registries.INTEGRATORS),
         ("actuator models (actuator.model)", registries.ACTUATORS),
         ("wind models (keys of [wind]; they add up)", registries.DISTURBANCES),
@@ -181,7 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
             "scenario's flight, until its step response meets the targets. Exit status 0 if "
             "they are met, 2 if not (the best gains found are printed) or for bad input. "
             "Controllers with gains it searches: "
-            + ", ".join(record.name for record in CONTROLLERS if record.tunable)
+            + ", ".join(record.name for record in BUILT_IN if record.tunable)
             + "."
         ),
     )

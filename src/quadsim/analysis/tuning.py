@@ -289,7 +289,7 @@ _GAINS = {
 }
 #: The controllers :func:`tune` knows: those whose record says ``tunable``
 #: (:mod:`quadsim.control.registry`), in the registry's order.
-TUNABLE_CONTROLLERS = tuple(_GAINS[r.name] for r in registry.CONTROLLERS if r.tunable)
+TUNABLE_CONTROLLERS = tuple(_GAINS[r.name] for r in registry.BUILT_IN if r.tunable)
 
 
 def tunable_controller(name: str) -> TunableController:

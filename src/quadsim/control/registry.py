@@ -355,9 +355,3 @@ def setpoint_names() -> tuple[str, ...]:
     """Names of the controllers that fly the closed-loop setpoint steps."""
     return tuple(r.name for r in _RECORDS if r.setpoint_steps)
 
-
-#: The built-in controllers' names (a registered one is in :func:`names`).
-CONTROLLERS = BUILT_IN
-CONTROLLER_NAMES = tuple(record.name for record in BUILT_IN)
-TRACKING_CONTROLLERS = tuple(r.name for r in BUILT_IN if r.tracks_trajectory)
-SETPOINT_CONTROLLERS = tuple(r.name for r in BUILT_IN if r.setpoint_steps)

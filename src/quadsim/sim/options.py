@@ -34,14 +34,6 @@ ATTITUDES = ("euler", "quaternion")
 #: records: :data:`quadsim.sim.registries.INTEGRATORS`).
 INTEGRATORS = tuple(record.name for record in registries.INTEGRATORS)
 INTEGRATOR_CODES = tuple((r.name, r.code) for r in registries.INTEGRATORS if r.compiled)
-#: The built-in controllers, from their records (:mod:`quadsim.control.registry`): the
-#: seed's PD loops, PID loops, cascaded position control, the geometric SE(3) tracking
-#: controller, the LQR about hover, or none (open loop from a table). A registered one
-#: is in ``registry.names()``.
-CONTROLLERS = registry.CONTROLLER_NAMES
-CONTROLLER_CODES = tuple((record.name, record.code) for record in registry.CONTROLLERS)
-#: Controllers that follow a reference trajectory.
-TRACKING_CONTROLLERS = registry.TRACKING_CONTROLLERS
 #: Actuator models (:data:`quadsim.sim.registries.ACTUATORS`).
 ACTUATORS = tuple(record.name for record in registries.ACTUATORS)
 #: What an open-loop table holds, and its layout.OPEN_LOOP_* code: U1 (N) and U2..U4 (N m);

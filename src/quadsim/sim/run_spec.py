@@ -10,7 +10,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from quadsim.control.registry import SETPOINT_CONTROLLERS, TRACKING_CONTROLLERS
+from quadsim.control import registry
 from quadsim.physics.params import Preset
 from quadsim.sim.options import ModelOptions
 from quadsim.sim.result import SimulationResult
@@ -78,13 +78,14 @@ class RunSpec:
 
     @property
     def closed_loop(self) -> bool:
-        """True if a controller (the seed's PD, the PID, the LQR) flies setpoint steps."""
-        return self.options.controller in SETPOINT_CONTROLLERS
+        """True if its controller flies setpoint steps (the seed's PD, the PID, the LQR, a
+        user's that does)."""
+        return registry.controller(self.options.controller).setpoint_steps
 
     @property
     def tracking(self) -> bool:
         """True if a tracking controller follows a trajectory."""
-        return self.options.controller in TRACKING_CONTROLLERS
+        return registry.controller(self.options.controller).tracks_trajectory
 
     def simulate(self) -> SimulationResult:
         """Fly the run: :func:`quadsim.simulate` of its preset, scenario and options, on
