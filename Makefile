@@ -77,7 +77,7 @@ figures: reproduce
 # After a change to the scenario schema (src/quadsim/io/schema.py): write the key tables of
 # docs/scenarios.md and the editors' JSON Schema anew (tests/test_schema.py checks both).
 schema: $(STAMP)
-	$(BIN)/python -c "from quadsim.io import schema; schema.update_doc('docs/scenarios.md')"
+	$(BIN)/python -c "from quadsim.io import doc_tables; doc_tables.update_doc('docs/scenarios.md')"
 	$(BIN)/quadsim schema --out docs/scenario.schema.json
 
 # The API reference of the public names (quadsim.__all__ and quadsim.envs) from their

@@ -31,7 +31,7 @@ from quadsim.cli import main
 from quadsim.control import registry
 from quadsim.io import scenario_file
 from quadsim.io.scenario_file import RunSpec, ScenarioFileError, load_scenario
-from quadsim.io.schema import TablesNode
+from quadsim.io.sweep_paths import TablesNode
 from quadsim.physics.mixer import FRAMES
 from quadsim.sim import options as model
 from quadsim.sim.batch import METRIC_COLUMNS

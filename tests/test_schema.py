@@ -19,7 +19,7 @@ from hypothesis import given
 
 from quadsim.cli import main
 from quadsim.control import registry
-from quadsim.io import schema
+from quadsim.io import doc_tables, json_schema, schema, sweep_paths
 from quadsim.io.scenario_file import ScenarioFileError, load_scenario, run_spec_from_dict
 from quadsim.sweep.spec import schema_paths
 from test_property import SETTINGS, scenarios  # documents of the schema's keys, right and wrong
@@ -29,7 +29,7 @@ DOC = ROOT / "docs" / "scenarios.md"
 #: The JSON Schema kept in the repository, which .taplo.toml points editors to.
 COMMITTED = ROOT / "docs" / "scenario.schema.json"
 EXAMPLES = sorted((ROOT / "scenarios").glob("*.toml"))
-JSON_SCHEMA = schema.json_schema()
+JSON_SCHEMA = json_schema.json_schema()
 
 
 # --- A validator of the JSON Schema subset quadsim emits -----------------------------------
@@ -105,7 +105,7 @@ def _keywords(node) -> set[str]:
 
 
 def test_the_validator_covers_every_keyword_emitted():
-    words = _keywords(schema.json_schema())
+    words = _keywords(json_schema.json_schema())
     assert words <= CHECKED | ANNOTATIONS, words - CHECKED - ANNOTATIONS
     assert {"additionalProperties", "enum", "exclusiveMinimum", "exclusiveMaximum"} <= words
 
@@ -125,7 +125,7 @@ def test_the_validator_refuses_what_it_should():
 
 
 def test_the_json_schema_is_draft_2020_12():
-    document = schema.json_schema()
+    document = json_schema.json_schema()
     assert document["$schema"] == "https://json-schema.org/draft/2020-12/schema"
     assert document["type"] == "object" and document["additionalProperties"] is False
     mass = document["properties"]["vehicle"]["properties"]["mass"]
@@ -156,8 +156,8 @@ def _leaves(node: dict, where: str = ""):
 
 
 def test_every_key_of_the_json_schema_is_described():
-    leaves = dict(_leaves(schema.json_schema()))
-    assert len(leaves) == len(schema.key_paths()) > 140
+    leaves = dict(_leaves(json_schema.json_schema()))
+    assert len(leaves) == len(sweep_paths.key_paths()) > 140
     for path, node in leaves.items():
         assert node["description"], path
         assert "type" in node, path
@@ -165,7 +165,7 @@ def test_every_key_of_the_json_schema_is_described():
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
 def test_every_example_is_valid_against_the_json_schema(path):
-    assert violations(tomllib.loads(path.read_text()), schema.json_schema()) == []
+    assert violations(tomllib.loads(path.read_text()), json_schema.json_schema()) == []
 
 
 @SETTINGS
@@ -196,7 +196,7 @@ def test_what_the_loader_accepts_the_json_schema_accepts(data):
     ],
 )  # fmt: skip
 def test_the_json_schema_refuses_a_bad_file(text, expected):
-    problems = violations(tomllib.loads(text), schema.json_schema())
+    problems = violations(tomllib.loads(text), json_schema.json_schema())
     assert len(problems) == 1 and problems[0].startswith(expected), problems
     with pytest.raises(ScenarioFileError):  # and the loader agrees
         run_spec_from_dict(tomllib.loads(text))
@@ -205,7 +205,7 @@ def test_the_json_schema_refuses_a_bad_file(text, expected):
 def test_the_committed_json_schema_is_current():
     committed = json.loads(COMMITTED.read_text())
     assert committed.pop("$comment").startswith("written by quadsim schema")  # make schema's mark
-    assert committed == json.loads(json.dumps(schema.json_schema())), "run: make schema"
+    assert committed == json.loads(json.dumps(json_schema.json_schema())), "run: make schema"
     taplo = tomllib.loads((ROOT / ".taplo.toml").read_text())
     (rule,) = taplo["rule"]
     assert rule["include"] == ["scenarios/*.toml"]
@@ -215,15 +215,15 @@ def test_the_committed_json_schema_is_current():
 # --- The doc's key tables -------------------------------------------------------------------
 def test_the_doc_shows_the_generated_tables():
     text = DOC.read_text()
-    assert schema.render_doc(text) == text, "run: make schema"
-    for path in schema.doc_tables():
-        assert schema.markdown_table(path) in text
+    assert doc_tables.render_doc(text) == text, "run: make schema"
+    for path in doc_tables.doc_tables():
+        assert doc_tables.markdown_table(path) in text
 
 
 def test_the_doc_shows_every_key_with_its_default_and_unit():
     # Independent of the generator's layout: each key's row names its unit and default.
     text = DOC.read_text()
-    for path in schema.doc_tables():
+    for path in doc_tables.doc_tables():
         node = schema.table(path[:-2] + ".altitude" if path.endswith(".*") else path)
         for key in node.leaves():
             rows = [line for line in text.splitlines() if line.startswith(f"| `{key.name}` |")]
@@ -237,10 +237,10 @@ def test_a_doc_whose_table_differs_is_found():
     text = DOC.read_text()
     stale = text.replace("| `dt` | float > 0 | s | 0.001 |", "| `dt` | float > 0 | s | 0.002 |")
     assert stale != text
-    assert schema.render_doc(stale) == text
+    assert doc_tables.render_doc(stale) == text
     missing = text.replace("<!-- schema: output -->", "<!-- not a mark -->")
     with pytest.raises(ValueError, match="generated tables"):
-        schema.render_doc(missing)
+        doc_tables.render_doc(missing)
 
 
 # --- Defaults and ranges against the published values ---------------------------------------
@@ -340,7 +340,7 @@ def test_a_controllers_key_is_refused_with_another_type(owner, name):
 def test_the_sweep_paths_are_the_schemas_flight_keys():
     paths = schema_paths()
     unswept = {"name", "description", "controller.plugin", "output.figures", "output.record_every"}
-    assert set(paths) == set(schema.key_paths()) - unswept
+    assert set(paths) == set(sweep_paths.key_paths()) - unswept
     assert "wind.gust[0].amplitude" in paths and "sensors.noise.theta" in paths
     assert "controller.pid.yaw.tracking_time" in paths
     # 10 vehicle, 4 controller, 8 gains, 4 x 8 PID, 12 cascade, 5 geometric, 5 setpoints,
@@ -355,7 +355,7 @@ def test_the_command_writes_the_json_schema(tmp_path, capsys):
     assert main(["schema", "--out", str(out)]) == 0
     written = json.loads(out.read_text())
     assert written.pop("$comment").startswith("written by quadsim schema")  # --out's mark
-    assert written == json.loads(json.dumps(schema.json_schema()))
+    assert written == json.loads(json.dumps(json_schema.json_schema()))
     assert str(out) in capsys.readouterr().out
     assert main(["schema"]) == 0
     assert json.loads(capsys.readouterr().out)["title"] == "quadsim scenario file"
@@ -364,7 +364,7 @@ def test_the_command_writes_the_json_schema(tmp_path, capsys):
 def test_the_command_prints_the_doc_tables(capsys):
     assert main(["schema", "--markdown"]) == 0
     printed = capsys.readouterr().out
-    assert printed == schema.markdown() + "\n"
+    assert printed == doc_tables.markdown() + "\n"
     assert "<!-- schema: controller.pid.* -->" in printed
 
 

@@ -18,7 +18,7 @@ from quadsim._jit import layout
 from quadsim._util import declare
 from quadsim.control import registry
 from quadsim.control.custom import LawError
-from quadsim.io import schema
+from quadsim.io import doc_tables, json_schema, schema
 from quadsim.io.scenario_file import ScenarioFileError, load_scenario, run_spec_from_dict
 from quadsim.sim.batch import fly_batch
 from quadsim.sim.flight_arrays import flight_arrays
@@ -155,9 +155,9 @@ def test_its_parameters_reach_every_part_that_reads_a_declaration():
     # The loader's table and the docs' table.
     table = schema.table("controller.user-pd")
     assert table.names == ("kp_z", "kd_z", "kp_angles", "kd_angles")
-    assert "| `kd_angles` |" in schema.markdown_table("controller.user-pd")
+    assert "| `kd_angles` |" in doc_tables.markdown_table("controller.user-pd")
     # The JSON Schema.
-    controller = schema.json_schema()["properties"]["controller"]
+    controller = json_schema.json_schema()["properties"]["controller"]
     assert "user-pd" in controller["properties"]["type"]["enum"]
     assert controller["properties"]["user-pd"]["properties"]["kp_z"]["minimum"] == 0.0
     # The sweep paths.

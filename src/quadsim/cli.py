@@ -408,18 +408,18 @@ def _run_vehicles(args) -> int:
 
 
 def _run_schema(args) -> int:
-    from quadsim.io import schema
+    from quadsim.io import doc_tables, json_schema
 
     out = None
     if args.out is not None:
         mark = outputs.file_with_marker(SCHEMA_MARK.encode())
         out = outputs.claim_file(args.out, mark, command="schema", force=args.force)
     if args.markdown:
-        text = schema.markdown() + "\n"
+        text = doc_tables.markdown() + "\n"
         if out is not None:  # the mark a later --out recognises, invisible in the rendered page
             text = f"<!-- {SCHEMA_MARK} --markdown -->\n" + text
     else:
-        document = {"$comment": f"{SCHEMA_MARK}; do not edit", **schema.json_schema()}
+        document = {"$comment": f"{SCHEMA_MARK}; do not edit", **json_schema.json_schema()}
         text = json.dumps(document, indent=2, ensure_ascii=False) + "\n"
     if out is None:
         sys.stdout.write(text)

@@ -21,7 +21,7 @@ import numpy as np
 
 from quadsim._jit import layout
 from quadsim.io import scenario_file as sf
-from quadsim.io import schema
+from quadsim.io import sweep_paths
 from quadsim.io.scenario_file import (
     RunSpec,
     ScenarioFileError,
@@ -66,9 +66,9 @@ from quadsim.sweep.draws import (
 _SCAN_BLOCK = 1 << 16
 
 
-# --- The scenario schema, as paths (quadsim.io.schema) ----------------------------
+# --- The scenario schema, as paths (quadsim.io.sweep_paths) -----------------------
 #: An array of tables (``[[wind.gust]]``) in :func:`scenario_schema`: an index, then these keys.
-_Tables = schema.TablesNode
+_Tables = sweep_paths.TablesNode
 
 
 def scenario_schema() -> dict:
@@ -79,13 +79,13 @@ def scenario_schema() -> dict:
     gains is sweepable at once; ``name``, ``description`` and ``[output]`` are
     left out, as they change no flight.
     """
-    return schema.sweep_tree()
+    return sweep_paths.sweep_tree()
 
 
 def schema_paths(tree: dict | None = None, prefix: str = "") -> list[str]:
     """Every parameter path of ``tree`` (default: the schema's; arrays of tables with ``[0]``)."""
     if tree is None:
-        return schema.sweep_paths()
+        return sweep_paths.sweep_paths()
     paths = []
     for name, child in tree.items():
         path = f"{prefix}{name}"
