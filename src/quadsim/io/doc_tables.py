@@ -10,6 +10,7 @@ from __future__ import annotations
 from quadsim._util.declare import INT64_LIMIT, Key, Table, TableArray
 from quadsim.io.schema import ROOT, scenario, table
 
+
 def _format_number(value) -> str:
     return repr(value) if isinstance(value, float) else str(value)
 

@@ -120,4 +120,3 @@ def _json_default(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
-
