@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from quadsim.cli import main
-from quadsim.io import scenario_file, toml_input
+from quadsim.io import checks, scenario_file, toml_input
 from quadsim.io.scenario_file import ScenarioFileError, load_scenario
 from quadsim.sweep import spec as sweep_spec
 from quadsim.sweep.spec import SweepSpecError, load_sweep
@@ -213,7 +213,7 @@ def test_an_absurd_number_of_samples_is_refused_naming_the_keys(
     for argv in scenario_commands(path):
         line = refused(capsys, argv, str(path), key, samples)
         assert "simulation.duration" in line and "simulation.dt" in line
-        assert f"more than the {scenario_file.MAX_SAMPLES} a flight may have" in line
+        assert f"more than the {checks.MAX_SAMPLES} a flight may have" in line
 
 
 def test_the_largest_number_of_samples_is_accepted_and_one_more_refused(tmp_path):
@@ -221,7 +221,7 @@ def test_the_largest_number_of_samples_is_accepted_and_one_more_refused(tmp_path
     # 10^9 samples (0 to duration inclusive), 10^9 steps one more. Loading allocates
     # nothing per sample for a setpoint flight (only flying it would); decimated, its log
     # (1000 rows) fits any memory budget.
-    assert scenario_file.MAX_SAMPLES == 10**9
+    assert checks.MAX_SAMPLES == 10**9
     path = tmp_path / "longest.toml"
     path.write_text(
         "[simulation]\nduration = 499999999.5\ndt = 0.5\n[output]\nrecord_every = 1000000\n"
@@ -370,7 +370,7 @@ def test_the_limits_are_those_the_docs_state():
     # docs/scenarios.md (Rules) and docs/sweeps.md state these numbers.
     assert toml_input.MAX_FILE_BYTES == 1_048_576
     assert toml_input.MAX_NESTING == 32
-    assert scenario_file.MAX_SAMPLES == 10**9
+    assert checks.MAX_SAMPLES == 10**9
     assert scenario_file.MAX_WAYPOINTS == 10_000
     assert scenario_file.MAX_MINIMUM_SNAP_POINTS == 200
     assert sweep_spec.MAX_GRID_VALUES == 10**6

@@ -29,7 +29,7 @@ from hypothesis import strategies as st
 
 from quadsim.cli import main
 from quadsim.control import registry
-from quadsim.io import scenario_file
+from quadsim.io import checks, scenario_file
 from quadsim.io.scenario_file import RunSpec, ScenarioFileError, load_scenario
 from quadsim.io.sweep_paths import TablesNode
 from quadsim.physics.mixer import FRAMES
@@ -355,7 +355,7 @@ def _count_accepted(folder, name: str, documents, load, refusal) -> list:
 def test_the_scenario_loader_accepts_or_refuses_with_its_own_error(folder):
     specs_ = _count_accepted(folder, "scenario.toml", scenarios, load_scenario, ScenarioFileError)
     assert all(isinstance(spec, RunSpec) for spec in specs_)
-    assert all(spec.scenario.n_samples <= scenario_file.MAX_SAMPLES for spec in specs_)
+    assert all(spec.scenario.n_samples <= checks.MAX_SAMPLES for spec in specs_)
     assert len(specs_) >= ACCEPTED_FLOOR["scenario"]
 
 

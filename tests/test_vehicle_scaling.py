@@ -112,7 +112,7 @@ def test_pid_gains_scale_per_axis_with_three_different_inertia_ratios(channel):
 
 def test_a_library_vehicle_carries_a_scenario_over_per_axis():
     # --vehicle scales the controller by each axis's own ratio (crazyflie2 over script).
-    from quadsim.io.scenario_file import carried_over
+    from quadsim.io.vehicle_swap import carried_over
 
     written = run_spec_from_dict(FLIGHTS["pid"], source="<pid>")
     flown = run_spec_from_dict(FLIGHTS["pid"], source="<pid>", vehicle="crazyflie2")

@@ -46,7 +46,7 @@ _PUBLIC = {
     "CHANNELS": "quadsim._jit.layout",
     # Scenario files
     "load_scenario": "quadsim.io.scenario_file",
-    "ScenarioFileError": "quadsim.io.scenario_file",
+    "ScenarioFileError": "quadsim.io.table_reader",
     "RunSpec": "quadsim.sim.run_spec",
     # The vehicle, the gains and the seed's presets
     "preset": "quadsim.physics.params",

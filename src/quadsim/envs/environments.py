@@ -77,12 +77,9 @@ from quadsim.envs.observe import (
     observe_fleet,
 )
 from quadsim.envs.tasks import TASKS, Task
-from quadsim.io.scenario_file import (
-    MAX_SAMPLES,
-    ScenarioFileError,
-    describe,
-    run_spec_from_dict,
-)
+from quadsim.io.checks import MAX_SAMPLES
+from quadsim.io.scenario_file import run_spec_from_dict
+from quadsim.io.table_reader import ScenarioFileError, describe
 from quadsim.sim.batch import flight_triple, numba_threads
 from quadsim.sim.fleet import Fleet
 from quadsim.sim.flight_arrays import flight_arrays

@@ -22,13 +22,8 @@ import numpy as np
 from quadsim._jit import layout
 from quadsim.io import scenario_file as sf
 from quadsim.io import sweep_paths
-from quadsim.io.scenario_file import (
-    RunSpec,
-    ScenarioFileError,
-    describe,
-    run_spec_from_dict,
-    suggest,
-)
+from quadsim.io.scenario_file import RunSpec, run_spec_from_dict
+from quadsim.io.table_reader import ScenarioFileError, describe, suggest
 from quadsim.io.toml_input import read_toml
 from quadsim.sim.batch import METRIC_COLUMNS
 from quadsim.sweep.data import (

@@ -1,0 +1,431 @@
+"""The translation of a scenario file into the library's objects.
+
+From the tables of a parsed file (:class:`~quadsim.io.table_reader.FileTable`, each
+key already checked against the schema): the vehicle, gains and thrust law
+(:func:`read_preset` -> :class:`~quadsim.physics.params.Preset`), the manoeuvre
+(:func:`read_scenario` -> :class:`~quadsim.sim.scenario.StepScenario`) and everything
+else about the model (:func:`read_options` -> :class:`~quadsim.sim.options.ModelOptions`),
+with the checks of combinations the schema cannot express.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from quadsim._jit import layout
+from quadsim._util import declare
+from quadsim.control import registry
+from quadsim.io import schema
+from quadsim.io.checks import check_samples
+from quadsim.io.table_reader import (
+    FileTable,
+    ScenarioFileError,
+    build,
+    describe,
+    read_number,
+    read_vector,
+)
+from quadsim.io.vehicle_swap import ratios
+from quadsim.physics import vehicles
+from quadsim.physics.params import (
+    INERTIA_FIELDS,
+    Preset,
+    ThrustLaw,
+    VehicleParams,
+    inertia_triangle,
+    preset,
+)
+from quadsim.physics.wind import DrydenTurbulence, Wind, WindGust, WindStep
+from quadsim.sim.options import (
+    Actuator,
+    Aerodynamics,
+    Ground,
+    ModelOptions,
+    OpenLoop,
+    Sensors,
+)
+from quadsim.sim.scenario import StepScenario
+
+#: ``vehicle.preset`` values: a preset, or "none" (all eight parameters given).
+PRESET_NONE = "none"
+#: Preset whose vehicle, gains and thrust law apply when the file names none.
+DEFAULT_PRESET = schema.VEHICLE["preset"].default
+#: Name of the configuration when the vehicle is given in full.
+CUSTOM_PRESET_NAME = "custom"
+#: Appended to a preset's name when the file changes any of its values.
+MODIFIED_SUFFIX = "-modified"
+TRAJECTORY_KEYS = schema.TRAJECTORY.names
+
+
+def read_preset(source: str, vehicle: FileTable, controller: FileTable) -> Preset:
+    """Vehicle, gains and thrust law: a preset, its overrides, or a vehicle given in full."""
+    given = {field: vehicle.get(field) for field in layout.PARAM_FIELDS if field in vehicle}
+    complete = len(given) == len(layout.PARAM_FIELDS)
+    base_name = vehicle.get("preset", PRESET_NONE if complete else DEFAULT_PRESET)
+    custom = base_name == PRESET_NONE
+    if custom:
+        missing = [field for field in layout.PARAM_FIELDS if field not in given]
+        if missing:
+            raise vehicle.error(
+                missing[0],
+                f"missing: preset = 'none' needs all of {', '.join(layout.PARAM_FIELDS)} "
+                f"(missing {', '.join(missing)})",
+            )
+        base = preset(DEFAULT_PRESET)
+        values = given
+    else:
+        base = vehicles.vehicle(base_name).preset
+        values = {**vars(base.vehicle), **given}
+    # Checked here, where the keys are known (each key's range is the schema's): an override
+    # of one moment (a Crazyflie with Ix = 1) can break the inequality with the library's others.
+    moments = [values[name] for name in INERTIA_FIELDS]
+    if (reason := inertia_triangle(*moments, prefix="vehicle.")) is not None:
+        raise vehicle.error(max(INERTIA_FIELDS, key=values.get), reason)
+    params = build(source, "vehicle", VehicleParams, **values)
+
+    gain_table = controller.table("gains")
+    gain_values = {
+        field: gain_table.get(field) for field in layout.GAIN_FIELDS if field in gain_table
+    }
+    gains = build(source, "controller.gains", dataclasses.replace, base.gains, **gain_values)
+    law = controller.get("thrust_law")
+    thrust_law = base.thrust_law if law is None else ThrustLaw(law)
+
+    changed = [
+        *(f"vehicle.{f}" for f in layout.PARAM_FIELDS
+          if getattr(params, f) != getattr(base.vehicle, f)),
+        *(f"controller.gains.{f}" for f in layout.GAIN_FIELDS
+          if getattr(gains, f) != getattr(base.gains, f)),
+        *(["controller.thrust_law"] if thrust_law is not base.thrust_law else []),
+    ]  # fmt: skip
+    if custom:
+        return Preset(
+            name=CUSTOM_PRESET_NAME,
+            description=f"vehicle given in full in {source}; gains and thrust law of "
+            f"preset {DEFAULT_PRESET!r} unless changed there",
+            vehicle=params,
+            gains=gains,
+            thrust_law=thrust_law,
+        )
+    if not changed:
+        # Same values, same preset: its name keeps the outputs those of the preset.
+        return base
+    return Preset(
+        name=f"{base.name}{MODIFIED_SUFFIX}",
+        description=f"{base.description}; changed by {source}: {', '.join(changed)}",
+        vehicle=params,
+        gains=gains,
+        thrust_law=thrust_law,
+    )
+
+
+def read_scenario(source: str, root: FileTable, open_loop_flight: bool) -> StepScenario:
+    """Steps, duration, step size and initial state."""
+    simulation = root.table("simulation")
+    duration = simulation.get("duration")
+    dt = simulation.get("dt")
+    check_samples(simulation, duration, dt)
+
+    if open_loop_flight:
+        amplitudes, step_time = (0.0,) * len(schema.SETPOINT_CHANNELS), 0.0
+    elif "setpoints" in root:
+        setpoints = root.table("setpoints")
+        step_time = setpoints.get("step_time")
+        amplitudes = tuple(setpoints.get(channel) for channel in schema.SETPOINT_CHANNELS)
+    else:
+        # No [setpoints]: the seed's manoeuvre, every channel stepped.
+        seed = StepScenario.seed()
+        amplitudes, step_time = seed.amplitudes, seed.step_time
+
+    initial = root.table("initial")
+    if "euler" in initial and "quaternion" in initial:
+        raise initial.error("quaternion", "give initial.euler or initial.quaternion, not both")
+    state = (
+        *initial.get("position"),
+        *initial.get("velocity"),
+        *initial.get("euler"),
+        *initial.get("body_rates"),
+    )
+    quaternion = initial.get("quaternion")
+    if quaternion is not None and math.hypot(*quaternion) == 0.0:
+        raise initial.error("quaternion", "must have a non-zero norm, got [0, 0, 0, 0]")
+    return build(
+        source,
+        "simulation",
+        StepScenario,
+        amplitudes=amplitudes,
+        step_time=step_time,
+        duration=duration,
+        dt=dt,
+        initial_state=state,
+        initial_quaternion=quaternion,
+    )
+
+
+def _open_loop(source: str, root: FileTable) -> OpenLoop:
+    """The inputs of an open-loop flight: constant ``values`` or a time ``table``."""
+    if "open_loop" not in root:
+        raise root.error(
+            "open_loop", "missing: controller.type = 'none' needs an [open_loop] table"
+        )
+    table = root.table("open_loop")
+    kind = table.get("kind")
+    labels = schema.OPEN_LOOP_LABELS[kind]
+    # Rotor speeds are magnitudes; torques and even thrust may be negative.
+    entry = _NONNEGATIVE if kind == "rotor_speeds" else None
+    if "values" in table and "table" in table:
+        raise table.error("table", "give open_loop.values or open_loop.table, not both")
+    if "values" in table:
+        values = read_vector(source, table.key("values"), table.data["values"], labels, entry)
+        return build(source, table.key("values"), OpenLoop.constant, kind, values)
+    if "table" not in table:
+        raise table.error(
+            "values",
+            f"missing: give open_loop.values [{', '.join(labels)}] or open_loop.table "
+            f"(rows [t, {', '.join(labels)}])",
+        )
+    rows = table.data["table"]
+    key = table.key("table")
+    if not isinstance(rows, list) or not rows:
+        raise ScenarioFileError(
+            source, key, f"must be a non-empty array of rows [t, {', '.join(labels)}], "
+            f"got {describe(rows)}"
+        )  # fmt: skip
+    parsed = []
+    for i, row in enumerate(rows):
+        row_key = f"{key}[{i}]"
+        time, *values = read_vector(source, row_key, row, ("t", *labels))
+        if time < 0.0:
+            raise ScenarioFileError(source, f"{row_key}[0]", f"must be non-negative, got {time!r}")
+        for j, value in enumerate(values, start=1):
+            if entry is not None and value < 0.0:
+                raise ScenarioFileError(
+                    source, f"{row_key}[{j}]", f"must be non-negative, got {value!r}"
+                )
+        parsed.append((time, *values))
+    return build(source, key, OpenLoop, kind=kind, table=tuple(parsed))
+
+
+#: The range of a rotor speed of an open-loop flight (the schema's ``values`` take any sign).
+_NONNEGATIVE = schema.Key("rotor speed", "number", "", low=0.0)
+
+
+def _wind(source: str, root: FileTable) -> Wind:
+    """Constant wind, steps, gusts and turbulence."""
+    table = root.table("wind")
+    constant = table.get("constant")
+    steps = tuple(
+        build(source, step.prefix, WindStep, time=step.get("time"), velocity=step.get("velocity"))
+        for step in table.tables("step")
+    )
+    gusts = tuple(
+        build(
+            source,
+            gust.prefix,
+            WindGust,
+            start=gust.get("start"),
+            duration=gust.get("duration"),
+            amplitude=gust.get("amplitude"),
+        )
+        for gust in table.tables("gust")
+    )
+    turbulence = None
+    if "turbulence" in table:
+        dryden = table.table("turbulence")
+        turbulence = build(
+            source,
+            dryden.prefix,
+            DrydenTurbulence,
+            sigma=dryden.get("sigma"),
+            length_scale=dryden.get("length_scale"),
+            airspeed=dryden.get("airspeed"),
+            seed=dryden.get("seed"),
+        )
+    return build(source, "wind", Wind, constant, steps, gusts, turbulence)
+
+
+def _configuration(source: str, parent: FileTable, base, name: str):
+    """The table ``name`` of ``parent`` as a declared configuration like ``base``, whose
+    fields are its keys (``[controller.cascade]`` -> :class:`CascadeController`, its
+    declared sub-tables such as ``[controller.pid.roll]`` read alike); omitted keys keep
+    those of ``base`` (e.g. no thrust limit, +inf, which a file cannot spell)."""
+    table = parent.table(name)
+    values = {
+        f.name: _configuration(source, table, getattr(base, f.name), f.name)
+        if spec.key["kind"] == "table"
+        else table.get(f.name, getattr(base, f.name))
+        for f, spec in declare.declared(base)
+    }
+    return build(source, table.prefix, type(base), **values)
+
+
+def _scaled(config, vehicle: VehicleParams):
+    """A controller's configuration, written for the seed's vehicle (the default preset), as
+    the same closed loop on ``vehicle``: ``config.scaled`` by the ratios of the masses and of
+    the moments of inertia (:mod:`quadsim.control.config`, docs/vehicles.md)."""
+    return config.scaled(*ratios(preset(DEFAULT_PRESET).vehicle, vehicle))
+
+
+def _trajectory(source: str, root: FileTable):
+    """[trajectory]: what a tracking controller follows, read as the record of its type
+    declares it (:mod:`quadsim.control.trajectories.registry`)."""
+    from quadsim.control.trajectories import registry as trajectories
+
+    table = root.table("trajectory")
+    kind = table.get("type")
+    record = trajectories.trajectory(kind)
+    for name in TRAJECTORY_KEYS:
+        if name in table and name not in (*record.key_names, "type"):
+            raise table.error(name, f"not used by trajectory.type = {kind!r}")
+    arrays = [key for key in record.keys if key.kind in ("numbers", "vectors")]
+    for key in arrays:
+        value = table.data.get(key.name)
+        if not isinstance(value, list):
+            entry = (
+                f"[{', '.join(key.labels)}]"
+                if key.kind == "vectors"
+                else f"{key.name} ({key.unit})"
+            )
+            raise table.error(key.name, f"missing or not a list of {entry}, got {describe(value)}")
+    # The waypoints before their times: too many of both is said of the points.
+    for key in sorted(arrays, key=lambda key: key.kind != "vectors"):
+        if (n := len(table.data[key.name])) > record.max_points:
+            raise table.error(
+                key.name,
+                f"{n} entries, more than the {record.max_points} a {kind!r} trajectory may have",
+            )
+    values = {}
+    for key in record.keys:
+        name = key.name
+        if key.kind == "numbers":
+            values[name] = tuple(
+                read_number(source, f"{table.key(name)}[{i}]", v)
+                for i, v in enumerate(table.data[name])
+            )
+        elif key.kind == "vectors":
+            values[name] = tuple(
+                read_vector(source, f"{table.key(name)}[{i}]", v, key.labels)
+                for i, v in enumerate(table.data[name])
+            )
+        else:
+            values[name] = table.get(name)
+            if values[name] is None:
+                # A key without a default is required by the types that read it.
+                raise table.error(name, "missing (required)")
+    return build(source, table.prefix, record.build, **values)
+
+
+def read_options(
+    source: str, root: FileTable, vehicle: FileTable, controller: FileTable, controller_type: str,
+    defaults: ModelOptions,
+) -> ModelOptions:  # fmt: skip
+    """Everything about the model beyond the vehicle and the manoeuvre (``defaults``:
+    ``ModelOptions()``, what every key left out keeps)."""
+    simulation = root.table("simulation")
+
+    # A library vehicle's own frame, rotors, drag and ground are the defaults of the keys the
+    # file leaves out; the seed's presets keep the schema's (the seed's model).
+    chosen = vehicles.library().get(vehicle.get("preset"))
+    real = chosen is not None and not chosen.ideal
+
+    def own(table: FileTable, key: str, value=None):
+        """``key`` of ``table``; left out, the library vehicle's ``value`` (or number)."""
+        if real and value is None:
+            value = chosen.number(table.spec.name, key)
+        return table.get(key) if not real or value is None else table.get(key, value)
+
+    actuator_table = root.table("actuator")
+    actuator = build(
+        source,
+        "actuator",
+        Actuator,
+        model=own(actuator_table, "model", "rotors"),
+        min_speed=own(actuator_table, "min_speed"),
+        max_speed=own(actuator_table, "max_speed"),
+        time_constant=own(actuator_table, "time_constant"),
+    )
+
+    # A table left out keeps the default object, already checked (sweeps load thousands
+    # of variants of one file).
+    still = defaults.aerodynamics
+    if real:
+        drag = {
+            key: chosen.number("aerodynamics", key) for key in ("linear_drag", "quadratic_drag")
+        }
+        still = dataclasses.replace(still, **drag)
+    aerodynamics = _aerodynamics(source, root, still) if "aerodynamics" in root else still
+    ground = root.table("ground")
+    sensors = _sensors(source, root, defaults.sensors) if "sensors" in root else defaults.sensors
+    return build(
+        source,
+        "simulation",
+        ModelOptions,
+        attitude=simulation.get("attitude"),
+        integrator=simulation.get("integrator"),
+        frame=own(vehicle, "frame", chosen.frame if real else None),
+        control_rate=controller.get("rate"),
+        controller=controller_type,
+        open_loop=_open_loop(source, root) if controller_type == "none" else None,
+        # Each controller's table, read by its reader; left out, the default object, which
+        # a library vehicle scales to its mass and inertia as the library gives them, so
+        # that overriding (or sweeping) its mass leaves the controller as it was designed.
+        **{
+            ("custom" if record.code == layout.CONTROLLER_LAW else record.table): (
+                _configuration(source, controller, base, record.table)
+                if record.table in controller
+                else base
+            )
+            for record in registry.records()
+            if record.table is not None
+            and (record.code != layout.CONTROLLER_LAW or record.name == controller_type)
+            for base in [
+                _scaled(defaults.configuration(record), chosen.params)
+                if real
+                else defaults.configuration(record)
+            ]
+        },
+        trajectory=_trajectory(source, root) if "trajectory" in root else None,
+        controller_mass=controller.get("assumed_mass"),
+        actuator=actuator,
+        gyroscopic=actuator_table.get("gyroscopic"),
+        rotor_inertia=own(actuator_table, "rotor_inertia"),
+        aerodynamics=aerodynamics,
+        wind=_wind(source, root),
+        sensors=sensors,
+        gimbal_limit_deg=simulation.get("gimbal_limit_deg"),
+        ground=build(
+            source,
+            "ground",
+            Ground,
+            enabled=own(ground, "enabled", True),
+            touchdown_speed=ground.get("touchdown_speed"),
+            friction=ground.get("friction"),
+        ),
+    )
+
+
+def _aerodynamics(source: str, root: FileTable, still: Aerodynamics) -> Aerodynamics:
+    """[aerodynamics]; omitted keys keep those of ``still``."""
+    table = root.table("aerodynamics")
+    return build(
+        source,
+        "aerodynamics",
+        Aerodynamics,
+        **{name: table.get(name, getattr(still, name)) for name in schema.AERODYNAMICS.names},
+    )
+
+
+def _sensors(source: str, root: FileTable, default: Sensors) -> Sensors:
+    """[sensors]: noise and bias per state (0 if omitted), and the seed (``default``'s)."""
+    table = root.table("sensors")
+    noise = table.table("noise")
+    bias = table.table("bias")
+    return build(
+        source,
+        "sensors",
+        Sensors,
+        noise=tuple(noise.get(n) for n in layout.STATE_NAMES),
+        bias=tuple(bias.get(n) for n in layout.STATE_NAMES),
+        seed=table.get("seed", default.seed),
+    )
