@@ -354,4 +354,3 @@ def tracking_names() -> tuple[str, ...]:
 def setpoint_names() -> tuple[str, ...]:
     """Names of the controllers that fly the closed-loop setpoint steps."""
     return tuple(r.name for r in _RECORDS if r.setpoint_steps)
-
