@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from quadsim.cli import main
-from quadsim.io import checks, scenario_file, toml_input
+from quadsim.io import checks, schema, toml_input
 from quadsim.io.scenario_file import ScenarioFileError, load_scenario
 from quadsim.sweep import spec as sweep_spec
 from quadsim.sweep.spec import SweepSpecError, load_sweep
@@ -235,8 +235,8 @@ def test_the_largest_number_of_samples_is_accepted_and_one_more_refused(tmp_path
 
 @pytest.mark.parametrize(
     ("kind", "limit"),
-    [("waypoints", scenario_file.MAX_WAYPOINTS),
-     ("minimum-snap", scenario_file.MAX_MINIMUM_SNAP_POINTS)],
+    [("waypoints", schema.MAX_WAYPOINTS),
+     ("minimum-snap", schema.MAX_MINIMUM_SNAP_POINTS)],
 )  # fmt: skip
 def test_too_many_trajectory_points_are_refused(workdir, tmp_path, capsys, kind, limit):
     n = limit + 1
@@ -371,8 +371,8 @@ def test_the_limits_are_those_the_docs_state():
     assert toml_input.MAX_FILE_BYTES == 1_048_576
     assert toml_input.MAX_NESTING == 32
     assert checks.MAX_SAMPLES == 10**9
-    assert scenario_file.MAX_WAYPOINTS == 10_000
-    assert scenario_file.MAX_MINIMUM_SNAP_POINTS == 200
+    assert schema.MAX_WAYPOINTS == 10_000
+    assert schema.MAX_MINIMUM_SNAP_POINTS == 200
     assert sweep_spec.MAX_GRID_VALUES == 10**6
     assert sweep_spec.MAX_FLIGHTS == 10**9
     assert sweep_spec.MAX_CHUNK_SIZE == 2**20

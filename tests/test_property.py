@@ -29,7 +29,7 @@ from hypothesis import strategies as st
 
 from quadsim.cli import main
 from quadsim.control import registry
-from quadsim.io import checks, scenario_file
+from quadsim.io import checks, schema
 from quadsim.io.scenario_file import RunSpec, ScenarioFileError, load_scenario
 from quadsim.io.sweep_paths import TablesNode
 from quadsim.physics.mixer import FRAMES
@@ -56,7 +56,7 @@ HUGE_INTEGERS = (2**63, 2**63 - 1, -(2**63) - 1, 2**64, 10**30, -(10**30), 10**4
 CHOICES = (
     *registry.names(), *model.INTEGRATORS, *model.ATTITUDES, *model.ACTUATORS,
     *model.OPEN_LOOP_KINDS, *(name for name, _ in model.ANTI_WINDUP), *FRAMES,
-    *scenario_file.VEHICLE_PRESETS, *scenario_file.THRUST_LAWS, *scenario_file.TRAJECTORY_TYPES,
+    *schema.VEHICLE["preset"].choices, *schema.THRUST_LAW.choices, *schema.TRAJECTORY_TYPES,
 )  # fmt: skip
 
 plausible_numbers = st.one_of(
@@ -165,7 +165,7 @@ SCENARIO_SCHEMA = {
     **sweep_spec.scenario_schema(),
     "name": None,
     "description": None,
-    "output": dict.fromkeys(scenario_file.OUTPUT_KEYS),
+    "output": dict.fromkeys(schema.OUTPUT.names),
 }
 scenarios = st.one_of(
     table_of(SCENARIO_SCHEMA, most=4), table_of(SCENARIO_SCHEMA, most=4, careful=True)

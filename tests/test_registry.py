@@ -218,10 +218,10 @@ def test_each_actuator_model_is_reachable(record):
 
 @pytest.mark.parametrize("record", registries.DISTURBANCES, ids=lambda r: r.name)
 def test_each_wind_model_is_reachable(record):
-    from quadsim.io.scenario_file import WIND_KEYS
+    from quadsim.io import schema
     from quadsim.physics.wind import Wind
 
-    assert record.name in WIND_KEYS
+    assert record.name in schema.WIND.names
     assert any(p.startswith(f"wind.{record.name}") for p in schema_paths())
     assert record.field in {f.name for f in dataclasses.fields(Wind)}
     scenarios = (ROOT / "docs" / "scenarios.md").read_text()

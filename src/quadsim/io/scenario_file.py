@@ -39,25 +39,9 @@ from quadsim.sim.run_spec import RunSpec
 if TYPE_CHECKING:  # the kernels need numba, which reading a file alone does not
     from quadsim.sim.flight_arrays import FlightArrays
 
-# --- The schema (quadsim.io.schema), by the names the loader's users know ------------
-ROOT_KEYS = schema.SCENARIO.names
-PID_CHANNELS = schema.PID_CHANNELS
-TRAJECTORY_TYPES = schema.TRAJECTORY_TYPES
-#: Setpoint keys in the order of :attr:`StepScenario.amplitudes`.
-SETPOINT_CHANNELS = schema.SETPOINT_CHANNELS
-AERODYNAMICS_KEYS = schema.AERODYNAMICS.names
-WIND_KEYS = schema.WIND.names
-OUTPUT_KEYS = schema.OUTPUT.names
+
 #: Root keys of a sweep spec that no scenario file has: a file with one is a sweep spec.
 SWEEP_SPEC_ONLY_KEYS = ("scenario", "chunk_size", "grid", "random", "plots")
-
-VEHICLE_PRESETS = schema.VEHICLE["preset"].choices
-THRUST_LAWS = schema.THRUST_LAW.choices
-#: Most waypoints of a ``waypoints`` trajectory.
-MAX_WAYPOINTS = schema.MAX_WAYPOINTS
-#: Most waypoints of a ``minimum-snap`` trajectory: its dense linear system of
-#: 16 (n - 1) unknowns takes about a second to solve at 200.
-MAX_MINIMUM_SNAP_POINTS = schema.MAX_MINIMUM_SNAP_POINTS
 
 
 # --- Reading the file -------------------------------------------------------------

@@ -17,6 +17,7 @@ import numpy as np
 
 from quadsim._jit import layout
 from quadsim.io import scenario_file as sf
+from quadsim.io import schema
 from quadsim.io.scenario_file import RunSpec, run_spec_from_dict
 from quadsim.sweep.data import NORMAL_SPAN, RandomParameter, SweepSpec, path_tokens
 
@@ -174,7 +175,7 @@ def stepped_channels(spec: SweepSpec, table: dict) -> dict[str, np.ndarray]:
         return {}
     stepped = {}
     for channel, key, amplitude in zip(
-        layout.CHANNELS, sf.SETPOINT_CHANNELS, base.scenario.amplitudes, strict=True
+        layout.CHANNELS, schema.SETPOINT_CHANNELS, base.scenario.amplitudes, strict=True
     ):
         column = table.get(f"setpoints.{key}")
         mask = np.full(n, amplitude != 0.0) if column is None else np.asarray(column) != 0.0

@@ -21,7 +21,7 @@ import numpy as np
 
 from quadsim._jit import layout
 from quadsim.io import scenario_file as sf
-from quadsim.io import sweep_paths
+from quadsim.io import schema, sweep_paths
 from quadsim.io.scenario_file import RunSpec, run_spec_from_dict
 from quadsim.io.table_reader import ScenarioFileError, describe, suggest
 from quadsim.io.toml_input import read_toml
@@ -116,11 +116,11 @@ def _defaults(run: RunSpec) -> dict:
     }
     values |= {
         f"setpoints.{channel}": amplitude
-        for channel, amplitude in zip(sf.SETPOINT_CHANNELS, scenario.amplitudes, strict=True)
+        for channel, amplitude in zip(schema.SETPOINT_CHANNELS, scenario.amplitudes, strict=True)
     }
     values |= {
         f"aerodynamics.{name}": list(getattr(options.aerodynamics, name))
-        for name in sf.AERODYNAMICS_KEYS
+        for name in schema.AERODYNAMICS.names
     }
     return values
 
@@ -282,7 +282,7 @@ class _Reader:
         return SweepSpecError(self.source, key, reason)
 
     def spec(self, data: dict) -> SweepSpec:
-        scenario_keys = [k for k in data if k in sf.ROOT_KEYS and k not in SPEC_KEYS]
+        scenario_keys = [k for k in data if k in schema.scenario().names and k not in SPEC_KEYS]
         if scenario_keys and "scenario" not in data:
             raise self.error(
                 scenario_keys[0],

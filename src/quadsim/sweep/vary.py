@@ -39,7 +39,7 @@ import numpy as np
 
 from quadsim._jit import layout
 from quadsim.control import config
-from quadsim.io.scenario_file import PID_CHANNELS, SETPOINT_CHANNELS
+from quadsim.io.schema import PID_CHANNELS, SETPOINT_CHANNELS
 from quadsim.physics.mixer import YAW_SIGNS, rotor_positions
 from quadsim.physics.params import inertia_triangle_holds
 from quadsim.sim.batch import BatchInputs, require_batchable
