@@ -36,7 +36,7 @@ from quadsim.physics.params import (
     inertia_triangle,
     preset,
 )
-from quadsim.physics.wind import DrydenTurbulence, Wind, WindGust, WindStep
+from quadsim.physics.wind import Wind
 from quadsim.sim.options import (
     Actuator,
     Aerodynamics,
@@ -211,53 +211,37 @@ def _open_loop(source: str, root: FileTable) -> OpenLoop:
 _NONNEGATIVE = schema.Key("rotor speed", "number", "", low=0.0)
 
 
-def _wind(source: str, root: FileTable) -> Wind:
-    """Constant wind, steps, gusts and turbulence."""
-    table = root.table("wind")
-    constant = table.get("constant")
-    steps = tuple(
-        build(source, step.prefix, WindStep, time=step.get("time"), velocity=step.get("velocity"))
-        for step in table.tables("step")
-    )
-    gusts = tuple(
-        build(
-            source,
-            gust.prefix,
-            WindGust,
-            start=gust.get("start"),
-            duration=gust.get("duration"),
-            amplitude=gust.get("amplitude"),
-        )
-        for gust in table.tables("gust")
-    )
-    turbulence = None
-    if "turbulence" in table:
-        dryden = table.table("turbulence")
-        turbulence = build(
-            source,
-            dryden.prefix,
-            DrydenTurbulence,
-            sigma=dryden.get("sigma"),
-            length_scale=dryden.get("length_scale"),
-            airspeed=dryden.get("airspeed"),
-            seed=dryden.get("seed"),
-        )
-    return build(source, "wind", Wind, constant, steps, gusts, turbulence)
-
-
 def _configuration(source: str, parent: FileTable, base, name: str):
     """The table ``name`` of ``parent`` as a declared configuration like ``base``, whose
     fields are its keys (``[controller.cascade]`` -> :class:`CascadeController`, its
     declared sub-tables such as ``[controller.pid.roll]`` read alike); omitted keys keep
     those of ``base`` (e.g. no thrust limit, +inf, which a file cannot spell)."""
-    table = parent.table(name)
-    values = {
-        f.name: _configuration(source, table, getattr(base, f.name), f.name)
-        if spec.key["kind"] == "table"
-        else table.get(f.name, getattr(base, f.name))
-        for f, spec in declare.declared(base)
-    }
-    return build(source, table.prefix, type(base), **values)
+    return _declared(source, parent.table(name), type(base), base)
+
+
+def _declared(source: str, table: FileTable, cls: type, base=None):
+    """``table`` read as the declared dataclass ``cls``: each declared field from its key
+    (:func:`quadsim._util.declare.param`), a declared sub-table read alike, an array of
+    tables entry by entry (``[[wind.gust]]``), an optional table only where the file
+    gives it. Omitted keys keep ``base``'s values, or with no ``base`` the declared
+    defaults (a required key is refused)."""
+    values = {}
+    for f, spec in declare.declared(cls):
+        name, kind = spec.name or f.name, spec.key["kind"]
+        own = getattr(base, f.name) if base is not None else None
+        if kind == "tables":
+            values[f.name] = tuple(
+                _declared(source, entry, spec.item) for entry in table.tables(name)
+            )
+        elif kind == "table" and own is None and spec.item is not None:
+            values[f.name] = (
+                _declared(source, table.table(name), spec.item) if name in table else None
+            )
+        elif kind == "table":
+            values[f.name] = _declared(source, table.table(name), type(own), own)
+        else:
+            values[f.name] = table.get(name) if base is None else table.get(name, own)
+    return build(source, table.prefix, cls, **values)
 
 
 def _scaled(config, vehicle: VehicleParams):
@@ -391,7 +375,7 @@ def read_options(
         gyroscopic=actuator_table.get("gyroscopic"),
         rotor_inertia=own(actuator_table, "rotor_inertia"),
         aerodynamics=aerodynamics,
-        wind=_wind(source, root),
+        wind=_declared(source, root.table("wind"), Wind),
         sensors=sensors,
         gimbal_limit_deg=simulation.get("gimbal_limit_deg"),
         ground=build(
