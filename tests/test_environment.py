@@ -138,3 +138,22 @@ def test_wind_without_drag_is_refused():
         quadsim.simulate(
             SCRIPT, StepScenario.seed(), ModelOptions(wind=Wind(constant=(1.0, 0.0, 0.0)))
         )
+
+
+@pytest.mark.parametrize(
+    ("build", "message"),
+    [
+        (lambda: Sensors(noise=(0.0,) * 11), r"sensors\.noise must have 12 entries"),
+        (lambda: Sensors(noise=(0.0, 0.0, -0.1) + (0.0,) * 9),
+         r"sensors\.noise\.z must be non-negative"),
+        (lambda: Sensors(bias=(math.nan,) + (0.0,) * 11), r"sensors\.bias\.x must not be NaN"),
+        (lambda: Sensors(seed=-1), r"sensors\.seed must be non-negative"),
+        (lambda: Sensors(seed=2**63), r"sensors\.seed must be below"),
+        (lambda: Sensors(seed=1.0), r"sensors\.seed must be an integer"),
+    ],
+)  # fmt: skip
+def test_sensor_values_out_of_their_declarations_are_refused_by_name(build, message):
+    with pytest.raises(ValueError, match=message):
+        build()
+    # The declared bias takes any sign: a negative offset is a sensor's.
+    assert Sensors(bias=(-0.2,) * 12).bias == (-0.2,) * 12

@@ -279,7 +279,11 @@ def param(default=dataclasses.MISSING, *, doc: str, unit: str = "", kind: str = 
     kind : str
         As :attr:`Key.kind`; ``"table"`` for a field holding a declared dataclass (or
         None, an optional table, whose class ``item`` gives), ``"tables"`` for a tuple of
-        ``item`` instances (an array of tables, ``[[wind.gust]]``).
+        ``item`` instances (an array of tables, ``[[wind.gust]]``), ``"labelled"`` for
+        a tuple of numbers that the file spells as a table of its ``labels``
+        (``[sensors.noise] z = 0.01``), each entry with its unit ``units[label]`` and
+        the doc ``entry.format(label=label)``, the docs listing the table as one row
+        (``row``: the :class:`Key` arguments of that row).
     positive, nonnegative : bool
         Short forms of ``low=0`` (open, closed).
     limit : bool
@@ -326,6 +330,9 @@ def keys_of(cls: type, base=None) -> tuple:
         if spec.key["kind"] == "tables":
             entries.append(TableArray(name, Table(name, keys_of(spec.item), description)))
             continue
+        if spec.key["kind"] == "labelled":
+            entries.append(_labelled_table(name, default, spec.key))
+            continue
         if spec.key["kind"] == "table":
             if default is None:  # an optional table: its class's own defaults
                 entries.append(Table(name, keys_of(spec.item), description))
@@ -337,6 +344,27 @@ def keys_of(cls: type, base=None) -> tuple:
             default = None
         entries.append(Key(f.name, default=default, **spec.key))
     return tuple(entries)
+
+
+def _labelled_table(name: str, default, key: dict) -> Table:
+    """The table of a ``labelled`` field: one number key per label."""
+    bounds = {k: key[k] for k in ("low", "low_open", "high", "high_open") if k in key}
+    return Table(
+        name,
+        tuple(
+            Key(
+                label,
+                "number",
+                key["entry"].format(label=label),
+                key["units"][label],
+                value,
+                **bounds,
+            )
+            for label, value in zip(key["labels"], default, strict=True)
+        ),
+        key["description"],
+        row=Key(name, "number", **key["row"]),
+    )
 
 
 @functools.cache
@@ -382,7 +410,9 @@ def check_fields(instance, prefix: str) -> None:
                 raise ValueError(f"{name} must be a {_table_type(f).__name__}"
                                  f"{' or None' if optional else ''}, got {value!r}")  # fmt: skip
             continue
-        if kind == "tables":
+        if kind == "labelled":
+            value = _library_labelled(name, value, key)
+        elif kind == "tables":
             value = _library_entries(name, value, spec.item)
         elif kind == "integer":
             value = _library_integer(name, value, key)
@@ -423,6 +453,18 @@ def _library_integer(name: str, value, key: Key) -> int:
     if reason:
         raise ValueError(f"{name} {reason}, got {value!r}")
     return int(value)
+
+
+def _library_labelled(name: str, values, table: Table) -> tuple[float, ...]:
+    if isinstance(values, str | bytes) or not hasattr(values, "__len__"):
+        raise ValueError(f"{name} must be a sequence of numbers, got {values!r}")
+    if len(values) != len(table.entries):
+        raise ValueError(f"{name} must have {len(table.entries)} entries "
+                         f"({', '.join(table.names)}), got {len(values)}")  # fmt: skip
+    return tuple(
+        _library_number(f"{name}.{key.name}", value, key, False)
+        for key, value in zip(table.entries, values, strict=True)
+    )
 
 
 def _library_entries(name: str, values, item: type) -> tuple:

@@ -390,50 +390,8 @@ ACTUATOR = Table(
 )
 AERODYNAMICS = declare.table_of(model.Aerodynamics, "aerodynamics")
 WIND = declare.table_of(Wind, "wind", library="wind")
-#: The unit of each state (``layout.STATE_NAMES``): position, velocity, Euler angles, body rates.
-_STATE_UNITS = dict(
-    zip(layout.STATE_NAMES, ("m",) * 3 + ("m/s",) * 3 + ("rad",) * 3 + ("rad/s",) * 3, strict=True)
-)
 GROUND = declare.table_of(model.Ground, "ground")
-SENSORS = Table(
-    "sensors",
-    (
-        _seed("seed of the noise"),
-        Table(
-            "noise",
-            tuple(
-                _nonnegative(n, f"standard deviation of the noise on {n}", _STATE_UNITS[n], 0.0)
-                for n in layout.STATE_NAMES
-            ),
-            "standard deviations of Gaussian noise, by state",
-            row=Key(
-                "noise",
-                "number",
-                "standard deviation of Gaussian noise",
-                "the state's (m, m/s, rad, rad/s)",
-                default_doc="every state 0",
-                type_doc="table: state name → float ≥ 0",
-            ),
-        ),
-        Table(
-            "bias",
-            tuple(
-                _number(n, f"constant offset on {n}", _STATE_UNITS[n], 0.0)
-                for n in layout.STATE_NAMES
-            ),
-            "constant offsets, by state",
-            row=Key(
-                "bias",
-                "number",
-                "constant offset",
-                "the state's",
-                default_doc="every state 0",
-                type_doc="table: state name → float",
-            ),
-        ),
-    ),
-    "noise and bias on what the controller sees",
-)
+SENSORS = declare.table_of(model.Sensors, "sensors")
 OUTPUT = Table(
     "output",
     (

@@ -229,7 +229,13 @@ def _declared(source: str, table: FileTable, cls: type, base=None):
     for f, spec in declare.declared(cls):
         name, kind = spec.name or f.name, spec.key["kind"]
         own = getattr(base, f.name) if base is not None else None
-        if kind == "tables":
+        if kind == "labelled":  # a table of its labels' numbers ([sensors.noise])
+            entries = table.table(name)
+            values[f.name] = tuple(
+                entries.get(label) if base is None else entries.get(label, own[i])
+                for i, label in enumerate(spec.key["labels"])
+            )
+        elif kind == "tables":
             values[f.name] = tuple(
                 _declared(source, entry, spec.item) for entry in table.tables(name)
             )
@@ -340,7 +346,11 @@ def read_options(
         still = dataclasses.replace(still, **drag)
     aerodynamics = _aerodynamics(source, root, still) if "aerodynamics" in root else still
     ground = root.table("ground")
-    sensors = _sensors(source, root, defaults.sensors) if "sensors" in root else defaults.sensors
+    sensors = (
+        _declared(source, root.table("sensors"), Sensors, defaults.sensors)
+        if "sensors" in root
+        else defaults.sensors
+    )
     return build(
         source,
         "simulation",
@@ -397,19 +407,4 @@ def _aerodynamics(source: str, root: FileTable, still: Aerodynamics) -> Aerodyna
         "aerodynamics",
         Aerodynamics,
         **{name: table.get(name, getattr(still, name)) for name in schema.AERODYNAMICS.names},
-    )
-
-
-def _sensors(source: str, root: FileTable, default: Sensors) -> Sensors:
-    """[sensors]: noise and bias per state (0 if omitted), and the seed (``default``'s)."""
-    table = root.table("sensors")
-    noise = table.table("noise")
-    bias = table.table("bias")
-    return build(
-        source,
-        "sensors",
-        Sensors,
-        noise=tuple(noise.get(n) for n in layout.STATE_NAMES),
-        bias=tuple(bias.get(n) for n in layout.STATE_NAMES),
-        seed=table.get("seed", default.seed),
     )

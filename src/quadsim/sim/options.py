@@ -12,7 +12,7 @@ from typing import ClassVar
 import numpy as np
 
 from quadsim._jit import layout
-from quadsim._util.declare import Declared, param
+from quadsim._util.declare import INT64_LIMIT, Declared, param
 from quadsim._util.validation import require_choice, require_float, require_floats
 from quadsim.control import registry
 from quadsim.control.config import (  # noqa: F401  (re-exported: configured through options)
@@ -179,8 +179,14 @@ class Ground(Declared):
                             doc="Coulomb friction coefficient of the sliding vehicle")  # fmt: skip
 
 
+#: The unit of each state (``layout.STATE_NAMES``): position, velocity, Euler angles, body rates.
+STATE_UNITS = dict(
+    zip(layout.STATE_NAMES, ("m",) * 3 + ("m/s",) * 3 + ("rad",) * 3 + ("rad/s",) * 3, strict=True)
+)
+
+
 @dataclass(frozen=True)
-class Sensors:
+class Sensors(Declared):
     """Noise and bias on what the controller sees; the true state is still logged.
 
     Parameters
@@ -194,30 +200,31 @@ class Sensors:
         Seed of the noise: the same seed gives the same flight bit for bit.
     """
 
-    noise: tuple[float, ...] = (0.0,) * layout.N_STATE
-    bias: tuple[float, ...] = (0.0,) * layout.N_STATE
-    seed: int = 0
+    prefix: ClassVar[str] = "sensors"
+    doc: ClassVar[str] = "noise and bias on what the controller sees"
 
-    def __post_init__(self) -> None:
-        noise = require_floats("sensors.noise", self.noise, layout.STATE_NAMES)
-        for name, value in zip(layout.STATE_NAMES, noise, strict=True):
-            require_float(f"sensors.noise.{name}", value, nonnegative=True)
-        object.__setattr__(self, "noise", noise)
-        object.__setattr__(
-            self, "bias", require_floats("sensors.bias", self.bias, layout.STATE_NAMES)
-        )
-        _require_seed("sensors.seed", self.seed)
+    noise: tuple[float, ...] = param(
+        (0.0,) * layout.N_STATE, doc="standard deviations of Gaussian noise, by state",
+        kind="labelled", labels=layout.STATE_NAMES, units=STATE_UNITS, low=0.0,
+        entry="standard deviation of the noise on {label}",
+        row=dict(description="standard deviation of Gaussian noise",
+                 unit="the state's (m, m/s, rad, rad/s)", default_doc="every state 0",
+                 type_doc="table: state name → float ≥ 0"),
+    )  # fmt: skip
+    bias: tuple[float, ...] = param(
+        (0.0,) * layout.N_STATE, doc="constant offsets, by state", kind="labelled",
+        labels=layout.STATE_NAMES, units=STATE_UNITS, entry="constant offset on {label}",
+        row=dict(description="constant offset", unit="the state's", default_doc="every state 0",
+                 type_doc="table: state name → float"),
+    )  # fmt: skip
+    seed: int = param(
+        0, doc="seed of the noise", kind="integer", low=0, high=INT64_LIMIT, high_open=True
+    )
 
     @property
     def enabled(self) -> bool:
         """True if any noise or bias is non-zero."""
         return any(self.noise) or any(self.bias)
-
-
-def _require_seed(name: str, seed: object) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not 0 <= seed < 2**63:
-        raise ValueError(f"{name} must be an integer in [0, 2^63), got {seed!r}")
-    return int(seed)
 
 
 @dataclass(frozen=True)
