@@ -74,10 +74,13 @@ figures: reproduce
 	  mkdir -p docs/figures/$$preset && cp out/reproduce/$$preset/*.png docs/figures/$$preset/; \
 	done
 
-# After a change to the scenario schema (src/quadsim/io/schema.py): write the key tables of
-# docs/scenarios.md and the editors' JSON Schema anew (tests/test_schema.py checks both).
+# After a change to the scenario schema (src/quadsim/io/schema.py) or the sweep spec's keys
+# (src/quadsim/sweep/data.py): write the key tables of docs/scenarios.md and docs/sweeps.md and
+# the editors' JSON Schema anew (tests/test_schema.py checks them).
 schema: $(STAMP)
 	$(BIN)/python -c "from quadsim.io import doc_tables; doc_tables.update_doc('docs/scenarios.md')"
+	$(BIN)/python -c "from quadsim.io import doc_tables; from quadsim.sweep import data; \
+		doc_tables.update_doc('docs/sweeps.md', data.DOC_TABLES)"
 	$(BIN)/quadsim schema --out docs/scenario.schema.json
 
 # The API reference of the public names (quadsim.__all__ and quadsim.envs) from their

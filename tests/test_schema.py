@@ -21,11 +21,13 @@ from quadsim.cli import main
 from quadsim.control import registry
 from quadsim.io import doc_tables, json_schema, schema, sweep_paths
 from quadsim.io.scenario_file import ScenarioFileError, load_scenario, run_spec_from_dict
+from quadsim.sweep import data as sweep_data
 from quadsim.sweep.spec import schema_paths
 from test_property import SETTINGS, scenarios  # documents of the schema's keys, right and wrong
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "scenarios.md"
+SWEEP_DOC = ROOT / "docs" / "sweeps.md"
 #: The JSON Schema kept in the repository, which .taplo.toml points editors to.
 COMMITTED = ROOT / "docs" / "scenario.schema.json"
 EXAMPLES = sorted((ROOT / "scenarios").glob("*.toml"))
@@ -241,6 +243,17 @@ def test_a_doc_whose_table_differs_is_found():
     missing = text.replace("<!-- schema: output -->", "<!-- not a mark -->")
     with pytest.raises(ValueError, match="generated tables"):
         doc_tables.render_doc(missing)
+
+
+def test_the_sweep_doc_shows_the_tables_of_the_sweep_specs_declaration():
+    # docs/sweeps.md's key tables, from quadsim.sweep.data's declaration (make schema).
+    text = SWEEP_DOC.read_text()
+    assert doc_tables.render_doc(text, sweep_data.DOC_TABLES) == text, "run: make schema"
+    for path, node in sweep_data.DOC_TABLES.items():
+        assert doc_tables.markdown_table(path, node) in text
+    stale = text.replace("| `chunk_size` | integer in [1, 2^20] |", "| `chunk_size` | integer |")
+    assert stale != text
+    assert doc_tables.render_doc(stale, sweep_data.DOC_TABLES) == text
 
 
 # --- Defaults and ranges against the published values ---------------------------------------

@@ -144,6 +144,10 @@ class Table:
         Whether a sweep may vary its keys.
     library : str
         As :attr:`Key.library`, for a message about the whole table.
+    open : bool
+        Whether, besides its declared keys, it takes keys of the user's choosing (a sweep
+        spec's ``[grid]`` and ``[random]`` take parameter paths): the table reader then
+        checks the declared ones and leaves the others to its caller.
     """
 
     name: str
@@ -152,6 +156,7 @@ class Table:
     row: Key | None = None
     sweep: bool = True
     library: str = ""
+    open: bool = False
     by_name: dict = field(init=False, repr=False, compare=False)
     names: tuple[str, ...] = field(init=False, repr=False, compare=False)
 

@@ -1,13 +1,19 @@
-"""The key tables of ``docs/scenarios.md``, generated from the scenario schema.
+"""The key tables of ``docs/scenarios.md`` and ``docs/sweeps.md``, generated from their
+declarations.
 
-Each table of the root (:func:`quadsim.io.schema.scenario`) that holds values has one,
+Each table of the scenario schema's root (:func:`quadsim.io.schema.scenario`) that holds
+values has one, and each of the sweep spec's declared tables
+(:data:`quadsim.sweep.data.DOC_TABLES`, given by the caller: sweep stands above io),
 written between the marks :data:`DOC_BEGIN` and :data:`DOC_END` (``make schema``,
-``quadsim schema --markdown``; a test checks the doc against them).
+``quadsim schema --markdown``; a test checks each doc against them).
 """
 
 from __future__ import annotations
 
-from quadsim._util.declare import INT64_LIMIT, Key, Table, TableArray
+import dataclasses
+import math
+
+from quadsim._util.declare import Key, Table, TableArray
 from quadsim.io.schema import ROOT, scenario, table
 
 
@@ -31,13 +37,20 @@ def _doc_default(key: Key) -> str:
 
 
 def _bound(value) -> str:
-    if value == INT64_LIMIT:
-        return "2^63"
+    # A large integer bound is a power, as the docs' prose states it (2^20, 10^9).
+    if isinstance(value, int) and value >= 1024:
+        for base in (2, 10):
+            power = round(math.log(value, base))
+            if base**power == value:
+                return f"{base}^{power}"
     return f"{value:g}"
 
 
 def _range_doc(key: Key, what: str) -> str:
     low, high = key.low, key.high
+    if key.kind == "integer" and key.low_open and isinstance(low, int):
+        # An integer above ``low`` is one from ``low + 1``: "[1, 2^20]", not "(0, 2^20]".
+        return _range_doc(dataclasses.replace(key, low=low + 1, low_open=False), what)
     if low is not None and high is not None:
         left, right = "(" if key.low_open else "[", ")" if key.high_open else "]"
         return f"{what} in {left}{_bound(low)}, {_bound(high)}{right}"
@@ -73,9 +86,11 @@ def _doc_row(key: Key, shown: str, defaults: str | None = None) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
-def markdown_table(path: str) -> str:
-    """The docs' table of the keys of the table at dotted ``path`` (``"controller.pid.*"``:
-    the keys every PID channel has, with each channel's default).
+def markdown_table(path: str, node: Table | None = None) -> str:
+    """The docs' table of the keys of the table at dotted ``path`` of the scenario schema
+    (``"controller.pid.*"``: the keys every PID channel has, with each channel's default),
+    or of the declared table ``node`` if given (a sweep spec's; ``path`` is then its name
+    in the doc's marks, and ``"root"`` the root's).
 
     One row per key holding a value (and per table declared with a ``row``);
     the table's other sub-tables have their own.
@@ -92,7 +107,7 @@ def markdown_table(path: str) -> str:
                 shown = ", ".join(f"{t.name} {d}" for t, d in zip(family, defaults, strict=True))
             lines.append(_doc_row(key, key.name, shown))
         return "\n".join(lines)
-    for entry in table(path).entries:
+    for entry in (table(path) if node is None else node).entries:
         if isinstance(entry, Key):
             lines.append(_doc_row(entry, entry.name))
         elif isinstance(entry, Table) and entry.row is not None:
@@ -128,8 +143,10 @@ def _doc_paths(node: Table, path: str) -> list[str]:
     return paths
 
 
-def render_doc(text: str) -> str:
-    """``text`` (``docs/scenarios.md``) with every generated table written anew.
+def render_doc(text: str, tables: dict[str, Table] | None = None) -> str:
+    """``text`` (``docs/scenarios.md``) with every generated table written anew; with
+    ``tables`` (mark name -> declared table, in the doc's order), the doc of those
+    (``docs/sweeps.md`` of :data:`quadsim.sweep.data.DOC_TABLES`).
 
     Raises
     ------
@@ -145,32 +162,45 @@ def render_doc(text: str) -> str:
         if end == -1:
             raise ValueError(f"the mark of {path!r} is not closed by {DOC_END}")
         out.append(rest[:head_end])
-        out.append("\n" + markdown_table(path) + "\n")
+        out.append("\n" + _markdown_of(path, tables) + "\n")
         rest = rest[end:]
         found.append(path)
         out.append(rest[: len(DOC_END)])
         rest = rest[len(DOC_END) :]
     out.append(rest)
-    if found != doc_tables():
-        raise ValueError(f"the doc's generated tables are {found}, the schema's {doc_tables()}")
+    expected = doc_tables() if tables is None else list(tables)
+    if found != expected:
+        raise ValueError(f"the doc's generated tables are {found}, the declarations' {expected}")
     return "".join(out)
 
 
-def markdown() -> str:
-    """Every generated key table, each under its mark (``quadsim schema --markdown``)."""
+def _markdown_of(path: str, tables: dict[str, Table] | None) -> str:
+    """The table of mark ``path``: the scenario schema's, or that of ``tables``."""
+    if tables is None:
+        return markdown_table(path)
+    if path not in tables:
+        raise ValueError(f"the doc marks {path!r}, which is none of {list(tables)}")
+    return markdown_table(path, tables[path])
+
+
+def markdown(tables: dict[str, Table] | None = None) -> str:
+    """Every generated key table, each under its mark (``quadsim schema --markdown``): the
+    scenario schema's, or those of ``tables`` (as in :func:`render_doc`)."""
+    paths = doc_tables() if tables is None else list(tables)
     return "\n\n".join(
-        f"{DOC_BEGIN.format(path=p)}\n{markdown_table(p)}\n{DOC_END}" for p in doc_tables()
+        f"{DOC_BEGIN.format(path=p)}\n{_markdown_of(p, tables)}\n{DOC_END}" for p in paths
     )
 
 
-def update_doc(path) -> bool:
-    """Write the generated tables into the doc ``path`` (``docs/scenarios.md``); return
-    whether it changed. Its marks must already be there (:func:`render_doc`)."""
+def update_doc(path, tables: dict[str, Table] | None = None) -> bool:
+    """Write the generated tables into the doc ``path`` (``docs/scenarios.md``, or with
+    ``tables`` as in :func:`render_doc`, ``docs/sweeps.md``); return whether it changed.
+    Its marks must already be there (:func:`render_doc`)."""
     from pathlib import Path
 
     doc = Path(path)
     text = doc.read_text(encoding="utf-8")
-    new = render_doc(text)
+    new = render_doc(text, tables)
     if new != text:
         doc.write_text(new, encoding="utf-8")
     return new != text

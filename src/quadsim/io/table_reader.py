@@ -1,11 +1,14 @@
-"""The table reader of scenario files: each table's keys checked against the schema.
+"""The table reader of scenario files and sweep specs: each table's keys checked against
+its declaration.
 
-A :class:`FileTable` is one table of a parsed file with its schema
-(:mod:`quadsim.io.schema`): unknown keys are refused with a "did you mean" hint,
-values are checked for their type and range and read with their defaults. Every
-problem is a :class:`ScenarioFileError`, one line ``<file>: <key>: <reason>``
-naming the dotted key; :func:`build` turns the library constructors' own
-``ValueError`` into one, blaming the key their message names.
+A :class:`FileTable` is one table of a parsed file with its declared
+:class:`~quadsim._util.declare.Table` (the scenario schema, :mod:`quadsim.io.schema`, or
+a sweep spec's, :data:`quadsim.sweep.data.SWEEP_SPEC`): unknown keys are refused with a
+"did you mean" hint, values are checked for their type and range and read with their
+defaults. Every problem is a :class:`ScenarioFileError` (or the error the reader is
+given, a sweep spec's), one line ``<file>: <key>: <reason>`` naming the dotted key;
+:func:`build` turns the library constructors' own ``ValueError`` into one, blaming the
+key their message names.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import difflib
 import json
 import math
 
+from quadsim._util.declare import INT64_LIMIT
 from quadsim.io import schema
 
 #: Integers with more digits than this are described by their length in messages.
@@ -131,24 +135,42 @@ class FileTable:
     prefix : str
         Dotted key of the table ("" for the root).
     spec : quadsim.io.schema.Table
-        The table's schema: its keys, their types, ranges and defaults.
+        The table's declaration: its keys, their types, ranges and defaults. The keys of
+        an ``open`` table that it does not declare are left to the caller.
+    error : type
+        What a problem raises: :class:`ScenarioFileError` or a subclass of the same
+        signature (``SweepSpecError``), for this table and its sub-tables.
+    elsewhere : bool
+        Whether an unknown key's message may name the scenario tables that have it
+        (``'mass' is a key of [vehicle]``): the scenario file's hint, not a sweep spec's.
     """
 
-    __slots__ = ("data", "prefix", "source", "spec")
+    __slots__ = ("data", "elsewhere", "error_type", "prefix", "source", "spec")
 
-    def __init__(self, source: str, data: dict, prefix: str, spec: schema.Table):
+    def __init__(
+        self,
+        source: str,
+        data: dict,
+        prefix: str,
+        spec: schema.Table,
+        *,
+        error: type[ScenarioFileError] = ScenarioFileError,
+        elsewhere: bool = True,
+    ):
         self.source = source
         self.data = data
         self.prefix = prefix
         self.spec = spec
+        self.error_type = error
+        self.elsewhere = elsewhere
         known = spec.by_name
-        for name in data:
+        for name in () if spec.open else data:
             if name not in known:
                 where = f"[{prefix}]" if prefix else "[root]"
                 allowed = spec.names
                 hint = (
                     suggest(name, allowed)
-                    or _elsewhere(name)
+                    or (elsewhere and _elsewhere(name))
                     or f"; keys here: {', '.join(allowed)}"
                 )
                 raise self.error(name, f"unknown key in {where}{hint}")
@@ -161,8 +183,8 @@ class FileTable:
         return f"{self.prefix}.{name}" if self.prefix else name
 
     def error(self, name: str, reason: str) -> ScenarioFileError:
-        """A :class:`ScenarioFileError` about key ``name`` of this table."""
-        return ScenarioFileError(self.source, self.key(name), reason)
+        """The reader's error (:class:`ScenarioFileError`) about key ``name`` of this table."""
+        return self.error_type(self.source, self.key(name), reason)
 
     def get(self, name: str, default=_SCHEMA_DEFAULT):
         """The value of key ``name``, checked against its schema entry.
@@ -207,15 +229,30 @@ class FileTable:
             return self._integer(name, value, spec)
         raise AssertionError(f"{self.key(name)}: kind {kind!r} is read by its own code")
 
+    def values(self, **defaults) -> dict:
+        """Every key of the table holding a value, checked (:meth:`get`), by name, in
+        declaration order: a key added to the declaration is read with the others.
+        ``defaults`` gives the defaults that depend on the file (a sweep's name)."""
+        return {
+            key.name: self.get(key.name, defaults.get(key.name, _SCHEMA_DEFAULT))
+            for key in self.spec.leaves()
+        }
+
     def _integer(self, name: str, value, spec: schema.Key) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.error(name, f"must be an integer, got {describe(value)}")
-        low, high = spec.low, spec.high
-        if low is not None and value < low and low != 0:
-            raise self.error(name, f"must be at least {low}, got {describe(value)}")
-        if (low is not None and value < low) or (high is not None and value >= high):
-            span = f"[{low}, 2^{high.bit_length() - 1})"
-            raise self.error(name, f"must lie in {span}, got {describe(value)}")
+        low, high, got = spec.low, spec.high, describe(value)
+        if low is not None and (value <= low if spec.low_open else value < low):
+            if spec.low_open and low == 0:
+                raise self.error(name, f"must be a positive integer, got {got}")
+            if low != 0 or high != INT64_LIMIT:
+                raise self.error(name, f"must be at least {low}, got {got}")
+            # A seed: the int64 arrays it travels in set its range.
+            raise self.error(name, f"must be an integer in [0, 2^63), got {got}")
+        if high == INT64_LIMIT and value >= high:
+            raise self.error(name, f"must lie in [{low}, 2^63), got {got}")
+        if high is not None and (value >= high if spec.high_open else value > high):
+            raise self.error(name, f"{got} is more than the {high} allowed")
         return value
 
     def table(self, name: str) -> FileTable:
@@ -223,7 +260,12 @@ class FileTable:
         value = self.data.get(name, {})
         if not isinstance(value, dict):
             raise self.error(name, f"must be a table ([{self.key(name)}]), got {describe(value)}")
-        return FileTable(self.source, value, self.key(name), self.spec.by_name[name])
+        return self._child(value, self.key(name), self.spec.by_name[name])
+
+    def _child(self, data: dict, prefix: str, spec: schema.Table) -> FileTable:
+        return FileTable(
+            self.source, data, prefix, spec, error=self.error_type, elsewhere=self.elsewhere
+        )
 
     def tables(self, name: str) -> list[FileTable]:
         """The array of tables ``name`` (``[[name]]``; empty if the file omits it)."""
@@ -233,10 +275,7 @@ class FileTable:
                 name, f"must be an array of tables ([[{self.key(name)}]]), got {describe(value)}"
             )
         spec = self.spec.by_name[name].table
-        return [
-            FileTable(self.source, item, f"{self.key(name)}[{i}]", spec)
-            for i, item in enumerate(value)
-        ]
+        return [self._child(item, f"{self.key(name)}[{i}]", spec) for i, item in enumerate(value)]
 
 
 def _elsewhere(name: str) -> str:

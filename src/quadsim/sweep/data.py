@@ -1,11 +1,17 @@
-"""Sweep specifications as data: a checked sweep, its grid axes and random parameters.
+"""Sweep specifications as data: the spec's declared keys, a checked sweep, its grid axes and
+random parameters.
 
 A sweep spec is a TOML file naming a base scenario file (``docs/scenarios.md``)
 and the parameters to vary: a full-factorial ``[grid]`` and seeded ``[random]``
-draws. The reader (:mod:`quadsim.sweep.reader`) checks all of it and returns a
-:class:`SweepSpec`: plain, picklable data from which any flight can be rebuilt on
-any machine (:mod:`quadsim.sweep.draws`). The limits a spec must keep, and the
-syntax of a parameter path, are here.
+draws. The spec's own keys are declared here once (:data:`SWEEP_SPEC`, of
+:class:`~quadsim._util.declare.Table` and :class:`~quadsim._util.declare.Key`, as the
+scenario file's are in :mod:`quadsim.io.schema`): the reader
+(:mod:`quadsim.sweep.reader`) reads them with the scenario files' table reader
+(:class:`~quadsim.io.table_reader.FileTable`), and the key tables of
+``docs/sweeps.md`` are generated from them (:data:`DOC_TABLES`). The reader checks all
+of it and returns a :class:`SweepSpec`: plain, picklable data from which any flight can
+be rebuilt on any machine (:mod:`quadsim.sweep.draws`). The limits a spec must keep,
+and the syntax of a parameter path, are here.
 """
 
 from __future__ import annotations
@@ -14,19 +20,10 @@ import math
 import re
 from dataclasses import dataclass
 
+from quadsim._util.declare import Key, Table
 from quadsim.io.scenario_file import ScenarioFileError
+from quadsim.sim.batch import METRIC_COLUMNS
 
-#: Top-level keys of a sweep spec.
-SPEC_KEYS = ("name", "description", "scenario", "chunk_size", "grid", "random", "plots")
-#: Keys of a ``{ start, stop, num }`` grid axis (numpy.linspace).
-LINSPACE_KEYS = ("start", "stop", "num")
-#: Distributions of ``[random]`` parameters.
-DISTRIBUTIONS = ("uniform", "normal", "integers")
-#: Keys of one ``[random]`` parameter besides its distribution.
-RANDOM_PARAMETER_KEYS = (*DISTRIBUTIONS, "relative")
-#: Settings of ``[random]`` (every other key there is a parameter path).
-RANDOM_SETTINGS = ("samples", "seed")
-PLOT_KEYS = ("figures", "heatmap")
 DEFAULT_CHUNK_SIZE = 256
 DEFAULT_SEED = 0
 #: Seeds and integer draws stay within int64, like the scenario files' seeds.
@@ -41,6 +38,155 @@ MAX_FLIGHTS = 10**9
 MAX_GRID_VALUES = 10**6
 #: Most flights in one chunk (``chunk_size``): a chunk's arrays are held in memory at once.
 MAX_CHUNK_SIZE = 2**20
+
+
+# --- The spec's own keys, declared once ---------------------------------------------
+#: ``[plots]``.
+PLOTS = Table(
+    "plots",
+    (
+        Key("figures", "boolean", "write `plots/*.png`", default=True),
+        Key(
+            "heatmap",
+            "choice",
+            "metric column the two-parameter heatmap maps",
+            default_doc="below",
+            choices=METRIC_COLUMNS,
+            type_doc="a metric column",
+        ),
+    ),
+    "the summary plots",
+    row=Key("plots", "string", "the summary plots", type_doc="table"),
+)
+#: ``[random]``: these settings, and any other key is a parameter path (``open``) to a
+#: distribution (:data:`DISTRIBUTION`), which the reader reads by hand.
+RANDOM = Table(
+    "random",
+    (
+        # Positive, not "at least 1": the reader's message says "a positive integer". Its upper
+        # end is the sweep's flights limit, which the reader states as such.
+        Key(
+            "samples",
+            "integer",
+            "draws per grid point; the number of flights without `[grid]`",
+            low=0,
+            low_open=True,
+            high=MAX_FLIGHTS,
+            required=True,
+        ),
+        Key(
+            "seed",
+            "integer",
+            "seed of the draws",
+            default=DEFAULT_SEED,
+            low=0,
+            high=SEED_LIMIT,
+            high_open=True,
+        ),
+    ),
+    "seeded random draws: these settings, and parameter path → distribution",
+    row=Key(
+        "random",
+        "string",
+        "`samples`, `seed`, and parameter path → distribution (below)",
+        type_doc="table",
+    ),
+    open=True,
+)
+#: ``[grid]``: every key is a parameter path (``open``) to a list of values or a range
+#: (:data:`RANGE`), which the reader reads by hand.
+GRID = Table(
+    "grid",
+    (),
+    "full factorial: parameter path → values, in the order written",
+    row=Key("grid", "string", "parameter path → values (below)", type_doc="table"),
+    open=True,
+)
+#: The root of a sweep spec.
+SWEEP_SPEC = Table(
+    "",
+    (
+        Key(
+            "name",
+            "string",
+            "name of the sweep; `DIR` defaults to `out/sweeps/<name>`, so no `/` or `\\`",
+            default_doc="file name without `.toml`",
+        ),
+        Key("description", "string", "copied into `summary.json`", default=""),
+        Key(
+            "scenario",
+            "string",
+            "the base scenario file, relative to the spec's folder (or absolute)",
+            required=True,
+        ),
+        Key(
+            "chunk_size",
+            "integer",
+            "consecutive flights per chunk: the unit of work, of files and of resuming",
+            default=DEFAULT_CHUNK_SIZE,
+            low=0,
+            low_open=True,
+            high=MAX_CHUNK_SIZE,
+        ),
+        GRID,
+        RANDOM,
+        PLOTS,
+    ),
+    "a sweep spec",
+)
+#: A ``{ start, stop, num }`` grid axis (numpy.linspace), read by the reader by hand: its
+#: messages name the axis's path.
+RANGE = Table(
+    "range",
+    (
+        Key("start", "number", "first value", required=True),
+        Key("stop", "number", "last value (included)", required=True),
+        Key("num", "integer", "number of values", low=1, high=MAX_GRID_VALUES, required=True),
+    ),
+    "a grid axis of evenly spaced values, `numpy.linspace(start, stop, num)`",
+)
+#: A ``[random]`` parameter's table: exactly one distribution, and ``relative``.
+DISTRIBUTION = Table(
+    "distribution",
+    (
+        Key("uniform", "numbers", "uniform in [low, high); low ≤ high", type_doc="`[low, high]`"),
+        Key("normal", "numbers", "Gaussian; std ≥ 0", type_doc="`[mean, std]`"),
+        Key(
+            "integers",
+            "numbers",
+            "a uniform integer, both ends included; low ≤ high, range narrower than 2^53; for "
+            "seeds",
+            type_doc="`[low, high]`",
+        ),
+        Key(
+            "relative",
+            "boolean",
+            "the value is `base * (1 + draw)` (`uniform` and `normal` only)",
+            default=False,
+        ),
+    ),
+    "one random parameter: exactly one distribution",
+)
+#: The generated key tables of ``docs/sweeps.md``, by the name its marks give them.
+DOC_TABLES = {
+    "root": SWEEP_SPEC,
+    "range": RANGE,
+    "random": RANDOM,
+    "distribution": DISTRIBUTION,
+    "plots": PLOTS,
+}
+
+#: Top-level keys of a sweep spec.
+SPEC_KEYS = SWEEP_SPEC.names
+#: Keys of a ``{ start, stop, num }`` grid axis (numpy.linspace).
+LINSPACE_KEYS = RANGE.names
+#: Keys of one ``[random]`` parameter: its distribution, and ``relative``.
+RANDOM_PARAMETER_KEYS = DISTRIBUTION.names
+#: Distributions of ``[random]`` parameters.
+DISTRIBUTIONS = tuple(key.name for key in DISTRIBUTION.leaves() if key.kind == "numbers")
+#: Settings of ``[random]`` (every other key there is a parameter path).
+RANDOM_SETTINGS = RANDOM.names
+PLOT_KEYS = PLOTS.names
 #: Version of the table layout; part of the digest, so a change never mixes layouts.
 TABLE_LAYOUT_VERSION = 1
 

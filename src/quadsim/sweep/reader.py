@@ -23,21 +23,18 @@ from quadsim._jit import layout
 from quadsim.io import scenario_file as sf
 from quadsim.io import schema, sweep_paths
 from quadsim.io.scenario_file import RunSpec, run_spec_from_dict
-from quadsim.io.table_reader import ScenarioFileError, describe, suggest
+from quadsim.io.table_reader import FileTable, ScenarioFileError, describe, suggest
 from quadsim.io.toml_input import read_toml
-from quadsim.sim.batch import METRIC_COLUMNS
+from quadsim.sweep import data as data_module
 from quadsim.sweep.data import (
-    DEFAULT_CHUNK_SIZE,
     DEFAULT_SEED,
     DISTRIBUTIONS,
     INTEGER_RANGE_LIMIT,
     LINSPACE_KEYS,
-    MAX_CHUNK_SIZE,
     MAX_FLIGHTS,
     MAX_GRID_VALUES,
     NORMAL_SPAN,
     PATH,
-    PLOT_KEYS,
     RANDOM_PARAMETER_KEYS,
     RANDOM_SETTINGS,
     SEED_LIMIT,
@@ -290,31 +287,17 @@ class _Reader:
                 "(docs/scenarios.md), which `quadsim run` flies; a sweep spec names its base "
                 f'scenario with scenario = "{self.path.name}"',
             )
-        for name in data:
-            if name not in SPEC_KEYS:
-                raise self.error(
-                    name,
-                    "unknown key in [root]"
-                    + (suggest(name, SPEC_KEYS) or f"; keys here: {', '.join(SPEC_KEYS)}"),
-                )
-        name = data.get("name", self.path.stem)
+        # The declared keys (quadsim.sweep.data.SWEEP_SPEC), read as scenario files' are.
+        root = FileTable(self.source, data, "", data_module.SWEEP_SPEC, error=SweepSpecError,
+                         elsewhere=False)  # fmt: skip
+        values = root.values(name=self.path.stem)
+        name, description, chunk_size = values["name"], values["description"], values["chunk_size"]
         if not _folder_name(name):
             raise self.error("name", f"must be usable as a folder name, got {describe(name)}")
-        description = data.get("description", "")
-        if not isinstance(description, str):
-            raise self.error("description", f"must be a string, got {describe(description)}")
-        chunk_size = data.get("chunk_size", DEFAULT_CHUNK_SIZE)
-        if not _is_integer(chunk_size) or chunk_size <= 0:
-            raise self.error(
-                "chunk_size", f"must be a positive integer, got {describe(chunk_size)}"
-            )
-        if chunk_size > MAX_CHUNK_SIZE:
-            raise self.error(
-                "chunk_size", f"{describe(chunk_size)} is more than the {MAX_CHUNK_SIZE} allowed"
-            )
-        figures, heatmap = self._plots(data.get("plots", {}))
+        plots = root.table("plots").values()
+        figures, heatmap = plots["figures"], plots["heatmap"]
 
-        scenario_source, base = self._base(data)
+        scenario_source, base = self._base(values["scenario"])
         try:
             base_run = run_spec_from_dict(base, source=scenario_source, name=name)
         except ScenarioFileError as error:
@@ -324,8 +307,10 @@ class _Reader:
         defaults = _defaults(base_run)
         prepared = copy.deepcopy(base)
 
-        grid = self._grid(data.get("grid", {}), base, defaults, prepared)
-        random, samples, seed = self._random(data.get("random"), base, defaults, prepared)
+        grid = self._grid(root.table("grid"), base, defaults, prepared)
+        random, samples, seed = self._random(
+            root.table("random") if "random" in root else None, base, defaults, prepared
+        )
         self._check_overlaps(grid, random)
         if not grid and not random:
             raise self.error("grid", "nothing to sweep: give a [grid] or a [random] table")
@@ -354,31 +339,9 @@ class _Reader:
         return spec
 
     # --- top-level pieces
-    def _plots(self, table) -> tuple[bool, str | None]:
-        if not isinstance(table, dict):
-            raise self.error("plots", f"must be a table ([plots]), got {describe(table)}")
-        for name in table:
-            if name not in PLOT_KEYS:
-                raise self.error(
-                    f"plots.{name}", "unknown key in [plots]" + suggest(name, PLOT_KEYS)
-                )
-        figures = table.get("figures", True)
-        if not isinstance(figures, bool):
-            raise self.error("plots.figures", f"must be true or false, got {describe(figures)}")
-        heatmap = table.get("heatmap")
-        if heatmap is not None and heatmap not in METRIC_COLUMNS:
-            raise self.error(
-                "plots.heatmap",
-                f"must be a metric column ({', '.join(METRIC_COLUMNS)}), got {describe(heatmap)}"
-                + (suggest(heatmap, METRIC_COLUMNS) if isinstance(heatmap, str) else ""),
-            )
-        return figures, heatmap
-
-    def _base(self, data: dict) -> tuple[str, dict]:
-        if "scenario" not in data:
-            raise self.error("scenario", "missing (required): the base scenario file")
-        relative = data["scenario"]
-        if not isinstance(relative, str) or not relative:
+    def _base(self, relative: str) -> tuple[str, dict]:
+        """The base scenario file the key ``scenario`` names, and its parsed content."""
+        if not relative:
             raise self.error("scenario", f"must be a file name, got {describe(relative)}")
         path = self.path.parent / relative
         base = _read_toml(path, self.source, "scenario")
@@ -507,12 +470,11 @@ class _Reader:
         return not isinstance(node, _Tables)
 
     # --- [grid]
-    def _grid(self, table, base, defaults, prepared) -> list[GridAxis]:
-        if not isinstance(table, dict):
-            raise self.error("grid", f"must be a table ([grid]), got {describe(table)}")
+    def _grid(self, table: FileTable, base, defaults, prepared) -> list[GridAxis]:
         axes = []
         points = 1
-        for path, value in self._flatten(table, lambda v: any(k in v for k in LINSPACE_KEYS)):
+        # [grid] declares no key of its own: each is a parameter path.
+        for path, value in self._flatten(table.data, lambda v: any(k in v for k in LINSPACE_KEYS)):
             key = _quoted_key("grid", path)
             self._walk(key, path, base, defaults)
             self._materialise(path, base, defaults, prepared)
@@ -580,29 +542,20 @@ class _Reader:
         return GridAxis(path, tuple(value), kind)
 
     # --- [random]
-    def _random(self, table, base, defaults, prepared):
+    def _random(self, table: FileTable | None, base, defaults, prepared):
         if table is None:
             return [], 1, DEFAULT_SEED
-        if not isinstance(table, dict):
-            raise self.error("random", f"must be a table ([random]), got {describe(table)}")
-        if "samples" not in table:
-            raise self.error("random.samples", "missing (required): draws per grid point")
-        samples = table["samples"]
-        if not _is_integer(samples) or samples <= 0:
-            raise self.error(
-                "random.samples", f"must be a positive integer, got {describe(samples)}"
-            )
-        if samples > MAX_FLIGHTS:
-            raise self.error(
-                "random.samples",
+        samples = table.data.get("samples")
+        if _is_integer(samples) and samples > MAX_FLIGHTS:
+            # Its declared upper end is the sweep's flights limit: said as such.
+            raise table.error(
+                "samples",
                 f"{describe(samples)} is more than the {MAX_FLIGHTS} flights a sweep may have",
             )
-        seed = table.get("seed", DEFAULT_SEED)
-        if not _is_integer(seed) or not 0 <= seed < SEED_LIMIT:
-            raise self.error(
-                "random.seed", f"must be an integer in [0, 2^63), got {describe(seed)}"
-            )
-        entries = {k: v for k, v in table.items() if k not in RANDOM_SETTINGS}
+        settings = table.values()
+        samples, seed = settings["samples"], settings["seed"]
+        # The keys [random] does not declare are the parameter paths.
+        entries = {k: v for k, v in table.data.items() if k not in RANDOM_SETTINGS}
         return self.parameters(entries, base, defaults, prepared), samples, seed
 
     def parameters(self, entries, base, defaults, prepared) -> list[RandomParameter]:
