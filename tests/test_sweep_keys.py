@@ -9,10 +9,13 @@ checks flights with the scenario loader, which compiles nothing.
 from __future__ import annotations
 
 import dataclasses
+import json
+import tomllib
 
 import pytest
 
 from quadsim._util.declare import Key
+from quadsim.cli import main
 from quadsim.io import doc_tables
 from quadsim.sweep import data
 from quadsim.sweep.spec import SweepSpecError, load_sweep
@@ -92,3 +95,23 @@ def test_the_declared_keys_are_checked_naming_them(tmp_path, body, key, reason):
     with pytest.raises(SweepSpecError) as caught:
         load_sweep(write_spec(tmp_path, body + GOOD))
     assert caught.value.key == key and reason in caught.value.reason, caught.value
+
+
+def test_quadsim_schema_sweep_is_the_declarations_json_schema_and_doc_tables(capsys):
+    from test_schema import ROOT, violations
+
+    assert main(["schema", "--sweep"]) == 0
+    document = json.loads(capsys.readouterr().out)
+    assert document["title"] == "quadsim sweep spec"
+    assert document["properties"]["chunk_size"]["maximum"] == data.MAX_CHUNK_SIZE
+    assert document["properties"]["random"]["required"] == ["samples"]
+    # [grid] and [random] are open (parameter paths); the root and [plots] are not.
+    assert "additionalProperties" not in document["properties"]["grid"]
+    assert document["properties"]["plots"]["additionalProperties"] is False
+    for path in sorted((ROOT / "sweeps").glob("*.toml")):
+        assert violations(tomllib.loads(path.read_text()), document) == [], path
+    refused = violations({"scenario": "a.toml", "chunk_size": 0, "plot": {}}, document)
+    assert refused == [".chunk_size: 0 breaks exclusiveMinimum 0", ".plot: unknown key"]
+
+    assert main(["schema", "--sweep", "--markdown"]) == 0
+    assert capsys.readouterr().out == doc_tables.markdown(data.DOC_TABLES) + "\n"

@@ -383,7 +383,8 @@ def build_parser() -> argparse.ArgumentParser:
             "Write the scenario files' schema as a JSON Schema (draft 2020-12), for an editor "
             "that checks and completes TOML against one (taplo, VS Code's Even Better TOML): "
             "every table and key with its description, unit, default, choices and range. "
-            "With --markdown, the key tables of docs/scenarios.md instead."
+            "With --markdown, the key tables of docs/scenarios.md instead; with --sweep, the "
+            "sweep spec's (docs/sweeps.md)."
         ),
     )
     schema.add_argument(
@@ -397,6 +398,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="the key tables of docs/scenarios.md (Markdown) instead of the JSON Schema",
     )
+    schema.add_argument(
+        "--sweep",
+        action="store_true",
+        help="the sweep spec's keys (docs/sweeps.md) instead of the scenario file's",
+    )
     return parser
 
 
@@ -409,17 +415,19 @@ def _run_vehicles(args) -> int:
 
 def _run_schema(args) -> int:
     from quadsim.io import doc_tables, json_schema
+    from quadsim.sweep import data
 
     out = None
     if args.out is not None:
         mark = outputs.file_with_marker(SCHEMA_MARK.encode())
         out = outputs.claim_file(args.out, mark, command="schema", force=args.force)
     if args.markdown:
-        text = doc_tables.markdown() + "\n"
+        text = doc_tables.markdown(data.DOC_TABLES if args.sweep else None) + "\n"
         if out is not None:  # the mark a later --out recognises, invisible in the rendered page
             text = f"<!-- {SCHEMA_MARK} --markdown -->\n" + text
     else:
-        document = {"$comment": f"{SCHEMA_MARK}; do not edit", **json_schema.json_schema()}
+        declared = (data.SWEEP_SPEC, "quadsim sweep spec") if args.sweep else ()
+        document = {"$comment": f"{SCHEMA_MARK}; do not edit", **json_schema.json_schema(*declared)}
         text = json.dumps(document, indent=2, ensure_ascii=False) + "\n"
     if out is None:
         sys.stdout.write(text)

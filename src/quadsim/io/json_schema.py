@@ -1,7 +1,9 @@
 """The scenario file as a JSON Schema (draft 2020-12), for editors (``quadsim schema``).
 
 Derived from the root table (:func:`quadsim.io.schema.scenario`); the repository keeps
-the result in ``docs/scenario.schema.json`` (``make schema``).
+the result in ``docs/scenario.schema.json`` (``make schema``). A sweep spec's
+(``quadsim schema --sweep``) comes the same way from its declaration
+(:data:`quadsim.sweep.data.SWEEP_SPEC`), which the caller gives.
 """
 
 from __future__ import annotations
@@ -14,19 +16,21 @@ from quadsim.io.schema import scenario
 JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 
 
-def json_schema() -> dict:
-    """The scenario file as a JSON Schema (draft 2020-12), for editors.
+def json_schema(root: Table | None = None, title: str = "quadsim scenario file") -> dict:
+    """The scenario file (or the file whose declared root table is ``root``, titled
+    ``title``: a sweep spec) as a JSON Schema (draft 2020-12), for editors.
 
     Every table is an object that refuses unknown keys (``additionalProperties``
-    false); every key has its description (with its unit), default, choices
-    (``enum``) and range. The units are also in the annotation ``x-unit``.
-    Cross-key rules (a key used only by one controller type, the vehicle given in
-    full, step time within the duration) are the loader's alone.
+    false), but for an ``open`` one (a sweep's ``[grid]``, whose other keys are
+    parameter paths, left to the reader); every key has its description (with its
+    unit), default, choices (``enum``) and range. The units are also in the annotation
+    ``x-unit``. Cross-key rules (a key used only by one controller type, the vehicle
+    given in full, step time within the duration) are the loader's alone.
     """
-    document = _json_table(scenario())
+    document = _json_table(scenario() if root is None else root)
     return {
         "$schema": JSON_SCHEMA_DIALECT,
-        "title": "quadsim scenario file",
+        "title": title,
         **document,
     }
 
@@ -51,7 +55,8 @@ def _json_table(node: Table) -> dict:
     required = [e.name for e in node.entries if isinstance(e, Key) and e.required]
     if required:
         result["required"] = required
-    result["additionalProperties"] = False
+    if not node.open:
+        result["additionalProperties"] = False
     return result
 
 

@@ -4,6 +4,10 @@
 loader's own checks on the first flight and on the flights at every parameter's
 extreme values, and returns a :class:`~quadsim.sweep.data.SweepSpec`;
 :func:`randomisation` reads an environment's ``[random]`` parameters the same way.
+The spec's declared keys (:data:`~quadsim.sweep.data.SWEEP_SPEC`) are read by the
+scenario files' table reader (:class:`~quadsim.io.table_reader.FileTable`); the
+parameter paths of ``[grid]`` and ``[random]`` (open tables), their ranges and
+distributions, by :class:`_Reader`'s own code, whose messages name the path.
 Every error is one line naming the file and the key.
 """
 
@@ -287,7 +291,8 @@ class _Reader:
                 "(docs/scenarios.md), which `quadsim run` flies; a sweep spec names its base "
                 f'scenario with scenario = "{self.path.name}"',
             )
-        # The declared keys (quadsim.sweep.data.SWEEP_SPEC), read as scenario files' are.
+        # The declared keys, read as scenario files' are; looked up at each read, so that a
+        # key added to the declaration is read (tests/test_sweep_keys.py).
         root = FileTable(self.source, data, "", data_module.SWEEP_SPEC, error=SweepSpecError,
                          elsewhere=False)  # fmt: skip
         values = root.values(name=self.path.stem)

@@ -10,8 +10,9 @@ data from which any flight can be rebuilt on any machine.
 This module is where the CLI, the environments and users import a spec's names
 from; each lives in the module of its concern:
 
-* :mod:`quadsim.sweep.data`: the checked spec (:class:`SweepSpec`, :class:`GridAxis`,
-  :class:`RandomParameter`), its limits and the syntax of a parameter path;
+* :mod:`quadsim.sweep.data`: the spec's declared keys (:data:`SWEEP_SPEC`), the checked
+  spec (:class:`SweepSpec`, :class:`GridAxis`, :class:`RandomParameter`), its limits and
+  the syntax of a parameter path;
 * :mod:`quadsim.sweep.draws`: every flight's values (Philox draws keyed by the
   seed, the flight and the path; grid points in row-major order) and scenario;
 * :mod:`quadsim.sweep.reader`: :func:`load_sweep` and an environment's
@@ -35,6 +36,7 @@ from quadsim.sweep.data import (
     SEED_LIMIT,
     SPEC_KEYS,
     SWEEP_OUTPUT_ROOT,
+    SWEEP_SPEC,
     TABLE_LAYOUT_VERSION,
     GridAxis,
     RandomParameter,
@@ -72,6 +74,7 @@ __all__ = [
     "SEED_LIMIT",
     "SPEC_KEYS",
     "SWEEP_OUTPUT_ROOT",
+    "SWEEP_SPEC",
     "TABLE_LAYOUT_VERSION",
     "GridAxis",
     "RandomParameter",
