@@ -2,7 +2,8 @@
 
 A Monte Carlo sweep of the seed's manoeuvre (``scenarios/seed.toml``: 10 s at
 1 ms, the script preset) over the vehicle's mass (+-20 %) and its roll and
-pitch inertias (+-30 %), cut into chunks. Measured in the same run:
+pitch inertias (+-10 %: at -13 % the two would sum to less than the yaw inertia, which
+no rigid body has and the spec's check refuses), cut into chunks. Measured in the same run:
 
 * the sweep: :func:`quadsim.sweep.runner.run_sweep` in this process, from the spec to
   the written table (chunks, summary, no figures);
@@ -43,8 +44,8 @@ chunk_size = {chunk_size}
 samples = {flights}
 seed = 5
 "vehicle.mass" = {{ uniform = [-0.2, 0.2], relative = true }}
-"vehicle.Ix" = {{ uniform = [-0.3, 0.3], relative = true }}
-"vehicle.Iy" = {{ uniform = [-0.3, 0.3], relative = true }}
+"vehicle.Ix" = {{ uniform = [-0.1, 0.1], relative = true }}
+"vehicle.Iy" = {{ uniform = [-0.1, 0.1], relative = true }}
 [plots]
 figures = false
 """
