@@ -8,11 +8,14 @@ its new memory::
         ...
         return (U1, U2, U3, U4), c.memory
 
-:class:`CompiledLaw` compiles it for :data:`LAW_SIGNATURE` and hands the loops its
-address as a numba first-class function (``types.FunctionType``): the loops, compiled
-and cached once, call whichever law a flight names through that pointer, so a new law
-costs its own compile (a second or so), not the loops'. A flight that flies no user law
-carries :data:`NO_LAW`, whose NaN inputs stop a flight that would call it by mistake.
+:class:`CompiledLaw` compiles it for :data:`LAW_SIGNATURE`; the loops take its
+:attr:`~CompiledLaw.address`, an integer, and make it a numba first-class function
+(``types.FunctionType``) with :func:`law_at`: the loops, compiled and cached once, call
+whichever law a flight names through that pointer, so a new law costs its own compile
+(a second or so), not the loops'. An integer, not the object: numba types an object
+argument in Python at every call (13 us, a tenth of an environment's step), an integer
+in C. A flight that flies no user law carries :data:`NO_LAW`, whose NaN inputs stop a
+flight that would call it by mistake.
 """
 
 from __future__ import annotations
@@ -24,7 +27,8 @@ from typing import NamedTuple
 
 import numba
 from numba import njit, types
-from numba.extending import typeof_impl
+from numba.core import cgutils
+from numba.extending import intrinsic, overload, typeof_impl
 
 from quadsim._jit import layout
 
@@ -106,6 +110,15 @@ class CompiledLaw(types.WrapperAddressProtocol):
                 self._address = self._compile()
         return self._address
 
+    @property
+    def address(self) -> int:
+        """What the loops take (:func:`law_at` in them): the compiled law's address, compiled
+        on first use; without the JIT a key of this object."""
+        if numba.config.DISABLE_JIT:
+            _UNCOMPILED[id(self)] = self
+            return id(self)
+        return self.__wrapper_address__()
+
     def signature(self):
         return LAW_SIGNATURE
 
@@ -150,6 +163,37 @@ class CompiledLaw(types.WrapperAddressProtocol):
                 f"{layout.N_CONTROLLER_STATE} floats"
             )
         return result.library.get_pointer_to_function(result.fndesc.llvm_cfunc_wrapper_name)
+
+
+#: The laws handed to uncompiled loops (NUMBA_DISABLE_JIT), by :attr:`CompiledLaw.address`.
+_UNCOMPILED: dict[int, CompiledLaw] = {}
+
+
+def law_at(address):
+    """The law whose :attr:`CompiledLaw.address` is ``address``, as the loops call it: in
+    compiled code a first-class function of :data:`LAW_TYPE` calling it through its
+    pointer; uncompiled (NUMBA_DISABLE_JIT) the :class:`CompiledLaw` itself."""
+    return _UNCOMPILED[address]
+
+
+@intrinsic
+def _function_at(typingctx, address):
+    def codegen(context, builder, signature, args):
+        # What numba's unboxing of a CompiledLaw makes: the C wrapper's address, no
+        # Python object and no jit address (a call then goes through the C wrapper).
+        function = cgutils.create_struct_proxy(LAW_TYPE)(context, builder)
+        function.c_addr = builder.inttoptr(args[0], context.get_value_type(types.voidptr))
+        return function._getvalue()
+
+    return LAW_TYPE(address), codegen
+
+
+@overload(law_at, inline="always")
+def _law_at_compiled(address):
+    def impl(address):
+        return _function_at(address)
+
+    return impl
 
 
 @typeof_impl.register(CompiledLaw)

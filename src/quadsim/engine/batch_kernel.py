@@ -472,8 +472,9 @@ _EACH_PARAMETERS = """
         :func:`quadsim.engine.kernels.fly_euler` takes.
     tables : quadsim.engine.inputs.FlightTables
         The batch's tables, as :func:`quadsim.engine.kernels.fly_euler` takes them.
-    law : quadsim.control.custom.CompiledLaw
-        The batch's control law, as :func:`quadsim.engine.kernels.fly_euler` takes it.
+    law : int
+        The batch's control law's address, as :func:`quadsim.engine.kernels.fly_euler`
+        takes it.
     settings : quadsim.engine.inputs.RunSettings
         As for :func:`fly_vectorised_euler` (``measure`` is ignored: the loop
         accumulates the step metrics).

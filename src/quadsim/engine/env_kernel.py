@@ -52,6 +52,7 @@ from quadsim._jit.layout import (
 )
 from quadsim._jit.rng import stream_key
 from quadsim._jit.tuples import all_finite, as_tuple, lane, row, store_lane, store_row
+from quadsim.control.custom import law_at
 from quadsim.engine.inputs import vehicle_inputs
 from quadsim.engine.kernels import (
     SENSOR_STREAM,
@@ -248,6 +249,7 @@ def _step_block(plant, integrator, inputs, wind_events, law, turbulence, period,
     options = as_tuple(inputs.options[0], N_OPTION)  # one model: the first vehicle's
     ground = options[layout.OPT_GROUND] != 0
     model = prepare(vehicle_inputs(inputs, lo), h, 1)
+    control_law = law_at(law)
     # Tested once per block: with the wind's call in every vehicle's control sample,
     # even with no events, that loop took 5 times as long (measured at 4096 vehicles).
     windy = wind_events.shape[0] > 0
@@ -272,7 +274,7 @@ def _step_block(plant, integrator, inputs, wind_events, law, turbulence, period,
             kept = initial_controller_state(setup, setup.controller) if k == 0 else row(
                 memory, v, _MEMORY)  # fmt: skip
             u, kept = closed_loop_inputs(
-                t, k == 0, measured, previous, action, _NO_REFERENCE, kept, setup, law
+                t, k == 0, measured, previous, action, _NO_REFERENCE, kept, setup, control_law
             )
             if j < count and running:
                 store_row(memory, v, kept)
@@ -358,8 +360,9 @@ def step_envs(plant, integrator, inputs, tables, law, turbulence, period, vehicl
     tables : quadsim.engine.inputs.FlightTables
         The model's tables: the wind events are read; the open-loop table is
         replaced by ``actions``.
-    law : quadsim.control.custom.CompiledLaw
-        The model's control law, as :func:`quadsim.engine.kernels.fly_euler` takes it.
+    law : int
+        The model's control law's address, as :func:`quadsim.engine.kernels.fly_euler`
+        takes it.
     turbulence : Turbulence
         The vehicles' Dryden turbulence.
     period : Period

@@ -56,7 +56,7 @@ from quadsim.control.controllers import (
     seed_pd_control,
     thrust_rates_control,
 )
-from quadsim.control.custom import ControlInput
+from quadsim.control.custom import ControlInput, law_at
 from quadsim.control.dispatch import feedback_control
 from quadsim.engine.accumulators import (
     MEASURE_NONE,
@@ -811,7 +811,7 @@ def fly(x, variant, inputs, tables, law, settings, out):
     if settings.measure != MEASURE_NONE:
         start_accumulators(out.acc, out.column, settings.thresholds)
     state = initial_state(x, setup, inputs.initial_euler, tables)
-    end, _ = fly_samples(state, 0, settings.n, variant, setup, tables, law, settings, out)
+    end, _ = fly_samples(state, 0, settings.n, variant, setup, tables, law_at(law), settings, out)
     return end
 
 
@@ -827,9 +827,10 @@ _FLY_PARAMETERS = """
         constants, sensors and the setpoints after the step.
     tables : quadsim.engine.inputs.FlightTables
         Reference trajectory, open-loop inputs, wind events and turbulence filter.
-    law : quadsim.control.custom.CompiledLaw
-        The controller's compiled law when it has one (a registered controller),
-        else :data:`~quadsim.control.custom.NO_LAW`.
+    law : int
+        The :attr:`~quadsim.control.custom.CompiledLaw.address` of the controller's
+        compiled law when it has one (a registered controller), else of
+        :data:`~quadsim.control.custom.NO_LAW`.
     settings : quadsim.engine.inputs.RunSettings
         Plant step h (s), samples n, the step's sample k0, ``record_every``
         (log samples 0, r, 2 r, ... into consecutive rows; >= 1), what to measure

@@ -27,6 +27,7 @@ from numba import njit, prange
 
 from quadsim._jit import layout
 from quadsim._jit.tuples import lane, store_lane
+from quadsim.control.custom import law_at
 from quadsim.engine.accumulators import MEASURE_NONE
 from quadsim.engine.inputs import FlightLog, FlightTables, RunSettings, Variant, vehicle_inputs
 from quadsim.engine.kernels import (
@@ -139,7 +140,15 @@ def step_vehicle(plant, variant, vehicle, tables, law, settings, begin, end, car
     nowhere = FlightLog(log=carry.reshape((1, carry.shape[0])), acc=observation.reshape((1, 12)),
                         column=0)  # fmt: skip
     stop, state = fly_samples(
-        load_state(carry, plant), begin, end, variant, setup, tables, law, settings, nowhere
+        load_state(carry, plant),
+        begin,
+        end,
+        variant,
+        setup,
+        tables,
+        law_at(law),
+        settings,
+        nowhere,
     )
     store_state(carry, state)
     _observe_into(observation, state)
@@ -207,8 +216,8 @@ def step_each(plant, variant, inputs, tables, law, commands, settings, samples, 
     ----------
     plant, variant, inputs, tables
         As for :func:`start_each`.
-    law : quadsim.control.custom.CompiledLaw
-        The controller's law, as for :func:`quadsim.engine.kernels.fly_euler`.
+    law : int
+        The controller's law's address, as for :func:`quadsim.engine.kernels.fly_euler`.
     commands : numpy.ndarray
         (N, 1, 5): vehicle v's open-loop table (t = 0, then the four values of
         its kind) in place of ``tables.open_loop``; or (0, 1, 5): the tables'.

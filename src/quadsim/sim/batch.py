@@ -220,7 +220,7 @@ class BatchInputs(_BatchFields):
         else:
             kernel = fly_each_euler if euler else fly_each_quaternion
             workers = min(workers, self.size)
-            kernel(first.variant, inputs, first.tables, first.law, settings, workers, out)
+            kernel(first.variant, inputs, first.tables, first.law.address, settings, workers, out)
         return out
 
 

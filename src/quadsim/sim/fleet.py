@@ -230,7 +230,7 @@ class Fleet:
         self._batch = BatchInputs.repeated(arrays, scenario, int(size))
         self._inputs = inputs_of(self._batch, self._batch.steps)
         self._tables = arrays.tables
-        self._law = arrays.law
+        self._law = arrays.law.address  # compiles the law on first use
         self.dt = arrays.h  #: the plant step (s)
         self.substeps = int(arrays.options[layout.OPT_CONTROL_DECIMATION])  #: per period
         self.period = self.substeps * self.dt  #: seconds per step (s)

@@ -109,7 +109,8 @@ class KernelCall:
 
     def run(self) -> FlightEnd:
         """Fly, complete the log; return the kernel's :class:`FlightEnd`."""
-        end = self.kernel(self.variant, self.inputs, self.tables, self.law, self.settings, self.out)
+        law = self.law.address  # compiled on first use
+        end = self.kernel(self.variant, self.inputs, self.tables, law, self.settings, self.out)
         ideal = self.options[layout.OPT_ACTUATOR] == layout.ACTUATOR_IDEAL
         complete_log(self.log, self.logged(end.samples), ideal)
         return end

@@ -202,7 +202,7 @@ class Stepper:
         with numba_threads(self._threads):
             step_each(
                 self._plant, self._batch.first.variant, self._inputs, self._batch.first.tables,
-                self._batch.first.law, self._commands, self._settings, self.samples,
+                self._batch.first.law.address, self._commands, self._settings, self.samples,
                 self._vehicles,
             )  # fmt: skip
         return self.state
