@@ -365,7 +365,11 @@ def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop
     measured = sensed(observed, setup, k)
     first = k == 0
     controller = setup.controller
-    if controller != layout.CONTROLLER_NONE:
+    if controller == layout.CONTROLLER_SEED_PD:
+        # Not through closed_loop_inputs: the seed's loop ran 15 % slower that way (measured
+        # with benchmarks/bench_seed_flight.py), LLVM inlining the call less well.
+        u = seed_pd_inputs(measured, measured_before, first, setpoint, setup)
+    elif controller != layout.CONTROLLER_NONE:
         u, controller_state = closed_loop_inputs(
             t, first, measured, measured_before, setpoint, reference_row(reference, k),
             controller_state, setup, law,
@@ -383,12 +387,23 @@ def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop
     return bad, u, w_sq, saturated, new_memory
 
 
+@njit(cache=True, inline="always")
+def seed_pd_inputs(measured, measured_before, first, setpoint, setup):
+    """U1..U4 of the seed's PD loops, eqs. (25)-(28), with the flight's gains, assumed
+    vehicle, thrust law and control interval."""
+    return seed_pd_control(
+        measured, measured_before, first, setpoint, setup.gains, setup.control_par,
+        setup.options[layout.OPT_THRUST_LAW], setup.h_control,
+    )  # fmt: skip
+
+
 @compiled_once()
 def closed_loop_inputs(t, first, measured, measured_before, setpoint, reference, controller_state,
                        setup, law):  # fmt: skip
     """U1..U4 of the flight's controller (any but open loop) at one control sample, and the
     controller's new memory: the one call of a controller, from the flight loop
-    (:func:`control_update`) and the environments' (``setpoints`` action mode).
+    (:func:`control_update`, which calls the seed's PD itself) and the environments'
+    (``setpoints`` action mode).
 
     Parameters
     ----------
@@ -411,11 +426,7 @@ def closed_loop_inputs(t, first, measured, measured_before, setpoint, reference,
     """
     inline_in_llvm()
     if setup.controller == layout.CONTROLLER_SEED_PD:
-        u = seed_pd_control(
-            measured, measured_before, first, setpoint, setup.gains, setup.control_par,
-            setup.options[layout.OPT_THRUST_LAW], setup.h_control,
-        )  # fmt: skip
-        return u, controller_state
+        return seed_pd_inputs(measured, measured_before, first, setpoint, setup), controller_state
     sample = ControlInput(
         t=t, h=setup.h_control, first=first, state=measured, previous=measured_before,
         setpoint=setpoint, reference=reference, memory=controller_state, params=setup.ctrl,
