@@ -410,7 +410,7 @@ def check_fields(instance, prefix: str) -> None:
         name = f"{prefix}.{f.name}"
         kind = spec.key["kind"]
         if kind == "table":
-            optional = _default(f) is None
+            optional = f.default is None  # declared so: param(None, kind="table", item=...)
             if not isinstance(value, _table_type(f)) and not (optional and value is None):
                 raise ValueError(f"{name} must be a {_table_type(f).__name__}"
                                  f"{' or None' if optional else ''}, got {value!r}")  # fmt: skip
