@@ -416,7 +416,7 @@ def check_fields(instance, prefix: str) -> None:
                                  f"{' or None' if optional else ''}, got {value!r}")  # fmt: skip
             continue
         if kind == "labelled":
-            value = _library_labelled(name, value, key)
+            value = _library_numbers(name, value, key.names, key.entries)
         elif kind == "tables":
             value = _library_entries(name, value, spec.item)
         elif kind == "integer":
@@ -424,7 +424,7 @@ def check_fields(instance, prefix: str) -> None:
         elif kind == "number":
             value = _library_number(name, value, key, spec.limit)
         elif kind == "vector":
-            value = _library_vector(name, value, key)
+            value = _library_numbers(name, value, key.labels, (key,) * len(key.labels))
         elif kind == "boolean" and not isinstance(value, bool):
             raise ValueError(f"{name} must be true or false, got {value!r}")
         elif kind == "choice" and value not in key.choices:
@@ -460,18 +460,6 @@ def _library_integer(name: str, value, key: Key) -> int:
     return int(value)
 
 
-def _library_labelled(name: str, values, table: Table) -> tuple[float, ...]:
-    if isinstance(values, str | bytes) or not hasattr(values, "__len__"):
-        raise ValueError(f"{name} must be a sequence of numbers, got {values!r}")
-    if len(values) != len(table.entries):
-        raise ValueError(f"{name} must have {len(table.entries)} entries "
-                         f"({', '.join(table.names)}), got {len(values)}")  # fmt: skip
-    return tuple(
-        _library_number(f"{name}.{key.name}", value, key, False)
-        for key, value in zip(table.entries, values, strict=True)
-    )
-
-
 def _library_entries(name: str, values, item: type) -> tuple:
     if isinstance(values, str | bytes | item) or not hasattr(values, "__iter__"):
         raise ValueError(f"{name} must be a sequence of {item.__name__}, got {values!r}")
@@ -482,17 +470,17 @@ def _library_entries(name: str, values, item: type) -> tuple:
     return values
 
 
-def _library_vector(name: str, values, key: Key) -> tuple[float, ...]:
+def _library_numbers(name: str, values, labels: tuple[str, ...], keys) -> tuple[float, ...]:
+    """A vector's or a labelled field's entries, entry ``label`` checked against its key."""
     if isinstance(values, str | bytes) or not hasattr(values, "__len__"):
         raise ValueError(f"{name} must be a sequence of numbers, got {values!r}")
-    if len(values) != len(key.labels):
+    if len(values) != len(labels):
         raise ValueError(
-            f"{name} must have {len(key.labels)} entries ({', '.join(key.labels)}), "
-            f"got {len(values)}"
+            f"{name} must have {len(labels)} entries ({', '.join(labels)}), got {len(values)}"
         )
     return tuple(
         _library_number(f"{name}.{label}", value, key, False)
-        for label, value in zip(key.labels, values, strict=True)
+        for label, key, value in zip(labels, keys, values, strict=True)
     )
 
 

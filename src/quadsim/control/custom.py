@@ -198,8 +198,8 @@ def _law_at_compiled(address):
 
 @typeof_impl.register(CompiledLaw)
 def _typeof_law(value, context):
-    # Every call of a loop types its arguments; numba's own rule for a function pointer
-    # builds the function type anew each time (55 us, a third of an environment's step).
+    # For a law passed as an object (the DOP853 reference path calls control_update from
+    # Python); numba's own rule builds the function type anew each time (55 us).
     return LAW_TYPE
 
 
