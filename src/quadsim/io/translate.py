@@ -344,7 +344,11 @@ def read_options(
             key: chosen.number("aerodynamics", key) for key in ("linear_drag", "quadratic_drag")
         }
         still = dataclasses.replace(still, **drag)
-    aerodynamics = _aerodynamics(source, root, still) if "aerodynamics" in root else still
+    aerodynamics = (
+        _declared(source, root.table("aerodynamics"), Aerodynamics, still)
+        if "aerodynamics" in root
+        else still
+    )
     ground = root.table("ground")
     sensors = (
         _declared(source, root.table("sensors"), Sensors, defaults.sensors)
@@ -396,15 +400,4 @@ def read_options(
             touchdown_speed=ground.get("touchdown_speed"),
             friction=ground.get("friction"),
         ),
-    )
-
-
-def _aerodynamics(source: str, root: FileTable, still: Aerodynamics) -> Aerodynamics:
-    """[aerodynamics]; omitted keys keep those of ``still``."""
-    table = root.table("aerodynamics")
-    return build(
-        source,
-        "aerodynamics",
-        Aerodynamics,
-        **{name: table.get(name, getattr(still, name)) for name in schema.AERODYNAMICS.names},
     )
