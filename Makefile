@@ -50,9 +50,10 @@ lint: $(FULL_STAMP)
 	$(BIN)/lint-imports
 
 # Two test processes, one file each at a time: most of a cold run is numba compiling
-# kernels, which runs on one core per process.
+# kernels, which runs on one core per process. The files go out in the order collected,
+# the slowest first (tests/conftest.py), so that neither process idles at the end.
 test: lint
-	$(BIN)/python -m pytest -n 2 --dist loadfile
+	$(BIN)/python -m pytest -n 2 --dist loadfile --no-loadscope-reorder
 
 # The fault check (docs/testing.md): each deliberate fault of faults/*.toml applied alone to a
 # copy of the package, its tests run with an empty compile cache; fails if one survives. Slow

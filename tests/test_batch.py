@@ -126,10 +126,10 @@ def test_tracking_batch_measures_position_error():
     assert batch.metrics["position_error_max"][0] == pytest.approx(error.max())
 
 
-def test_results_do_not_depend_on_batch_size_block_or_threads():
-    runs = seed_variants(37)
-    reference = fly_batch(runs, threads=2)  # the default block, 16
-    assert_tables_equal(fly_batch(runs, block=8, threads=1), reference)
+def test_results_do_not_depend_on_batch_size_or_threads():
+    runs = seed_variants(37)  # two whole blocks of 16 and one of 5
+    reference = fly_batch(runs, threads=2)
+    assert_tables_equal(fly_batch(runs, threads=1), reference)
     alone = fly_batch(runs[5:6])
     for name in METRIC_COLUMNS:
         np.testing.assert_array_equal(alone.metrics[name], reference.metrics[name][5:6])
@@ -165,7 +165,7 @@ def test_metrics_of_every_length_and_step_sample_equal_single_flights(duration):
 
 @pytest.mark.parametrize(
     ("keyword", "value", "message"),
-    [("block", 7, "block must be one of"), ("threads", 0, "threads must be"),
+    [("threads", 0, "threads must be"),
      ("record_every", -1, "record_every must be")],
 )  # fmt: skip
 def test_bad_arguments_are_refused(keyword, value, message):

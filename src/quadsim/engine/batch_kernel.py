@@ -85,8 +85,12 @@ _STEP = (0.0,) * layout.N_STEP
 _NO_MIXER = (_FOUR, _FOUR, _FOUR, _FOUR)
 #: The physical constants before the pitch limit, all the seed's model reads.
 _PHYS_BEFORE_GIMBAL = (0.0,) * layout.PHYS_GIMBAL_LIMIT
-#: Block sizes the vectorised loop is compiled for (vehicles per block).
-BLOCK_SIZES = (8, 16, 32, 64, 128)
+#: Vehicles per block of the vectorised loop, as the tuple its length is (a compile-time
+#: constant, see :func:`quadsim._jit.tuples.lane`): a block's scratch table (about 100 rows
+#: of 16 floats) stays in the level-1 cache. 16 and 32 measured within noise of each other
+#: here (16 ahead in four of five interleaved runs); 8 and 64 slower. One size, so one
+#: compiled loop per integrator.
+BLOCK = (0,) * 16
 _ACC_CONSTANTS = (0.0,) * layout.ACC_CONSTANTS
 _ACC_RUNNING = (0.0,) * layout.ACC_RUNNING
 #: Templates of the two plant states (their lengths pick the body at compile time),
@@ -356,8 +360,7 @@ _VECTORISED_PARAMETERS = """
         one switch this loop takes while compiling (the controller is the seed PD,
         every option beyond the seed's model off).
     block : tuple
-        :func:`quadsim.engine.kernels.switch_tag` of the vehicles per block, one of
-        :data:`BLOCK_SIZES` (a compile-time constant, see :func:`quadsim._jit.tuples.lane`).
+        :data:`BLOCK`: its length is the vehicles per block.
     inputs : quadsim.engine.inputs.FlightInputs
         The flights' arrays stacked, one row per vehicle. Read: ``x0`` (16 or 17),
         ``initial_euler``, ``par``, ``gains``, ``phys``, ``ctrl`` and ``step``, and the

@@ -28,7 +28,7 @@ from quadsim._jit import layout
 from quadsim._jit.status import Status
 from quadsim.engine.accumulators import MEASURE_STEP, METRIC_COLUMNS, THRESHOLDS, metrics_of
 from quadsim.engine.batch_kernel import (
-    BLOCK_SIZES,
+    BLOCK,
     fly_each_euler,
     fly_each_quaternion,
     fly_vectorised_euler,
@@ -45,11 +45,6 @@ from quadsim.engine.kernels import fly_euler, switch_tag
 from quadsim.physics.params import Preset
 from quadsim.sim.flight_arrays import FlightArrays, flight_arrays
 from quadsim.sim.run_spec import RunSpec
-
-#: Vehicles per block of the vectorised loop: a block's scratch table (about 100
-#: rows of ``block`` floats) stays in the level-1 cache. 16 and 32 measured within
-#: noise of each other here (16 ahead in four of five interleaved runs); 8 and 64 slower.
-DEFAULT_BLOCK = 16
 
 
 @dataclass(frozen=True)
@@ -188,10 +183,10 @@ class BatchInputs(_BatchFields):
             and first.options[layout.OPT_CONTROL_DECIMATION] == 1
         )
 
-    def fly(self, block: int = DEFAULT_BLOCK, record_every: int = 0, workers: int = 1):
+    def fly(self, record_every: int = 0, workers: int = 1):
         """Run the compiled loop; returns its filled :class:`~quadsim.engine.inputs.BatchOutputs`.
 
-        ``block`` is the vectorised loop's, ``workers`` the other loop's parallelism.
+        ``workers`` is the parallelism of the loop that is not vectorised.
         """
         first = self.first
         acc = np.empty((layout.N_ACCUMULATOR, self.size))
@@ -216,7 +211,7 @@ class BatchInputs(_BatchFields):
         if self.vectorised:
             kernel = fly_vectorised_euler if euler else fly_vectorised_quaternion
             integrator = switch_tag(first.options[layout.OPT_INTEGRATOR])
-            kernel(integrator, switch_tag(block), inputs, settings, out)
+            kernel(integrator, BLOCK, inputs, settings, out)
         else:
             kernel = fly_each_euler if euler else fly_each_quaternion
             workers = min(workers, self.size)
@@ -234,7 +229,6 @@ def fly_batch(
     runs: Sequence,
     *,
     threads: int | None = None,
-    block: int = DEFAULT_BLOCK,
     record_every: int = 0,
 ) -> BatchResult:
     """Fly many flights in the compiled batched loop.
@@ -247,9 +241,6 @@ def fly_batch(
         integrator is not available here.
     threads : int, optional
         Cores to use (numba threads); default all numba has.
-    block : int
-        Vehicles per block of the vectorised loop, one of
-        :data:`quadsim.engine.batch_kernel.BLOCK_SIZES`; results do not depend on it.
     record_every : int
         If > 0, also return the Euler-angle states every this many samples
         (memory: N x ceil(n / record_every) x 12 floats); 0 (default): none.
@@ -262,21 +253,19 @@ def fly_batch(
     Raises
     ------
     ValueError
-        For an empty ``runs``, a bad ``threads``, ``block`` or ``record_every``,
+        For an empty ``runs``, a bad ``threads`` or ``record_every``,
         flights of different lengths when recording, or a flight the single
         path would refuse (same messages).
     """
     if len(runs) == 0:
         raise ValueError("runs: give at least one flight")
-    check_settings(threads, block, record_every)  # before any flight is built
+    check_settings(threads, record_every)  # before any flight is built
     flights = [run_arrays(run) for run in runs]
-    return fly_flights(flights, threads=threads, block=block, record_every=record_every)
+    return fly_flights(flights, threads=threads, record_every=record_every)
 
 
-def check_settings(threads, block, record_every) -> None:
-    """Refuse a bad ``threads``, ``block`` or ``record_every`` of :func:`fly_batch`."""
-    if block not in BLOCK_SIZES or isinstance(block, bool):
-        raise ValueError(f"block must be one of {BLOCK_SIZES}, got {block!r}")
+def check_settings(threads, record_every) -> None:
+    """Refuse a bad ``threads`` or ``record_every`` of :func:`fly_batch`."""
     if not isinstance(record_every, int | np.integer) or record_every < 0:
         raise ValueError(f"record_every must be an integer >= 0, got {record_every!r}")
     available = numba.config.NUMBA_NUM_THREADS
@@ -290,7 +279,6 @@ def fly_flights(
     flights: Sequence,
     *,
     threads: int | None = None,
-    block: int = DEFAULT_BLOCK,
     record_every: int = 0,
 ) -> BatchResult:
     """:func:`fly_batch` of flights whose arrays are built already.
@@ -301,12 +289,12 @@ def fly_flights(
         ``(FlightArrays, StepScenario)`` pairs, at least one:
         :func:`quadsim.sim.flight_arrays.flight_arrays` of each flight (which checks
         it) and its scenario; none with the reference integrator.
-    threads, block, record_every
+    threads, record_every
         As for :func:`fly_batch`.
     """
     if len(flights) == 0:
         raise ValueError("flights: give at least one flight")
-    check_settings(threads, block, record_every)
+    check_settings(threads, record_every)
     groups: dict[bytes, list[int]] = {}
     for i, (arrays, _) in enumerate(flights):
         groups.setdefault(arrays.group, []).append(i)
@@ -321,7 +309,7 @@ def fly_flights(
     with numba_threads(threads) as used:
         for members in groups.values():
             inputs = BatchInputs.from_flights([flights[i] for i in members])
-            codes, group, out = _fly_group(inputs, block, record_every, used)
+            codes, group, out = _fly_group(inputs, record_every, used)
             for name in METRIC_COLUMNS:
                 metrics[name][members] = group[name]
             status[members] = codes
@@ -337,9 +325,7 @@ def fly_flights(
     )  # fmt: skip
 
 
-def fly_inputs(
-    inputs: BatchInputs, *, threads: int | None = None, block: int = DEFAULT_BLOCK
-) -> BatchResult:
+def fly_inputs(inputs: BatchInputs, *, threads: int | None = None) -> BatchResult:
     """:func:`fly_flights` of one group's flights already stacked (no trajectories).
 
     Parameters
@@ -347,12 +333,12 @@ def fly_inputs(
     inputs : BatchInputs
         Flights that share a group (:attr:`FlightArrays.group`), e.g. :meth:`BatchInputs.repeated`
         with each flight's values written into its row.
-    threads, block
+    threads
         As for :func:`fly_batch`.
     """
-    check_settings(threads, block, 0)
+    check_settings(threads, 0)
     with numba_threads(threads) as used:
-        codes, metrics, out = _fly_group(inputs, block, 0, used)
+        codes, metrics, out = _fly_group(inputs, 0, used)
     return BatchResult(
         np.asarray(codes, dtype=object).astype(str), metrics, touchdown_time=out.touchdown[0],
         touchdown_speed=out.touchdown[1],
@@ -375,9 +361,9 @@ def numba_threads(threads: int | None):
         numba.set_num_threads(previous)
 
 
-def _fly_group(inputs: BatchInputs, block: int, record_every: int, workers: int):
+def _fly_group(inputs: BatchInputs, record_every: int, workers: int):
     """Fly one group: its status names, metric columns and :meth:`BatchInputs.fly`'s outputs."""
-    out = inputs.fly(block, record_every, workers=workers)
+    out = inputs.fly(record_every, workers=workers)
     tracking = bool(inputs.first.options[layout.OPT_TRACKING])
     metrics = metrics_of(out.acc, out.n_valid, inputs.k0, inputs.steps, inputs.first.h, tracking)
     return [Status.label_of(code) for code in out.status], metrics, out

@@ -41,7 +41,6 @@ from quadsim.engine.inputs import RunSettings, inputs_of
 from quadsim.engine.kernels import fly_euler
 from quadsim.engine.stepping import N_CARRY, Carried, start_each, step_each
 from quadsim.sim.batch import (
-    DEFAULT_BLOCK,
     BatchInputs,
     check_settings,
     flight_triple,
@@ -131,7 +130,7 @@ class Stepper:
                     f"{control_interval:g} s, got {period!r}"
                 )
             self.samples = round(periods) * decimation
-        check_settings(threads, DEFAULT_BLOCK, 0)
+        check_settings(threads, 0)
         self._threads = threads
         self.commands = commands  #: where the inputs come from (see the class docstring)
         size = self._batch.size
