@@ -179,33 +179,15 @@ def start_each(plant, variant, inputs, tables, h, rows, vehicles):
         Written for ``rows``: the loop states, the next sample (0), the status (OK),
         the failing index (-1) and the Euler-angle state at sample 0.
     """
-    # The bundles' arrays enter the parallel loop as arguments of its own: read from a
-    # named tuple inside a parallel function, numba 0.68 dropped some of the writes to
-    # them (the samples stayed 0; tests/test_stepping.py).
-    _start_rows(
-        plant, variant.general, inputs, tables.reference, tables.open_loop, tables.wind_events,
-        tables.dryden, h, rows, vehicles.carry, vehicles.sample, vehicles.status,
-        vehicles.bad, vehicles.observation,
-    )  # fmt: skip
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def _start_rows(plant, general, inputs, reference, open_loop, wind_events, dryden, h, rows,
-                carry, sample, status, bad, observation):  # fmt: skip
-    """:func:`start_each`'s parallel loop, its bundles taken apart."""
-    for i in prange(rows.shape[0]):
+    # One vehicle after another: a start takes microseconds, and a parallel loop here cost
+    # 3 s of compiling per variant.
+    for i in range(rows.shape[0]):
         v = rows[i]
-        shared = FlightTables(
-            reference=reference,
-            open_loop=open_loop,
-            wind_events=wind_events,
-            dryden=dryden,
-        )
-        start_vehicle(plant, Variant(general=general), vehicle_inputs(inputs, v), shared, h,
-                      carry[v], observation[v])  # fmt: skip
-        sample[v] = 0
-        status[v] = layout.STATUS_OK
-        bad[v] = -1
+        start_vehicle(plant, variant, vehicle_inputs(inputs, v), tables, h, vehicles.carry[v],
+                      vehicles.observation[v])  # fmt: skip
+        vehicles.sample[v] = 0
+        vehicles.status[v] = layout.STATUS_OK
+        vehicles.bad[v] = -1
 
 
 @njit(cache=True, error_model="numpy")

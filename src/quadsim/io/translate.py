@@ -325,31 +325,30 @@ def read_options(
             value = chosen.number(table.spec.name, key)
         return table.get(key) if not real or value is None else table.get(key, value)
 
-    actuator_table = root.table("actuator")
-    actuator = build(
-        source,
-        "actuator",
-        Actuator,
-        model=own(actuator_table, "model", "rotors"),
-        min_speed=own(actuator_table, "min_speed"),
-        max_speed=own(actuator_table, "max_speed"),
-        time_constant=own(actuator_table, "time_constant"),
-    )
+    def library_base(table: str, base, **fixed):
+        """``base`` with a library vehicle's own values of its declared fields (its file's
+        ``[table]``) and ``fixed``; the seed's presets keep ``base``."""
+        if not real:
+            return base
+        found = {
+            f.name: chosen.number(table, spec.name or f.name) for f, spec in declare.declared(base)
+        }
+        found = {name: value for name, value in found.items() if value is not None}
+        return dataclasses.replace(base, **{**found, **fixed})
 
+    actuator_table = root.table("actuator")
+    actuator = _declared(
+        source, actuator_table, Actuator,
+        library_base("actuator", defaults.actuator, model="rotors"),
+    )  # fmt: skip
     # A table left out keeps the default object, already checked (sweeps load thousands
     # of variants of one file).
-    still = defaults.aerodynamics
-    if real:
-        drag = {
-            key: chosen.number("aerodynamics", key) for key in ("linear_drag", "quadratic_drag")
-        }
-        still = dataclasses.replace(still, **drag)
+    still = library_base("aerodynamics", defaults.aerodynamics)
     aerodynamics = (
         _declared(source, root.table("aerodynamics"), Aerodynamics, still)
         if "aerodynamics" in root
         else still
     )
-    ground = root.table("ground")
     sensors = (
         _declared(source, root.table("sensors"), Sensors, defaults.sensors)
         if "sensors" in root
@@ -392,12 +391,10 @@ def read_options(
         wind=_declared(source, root.table("wind"), Wind),
         sensors=sensors,
         gimbal_limit_deg=simulation.get("gimbal_limit_deg"),
-        ground=build(
+        ground=_declared(
             source,
-            "ground",
+            root.table("ground"),
             Ground,
-            enabled=own(ground, "enabled", True),
-            touchdown_speed=ground.get("touchdown_speed"),
-            friction=ground.get("friction"),
+            library_base("ground", defaults.ground, enabled=True),
         ),
     )
