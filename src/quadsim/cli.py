@@ -403,7 +403,74 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="the sweep spec's keys (docs/sweeps.md) instead of the scenario file's",
     )
+    allan = commands.add_parser(
+        "allan",
+        help="Allan deviation of a sensor record, its noise terms as a sensor table's TOML",
+        description=(
+            "Compute the overlapping Allan deviation of one column of a record at rest (a "
+            "gyroscope's rate, an accelerometer's specific force) and fit white noise, bias "
+            "instability and random walk, each where its slope holds (docs/sensors.md); print "
+            "them and the TOML lines a sensor table takes (noise_density, bias_instability, "
+            "random_walk, SI units). Exit status 2 for bad input."
+        ),
+    )
+    allan.add_argument(
+        "record",
+        metavar="FILE",
+        help="a CSV file with a header row and a time column t (s) at a uniform rate, or a "
+        "run folder (its trajectory.csv)",
+    )
+    allan.add_argument("--column", required=True, metavar="NAME", help="the column to analyse")
+    allan.add_argument(
+        "--unit",
+        default="u",
+        metavar="UNIT",
+        help="the column's unit, for the printout and the figure (rad/s, m/s^2; default u)",
+    )
+    allan.add_argument(
+        "--out",
+        default=None,
+        metavar="FIG.png",
+        help="also draw the deviation with the fitted lines into this PNG file; replaces only "
+        "a figure quadsim allan wrote",
+    )
+    _add_force(allan)
     return parser
+
+
+def _run_allan(args: argparse.Namespace) -> int:
+    from quadsim.analysis.allan import allan_deviation, fit_noise, noise_toml
+    from quadsim.io.sensor_record import read_sensor_record
+    from quadsim.report.allan_figure import allan_figure, is_allan_figure, write_allan_figure
+
+    # The output is checked before the record is read: bad input writes nothing.
+    out = None
+    if args.out is not None:
+        if Path(args.out).suffix.lower() != ".png":
+            raise UsageError(f"--out {args.out!r}: the file name must end in .png")
+        out = outputs.claim_file(args.out, is_allan_figure, command="allan", force=args.force)
+    record = read_sensor_record(args.record, args.column)
+    deviation = allan_deviation(record.values, record.rate)
+    fit = fit_noise(deviation)
+    print(
+        f"{record.path}: {record.column}, {deviation.samples} samples at {record.rate:.6g} Hz, "
+        f"tau {deviation.tau[0]:.4g}-{deviation.tau[-1]:.4g} s"
+    )
+    for name, term in (
+        ("noise density N", fit.noise_density),
+        ("bias instability B", fit.bias_instability),
+        ("random walk K", fit.random_walk),
+    ):
+        shown = f"{term.value:.4g}" if term.value is not None else f"not determined: {term.reason}"
+        print(f"  {name}: {shown}")
+    print()
+    sys.stdout.write(noise_toml(fit, unit=args.unit))
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        title = f"{record.path.name}: {record.column} at {record.rate:.6g} Hz"
+        write_allan_figure(allan_figure(deviation, fit, unit=args.unit, title=title), out)
+        print(f"wrote {out}")
+    return 0
 
 
 def _run_vehicles(args) -> int:
@@ -848,6 +915,7 @@ _COMMANDS = {
     "warmup": _run_warmup,
     "vehicles": _run_vehicles,
     "schema": _run_schema,
+    "allan": _run_allan,
 }
 
 

@@ -198,16 +198,17 @@ def write_metrics(outcomes: tuple[PresetOutcome, ...], root: str | Path) -> list
     return [json_path, csv_path]
 
 
-def save_figure(figure, path: str | Path, fmt: str) -> Path:
+def save_figure(figure, path: str | Path, fmt: str, metadata: dict | None = None) -> Path:
     """Save ``figure`` to ``path`` atomically in format ``fmt``; return the path.
 
     SVG files carry no date and use fixed element ids, so the same figure
-    always gives the same bytes (PNG files already do).
+    always gives the same bytes (PNG files already do). ``metadata`` goes to
+    ``savefig`` of a PNG or PDF (a mark such as ``{"Software": ...}``).
     """
     path = Path(path)
     if fmt != "svg":
         with atomic_open(path, "wb") as handle:
-            figure.savefig(handle, format=fmt)
+            figure.savefig(handle, format=fmt, metadata=metadata)
         return path
     # rc_context costs tens of milliseconds a call, so only SVG files pay for it.
     with (
