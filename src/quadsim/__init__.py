@@ -15,7 +15,7 @@ Everything a user needs is a name of this module (``quadsim.__all__``), for exam
 They are listed below in this order: one flight, scenario files, the vehicle and
 its presets, the vehicle library, the model beyond the seed (`ModelOptions` and its
 records), controllers and trajectories, many flights (`fly_batch`, `Stepper`),
-metrics, analysis (`linearize`, `tune`) and sweeps (running one needs the
+metrics, analysis (`linearize`, `tune`, `allan_deviation`) and sweeps (running one needs the
 ``sweep`` extra); docs/api.md has them as a table.
 
 The Gymnasium environments are the entry point `quadsim.envs` (it needs the ``rl``
@@ -99,6 +99,14 @@ _PUBLIC = {
     "ChannelLoop": "quadsim.analysis.linearisation",
     "tune": "quadsim.analysis.tuning",
     "TuneResult": "quadsim.analysis.tuning",
+    "allan_deviation": "quadsim.analysis.allan",
+    "AllanDeviation": "quadsim.analysis.allan",
+    "fit_noise": "quadsim.analysis.allan",
+    "NoiseFit": "quadsim.analysis.allan",
+    "NoiseTerm": "quadsim.analysis.allan",
+    "noise_toml": "quadsim.analysis.allan",
+    "white_noise_std": "quadsim.analysis.allan",
+    "random_walk_step_std": "quadsim.analysis.allan",
     # Sweeps
     "load_sweep": "quadsim.sweep.reader",
     "SweepSpec": "quadsim.sweep.data",

@@ -101,14 +101,12 @@ def read_sensor_record(path: str | os.PathLike, column: str) -> SensorRecord:
     if TIME_COLUMN not in names:
         raise ValueError(f"{file}: no time column {TIME_COLUMN!r} (s) in the header row")
     if column not in names:
-        raise ValueError(
-            f"{file}: no column {column!r}; the columns are {', '.join(names)}"
-        )
+        raise ValueError(f"{file}: no column {column!r}; the columns are {', '.join(names)}")
     try:
+        columns = (names.index(TIME_COLUMN), names.index(column))
         table = np.loadtxt(
-            file, delimiter=",", skiprows=1, usecols=(names.index(TIME_COLUMN), names.index(column)),
-            ndmin=2, encoding="utf-8",
-        )  # fmt: skip
+            file, delimiter=",", skiprows=1, usecols=columns, ndmin=2, encoding="utf-8"
+        )
     except ValueError as error:
         text = str(error).splitlines()[0] if str(error) else "not a table of numbers"
         raise ValueError(f"{file}: {text}") from None
