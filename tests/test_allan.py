@@ -116,7 +116,7 @@ def test_a_random_walk_gives_its_coefficient_the_slope_plus_half_and_the_floor()
 def test_a_low_pass_filtered_white_noise_still_gives_its_density_where_the_std_does_not():
     """A real sensor's anti-alias filter: first order at fs / 10. Its shortest cluster
     times are not white; N is fitted where the slope is -1/2. The variance of the filtered
-    noise is N^2 pi fc (not N^2 fs), so a density from the std is off by about 45 %."""
+    noise is about N^2 pi fc (not N^2 fs), so a density from the std is about half N."""
     from scipy import signal
 
     rng = np.random.default_rng(5)
