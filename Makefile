@@ -34,11 +34,16 @@ $(STAMP): pyproject.toml
 	wait $$warm && wait $$more && test $$installed = 0
 	touch $(STAMP)
 
+# tests/test_allan.py checks quadsim's Allan deviation against allantools' (a test tool, so
+# not in pyproject.toml's extras): without its own requirements, numpydoc and Sphinx for its
+# docs, which would add 11 s of installing; what it runs on (numpy, scipy) is there.
+ALLANTOOLS := 'allantools>=2019.9'
+
 # The same again: the seed's batch loop compiles while pip installs the extras.
 $(FULL_STAMP): $(STAMP)
 	PYTHONPATH=src $(BIN)/python -m quadsim warmup seed-batch >/dev/null & warm=$$!; \
-	$(PIP) --no-compile -e '.[docs,rl,sweep,test,view]'; installed=$$?; \
-	wait $$warm && test $$installed = 0
+	$(PIP) --no-compile -e '.[docs,rl,sweep,test,view]' && $(PIP) --no-deps $(ALLANTOOLS); \
+	installed=$$?; wait $$warm && test $$installed = 0
 	touch $(FULL_STAMP)
 
 reproduce: $(STAMP)

@@ -8,6 +8,7 @@ record is known to a relative ``1 / sqrt(2 (n / m - 1))`` (El-Sheimy et al. 2008
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 
 import numpy as np
@@ -38,8 +39,20 @@ def _walk(rng, samples, rate=RATE, random_walk=K):
     return np.cumsum(rng.standard_normal(samples)) * random_walk_step_std(random_walk, rate)
 
 
+def _allantools():
+    """allantools, which `make test` installs; without it a skip, but a failure in CI."""
+    try:
+        import allantools
+    except ImportError:
+        reason = "allantools is missing (pip install --no-deps 'allantools>=2019.9')"
+        if os.environ.get("CI"):
+            pytest.fail(f"{reason}; in CI it must run (make test installs it)")
+        pytest.skip(reason)
+    return allantools
+
+
 def test_the_overlapping_deviation_equals_allantools_oadev():
-    allantools = pytest.importorskip("allantools")
+    allantools = _allantools()
     rng = np.random.default_rng(1)
     samples = _white(rng, 20_000) + _walk(rng, 20_000)
     ours = allan_deviation(samples, RATE)
