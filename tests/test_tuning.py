@@ -260,7 +260,9 @@ def test_cli_tune_needs_a_channel_when_several_step():
 def test_tuned_pid_altitude_gains_meet_the_target_when_flown_again():
     """The PID's kp, ki and kd are tuned together; the result is checked by flying it anew."""
     spec = load_scenario(SCENARIOS / "pid_mass_error.toml")
-    result = tune(spec, "settling_time<=4,overshoot<=5")
+    # 300 flights, not the default 2000: the search meets the specification within them;
+    # the rest would bring the three gains closer to the scenario's (15 s of flying).
+    result = tune(spec, "settling_time<=4,overshoot<=5", max_evaluations=300)
     assert result.met and result.controller == "pid" and result.channel == "altitude"
     assert set(result.gains) == {"altitude_kp", "altitude_ki", "altitude_kd"}
     assert result.initial_metrics.overshoot > 5.0  # the scenario's gains miss it
