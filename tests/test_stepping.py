@@ -84,6 +84,13 @@ def test_a_vehicle_that_fails_stops_alone_where_the_whole_flight_stops():
     # It stops at the sample after its last valid one, as the whole flight does.
     assert stepper.t[1] == pytest.approx(failing.t[-1] + failing.t[1], abs=1e-12)
     assert stepper.t[0] == 3.0
+    # Restarted, it flies again from sample 0 and stops where it stopped before.
+    stopped_at = stepper.t[1]
+    stepper.reset([1])
+    assert list(stepper.status) == ["success", "success"] and stepper.t[1] == 0.0
+    while stepper.running.any():
+        stepper.step()
+    assert stepper.status[1] == "gimbal_lock" and stepper.t[1] == stopped_at
 
 
 def test_reset_restarts_only_the_vehicles_asked_for():
