@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import os
 import signal
+import socket
 
 import pytest
 
@@ -19,6 +20,8 @@ distributed = pytest.importorskip("distributed")
 dask = pytest.importorskip("dask")
 
 #: 40 chunks of 8 flights of 3 s: enough for a worker to die with chunks in flight.
+#: The port distributed's scheduler serves HTTP on unless told otherwise.
+DASK_HTTP_PORT = 8787
 LONG_SPEC = """chunk_size = 8
 [grid]
 "controller.gains.kp_z" = { start = 1.0, stop = 3.0, num = 10 }
@@ -86,7 +89,16 @@ def test_a_killed_worker_is_replaced_and_the_table_is_unchanged(long_sweep, tmp_
 def test_workers_flag_gives_the_in_process_table(long_sweep, tmp_path):
     path, spec, reference = long_sweep
     out = tmp_path / "out"
-    ran = run_cli("sweep", str(path), "--out", str(out), "--workers", "2")
+    # distributed's default HTTP port taken (already, or here), as by another sweep.
+    try:
+        held = socket.create_server(("", DASK_HTTP_PORT))
+    except OSError:
+        held = None
+    try:
+        ran = run_cli("sweep", str(path), "--out", str(out), "--workers", "2")
+    finally:
+        if held is not None:
+            held.close()
     assert ran.returncode == 0, ran.stderr
     assert f"{spec.name}: {spec.n_flights} flights" in ran.stdout
     # Quiet: progress lines only, no logging or tracebacks from the cluster.

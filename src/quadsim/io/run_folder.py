@@ -226,6 +226,26 @@ def _first_line(error: Exception) -> str:
     return str(error).splitlines()[0] if str(error) else type(error).__name__
 
 
+def read_header(path: Path) -> tuple[str, ...]:
+    """The names in the header row of the CSV file ``path``, stripped.
+
+    Raises
+    ------
+    ValueError
+        In one line naming the file: not UTF-8 text, cannot be read, or empty.
+    """
+    try:
+        with open(path, encoding="utf-8") as handle:
+            header = handle.readline().strip()
+    except UnicodeDecodeError as error:
+        raise ValueError(f"{path}: not UTF-8 text ({error.reason} at byte {error.start})") from None
+    except OSError as error:
+        raise ValueError(f"{path}: cannot read: {error.strerror or error}") from None
+    if not header:
+        raise ValueError(f"{path}: empty file, no header row")
+    return tuple(name.strip() for name in header.split(","))
+
+
 def read_trajectory(path: str | os.PathLike) -> Trajectory:
     """Read a ``trajectory.csv`` as quadsim writes it: a header row, then numbers.
 
@@ -238,16 +258,7 @@ def read_trajectory(path: str | os.PathLike) -> Trajectory:
         no sample.
     """
     path = Path(path)
-    try:
-        with open(path, encoding="utf-8") as handle:
-            header = handle.readline().strip()
-    except UnicodeDecodeError as error:
-        raise ValueError(f"{path}: not UTF-8 text ({error.reason} at byte {error.start})") from None
-    except OSError as error:
-        raise ValueError(f"{path}: cannot read: {error.strerror or error}") from None
-    if not header:
-        raise ValueError(f"{path}: empty file, no header row")
-    columns = tuple(name.strip() for name in header.split(","))
+    columns = read_header(path)
     if len(set(columns)) != len(columns):
         raise ValueError(f"{path}: the header row names a column twice")
     missing = [name for name in REQUIRED_COLUMNS if name not in columns]

@@ -7,7 +7,6 @@ will come first once the run folder holds one; today it is ``trajectory.csv``).
 
 from __future__ import annotations
 
-import csv
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from quadsim.analysis.allan import MIN_SAMPLES
-from quadsim.io.run_folder import TRAJECTORY_FILE
+from quadsim.io.run_folder import TRAJECTORY_FILE, read_header
 
 #: The files of a run folder a record is read from, the first that has the column.
 RUN_FOLDER_RECORDS = (TRAJECTORY_FILE,)
@@ -49,19 +48,6 @@ class SensorRecord:
     column: str
 
 
-def _header(path: Path) -> list[str]:
-    try:
-        with open(path, encoding="utf-8", newline="") as handle:
-            header = next(csv.reader(handle), None)
-    except UnicodeDecodeError as error:
-        raise ValueError(f"{path}: not UTF-8 text ({error.reason} at byte {error.start})") from None
-    except OSError as error:
-        raise ValueError(f"{path}: cannot read: {error.strerror or error}") from None
-    if not header:
-        raise ValueError(f"{path}: empty file, no header row")
-    return [name.strip() for name in header]
-
-
 def _record_file(path: Path, column: str) -> Path:
     """The file of ``path`` (a CSV file or a run folder) that holds ``column``."""
     if not path.is_dir():
@@ -71,7 +57,7 @@ def _record_file(path: Path, column: str) -> Path:
     files = [path / name for name in RUN_FOLDER_RECORDS if (path / name).is_file()]
     if not files:
         raise ValueError(f"{path}: a folder without {' or '.join(RUN_FOLDER_RECORDS)}")
-    return next((file for file in files if column in _header(file)), files[0])
+    return next((file for file in files if column in read_header(file)), files[0])
 
 
 def read_sensor_record(path: str | os.PathLike, column: str) -> SensorRecord:
@@ -97,7 +83,7 @@ def read_sensor_record(path: str | os.PathLike, column: str) -> SensorRecord:
         increase or is not uniform (within :data:`STEP_TOLERANCE` of its mean step).
     """
     file = _record_file(Path(path), column)
-    names = _header(file)
+    names = read_header(file)
     if TIME_COLUMN not in names:
         raise ValueError(f"{file}: no time column {TIME_COLUMN!r} (s) in the header row")
     if column not in names:

@@ -114,6 +114,10 @@ class DaskCluster:
                         threads_per_worker=1,
                         processes=True,
                         dashboard_address=None,
+                        # No dashboard, and the scheduler's HTTP server (its health
+                        # checks) on a free port: on distributed's default, 8787, a
+                        # second sweep at the same time printed a warning of the port.
+                        scheduler_kwargs={"dashboard_address": ":0"},
                         silence_logs=logging.CRITICAL,
                     )
                     self.client = Client(self.cluster)
