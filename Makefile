@@ -10,14 +10,14 @@ BIN := $(VENV)/bin
 # Two steps, so that `make reproduce` waits only for the first.
 STAMP := $(VENV)/.installed
 FULL_STAMP := $(VENV)/.installed-sweep-test
-PIP := $(BIN)/python -m pip install --quiet
-# The compiler's packages, at the bounds pyproject.toml gives them, go in first: then the seed's
-# loop compiles (20-30 s) on one core while pip installs the rest on the other, and once pip is
-# done the variants of the other examples (anything beyond the seed's model, the quaternion
-# body) compile on that core, so that no example's first run waits for a compile. They go in without
-# their bytecode (--no-compile saves 9 s before the compile can start): the compile imports
-# what it needs of them and writes its bytecode then. So do the extras, whose modules the tests
-# import. The venv's own pip (>= 22.3 with Python 3.11) installs all of it; no upgrade first.
+# uv (from PyPI, put in the venv by the venv's own pip) installs the rest: cold, the extras
+# took it about 6 s where pip took 40 s on this project's 2-core hosts. It writes no bytecode;
+# what the compile imports writes its bytecode then. The compiler's packages, at the bounds
+# pyproject.toml gives them, go in first, so that the seed's loop (20-30 s) compiles while
+# the rest installs; then the other examples' variants (anything beyond the seed's model, the
+# quaternion body) compile, so that no example's first run waits for a compile.
+UV := $(BIN)/uv
+PIP := $(UV) pip install --quiet --python $(BIN)/python
 JIT_DEPS := $(shell grep -oE '"(numpy|numba)>=[^"]*"' pyproject.toml)
 # What make runs writes the bytecode of the modules it imports even where the environment says
 # not to (as on this project's hosts): without it, every later run would compile them again.
@@ -25,26 +25,38 @@ unexport PYTHONDONTWRITEBYTECODE
 
 .PHONY: reproduce test lint faults bench figures schema api docs clean
 
-$(STAMP): pyproject.toml
+# Both stamps begin the same: the venv, uv in it, the compiler's packages.
+define venv_with_compiler
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(PIP) --no-compile $(JIT_DEPS)
-	PYTHONPATH=src $(BIN)/python -m quadsim warmup seed >/dev/null & warm=$$!; \
-	$(PIP) -e .; installed=$$?; \
-	PYTHONPATH=src $(BIN)/python -m quadsim warmup any-option quaternion >/dev/null & more=$$!; \
-	wait $$warm && wait $$more && test $$installed = 0
+	test -x $(UV) || $(BIN)/python -m pip install --quiet 'uv>=0.5'
+	$(PIP) $(JIT_DEPS)
+endef
+WARMUP := PYTHONPATH=src $(BIN)/python -m quadsim warmup
+
+# The seed's loop compiles alone first: the other variants share the functions it compiles
+# (compiled once each, then loaded from the cache), which two compiles at once would both build.
+$(STAMP): pyproject.toml
+	$(venv_with_compiler)
+	$(WARMUP) seed >/dev/null & warm=$$!; \
+	$(PIP) -e .; installed=$$?; wait $$warm && test $$installed = 0
+	$(WARMUP) any-option quaternion >/dev/null
 	touch $(STAMP)
 
 # tests/test_allan.py checks quadsim's Allan deviation against allantools' (a test tool, so
 # not in pyproject.toml's extras): without its own requirements, numpydoc and Sphinx for its
-# docs, which would add 11 s of installing; what it runs on (numpy, scipy) is there.
+# docs; what it runs on (numpy, scipy) is there.
 ALLANTOOLS := 'allantools>=2019.9'
 
-# The same again: the seed's batch loop compiles while pip installs the extras.
-$(FULL_STAMP): $(STAMP)
-	PYTHONPATH=src $(BIN)/python -m quadsim warmup seed-batch >/dev/null & warm=$$!; \
-	$(PIP) --no-compile -e '.[docs,rl,sweep,test,view]' && $(PIP) --no-deps $(ALLANTOOLS); \
+# Everything `make reproduce` installs and compiles, the extras, and the seed's batch loop, which
+# compiles on the second core beside the other examples' variants.
+$(FULL_STAMP): pyproject.toml
+	$(venv_with_compiler)
+	$(WARMUP) seed >/dev/null & warm=$$!; \
+	$(PIP) -e '.[docs,rl,sweep,test,view]' && $(PIP) --no-deps $(ALLANTOOLS); \
 	installed=$$?; wait $$warm && test $$installed = 0
-	touch $(FULL_STAMP)
+	$(WARMUP) any-option quaternion >/dev/null & more=$$!; \
+	$(WARMUP) seed-batch >/dev/null && wait $$more
+	touch $(STAMP) $(FULL_STAMP)
 
 reproduce: $(STAMP)
 	$(BIN)/quadsim reproduce --out out/reproduce
