@@ -76,7 +76,9 @@ from quadsim.engine.kernels import (
     fly_quaternion,
 )
 from quadsim.engine.plant import PlantStep, finish_step, observe, plant_derivative_inlined
+from quadsim.engine.sensing import N_HISTORY
 from quadsim.engine.vector_width import aligned_empty, prefer_512_bit_vectors
+from quadsim.physics.sensors import N_SENSOR_LOG
 
 _PARAM = (0.0,) * N_PARAM
 _GAIN = (0.0,) * N_GAIN
@@ -444,6 +446,8 @@ def _fly_each(plant, variant, inputs, tables, law, settings, workers, out):
         # ...), two threads wrote neighbouring columns of ``acc`` at every sample, and the
         # shared cache lines made two threads slower than one (benchmarks/bench_step.py).
         chunk = (vehicles + workers - 1) // workers
+        # Batched flights log no sensor readings (an empty sensor log: none are sampled).
+        no_sensors, no_history = np.empty((0, N_SENSOR_LOG)), np.empty((1, N_HISTORY))
         for v in range(w * chunk, min(vehicles, (w + 1) * chunk)):
             end = fly_plant(
                 plant,
@@ -452,7 +456,7 @@ def _fly_each(plant, variant, inputs, tables, law, settings, workers, out):
                 shared,
                 law,
                 flown,
-                FlightLog(log=log, acc=acc, column=v),
+                FlightLog(log=log, acc=acc, column=v, sensors=no_sensors, history=no_history),
             )
             status[v] = end.status
             n_valid[v] = end.samples

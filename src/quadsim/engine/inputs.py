@@ -61,6 +61,8 @@ class FlightInputs(NamedTuple):
     mixer_inv: np.ndarray  #: (4, 4) its inverse
     ctrl: np.ndarray  #: (layout.N_CTRL,) the assumed mass, then the flying controller's block
     sensors: np.ndarray  #: (2, 12) noise standard deviation and bias of each measured state
+    #: (quadsim.physics.sensors.N_SENSOR_BLOCK,) the onboard sensors' parameters
+    sensor_block: np.ndarray
     step: np.ndarray  #: (layout.N_STEP,) z (m), phi, theta, psi (rad) desired from k0 on
 
 
@@ -148,6 +150,12 @@ class FlightLog(NamedTuple):
     #: (layout.N_ACCUMULATOR rows, N_ACCUMULATOR_SINGLE for MEASURE_SEED)
     acc: np.ndarray
     column: int  #: the column of ``acc``
+    #: (rows, quadsim.physics.sensors.N_SENSOR_LOG) the sensors' readings, NaN where none
+    #: sampled; (0, N_SENSOR_LOG) when the flight logs none
+    sensors: np.ndarray
+    #: (rows, quadsim.engine.sensing.N_HISTORY) the ring buffer of the recent truth that
+    #: late sensors read; one row when none is late
+    history: np.ndarray
 
 
 class BatchOutputs(NamedTuple):

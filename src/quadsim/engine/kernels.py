@@ -67,6 +67,7 @@ from quadsim.engine.accumulators import (
     start_accumulators,
 )
 from quadsim.engine.integrators import euler_step, rk4_step, semi_implicit_euler_step
+from quadsim.engine.sensing import NO_SENSOR_STATE, sense, sensor_keys, start_sensors
 from quadsim.engine.plant import (
     PlantStep,
     applied_inputs,
@@ -85,6 +86,7 @@ from quadsim.engine.plant import (
 )
 from quadsim.physics.actuators import allocate, mix, rotor_speeds
 from quadsim.physics.dynamics import quaternion_from_euler
+from quadsim.physics.sensors import EVERY
 from quadsim.physics.ground import CONTACT_LANDED, CONTACT_NONE, ground_contact
 from quadsim.physics.wind import (
     TURBULENCE_STREAM,
@@ -125,6 +127,9 @@ class FlightSetup(NamedTuple):
     sensor_key: int  #: key of the sensor noise stream
     turbulence: bool  #: Dryden turbulence on
     turbulence_key: int  #: key of the turbulence's random stream
+    sensing: bool  #: onboard sensors fitted (quadsim.engine.sensing)
+    sensor_block: np.ndarray  #: the flight's sensor block (quadsim.physics.sensors)
+    sensor_keys: tuple  #: the sensors' streams (sensing.sensor_keys)
 
 
 class ControllerMemory(NamedTuple):
@@ -278,6 +283,7 @@ def prepare(inputs, h, general):
     gyroscopic = general != 0 and options[layout.OPT_GYROSCOPIC] != 0
     use_sensors = general != 0 and options[layout.OPT_SENSORS] != 0
     turbulence = general != 0 and options[layout.OPT_TURBULENCE] != 0
+    sensing = general != 0 and inputs.sensor_block[EVERY] > 0.0
     return FlightSetup(
         options=options,
         par=par,
@@ -301,6 +307,9 @@ def prepare(inputs, h, general):
         sensor_key=stream_key(options[layout.OPT_SENSOR_SEED], SENSOR_STREAM),
         turbulence=turbulence,
         turbulence_key=stream_key(options[layout.OPT_TURBULENCE_SEED], TURBULENCE_STREAM),
+        sensing=sensing,
+        sensor_block=inputs.sensor_block,
+        sensor_keys=sensor_keys(options[layout.OPT_SENSOR_SEED]),
     )
 
 
@@ -664,6 +673,7 @@ class LoopState(NamedTuple):
     w_sq: tuple  #: the squared rotor speeds they ask for
     saturated: bool  #: whether the allocation cut that request
     gust: tuple  #: the Dryden filter's state
+    sensors: tuple  #: the onboard sensors' state (quadsim.engine.sensing)
 
 
 @njit(cache=True, inline="always")
@@ -674,6 +684,9 @@ def initial_state(x, setup, initial_euler, tables):
         gust = dryden_initial(tables.dryden[3], setup.turbulence_key)
     observed = as_tuple(initial_euler, N_STATE)
     controller_state = initial_controller_state(setup, setup.controller)
+    sensors = NO_SENSOR_STATE
+    if setup.sensing:
+        sensors = start_sensors(setup.sensor_block, setup.sensor_keys)
     return LoopState(
         x=x,
         observed=observed,
@@ -687,6 +700,7 @@ def initial_state(x, setup, initial_euler, tables):
         w_sq=(0.0, 0.0, 0.0, 0.0),
         saturated=False,
         gust=gust,
+        sensors=sensors,
     )
 
 
@@ -742,6 +756,9 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, law, settings, ou
     still = (0.0, 0.0, 0.0, 0.0)
     x, observed, memory = state.x, state.observed, state.memory
     u, w_sq, saturated, gust = state.u, state.w_sq, state.saturated, state.gust
+    sensors = state.sensors
+    # Only single flights give a sensor log to fill (quadsim.engine.sensing).
+    sensing = len(variant.general) > 0 and setup.sensing and out.sensors.shape[0] > 0
     wind = (0.0, 0.0, 0.0)
     # The log's next row, and the sample it is for (logging starts at sample 0). int64,
     # not the literal 0: numba would compile log_sample for each type the row takes.
@@ -767,6 +784,10 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, law, settings, ou
             x = command_rotors(x, memory.w_command, setup, k)
         if has_wind:
             wind = current_wind(gust, wind_events, dryden_c, t, turbulence)
+        if sensing:
+            sensors = sense(k, t, h, x, observed, u + memory.w_command, wind, plant, sensors,
+                            setup.sensor_block, setup.sensor_keys, out.sensors,
+                            out.history)  # fmt: skip
         if record_every > 0 and k == row_sample:
             log_sample(log, row, observed, rotors_of(x), u, w_sq, saturated, wind, setup.mixer,
                        setup.rotors_model, has_wind)  # fmt: skip
@@ -804,8 +825,9 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, law, settings, ou
                 )  # fmt: skip
                 break
     state = LoopState(
-        x=x, observed=observed, memory=memory, u=u, w_sq=w_sq, saturated=saturated, gust=gust
-    )
+        x=x, observed=observed, memory=memory, u=u, w_sq=w_sq, saturated=saturated, gust=gust,
+        sensors=sensors,
+    )  # fmt: skip
     return end, state
 
 

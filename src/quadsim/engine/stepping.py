@@ -38,6 +38,8 @@ from quadsim.engine.kernels import (
     prepare,
 )
 from quadsim.engine.plant import observe
+from quadsim.engine.sensing import NO_SENSOR_STATE
+from quadsim.physics.sensors import N_SENSOR_LOG
 
 # --- One vehicle's LoopState in a row of floats ---------------------------------------
 C_X = 0  #: the plant state, 16 (Euler angles) or 17 (quaternion) entries
@@ -112,6 +114,7 @@ def load_state(row, plant):
         w_sq=_read(row, C_W_SQ, _FOUR),
         saturated=row[C_SATURATED] != 0.0,
         gust=_read(row, C_GUST, _GUST),
+        sensors=NO_SENSOR_STATE,
     )
 
 
@@ -137,8 +140,10 @@ def step_vehicle(plant, variant, vehicle, tables, law, settings, begin, end, car
     analysis of parallel loops.
     """
     setup = prepare(vehicle, settings.h, len(variant.general))
+    # The stepper logs nothing, sensor readings neither (an empty sensor log: none sampled).
     nowhere = FlightLog(log=carry.reshape((1, carry.shape[0])), acc=observation.reshape((1, 12)),
-                        column=0)  # fmt: skip
+                        column=0, sensors=np.empty((0, N_SENSOR_LOG)),
+                        history=carry.reshape((1, carry.shape[0])))  # fmt: skip
     stop, state = fly_samples(
         load_state(carry, plant),
         begin,

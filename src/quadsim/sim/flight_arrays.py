@@ -39,6 +39,14 @@ from quadsim.engine.kernels import (
 from quadsim.physics.dynamics import euler_from_quaternion, quaternion_from_euler
 from quadsim.physics.mixer import frame_mixer, mixer_inverse
 from quadsim.physics.params import Preset
+from quadsim.engine.sensing import N_HISTORY
+from quadsim.physics.sensors import (
+    N_SENSOR_LOG,
+    history_rows,
+    reading_columns,
+    sensor_block,
+    sensor_rows,
+)
 from quadsim.physics.wind import dryden_discretisation
 from quadsim.sim import registries
 from quadsim.sim.options import OPEN_LOOP_CODES, ModelOptions
@@ -285,6 +293,8 @@ def kernel_arguments(
             log=np.zeros((recorded.size, layout.N_LOG)),
             acc=np.zeros((N_ACCUMULATOR_SINGLE if measure else 0, 1)),
             column=0,
+            sensors=np.full((sensor_rows(arrays.sensor_block, n), N_SENSOR_LOG), np.nan),
+            history=np.zeros((history_rows(arrays.sensor_block), N_HISTORY)),
         ),
         setpoints=setpoints,
         times=times,
@@ -376,7 +386,7 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
         registries.actuator(options.actuator.model).rotor_speeds
         or options.aerodynamics.enabled or options.gyroscopic
         or wind.turbulence is not None or events.shape[0] > 0
-        or options.sensors.enabled or options.ground.enabled
+        or options.sensors.enabled or bool(options.sensors.fitted) or options.ground.enabled
     )  # fmt: skip
     tag = switch_tag(general)
     tables = FlightTables(
@@ -396,6 +406,7 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
             "mixer_inv": mixer_inverse(mixer),
             "ctrl": options.controller_array(vehicle.to_array()),
             "sensors": sensors,
+            "sensor_block": sensor_block(options.sensors.fitted, dt),
         }
     )
     return FlightArrays(
@@ -431,6 +442,16 @@ def _failure_message(t_fail: float, end: FlightEnd, gimbal_limit: float) -> str:
     return f"{what} became non-finite at t = {t_fail:.6g} s; the flight stopped there"
 
 
+def _readings(call: KernelCall, n_valid: int) -> dict | None:
+    """The sensor log's rows of the valid samples, by column (SimulationResult.sensors)."""
+    block = call.inputs.sensor_block
+    rows = sensor_rows(block, n_valid)
+    if rows == 0:
+        return None
+    log = call.out.sensors[:rows]
+    return {name: log[:, column] for name, column in reading_columns(block).items()}
+
+
 def build_result(chosen: Preset, call: KernelCall, end: FlightEnd):
     """Turn a finished kernel call into a :class:`SimulationResult` with its message."""
     status, n_valid = end.status, end.samples
@@ -458,6 +479,7 @@ def build_result(chosen: Preset, call: KernelCall, end: FlightEnd):
         accumulated=call.acc,
         reference=None if call.reference is None else call.reference[:logged],
         touchdown=_touchdown(end),
+        sensors=_readings(call, n_valid),
     )
     infeasible = find_motor_infeasibility(t, result.motor_speed_sq)
     actuator = call.options[layout.OPT_ACTUATOR]

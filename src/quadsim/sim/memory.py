@@ -11,6 +11,7 @@ from quadsim._jit import layout
 from quadsim.engine.accumulators import (
     N_ACCUMULATOR_SINGLE,
 )
+from quadsim.physics.sensors import N_SENSOR_LOG, sensor_block, sensor_rows
 from quadsim.sim.options import ModelOptions
 from quadsim.sim.scenario import StepScenario
 
@@ -161,7 +162,9 @@ def flight_memory(scenario: StepScenario, options: ModelOptions, record_every: i
       :data:`TRAJECTORY_WORKSPACE` floats per sample for the working arrays of
       the trajectory's ``reference_table`` (an upper bound for the shipped
       trajectories, so for tracking flights the total is one too);
-    - the accumulators of a decimated flight (under a kilobyte).
+    - the accumulators of a decimated flight (under a kilobyte);
+    - with onboard sensors, their log: ceil(n / e) x N_SENSOR_LOG float64, e the greatest
+      common divisor of their decimations (:mod:`quadsim.physics.sensors`).
 
     Parameters
     ----------
@@ -181,7 +184,9 @@ def flight_memory(scenario: StepScenario, options: ModelOptions, record_every: i
     rows = (n + record_every - 1) // record_every
     logged = rows * _FLOAT * (layout.N_LOG + 2 + layout.N_SETPOINT)
     acc = N_ACCUMULATOR_SINGLE * _FLOAT if record_every > 1 else 0
-    return logged + acc + _tracking_tables(n, options)
+    block = sensor_block(options.sensors.fitted, scenario.dt)
+    sensed = sensor_rows(block, n) * N_SENSOR_LOG * _FLOAT
+    return logged + acc + sensed + _tracking_tables(n, options)
 
 
 def batch_flight_memory(scenario: StepScenario, options: ModelOptions) -> int:

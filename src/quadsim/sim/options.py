@@ -25,6 +25,15 @@ from quadsim.control.config import (  # noqa: F401  (re-exported: configured thr
 from quadsim.control.lqr import LQRController
 from quadsim.physics.mixer import FRAMES
 from quadsim.physics.params import SCRIPT_MAX_ROTOR_SPEED, SCRIPT_ROTOR_INERTIA
+from quadsim.physics.sensor_config import (
+    SENSORS,
+    Barometer,
+    Gps,
+    Imu,
+    Magnetometer,
+    MotionCapture,
+    Rangefinder,
+)
 from quadsim.physics.wind import Wind
 from quadsim.sim import registries
 
@@ -201,7 +210,10 @@ class Sensors(Declared):
     """
 
     prefix: ClassVar[str] = "sensors"
-    doc: ClassVar[str] = "noise and bias on what the controller sees"
+    doc: ClassVar[str] = (
+        "noise and bias on what the controller sees, and the onboard sensors (their readings "
+        "are outputs: sensors.csv)"
+    )
 
     noise: tuple[float, ...] = param(
         (0.0,) * layout.N_STATE, doc="standard deviations of Gaussian noise, by state",
@@ -218,13 +230,44 @@ class Sensors(Declared):
                  type_doc="table: state name → float"),
     )  # fmt: skip
     seed: int = param(
-        0, doc="seed of the noise", kind="integer", low=0, high=INT64_LIMIT, high_open=True
+        0, doc="seed of the noise (of the state and of every onboard sensor, each its own "
+        "stream)", kind="integer", low=0, high=INT64_LIMIT, high_open=True,
+    )  # fmt: skip
+    imu: Imu | None = param(
+        None, kind="table", item=Imu, kernel=False,
+        doc="an IMU (accelerometer and gyroscope); left out, none is fitted",
+    )  # fmt: skip
+    barometer: Barometer | None = param(
+        None, kind="table", item=Barometer, kernel=False,
+        doc="a barometric altimeter; left out, none",
+    )  # fmt: skip
+    magnetometer: Magnetometer | None = param(
+        None, kind="table", item=Magnetometer, kernel=False,
+        doc="a magnetometer; left out, none",
+    )  # fmt: skip
+    gps: Gps | None = param(
+        None, kind="table", item=Gps, kernel=False, doc="a GPS receiver; left out, none"
     )
+    mocap: MotionCapture | None = param(
+        None, kind="table", item=MotionCapture, kernel=False,
+        doc="motion capture; left out, none",
+    )  # fmt: skip
+    rangefinder: Rangefinder | None = param(
+        None, kind="table", item=Rangefinder, kernel=False,
+        doc="a downward rangefinder; left out, none",
+    )  # fmt: skip
 
     @property
     def enabled(self) -> bool:
         """True if any noise or bias is non-zero."""
         return any(self.noise) or any(self.bias)
+
+    @property
+    def fitted(self) -> dict:
+        """The onboard sensors fitted, by their key (:data:`SENSORS` order)."""
+        return {
+            name: getattr(self, name) for name, _ in SENSORS if getattr(self, name) is not None
+        }
 
 
 @dataclass(frozen=True)

@@ -170,6 +170,13 @@ class SimulationResult:
         ``(time, speed)`` of the touchdown that ended a ``"landed"`` or
         ``"crashed"`` flight: when (s) and how fast it was descending (m/s,
         to 1e-9 m/s). None for any other end.
+    sensors : dict of numpy.ndarray or None
+        The onboard sensors' readings (``[sensors.imu]`` and the like), by column:
+        ``t`` (s), then ``accel_x`` .. ``accel_z`` (m/s²), ``gyro_x`` .. (rad/s),
+        ``baro_z`` (m), ``mag_x`` .. (µT), ``gps_x`` .. (m), ``gps_v_x`` .. (m/s),
+        ``mocap_x`` .. (m), ``mocap_q_w`` .. ``mocap_q_z``, ``range`` (m), of the sensors
+        fitted, one row per sample of the fastest (NaN where a sensor did not sample;
+        :mod:`quadsim.physics.sensors`). None when none is fitted.
     """
 
     t: np.ndarray
@@ -184,6 +191,7 @@ class SimulationResult:
     accumulated: np.ndarray | None = None
     reference: np.ndarray | None = None
     touchdown: tuple[float, float] | None = None
+    sensors: dict | None = None
 
     @property
     def columns(self) -> tuple[str, ...]:
