@@ -67,7 +67,6 @@ from quadsim.engine.accumulators import (
     start_accumulators,
 )
 from quadsim.engine.integrators import euler_step, rk4_step, semi_implicit_euler_step
-from quadsim.engine.sensing import NO_SENSOR_STATE, sense, sensor_keys, start_sensors
 from quadsim.engine.plant import (
     PlantStep,
     applied_inputs,
@@ -84,10 +83,11 @@ from quadsim.engine.plant import (
     velocity_mask,
     with_rotors,
 )
+from quadsim.engine.sensing import NO_SENSOR_STATE, sense, sensor_keys, start_sensors
 from quadsim.physics.actuators import allocate, mix, rotor_speeds
 from quadsim.physics.dynamics import quaternion_from_euler
-from quadsim.physics.sensors import EVERY
 from quadsim.physics.ground import CONTACT_LANDED, CONTACT_NONE, ground_contact
+from quadsim.physics.sensors import EVERY
 from quadsim.physics.wind import (
     TURBULENCE_STREAM,
     deterministic_wind,

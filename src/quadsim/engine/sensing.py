@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from quadsim._jit import layout
@@ -225,3 +226,47 @@ def _late(history, k, delay, position, velocity, quaternion):
 
 #: The sensors' state before any is started (the loops that do not sample them carry it).
 NO_SENSOR_STATE = (0.0,) * N_SENSOR_STATE
+
+
+@njit(cache=True)
+def record_imu(block, seed, force, rates, dt, out):
+    """Samples of an IMU held still (a bench test): ``out`` (n, 6) gets the accelerometer's and
+    the gyroscope's readings of the constant ``force`` (m/s², body) and ``rates`` (rad/s), one
+    row per sample of interval ``dt`` (s), from the same models and streams (of ``seed``) as
+    in flight."""
+    keys = sensor_keys(seed)
+    state = start_sensors(block, keys)
+    accel_state, gyro_state = state[S_ACCEL:S_GYRO], state[S_GYRO:S_BARO]
+    cutoff = block[IMU.cutoff]
+    for j in range(out.shape[0]):
+        base = 2 * TRIAD_PAIRS * j
+        accel, accel_state = triad_reading(force, accel_state, block, ACCEL, dt, cutoff,
+                                           keys[0], base)  # fmt: skip
+        gyro, gyro_state = triad_reading(rates, gyro_state, block, GYRO, dt, cutoff, keys[0],
+                                         base + TRIAD_PAIRS)  # fmt: skip
+        for i in range(3):
+            out[j, i] = accel[i]
+            out[j, 3 + i] = gyro[i]
+
+
+def stationary_imu(imu, duration: float, seed: int = 0, g: float = 9.81,
+                   rates=(0.0, 0.0, 0.0)) -> np.ndarray:  # fmt: skip
+    """The readings of ``imu`` (a :class:`~quadsim.physics.sensor_config.Imu`) held level and
+    still for ``duration`` seconds at its rate: (n, 6) accelerometer x, y, z (m/s²; it reads
+    +g along z) and gyroscope x, y, z (rad/s), with the flight's noise streams of ``seed``.
+
+    The check of a sensor's specification the way a lab makes it: record it still, compute
+    its Allan deviation (:func:`quadsim.analysis.allan.allan_deviation`).
+    """
+    from quadsim.physics.sensors import sensor_block
+
+    n = round(duration * imu.rate)
+    if n < 1 or n > 10**9:
+        raise ValueError(
+            f"duration: {duration!r} s at {imu.rate:g} Hz is {n} samples; give 1 to 1e9"
+        )
+    block = sensor_block({"imu": imu}, 1.0 / imu.rate)
+    out = np.empty((n, 6))
+    record_imu(block, np.int64(seed), (0.0, 0.0, float(g)),
+               tuple(float(r) for r in rates), 1.0 / imu.rate, out)  # fmt: skip
+    return out

@@ -37,6 +37,9 @@ from quadsim.sim.result import QUATERNION_NAMES, SimulationResult
 RUN_OUTPUT_ROOT = "out"
 #: Every logged sample, one row each (:meth:`SimulationResult.to_csv`); the one file needed.
 TRAJECTORY_FILE = "trajectory.csv"
+#: The onboard sensors' readings (SimulationResult.sensors), when any sensor is fitted: one
+#: row per sample of the fastest, ``nan`` where a sensor did not sample.
+SENSORS_FILE = "sensors.csv"
 #: What was flown and how it ended (:func:`run_document`); ``quadsim reproduce`` writes none.
 RUN_FILE = "run.json"
 #: The metrics (``quadsim reproduce`` writes them beside its presets' folders).
@@ -143,6 +146,19 @@ def write_trajectory(
     """
     path = Path(folder) / TRAJECTORY_FILE
     result.to_csv(path, columns=columns)
+    return path
+
+
+def write_sensors(result: SimulationResult, folder: str | os.PathLike) -> Path:
+    """Write ``result``'s sensor readings as :data:`SENSORS_FILE` into ``folder`` atomically
+    (floats in their shortest round-trip form); return its path. The result must have some."""
+    path = Path(folder) / SENSORS_FILE
+    names = tuple(result.sensors)
+    table = np.column_stack([result.sensors[name] for name in names])
+    with atomic_open(path) as handle:
+        handle.write(",".join(names) + "\n")
+        for row in table.tolist():
+            handle.write(",".join(map(repr, row)) + "\n")
     return path
 
 

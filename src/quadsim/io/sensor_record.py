@@ -1,8 +1,9 @@
 """Reading one column of a sensor's record, sampled at a uniform rate, for its Allan deviation.
 
 A record is a CSV file with a header row, a time column ``t`` in seconds and numbers, or a
-run folder, whose files are tried in :data:`RUN_FOLDER_RECORDS` order (``sensors.csv``
-will come first once the run folder holds one; today it is ``trajectory.csv``).
+run folder, whose files are tried in :data:`RUN_FOLDER_RECORDS` order: ``sensors.csv`` (the
+onboard sensors' readings), then ``trajectory.csv``. In a ``sensors.csv`` the rows where the
+column's sensor did not sample (``nan``) are left out: the rest are that sensor's samples.
 """
 
 from __future__ import annotations
@@ -14,10 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from quadsim.analysis.allan import MIN_SAMPLES
-from quadsim.io.run_folder import TRAJECTORY_FILE, read_header
+from quadsim.io.run_folder import SENSORS_FILE, TRAJECTORY_FILE, read_header
 
 #: The files of a run folder a record is read from, the first that has the column.
-RUN_FOLDER_RECORDS = (TRAJECTORY_FILE,)
+RUN_FOLDER_RECORDS = (SENSORS_FILE, TRAJECTORY_FILE)
 #: The time column's name.
 TIME_COLUMN = "t"
 #: How far a step of ``t`` may be from the mean step, relative to it: a CSV rounds its times,
@@ -97,6 +98,9 @@ def read_sensor_record(path: str | os.PathLike, column: str) -> SensorRecord:
         text = str(error).splitlines()[0] if str(error) else "not a table of numbers"
         raise ValueError(f"{file}: {text}") from None
     t, values = table[:, 0], table[:, 1]
+    if file.name == SENSORS_FILE:
+        # A slower sensor's column is nan between its samples.
+        t, values = t[~np.isnan(values)], values[~np.isnan(values)]
     for name, data in ((TIME_COLUMN, t), (column, values)):
         bad = np.flatnonzero(~np.isfinite(data))
         if bad.size:

@@ -42,43 +42,63 @@ def _triad(unit: str, density_unit: str, walk_unit: str, what: str) -> dict:
     """The declarations shared by the accelerometer and the gyroscope (in their units)."""
     return dict(
         noise_density=param(
-            0.0, unit=density_unit, nonnegative=True,
+            0.0,
+            unit=density_unit,
+            nonnegative=True,
             doc=f"white-noise density N of the {what}: samples of std N √f_s",
-        ),  # fmt: skip
+        ),
         bias_instability=param(
-            0.0, unit=unit, nonnegative=True,
-            doc="the floor B of the Allan deviation (a Gauss–Markov bias whose Allan "
+            0.0,
+            unit=unit,
+            nonnegative=True,
+            doc="the floor B of the Allan deviation (a Gauss-Markov bias whose Allan "
             "deviation peaks at B)",
-        ),  # fmt: skip
+        ),
         bias_time=param(
-            100.0, unit="s", positive=True,
+            100.0,
+            unit="s",
+            positive=True,
             doc="correlation time T_c of the bias-instability process; its Allan "
             "deviation peaks near τ = 1.89 T_c",
-        ),  # fmt: skip
+        ),
         random_walk=param(
-            0.0, unit=walk_unit, nonnegative=True,
+            0.0,
+            unit=walk_unit,
+            nonnegative=True,
             doc="bias random walk K: the bias moves by K √Δt per sample",
-        ),  # fmt: skip
+        ),
         turn_on_bias=param(
-            0.0, unit=unit, nonnegative=True,
+            0.0,
+            unit=unit,
+            nonnegative=True,
             doc="standard deviation of the constant bias drawn per axis at switch-on",
-        ),  # fmt: skip
+        ),
         scale_factor=param(
-            (0.0, 0.0, 0.0), kind="vector", labels=_XYZ,
+            (0.0, 0.0, 0.0),
+            kind="vector",
+            labels=_XYZ,
             doc="scale-factor error per axis (0.01 reads 1 % high)",
-        ),  # fmt: skip
+        ),
         misalignment=param(
-            (0.0, 0.0, 0.0), kind="vector", labels=_XYZ, unit="rad",
+            (0.0, 0.0, 0.0),
+            kind="vector",
+            labels=_XYZ,
+            unit="rad",
             doc="small rotation of the sensor axes from the body axes",
-        ),  # fmt: skip
+        ),
         range=param(
-            float("inf"), unit=unit, positive=True, limit=True,
+            float("inf"),
+            unit=unit,
+            positive=True,
+            limit=True,
             doc="full scale: readings saturate at ± this value",
-        ),  # fmt: skip
+        ),
         resolution=param(
-            0.0, unit=unit, nonnegative=True,
+            0.0,
+            unit=unit,
+            nonnegative=True,
             doc="one count (LSB) of the output; 0: not quantised",
-        ),  # fmt: skip
+        ),
     )
 
 
@@ -209,11 +229,9 @@ class Gps(Declared):
     )  # fmt: skip
     position_error: tuple[float, float, float] = param(
         (0.0, 0.0, 0.0), kind="vector", labels=_XYZ, unit="m", low=0.0,
-        doc="steady standard deviation of the slowly wandering (Gauss–Markov) position error",
+        doc="steady standard deviation of the slowly wandering (Gauss-Markov) position error",
     )  # fmt: skip
-    error_time: float = param(
-        60.0, unit="s", positive=True, doc="correlation time of that error"
-    )
+    error_time: float = param(60.0, unit="s", positive=True, doc="correlation time of that error")
     velocity_noise: float = param(
         0.0, unit="m/s", nonnegative=True, doc="white noise on velocity, per axis"
     )
@@ -246,7 +264,7 @@ class Rangefinder(Declared):
     """A downward rangefinder: the distance along body -z to the ground plane z = 0."""
 
     prefix: ClassVar[str] = "sensors.rangefinder"
-    doc: ClassVar[str] = "distance along body −z to the ground plane z = 0"
+    doc: ClassVar[str] = "distance along body -z to the ground plane z = 0"
 
     rate: float = _rate(50.0, "rangefinder")
     noise: float = param(0.0, unit="m", nonnegative=True, doc="standard deviation of a sample")
@@ -273,4 +291,3 @@ SENSORS = (
     ("mocap", MotionCapture),
     ("rangefinder", Rangefinder),
 )
-

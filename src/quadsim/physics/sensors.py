@@ -87,6 +87,7 @@ GPS = block_of(Gps).at(SLOTS["gps"] + HEADER)
 MOCAP = block_of(MotionCapture).at(SLOTS["mocap"] + HEADER)
 RANGE = block_of(Rangefinder).at(SLOTS["rangefinder"] + HEADER)
 
+
 def steps_of(name: str, seconds: float, dt: float) -> int:
     """``seconds`` as a whole number of plant steps of ``dt`` (s), else a ValueError naming
     ``name``."""
@@ -264,7 +265,8 @@ def triad_reading(truth, state, block, o, dt, cutoff, key, counter):
         The triad's state at the next sample.
     """
     inline_in_llvm()
-    n0, n1, n2 = normal_pair(key, counter), normal_pair(key, counter + 1), normal_pair(key, counter + 2)
+    n0, n1 = normal_pair(key, counter), normal_pair(key, counter + 1)
+    n2 = normal_pair(key, counter + 2)
     n3, n4 = normal_pair(key, counter + 3), normal_pair(key, counter + 4)
     white = (n0[0], n0[1], n1[0])
     walk_draw = (n1[1], n2[0], n2[1])
@@ -304,7 +306,8 @@ TRIAD_PAIRS = 5
 def triad_start(block, o, key, counter):
     """A triad's state at switch-on: its Gauss–Markov bias drawn from its steady law, no
     random walk yet, the low-pass unset (NaN) and its switch-on bias drawn (3 pairs)."""
-    n0, n1, n2 = normal_pair(key, counter), normal_pair(key, counter + 1), normal_pair(key, counter + 2)
+    n0, n1 = normal_pair(key, counter), normal_pair(key, counter + 1)
+    n2 = normal_pair(key, counter + 2)
     steady = block[o.bias_instability] / GM_PEAK
     on = block[o.turn_on_bias]
     nan = math.nan

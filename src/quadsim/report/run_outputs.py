@@ -21,6 +21,7 @@ from quadsim.io.run_folder import (
     tracking_document,
     write_json,
     write_run_file,
+    write_sensors,
     write_trajectory,
 )
 from quadsim.report.figures import flight_figure
@@ -81,6 +82,8 @@ def write_run(outcome: RunOutcome, out_dir: str | os.PathLike, source: str | Non
     root = Path(out_dir)
     root.mkdir(parents=True, exist_ok=True)
     written = [write_trajectory(result, root)]
+    if result.sensors is not None:
+        written.append(write_sensors(result, root))
     closed = outcome.preset_outcome
     if closed is not None:
         written.extend(write_metrics((closed,), root))

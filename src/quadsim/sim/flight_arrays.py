@@ -36,10 +36,10 @@ from quadsim.engine.kernels import (
     fly_quaternion,
     switch_tag,
 )
+from quadsim.engine.sensing import N_HISTORY
 from quadsim.physics.dynamics import euler_from_quaternion, quaternion_from_euler
 from quadsim.physics.mixer import frame_mixer, mixer_inverse
 from quadsim.physics.params import Preset
-from quadsim.engine.sensing import N_HISTORY
 from quadsim.physics.sensors import (
     N_SENSOR_LOG,
     history_rows,

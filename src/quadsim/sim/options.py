@@ -265,9 +265,7 @@ class Sensors(Declared):
     @property
     def fitted(self) -> dict:
         """The onboard sensors fitted, by their key (:data:`SENSORS` order)."""
-        return {
-            name: getattr(self, name) for name, _ in SENSORS if getattr(self, name) is not None
-        }
+        return {name: getattr(self, name) for name, _ in SENSORS if getattr(self, name) is not None}
 
 
 @dataclass(frozen=True)
