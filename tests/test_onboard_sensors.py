@@ -195,12 +195,12 @@ def test_bias_instability_is_the_floor_of_the_allan_deviation():
     floor, correlation = 2e-4, 20.0
     imu = Imu(rate=RATE, gyroscope=Gyroscope(bias_instability=floor, bias_time=correlation))
     record = stationary_imu(imu, 4 * 3600.0, seed=5)[:, 3:]
-    # The Gauss-Markov term's Allan deviation peaks at B near tau = 1.89 T_c: averaged
-    # over three axes, at that tau, within the scatter.
+    # The Gauss-Markov term's Allan deviation peaks at 0.664 B (IEEE 952's floor of a bias
+    # instability B) near tau = 1.89 T_c: averaged over three axes, within the scatter.
     peaks = []
     for axis in range(3):
         _, ours, theirs = _adev(record[:, axis], [1.89 * correlation])
         np.testing.assert_allclose(ours, theirs, rtol=0.02)
         peaks.append(theirs[0])
-    assert np.mean(peaks) == pytest.approx(floor, rel=0.08)
+    assert np.mean(peaks) == pytest.approx(np.sqrt(2 * np.log(2) / np.pi) * floor, rel=0.08)
     assert pytest.approx(0.6174, abs=1e-4) == GM_PEAK

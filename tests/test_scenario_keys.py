@@ -294,6 +294,38 @@ PID_VALUES = {
 CASES.update(
     {f"controller.pid.{c}.{k}": (PID, v) for c in PID_CHANNELS for k, v in PID_VALUES.items()}
 )
+#: A value other than the default for each key of the onboard sensors' tables (each case
+#: fits its sensor: an empty table).
+SENSOR_VALUES = {
+    "imu": {"rate": 250.0, "lever_arm": [0.01, 0.0, 0.02], "cutoff": 80.0},
+    "barometer": {"rate": 25.0, "noise": 0.1, "bias_walk": 0.01, "time_constant": 0.05},
+    "magnetometer": {"rate": 50.0, "field": [20.0, 0.0, -40.0], "noise": 0.3,
+                     "hard_iron": [1.0, 0.0, 0.0], "soft_iron": [1.0, 1.1, 1.0]},
+    "gps": {"rate": 5.0, "latency": 0.1, "position_noise": [1.0, 1.0, 2.0],
+            "position_error": [0.5, 0.5, 1.0], "error_time": 30.0, "velocity_noise": 0.05},
+    "mocap": {"rate": 200.0, "latency": 0.01, "position_noise": 0.001, "attitude_noise": 0.002,
+              "dropout": 0.05},
+    "rangefinder": {"rate": 20.0, "noise": 0.01, "min_range": 0.1, "max_range": 4.0},
+}  # fmt: skip
+TRIAD_VALUES = {
+    "noise_density": 1e-3, "bias_instability": 1e-4, "bias_time": 50.0, "random_walk": 1e-5,
+    "turn_on_bias": 0.01, "scale_factor": [0.01, 0.0, 0.0], "misalignment": [0.0, 0.001, 0.0],
+    "range": 100.0, "resolution": 1e-4,
+}  # fmt: skip
+CASES.update(
+    {
+        f"sensors.{sensor}.{key}": ({"sensors": {sensor: {}}}, value)
+        for sensor, values in SENSOR_VALUES.items()
+        for key, value in values.items()
+    }
+)
+CASES.update(
+    {
+        f"sensors.imu.{triad}.{key}": ({"sensors": {"imu": {triad: {}}}}, value)
+        for triad in ("accelerometer", "gyroscope")
+        for key, value in TRIAD_VALUES.items()
+    }
+)
 
 
 def case_files(key: str) -> tuple[dict, dict]:

@@ -373,7 +373,7 @@ def _labelled_table(name: str, default, key: dict) -> Table:
 
 
 @functools.cache
-def _table_type(f: dataclasses.Field) -> type:
+def table_type(f: dataclasses.Field) -> type:
     """The class of a ``table`` field (a declared configuration): its declared item's, else
     its default's."""
     return f.metadata[META].item or type(_default(f))
@@ -411,8 +411,8 @@ def check_fields(instance, prefix: str) -> None:
         kind = spec.key["kind"]
         if kind == "table":
             optional = f.default is None  # declared so: param(None, kind="table", item=...)
-            if not isinstance(value, _table_type(f)) and not (optional and value is None):
-                raise ValueError(f"{name} must be a {_table_type(f).__name__}"
+            if not isinstance(value, table_type(f)) and not (optional and value is None):
+                raise ValueError(f"{name} must be a {table_type(f).__name__}"
                                  f"{' or None' if optional else ''}, got {value!r}")  # fmt: skip
             continue
         if kind == "labelled":
@@ -555,7 +555,7 @@ def block_of(cls: type) -> Block:
             continue
         offsets[f.name] = size
         if kind == "table":
-            size += block_of(_table_type(f)).size
+            size += block_of(table_type(f)).size
         else:
             size += len(spec.key["labels"]) if kind == "vector" else 1
     for name, extra in getattr(cls, "kernel_extra", ()):

@@ -35,6 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadsim.physics.sensor_config import BIAS_FLOOR
+
 #: Fewest samples of a record whose Allan deviation is computed (its longest cluster
 #: time is then about 11 samples).
 MIN_SAMPLES = 100
@@ -43,9 +45,6 @@ TAUS_PER_DECADE = 10
 #: The longest default cluster holds at most ``n // LONGEST_CLUSTER_FRACTION`` samples:
 #: 9 independent clusters, whose deviation is known to about 25 % (El-Sheimy et al., eq. 8).
 LONGEST_CLUSTER_FRACTION = 9
-#: The floor of the Allan deviation of flicker noise of bias instability B is
-#: ``B * BIAS_FLOOR`` (IEEE 952, Table C.2).
-BIAS_FLOOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
 #: Cluster time (s) at which the white noise's line gives the noise density N.
 NOISE_DENSITY_TAU = 1.0
 #: Cluster time (s) at which the random walk's line, ``K sqrt(tau / 3)``, gives K.

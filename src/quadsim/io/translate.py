@@ -244,7 +244,10 @@ def _declared(source: str, table: FileTable, cls: type, base=None):
                 _declared(source, table.table(name), spec.item) if name in table else None
             )
         elif kind == "table":
-            values[f.name] = _declared(source, table.table(name), type(own), own)
+            # A sub-table of a table the file gives whole (an IMU's accelerometer): its
+            # declared defaults where the file leaves it out.
+            base_table = declare.table_type(f)() if own is None else own
+            values[f.name] = _declared(source, table.table(name), type(base_table), base_table)
         else:
             values[f.name] = table.get(name) if base is None else table.get(name, own)
     return build(source, table.prefix, cls, **values)

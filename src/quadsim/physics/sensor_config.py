@@ -10,16 +10,23 @@ The noise parameters follow the definitions of IEEE Std 952-1997 and MATLAB's
 ``imuSensor`` (docs/sensors.md): a white-noise *density* N (unit/√Hz) gives samples of
 standard deviation N √f_s at the sample rate f_s (so that the Allan deviation at τ = 1 s
 is N); a *random walk* K (unit·√Hz, i.e. unit/√s) adds K √Δt per sample to the bias (Allan
-deviation K √(τ/3)); the *bias instability* B is the floor of the Allan deviation, made by a
-first-order Gauss–Markov bias of correlation time T_c whose Allan deviation peaks at B.
+deviation K √(τ/3)); the *bias instability* B sets the floor of the Allan deviation at
+:data:`BIAS_FLOOR` B ≈ 0.664 B (the flicker convention of IEEE 952, which
+:func:`quadsim.analysis.allan.fit_noise` reads back), made by a first-order Gauss–Markov bias of
+correlation time T_c whose Allan deviation peaks there.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
 from quadsim._util.declare import Declared, param
+
+#: The Allan deviation's floor per unit of bias instability, sqrt(2 ln 2 / π) ≈ 0.664 (IEEE Std
+#: 952-1997, annex C: the flicker floor of a bias instability B is this times B).
+BIAS_FLOOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
 
 _XYZ = ("x", "y", "z")
 
@@ -51,8 +58,8 @@ def _triad(unit: str, density_unit: str, walk_unit: str, what: str) -> dict:
             0.0,
             unit=unit,
             nonnegative=True,
-            doc="the floor B of the Allan deviation (a Gauss-Markov bias whose Allan "
-            "deviation peaks at B)",
+            doc="bias instability B: the Allan deviation's floor is 0.664 B (a Gauss-Markov "
+            "bias whose Allan deviation peaks there)",
         ),
         bias_time=param(
             100.0,

@@ -10,8 +10,9 @@ fitted, its decimation and latency in plant steps, then its record's declared bl
 
 Definitions (docs/sensors.md): a white-noise density N gives samples of std N √f_s; a
 random walk K moves the bias by K √Δt per sample; the bias instability B is a first-order
-Gauss–Markov bias of correlation time T_c and steady std B / :data:`GM_PEAK`, whose Allan
-deviation peaks at B.
+Gauss–Markov bias of correlation time T_c and steady std 0.664 B / :data:`GM_PEAK`, whose
+Allan deviation peaks at 0.664 B, the floor IEEE 952 gives a bias instability B
+(:data:`quadsim.physics.sensor_config.BIAS_FLOOR`).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
 from quadsim._jit.rng import normal_pair
 from quadsim._util.declare import block_of, pack
 from quadsim.physics.sensor_config import (
+    BIAS_FLOOR,
     SENSORS,
     Accelerometer,
     Barometer,
@@ -276,7 +278,7 @@ def triad_reading(truth, state, block, o, dt, cutoff, key, counter):
     tilted = cross(m, truth)
     sigma = block[o.noise_density] * math.sqrt(1.0 / dt)
     phi = math.exp(-dt / block[o.bias_time])
-    steady = block[o.bias_instability] / GM_PEAK
+    steady = block[o.bias_instability] * (BIAS_FLOOR / GM_PEAK)
     walk_step = block[o.random_walk] * math.sqrt(dt)
     alpha = 1.0 if cutoff <= 0.0 else 1.0 - math.exp(-2.0 * math.pi * cutoff * dt)
     reading = [0.0, 0.0, 0.0]
@@ -308,7 +310,7 @@ def triad_start(block, o, key, counter):
     random walk yet, the low-pass unset (NaN) and its switch-on bias drawn (3 pairs)."""
     n0, n1 = normal_pair(key, counter), normal_pair(key, counter + 1)
     n2 = normal_pair(key, counter + 2)
-    steady = block[o.bias_instability] / GM_PEAK
+    steady = block[o.bias_instability] * (BIAS_FLOOR / GM_PEAK)
     on = block[o.turn_on_bias]
     nan = math.nan
     return (
