@@ -1,11 +1,11 @@
 """Draw docs/figures/sensors/allan.png and print the table docs/sensors.md quotes.
 
-A gyroscope axis at rest for eight hours at 100 Hz, simulated with numpy from parameters
-of a MEMS gyroscope: white noise of density N, a bias random walk K and a first-order
-Gauss-Markov bias (standard deviation SIGMA_GM, correlation time T_GM). Its Allan
-deviation is fitted by :func:`quadsim.fit_noise` and compared with the true values; the
-true bias instability is the floor of the exact Allan deviation of the simulated process
-(the sum of the three terms' closed forms) over 0.664::
+quadsim's own gyroscope model (:func:`quadsim.stationary_imu`, the models and noise streams a
+flight samples) held still for eight hours at 100 Hz, with a white-noise density N, a bias
+random walk K and a bias instability B (a Gauss-Markov bias of correlation time T_GM). Its
+Allan deviation is fitted by :func:`quadsim.fit_noise` and compared with the values it was
+given; the exact Allan deviation of the modelled process (the three terms' closed forms
+added) is drawn beside it::
 
     python docs/sensors_figure.py
 """
@@ -16,10 +16,10 @@ import math
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import lfilter
 
 import quadsim
 from quadsim.analysis.allan import BIAS_FLOOR, NOISE_DENSITY_TAU, RANDOM_WALK_TAU
+from quadsim.physics.sensors import GM_PEAK
 from quadsim.report.allan_figure import allan_figure, write_allan_figure
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,54 +28,49 @@ RATE = 100.0  # Hz
 DURATION = 8 * 3600.0  # s
 N = 2.4e-4  # rad/s/sqrt(Hz): 0.014 deg/s/sqrt(Hz), the BMI088 gyroscope's datasheet density
 K = 1.0e-5  # rad/s*sqrt(Hz), bias random walk
-SIGMA_GM = 2.5e-5  # rad/s, Gauss-Markov bias standard deviation
-T_GM = 40.0  # s, its correlation time
+B = 8.0e-5  # rad/s, bias instability: the Allan floor 0.664 B
+T_GM = 40.0  # s, the correlation time of the Gauss-Markov bias that makes it
 SEED = 20261224
 
 
 def true_adev(tau: np.ndarray) -> np.ndarray:
-    """The exact Allan deviation of the simulated process (rad/s): the variances add.
+    """The exact Allan deviation of the modelled process (rad/s): the variances add.
 
     White noise N^2 / tau and random walk K^2 tau / 3 (IEEE 952, Table C.2); a first-order
     Gauss-Markov process of variance s^2 and time T (El-Sheimy et al. 2008, eq. 14):
-    (s^2 T^2 / tau^2) (2 tau / T - 3 + 4 exp(-tau / T) - exp(-2 tau / T)).
+    (s^2 T^2 / tau^2) (2 tau / T - 3 + 4 exp(-tau / T) - exp(-2 tau / T)), with
+    s = 0.664 B / 0.617 (the model's definition, docs/sensors.md).
     """
+    sigma = BIAS_FLOOR * B / GM_PEAK
     x = tau / T_GM
-    markov = SIGMA_GM**2 / x**2 * (2.0 * x - 3.0 + 4.0 * np.exp(-x) - np.exp(-2.0 * x))
+    markov = sigma**2 / x**2 * (2.0 * x - 3.0 + 4.0 * np.exp(-x) - np.exp(-2.0 * x))
     return np.sqrt(N**2 / tau + K**2 * tau / 3.0 + markov)
 
 
-def record(rng: np.random.Generator) -> np.ndarray:
-    """The gyroscope axis at rest (rad/s), shape (RATE * DURATION,)."""
-    n = int(RATE * DURATION)
-    white = rng.standard_normal(n) * quadsim.white_noise_std(N, RATE)
-    walk = np.cumsum(rng.standard_normal(n)) * quadsim.random_walk_step_std(K, RATE)
-    # b_(k+1) = a b_k + sqrt(1 - a^2) s w_k, started from its stationary distribution, so
-    # its standard deviation is s throughout (a first-order filter of white noise).
-    a = math.exp(-1.0 / (RATE * T_GM))
-    drive = rng.standard_normal(n) * SIGMA_GM * math.sqrt(1.0 - a * a)
-    start = rng.standard_normal() * SIGMA_GM
-    markov = lfilter([1.0], [1.0, -a], drive, zi=[a * start])[0]
-    return white + walk + markov
+def record() -> np.ndarray:
+    """The gyroscope's x axis at rest (rad/s), shape (RATE * DURATION,)."""
+    gyroscope = quadsim.Gyroscope(noise_density=N, random_walk=K, bias_instability=B,
+                                  bias_time=T_GM)  # fmt: skip
+    imu = quadsim.Imu(rate=RATE, gyroscope=gyroscope)
+    return quadsim.stationary_imu(imu, DURATION, seed=SEED)[:, 3]
 
 
 def main() -> None:
-    rng = np.random.default_rng(SEED)
-    samples = record(rng)
+    samples = record()
     result = quadsim.allan_deviation(samples, RATE)
     fit = quadsim.fit_noise(result)
     fine = np.logspace(math.log10(result.tau[0]), math.log10(result.tau[-1]), 2000)
-    truth = {
-        "noise_density": N,
-        "bias_instability": float(true_adev(fine).min() / BIAS_FLOOR),
-        "random_walk": K,
-    }
+    # B alone sets the Gauss-Markov term's peak at 0.664 B; the sum's floor lies above it
+    # where white noise and random walk still add, and that floor is what a fit reads.
+    floor = float(true_adev(fine).min() / BIAS_FLOOR)
+    truth = {"noise_density": N, "bias_instability": floor, "random_walk": K}
+    print(f"bias instability given B = {B:g} rad/s; the exact sum's floor / 0.664 = {floor:.3g}")
     figure = allan_figure(
         result, fit, unit="rad/s",
-        title=f"simulated gyroscope at rest: {DURATION / 3600:g} h at {RATE:g} Hz",
+        title=f"quadsim's gyroscope model at rest: {DURATION / 3600:g} h at {RATE:g} Hz",
     )  # fmt: skip
     figure.axes[0].plot(result.tau, true_adev(result.tau), color="grey", linewidth=0.8,
-                        label="exact deviation of the simulated process")  # fmt: skip
+                        label="exact deviation of the modelled process")  # fmt: skip
     figure.axes[0].legend(fontsize=8, loc="upper right")
     OUT.parent.mkdir(parents=True, exist_ok=True)
     write_allan_figure(figure, OUT)

@@ -17,10 +17,12 @@ import allantools
 import numpy as np
 import pytest
 
-from quadsim import simulate
+from cli_helpers import run_cli, stderr_lines
+from quadsim import load_scenario, simulate
 from quadsim._jit import layout
 from quadsim.analysis.allan import allan_deviation
 from quadsim.engine.sensing import stationary_imu
+from quadsim.io.sensor_record import read_sensor_record
 from quadsim.physics.dynamics import quaternion_from_euler, rotation_earth_to_body
 from quadsim.physics.sensor_config import (
     Accelerometer,
@@ -204,3 +206,53 @@ def test_bias_instability_is_the_floor_of_the_allan_deviation():
         peaks.append(theirs[0])
     assert np.mean(peaks) == pytest.approx(np.sqrt(2 * np.log(2) / np.pi) * floor, rel=0.08)
     assert pytest.approx(0.6174, abs=1e-4) == GM_PEAK
+
+
+# --- The run folder -----------------------------------------------------------------------
+SCENARIO = """
+name = "sensed"
+[simulation]
+duration = 1.0
+[sensors]
+seed = 2
+[sensors.imu]
+rate = 500.0
+[sensors.imu.gyroscope]
+noise_density = 1e-3
+[sensors.barometer]
+rate = 100.0
+noise = 0.1
+"""
+
+
+def test_quadsim_run_writes_sensors_csv_and_its_figure_and_quadsim_allan_reads_it(tmp_path):
+    scenario = tmp_path / "sensed.toml"
+    scenario.write_text(SCENARIO)
+    out = tmp_path / "run"
+    completed = run_cli("run", str(scenario), "--out", str(out))
+    assert completed.returncode == 0, completed.stderr
+    assert (out / "sensors.png").is_file()
+    header = (out / "sensors.csv").read_text().splitlines()[0].split(",")
+    assert header == ["t", "accel_x", "accel_y", "accel_z", "gyro_x", "gyro_y", "gyro_z", "baro_z"]
+    table = np.genfromtxt(out / "sensors.csv", delimiter=",", skip_header=1)
+    direct = load_scenario(scenario).simulate().sensors
+    # Written in the shortest round-trip form: read back bit for bit, nan included.
+    for i, name in enumerate(header):
+        np.testing.assert_array_equal(table[:, i], direct[name])
+    # The barometer's rows between its samples are left out: its record is at 100 Hz.
+    record = read_sensor_record(out, "baro_z")
+    assert record.path.name == "sensors.csv" and record.rate == pytest.approx(100.0)
+    assert read_sensor_record(out, "gyro_x").rate == pytest.approx(500.0)
+    allan = run_cli("allan", str(out), "--column", "gyro_x", "--unit", "rad/s")
+    assert allan.returncode == 0, allan.stderr
+    assert "noise_density" in allan.stdout
+
+
+def test_a_rate_in_a_scenario_file_that_is_not_whole_steps_exits_2_naming_the_key(tmp_path):
+    scenario = tmp_path / "bad.toml"
+    scenario.write_text(SCENARIO.replace("rate = 100.0", "rate = 300.0"))
+    completed = run_cli("run", str(scenario), "--out", str(tmp_path / "run"))
+    assert completed.returncode == 2
+    lines = stderr_lines(completed)
+    assert len(lines) == 1 and "sensors.barometer.rate" in lines[0], completed.stderr
+    assert "Traceback" not in completed.stderr

@@ -40,6 +40,8 @@ TRAJECTORY_FILE = "trajectory.csv"
 #: The onboard sensors' readings (SimulationResult.sensors), when any sensor is fitted: one
 #: row per sample of the fastest, ``nan`` where a sensor did not sample.
 SENSORS_FILE = "sensors.csv"
+#: Their figure: each reading beside the truth it measures.
+SENSORS_FIGURE_FILE = "sensors.png"
 #: What was flown and how it ended (:func:`run_document`); ``quadsim reproduce`` writes none.
 RUN_FILE = "run.json"
 #: The metrics (``quadsim reproduce`` writes them beside its presets' folders).

@@ -17,6 +17,7 @@ from quadsim.analysis.measure import RunOutcome
 from quadsim.io.run_folder import (
     METRICS_FILE,
     OVERVIEW_FILE,
+    SENSORS_FIGURE_FILE,
     listed_files,
     tracking_document,
     write_json,
@@ -25,6 +26,7 @@ from quadsim.io.run_folder import (
     write_trajectory,
 )
 from quadsim.report.figures import flight_figure
+from quadsim.report.sensor_figure import sensor_figure
 from quadsim.report.reproduce import (
     format_overshoot,
     format_seconds,
@@ -95,6 +97,9 @@ def write_run(outcome: RunOutcome, out_dir: str | os.PathLike, source: str | Non
     elif spec.figures:
         figure = flight_figure(result, overview_title(spec))
         written.append(save_figure(figure, root / OVERVIEW_FILE, "png"))
+    if spec.figures and result.sensors is not None:
+        figure = sensor_figure(result, f"{spec.name}: the onboard sensors")
+        written.append(save_figure(figure, root / SENSORS_FIGURE_FILE, "png"))
     written.append(write_run_file(outcome, root, source, [path.name for path in written]))
     return written
 
