@@ -26,7 +26,6 @@ from quadsim.io.run_folder import (
     write_trajectory,
 )
 from quadsim.report.figures import flight_figure
-from quadsim.report.sensor_figure import sensor_figure
 from quadsim.report.reproduce import (
     format_overshoot,
     format_seconds,
@@ -35,6 +34,7 @@ from quadsim.report.reproduce import (
     write_flight_figures,
     write_metrics,
 )
+from quadsim.report.sensor_figure import sensor_figure
 from quadsim.sim.run_spec import RunSpec
 
 
