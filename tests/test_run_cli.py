@@ -185,6 +185,22 @@ def check_sensors(result, spec):
     assert result["theta"][late].mean() == pytest.approx(1.0 + 0.001, abs=2e-4)
 
 
+def check_crazyflie2_sensors(result, spec):
+    # Its IMU at 500 Hz, barometer at 50 Hz, motion capture at 100 Hz (1 % dropouts): the
+    # readings follow the truth within their noise; the flight is crazyflie2_step's.
+    s = result.sensors
+    assert s["t"][1] == pytest.approx(0.002)
+    gyro = np.isfinite(s["gyro_x"])
+    assert gyro.all()
+    rows = np.searchsorted(result.t, s["t"])
+    error = s["gyro_y"] - result["q"][rows]
+    assert 0.0 < error.std() < 3 * 2.44e-4 * np.sqrt(500.0)
+    baro = np.isfinite(s["baro_z"])
+    assert baro.sum() == 301 and np.abs(s["baro_z"][baro] - result["z"][rows][baro]).max() < 0.5
+    lost = np.isnan(s["mocap_x"][::5])
+    assert 0 < lost.sum() < 0.05 * lost.size
+
+
 def check_open_loop_rotor_speeds(result, spec):
     # Equal rotor speeds give no torque: the start's roll and rates are kept exactly.
     np.testing.assert_array_equal(result["phi"], 0.1)

@@ -284,12 +284,18 @@ def test_every_scenario_table_and_key_is_a_sweepable_path():
     assert set(schema["controller"]["pid"]) == {"altitude", "roll", "pitch", "yaw"}
     assert set(schema["setpoints"]) >= {"z", "phi", "theta", "psi", "step_time"}
     assert set(schema["wind"]) == {"constant", "step", "gust", "turbulence"}
-    assert set(schema["sensors"]) == {"seed", "noise", "bias"}
+    assert set(schema["sensors"]) == {
+        "seed", "noise", "bias", "imu", "barometer", "magnetometer", "gps", "mocap", "rangefinder",
+    }  # fmt: skip
+    assert set(schema["sensors"]["imu"]) == {
+        "rate", "lever_arm", "cutoff", "accelerometer", "gyroscope",
+    }  # fmt: skip
     assert set(schema["aerodynamics"]) == {"linear_drag", "quadratic_drag", "rotational_damping"}
     assert set(schema["ground"]) == {"enabled", "touchdown_speed", "friction"}
     paths = set(schema_paths())
     for path in ("controller.pid.altitude.ki", "controller.pid.yaw.tracking_time",
-                 "wind.turbulence.seed", "sensors.noise.z", "simulation.dt"):  # fmt: skip
+                 "wind.turbulence.seed", "sensors.noise.z", "simulation.dt",
+                 "sensors.imu.gyroscope.noise_density", "sensors.gps.latency"):  # fmt: skip
         assert path in paths, path
 
 

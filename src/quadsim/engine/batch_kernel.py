@@ -447,7 +447,7 @@ def _fly_each(plant, variant, inputs, tables, law, settings, workers, out):
         # shared cache lines made two threads slower than one (benchmarks/bench_step.py).
         chunk = (vehicles + workers - 1) // workers
         # Batched flights log no sensor readings (an empty sensor log: none are sampled).
-        no_sensors, no_history = np.empty((0, N_SENSOR_LOG)), np.empty((1, N_HISTORY))
+        no_readings, no_history = np.empty((0, N_SENSOR_LOG)), np.empty((1, N_HISTORY))
         for v in range(w * chunk, min(vehicles, (w + 1) * chunk)):
             end = fly_plant(
                 plant,
@@ -456,7 +456,7 @@ def _fly_each(plant, variant, inputs, tables, law, settings, workers, out):
                 shared,
                 law,
                 flown,
-                FlightLog(log=log, acc=acc, column=v, sensors=no_sensors, history=no_history),
+                FlightLog(log=log, acc=acc, column=v, readings=no_readings, history=no_history),
             )
             status[v] = end.status
             n_valid[v] = end.samples

@@ -150,9 +150,9 @@ class FlightLog(NamedTuple):
     #: (layout.N_ACCUMULATOR rows, N_ACCUMULATOR_SINGLE for MEASURE_SEED)
     acc: np.ndarray
     column: int  #: the column of ``acc``
-    #: (rows, quadsim.physics.sensors.N_SENSOR_LOG) the sensors' readings, NaN where none
-    #: sampled; (0, N_SENSOR_LOG) when the flight logs none
-    sensors: np.ndarray
+    #: (rows, quadsim.physics.sensors.N_SENSOR_LOG) the onboard sensors' readings, NaN where
+    #: none sampled; (0, N_SENSOR_LOG) when the flight logs none
+    readings: np.ndarray
     #: (rows, quadsim.engine.sensing.N_HISTORY) the ring buffer of the recent truth that
     #: late sensors read; one row when none is late
     history: np.ndarray

@@ -758,7 +758,7 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, law, settings, ou
     u, w_sq, saturated, gust = state.u, state.w_sq, state.saturated, state.gust
     sensors = state.sensors
     # Only single flights give a sensor log to fill (quadsim.engine.sensing).
-    sensing = len(variant.general) > 0 and setup.sensing and out.sensors.shape[0] > 0
+    sensing = len(variant.general) > 0 and setup.sensing and out.readings.shape[0] > 0
     wind = (0.0, 0.0, 0.0)
     # The log's next row, and the sample it is for (logging starts at sample 0). int64,
     # not the literal 0: numba would compile log_sample for each type the row takes.
@@ -786,7 +786,7 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, law, settings, ou
             wind = current_wind(gust, wind_events, dryden_c, t, turbulence)
         if sensing:
             sensors = sense(k, t, h, x, observed, u + memory.w_command, wind, plant, sensors,
-                            setup.sensor_block, setup.sensor_keys, out.sensors,
+                            setup.sensor_block, setup.sensor_keys, out.readings,
                             out.history)  # fmt: skip
         if record_every > 0 and k == row_sample:
             log_sample(log, row, observed, rotors_of(x), u, w_sq, saturated, wind, setup.mixer,

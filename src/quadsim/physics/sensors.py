@@ -136,6 +136,13 @@ def reading_columns(block: np.ndarray) -> dict:
     return columns
 
 
+def log_every(fitted: dict, dt: float) -> int:
+    """Plant steps between the sensor log's rows for the sensors ``fitted`` at step ``dt``
+    (0 if none), their rates rounded to whole steps: for sizing the log before
+    :func:`sensor_block` checks the rates."""
+    return math.gcd(*(max(1, round(1.0 / (record.rate * dt))) for record in fitted.values()))
+
+
 def sensor_rows(block: np.ndarray, n: int) -> int:
     """Rows of the sensor log of a flight of ``n`` samples (0 if no sensor is fitted)."""
     every = int(block[EVERY])

@@ -293,7 +293,7 @@ def kernel_arguments(
             log=np.zeros((recorded.size, layout.N_LOG)),
             acc=np.zeros((N_ACCUMULATOR_SINGLE if measure else 0, 1)),
             column=0,
-            sensors=np.full((sensor_rows(arrays.sensor_block, n), N_SENSOR_LOG), np.nan),
+            readings=np.full((sensor_rows(arrays.sensor_block, n), N_SENSOR_LOG), np.nan),
             history=np.zeros((history_rows(arrays.sensor_block), N_HISTORY)),
         ),
         setpoints=setpoints,
@@ -448,7 +448,7 @@ def _readings(call: KernelCall, n_valid: int) -> dict | None:
     rows = sensor_rows(block, n_valid)
     if rows == 0:
         return None
-    log = call.out.sensors[:rows]
+    log = call.out.readings[:rows]
     return {name: log[:, column] for name, column in reading_columns(block).items()}
 
 

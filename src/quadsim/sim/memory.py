@@ -11,7 +11,7 @@ from quadsim._jit import layout
 from quadsim.engine.accumulators import (
     N_ACCUMULATOR_SINGLE,
 )
-from quadsim.physics.sensors import N_SENSOR_LOG, sensor_block, sensor_rows
+from quadsim.physics.sensors import N_SENSOR_LOG, log_every
 from quadsim.sim.options import ModelOptions
 from quadsim.sim.scenario import StepScenario
 
@@ -184,8 +184,8 @@ def flight_memory(scenario: StepScenario, options: ModelOptions, record_every: i
     rows = (n + record_every - 1) // record_every
     logged = rows * _FLOAT * (layout.N_LOG + 2 + layout.N_SETPOINT)
     acc = N_ACCUMULATOR_SINGLE * _FLOAT if record_every > 1 else 0
-    block = sensor_block(options.sensors.fitted, scenario.dt)
-    sensed = sensor_rows(block, n) * N_SENSOR_LOG * _FLOAT
+    every = log_every(options.sensors.fitted, scenario.dt)
+    sensed = (-(-n // every) if every else 0) * N_SENSOR_LOG * _FLOAT
     return logged + acc + sensed + _tracking_tables(n, options)
 
 
