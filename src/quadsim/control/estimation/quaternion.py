@@ -1,0 +1,101 @@
+"""Small compiled quaternion helpers the estimators need beyond :mod:`quadsim.physics.dynamics`.
+
+Conventions are those of the plant (:mod:`quadsim.physics.dynamics`): a quaternion is
+(qw, qx, qy, qz), scalar first, Hamilton product, and rotates body-frame vectors into the
+Earth frame (z up). The rotation matrix of a quaternion is
+:func:`quadsim.physics.dynamics.quaternion_to_rotation`. Attitude errors are *local*
+(right, body-frame) rotation vectors: q_true = q_est ⊗ Exp(δθ) (Solà 2017, §4.1 and §5,
+his default).
+
+Everything takes and returns floats or tuples of floats, so compiled callers keep them in
+registers; nothing allocates.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+#: Below this angle (rad) Exp and Log use their Taylor series: sin(x)/x and its inverse
+#: lose digits near zero; at 1e-4 rad the dropped terms are below 1e-17 relative.
+SMALL_ANGLE = 1.0e-4
+
+
+@njit(cache=True, inline="always")
+def quaternion_product(a, b):
+    """Hamilton product a ⊗ b of two quaternions (scalar first), Solà 2017 §1.2."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
+
+
+@njit(cache=True, inline="always")
+def rotation_vector_quaternion(vx, vy, vz):
+    """Exp of a rotation vector (rad): the unit quaternion of angle |v| about v/|v|.
+
+    q = (cos(|v|/2), sin(|v|/2) v/|v|), Solà 2017 §2.4; below :data:`SMALL_ANGLE` its
+    Taylor series to the fourth order.
+    """
+    angle2 = vx * vx + vy * vy + vz * vz
+    if angle2 < SMALL_ANGLE * SMALL_ANGLE:
+        scale = 0.5 - angle2 / 48.0
+        return 1.0 - angle2 / 8.0, scale * vx, scale * vy, scale * vz
+    angle = math.sqrt(angle2)
+    scale = math.sin(0.5 * angle) / angle
+    return math.cos(0.5 * angle), scale * vx, scale * vy, scale * vz
+
+
+@njit(cache=True, inline="always")
+def quaternion_rotation_vector(qw, qx, qy, qz):
+    """Log of a unit quaternion: its rotation vector (rad), the shorter way round.
+
+    The inverse of :func:`rotation_vector_quaternion` (Solà 2017 §2.4); q and -q give
+    the same rotation vector, of angle at most pi.
+    """
+    if qw < 0.0:
+        qw, qx, qy, qz = -qw, -qx, -qy, -qz
+    sin_half = math.sqrt(qx * qx + qy * qy + qz * qz)
+    if sin_half < 0.5 * SMALL_ANGLE:
+        scale = 2.0 / qw
+    else:
+        scale = 2.0 * math.atan2(sin_half, qw) / sin_half
+    return scale * qx, scale * qy, scale * qz
+
+
+@njit(cache=True, inline="always")
+def normalised(q):
+    """The quaternion divided by its norm (integration drifts off the unit sphere)."""
+    inverse = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return q[0] * inverse, q[1] * inverse, q[2] * inverse, q[3] * inverse
+
+
+@njit(cache=True, inline="always")
+def skew(vx, vy, vz):
+    """The cross-product matrix [v]×, with [v]× w = v × w (Solà 2017 §1.2), row by row."""
+    return ((0.0, -vz, vy), (vz, 0.0, -vx), (-vy, vx, 0.0))
+
+
+@njit(cache=True, inline="always")
+def matrix_vector(m, x, y, z):
+    """The product of a 3x3 matrix (tuple of rows) and the vector (x, y, z)."""
+    return (
+        m[0][0] * x + m[0][1] * y + m[0][2] * z,
+        m[1][0] * x + m[1][1] * y + m[1][2] * z,
+        m[2][0] * x + m[2][1] * y + m[2][2] * z,
+    )
+
+
+@njit(cache=True, inline="always")
+def transposed_matrix_vector(m, x, y, z):
+    """The product of the transpose of a 3x3 matrix (tuple of rows) and (x, y, z)."""
+    return (
+        m[0][0] * x + m[1][0] * y + m[2][0] * z,
+        m[0][1] * x + m[1][1] * y + m[2][1] * z,
+        m[0][2] * x + m[1][2] * y + m[2][2] * z,
+    )
