@@ -61,9 +61,7 @@ class MekfNoise(namedtuple("MekfNoise", ["gyro_density", "gyro_bias_walk"])):
 
 
 class EskfNoise(
-    namedtuple(
-        "EskfNoise", ["accel_density", "gyro_density", "accel_bias_walk", "gyro_bias_walk"]
-    )
+    namedtuple("EskfNoise", ["accel_density", "gyro_density", "accel_bias_walk", "gyro_bias_walk"])
 ):
     """Process noise of the error-state EKF, from the IMU's datasheet (Solà 2017 §5.4.3).
 
