@@ -113,7 +113,7 @@ class Truth:
 def truth(duration: float = DURATION, rate: float = IMU_RATE) -> Truth:
     """The analytic flight sampled at the IMU's rate, with the exact increments as IMU."""
     dt = 1.0 / rate
-    t = np.arange(int(round(duration * rate)) + 1) * dt
+    t = np.arange(round(duration * rate) + 1) * dt
     p, v, _ = position(t)
     rot = rotations(t)
     step = rot[:-1].inv() * rot[1:]
@@ -132,7 +132,7 @@ def every(rate: float, n: int) -> np.ndarray:
     """Rows (of n IMU samples) at which a sensor of ``rate`` Hz samples; none for 0 Hz."""
     mask = np.zeros(n, dtype=bool)
     if rate > 0.0:
-        mask[:: int(round(IMU_RATE / rate))] = True
+        mask[:: round(IMU_RATE / rate)] = True
         mask[0] = False  # the first estimate is the prior, to check P_0 too
     return mask
 

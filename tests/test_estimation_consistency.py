@@ -9,18 +9,13 @@ the standard deviations it reports.
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
+import estimation_flight as flight_data
 from quadsim.analysis.consistency import chi_square_band, nees
-
-sys.path.insert(0, str(Path(__file__).parent))
-import estimation_flight as flight_data  # noqa: E402
 
 RUNS = 200
 #: Times checked (s): the prior, then four points of the 5 s flight.
@@ -51,7 +46,7 @@ def test_eskf_nees_lies_in_its_chi_square_band_and_its_std_matches_p(config):
     truth = flight_data.truth()
     rng = np.random.default_rng(2026)
     n = truth.t.size
-    rows = [int(round(t * flight_data.IMU_RATE)) for t in CHECK_TIMES]
+    rows = [round(t * flight_data.IMU_RATE) for t in CHECK_TIMES]
     buffers = (np.empty((n, 16)), np.empty((n, 15, 15)))
     values = np.empty((RUNS, len(rows)))
     final_errors = np.empty((RUNS, 15))
@@ -80,7 +75,7 @@ def test_an_overconfident_filter_fails_the_band():
     for _ in range(50):
         errors, covariances = flight_data.simulate_run(truth, flight_data.MOCAP, rng)
         values.append(nees(errors[-1], covariances[-1] / 2.0))
-    low, high = chi_square_band(15, 50)
+    _low, high = chi_square_band(15, 50)
     assert np.mean(values) > high
 
 

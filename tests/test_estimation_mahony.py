@@ -11,19 +11,13 @@ here), which bounds the agreement the reference allows.
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
+import ahrs.filters
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+import estimation_flight as flight_data
 from quadsim.control.estimation import MahonyGains, mahony_update, mahony_update_field
-
-ahrs = pytest.importorskip("ahrs")
-
-sys.path.insert(0, str(Path(__file__).parent))
-import estimation_flight as flight_data  # noqa: E402
 
 KP, KI = 1.0, 0.3  # the paper's experimental gains (Mahony et al. 2008, §VI)
 

@@ -8,13 +8,11 @@ and the reset G. Step for step to 1e-9; and on a known flight the filter recover
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+import estimation_flight as flight_data
 from quadsim.control.estimation import (
     MekfNoise,
     mekf_arrays,
@@ -22,9 +20,6 @@ from quadsim.control.estimation import (
     mekf_correct_magnetometer,
     mekf_predict,
 )
-
-sys.path.insert(0, str(Path(__file__).parent))
-import estimation_flight as flight_data  # noqa: E402
 
 NOISE = MekfNoise(gyro_density=0.003, gyro_bias_walk=5e-4)
 FIELD = np.array([0.0, 21.0, -43.0])

@@ -61,10 +61,7 @@ def quaternion_rotation_vector(qw, qx, qy, qz):
     if qw < 0.0:
         qw, qx, qy, qz = -qw, -qx, -qy, -qz
     sin_half = math.sqrt(qx * qx + qy * qy + qz * qz)
-    if sin_half < 0.5 * SMALL_ANGLE:
-        scale = 2.0 / qw
-    else:
-        scale = 2.0 * math.atan2(sin_half, qw) / sin_half
+    scale = 2.0 / qw if sin_half < 0.5 * SMALL_ANGLE else 2.0 * math.atan2(sin_half, qw) / sin_half
     return scale * qx, scale * qy, scale * qz
 
 
