@@ -24,7 +24,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 import estimation_flight as flight_data  # noqa: E402  (the tests' flight, not a copy)
-
 from quadsim.analysis.consistency import chi_square_band, nees  # noqa: E402
 
 OUT = ROOT / "docs" / "figures" / "estimation"
@@ -44,15 +43,17 @@ def estimate_figure(truth) -> Figure:
         (11, "δb_a,z (mm/s²)", 1e3),
     )
     for ax, (index, label, scale) in zip(axes, rows, strict=True):
-        ax.plot(truth.t, scale * errors[:, index], lw=0.8, label="truth − estimate")
+        ax.plot(truth.t, scale * errors[:, index], lw=0.8, label="truth - estimate")
         ax.fill_between(truth.t, -3 * scale * sigma[:, index], 3 * scale * sigma[:, index],
-                        color="C1", alpha=0.25, label="±3σ of the filter")  # fmt: skip
+                        color="C1", alpha=0.25, label=r"$\pm 3\sigma$ of the filter")  # fmt: skip
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[0].legend(loc="upper right")
     axes[-1].set_xlabel("t (s)")
-    figure.suptitle("ESKF, IMU 500 Hz, GPS 10 Hz, barometer and magnetometer 50 Hz: one run;\n"
-                    "errors (truth − estimate) and ±3σ")
+    figure.suptitle(
+        "ESKF, IMU 500 Hz, GPS 10 Hz, barometer and magnetometer 50 Hz: one run;\n"
+        "errors (truth - estimate) and $\\pm 3\\sigma$"
+    )
     figure.tight_layout()
     return figure
 
