@@ -15,11 +15,13 @@ from __future__ import annotations
 SLOW_FIRST = (
     "test_stepping.py",  # 80 s: the stepper's four loop variants
     "test_envs.py",  # 59 s: the environments' kernel, both bodies
+    "test_estimation_consistency.py",  # 55 s: the ESKF's replay compiles, then 400 flights
     "test_report_browser.py",  # 43 s: chromium
     "test_batch.py",  # 37 s: the batch loops beyond the seed's
     "test_sweep.py",  # 38 s
     "test_tuning.py",  # 38 s
     "test_sweep_cli.py",  # 35 s
+    "test_estimation_eskf.py",  # 28 s
     "test_compile_cache.py",  # 27 s
     "test_outputs.py",  # 25 s
     "test_report_html.py",  # 22 s
