@@ -100,6 +100,42 @@ def _transition_column(src, j, dst, A, B, C, dt):
         dst[j, DBG + r] = src[DBG + r, j]
 
 
+@njit(cache=True, inline="always")
+def _transition_upper(src, j, P, A, B, C, dt):
+    """P[j, c] = P[c, j] = (F_x times column j of src)_c for the blocks from j's on.
+
+    The second product F_x (F_x P)ᵀ is symmetric: only the blocks on and right of the
+    diagonal are computed (60 % of the rows' work), each written to both triangles.
+    """
+    block = j // 3
+    for r in range(3):
+        if block == 0:
+            value = src[DP + r, j] + dt * src[DV + r, j]
+            P[j, DP + r] = value
+            P[DP + r, j] = value
+        if block <= 1:
+            value = (
+                src[DV + r, j]
+                + A[r][0] * src[DTHETA, j] + A[r][1] * src[DTHETA + 1, j]
+                + A[r][2] * src[DTHETA + 2, j]
+                + B[r][0] * src[DBA, j] + B[r][1] * src[DBA + 1, j] + B[r][2] * src[DBA + 2, j]
+            )  # fmt: skip
+            P[j, DV + r] = value
+            P[DV + r, j] = value
+        if block <= 2:
+            value = (
+                C[r][0] * src[DTHETA, j] + C[r][1] * src[DTHETA + 1, j]
+                + C[r][2] * src[DTHETA + 2, j] - dt * src[DBG + r, j]
+            )  # fmt: skip
+            P[j, DTHETA + r] = value
+            P[DTHETA + r, j] = value
+        if block <= 3:
+            P[j, DBA + r] = src[DBA + r, j]
+            P[DBA + r, j] = src[DBA + r, j]
+        P[j, DBG + r] = src[DBG + r, j]
+        P[DBG + r, j] = src[DBG + r, j]
+
+
 @njit(cache=True)
 def eskf_predict(nominal, P, work, accel, gyro, dt, noise, g):
     """Propagate the nominal state and the covariance over one IMU period, in place.
@@ -108,7 +144,8 @@ def eskf_predict(nominal, P, work, accel, gyro, dt, noise, g):
     and R = R(q) at the start of the period,
     p ← p + v Δt + ½ (R a + g_vec) Δt², v ← v + (R a + g_vec) Δt, q ← q ⊗ Exp(ω Δt).
     Covariance: P ← F_x P F_xᵀ + Q_i, F_x of eq. (269) applied block by block (its
-    sparsity: about 2 000 flops, not 2 x 15³), Q_i diagonal with blocks
+    sparsity, and only the second product's upper triangle: about 1 500 flops, not
+    2 x 15³), Q_i diagonal with blocks
     V_i = N_a² Δt I, Θ_i = N_g² Δt I, A_i = K_a² Δt I, Ω_i = K_g² Δt I: Solà's σ² Δt² for
     the white noises with his discrete standard deviation σ = N / √Δt, and σ² Δt for the
     bias random walks with σ = K (docs/estimation.md, "Noise parameters").
@@ -173,16 +210,12 @@ def eskf_predict(nominal, P, work, accel, gyro, dt, noise, g):
         (Rt[0][1], Rt[1][1], Rt[2][1]),
         (Rt[0][2], Rt[1][2], Rt[2][2]),
     )
-    # (F P)ᵀ into the work rows, then F (F P)ᵀ, which is F P Fᵀ transposed: P is symmetric.
+    # (F P)ᵀ into the work rows, then F (F P)ᵀ = F P Fᵀ (P is symmetric), its upper
+    # triangle mirrored so that P stays exactly symmetric.
     for j in range(ERROR_SIZE):
         _transition_column(P, j, work, A, B, C, dt)
     for j in range(ERROR_SIZE):
-        _transition_column(work, j, P, A, B, C, dt)
-    for i in range(ERROR_SIZE):
-        for j in range(i + 1, ERROR_SIZE):
-            s = 0.5 * (P[i, j] + P[j, i])
-            P[i, j] = s
-            P[j, i] = s
+        _transition_upper(work, j, P, A, B, C, dt)
     white_v = noise.accel_density * noise.accel_density * dt
     white_theta = noise.gyro_density * noise.gyro_density * dt
     walk_a = noise.accel_bias_walk * noise.accel_bias_walk * dt
