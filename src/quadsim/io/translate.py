@@ -36,6 +36,7 @@ from quadsim.physics.params import (
     inertia_triangle,
     preset,
 )
+from quadsim.physics.sensor_config import SENSORS
 from quadsim.physics.wind import Wind
 from quadsim.sim.options import (
     Actuator,
@@ -339,6 +340,17 @@ def read_options(
         found = {name: value for name, value in found.items() if value is not None}
         return dataclasses.replace(base, **{**found, **fixed})
 
+    def library_sensors(table: FileTable, base: Sensors) -> Sensors:
+        """``base`` with a library vehicle's own sensor (its file's ``[sensors.KEY]``) for each
+        sensor table the file gives, whose keys it leaves out take the vehicle's values; a
+        sensor the file does not give stays unfitted, as on the seed's presets."""
+        if not real:
+            return base
+        own_sensors = {key: chosen.sensor(key) for key, _ in SENSORS if key in table}
+        return dataclasses.replace(
+            base, **{key: record for key, record in own_sensors.items() if record is not None}
+        )
+
     actuator_table = root.table("actuator")
     actuator = _declared(
         source, actuator_table, Actuator,
@@ -353,10 +365,13 @@ def read_options(
         else still
     )
     sensors = (
-        _declared(source, root.table("sensors"), Sensors, defaults.sensors)
+        _declared(
+            source, root.table("sensors"), Sensors,
+            library_sensors(root.table("sensors"), defaults.sensors),
+        )
         if "sensors" in root
         else defaults.sensors
-    )
+    )  # fmt: skip
     return build(
         source,
         "simulation",

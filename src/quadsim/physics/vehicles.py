@@ -19,12 +19,18 @@ inertia), ``[aerodynamics]`` (drag), ``[gains]`` (PD gains of the seed's
 controller that hover and settle a step on this vehicle, with the ``quadsim
 tune`` commands that found them) and ``[published]`` (figures the sources
 print, such as a hover speed, which ``tests/test_vehicles.py`` checks quadsim's
-own figures against). The seed report's two presets are in the library too,
+own figures against), and the onboard sensors' tables ``[sensors.imu]``,
+``[sensors.imu.accelerometer]``, ``[sensors.imu.gyroscope]``, ``[sensors.barometer]``,
+... (:data:`SENSOR_SECTIONS`, keys as :mod:`quadsim.physics.sensor_config` declares them),
+from the sensors' datasheets. The seed report's two presets are in the library too,
 built from :func:`quadsim.physics.params.preset`.
 
 A scenario flies one with ``[vehicle] preset = "NAME"``; every key can still be
 overridden. A library vehicle flies with its rotors (``actuator.model =
 "rotors"``, its limits and lag) and its drag unless the scenario says otherwise.
+Its sensors are fitted only where the scenario gives their table (``[sensors.imu]``,
+even empty): the vehicle's values are then the defaults of the keys the table
+leaves out (:meth:`Vehicle.sensor`).
 """
 
 from __future__ import annotations
@@ -35,6 +41,7 @@ from dataclasses import dataclass, fields
 from functools import cache
 from importlib import resources
 
+from quadsim._util import declare
 from quadsim.physics.mixer import FRAMES
 from quadsim.physics.params import (
     INERTIA_FIELDS,
@@ -48,6 +55,7 @@ from quadsim.physics.params import (
     out_of_range,
     preset,
 )
+from quadsim.physics.sensor_config import SENSORS
 
 #: Sections of a vehicle file and the keys each must (``True``) or may (``False``) give.
 SECTIONS = {
@@ -68,6 +76,40 @@ UNITS = {
     "hover_speed": "rad/s", "hover_speed_rpm": "rpm", "thrust_to_weight": "",
 }  # fmt: skip
 _VALUE_KEYS = ("value", "source", "published", "conversion", "note")
+
+
+def _sensor_sections() -> dict[str, type]:
+    """Each sensor table a vehicle file may give, by its dotted name, and its record."""
+    sections = {}
+    for key, record in SENSORS:
+        sections[f"sensors.{key}"] = record
+        for f, spec in declare.declared(record):
+            if spec.key["kind"] == "table":
+                sections[f"sensors.{key}.{spec.name or f.name}"] = declare.table_type(f)
+    return sections
+
+
+#: The sensor tables of a vehicle file (``"sensors.imu.gyroscope"``) and their records
+#: (:data:`quadsim.physics.sensor_config.SENSORS` and their sub-tables).
+SENSOR_SECTIONS = _sensor_sections()
+
+
+def _numbers_of(record: type) -> dict[str, tuple[str, object]]:
+    """The keys of ``record`` that hold a number or a vector: key -> (field name, spec)."""
+    return {
+        spec.name or f.name: (f.name, spec)
+        for f, spec in declare.declared(record)
+        if spec.key["kind"] in ("number", "vector")
+    }
+
+
+def unit(section: str, key: str) -> str:
+    """The unit of ``key`` in ``section``: a sensor's from its declaration, else :data:`UNITS`."""
+    if section in SENSOR_SECTIONS:
+        return _numbers_of(SENSOR_SECTIONS[section])[key][1].key["unit"]
+    return UNITS.get(key, "")
+
+
 _DATA = "vehicle_data"
 
 
@@ -107,7 +149,8 @@ class Vehicle:
     sources : dict of str to str
         Citation of each source key.
     values : dict of str to dict of str to Value
-        By section of :data:`SECTIONS`, plus ``"published"``.
+        By section of :data:`SECTIONS`, plus ``"published"`` and the sensor sections of
+        :data:`SENSOR_SECTIONS` the file gives.
     ideal : bool
         Flies with the ideal actuator by default (the seed's presets) instead of its rotors.
     """
@@ -124,6 +167,22 @@ class Vehicle:
         """The value of ``key`` in ``section``, or None if the vehicle does not give it."""
         entry = self.values.get(section, {}).get(key)
         return None if entry is None else entry.value
+
+    def sensor(self, key: str):
+        """The onboard sensor ``key`` (``"imu"``, ``"barometer"``, ... of
+        :data:`~quadsim.physics.sensor_config.SENSORS`) with this vehicle's values and the
+        declared defaults elsewhere, or None if the vehicle gives none of its values."""
+        return self._record(f"sensors.{key}", SENSOR_SECTIONS[f"sensors.{key}"])
+
+    def _record(self, section: str, record: type):
+        numbers = _numbers_of(record)
+        given = {numbers[k][0]: v.value for k, v in self.values.get(section, {}).items()}
+        for f, spec in declare.declared(record):
+            if spec.key["kind"] == "table":
+                table = self._record(f"{section}.{spec.name or f.name}", declare.table_type(f))
+                if table is not None:
+                    given[f.name] = table
+        return record(**given) if given else None
 
     @property
     def params(self) -> VehicleParams:
@@ -184,6 +243,43 @@ def _value(where: str, entry, sources: dict, vector: bool) -> Value:
     return Value(value, **{k: str(entry[k]) for k in _VALUE_KEYS[1:] if k in entry})
 
 
+def _sensor_values(where: str, document: dict, sources: dict) -> dict:
+    """The value tables of a file's ``[sensors.*]`` sections, by dotted section name."""
+    found = {}
+
+    def read(section: str, table, record: type) -> None:
+        if not isinstance(table, dict):
+            raise ValueError(f"{where}: [{section}] must be a table")
+        numbers = _numbers_of(record)
+        tables = {
+            spec.name or f.name: declare.table_type(f)
+            for f, spec in declare.declared(record)
+            if spec.key["kind"] == "table"
+        }
+        for key in sorted(set(table) - set(numbers) - set(tables)):
+            raise ValueError(f"{where}: [{section}] has no key {key!r}")
+        values = {
+            key: _value(
+                f"{where}: {section}.{key}", entry, sources, numbers[key][1].key["kind"] == "vector"
+            )
+            for key, entry in table.items()
+            if key in numbers
+        }
+        if values:
+            found[section] = values
+        for key, item in tables.items():
+            if key in table:
+                read(f"{section}.{key}", table[key], item)
+
+    sensors = document.get("sensors", {})
+    for key in sorted(set(sensors) - {key for key, _ in SENSORS}):
+        raise ValueError(f"{where}: [sensors] has no sensor {key!r}")
+    for key, record in SENSORS:
+        if key in sensors:
+            read(f"sensors.{key}", sensors[key], record)
+    return found
+
+
 def parse_vehicle(name: str, document: dict) -> Vehicle:
     """The vehicle a file's tables describe (``tomllib.loads`` of it).
 
@@ -200,7 +296,7 @@ def parse_vehicle(name: str, document: dict) -> Vehicle:
     if document["frame"] not in FRAMES:
         raise ValueError(f"{where}: frame must be one of {', '.join(FRAMES)}")
     sources = {str(k): str(v) for k, v in document["sources"].items()}
-    known = {"title", "frame", "note", "sources", "published", *SECTIONS}
+    known = {"title", "frame", "note", "sources", "published", "sensors", *SECTIONS}
     unknown = sorted(set(document) - known)
     if unknown:
         raise ValueError(f"{where}: unknown table or key {unknown[0]!r}")
@@ -219,6 +315,7 @@ def parse_vehicle(name: str, document: dict) -> Vehicle:
         key: _value(f"{where}: published.{key}", entry, sources, False)
         for key, entry in document.get("published", {}).items()
     }
+    values.update(_sensor_values(where, document, sources))
     vehicle = Vehicle(
         name, str(document["title"]), document["frame"], str(document.get("note", "")),
         sources, values,
@@ -235,6 +332,11 @@ def parse_vehicle(name: str, document: dict) -> Vehicle:
         raise ValueError(f"{where}: actuator.max_speed must exceed actuator.min_speed")
     if vehicle.hover_speed() >= vehicle.number("actuator", "max_speed"):
         raise ValueError(f"{where}: the rotors cannot carry the weight below actuator.max_speed")
+    for key, _ in SENSORS:
+        try:
+            vehicle.sensor(key)  # checks each value against its declaration (range, shape)
+        except ValueError as error:
+            raise ValueError(f"{where}: {error}") from None
     return vehicle
 
 
