@@ -108,10 +108,10 @@ api: $(FULL_STAMP)
 	$(BIN)/python tools/api_docs.py --out out/api
 
 # Everything generated from the code: the schema's tables and JSON Schema, the generated part of
-# docs/vehicles.md after a change to a vehicle file (src/quadsim/physics/vehicle_data/;
+# docs/vehicles.md and docs/sensors.md after a change to a vehicle file (vehicle_data/;
 # tests/test_vehicles.py checks it), and the API reference.
 docs: schema api
-	$(BIN)/python -c "from quadsim.report import vehicles; vehicles.update_doc('docs/vehicles.md')"
+	$(BIN)/python -c "from quadsim.report import vehicles; vehicles.update_doc('docs/vehicles.md'); vehicles.update_sensor_doc('docs/sensors.md')"
 
 # Also the compiled machine code quadsim keeps in the package folder (quadsim cache).
 clean:
