@@ -1,0 +1,211 @@
+"""The sensor presets of the library's vehicles: their datasheet figures, converted to SI units
+as each file says, are the defaults of a scenario's sensor tables on that vehicle (docs/sensors.md,
+"Presets of the library's vehicles")."""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from cli_helpers import run_cli
+from quadsim.io.scenario_file import run_spec_from_dict
+from quadsim.io.table_reader import ScenarioFileError
+from quadsim.physics import vehicles
+from quadsim.physics.sensor_config import Accelerometer, Barometer, Gyroscope, Imu
+from quadsim.report.vehicles import SENSOR_DOC_MARKERS, sensor_markdown
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "src/quadsim/physics/vehicle_data"
+REAL = [name for name, v in vehicles.library().items() if not v.ideal]
+
+#: Standard gravity (m/s²), the g of the datasheets' µg (CGPM 1901, as ISO 80000-3).
+STANDARD_G = 9.80665
+DEGREE = math.pi / 180.0
+#: The ISA's sea-level density (kg/m³): dp/dh = -ρ g turns a pressure into an altitude.
+ISA_DENSITY = 1.225
+
+#: (vehicle, section, key): (the figure as the source prints it, the value in SI units worked
+#: out here from that figure), typed from the datasheets and firmware (not from the files).
+DATASHEET = {
+    # Bosch BMI088 datasheet, Table 4: 190 µg/√Hz on z (160 on x, y); one density, the larger.
+    ("crazyflie2", "sensors.imu.accelerometer", "noise_density"): (
+        "190 µg/√Hz", 190e-6 * STANDARD_G,
+    ),
+    # Table 5: 0.014 °/s/√Hz.
+    ("crazyflie2", "sensors.imu.gyroscope", "noise_density"): ("0.014 °/s/√Hz", 0.014 * DEGREE),
+    # The Crazyflie firmware: ±24 g and ±2000 °/s over 16 bits.
+    ("crazyflie2", "sensors.imu.accelerometer", "range"): ("RANGE_24G", 24 * STANDARD_G),
+    ("crazyflie2", "sensors.imu.accelerometer", "resolution"): (
+        "(2.0f * 24) / 65536.0f", 2 * 24 / 2**16 * STANDARD_G,
+    ),
+    ("crazyflie2", "sensors.imu.gyroscope", "range"): ("RANGE_2000_DPS", 2000 * DEGREE),
+    ("crazyflie2", "sensors.imu.gyroscope", "resolution"): (
+        "(2.0f *2000.0f) / 65536.0f", 2 * 2000 / 2**16 * DEGREE,
+    ),
+    # TDK ICM-42688-P datasheet, page 1: 70 µg/√Hz, 2.8 mdps/√Hz.
+    **{
+        (name, "sensors.imu.accelerometer", "noise_density"): ("70 µg/√Hz", 70e-6 * STANDARD_G)
+        for name in ("x500", "f450")
+    },
+    **{
+        (name, "sensors.imu.gyroscope", "noise_density"): ("2.8 mdps/√Hz", 2.8e-3 * DEGREE)
+        for name in ("x500", "f450")
+    },
+    # TE MS5611-01BA03, p. 4: 0.012 mbar RMS at OSR 4096; 1 mbar = 100 Pa.
+    **{
+        (name, "sensors.barometer", "noise"): (
+            "0.012 mbar at OSR 4096", 0.012 * 100.0 / (ISA_DENSITY * STANDARD_G),
+        )
+        for name in ("x500", "f450")
+    },
+}  # fmt: skip
+
+
+def _spec(document: dict):
+    return run_spec_from_dict(copy.deepcopy(document), source="test.toml", name="test")
+
+
+def _file(name: str) -> dict:
+    return tomllib.loads((DATA / f"{name}.toml").read_text(encoding="utf-8"))
+
+
+@pytest.mark.parametrize("where", sorted(DATASHEET), ids=lambda w: ".".join(w))
+def test_each_value_is_its_datasheet_figure_in_si_units(where):
+    name, section, key = where
+    printed, expected = DATASHEET[where]
+    entry = vehicles.vehicle(name).values[section][key]
+    assert printed in entry.published, (entry.published, printed)
+    assert entry.conversion, where
+    assert entry.value == pytest.approx(expected, rel=1e-9, abs=0.0), (where, entry.value)
+
+
+def test_every_sensor_value_of_the_files_is_checked_against_its_datasheet():
+    given = {
+        (name, section, key)
+        for name in REAL
+        for section, entries in vehicles.vehicle(name).values.items()
+        if section in vehicles.SENSOR_SECTIONS
+        for key in entries
+    }
+    assert given == set(DATASHEET)
+
+
+@pytest.mark.parametrize("name", REAL)
+def test_each_vehicle_carries_an_imu_with_its_noise_densities(name):
+    imu = vehicles.vehicle(name).sensor("imu")
+    assert isinstance(imu, Imu)
+    assert imu.accelerometer.noise_density > 0.0 and imu.gyroscope.noise_density > 0.0
+    # What no datasheet prints is left at the declared default, not guessed.
+    for part in (imu.accelerometer, imu.gyroscope):
+        assert part.bias_instability == 0.0 and part.random_walk == 0.0
+    assert imu.rate == Imu().rate
+
+
+def test_an_empty_imu_table_on_the_crazyflie_takes_exactly_the_files_values():
+    sensors = _spec({"vehicle": {"preset": "crazyflie2"}, "sensors": {"imu": {}}}).options.sensors
+    table = _file("crazyflie2")["sensors"]["imu"]
+    accelerometer = {k: e["value"] for k, e in table["accelerometer"].items()}
+    gyroscope = {k: e["value"] for k, e in table["gyroscope"].items()}
+    assert sensors.imu == Imu(
+        accelerometer=Accelerometer(**accelerometer), gyroscope=Gyroscope(**gyroscope)
+    )
+    assert sensors.imu.gyroscope.noise_density == 0.014 * DEGREE
+    # Only the table the scenario gives is fitted.
+    assert sensors.fitted.keys() == {"imu"}
+
+
+def test_a_key_the_scenario_gives_wins_and_the_others_keep_the_vehicles():
+    document = {
+        "vehicle": {"preset": "crazyflie2"},
+        "sensors": {"imu": {"rate": 250.0, "gyroscope": {"noise_density": 1e-3}}},
+    }
+    imu = _spec(document).options.sensors.imu
+    own = vehicles.vehicle("crazyflie2").sensor("imu")
+    assert imu.rate == 250.0
+    assert imu.gyroscope.noise_density == 1e-3
+    assert imu.gyroscope.range == own.gyroscope.range
+    assert imu.accelerometer == own.accelerometer
+
+
+def test_a_barometer_table_on_the_x500_takes_the_ms5611():
+    sensors = _spec({"vehicle": {"preset": "x500"}, "sensors": {"barometer": {}}}).options.sensors
+    assert sensors.imu is None
+    assert sensors.barometer == Barometer(noise=0.012 * 100.0 / (ISA_DENSITY * STANDARD_G))
+
+
+@pytest.mark.parametrize(
+    "document",
+    [
+        {"vehicle": {"preset": "crazyflie2"}},
+        {"vehicle": {"preset": "crazyflie2"}, "sensors": {"seed": 3}},
+        {"vehicle": {"preset": "x500"}, "sensors": {"noise": {"z": 0.01}}},
+    ],
+    ids=["no-sensors", "sensors-seed-only", "state-noise-only"],
+)
+def test_without_a_sensor_table_no_sensor_is_fitted(document):
+    assert _spec(document).options.sensors.fitted == {}
+
+
+def test_the_seeds_presets_take_the_declared_defaults():
+    assert _spec({"sensors": {"imu": {}}}).options.sensors.imu == Imu()
+
+
+def test_a_bad_value_in_the_scenario_still_names_its_key():
+    document = {
+        "vehicle": {"preset": "crazyflie2"},
+        "sensors": {"imu": {"gyroscope": {"noise_density": -1.0}}},
+    }
+    with pytest.raises(ScenarioFileError, match=re.escape("sensors.imu.gyroscope.noise_density")):
+        _spec(document)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (
+            lambda d: d["sensors"]["imu"]["gyroscope"]["noise_density"].update(value=-1.0),
+            "sensors.imu.gyroscope.noise_density: value must be",
+        ),
+        (
+            lambda d: d["sensors"]["imu"]["gyroscope"].update(noise=1.0),
+            "[sensors.imu.gyroscope] has no key 'noise'",
+        ),
+        (lambda d: d["sensors"].update(sonar={}), "[sensors] has no sensor 'sonar'"),
+        (
+            lambda d: d["sensors"]["imu"]["gyroscope"]["range"].update(source="nowhere"),
+            "not in [sources]",
+        ),
+        (
+            lambda d: d["sensors"]["imu"]["gyroscope"]["range"].update(value=0.0),
+            "sensors.imu.gyroscope.range",
+        ),
+    ],
+)
+def test_a_broken_sensor_section_names_the_key(change, message):
+    document = _file("crazyflie2")
+    change(document)
+    with pytest.raises(ValueError, match=re.escape(message)):
+        vehicles.parse_vehicle("crazyflie2", document)
+
+
+def test_quadsim_vehicles_shows_the_sensors_with_units_and_sources():
+    shown = run_cli("vehicles", "crazyflie2")
+    assert shown.returncode == 0, shown.stderr
+    assert "[sensors.imu.gyroscope]" in shown.stdout
+    assert "noise_density = 0.000244346 (rad/s)/√Hz   [bmi088]" in shown.stdout
+    assert "noise density 0.014 °/s/√Hz" in shown.stdout
+    assert "BMI088" in shown.stdout
+    x500 = run_cli("vehicles", "x500")
+    assert "noise = 0.0998906 m   [ms5611]" in x500.stdout
+    assert "ICM-42688-P" in x500.stdout
+
+
+def test_docs_sensors_md_holds_the_current_presets():
+    text = (ROOT / "docs/sensors.md").read_text(encoding="utf-8")
+    start, end = (text.index(marker) for marker in SENSOR_DOC_MARKERS)
+    assert text[start : end + len(SENSOR_DOC_MARKERS[1])] == sensor_markdown(), "run `make docs`"
