@@ -38,7 +38,8 @@ DATASHEET = {
     ),
     # Table 5: 0.014 °/s/√Hz.
     ("crazyflie2", "sensors.imu.gyroscope", "noise_density"): ("0.014 °/s/√Hz", 0.014 * DEGREE),
-    # The Crazyflie firmware: ±24 g and ±2000 °/s over 16 bits.
+    # The Crazyflie firmware: read at 1 kHz; ±24 g and ±2000 °/s over 16 bits.
+    ("crazyflie2", "sensors.imu", "rate"): ("SENSORS_READ_RATE_HZ 1000", 1000.0),
     ("crazyflie2", "sensors.imu.accelerometer", "range"): ("RANGE_24G", 24 * STANDARD_G),
     ("crazyflie2", "sensors.imu.accelerometer", "resolution"): (
         "(2.0f * 24) / 65536.0f", 2 * 24 / 2**16 * STANDARD_G,
@@ -103,7 +104,7 @@ def test_each_vehicle_carries_an_imu_with_its_noise_densities(name):
     # What no datasheet prints is left at the declared default, not guessed.
     for part in (imu.accelerometer, imu.gyroscope):
         assert part.bias_instability == 0.0 and part.random_walk == 0.0
-    assert imu.rate == Imu().rate
+    assert imu.rate == (1000.0 if name == "crazyflie2" else Imu().rate)
 
 
 def test_an_empty_imu_table_on_the_crazyflie_takes_exactly_the_files_values():
@@ -112,7 +113,9 @@ def test_an_empty_imu_table_on_the_crazyflie_takes_exactly_the_files_values():
     accelerometer = {k: e["value"] for k, e in table["accelerometer"].items()}
     gyroscope = {k: e["value"] for k, e in table["gyroscope"].items()}
     assert sensors.imu == Imu(
-        accelerometer=Accelerometer(**accelerometer), gyroscope=Gyroscope(**gyroscope)
+        rate=table["rate"]["value"],
+        accelerometer=Accelerometer(**accelerometer),
+        gyroscope=Gyroscope(**gyroscope),
     )
     assert sensors.imu.gyroscope.noise_density == 0.014 * DEGREE
     # Only the table the scenario gives is fitted.
