@@ -76,6 +76,7 @@ UNITS = {
     "hover_speed": "rad/s", "hover_speed_rpm": "rpm", "thrust_to_weight": "",
 }  # fmt: skip
 _VALUE_KEYS = ("value", "source", "published", "conversion", "note")
+_DATA = "vehicle_data"
 
 
 def _sensor_sections() -> dict[str, type]:
@@ -108,9 +109,6 @@ def unit(section: str, key: str) -> str:
     if section in SENSOR_SECTIONS:
         return _numbers_of(SENSOR_SECTIONS[section])[key][1].key["unit"]
     return UNITS.get(key, "")
-
-
-_DATA = "vehicle_data"
 
 
 @dataclass(frozen=True)
@@ -175,6 +173,8 @@ class Vehicle:
         return self._record(f"sensors.{key}", SENSOR_SECTIONS[f"sensors.{key}"])
 
     def _record(self, section: str, record: type):
+        """``record`` (a sensor or one of its sub-tables) from ``section`` and its sub-tables'
+        sections; None if none of them gives a value."""
         numbers = _numbers_of(record)
         given = {numbers[k][0]: v.value for k, v in self.values.get(section, {}).items()}
         for f, spec in declare.declared(record):
@@ -244,7 +244,8 @@ def _value(where: str, entry, sources: dict, vector: bool) -> Value:
 
 
 def _sensor_values(where: str, document: dict, sources: dict) -> dict:
-    """The value tables of a file's ``[sensors.*]`` sections, by dotted section name."""
+    """The value tables of a file's ``[sensors.*]`` sections, by dotted section name (each
+    value, as every value of a vehicle file, a finite number >= 0, or three of them)."""
     found = {}
 
     def read(section: str, table, record: type) -> None:
