@@ -83,7 +83,7 @@ from quadsim.engine.plant import (
     velocity_mask,
     with_rotors,
 )
-from quadsim.engine.sensing import NO_SENSOR_STATE, sense, sensor_keys, start_sensors
+from quadsim.engine.sensing import NO_SENSOR_KEYS, NO_SENSOR_STATE, sensor_keys, sensors_at
 from quadsim.physics.actuators import allocate, mix, rotor_speeds
 from quadsim.physics.dynamics import quaternion_from_euler
 from quadsim.physics.ground import CONTACT_LANDED, CONTACT_NONE, ground_contact
@@ -284,6 +284,8 @@ def prepare(inputs, h, general):
     use_sensors = general != 0 and options[layout.OPT_SENSORS] != 0
     turbulence = general != 0 and options[layout.OPT_TURBULENCE] != 0
     sensing = general != 0 and inputs.sensor_block[EVERY] > 0.0
+    # The streams' keys only where sensors sample (the stepper prepares every period).
+    keys = sensor_keys(options[layout.OPT_SENSOR_SEED]) if sensing else NO_SENSOR_KEYS
     return FlightSetup(
         options=options,
         par=par,
@@ -309,7 +311,7 @@ def prepare(inputs, h, general):
         turbulence_key=stream_key(options[layout.OPT_TURBULENCE_SEED], TURBULENCE_STREAM),
         sensing=sensing,
         sensor_block=inputs.sensor_block,
-        sensor_keys=sensor_keys(options[layout.OPT_SENSOR_SEED]),
+        sensor_keys=keys,
     )
 
 
@@ -684,9 +686,6 @@ def initial_state(x, setup, initial_euler, tables):
         gust = dryden_initial(tables.dryden[3], setup.turbulence_key)
     observed = as_tuple(initial_euler, N_STATE)
     controller_state = initial_controller_state(setup, setup.controller)
-    sensors = NO_SENSOR_STATE
-    if setup.sensing:
-        sensors = start_sensors(setup.sensor_block, setup.sensor_keys)
     return LoopState(
         x=x,
         observed=observed,
@@ -700,7 +699,7 @@ def initial_state(x, setup, initial_euler, tables):
         w_sq=(0.0, 0.0, 0.0, 0.0),
         saturated=False,
         gust=gust,
-        sensors=sensors,
+        sensors=NO_SENSOR_STATE,  # started at sample 0 by sensing.sensors_at
     )
 
 
@@ -757,8 +756,6 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, law, settings, ou
     x, observed, memory = state.x, state.observed, state.memory
     u, w_sq, saturated, gust = state.u, state.w_sq, state.saturated, state.gust
     sensors = state.sensors
-    # Only single flights give a sensor log to fill (quadsim.engine.sensing).
-    sensing = len(variant.general) > 0 and setup.sensing and out.readings.shape[0] > 0
     wind = (0.0, 0.0, 0.0)
     # The log's next row, and the sample it is for (logging starts at sample 0). int64,
     # not the literal 0: numba would compile log_sample for each type the row takes.
@@ -784,10 +781,9 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, law, settings, ou
             x = command_rotors(x, memory.w_command, setup, k)
         if has_wind:
             wind = current_wind(gust, wind_events, dryden_c, t, turbulence)
-        if sensing:
-            sensors = sense(k, t, h, x, observed, u + memory.w_command, wind, plant, sensors,
-                            setup.sensor_block, setup.sensor_keys, out.readings,
-                            out.history)  # fmt: skip
+        # Only single flights give a sensor log to fill (quadsim.engine.sensing).
+        sensors = sensors_at(variant.general, k, t, h, x, observed, u + memory.w_command, wind,
+                             plant, sensors, setup, out)  # fmt: skip
         if record_every > 0 and k == row_sample:
             log_sample(log, row, observed, rotors_of(x), u, w_sq, saturated, wind, setup.mixer,
                        setup.rotors_model, has_wind)  # fmt: skip

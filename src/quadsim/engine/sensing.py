@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 from quadsim._jit import layout
 from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
@@ -209,6 +210,34 @@ def sense(k, t, h, x, observed, command, wind, plant, state, block, keys, log, h
     return accel_state + gyro_state + baro_state + gps_error
 
 
+def sensors_at(general, k, t, h, x, observed, command, wind, plant, state, setup, out):
+    """The flight loop's sensors at sample ``k``: :func:`sense` when the flight fits sensors
+    and logs their readings (started at sample 0), else ``state`` unchanged.
+
+    ``general`` is the loop's tag: the seed's loop (tag 0) compiles none of it, so that the
+    sensors cost its first run nothing. ``setup`` is the flight's
+    :class:`~quadsim.engine.kernels.FlightSetup`, ``out`` its
+    :class:`~quadsim.engine.inputs.FlightLog`; the rest as for :func:`sense`.
+    """
+    raise NotImplementedError("compiled code only")
+
+
+@overload(sensors_at, inline="always")
+def _sensors_at(general, k, t, h, x, observed, command, wind, plant, state, setup, out):
+    if len(general) == 0:
+        return lambda general, k, t, h, x, observed, command, wind, plant, state, setup, out: state
+
+    def impl(general, k, t, h, x, observed, command, wind, plant, state, setup, out):
+        if not setup.sensing or out.readings.shape[0] == 0:
+            return state
+        if k == 0:
+            state = start_sensors(setup.sensor_block, setup.sensor_keys)
+        return sense(k, t, h, x, observed, command, wind, plant, state, setup.sensor_block,
+                     setup.sensor_keys, out.readings, out.history)  # fmt: skip
+
+    return impl
+
+
 @njit(cache=True, inline="always")
 def _late(history, k, delay, position, velocity, quaternion):
     """The truth (position, velocity, quaternion) of sample max(k - delay, 0)."""
@@ -224,6 +253,8 @@ def _late(history, k, delay, position, velocity, quaternion):
     )  # fmt: skip
 
 
+#: The keys of a flight that samples no sensors.
+NO_SENSOR_KEYS = (np.uint64(0),) * 7
 #: The sensors' state before any is started (the loops that do not sample them carry it).
 NO_SENSOR_STATE = (0.0,) * N_SENSOR_STATE
 
