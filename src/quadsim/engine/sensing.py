@@ -219,7 +219,12 @@ def sensors_at(general, k, t, h, x, observed, command, wind, plant, state, setup
     :class:`~quadsim.engine.kernels.FlightSetup`, ``out`` its
     :class:`~quadsim.engine.inputs.FlightLog`; the rest as for :func:`sense`.
     """
-    raise NotImplementedError("compiled code only")
+    if len(general) == 0 or not setup.sensing or out.readings.shape[0] == 0:
+        return state
+    if k == 0:
+        state = start_sensors(setup.sensor_block, setup.sensor_keys)
+    return sense(k, t, h, x, observed, command, wind, plant, state, setup.sensor_block,
+                 setup.sensor_keys, out.readings, out.history)  # fmt: skip
 
 
 @overload(sensors_at, inline="always")
@@ -227,15 +232,8 @@ def _sensors_at(general, k, t, h, x, observed, command, wind, plant, state, setu
     if len(general) == 0:
         return lambda general, k, t, h, x, observed, command, wind, plant, state, setup, out: state
 
-    def impl(general, k, t, h, x, observed, command, wind, plant, state, setup, out):
-        if not setup.sensing or out.readings.shape[0] == 0:
-            return state
-        if k == 0:
-            state = start_sensors(setup.sensor_block, setup.sensor_keys)
-        return sense(k, t, h, x, observed, command, wind, plant, state, setup.sensor_block,
-                     setup.sensor_keys, out.readings, out.history)  # fmt: skip
-
-    return impl
+    # The same as the Python function (which runs with the JIT off), compiled.
+    return sensors_at
 
 
 @njit(cache=True, inline="always")
