@@ -24,14 +24,13 @@ docs/estimation.md gives the equations.
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 from quadsim.control.estimation.kalman import (
     CORRECTION,
+    filter_arrays,
     kalman_correct,
     reset_attitude,
-    workspace,
 )
 from quadsim.control.estimation.quaternion import (
     matrix_vector,
@@ -62,14 +61,7 @@ def eskf_arrays(nominal0=None, P0=None):
     P0 : array_like, shape (15, 15), optional
         The initial covariance; by default zeros.
     """
-    nominal = np.zeros(NOMINAL_SIZE)
-    nominal[Q_AT] = 1.0
-    if nominal0 is not None:
-        nominal[:] = nominal0
-    P = np.zeros((ERROR_SIZE, ERROR_SIZE))
-    if P0 is not None:
-        P[:] = P0
-    return nominal, P, workspace(ERROR_SIZE)
+    return filter_arrays(NOMINAL_SIZE, ERROR_SIZE, Q_AT, nominal0, P0)
 
 
 @njit(cache=True, inline="always")

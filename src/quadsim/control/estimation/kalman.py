@@ -43,6 +43,20 @@ def workspace(n: int) -> np.ndarray:
     return np.zeros((n + WORK_EXTRA, n))
 
 
+def filter_arrays(state_size: int, error_size: int, quaternion_at: int, state0=None, P0=None):
+    """Fresh (state, P, work) arrays of one vehicle's filter: the state ``state0`` (default
+    zeros with the unit quaternion at ``quaternion_at``: at rest, level, no biases), the
+    covariance ``P0`` (default zeros) and its :func:`workspace`."""
+    state = np.zeros(state_size)
+    state[quaternion_at] = 1.0
+    if state0 is not None:
+        state[:] = state0
+    P = np.zeros((error_size, error_size))
+    if P0 is not None:
+        P[:] = P0
+    return state, P, workspace(error_size)
+
+
 @njit(cache=True)
 def kalman_correct(P, work, col, H_block, innovation, variance):
     """Gain, correction and Joseph-form covariance of one measurement, in place.

@@ -25,14 +25,13 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from quadsim.control.estimation.kalman import (
     CORRECTION,
+    filter_arrays,
     kalman_correct,
     reset_attitude,
-    workspace,
 )
 from quadsim.control.estimation.quaternion import (
     normalised,
@@ -53,14 +52,7 @@ ERROR_SIZE = 6
 
 def mekf_arrays(state0=None, P0=None):
     """Fresh (state, P, work) arrays; by default level, no bias, P = 0."""
-    state = np.zeros(STATE_SIZE)
-    state[Q_AT] = 1.0
-    if state0 is not None:
-        state[:] = state0
-    P = np.zeros((ERROR_SIZE, ERROR_SIZE))
-    if P0 is not None:
-        P[:] = P0
-    return state, P, workspace(ERROR_SIZE)
+    return filter_arrays(STATE_SIZE, ERROR_SIZE, Q_AT, state0, P0)
 
 
 @njit(cache=True, inline="always")
