@@ -449,15 +449,10 @@ def _fly_each(plant, variant, inputs, tables, law, settings, workers, out):
         # Batched flights log no sensor readings (an empty sensor log: none are sampled).
         no_readings, no_history = np.empty((0, N_SENSOR_LOG)), np.empty((1, N_HISTORY))
         for v in range(w * chunk, min(vehicles, (w + 1) * chunk)):
-            end = fly_plant(
-                plant,
-                tags,
-                vehicle_inputs(inputs, v),
-                shared,
-                law,
-                flown,
-                FlightLog(log=log, acc=acc, column=v, readings=no_readings, history=no_history),
-            )
+            vehicle = vehicle_inputs(inputs, v)
+            out = FlightLog(log=log, acc=acc, column=v, readings=no_readings, history=no_history,
+                            sensor_parameters=vehicle.sensor_block)  # fmt: skip
+            end = fly_plant(plant, tags, vehicle, shared, law, flown, out)
             status[v] = end.status
             n_valid[v] = end.samples
             touchdown[0, v] = end.touchdown_time

@@ -156,6 +156,9 @@ class FlightLog(NamedTuple):
     #: (rows, quadsim.engine.sensing.N_HISTORY) the ring buffer of the recent truth that
     #: late sensors read; one row when none is late
     history: np.ndarray
+    #: the flight's sensor block (FlightInputs.sensor_block), which the readings come from:
+    #: here, not in the loop's FlightSetup, whose calls would count references to it every step
+    sensor_parameters: np.ndarray
 
 
 class BatchOutputs(NamedTuple):

@@ -127,8 +127,7 @@ class FlightSetup(NamedTuple):
     sensor_key: int  #: key of the sensor noise stream
     turbulence: bool  #: Dryden turbulence on
     turbulence_key: int  #: key of the turbulence's random stream
-    sensing: bool  #: onboard sensors fitted (quadsim.engine.sensing)
-    sensor_block: np.ndarray  #: the flight's sensor block (quadsim.physics.sensors)
+    sensing: bool  #: onboard sensors fitted (quadsim.engine.sensing; their block: FlightLog)
     sensor_keys: tuple  #: the sensors' streams (sensing.sensor_keys)
 
 
@@ -310,7 +309,6 @@ def prepare(inputs, h, general):
         turbulence=turbulence,
         turbulence_key=stream_key(options[layout.OPT_TURBULENCE_SEED], TURBULENCE_STREAM),
         sensing=sensing,
-        sensor_block=inputs.sensor_block,
         sensor_keys=keys,
     )
 

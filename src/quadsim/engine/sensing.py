@@ -222,8 +222,8 @@ def sensors_at(general, k, t, h, x, observed, command, wind, plant, state, setup
     if len(general) == 0 or not setup.sensing or out.readings.shape[0] == 0:
         return state
     if k == 0:
-        state = start_sensors(setup.sensor_block, setup.sensor_keys)
-    return sense(k, t, h, x, observed, command, wind, plant, state, setup.sensor_block,
+        state = start_sensors(out.sensor_parameters, setup.sensor_keys)
+    return sense(k, t, h, x, observed, command, wind, plant, state, out.sensor_parameters,
                  setup.sensor_keys, out.readings, out.history)  # fmt: skip
 
 

@@ -143,7 +143,8 @@ def step_vehicle(plant, variant, vehicle, tables, law, settings, begin, end, car
     # The stepper logs nothing, sensor readings neither (an empty sensor log: none sampled).
     nowhere = FlightLog(log=carry.reshape((1, carry.shape[0])), acc=observation.reshape((1, 12)),
                         column=0, readings=np.empty((0, N_SENSOR_LOG)),
-                        history=carry.reshape((1, carry.shape[0])))  # fmt: skip
+                        history=carry.reshape((1, carry.shape[0])),
+                        sensor_parameters=vehicle.sensor_block)  # fmt: skip
     stop, state = fly_samples(
         load_state(carry, plant),
         begin,

@@ -295,6 +295,7 @@ def kernel_arguments(
             column=0,
             readings=np.full((sensor_rows(arrays.sensor_block, n), N_SENSOR_LOG), np.nan),
             history=np.zeros((history_rows(arrays.sensor_block), N_HISTORY)),
+            sensor_parameters=arrays.sensor_block,
         ),
         setpoints=setpoints,
         times=times,
