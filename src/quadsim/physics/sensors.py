@@ -25,6 +25,7 @@ from numba import njit
 from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
 from quadsim._jit.rng import normal_pair
 from quadsim._util.declare import block_of, pack
+from quadsim.physics.dynamics import quaternion_product, rotation_vector_quaternion
 from quadsim.physics.sensor_config import (
     BIAS_FLOOR,
     SENSORS,
@@ -389,27 +390,6 @@ def gps_start(block, key):
 
 
 @njit(cache=True, inline="always")
-def quaternion_product(a, b):
-    """The Hamilton product a ⊗ b of two scalar-first quaternions."""
-    return (
-        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
-        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
-        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
-        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
-    )
-
-
-@njit(cache=True, inline="always")
-def rotation_vector_quaternion(v):
-    """The unit quaternion of the rotation vector ``v`` (rad): exp(v / 2)."""
-    angle = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    if angle < 1e-12:
-        return (1.0, 0.5 * v[0], 0.5 * v[1], 0.5 * v[2])
-    s = math.sin(0.5 * angle) / angle
-    return (math.cos(0.5 * angle), s * v[0], s * v[1], s * v[2])
-
-
-@njit(cache=True, inline="always")
 def mocap_reading(position, quaternion, block, key, j):
     """One motion-capture sample: position plus noise (m) and the attitude turned by a small
     random rotation in body axes (q ⊗ exp(δ/2)), or NaN throughout when the sample drops
@@ -422,7 +402,7 @@ def mocap_reading(position, quaternion, block, key, j):
         return (nan, nan, nan), (nan, nan, nan, nan)
     sp, sa = block[MOCAP.position_noise], block[MOCAP.attitude_noise]
     p = (position[0] + sp * n0[0], position[1] + sp * n0[1], position[2] + sp * n1[0])
-    turn = rotation_vector_quaternion((sa * n1[1], sa * n2[0], sa * n2[1]))
+    turn = rotation_vector_quaternion(sa * n1[1], sa * n2[0], sa * n2[1])
     q = quaternion_product(quaternion, turn)
     return p, q
 

@@ -17,38 +17,13 @@ import math
 
 from numba import njit
 
-#: Below this angle (rad) Exp and Log use their Taylor series: sin(x)/x and its inverse
-#: lose digits near zero; at 1e-4 rad the dropped terms are below 1e-17 relative.
-SMALL_ANGLE = 1.0e-4
-
-
-@njit(cache=True, inline="always")
-def quaternion_product(a, b):
-    """Hamilton product a ⊗ b of two quaternions (scalar first), Solà 2017 §1.2."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    )
-
-
-@njit(cache=True, inline="always")
-def rotation_vector_quaternion(vx, vy, vz):
-    """Exp of a rotation vector (rad): the unit quaternion of angle |v| about v/|v|.
-
-    q = (cos(|v|/2), sin(|v|/2) v/|v|), Solà 2017 §2.4; below :data:`SMALL_ANGLE` its
-    Taylor series to the fourth order.
-    """
-    angle2 = vx * vx + vy * vy + vz * vz
-    if angle2 < SMALL_ANGLE * SMALL_ANGLE:
-        scale = 0.5 - angle2 / 48.0
-        return 1.0 - angle2 / 8.0, scale * vx, scale * vy, scale * vz
-    angle = math.sqrt(angle2)
-    scale = math.sin(0.5 * angle) / angle
-    return math.cos(0.5 * angle), scale * vx, scale * vy, scale * vz
+# The product and Exp are the plant's too (its sensors turn a quaternion by a small random
+# rotation): one implementation each, in quadsim.physics.dynamics.
+from quadsim.physics.dynamics import (  # noqa: F401  (part of this module's helpers)
+    SMALL_ANGLE,
+    quaternion_product,
+    rotation_vector_quaternion,
+)
 
 
 @njit(cache=True, inline="always")
