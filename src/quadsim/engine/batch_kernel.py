@@ -75,10 +75,9 @@ from quadsim.engine.kernels import (
     fly_euler,
     fly_quaternion,
 )
+from quadsim.engine.onboard import unlogged_onboard
 from quadsim.engine.plant import PlantStep, finish_step, observe, plant_derivative_inlined
-from quadsim.engine.sensing import N_HISTORY
 from quadsim.engine.vector_width import aligned_empty, prefer_512_bit_vectors
-from quadsim.physics.sensors import N_SENSOR_LOG
 
 _PARAM = (0.0,) * N_PARAM
 _GAIN = (0.0,) * N_GAIN
@@ -446,12 +445,16 @@ def _fly_each(plant, variant, inputs, tables, law, settings, workers, out):
         # ...), two threads wrote neighbouring columns of ``acc`` at every sample, and the
         # shared cache lines made two threads slower than one (benchmarks/bench_step.py).
         chunk = (vehicles + workers - 1) // workers
-        # Batched flights log no sensor readings (an empty sensor log: none are sampled).
-        no_readings, no_history = np.empty((0, N_SENSOR_LOG)), np.empty((1, N_HISTORY))
         for v in range(w * chunk, min(vehicles, (w + 1) * chunk)):
             vehicle = vehicle_inputs(inputs, v)
-            out = FlightLog(log=log, acc=acc, column=v, readings=no_readings, history=no_history,
-                            sensor_parameters=vehicle.sensor_block)  # fmt: skip
+            # Batched flights log no sensor readings nor estimates; their sensors are sampled
+            # only for an estimator to fly on.
+            readings, history, estimator, estimate = unlogged_onboard(
+                vehicle.sensor_block, vehicle.estimator_block
+            )
+            out = FlightLog(log=log, acc=acc, column=v, readings=readings, history=history,
+                            sensor_parameters=vehicle.sensor_block, estimator=estimator,
+                            estimate=estimate)  # fmt: skip
             end = fly_plant(plant, tags, vehicle, shared, law, flown, out)
             status[v] = end.status
             n_valid[v] = end.samples

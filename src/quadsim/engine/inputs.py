@@ -63,6 +63,9 @@ class FlightInputs(NamedTuple):
     sensors: np.ndarray  #: (2, 12) noise standard deviation and bias of each measured state
     #: (quadsim.physics.sensors.N_SENSOR_BLOCK,) the onboard sensors' parameters
     sensor_block: np.ndarray
+    #: (quadsim.control.estimation.config.E.size,) what the controllers fly on: the estimator
+    #: and the noise it assumes (all zero: the truth)
+    estimator_block: np.ndarray
     step: np.ndarray  #: (layout.N_STEP,) z (m), phi, theta, psi (rad) desired from k0 on
 
 
@@ -159,6 +162,12 @@ class FlightLog(NamedTuple):
     #: the flight's sensor block (FlightInputs.sensor_block), which the readings come from:
     #: here, not in the loop's FlightSetup, whose calls would count references to it every step
     sensor_parameters: np.ndarray
+    #: the estimator's arrays (quadsim.engine.estimating.EstimatorArrays), with the
+    #: flight's estimator block
+    estimator: tuple
+    #: (rows, quadsim.engine.estimating.N_ESTIMATE_LOG) the estimate at each IMU sample;
+    #: (0, N_ESTIMATE_LOG) when the flight logs none
+    estimate: np.ndarray
 
 
 class BatchOutputs(NamedTuple):

@@ -6,10 +6,13 @@ specialises for each plant's state (see the end of :mod:`quadsim.engine.plant`),
 so every option (integrator, control rate, controller, actuator,
 aerodynamics, wind, sensors) exists once, in one loop, for both bodies. Per sample k the loop
 
-1. observes the plant (the Euler-angle state and the quaternion);
+1. observes the plant (the Euler-angle state and the quaternion), samples the onboard
+   sensors that read the state and, if the controllers fly on an estimate, runs the
+   estimator (:mod:`quadsim.engine.onboard`);
 2. on control samples: adds sensor noise to what the controller sees, runs the
    controller (or reads the open-loop table), and turns U1..U4 into rotor
-   speed commands (ideal actuator, or allocation within the speed limits);
+   speed commands (ideal actuator, or allocation within the speed limits), then samples
+   the accelerometer, which reads the specific force of those inputs;
 3. logs the sample (every ``record_every``-th sample into the next row of the
    log) and, when asked, accumulates its step metrics
    (:mod:`quadsim.engine.accumulators`), so that a decimated log loses no metric;
@@ -58,6 +61,7 @@ from quadsim.control.controllers import (
 )
 from quadsim.control.custom import ControlInput, law_at
 from quadsim.control.dispatch import feedback_control
+from quadsim.control.estimation.config import E
 from quadsim.engine.accumulators import (
     MEASURE_NONE,
     MEASURE_SEED,
@@ -67,6 +71,7 @@ from quadsim.engine.accumulators import (
     start_accumulators,
 )
 from quadsim.engine.integrators import euler_step, rk4_step, semi_implicit_euler_step
+from quadsim.engine.onboard import SENSING, after_control, before_control
 from quadsim.engine.plant import (
     PlantStep,
     applied_inputs,
@@ -83,7 +88,7 @@ from quadsim.engine.plant import (
     velocity_mask,
     with_rotors,
 )
-from quadsim.engine.sensing import NO_SENSOR_KEYS, NO_SENSOR_STATE, sensor_keys, sensors_at
+from quadsim.engine.sensing import NO_SENSOR_KEYS, NO_SENSOR_STATE, sensor_keys
 from quadsim.physics.actuators import allocate, mix, rotor_speeds
 from quadsim.physics.dynamics import quaternion_from_euler
 from quadsim.physics.ground import CONTACT_LANDED, CONTACT_NONE, ground_contact
@@ -128,7 +133,8 @@ class FlightSetup(NamedTuple):
     turbulence: bool  #: Dryden turbulence on
     turbulence_key: int  #: key of the turbulence's random stream
     sensing: bool  #: onboard sensors fitted (quadsim.engine.sensing; their block: FlightLog)
-    sensor_keys: tuple  #: the sensors' streams (sensing.sensor_keys)
+    sensor_keys: tuple  #: the sensors' streams and the estimator's (sensing.sensor_keys)
+    estimating: bool  #: the controllers fly on an estimate (quadsim.engine.estimating)
 
 
 class ControllerMemory(NamedTuple):
@@ -282,7 +288,8 @@ def prepare(inputs, h, general):
     gyroscopic = general != 0 and options[layout.OPT_GYROSCOPIC] != 0
     use_sensors = general != 0 and options[layout.OPT_SENSORS] != 0
     turbulence = general != 0 and options[layout.OPT_TURBULENCE] != 0
-    sensing = general != 0 and inputs.sensor_block[EVERY] > 0.0
+    sensing = general >= SENSING and inputs.sensor_block[EVERY] > 0.0
+    estimating = sensing and inputs.estimator_block[E.type] != 0.0
     # The streams' keys only where sensors sample (the stepper prepares every period).
     keys = sensor_keys(options[layout.OPT_SENSOR_SEED]) if sensing else NO_SENSOR_KEYS
     return FlightSetup(
@@ -310,6 +317,7 @@ def prepare(inputs, h, general):
         turbulence_key=stream_key(options[layout.OPT_TURBULENCE_SEED], TURBULENCE_STREAM),
         sensing=sensing,
         sensor_keys=keys,
+        estimating=estimating,
     )
 
 
@@ -346,7 +354,8 @@ def control_update(k, t, observed, memory, setup, setpoint, reference, open_loop
     t : float
         Its time (s).
     observed : tuple of float
-        The plant's Euler-angle state now.
+        What the controllers fly on now: the plant's Euler-angle state, or the
+        estimator's estimate of it (:mod:`quadsim.engine.onboard`).
     memory : ControllerMemory
         What the controller keeps between samples.
     setup : FlightSetup
@@ -768,10 +777,14 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, law, settings, ou
     for k in range(k_begin, k_end):
         t = k * h
         observed = observe(x, observed)
+        # The sensors that read the state, and the estimate the controllers fly on, if any
+        # (quadsim.engine.onboard): the truth where the flight has no estimator.
+        sensors, flown_on = before_control(variant.general, k, t, h, x, observed,
+                                           memory.measured, sensors, plant, setup, out)  # fmt: skip
         if k % decimation == 0:
             setpoint = stepped if k >= k0 else still
             bad, u, w_sq, saturated, memory = control_update(
-                k, t, observed, memory, setup, setpoint, reference, open_loop, law
+                k, t, flown_on, memory, setup, setpoint, reference, open_loop, law
             )
             if bad >= 0:
                 end = ended(layout.STATUS_NONFINITE, k, bad)
@@ -779,9 +792,8 @@ def fly_samples(state, k_begin, k_end, variant, setup, tables, law, settings, ou
             x = command_rotors(x, memory.w_command, setup, k)
         if has_wind:
             wind = current_wind(gust, wind_events, dryden_c, t, turbulence)
-        # Only single flights give a sensor log to fill (quadsim.engine.sensing).
-        sensors = sensors_at(variant.general, k, t, h, x, observed, u + memory.w_command, wind,
-                             plant, sensors, setup, out)  # fmt: skip
+        sensors = after_control(variant.general, k, t, h, x, observed, u + memory.w_command, wind,
+                                plant, sensors, setup, out)  # fmt: skip
         if record_every > 0 and k == row_sample:
             log_sample(log, row, observed, rotors_of(x), u, w_sq, saturated, wind, setup.mixer,
                        setup.rotors_model, has_wind)  # fmt: skip

@@ -1,12 +1,15 @@
 """Sampling the onboard sensors inside the flight loop (models: :mod:`quadsim.physics.sensors`).
 
-At a sample k the loop calls :func:`sense` once the controller has set the inputs held over
-the next step: the accelerometer then reads the specific force of that step's start (the
-plant derivative with those inputs), as a real IMU sampled at t_k would. Each fitted sensor
-whose decimation divides k writes its reading into row k / every of the sensor log, where
-``every`` is the greatest common divisor of the decimations; what did not sample stays NaN.
-Sensors with a latency read the truth of ``delay`` samples before from a ring buffer of the
-flight's recent truth.
+At a sample k the loop calls :func:`sense` before the controller runs (every sensor but the
+accelerometer reads the state alone, so that an estimator can correct with them before the
+controller flies on its estimate), then :func:`sense_accelerometer` once the controller has
+set the inputs held over the next step: the accelerometer reads the specific force of that
+step's start (the plant derivative with those inputs), as a real IMU sampled at t_k would.
+Each fitted sensor whose decimation divides k writes its reading into row k / every of the
+sensor log, where ``every`` is the greatest common divisor of the decimations; what did not
+sample stays NaN. A loop that keeps no log passes a one-row log, which every sample
+overwrites (row k / every modulo its rows). Sensors with a latency read the truth of
+``delay`` samples before from a ring buffer of the flight's recent truth.
 """
 
 from __future__ import annotations
@@ -15,7 +18,6 @@ import math
 
 import numpy as np
 from numba import njit
-from numba.extending import overload
 
 from quadsim._jit import layout
 from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
@@ -67,22 +69,27 @@ _GPS, _MOCAP, _RANGE = SLOTS["gps"], SLOTS["mocap"], SLOTS["rangefinder"]
 #: The sensors' streams in sensor_keys' order (numba reads no dictionary).
 _STREAMS = tuple(STREAM[name] for name in ("imu", "barometer", "magnetometer", "gps", "mocap",
                                            "rangefinder"))  # fmt: skip
+#: The estimator's stream (its initial error), after the sensors' switch-on stream, and its
+#: place in :func:`sensor_keys`.
+ESTIMATOR_STREAM = SWITCH_ON_STREAM + 1
+ESTIMATOR_KEY = 7
 
 
 @njit(cache=True, inline="always")
 def sensor_keys(seed):
-    """The streams of the sensors (imu, barometer, magnetometer, GPS, mocap, rangefinder)
-    and the one of what they draw at switch-on, for the flight's sensor ``seed``."""
+    """The streams of the sensors (imu, barometer, magnetometer, GPS, mocap, rangefinder),
+    the one of what they draw at switch-on and the estimator's, for the flight's sensor
+    ``seed``."""
     return (
         stream_key(seed, _STREAMS[0]), stream_key(seed, _STREAMS[1]),
         stream_key(seed, _STREAMS[2]), stream_key(seed, _STREAMS[3]),
         stream_key(seed, _STREAMS[4]), stream_key(seed, _STREAMS[5]),
-        stream_key(seed, SWITCH_ON_STREAM),
+        stream_key(seed, SWITCH_ON_STREAM), stream_key(seed, ESTIMATOR_STREAM),
     )  # fmt: skip
 
 
 @njit(cache=True, inline="always")
-def _due(block, slot, k):
+def due(block, slot, k):
     """Whether the sensor at ``slot`` is fitted and samples at k."""
     return block[slot + FITTED] != 0.0 and k % int(block[slot + DECIMATION]) == 0
 
@@ -99,7 +106,7 @@ def start_sensors(block, keys):
 
 
 @njit(cache=True, inline="always")
-def _truth_quaternion(x, observed):
+def truth_quaternion(x, observed):
     """The attitude quaternion (scalar first, body to Earth) of either body."""
     if len(x) == layout.N_EULER_PLANT:
         return quaternion_from_euler(observed[layout.PHI], observed[layout.THETA],
@@ -116,8 +123,9 @@ def _angular_acceleration(x, derivative):
 
 
 @compiled_once()
-def sense(k, t, h, x, observed, command, wind, plant, state, block, keys, log, history):
-    """Sample every sensor due at sample ``k`` into the sensor log; the sensors' next state.
+def sense(k, t, h, x, observed, state, block, keys, log, history):
+    """Sample every sensor due at sample ``k`` but the accelerometer into the sensor log;
+    the sensors' next state.
 
     Parameters
     ----------
@@ -125,10 +133,6 @@ def sense(k, t, h, x, observed, command, wind, plant, state, block, keys, log, h
         The sample, its time (s) and the plant step (s).
     x, observed : tuple of float
         The plant state and its Euler-angle state at k.
-    command, wind : tuple of float
-        The inputs and rotor commands held over the next step, and the wind (m/s).
-    plant : quadsim.engine.plant.PlantStep
-        The vehicle.
     state : tuple of float
         The sensors' state.
     block : numpy.ndarray
@@ -142,7 +146,7 @@ def sense(k, t, h, x, observed, command, wind, plant, state, block, keys, log, h
     every = int(block[EVERY])
     position = (x[layout.X], x[layout.Y], x[layout.Z])
     velocity = (x[layout.VX], x[layout.VY], x[layout.VZ])
-    quaternion = _truth_quaternion(x, observed)
+    quaternion = truth_quaternion(x, observed)
     if history.shape[0] > 1:
         slot = k % history.shape[0]
         for i in range(3):
@@ -152,7 +156,7 @@ def sense(k, t, h, x, observed, command, wind, plant, state, block, keys, log, h
             history[slot, H_QUATERNION + i] = quaternion[i]
     if k % every != 0:
         return state
-    row = k // every
+    row = (k // every) % log.shape[0]
     log[row, 0] = t
     to_body = rotation_earth_to_body(observed[layout.PHI], observed[layout.THETA],
                                      observed[layout.PSI])  # fmt: skip
@@ -160,35 +164,24 @@ def sense(k, t, h, x, observed, command, wind, plant, state, block, keys, log, h
     gyro_state = state[S_GYRO:S_BARO]
     baro_state = state[S_BARO:S_GPS]
     gps_error = state[S_GPS:N_SENSOR_STATE]
-    if _due(block, _IMU, k):
+    if due(block, _IMU, k):
         dt = h * block[_IMU + DECIMATION]
-        j = k // int(block[_IMU + DECIMATION])
-        derivative = plant_derivative(x, t, plant_context(command, wind, plant))
-        g = plant.par[layout.PAR_G]
-        earth = (derivative[layout.VX], derivative[layout.VY], derivative[layout.VZ] + g)
+        base = 2 * TRIAD_PAIRS * (k // int(block[_IMU + DECIMATION]))
         rates = (observed[layout.P], observed[layout.Q], observed[layout.R])
-        arm = (block[IMU.lever_arm], block[IMU.lever_arm + 1], block[IMU.lever_arm + 2])
-        force = specific_force_at(in_body(to_body, earth), rates,
-                                  _angular_acceleration(x, derivative), arm)  # fmt: skip
-        cutoff = block[IMU.cutoff]
-        base = 2 * TRIAD_PAIRS * j
-        accel, accel_state = triad_reading(force, accel_state, block, ACCEL, dt, cutoff,
-                                           keys[0], base)  # fmt: skip
-        gyro, gyro_state = triad_reading(rates, gyro_state, block, GYRO, dt, cutoff, keys[0],
-                                         base + TRIAD_PAIRS)  # fmt: skip
+        gyro, gyro_state = triad_reading(rates, gyro_state, block, GYRO, dt, block[IMU.cutoff],
+                                         keys[0], base + TRIAD_PAIRS)  # fmt: skip
         for i in range(3):
-            log[row, L_ACCEL + i] = accel[i]
             log[row, L_GYRO + i] = gyro[i]
-    if _due(block, _BARO, k):
+    if due(block, _BARO, k):
         dt = h * block[_BARO + DECIMATION]
         j = k // int(block[_BARO + DECIMATION])
         log[row, L_BARO], baro_state = barometer_reading(position[2], baro_state, block, dt,
                                                          keys[1], j)  # fmt: skip
-    if _due(block, _MAG, k):
+    if due(block, _MAG, k):
         mag = magnetometer_reading(to_body, block, keys[2], k // int(block[_MAG + DECIMATION]))
         for i in range(3):
             log[row, L_MAG + i] = mag[i]
-    if _due(block, _GPS, k):
+    if due(block, _GPS, k):
         dt = h * block[_GPS + DECIMATION]
         late = _late(history, k, int(block[_GPS + DELAY]), position, velocity, quaternion)
         p, v, gps_error = gps_reading(late[0], late[1], gps_error, block, dt, keys[3],
@@ -196,7 +189,7 @@ def sense(k, t, h, x, observed, command, wind, plant, state, block, keys, log, h
         for i in range(3):
             log[row, L_GPS + i] = p[i]
             log[row, L_GPS_V + i] = v[i]
-    if _due(block, _MOCAP, k):
+    if due(block, _MOCAP, k):
         late = _late(history, k, int(block[_MOCAP + DELAY]), position, velocity, quaternion)
         p, q = mocap_reading(late[0], late[2], block, keys[4],
                              k // int(block[_MOCAP + DECIMATION]))  # fmt: skip
@@ -204,36 +197,37 @@ def sense(k, t, h, x, observed, command, wind, plant, state, block, keys, log, h
             log[row, L_MOCAP + i] = p[i]
         for i in range(4):
             log[row, L_MOCAP_Q + i] = q[i]
-    if _due(block, _RANGE, k):
+    if due(block, _RANGE, k):
         log[row, L_RANGE] = rangefinder_reading(position[2], to_body, block, keys[5],
                                                 k // int(block[_RANGE + DECIMATION]))  # fmt: skip
     return accel_state + gyro_state + baro_state + gps_error
 
 
-def sensors_at(general, k, t, h, x, observed, command, wind, plant, state, setup, out):
-    """The flight loop's sensors at sample ``k``: :func:`sense` when the flight fits sensors
-    and logs their readings (started at sample 0), else ``state`` unchanged.
-
-    ``general`` is the loop's tag: the seed's loop (tag 0) compiles none of it, so that the
-    sensors cost its first run nothing. ``setup`` is the flight's
-    :class:`~quadsim.engine.kernels.FlightSetup`, ``out`` its
-    :class:`~quadsim.engine.inputs.FlightLog`; the rest as for :func:`sense`.
-    """
-    if len(general) == 0 or not setup.sensing or out.readings.shape[0] == 0:
+@compiled_once()
+def sense_accelerometer(k, t, h, x, observed, command, wind, plant, state, block, keys, log):
+    """Sample the accelerometer if it is due at ``k``, with the inputs and rotor commands
+    ``command`` and the wind (m/s) held over the next step; the sensors' next state (the
+    rest as for :func:`sense`)."""
+    inline_in_llvm()
+    if not due(block, _IMU, k):
         return state
-    if k == 0:
-        state = start_sensors(out.sensor_parameters, setup.sensor_keys)
-    return sense(k, t, h, x, observed, command, wind, plant, state, out.sensor_parameters,
-                 setup.sensor_keys, out.readings, out.history)  # fmt: skip
-
-
-@overload(sensors_at, inline="always")
-def _sensors_at(general, k, t, h, x, observed, command, wind, plant, state, setup, out):
-    if len(general) == 0:
-        return lambda general, k, t, h, x, observed, command, wind, plant, state, setup, out: state
-
-    # The same as the Python function (which runs with the JIT off), compiled.
-    return sensors_at
+    row = (k // int(block[EVERY])) % log.shape[0]
+    dt = h * block[_IMU + DECIMATION]
+    base = 2 * TRIAD_PAIRS * (k // int(block[_IMU + DECIMATION]))
+    derivative = plant_derivative(x, t, plant_context(command, wind, plant))
+    g = plant.par[layout.PAR_G]
+    earth = (derivative[layout.VX], derivative[layout.VY], derivative[layout.VZ] + g)
+    rates = (observed[layout.P], observed[layout.Q], observed[layout.R])
+    to_body = rotation_earth_to_body(observed[layout.PHI], observed[layout.THETA],
+                                     observed[layout.PSI])  # fmt: skip
+    arm = (block[IMU.lever_arm], block[IMU.lever_arm + 1], block[IMU.lever_arm + 2])
+    force = specific_force_at(in_body(to_body, earth), rates,
+                              _angular_acceleration(x, derivative), arm)  # fmt: skip
+    accel, accel_state = triad_reading(force, state[S_ACCEL:S_GYRO], block, ACCEL, dt,
+                                       block[IMU.cutoff], keys[0], base)  # fmt: skip
+    for i in range(3):
+        log[row, L_ACCEL + i] = accel[i]
+    return accel_state + state[S_GYRO:N_SENSOR_STATE]
 
 
 @njit(cache=True, inline="always")
@@ -252,7 +246,7 @@ def _late(history, k, delay, position, velocity, quaternion):
 
 
 #: The keys of a flight that samples no sensors.
-NO_SENSOR_KEYS = (np.uint64(0),) * 7
+NO_SENSOR_KEYS = (np.uint64(0),) * 8
 #: The sensors' state before any is started (the loops that do not sample them carry it).
 NO_SENSOR_STATE = (0.0,) * N_SENSOR_STATE
 

@@ -29,6 +29,7 @@ from quadsim._jit import layout
 from quadsim._jit.tuples import lane, store_lane
 from quadsim.control.custom import law_at
 from quadsim.engine.accumulators import MEASURE_NONE
+from quadsim.engine.estimating import N_ESTIMATE_LOG, EstimatorArrays
 from quadsim.engine.inputs import FlightLog, FlightTables, RunSettings, Variant, vehicle_inputs
 from quadsim.engine.kernels import (
     ControllerMemory,
@@ -140,11 +141,15 @@ def step_vehicle(plant, variant, vehicle, tables, law, settings, begin, end, car
     analysis of parallel loops.
     """
     setup = prepare(vehicle, settings.h, len(variant.general))
-    # The stepper logs nothing, sensor readings neither (an empty sensor log: none sampled).
-    nowhere = FlightLog(log=carry.reshape((1, carry.shape[0])), acc=observation.reshape((1, 12)),
-                        column=0, readings=np.empty((0, N_SENSOR_LOG)),
-                        history=carry.reshape((1, carry.shape[0])),
-                        sensor_parameters=vehicle.sensor_block)  # fmt: skip
+    # The stepper logs nothing, sensor readings neither (an empty sensor log: none sampled,
+    # no estimator run); the carry row stands in for the arrays no sample reads.
+    row = carry.reshape((1, carry.shape[0]))
+    unused = EstimatorArrays(nominal=carry, P=row, work=row, held=carry,
+                             parameters=vehicle.estimator_block)  # fmt: skip
+    nowhere = FlightLog(log=row, acc=observation.reshape((1, 12)), column=0,
+                        readings=np.empty((0, N_SENSOR_LOG)), history=row,
+                        sensor_parameters=vehicle.sensor_block, estimator=unused,
+                        estimate=np.empty((0, N_ESTIMATE_LOG)))  # fmt: skip
     stop, state = fly_samples(
         load_state(carry, plant),
         begin,

@@ -40,6 +40,7 @@ from quadsim._jit import layout
 from quadsim._util import declare
 from quadsim._util.declare import INT64_LIMIT, KINDS, Key, Table, TableArray  # noqa: F401
 from quadsim.control import registry
+from quadsim.control.estimation.config import Estimator
 from quadsim.control.trajectories import registry as trajectory_registry
 from quadsim.physics.mixer import FRAMES
 from quadsim.physics.params import PARAM_RANGES, ThrustLaw, preset
@@ -392,6 +393,7 @@ AERODYNAMICS = declare.table_of(model.Aerodynamics, "aerodynamics")
 WIND = declare.table_of(Wind, "wind", library="wind")
 GROUND = declare.table_of(model.Ground, "ground")
 SENSORS = declare.table_of(model.Sensors, "sensors")
+ESTIMATOR = declare.table_of(Estimator, "estimator")
 OUTPUT = Table(
     "output",
     (
@@ -447,6 +449,7 @@ def _scenario_table(generation: int) -> Table:
             AERODYNAMICS,
             WIND,
             SENSORS,
+            ESTIMATOR,
             GROUND,
             OUTPUT,
         ),

@@ -16,6 +16,7 @@ import math
 from quadsim._jit import layout
 from quadsim._util import declare
 from quadsim.control import registry
+from quadsim.control.estimation.config import Estimator
 from quadsim.io import schema
 from quadsim.io.checks import check_samples
 from quadsim.io.table_reader import (
@@ -408,6 +409,7 @@ def read_options(
         aerodynamics=aerodynamics,
         wind=_declared(source, root.table("wind"), Wind),
         sensors=sensors,
+        estimator=_declared(source, root.table("estimator"), Estimator),
         gimbal_limit_deg=simulation.get("gimbal_limit_deg"),
         ground=_declared(
             source,

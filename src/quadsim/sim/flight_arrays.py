@@ -13,11 +13,18 @@ from quadsim._jit import layout
 from quadsim._jit.status import Status
 from quadsim.control import registry
 from quadsim.control.custom import NO_LAW, CompiledLaw
+from quadsim.control.estimation.config import E, estimator_block
 from quadsim.engine.accumulators import (
     MEASURE_NONE,
     MEASURE_SEED,
     N_ACCUMULATOR_SINGLE,
     THRESHOLDS,
+)
+from quadsim.engine.estimating import (
+    ESTIMATE_COLUMNS,
+    N_ESTIMATE_LOG,
+    estimate_rows,
+    estimator_arrays,
 )
 from quadsim.engine.inputs import (
     PER_FLIGHT,
@@ -36,6 +43,7 @@ from quadsim.engine.kernels import (
     fly_quaternion,
     switch_tag,
 )
+from quadsim.engine.onboard import SENSING
 from quadsim.engine.sensing import N_HISTORY
 from quadsim.physics.dynamics import euler_from_quaternion, quaternion_from_euler
 from quadsim.physics.mixer import frame_mixer, mixer_inverse
@@ -296,6 +304,8 @@ def kernel_arguments(
             readings=np.full((sensor_rows(arrays.sensor_block, n), N_SENSOR_LOG), np.nan),
             history=np.zeros((history_rows(arrays.sensor_block), N_HISTORY)),
             sensor_parameters=arrays.sensor_block,
+            estimator=estimator_arrays(arrays.estimator_block),
+            estimate=np.full((estimate_rows(arrays.estimator_block, n), N_ESTIMATE_LOG), np.nan),
         ),
         setpoints=setpoints,
         times=times,
@@ -387,9 +397,18 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
         registries.actuator(options.actuator.model).rotor_speeds
         or options.aerodynamics.enabled or options.gyroscopic
         or wind.turbulence is not None or events.shape[0] > 0
-        or options.sensors.enabled or bool(options.sensors.fitted) or options.ground.enabled
+        or options.sensors.enabled or options.ground.enabled
     )  # fmt: skip
-    tag = switch_tag(general)
+    fitted = options.sensors.fitted
+    # Onboard sensors fly a loop of their own (quadsim.engine.onboard): the others do not
+    # compile them.
+    tag = switch_tag(SENSING if fitted else general)
+    estimator = estimator_block(options.estimator, fitted, dt)
+    if estimator[E.type] and decimation % estimator[E.imu_decimation]:
+        raise ValueError(
+            f"controller.rate: {1.0 / (decimation * dt):g} Hz must divide the IMU's "
+            f"{fitted['imu'].rate:g} Hz: the controllers fly on the estimate at IMU samples"
+        )
     tables = FlightTables(
         reference=reference, open_loop=open_loop, wind_events=events,
         dryden=dryden_arrays,
@@ -407,7 +426,8 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
             "mixer_inv": mixer_inverse(mixer),
             "ctrl": options.controller_array(vehicle.to_array()),
             "sensors": sensors,
-            "sensor_block": sensor_block(options.sensors.fitted, dt),
+            "sensor_block": sensor_block(fitted, dt),
+            "estimator_block": estimator,
         }
     )
     return FlightArrays(
@@ -453,6 +473,15 @@ def _readings(call: KernelCall, n_valid: int) -> dict | None:
     return {name: log[:, column] for name, column in reading_columns(block).items()}
 
 
+def _estimate(call: KernelCall, n_valid: int) -> dict | None:
+    """The estimate log's rows of the valid samples, by column (SimulationResult.estimate)."""
+    rows = estimate_rows(call.inputs.estimator_block, n_valid)
+    if rows == 0:
+        return None
+    log = call.out.estimate[:rows]
+    return {name: log[:, i] for i, name in enumerate(ESTIMATE_COLUMNS)}
+
+
 def build_result(chosen: Preset, call: KernelCall, end: FlightEnd):
     """Turn a finished kernel call into a :class:`SimulationResult` with its message."""
     status, n_valid = end.status, end.samples
@@ -481,6 +510,7 @@ def build_result(chosen: Preset, call: KernelCall, end: FlightEnd):
         reference=None if call.reference is None else call.reference[:logged],
         touchdown=_touchdown(end),
         sensors=_readings(call, n_valid),
+        estimate=_estimate(call, n_valid),
     )
     infeasible = find_motor_infeasibility(t, result.motor_speed_sq)
     actuator = call.options[layout.OPT_ACTUATOR]

@@ -22,6 +22,7 @@ from quadsim.control.config import (  # noqa: F401  (re-exported: configured thr
     PIDChannel,
     PIDController,
 )
+from quadsim.control.estimation.config import Estimator
 from quadsim.control.lqr import LQRController
 from quadsim.physics.mixer import FRAMES
 from quadsim.physics.params import SCRIPT_MAX_ROTOR_SPEED, SCRIPT_ROTOR_INERTIA
@@ -387,7 +388,10 @@ LQRController
     wind : Wind
         Constant wind, steps, gusts and Dryden turbulence; acts through drag.
     sensors : Sensors
-        Noise and bias on what the controller sees.
+        Noise and bias on what the controller sees, and the onboard sensors.
+    estimator : Estimator
+        What the controllers fly on: the truth (default) or an estimate from the onboard
+        sensors (:mod:`quadsim.control.estimation.config`).
     gimbal_limit_deg : float
         |pitch| at which the Euler-angle body stops with status "gimbal_lock" (deg).
     ground : Ground
@@ -413,6 +417,7 @@ LQRController
     aerodynamics: Aerodynamics = field(default_factory=Aerodynamics)
     wind: Wind = field(default_factory=Wind)
     sensors: Sensors = field(default_factory=Sensors)
+    estimator: Estimator = field(default_factory=Estimator)
     gimbal_limit_deg: float = DEFAULT_GIMBAL_LIMIT_DEG
     ground: Ground = field(default_factory=Ground)
 
@@ -433,6 +438,18 @@ LQRController
             raise ValueError(
                 "integrator 'reference' is deterministic: it takes neither wind.turbulence "
                 "nor sensors"
+            )
+        flies_on_estimate = self.estimator.type != "truth"
+        if registries.integrator(self.integrator).deterministic_only and flies_on_estimate:
+            raise ValueError(
+                "integrator 'reference' flies on the truth: it takes no estimator "
+                '(estimator.type = "truth")'
+            )
+        if flies_on_estimate and self.sensors.enabled:
+            raise ValueError(
+                "sensors.noise and sensors.bias act on the true state; a flight on an estimator "
+                "takes its errors from the onboard sensors ([sensors.imu] and the like): "
+                "leave them out"
             )
         if registries.integrator(self.integrator).deterministic_only and self.ground.enabled:
             raise ValueError(
@@ -457,6 +474,7 @@ LQRController
         parts = (
             ("actuator", Actuator), ("aerodynamics", Aerodynamics), ("wind", Wind),
             ("sensors", Sensors), ("lqr", LQRController), ("ground", Ground),
+            ("estimator", Estimator),
         )  # fmt: skip
         for name, kind in parts:
             if not isinstance(getattr(self, name), kind):

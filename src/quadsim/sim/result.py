@@ -177,6 +177,11 @@ class SimulationResult:
         ``mocap_x`` .. (m), ``mocap_q_w`` .. ``mocap_q_z``, ``range`` (m), of the sensors
         fitted, one row per sample of the fastest (NaN where a sensor did not sample;
         :mod:`quadsim.physics.sensors`). None when none is fitted.
+    estimate : dict of numpy.ndarray or None
+        A flight on an estimator's estimate (``[estimator]``): at each IMU sample, by
+        column (:data:`quadsim.engine.estimating.ESTIMATE_COLUMNS`), the time, the
+        estimate, its error against the truth (truth - estimate: position, velocity and
+        the attitude's rotation vector) and that error's covariance. None on the truth.
     """
 
     t: np.ndarray
@@ -192,6 +197,7 @@ class SimulationResult:
     reference: np.ndarray | None = None
     touchdown: tuple[float, float] | None = None
     sensors: dict | None = None
+    estimate: dict | None = None
 
     @property
     def columns(self) -> tuple[str, ...]:

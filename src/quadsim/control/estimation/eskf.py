@@ -269,6 +269,17 @@ def eskf_correct_position(nominal, P, work, position, std):
 
 
 @njit(cache=True)
+def eskf_correct_position_axis(nominal, P, work, axis, value, std):
+    """Correct with one measured coordinate of the position (m), H = e_axisᵀ on δp.
+
+    Three of these in turn are the correction by a position whose errors differ by axis
+    (a diagonal R: GPS, worse vertically), a sequential update.
+    """
+    kalman_correct(P, work, DP, (IDENTITY[axis],), (value - nominal[P_AT + axis],), std * std)
+    _inject_and_reset(nominal, P, work)
+
+
+@njit(cache=True)
 def eskf_correct_velocity(nominal, P, work, velocity, std):
     """Correct with a measured velocity (GPS), H = [0 I 0 0 0]; ``std`` in m/s."""
     y = (
