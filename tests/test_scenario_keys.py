@@ -145,6 +145,11 @@ OPEN = {
     "open_loop": {"kind": "rotor_speeds", "values": [225.7, 225.7, 225.7, 225.7]},
 }
 ROTORS = {"actuator": {"model": "rotors"}}
+#: A flight on the ESKF: an IMU at the plant rate (the seed PD runs at every step) and mocap.
+ESKF = {
+    "sensors": {"imu": {"rate": 1000.0}, "mocap": {"rate": 100.0}},
+    "estimator": {"type": "eskf"},
+}
 STEP = {**DRAG, "wind": {"step": [{"time": 1.0, "velocity": [1.0, 0.0, 0.0]}]}}
 GUST = {**DRAG, "wind": {"gust": [{"start": 1.0, "duration": 1.0, "amplitude": [1.0, 0.0, 0.0]}]}}
 TURBULENCE = {
@@ -274,6 +279,17 @@ CASES: dict[str, tuple[dict, object]] = {
     "sensors.seed": ({"sensors": {"noise": {"z": 0.01}}}, 3),
     "sensors.noise": ({}, {"z": 0.01, "phi": 0.001}),
     "sensors.bias": ({}, {"theta": 0.01}),
+    "estimator.type": ({"sensors": ESKF["sensors"]}, "eskf"),
+    **{
+        f"estimator.{k}": (ESKF, v)
+        for k, v in {
+            "initial_position_std": 0.02,
+            "initial_velocity_std": 0.02,
+            "initial_attitude_std": 0.02,
+            "initial_accel_bias_std": 0.1,
+            "initial_gyro_bias_std": 0.01,
+        }.items()
+    },
     "ground.enabled": ({}, True),
     "ground.touchdown_speed": ({}, 0.5),
     "ground.friction": ({}, 0.3),

@@ -10,6 +10,8 @@ Applications to Tracking and Navigation", 2001, §5.4.2).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 
@@ -62,3 +64,85 @@ def chi_square_band(dimension: int, runs: int, probability: float = 0.95) -> tup
     alpha = 1.0 - probability
     dof = dimension * runs
     return float(chi2.ppf(alpha / 2.0, dof) / runs), float(chi2.ppf(1.0 - alpha / 2.0, dof) / runs)
+
+
+#: The navigation error a flight's estimate is scored on: position, velocity, attitude.
+NAVIGATION_DIMENSION = 9
+
+
+@dataclass(frozen=True)
+class EstimationMetrics:
+    """How well a flight's estimator did against the truth, and whether it knew it.
+
+    Attributes
+    ----------
+    samples : int
+        IMU samples scored (from ``settle`` on).
+    position_rms, velocity_rms, attitude_rms : float
+        RMS over the samples of the norm of the position (m), velocity (m/s) and attitude
+        (rad, the rotation vector's angle) errors.
+    position_rms_axis : tuple of float
+        RMS of the position error per Earth axis (m).
+    nees_mean : float
+        Mean over the samples of the NEES of the nine navigation errors.
+    nees_band : tuple of float
+        The per-sample 95 % chi-square interval of that NEES (nine degrees of freedom).
+    inside : float
+        Fraction of the samples whose NEES lies inside ``nees_band`` (about 0.95 for a
+        consistent filter).
+    """
+
+    samples: int
+    position_rms: float
+    velocity_rms: float
+    attitude_rms: float
+    position_rms_axis: tuple[float, float, float]
+    nees_mean: float
+    nees_band: tuple[float, float]
+    inside: float
+
+
+def navigation_errors(estimate: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The nine navigation errors (n, 9) and their covariances (n, 9, 9) of a flight's
+    estimate log (:attr:`quadsim.sim.result.SimulationResult.estimate`)."""
+    axes = ("x", "y", "z")
+    names = (*(f"{a}_err" for a in axes), *(f"v{a}_err" for a in axes),
+             *(f"theta_{a}_err" for a in axes))  # fmt: skip
+    error = np.column_stack([estimate[name] for name in names])
+    n = NAVIGATION_DIMENSION
+    P = np.empty((error.shape[0], n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            P[:, i, j] = P[:, j, i] = estimate[f"P_{i}_{j}"]
+    return error, P
+
+
+def estimation_metrics(estimate: dict, settle: float = 0.0) -> EstimationMetrics:
+    """Score a flight's estimate against its truth from time ``settle`` (s) on.
+
+    Raises
+    ------
+    ValueError
+        If no sample lies at or after ``settle``.
+    """
+    keep = np.asarray(estimate["t"]) >= settle
+    if not keep.any():
+        raise ValueError(f"estimation_metrics: no estimate at or after t = {settle:g} s")
+    error, P = navigation_errors(estimate)
+    error, P = error[keep], P[keep]
+    score = nees(error, P)
+    band = chi_square_band(NAVIGATION_DIMENSION, 1)
+
+    def rms(block: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(np.sum(block * block, axis=1))))
+
+    return EstimationMetrics(
+        samples=int(keep.sum()),
+        position_rms=rms(error[:, 0:3]),
+        velocity_rms=rms(error[:, 3:6]),
+        attitude_rms=rms(error[:, 6:9]),
+        position_rms_axis=tuple(float(v) for v in np.sqrt(np.mean(error[:, 0:3] ** 2, axis=0))),
+        nees_mean=float(score.mean()),
+        nees_band=band,
+        inside=float(np.mean((score >= band[0]) & (score <= band[1]))),
+    )

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadsim._jit import layout
+from quadsim.analysis.consistency import EstimationMetrics, estimation_metrics
 from quadsim.analysis.metrics import SeedMetrics, StepMetrics, seed_metrics, step_metrics
 from quadsim.analysis.tracking import TrackingMetrics, tracking_errors
 from quadsim.engine.accumulators import metrics_of, seed_metrics_of, tracking_of
@@ -137,6 +138,8 @@ class RunOutcome:
     result: SimulationResult
     channels: tuple[ChannelOutcome, ...]
     tracking: object | None = None  #: trajectories.TrackingMetrics of a tracking run
+    #: consistency.EstimationMetrics of a flight on an estimator
+    estimation: EstimationMetrics | None = None
 
     @property
     def preset_outcome(self) -> PresetOutcome | None:
@@ -168,7 +171,10 @@ def fly(spec: RunSpec) -> RunOutcome:
     elif spec.tracking and result.t.size:
         reference = spec.options.trajectory.reference_table(result.t)
         tracking = tracking_errors(result.t, result.states[:, :3], reference)
-    return RunOutcome(spec, result, channels, tracking)
+    estimation = None
+    if result.estimate is not None and result.estimate["t"].size:
+        estimation = estimation_metrics(result.estimate)
+    return RunOutcome(spec, result, channels, tracking, estimation)
 
 
 def _accumulated_channels(result: SimulationResult, scenario: StepScenario) -> tuple:

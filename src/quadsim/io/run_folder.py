@@ -42,6 +42,10 @@ TRAJECTORY_FILE = "trajectory.csv"
 SENSORS_FILE = "sensors.csv"
 #: Their figure: each reading beside the truth it measures.
 SENSORS_FIGURE_FILE = "sensors.png"
+#: A flight on an estimator's estimate: the estimate at each IMU sample, its error against
+#: the truth and that error's covariance (SimulationResult.estimate), and its figure.
+ESTIMATE_FILE = "estimate.csv"
+ESTIMATE_FIGURE_FILE = "estimate.png"
 #: What was flown and how it ended (:func:`run_document`); ``quadsim reproduce`` writes none.
 RUN_FILE = "run.json"
 #: The metrics (``quadsim reproduce`` writes them beside its presets' folders).
@@ -134,6 +138,9 @@ def run_document(outcome: RunOutcome, source: str | None, files: list[str]) -> d
         if result.touchdown is None
         else {"time": result.touchdown[0], "speed": result.touchdown[1]},
         "tracking": None if outcome.tracking is None else tracking_document(outcome.tracking),
+        "estimation": None
+        if outcome.estimation is None
+        else estimation_document(outcome.estimation),
         "waypoints": waypoints_document(spec.options.trajectory),
         "files": files,
     }
@@ -151,17 +158,43 @@ def write_trajectory(
     return path
 
 
-def write_sensors(result: SimulationResult, folder: str | os.PathLike) -> Path:
-    """Write ``result``'s sensor readings as :data:`SENSORS_FILE` into ``folder`` atomically
-    (floats in their shortest round-trip form); return its path. The result must have some."""
-    path = Path(folder) / SENSORS_FILE
-    names = tuple(result.sensors)
-    table = np.column_stack([result.sensors[name] for name in names])
+def write_columns(columns: dict, path: str | os.PathLike) -> Path:
+    """Write the equal-length arrays ``columns`` (name -> values) as a CSV file with a header
+    line at ``path`` atomically (floats in their shortest round-trip form); return its path."""
+    path = Path(path)
+    names = tuple(columns)
+    table = np.column_stack([columns[name] for name in names])
     with atomic_open(path) as handle:
         handle.write(",".join(names) + "\n")
         for row in table.tolist():
             handle.write(",".join(map(repr, row)) + "\n")
     return path
+
+
+def write_sensors(result: SimulationResult, folder: str | os.PathLike) -> Path:
+    """Write ``result``'s sensor readings as :data:`SENSORS_FILE` into ``folder``; the result
+    must have some."""
+    return write_columns(result.sensors, Path(folder) / SENSORS_FILE)
+
+
+def write_estimate(result: SimulationResult, folder: str | os.PathLike) -> Path:
+    """Write ``result``'s estimate log as :data:`ESTIMATE_FILE` into ``folder``; the result
+    must have one."""
+    return write_columns(result.estimate, Path(folder) / ESTIMATE_FILE)
+
+
+def estimation_document(metrics) -> dict:
+    """Estimation metrics (:class:`quadsim.analysis.consistency.EstimationMetrics`) as JSON."""
+    return {
+        "samples": metrics.samples,
+        "position_rms": json_number(metrics.position_rms),
+        "velocity_rms": json_number(metrics.velocity_rms),
+        "attitude_rms": json_number(metrics.attitude_rms),
+        "position_rms_axis": [json_number(v) for v in metrics.position_rms_axis],
+        "nees_mean": json_number(metrics.nees_mean),
+        "nees_band": [json_number(v) for v in metrics.nees_band],
+        "nees_inside": json_number(metrics.inside),
+    }
 
 
 def write_json(document: dict, path: str | os.PathLike) -> Path:

@@ -15,16 +15,19 @@ from pathlib import Path
 from quadsim._jit import layout
 from quadsim.analysis.measure import RunOutcome
 from quadsim.io.run_folder import (
+    ESTIMATE_FIGURE_FILE,
     METRICS_FILE,
     OVERVIEW_FILE,
     SENSORS_FIGURE_FILE,
     listed_files,
     tracking_document,
+    write_estimate,
     write_json,
     write_run_file,
     write_sensors,
     write_trajectory,
 )
+from quadsim.report.estimate_figure import estimate_figure
 from quadsim.report.figures import flight_figure
 from quadsim.report.reproduce import (
     format_overshoot,
@@ -86,6 +89,8 @@ def write_run(outcome: RunOutcome, out_dir: str | os.PathLike, source: str | Non
     written = [write_trajectory(result, root)]
     if result.sensors is not None:
         written.append(write_sensors(result, root))
+    if result.estimate is not None:
+        written.append(write_estimate(result, root))
     closed = outcome.preset_outcome
     if closed is not None:
         written.extend(write_metrics((closed,), root))
@@ -100,6 +105,9 @@ def write_run(outcome: RunOutcome, out_dir: str | os.PathLike, source: str | Non
     if spec.figures and result.sensors is not None:
         figure = sensor_figure(result, f"{spec.name}: the onboard sensors")
         written.append(save_figure(figure, root / SENSORS_FIGURE_FILE, "png"))
+    if spec.figures and result.estimate is not None:
+        figure = estimate_figure(result, f"{spec.name}: the estimate against the truth")
+        written.append(save_figure(figure, root / ESTIMATE_FIGURE_FILE, "png"))
     written.append(write_run_file(outcome, root, source, [path.name for path in written]))
     return written
 
@@ -134,6 +142,14 @@ def format_run_summary(outcome: RunOutcome) -> str:
         lines.append(
             f"tracking error: rms {track.rms:.4g} m, max {track.max:.4g} m, "
             f"final {track.final:.4g} m"
+        )
+    if outcome.estimation is not None:
+        est = outcome.estimation
+        lines.append(
+            f"estimation error: position rms {est.position_rms:.3g} m, velocity rms "
+            f"{est.velocity_rms:.3g} m/s, attitude rms {est.attitude_rms:.3g} rad; NEES mean "
+            f"{est.nees_mean:.3g} ({100 * est.inside:.0f} % of samples in its 95 % band "
+            f"[{est.nees_band[0]:.3g}, {est.nees_band[1]:.3g}])"
         )
     if not spec.closed_loop and result.t.size:
         final = result.states[-1]

@@ -406,7 +406,7 @@ def flight_arrays(chosen: Preset, scenario: StepScenario, options: ModelOptions)
     estimator = estimator_block(options.estimator, fitted, dt)
     if estimator[E.type] and decimation % estimator[E.imu_decimation]:
         raise ValueError(
-            f"controller.rate: {1.0 / (decimation * dt):g} Hz must divide the IMU's "
+            f"control_rate {1.0 / (decimation * dt):g} Hz must divide the IMU's "
             f"{fitted['imu'].rate:g} Hz: the controllers fly on the estimate at IMU samples"
         )
     tables = FlightTables(

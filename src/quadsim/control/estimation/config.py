@@ -71,6 +71,7 @@ class Estimator(Declared):
         doc="`truth`: the controllers see the true state. `eskf`: they fly on the error-state "
         "EKF's estimate from `[sensors.imu]` and a position source (`[sensors.gps]` or "
         "`[sensors.mocap]`), with `[sensors.barometer]` and `[sensors.magnetometer]` if fitted",
+        library="estimator.type",
     )  # fmt: skip
     initial_position_std: float = param(
         0.01, unit="m", positive=True, doc="std of the initial position error, per axis"
@@ -156,7 +157,7 @@ def estimator_block(estimator: Estimator, fitted: dict, dt: float) -> np.ndarray
     imu = fitted.get("imu")
     if imu is None or not ({"gps", "mocap"} & set(fitted)):
         raise ValueError(
-            f'estimator.type = "{estimator.type}" needs [sensors.imu] and a position source, '
+            f'estimator.type: "{estimator.type}" needs [sensors.imu] and a position source, '
             "[sensors.gps] or [sensors.mocap]"
         )
     imu_steps = round(1.0 / (imu.rate * dt))

@@ -1,0 +1,217 @@
+"""Flying on the estimate (`[estimator] type = "eskf"`) against independent expectations.
+
+- A perfect estimate flies the truth's flight: with noise-free sensors sampled at every step
+  the flight on the ESKF follows the truth-fed flight to a tenth of a millimetre.
+- The estimate knows its error: over a Monte Carlo of flights its average NEES lies in the
+  chi-square band, and its error spread agrees with its covariance.
+- Batched flights on the estimate are their single flights, bit for bit; seeded runs repeat.
+- Bad combinations are refused with one message naming the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from quadsim import load_scenario
+from quadsim.analysis.consistency import (
+    chi_square_band,
+    estimation_metrics,
+    navigation_errors,
+    nees,
+)
+from quadsim.control.estimation.config import Estimator
+from quadsim.io.scenario_file import ScenarioFileError
+from quadsim.physics.sensor_config import Gyroscope, Imu, MotionCapture
+from quadsim.sim.batch import fly_batch
+
+HOVER = """
+name = "hover"
+[vehicle]
+preset = "crazyflie2"
+[controller]
+type = "cascade"
+rate = {control_rate}
+[trajectory]
+type = "waypoints"
+times = [0.0, 1.0]
+points = [[0.0, 0.0, 1.0], [0.2, 0.0, 1.2]]
+[initial]
+position = [0.0, 0.0, 1.0]
+[simulation]
+duration = {duration}
+[sensors]
+seed = {seed}
+{sensors}
+{estimator}
+"""
+#: The vehicle's own IMU (its BMI088 preset) at 500 Hz and motion capture at 100 Hz.
+NOISY = """
+[sensors.imu]
+rate = 500.0
+[sensors.imu.gyroscope]
+turn_on_bias = 0.005
+[sensors.imu.accelerometer]
+turn_on_bias = 0.05
+[sensors.mocap]
+rate = 100.0
+position_noise = 0.001
+attitude_noise = 0.003
+dropout = 0.05
+"""
+ESKF = """
+[estimator]
+type = "eskf"
+initial_accel_bias_std = 0.05
+initial_gyro_bias_std = 0.005
+"""
+
+
+def _spec(tmp_path, *, sensors=NOISY, estimator=ESKF, seed=1, duration=2.0, rate=500.0):
+    path = tmp_path / f"hover_{seed}.toml"
+    path.write_text(
+        HOVER.format(
+            sensors=sensors, estimator=estimator, seed=seed, duration=duration, control_rate=rate
+        )
+    )
+    return load_scenario(path)
+
+
+def test_a_perfect_estimate_flies_the_truths_flight(tmp_path):
+    # Noise-free IMU (no noise density: the preset's is overridden) and mocap at every step:
+    # the estimate is the truth but for the IMU's integration between mocap fixes.
+    ideal = """
+[sensors.imu]
+rate = 1000.0
+[sensors.imu.gyroscope]
+noise_density = 0.0
+resolution = 0.0
+range = 1e9
+[sensors.imu.accelerometer]
+noise_density = 0.0
+resolution = 0.0
+range = 1e9
+[sensors.mocap]
+rate = 1000.0
+"""
+    tight = '[estimator]\ntype = "eskf"\ninitial_position_std = 1e-6\n'
+    tight += "initial_velocity_std = 1e-6\ninitial_attitude_std = 1e-6\n"
+    on_estimate = _spec(tmp_path, sensors=ideal, estimator=tight, rate=1000.0).simulate()
+    on_truth = _spec(tmp_path, sensors=ideal, estimator="", rate=1000.0).simulate()
+    assert on_estimate.success and on_truth.success
+    assert on_truth.estimate is None
+    error = np.abs(on_estimate.states - on_truth.states).max(axis=0)
+    # The IMU's first-order integration over a step (the rotors' lag moves the thrust within
+    # it) leaves the velocity estimate 1e-4 m/s off, which moves the flight by less than this.
+    assert error[:3].max() < 2e-4, error  # position (m)
+    assert error[6:9].max() < 5e-4, error  # attitude (rad)
+    # The estimator saw the accelerometer: its bias estimate stays near zero (a lost sample
+    # reads 0, and the filter then estimates a bias of -g).
+    for axis in "xyz":
+        assert abs(on_estimate.estimate[f"accel_bias_{axis}"][-1]) < 0.01
+    # And its logged error is the estimate against this flight's truth.
+    est = on_estimate.estimate
+    rows = np.searchsorted(on_estimate.t, est["t"])
+    np.testing.assert_allclose(
+        est["x_est"] + est["x_err"], on_estimate["x"][rows], rtol=0, atol=1e-12
+    )
+
+
+def test_the_controllers_fly_on_the_estimate_not_the_truth(tmp_path):
+    noisy = _spec(tmp_path).simulate()
+    truth = _spec(tmp_path, estimator="").simulate()
+    assert noisy.success
+    # The noisy estimate moves the flight (by about its error), the truth-fed one does not see it.
+    gap = np.abs(noisy["x"] - truth["x"]).max()
+    assert 1e-5 < gap < 0.05, gap
+
+
+def test_the_estimate_is_consistent_over_a_monte_carlo(tmp_path):
+    flights = 60
+    times = (0.5, 1.0, 1.5, 2.0)
+    scores = np.zeros((flights, len(times)))
+    errors, sigmas = [], []
+    for seed in range(flights):
+        result = _spec(tmp_path, seed=seed + 10).simulate()
+        error, P = navigation_errors(result.estimate)
+        rows = np.searchsorted(result.estimate["t"], times)
+        scores[seed] = nees(error[rows], P[rows])
+        errors.append(error[rows])
+        sigmas.append(np.sqrt(np.diagonal(P[rows], axis1=1, axis2=2)))
+    low, high = chi_square_band(9, flights)
+    average = scores.mean(axis=0)
+    assert np.all((low <= average) & (average <= high)), (average, low, high)
+    # Each error's spread over the runs against the filter's own standard deviation.
+    spread = np.std(np.array(errors), axis=0)
+    ratio = spread / np.mean(np.array(sigmas), axis=0)
+    assert np.all((ratio > 0.6) & (ratio < 1.5)), ratio
+    # Scored against half its covariance, the same errors leave the band.
+    assert np.all(average * 2.0 > high)
+
+
+def test_the_metrics_score_the_logged_error(tmp_path):
+    result = _spec(tmp_path).simulate()
+    metrics = estimation_metrics(result.estimate)
+    est = result.estimate
+    by_hand = np.sqrt(np.mean(est["x_err"] ** 2 + est["y_err"] ** 2 + est["z_err"] ** 2))
+    assert metrics.position_rms == pytest.approx(by_hand, rel=1e-12)
+    assert metrics.samples == est["t"].size
+    assert 0.8 < metrics.inside <= 1.0
+    with pytest.raises(ValueError, match="no estimate"):
+        estimation_metrics(est, settle=100.0)
+
+
+def test_batched_flights_on_the_estimate_are_their_single_flights(tmp_path):
+    specs = [_spec(tmp_path, seed=seed) for seed in (3, 4, 5)]
+    batch = fly_batch(specs, record_every=1, threads=2)
+    for i, spec in enumerate(specs):
+        single = spec.simulate()
+        np.testing.assert_array_equal(batch.trajectories[i], single.states)
+    # Different seeds, different flights; the same seed, the same flight.
+    assert not np.array_equal(batch.trajectories[0], batch.trajectories[1])
+    again = specs[0].simulate()
+    np.testing.assert_array_equal(again.estimate["x_est"], specs[0].simulate().estimate["x_est"])
+
+
+@pytest.mark.parametrize(
+    ("sensors", "estimator", "rate", "message"),
+    [
+        ("[sensors.mocap]\n", ESKF, 500.0, r"needs \[sensors.imu\] and a position source"),
+        ("[sensors.imu]\n", ESKF, 500.0, r"needs \[sensors.imu\] and a position source"),
+        ("[sensors.imu]\nrate = 500.0\n[sensors.mocap]\nrate = 333.3333333333333\n", ESKF, 500.0,
+         r"sensors.mocap.rate: 333.333 Hz must divide the IMU's 500 Hz"),
+        (NOISY, ESKF, 1000.0, r"controller.rate: 1000 Hz must divide the IMU's 500 Hz"),
+        (NOISY + "[sensors.noise]\nz = 0.01\n", ESKF, 500.0, "sensors.noise and sensors.bias"),
+        (NOISY, '[estimator]\ntype = "ukf"\n', 500.0, "estimator.type"),
+        (NOISY, "[estimator]\ninitial_position_std = -1.0\n", 500.0,
+         "estimator.initial_position_std"),
+    ],
+)  # fmt: skip
+def test_bad_combinations_are_refused_naming_the_key(tmp_path, sensors, estimator, rate, message):
+    with pytest.raises((ScenarioFileError, ValueError), match=message):
+        _spec(tmp_path, sensors=sensors, estimator=estimator, rate=rate).simulate()
+
+
+def test_the_estimator_record_refuses_bad_values():
+    with pytest.raises(ValueError, match="initial_gyro_bias_std"):
+        Estimator(type="eskf", initial_gyro_bias_std=float("nan"))
+    assert dataclasses.replace(Estimator(), type="eskf").type == "eskf"
+
+
+def test_the_filter_takes_its_noise_from_the_sensors():
+    from quadsim.control.estimation.config import E, estimator_block
+    from quadsim.physics.sensor_config import BIAS_FLOOR
+    from quadsim.physics.sensors import GM_PEAK
+
+    gyro = Gyroscope(noise_density=2e-4, random_walk=3e-5, bias_instability=1e-3, bias_time=50.0)
+    fitted = {"imu": Imu(rate=500.0, gyroscope=gyro), "mocap": MotionCapture(position_noise=0.002)}
+    block = estimator_block(Estimator(type="eskf"), fitted, 0.001)
+    assert block[E.imu_decimation] == 2
+    assert block[E.noise + 1] == 2e-4
+    # The bias instability as a walk: a Gauss-Markov bias of steady std sigma and time T moves
+    # by sqrt(2 sigma^2 dt / T) over a short dt.
+    sigma = BIAS_FLOOR * 1e-3 / GM_PEAK
+    assert block[E.noise + 3] == pytest.approx(np.sqrt(3e-5**2 + 2 * sigma**2 / 50.0), rel=1e-12)
+    assert block[E.mocap_position_std] == 0.002
