@@ -21,7 +21,7 @@ def test_vehicle_inputs_cuts_each_field_to_its_own_row():
     shapes = {
         "x0": (16,), "initial_euler": (12,), "options": (9,), "par": (10,), "gains": (8,),
         "phys": (14,), "mixer": (4, 4), "mixer_inv": (4, 4), "ctrl": (30,), "sensors": (2, 12),
-        "sensor_block": (20,),
+        "sensor_block": (20,), "estimator_block": (7,),
         "step": (4,),
     }  # fmt: skip
     assert set(shapes) == set(FlightInputs._fields)

@@ -18,6 +18,7 @@ import pytest
 
 from cli_helpers import run_cli
 from quadsim import simulate
+from quadsim.analysis.consistency import estimation_metrics
 from quadsim.analysis.measure import fly
 from quadsim.analysis.metrics import step_metrics
 from quadsim.cli import main
@@ -199,6 +200,29 @@ def check_crazyflie2_sensors(result, spec):
     assert baro.sum() == 301 and np.abs(s["baro_z"][baro] - result["z"][rows][baro]).max() < 0.5
     lost = np.isnan(s["mocap_x"][::5])
     assert 0 < lost.sum() < 0.05 * lost.size
+
+
+def _hover_on_the_estimate(result, spec, *, hover_rms, estimate_rms):
+    # The hover's error (from the truth) and the estimate's within what docs/estimation.md
+    # states, the filter consistent (most samples' NEES in its band), the truth still logged.
+    reference = spec.options.trajectory.reference_table(result.t)
+    error = result.states[:, :3] - reference[:, :3]
+    assert np.sqrt(np.mean(np.sum(error**2, axis=1))) < hover_rms
+    metrics = estimation_metrics(result.estimate)
+    assert 0.0 < metrics.position_rms < estimate_rms
+    assert metrics.inside > 0.85 and 5.0 < metrics.nees_mean < 13.0
+    rows = np.searchsorted(result.t, result.estimate["t"])
+    np.testing.assert_allclose(
+        result.estimate["z_est"] + result.estimate["z_err"], result["z"][rows], atol=1e-12
+    )
+
+
+def check_crazyflie2_eskf_mocap(result, spec):
+    _hover_on_the_estimate(result, spec, hover_rms=0.003, estimate_rms=0.001)
+
+
+def check_x500_eskf_gps(result, spec):
+    _hover_on_the_estimate(result, spec, hover_rms=0.15, estimate_rms=0.15)
 
 
 def check_open_loop_rotor_speeds(result, spec):
