@@ -46,7 +46,7 @@ from quadsim.control.estimation.eskf import (
 from quadsim.control.estimation.kalman import WORK_EXTRA
 from quadsim.control.estimation.parameters import EskfNoise
 from quadsim.control.estimation.quaternion import quaternion_rotation_vector
-from quadsim.engine.sensing import ESTIMATOR_KEY, due
+from quadsim.engine.sensing import due
 from quadsim.physics.dynamics import (
     euler_from_quaternion,
     quaternion_product,
@@ -233,9 +233,10 @@ def log_estimate(log, row, t, est, position, velocity, quaternion):
 
 
 # A function of its own, like hold_imu, not inlined: inlined into the flight loop (by numba
-# or by LLVM), their stores into the filter's arrays were lost (numba 0.68.1).
+# or by LLVM), their stores into the filter's arrays were lost (numba 0.68.1). It takes the
+# arrays it needs, not the flight's bundles: numba passes a bundle as all its fields.
 @njit(cache=True)
-def estimate(k, t, h, g, truth, previous, setup, out):
+def estimate(k, t, h, g, truth, previous, est, sensors, readings, key, log):
     """The filter at IMU sample k and the state the controllers fly on (module docstring).
 
     Parameters
@@ -247,19 +248,22 @@ def estimate(k, t, h, g, truth, previous, setup, out):
         and the logged error.
     previous : tuple of float
         The state the controllers flew on last (12).
-    setup : quadsim.engine.kernels.FlightSetup
-        The flight's constants (the estimator's stream among them).
-    out : quadsim.engine.inputs.FlightLog
-        Its filter (updated in place), sensor block, sensor log (whose row
-        ``(k // every) % rows`` holds the readings of k) and estimate log.
+    est : EstimatorArrays
+        The filter; updated in place.
+    sensors, readings : numpy.ndarray
+        The flight's sensor block, and its sensor log, whose row ``(k // every) % rows``
+        holds the readings of k.
+    key : uint64
+        The estimator's random stream (its initial error).
+    log : numpy.ndarray
+        The estimate log (rows, N_ESTIMATE_LOG); none for (0, N_ESTIMATE_LOG).
     """
-    est, sensors, readings, log = out.estimator, out.sensor_parameters, out.readings, out.estimate
     block = est.parameters
     steps = int(block[E.imu_decimation])
     row = (k // int(sensors[EVERY])) % readings.shape[0]
     position, velocity, quaternion = truth
     if k == 0:
-        start_estimate(position, velocity, quaternion, est, setup.sensor_keys[ESTIMATOR_KEY])
+        start_estimate(position, velocity, quaternion, est, key)
     else:
         eskf_predict(est.nominal, est.P, est.work, est.held[HELD_ACCEL : HELD_ACCEL + 3],
                      est.held[HELD_GYRO : HELD_GYRO + 3], steps * h, _noise(block), g)  # fmt: skip

@@ -19,6 +19,7 @@ from quadsim._jit import layout
 from quadsim.control.estimation.config import E
 from quadsim.engine.estimating import N_ESTIMATE_LOG, estimate, estimator_arrays, hold_imu
 from quadsim.engine.sensing import (
+    ESTIMATOR_KEY,
     N_HISTORY,
     due,
     sense,
@@ -78,7 +79,8 @@ def before_control(general, k, t, h, x, observed, measured, state, plant, setup,
             (x[layout.VX], x[layout.VY], x[layout.VZ]),
             truth_quaternion(x, observed),
         )
-        measured = estimate(k, t, h, plant.par[layout.PAR_G], truth, measured, setup, out)
+        measured = estimate(k, t, h, plant.par[layout.PAR_G], truth, measured, out.estimator,
+                            block, out.readings, keys[ESTIMATOR_KEY], out.estimate)  # fmt: skip
     return state, measured
 
 
