@@ -10,13 +10,21 @@ import re
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cli_helpers import run_cli
 from quadsim.io.scenario_file import run_spec_from_dict
 from quadsim.io.table_reader import ScenarioFileError
 from quadsim.physics import vehicles
-from quadsim.physics.sensor_config import Accelerometer, Barometer, Gyroscope, Imu
+from quadsim.physics.sensor_config import (
+    Accelerometer,
+    Barometer,
+    Gps,
+    Gyroscope,
+    Imu,
+    Magnetometer,
+)
 from quadsim.report.vehicles import SENSOR_DOC_MARKERS, sensor_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,6 +36,12 @@ STANDARD_G = 9.80665
 DEGREE = math.pi / 180.0
 #: The ISA's sea-level density (kg/m³): dp/dh = -ρ g turns a pressure into an altitude.
 ISA_DENSITY = 1.225
+#: The 50 % radius (CEP50) of a circular Gaussian per unit of its per-axis std: the radius r
+#: within which 1 - exp(-r² / 2σ²) = 1/2 of the points lie.
+CEP50 = math.sqrt(-2.0 * math.log(0.5))
+#: The NEO-M8N's figures (u-blox UBX-15031086 R14, Table 1), per axis as the files take them.
+NEO_M8N_POSITION = 2.5 / CEP50
+NEO_M8N_VELOCITY = 0.05 / CEP50
 
 #: (vehicle, section, key): (the figure as the source prints it, the value in SI units worked
 #: out here from that figure), typed from the datasheets and firmware (not from the files).
@@ -63,6 +77,25 @@ DATASHEET = {
             "0.012 mbar at OSR 4096", 0.012 * 100.0 / (ISA_DENSITY * STANDARD_G),
         )
         for name in ("x500", "f450")
+    },
+    # Bosch BMP388, Table 10, row "Drone" (the Crazyflie firmware's settings): 11 cm RMS, read
+    # at the firmware's 50 Hz.
+    ("crazyflie2", "sensors.barometer", "noise"): ("RMS noise 11 cm", 11 / 100),
+    ("crazyflie2", "sensors.barometer", "rate"): ("SENSORS_READ_BARO_HZ 50", 50.0),
+    # PX4's IST8310 driver: one read 20 ms after each single measurement.
+    **{
+        (name, "sensors.magnetometer", "rate"): ("ScheduleDelayed(20_ms)", 1 / 20e-3)
+        for name in ("x500", "f450")
+    },
+    # u-blox NEO-M8N: 2.5 m CEP50 horizontal, 0.05 m/s (50 %), 5 Hz with GPS & GLONASS.
+    **{
+        (name, "sensors.gps", key): figure
+        for name in ("x500", "f450")
+        for key, figure in {
+            "rate": ("5 Hz with GPS & GLONASS", 5.0),
+            "position_error": ("accuracy 2.5 m", (NEO_M8N_POSITION, NEO_M8N_POSITION, 0.0)),
+            "velocity_noise": ("Velocity accuracy 0.05 m/s", NEO_M8N_VELOCITY),
+        }.items()
     },
 }  # fmt: skip
 
@@ -141,6 +174,50 @@ def test_a_barometer_table_on_the_x500_takes_the_ms5611():
     assert sensors.barometer == Barometer(noise=0.012 * 100.0 / (ISA_DENSITY * STANDARD_G))
 
 
+def test_a_barometer_table_on_the_crazyflie_takes_the_bmp388():
+    document = {"vehicle": {"preset": "crazyflie2"}, "sensors": {"barometer": {}}}
+    sensors = _spec(document).options.sensors
+    assert sensors.barometer == Barometer(rate=50.0, noise=0.11)
+    assert sensors.fitted.keys() == {"barometer"}
+
+
+def test_the_cep50_factor_is_the_circular_gaussians_median_radius():
+    # The radius r of a circular Gaussian of per-axis std 1 is Rayleigh distributed; its
+    # median, by numerical integration of r exp(-r²/2) from 0, holds half the points.
+    r = np.linspace(0.0, CEP50, 200001)
+    assert np.trapezoid(r * np.exp(-0.5 * r * r), r) == pytest.approx(0.5, rel=1e-9)
+    assert abs(CEP50 - 1.1774) < 5e-5  # CEP50 = 1.1774 σ, as usually quoted
+
+
+@pytest.mark.parametrize("name", ["x500", "f450"])
+def test_empty_gps_and_magnetometer_tables_take_the_neo_m8n_and_the_ist8310(name):
+    document = {"vehicle": {"preset": name}, "sensors": {"gps": {}, "magnetometer": {}}}
+    sensors = _spec(document).options.sensors
+    table = _file(name)["sensors"]
+    assert sensors.gps == Gps(**{k: e["value"] for k, e in table["gps"].items()})
+    assert sensors.gps == Gps(
+        rate=5.0,
+        position_error=(NEO_M8N_POSITION, NEO_M8N_POSITION, 0.0),
+        velocity_noise=NEO_M8N_VELOCITY,
+    )
+    # What the datasheet does not print stays declared: no white position noise, no latency,
+    # the declared correlation time.
+    assert sensors.gps.position_noise == (0.0, 0.0, 0.0) and sensors.gps.latency == 0.0
+    assert sensors.gps.error_time == Gps().error_time
+    assert sensors.magnetometer == Magnetometer(rate=50.0)
+    assert sensors.fitted.keys() == {"gps", "magnetometer"}
+
+
+def test_a_gps_key_the_scenario_gives_wins():
+    document = {
+        "vehicle": {"preset": "x500"},
+        "sensors": {"gps": {"position_error": [1.0, 1.0, 3.0], "rate": 10.0}},
+    }
+    gps = _spec(document).options.sensors.gps
+    assert gps.position_error == (1.0, 1.0, 3.0) and gps.rate == 10.0
+    assert gps.velocity_noise == NEO_M8N_VELOCITY
+
+
 @pytest.mark.parametrize(
     "document",
     [
@@ -203,9 +280,13 @@ def test_quadsim_vehicles_shows_the_sensors_with_units_and_sources():
     assert "noise_density = 0.000244346 (rad/s)/√Hz   [bmi088]" in shown.stdout
     assert "noise density 0.014 °/s/√Hz" in shown.stdout
     assert "BMI088" in shown.stdout
+    assert "[sensors.barometer]" in shown.stdout and "BMP388" in shown.stdout
     x500 = run_cli("vehicles", "x500")
     assert "noise = 0.0998906 m   [ms5611]" in x500.stdout
     assert "ICM-42688-P" in x500.stdout
+    assert "[sensors.gps]" in x500.stdout and "NEO-M8" in x500.stdout
+    assert "velocity_noise = 0.0424661 m/s   [neo-m8]" in x500.stdout
+    assert "[sensors.magnetometer]" in x500.stdout and "IST8310" in x500.stdout
 
 
 def test_docs_sensors_md_holds_the_current_presets():
