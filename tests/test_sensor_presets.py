@@ -78,9 +78,14 @@ DATASHEET = {
         )
         for name in ("x500", "f450")
     },
-    # Bosch BMP388, Table 10, row "Drone" (the Crazyflie firmware's settings): 11 cm RMS, read
-    # at the firmware's 50 Hz.
-    ("crazyflie2", "sensors.barometer", "noise"): ("RMS noise 11 cm", 11 / 100),
+    # Bosch BMP388 in the Crazyflie firmware's mode (×8, IIR coefficient 3, 50 Hz): Table 8's
+    # 0.9 Pa RMS; the IIR recursion y += (x - y) / (c + 1) once per 20 ms as a first-order lag.
+    ("crazyflie2", "sensors.barometer", "noise"): (
+        "noise in pressure 0.9 Pa", 0.9 / (ISA_DENSITY * STANDARD_G),
+    ),
+    ("crazyflie2", "sensors.barometer", "time_constant"): (
+        "/ (filter_coefficient + 1)", -(1 / 50) / math.log(1 - 1 / (3 + 1)),
+    ),
     ("crazyflie2", "sensors.barometer", "rate"): ("SENSORS_READ_BARO_HZ 50", 50.0),
     # PX4's IST8310 driver: one read 20 ms after each single measurement.
     **{
@@ -177,7 +182,14 @@ def test_a_barometer_table_on_the_x500_takes_the_ms5611():
 def test_a_barometer_table_on_the_crazyflie_takes_the_bmp388():
     document = {"vehicle": {"preset": "crazyflie2"}, "sensors": {"barometer": {}}}
     sensors = _spec(document).options.sensors
-    assert sensors.barometer == Barometer(rate=50.0, noise=0.11)
+    table = _file("crazyflie2")["sensors"]["barometer"]
+    assert sensors.barometer == Barometer(**{k: e["value"] for k, e in table.items()})
+    assert sensors.barometer.rate == 50.0
+    assert sensors.barometer.noise == pytest.approx(0.9 / (ISA_DENSITY * STANDARD_G), rel=1e-12)
+    # At the preset's rate the model's lag step, 1 - exp(-Δt / τ), is the datasheet's IIR
+    # step 1 / (coefficient + 1) with the firmware's coefficient 3.
+    step = 1.0 - math.exp(-(1 / sensors.barometer.rate) / sensors.barometer.time_constant)
+    assert step == pytest.approx(1 / (3 + 1), rel=1e-12)
     assert sensors.fitted.keys() == {"barometer"}
 
 
@@ -281,6 +293,7 @@ def test_quadsim_vehicles_shows_the_sensors_with_units_and_sources():
     assert "noise density 0.014 °/s/√Hz" in shown.stdout
     assert "BMI088" in shown.stdout
     assert "[sensors.barometer]" in shown.stdout and "BMP388" in shown.stdout
+    assert "noise = 0.0749179 m   [bmp388]" in shown.stdout
     x500 = run_cli("vehicles", "x500")
     assert "noise = 0.0998906 m   [ms5611]" in x500.stdout
     assert "ICM-42688-P" in x500.stdout
