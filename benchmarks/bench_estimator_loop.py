@@ -4,10 +4,10 @@ The same batch of Crazyflie hovers (``scenarios/crazyflie2_eskf_mocap.toml``: th
 controller at 500 Hz, the rotors' lag, 1 kHz plant) is flown twice through
 :func:`quadsim.sim.batch.fly_batch`: on the truth (no sensors, no estimator) and on the
 estimate (IMU at 500 Hz with the ESKF predicting at every IMU sample, motion capture at
-100 Hz correcting). Each is timed ``--repeats`` times after a warm-up (the compile is not
-timed); it prints the median simulated seconds per wall-clock second over all vehicles and
-the ratio estimate / truth. The issue's target: the estimate keeps at least a quarter of
-the truth-fed throughput.
+100 Hz correcting). After a warm-up (the compile is not timed) the two are timed in turn,
+``--repeats`` pairs; it prints the median simulated seconds per wall-clock second over all
+vehicles and the median of the pairs' ratios estimate / truth. The issue's target: the
+estimate keeps at least a quarter of the truth-fed throughput.
 
 Usage::
 
@@ -46,32 +46,36 @@ def runs(vehicles: int, estimate: bool) -> list:
     return out
 
 
-def throughput(batch: list, repeats: int, threads: int | None) -> float:
-    """Median simulated seconds per wall-clock second of ``batch`` (all vehicles)."""
-    fly_batch(batch, threads=threads)  # compile and warm up
-    seconds = sum(spec.scenario.duration for spec in batch)
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        result = fly_batch(batch, threads=threads)
-        times.append(time.perf_counter() - start)
+def timed(batch: list, threads: int | None) -> float:
+    """Wall-clock seconds of one batched flight of ``batch``."""
+    start = time.perf_counter()
+    result = fly_batch(batch, threads=threads)
+    elapsed = time.perf_counter() - start
     assert (result.status == "success").all(), result.status
-    return seconds / statistics.median(times)
+    return elapsed
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--vehicles", type=int, default=32)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--threads", type=int, default=None)
     args = parser.parse_args()
-    truth = throughput(runs(args.vehicles, False), args.repeats, args.threads)
-    estimate = throughput(runs(args.vehicles, True), args.repeats, args.threads)
-    print(f"{args.vehicles} vehicles x {load_scenario(SCENARIO).scenario.duration:g} s, "
-          f"median of {args.repeats}")  # fmt: skip
-    print(f"on the truth:    {truth:10.1f} simulated s per s")
-    print(f"on the estimate: {estimate:10.1f} simulated s per s (IMU 500 Hz + ESKF + mocap)")
-    print(f"ratio estimate / truth: {estimate / truth:.3f} (target >= 0.25)")
+    truth, estimate = runs(args.vehicles, False), runs(args.vehicles, True)
+    for batch in (truth, estimate):  # compile and warm up
+        timed(batch, args.threads)
+    # Alternated, so that both see the same load; the ratio is the median of the pairs'.
+    pairs = [(timed(truth, args.threads), timed(estimate, args.threads))
+             for _ in range(args.repeats)]  # fmt: skip
+    seconds = sum(spec.scenario.duration for spec in truth)
+    on_truth = seconds / statistics.median(t for t, _ in pairs)
+    on_estimate = seconds / statistics.median(e for _, e in pairs)
+    ratio = statistics.median(t / e for t, e in pairs)
+    print(f"{args.vehicles} vehicles x {truth[0].scenario.duration:g} s, median of "
+          f"{args.repeats} alternated pairs")  # fmt: skip
+    print(f"on the truth:    {on_truth:10.1f} simulated s per s")
+    print(f"on the estimate: {on_estimate:10.1f} simulated s per s (IMU 500 Hz + ESKF + mocap)")
+    print(f"ratio estimate / truth: {ratio:.3f} (target >= 0.25)")
 
 
 if __name__ == "__main__":

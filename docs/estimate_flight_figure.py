@@ -2,6 +2,8 @@
 
 - ``crazyflie2_eskf_mocap.png`` and ``x500_eskf_gps.png``: the example scenarios' flights,
   drawn by the run folder's own figure (quadsim.report.estimate_figure);
+- ``x500_eskf_gps_white.png``: the x500's flight with its GPS's wandering error replaced by
+  white noise of the same size, which the filter's model assumes;
 - ``loop_nees.png``: the NEES of the Crazyflie's flight averaged over 100 seeds at each IMU
   sample, against its 95 % chi-square band.
 
@@ -33,9 +35,23 @@ OUT = ROOT / "docs" / "figures" / "estimation"
 RUNS = 100
 
 
-def hover(name: str) -> None:
-    """Fly the example ``name``, save its figure, print its hover and estimation errors."""
+def white_gps(spec):
+    """``spec`` with its GPS's wandering error made white noise of the same size."""
+    gps = spec.options.sensors.gps
+    white = dataclasses.replace(
+        gps, position_noise=gps.position_error, position_error=(0.0, 0.0, 0.0)
+    )
+    sensors = dataclasses.replace(spec.options.sensors, gps=white)
+    return dataclasses.replace(spec, options=dataclasses.replace(spec.options, sensors=sensors))
+
+
+def hover(name: str, variant=None, label: str = "") -> None:
+    """Fly the example ``name`` (changed by ``variant``), save its figure as
+    ``name + label``, print its hover and estimation errors."""
     spec = load_scenario(ROOT / "scenarios" / f"{name}.toml")
+    if variant is not None:
+        spec = variant(spec)
+    name += label
     result = spec.simulate()
     figure = estimate_figure(result, f"{name}: the estimate against the truth")
     figure.savefig(OUT / f"{name}.png")
@@ -86,4 +102,5 @@ if __name__ == "__main__":
     OUT.mkdir(parents=True, exist_ok=True)
     hover("crazyflie2_eskf_mocap")
     hover("x500_eskf_gps")
+    hover("x500_eskf_gps", white_gps, "_white")
     monte_carlo("crazyflie2_eskf_mocap")

@@ -202,15 +202,19 @@ def check_crazyflie2_sensors(result, spec):
     assert 0 < lost.sum() < 0.05 * lost.size
 
 
-def _hover_on_the_estimate(result, spec, *, hover_rms, estimate_rms):
+def _hover_on_the_estimate(result, spec, *, hover_rms, estimate_rms, consistent=True):
     # The hover's error (from the truth) and the estimate's within what docs/estimation.md
-    # states, the filter consistent (most samples' NEES in its band), the truth still logged.
+    # states, the filter consistent (most samples' NEES in its band) or, where the docs say
+    # the sensors break its model, overconfident; the truth still logged.
     reference = spec.options.trajectory.reference_table(result.t)
     error = result.states[:, :3] - reference[:, :3]
     assert np.sqrt(np.mean(np.sum(error**2, axis=1))) < hover_rms
     metrics = estimation_metrics(result.estimate)
     assert 0.0 < metrics.position_rms < estimate_rms
-    assert metrics.inside > 0.85 and 5.0 < metrics.nees_mean < 13.0
+    if consistent:
+        assert metrics.inside > 0.85 and 5.0 < metrics.nees_mean < 13.0
+    else:
+        assert metrics.inside < 0.2 and metrics.nees_mean > 50.0
     rows = np.searchsorted(result.t, result.estimate["t"])
     np.testing.assert_allclose(
         result.estimate["z_est"] + result.estimate["z_err"], result["z"][rows], atol=1e-12
@@ -222,7 +226,10 @@ def check_crazyflie2_eskf_mocap(result, spec):
 
 
 def check_x500_eskf_gps(result, spec):
-    _hover_on_the_estimate(result, spec, hover_rms=0.15, estimate_rms=0.15)
+    # The GPS's error wanders (a Gauss-Markov process of 2.1 m): the vehicle hovers where the
+    # GPS says, metres off, and the filter, which takes that error for white noise, is sure.
+    assert 1.0 < np.abs(result["x"][-1]) + np.abs(result["y"][-1]) < 6.0
+    _hover_on_the_estimate(result, spec, hover_rms=4.0, estimate_rms=4.0, consistent=False)
 
 
 def check_open_loop_rotor_speeds(result, spec):

@@ -276,11 +276,7 @@ def triad_reading(truth, state, block, o, dt, cutoff, key, counter):
     """
     inline_in_llvm()
     n0, n1 = normal_pair(key, counter), normal_pair(key, counter + 1)
-    n2 = normal_pair(key, counter + 2)
-    n3, n4 = normal_pair(key, counter + 3), normal_pair(key, counter + 4)
     white = (n0[0], n0[1], n1[0])
-    walk_draw = (n1[1], n2[0], n2[1])
-    gm_draw = (n3[0], n3[1], n4[0])
     # Misaligned axes, to first order in the small rotation m: v - m × v; then scale.
     m = (block[o.misalignment], block[o.misalignment + 1], block[o.misalignment + 2])
     tilted = cross(m, truth)
@@ -288,24 +284,41 @@ def triad_reading(truth, state, block, o, dt, cutoff, key, counter):
     phi = math.exp(-dt / block[o.bias_time])
     steady = block[o.bias_instability] * (BIAS_FLOOR / GM_PEAK)
     walk_step = block[o.random_walk] * math.sqrt(dt)
+    # Draws are functions of their counters: those a zero term would scale are skipped (most
+    # datasheets give no walk or instability), the same numbers bit for bit.
+    walk_draw = (0.0, 0.0, 0.0)
+    if walk_step != 0.0:
+        n2 = normal_pair(key, counter + 2)
+        walk_draw = (n1[1], n2[0], n2[1])
+    gm_draw = (0.0, 0.0, 0.0)
+    if steady != 0.0:
+        n3, n4 = normal_pair(key, counter + 3), normal_pair(key, counter + 4)
+        gm_draw = (n3[0], n3[1], n4[0])
     alpha = 1.0 if cutoff <= 0.0 else 1.0 - math.exp(-2.0 * math.pi * cutoff * dt)
-    reading = [0.0, 0.0, 0.0]
-    new = [0.0] * N_TRIAD_STATE
-    for i in range(3):
-        gm, walk, filtered, switch_on = state[i], state[3 + i], state[6 + i], state[9 + i]
-        value = (1.0 + block[o.scale_factor + i]) * (truth[i] - tilted[i])
-        value += switch_on + gm + walk + sigma * white[i]
-        # The low-pass starts at its first input: no transient from zero.
-        filtered = value if not math.isfinite(filtered) else filtered + alpha * (value - filtered)
-        reading[i] = finish_reading(filtered, block[o.range], block[o.resolution])
-        new[i] = gauss_markov_step(gm, phi, steady, gm_draw[i])
-        new[3 + i] = walk + walk_step * walk_draw[i]
-        new[6 + i] = filtered
-        new[9 + i] = switch_on
-    return (reading[0], reading[1], reading[2]), (
-        new[0], new[1], new[2], new[3], new[4], new[5], new[6], new[7], new[8], new[9],
-        new[10], new[11],
+    # Axis by axis into tuples: lists here were two heap allocations per sample.
+    x = _triad_axis(0, truth, tilted, state, block, o, sigma, alpha, white)
+    y = _triad_axis(1, truth, tilted, state, block, o, sigma, alpha, white)
+    z = _triad_axis(2, truth, tilted, state, block, o, sigma, alpha, white)
+    gm = (gauss_markov_step(state[0], phi, steady, gm_draw[0]),
+          gauss_markov_step(state[1], phi, steady, gm_draw[1]),
+          gauss_markov_step(state[2], phi, steady, gm_draw[2]))  # fmt: skip
+    walk = (state[3] + walk_step * walk_draw[0], state[4] + walk_step * walk_draw[1],
+            state[5] + walk_step * walk_draw[2])  # fmt: skip
+    return (x[0], y[0], z[0]), (
+        gm[0], gm[1], gm[2], walk[0], walk[1], walk[2], x[1], y[1], z[1], state[9], state[10],
+        state[11],
     )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _triad_axis(i, truth, tilted, state, block, o, sigma, alpha, white):
+    """Axis i of :func:`triad_reading`: (its reading, its low-pass output)."""
+    gm, walk, filtered, switch_on = state[i], state[3 + i], state[6 + i], state[9 + i]
+    value = (1.0 + block[o.scale_factor + i]) * (truth[i] - tilted[i])
+    value += switch_on + gm + walk + sigma * white[i]
+    # The low-pass starts at its first input: no transient from zero.
+    filtered = value if not math.isfinite(filtered) else filtered + alpha * (value - filtered)
+    return finish_reading(filtered, block[o.range], block[o.resolution]), filtered
 
 
 #: Pairs of draws per sample of a triad (:func:`triad_reading`); the IMU draws two triads.
