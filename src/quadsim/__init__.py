@@ -74,6 +74,7 @@ _PUBLIC = {
     "MotionCapture": "quadsim.physics.sensor_config",
     "Rangefinder": "quadsim.physics.sensor_config",
     "stationary_imu": "quadsim.engine.sensing",
+    "Estimator": "quadsim.control.estimation.config",
     "OpenLoop": "quadsim.sim.options",
     "Wind": "quadsim.physics.wind",
     "WindStep": "quadsim.physics.wind",
