@@ -47,15 +47,15 @@ $(STAMP): pyproject.toml
 # docs; what it runs on (numpy, scipy) is there.
 ALLANTOOLS := 'allantools>=2019.9'
 
-# Everything `make reproduce` installs and compiles, the extras, and the seed's batch loop, which
-# compiles on the second core beside the other examples' variants.
+# Everything `make reproduce` installs and compiles, the extras, and the seed's batch loop and
+# the sensing loop, which compile on the second core beside the other examples' variants.
 $(FULL_STAMP): pyproject.toml
 	$(venv_with_compiler)
 	$(WARMUP) seed >/dev/null & warm=$$!; \
 	$(PIP) -e '.[docs,rl,sweep,test,view]' && $(PIP) --no-deps $(ALLANTOOLS); \
 	installed=$$?; wait $$warm && test $$installed = 0
 	$(WARMUP) any-option quaternion >/dev/null & more=$$!; \
-	$(WARMUP) seed-batch >/dev/null && wait $$more
+	$(WARMUP) seed-batch sensors >/dev/null && wait $$more
 	touch $(STAMP) $(FULL_STAMP)
 
 reproduce: $(STAMP)

@@ -47,20 +47,42 @@ seed = {seed}
 {sensors}
 {estimator}
 """
-#: The vehicle's own IMU (its BMI088 preset) at 500 Hz and motion capture at 100 Hz.
-NOISY = """
+#: The vehicle's own IMU (its BMI088 preset) at 500 Hz, with switch-on biases.
+IMU = """
 [sensors.imu]
 rate = 500.0
 [sensors.imu.gyroscope]
 turn_on_bias = 0.005
 [sensors.imu.accelerometer]
 turn_on_bias = 0.05
+"""
+#: The IMU and motion capture at 100 Hz.
+NOISY = (
+    IMU
+    + """
 [sensors.mocap]
 rate = 100.0
 position_noise = 0.001
 attitude_noise = 0.003
 dropout = 0.05
 """
+)
+#: The IMU with GPS (its errors differ by axis), barometer and magnetometer.
+GPS_BARO_MAG = (
+    IMU
+    + """
+[sensors.gps]
+rate = 10.0
+position_noise = [0.3, 0.3, 0.8]
+velocity_noise = 0.05
+[sensors.barometer]
+rate = 50.0
+noise = 0.2
+[sensors.magnetometer]
+rate = 50.0
+noise = 0.5
+"""
+)
 ESKF = """
 [estimator]
 type = "eskf"
@@ -128,13 +150,15 @@ def test_the_controllers_fly_on_the_estimate_not_the_truth(tmp_path):
     assert 1e-5 < gap < 0.05, gap
 
 
-def test_the_estimate_is_consistent_over_a_monte_carlo(tmp_path):
+@pytest.mark.parametrize("sensors", [NOISY, GPS_BARO_MAG], ids=["mocap", "gps_baro_mag"])
+def test_the_estimate_is_consistent_over_a_monte_carlo(tmp_path, sensors):
     flights = 60
     times = (0.5, 1.0, 1.5, 2.0)
     scores = np.zeros((flights, len(times)))
     errors, sigmas = [], []
+    estimator = ESKF if sensors is NOISY else ESKF + "initial_position_std = 0.3\n"
     for seed in range(flights):
-        result = _spec(tmp_path, seed=seed + 10).simulate()
+        result = _spec(tmp_path, sensors=sensors, estimator=estimator, seed=seed + 10).simulate()
         error, P = navigation_errors(result.estimate)
         rows = np.searchsorted(result.estimate["t"], times)
         scores[seed] = nees(error[rows], P[rows])
@@ -142,7 +166,13 @@ def test_the_estimate_is_consistent_over_a_monte_carlo(tmp_path):
         sigmas.append(np.sqrt(np.diagonal(P[rows], axis1=1, axis2=2)))
     low, high = chi_square_band(9, flights)
     average = scores.mean(axis=0)
-    assert np.all((low <= average) & (average <= high)), (average, low, high)
+    if sensors is NOISY:
+        assert np.all((low <= average) & (average <= high)), (average, low, high)
+    else:
+        # With GPS, barometer and magnetometer the filter is a little conservative in attitude
+        # (its errors' spread is 0.8 of its sigma; docs/estimation.md): the average NEES
+        # lies within a quarter of 9, below the band at some times.
+        assert np.all((average >= 0.75 * 9) & (average <= high)), (average, low, high)
     # Each error's spread over the runs against the filter's own standard deviation.
     spread = np.std(np.array(errors), axis=0)
     ratio = spread / np.mean(np.array(sigmas), axis=0)
@@ -215,3 +245,15 @@ def test_the_filter_takes_its_noise_from_the_sensors():
     sigma = BIAS_FLOOR * 1e-3 / GM_PEAK
     assert block[E.noise + 3] == pytest.approx(np.sqrt(3e-5**2 + 2 * sigma**2 / 50.0), rel=1e-12)
     assert block[E.mocap_position_std] == 0.002
+
+
+def test_the_stepper_and_the_environments_refuse_a_flight_on_an_estimator(tmp_path):
+    # They fly on the truth only: refused, not flown on the truth without a word.
+    from quadsim.sim.fleet import Fleet
+    from quadsim.sim.stepper import Stepper
+
+    spec = _spec(tmp_path)
+    with pytest.raises(ValueError, match="stepped flights fly on the truth only"):
+        Stepper([spec])
+    with pytest.raises(ValueError, match="the environments' vehicles fly on the truth only"):
+        Fleet(spec, 2, "rotor_speeds")

@@ -270,7 +270,7 @@ def test_every_scenario_table_and_key_is_a_sweepable_path():
     schema = scenario_schema()
     assert set(schema) == {
         "vehicle", "controller", "trajectory", "setpoints", "open_loop", "simulation",
-        "initial", "actuator", "aerodynamics", "wind", "sensors", "ground",
+        "initial", "actuator", "aerodynamics", "wind", "sensors", "estimator", "ground",
     }  # fmt: skip
     assert set(schema["vehicle"]) == {
         "preset", "mass", "arm_length", "thrust_factor", "torque_factor", "Ix", "Iy", "Iz", "g",
@@ -292,10 +292,15 @@ def test_every_scenario_table_and_key_is_a_sweepable_path():
     }  # fmt: skip
     assert set(schema["aerodynamics"]) == {"linear_drag", "quadratic_drag", "rotational_damping"}
     assert set(schema["ground"]) == {"enabled", "touchdown_speed", "friction"}
+    assert set(schema["estimator"]) == {
+        "type", "initial_position_std", "initial_velocity_std", "initial_attitude_std",
+        "initial_accel_bias_std", "initial_gyro_bias_std",
+    }  # fmt: skip
     paths = set(schema_paths())
     for path in ("controller.pid.altitude.ki", "controller.pid.yaw.tracking_time",
                  "wind.turbulence.seed", "sensors.noise.z", "simulation.dt",
-                 "sensors.imu.gyroscope.noise_density", "sensors.gps.latency"):  # fmt: skip
+                 "sensors.imu.gyroscope.noise_density", "sensors.gps.latency",
+                 "estimator.initial_gyro_bias_std"):  # fmt: skip
         assert path in paths, path
 
 

@@ -55,6 +55,14 @@ _SEED = {"simulation": _SHORT, "setpoints": _STEP}
 _QUATERNION = {"simulation": {**_SHORT, "attitude": "quaternion"}, "setpoints": _STEP}
 
 
+#: Onboard sensors, and the estimator that flies on them: the loop of its own that samples them.
+_SENSING = {
+    **_SEED,
+    "sensors": {"imu": {"rate": 1000.0}, "mocap": {"rate": 1000.0}},
+    "estimator": {"type": "eskf"},
+}
+
+
 def _with_drag(document: dict) -> dict:
     """The document with linear drag on: the loop variant of every option beyond the seed's."""
     return {**document, "aerodynamics": _DRAG}
@@ -72,6 +80,7 @@ ALL_VARIANTS = DEFAULT_VARIANTS + (
     Variant("any-option", _with_drag(_SEED)),
     Variant("any-option-batch", _with_drag(_SEED), batch=True),
     Variant("quaternion", _QUATERNION),
+    Variant("sensors", _SENSING),
 )
 
 

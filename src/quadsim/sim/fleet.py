@@ -208,6 +208,7 @@ class Fleet:
         chosen, scenario, options = flight_triple(run)
         if options.integrator == "reference":
             raise ValueError("integrator 'reference' (DOP853) cannot be stepped")
+        options.require_truth("the environments' vehicles")
         mode = ACTION_MODES[action_mode]
         if mode.kind is None:
             if not registry.controller(options.controller).setpoint_steps:

@@ -488,6 +488,15 @@ LQRController
                 f"{self.controller!r}), got {self.custom!r}"
             )
 
+    def require_truth(self, what: str) -> None:
+        """Raise ``ValueError`` if the controllers fly on an estimator: ``what`` (the stepper,
+        the environments) flies on the truth only."""
+        if self.estimator.type != "truth":
+            raise ValueError(
+                f"estimator.type = {self.estimator.type!r}: {what} fly on the truth only; a "
+                "flight on an estimator is flown by quadsim.simulate, fly_batch and sweeps"
+            )
+
     def configuration(self, record=None):
         """The configuration of controller ``record`` (default: the one that flies), or None.
 

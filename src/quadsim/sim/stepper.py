@@ -104,6 +104,7 @@ class Stepper:
             chosen, scenario, options = flight_triple(run)
             if options.integrator == "reference":
                 raise ValueError("integrator 'reference' (DOP853) cannot be stepped")
+            options.require_truth("stepped flights")
             if commands == "controller":
                 flights.append(run_arrays(run))  # a loaded run's arrays as the loader built them
                 continue
