@@ -32,7 +32,7 @@ name = "hover"
 [vehicle]
 preset = "crazyflie2"
 [controller]
-type = "cascade"
+type = "{controller}"
 rate = {control_rate}
 [trajectory]
 type = "waypoints"
@@ -73,7 +73,7 @@ GPS_BARO_MAG = (
     + """
 [sensors.gps]
 rate = 10.0
-position_noise = [0.3, 0.3, 0.8]
+position_noise = [0.2, 0.6, 0.8]
 velocity_noise = 0.05
 [sensors.barometer]
 rate = 50.0
@@ -91,11 +91,17 @@ initial_gyro_bias_std = 0.005
 """
 
 
-def _spec(tmp_path, *, sensors=NOISY, estimator=ESKF, seed=1, duration=2.0, rate=500.0):
+def _spec(tmp_path, *, sensors=NOISY, estimator=ESKF, seed=1, duration=2.0, rate=500.0,
+          controller="cascade"):  # fmt: skip
     path = tmp_path / f"hover_{seed}.toml"
     path.write_text(
         HOVER.format(
-            sensors=sensors, estimator=estimator, seed=seed, duration=duration, control_rate=rate
+            sensors=sensors,
+            estimator=estimator,
+            seed=seed,
+            duration=duration,
+            control_rate=rate,
+            controller=controller,
         )
     )
     return load_scenario(path)
@@ -139,6 +145,40 @@ rate = 1000.0
     np.testing.assert_allclose(
         est["x_est"] + est["x_err"], on_estimate["x"][rows], rtol=0, atol=1e-12
     )
+
+
+def test_the_controllers_rates_have_the_gyros_bias_taken_off(tmp_path):
+    # A gyroscope 0.1 rad/s off on each axis, everything else perfect: once the filter has
+    # found the bias (motion capture at every step), the rates the controllers fly on are
+    # the truth's, and the flight is the truth-fed one. The geometric controller damps with
+    # the body rates themselves (the cascade differentiates its attitude).
+    biased = """
+[sensors.imu]
+rate = 1000.0
+[sensors.imu.gyroscope]
+noise_density = 0.0
+resolution = 0.0
+range = 1e9
+turn_on_bias = 0.1
+[sensors.imu.accelerometer]
+noise_density = 0.0
+resolution = 0.0
+range = 1e9
+[sensors.mocap]
+rate = 1000.0
+"""
+    found = '[estimator]\ntype = "eskf"\ninitial_gyro_bias_std = 0.1\n'
+    flight = dict(sensors=biased, rate=1000.0, controller="geometric")
+    on_estimate = _spec(tmp_path, estimator=found, **flight).simulate()
+    on_truth = _spec(tmp_path, estimator="", **flight).simulate()
+    est = on_estimate.estimate
+    late = est["t"] >= 1.0
+    bias = np.array([est[f"gyro_bias_{axis}"][late] for axis in "xyz"])
+    assert np.all(np.abs(bias) > 0.01)  # the switch-on bias drawn (std 0.1 rad/s)
+    rows = on_estimate.t >= 1.5
+    gap = np.abs(on_estimate.states[rows] - on_truth.states[rows]).max(axis=0)
+    assert gap[9:12].max() < 1e-2, gap  # body rates (rad/s), against 0.1 of the bias
+    assert gap[6:9].max() < 5e-3, gap  # attitude (rad)
 
 
 def test_the_controllers_fly_on_the_estimate_not_the_truth(tmp_path):
