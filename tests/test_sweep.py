@@ -355,6 +355,14 @@ def test_example_sweep_runs(path, tmp_path, capsys):
     assert tuple(table) == table_columns(spec)
     assert np.array_equal(table["flight"], np.arange(spec.n_flights))
     assert set(table["status"]) == {"success"}
+    if path.stem == "eskf_monte_carlo":
+        # Hovering on the estimate (a tracking flight: its plot is the tracking error's):
+        # within the few millimetres docs/estimation.md gives, each flight its own noise.
+        assert (out / "plots" / "tracking_error.png").is_file()
+        assert np.all(table["position_error_rms"] < 0.005)
+        assert np.median(table["position_error_rms"]) > 5e-4
+        assert len(set(table["sensors.seed"])) == spec.n_flights
+        return
     assert (out / "plots" / "settled.png").is_file()
     if path.stem == "mass_error":
         # Eq. (25) with m != m_c: the altitude settles at -(m - m_c) g / kp_z.

@@ -81,6 +81,7 @@ ALL_VARIANTS = DEFAULT_VARIANTS + (
     Variant("any-option-batch", _with_drag(_SEED), batch=True),
     Variant("quaternion", _QUATERNION),
     Variant("sensors", _SENSING),
+    Variant("sensors-batch", _SENSING, batch=True),
 )
 
 
