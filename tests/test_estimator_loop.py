@@ -297,3 +297,25 @@ def test_the_stepper_and_the_environments_refuse_a_flight_on_an_estimator(tmp_pa
         Stepper([spec])
     with pytest.raises(ValueError, match="the environments' vehicles fly on the truth only"):
         Fleet(spec, 2, "rotor_speeds")
+
+
+def test_three_axis_corrections_are_the_three_dimensional_one():
+    # Sequential scalar updates of a diagonal R are the joint update (for a linear H), up to
+    # the attitude resets between them, second order in the tiny injected angle.
+    from quadsim.control.estimation import (
+        eskf_arrays,
+        eskf_correct_position,
+        eskf_correct_position_axis,
+    )
+
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(15, 15))
+    P0 = A @ A.T * 1e-3 + np.eye(15) * 1e-4
+    measured = np.array([1e-6, -2e-6, 1.5e-6])
+    joint = eskf_arrays(P0=P0)
+    eskf_correct_position(*joint, measured, 0.01)
+    sequential = eskf_arrays(P0=P0)
+    for axis in range(3):
+        eskf_correct_position_axis(*sequential, axis, measured[axis], 0.01)
+    np.testing.assert_allclose(sequential[0], joint[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sequential[1], joint[1], rtol=0, atol=1e-9)

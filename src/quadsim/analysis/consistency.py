@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadsim.engine.estimating import C_COVARIANCE, C_ERROR, ESTIMATE_COLUMNS, N_NAVIGATION
+
 
 def nees(error, P) -> np.ndarray:
     """ε = eᵀ P⁻¹ e for each error vector and covariance, by a Cholesky solve.
@@ -67,7 +69,7 @@ def chi_square_band(dimension: int, runs: int, probability: float = 0.95) -> tup
 
 
 #: The navigation error a flight's estimate is scored on: position, velocity, attitude.
-NAVIGATION_DIMENSION = 9
+NAVIGATION_DIMENSION = N_NAVIGATION
 
 
 @dataclass(frozen=True)
@@ -104,16 +106,16 @@ class EstimationMetrics:
 
 def navigation_errors(estimate: dict) -> tuple[np.ndarray, np.ndarray]:
     """The nine navigation errors (n, 9) and their covariances (n, 9, 9) of a flight's
-    estimate log (:attr:`quadsim.sim.result.SimulationResult.estimate`)."""
-    axes = ("x", "y", "z")
-    names = (*(f"{a}_err" for a in axes), *(f"v{a}_err" for a in axes),
-             *(f"theta_{a}_err" for a in axes))  # fmt: skip
-    error = np.column_stack([estimate[name] for name in names])
+    estimate log (:attr:`quadsim.sim.result.SimulationResult.estimate`, whose columns are
+    :data:`quadsim.engine.estimating.ESTIMATE_COLUMNS`)."""
     n = NAVIGATION_DIMENSION
+    names = ESTIMATE_COLUMNS[C_ERROR : C_ERROR + n]
+    error = np.column_stack([estimate[name] for name in names])
     P = np.empty((error.shape[0], n, n))
+    column = iter(ESTIMATE_COLUMNS[C_COVARIANCE:])
     for i in range(n):
         for j in range(i + 1):
-            P[:, i, j] = P[:, j, i] = estimate[f"P_{i}_{j}"]
+            P[:, i, j] = P[:, j, i] = estimate[next(column)]
     return error, P
 
 

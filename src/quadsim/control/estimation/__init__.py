@@ -6,7 +6,9 @@
 - :mod:`~quadsim.control.estimation.eskf`: the error-state EKF of position, velocity,
   attitude and IMU biases (Solà 2017);
 - :mod:`~quadsim.control.estimation.kalman`: their shared Joseph-form correction;
-- :mod:`~quadsim.control.estimation.parameters`: the gains and noise records (SI, checked).
+- :mod:`~quadsim.control.estimation.parameters`: the gains and noise records (SI, checked);
+- :mod:`~quadsim.control.estimation.config`: the ``[estimator]`` record (what the controllers
+  fly on) and the block the flight loop reads.
 
 Equations, conventions and sources: docs/estimation.md. The consistency checks (NEES and its
 chi-square band) are :mod:`quadsim.analysis.consistency`.
@@ -18,6 +20,7 @@ from quadsim.control.estimation.eskf import (
     eskf_correct_attitude,
     eskf_correct_magnetometer,
     eskf_correct_position,
+    eskf_correct_position_axis,
     eskf_correct_velocity,
     eskf_predict,
 )
@@ -39,6 +42,7 @@ __all__ = [
     "eskf_correct_attitude",
     "eskf_correct_magnetometer",
     "eskf_correct_position",
+    "eskf_correct_position_axis",
     "eskf_correct_velocity",
     "eskf_predict",
     "mahony_update",
