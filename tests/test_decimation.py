@@ -65,7 +65,13 @@ def _peak_bytes(function) -> int:
 
 @pytest.mark.parametrize(
     ("name", "record_every"),
-    [("seed", 1), ("seed", 7), ("pid_anti_windup", 1), ("cascade_step", 3)],
+    [
+        ("seed", 1),
+        ("seed", 7),
+        ("pid_anti_windup", 1),
+        ("cascade_step", 3),
+        ("crazyflie2_eskf_mocap", 1),
+    ],
 )
 def test_flight_memory_is_what_numpy_allocates(name, record_every):
     """The growth of the traced peak between a 4 s and a 12 s flight (8000 samples) is what

@@ -11,6 +11,7 @@ from quadsim._jit import layout
 from quadsim.engine.accumulators import (
     N_ACCUMULATOR_SINGLE,
 )
+from quadsim.engine.estimating import N_ESTIMATE_LOG
 from quadsim.physics.sensors import N_SENSOR_LOG, log_every
 from quadsim.sim.options import ModelOptions
 from quadsim.sim.scenario import StepScenario
@@ -164,7 +165,9 @@ def flight_memory(scenario: StepScenario, options: ModelOptions, record_every: i
       trajectories, so for tracking flights the total is one too);
     - the accumulators of a decimated flight (under a kilobyte);
     - with onboard sensors, their log: ceil(n / e) x N_SENSOR_LOG float64, e the greatest
-      common divisor of their decimations (:mod:`quadsim.physics.sensors`).
+      common divisor of their decimations (:mod:`quadsim.physics.sensors`);
+    - flying on an estimator, its log: one row of N_ESTIMATE_LOG float64 per IMU sample
+      (:mod:`quadsim.engine.estimating`).
 
     Parameters
     ----------
@@ -186,7 +189,12 @@ def flight_memory(scenario: StepScenario, options: ModelOptions, record_every: i
     acc = N_ACCUMULATOR_SINGLE * _FLOAT if record_every > 1 else 0
     every = log_every(options.sensors.fitted, scenario.dt)
     sensed = (-(-n // every) if every else 0) * N_SENSOR_LOG * _FLOAT
-    return logged + acc + sensed + _tracking_tables(n, options)
+    imu = options.sensors.imu
+    estimated = 0
+    if options.estimator.type != "truth" and imu is not None:
+        imu_steps = max(1, round(1.0 / (imu.rate * scenario.dt)))
+        estimated = -(-n // imu_steps) * N_ESTIMATE_LOG * _FLOAT
+    return logged + acc + sensed + estimated + _tracking_tables(n, options)
 
 
 def batch_flight_memory(scenario: StepScenario, options: ModelOptions) -> int:
