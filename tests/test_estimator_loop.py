@@ -83,6 +83,23 @@ rate = 50.0
 noise = 0.5
 """
 )
+#: Noise-free sensors at every step: an IMU that is not quantised nor saturates (its preset's
+#: noise, resolution and range overridden), with a gyroscope switch-on bias, and mocap.
+IDEAL = """
+[sensors.imu]
+rate = 1000.0
+[sensors.imu.gyroscope]
+noise_density = 0.0
+resolution = 0.0
+range = 1e9
+turn_on_bias = {gyro_bias}
+[sensors.imu.accelerometer]
+noise_density = 0.0
+resolution = 0.0
+range = 1e9
+[sensors.mocap]
+rate = 1000.0
+"""
 ESKF = """
 [estimator]
 type = "eskf"
@@ -110,20 +127,7 @@ def _spec(tmp_path, *, sensors=NOISY, estimator=ESKF, seed=1, duration=2.0, rate
 def test_a_perfect_estimate_flies_the_truths_flight(tmp_path):
     # Noise-free IMU (no noise density: the preset's is overridden) and mocap at every step:
     # the estimate is the truth but for the IMU's integration between mocap fixes.
-    ideal = """
-[sensors.imu]
-rate = 1000.0
-[sensors.imu.gyroscope]
-noise_density = 0.0
-resolution = 0.0
-range = 1e9
-[sensors.imu.accelerometer]
-noise_density = 0.0
-resolution = 0.0
-range = 1e9
-[sensors.mocap]
-rate = 1000.0
-"""
+    ideal = IDEAL.format(gyro_bias=0.0)
     tight = '[estimator]\ntype = "eskf"\ninitial_position_std = 1e-6\n'
     tight += "initial_velocity_std = 1e-6\ninitial_attitude_std = 1e-6\n"
     on_estimate = _spec(tmp_path, sensors=ideal, estimator=tight, rate=1000.0).simulate()
@@ -152,21 +156,7 @@ def test_the_controllers_rates_have_the_gyros_bias_taken_off(tmp_path):
     # found the bias (motion capture at every step), the rates the controllers fly on are
     # the truth's, and the flight is the truth-fed one. The geometric controller damps with
     # the body rates themselves (the cascade differentiates its attitude).
-    biased = """
-[sensors.imu]
-rate = 1000.0
-[sensors.imu.gyroscope]
-noise_density = 0.0
-resolution = 0.0
-range = 1e9
-turn_on_bias = 0.1
-[sensors.imu.accelerometer]
-noise_density = 0.0
-resolution = 0.0
-range = 1e9
-[sensors.mocap]
-rate = 1000.0
-"""
+    biased = IDEAL.format(gyro_bias=0.1)
     found = '[estimator]\ntype = "eskf"\ninitial_gyro_bias_std = 0.1\n'
     flight = dict(sensors=biased, rate=1000.0, controller="geometric")
     on_estimate = _spec(tmp_path, estimator=found, **flight).simulate()

@@ -45,15 +45,14 @@ from quadsim.control.estimation.eskf import (
 )
 from quadsim.control.estimation.kalman import WORK_EXTRA
 from quadsim.control.estimation.parameters import EskfNoise
-from quadsim.control.estimation.quaternion import quaternion_rotation_vector
-from quadsim.engine.sensing import due
+from quadsim.control.estimation.quaternion import local_error
+from quadsim.engine.sensing import due, reading_row
 from quadsim.physics.dynamics import (
     euler_from_quaternion,
     quaternion_product,
     rotation_vector_quaternion,
 )
 from quadsim.physics.sensors import (
-    EVERY,
     L_ACCEL,
     L_BARO,
     L_GPS,
@@ -216,9 +215,7 @@ def log_estimate(log, row, t, est, position, velocity, quaternion):
     log[row, 0] = t
     for i in range(NOMINAL_SIZE):
         log[row, C_NOMINAL + i] = n[i]
-    qw, qx, qy, qz = n[Q_AT], n[Q_AT + 1], n[Q_AT + 2], n[Q_AT + 3]
-    e = quaternion_product((qw, -qx, -qy, -qz), quaternion)
-    dtheta = quaternion_rotation_vector(e[0], e[1], e[2], e[3])
+    dtheta = local_error((n[Q_AT], n[Q_AT + 1], n[Q_AT + 2], n[Q_AT + 3]), quaternion)
     for i in range(3):
         log[row, C_ERROR + i] = position[i] - n[P_AT + i]
         log[row, C_ERROR + 3 + i] = velocity[i] - n[V_AT + i]
@@ -260,7 +257,7 @@ def estimate(k, t, h, g, truth, previous, est, sensors, readings, key, log):
     """
     block = est.parameters
     steps = int(block[E.imu_decimation])
-    row = (k // int(sensors[EVERY])) % readings.shape[0]
+    row = reading_row(sensors, k, readings)
     position, velocity, quaternion = truth
     if k == 0:
         start_estimate(position, velocity, quaternion, est, key)

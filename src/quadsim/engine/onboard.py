@@ -22,12 +22,13 @@ from quadsim.engine.sensing import (
     ESTIMATOR_KEY,
     N_HISTORY,
     due,
+    reading_row,
     sense,
     sense_accelerometer,
     start_sensors,
     truth_quaternion,
 )
-from quadsim.physics.sensors import DELAY, EVERY, FITTED, N_SENSOR_LOG, SLOTS
+from quadsim.physics.sensors import DELAY, FITTED, N_SENSOR_LOG, SLOTS
 
 #: The length of the ``general`` tag of a loop that samples onboard sensors (1: options
 #: beyond the seed's, none sampled; 0: the seed's model).
@@ -93,7 +94,7 @@ def after_control(general, k, t, h, x, observed, command, wind, plant, state, se
     state = sense_accelerometer(k, t, h, x, observed, command, wind, plant, state, block,
                                 setup.sensor_keys, out.readings)  # fmt: skip
     if setup.estimating and due(block, _IMU, k):
-        hold_imu(out.estimator, out.readings, (k // int(block[EVERY])) % out.readings.shape[0])
+        hold_imu(out.estimator, out.readings, reading_row(block, k, out.readings))
     return state
 
 

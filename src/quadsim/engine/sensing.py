@@ -94,6 +94,13 @@ def due(block, slot, k):
     return block[slot + FITTED] != 0.0 and k % int(block[slot + DECIMATION]) == 0
 
 
+@njit(cache=True, inline="always")
+def reading_row(block, k, log):
+    """The sensor log's row of sample k (a multiple of the block's ``EVERY``): k / every,
+    modulo the log's rows (a loop that keeps no log overwrites one row)."""
+    return (k // int(block[EVERY])) % log.shape[0]
+
+
 @compiled_once()
 def start_sensors(block, keys):
     """The sensors' state at sample 0 (:data:`quadsim.physics.sensors.N_SENSOR_STATE`)."""
@@ -156,7 +163,7 @@ def sense(k, t, h, x, observed, state, block, keys, log, history):
             history[slot, H_QUATERNION + i] = quaternion[i]
     if k % every != 0:
         return state
-    row = (k // every) % log.shape[0]
+    row = reading_row(block, k, log)
     log[row, 0] = t
     to_body = rotation_earth_to_body(observed[layout.PHI], observed[layout.THETA],
                                      observed[layout.PSI])  # fmt: skip
@@ -211,7 +218,7 @@ def sense_accelerometer(k, t, h, x, observed, command, wind, plant, state, block
     inline_in_llvm()
     if not due(block, _IMU, k):
         return state
-    row = (k // int(block[EVERY])) % log.shape[0]
+    row = reading_row(block, k, log)
     dt = h * block[_IMU + DECIMATION]
     base = 2 * TRIAD_PAIRS * (k // int(block[_IMU + DECIMATION]))
     derivative = plant_derivative(x, t, plant_context(command, wind, plant))

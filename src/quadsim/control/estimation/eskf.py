@@ -33,10 +33,10 @@ from quadsim.control.estimation.kalman import (
     reset_attitude,
 )
 from quadsim.control.estimation.quaternion import (
+    local_error,
     matrix_vector,
     normalised,
     quaternion_product,
-    quaternion_rotation_vector,
     rotation_vector_quaternion,
     skew,
     transposed_matrix_vector,
@@ -345,10 +345,6 @@ def eskf_correct_attitude(nominal, P, work, attitude, std):
     std : float
         Standard deviation of each component of the rotation-vector error (rad).
     """
-    qw, qx, qy, qz = _nominal_quaternion(nominal)
-    e = quaternion_product(
-        (qw, -qx, -qy, -qz), (attitude[0], attitude[1], attitude[2], attitude[3])
-    )
-    y = quaternion_rotation_vector(e[0], e[1], e[2], e[3])
+    y = local_error(_nominal_quaternion(nominal), attitude)
     kalman_correct(P, work, DTHETA, IDENTITY, y, std * std)
     _inject_and_reset(nominal, P, work)

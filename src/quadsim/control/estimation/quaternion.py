@@ -41,6 +41,15 @@ def quaternion_rotation_vector(qw, qx, qy, qz):
 
 
 @njit(cache=True, inline="always")
+def local_error(estimate, q):
+    """The local attitude error of ``estimate`` against ``q`` (both scalar first): the
+    rotation vector δθ = Log(q̂* ⊗ q) with q = q̂ ⊗ Exp(δθ) (rad, body axes)."""
+    qw, qx, qy, qz = estimate[0], estimate[1], estimate[2], estimate[3]
+    e = quaternion_product((qw, -qx, -qy, -qz), (q[0], q[1], q[2], q[3]))
+    return quaternion_rotation_vector(e[0], e[1], e[2], e[3])
+
+
+@njit(cache=True, inline="always")
 def normalised(q):
     """The quaternion divided by its norm (integration drifts off the unit sphere)."""
     inverse = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
