@@ -150,6 +150,8 @@ ESKF = {
     "sensors": {"imu": {"rate": 1000.0}, "mocap": {"rate": 100.0}},
     "estimator": {"type": "eskf"},
 }
+#: A flight on an attitude filter: the IMU alone.
+ATTITUDE_FILTER = {"sensors": {"imu": {"rate": 1000.0}}, "estimator": {"type": "mahony"}}
 STEP = {**DRAG, "wind": {"step": [{"time": 1.0, "velocity": [1.0, 0.0, 0.0]}]}}
 GUST = {**DRAG, "wind": {"gust": [{"start": 1.0, "duration": 1.0, "amplitude": [1.0, 0.0, 0.0]}]}}
 TURBULENCE = {
@@ -289,6 +291,10 @@ CASES: dict[str, tuple[dict, object]] = {
             "initial_accel_bias_std": 0.1,
             "initial_gyro_bias_std": 0.01,
         }.items()
+    },
+    **{
+        f"estimator.{k}": (ATTITUDE_FILTER, v)
+        for k, v in {"mahony_kp": 2.0, "mahony_ki": 0.1, "gravity_std": 0.05}.items()
     },
     "ground.enabled": ({}, True),
     "ground.touchdown_speed": ({}, 0.5),

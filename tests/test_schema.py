@@ -360,8 +360,8 @@ def test_the_sweep_paths_are_the_schemas_flight_keys():
     # 3 open loop, 13 trajectory, 5 simulation, 5 initial, 6 actuator, 3 aerodynamics,
     # 1 + 2 + 3 + 4 wind, 1 + 12 + 12 sensors, 2 LQR weights, 7 rate PID, 3 ground; the
     # onboard sensors (a vector is one path): IMU 3 + accelerometer 9 + gyroscope 9,
-    # barometer 4, magnetometer 5, GPS 6, motion capture 5, rangefinder 4; the estimator 6.
-    onboard = 3 + 9 + 9 + 4 + 5 + 6 + 5 + 4 + 6
+    # barometer 4, magnetometer 5, GPS 6, motion capture 5, rangefinder 4; the estimator 9.
+    onboard = 3 + 9 + 9 + 4 + 5 + 6 + 5 + 4 + 9
     assert len(paths) == (
         10 + 4 + 8 + 32 + 12 + 5 + 5 + 3 + 13 + 5 + 5 + 6 + 3 + 10 + 25 + 2 + 7 + 3 + onboard
     )

@@ -294,7 +294,8 @@ def test_every_scenario_table_and_key_is_a_sweepable_path():
     assert set(schema["ground"]) == {"enabled", "touchdown_speed", "friction"}
     assert set(schema["estimator"]) == {
         "type", "initial_position_std", "initial_velocity_std", "initial_attitude_std",
-        "initial_accel_bias_std", "initial_gyro_bias_std",
+        "initial_accel_bias_std", "initial_gyro_bias_std", "mahony_kp", "mahony_ki",
+        "gravity_std",
     }  # fmt: skip
     paths = set(schema_paths())
     for path in ("controller.pid.altitude.ki", "controller.pid.yaw.tracking_time",
@@ -362,6 +363,15 @@ def test_example_sweep_runs(path, tmp_path, capsys):
         assert np.all(table["position_error_rms"] < 0.005)
         assert np.median(table["position_error_rms"]) > 5e-4
         assert len(set(table["sensors.seed"])) == spec.n_flights
+        # Each flight scores its estimate: sub-millimetre, consistent within a factor of
+        # two on average (docs/estimation.md), and a noisier motion capture estimates worse.
+        estimated = table["estimate_position_rms"]
+        assert np.all((estimated > 1e-5) & (estimated < 2e-3)), estimated
+        assert 4.5 < np.median(table["estimate_nees_mean"]) < 18.0
+        noisy = table["sensors.mocap.position_noise"] > 1e-3
+        assert np.median(estimated[noisy]) > np.median(estimated[~noisy])
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["estimation"]["estimate_position_rms"]["count"] == spec.n_flights
         return
     assert (out / "plots" / "settled.png").is_file()
     if path.stem == "mass_error":

@@ -82,13 +82,18 @@ class EstimationMetrics:
         IMU samples scored (from ``settle`` on).
     position_rms, velocity_rms, attitude_rms : float
         RMS over the samples of the norm of the position (m), velocity (m/s) and attitude
-        (rad, the rotation vector's angle) errors.
+        (rad, the rotation vector's angle) errors; NaN for what the estimator does not
+        estimate (an attitude filter's position and velocity).
     position_rms_axis : tuple of float
         RMS of the position error per Earth axis (m).
+    nees_dimension : int
+        The errors the NEES scores: those the estimator has a covariance of (9 for the
+        ESKF, the attitude's 3 for the MEKF, none for Mahony's filter).
     nees_mean : float
-        Mean over the samples of the NEES of the nine navigation errors.
+        Mean over the samples of the NEES of those errors (NaN if none).
     nees_band : tuple of float
-        The per-sample 95 % chi-square interval of that NEES (nine degrees of freedom).
+        The per-sample 95 % chi-square interval of that NEES (``nees_dimension`` degrees
+        of freedom).
     inside : float
         Fraction of the samples whose NEES lies inside ``nees_band`` (about 0.95 for a
         consistent filter).
@@ -99,6 +104,7 @@ class EstimationMetrics:
     velocity_rms: float
     attitude_rms: float
     position_rms_axis: tuple[float, float, float]
+    nees_dimension: int
     nees_mean: float
     nees_band: tuple[float, float]
     inside: float
@@ -132,8 +138,15 @@ def estimation_metrics(estimate: dict, settle: float = 0.0) -> EstimationMetrics
         raise ValueError(f"estimation_metrics: no estimate at or after t = {settle:g} s")
     error, P = navigation_errors(estimate)
     error, P = error[keep], P[keep]
-    score = nees(error, P)
-    band = chi_square_band(NAVIGATION_DIMENSION, 1)
+    # The errors with a covariance: a filter has one of all its errors or none of them.
+    scored = np.flatnonzero(np.isfinite(np.diagonal(P[0])))
+    if scored.size:
+        score = nees(error[:, scored], P[:, scored[:, None], scored])
+        band = chi_square_band(scored.size, 1)
+        nees_mean = float(score.mean())
+        inside = float(np.mean((score >= band[0]) & (score <= band[1])))
+    else:
+        band, nees_mean, inside = (np.nan, np.nan), np.nan, np.nan
 
     def rms(block: np.ndarray) -> float:
         return float(np.sqrt(np.mean(np.sum(block * block, axis=1))))
@@ -144,7 +157,8 @@ def estimation_metrics(estimate: dict, settle: float = 0.0) -> EstimationMetrics
         velocity_rms=rms(error[:, 3:6]),
         attitude_rms=rms(error[:, 6:9]),
         position_rms_axis=tuple(float(v) for v in np.sqrt(np.mean(error[:, 0:3] ** 2, axis=0))),
-        nees_mean=float(score.mean()),
+        nees_dimension=int(scored.size),
+        nees_mean=nees_mean,
         nees_band=band,
-        inside=float(np.mean((score >= band[0]) & (score <= band[1]))),
+        inside=inside,
     )

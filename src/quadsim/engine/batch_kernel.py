@@ -55,6 +55,7 @@ from quadsim._jit.tuples import (
     total,
 )
 from quadsim.control.controllers import seed_pd_control
+from quadsim.control.estimation.config import E
 from quadsim.engine.accumulators import (
     MEASURE_STEP,
     accumulate_samples,
@@ -336,7 +337,7 @@ def _fly_vectorised(body, integrator, block, inputs, settings, out):
     h, n, k0, record_every = settings.h, settings.n, settings.k0, settings.record_every
     measure, thresholds = settings.measure, settings.thresholds
     acc, status, n_valid, record = out.acc, out.status, out.n_valid, out.record
-    touchdown = out.touchdown
+    touchdown, estimation = out.touchdown, out.estimation
     vehicles = inputs.x0.shape[0]
     width = len(block)
     for b in prange((vehicles + width - 1) // width):
@@ -345,8 +346,9 @@ def _fly_vectorised(body, integrator, block, inputs, settings, out):
             h=h, n=n, k0=k0, record_every=record_every, measure=measure, thresholds=thresholds
         )
         block_out = BatchOutputs(
-            acc=acc, status=status, n_valid=n_valid, touchdown=touchdown, record=record
-        )
+            acc=acc, status=status, n_valid=n_valid, touchdown=touchdown, record=record,
+            estimation=estimation,
+        )  # fmt: skip
         _fly_vectorised_block(
             body, block, integrator, options, lo, min(width, vehicles - lo), inputs,
             block_settings, block_out,
@@ -425,7 +427,7 @@ def _fly_each(plant, variant, inputs, tables, law, settings, workers, out):
     h, k0, thresholds = settings.h, settings.k0, settings.thresholds
     # The fields of the bundles enter the parallel region alone (see _fly_vectorised).
     acc, status, n_valid, record = out.acc, out.status, out.n_valid, out.record
-    touchdown = out.touchdown
+    touchdown, estimation = out.touchdown, out.estimation
     general = variant.general
     reference, open_loop, wind_events = tables.reference, tables.open_loop, tables.wind_events
     dryden = tables.dryden
@@ -460,6 +462,9 @@ def _fly_each(plant, variant, inputs, tables, law, settings, workers, out):
             n_valid[v] = end.samples
             touchdown[0, v] = end.touchdown_time
             touchdown[1, v] = end.touchdown_speed
+            if vehicle.estimator_block[E.type] != 0.0:
+                for i in range(estimation.shape[0]):
+                    estimation[i, v] = estimator.score[i]
             valid = end.samples
             if record_every > 0:
                 for row in range(record.shape[0]):

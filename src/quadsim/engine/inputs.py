@@ -181,6 +181,9 @@ class BatchOutputs(NamedTuple):
     touchdown: np.ndarray
     #: (ceil(n / record_every), 12, N) Euler-angle states when recording, else any (1, 12, 1)
     record: np.ndarray
+    #: (estimating.N_SCORE, N) each flight's estimation sums (estimating.SCORE_NAMES), NaN
+    #: for a flight on the truth
+    estimation: np.ndarray
 
 
 def _vehicle_inputs():

@@ -144,7 +144,7 @@ def step_vehicle(plant, variant, vehicle, tables, law, settings, begin, end, car
     # The stepper logs nothing, sensor readings neither (an empty sensor log: none sampled,
     # no estimator run); the carry row stands in for the arrays no sample reads.
     row = carry.reshape((1, carry.shape[0]))
-    unused = EstimatorArrays(nominal=carry, P=row, work=row, held=carry,
+    unused = EstimatorArrays(nominal=carry, P=row, work=row, held=carry, score=carry,
                              parameters=vehicle.estimator_block)  # fmt: skip
     nowhere = FlightLog(log=row, acc=observation.reshape((1, 12)), column=0,
                         readings=np.empty((0, N_SENSOR_LOG)), history=row,

@@ -191,6 +191,7 @@ def estimation_document(metrics) -> dict:
         "velocity_rms": json_number(metrics.velocity_rms),
         "attitude_rms": json_number(metrics.attitude_rms),
         "position_rms_axis": [json_number(v) for v in metrics.position_rms_axis],
+        "nees_dimension": metrics.nees_dimension,
         "nees_mean": json_number(metrics.nees_mean),
         "nees_band": [json_number(v) for v in metrics.nees_band],
         "nees_inside": json_number(metrics.inside),

@@ -8,6 +8,7 @@ manoeuvre gives the same files; the run folder's format (its files' names,
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -145,12 +146,18 @@ def format_run_summary(outcome: RunOutcome) -> str:
         )
     if outcome.estimation is not None:
         est = outcome.estimation
-        lines.append(
-            f"estimation error: position rms {est.position_rms:.3g} m, velocity rms "
-            f"{est.velocity_rms:.3g} m/s, attitude rms {est.attitude_rms:.3g} rad; NEES mean "
-            f"{est.nees_mean:.3g} ({100 * est.inside:.0f} % of samples in its 95 % band "
-            f"[{est.nees_band[0]:.3g}, {est.nees_band[1]:.3g}])"
-        )
+        parts = [] if math.isnan(est.position_rms) else [
+            f"position rms {est.position_rms:.3g} m", f"velocity rms {est.velocity_rms:.3g} m/s"
+        ]  # fmt: skip
+        parts.append(f"attitude rms {est.attitude_rms:.3g} rad")
+        line = "estimation error: " + ", ".join(parts)
+        if est.nees_dimension:
+            line += (
+                f"; NEES mean {est.nees_mean:.3g} of {est.nees_dimension} errors "
+                f"({100 * est.inside:.0f} % of samples in its 95 % band "
+                f"[{est.nees_band[0]:.3g}, {est.nees_band[1]:.3g}])"
+            )
+        lines.append(line)
     if not spec.closed_loop and result.t.size:
         final = result.states[-1]
         lines.append(f"final state at t = {result.t[-1]:.6g} s:")

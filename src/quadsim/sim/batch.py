@@ -26,7 +26,8 @@ import numpy as np
 
 from quadsim._jit import layout
 from quadsim._jit.status import Status
-from quadsim.engine.accumulators import MEASURE_STEP, METRIC_COLUMNS, THRESHOLDS, metrics_of
+from quadsim.engine.accumulators import MEASURE_STEP, THRESHOLDS, metrics_of
+from quadsim.engine.accumulators import METRIC_COLUMNS as STEP_METRIC_COLUMNS
 from quadsim.engine.batch_kernel import (
     BLOCK,
     fly_each_euler,
@@ -34,6 +35,7 @@ from quadsim.engine.batch_kernel import (
     fly_vectorised_euler,
     fly_vectorised_quaternion,
 )
+from quadsim.engine.estimating import ESTIMATION_COLUMNS, N_SCORE, estimation_columns
 from quadsim.engine.inputs import (
     PER_FLIGHT,
     BatchOutputs,
@@ -45,6 +47,10 @@ from quadsim.engine.kernels import fly_euler, switch_tag
 from quadsim.physics.params import Preset
 from quadsim.sim.flight_arrays import FlightArrays, flight_arrays
 from quadsim.sim.run_spec import RunSpec
+
+#: Every flight's metrics: the step and tracking metrics the loop accumulates, then the
+#: estimation metrics of a flight on an estimator (NaN for one on the truth).
+METRIC_COLUMNS = (*STEP_METRIC_COLUMNS, *ESTIMATION_COLUMNS)
 
 
 @dataclass(frozen=True)
@@ -193,6 +199,7 @@ class BatchInputs(_BatchFields):
         status = np.empty(self.size, dtype=np.int64)
         n_valid = np.empty(self.size, dtype=np.int64)
         touchdown = np.empty((2, self.size))
+        estimation = np.full((N_SCORE, self.size), np.nan)
         if record_every > 0:
             rows = (self.n + record_every - 1) // record_every
             record = np.full((rows, layout.N_STATE, self.size), math.nan)
@@ -206,8 +213,9 @@ class BatchInputs(_BatchFields):
             thresholds=THRESHOLDS,
         )  # fmt: skip
         out = BatchOutputs(
-            acc=acc, status=status, n_valid=n_valid, touchdown=touchdown, record=record
-        )
+            acc=acc, status=status, n_valid=n_valid, touchdown=touchdown, record=record,
+            estimation=estimation,
+        )  # fmt: skip
         if self.vectorised:
             kernel = fly_vectorised_euler if euler else fly_vectorised_quaternion
             integrator = switch_tag(first.options[layout.OPT_INTEGRATOR])
@@ -366,4 +374,5 @@ def _fly_group(inputs: BatchInputs, record_every: int, workers: int):
     out = inputs.fly(record_every, workers=workers)
     tracking = bool(inputs.first.options[layout.OPT_TRACKING])
     metrics = metrics_of(out.acc, out.n_valid, inputs.k0, inputs.steps, inputs.first.h, tracking)
+    metrics.update(estimation_columns(out.estimation))
     return [Status.label_of(code) for code in out.status], metrics, out

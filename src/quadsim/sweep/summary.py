@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from quadsim.sim.batch import ESTIMATION_COLUMNS
 from quadsim.sweep.data import SweepSpec
 from quadsim.sweep.draws import stepped_channels
 
@@ -30,7 +31,8 @@ def summarise(spec: SweepSpec, table: dict) -> dict:
     Counts by status; for each stepped channel the flights that step it, how
     many settled (a finite 2 % settling time) and the share, and quantiles of
     the settling time (s) and overshoot (%) over the flights that settled /
-    were measured; quantiles of the tracking error (m) of tracking flights.
+    were measured; quantiles of the tracking error (m) of tracking flights, and of the
+    estimate's error RMS and mean NEES of flights on an estimator.
     """
     status = np.asarray(table["status"])
     names, counts = np.unique(status, return_counts=True)
@@ -61,4 +63,11 @@ def summarise(spec: SweepSpec, table: dict) -> dict:
     }
     if tracking:
         summary["tracking"] = tracking
+    estimation = {
+        name: _quantiles(np.asarray(table[name]))
+        for name in ESTIMATION_COLUMNS
+        if name in table and np.isfinite(table[name]).any()
+    }
+    if estimation:
+        summary["estimation"] = estimation
     return summary

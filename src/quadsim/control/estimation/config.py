@@ -4,9 +4,13 @@ A scenario's ``[estimator]`` table is :class:`Estimator`. ``type = "truth"`` (th
 feeds every controller the true state, as the seed's flights do; ``type = "eskf"`` feeds it
 the error-state EKF's estimate (:mod:`quadsim.control.estimation.eskf`), which predicts with
 the IMU and corrects with the aiding sensors the vehicle carries, each at its rate. The
-filter knows its sensors by their declarations: its process noise is the IMU's noise
-densities and bias random walks, each measurement's standard deviation that sensor's noise
-(:func:`estimator_block`, which derives them once, before the flight).
+attitude filters, ``"mahony"`` (:mod:`~quadsim.control.estimation.mahony`) and ``"mekf"``
+(:mod:`~quadsim.control.estimation.mekf`), estimate the attitude and the gyroscope's bias
+from the IMU and the magnetometer if fitted; with them the controllers fly on the estimated
+attitude and body rates, and on the true position and velocity, which no attitude filter
+estimates. A filter knows its sensors by their declarations: its process noise is the IMU's
+noise densities and bias random walks, each measurement's standard deviation that sensor's
+noise (:func:`estimator_block`, which derives them once, before the flight).
 """
 
 from __future__ import annotations
@@ -38,9 +42,26 @@ ESTIMATORS = (
         "error-state EKF of position, velocity, attitude and IMU biases (Solà 2017): the IMU "
         "predicts; GPS or motion capture, barometer and magnetometer correct",
     ),
+    EstimatorRecord(
+        "mahony",
+        2,
+        "Mahony's complementary filter of attitude and gyroscope bias (Mahony et al. 2008) "
+        "from the accelerometer and the magnetometer if fitted; position and velocity true",
+    ),
+    EstimatorRecord(
+        "mekf",
+        3,
+        "multiplicative EKF of attitude and gyroscope bias (Markley 2003): the gyroscope "
+        "predicts, the accelerometer's direction and the magnetometer if fitted correct; "
+        "position and velocity true",
+    ),
 )
 ESTIMATOR_CODES = {record.name: record.code for record in ESTIMATORS}
 ESTIMATOR_ESKF = ESTIMATOR_CODES["eskf"]
+ESTIMATOR_MAHONY = ESTIMATOR_CODES["mahony"]
+ESTIMATOR_MEKF = ESTIMATOR_CODES["mekf"]
+#: Standard gravity (m/s²): the accelerometer's noise as a direction is its noise over g.
+STANDARD_GRAVITY = 9.80665
 
 
 @dataclass(frozen=True)
@@ -49,15 +70,22 @@ class Estimator(Declared):
 
     Parameters
     ----------
-    type : {"truth", "eskf"}
-        The true state, or the error-state EKF's estimate (:data:`ESTIMATORS`).
+    type : {"truth", "eskf", "mahony", "mekf"}
+        The true state, or an estimator's estimate (:data:`ESTIMATORS`).
     initial_position_std, initial_velocity_std, initial_attitude_std : float
         Standard deviations of the initial estimate's error (m, m/s, rad per axis): the
         estimate starts at the truth plus an error drawn from them, and its covariance
-        starts at their squares.
+        starts at their squares (the attitude filters use the attitude's alone).
     initial_accel_bias_std, initial_gyro_bias_std : float
         Standard deviations of the IMU's biases at the start (m/s², rad/s): the bias
         estimates start at zero with these.
+    mahony_kp, mahony_ki : float
+        The Mahony filter's proportional (1/s) and integral (1/s²) gains, k_P and k_I of
+        Mahony et al. (2008), eq. (32).
+    gravity_std : float
+        What the MEKF allows the accelerometer's direction to differ from the Earth's up by
+        the vehicle's own acceleration (dimensionless, per component of the unit vector);
+        the accelerometer's noise over g adds to it.
     """
 
     prefix: ClassVar[str] = "estimator"
@@ -70,7 +98,9 @@ class Estimator(Declared):
         "truth", kind="choice", choices=tuple(record.name for record in ESTIMATORS),
         doc="`truth`: the controllers see the true state. `eskf`: they fly on the error-state "
         "EKF's estimate from `[sensors.imu]` and a position source (`[sensors.gps]` or "
-        "`[sensors.mocap]`), with `[sensors.barometer]` and `[sensors.magnetometer]` if fitted",
+        "`[sensors.mocap]`), with `[sensors.barometer]` and `[sensors.magnetometer]` if fitted. "
+        "`mahony`, `mekf`: on an attitude filter's attitude and rates from `[sensors.imu]` (and "
+        "`[sensors.magnetometer]` if fitted), and on the true position and velocity",
         library="estimator.type",
     )  # fmt: skip
     initial_position_std: float = param(
@@ -89,6 +119,20 @@ class Estimator(Declared):
     initial_gyro_bias_std: float = param(
         0.005, unit="rad/s", positive=True,
         doc="std of the gyroscope's bias at the start (its estimate starts at 0)",
+    )  # fmt: skip
+    mahony_kp: float = param(
+        1.0, unit="1/s", nonnegative=True,
+        doc="`mahony`: proportional gain k_P on the attitude error (Mahony et al. 2008, eq. 32)",
+    )  # fmt: skip
+    mahony_ki: float = param(
+        0.3, unit="1/s²", nonnegative=True,
+        doc="`mahony`: integral gain k_I of the gyroscope bias estimate",
+    )  # fmt: skip
+    gravity_std: float = param(
+        0.02, nonnegative=True,
+        doc="`mekf`: std of the accelerometer's direction as a measurement of the Earth's up "
+        "that the vehicle's own acceleration adds, per component (the accelerometer's noise "
+        "over g adds to it)",
     )  # fmt: skip
 
 
@@ -110,11 +154,13 @@ class _Offsets(NamedTuple):
     mocap_position_std: int
     mocap_attitude_std: int
     field: int  #: 3: the magnetometer's reference field (µT, Earth frame)
+    gains: int  #: 2: the Mahony filter's k_P, k_I
+    gravity_std: int  #: the MEKF's accelerometer direction std
     size: int
 
 
 def _offsets() -> _Offsets:
-    widths = dict(initial_std=5, noise=4, gps_position_std=3, field=3)
+    widths = dict(initial_std=5, noise=4, gps_position_std=3, field=3, gains=2)
     at, start = {}, 0
     for name in _Offsets._fields[:-1]:
         at[name] = start
@@ -147,21 +193,27 @@ def estimator_block(estimator: Estimator, fitted: dict, dt: float) -> np.ndarray
     Raises
     ------
     ValueError
-        For an ESKF without an IMU or a position source, or an aiding sensor whose rate
-        does not divide the IMU's (the filter corrects at IMU samples); the message names
-        the key.
+        For an estimator without an IMU, an ESKF without a position source, or an aiding
+        sensor whose rate does not divide the IMU's (the filter corrects at IMU samples);
+        the message names the key.
     """
     block = np.zeros(E.size)
     if estimator.type == "truth":
         return block
     imu = fitted.get("imu")
-    if imu is None or not ({"gps", "mocap"} & set(fitted)):
+    if estimator.type == "eskf" and (imu is None or not ({"gps", "mocap"} & set(fitted))):
         raise ValueError(
             f'estimator.type: "{estimator.type}" needs [sensors.imu] and a position source, '
             "[sensors.gps] or [sensors.mocap]"
         )
+    if imu is None:
+        raise ValueError(f'estimator.type: "{estimator.type}" needs [sensors.imu]')
     imu_steps = round(1.0 / (imu.rate * dt))
-    for name in ("barometer", "magnetometer", "gps", "mocap"):
+    # The sensors it corrects with: the attitude filters read the magnetometer alone.
+    aiding = ("barometer", "magnetometer", "gps", "mocap") if estimator.type == "eskf" else (
+        "magnetometer",
+    )  # fmt: skip
+    for name in aiding:
         if name in fitted and round(1.0 / (fitted[name].rate * dt)) % imu_steps:
             raise ValueError(
                 f"sensors.{name}.rate: {fitted[name].rate:g} Hz must divide the IMU's "
@@ -196,4 +248,8 @@ def estimator_block(estimator: Estimator, fitted: dict, dt: float) -> np.ndarray
     if "mocap" in fitted:
         block[E.mocap_position_std] = _std(fitted["mocap"].position_noise)
         block[E.mocap_attitude_std] = _std(fitted["mocap"].attitude_noise)
+    block[E.gains : E.gains + 2] = estimator.mahony_kp, estimator.mahony_ki
+    # One sample's noise of the unit direction: the density over √(sample period), over g.
+    accel_direction = accel.noise_density * math.sqrt(imu.rate) / STANDARD_GRAVITY
+    block[E.gravity_std] = _std(math.hypot(estimator.gravity_std, accel_direction))
     return block
