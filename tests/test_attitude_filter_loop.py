@@ -227,3 +227,14 @@ def test_an_attitude_filter_needs_an_imu_but_no_position_source(tmp_path):
     # A GPS at a rate the IMU's does not divide is no concern of an attitude filter's.
     gps = text + "[sensors.gps]\nrate = 333.3333333333333\n"
     assert load_scenario(_write(tmp_path, gps)).simulate().success
+
+
+@pytest.mark.parametrize(("estimator", "panels"), [("mahony", 1), ("mekf", 2)])
+def test_the_figure_draws_what_the_filter_estimates(tmp_path, estimator, panels):
+    from quadsim.report.estimate_figure import estimate_figure
+
+    figure = estimate_figure(_spec(tmp_path, estimator).simulate())
+    # The attitude's errors, and the NEES of its three errors for the MEKF (none for
+    # Mahony's, which has no covariance): no empty panels of position and velocity.
+    assert [ax.get_ylabel() for ax in figure.axes][:1] == ["attitude error (deg)"]
+    assert len(figure.axes) == panels

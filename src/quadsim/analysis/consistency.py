@@ -125,6 +125,14 @@ def navigation_errors(estimate: dict) -> tuple[np.ndarray, np.ndarray]:
     return error, P
 
 
+def scored_errors(P: np.ndarray) -> np.ndarray:
+    """The indices of the navigation errors an estimator has a covariance of (all nine for
+    the ESKF, the attitude's for the MEKF, none for Mahony's filter), from the covariances
+    ``P`` (n, 9, 9) of :func:`navigation_errors`: a filter has one of an error throughout
+    or never."""
+    return np.flatnonzero(np.isfinite(np.diagonal(P[0]))) if len(P) else np.arange(0)
+
+
 def estimation_metrics(estimate: dict, settle: float = 0.0) -> EstimationMetrics:
     """Score a flight's estimate against its truth from time ``settle`` (s) on.
 
@@ -138,8 +146,7 @@ def estimation_metrics(estimate: dict, settle: float = 0.0) -> EstimationMetrics
         raise ValueError(f"estimation_metrics: no estimate at or after t = {settle:g} s")
     error, P = navigation_errors(estimate)
     error, P = error[keep], P[keep]
-    # The errors with a covariance: a filter has one of all its errors or none of them.
-    scored = np.flatnonzero(np.isfinite(np.diagonal(P[0])))
+    scored = scored_errors(P)
     if scored.size:
         score = nees(error[:, scored], P[:, scored[:, None], scored])
         band = chi_square_band(scored.size, 1)
