@@ -52,7 +52,7 @@ ALLANTOOLS := 'allantools>=2019.9'
 $(FULL_STAMP): pyproject.toml
 	$(venv_with_compiler)
 	$(WARMUP) seed >/dev/null & warm=$$!; \
-	$(PIP) -e '.[docs,rl,sweep,test,view]' && $(PIP) --no-deps $(ALLANTOOLS); \
+	$(PIP) -e '.[docs,logs,rl,sweep,test,view]' && $(PIP) --no-deps $(ALLANTOOLS); \
 	installed=$$?; wait $$warm && test $$installed = 0
 	$(WARMUP) any-option quaternion >/dev/null & more=$$!; \
 	$(WARMUP) seed-batch sensors >/dev/null && wait $$more

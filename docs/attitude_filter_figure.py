@@ -43,14 +43,10 @@ def flight(estimator: str):
     trajectory = Waypoints(
         times=(0.0, MOVE[0], DURATION), points=((0.0, 0.0, 1.0), (1.0, 0.0, 1.0), (1.0, 0.0, 1.0))
     )
-    sensors = dataclasses.replace(
-        options.sensors, magnetometer=Magnetometer(rate=100.0, noise=0.3)
-    )
+    sensors = dataclasses.replace(options.sensors, magnetometer=Magnetometer(rate=100.0, noise=0.3))
     chosen = dataclasses.replace(options.estimator, type=estimator)
     scenario = dataclasses.replace(spec.scenario, duration=DURATION)
-    options = dataclasses.replace(
-        options, trajectory=trajectory, sensors=sensors, estimator=chosen
-    )
+    options = dataclasses.replace(options, trajectory=trajectory, sensors=sensors, estimator=chosen)
     return dataclasses.replace(spec, scenario=scenario, options=options).simulate()
 
 

@@ -435,7 +435,42 @@ def build_parser() -> argparse.ArgumentParser:
         "a figure quadsim allan wrote",
     )
     _add_force(allan)
+    log = commands.add_parser(
+        "log",
+        help="turn a flight log (PX4 ULog) into a run folder",
+        description=(
+            "Read a PX4 ULog (pyulog: pip install 'quadsim[logs]') and write a run folder of "
+            "quadsim's format: the measured state (trajectory.csv), the sensors' readings "
+            "(sensors.csv), the motors' commands and setpoints (inputs.csv), all in quadsim's "
+            "frames and resampled to one clock without extrapolation, gaps kept as gaps; the "
+            "log's hardware, parameters and topics in run.json (docs/flight-logs.md). "
+            "quadsim report and quadsim animate read it as a simulated flight's. Exit status "
+            "2 for bad input."
+        ),
+    )
+    log.add_argument("log", metavar="FILE.ulg", help="the ULog")
+    log.add_argument(
+        "--out", required=True, metavar="DIR",
+        help="the run folder to write; replaces only a folder quadsim wrote",
+    )  # fmt: skip
+    log.add_argument(
+        "--rate", type=float, default=None, metavar="HZ",
+        help="the common clock's rate (default: the fastest series', the IMU's on PX4)",
+    )  # fmt: skip
     return parser
+
+
+def _run_log(args: argparse.Namespace) -> int:
+    from quadsim.logs.importing import import_log
+    from quadsim.report.run_outputs import run_folder_entries
+
+    start = time.perf_counter()
+    with outputs.folder_lock(args.out, command="log") as out_dir:
+        outputs.claim_folder(out_dir, run_folder_entries(out_dir), command="log")
+        with outputs.replacing_folder(out_dir) as temporary:
+            written = import_log(args.log, temporary, rate=args.rate)
+    print(f"wrote {len(written)} files under {out_dir} in {time.perf_counter() - start:.2f} s")
+    return 0
 
 
 def _run_allan(args: argparse.Namespace) -> int:
@@ -916,6 +951,7 @@ _COMMANDS = {
     "vehicles": _run_vehicles,
     "schema": _run_schema,
     "allan": _run_allan,
+    "log": _run_log,
 }
 
 

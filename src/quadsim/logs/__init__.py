@@ -1,0 +1,8 @@
+"""Real flights in: flight logs read into quadsim's run-folder format (docs/flight-logs.md).
+
+:mod:`~quadsim.logs.ulog` reads a PX4 ULog (with ``pyulog``, the ``quadsim[logs]`` extra) by
+one declaration of what it takes from which topic (:data:`~quadsim.logs.ulog.QUANTITIES`);
+:mod:`~quadsim.logs.frames` turns PX4's frames into quadsim's;
+:mod:`~quadsim.logs.resample` puts every series on one clock by documented rules; and
+:mod:`~quadsim.logs.importing` writes the run folder that ``quadsim log`` makes.
+"""

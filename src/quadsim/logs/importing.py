@@ -1,0 +1,157 @@
+"""A flight log as a run folder: ``quadsim log FILE.ulg --out DIR``.
+
+The folder has quadsim's format (:mod:`quadsim.io.run_folder`), so that what reads a
+simulated flight reads a logged one:
+
+- ``trajectory.csv``: t and the measured state (the autopilot's estimate of position,
+  velocity and attitude, the body rates it controls on) in quadsim's frames, with the Euler
+  angles of the attitude by quadsim's convention;
+- ``sensors.csv``: the IMU's, the barometer's and the magnetometer's readings;
+- ``inputs.csv``: the motors' commands (0-1) and the setpoints;
+- ``run.json``: ``"kind": "flight log"``, the log's file, its hardware and software, the
+  parameters of :data:`quadsim.logs.ulog.PARAMETERS`, and for each quantity the topic it came
+  from, its own rate and its gaps, or why it is missing.
+
+Every series is resampled to one uniform clock (:mod:`quadsim.logs.resample`): by default at
+the rate of the fastest series (its median sample period, rounded to a whole Hz: the IMU's on
+PX4), from the first attitude sample to the last; a series has NaN where it did not sample
+(before its first sample, after its last, across a gap of more than three of its periods).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from pathlib import Path
+
+import numpy as np
+
+from quadsim.io.run_folder import RUN_FILE, SENSORS_FILE, TRAJECTORY_FILE, write_columns, write_json
+from quadsim.logs import ulog
+from quadsim.logs.resample import GAP_PERIODS, median_period, resample, resample_attitude
+from quadsim.physics.dynamics import euler_from_quaternion
+
+#: The motors' commands and the setpoints, one row per clock tick.
+INPUTS_FILE = "inputs.csv"
+#: The files of each kind, by the quantities' ``file``.
+FILES = {"trajectory": TRAJECTORY_FILE, "sensors": SENSORS_FILE, "inputs": INPUTS_FILE}
+#: The fastest clock an import makes (Hz), and the most ticks (a day at 1 kHz is 8.6e7).
+MAX_RATE = 1000.0
+MAX_TICKS = 20_000_000
+
+
+def clock_of(log: ulog.FlightLog, rate: float | None) -> np.ndarray:
+    """The common clock (s): uniform at ``rate`` Hz (default the fastest series' rate, the
+    IMU's on PX4, at most :data:`MAX_RATE`), over the attitude's span (else the position's).
+
+    Raises
+    ------
+    ValueError
+        For a rate that is not positive or above :data:`MAX_RATE`, or a clock of more than
+        :data:`MAX_TICKS` ticks (checked before it is made).
+    """
+    base = log.series.get("attitude") or log.series["position"]
+    if rate is None:
+        fastest = min(median_period(series.t) for series in log.series.values())
+        rate = min(float(round(1.0 / fastest)), MAX_RATE)
+    if not (math.isfinite(rate) and 0.0 < rate <= MAX_RATE):
+        raise ValueError(f"--rate: {rate:g} Hz must be in (0, {MAX_RATE:g}]")
+    start, end = float(base.t[0]), float(base.t[-1])
+    ticks = math.floor((end - start) * rate + 1e-9) + 1
+    if ticks > MAX_TICKS:
+        raise ValueError(f"--rate: {rate:g} Hz over {end - start:.6g} s is {ticks} rows, "
+                         f"more than {MAX_TICKS}; give a lower rate")  # fmt: skip
+    return start + np.arange(ticks) / rate
+
+
+def _motors(series: ulog.Series, parameters: dict) -> np.ndarray:
+    """The motors' commands 0-1: actuator_motors' as they are; actuator_outputs' PWM mapped
+    by PWM_MAIN_MIN1/MAX1 (else PWM_MIN/MAX), below the minimum (a stopped motor) 0."""
+    if series.source.topic != "actuator_outputs":
+        return series.values
+    low = parameters.get("PWM_MAIN_MIN1", parameters.get("PWM_MIN"))
+    high = parameters.get("PWM_MAIN_MAX1", parameters.get("PWM_MAX"))
+    if low is None or high is None or high <= low:
+        raise ValueError("actuator_outputs: the log has no PWM_MIN and PWM_MAX to map the "
+                         "motors' PWM to 0-1")  # fmt: skip
+    return np.clip((series.values - low) / (high - low), 0.0, None)
+
+
+def import_log(path: str | Path, out: str | Path, rate: float | None = None) -> list[Path]:
+    """Write the run folder of the ULog ``path`` into the folder ``out`` (which must exist;
+    ``quadsim log`` gives a temporary one and swaps it in); return the files written."""
+    log = ulog.read_ulog(path)
+    clock = clock_of(log, rate)
+    tables: dict[str, dict] = {name: {"t": clock} for name in FILES}
+    record = {}
+    for name, series in log.series.items():
+        quantity = series.quantity
+        period = median_period(series.t)
+        gap = GAP_PERIODS * period
+        values = _motors(series, log.parameters) if name == "motors" else series.values
+        if name == "attitude":
+            sampled = resample_attitude(series.t, values, clock, gap)
+        else:
+            sampled = resample(series.t, values, clock, gap)
+        for i, column in enumerate(quantity.columns):
+            tables[quantity.file][column] = sampled[:, i]
+        record[name] = {
+            "topic": series.source.topic,
+            "fields": list(series.source.fields),
+            "samples": int(series.t.size),
+            "rate": 1.0 / period if period > 0.0 else None,
+            "gaps": int(np.count_nonzero(np.diff(series.t) > gap)),
+            "instances": series.instances,
+        }
+    trajectory = tables["trajectory"]
+    if "qw" in trajectory:
+        q = [trajectory[c] for c in ("qw", "qx", "qy", "qz")]
+        # The flight's own function, element by element (NaN where the attitude is missing).
+        euler = np.vectorize(euler_from_quaternion, otypes=[float, float, float])(*q)
+        angles = dict(zip(("phi", "theta", "psi"), euler, strict=True))
+        # Yaw continuous across ±π, as a simulated flight's.
+        angles["psi"] = _unwrapped(angles["psi"])
+        # The Euler columns first, as quadsim run writes them; the quaternion after.
+        quaternion = {c: trajectory.pop(c) for c in ("qw", "qx", "qy", "qz")}
+        trajectory.update(angles)
+        rates = {c: trajectory.pop(c) for c in ("p", "q", "r") if c in trajectory}
+        trajectory.update(rates)
+        trajectory.update(quaternion)
+    if "x" not in trajectory:
+        for column in ("x", "y", "z"):
+            trajectory[column] = np.full(clock.size, np.nan)
+    folder = Path(out)
+    written = []
+    for kind, table in tables.items():
+        if len(table) > 1:
+            written.append(write_columns(table, folder / FILES[kind]))
+    document = {
+        "kind": "flight log",
+        "log": {
+            "file": str(path),
+            "format": "ulog",
+            "sha256": hashlib.sha256(Path(path).read_bytes()).hexdigest(),
+            "duration": log.duration,
+            **log.info,
+        },
+        "parameters": log.parameters,
+        "clock": {
+            "rate": 1.0 / (clock[1] - clock[0]) if clock.size > 1 else None,
+            "start": float(clock[0]),
+            "samples": int(clock.size),
+            "gap_periods": GAP_PERIODS,
+        },
+        "quantities": record,
+        "missing": {name: list(topics) for name, topics in log.missing.items()},
+        "files": [p.name for p in written],
+    }
+    written.append(write_json(document, folder / RUN_FILE))
+    return written
+
+
+def _unwrapped(psi: np.ndarray) -> np.ndarray:
+    """Yaw unwrapped where it is defined (NaN rows kept)."""
+    out = np.array(psi, dtype=float)
+    finite = np.isfinite(out)
+    out[finite] = np.unwrap(out[finite])
+    return out
