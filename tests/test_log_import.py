@@ -90,6 +90,9 @@ def test_a_log_becomes_a_run_folder(tmp_path, path):
     # The magnetometer in µT: the Earth's field is 25-65 µT (the simulation's); the bench
     # log's reads 117 µT, near the electronics it sits among, uncalibrated; in Gauss it
     # would read a hundredth of that.
+    # Disarmed at the start (the old log's PWM 900 lies below its PWM_MIN of 1075): stopped.
+    inputs = dict(zip(*_read_csv(tmp_path / "inputs.csv"), strict=True))
+    assert np.nanmax(inputs["motor_0"][inputs["t"] < inputs["t"][0] + 1.0]) < 0.01
     field = np.linalg.norm(np.column_stack([sensors[f"mag_{a}"] for a in "xyz"]), axis=1)
     assert (20.0 < np.nanmedian(field) < 70.0) if path is NEW else (
         100.0 < np.nanmedian(field) < 130.0
@@ -178,3 +181,13 @@ def _read_csv(path):
     names = path.read_text().split("\n", 1)[0].split(",")
     values = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2).T
     return names, values
+
+
+def test_without_pyulog_the_command_says_what_to_install(tmp_path, capsys, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "pyulog", None)  # an import of it raises ImportError
+    assert main(["log", str(NEW), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "pip install 'quadsim[logs]'" in err and err.count("\n") == 1
+    assert not (tmp_path / "out").exists()
