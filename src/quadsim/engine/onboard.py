@@ -91,8 +91,8 @@ def after_control(general, k, t, h, x, observed, command, wind, plant, state, se
     if not _sampling(general, setup, out):
         return state
     block = out.sensor_parameters
-    state = sense_accelerometer(k, t, h, x, observed, command, wind, plant, state, block,
-                                setup.sensor_keys, out.readings)  # fmt: skip
+    state = sense_accelerometer(k, t, h, x, observed, command, wind, plant, setup.mixer_inv,
+                                state, block, setup.sensor_keys, out.readings)  # fmt: skip
     if setup.estimating and due(block, _IMU, k):
         hold_imu(out.estimator, out.readings, reading_row(block, k, out.readings))
     return state

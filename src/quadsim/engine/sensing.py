@@ -9,7 +9,9 @@ Each fitted sensor whose decimation divides k writes its reading into row k / ev
 sensor log, where ``every`` is the greatest common divisor of the decimations; what did not
 sample stays NaN. A loop that keeps no log passes a one-row log, which every sample
 overwrites (row k / every modulo its rows). Sensors with a latency read the truth of
-``delay`` samples before from a ring buffer of the flight's recent truth.
+``delay`` samples before from a ring buffer of the flight's recent truth. The accelerometer's
+vibration from the rotors (docs/sensors.md) turns with the rotors' angles, which the sensors'
+state carries from sample to sample.
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ from numba import njit
 from quadsim._jit import layout
 from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
 from quadsim._jit.rng import stream_key
-from quadsim.engine.plant import plant_context, plant_derivative
+from quadsim.engine.plant import plant_context, plant_derivative, rotors_of
+from quadsim.physics.actuators import mix
 from quadsim.physics.dynamics import quaternion_from_euler, rotation_earth_to_body
 from quadsim.physics.sensors import (
     ACCEL,
@@ -46,10 +49,12 @@ from quadsim.physics.sensors import (
     S_BARO,
     S_GPS,
     S_GYRO,
+    S_ROTOR,
     SLOTS,
     STREAM,
     SWITCH_ON_STREAM,
     TRIAD_PAIRS,
+    advance_rotors,
     barometer_reading,
     gps_reading,
     gps_start,
@@ -57,9 +62,11 @@ from quadsim.physics.sensors import (
     magnetometer_reading,
     mocap_reading,
     rangefinder_reading,
+    rotor_vibration,
     specific_force_at,
     triad_reading,
     triad_start,
+    vibrates,
 )
 
 #: Columns of the truth ring buffer: position (3), velocity (3), quaternion (4).
@@ -103,13 +110,14 @@ def reading_row(block, k, log):
 
 @compiled_once()
 def start_sensors(block, keys):
-    """The sensors' state at sample 0 (:data:`quadsim.physics.sensors.N_SENSOR_STATE`)."""
+    """The sensors' state at sample 0 (:data:`quadsim.physics.sensors.N_SENSOR_STATE`); the
+    rotors' angles start at 0."""
     inline_in_llvm()
     on = keys[6]
     accel = triad_start(block, ACCEL, on, 0)
     gyro = triad_start(block, GYRO, on, 3)
     gps = gps_start(block, keys[3])
-    return accel + gyro + (0.0, math.nan) + gps
+    return accel + gyro + (0.0, math.nan) + gps + (0.0, 0.0, 0.0, 0.0)
 
 
 @njit(cache=True, inline="always")
@@ -170,7 +178,8 @@ def sense(k, t, h, x, observed, state, block, keys, log, history):
     accel_state = state[S_ACCEL:S_GYRO]
     gyro_state = state[S_GYRO:S_BARO]
     baro_state = state[S_BARO:S_GPS]
-    gps_error = state[S_GPS:N_SENSOR_STATE]
+    gps_error = state[S_GPS:S_ROTOR]
+    rotor_angles = state[S_ROTOR:N_SENSOR_STATE]
     if due(block, _IMU, k):
         dt = h * block[_IMU + DECIMATION]
         base = 2 * TRIAD_PAIRS * (k // int(block[_IMU + DECIMATION]))
@@ -207,14 +216,35 @@ def sense(k, t, h, x, observed, state, block, keys, log, history):
     if due(block, _RANGE, k):
         log[row, L_RANGE] = rangefinder_reading(position[2], to_body, block, keys[5],
                                                 k // int(block[_RANGE + DECIMATION]))  # fmt: skip
-    return accel_state + gyro_state + baro_state + gps_error
+    return accel_state + gyro_state + baro_state + gps_error + rotor_angles
+
+
+@njit(cache=True, inline="always")
+def held_rotor_speeds(x, command, options, mixer_inv):
+    """The rotors' speeds w_i (rad/s) and their squares over the step from the sample: the
+    plant's rotor states with the ``rotors`` actuator; with the seed's ideal one, the speeds
+    its inputs U = ``command[:4]`` need, w_i² = max((M⁻¹ U)_i, 0)."""
+    if options[layout.OPT_ACTUATOR] == layout.ACTUATOR_ROTORS:
+        w = rotors_of(x)
+        return w, (w[0] * w[0], w[1] * w[1], w[2] * w[2], w[3] * w[3])
+    sq = mix(mixer_inv, (command[0], command[1], command[2], command[3]))
+    sq = (max(sq[0], 0.0), max(sq[1], 0.0), max(sq[2], 0.0), max(sq[3], 0.0))
+    return (math.sqrt(sq[0]), math.sqrt(sq[1]), math.sqrt(sq[2]), math.sqrt(sq[3])), sq
 
 
 @compiled_once()
-def sense_accelerometer(k, t, h, x, observed, command, wind, plant, state, block, keys, log):
+def sense_accelerometer(k, t, h, x, observed, command, wind, plant, mixer_inv, state, block,
+                        keys, log):  # fmt: skip
     """Sample the accelerometer if it is due at ``k``, with the inputs and rotor commands
     ``command`` and the wind (m/s) held over the next step; the sensors' next state (the
-    rest as for :func:`sense`)."""
+    rest as for :func:`sense`).
+
+    With a ``vibration``, the rotors' line :func:`~quadsim.physics.sensors.rotor_vibration`
+    adds to the specific force before the accelerometer's errors, with the rotors' speeds of
+    :func:`held_rotor_speeds` (``mixer_inv`` the inverse of the allocation matrix M, row by
+    row, for the ideal actuator's) and their angles from the state, which then turn by
+    w_i Δt to the next sample. Without one, the angles stay 0 and the reading is as before.
+    """
     inline_in_llvm()
     if not due(block, _IMU, k):
         return state
@@ -230,11 +260,22 @@ def sense_accelerometer(k, t, h, x, observed, command, wind, plant, state, block
     arm = (block[IMU.lever_arm], block[IMU.lever_arm + 1], block[IMU.lever_arm + 2])
     force = specific_force_at(in_body(to_body, earth), rates,
                               _angular_acceleration(x, derivative), arm)  # fmt: skip
+    angles = state[S_ROTOR:N_SENSOR_STATE]
+    # Tested, not added as zeros: f + 0.0 turns a -0.0 into 0.0, and the readings would change.
+    if vibrates(block):
+        speeds, squares = held_rotor_speeds(x, command, plant.options, mixer_inv)
+        # b w_i² / (m g): w_hover² = m g / (4 b), so a hover's rotors give a quarter each.
+        per_share = plant.par[layout.PAR_B] / (plant.par[layout.PAR_MASS] * g)
+        shares = (squares[0] * per_share, squares[1] * per_share, squares[2] * per_share,
+                  squares[3] * per_share)  # fmt: skip
+        shake = rotor_vibration(block, angles, shares)
+        force = (force[0] + shake[0], force[1] + shake[1], force[2] + shake[2])
+        angles = advance_rotors(angles, speeds, dt)
     accel, accel_state = triad_reading(force, state[S_ACCEL:S_GYRO], block, ACCEL, dt,
                                        block[IMU.cutoff], keys[0], base)  # fmt: skip
     for i in range(3):
         log[row, L_ACCEL + i] = accel[i]
-    return accel_state + state[S_GYRO:N_SENSOR_STATE]
+    return accel_state + state[S_GYRO:S_ROTOR] + angles
 
 
 @njit(cache=True, inline="always")

@@ -124,11 +124,19 @@ def _declared_class(name: str, doc: str, prefix: str, fields: dict) -> type:
     return dataclass(frozen=True)(cls)
 
 
+#: The accelerometer's vibration from the rotors (docs/sensors.md, "Vibration from the
+#: rotors"): the amplitude of the line a hover puts in its spectrum, which a log's spectrum shows.
+_VIBRATION = param(
+    (0.0, 0.0, 0.0), kind="vector", labels=_XYZ, unit="m/s²", low=0.0,
+    doc="amplitude per axis of the rotors' line in a hover (at the rotor frequency); each "
+    "rotor adds a quarter of it times its thrust over the hover thrust, at its own angle",
+)  # fmt: skip
+
 Accelerometer = _declared_class(
     "Accelerometer",
     "The IMU's accelerometer: specific force along the sensor axes (m/s²).",
     "sensors.imu.accelerometer",
-    _triad("m/s²", "(m/s²)/√Hz", "(m/s²)√Hz", "accelerometer"),
+    _triad("m/s²", "(m/s²)/√Hz", "(m/s²)√Hz", "accelerometer") | {"vibration": _VIBRATION},
 )
 Gyroscope = _declared_class(
     "Gyroscope",

@@ -160,8 +160,9 @@ def history_rows(block: np.ndarray) -> int:
 #: A triad's state: Gauss–Markov bias (3), random-walk bias (3), low-pass output (3, NaN
 #: before the first sample), constant switch-on bias (3).
 N_TRIAD_STATE = 12
-#: The whole state: accelerometer, gyroscope, barometer (bias, lag output), GPS error (3).
-S_ACCEL, S_GYRO, S_BARO, S_GPS, N_SENSOR_STATE = 0, 12, 24, 26, 29
+#: The whole state: accelerometer, gyroscope, barometer (bias, lag output), GPS error (3),
+#: the rotors' angles (4, rad) that the accelerometer's vibration turns with.
+S_ACCEL, S_GYRO, S_BARO, S_GPS, S_ROTOR, N_SENSOR_STATE = 0, 12, 24, 26, 29, 33
 
 # --- The readings, in the sensor log's columns ------------------------------------------
 #: Column of each reading (after the time in column 0); NaN where a sensor did not sample.
@@ -319,6 +320,42 @@ def _triad_axis(i, truth, tilted, state, block, o, sigma, alpha, white):
     # The low-pass starts at its first input: no transient from zero.
     filtered = value if not math.isfinite(filtered) else filtered + alpha * (value - filtered)
     return finish_reading(filtered, block[o.range], block[o.resolution]), filtered
+
+
+@njit(cache=True, inline="always")
+def vibrates(block):
+    """Whether the accelerometer has a vibration from the rotors (any axis's amplitude)."""
+    o = ACCEL.vibration
+    return block[o] != 0.0 or block[o + 1] != 0.0 or block[o + 2] != 0.0
+
+
+@njit(cache=True, inline="always")
+def rotor_vibration(block, angles, shares):
+    """The rotors' vibration on the accelerometer (body axes, m/s²): the amplitude a of
+    ``vibration`` times Σ_i s_i sin θ_i on each axis.
+
+    Parameters
+    ----------
+    block : numpy.ndarray
+        The flight's sensor block (its :data:`ACCEL` ``vibration``, m/s²).
+    angles : tuple of float
+        The rotors' angles θ_i (rad), ∫ w_i dt from switch-on.
+    shares : tuple of float
+        Each rotor's thrust over the hover's weight, s_i = b w_i² / (m g) (a quarter each in
+        a hover): an imbalance's force grows as w_i², as the thrust does.
+    """
+    line = (shares[0] * math.sin(angles[0]) + shares[1] * math.sin(angles[1])
+            + shares[2] * math.sin(angles[2]) + shares[3] * math.sin(angles[3]))  # fmt: skip
+    o = ACCEL.vibration
+    return block[o] * line, block[o + 1] * line, block[o + 2] * line
+
+
+@njit(cache=True, inline="always")
+def advance_rotors(angles, speeds, dt):
+    """The rotors' angles one sample of ``dt`` (s) later, each turned by its speed at this
+    sample (rad/s) held over the interval: θ_i + w_i Δt."""
+    return (angles[0] + speeds[0] * dt, angles[1] + speeds[1] * dt,
+            angles[2] + speeds[2] * dt, angles[3] + speeds[3] * dt)  # fmt: skip
 
 
 #: Pairs of draws per sample of a triad (:func:`triad_reading`); the IMU draws two triads.

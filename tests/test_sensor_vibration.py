@@ -1,0 +1,214 @@
+"""The accelerometer's vibration from the rotors (``[sensors.imu.accelerometer] vibration``).
+
+Against expectations computed here from the vehicle's parameters and the logged flight,
+independently of the model's code:
+
+- in a hover (every other error off) the accelerometer's spectrum (numpy's FFT of the sensor
+  log, a flat-top window) has its line at the rotors' frequency w_hover / 2π, w_hover² =
+  m g / (4 b), with the configured amplitude per axis; sampled below twice that frequency,
+  at its alias |f - k f_s|; the vibration averages out: the mean reading is unchanged;
+- through a manoeuvre (the rotors' speeds changing through their lag) the reading minus the
+  same flight's reading without vibration is a Σ_i (b w_i² / (m g)) sin θ_i, with the logged
+  rotor speeds w_i and θ_i their running sum w_i Δt: the amplitude grows as w², the phase is
+  the integral of the speed;
+- with zero vibration the readings are those without the key, bit for bit;
+- batched flights on the estimate (the ESKF reads the vibrating accelerometer) are their
+  single flights, bit for bit;
+- a negative or NaN amplitude is refused naming the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.signal.windows import flattop
+
+from quadsim import load_scenario
+from quadsim.io.scenario_file import ScenarioFileError
+from quadsim.physics.sensor_config import Accelerometer
+from quadsim.sim.batch import fly_batch
+
+HOVER = """
+name = "vibration"
+[vehicle]
+preset = "crazyflie2"
+[controller]
+type = "cascade"
+rate = 500.0
+[trajectory]
+type = "waypoints"
+times = [0.0, {move}]
+points = [[0.0, 0.0, 1.0], [{x}, 0.0, {z}]]
+[initial]
+position = [0.0, 0.0, 1.0]
+[simulation]
+duration = {duration}
+[sensors]
+seed = {seed}
+[sensors.imu]
+rate = {rate}
+[sensors.imu.gyroscope]
+noise_density = 0.0
+resolution = 0.0
+range = 1e9
+[sensors.imu.accelerometer]
+noise_density = 0.0
+resolution = 0.0
+range = 1e9
+{vibration}
+{more}
+"""
+#: The amplitude of the line per axis (m/s²): different on each, to catch a swapped axis.
+AMPLITUDE = (0.3, 0.2, 0.5)
+ESKF = """
+[sensors.mocap]
+rate = 100.0
+position_noise = 0.001
+attitude_noise = 0.003
+[estimator]
+type = "eskf"
+"""
+
+
+def _spec(tmp_path, *, vibration=AMPLITUDE, rate=1000.0, duration=2.0, moving=False, more="",
+          seed=1):  # fmt: skip
+    """A Crazyflie hovering at 1 m (or moving 0.2 m over and up) with a noise-free IMU."""
+    text = HOVER.format(
+        vibration="" if vibration is None else f"vibration = {list(vibration)}",
+        rate=rate, duration=duration, more=more, seed=seed,
+        move=1.0 if moving else 10.0, x=0.2 if moving else 0.0, z=1.2 if moving else 1.0,
+    )  # fmt: skip
+    path = tmp_path / f"vibration_{abs(hash(text))}.toml"
+    path.write_text(text)
+    return load_scenario(path)
+
+
+def _accel(result) -> np.ndarray:
+    s = result.sensors
+    keep = np.isfinite(s["accel_x"])
+    return np.column_stack([s["accel_x"], s["accel_y"], s["accel_z"]])[keep]
+
+
+def _hover_speed(spec) -> float:
+    """w_hover (rad/s): four rotors of thrust b w² carry the weight m g."""
+    p = spec.preset.vehicle
+    return float(np.sqrt(p.mass * p.g / (4.0 * p.thrust_factor)))
+
+
+def _line(record: np.ndarray, rate: float) -> tuple[float, float]:
+    """The strongest line of ``record`` (its mean removed): its frequency (Hz, to the bin)
+    and amplitude, by a flat-top window, whose gain is flat to 0.1 % across a bin."""
+    window = flattop(record.size, sym=False)
+    spectrum = np.abs(np.fft.rfft((record - record.mean()) * window)) * 2.0 / window.sum()
+    peak = int(np.argmax(spectrum))
+    return float(np.fft.rfftfreq(record.size, 1.0 / rate)[peak]), float(spectrum[peak])
+
+
+@pytest.fixture(scope="module")
+def hover(tmp_path_factory):
+    """The hover with vibration at 1000 Hz and at 500 Hz, and without it at 1000 Hz."""
+    tmp = tmp_path_factory.mktemp("vibration")
+    spec = _spec(tmp)
+    return {
+        "spec": spec,
+        "on": spec.simulate(),
+        "alias": _spec(tmp, rate=500.0).simulate(),
+        "off": _spec(tmp, vibration=None).simulate(),
+    }
+
+
+def test_the_spectrum_has_the_line_at_the_rotor_frequency_with_its_amplitude(hover):
+    spec, on, off = hover["spec"], hover["on"], hover["off"]
+    assert on.success
+    # Truth-fed: the vibration changes the readings only, not the flight.
+    np.testing.assert_array_equal(on.states, off.states)
+    # The rotors turn at the hover speed throughout (the controller holds the hover).
+    w = on.motor_speeds
+    frequency = _hover_speed(spec) / (2.0 * np.pi)
+    assert np.abs(w / _hover_speed(spec) - 1.0).max() < 1e-3
+    accel = _accel(on)
+    resolution = 1.0 / spec.scenario.duration
+    for axis, amplitude in enumerate(AMPLITUDE):
+        f, a = _line(accel[:, axis], 1000.0)
+        assert abs(f - frequency) <= resolution, (axis, f, frequency)
+        assert a == pytest.approx(amplitude, rel=0.02), axis
+    # Vibration averages out: the mean reading is the one without it.
+    mean_shift = accel.mean(axis=0) - _accel(off).mean(axis=0)
+    assert np.all(np.abs(mean_shift) < 1e-3 * np.array(AMPLITUDE)), mean_shift
+
+
+def test_sampled_below_twice_its_frequency_the_line_is_at_its_alias(hover):
+    spec, alias = hover["spec"], hover["alias"]
+    rate = 500.0
+    frequency = _hover_speed(spec) / (2.0 * np.pi)
+    assert rate < 2.0 * frequency  # the line is above the Nyquist frequency
+    expected = abs(frequency - rate * round(frequency / rate))
+    accel = _accel(alias)
+    for axis, amplitude in enumerate(AMPLITUDE):
+        f, a = _line(accel[:, axis], rate)
+        assert abs(f - expected) <= 1.0 / spec.scenario.duration, (axis, f, expected)
+        assert a == pytest.approx(amplitude, rel=0.02), axis
+
+
+def test_through_a_manoeuvre_the_vibration_is_the_rotors_thrust_at_their_integrated_angle(
+    tmp_path,
+):
+    on = _spec(tmp_path, moving=True).simulate()
+    off = _spec(tmp_path, moving=True, vibration=None).simulate()
+    assert on.success
+    np.testing.assert_array_equal(on.states, off.states)
+    p = _spec(tmp_path, moving=True).preset.vehicle
+    w = on.motor_speeds  # logged at every plant step, the IMU's samples (1000 Hz)
+    dt = 1.0 / 1000.0
+    # The speeds change (the lag follows the manoeuvre's commands).
+    assert (w.max(axis=0) - w.min(axis=0)).min() > 50.0
+    # θ_i at sample j: the speeds of the samples before, each held over its interval.
+    angle = np.vstack([np.zeros(4), np.cumsum(w * dt, axis=0)[:-1]])
+    line = (p.thrust_factor * w**2 / (p.mass * p.g) * np.sin(angle)).sum(axis=1)
+    expected = line[:, None] * np.array(AMPLITUDE)
+    np.testing.assert_allclose(_accel(on) - _accel(off), expected, rtol=0, atol=1e-9)
+    # The phase is the speed's integral, not the speed times the time: they differ here.
+    assert np.abs(np.sin(angle) - np.sin(w * on.t[:, None])).max() > 0.5
+
+
+def test_zero_vibration_reads_as_without_it_bit_for_bit(hover, tmp_path):
+    zero = _spec(tmp_path, vibration=(0.0, 0.0, 0.0)).simulate()
+    for name, column in hover["off"].sensors.items():
+        # As integers: a -0.0 turned to 0.0 would differ.
+        assert np.array_equal(zero.sensors[name].view(np.int64), column.view(np.int64)), name
+
+
+def test_batched_flights_on_the_estimate_with_vibration_are_their_single_flights(tmp_path):
+    specs = [_spec(tmp_path, rate=500.0, duration=1.0, more=ESKF, seed=seed) for seed in (3, 4)]
+    batch = fly_batch(specs, record_every=1, threads=2)
+    for i, spec in enumerate(specs):
+        np.testing.assert_array_equal(batch.trajectories[i], spec.simulate().states)
+    # The estimator reads the vibrating accelerometer: the flight differs without it.
+    quiet = _spec(tmp_path, rate=500.0, duration=1.0, more=ESKF, seed=3, vibration=None)
+    assert not np.array_equal(batch.trajectories[0], quiet.simulate().states)
+
+
+@pytest.mark.parametrize(
+    ("vibration", "message"),
+    [
+        ((-0.1, 0.0, 0.0), r"sensors\.imu\.accelerometer\.vibration\.x must be non-negative"),
+        ((0.0, float("nan"), 0.0), r"sensors\.imu\.accelerometer\.vibration\.y must not be NaN"),
+    ],
+)
+def test_a_negative_or_nan_amplitude_is_refused_naming_the_key(vibration, message):
+    with pytest.raises(ValueError, match=message):
+        Accelerometer(vibration=vibration)
+
+
+def test_a_negative_amplitude_in_a_scenario_file_is_refused_naming_the_key(tmp_path):
+    with pytest.raises(ScenarioFileError, match=r"sensors\.imu\.accelerometer\.vibration"):
+        _spec(tmp_path, vibration=(0.0, 0.0, -1.0))
+
+
+def test_the_vibration_is_declared_once_with_its_unit():
+    field = {f.name: f for f in dataclasses.fields(Accelerometer)}["vibration"]
+    key = field.metadata["quadsim"].key
+    assert key["unit"] == "m/s²" and key["kind"] == "vector" and key["low"] == 0.0
+    assert Accelerometer().vibration == (0.0, 0.0, 0.0)
