@@ -11,6 +11,7 @@ independently of the model's code:
   same flight's reading without vibration is a Σ_i (b w_i² / (m g)) sin θ_i, with the logged
   rotor speeds w_i and θ_i their running sum w_i Δt: the amplitude grows as w², the phase is
   the integral of the speed;
+- with the seed's ideal actuator, the same with the speeds its inputs need, w² = M⁻¹ U;
 - with zero vibration the readings are those without the key, bit for bit;
 - batched flights on the estimate (the ESKF reads the vibrating accelerometer) are their
   single flights, bit for bit;
@@ -25,10 +26,13 @@ import numpy as np
 import pytest
 from scipy.signal.windows import flattop
 
-from quadsim import load_scenario
+from quadsim import load_scenario, simulate
 from quadsim.io.scenario_file import ScenarioFileError
-from quadsim.physics.sensor_config import Accelerometer
+from quadsim.physics.params import preset
+from quadsim.physics.sensor_config import Accelerometer, Imu
 from quadsim.sim.batch import fly_batch
+from quadsim.sim.options import ModelOptions, Sensors
+from quadsim.sim.scenario import StepScenario
 
 HOVER = """
 name = "vibration"
@@ -171,6 +175,25 @@ def test_through_a_manoeuvre_the_vibration_is_the_rotors_thrust_at_their_integra
     np.testing.assert_allclose(_accel(on) - _accel(off), expected, rtol=0, atol=1e-9)
     # The phase is the speed's integral, not the speed times the time: they differ here.
     assert np.abs(np.sin(angle) - np.sin(w * on.t[:, None])).max() > 0.5
+
+
+def test_with_the_ideal_actuator_the_speeds_are_those_its_inputs_need():
+    # The seed's manoeuvre (its ideal actuator): the speeds are w_i² = (M⁻¹ U)_i, which the
+    # log holds as the requested squares, negative ones taken as 0.
+    def fly(vibration):
+        imu = Imu(rate=1000.0, accelerometer=Accelerometer(vibration=vibration))
+        options = ModelOptions(sensors=Sensors(imu=imu))
+        return simulate(scenario=StepScenario(duration=3.0, dt=0.001), options=options)
+
+    on, off = fly(AMPLITUDE), fly((0.0, 0.0, 0.0))
+    assert on.success
+    p = preset("script").vehicle
+    squares = np.maximum(on.motor_speed_sq, 0.0)
+    assert (squares.max(axis=0) - squares.min(axis=0)).min() > 0.1 * squares.max()
+    angle = np.vstack([np.zeros(4), np.cumsum(np.sqrt(squares) * 0.001, axis=0)[:-1]])
+    line = (p.thrust_factor * squares / (p.mass * p.g) * np.sin(angle)).sum(axis=1)
+    np.testing.assert_allclose(_accel(on) - _accel(off), line[:, None] * np.array(AMPLITUDE),
+                               rtol=0, atol=1e-9)  # fmt: skip
 
 
 def test_zero_vibration_reads_as_without_it_bit_for_bit(hover, tmp_path):
