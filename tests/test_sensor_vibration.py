@@ -29,7 +29,7 @@ from scipy.signal.windows import flattop
 from quadsim import load_scenario, simulate
 from quadsim.io.scenario_file import ScenarioFileError
 from quadsim.physics.params import preset
-from quadsim.physics.sensor_config import Accelerometer, Imu
+from quadsim.physics.sensor_config import Accelerometer, Gyroscope, Imu
 from quadsim.sim.batch import fly_batch
 from quadsim.sim.options import ModelOptions, Sensors
 from quadsim.sim.scenario import StepScenario
@@ -57,6 +57,7 @@ rate = {rate}
 noise_density = 0.0
 resolution = 0.0
 range = 1e9
+{gyro_vibration}
 [sensors.imu.accelerometer]
 noise_density = 0.0
 resolution = 0.0
@@ -64,8 +65,9 @@ range = 1e9
 {vibration}
 {more}
 """
-#: The amplitude of the line per axis (m/s²): different on each, to catch a swapped axis.
+#: The amplitude of the line per axis (m/s², rad/s): different on each, to catch a swapped axis.
 AMPLITUDE = (0.3, 0.2, 0.5)
+GYRO_AMPLITUDE = (0.02, 0.03, 0.01)
 ESKF = """
 [sensors.mocap]
 rate = 100.0
@@ -76,11 +78,13 @@ type = "eskf"
 """
 
 
-def _spec(tmp_path, *, vibration=AMPLITUDE, rate=1000.0, duration=2.0, moving=False, more="",
-          seed=1):  # fmt: skip
-    """A Crazyflie hovering at 1 m (or moving 0.2 m over and up) with a noise-free IMU."""
+def _spec(tmp_path, *, vibration=AMPLITUDE, gyro=GYRO_AMPLITUDE, rate=1000.0, duration=2.0,
+          moving=False, more="", seed=1):  # fmt: skip
+    """A Crazyflie hovering at 1 m (or moving 0.2 m over and up) with a noise-free IMU, its
+    accelerometer's and gyroscope's vibration ``vibration`` and ``gyro`` (None: no key)."""
     text = HOVER.format(
         vibration="" if vibration is None else f"vibration = {list(vibration)}",
+        gyro_vibration="" if gyro is None else f"vibration = {list(gyro)}",
         rate=rate, duration=duration, more=more, seed=seed,
         move=1.0 if moving else 10.0, x=0.2 if moving else 0.0, z=1.2 if moving else 1.0,
     )  # fmt: skip
@@ -89,10 +93,23 @@ def _spec(tmp_path, *, vibration=AMPLITUDE, rate=1000.0, duration=2.0, moving=Fa
     return load_scenario(path)
 
 
-def _accel(result) -> np.ndarray:
+def _accel(result, name="accel") -> np.ndarray:
     s = result.sensors
-    keep = np.isfinite(s["accel_x"])
-    return np.column_stack([s["accel_x"], s["accel_y"], s["accel_z"]])[keep]
+    keep = np.isfinite(s[f"{name}_x"])
+    return np.column_stack([s[f"{name}_x"], s[f"{name}_y"], s[f"{name}_z"]])[keep]
+
+
+def _expected(w_sq, p, amplitude, gyro_amplitude, dt):
+    """The accelerometer's and the gyroscope's vibration (m/s², rad/s) from the rotors'
+    squared speeds ``w_sq`` (n, 4) of the vehicle ``p`` at the IMU's samples ``dt`` apart:
+    shares s_i = b w_i² / (m g), angles θ_i(j) = Σ_(l<j) w_i(l) Δt; the gyroscope, sampled
+    before the controller sets the rotors, with the shares of the interval before (0 at first)."""
+    share = p.thrust_factor * w_sq / (p.mass * p.g)
+    angle = np.vstack([np.zeros(4), np.cumsum(np.sqrt(w_sq) * dt, axis=0)[:-1]])
+    before = np.vstack([np.zeros(4), share[:-1]])
+    accel = (share * np.sin(angle)).sum(axis=1)[:, None] * np.array(amplitude)
+    gyro = (before * np.sin(angle)).sum(axis=1)[:, None] * np.array(gyro_amplitude)
+    return accel, gyro, angle
 
 
 def _hover_speed(spec) -> float:
@@ -119,7 +136,7 @@ def hover(tmp_path_factory):
         "spec": spec,
         "on": spec.simulate(),
         "alias": _spec(tmp, rate=500.0).simulate(),
-        "off": _spec(tmp, vibration=None).simulate(),
+        "off": _spec(tmp, vibration=None, gyro=None).simulate(),
     }
 
 
@@ -134,13 +151,16 @@ def test_the_spectrum_has_the_line_at_the_rotor_frequency_with_its_amplitude(hov
     assert np.abs(w / _hover_speed(spec) - 1.0).max() < 1e-3
     accel = _accel(on)
     resolution = 1.0 / spec.scenario.duration
-    for axis, amplitude in enumerate(AMPLITUDE):
-        f, a = _line(accel[:, axis], 1000.0)
-        assert abs(f - frequency) <= resolution, (axis, f, frequency)
-        assert a == pytest.approx(amplitude, rel=0.02), axis
+    gyro = _accel(on, "gyro")
+    for record, amplitudes in ((accel, AMPLITUDE), (gyro, GYRO_AMPLITUDE)):
+        for axis, amplitude in enumerate(amplitudes):
+            f, a = _line(record[:, axis], 1000.0)
+            assert abs(f - frequency) <= resolution, (axis, f, frequency)
+            assert a == pytest.approx(amplitude, rel=0.02), axis
     # Vibration averages out: the mean reading is the one without it.
-    mean_shift = accel.mean(axis=0) - _accel(off).mean(axis=0)
-    assert np.all(np.abs(mean_shift) < 1e-3 * np.array(AMPLITUDE)), mean_shift
+    for name, amplitudes in (("accel", AMPLITUDE), ("gyro", GYRO_AMPLITUDE)):
+        shift = _accel(on, name).mean(axis=0) - _accel(off, name).mean(axis=0)
+        assert np.all(np.abs(shift) < 1e-3 * np.array(amplitudes)), (name, shift)
 
 
 def test_sampled_below_twice_its_frequency_the_line_is_at_its_alias(hover):
@@ -149,30 +169,29 @@ def test_sampled_below_twice_its_frequency_the_line_is_at_its_alias(hover):
     frequency = _hover_speed(spec) / (2.0 * np.pi)
     assert rate < 2.0 * frequency  # the line is above the Nyquist frequency
     expected = abs(frequency - rate * round(frequency / rate))
-    accel = _accel(alias)
-    for axis, amplitude in enumerate(AMPLITUDE):
-        f, a = _line(accel[:, axis], rate)
-        assert abs(f - expected) <= 1.0 / spec.scenario.duration, (axis, f, expected)
-        assert a == pytest.approx(amplitude, rel=0.02), axis
+    for name, amplitudes in (("accel", AMPLITUDE), ("gyro", GYRO_AMPLITUDE)):
+        record = _accel(alias, name)
+        for axis, amplitude in enumerate(amplitudes):
+            f, a = _line(record[:, axis], rate)
+            assert abs(f - expected) <= 1.0 / spec.scenario.duration, (name, axis, f, expected)
+            assert a == pytest.approx(amplitude, rel=0.02), (name, axis)
 
 
 def test_through_a_manoeuvre_the_vibration_is_the_rotors_thrust_at_their_integrated_angle(
     tmp_path,
 ):
     on = _spec(tmp_path, moving=True).simulate()
-    off = _spec(tmp_path, moving=True, vibration=None).simulate()
+    off = _spec(tmp_path, moving=True, vibration=None, gyro=None).simulate()
     assert on.success
     np.testing.assert_array_equal(on.states, off.states)
     p = _spec(tmp_path, moving=True).preset.vehicle
     w = on.motor_speeds  # logged at every plant step, the IMU's samples (1000 Hz)
-    dt = 1.0 / 1000.0
     # The speeds change (the lag follows the manoeuvre's commands).
     assert (w.max(axis=0) - w.min(axis=0)).min() > 50.0
-    # θ_i at sample j: the speeds of the samples before, each held over its interval.
-    angle = np.vstack([np.zeros(4), np.cumsum(w * dt, axis=0)[:-1]])
-    line = (p.thrust_factor * w**2 / (p.mass * p.g) * np.sin(angle)).sum(axis=1)
-    expected = line[:, None] * np.array(AMPLITUDE)
-    np.testing.assert_allclose(_accel(on) - _accel(off), expected, rtol=0, atol=1e-9)
+    accel, gyro, angle = _expected(w**2, p, AMPLITUDE, GYRO_AMPLITUDE, 1.0 / 1000.0)
+    np.testing.assert_allclose(_accel(on) - _accel(off), accel, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(_accel(on, "gyro") - _accel(off, "gyro"), gyro, rtol=0,
+                               atol=1e-12)  # fmt: skip
     # The phase is the speed's integral, not the speed times the time: they differ here.
     assert np.abs(np.sin(angle) - np.sin(w * on.t[:, None])).max() > 0.5
 
@@ -180,24 +199,26 @@ def test_through_a_manoeuvre_the_vibration_is_the_rotors_thrust_at_their_integra
 def test_with_the_ideal_actuator_the_speeds_are_those_its_inputs_need():
     # The seed's manoeuvre (its ideal actuator): the speeds are w_i² = (M⁻¹ U)_i, which the
     # log holds as the requested squares, negative ones taken as 0.
-    def fly(vibration):
-        imu = Imu(rate=1000.0, accelerometer=Accelerometer(vibration=vibration))
+    def fly(vibration, gyro):
+        imu = Imu(rate=1000.0, accelerometer=Accelerometer(vibration=vibration),
+                  gyroscope=Gyroscope(vibration=gyro))  # fmt: skip
         options = ModelOptions(sensors=Sensors(imu=imu))
         return simulate(scenario=StepScenario(duration=3.0, dt=0.001), options=options)
 
-    on, off = fly(AMPLITUDE), fly((0.0, 0.0, 0.0))
+    on, off = fly(AMPLITUDE, GYRO_AMPLITUDE), fly((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     assert on.success
-    p = preset("script").vehicle
     squares = np.maximum(on.motor_speed_sq, 0.0)
     assert (squares.max(axis=0) - squares.min(axis=0)).min() > 0.1 * squares.max()
-    angle = np.vstack([np.zeros(4), np.cumsum(np.sqrt(squares) * 0.001, axis=0)[:-1]])
-    line = (p.thrust_factor * squares / (p.mass * p.g) * np.sin(angle)).sum(axis=1)
-    np.testing.assert_allclose(_accel(on) - _accel(off), line[:, None] * np.array(AMPLITUDE),
-                               rtol=0, atol=1e-9)  # fmt: skip
+    assert (on.motor_speed_sq < 0.0).any()  # the step asks for more than a rotor can give
+    p = preset("script").vehicle
+    accel, gyro, _ = _expected(squares, p, AMPLITUDE, GYRO_AMPLITUDE, 0.001)
+    np.testing.assert_allclose(_accel(on) - _accel(off), accel, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(_accel(on, "gyro") - _accel(off, "gyro"), gyro, rtol=0,
+                               atol=1e-12)  # fmt: skip
 
 
 def test_zero_vibration_reads_as_without_it_bit_for_bit(hover, tmp_path):
-    zero = _spec(tmp_path, vibration=(0.0, 0.0, 0.0)).simulate()
+    zero = _spec(tmp_path, vibration=(0.0, 0.0, 0.0), gyro=(0.0, 0.0, 0.0)).simulate()
     for name, column in hover["off"].sensors.items():
         # As integers: a -0.0 turned to 0.0 would differ.
         assert np.array_equal(zero.sensors[name].view(np.int64), column.view(np.int64)), name
@@ -209,7 +230,8 @@ def test_batched_flights_on_the_estimate_with_vibration_are_their_single_flights
     for i, spec in enumerate(specs):
         np.testing.assert_array_equal(batch.trajectories[i], spec.simulate().states)
     # The estimator reads the vibrating accelerometer: the flight differs without it.
-    quiet = _spec(tmp_path, rate=500.0, duration=1.0, more=ESKF, seed=3, vibration=None)
+    quiet = _spec(tmp_path, rate=500.0, duration=1.0, more=ESKF, seed=3, vibration=None,
+                  gyro=None)  # fmt: skip
     assert not np.array_equal(batch.trajectories[0], quiet.simulate().states)
 
 
@@ -223,6 +245,8 @@ def test_batched_flights_on_the_estimate_with_vibration_are_their_single_flights
 def test_a_negative_or_nan_amplitude_is_refused_naming_the_key(vibration, message):
     with pytest.raises(ValueError, match=message):
         Accelerometer(vibration=vibration)
+    with pytest.raises(ValueError, match=message.replace("accelerometer", "gyroscope")):
+        Gyroscope(vibration=vibration)
 
 
 def test_a_negative_amplitude_in_a_scenario_file_is_refused_naming_the_key(tmp_path):
@@ -230,8 +254,9 @@ def test_a_negative_amplitude_in_a_scenario_file_is_refused_naming_the_key(tmp_p
         _spec(tmp_path, vibration=(0.0, 0.0, -1.0))
 
 
-def test_the_vibration_is_declared_once_with_its_unit():
-    field = {f.name: f for f in dataclasses.fields(Accelerometer)}["vibration"]
+@pytest.mark.parametrize(("triad", "unit"), [(Accelerometer, "m/s²"), (Gyroscope, "rad/s")])
+def test_the_vibration_is_declared_once_with_its_unit(triad, unit):
+    field = {f.name: f for f in dataclasses.fields(triad)}["vibration"]
     key = field.metadata["quadsim"].key
-    assert key["unit"] == "m/s²" and key["kind"] == "vector" and key["low"] == 0.0
-    assert Accelerometer().vibration == (0.0, 0.0, 0.0)
+    assert key["unit"] == unit and key["kind"] == "vector" and key["low"] == 0.0
+    assert triad().vibration == (0.0, 0.0, 0.0)

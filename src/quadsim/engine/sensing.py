@@ -50,6 +50,7 @@ from quadsim.physics.sensors import (
     S_GPS,
     S_GYRO,
     S_ROTOR,
+    S_SHARE,
     SLOTS,
     STREAM,
     SWITCH_ON_STREAM,
@@ -111,13 +112,14 @@ def reading_row(block, k, log):
 @compiled_once()
 def start_sensors(block, keys):
     """The sensors' state at sample 0 (:data:`quadsim.physics.sensors.N_SENSOR_STATE`); the
-    rotors' angles start at 0."""
+    rotors' angles start at 0, and no rotor has turned yet (their shares 0)."""
     inline_in_llvm()
     on = keys[6]
     accel = triad_start(block, ACCEL, on, 0)
     gyro = triad_start(block, GYRO, on, 3)
     gps = gps_start(block, keys[3])
-    return accel + gyro + (0.0, math.nan) + gps + (0.0, 0.0, 0.0, 0.0)
+    rotors = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # angles, shares
+    return accel + gyro + (0.0, math.nan) + gps + rotors
 
 
 @njit(cache=True, inline="always")
@@ -179,11 +181,16 @@ def sense(k, t, h, x, observed, state, block, keys, log, history):
     gyro_state = state[S_GYRO:S_BARO]
     baro_state = state[S_BARO:S_GPS]
     gps_error = state[S_GPS:S_ROTOR]
-    rotor_angles = state[S_ROTOR:N_SENSOR_STATE]
+    rotor_angles = state[S_ROTOR:S_SHARE]
+    rotor_shares = state[S_SHARE:N_SENSOR_STATE]
     if due(block, _IMU, k):
         dt = h * block[_IMU + DECIMATION]
         base = 2 * TRIAD_PAIRS * (k // int(block[_IMU + DECIMATION]))
         rates = (observed[layout.P], observed[layout.Q], observed[layout.R])
+        # Before the controller sets this step's rotors: their shares over the last interval.
+        if vibrates(block, GYRO):
+            shake = rotor_vibration(block, GYRO, rotor_angles, rotor_shares)
+            rates = (rates[0] + shake[0], rates[1] + shake[1], rates[2] + shake[2])
         gyro, gyro_state = triad_reading(rates, gyro_state, block, GYRO, dt, block[IMU.cutoff],
                                          keys[0], base + TRIAD_PAIRS)  # fmt: skip
         for i in range(3):
@@ -216,7 +223,7 @@ def sense(k, t, h, x, observed, state, block, keys, log, history):
     if due(block, _RANGE, k):
         log[row, L_RANGE] = rangefinder_reading(position[2], to_body, block, keys[5],
                                                 k // int(block[_RANGE + DECIMATION]))  # fmt: skip
-    return accel_state + gyro_state + baro_state + gps_error + rotor_angles
+    return accel_state + gyro_state + baro_state + gps_error + rotor_angles + rotor_shares
 
 
 @njit(cache=True, inline="always")
@@ -243,7 +250,8 @@ def sense_accelerometer(k, t, h, x, observed, command, wind, plant, mixer_inv, s
     adds to the specific force before the accelerometer's errors, with the rotors' speeds of
     :func:`held_rotor_speeds` (``mixer_inv`` the inverse of the allocation matrix M, row by
     row, for the ideal actuator's) and their angles from the state, which then turn by
-    w_i Δt to the next sample. Without one, the angles stay 0 and the reading is as before.
+    w_i Δt to the next sample; their shares are kept for the gyroscope's next sample. Without
+    a vibration on either triad, the angles stay 0 and the readings are as before.
     """
     inline_in_llvm()
     if not due(block, _IMU, k):
@@ -260,22 +268,23 @@ def sense_accelerometer(k, t, h, x, observed, command, wind, plant, mixer_inv, s
     arm = (block[IMU.lever_arm], block[IMU.lever_arm + 1], block[IMU.lever_arm + 2])
     force = specific_force_at(in_body(to_body, earth), rates,
                               _angular_acceleration(x, derivative), arm)  # fmt: skip
-    angles = state[S_ROTOR:N_SENSOR_STATE]
+    angles, shares = state[S_ROTOR:S_SHARE], state[S_SHARE:N_SENSOR_STATE]
     # Tested, not added as zeros: f + 0.0 turns a -0.0 into 0.0, and the readings would change.
-    if vibrates(block):
+    if vibrates(block, ACCEL) or vibrates(block, GYRO):
         speeds, squares = held_rotor_speeds(x, command, plant.options, mixer_inv)
         # b w_i² / (m g): w_hover² = m g / (4 b), so a hover's rotors give a quarter each.
         per_share = plant.par[layout.PAR_B] / (plant.par[layout.PAR_MASS] * g)
         shares = (squares[0] * per_share, squares[1] * per_share, squares[2] * per_share,
                   squares[3] * per_share)  # fmt: skip
-        shake = rotor_vibration(block, angles, shares)
-        force = (force[0] + shake[0], force[1] + shake[1], force[2] + shake[2])
+        if vibrates(block, ACCEL):
+            shake = rotor_vibration(block, ACCEL, angles, shares)
+            force = (force[0] + shake[0], force[1] + shake[1], force[2] + shake[2])
         angles = advance_rotors(angles, speeds, dt)
     accel, accel_state = triad_reading(force, state[S_ACCEL:S_GYRO], block, ACCEL, dt,
                                        block[IMU.cutoff], keys[0], base)  # fmt: skip
     for i in range(3):
         log[row, L_ACCEL + i] = accel[i]
-    return accel_state + state[S_GYRO:S_ROTOR] + angles
+    return accel_state + state[S_GYRO:S_ROTOR] + angles + shares
 
 
 @njit(cache=True, inline="always")

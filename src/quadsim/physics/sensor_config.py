@@ -124,25 +124,27 @@ def _declared_class(name: str, doc: str, prefix: str, fields: dict) -> type:
     return dataclass(frozen=True)(cls)
 
 
-#: The accelerometer's vibration from the rotors (docs/sensors.md, "Vibration from the
-#: rotors"): the amplitude of the line a hover puts in its spectrum, which a log's spectrum shows.
-_VIBRATION = param(
-    (0.0, 0.0, 0.0), kind="vector", labels=_XYZ, unit="m/s²", low=0.0,
-    doc="amplitude per axis of the rotors' line in a hover (at the rotor frequency); each "
-    "rotor adds a quarter of it times its thrust over the hover thrust, at its own angle",
-)  # fmt: skip
+def _vibration(unit: str):
+    """A triad's vibration from the rotors (docs/sensors.md, "Vibration from the rotors"):
+    the amplitude of the line a hover puts in its spectrum, which a log's spectrum shows."""
+    return param(
+        (0.0, 0.0, 0.0), kind="vector", labels=_XYZ, unit=unit, low=0.0,
+        doc="amplitude per axis of the rotors' line in a hover (at the rotor frequency); each "
+        "rotor adds a quarter of it times its thrust over the hover thrust, at its own angle",
+    )  # fmt: skip
+
 
 Accelerometer = _declared_class(
     "Accelerometer",
     "The IMU's accelerometer: specific force along the sensor axes (m/s²).",
     "sensors.imu.accelerometer",
-    _triad("m/s²", "(m/s²)/√Hz", "(m/s²)√Hz", "accelerometer") | {"vibration": _VIBRATION},
+    _triad("m/s²", "(m/s²)/√Hz", "(m/s²)√Hz", "accelerometer") | {"vibration": _vibration("m/s²")},
 )
 Gyroscope = _declared_class(
     "Gyroscope",
     "The IMU's gyroscope: body rates along the sensor axes (rad/s).",
     "sensors.imu.gyroscope",
-    _triad("rad/s", "(rad/s)/√Hz", "(rad/s)√Hz", "gyroscope"),
+    _triad("rad/s", "(rad/s)/√Hz", "(rad/s)√Hz", "gyroscope") | {"vibration": _vibration("rad/s")},
 )
 
 

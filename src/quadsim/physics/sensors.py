@@ -161,8 +161,9 @@ def history_rows(block: np.ndarray) -> int:
 #: before the first sample), constant switch-on bias (3).
 N_TRIAD_STATE = 12
 #: The whole state: accelerometer, gyroscope, barometer (bias, lag output), GPS error (3),
-#: the rotors' angles (4, rad) that the accelerometer's vibration turns with.
-S_ACCEL, S_GYRO, S_BARO, S_GPS, S_ROTOR, N_SENSOR_STATE = 0, 12, 24, 26, 29, 33
+#: the rotors' angles (4, rad) that the IMU's vibration turns with, and their shares of the
+#: hover's thrust over the last IMU interval (4, :func:`rotor_vibration`).
+S_ACCEL, S_GYRO, S_BARO, S_GPS, S_ROTOR, S_SHARE, N_SENSOR_STATE = 0, 12, 24, 26, 29, 33, 37
 
 # --- The readings, in the sensor log's columns ------------------------------------------
 #: Column of each reading (after the time in column 0); NaN where a sensor did not sample.
@@ -323,21 +324,24 @@ def _triad_axis(i, truth, tilted, state, block, o, sigma, alpha, white):
 
 
 @njit(cache=True, inline="always")
-def vibrates(block):
-    """Whether the accelerometer has a vibration from the rotors (any axis's amplitude)."""
-    o = ACCEL.vibration
-    return block[o] != 0.0 or block[o + 1] != 0.0 or block[o + 2] != 0.0
+def vibrates(block, o):
+    """Whether the triad at offsets ``o`` (:data:`ACCEL`, :data:`GYRO`) has a vibration from
+    the rotors (any axis's amplitude)."""
+    return (
+        block[o.vibration] != 0.0 or block[o.vibration + 1] != 0.0 or block[o.vibration + 2] != 0.0
+    )
 
 
 @njit(cache=True, inline="always")
-def rotor_vibration(block, angles, shares):
-    """The rotors' vibration on the accelerometer (body axes, m/s²): the amplitude a of
+def rotor_vibration(block, o, angles, shares):
+    """The rotors' vibration on a triad (body axes, its unit): the amplitude a of its
     ``vibration`` times Σ_i s_i sin θ_i on each axis.
 
     Parameters
     ----------
     block : numpy.ndarray
-        The flight's sensor block (its :data:`ACCEL` ``vibration``, m/s²).
+        The flight's sensor block; ``o`` the triad's offsets in it (:data:`ACCEL`: m/s²,
+        :data:`GYRO`: rad/s).
     angles : tuple of float
         The rotors' angles θ_i (rad), ∫ w_i dt from switch-on.
     shares : tuple of float
@@ -346,8 +350,8 @@ def rotor_vibration(block, angles, shares):
     """
     line = (shares[0] * math.sin(angles[0]) + shares[1] * math.sin(angles[1])
             + shares[2] * math.sin(angles[2]) + shares[3] * math.sin(angles[3]))  # fmt: skip
-    o = ACCEL.vibration
-    return block[o] * line, block[o + 1] * line, block[o + 2] * line
+    v = o.vibration
+    return block[v] * line, block[v + 1] * line, block[v + 2] * line
 
 
 @njit(cache=True, inline="always")
