@@ -93,7 +93,8 @@ def _spec(tmp_path, *, vibration=AMPLITUDE, gyro=GYRO_AMPLITUDE, rate=1000.0, du
     return load_scenario(path)
 
 
-def _accel(result, name="accel") -> np.ndarray:
+def _readings(result, name="accel") -> np.ndarray:
+    """The triad ``name``'s readings (n, 3) at its samples."""
     s = result.sensors
     keep = np.isfinite(s[f"{name}_x"])
     return np.column_stack([s[f"{name}_x"], s[f"{name}_y"], s[f"{name}_z"]])[keep]
@@ -149,9 +150,9 @@ def test_the_spectrum_has_the_line_at_the_rotor_frequency_with_its_amplitude(hov
     w = on.motor_speeds
     frequency = _hover_speed(spec) / (2.0 * np.pi)
     assert np.abs(w / _hover_speed(spec) - 1.0).max() < 1e-3
-    accel = _accel(on)
+    accel = _readings(on)
     resolution = 1.0 / spec.scenario.duration
-    gyro = _accel(on, "gyro")
+    gyro = _readings(on, "gyro")
     for record, amplitudes in ((accel, AMPLITUDE), (gyro, GYRO_AMPLITUDE)):
         for axis, amplitude in enumerate(amplitudes):
             f, a = _line(record[:, axis], 1000.0)
@@ -159,7 +160,7 @@ def test_the_spectrum_has_the_line_at_the_rotor_frequency_with_its_amplitude(hov
             assert a == pytest.approx(amplitude, rel=0.02), axis
     # Vibration averages out: the mean reading is the one without it.
     for name, amplitudes in (("accel", AMPLITUDE), ("gyro", GYRO_AMPLITUDE)):
-        shift = _accel(on, name).mean(axis=0) - _accel(off, name).mean(axis=0)
+        shift = _readings(on, name).mean(axis=0) - _readings(off, name).mean(axis=0)
         assert np.all(np.abs(shift) < 1e-3 * np.array(amplitudes)), (name, shift)
 
 
@@ -170,7 +171,7 @@ def test_sampled_below_twice_its_frequency_the_line_is_at_its_alias(hover):
     assert rate < 2.0 * frequency  # the line is above the Nyquist frequency
     expected = abs(frequency - rate * round(frequency / rate))
     for name, amplitudes in (("accel", AMPLITUDE), ("gyro", GYRO_AMPLITUDE)):
-        record = _accel(alias, name)
+        record = _readings(alias, name)
         for axis, amplitude in enumerate(amplitudes):
             f, a = _line(record[:, axis], rate)
             assert abs(f - expected) <= 1.0 / spec.scenario.duration, (name, axis, f, expected)
@@ -189,8 +190,8 @@ def test_through_a_manoeuvre_the_vibration_is_the_rotors_thrust_at_their_integra
     # The speeds change (the lag follows the manoeuvre's commands).
     assert (w.max(axis=0) - w.min(axis=0)).min() > 50.0
     accel, gyro, angle = _expected(w**2, p, AMPLITUDE, GYRO_AMPLITUDE, 1.0 / 1000.0)
-    np.testing.assert_allclose(_accel(on) - _accel(off), accel, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(_accel(on, "gyro") - _accel(off, "gyro"), gyro, rtol=0,
+    np.testing.assert_allclose(_readings(on) - _readings(off), accel, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(_readings(on, "gyro") - _readings(off, "gyro"), gyro, rtol=0,
                                atol=1e-12)  # fmt: skip
     # The phase is the speed's integral, not the speed times the time: they differ here.
     assert np.abs(np.sin(angle) - np.sin(w * on.t[:, None])).max() > 0.5
@@ -212,8 +213,8 @@ def test_with_the_ideal_actuator_the_speeds_are_those_its_inputs_need():
     assert (on.motor_speed_sq < 0.0).any()  # the step asks for more than a rotor can give
     p = preset("script").vehicle
     accel, gyro, _ = _expected(squares, p, AMPLITUDE, GYRO_AMPLITUDE, 0.001)
-    np.testing.assert_allclose(_accel(on) - _accel(off), accel, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(_accel(on, "gyro") - _accel(off, "gyro"), gyro, rtol=0,
+    np.testing.assert_allclose(_readings(on) - _readings(off), accel, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(_readings(on, "gyro") - _readings(off, "gyro"), gyro, rtol=0,
                                atol=1e-12)  # fmt: skip
 
 
