@@ -326,7 +326,7 @@ SENSOR_VALUES = {
 TRIAD_VALUES = {
     "noise_density": 1e-3, "bias_instability": 1e-4, "bias_time": 50.0, "random_walk": 1e-5,
     "turn_on_bias": 0.01, "scale_factor": [0.01, 0.0, 0.0], "misalignment": [0.0, 0.001, 0.0],
-    "range": 100.0, "resolution": 1e-4,
+    "range": 100.0, "resolution": 1e-4, "vibration": [0.1, 0.0, 0.2],
 }  # fmt: skip
 CASES.update(
     {

@@ -359,9 +359,9 @@ def test_the_sweep_paths_are_the_schemas_flight_keys():
     # 10 vehicle, 4 controller, 8 gains, 4 x 8 PID, 12 cascade, 5 geometric, 5 setpoints,
     # 3 open loop, 13 trajectory, 5 simulation, 5 initial, 6 actuator, 3 aerodynamics,
     # 1 + 2 + 3 + 4 wind, 1 + 12 + 12 sensors, 2 LQR weights, 7 rate PID, 3 ground; the
-    # onboard sensors (a vector is one path): IMU 3 + accelerometer 9 + gyroscope 9,
+    # onboard sensors (a vector is one path): IMU 3 + accelerometer 10 + gyroscope 10,
     # barometer 4, magnetometer 5, GPS 6, motion capture 5, rangefinder 4; the estimator 6.
-    onboard = 3 + 9 + 9 + 4 + 5 + 6 + 5 + 4 + 6
+    onboard = 3 + 10 + 10 + 4 + 5 + 6 + 5 + 4 + 6
     assert len(paths) == (
         10 + 4 + 8 + 32 + 12 + 5 + 5 + 3 + 13 + 5 + 5 + 6 + 3 + 10 + 25 + 2 + 7 + 3 + onboard
     )
