@@ -114,6 +114,25 @@ def test_the_motors_hover_at_the_autopilots_hover_thrust(tmp_path):
     assert np.all(inputs["motor_0"][state["t"] < 10.0] < 0.01)
 
 
+def test_the_gps_moves_as_the_autopilots_estimate(tmp_path):
+    """The GPS's fixes in the local frame (WGS-84 at the first fix) against the estimator's
+    local position, which fuses them: the same take-off, metre for metre."""
+    import_log(NEW, tmp_path)
+    state = dict(zip(*_read_csv(tmp_path / "trajectory.csv"), strict=True))
+    sensors = dict(zip(*_read_csv(tmp_path / "sensors.csv"), strict=True))
+    both = np.isfinite(sensors["gps_x"]) & np.isfinite(state["x"])
+    assert both.sum() > 1000
+    first = np.flatnonzero(both)[0]
+    for gps, estimate in (("gps_x", "x"), ("gps_y", "y"), ("gps_z", "z"), ("gps_v_z", "vz")):
+        moved = sensors[gps][both] - (0.0 if "_v_" in gps else sensors[gps][first])
+        expected = state[estimate][both] - (0.0 if "_v_" in gps else state[estimate][first])
+        assert np.sqrt(np.mean((moved - expected) ** 2)) < 0.5, gps
+    # It climbs 2 m: the vertical is up in both.
+    assert np.nanmax(sensors["gps_z"]) - sensors["gps_z"][first] > 1.5
+    origin = json.loads((tmp_path / "run.json").read_text())["gps_origin"]
+    assert -90.0 <= origin["latitude"] <= 90.0 and -180.0 <= origin["longitude"] <= 180.0
+
+
 def test_the_attitudes_derivative_is_the_logged_body_rate(tmp_path):
     """The attitude and the rates come from different topics: q̇ = ½ q ⊗ (0, ω) holds between
     them in quadsim's frames only if both were turned right."""
@@ -191,3 +210,35 @@ def test_without_pyulog_the_command_says_what_to_install(tmp_path, capsys, monke
     err = capsys.readouterr().err
     assert "pip install 'quadsim[logs]'" in err and err.count("\n") == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_gps_fixes_in_the_local_frame_against_earth_centred_coordinates():
+    """local_fixes against the exact route: WGS-84 geodetic to Earth-centred coordinates, the
+    difference turned into east-north-up at the first fix (then north-west-up)."""
+    from quadsim.logs.importing import local_fixes
+
+    a, e2 = 6378137.0, 6.69437999014e-3
+
+    def ecef(lat, lon, h):
+        lat, lon = np.radians(lat), np.radians(lon)
+        n = a / np.sqrt(1.0 - e2 * np.sin(lat) ** 2)
+        return np.array([(n + h) * np.cos(lat) * np.cos(lon), (n + h) * np.cos(lat) * np.sin(lon),
+                         (n * (1.0 - e2) + h) * np.sin(lat)])  # fmt: skip
+
+    origin = (47.3977, 8.5456, 488.0)
+    fixes = np.array([origin, (47.4022, 8.5456, 488.0), (47.3977, 8.5522, 490.0),
+                      (47.4000, 8.5500, 500.0), (47.39815, 8.5462, 489.0)])  # fmt: skip
+    ours = local_fixes(fixes)
+    lat, lon = np.radians(origin[0]), np.radians(origin[1])
+    east = np.array([-np.sin(lon), np.cos(lon), 0.0])
+    north = np.array([-np.sin(lat) * np.cos(lon), -np.sin(lat) * np.sin(lon), np.cos(lat)])
+    up = np.array([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon), np.sin(lat)])
+    for fix, got in zip(fixes, ours, strict=True):
+        d = ecef(*fix) - ecef(*origin)
+        expected = (d @ north, -(d @ east), d @ up)
+        # The map from the tangent plane is exact to first order: what is left is of the
+        # order of d² / R (a parallel curves away from the plane's east: 2 cm at 500 m,
+        # 0.2 mm at 50 m); a radius without the height would be 8e-5 of d off (4 cm at 500 m).
+        second_order = float(d @ d) / 6.371e6
+        np.testing.assert_allclose(got, expected, rtol=0, atol=second_order + 1e-9)
+    np.testing.assert_allclose(ours[0], 0.0, atol=1e-12)

@@ -6,7 +6,8 @@ simulated flight reads a logged one:
 - ``trajectory.csv``: t and the measured state (the autopilot's estimate of position,
   velocity and attitude, the body rates it controls on) in quadsim's frames, with the Euler
   angles of the attitude by quadsim's convention;
-- ``sensors.csv``: the IMU's, the barometer's and the magnetometer's readings;
+- ``sensors.csv``: the IMU's, the barometer's, the magnetometer's and the GPS's readings (its
+  fixes in the local frame from its first fix, :func:`local_fixes`);
 - ``inputs.csv``: the motors' commands (0-1) and the setpoints;
 - ``run.json``: ``"kind": "flight log"``, the log's file, its hardware and software, the
   parameters of :data:`quadsim.logs.ulog.PARAMETERS`, and for each quantity the topic it came
@@ -77,6 +78,31 @@ def _motors(series: ulog.Series, parameters: dict) -> np.ndarray:
     return np.clip((series.values - low) / (high - low), 0.0, None)
 
 
+#: WGS-84's semi-major axis (m) and first eccentricity squared.
+WGS84_A, WGS84_E2 = 6378137.0, 6.69437999014e-3
+
+
+def local_fixes(fixes: np.ndarray) -> np.ndarray:
+    """GPS fixes (n, 3) of latitude, longitude (deg) and altitude (m) as positions (n, 3) in
+    quadsim's local frame (north, west, up; m) from the first fix.
+
+    The plane tangent at the first fix, by WGS-84's radii of curvature there, meridian
+    M = a (1 - e²) / (1 - e² sin² φ0)^(3/2) and prime vertical N = a / √(1 - e² sin² φ0), at
+    the fix's height h0: north = (M + h0) Δφ, east = (N + h0) cos φ0 Δλ, up = Δh; over a
+    flight's kilometre it is exact to millimetres horizontally (its error grows as the
+    distance's square over the Earth's radius), and its up leaves out the Earth's curvature,
+    d² / 2R: 2 cm at 500 m.
+    """
+    fixes = np.asarray(fixes, dtype=float)
+    first = fixes[np.flatnonzero(np.all(np.isfinite(fixes), axis=1))[0]]
+    lat0 = np.radians(first[0])
+    w = 1.0 - WGS84_E2 * np.sin(lat0) ** 2
+    meridian, vertical = WGS84_A * (1.0 - WGS84_E2) / w**1.5, WGS84_A / np.sqrt(w)
+    north = (meridian + first[2]) * np.radians(fixes[:, 0] - first[0])
+    east = (vertical + first[2]) * np.cos(lat0) * np.radians(fixes[:, 1] - first[1])
+    return np.column_stack([north, -east, fixes[:, 2] - first[2]])
+
+
 def import_log(path: str | Path, out: str | Path, rate: float | None = None) -> list[Path]:
     """Write the run folder of the ULog ``path`` into the folder ``out`` (which must exist;
     ``quadsim log`` gives a temporary one and swaps it in); return the files written."""
@@ -89,11 +115,14 @@ def import_log(path: str | Path, out: str | Path, rate: float | None = None) -> 
         period = median_period(series.t)
         gap = GAP_PERIODS * period
         values = _motors(series, log.parameters) if name == "motors" else series.values
+        columns = quantity.columns
+        if name == "gps":
+            values, columns = local_fixes(values), ("gps_x", "gps_y", "gps_z")
         if name == "attitude":
             sampled = resample_attitude(series.t, values, clock, gap)
         else:
             sampled = resample(series.t, values, clock, gap)
-        for i, column in enumerate(quantity.columns):
+        for i, column in enumerate(columns):
             tables[quantity.file][column] = sampled[:, i]
         record[name] = {
             "topic": series.source.topic,
@@ -143,10 +172,20 @@ def import_log(path: str | Path, out: str | Path, rate: float | None = None) -> 
         },
         "quantities": record,
         "missing": {name: list(topics) for name, topics in log.missing.items()},
+        "gps_origin": _gps_origin(log),
         "files": [p.name for p in written],
     }
     written.append(write_json(document, folder / RUN_FILE))
     return written
+
+
+def _gps_origin(log: ulog.FlightLog) -> dict | None:
+    """The first GPS fix (deg, deg, m): the origin of gps_x, gps_y, gps_z; None without."""
+    if "gps" not in log.series:
+        return None
+    fixes = log.series["gps"].values
+    first = fixes[np.flatnonzero(np.all(np.isfinite(fixes), axis=1))[0]]
+    return dict(zip(("latitude", "longitude", "altitude"), map(float, first), strict=True))
 
 
 def _unwrapped(psi: np.ndarray) -> np.ndarray:

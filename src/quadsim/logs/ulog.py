@@ -36,8 +36,9 @@ def _triple(name: str) -> tuple[str, str, str]:
     return tuple(f"{name}[{i}]" for i in range(3))
 
 
-def _scaled(factor: float) -> Callable[[np.ndarray], np.ndarray]:
-    return lambda values: np.asarray(values, dtype=float) * factor
+def _scaled(factor) -> Callable[[np.ndarray], np.ndarray]:
+    """Values times ``factor`` (a number, or one per field)."""
+    return lambda values: np.asarray(values, dtype=float) * np.asarray(factor, dtype=float)
 
 
 def _flipped_field(values: np.ndarray) -> np.ndarray:
@@ -88,7 +89,7 @@ QUANTITIES = (
     Quantity("gyroscope", ("gyro_x", "gyro_y", "gyro_z"), "sensors",
              (Source("sensor_combined", _triple("gyro_rad"), frames.body_vectors),),
              "the IMU's rates (rad/s, body)"),
-    Quantity("barometer", ("baro",), "sensors",
+    Quantity("barometer", ("baro_z",), "sensors",
              (Source("vehicle_air_data", ("baro_alt_meter",), _up),
               Source("sensor_combined", ("baro_alt_meter",), _up)),
              "the barometric altitude (m, above mean sea level)"),
@@ -96,6 +97,16 @@ QUANTITIES = (
              (Source("vehicle_magnetometer", _triple("magnetometer_ga"), _flipped_field),
               Source("sensor_combined", _triple("magnetometer_ga"), _flipped_field)),
              "the magnetometer's field (µT, body)"),
+    Quantity("gps", ("gps_latitude", "gps_longitude", "gps_altitude"), "sensors",
+             (Source("vehicle_gps_position", ("latitude_deg", "longitude_deg", "altitude_msl_m"),
+                     _up),
+              Source("vehicle_gps_position", ("lat", "lon", "alt"), _scaled((1e-7, 1e-7, 1e-3)))),
+             "the GPS's fix (deg, deg, m above mean sea level); the import writes it as gps_x, "
+             "gps_y, gps_z (m) in the local frame (quadsim.logs.importing.local_fixes)"),
+    Quantity("gps_velocity", ("gps_v_x", "gps_v_y", "gps_v_z"), "sensors",
+             (Source("vehicle_gps_position", ("vel_n_m_s", "vel_e_m_s", "vel_d_m_s"),
+                     frames.earth_vectors),),
+             "the GPS's velocity (m/s)"),
     Quantity("motors", ("motor_0", "motor_1", "motor_2", "motor_3"), "inputs",
              (Source("actuator_motors", tuple(f"control[{i}]" for i in range(4)), _up),
               Source("actuator_outputs", tuple(f"output[{i}]" for i in range(4)), _up)),
