@@ -242,3 +242,14 @@ def test_gps_fixes_in_the_local_frame_against_earth_centred_coordinates():
         second_order = float(d @ d) / 6.371e6
         np.testing.assert_allclose(got, expected, rtol=0, atol=second_order + 1e-9)
     np.testing.assert_allclose(ours[0], 0.0, atol=1e-12)
+
+
+def test_report_and_animate_read_an_imported_flight(tmp_path, capsys):
+    folder = tmp_path / "flight"
+    assert main(["log", str(NEW), "--out", str(folder), "--rate", "20"]) == 0
+    assert main(["report", str(folder)]) == 0
+    assert (folder / "report.html").stat().st_size > 10_000
+    gif = tmp_path / "flight.gif"
+    assert main(["animate", str(folder), "--out", str(gif), "--fps", "2", "--speed", "10"]) == 0
+    assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+    capsys.readouterr()
