@@ -439,7 +439,8 @@ def build_parser() -> argparse.ArgumentParser:
         "log",
         help="turn a flight log (PX4 ULog) into a run folder",
         description=(
-            "Read a PX4 ULog (pyulog: pip install 'quadsim[logs]') and write a run folder of "
+            "Read a PX4 ULog (pyulog: pip install 'quadsim[logs]'), or a table (CSV, Parquet) "
+            "with a TOML column map (--map), and write a run folder of "
             "quadsim's format: the measured state (trajectory.csv), the sensors' readings "
             "(sensors.csv), the motors' commands and setpoints (inputs.csv), all in quadsim's "
             "frames and resampled to one clock without extrapolation, gaps kept as gaps; the "
@@ -448,7 +449,11 @@ def build_parser() -> argparse.ArgumentParser:
             "2 for bad input."
         ),
     )
-    log.add_argument("log", metavar="FILE.ulg", help="the ULog")
+    log.add_argument("log", metavar="FILE", help="the ULog (.ulg), or a table (.csv, .parquet)")
+    log.add_argument(
+        "--map", default=None, metavar="MAP.toml",
+        help="for a table: which of its columns are which of quadsim's (docs/flight-logs.md)",
+    )  # fmt: skip
     log.add_argument(
         "--out", required=True, metavar="DIR",
         help="the run folder to write; replaces only a folder quadsim wrote",
@@ -468,7 +473,7 @@ def _run_log(args: argparse.Namespace) -> int:
     with outputs.folder_lock(args.out, command="log") as out_dir:
         outputs.claim_folder(out_dir, run_folder_entries(out_dir), command="log")
         with outputs.replacing_folder(out_dir) as temporary:
-            written = import_log(args.log, temporary, rate=args.rate)
+            written = import_log(args.log, temporary, rate=args.rate, column_map=args.map)
     print(f"wrote {len(written)} files under {out_dir} in {time.perf_counter() - start:.2f} s")
     return 0
 

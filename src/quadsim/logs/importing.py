@@ -103,9 +103,33 @@ def local_fixes(fixes: np.ndarray) -> np.ndarray:
     return np.column_stack([north, -east, fixes[:, 2] - first[2]])
 
 
-def import_log(path: str | Path, out: str | Path, rate: float | None = None) -> list[Path]:
-    """Write the run folder of the ULog ``path`` into the folder ``out`` (which must exist;
-    ``quadsim log`` gives a temporary one and swaps it in); return the files written."""
+#: The tables a column map reads (quadsim.logs.table), by their files' suffix.
+TABLE_SUFFIXES = (".csv", ".parquet")
+
+
+def import_log(
+    path: str | Path, out: str | Path, rate: float | None = None, column_map: str | None = None
+) -> list[Path]:
+    """Write the run folder of the log ``path`` into the folder ``out`` (which must exist;
+    ``quadsim log`` gives a temporary one and swaps it in); return the files written.
+
+    A ULog is read by :mod:`quadsim.logs.ulog` and resampled to one clock of ``rate`` Hz; a
+    table (CSV or Parquet) by the column map ``column_map`` (:mod:`quadsim.logs.table`), on its
+    own rows' times.
+
+    Raises
+    ------
+    ValueError
+        In one line: a table without a map or a ULog with one, and what the readers refuse.
+    """
+    table = Path(path).suffix.lower() in TABLE_SUFFIXES
+    if table != (column_map is not None):
+        raise ValueError(
+            f"{str(path)!r}: a table (.csv, .parquet) is read with --map MAP.toml"
+            if table else f"{str(path)!r}: --map is for a table (.csv, .parquet), not a ULog"
+        )  # fmt: skip
+    if table:
+        return _import_table(Path(path), Path(out), column_map, rate)
     log = ulog.read_ulog(path)
     clock = clock_of(log, rate)
     tables: dict[str, dict] = {name: {"t": clock} for name in FILES}
@@ -175,6 +199,35 @@ def import_log(path: str | Path, out: str | Path, rate: float | None = None) -> 
         "gps_origin": _gps_origin(log),
         "files": [p.name for p in written],
     }
+    written.append(write_json(document, folder / RUN_FILE))
+    return written
+
+
+def _import_table(path: Path, folder: Path, column_map: str, rate: float | None) -> list[Path]:
+    """:func:`import_log` of a table: its rows as they are, by the map's columns."""
+    from quadsim.logs import table
+
+    if rate is not None:
+        raise ValueError("--rate: a table is written on its own rows' times; give no --rate")
+    mapping = table.read_map(column_map)
+    tables = table.read_table_log(path, mapping)
+    written = [write_columns(columns, folder / FILES[kind]) for kind, columns in tables.items()]
+    t = tables["trajectory"]["t"]
+    document = {
+        "kind": "flight log",
+        "log": {
+            "file": str(path),
+            "format": path.suffix.lower().lstrip("."),
+            "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+            "duration": float(t[-1]),
+            "map": str(column_map),
+        },
+        "map": {**{k: v for k, v in mapping.items() if k != "columns"},
+                "columns": {name: {"column": column, "scale": scale}
+                            for name, (column, scale) in mapping["columns"].items()}},
+        "clock": {"rate": None, "start": 0.0, "samples": int(t.size), "rule": "the rows' times"},
+        "files": [p.name for p in written],
+    }  # fmt: skip
     written.append(write_json(document, folder / RUN_FILE))
     return written
 
