@@ -53,6 +53,7 @@ from quadsim._jit.layout import (
 from quadsim._jit.rng import stream_key
 from quadsim._jit.tuples import all_finite, as_tuple, lane, row, store_lane, store_row
 from quadsim.control.custom import law_at
+from quadsim.engine.env_onboard import GENERAL, Onboard, flown_on, sample_onboard
 from quadsim.engine.inputs import vehicle_inputs
 from quadsim.engine.kernels import (
     SENSOR_STREAM,
@@ -87,8 +88,6 @@ _PHYS = (0.0,) * N_PHYS
 _FOUR = (0.0,) * 4
 _SIX = (0.0,) * 6
 _EIGHT = (0.0,) * 8
-#: The compile-time tag of the general model (every option may be on): the environments'.
-GENERAL = (0,)
 _CALM = (0.0, 0.0, 0.0)
 
 #: The table's status of a vehicle that does not move this period (stopped or held).
@@ -232,8 +231,8 @@ def start_gusts(p_inf_chol, keys, rows, gust):
 
 
 @njit(cache=True, error_model="numpy")
-def _step_block(plant, integrator, inputs, wind_events, law, turbulence, period, vehicles, lo,
-                count, block):  # fmt: skip
+def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulence, period,
+                vehicles, onboard, lo, count, block):  # fmt: skip
     """Advance vehicles lo .. lo + count - 1 by one period (see :func:`step_envs`).
 
     Lanes past ``count`` (the last block) fly a copy of vehicle lo and are dropped.
@@ -265,7 +264,9 @@ def _step_block(plant, integrator, inputs, wind_events, law, turbulence, period,
         # (kernels.control_update), called part by part with tuples: a call that takes
         # arrays counts references to them, atomically, and the two threads' counts on
         # the same arrays took most of a period's time.
-        measured = sensed(observe(state, previous), setup, k)
+        # The truth, or the estimate when the vehicles observe it (then as a flight on the
+        # ESKF: the onboard sensors sampled at the end of the last period).
+        measured = sensed(flown_on(observing, observe(state, previous), onboard, v), setup, k)
         action = (actions[v, 0], actions[v, 1], actions[v, 2], actions[v, 3])
         running = status[v] == layout.STATUS_OK and not held[v]
         if setup.controller == layout.CONTROLLER_NONE:
@@ -334,7 +335,8 @@ def _step_block(plant, integrator, inputs, wind_events, law, turbulence, period,
     for j in range(count):
         v = lo + j
         if status[v] == layout.STATUS_OK and not held[v]:
-            store_row(x, v, lane(table, _T_X, j, plant, block))
+            stepped = lane(table, _T_X, j, plant, block)
+            store_row(x, v, stepped)
             status[v] = int(table[_T_STATUS * width + j])
             if gusty:
                 # The filter's step index is the period's: its draws are a pure function
@@ -342,10 +344,24 @@ def _step_block(plant, integrator, inputs, wind_events, law, turbulence, period,
                 period = sample[v] // substeps
                 store_row(gust, v, dryden_step(row(gust, v, _SIX), phi, chol, keys[v], period))
             sample[v] += substeps
+            if len(observing) > 0 and status[v] == layout.STATUS_OK:
+                # The onboard sensors at the next control sample, with the inputs and wind
+                # of the period that ends there (quadsim.engine.env_onboard).
+                vehicle = PlantStep(
+                    par=lane(table, _T_PAR, j, _PARAM, block),
+                    phys=lane(table, _T_PHYS, j, _PHYS, block), options=options,
+                    mixer=_mixer_of(table, j, block),
+                    integrator=options[layout.OPT_INTEGRATOR], general=GENERAL,
+                )  # fmt: skip
+                sample_onboard(observing, sample[v], h, stepped, row(measured_out, v, _STATE),
+                               lane(table, _T_COMMAND, j, _EIGHT, block),
+                               lane(table, _T_WIND, j, _CALM, block), vehicle, inputs, onboard,
+                               v)  # fmt: skip
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def step_envs(plant, integrator, inputs, tables, law, turbulence, period, vehicles):
+def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, period, vehicles,
+              onboard):  # fmt: skip
     """Advance every vehicle by one control period of ``substeps`` plant steps.
 
     Parameters
@@ -354,6 +370,10 @@ def step_envs(plant, integrator, inputs, tables, law, turbulence, period, vehicl
         A template of the plant state (16 or 17 floats): picks the body.
     integrator : tuple
         :func:`quadsim.engine.kernels.switch_tag` of the model's layout.INTEGRATOR_* code.
+    observing : tuple
+        :func:`~quadsim.engine.kernels.switch_tag` of what the vehicles observe
+        (:data:`quadsim.engine.env_onboard.OBSERVATIONS`): for the truth no onboard
+        sensor is compiled.
     inputs : quadsim.engine.inputs.FlightInputs
         The vehicles' arrays, one row each (:class:`quadsim.sim.batch.BatchInputs`);
         their options are the first vehicle's (one model for all).
@@ -370,6 +390,8 @@ def step_envs(plant, integrator, inputs, tables, law, turbulence, period, vehicl
     vehicles : Vehicles
         The vehicles' states, measurements, samples (advanced by ``period.substeps``)
         and status.
+    onboard : quadsim.engine.env_onboard.Onboard
+        The vehicles' onboard sensors and filters (any, zero rows, for the truth).
     """
     # The bundles' fields enter the parallel region alone, and the bundles are made again
     # inside it (numba 0.68, see batch_kernel).
@@ -378,14 +400,26 @@ def step_envs(plant, integrator, inputs, tables, law, turbulence, period, vehicl
     h, substeps, actions, held = period.h, period.substeps, period.actions, period.held
     x, measured, sample, status = vehicles.x, vehicles.measured, vehicles.sample, vehicles.status
     memory = vehicles.memory
+    seeds, sensor_state, readings, history = (
+        onboard.seeds, onboard.state, onboard.readings, onboard.history
+    )  # fmt: skip
+    nominal, covariance, work, imu_held = (
+        onboard.nominal, onboard.covariance, onboard.work, onboard.held
+    )  # fmt: skip
+    flown, position, no_log = onboard.flown_on, onboard.position, onboard.no_log
     blocks = (x.shape[0] + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
     for b in prange(blocks):
         lo = b * len(ENV_BLOCK)
         count = min(len(ENV_BLOCK), x.shape[0] - lo)
         _step_block(
-            plant, integrator, inputs, wind_events, law,
+            plant, integrator, observing, inputs, wind_events, law,
             Turbulence(on=gusty, dryden=dryden, gust=gust, keys=keys),
             Period(h=h, substeps=substeps, actions=actions, held=held),
             Vehicles(x=x, measured=measured, sample=sample, status=status, memory=memory),
+            Onboard(
+                seeds=seeds, state=sensor_state, readings=readings, history=history,
+                nominal=nominal, covariance=covariance, work=work, held=imu_held,
+                flown_on=flown, position=position, no_log=no_log,
+            ),
             lo, count, ENV_BLOCK,
         )  # fmt: skip

@@ -17,6 +17,12 @@ action_mode : str
     A key of :data:`quadsim.sim.fleet.ACTION_MODES`; default ``"thrust_rates"``.
 attitude : str
     The observation's attitude: ``"matrix"`` (default) or ``"quaternion"``.
+observation : str
+    What the vehicle observes: ``"truth"`` (default), ``"imu"`` (its onboard sensors'
+    readings: the position fix's error, the accelerometer, the gyroscope) or
+    ``"estimate"`` (the truth's layout from the ESKF's estimate on them, which the
+    action modes' inner loops then fly on too), from the scenario's ``[sensors.*]``
+    (the IMU at the control rate; docs/rl.md). Reward and termination stay the truth's.
 control_rate : float
     Steps per second (Hz); default 100. The plant steps at ``dt``.
 dt : float
@@ -68,12 +74,11 @@ from gymnasium.vector.utils import batch_space
 
 from quadsim._jit import layout
 from quadsim._jit.status import Status
+from quadsim.engine.env_onboard import OBSERVATIONS
 from quadsim.envs.observe import (
-    ATTITUDE_SIZES,
-    N_AFTER_ATTITUDE,
-    N_BEFORE_ATTITUDE,
     empty_outputs,
     observation_bounds,
+    observation_size,
     observe_fleet,
 )
 from quadsim.envs.tasks import TASKS, Task
@@ -176,13 +181,15 @@ class Episodes:
         A key of :data:`quadsim.envs.tasks.TASKS`.
     num_envs : int
         Number of vehicles (>= 1).
-    vehicle, action_mode, attitude, control_rate, dt, body, scenario, max_episode_steps, threads
+    vehicle, action_mode, attitude, observation, control_rate, dt, body, scenario,
+    max_episode_steps, threads
         See the module docstring.
     """
 
     def __init__(self, task: str, num_envs: int = 1, *, vehicle: str = "crazyflie2",
                  action_mode: str = "thrust_rates", attitude: str = "matrix",
-                 control_rate: float = 100.0, dt: float = 0.001, body: str = "quaternion",
+                 observation: str = "truth", control_rate: float = 100.0, dt: float = 0.001,
+                 body: str = "quaternion",
                  scenario: dict | None = None, randomize: dict | None = None,
                  max_episode_steps: int | None = None,
                  threads: int | None = None) -> None:  # fmt: skip
@@ -191,6 +198,9 @@ class Episodes:
             raise ValueError(f"task must be one of {sorted(TASKS)}, got {describe(task)}")
         if not isinstance(attitude, str) or attitude not in ("matrix", "quaternion"):
             raise ValueError(f"attitude must be 'matrix' or 'quaternion', got {describe(attitude)}")
+        if not isinstance(observation, str) or observation not in OBSERVATIONS:
+            raise ValueError(f"observation must be one of {sorted(OBSERVATIONS)}, got "
+                             f"{describe(observation)}")  # fmt: skip
         self.task = TASKS[task]
         keywords = {"control_rate": control_rate, "dt": dt, "body": body, "vehicle": vehicle}
         control_rate = _positive("control_rate", control_rate, "Hz")
@@ -213,7 +223,8 @@ class Episodes:
         run = _loaded(document, scenario, keywords, f"{task}-v0")
         n_random = 0 if not isinstance(randomize, dict) else len(randomize)
         self.fleet = Fleet(run, num_envs, action_mode, threads,
-                           extra_memory=_vehicle_memory(attitude, n_random))  # fmt: skip
+                           extra_memory=_vehicle_memory(attitude, observation, n_random),
+                           observation=observation)  # fmt: skip
         #: The randomised parameters (quadsim.sweep.spec.RandomParameter), drawn per episode.
         self.randomized = () if randomize is None else _randomized(randomize, document, run,
                                                                    self.fleet)  # fmt: skip
@@ -223,8 +234,9 @@ class Episodes:
         #: Each randomised parameter's value in each vehicle's episode, by path.
         self.parameters = {p.path: np.full(num_envs, np.nan) for p in self.randomized}
         self.attitude = attitude
+        self.observation = observation  #: what the vehicles observe ("truth", "imu", "estimate")
         n = num_envs
-        self.obs, self.reward, self.terminated = empty_outputs(n, attitude)
+        self.obs, self.reward, self.terminated = empty_outputs(n, attitude, observation)
         self.truncated = np.zeros(n, dtype=bool)
         self.steps = np.zeros(n, dtype=np.int64)  #: steps since each vehicle's reset
         self.action = np.zeros((n, 4))  #: the last action of each vehicle (normalised)
@@ -258,9 +270,12 @@ class Episodes:
         """Put vehicles ``rows`` at the start of new episodes, drawn from their generators;
         ``seeds`` (one per row, or None) reseed them first."""
         # Each episode draws, from its vehicle's generator and in this order: 12 uniforms
-        # for the start, two per randomised parameter, then the turbulence's stream.
+        # for the start, two per randomised parameter, then the turbulence's stream, then
+        # (observing the sensors) the sensors' stream.
         units = np.empty((rows.size, 12 + 2 * len(self.randomized)))
         streams = np.zeros(rows.size, dtype=np.int64)
+        sensing = self.observation != "truth"
+        sensor_streams = np.zeros(rows.size, dtype=np.int64) if sensing else None
         for i, row in enumerate(rows):
             if seeds is not None and seeds[i] is not None:
                 self.rngs[row] = seeding.np_random(seeds[i])[0]
@@ -268,6 +283,8 @@ class Episodes:
             units[i] = rng.random(units.shape[1])
             if self.fleet.turbulent:
                 streams[i] = rng.integers(0, 2**63)
+            if sensing:
+                sensor_streams[i] = rng.integers(0, 2**63)
             for j, parameter in enumerate(self.randomized):
                 # One vehicle at a time, as a single environment draws it: numpy's vector
                 # loops of log and cos may round otherwise than its scalar ones.
@@ -275,7 +292,7 @@ class Episodes:
                 self.parameters[parameter.path][row] = np.clip(value, *value_range(parameter))
         if self.randomized:
             self._write_parameters(rows)
-        self.fleet.place(rows, self.task.initial_states(units[:, :12]), streams)
+        self.fleet.place(rows, self.task.initial_states(units[:, :12]), streams, sensor_streams)
         self.steps[rows] = 0
         self.waypoint[rows] = 0
         self.action[rows] = self.fleet.normalised(self.fleet.hover_rows(rows), rows)
@@ -316,7 +333,8 @@ class Episodes:
         fleet = self.fleet
         with numba_threads(fleet.threads):
             observe_fleet(
-                fleet.x, fleet.euler, self.attitude == "matrix", self.target,
+                fleet.x, fleet.euler, self.attitude == "matrix", OBSERVATIONS[self.observation],
+                fleet.onboard, self.target,
                 self.target_velocity, self.action, fleet.status, self._box[0], self._box[1],
                 self._scales, self.obs, self.reward, self.terminated,
             )  # fmt: skip
@@ -374,13 +392,15 @@ class Episodes:
 RANDOMIZED_ARRAYS = ("par", "gains", "phys", "sensors")
 
 
-def _vehicle_memory(attitude: str, n_random: int) -> int:
+def _vehicle_memory(attitude: str, observation: str, n_random: int) -> int:
     """Bytes :class:`Episodes` holds per vehicle besides its fleet (for the memory check):
     the observation, reward, flags, step count, action, waypoint, targets, the drawn
-    parameters and a reset's uniforms (8-byte numbers, the flags 1 byte), its generator."""
-    observation = 4 * (N_BEFORE_ATTITUDE + ATTITUDE_SIZES[attitude] + N_AFTER_ATTITUDE)
+    parameters and a reset's uniforms and streams (8-byte numbers, the flags 1 byte), its
+    generator."""
+    entries = 4 * observation_size(attitude, observation)
     numbers = 1 + 1 + 4 + 1 + 3 + 3 + n_random + (12 + 2 * n_random) + 1
-    return observation + 8 * numbers + 3 + GENERATOR_MEMORY
+    numbers += observation != "truth"  # the sensors' stream
+    return entries + 8 * numbers + 3 + GENERATOR_MEMORY
 
 
 def _write_columns(inputs, options, columns: dict) -> np.ndarray | None:
@@ -456,7 +476,7 @@ def _randomized(randomize, document: dict, run, fleet: Fleet) -> tuple:
 
 def _spaces(episodes: Episodes) -> tuple[spaces.Box, spaces.Box]:
     """(observation space, action space) of one vehicle."""
-    high = observation_bounds(episodes.attitude)
+    high = observation_bounds(episodes.attitude, episodes.observation)
     observation = spaces.Box(-high, high, dtype=np.float32)
     action = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
     return observation, action

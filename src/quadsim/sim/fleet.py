@@ -25,9 +25,21 @@ from quadsim._jit import layout
 from quadsim._jit.rng import stream_key
 from quadsim.control import registry
 from quadsim.engine.env_kernel import Period, Turbulence, Vehicles, start_gusts, step_envs
+from quadsim.engine.env_onboard import (
+    OBSERVATIONS,
+    onboard_arrays,
+    onboard_memory,
+    start_onboard,
+)
 from quadsim.engine.inputs import PER_FLIGHT, inputs_of
 from quadsim.engine.kernels import fly_euler, quaternions_of_euler_angles, switch_tag
-from quadsim.physics.wind import TURBULENCE_STREAM, dryden_discretisation
+from quadsim.physics.sensors import DECIMATION, DELAY, FITTED, SLOTS, history_rows
+from quadsim.physics.wind import (
+    TURBULENCE_STREAM,
+    deterministic_wind,
+    dryden_discretisation,
+    dryden_output,
+)
 from quadsim.sim.batch import BatchInputs, flight_triple, numba_threads
 from quadsim.sim.flight_arrays import FlightArrays, flight_arrays, hover_speeds
 from quadsim.sim.memory import MEMORY_BUDGET_VARIABLE, format_size, memory_budget
@@ -189,6 +201,11 @@ class Fleet:
     extra_memory : int
         Bytes the caller allocates per vehicle besides the fleet (the environments'
         observations, generators...), counted with the fleet's in the memory check.
+    observation : str
+        A key of :data:`quadsim.engine.env_onboard.OBSERVATIONS`: ``"truth"`` (no onboard
+        sensor sampled), ``"imu"`` (the scenario's onboard sensors sampled at every
+        control sample) or ``"estimate"`` (and the ESKF run on them; the controllers of
+        the action modes fly on its estimate). See :func:`onboard_model`.
 
     Raises
     ------
@@ -198,7 +215,10 @@ class Fleet:
     """
 
     def __init__(self, run, size: int, action_mode: str, threads: int | None = None,
-                 extra_memory: int = 0) -> None:  # fmt: skip
+                 extra_memory: int = 0, observation: str = "truth") -> None:  # fmt: skip
+        if not isinstance(observation, str) or observation not in OBSERVATIONS:
+            raise ValueError(f"observation must be one of {sorted(OBSERVATIONS)}, got "
+                             f"{observation!r}")  # fmt: skip
         if action_mode not in ACTION_MODES:
             raise ValueError(
                 f"action_mode must be one of {sorted(ACTION_MODES)}, got {action_mode!r}"
@@ -208,7 +228,7 @@ class Fleet:
         chosen, scenario, options = flight_triple(run)
         if options.integrator == "reference":
             raise ValueError("integrator 'reference' (DOP853) cannot be stepped")
-        options.require_truth("the environments' vehicles")
+        options = onboard_model(options, observation)
         mode = ACTION_MODES[action_mode]
         if mode.kind is None:
             if not registry.controller(options.controller).setpoint_steps:
@@ -223,17 +243,29 @@ class Fleet:
                 options, controller="none", open_loop=OpenLoop(kind=mode.kind), trajectory=None
             )
         arrays = flight_arrays(chosen, scenario, options)
+        decimation = int(arrays.options[layout.OPT_CONTROL_DECIMATION])
+        if observation != "truth":
+            check_sensor_rates(arrays.sensor_block, decimation, arrays.h)
+        rows = history_rows(arrays.sensor_block) if observation != "truth" else 0
+        onboard = onboard_memory(rows) if observation != "truth" else 0
         # One flight's arrays are small; the N copies are what may not fit.
-        check_fleet_memory(size, vehicle_memory(arrays, len(scenario.amplitudes)) + extra_memory)
+        check_fleet_memory(
+            size, vehicle_memory(arrays, len(scenario.amplitudes)) + onboard + extra_memory
+        )
         self.preset = chosen  #: the vehicle's parameters (quadsim.params.Preset)
         self.options = options  #: the model's options (quadsim.sim.options.ModelOptions)
         self.action_mode = action_mode
+        self.observation = observation  #: what the vehicles observe (OBSERVATIONS)
+        self._observing = switch_tag(OBSERVATIONS[observation])
+        #: The vehicles' onboard sensors and filters (quadsim.engine.env_onboard.Onboard;
+        #: zero rows observing the truth).
+        self.onboard = onboard_arrays(size if observation != "truth" else 0, max(rows, 1))
         self._batch = BatchInputs.repeated(arrays, scenario, int(size))
         self._inputs = inputs_of(self._batch, self._batch.steps)
         self._tables = arrays.tables
         self._law = arrays.law.address  # compiles the law on first use
         self.dt = arrays.h  #: the plant step (s)
-        self.substeps = int(arrays.options[layout.OPT_CONTROL_DECIMATION])  #: per period
+        self.substeps = decimation  #: plant steps per period
         self.period = self.substeps * self.dt  #: seconds per step (s)
         # The turbulence steps once per period: its filter discretised at the period.
         turbulence = options.wind.turbulence
@@ -303,11 +335,16 @@ class Fleet:
         """Number of vehicles."""
         return self.x.shape[0]
 
-    def place(self, rows: np.ndarray, states: np.ndarray, seeds: np.ndarray | None = None) -> None:
+    def place(self, rows: np.ndarray, states: np.ndarray, seeds: np.ndarray | None = None,
+              sensor_seeds: np.ndarray | None = None) -> None:  # fmt: skip
         """Put vehicles ``rows`` at sample 0 in the 12-entry Euler-angle ``states``
         (layout.STATE_NAMES), rotors at their hover speed, status OK; with turbulence,
         its filter in a stationary draw of each row's new stream (``seeds``, one
-        integer in [0, 2^63) per row; default the row's number)."""
+        integer in [0, 2^63) per row; default the row's number). Observing the sensors,
+        they restart on the streams of ``sensor_seeds`` (one integer in [0, 2^63) per row;
+        default the row's number) and are sampled at sample 0 (the filter started there),
+        the accelerometer reading the hover command (U1 = m g, the rotors at their hover
+        speed) in the wind at t = 0."""
         rows = np.asarray(rows, dtype=np.int64)
         if self.turbulent:
             seeds = rows if seeds is None else np.asarray(seeds, dtype=np.int64)
@@ -327,6 +364,28 @@ class Fleet:
         self.memory[rows] = 0.0
         self.sample[rows] = 0
         self.status[rows] = layout.STATUS_OK
+        if self.observation != "truth":
+            self._start_onboard(rows, states, sensor_seeds)
+
+    def _start_onboard(self, rows: np.ndarray, states: np.ndarray, seeds) -> None:
+        """Restart the onboard sensors and filters of vehicles ``rows`` at sample 0."""
+        onboard = self.onboard
+        onboard.seeds[rows] = rows if seeds is None else np.asarray(seeds, dtype=np.int64)
+        onboard.readings[rows] = np.nan
+        onboard.history[rows] = 0.0
+        onboard.position[rows] = states[:, :3]  # the start's position until the first fix
+        par = self._batch.par[rows]
+        commands = np.zeros((rows.size, 8))
+        commands[:, 0] = par[:, layout.PAR_MASS] * par[:, layout.PAR_G]
+        commands[:, 4:] = self._hover_speeds[rows, None]
+        winds = np.zeros((rows.size, 3))
+        if self._tables.wind_events.shape[0] > 0:
+            winds[:] = deterministic_wind(self._tables.wind_events, 0.0)
+        if self.turbulent:
+            c = self._turbulence.dryden[2]
+            winds += [dryden_output(tuple(self.gust[v]), c) for v in rows]
+        start_onboard(self._observing, self._plant, self.dt, rows, self.x, self.measured,
+                      commands, winds, self._inputs, onboard)  # fmt: skip
 
     def parameters(self, rows: np.ndarray) -> BatchInputs:
         """A copy of the per-vehicle arrays of vehicles ``rows`` (indices), to change and give
@@ -381,7 +440,8 @@ class Fleet:
         self._rows[:] = physical
         with numba_threads(self.threads):
             step_envs(
-                self._plant, self._integrator, self._inputs, self._tables, self._law,
+                self._plant, self._integrator, self._observing, self._inputs, self._tables,
+                self._law,
                 self._turbulence,
                 Period(
                     h=self.dt, substeps=self.substeps, actions=self._rows,
@@ -391,4 +451,85 @@ class Fleet:
                     x=self.x, measured=self.measured, sample=self.sample, status=self.status,
                     memory=self.memory,
                 ),
+                self.onboard,
             )  # fmt: skip
+
+
+def onboard_model(options, observation: str):
+    """The model options of a fleet observing ``observation``: the truth and the IMU fly
+    on the truth (an ``[estimator]`` refused), the estimate on the ESKF (the estimator
+    ``"eskf"``, its initial uncertainty the scenario's, when the scenario gives none),
+    which needs ``[sensors.imu]`` and a position source (``[sensors.gps]`` or
+    ``[sensors.mocap]``); ``"imu"`` needs ``[sensors.imu]``.
+
+    Raises
+    ------
+    ValueError
+        Naming the observation and the sensor or estimator missing or refused.
+    """
+    fitted = options.sensors.fitted
+    if observation == "truth":
+        options.require_truth("the environments' vehicles")
+        return options
+    if "imu" not in fitted:
+        raise ValueError(
+            f"observation = {observation!r}: the scenario fits no [sensors.imu] (give "
+            'scenario={"sensors": {"imu": {"rate": <the control rate>}, ...}})'
+        )
+    if observation == "imu":
+        try:
+            options.require_truth("the environments' vehicles")
+        except ValueError as error:
+            raise ValueError(f"observation = 'imu': {error}; or observe the estimate "
+                             "(observation = 'estimate')") from None  # fmt: skip
+        return options
+    if "gps" not in fitted and "mocap" not in fitted:
+        raise ValueError(
+            "observation = 'estimate': the ESKF needs a position source, and the scenario "
+            "fits neither [sensors.gps] nor [sensors.mocap]"
+        )
+    if options.estimator.type == "truth":
+        options = dataclasses.replace(
+            options, estimator=dataclasses.replace(options.estimator, type="eskf")
+        )
+    if options.estimator.type != "eskf":
+        raise ValueError(f"observation = 'estimate': estimator.type = "
+                         f"{options.estimator.type!r}; the environments observe the ESKF's "
+                         "estimate (estimator.type = 'eskf' or none)")  # fmt: skip
+    return options
+
+
+def check_sensor_rates(block: np.ndarray, decimation: int, dt: float) -> None:
+    """Refuse onboard sensors that the environments cannot sample: the IMU must sample at
+    the control rate, the others at rates that divide it, their latencies whole periods
+    (the environments sample sensors at control samples only).
+
+    Parameters
+    ----------
+    block : numpy.ndarray
+        The flight's sensor block (:func:`quadsim.physics.sensors.sensor_block`).
+    decimation : int
+        Plant steps per control period.
+    dt : float
+        The plant step (s).
+    """
+    period = decimation * dt
+    for name, slot in SLOTS.items():
+        if not block[slot + FITTED]:
+            continue
+        steps, delay = int(block[slot + DECIMATION]), int(block[slot + DELAY])
+        if name == "imu" and steps != decimation:
+            raise ValueError(
+                f"sensors.imu.rate: {1.0 / (steps * dt):g} Hz; an environment samples its IMU "
+                f"at the control rate, {1.0 / period:g} Hz"
+            )
+        if steps % decimation:
+            raise ValueError(
+                f"sensors.{name}.rate: {1.0 / (steps * dt):g} Hz must divide the control rate "
+                f"{1.0 / period:g} Hz (an environment samples sensors at control samples)"
+            )
+        if delay % decimation:
+            raise ValueError(
+                f"sensors.{name}.latency: {delay * dt:g} s must be a whole number of control "
+                f"periods of {period:g} s (an environment samples sensors at control samples)"
+            )
