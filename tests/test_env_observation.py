@@ -146,6 +146,29 @@ def test_a_vehicle_hovering_at_rest_reads_g_up_and_no_rates():
         np.testing.assert_allclose(obs[:3], 0.0, atol=1e-5)
 
 
+def test_each_episode_draws_its_sensors_own_switch_on_biases():
+    # A perfect gyroscope but for its switch-on bias (std 0.01 rad/s per axis), drawn at each
+    # reset from the episode's sensor stream: constant over the episode, the same for the
+    # same seed, another for another seed.
+    sensors = ideal_sensors()
+    sensors["imu"]["gyroscope"] = {**IDEAL_IMU["gyroscope"], "turn_on_bias": 0.01}
+    env = QuadsimEnv("Hover", observation="imu", scenario={"sensors": sensors})
+    fleet = env.fleet
+    biases = []
+    for seed in (0, 1, 0):
+        env.reset(seed=seed)
+        offsets = []
+        for _ in range(3):
+            env.step(env.hover_action)
+            gyro = fleet.onboard.readings[0, 0, L_GYRO : L_GYRO + 3]
+            offsets.append(gyro - fleet.x[0, layout.QP_P : layout.QP_R + 1])
+        np.testing.assert_allclose(offsets, [offsets[0]] * 3, rtol=0, atol=1e-15)
+        biases.append(offsets[0])
+    assert np.all(np.abs(biases[0]) > 1e-5) and np.all(np.abs(biases[1]) > 1e-5)
+    np.testing.assert_array_equal(biases[0], biases[2])
+    assert np.all(biases[0] != biases[1])
+
+
 def test_noise_free_sensors_give_the_truths_observation_through_the_estimate():
     scenario = {"sensors": ideal_sensors(), "estimator": TIGHT}
     env = QuadsimEnv("Hover", observation="estimate", scenario=scenario)

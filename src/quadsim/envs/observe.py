@@ -137,29 +137,30 @@ def observe_fleet(x, euler, matrix, observing, onboard, target, target_velocity,
         if observing == _IMU:
             _observe_imu(obs, v, readings, position, target, previous_action)
         else:
-            seen_p, seen_v, seen_q, seen_rates = ep, ev, q, rates
+            # The truth's quaternion is observed only: the estimate's may take its place.
+            seen_p, seen_v, seen_rates = ep, ev, rates
             if observing == _ESTIMATE:
                 seen_p = (nominal[v, P_AT] - target[v, 0], nominal[v, P_AT + 1] - target[v, 1],
                           nominal[v, P_AT + 2] - target[v, 2])  # fmt: skip
                 seen_v = (nominal[v, V_AT] - target_velocity[v, 0],
                           nominal[v, V_AT + 1] - target_velocity[v, 1],
                           nominal[v, V_AT + 2] - target_velocity[v, 2])  # fmt: skip
-                seen_q = (nominal[v, Q_AT], nominal[v, Q_AT + 1], nominal[v, Q_AT + 2],
-                          nominal[v, Q_AT + 3])  # fmt: skip
+                q = (nominal[v, Q_AT], nominal[v, Q_AT + 1], nominal[v, Q_AT + 2],
+                     nominal[v, Q_AT + 3])  # fmt: skip
                 seen_rates = (flown[v, layout.P], flown[v, layout.Q], flown[v, layout.R])
             for i in range(3):
                 obs[v, i] = _clipped(seen_p[i], MAX_DISTANCE)
                 obs[v, 3 + i] = _clipped(seen_v[i], MAX_SPEED)
             j = N_BEFORE_ATTITUDE
             if matrix:
-                rotation = quaternion_to_rotation(seen_q[0], seen_q[1], seen_q[2], seen_q[3])
+                rotation = quaternion_to_rotation(q[0], q[1], q[2], q[3])
                 for r in range(3):
                     for c in range(3):
                         obs[v, j] = rotation[r][c]
                         j += 1
             else:
                 for i in range(4):
-                    obs[v, j + i] = seen_q[i]
+                    obs[v, j + i] = q[i]
                 j += 4
             for i in range(3):
                 obs[v, j + i] = _clipped(seen_rates[i], MAX_SPIN)
