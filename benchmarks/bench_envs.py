@@ -15,9 +15,13 @@ plant steps of 1 ms per env step, with actions drawn around the hover action
   dependency of quadsim, and it needs PyTorch and stable-baselines3 (on Linux PyPI's
   PyTorch brings gigabytes of CUDA wheels): the script says when it is missing.
 
-The ratio column is native over sync at the same N. Usage::
+The ratio column is native over sync at the same N. ``--observation imu`` or ``estimate``
+observes the vehicle's onboard sensors or the ESKF's estimate (docs/rl.md): the
+Crazyflie's own IMU (its BMI088 preset) at the control rate and motion capture at
+100 Hz (:data:`SENSORS`). Usage::
 
     python benchmarks/bench_envs.py [--sizes 1 64 4096] [--steps S] [--repeats R]
+                                    [--observation truth|imu|estimate]
 
 Prints figures; asserts nothing. The target of issue 16 is >= 1e7 env-steps/s at N = 4096.
 """
@@ -35,6 +39,9 @@ import numpy as np
 import quadsim.envs  # noqa: F401  (registers the ids)
 
 ENV_ID = "quadsim/Hover-v0"
+#: The onboard sensors of ``--observation imu`` and ``estimate``.
+SENSORS = {"imu": {"rate": 100.0}, "mocap": {"rate": 100.0, "position_noise": 0.001,
+                                              "attitude_noise": 0.003}}  # fmt: skip
 
 
 def actions_for(envs, steps: int, seed: int = 0) -> np.ndarray:
@@ -61,12 +68,20 @@ def steps_per_second(envs, steps: int, repeats: int) -> float:
     return statistics.median(rates)
 
 
-def native(n: int):
-    return gymnasium.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point")
+def _keywords(observation: str) -> dict:
+    if observation == "truth":
+        return {}
+    return {"observation": observation, "scenario": {"sensors": SENSORS}}
 
 
-def sync(n: int):
-    envs = gymnasium.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync")
+def native(n: int, observation: str = "truth"):
+    return gymnasium.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point",
+                              **_keywords(observation))  # fmt: skip
+
+
+def sync(n: int, observation: str = "truth"):
+    envs = gymnasium.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync",
+                              **_keywords(observation))  # fmt: skip
     envs.hover_action = envs.envs[0].unwrapped.hover_action
     return envs
 
@@ -80,13 +95,14 @@ def main() -> None:
         "--sync-steps", type=int, default=20,
         help="env steps per timed run of the SyncVectorEnv baseline (it is slow at large N)",
     )  # fmt: skip
+    parser.add_argument("--observation", choices=("truth", "imu", "estimate"), default="truth")
     args = parser.parse_args()
-    print(f"{ENV_ID}: 100 Hz control, 10 plant steps of 1 ms per env step; median of "
-          f"{args.repeats} runs")  # fmt: skip
+    print(f"{ENV_ID}: 100 Hz control, 10 plant steps of 1 ms per env step, observing the "
+          f"{args.observation}; median of {args.repeats} runs")  # fmt: skip
     print(f"{'N':>6} {'native (env-steps/s)':>22} {'sync (env-steps/s)':>20} {'ratio':>8}")
     for n in args.sizes:
-        fast = steps_per_second(native(n), args.steps, args.repeats)
-        slow = steps_per_second(sync(n), args.sync_steps, args.repeats)
+        fast = steps_per_second(native(n, args.observation), args.steps, args.repeats)
+        slow = steps_per_second(sync(n, args.observation), args.sync_steps, args.repeats)
         print(f"{n:>6} {fast:>22.3g} {slow:>20.3g} {fast / slow:>8.1f}")
     missing = [name for name in ("rotorpy", "torch", "stable_baselines3")
                if importlib.util.find_spec(name) is None]  # fmt: skip

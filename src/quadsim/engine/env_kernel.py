@@ -30,6 +30,12 @@ discretisation at the period, :func:`quadsim.physics.wind.dryden_discretisation`
 so the wind series has the Dryden spectrum at the control rate). Each vehicle
 carries its filter's state and its random stream's key (:func:`start_gusts`).
 Nothing is logged or measured.
+
+The vehicles observe the truth, or (a compile-time tag, a variant of its own) their
+onboard sensors or the ESKF's estimate from them: then each vehicle's sensors sample at
+the end of its period, with the period's inputs and wind, and the control sample flies
+on the estimate (:mod:`quadsim.engine.env_onboard`); the truth's variant compiles none
+of it.
 """
 
 from __future__ import annotations
