@@ -63,6 +63,7 @@ from quadsim.physics.sensors import FITTED, L_GPS, L_MOCAP, N_SENSOR_LOG, N_SENS
 #: The observations of the environments, by name: the code is the length of the loops' tag
 #: (the truth: 0, no sensor compiled; the IMU's readings: 1; the ESKF's estimate: 2).
 OBSERVATIONS = {"truth": 0, "imu": 1, "estimate": 2}
+#: The code of the estimate's observation: a tag at least this long runs the filter.
 ESTIMATING = OBSERVATIONS["estimate"]
 _GPS, _MOCAP = SLOTS["gps"], SLOTS["mocap"]
 _STATE = (0.0,) * N_STATE
@@ -71,7 +72,7 @@ _PHYS = (0.0,) * N_PHYS
 _SENSOR_STATE = (0.0,) * N_SENSOR_STATE
 _THREE = (0.0,) * 3
 _EIGHT = (0.0,) * 8
-#: The environments' compile-time model tag (quadsim.engine.env_kernel.GENERAL).
+#: The compile-time tag of the general model (every option may be on): the environments'.
 GENERAL = (0,)
 
 
@@ -216,7 +217,7 @@ def start_onboard(observing, plant, h, rows, x, measured, commands, winds, input
     """
     for i in range(rows.size):
         v = rows[i]
-        options = as_tuple(inputs.options[v], N_OPTION)
+        options = as_tuple(inputs.options[0], N_OPTION)  # one model: the first vehicle's
         vehicle = PlantStep(
             par=row(inputs.par, v, _PARAM), phys=row(inputs.phys, v, _PHYS), options=options,
             mixer=as_rows(inputs.mixer[v], 4, 4), integrator=options[layout.OPT_INTEGRATOR],
