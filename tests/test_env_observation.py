@@ -279,6 +279,9 @@ def test_the_vector_env_is_the_single_envs_bit_for_bit_observing_the_estimate():
         ({"observation": "imu", "scenario": {"sensors": noisy_sensors(),
                                              "estimator": {"type": "eskf"}}},
          "observation = 'imu': estimator.type = 'eskf'"),
+        ({"observation": "estimate", "scenario": {"sensors": noisy_sensors(),
+                                                  "estimator": {"type": "mekf"}}},
+         "observation = 'estimate': estimator.type = 'mekf'"),
     ],
 )  # fmt: skip
 def test_bad_observations_and_missing_sensors_are_refused_naming_the_key(keywords, message):

@@ -409,8 +409,8 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
     seeds, sensor_state, readings, history = (
         onboard.seeds, onboard.state, onboard.readings, onboard.history
     )  # fmt: skip
-    nominal, covariance, work, imu_held = (
-        onboard.nominal, onboard.covariance, onboard.work, onboard.held
+    nominal, covariance, work, imu_held, score = (
+        onboard.nominal, onboard.covariance, onboard.work, onboard.held, onboard.score
     )  # fmt: skip
     flown, position, no_log = onboard.flown_on, onboard.position, onboard.no_log
     blocks = (x.shape[0] + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
@@ -424,7 +424,7 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
             Vehicles(x=x, measured=measured, sample=sample, status=status, memory=memory),
             Onboard(
                 seeds=seeds, state=sensor_state, readings=readings, history=history,
-                nominal=nominal, covariance=covariance, work=work, held=imu_held,
+                nominal=nominal, covariance=covariance, work=work, held=imu_held, score=score,
                 flown_on=flown, position=position, no_log=no_log,
             ),
             lo, count, ENV_BLOCK,

@@ -42,6 +42,7 @@ from quadsim.control.estimation.kalman import WORK_EXTRA
 from quadsim.engine.estimating import (
     N_ESTIMATE_LOG,
     N_HELD,
+    N_SCORE,
     EstimatorArrays,
     estimate,
     hold_imu,
@@ -92,6 +93,9 @@ class Onboard(NamedTuple):
     covariance: np.ndarray  #: (N, 15, 15) its error covariance
     work: np.ndarray  #: (N, 25, 15) its scratch
     held: np.ndarray  #: (N, N_HELD) the IMU sample held for its next prediction
+    #: (N, N_SCORE) the filter's sums of its errors over the episode
+    #: (quadsim.engine.estimating.SCORE_NAMES)
+    score: np.ndarray
     #: (N, 12) the state the controllers fly on (layout.STATE_NAMES) from the estimate
     flown_on: np.ndarray
     #: (N, 3) the last position fix (GPS, else motion capture; m), kept over dropouts
@@ -110,7 +114,8 @@ def onboard_arrays(size: int, history_rows: int = 1) -> Onboard:
         nominal=np.zeros((size, NOMINAL_SIZE)),
         covariance=np.zeros((size, ERROR_SIZE, ERROR_SIZE)),
         work=np.zeros((size, ERROR_SIZE + WORK_EXTRA, ERROR_SIZE)),
-        held=np.zeros((size, N_HELD)), flown_on=np.zeros((size, N_STATE)),
+        held=np.zeros((size, N_HELD)), score=np.zeros((size, N_SCORE)),
+        flown_on=np.zeros((size, N_STATE)),
         position=np.zeros((size, 3)), no_log=np.empty((0, N_ESTIMATE_LOG)),
     )  # fmt: skip
 
@@ -118,7 +123,8 @@ def onboard_arrays(size: int, history_rows: int = 1) -> Onboard:
 def onboard_memory(history_rows: int) -> int:
     """Bytes of :class:`Onboard` per vehicle (8-byte numbers), for the fleet's memory check."""
     floats = (1 + N_SENSOR_STATE + N_SENSOR_LOG + history_rows * N_HISTORY + NOMINAL_SIZE
-              + ERROR_SIZE * (2 * ERROR_SIZE + WORK_EXTRA) + N_HELD + N_STATE + 3)  # fmt: skip
+              + ERROR_SIZE * (2 * ERROR_SIZE + WORK_EXTRA) + N_HELD + N_SCORE + N_STATE
+              + 3)  # fmt: skip
     return 8 * floats
 
 
@@ -176,7 +182,7 @@ def sample_onboard(observing, k, h, x, previous, command, wind, plant, inputs, o
     if len(observing) >= ESTIMATING:
         est = EstimatorArrays(
             nominal=onboard.nominal[v], P=onboard.covariance[v], work=onboard.work[v],
-            held=onboard.held[v], parameters=inputs.estimator_block[v],
+            held=onboard.held[v], score=onboard.score[v], parameters=inputs.estimator_block[v],
         )  # fmt: skip
         truth = (
             (x[layout.X], x[layout.Y], x[layout.Z]),

@@ -373,6 +373,7 @@ class Fleet:
         onboard.seeds[rows] = rows if seeds is None else np.asarray(seeds, dtype=np.int64)
         onboard.readings[rows] = np.nan
         onboard.history[rows] = 0.0
+        onboard.score[rows] = 0.0  # the filter's score is the episode's
         onboard.position[rows] = states[:, :3]  # the start's position until the first fix
         par = self._batch.par[rows]
         commands = np.zeros((rows.size, 8))
@@ -493,9 +494,10 @@ def onboard_model(options, observation: str):
             options, estimator=dataclasses.replace(options.estimator, type="eskf")
         )
     if options.estimator.type != "eskf":
+        # The attitude filters estimate no position or velocity for the observation.
         raise ValueError(f"observation = 'estimate': estimator.type = "
                          f"{options.estimator.type!r}; the environments observe the ESKF's "
-                         "estimate (estimator.type = 'eskf' or none)")  # fmt: skip
+                         "navigation estimate (estimator.type = 'eskf' or none)")  # fmt: skip
     return options
 
 
