@@ -59,7 +59,7 @@ from quadsim._jit.layout import (
 from quadsim._jit.rng import stream_key
 from quadsim._jit.tuples import all_finite, as_tuple, lane, row, store_lane, store_row
 from quadsim.control.custom import law_at
-from quadsim.engine.env_onboard import GENERAL, Onboard, flown_on, sample_onboard
+from quadsim.engine.env_onboard import GENERAL, flown_on, in_block, sample_onboard
 from quadsim.engine.inputs import vehicle_inputs
 from quadsim.engine.kernels import (
     SENSOR_STREAM,
@@ -397,7 +397,8 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
         The vehicles' states, measurements, samples (advanced by ``period.substeps``)
         and status.
     onboard : quadsim.engine.env_onboard.Onboard
-        The vehicles' onboard sensors and filters (any, zero rows, for the truth).
+        The vehicles' onboard sensors and filters (any, zero rows, for the truth, whose
+        blocks take none of it: :func:`~quadsim.engine.env_onboard.in_block`).
     """
     # The bundles' fields enter the parallel region alone, and the bundles are made again
     # inside it (numba 0.68, see batch_kernel).
@@ -422,10 +423,7 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
             Turbulence(on=gusty, dryden=dryden, gust=gust, keys=keys),
             Period(h=h, substeps=substeps, actions=actions, held=held),
             Vehicles(x=x, measured=measured, sample=sample, status=status, memory=memory),
-            Onboard(
-                seeds=seeds, state=sensor_state, readings=readings, history=history,
-                nominal=nominal, covariance=covariance, work=work, held=imu_held, score=score,
-                flown_on=flown, position=position, no_log=no_log,
-            ),
+            in_block(observing, seeds, sensor_state, readings, history, nominal, covariance, work,
+                     imu_held, score, flown, position, no_log),
             lo, count, ENV_BLOCK,
         )  # fmt: skip

@@ -128,6 +128,31 @@ def onboard_memory(history_rows: int) -> int:
     return 8 * floats
 
 
+def in_block(observing, seeds, state, readings, history, nominal, covariance, work, held, score,
+             flown_on, position, no_log):  # fmt: skip
+    """The :class:`Onboard` bundle a block of the kernel takes, from its fields (in its order):
+    None for the truth, whose blocks then take no array of it (each array a call takes costs
+    two atomic reference counts, and the kernel calls a block per 16 vehicles)."""
+    return Onboard(
+        seeds=seeds, state=state, readings=readings, history=history, nominal=nominal,
+        covariance=covariance, work=work, held=held, score=score, flown_on=flown_on,
+        position=position, no_log=no_log,
+    )  # fmt: skip
+
+
+@overload(in_block, inline="always")
+def _in_block(observing, seeds, state, readings, history, nominal, covariance, work, held,
+              score, flown_on, position, no_log):  # fmt: skip
+    if len(observing) == 0:
+
+        def none(observing, seeds, state, readings, history, nominal, covariance, work, held,
+                 score, flown_on, position, no_log):  # fmt: skip
+            return None
+
+        return none
+    return in_block
+
+
 def flown_on(observing, observed, onboard, v):
     """What vehicle v's controllers fly on at its control sample: the estimate's state
     (observing the estimate, :func:`sample_onboard` wrote it), else the truth ``observed``."""
