@@ -72,10 +72,12 @@ def _truth_observation(env) -> np.ndarray:
     episodes = env.unwrapped._episodes
     fleet = episodes.fleet
     obs = np.zeros_like(episodes.obs)
+    onboard = fleet.onboard
     observe_fleet(
-        fleet.x, fleet.euler, episodes.attitude == "matrix", 0, fleet.onboard,
-        episodes.target, episodes.target_velocity, episodes.action, fleet.status,
-        episodes._box[0], episodes._box[1], episodes._scales, obs,
+        fleet.x, fleet.euler, episodes.attitude == "matrix", 0, onboard.readings,
+        onboard.position, onboard.nominal, onboard.flown_on, episodes.target,
+        episodes.target_velocity, episodes.action, fleet.status, episodes._box[0],
+        episodes._box[1], episodes._scales, obs,
         np.zeros(fleet.size), np.zeros(fleet.size, dtype=bool),
     )  # fmt: skip
     return obs

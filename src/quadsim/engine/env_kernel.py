@@ -59,7 +59,7 @@ from quadsim._jit.layout import (
 from quadsim._jit.rng import stream_key
 from quadsim._jit.tuples import all_finite, as_tuple, lane, row, store_lane, store_row
 from quadsim.control.custom import law_at
-from quadsim.engine.env_onboard import GENERAL, flown_on, in_block, sample_onboard
+from quadsim.engine.env_onboard import GENERAL, fields_of, flown_on, in_block, sample_onboard
 from quadsim.engine.inputs import vehicle_inputs
 from quadsim.engine.kernels import (
     SENSOR_STREAM,
@@ -396,9 +396,8 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
     vehicles : Vehicles
         The vehicles' states, measurements, samples (advanced by ``period.substeps``)
         and status.
-    onboard : quadsim.engine.env_onboard.Onboard
-        The vehicles' onboard sensors and filters (any, zero rows, for the truth, whose
-        blocks take none of it: :func:`~quadsim.engine.env_onboard.in_block`).
+    onboard : quadsim.engine.env_onboard.Onboard or None
+        The vehicles' onboard sensors and filters; None for the truth.
     """
     # The bundles' fields enter the parallel region alone, and the bundles are made again
     # inside it (numba 0.68, see batch_kernel).
@@ -407,13 +406,8 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
     h, substeps, actions, held = period.h, period.substeps, period.actions, period.held
     x, measured, sample, status = vehicles.x, vehicles.measured, vehicles.sample, vehicles.status
     memory = vehicles.memory
-    seeds, sensor_state, readings, history = (
-        onboard.seeds, onboard.state, onboard.readings, onboard.history
-    )  # fmt: skip
-    nominal, covariance, work, imu_held, score = (
-        onboard.nominal, onboard.covariance, onboard.work, onboard.held, onboard.score
-    )  # fmt: skip
-    flown, position, no_log = onboard.flown_on, onboard.position, onboard.no_log
+    (seeds, sensor_state, readings, history, nominal, covariance, work, imu_held, score, flown,
+     position, no_log) = fields_of(onboard)  # fmt: skip
     blocks = (x.shape[0] + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
     for b in prange(blocks):
         lo = b * len(ENV_BLOCK)

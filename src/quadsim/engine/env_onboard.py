@@ -31,7 +31,7 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 from numba.extending import overload
 
 from quadsim._jit import layout
@@ -126,6 +126,24 @@ def onboard_memory(history_rows: int) -> int:
               + ERROR_SIZE * (2 * ERROR_SIZE + WORK_EXTRA) + N_HELD + N_SCORE + N_STATE
               + 3)  # fmt: skip
     return 8 * floats
+
+
+def fields_of(onboard):
+    """The fields of an :class:`Onboard` bundle, in its order; twelve None for None (the
+    truth's kernel takes no bundle: a bundle is typed field by field at every call)."""
+    return tuple(onboard) if onboard is not None else (None,) * len(Onboard._fields)
+
+
+@overload(fields_of, inline="always")
+def _fields_of(onboard):
+    if isinstance(onboard, types.NoneType):
+        return lambda onboard: (None, None, None, None, None, None, None, None, None, None, None,
+                                None)  # fmt: skip
+    return lambda onboard: (
+        onboard.seeds, onboard.state, onboard.readings, onboard.history, onboard.nominal,
+        onboard.covariance, onboard.work, onboard.held, onboard.score, onboard.flown_on,
+        onboard.position, onboard.no_log,
+    )  # fmt: skip
 
 
 def in_block(observing, seeds, state, readings, history, nominal, covariance, work, held, score,

@@ -332,9 +332,10 @@ class Episodes:
     def _observe(self) -> None:
         fleet = self.fleet
         with numba_threads(fleet.threads):
+            onboard = fleet.onboard
             observe_fleet(
                 fleet.x, fleet.euler, self.attitude == "matrix", OBSERVATIONS[self.observation],
-                fleet.onboard, self.target,
+                onboard.readings, onboard.position, onboard.nominal, onboard.flown_on, self.target,
                 self.target_velocity, self.action, fleet.status, self._box[0], self._box[1],
                 self._scales, self.obs, self.reward, self.terminated,
             )  # fmt: skip

@@ -92,8 +92,9 @@ def _observe_imu(obs, v, readings, position, target, previous_action):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def observe_fleet(x, euler, matrix, observing, onboard, target, target_velocity, previous_action,
-                  status, box_low, box_high, scales, obs, reward, terminated):  # fmt: skip
+def observe_fleet(x, euler, matrix, observing, readings, position, nominal, flown, target,
+                  target_velocity, previous_action, status, box_low, box_high, scales, obs,
+                  reward, terminated):  # fmt: skip
     """Observations, rewards and terminations of every vehicle (see the module docstring).
 
     Parameters
@@ -105,8 +106,11 @@ def observe_fleet(x, euler, matrix, observing, onboard, target, target_velocity,
         the quaternion).
     observing : int
         What is observed: a code of :data:`quadsim.engine.env_onboard.OBSERVATIONS`.
-    onboard : quadsim.engine.env_onboard.Onboard
-        The vehicles' onboard sensors and filters (read observing them).
+    readings, position, nominal, flown : numpy.ndarray
+        The fields of the vehicles' :class:`quadsim.engine.env_onboard.Onboard` they are
+        observed from (its ``readings``, ``position``, ``nominal`` and ``flown_on``; read
+        observing the sensors): arrays, not the bundle, which a call would type field by
+        field.
     target, target_velocity : numpy.ndarray
         (N, 3) where each vehicle should be (m) and how fast it should move (m/s).
     previous_action : numpy.ndarray
@@ -120,10 +124,6 @@ def observe_fleet(x, euler, matrix, observing, onboard, target, target_velocity,
     obs, reward, terminated : numpy.ndarray
         (N, size) float32, (N,) float64 and (N,) bool, written.
     """
-    # The bundle's fields enter the parallel region alone (numba 0.68, see batch_kernel).
-    readings, position, nominal, flown = (
-        onboard.readings, onboard.position, onboard.nominal, onboard.flown_on
-    )  # fmt: skip
     for v in prange(x.shape[0]):
         row = x[v]
         q, rates = _attitude(row, euler)

@@ -452,7 +452,8 @@ class Fleet:
                     x=self.x, measured=self.measured, sample=self.sample, status=self.status,
                     memory=self.memory,
                 ),
-                self.onboard,
+                # None for the truth: a bundle passed is typed field by field at every call.
+                self.onboard if self.observation != "truth" else None,
             )  # fmt: skip
 
 
