@@ -218,8 +218,9 @@ def sample_onboard(observing, k, h, x, previous, command, wind, plant, inputs, o
     observed = observe(x, previous)
     state = start_sensors(block, keys) if k == 0 else row(onboard.state, v, _SENSOR_STATE)
     state = sense(k, t, h, x, observed, state, block, keys, readings, history)
-    state = sense_accelerometer(k, t, h, x, observed, command, wind, plant, state, block, keys,
-                                readings)  # fmt: skip
+    mixer_inv = as_rows(inputs.mixer_inv[v], 4, 4)  # the ideal actuator's rotor speeds
+    state = sense_accelerometer(k, t, h, x, observed, command, wind, plant, mixer_inv, state,
+                                block, keys, readings)  # fmt: skip
     store_row(onboard.state, v, state)
     sample = reading_row(block, k, readings)
     if len(observing) >= ESTIMATING:
