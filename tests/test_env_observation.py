@@ -281,9 +281,6 @@ def test_the_vector_env_is_the_single_envs_bit_for_bit_observing_the_estimate():
         ({"observation": "imu", "scenario": {"sensors": noisy_sensors(),
                                              "estimator": {"type": "eskf"}}},
          "observation = 'imu': estimator.type = 'eskf'"),
-        ({"observation": "estimate", "scenario": {"sensors": noisy_sensors(),
-                                                  "estimator": {"type": "mekf"}}},
-         "observation = 'estimate': estimator.type = 'mekf'"),
     ],
 )  # fmt: skip
 def test_bad_observations_and_missing_sensors_are_refused_naming_the_key(keywords, message):
@@ -295,3 +292,31 @@ def test_the_truths_observation_keeps_no_onboard_arrays():
     env = QuadsimEnv("Hover", scenario={"sensors": noisy_sensors()})
     assert env.fleet.observation == "truth" and env.fleet.onboard.nominal.shape[0] == 0
     assert env.observation_space.shape == (22,)
+
+
+@pytest.mark.parametrize("estimator", ["mahony", "mekf"])
+def test_an_attitude_filters_estimate_is_its_attitude_and_the_true_position(estimator):
+    """The attitude filters estimate no position: the observation's position and velocity
+    are the truth's, its attitude the filter's (mekf.Q_AT ...), its rates the controlled
+    state's; check_env passes, and no position sensor is needed."""
+    scenario = {"sensors": {"imu": {"rate": 100.0, "gyroscope": {"turn_on_bias": 0.01}}},
+                "estimator": {"type": estimator, "initial_attitude_std": 0.02}}  # fmt: skip
+    made = gymnasium.make("quadsim/Hover-v0", observation="estimate", scenario=scenario)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(made.unwrapped)
+    assert [str(w.message) for w in caught] == []
+    env = made.unwrapped
+    env.reset(seed=3)
+    for _ in range(30):
+        obs, _, _, _, _ = env.step(env.hover_action)
+    onboard = env.fleet.onboard
+    assert onboard.nominal.shape[1] == 7
+    truth = _truth_observation(env)[0]
+    np.testing.assert_array_equal(obs[:6], truth[:6])
+    # The attitude is the filter's, off the truth by its error (the matrix entries 6-14):
+    # degrees, for an accelerometer reads a multirotor's thrust, not its tilt, while the
+    # episode's start tilt is flown off (docs/estimation.md, "On an attitude filter").
+    R = _quaternion_to_matrix(onboard.nominal[0, :4]).reshape(-1).astype(np.float32)
+    np.testing.assert_allclose(obs[6:15], R, atol=1e-6)
+    assert 1e-5 < np.abs(obs[6:15] - truth[6:15]).max() < 0.5

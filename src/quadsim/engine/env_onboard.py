@@ -37,6 +37,7 @@ from numba.extending import overload
 from quadsim._jit import layout
 from quadsim._jit.layout import N_OPTION, N_PARAM, N_PHYS, N_STATE
 from quadsim._jit.tuples import as_rows, as_tuple, row, store_row
+from quadsim.control.estimation.config import E
 from quadsim.control.estimation.eskf import ERROR_SIZE, NOMINAL_SIZE
 from quadsim.control.estimation.kalman import WORK_EXTRA
 from quadsim.engine.estimating import (
@@ -45,6 +46,7 @@ from quadsim.engine.estimating import (
     N_SCORE,
     EstimatorArrays,
     estimate,
+    estimator_arrays,
     hold_imu,
 )
 from quadsim.engine.plant import PlantStep, observe
@@ -89,7 +91,9 @@ class Onboard(NamedTuple):
     #: or a dropout); a sensor's columns hold its last sample between its samples
     readings: np.ndarray
     history: np.ndarray  #: (N, rows, N_HISTORY) the recent truth that late sensors read
-    nominal: np.ndarray  #: (N, NOMINAL_SIZE) the ESKF's nominal state (eskf.P_AT ...)
+    #: (N, 16) the ESKF's nominal state (eskf.P_AT ...), or (N, 7) an attitude filter's
+    #: quaternion and gyroscope bias (mekf.Q_AT ...)
+    nominal: np.ndarray
     covariance: np.ndarray  #: (N, 15, 15) its error covariance
     work: np.ndarray  #: (N, 25, 15) its scratch
     held: np.ndarray  #: (N, N_HELD) the IMU sample held for its next prediction
@@ -103,17 +107,20 @@ class Onboard(NamedTuple):
     no_log: np.ndarray  #: (0, N_ESTIMATE_LOG): the filter logs nothing
 
 
-def onboard_arrays(size: int, history_rows: int = 1) -> Onboard:
+def onboard_arrays(size: int, history_rows: int = 1, estimator=None) -> Onboard:
     """Fresh :class:`Onboard` arrays of ``size`` vehicles (0 for an observation of the truth)
     whose late sensors read ``history_rows`` samples back
-    (:func:`quadsim.physics.sensors.history_rows`)."""
+    (:func:`quadsim.physics.sensors.history_rows`), their filters' sized for the estimator
+    block ``estimator`` (the ESKF's without one)."""
+    one = estimator_arrays(np.zeros(E.size) if estimator is None else estimator)
+    nominal_size, error_size = one.nominal.size, one.P.shape[0]
     return Onboard(
         seeds=np.zeros(size, dtype=np.int64), state=np.zeros((size, N_SENSOR_STATE)),
         readings=np.full((size, 1, N_SENSOR_LOG), np.nan),
         history=np.zeros((size, history_rows, N_HISTORY)),
-        nominal=np.zeros((size, NOMINAL_SIZE)),
-        covariance=np.zeros((size, ERROR_SIZE, ERROR_SIZE)),
-        work=np.zeros((size, ERROR_SIZE + WORK_EXTRA, ERROR_SIZE)),
+        nominal=np.zeros((size, nominal_size)),
+        covariance=np.zeros((size, error_size, error_size)),
+        work=np.zeros((size, *one.work.shape)),
         held=np.zeros((size, N_HELD)), score=np.zeros((size, N_SCORE)),
         flown_on=np.zeros((size, N_STATE)),
         position=np.zeros((size, 3)), no_log=np.empty((0, N_ESTIMATE_LOG)),

@@ -43,7 +43,8 @@ import numpy as np
 from numba import njit, prange
 
 from quadsim._jit import layout
-from quadsim.control.estimation.eskf import P_AT, Q_AT, V_AT
+from quadsim.control.estimation import mekf
+from quadsim.control.estimation.eskf import NOMINAL_SIZE, P_AT, Q_AT, V_AT
 from quadsim.engine.env_onboard import OBSERVATIONS
 from quadsim.physics.dynamics import quaternion_from_euler, quaternion_to_rotation
 from quadsim.physics.sensors import L_ACCEL, L_GYRO
@@ -139,7 +140,13 @@ def observe_fleet(x, euler, matrix, observing, readings, position, nominal, flow
         else:
             # The truth's quaternion is observed only: the estimate's may take its place.
             seen_p, seen_v, seen_rates = ep, ev, rates
-            if observing == _ESTIMATE:
+            if observing == _ESTIMATE and nominal.shape[1] != NOMINAL_SIZE:
+                # An attitude filter's (mekf.Q_AT ...): its attitude and rates, the true
+                # position and velocity, which it does not estimate.
+                q = (nominal[v, mekf.Q_AT], nominal[v, mekf.Q_AT + 1], nominal[v, mekf.Q_AT + 2],
+                     nominal[v, mekf.Q_AT + 3])  # fmt: skip
+                seen_rates = (flown[v, layout.P], flown[v, layout.Q], flown[v, layout.R])
+            elif observing == _ESTIMATE:
                 seen_p = (nominal[v, P_AT] - target[v, 0], nominal[v, P_AT + 1] - target[v, 1],
                           nominal[v, P_AT + 2] - target[v, 2])  # fmt: skip
                 seen_v = (nominal[v, V_AT] - target_velocity[v, 0],

@@ -259,7 +259,8 @@ class Fleet:
         self._observing = switch_tag(OBSERVATIONS[observation])
         #: The vehicles' onboard sensors and filters (quadsim.engine.env_onboard.Onboard;
         #: zero rows observing the truth).
-        self.onboard = onboard_arrays(size if observation != "truth" else 0, max(rows, 1))
+        self.onboard = onboard_arrays(size if observation != "truth" else 0, max(rows, 1),
+                                      arrays.estimator_block)  # fmt: skip
         self._batch = BatchInputs.repeated(arrays, scenario, int(size))
         self._inputs = inputs_of(self._batch, self._batch.steps)
         self._tables = arrays.tables
@@ -485,20 +486,17 @@ def onboard_model(options, observation: str):
             raise ValueError(f"observation = 'imu': {error}; or observe the estimate "
                              "(observation = 'estimate')") from None  # fmt: skip
         return options
-    if "gps" not in fitted and "mocap" not in fitted:
-        raise ValueError(
-            "observation = 'estimate': the ESKF needs a position source, and the scenario "
-            "fits neither [sensors.gps] nor [sensors.mocap]"
-        )
     if options.estimator.type == "truth":
         options = dataclasses.replace(
             options, estimator=dataclasses.replace(options.estimator, type="eskf")
         )
-    if options.estimator.type != "eskf":
-        # The attitude filters estimate no position or velocity for the observation.
-        raise ValueError(f"observation = 'estimate': estimator.type = "
-                         f"{options.estimator.type!r}; the environments observe the ESKF's "
-                         "navigation estimate (estimator.type = 'eskf' or none)")  # fmt: skip
+    # An attitude filter (mahony, mekf) needs the IMU alone: its observation's position and
+    # velocity are the truth's.
+    if options.estimator.type == "eskf" and "gps" not in fitted and "mocap" not in fitted:
+        raise ValueError(
+            "observation = 'estimate': the ESKF needs a position source, and the scenario "
+            "fits neither [sensors.gps] nor [sensors.mocap]"
+        )
     return options
 
 
