@@ -54,12 +54,12 @@ from quadsim.engine.sensing import (
     ESTIMATOR_KEY,
     N_HISTORY,
     due,
+    navigation_truth,
     reading_row,
     sense,
     sense_accelerometer,
     sensor_keys,
     start_sensors,
-    truth_quaternion,
 )
 from quadsim.physics.sensors import FITTED, L_GPS, L_MOCAP, N_SENSOR_LOG, N_SENSOR_STATE, SLOTS
 
@@ -235,11 +235,7 @@ def sample_onboard(observing, k, h, x, previous, command, wind, plant, inputs, o
             nominal=onboard.nominal[v], P=onboard.covariance[v], work=onboard.work[v],
             held=onboard.held[v], score=onboard.score[v], parameters=inputs.estimator_block[v],
         )  # fmt: skip
-        truth = (
-            (x[layout.X], x[layout.Y], x[layout.Z]),
-            (x[layout.VX], x[layout.VY], x[layout.VZ]),
-            truth_quaternion(x, observed),
-        )
+        truth = navigation_truth(x, observed)
         state_flown = estimate(k, t, h, plant.par[layout.PAR_G], truth, previous, est, block,
                                readings, keys[ESTIMATOR_KEY], onboard.no_log)  # fmt: skip
         # Held after the prediction above, which used the last sample's.

@@ -22,11 +22,11 @@ from quadsim.engine.sensing import (
     ESTIMATOR_KEY,
     N_HISTORY,
     due,
+    navigation_truth,
     reading_row,
     sense,
     sense_accelerometer,
     start_sensors,
-    truth_quaternion,
 )
 from quadsim.physics.sensors import DELAY, FITTED, N_SENSOR_LOG, SLOTS
 
@@ -75,11 +75,7 @@ def before_control(general, k, t, h, x, observed, measured, state, plant, setup,
     if not setup.estimating:
         return state, observed
     if due(block, _IMU, k):
-        truth = (
-            (x[layout.X], x[layout.Y], x[layout.Z]),
-            (x[layout.VX], x[layout.VY], x[layout.VZ]),
-            truth_quaternion(x, observed),
-        )
+        truth = navigation_truth(x, observed)
         measured = estimate(k, t, h, plant.par[layout.PAR_G], truth, measured, out.estimator,
                             block, out.readings, keys[ESTIMATOR_KEY], out.estimate)  # fmt: skip
     return state, measured

@@ -132,6 +132,17 @@ def truth_quaternion(x, observed):
 
 
 @njit(cache=True, inline="always")
+def navigation_truth(x, observed):
+    """(position, velocity, quaternion) of the plant state ``x`` (m, m/s, body to Earth):
+    what an estimator starts from and is scored against."""
+    return (
+        (x[layout.X], x[layout.Y], x[layout.Z]),
+        (x[layout.VX], x[layout.VY], x[layout.VZ]),
+        truth_quaternion(x, observed),
+    )
+
+
+@njit(cache=True, inline="always")
 def _angular_acceleration(x, derivative):
     """ω̇ (rad/s², body) from the plant derivative of either body."""
     if len(x) == layout.N_EULER_PLANT:

@@ -31,7 +31,7 @@ from quadsim.control.estimation.eskf import BA_AT, BG_AT, P_AT, Q_AT, V_AT, eskf
 from quadsim.control.estimation.parameters import EskfNoise
 from quadsim.control.estimation.replay import Aiding, eskf_replay
 from quadsim.logs import ulog
-from quadsim.logs.importing import local_fixes
+from quadsim.logs.importing import first_fix, local_fixes
 from quadsim.logs.resample import GAP_PERIODS, median_period, resample, resample_attitude
 from quadsim.physics.dynamics import quaternion_to_rotation
 
@@ -148,7 +148,7 @@ def replay_eskf(log: ulog.FlightLog) -> EstimateReplay:
     accel, gyro = series["accelerometer"], series["gyroscope"]
     fixes = series["gps"]
     local = local_fixes(fixes.values)
-    start = max(accel.t[0], fixes.t[np.flatnonzero(np.all(np.isfinite(local), axis=1))[0]])
+    start = max(accel.t[0], fixes.t[first_fix(fixes.values)])
     keep = accel.t >= start
     t = accel.t[keep]
     dt = median_period(t)

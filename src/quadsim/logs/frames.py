@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from quadsim.physics.dynamics import euler_from_quaternion
+
 #: The reflection T = diag(1, -1, -1) as the factors of each axis.
 FLIP = np.array([1.0, -1.0, -1.0])
 #: What it does to a quaternion (qw, qx, qy, qz).
@@ -41,3 +43,9 @@ def body_vectors(values: np.ndarray) -> np.ndarray:
 def attitudes(quaternions: np.ndarray) -> np.ndarray:
     """PX4's attitude quaternions (n, 4), FRD body to NED, as quadsim's, body to Earth."""
     return np.asarray(quaternions, dtype=float) * QUATERNION_FLIP
+
+
+def euler_angles(qw, qx, qy, qz) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Roll, pitch and yaw (rad) of quadsim's quaternions, given as arrays of their
+    components: the flight's own function element by element (NaN rows stay NaN)."""
+    return np.vectorize(euler_from_quaternion, otypes=[float] * 3)(qw, qx, qy, qz)

@@ -28,9 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from quadsim.io.run_folder import RUN_FILE, SENSORS_FILE, TRAJECTORY_FILE, write_columns, write_json
-from quadsim.logs import ulog
+from quadsim.logs import frames, ulog
 from quadsim.logs.resample import GAP_PERIODS, median_period, resample, resample_attitude
-from quadsim.physics.dynamics import euler_from_quaternion
 
 #: The motors' commands and the setpoints, one row per clock tick.
 INPUTS_FILE = "inputs.csv"
@@ -82,6 +81,11 @@ def _motors(series: ulog.Series, parameters: dict) -> np.ndarray:
 WGS84_A, WGS84_E2 = 6378137.0, 6.69437999014e-3
 
 
+def first_fix(fixes: np.ndarray) -> int:
+    """The row of the first complete GPS fix (every component finite)."""
+    return int(np.flatnonzero(np.all(np.isfinite(fixes), axis=1))[0])
+
+
 def local_fixes(fixes: np.ndarray) -> np.ndarray:
     """GPS fixes (n, 3) of latitude, longitude (deg) and altitude (m) as positions (n, 3) in
     quadsim's local frame (north, west, up; m) from the first fix.
@@ -94,7 +98,7 @@ def local_fixes(fixes: np.ndarray) -> np.ndarray:
     d² / 2R: 2 cm at 500 m.
     """
     fixes = np.asarray(fixes, dtype=float)
-    first = fixes[np.flatnonzero(np.all(np.isfinite(fixes), axis=1))[0]]
+    first = fixes[first_fix(fixes)]
     lat0 = np.radians(first[0])
     w = 1.0 - WGS84_E2 * np.sin(lat0) ** 2
     meridian, vertical = WGS84_A * (1.0 - WGS84_E2) / w**1.5, WGS84_A / np.sqrt(w)
@@ -159,9 +163,7 @@ def import_log(
     trajectory = tables["trajectory"]
     if "qw" in trajectory:
         q = [trajectory[c] for c in ("qw", "qx", "qy", "qz")]
-        # The flight's own function, element by element (NaN where the attitude is missing).
-        euler = np.vectorize(euler_from_quaternion, otypes=[float, float, float])(*q)
-        angles = dict(zip(("phi", "theta", "psi"), euler, strict=True))
+        angles = dict(zip(("phi", "theta", "psi"), frames.euler_angles(*q), strict=True))
         # Yaw continuous across ±π, as a simulated flight's.
         angles["psi"] = _unwrapped(angles["psi"])
         # The Euler columns first, as quadsim run writes them; the quaternion after.
@@ -237,7 +239,7 @@ def _gps_origin(log: ulog.FlightLog) -> dict | None:
     if "gps" not in log.series:
         return None
     fixes = log.series["gps"].values
-    first = fixes[np.flatnonzero(np.all(np.isfinite(fixes), axis=1))[0]]
+    first = fixes[first_fix(fixes)]
     return dict(zip(("latitude", "longitude", "altitude"), map(float, first), strict=True))
 
 

@@ -32,7 +32,7 @@ import numpy as np
 
 from quadsim.io.toml_input import read_toml
 from quadsim.logs import frames
-from quadsim.physics.dynamics import euler_from_quaternion, quaternion_from_euler
+from quadsim.physics.dynamics import quaternion_from_euler
 
 
 def _triples(*names: str) -> tuple[tuple[str, str, str], ...]:
@@ -180,8 +180,7 @@ def read_table_log(path: str | Path, mapping: dict) -> dict[str, dict]:
                 values.update(zip(four, turned.T, strict=True))
     if "qw" in values and (mapping["frame"] == "ned" or not {"phi", "theta", "psi"} <= set(values)):
         # The Euler angles of the (turned) attitude, by quadsim's convention.
-        euler = np.vectorize(euler_from_quaternion, otypes=[float] * 3)(
-            *(values[c] for c in ("qw", "qx", "qy", "qz")))  # fmt: skip
+        euler = frames.euler_angles(*(values[c] for c in ("qw", "qx", "qy", "qz")))
         values.update(zip(("phi", "theta", "psi"), euler, strict=True))
     tables = {}
     for kind, names in COLUMNS.items():
