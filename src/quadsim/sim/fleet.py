@@ -204,8 +204,8 @@ class Fleet:
     observation : str
         A key of :data:`quadsim.engine.env_onboard.OBSERVATIONS`: ``"truth"`` (no onboard
         sensor sampled), ``"imu"`` (the scenario's onboard sensors sampled at every
-        control sample) or ``"estimate"`` (and the ESKF run on them; the controllers of
-        the action modes fly on its estimate). See :func:`onboard_model`.
+        control sample) or ``"estimate"`` (and the estimator run on them, the ESKF by default;
+        the controllers of the action modes fly on its estimate). See :func:`onboard_model`.
 
     Raises
     ------
@@ -460,10 +460,10 @@ class Fleet:
 
 def onboard_model(options, observation: str):
     """The model options of a fleet observing ``observation``: the truth and the IMU fly
-    on the truth (an ``[estimator]`` refused), the estimate on the ESKF (the estimator
-    ``"eskf"``, its initial uncertainty the scenario's, when the scenario gives none),
-    which needs ``[sensors.imu]`` and a position source (``[sensors.gps]`` or
-    ``[sensors.mocap]``); ``"imu"`` needs ``[sensors.imu]``.
+    on the truth (an ``[estimator]`` refused), the estimate on the scenario's estimator
+    (``"eskf"`` when it gives none, which needs ``[sensors.imu]`` and a position source,
+    ``[sensors.gps]`` or ``[sensors.mocap]``; an attitude filter, ``"mahony"`` or
+    ``"mekf"``, the IMU alone); ``"imu"`` needs ``[sensors.imu]``.
 
     Raises
     ------
