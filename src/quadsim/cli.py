@@ -376,6 +376,10 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     vehicles.add_argument("name", nargs="?", metavar="NAME", help="one vehicle")
+    vehicles.add_argument(
+        "--file", default=None, metavar="FILE.toml",
+        help="a vehicle file of the library's format (one quadsim identify wrote), not NAME",
+    )  # fmt: skip
     schema = commands.add_parser(
         "schema",
         help="write the JSON Schema of scenario files, for editors",
@@ -516,6 +520,13 @@ def _run_allan(args: argparse.Namespace) -> int:
 def _run_vehicles(args) -> int:
     from quadsim.report import vehicles
 
+    if args.file is not None:
+        from quadsim.physics.vehicles import read_vehicle_file
+
+        if args.name is not None:
+            raise ValueError("vehicles: give NAME or --file, not both")
+        print(vehicles.format_vehicle(read_vehicle_file(args.file)))
+        return 0
     print(vehicles.format_list() if args.name is None else vehicles.format_vehicle(args.name))
     return 0
 

@@ -96,6 +96,14 @@ VEHICLE = Table(
             default="script",
             default_doc='`"script"`; `"none"` when all eight parameters below are given',
         ),
+        Key(
+            "file",
+            "string",
+            "a vehicle file in the library's format (docs/vehicles.md; `quadsim identify` "
+            "writes one), relative to this file: flown as a library vehicle is, with its frame, "
+            "rotors and drag. Not with `preset`",
+            sweep=False,
+        ),
         # The physical ranges of VehicleParams (PARAM_RANGES, declared there once): beyond
         # them a later computation (1/I, the hover speed, the animation's scene) overflows.
         *(

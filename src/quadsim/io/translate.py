@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 from quadsim._jit import layout
 from quadsim._util import declare
@@ -60,12 +61,27 @@ MODIFIED_SUFFIX = "-modified"
 TRAJECTORY_KEYS = schema.TRAJECTORY.names
 
 
+def library_vehicle(source: str, vehicle: FileTable) -> vehicles.Vehicle | None:
+    """The library vehicle the ``[vehicle]`` table flies: its ``file``'s (relative to the
+    scenario file) or its ``preset``'s (a seed preset's too); None for ``preset = "none"``."""
+    if "file" not in vehicle:
+        return vehicles.library().get(vehicle.get("preset"))
+    if "preset" in vehicle:
+        raise vehicle.error("file", "give a preset or a file, not both")
+    try:
+        return vehicles.read_vehicle_file(Path(source).parent / vehicle.get("file"))
+    except ValueError as error:
+        raise vehicle.error("file", str(error)) from None
+
+
 def read_preset(source: str, vehicle: FileTable, controller: FileTable) -> Preset:
-    """Vehicle, gains and thrust law: a preset, its overrides, or a vehicle given in full."""
+    """Vehicle, gains and thrust law: a preset, its overrides, a vehicle file's, or a vehicle
+    given in full."""
     given = {field: vehicle.get(field) for field in layout.PARAM_FIELDS if field in vehicle}
     complete = len(given) == len(layout.PARAM_FIELDS)
+    from_file = library_vehicle(source, vehicle) if "file" in vehicle else None
     base_name = vehicle.get("preset", PRESET_NONE if complete else DEFAULT_PRESET)
-    custom = base_name == PRESET_NONE
+    custom = from_file is None and base_name == PRESET_NONE
     if custom:
         missing = [field for field in layout.PARAM_FIELDS if field not in given]
         if missing:
@@ -77,7 +93,7 @@ def read_preset(source: str, vehicle: FileTable, controller: FileTable) -> Prese
         base = preset(DEFAULT_PRESET)
         values = given
     else:
-        base = vehicles.vehicle(base_name).preset
+        base = (from_file or vehicles.vehicle(base_name)).preset
         values = {**vars(base.vehicle), **given}
     # Checked here, where the keys are known (each key's range is the schema's): an override
     # of one moment (a Crazyflie with Ix = 1) can break the inequality with the library's others.
@@ -321,7 +337,7 @@ def read_options(
 
     # A library vehicle's own frame, rotors, drag and ground are the defaults of the keys the
     # file leaves out; the seed's presets keep the schema's (the seed's model).
-    chosen = vehicles.library().get(vehicle.get("preset"))
+    chosen = library_vehicle(source, vehicle)
     real = chosen is not None and not chosen.ideal
 
     def own(table: FileTable, key: str, value=None):

@@ -35,11 +35,14 @@ leaves out (:meth:`Vehicle.sensor`).
 
 from __future__ import annotations
 
+import functools
 import math
+import os
 import tomllib
 from dataclasses import dataclass, fields
 from functools import cache
 from importlib import resources
+from pathlib import Path
 
 from quadsim._util import declare
 from quadsim.physics.mixer import FRAMES
@@ -392,6 +395,37 @@ def library() -> dict[str, Vehicle]:
             name = item.name.removesuffix(".toml")
             vehicles[name] = parse_vehicle(name, tomllib.loads(item.read_text("utf-8")))
     return vehicles
+
+
+def read_vehicle_file(path: str | os.PathLike) -> Vehicle:
+    """The vehicle of a file in the library's format (``quadsim identify`` writes one), named
+    by the file's stem.
+
+    Read again only when the file changes (its size and modification time): a sweep loads a
+    scenario per flight.
+
+    Raises
+    ------
+    ValueError
+        In one line: a file that cannot be read or parsed, or what :func:`parse_vehicle`
+        refuses, the file named.
+    """
+    path = Path(path)
+    try:
+        status = path.stat()
+    except OSError as error:
+        raise ValueError(f"{str(path)!r}: {error.strerror or error}") from None
+    return _vehicle_file(str(path.resolve()), status.st_size, status.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=64)
+def _vehicle_file(path: str, size: int, mtime: int) -> Vehicle:
+    """:func:`read_vehicle_file` of a resolved path at one size and modification time."""
+    try:
+        document = tomllib.loads(Path(path).read_text("utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
+        raise ValueError(f"{path!r}: {error}") from None
+    return parse_vehicle(Path(path).stem, document)
 
 
 def vehicle(name: str) -> Vehicle:

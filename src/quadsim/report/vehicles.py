@@ -83,15 +83,16 @@ def _entry_lines(section: str, key: str, entry: Value) -> list[str]:
     return lines
 
 
-def format_vehicle(name: str) -> str:
-    """Every value of vehicle ``name`` with its source, as ``quadsim vehicles NAME`` prints.
+def format_vehicle(name: str | Vehicle) -> str:
+    """Every value of vehicle ``name`` (or of a :class:`~quadsim.physics.vehicles.Vehicle`,
+    a file's) with its source, as ``quadsim vehicles NAME`` prints.
 
     Raises
     ------
     ValueError
         If there is no such vehicle (with the nearest name).
     """
-    v = vehicle(name)
+    v = name if isinstance(name, Vehicle) else vehicle(name)
     lines = [f"{v.name}: {v.title}", f"frame {v.frame!r}"]
     lines += textwrap.wrap(v.note, 96)
     for section in _SHOWN:
