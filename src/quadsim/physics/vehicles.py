@@ -64,7 +64,7 @@ from quadsim.physics.sensor_config import SENSORS
 SECTIONS = {
     "vehicle": {f.name: True for f in fields(VehicleParams)},
     "actuator": {"min_speed": True, "max_speed": True, "time_constant": True,
-                 "rotor_inertia": False},
+                 "rotor_inertia": False, "thrust_curve": False},
     "aerodynamics": {"linear_drag": True, "quadratic_drag": True},
     "gains": {f.name: True for f in fields(PDGains)},
 }  # fmt: skip
@@ -72,7 +72,7 @@ SECTIONS = {
 UNITS = {
     "mass": "kg", "arm_length": "m", "thrust_factor": "N s²", "torque_factor": "N m s²",
     "Ix": "kg m²", "Iy": "kg m²", "Iz": "kg m²", "g": "m/s²",
-    "min_speed": "rad/s", "max_speed": "rad/s", "time_constant": "s", "rotor_inertia": "kg m²",
+    "min_speed": "rad/s", "max_speed": "rad/s", "time_constant": "s", "rotor_inertia": "kg m²", "thrust_curve": "",
     "linear_drag": "N s/m", "quadratic_drag": "N s²/m²",
     "kp_z": "1/s²", "kd_z": "1/s", "kp_phi": "N m/rad", "kp_theta": "N m/rad",
     "kp_psi": "N m/rad", "kd_phi": "N m s/rad", "kd_theta": "N m s/rad", "kd_psi": "N m s/rad",
