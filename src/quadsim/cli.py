@@ -466,7 +466,76 @@ def build_parser() -> argparse.ArgumentParser:
         "--rate", type=float, default=None, metavar="HZ",
         help="the common clock's rate (default: the fastest series', the IMU's on PX4)",
     )  # fmt: skip
+    identify = commands.add_parser(
+        "identify",
+        help="fit a vehicle file to a flight log",
+        description=(
+            "Fit what a flight log determines of a vehicle (the thrust and its curve, the roll, "
+            "pitch and yaw effectiveness, the linear drag, the motors' lag where the log is "
+            "fast enough) by least squares on the first 70 %% of its airborne samples, write "
+            "the vehicle file (each value citing the log or, where the log cannot determine "
+            "it, the base vehicle, saying why), and replay the model on the other 30 %% with "
+            "the base vehicle and the fitted one: the prediction error by horizon "
+            "(docs/flight-logs.md). Exit status 2 for bad input."
+        ),
+    )
+    identify.add_argument(
+        "log", metavar="LOG", help="a run folder of quadsim log, or a PX4 ULog (.ulg)"
+    )
+    identify.add_argument(
+        "--vehicle", required=True, metavar="NAME|FILE",
+        help="the vehicle to start from: a library vehicle (quadsim vehicles) or a vehicle file",
+    )  # fmt: skip
+    identify.add_argument(
+        "--out", required=True, metavar="FILE.toml",
+        help="the vehicle file to write; replaces only one quadsim identify wrote",
+    )  # fmt: skip
+    identify.add_argument(
+        "--mass", type=float, default=None, metavar="KG",
+        help="the vehicle's mass (default the base vehicle's): the thrust is fitted from it",
+    )  # fmt: skip
+    identify.add_argument(
+        "--figure", default=None, metavar="FILE.png",
+        help="also draw the replay error by horizon, before and after, into this figure",
+    )  # fmt: skip
     return parser
+
+
+def _run_identify(args: argparse.Namespace) -> int:
+    from quadsim.logs.fitted_vehicle import identify_log
+    from quadsim.report.log_figures import (
+        is_replay_figure,
+        replay_error_figure,
+        write_replay_figure,
+    )
+
+    start = time.perf_counter()
+    figure = None if args.figure is None else Path(args.figure)
+    if figure is not None and (
+        figure.suffix != ".png" or (figure.exists() and not is_replay_figure(figure))
+    ):
+        raise ValueError(
+            f"--figure: {args.figure!r} must be a new .png file or one quadsim identify wrote"
+        )
+    argv = "quadsim identify " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "quadsim identify"
+    done = identify_log(args.log, args.vehicle, args.out, mass=args.mass, argv=argv)
+    found = done.identification
+    print(f"fitted on {found.samples} samples, t = {found.fit_span[0]:.3f} to "
+          f"{found.fit_span[1]:.3f} s")  # fmt: skip
+    for estimate in found.estimates.values():
+        mark = "fitted" if estimate.determined else "kept  "
+        print(f"  {mark} {estimate.name} = {estimate.value:.6g}   ({estimate.reason})")
+    if done.validation_error is not None:
+        print(f"no validation: {done.validation_error}")
+    else:
+        print(f"replay on the held-out part ({done.after.starts.size} windows), RMS error:")
+        print("before (the base vehicle):\n" + done.before.table())
+        print("after (the fitted vehicle):\n" + done.after.table())
+        if figure is not None:
+            write_replay_figure(replay_error_figure(done.before, done.after), figure)
+            print(f"wrote {figure}")
+    print(f"wrote {done.path} in {time.perf_counter() - start:.1f} s")
+    return 0
 
 
 def _run_log(args: argparse.Namespace) -> int:
@@ -965,6 +1034,7 @@ _COMMANDS = {
     "clean": _run_clean,
     "warmup": _run_warmup,
     "vehicles": _run_vehicles,
+    "identify": _run_identify,
     "schema": _run_schema,
     "allan": _run_allan,
     "log": _run_log,

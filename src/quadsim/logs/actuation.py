@@ -50,7 +50,9 @@ class Actuation:
 
     @classmethod
     def of_vehicle(cls, vehicle: Vehicle, rotors: np.ndarray, curve: float) -> Actuation:
-        """The actuation of a library vehicle's rotors in the log's motor order and curve.
+        """The actuation of a library vehicle's rotors in the log's motor order: their curve
+        the vehicle's ``actuator.thrust_curve`` where it gives one, else ``curve`` (the log's
+        ``THR_MDL_FAC``, what the autopilot assumes).
 
         The lever arms are the vehicle's (its frame and arm length); of the log's rotors
         (``rotors``, :func:`quadsim.logs.logged_flight.rotor_geometry`) only their directions
@@ -77,7 +79,9 @@ class Actuation:
             )
         return cls(
             full_thrust=params.thrust_factor * max_speed**2,
-            curve=curve,
+            curve=curve
+            if (own_curve := vehicle.number("actuator", "thrust_curve")) is None
+            else own_curve,
             rotors=np.column_stack([own[nearest], rotors[:, 2]]),
             moment=params.torque_factor / params.thrust_factor,
         )

@@ -18,8 +18,8 @@ loads of :mod:`quadsim.logs.actuation`):
 - **linear drag** on body x and y, from m f_x = −D_x v_x + b (body-axis velocity), and
   likewise y;
 - **the motors' time constant**, the first-order lag of their thrust, by the least residual
-  of the roll and pitch fits over a grid, when the commands are logged fast enough to show it
-  (:data:`MOTOR_RATE_FOR_LAG`); else kept.
+  of the thrust fit over a grid of lags (:func:`_lag`), when the commands are logged fast
+  enough to show it (:data:`MOTOR_RATE_FOR_LAG`); else kept.
 
 Every side of every equation goes through the same zero-phase low-pass filter (a linear
 filter keeps a linear relation; it removes the gyroscope's noise from its derivative, and what
@@ -63,7 +63,7 @@ CURVE_DETERMINED = 0.15
 #: The motor commands' rate (Hz) from which their time constant is fitted: five samples or
 #: more over the slowest lag the grid holds, :data:`LAG_GRID`'s last.
 MOTOR_RATE_FOR_LAG = 50.0
-LAG_GRID = np.geomspace(0.002, 0.1, 24)
+LAG_GRID = np.geomspace(0.002, 0.1, 40)
 
 
 @dataclass(frozen=True)
@@ -157,7 +157,7 @@ def _signals(flight: LoggedFlight, usable: np.ndarray, curve: float, tau: float,
         commands = _lagged(np.column_stack([np.sum(u[part] ** 2, axis=1),
                                             np.sum(u[part], axis=1)]), tau, dt)  # fmt: skip
         fractions = _lagged(thrust_fraction(u[part], curve), tau, dt)
-        raw = np.column_stack([flight.specific_force[part], flight.rates[part],
+        raw = np.column_stack([flight.specific_force[part], flight.gyro[part],
                                body_velocity[part], commands, fractions])  # fmt: skip
         smooth = signal.filtfilt(b, a, raw, axis=0)
         acceleration = np.gradient(smooth[:, 3:6], dt, axis=0)
@@ -194,7 +194,7 @@ def _ols(design: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray
     last = positive[0] if positive.size else n - 1
     inflation = 1.0 + 2.0 * float(np.sum(correlation[1 : last + 1]))
     covariance = variance * inflation * np.linalg.pinv(design.T @ design)
-    return coefficients, covariance, float(np.mean(residual**2))
+    return coefficients, covariance, float(np.mean(residual**2)), inflation
 
 
 @dataclass(frozen=True)
@@ -207,14 +207,13 @@ class _Fit:
     pitch: tuple  # T / Iy
     yaw: tuple  # T k / Iz (1/(kg m²))
     drag: tuple  # ((D_x, std), (D_y, std)) (N s/m)
-    residual: float  # the roll and pitch fits' mean squares, summed (rad²/s⁴)
 
 
 def _fit(s: _Signals, mass: float, curve: float | None, act: Actuation, inertia: tuple) -> _Fit:
     """Fit every equation on ``s``; ``curve`` None fits the curve too."""
     target = mass * s.specific_force[:, 2]
     if curve is None:
-        (alpha, beta), cov, _ = _ols(s.commands, target)
+        (alpha, beta), cov, *_ = _ols(s.commands, target)
         full = alpha + beta
         full_var = cov[0, 0] + cov[1, 1] + 2.0 * cov[0, 1]
         # c = α / (α + β): its gradient (β, −α) / T².
@@ -222,7 +221,7 @@ def _fit(s: _Signals, mass: float, curve: float | None, act: Actuation, inertia:
         fitted_curve = (alpha / full, math.sqrt(max(float(grad @ cov @ grad), 0.0)))
     else:
         total = np.sum(s.fractions, axis=1, keepdims=True)
-        (full,), cov, _ = _ols(total, target)
+        (full,), cov, *_ = _ols(total, target)
         full_var = cov[0, 0]
         fitted_curve = (curve, 0.0)
     lever = s.fractions @ act.lever_arms().T  # (n, 4): Σ f, Σ y f, −Σ x f, k Σ s f
@@ -232,21 +231,44 @@ def _fit(s: _Signals, mass: float, curve: float | None, act: Actuation, inertia:
                                   (Ix - Iy) / Iz * p * q])  # fmt: skip
     wanted = s.angular_acceleration - gyroscopic
     ones = np.ones(s.t.size)
-    gains, residual = [], 0.0
+    gains = []
     for axis in range(3):
         # The yaw row's regressor per unit k: the sign sum alone (k is fitted within).
         regressor = lever[:, axis + 1] / (act.moment if axis == 2 else 1.0)
-        coefficients, cov, mean_square = _ols(np.column_stack([regressor, ones]), wanted[:, axis])
+        coefficients, cov, *_ = _ols(np.column_stack([regressor, ones]), wanted[:, axis])
         gains.append((float(coefficients[0]), math.sqrt(cov[0, 0])))
-        residual += mean_square if axis < 2 else 0.0
     drag = []
     for axis in range(2):
         design = np.column_stack([-s.body_velocity[:, axis], ones])
-        coefficients, cov, _ = _ols(design, mass * s.specific_force[:, axis])
+        coefficients, cov, *_ = _ols(design, mass * s.specific_force[:, axis])
         drag.append((float(coefficients[0]), math.sqrt(cov[0, 0])))
-    return _Fit(
-        (float(full), math.sqrt(max(full_var, 0.0))), fitted_curve, *gains, tuple(drag), residual
-    )
+    return _Fit((float(full), math.sqrt(max(full_var, 0.0))), fitted_curve, *gains, tuple(drag))
+
+
+def _lag(flight: LoggedFlight, rows: np.ndarray, curve: float, cutoff: float, mass: float):
+    """The motors' time constant (s) and its standard deviation: the least mean square of the
+    thrust fit, m f_z against T Σ f_i lagged, over :data:`LAG_GRID`, refined by a parabola in
+    log τ through the least and its neighbours; the deviation where the parabola rises by the
+    mean square over the residual's effective number of samples (a Δχ² of 1)."""
+
+    def mean_square(tau: float) -> tuple[float, float, int]:
+        s = _signals(flight, rows, curve, tau, cutoff)
+        total = np.sum(s.fractions, axis=1, keepdims=True)
+        _, _, ms, inflation = _ols(total, mass * s.specific_force[:, 2])
+        return ms, inflation, s.t.size
+
+    values = [mean_square(tau) for tau in LAG_GRID]
+    squares = np.array([v[0] for v in values])
+    best = int(np.clip(np.argmin(squares), 1, LAG_GRID.size - 2))
+    x = np.log(LAG_GRID[best - 1 : best + 2])
+    a, b, _ = np.polyfit(x, squares[best - 1 : best + 2], 2)
+    if a <= 0.0:  # no minimum inside the grid: the least grid point, its step as the spread
+        tau = float(LAG_GRID[int(np.argmin(squares))])
+        return tau, tau * float(LAG_GRID[1] / LAG_GRID[0] - 1.0)
+    x0 = float(np.clip(-b / (2.0 * a), x[0], x[-1]))
+    ms, inflation, n = values[best]
+    spread_log = math.sqrt(ms * inflation / (n * a))
+    return math.exp(x0), math.exp(x0) * spread_log
 
 
 def identify(flight: LoggedFlight, base: Vehicle, *, mass: float | None = None,
@@ -280,6 +302,7 @@ def identify(flight: LoggedFlight, base: Vehicle, *, mass: float | None = None,
     if not np.isfinite(flight.specific_force).any():
         raise ValueError("identify: the log has no accelerometer readings")
     params = base.params
+    given_mass = mass is not None
     mass = params.mass if mass is None else float(mass)
     if not (math.isfinite(mass) and mass > 0.0):
         raise ValueError(f"identify: --mass must be positive, got {mass:g}")
@@ -288,7 +311,7 @@ def identify(flight: LoggedFlight, base: Vehicle, *, mass: float | None = None,
     log_curve = float(flight.parameters.get("THR_MDL_FAC", 0.0))
     act = Actuation.of_vehicle(base, rotors, log_curve)
     usable = flight.airborne.copy()
-    for values in (flight.motors[:, :4], flight.specific_force, flight.rates, flight.euler,
+    for values in (flight.motors[:, :4], flight.specific_force, flight.gyro, flight.euler,
                    flight.velocity):  # fmt: skip
         usable &= np.all(np.isfinite(values), axis=1)
     airborne = np.flatnonzero(usable)
@@ -305,11 +328,9 @@ def identify(flight: LoggedFlight, base: Vehicle, *, mass: float | None = None,
 
     # The motors' lag first (it changes every regressor), then everything at that lag.
     lag_seen = motor_rate is not None and motor_rate >= MOTOR_RATE_FOR_LAG
-    tau = base_tau
+    tau, tau_std = base_tau, math.nan
     if lag_seen:
-        residuals = [_fit(_signals(flight, fit_mask, log_curve, candidate, cutoff), mass, None,
-                          act, inertia).residual for candidate in LAG_GRID]  # fmt: skip
-        tau = float(LAG_GRID[int(np.argmin(residuals))])
+        tau, tau_std = _lag(flight, fit_mask, log_curve, cutoff, mass)
     s = _signals(flight, fit_mask, log_curve, tau, cutoff)
     free = _fit(s, mass, None, act, inertia)
     curve_value, curve_std = free.curve
@@ -318,10 +339,12 @@ def identify(flight: LoggedFlight, base: Vehicle, *, mass: float | None = None,
     if not curve_seen:  # the thrust and the rest again, at the log's curve
         s = _signals(flight, fit_mask, curve, tau, cutoff)
         free = _fit(s, mass, curve, act, inertia)
-    return _estimates(flight, base, free, mass=mass, curve=curve, curve_seen=curve_seen,
-                      curve_std=curve_std, log_curve=log_curve, tau=tau, lag_seen=lag_seen,
-                      motor_rate=motor_rate, held_out=held_out,
-                      fit_span=(float(s.t[0]), float(s.t[-1])), samples=s.t.size)  # fmt: skip
+    return _estimates(
+        flight, base, free, mass=mass, given_mass=given_mass, curve=curve,
+        curve_seen=curve_seen, curve_std=curve_std, log_curve=log_curve, tau=tau, tau_std=tau_std,
+        lag_seen=lag_seen, motor_rate=motor_rate, held_out=held_out,
+        fit_span=(float(s.t[0]), float(s.t[-1])), samples=s.t.size,
+    )  # fmt: skip
 
 
 def _motor_rate(flight: LoggedFlight) -> float | None:
@@ -338,8 +361,8 @@ def _motor_rate(flight: LoggedFlight) -> float | None:
     return float(rate) if rate else None
 
 
-def _estimates(flight, base, free, *, mass, curve, curve_seen, curve_std, log_curve, tau,
-               lag_seen, motor_rate, held_out, fit_span, samples):  # fmt: skip
+def _estimates(flight, base, free, *, mass, given_mass, curve, curve_seen, curve_std, log_curve,
+               tau, tau_std, lag_seen, motor_rate, held_out, fit_span, samples):  # fmt: skip
     """The :class:`Identification` of a fit."""
     params = base.params
     max_speed = base.number("actuator", "max_speed")
@@ -357,7 +380,16 @@ def _estimates(flight, base, free, *, mass, curve, curve_seen, curve_std, log_cu
         )  # fmt: skip
 
     full, full_std = free.full_thrust
-    add("vehicle.mass", mass, 0.0, params.mass, how="given")
+    if given_mass:
+        add("vehicle.mass", mass, 0.0, params.mass, how="given to quadsim identify (--mass)")
+    else:
+        add(
+            "vehicle.mass",
+            math.nan,
+            math.nan,
+            params.mass,
+            why_not="the base vehicle's, which the thrust was fitted with (give --mass)",
+        )
     add("vehicle.thrust_factor", full / max_speed**2, full_std / max_speed**2,
         params.thrust_factor,
         how=f"full thrust per rotor {full:.4g} ± {full_std:.2g} N from m f_z, over "
@@ -385,10 +417,9 @@ def _estimates(flight, base, free, *, mass, curve, curve_seen, curve_std, log_cu
             f"{params.Iz:.4g} kg m²")  # fmt: skip
     base_tau = base.number("actuator", "time_constant")
     if lag_seen:
-        step = float(LAG_GRID[1] / LAG_GRID[0] - 1.0) * tau
-        add("actuator.time_constant", tau, step, base_tau,
-            how=f"the least roll and pitch residual over {LAG_GRID.size} lags from "
-                f"{LAG_GRID[0]:g} to {LAG_GRID[-1]:g} s (± the grid's step)")  # fmt: skip
+        add("actuator.time_constant", tau, tau_std, base_tau,
+            how=f"the least mean square of the thrust fit over lags from {LAG_GRID[0]:g} to "
+                f"{LAG_GRID[-1]:g} s, refined by a parabola")  # fmt: skip
     else:
         shown = f"{motor_rate:.3g} Hz" if motor_rate else "an unknown rate"
         add("actuator.time_constant", math.nan, math.nan, base_tau,

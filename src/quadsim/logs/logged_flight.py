@@ -46,8 +46,10 @@ class LoggedFlight:
     euler : numpy.ndarray
         (n, 3) roll, pitch, yaw (rad), quadsim's convention.
     rates : numpy.ndarray
-        (n, 3) the body rates (rad/s): the gyroscope's readings where the log has them, else
-        the autopilot's filtered rates.
+        (n, 3) the body rates the autopilot controls on (rad/s; filtered), else the
+        gyroscope's readings.
+    gyro : numpy.ndarray
+        (n, 3) the gyroscope's readings (rad/s), else the autopilot's rates.
     specific_force : numpy.ndarray
         (n, 3) the accelerometer's readings (m/s², body axes), NaN without.
     motors : numpy.ndarray
@@ -66,6 +68,7 @@ class LoggedFlight:
     velocity: np.ndarray
     euler: np.ndarray
     rates: np.ndarray
+    gyro: np.ndarray
     specific_force: np.ndarray
     motors: np.ndarray
     parameters: dict
@@ -151,7 +154,11 @@ def read_logged_flight(folder: str | Path) -> LoggedFlight:
     sensors = _read_table(folder / SENSORS_FILE) if (folder / SENSORS_FILE).exists() else {}
     inputs = _read_table(folder / INPUTS_FILE) if (folder / INPUTS_FILE).exists() else {}
     gyro = stacked(sensors, ("gyro_x", "gyro_y", "gyro_z"))
-    rates = gyro if np.isfinite(gyro).any() else stacked(trajectory, ("p", "q", "r"))
+    rates = stacked(trajectory, ("p", "q", "r"))
+    if not np.isfinite(rates).any():
+        rates = gyro
+    if not np.isfinite(gyro).any():
+        gyro = rates
     motors = sorted((c for c in inputs if c.startswith("motor_")), key=lambda c: int(c[6:]))
     parameters = dict(document.get("parameters") or {})
     return LoggedFlight(
@@ -161,6 +168,7 @@ def read_logged_flight(folder: str | Path) -> LoggedFlight:
         velocity=stacked(trajectory, ("vx", "vy", "vz")),
         euler=stacked(trajectory, ("phi", "theta", "psi")),
         rates=rates,
+        gyro=gyro,
         specific_force=stacked(sensors, ("accel_x", "accel_y", "accel_z")),
         motors=stacked(inputs, motors) if motors else np.full((n, 0), np.nan),
         parameters=parameters,

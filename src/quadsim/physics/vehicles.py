@@ -36,6 +36,7 @@ leaves out (:meth:`Vehicle.sensor`).
 from __future__ import annotations
 
 import functools
+import json
 import math
 import os
 import tomllib
@@ -72,7 +73,8 @@ SECTIONS = {
 UNITS = {
     "mass": "kg", "arm_length": "m", "thrust_factor": "N s²", "torque_factor": "N m s²",
     "Ix": "kg m²", "Iy": "kg m²", "Iz": "kg m²", "g": "m/s²",
-    "min_speed": "rad/s", "max_speed": "rad/s", "time_constant": "s", "rotor_inertia": "kg m²", "thrust_curve": "",
+    "min_speed": "rad/s", "max_speed": "rad/s", "time_constant": "s", "rotor_inertia": "kg m²",
+    "thrust_curve": "",
     "linear_drag": "N s/m", "quadratic_drag": "N s²/m²",
     "kp_z": "1/s²", "kd_z": "1/s", "kp_phi": "N m/rad", "kp_theta": "N m/rad",
     "kp_psi": "N m/rad", "kd_phi": "N m s/rad", "kd_theta": "N m s/rad", "kd_psi": "N m s/rad",
@@ -395,6 +397,41 @@ def library() -> dict[str, Vehicle]:
             name = item.name.removesuffix(".toml")
             vehicles[name] = parse_vehicle(name, tomllib.loads(item.read_text("utf-8")))
     return vehicles
+
+
+def _toml_string(text: str) -> str:
+    """A TOML basic string of ``text`` (JSON's escapes are TOML's)."""
+    return json.dumps(text, ensure_ascii=False)
+
+
+def _toml_number(value) -> str:
+    if isinstance(value, tuple | list):
+        return "[" + ", ".join(_toml_number(v) for v in value) + "]"
+    return repr(float(value))
+
+
+def vehicle_toml(vehicle: Vehicle, header: str = "") -> str:
+    """The text of a vehicle file of ``vehicle`` (:func:`parse_vehicle` reads it back to an
+    equal vehicle), with ``header`` as its opening comment lines."""
+    lines = [f"# {line}".rstrip() for line in header.splitlines()]
+    lines += [f"title = {_toml_string(vehicle.title)}", f"frame = {_toml_string(vehicle.frame)}"]
+    if vehicle.note:
+        lines.append(f"note = {_toml_string(vehicle.note)}")
+    lines += ["", "[sources]"]
+    lines += [f"{_toml_string(k)} = {_toml_string(v)}" for k, v in vehicle.sources.items()]
+    for section, entries in vehicle.values.items():
+        if not entries:
+            continue
+        lines += ["", f"[{section}]"]
+        for key, entry in entries.items():
+            fields_ = [
+                f"value = {_toml_number(entry.value)}",
+                f"source = {_toml_string(entry.source)}",
+            ]
+            texts = {name: getattr(entry, name) for name in ("published", "conversion", "note")}
+            fields_ += [f"{name} = {_toml_string(text)}" for name, text in texts.items() if text]
+            lines.append(f"{key} = {{ {', '.join(fields_)} }}")
+    return "\n".join(lines) + "\n"
 
 
 def read_vehicle_file(path: str | os.PathLike) -> Vehicle:
