@@ -199,7 +199,7 @@ def test_bad_input_is_one_line_and_writes_nothing(simulated, tmp_path, capsys):
 
 def test_a_scenario_names_its_vehicle_file_relative_to_itself(tmp_path):
     shutil.copy(JMAVSIM, tmp_path / "iris.toml")
-    data = {"vehicle": {"file": "iris.toml"}, "simulation": {"duration": 0.5}}
+    data = {"vehicle": {"file": "iris.toml"}, "simulation": {"duration": 2.0}}
     spec = run_spec_from_dict(data, source=str(tmp_path / "s.toml"))
     assert spec.preset.vehicle.mass == 0.8 and spec.options.frame == "x"
     assert spec.options.actuator.time_constant == 0.005

@@ -177,6 +177,8 @@ CASES: dict[str, tuple[dict, object]] = {
     "name": ({}, "renamed"),
     "description": ({}, "a description"),
     "vehicle.preset": ({}, "report"),
+    # A vehicle file (absolute here: a relative one is the scenario file's folder's).
+    "vehicle.file": ({}, str(Path(__file__).parent / "data" / "vehicles" / "jmavsim_iris.toml")),
     "vehicle.mass": ({}, 0.7),
     "vehicle.arm_length": ({}, 0.25),
     "vehicle.thrust_factor": ({}, 3.2e-5),
@@ -423,7 +425,7 @@ def test_the_doc_lists_every_key_of_the_loader():
     only_documented = documented - loader
     assert {"name", "description", "output.figures"} <= only_documented
     assert all(
-        k in ("name", "description", "controller.plugin") or k.startswith("output.")
+        k in ("name", "description", "controller.plugin", "vehicle.file") or k.startswith("output.")
         for k in only_documented
     )
     assert loader <= documented

@@ -352,7 +352,8 @@ def test_a_controllers_key_is_refused_with_another_type(owner, name):
 # --- The sweep's paths ----------------------------------------------------------------------
 def test_the_sweep_paths_are_the_schemas_flight_keys():
     paths = schema_paths()
-    unswept = {"name", "description", "controller.plugin", "output.figures", "output.record_every"}
+    unswept = {"name", "description", "controller.plugin", "vehicle.file", "output.figures",
+               "output.record_every"}  # fmt: skip
     assert set(paths) == set(sweep_paths.key_paths()) - unswept
     assert "wind.gust[0].amplitude" in paths and "sensors.noise.theta" in paths
     assert "controller.pid.yaw.tracking_time" in paths
