@@ -35,6 +35,7 @@ from quadsim.logs.identify import identify
 from quadsim.logs.importing import import_log
 from quadsim.logs.logged_flight import read_logged_flight
 from quadsim.logs.model_replay import replay_model
+from quadsim.logs.thrust_curve import command_for, thrust_fraction
 from quadsim.physics.vehicles import parse_vehicle, read_vehicle_file, vehicle, vehicle_toml
 
 DATA = Path(__file__).parent / "data"
@@ -209,3 +210,15 @@ def test_a_scenario_names_its_vehicle_file_relative_to_itself(tmp_path):
     with pytest.raises(ValueError, match=r"vehicle\.file: .*missing\.toml"):
         run_spec_from_dict({"vehicle": {"file": "missing.toml"}}, source=str(tmp_path / "s.toml"))
     assert math.isclose(spec.preset.vehicle.thrust_factor, 4.0e-6)
+
+
+def test_the_command_curve_and_its_inverse():
+    u = np.linspace(0.0, 1.0, 11)
+    for factor in (0.0, 0.3, 1.0):
+        fraction = thrust_fraction(u, factor)
+        assert fraction[0] == 0.0 and fraction[-1] == pytest.approx(1.0)
+        assert command_for(fraction, factor) == pytest.approx(u, abs=1e-12)
+    assert thrust_fraction(0.5, 1.0) == pytest.approx(0.25)  # thrust ∝ speed², speed ∝ u
+    assert thrust_fraction(0.5, 0.0) == pytest.approx(0.5)  # PX4's default: linear
+    with pytest.raises(ValueError, match="THR_MDL_FAC"):
+        thrust_fraction(0.5, 1.5)
