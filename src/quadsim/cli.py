@@ -532,7 +532,11 @@ def _run_identify(args: argparse.Namespace) -> int:
         print("before (the base vehicle):\n" + done.before.table())
         print("after (the fitted vehicle):\n" + done.after.table())
         if figure is not None:
-            write_replay_figure(replay_error_figure(done.before, done.after), figure)
+            replays = {f"base: {args.vehicle}": done.before, "fitted": done.after}
+            title = (
+                f"{args.log}: the model replayed on the held-out {done.after.starts.size} windows"
+            )
+            write_replay_figure(replay_error_figure(replays, title=title), figure)
             print(f"wrote {figure}")
     print(f"wrote {done.path} in {time.perf_counter() - start:.1f} s")
     return 0

@@ -25,34 +25,33 @@ PANELS = {
 }
 
 
-def replay_error_figure(before, after=None, *, labels=("base vehicle", "fitted vehicle"),
-                        title: str = "") -> Figure:  # fmt: skip
-    """The RMS prediction error by horizon of one or two model replays.
+def replay_error_figure(replays: dict, *, title: str = "") -> Figure:
+    """The RMS prediction error by horizon of model replays.
 
     Parameters
     ----------
-    before, after : ReplayErrors
-        :class:`quadsim.logs.model_replay.ReplayErrors` (``horizons`` in s and ``rms()``);
-        ``after`` optional.
-    labels : tuple of str
-        Their legend entries.
+    replays : dict of str to ReplayErrors
+        Each replay (:class:`quadsim.logs.model_replay.ReplayErrors`: ``horizons`` in s,
+        ``rms()``, ``errors``) by its legend entry, drawn in that order.
+    title : str
+        The figure's title; default one naming the windows' number.
     """
     figure = Figure(figsize=(9.0, 6.0), dpi=FIGURE_DPI, layout="constrained")
     axes = figure.subplots(2, 2, sharex=True).ravel()
-    for replay, label, style in ((before, labels[0], "o-"), (after, labels[1], "s-")):
-        if replay is None:
-            continue
+    markers = "osd^v<>"
+    for k, (label, replay) in enumerate(replays.items()):
         rms = replay.rms()
         for ax, (name, ylabel) in zip(axes, PANELS.items(), strict=True):
-            ax.plot(replay.horizons, rms[name], style, label=label)
+            ax.plot(replay.horizons, rms[name], f"{markers[k % len(markers)]}-", label=label)
             ax.set_ylabel(ylabel)
     for ax in axes:
         ax.set_xscale("log")
+        ax.set_yscale("log")
         ax.grid(True, which="both", alpha=0.3)
     for ax in axes[2:]:
         ax.set_xlabel("horizon (s)")
     axes[0].legend()
-    windows = before.errors["attitude"].shape[0]
+    windows = next(iter(replays.values())).errors["attitude"].shape[0]
     figure.suptitle(
         title or f"Model replay on the log: RMS prediction error over {windows} windows"
     )
