@@ -19,6 +19,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import shutil
 import tomllib
@@ -181,6 +182,11 @@ def test_bad_input_is_one_line_and_writes_nothing(simulated, tmp_path, capsys):
     no_motors = tmp_path / "no_motors"
     shutil.copytree(simulated / "slow", no_motors)
     (no_motors / "inputs.csv").unlink()
+    hexa = tmp_path / "hexa"
+    shutil.copytree(simulated / "slow", hexa)
+    run = json.loads((hexa / "run.json").read_text())
+    run["parameters"]["CA_ROTOR_COUNT"] = 6
+    (hexa / "run.json").write_text(json.dumps(run))
     slow, out = str(simulated / "slow"), str(tmp_path / "a.toml")
     cases = (
         ([str(tmp_path / "none"), "--vehicle", "x500", "--out", out], "no such file"),
@@ -188,6 +194,7 @@ def test_bad_input_is_one_line_and_writes_nothing(simulated, tmp_path, capsys):
         ([slow, "--vehicle", "x500", "--out", str(tmp_path / "b.txt")], "must be a .toml file"),
         ([str(no_motors), "--vehicle", "x500", "--out", out], "no motor commands"),
         ([slow, "--vehicle", "x5000", "--out", out], "no vehicle 'x5000'"),
+        ([str(hexa), "--vehicle", "x500", "--out", out], "has 6 rotors"),
         ([slow, "--vehicle", "x500", "--mass", "-1", "--out", out], "--mass"),
     )  # fmt: skip
     for argv, message in cases:
@@ -195,7 +202,7 @@ def test_bad_input_is_one_line_and_writes_nothing(simulated, tmp_path, capsys):
         err = capsys.readouterr().err
         assert message in err and err.count("\n") == 1, err
     assert foreign.read_text() == "keep = 1\n"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.toml", "no_motors"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["hexa", "mine.toml", "no_motors"]
 
 
 def test_a_scenario_names_its_vehicle_file_relative_to_itself(tmp_path):

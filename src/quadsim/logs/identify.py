@@ -299,6 +299,10 @@ def identify(flight: LoggedFlight, base: Vehicle, *, mass: float | None = None,
     if flight.motors.shape[1] < 4 or not np.isfinite(flight.motors[:, :4]).any():
         raise ValueError("identify: the log has no motor commands (actuator_motors or "
                          "actuator_outputs) for four motors")  # fmt: skip
+    rotor_count = flight.parameters.get("CA_ROTOR_COUNT")
+    if rotor_count is not None and rotor_count != 4:
+        raise ValueError(f"identify: the log's vehicle has {rotor_count} rotors (CA_ROTOR_COUNT); "
+                         "quadsim's vehicles have four")  # fmt: skip
     if not np.isfinite(flight.specific_force).any():
         raise ValueError("identify: the log has no accelerometer readings")
     params = base.params
