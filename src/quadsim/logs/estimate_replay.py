@@ -30,7 +30,7 @@ import numpy as np
 from quadsim.control.estimation.eskf import BA_AT, BG_AT, P_AT, Q_AT, V_AT, eskf_arrays
 from quadsim.control.estimation.parameters import EskfNoise
 from quadsim.control.estimation.replay import Aiding, eskf_replay
-from quadsim.logs import ulog
+from quadsim.logs import frames, ulog
 from quadsim.logs.importing import first_fix, local_fixes
 from quadsim.logs.resample import GAP_PERIODS, median_period, resample, resample_attitude
 from quadsim.physics.dynamics import quaternion_to_rotation
@@ -125,12 +125,6 @@ def _aligned(t_imu: np.ndarray, t: np.ndarray, values: np.ndarray) -> np.ndarray
     return rows
 
 
-def _angle(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
-    """The angle (deg) of the rotation between unit quaternions, row by row."""
-    dot = np.abs(np.sum(q1 * q2, axis=1))
-    return np.degrees(2.0 * np.arccos(np.clip(dot, 0.0, 1.0)))
-
-
 def replay_eskf(log: ulog.FlightLog) -> EstimateReplay:
     """Run quadsim's ESKF over ``log``'s readings (module docstring).
 
@@ -203,7 +197,7 @@ def replay_eskf(log: ulog.FlightLog) -> EstimateReplay:
     moved = estimates[:, P_AT : P_AT + 3] - estimates[0, P_AT : P_AT + 3]
     return EstimateReplay(
         t=t, estimate=estimates, autopilot_quaternion=q_autopilot,
-        attitude_error=_angle(q, q_autopilot),
+        attitude_error=frames.rotation_angle(q, q_autopilot),
         position_error=moved - (p_autopilot - p_autopilot[0]),
         airborne=p_autopilot[:, 2] - p_autopilot[0, 2] >= AIRBORNE_HEIGHT, noise=noise,
     )  # fmt: skip

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadsim.physics.dynamics import euler_from_quaternion
+from quadsim.physics.dynamics import euler_from_quaternion, quaternion_from_euler
 
 #: The reflection T = diag(1, -1, -1) as the factors of each axis.
 FLIP = np.array([1.0, -1.0, -1.0])
@@ -49,3 +49,15 @@ def euler_angles(qw, qx, qy, qz) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Roll, pitch and yaw (rad) of quadsim's quaternions, given as arrays of their
     components: the flight's own function element by element (NaN rows stay NaN)."""
     return np.vectorize(euler_from_quaternion, otypes=[float] * 3)(qw, qx, qy, qz)
+
+
+def quaternions(euler: np.ndarray) -> np.ndarray:
+    """Quadsim's quaternions (n, 4) of its Euler angles (n, 3): the flight's own function, row
+    by row."""
+    return np.array([quaternion_from_euler(*row) for row in np.asarray(euler, dtype=float)])
+
+
+def rotation_angle(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
+    """The angle (deg) of the rotation between unit quaternions (n, 4), row by row."""
+    dot = np.abs(np.sum(q1 * q2, axis=1))
+    return np.degrees(2.0 * np.arccos(np.clip(dot, 0.0, 1.0)))

@@ -32,9 +32,9 @@ import numpy as np
 from quadsim._jit import layout
 from quadsim.io.run_folder import body_to_earth
 from quadsim.io.scenario_file import run_spec_from_dict
+from quadsim.logs import frames
 from quadsim.logs.actuation import Actuation
 from quadsim.logs.logged_flight import LoggedFlight
-from quadsim.physics.dynamics import quaternion_from_euler
 
 #: The horizons a replay reports by default (s).
 HORIZONS = (0.05, 0.1, 0.2, 0.5, 1.0)
@@ -114,16 +114,6 @@ def window_starts(flight: LoggedFlight, span: int, stride: int, within=None) -> 
     return np.array(starts, dtype=np.int64)
 
 
-def _quaternions(euler: np.ndarray) -> np.ndarray:
-    return np.array([quaternion_from_euler(*row) for row in euler])
-
-
-def _angles(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
-    """The angle (deg) of the rotation between unit quaternions, row by row."""
-    dot = np.abs(np.sum(q1 * q2, axis=1))
-    return np.degrees(2.0 * np.arccos(np.clip(dot, 0.0, 1.0)))
-
-
 def replay_model(
     flight: LoggedFlight,
     vehicle: str | Path,
@@ -191,8 +181,8 @@ def replay_model(
     for i, j in enumerate(ticks):
         logged = starts + j
         model = predicted[i]
-        errors["attitude"][:, i] = _angles(
-            _quaternions(model[:, 6:9]), _quaternions(flight.euler[logged])
+        errors["attitude"][:, i] = frames.rotation_angle(
+            frames.quaternions(model[:, 6:9]), frames.quaternions(flight.euler[logged])
         )
         errors["rates"][:, i] = np.linalg.norm(model[:, 9:12] - flight.rates[logged], axis=1)
         errors["velocity"][:, i] = np.linalg.norm(model[:, 3:6] - flight.velocity[logged], axis=1)
