@@ -12,7 +12,6 @@ by horizon before and after.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import tempfile
 import tomllib
 from dataclasses import dataclass
@@ -108,13 +107,8 @@ def _flight(log: str, work: Path) -> LoggedFlight:
 
 def _source(flight: LoggedFlight, log: str, argv: str) -> str:
     """The citation of the log: its file and SHA-256, and the command that fitted it."""
-    import json
-
-    document = json.loads((flight.folder / "run.json").read_text(encoding="utf-8"))
-    record = document.get("log", {})
-    digest = record.get("sha256")
-    if digest is None and Path(log).is_file():
-        digest = hashlib.sha256(Path(log).read_bytes()).hexdigest()
+    record = flight.document.get("log", {})
+    digest = record.get("sha256", "not recorded")
     return (f"the flight log {record.get('file', log)} (SHA-256 {digest}), fitted by `{argv}` "
             "(docs/flight-logs.md)")  # fmt: skip
 

@@ -45,7 +45,7 @@ from scipy import signal
 
 from quadsim.io.run_folder import body_to_earth
 from quadsim.logs.actuation import Actuation
-from quadsim.logs.logged_flight import LoggedFlight
+from quadsim.logs.logged_flight import LoggedFlight, px4_quad_x
 from quadsim.logs.thrust_curve import thrust_fraction
 from quadsim.physics.vehicles import Vehicle
 
@@ -294,8 +294,6 @@ def identify(flight: LoggedFlight, base: Vehicle, *, mass: float | None = None,
         In one line: a log without four motors' commands or an accelerometer, no airborne
         stretch to fit, or a mass that is not positive.
     """
-    from quadsim.logs.logged_flight import px4_quad_x
-
     if flight.motors.shape[1] < 4 or not np.isfinite(flight.motors[:, :4]).any():
         raise ValueError("identify: the log has no motor commands (actuator_motors or "
                          "actuator_outputs) for four motors")  # fmt: skip
@@ -325,7 +323,7 @@ def identify(flight: LoggedFlight, base: Vehicle, *, mass: float | None = None,
     split = airborne[int(FIT_FRACTION * (airborne.size - 1))]
     fit_mask = usable & (np.arange(usable.size) <= split)
     held_out = usable & (np.arange(usable.size) > split)
-    motor_rate = _motor_rate(flight)
+    motor_rate = flight.motor_rate
     cutoff = min(CUTOFF, motor_rate / 4.0) if motor_rate else CUTOFF
     inertia = (params.Ix, params.Iy, params.Iz)
     base_tau = base.number("actuator", "time_constant")
@@ -349,20 +347,6 @@ def identify(flight: LoggedFlight, base: Vehicle, *, mass: float | None = None,
         lag_seen=lag_seen, motor_rate=motor_rate, held_out=held_out,
         fit_span=(float(s.t[0]), float(s.t[-1])), samples=s.t.size,
     )  # fmt: skip
-
-
-def _motor_rate(flight: LoggedFlight) -> float | None:
-    """The motor commands' own logging rate (Hz) that ``quadsim log`` recorded, if any."""
-    import json
-
-    from quadsim.io.run_folder import RUN_FILE
-
-    try:
-        document = json.loads((flight.folder / RUN_FILE).read_text(encoding="utf-8"))
-        rate = document["quantities"]["motors"]["rate"]
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
-    return float(rate) if rate else None
 
 
 def _estimates(flight, base, free, *, mass, given_mass, curve, curve_seen, curve_std, log_curve,

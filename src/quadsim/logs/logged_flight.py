@@ -60,6 +60,8 @@ class LoggedFlight:
         (4, 3) each motor's body position x, y (m, forward-left) and the sign of its reaction
         torque about body z (+1 counter-clockwise torque on the body) from PX4's
         ``CA_ROTOR*`` parameters, or None when the log lacks them.
+    document : dict
+        The folder's ``run.json``.
     """
 
     folder: Path
@@ -73,11 +75,21 @@ class LoggedFlight:
     motors: np.ndarray
     parameters: dict
     rotors: np.ndarray | None
+    document: dict
 
     @property
     def dt(self) -> float:
         """The clock's period (s)."""
         return float(np.median(np.diff(self.t)))
+
+    @property
+    def motor_rate(self) -> float | None:
+        """The motor commands' own logging rate (Hz) that ``quadsim log`` recorded, if any."""
+        try:
+            rate = self.document["quantities"]["motors"]["rate"]
+        except (KeyError, TypeError):
+            return None
+        return float(rate) if rate else None
 
     @property
     def airborne(self) -> np.ndarray:
@@ -173,4 +185,5 @@ def read_logged_flight(folder: str | Path) -> LoggedFlight:
         motors=stacked(inputs, motors) if motors else np.full((n, 0), np.nan),
         parameters=parameters,
         rotors=rotor_geometry(parameters),
+        document=document,
     )
