@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import functools
 import json
 import os
 import signal
@@ -301,6 +302,14 @@ def build_parser() -> argparse.ArgumentParser:
         "folder", metavar="DIR", help="a run's folder (trajectory.csv) or a sweep's (summary.json)"
     )
     report.add_argument(
+        "--overlay",
+        default=None,
+        metavar="RUNDIR",
+        help="another run's folder (a simulation over a flight log, or any two runs) to draw "
+        "dotted over DIR's time series, on DIR's time axis, with a table of the RMS "
+        "difference per channel over the span both cover",
+    )
+    report.add_argument(
         "--out",
         default=None,
         metavar="FILE",
@@ -576,6 +585,18 @@ def _run_report(args: argparse.Namespace) -> int:
             f"report: {args.folder!r} holds no trajectory.csv (a run's folder) nor "
             f"summary.json with flights.parquet or flights.csv (a sweep's folder){hint}"
         )
+    if args.overlay is not None:
+        if build is not run_report:
+            raise UsageError(
+                f"report: --overlay draws a run over a run; {args.folder!r} is a sweep's folder"
+            )
+        if not Path(args.overlay).is_dir():
+            raise UsageError(f"report: --overlay {args.overlay!r} is not a folder")
+        if not is_run_folder(args.overlay):
+            raise UsageError(
+                f"report: --overlay {args.overlay!r} holds no trajectory.csv: not a run's folder"
+            )
+        build = functools.partial(run_report, overlay=args.overlay)
     out = check_output(args.out if args.out is not None else folder / REPORT_FILE, force=args.force)
     require_view_extra()
     start = time.perf_counter()

@@ -30,7 +30,8 @@ import numpy as np
 from quadsim._util.files import atomic_open, check_writable_file
 from quadsim._util.outputs import claim_file
 from quadsim.io.run_folder import METRICS_FILE, RUN_FILE, RunFolder, read_run_folder
-from quadsim.report.page_plots import MAX_POINTS, path_figure, time_series_figure
+from quadsim.report.overlay import RunComparison, compare_runs
+from quadsim.report.page_plots import MAX_POINTS, Overlay, path_figure, time_series_figure
 
 #: Marks the pages quadsim writes: ``--out`` replaces such a file, and no other.
 GENERATOR = "quadsim report"
@@ -152,6 +153,35 @@ def preformatted(text: str, caption: str) -> str:
     """A file's text in a ``<pre>``, under its name."""
     return (
         f'<p class="file">{html.escape(caption)}</p><pre class="source">{html.escape(text)}</pre>'
+    )
+
+
+def difference_table(comparison: RunComparison) -> str:
+    """The comparison as HTML: a note of the span and the rules, a row per channel."""
+    first, second = (html.escape(label) for label in comparison.labels)
+    rows = []
+    for entry in comparison.channels:
+        cells = "".join(value_cell(value) for value in (entry.rms, entry.largest, entry.samples))
+        rows.append(
+            f'<tr><th scope="row">{html.escape(entry.channel)}</th>'
+            f"<td>{html.escape(entry.unit)}</td>{cells}</tr>"
+        )
+    note = (
+        f'<p class="note">Solid: {first}; dotted: {second}. The difference (second minus '
+        f"first) at the first's {comparison.span_samples} samples from t = "
+        f"{comparison.start:.6g} to {comparison.end:.6g} s, the span both cover: the "
+        "second interpolated linearly onto the first's clock, never extrapolated; samples "
+        "where either is NaN (a gap) left out; angles' differences wrapped into ±π, the "
+        "quaternions' signs made to agree.</p>"
+    )
+    if not rows:
+        return note + '<p class="note">The two runs share no channel to compare.</p>'
+    head = (
+        "<tr><th>channel</th><th>unit</th><th>RMS difference</th>"
+        "<th>largest |difference|</th><th>samples</th></tr>"
+    )
+    return (
+        f'{note}<table class="metrics"><thead>{head}</thead><tbody>{"".join(rows)}</tbody></table>'
     )
 
 
@@ -336,10 +366,21 @@ def _subtitle(folder: RunFolder) -> str:
     return "<br>".join(part for part in parts if part)
 
 
-def run_sections(folder: RunFolder) -> list[Section]:
-    """The sections of a run's report: path, time series, metrics, scenario."""
+def run_sections(folder: RunFolder, overlay: RunFolder | None = None) -> list[Section]:
+    """The sections of a run's report: path, time series, metrics, scenario.
+
+    With ``overlay``, a second run's folder, the time series draws it over the first
+    and a section after it holds their differences (:mod:`quadsim.report.overlay`).
+
+    Raises
+    ------
+    ValueError
+        For an ``overlay`` with no time span in common with ``folder``.
+    """
     trajectory, run = folder.trajectory, folder.run
     attitude = run.get("attitude") if run else None
+    comparison = None if overlay is None else compare_runs(folder, overlay, attitude)
+    drawn_over = None if comparison is None else Overlay(overlay.trajectory, comparison.labels)
     path, frame_times = path_figure(trajectory)
     t = trajectory["t"]
     shown = min(len(t), MAX_POINTS)
@@ -359,12 +400,14 @@ def run_sections(folder: RunFolder) -> list[Section]:
             '<p class="note">One time axis for all rows: drag to zoom, double-click to reset. '
             f"Each trace keeps at most {MAX_POINTS} of the {len(t)} samples (first, last, and "
             "each bucket's minimum and maximum); dashed: setpoints and applied inputs.</p>",
-            (time_series_figure(trajectory, attitude),),
+            (time_series_figure(trajectory, attitude, drawn_over),),
             (TIME_SERIES_ID,),
             script=_cursor_script(frame_times),
             anchor="series",
         ),
     ]
+    if comparison is not None:
+        sections.append(Section("Overlay", difference_table(comparison), anchor="overlay"))
     if folder.metrics is not None:
         body = metrics_table(folder.metrics, METRIC_UNITS)
     else:
@@ -386,13 +429,16 @@ def run_sections(folder: RunFolder) -> list[Section]:
     return sections
 
 
-def run_report(folder: str | os.PathLike) -> str:
+def run_report(folder: str | os.PathLike, overlay: str | os.PathLike | None = None) -> str:
     """The HTML page of a run's folder (``quadsim run`` or one preset of ``quadsim reproduce``).
 
     Parameters
     ----------
     folder : path-like
         Holds ``trajectory.csv``; ``run.json`` and ``metrics.json`` are shown when there.
+    overlay : path-like, optional
+        A second run's folder, drawn over the first's time series and compared with it
+        (:mod:`quadsim.report.overlay`).
 
     Returns
     -------
@@ -402,13 +448,18 @@ def run_report(folder: str | os.PathLike) -> str:
     Raises
     ------
     ValueError
-        For a folder without ``trajectory.csv`` or with a malformed file.
+        For a folder without ``trajectory.csv`` or with a malformed file, or two runs with
+        no time span in common.
     """
     require_view_extra()
     run_folder = read_run_folder(folder)
-    return build_page(
-        f"quadsim report: {run_folder.name}", _subtitle(run_folder), run_sections(run_folder)
-    )
+    second = None if overlay is None else read_run_folder(overlay)
+    # The sections first: a comparison that is refused refuses the page before it is built.
+    sections = run_sections(run_folder, second)
+    subtitle = _subtitle(run_folder)
+    if second is not None:
+        subtitle += "<br>" + html.escape(f"overlaid: {second.path}")
+    return build_page(f"quadsim report: {run_folder.name}", subtitle, sections)
 
 
 # --- Writing -------------------------------------------------------------------------------

@@ -19,6 +19,7 @@ keeps every sample):
 
 from __future__ import annotations
 
+import html
 from dataclasses import dataclass
 
 import numpy as np
@@ -324,12 +325,80 @@ def time_series_rows(trajectory: Trajectory, attitude: str | None) -> list[tuple
     return drawn
 
 
-def time_series_figure(trajectory: Trajectory, attitude: str | None = None):
+@dataclass(frozen=True)
+class Overlay:
+    """A second run to draw over the first's time series (``quadsim report --overlay``).
+
+    Attributes
+    ----------
+    trajectory : Trajectory
+        The second run's.
+    labels : tuple of str
+        The first's and the second's (:func:`quadsim.report.overlay.run_labels`).
+    """
+
+    trajectory: Trajectory
+    labels: tuple[str, str]
+
+    def legend_label(self) -> str:
+        """The second's label, cut to :data:`LEGEND_LABEL_CHARS` for a legend entry."""
+        label = self.labels[1]
+        if len(label) <= LEGEND_LABEL_CHARS:
+            return label
+        return label[: LEGEND_LABEL_CHARS - 1] + "…"
+
+
+#: The longest run label a legend entry shows (characters); the hover text has it all.
+LEGEND_LABEL_CHARS = 24
+#: The colours of a row's columns, in order: plotly's blue, orange and green, then purple
+#: (its red would look like the time cursor's).
+PALETTE = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd")
+
+
+def _overlay_traces(go, overlay: Overlay, row: Row, columns: list, span: tuple, legend: str):
+    """The second run's traces of one row: its solid columns the first has, dotted, in the
+    colours of the first's, its samples inside the first's time span only."""
+    other = overlay.trajectory
+    t = other["t"]
+    # plotly reads tags in text, and %{...} in a hover template: a run's name may hold any.
+    label = html.escape(overlay.labels[1]).replace("%", "&#37;")
+    inside = np.flatnonzero((t >= span[0]) & (t <= span[1]))
+    traces = []
+    for index, name in enumerate(columns):
+        if name in row.dashed or name not in other or not inside.size:
+            continue
+        values = other[name][inside]
+        keep = decimation_indices(values)
+        traces.append(
+            go.Scatter(
+                x=_display(t[inside][keep]), y=_display(values[keep]),
+                name=html.escape(f"{name}, {overlay.legend_label()}"), mode="lines",
+                line={"color": PALETTE[index % len(PALETTE)], "width": 1.5, "dash": "dot"},
+                legend=legend,
+                hovertemplate=f"{name} = %{{y:.6g}} ({label})<extra></extra>",
+            )
+        )  # fmt: skip
+    return traces
+
+
+def time_series_figure(
+    trajectory: Trajectory, attitude: str | None = None, overlay: Overlay | None = None
+):
     """States, inputs and rotor speeds against time, one row per quantity.
 
     Every row shares one time axis (zooming or panning one zooms them all), and
     a vertical line marks the 3D animation's time. Each trace keeps at most
     :data:`MAX_POINTS` points (:func:`min_max_indices`).
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        The run's; its rows and time span make the figure.
+    attitude : str, optional
+        The run's attitude body (``run.json``'s ``attitude``).
+    overlay : Overlay, optional
+        A second run, whose columns of the rows drawn are drawn dotted over the first's,
+        inside the first's time span; the figure's title names both.
 
     Returns
     -------
@@ -344,7 +413,6 @@ def time_series_figure(trajectory: Trajectory, attitude: str | None = None):
         rows=len(rows), cols=1, shared_xaxes=True, vertical_spacing=0.18 / len(rows),
         subplot_titles=[row.label for row, _ in rows],
     )  # fmt: skip
-    palette = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd")
     for number, (row, columns) in enumerate(rows, start=1):
         legend = "legend" if number == 1 else f"legend{number}"
         for index, name in enumerate(columns):
@@ -355,13 +423,17 @@ def time_series_figure(trajectory: Trajectory, attitude: str | None = None):
                 go.Scatter(
                     x=_display(t[keep]), y=_display(trajectory[name][keep]), name=name,
                     mode="lines",
-                    line={"color": palette[colour_of % len(palette)], "width": 1.5,
+                    line={"color": PALETTE[colour_of % len(PALETTE)], "width": 1.5,
                           "dash": "dash" if dashed else "solid"},
                     legend=legend,
                     hovertemplate=f"{name} = %{{y:.6g}}<extra></extra>",
                 ),
                 row=number, col=1,
             )  # fmt: skip
+        if overlay is not None:
+            span = (float(t[0]), float(t[-1]))
+            for trace in _overlay_traces(go, overlay, row, columns, span, legend):
+                figure.add_trace(trace, row=number, col=1)
         # Each row's legend beside the row: the domain is where make_subplots put it.
         domain = figure.layout[f"yaxis{'' if number == 1 else number}"].domain
         figure.layout[legend] = {"x": 1.01, "y": domain[1], "yanchor": "top",
@@ -378,4 +450,14 @@ def time_series_figure(trajectory: Trajectory, attitude: str | None = None):
                  "x1": float(t[0]), "y0": 0, "y1": 1,
                  "line": {"color": "#d62728", "width": 1, "dash": "dot"}}],
     )  # fmt: skip
+    if overlay is not None:
+        first, second = overlay.labels
+        # The legends beside the rows name the second run: room for its label (about 7 px
+        # a character), and a title above them saying which run is which.
+        figure.update_layout(
+            margin={"r": 130 + 7 * LEGEND_LABEL_CHARS, "t": 60},
+            # plotly reads tags in text (a run's name may hold any): escaped, it shows them.
+            title={"text": html.escape(f"solid: {first}; dotted: {second}"),
+                   "font": {"size": 13}},
+        )  # fmt: skip
     return figure
