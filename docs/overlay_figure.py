@@ -34,6 +34,8 @@ LOG = ROOT / "tests" / "data" / "ulog" / "sample_px4_events.ulg"
 OUT = ROOT / "docs" / "figures" / "flight-logs"
 #: The period at which the log's setpoint becomes waypoints (s): PX4 logs it at about 10 Hz.
 SETPOINT_PERIOD = 0.1
+#: How the simulated flight is drawn: dotted, as quadsim report draws an overlay.
+SIMULATED = {"linestyle": ":", "color": "#d62728", "linewidth": 1.8}
 
 
 def _table(path: Path) -> dict:
@@ -46,22 +48,26 @@ def setpoint_scenario(inputs: dict) -> dict:
     """A scenario flying the x500 on the log's position setpoint, on the log's clock.
 
     The waypoints are the setpoint every :data:`SETPOINT_PERIOD` where the log has one,
-    after a first one at the origin at t = 0 (the vehicle waits on the ground until the
-    log's setpoint starts); the flight lasts as long as the log.
+    each held until the next (a ``waypoints`` trajectory), after a first one at t = 0 on
+    the ground below the first setpoint, where the vehicle starts and waits until the
+    log's setpoint starts; the flight lasts as long as the log (or until it lands).
     """
     t = inputs["t"]
     setpoint = np.column_stack([inputs[name] for name in ("x_ref", "y_ref", "z_ref")])
     every = max(1, round(SETPOINT_PERIOD / float(np.median(np.diff(t)))))
     rows = np.flatnonzero(np.isfinite(setpoint).all(axis=1))[::every]
     rows = rows[t[rows] > 0.0]
+    # On the ground below the first setpoint: a touchdown would end the flight.
+    start = [*setpoint[rows[0], :2].tolist(), 0.0]
     times = [0.0, *(float(v) for v in t[rows])]
-    points = [[0.0, 0.0, 0.0], *(setpoint[k].tolist() for k in rows)]
+    points = [start, *(setpoint[k].tolist() for k in rows)]
     return {
         "name": "x500_on_log_setpoints",
         "description": "The x500 flown on sample_px4_events.ulg's position setpoint",
         "vehicle": {"preset": "x500"},
         "controller": {"type": "geometric"},
         "trajectory": {"type": "waypoints", "times": times, "points": points},
+        "initial": {"position": [start[0], start[1], 0.0]},
         "simulation": {"duration": float(t[-1])},
     }
 
@@ -84,16 +90,17 @@ def main() -> None:
     height, climb, tilt = figure.subplots(3, 1, sharex=True)
     height.plot(log["t"], log["z"], label="log: PX4's estimate")
     height.plot(inputs["t"], inputs["z_ref"], "--", color="#7f7f7f", label="log: setpoint")
-    height.plot(sim["t"], sim["z"], ":", color="#d62728", linewidth=1.8, label="quadsim x500")
+    height.plot(sim["t"], sim["z"], label="quadsim x500", **SIMULATED)
     height.set_ylabel("altitude (m, up)")
     height.legend(loc="upper left")
     climb.plot(log["t"], log["vz"], label="log")
-    climb.plot(sim["t"], sim["vz"], ":", color="#d62728", linewidth=1.8, label="quadsim x500")
+    climb.plot(sim["t"], sim["vz"], label="quadsim x500", **SIMULATED)
     climb.set_ylabel("vertical velocity (m/s)")
     climb.legend(loc="upper left")
-    for data, style, name in ((log, "-", "log"), (sim, ":", "quadsim x500")):
-        angle = np.degrees(np.arccos(np.clip(np.cos(data["phi"]) * np.cos(data["theta"]), -1, 1)))
-        tilt.plot(data["t"], angle, style, linewidth=1.2, label=name)
+    for data, style, name in ((log, {}, "log"), (sim, SIMULATED, "quadsim x500")):
+        # The angle between the body's z axis and the vertical.
+        cosine = np.clip(np.cos(data["phi"]) * np.cos(data["theta"]), -1.0, 1.0)
+        tilt.plot(data["t"], np.degrees(np.arccos(cosine)), label=name, **style)
     tilt.set_ylabel("tilt (°)")
     tilt.set_xlabel("t (s from the log's start)")
     tilt.legend(loc="upper left")

@@ -49,12 +49,23 @@ def _up(values: np.ndarray) -> np.ndarray:
     return np.asarray(values, dtype=float)
 
 
+def _three_d_fix(data: dict) -> np.ndarray:
+    """The GPS's samples with a 3D fix (PX4's ``fix_type`` 3 or more): before one, and
+    with no receiver at all, PX4 logs placeholders (latitude and longitude 0 with no
+    receiver), which are no fixes. A topic without ``fix_type`` keeps every sample."""
+    if "fix_type" not in data:
+        return np.ones(len(data["timestamp"]), dtype=bool)
+    return np.asarray(data["fix_type"]) >= 3
+
+
 class Source(NamedTuple):
     """Where a log holds a quantity: a topic's fields and their conversion to quadsim's."""
 
     topic: str
     fields: tuple[str, ...]
     convert: Callable[[np.ndarray], np.ndarray]  #: (n, len(fields)) -> (n, columns)
+    #: The samples that are measurements, from the topic's data (all when None).
+    valid: Callable[[dict], np.ndarray] | None = None
 
 
 class Quantity(NamedTuple):
@@ -99,14 +110,16 @@ QUANTITIES = (
              "the magnetometer's field (µT, body)"),
     Quantity("gps", ("gps_latitude", "gps_longitude", "gps_altitude"), "sensors",
              (Source("vehicle_gps_position", ("latitude_deg", "longitude_deg", "altitude_msl_m"),
-                     _up),
-              Source("vehicle_gps_position", ("lat", "lon", "alt"), _scaled((1e-7, 1e-7, 1e-3)))),
-             "the GPS's fix (deg, deg, m above mean sea level); the import writes it as gps_x, "
-             "gps_y, gps_z (m) in the local frame (quadsim.logs.importing.local_fixes)"),
+                     _up, _three_d_fix),
+              Source("vehicle_gps_position", ("lat", "lon", "alt"), _scaled((1e-7, 1e-7, 1e-3)),
+                     _three_d_fix)),
+             "the GPS's fix (deg, deg, m above mean sea level), its samples with a 3D fix; the "
+             "import writes it as gps_x, gps_y, gps_z (m) in the local frame "
+             "(quadsim.logs.importing.local_fixes)"),
     Quantity("gps_velocity", ("gps_v_x", "gps_v_y", "gps_v_z"), "sensors",
              (Source("vehicle_gps_position", ("vel_n_m_s", "vel_e_m_s", "vel_d_m_s"),
-                     frames.earth_vectors),),
-             "the GPS's velocity (m/s)"),
+                     frames.earth_vectors, _three_d_fix),),
+             "the GPS's velocity (m/s), its samples with a 3D fix"),
     Quantity("motors", ("motor_0", "motor_1", "motor_2", "motor_3"), "inputs",
              (Source("actuator_motors", tuple(f"control[{i}]" for i in range(4)), _up),
               Source("actuator_outputs", tuple(f"output[{i}]" for i in range(4)), _up)),
@@ -194,6 +207,12 @@ def read_ulog(path: str | Path) -> FlightLog:
         data = instances[0].data
         raw = np.column_stack([np.asarray(data[f], dtype=float) for f in source.fields])
         t = (np.asarray(data["timestamp"], dtype=np.int64) - start) / 1e6
+        if source.valid is not None:
+            kept = source.valid(data)
+            if not kept.any():  # a topic of placeholders only (a GPS that never had a fix)
+                missing[quantity.name] = (source.topic,)
+                continue
+            raw, t = raw[kept], t[kept]
         order = np.argsort(t, kind="stable")
         series[quantity.name] = Series(quantity, source, t[order], source.convert(raw)[order],
                                        len(instances))  # fmt: skip
