@@ -454,7 +454,6 @@ def run_report(folder: str | os.PathLike, overlay: str | os.PathLike | None = No
     require_view_extra()
     run_folder = read_run_folder(folder)
     second = None if overlay is None else read_run_folder(overlay)
-    # The sections first: a comparison that is refused refuses the page before it is built.
     sections = run_sections(run_folder, second)
     subtitle = _subtitle(run_folder)
     if second is not None:
