@@ -294,7 +294,9 @@ def build_parser() -> argparse.ArgumentParser:
             "of the folder quadsim run (or quadsim reproduce, per preset) wrote: the 3D path "
             "with play and a time slider, the states, inputs and rotor speeds on one zoomable "
             "time axis, the metrics and the scenario; of a sweep's folder: its summary, "
-            "distributions and heatmap. Needs plotly: pip install 'quadsim[view]'. Exit "
+            "distributions and heatmap. With --overlay, a second run (a simulation and a "
+            "flight log, say) drawn over a run's and their differences tabulated. Needs "
+            "plotly: pip install 'quadsim[view]'. Exit "
             "status 2 for bad input; nothing is written then."
         ),
     )
