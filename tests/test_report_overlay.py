@@ -5,11 +5,12 @@ linear in time (so that linear interpolation onto the first run's clock is exact
 different clocks, a yaw through ±pi, a quaternion of the opposite sign, a gap. The command
 is run on the committed PX4 log imported and a run folder written here from it; the
 refusals (a folder that is not a run's, no common span) are one line, exit 2, nothing
-written.
+written. A run's name is text wherever the overlay shows it (plotly reads tags in text).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -178,3 +179,23 @@ def test_bad_overlays_are_one_line_exit_2_and_write_nothing(log_and_model, capsy
     later = _write_run(tmp_path / "later", columns)
     _refused(capsys, ["report", str(log), "--overlay", str(later)], "no common span")
     assert sorted(p.name for p in log.iterdir()) == before
+
+
+def test_a_runs_name_is_text_in_the_overlays_title_legends_and_table(two_clocks):
+    pytest.importorskip("plotly", reason="quadsim report needs plotly (the view extra)")
+    from quadsim.report.html import difference_table
+    from quadsim.report.page_plots import Overlay, time_series_figure
+
+    first, second, _ = two_clocks
+    labels = ("flight log first", "simulation <b>x</b> 100%{y}")
+    figure = time_series_figure(first.trajectory, overlay=Overlay(second.trajectory, labels))
+    # plotly reads tags (and, in a hover template, %{...}) in text: escaped, they show as text.
+    assert figure.layout.title.text == (
+        "solid: flight log first; dotted: simulation &lt;b&gt;x&lt;/b&gt; 100%{y}"
+    )
+    dotted = [trace for trace in figure.data if trace.line.dash == "dot"]
+    assert dotted and all("<b>" not in trace.name for trace in dotted)
+    assert all("&lt;b&gt;x&lt;/b&gt; 100&#37;{y})" in trace.hovertemplate for trace in dotted)
+    comparison = dataclasses.replace(compare_runs(first, second), labels=labels)
+    table = difference_table(comparison)
+    assert "<b>" not in table and "dotted: simulation &lt;b&gt;x&lt;/b&gt;" in table
