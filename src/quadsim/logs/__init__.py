@@ -4,5 +4,6 @@
 one declaration of what it takes from which topic (:data:`~quadsim.logs.ulog.QUANTITIES`);
 :mod:`~quadsim.logs.frames` turns PX4's frames into quadsim's;
 :mod:`~quadsim.logs.resample` puts every series on one clock by documented rules; and
-:mod:`~quadsim.logs.importing` writes the run folder that ``quadsim log`` makes.
+:mod:`~quadsim.logs.importing` writes the run folder that ``quadsim log`` makes; and
+:mod:`~quadsim.logs.ulog_write` writes a simulated flight as a PX4 ULog (the round trip's).
 """

@@ -10,8 +10,9 @@ simulated flight reads a logged one:
   fixes in the local frame from its first fix, :func:`local_fixes`);
 - ``inputs.csv``: the motors' commands (0-1) and the setpoints;
 - ``run.json``: ``"kind": "flight log"``, the log's file, its hardware and software, the
-  parameters of :data:`quadsim.logs.ulog.PARAMETERS`, and for each quantity the topic it came
-  from, its own rate and its gaps, or why it is missing.
+  parameters of :data:`quadsim.logs.ulog.PARAMETERS`, for each quantity the topic it came
+  from, its own rate and its gaps, or why it is missing, and whether the file was whole
+  (:func:`quadsim.logs.ulog.integrity`).
 
 Every series is resampled to one uniform clock (:mod:`quadsim.logs.resample`): by default at
 the rate of the fastest series (its median sample period, rounded to a whole Hz: the IMU's on
@@ -198,6 +199,8 @@ def import_log(
         },
         "quantities": record,
         "missing": {name: list(topics) for name, topics in log.missing.items()},
+        # A log cut short or with corrupt data is imported as far as it reads: said here.
+        "integrity": log.integrity,
         "gps_origin": _gps_origin(log),
         "files": [p.name for p in written],
     }

@@ -16,7 +16,11 @@ magnetometer in µT.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+import io
+import re
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -124,8 +128,36 @@ QUANTITIES = (
 PARAMETERS = (
     "SYS_AUTOSTART", "MPC_THR_HOVER", "THR_MDL_FAC", "PWM_MIN", "PWM_MAX", "PWM_MAIN_MIN1",
     "PWM_MAIN_MAX1", "CA_AIRFRAME", "MC_ROLLRATE_P", "MC_PITCHRATE_P", "MC_YAWRATE_P",
-    "IMU_GYRO_CUTOFF", "IMU_GYRO_RATEMAX", "EKF2_GPS_DELAY",
+    "IMU_GYRO_CUTOFF", "IMU_GYRO_RATEMAX", "EKF2_GPS_DELAY", "MAV_TYPE", "CA_ROTOR_COUNT",
+    *(f"CA_ROTOR{i}_{axis}" for i in range(4) for axis in ("PX", "PY", "KM")),
 )  # fmt: skip
+#: PX4's airframe classes (``CA_AIRFRAME``, its control allocation's, PX4 1.13 on): only 0,
+#: a multirotor, is imported; the names of the others a refusal gives.
+AIRFRAMES = {0: "multirotor", 1: "fixed-wing", 2: "standard VTOL", 3: "tiltrotor VTOL",
+             4: "tailsitter VTOL"}  # fmt: skip
+#: MAVLink's vehicle types (``MAV_TYPE``, in every PX4 version) of the multirotors, read where a
+#: log has no CA_AIRFRAME: quadrotor, hexarotor, octorotor, tricopter, dodecarotor, decarotor.
+MULTIROTOR_TYPES = (2, 13, 14, 15, 29, 35)
+#: MAVLink's fixed-wing and VTOL types, named in a refusal.
+WINGED_TYPES = {1: "fixed-wing", 19: "VTOL (tailsitter, two rotors)",
+                20: "VTOL (tailsitter, four rotors)", 21: "VTOL (tiltrotor)",
+                22: "VTOL (fixed rotors: standard VTOL)", 23: "VTOL (tailsitter)",
+                24: "VTOL (tiltwing)"}  # fmt: skip
+
+
+#: ULog version 1's message types (PX4's format spec): a message header naming another is
+#: corruption. Its definitions end at the first subscription or logged string.
+MESSAGE_TYPES = frozenset(b"BFIMPQARDLCSO")
+DATA_TYPES = frozenset(b"ALC")
+#: The file header: the magic bytes, then the version byte and the start time (uint64, µs).
+MAGIC = b"ULog\x01\x12\x35"
+HEADER_SIZE = 16
+#: The text of a format (``F``: ``name:type field;...``) and the key of an information or a
+#: parameter (``I``, ``P``: ``type name``), ASCII: other bytes there are corruption.
+_FORMAT = re.compile(rb"[A-Za-z0-9_]+:(?:[A-Za-z0-9_]+(?:\[\d+\])? [A-Za-z0-9_]+;)*")
+_KEY = re.compile(rb"[A-Za-z0-9_]+(?:\[\d+\])? [\x21-\x7e]+")
+#: A start time past this (µs, 146 000 years) is a corrupt header.
+LATEST_START = 2**62
 
 
 @dataclass
@@ -149,6 +181,7 @@ class FlightLog:
     parameters: dict = field(default_factory=dict)
     info: dict = field(default_factory=dict)
     duration: float = 0.0
+    integrity: dict = field(default_factory=lambda: {"complete": True})  #: :func:`integrity`
 
 
 def _pyulog():
@@ -158,23 +191,101 @@ def _pyulog():
         raise ValueError(f"reading a ULog needs pyulog: {INSTALL}") from None
 
 
+def integrity(data: bytes) -> dict:
+    """Whether the bytes of a ULog hold whole messages to their end.
+
+    The messages are walked by their headers (size, type) from the file header on, each
+    appended part (the flag bits' offsets) from its own offset. pyulog stops silently at a
+    message the file ends inside, and resynchronises past bytes it cannot read; this says so.
+
+    Returns
+    -------
+    dict
+        ``{"complete": True}``; or ``complete`` False with ``truncated_at`` (the byte where
+        the last, partial message starts) and ``bytes_unread``; or with ``corrupt_at`` (the
+        byte of the first header that is no message) and ``in_definitions`` (True when it
+        lies before the first subscription: the topics' formats may then be wrong).
+
+    Raises
+    ------
+    ValueError
+        For bytes that do not start with ULog's magic, or a version other than 1.
+    """
+    if len(data) < HEADER_SIZE or data[:7] != MAGIC:
+        raise ValueError("not a ULog (no ULog file header)")
+    if data[7] != 1:
+        raise ValueError(f"a ULog of version {data[7]}: quadsim reads version 1 (or the header "
+                         "is corrupt)")  # fmt: skip
+    if struct.unpack_from("<Q", data, 8)[0] >= LATEST_START:
+        raise ValueError("corrupt ULog header: its start time is no time")
+    ends, offset, definitions = [len(data)], HEADER_SIZE, True
+    if len(data) >= HEADER_SIZE + 43 and data[HEADER_SIZE + 2] == ord("B"):
+        appended = struct.unpack_from("<3Q", data, HEADER_SIZE + 3 + 16)
+        ends = sorted({*(a for a in appended if 0 < a < len(data)), len(data)})
+    for end in ends:
+        while offset + 3 <= end:
+            size, kind = struct.unpack_from("<HB", data, offset)
+            definitions = definitions and kind not in DATA_TYPES
+            if kind not in MESSAGE_TYPES or size == 0 or not _readable(data, offset, size, kind):
+                return {"complete": False, "corrupt_at": offset, "in_definitions": definitions}
+            if offset + 3 + size > end:
+                break
+            offset += 3 + size
+        if end == len(data) and offset < end:
+            return {"complete": False, "truncated_at": offset, "bytes_unread": end - offset}
+        offset = end
+    return {"complete": True}
+
+
+def _readable(data: bytes, offset: int, size: int, kind: int) -> bool:
+    """Whether a format's text or an information's or parameter's key is ASCII as it must be
+    (checked where the message is whole)."""
+    payload = data[offset + 3 : offset + 3 + size]
+    if len(payload) < size:
+        return True
+    if kind == ord("F"):
+        return _FORMAT.fullmatch(payload) is not None
+    if kind in (ord("I"), ord("P")):
+        return _KEY.fullmatch(payload[1 : 1 + payload[0]]) is not None
+    return True
+
+
 def read_ulog(path: str | Path) -> FlightLog:
     """Read the quantities of :data:`QUANTITIES` from the ULog ``path``.
+
+    A log cut short (its last message partial) or with corrupt bytes among its data is read as
+    far as pyulog reads it, and :attr:`FlightLog.integrity` says so (:func:`integrity`).
 
     Raises
     ------
     ValueError
         In one line: pyulog is not installed (with what to install), the file does not
-        exist or is not a ULog, or it has neither a position nor an attitude.
+        exist or is not a ULog, its header or definitions are corrupt, it is the log of a
+        fixed-wing or VTOL vehicle (:func:`check_airframe`), or it has neither a position
+        nor an attitude.
     """
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"{str(path)!r}: no such file")
     pyulog = _pyulog()
     try:
-        log = pyulog.ULog(str(path))
+        state = integrity(path.read_bytes())
+    except ValueError as error:
+        raise ValueError(f"{str(path)!r}: {error}") from None
+    if state.get("in_definitions"):
+        raise ValueError(f"{str(path)!r}: corrupt ULog: byte {state['corrupt_at']} of its "
+                         "definitions (formats, parameters) is no message")  # fmt: skip
+    # pyulog prints what it meets (corruption, a missing subscription) on stdout: kept.
+    said = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(said):
+            log = pyulog.ULog(str(path))
     except Exception as error:  # pyulog raises what its parser meets: the file is not one
-        raise ValueError(f"{str(path)!r}: not a ULog ({type(error).__name__}: {error})") from None
+        raise ValueError(f"{str(path)!r}: not a ULog pyulog reads ({type(error).__name__}: "
+                         f"{error})") from None  # fmt: skip
+    if log.file_corruption or said.getvalue().strip():
+        state = {**state, "complete": False, "pyulog": " ".join(said.getvalue().split())}
+    check_airframe(log.initial_parameters, path)
     topics: dict[str, list] = {}
     for data in log.data_list:
         topics.setdefault(data.name, []).append(data)
@@ -206,5 +317,28 @@ def read_ulog(path: str | Path) -> FlightLog:
                   if name in log.initial_parameters}  # fmt: skip
     info = {key: value for key, value in log.msg_info_dict.items()
             if key in ("sys_name", "ver_hw", "ver_sw", "ver_sw_release", "sys_uuid")}  # fmt: skip
+    if all(s.t[-1] < 0.0 for s in series.values()):
+        raise ValueError(f"{str(path)!r}: corrupt ULog header: its start time follows every "
+                         "sample")  # fmt: skip
     return FlightLog(path, series, missing, parameters, info,
-                     duration=(log.last_timestamp - start) / 1e6)  # fmt: skip
+                     duration=(log.last_timestamp - start) / 1e6, integrity=state)  # fmt: skip
+
+
+def check_airframe(parameters: dict, path: Path) -> None:
+    """Refuse the log of a vehicle that is not a multirotor.
+
+    By ``CA_AIRFRAME`` where the log has it (PX4 1.13 on: the class its control allocation
+    flies the vehicle as, :data:`AIRFRAMES`; 0 is a multirotor), else by ``MAV_TYPE``
+    (:data:`MULTIROTOR_TYPES`); a log with neither is read. ``SYS_AUTOSTART`` is not used: its
+    numbers are not ranges of one kind (PX4's simulation airframes 4001-4xxx hold the Gazebo
+    x500 and a fixed-wing and a VTOL alike).
+    """
+    airframe, kind = parameters.get("CA_AIRFRAME"), parameters.get("MAV_TYPE")
+    if airframe is not None and int(airframe) != 0:
+        name = AIRFRAMES.get(int(airframe), "not a multirotor")
+        raise ValueError(f"{str(path)!r}: the log of a {name} (CA_AIRFRAME {int(airframe)}): "
+                         "quadsim imports multirotors (CA_AIRFRAME 0)")  # fmt: skip
+    if airframe is None and kind is not None and int(kind) not in MULTIROTOR_TYPES:
+        name = WINGED_TYPES.get(int(kind), "vehicle that is not a multirotor")
+        raise ValueError(f"{str(path)!r}: the log of a {name} (MAV_TYPE {int(kind)}): quadsim "
+                         "imports multirotors")  # fmt: skip
