@@ -286,6 +286,23 @@ def test_a_log_cut_in_half_is_imported_and_said_so(imported, tmp_path, capsys):
     np.testing.assert_array_equal(first["qw"][:rows], second["qw"][:rows])
 
 
+def test_corrupt_data_is_imported_as_far_as_it_reads_and_said_so(imported, tmp_path, capsys):
+    """Zeros over 200 bytes of the data: pyulog reads to them (this log has no sync markers to
+    resynchronise at); run.json names the byte where the messages were lost."""
+    path, _, _ = imported
+    data = bytearray(path.read_bytes())
+    middle = len(data) // 2
+    data[middle : middle + 200] = bytes(200)
+    bad = tmp_path / "bad.ulg"
+    bad.write_bytes(bytes(data))
+    out = tmp_path / "run"
+    assert main(["log", str(bad), "--out", str(out)]) == 0
+    capsys.readouterr()
+    integrity = json.loads((out / "run.json").read_text())["integrity"]
+    assert integrity["complete"] is False and integrity["in_definitions"] is False
+    assert middle - 100 < integrity["corrupt_at"] <= middle + 200
+
+
 @pytest.mark.parametrize(
     "where, message",
     [("magic", "not a ULog"), ("version", "version 9"), ("start", "corrupt ULog header"),

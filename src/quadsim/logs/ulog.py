@@ -284,7 +284,9 @@ def read_ulog(path: str | Path) -> FlightLog:
         raise ValueError(f"{str(path)!r}: not a ULog pyulog reads ({type(error).__name__}: "
                          f"{error})") from None  # fmt: skip
     if log.file_corruption or said.getvalue().strip():
-        state = {**state, "complete": False, "pyulog": " ".join(said.getvalue().split())}
+        state = {**state, "complete": False}
+    if said.getvalue().strip():
+        state["pyulog"] = " ".join(said.getvalue().split())
     check_airframe(log.initial_parameters, path)
     topics: dict[str, list] = {}
     for data in log.data_list:
