@@ -306,7 +306,8 @@ def test_corrupt_data_is_imported_as_far_as_it_reads_and_said_so(imported, tmp_p
 @pytest.mark.parametrize(
     "where, message",
     [("magic", "not a ULog"), ("version", "version 9"), ("start", "corrupt ULog header"),
-     ("format", "corrupt ULog: byte"), ("parameter", "corrupt ULog: byte")],
+     ("format", "corrupt ULog: the message at byte"),
+     ("parameter", "corrupt ULog: the message at byte")],
 )  # fmt: skip
 def test_corrupt_bytes_in_the_header_are_refused(imported, tmp_path, capsys, where, message):
     path, _, _ = imported
@@ -336,6 +337,7 @@ def test_a_file_that_is_no_ulog_is_refused(tmp_path, capsys):
     "parameters, message",
     [({"CA_AIRFRAME": 1}, "fixed-wing (CA_AIRFRAME 1)"),
      ({"CA_AIRFRAME": 2}, "standard VTOL (CA_AIRFRAME 2)"),
+     ({"CA_AIRFRAME": 5}, "vehicle that is not a multirotor (CA_AIRFRAME 5)"),
      ({"CA_AIRFRAME": None, "MAV_TYPE": 1}, "fixed-wing (MAV_TYPE 1)"),
      ({"CA_AIRFRAME": None, "MAV_TYPE": 22}, "standard VTOL) (MAV_TYPE 22)")],
 )  # fmt: skip

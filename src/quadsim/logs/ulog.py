@@ -9,6 +9,10 @@ log has is read; a quantity with none is reported missing, with what was looked 
 topic logged in several instances (``sensor_accel`` of three IMUs) the first, instance 0, is
 read, and the log's other instances are named in the import's record.
 
+Before pyulog reads a file, :func:`integrity` walks its messages: corrupt definitions are
+refused, and a file cut short or with corrupt data is read as far as it goes and said so. A log
+of a vehicle that is not a multirotor (a fixed-wing, a VTOL) is refused (:func:`check_airframe`).
+
 Times are the topics' ``timestamp`` (µs of the autopilot's clock), as seconds from the log's
 start. Values are in quadsim's frames (:mod:`quadsim.logs.frames`) and SI units, the
 magnetometer in µT.
@@ -273,8 +277,9 @@ def read_ulog(path: str | Path) -> FlightLog:
     except ValueError as error:
         raise ValueError(f"{str(path)!r}: {error}") from None
     if state.get("in_definitions"):
-        raise ValueError(f"{str(path)!r}: corrupt ULog: byte {state['corrupt_at']} of its "
-                         "definitions (formats, parameters) is no message")  # fmt: skip
+        raise ValueError(f"{str(path)!r}: corrupt ULog: the message at byte "
+                         f"{state['corrupt_at']} of its definitions (formats, parameters) cannot "
+                         "be read")  # fmt: skip
     # pyulog prints what it meets (corruption, a missing subscription) on stdout: kept.
     said = io.StringIO()
     try:
@@ -332,12 +337,12 @@ def check_airframe(parameters: dict, path: Path) -> None:
     By ``CA_AIRFRAME`` where the log has it (PX4 1.13 on: the class its control allocation
     flies the vehicle as, :data:`AIRFRAMES`; 0 is a multirotor), else by ``MAV_TYPE``
     (:data:`MULTIROTOR_TYPES`); a log with neither is read. ``SYS_AUTOSTART`` is not used: its
-    numbers are not ranges of one kind (PX4's simulation airframes 4001-4xxx hold the Gazebo
-    x500 and a fixed-wing and a VTOL alike).
+    numbers are not ranges of one kind (PX4's simulation airframes, ROMFS/px4fmu_common/
+    init.d-posix/airframes: 4001 the Gazebo x500, 4004 its standard VTOL).
     """
     airframe, kind = parameters.get("CA_AIRFRAME"), parameters.get("MAV_TYPE")
     if airframe is not None and int(airframe) != 0:
-        name = AIRFRAMES.get(int(airframe), "not a multirotor")
+        name = AIRFRAMES.get(int(airframe), "vehicle that is not a multirotor")
         raise ValueError(f"{str(path)!r}: the log of a {name} (CA_AIRFRAME {int(airframe)}): "
                          "quadsim imports multirotors (CA_AIRFRAME 0)")  # fmt: skip
     if airframe is None and kind is not None and int(kind) not in MULTIROTOR_TYPES:
