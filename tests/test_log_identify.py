@@ -1,12 +1,14 @@
 """The model against a flight log (``quadsim.logs.model_replay``) and system identification
 (``quadsim identify``), held against flights whose parameters are known.
 
-- A simulated flight of the x500 (known parameters, its IMU's datasheet noise, the motors
-  logged at PX4's 10 Hz) written as an imported log: the fit recovers the full thrust, the
-  moments of inertia, the torque factor and the linear drag within their reported
-  uncertainties (three standard deviations) and within a few percent, the curve factor within
-  its uncertainty, and says it cannot see the motors' 12.5 ms lag between 10 Hz samples. With
-  the motors logged at 250 Hz it finds the lag within three standard deviations and 20 %.
+- A simulated flight of the x500 (known parameters, its IMU's datasheet noise) written as the
+  PX4 ULog an autopilot keeps (the IMU at 200 Hz, the attitude at 50 Hz, the position and the
+  motors at 10 Hz) and imported by ``quadsim log``, the whole way a real log goes: the fit
+  recovers the full thrust, the moments of inertia, the torque factor and the linear drag
+  within their reported uncertainties (three standard deviations) and within a few percent,
+  the curve factor within its uncertainty, and says it cannot see the motors' 12.5 ms lag
+  between 10 Hz samples. With the motors logged at 250 Hz it finds the lag within three
+  standard deviations and 20 %.
 - PX4's SITL log (pyulog's sample, flown by jMAVSim, whose iris is public:
   tests/data/vehicles/jmavsim_iris.toml): the fitted full thrust is jMAVSim's 4.0 N within its
   uncertainty; the take-off's few seconds do not determine the inertias, and it says so.

@@ -137,15 +137,17 @@ def test_the_logged_values_are_the_flights(flight, imported, name):
 
 def test_the_motors_are_the_rotor_speeds_commands(flight, imported):
     """actuator_motors' commands in PX4's rotor order: the thrust fraction PX4's curve gives
-    each is the rotor's (w / max_speed)², to float32."""
+    each is the rotor's requested (w / max_speed)², w² within the rotors' limits, to float32."""
     spec, result = flight
     path, out, _ = imported
     t, data = _logged(path, "actuator_motors")
     rows = _rows(result.t, t)
-    speeds = result.motor_speeds[rows][:, _px4_rotors(spec.options.frame)]
+    actuator = spec.options.actuator
+    requested = result.motor_speed_sq[rows][:, _px4_rotors(spec.options.frame)]
     for i in range(4):
         fraction = thrust_fraction(data[f"control[{i}]"].astype(float), FACTOR)
-        expected = (speeds[:, i] / spec.options.actuator.max_speed) ** 2
+        squared = np.clip(requested[:, i], actuator.min_speed**2, actuator.max_speed**2)
+        expected = squared / actuator.max_speed**2
         np.testing.assert_allclose(fraction, expected, rtol=2e-6, atol=1e-7)
     run = json.loads((out / "run.json").read_text())
     vehicle, top = spec.preset.vehicle, spec.options.actuator.max_speed

@@ -48,7 +48,8 @@ def attitudes(quaternions: np.ndarray) -> np.ndarray:
 def euler_angles(qw, qx, qy, qz) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Roll, pitch and yaw (rad) of quadsim's quaternions, given as arrays of their
     components: the flight's own function element by element (NaN rows stay NaN)."""
-    return np.vectorize(euler_from_quaternion, otypes=[float] * 3)(qw, qx, qy, qz)
+    with np.errstate(invalid="ignore"):  # the NaN rows (before a first sample, in a gap)
+        return np.vectorize(euler_from_quaternion, otypes=[float] * 3)(qw, qx, qy, qz)
 
 
 def quaternions(euler: np.ndarray) -> np.ndarray:

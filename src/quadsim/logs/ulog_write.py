@@ -308,8 +308,9 @@ def flight_log(
         The topics ``sensor_combined`` (the IMU: ``gyro_rad``, ``accelerometer_m_s2``),
         ``vehicle_attitude`` (``q``, FRD to NED), ``vehicle_angular_velocity`` (``xyz``, the
         true body rates, FRD), ``vehicle_local_position`` (the true ``x y z vx vy vz``, NED)
-        and ``actuator_motors`` (``control``: the commands of the rotors' speeds w, fraction
-        (w / max_speed)², in PX4's rotor order), and the parameters ``THR_MDL_FAC``,
+        and ``actuator_motors`` (``control``: the commands of the rotors' requested speeds w,
+        within their limits, fraction (w / max_speed)², in PX4's rotor order; the rotors
+        follow them with their lag), and the parameters ``THR_MDL_FAC``,
         ``MPC_THR_HOVER`` (the hover command), ``SYS_AUTOSTART``, ``CA_AIRFRAME`` 0
         (multirotor), ``MAV_TYPE`` 2 (quadrotor) and :func:`rotor_parameters`'.
     """
@@ -343,7 +344,12 @@ def flight_log(
     rates_frd = frames.body_vectors(columns(result, ("p", "q", "r")))
     parameters, order = rotor_parameters(spec.options.frame, vehicle.arm_length,
                                          vehicle.thrust_factor, vehicle.torque_factor)  # fmt: skip
-    fraction = (result.motor_speeds[:, order] / actuator.max_speed) ** 2
+    # What PX4 logs is the command the allocation sends, which the rotors then follow with
+    # their lag: the requested speeds within the rotors' limits, not the rotors' speeds.
+    requested = np.clip(
+        result.motor_speed_sq[:, order], actuator.min_speed**2, actuator.max_speed**2
+    )
+    fraction = requested / actuator.max_speed**2
     control = np.full((t.size, 12), np.nan, dtype=np.float32)
     control[:, :4] = thrust_curve.command_for(fraction, thr_mdl_fac)
     hover = vehicle.mass * vehicle.g / (4.0 * vehicle.thrust_factor * actuator.max_speed**2)
