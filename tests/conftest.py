@@ -13,8 +13,9 @@ from __future__ import annotations
 
 #: Test files, longest on a cold run first.
 SLOW_FIRST = (
-    "test_log_identify.py",  # ~200 s: the x500's sensing flight and the replay's stepper
-    "test_log_roundtrip.py",  # ~90 s: the x500's sensing flight with its rotors
+    # ~200 s: the x500's sensing flight and the replay's stepper (test_log_roundtrip.py, later
+    # in the order, flies the same loop variant from the cache)
+    "test_log_identify.py",
     "test_stepping.py",  # 80 s: the stepper's four loop variants
     "test_envs.py",  # 59 s: the environments' kernel, both bodies
     "test_estimation_consistency.py",  # 55 s: the ESKF's replay compiles, then 400 flights
