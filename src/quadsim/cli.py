@@ -528,7 +528,8 @@ def _run_identify(args: argparse.Namespace) -> int:
         raise ValueError(
             f"--figure: {args.figure!r} must be a new .png file or one quadsim identify wrote"
         )
-    argv = "quadsim identify " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "quadsim identify"
+    argv = f"quadsim identify {args.log} --vehicle {args.vehicle} --out {args.out}"
+    argv += f" --mass {args.mass:g}" if args.mass is not None else ""
     done = identify_log(args.log, args.vehicle, args.out, mass=args.mass, argv=argv)
     found = done.identification
     print(f"fitted on {found.samples} samples, t = {found.fit_span[0]:.3f} to "
