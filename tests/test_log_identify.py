@@ -165,6 +165,9 @@ def test_the_command_writes_a_vehicle_that_flies(simulated, tmp_path, capsys):
     assert "before (the base vehicle)" in printed and figure.exists()
     fitted = read_vehicle_file(out)
     assert fitted.values["vehicle"]["Ix"].source == "log"
+    assert (
+        f"quadsim identify {simulated / 'slow'} --vehicle x500 --out {out}" in fitted.sources["log"]
+    )
     assert "not determined" in fitted.values["actuator"]["time_constant"].note
     # Again onto its own file: replaced.
     assert main(argv) == 0
