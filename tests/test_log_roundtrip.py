@@ -27,7 +27,7 @@ import pytest
 from quadsim.cli import main
 from quadsim.logs import ulog
 from quadsim.logs.thrust_curve import thrust_fraction
-from quadsim.logs.ulog_write import ULogContent, flight_log, write_flight
+from quadsim.logs.ulog_write import Topic, ULogContent, flight_log, write_flight
 from quadsim.physics.mixer import frame_mixer, rotor_positions
 from scenario_helpers import run_of, scenario_data
 
@@ -224,8 +224,9 @@ def test_the_clocks_and_the_instances_in_run_json(flight, imported):
     last = max(int(topic.timestamp[-1]) for topic in content.topics)
     assert run["log"]["duration"] == pytest.approx((last - content.start) / 1e6, abs=1e-9)
     assert run["log"]["sys_name"] == "quadsim" and run["integrity"] == {"complete": True}
-    assert set(run["missing"]) == {"barometer", "magnetometer", "gps", "gps_velocity",
-                                   "position_setpoint", "thrust_setpoint"}  # fmt: skip
+    missing = {"barometer", "magnetometer", "gps", "gps_velocity", "mocap", "mocap_attitude",
+               "position_setpoint", "thrust_setpoint"}  # fmt: skip
+    assert set(run["missing"]) == missing
     # The flight's frames undone: it climbs 1 m (z up), and the IMU reads about +g up.
     trajectory = _csv(out / "trajectory.csv")
     z = trajectory["z"][np.isfinite(trajectory["z"])]
@@ -376,3 +377,36 @@ def test_a_log_without_motors_imports_and_says_so(flight, tmp_path, capsys):
     assert run["missing"]["motors"] == ["actuator_motors", "actuator_outputs"]
     assert "motors" not in run["quantities"] and "inputs.csv" not in run["files"]
     assert "trajectory.csv" in run["files"]
+
+
+def test_the_motion_capture_is_read_in_quadsims_frames(flight, tmp_path):
+    """att_pos_mocap (PX4 before 1.11; NED, q FRD to NED) written with the flight's true
+    position and attitude at 20 Hz: the import's mocap_* columns are the flight's in quadsim's
+    frames, linearly interpolated between the capture's instants (to float32)."""
+    spec, result = flight
+    content = flight_log(result, spec)
+    rows = np.arange(0, result.t.size, 50)  # 20 Hz of the 1 kHz flight
+    position = result.states[rows, :3] * np.array([1.0, -1.0, -1.0])  # NWU -> NED
+    q = result.quaternion[rows] * np.array([1.0, 1.0, -1.0, -1.0])  # FLU/NWU -> FRD/NED
+    fields = (("float", "x", 0), ("float", "y", 0), ("float", "z", 0), ("float", "q", 4))
+    stamps = (content.start + np.round(result.t[rows] * 1e6)).astype(np.uint64)
+    values = {"x": position[:, 0], "y": position[:, 1], "z": position[:, 2], "q": q}
+    content.topics.append(Topic("att_pos_mocap", fields, stamps, values))
+    path = write_flight(content, tmp_path / "mocap.ulg")
+    out = tmp_path / "run"
+    assert main(["log", str(path), "--out", str(out)]) == 0
+    run = json.loads((out / "run.json").read_text())
+    assert run["quantities"]["mocap"]["topic"] == "att_pos_mocap"
+    assert run["quantities"]["mocap_attitude"]["rate"] == pytest.approx(20.0)
+    sensors = _csv(out / "sensors.csv")
+    clock, t = sensors["t"], result.t[rows]
+    inside = (clock >= t[0]) & (clock <= t[-1])
+    assert inside.sum() > 500  # the 200 Hz clock over 3 s
+    for i, axis in enumerate("xyz"):
+        expected = np.interp(clock[inside], t, result.states[rows, i])
+        np.testing.assert_allclose(sensors[f"mocap_{axis}"][inside], expected, atol=1e-5)
+    # The quaternion is interpolated on the sphere; between samples 50 ms apart it is within
+    # 1e-4 of the linear interpolation of its components.
+    for i, part in enumerate("wxyz"):
+        expected = np.interp(clock[inside], t, result.quaternion[rows, i])
+        np.testing.assert_allclose(sensors[f"mocap_q_{part}"][inside], expected, atol=1e-4)

@@ -32,6 +32,8 @@ from quadsim.io.run_folder import RUN_FILE, SENSORS_FILE, TRAJECTORY_FILE, write
 from quadsim.logs import frames, ulog
 from quadsim.logs.resample import GAP_PERIODS, median_period, resample, resample_attitude
 
+#: The quantities that are attitude quaternions (resampled on the sphere, signs kept alike).
+ATTITUDES = ("attitude", "mocap_attitude")
 #: The motors' commands and the setpoints, one row per clock tick.
 INPUTS_FILE = "inputs.csv"
 #: The files of each kind, by the quantities' ``file``.
@@ -147,7 +149,7 @@ def import_log(
         columns = quantity.columns
         if name == "gps":
             values, columns = local_fixes(values), ("gps_x", "gps_y", "gps_z")
-        if name == "attitude":
+        if name in ATTITUDES:
             sampled = resample_attitude(series.t, values, clock, gap)
         else:
             sampled = resample(series.t, values, clock, gap)

@@ -124,6 +124,18 @@ QUANTITIES = (
              "the GPS's fix (deg, deg, m above mean sea level), its samples with a 3D fix; the "
              "import writes it as gps_x, gps_y, gps_z (m) in the local frame "
              "(quadsim.logs.importing.local_fixes)"),
+    Quantity("mocap", ("mocap_x", "mocap_y", "mocap_z"), "sensors",
+             (Source("vehicle_mocap_odometry", _triple("position"), frames.earth_vectors),
+              Source("vehicle_mocap_odometry", ("x", "y", "z"), frames.earth_vectors),
+              Source("att_pos_mocap", ("x", "y", "z"), frames.earth_vectors)),
+             "the motion capture's position (m), in its own frame north-east-down as PX4 takes "
+             "it: vehicle_mocap_odometry (PX4 1.11 on; position[3] since 1.14), att_pos_mocap "
+             "before"),
+    Quantity("mocap_attitude", ("mocap_q_w", "mocap_q_x", "mocap_q_y", "mocap_q_z"), "sensors",
+             (Source("vehicle_mocap_odometry", tuple(f"q[{i}]" for i in range(4)),
+                     frames.attitudes),
+              Source("att_pos_mocap", tuple(f"q[{i}]" for i in range(4)), frames.attitudes)),
+             "the motion capture's attitude, body to Earth"),
     Quantity("gps_velocity", ("gps_v_x", "gps_v_y", "gps_v_z"), "sensors",
              (Source("vehicle_gps_position", ("vel_n_m_s", "vel_e_m_s", "vel_d_m_s"),
                      frames.earth_vectors, _three_d_fix),),
