@@ -90,3 +90,32 @@ def test_warmup_flies_each_variant(variant, monkeypatch):
         assert flown[0].status == "success"
         np.testing.assert_allclose(flown[0].t, [0.0, 0.001, 0.002, 0.003, 0.004], atol=1e-15)
         assert z[0] == 0.0 and z[-1] > 0.0
+
+
+def test_the_environments_variant_compiles_the_step_every_task_takes(capsys):
+    pytest.importorskip("gymnasium")
+    from quadsim.cli import main
+    from quadsim.engine import env_kernel
+    from quadsim.warmup import ENVIRONMENT_VARIANTS
+
+    assert [v.name for v in ENVIRONMENT_VARIANTS] == ["envs"]
+    assert main(["warmup", "envs"]) == 0
+    assert "envs:" in capsys.readouterr().out
+    # Compiled (or loaded from the cache) in this process: a task made now finds it.
+    assert env_kernel.step_envs.signatures
+    assert main(["warmup", "--all", "--list"]) == 0
+    assert capsys.readouterr().out.split()[-1] == "envs"
+
+
+def test_without_gymnasium_the_environments_are_left_out_and_said_so(capsys, monkeypatch):
+    import sys
+
+    from quadsim.cli import main
+
+    monkeypatch.setitem(sys.modules, "gymnasium", None)  # an import of it raises ImportError
+    monkeypatch.setattr("quadsim.warmup.environments_available", lambda: False)
+    assert main(["warmup", "envs"]) == 2
+    err = capsys.readouterr().err
+    assert "pip install 'quadsim[rl]'" in err and err.count("\n") == 1
+    assert main(["warmup", "--all", "--list"]) == 0
+    assert "envs" not in capsys.readouterr().out.split()

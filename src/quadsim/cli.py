@@ -372,7 +372,8 @@ def build_parser() -> argparse.ArgumentParser:
     warm.add_argument(
         "--all",
         action="store_true",
-        help="every variant the example scenarios and sweeps use (5; each compiles once, 10-40 s)",
+        help="every variant the example scenarios and sweeps use, and the Gymnasium "
+        "environments' step where the rl extra is installed (each compiles once, 10-40 s)",
     )
     warm.add_argument(
         "--list", action="store_true", help="list the variants without compiling anything"
@@ -751,11 +752,21 @@ def _run_clean(args: argparse.Namespace) -> int:
 
 
 def _run_warmup(args: argparse.Namespace) -> int:
-    from .warmup import ALL_VARIANTS, DEFAULT_VARIANTS, warmup
+    from .warmup import (
+        ALL_VARIANTS,
+        DEFAULT_VARIANTS,
+        ENVIRONMENT_VARIANTS,
+        environments_available,
+        warmup,
+    )
 
     variants = ALL_VARIANTS if args.all else DEFAULT_VARIANTS
+    if args.all and environments_available():
+        variants += ENVIRONMENT_VARIANTS
+    elif args.all and not args.list:
+        print("the environments' step is left out: pip install 'quadsim[rl]' to warm it up too")
     if args.variants:
-        by_name = {variant.name: variant for variant in ALL_VARIANTS}
+        by_name = {variant.name: variant for variant in ALL_VARIANTS + ENVIRONMENT_VARIANTS}
         unknown = [name for name in args.variants if name not in by_name]
         if unknown:
             raise UsageError(

@@ -10,14 +10,15 @@ example loads its machine code instead of compiling it.
 Each variant is a scenario document, loaded by the same loader as a file
 (:func:`quadsim.io.scenario_file.run_spec_from_dict`), so that it compiles
 exactly what a file of that kind flies. ``tests/test_warmup.py`` checks that
-the variants cover every file in ``scenarios/`` and ``sweeps/``.
+the variants cover every file in ``scenarios/`` and ``sweeps/``. The Gymnasium
+environments' step is one more (:data:`ENVIRONMENT_VARIANTS`, with the ``rl`` extra).
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from quadsim.io.scenario_file import RunSpec, run_spec_from_dict
 
@@ -49,6 +50,73 @@ class Variant:
     def run_spec(self) -> RunSpec:
         """The checked flight of :attr:`document`."""
         return run_spec_from_dict(self.document, source=f"<warmup {self.name}>", name=self.name)
+
+    def warm(self) -> None:
+        """Fly it: compile (or load) its loop."""
+        from quadsim.sim.batch import fly_batch
+
+        spec = self.run_spec()
+        if self.batch:
+            fly_batch([spec])
+        else:
+            spec.simulate()
+
+
+@dataclass(frozen=True)
+class EnvironmentVariant:
+    """The compiled step of a Gymnasium environment (the ``rl`` extra): made as a vector
+    environment of two, reset and stepped once, which compiles the fleet's step and its
+    observation for every task of that action and observation mode.
+
+    Attributes
+    ----------
+    name : str
+        Short label, printed by ``quadsim warmup``.
+    environment : str
+        The Gymnasium id (``quadsim/Hover-v0``).
+    keywords : dict
+        The environment's keywords beyond its defaults.
+    """
+
+    name: str
+    environment: str
+    keywords: dict = field(default_factory=dict)
+
+    def warm(self) -> None:
+        """Make, reset and step it once."""
+        gymnasium = environments_module()
+        envs = gymnasium.make_vec(self.environment, num_envs=2, **self.keywords)
+        try:
+            envs.reset(seed=0)
+            envs.step(envs.action_space.sample())
+        finally:
+            envs.close()
+
+
+def environments_module():
+    """Gymnasium with quadsim's environments registered.
+
+    Raises
+    ------
+    ValueError
+        Without Gymnasium, in one line: what to install.
+    """
+    try:
+        import gymnasium
+    except ImportError:
+        raise ValueError(
+            "warming up the environments needs Gymnasium: pip install 'quadsim[rl]'"
+        ) from None
+    import quadsim.envs  # noqa: F401 - registers quadsim/Hover-v0 and the other tasks
+
+    return gymnasium
+
+
+def environments_available() -> bool:
+    """Whether Gymnasium (the ``rl`` extra) is installed."""
+    import importlib.util
+
+    return importlib.util.find_spec("gymnasium") is not None
 
 
 _SEED = {"simulation": _SHORT, "setpoints": _STEP}
@@ -85,28 +153,26 @@ ALL_VARIANTS = DEFAULT_VARIANTS + (
 )
 
 
-def warmup(
-    variants=DEFAULT_VARIANTS, report: Callable[[Variant, float], None] | None = None
-) -> float:
+#: The environments' steps: the three tasks share one (``thrust_rates``, observing the truth,
+#: their defaults); a cold ``gymnasium.make_vec`` of any of them compiles it, about 30 s.
+ENVIRONMENT_VARIANTS = (EnvironmentVariant("envs", "quadsim/Hover-v0"),)
+
+
+def warmup(variants=DEFAULT_VARIANTS, report: Callable | None = None) -> float:
     """Fly each variant briefly, compiling (or loading) its machine code; return the seconds.
 
     Parameters
     ----------
-    variants : sequence of Variant
-        Default :data:`DEFAULT_VARIANTS`; :data:`ALL_VARIANTS` for every example.
+    variants : sequence of Variant or EnvironmentVariant
+        Default :data:`DEFAULT_VARIANTS`; :data:`ALL_VARIANTS` for every example, and
+        :data:`ENVIRONMENT_VARIANTS` for the environments.
     report : callable, optional
         Called as ``report(variant, seconds)`` after each variant.
     """
-    from quadsim.sim.batch import fly_batch
-
     start = time.perf_counter()
     for variant in variants:
         began = time.perf_counter()
-        spec = variant.run_spec()
-        if variant.batch:
-            fly_batch([spec])
-        else:
-            spec.simulate()
+        variant.warm()
         if report is not None:
             report(variant, time.perf_counter() - began)
     return time.perf_counter() - start
