@@ -9,6 +9,7 @@ docs/architecture.md describes the layers the contracts enforce.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -69,7 +70,8 @@ def test_a_forbidden_import_breaks_its_contract(tmp_path, module, line, contract
     target.write_text(target.read_text() + f"\n\n{line}  # noqa\n")
     result = _lint(root)
     assert result.returncode != 0
-    broken = [row for row in result.stdout.splitlines() if row.endswith(" BROKEN")]
+    # "<name> BROKEN", or "<name> BROKEN (2 ignored imports)" for a contract with exceptions.
+    broken = [row for row in result.stdout.splitlines() if re.search(r" BROKEN( \(.*\))?$", row)]
     assert len(broken) == 1 and broken[0].startswith(contract), result.stdout
 
 
