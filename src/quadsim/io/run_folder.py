@@ -309,15 +309,27 @@ def read_trajectory(path: str | os.PathLike) -> Trajectory:
         ``z``, a row is not numbers or has another number of values, or it has
         no sample.
     """
+    return read_table(path, REQUIRED_COLUMNS, "a quadsim trajectory")
+
+
+def read_table(
+    path: str | os.PathLike, required=("t",), kind: str = "a quadsim table"
+) -> Trajectory:
+    """Read any CSV file of a run folder (``sensors.csv``, an imported log's ``inputs.csv``):
+    a header row naming at least ``required``, then numbers; as :func:`read_trajectory`.
+
+    Raises
+    ------
+    ValueError
+        As :func:`read_trajectory`, a missing column named with ``kind``.
+    """
     path = Path(path)
     columns = read_header(path)
     if len(set(columns)) != len(columns):
         raise ValueError(f"{path}: the header row names a column twice")
-    missing = [name for name in REQUIRED_COLUMNS if name not in columns]
+    missing = [name for name in required if name not in columns]
     if missing:
-        raise ValueError(
-            f"{path}: no column {missing[0]!r} in the header row; is it a quadsim trajectory?"
-        )
+        raise ValueError(f"{path}: no column {missing[0]!r} in the header row; is it {kind}?")
     try:
         with warnings.catch_warnings():
             # An empty table (a flight that stopped at once) is refused below, not warned of.

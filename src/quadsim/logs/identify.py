@@ -43,7 +43,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import signal
 
-from quadsim.io.run_folder import body_to_earth
 from quadsim.logs.actuation import Actuation
 from quadsim.logs.logged_flight import LoggedFlight, px4_quad_x
 from quadsim.logs.thrust_curve import thrust_fraction
@@ -146,8 +145,7 @@ def _signals(flight: LoggedFlight, usable: np.ndarray, curve: float, tau: float,
     dt = flight.dt
     b, a = signal.butter(2, cutoff, fs=1.0 / dt)
     edge = max(1, round(EDGE / dt))
-    rotations = body_to_earth(angles=np.nan_to_num(flight.euler))
-    body_velocity = np.einsum("nji,nj->ni", rotations, flight.velocity)
+    body_velocity = flight.body_velocity
     u = flight.motors[:, :4]
     pieces = []
     for start, stop in _runs(usable):

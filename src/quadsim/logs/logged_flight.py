@@ -9,14 +9,23 @@ that folder through :class:`LoggedFlight`, so that they serve a ULog and a table
 
 from __future__ import annotations
 
-import json
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from quadsim.io.run_folder import RUN_FILE, SENSORS_FILE, TRAJECTORY_FILE
+from quadsim.io.run_folder import (
+    RUN_FILE,
+    SENSORS_FILE,
+    TRAJECTORY_FILE,
+    Trajectory,
+    body_to_earth,
+    read_json_object,
+    read_table,
+    read_trajectory,
+)
 from quadsim.logs.importing import INPUTS_FILE
 
 #: The kind ``run.json`` gives an imported log.
@@ -82,6 +91,12 @@ class LoggedFlight:
         """The clock's period (s)."""
         return float(np.median(np.diff(self.t)))
 
+    @functools.cached_property
+    def body_velocity(self) -> np.ndarray:
+        """(n, 3) the velocity on the body's axes (m/s), Rᵀ v (computed once)."""
+        rotations = body_to_earth(angles=np.nan_to_num(self.euler))
+        return np.einsum("nji,nj->ni", rotations, self.velocity)
+
     @property
     def motor_rate(self) -> float | None:
         """The motor commands' own logging rate (Hz) that ``quadsim log`` recorded, if any."""
@@ -98,16 +113,6 @@ class LoggedFlight:
         first = z[np.flatnonzero(np.isfinite(z))[0]]
         with np.errstate(invalid="ignore"):
             return z - first >= AIRBORNE_HEIGHT
-
-
-def _read_table(path: Path) -> dict[str, np.ndarray]:
-    """The columns of a CSV file that quadsim wrote (a header line, then floats)."""
-    with path.open(encoding="utf-8") as handle:
-        names = handle.readline().strip().split(",")
-    values = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    if values.shape[1] != len(names):
-        raise ValueError(f"{str(path)!r}: {values.shape[1]} columns under {len(names)} names")
-    return {name: values[:, i] for i, name in enumerate(names)}
 
 
 def rotor_geometry(parameters: dict) -> np.ndarray | None:
@@ -149,29 +154,33 @@ def read_logged_flight(folder: str | Path) -> LoggedFlight:
     """
     folder = Path(folder)
     try:
-        document = json.loads((folder / RUN_FILE).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        document = read_json_object(folder / RUN_FILE)
+    except ValueError:
         document = None
     if not isinstance(document, dict) or document.get("kind") != LOG_KIND:
         raise ValueError(f"{str(folder)!r}: not an imported flight log (make one with quadsim log)")
-    trajectory = _read_table(folder / TRAJECTORY_FILE)
+    trajectory = read_trajectory(folder / TRAJECTORY_FILE)
+    empty = Trajectory(("t",), np.zeros((0, 1)))
+    sensors = read_table(folder / SENSORS_FILE) if (folder / SENSORS_FILE).exists() else empty
+    inputs = read_table(folder / INPUTS_FILE) if (folder / INPUTS_FILE).exists() else empty
     for columns in (("phi", "theta", "psi"), ("x", "y", "z"), ("vx", "vy", "vz")):
-        if any(c not in trajectory or not np.isfinite(trajectory[c]).any() for c in columns):
+        values = trajectory.stacked(columns)
+        if values is None or not np.isfinite(values).any():
             raise ValueError(f"{str(folder)!r}: the log has no {', '.join(columns)}")
-    n = trajectory["t"].size
+    n = len(trajectory)
 
-    def stacked(table: dict, columns) -> np.ndarray:
-        return np.column_stack([table.get(c, np.full(n, np.nan)) for c in columns])
+    def stacked(table: Trajectory, columns) -> np.ndarray:
+        """The columns side by side, NaN for those the table lacks (all of them written on
+        the trajectory's clock)."""
+        return np.column_stack([table[c] if c in table else np.full(n, np.nan) for c in columns])
 
-    sensors = _read_table(folder / SENSORS_FILE) if (folder / SENSORS_FILE).exists() else {}
-    inputs = _read_table(folder / INPUTS_FILE) if (folder / INPUTS_FILE).exists() else {}
     gyro = stacked(sensors, ("gyro_x", "gyro_y", "gyro_z"))
     rates = stacked(trajectory, ("p", "q", "r"))
     if not np.isfinite(rates).any():
         rates = gyro
     if not np.isfinite(gyro).any():
         gyro = rates
-    motors = sorted((c for c in inputs if c.startswith("motor_")), key=lambda c: int(c[6:]))
+    motors = sorted((c for c in inputs.columns if c.startswith("motor_")), key=lambda c: int(c[6:]))
     parameters = dict(document.get("parameters") or {})
     return LoggedFlight(
         folder=folder,
