@@ -15,13 +15,17 @@ plant steps of 1 ms per env step, with actions drawn around the hover action
   dependency of quadsim, and it needs PyTorch and stable-baselines3 (on Linux PyPI's
   PyTorch brings gigabytes of CUDA wheels): the script says when it is missing.
 
-The ratio column is native over sync at the same N. ``--observation imu`` or ``estimate``
+The ratio column is native over sync at the same N. ``--split`` adds, for the native
+env at each N, where one env step's time goes (:func:`split`): the compiled control
+samples, the compiled plant steps, the compiled observation (with the reward and the
+terminations) and the Python around them. The peers (crazyflow, PyFlyt) are measured in
+the same run by the sibling ``bench_env_peers.py``. ``--observation imu`` or ``estimate``
 observes the vehicle's onboard sensors or the ESKF's estimate (docs/rl.md): the
 Crazyflie's own IMU (its BMI088 preset) at the control rate and motion capture at
 100 Hz (:data:`SENSORS`). Usage::
 
     python benchmarks/bench_envs.py [--sizes 1 64 4096] [--steps S] [--repeats R]
-                                    [--observation truth|imu|estimate]
+                                    [--observation truth|imu|estimate] [--split]
 
 Prints figures; asserts nothing. The target of issue 16 is >= 1e7 env-steps/s at N = 4096.
 """
@@ -68,6 +72,59 @@ def steps_per_second(envs, steps: int, repeats: int) -> float:
     return statistics.median(rates)
 
 
+class _Timed:
+    """A callable that adds the seconds each call of ``function`` takes to :attr:`seconds`."""
+
+    def __init__(self, function):
+        self.function, self.seconds = function, 0.0
+
+    def __call__(self, *args, **keywords):
+        start = time.perf_counter()
+        result = self.function(*args, **keywords)
+        self.seconds += time.perf_counter() - start
+        return result
+
+
+def split(n: int, steps: int, repeats: int, observation: str = "truth") -> dict:
+    """Seconds per env step of the native env at ``n`` vehicles, by part (medians).
+
+    The fleet's compiled step (``Fleet.step``: one control sample and ``substeps`` plant
+    steps of every vehicle) and the compiled observation (``Episodes._observe``) are timed
+    call by call inside ``envs.step``; the rest of ``envs.step`` is Python. The fleet's
+    step is timed again with one plant step per period (``substeps = 1``, the same control
+    sample): the plant's share is the difference scaled to ``substeps`` steps, and the
+    control's the remainder. Timing only: a period of one plant step flies another flight.
+    """
+    envs = native(n, observation)
+    episodes = envs.unwrapped._episodes
+    fleet = episodes.fleet
+    fleet.step = _Timed(fleet.step)
+    episodes._observe = _Timed(episodes._observe)
+    actions = actions_for(envs, steps)
+    substeps = fleet.substeps
+
+    def run(plant_steps: int) -> tuple[float, float, float]:
+        fleet.substeps = plant_steps
+        envs.reset(seed=0)
+        for k in range(min(steps, 5)):
+            envs.step(actions[k])
+        fleet.step.seconds = episodes._observe.seconds = 0.0
+        start = time.perf_counter()
+        for k in range(steps):
+            envs.step(actions[k])
+        whole = time.perf_counter() - start
+        return whole / steps, fleet.step.seconds / steps, episodes._observe.seconds / steps
+
+    # In alternating rounds, so that a change of the machine's load shifts both alike.
+    rounds = [(run(substeps), run(1)) for _ in range(repeats)]
+    whole, stepped, observed = (statistics.median(part) for part in
+                                zip(*(full for full, _ in rounds), strict=True))  # fmt: skip
+    stepped_once = statistics.median(one[1] for _, one in rounds)
+    plant = (stepped - stepped_once) * substeps / (substeps - 1)
+    return {"whole": whole, "control": stepped - plant, "plant": plant, "observation": observed,
+            "python": whole - stepped - observed}  # fmt: skip
+
+
 def _keywords(observation: str) -> dict:
     if observation == "truth":
         return {}
@@ -96,6 +153,8 @@ def main() -> None:
         help="env steps per timed run of the SyncVectorEnv baseline (it is slow at large N)",
     )  # fmt: skip
     parser.add_argument("--observation", choices=("truth", "imu", "estimate"), default="truth")
+    parser.add_argument("--split", action="store_true",
+                        help="also print where the native env's step time goes")  # fmt: skip
     args = parser.parse_args()
     print(f"{ENV_ID}: 100 Hz control, 10 plant steps of 1 ms per env step, observing the "
           f"{args.observation}; median of {args.repeats} runs")  # fmt: skip
@@ -104,6 +163,15 @@ def main() -> None:
         fast = steps_per_second(native(n, args.observation), args.steps, args.repeats)
         slow = steps_per_second(sync(n, args.observation), args.sync_steps, args.repeats)
         print(f"{n:>6} {fast:>22.3g} {slow:>20.3g} {fast / slow:>8.1f}")
+    if args.split:
+        print("\nwhere one native env step goes (ms per step of all N vehicles; share of it)")
+        parts = ("control", "plant", "observation", "python")
+        print(f"{'N':>6} {'step':>9}" + "".join(f"{p:>20}" for p in parts))
+        for n in args.sizes:
+            times = split(n, args.steps, args.repeats, args.observation)
+            cells = "".join(f"{1e3 * times[p]:>11.3f} ({times[p] / times['whole']:>4.0%})"
+                            for p in parts)  # fmt: skip
+            print(f"{n:>6} {1e3 * times['whole']:>9.3f}{cells}")
     missing = [name for name in ("rotorpy", "torch", "stable_baselines3")
                if importlib.util.find_spec(name) is None]  # fmt: skip
     if missing:

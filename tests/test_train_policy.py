@@ -1,8 +1,10 @@
-"""examples/train_hover.py: the cross-entropy method learns to hover, and its files replay.
+"""examples/train_policy.py: the cross-entropy method learns to hover, to visit waypoints and
+to track a figure-eight, and its files replay.
 
 The example runs shortened (``--quick``: 20 generations of 64 candidates x 2
 episodes of 200 steps, about 6 s once compiled) through its own functions, on
-one numba thread (the environments' ``threads`` keyword).
+one numba thread (the environments' ``threads`` keyword): the Hover task whole (its
+files and their replay), the Waypoints and Track tasks' training and judgement.
 """
 
 from __future__ import annotations
@@ -19,12 +21,12 @@ import pytest
 import quadsim.envs  # noqa: F401  (registers the environments)
 from quadsim.io.scenario_file import load_scenario
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "train_hover.py"
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "train_policy.py"
 
 
 @pytest.fixture(scope="module")
 def example():
-    spec = importlib.util.spec_from_file_location("train_hover", EXAMPLE)
+    spec = importlib.util.spec_from_file_location("train_policy", EXAMPLE)
     module = importlib.util.module_from_spec(spec)
     # Registered before it runs: its dataclasses look their module up by name.
     sys.modules[spec.name] = module
@@ -35,7 +37,7 @@ def example():
 
 @pytest.fixture(scope="module")
 def quick(example, tmp_path_factory):
-    out = tmp_path_factory.mktemp("train_hover")
+    out = tmp_path_factory.mktemp("train_policy")
     return example.run(example.parse_args(["--quick", "--out", str(out)])), out
 
 
@@ -127,6 +129,32 @@ def test_training_beats_the_hover_action(quick):
     assert last.mean > summary.hover_return
     assert summary.policy_return > summary.hover_return + 30.0
     assert summary.policy_return <= 200.0
+
+
+@pytest.mark.parametrize("task", ["Waypoints", "Track"])
+def test_training_beats_the_hover_action_on_the_other_tasks(example, task):
+    # The --quick run's training and judgement (no files): the same policy, whose
+    # inputs are the errors to the task's moving target.
+    envs = example.make_envs(1, 200, task=task)
+    assert envs.spec.id == f"quadsim/{task}-v0"
+    envs.close()
+    training = example.train(20, 64, 2, seed=0, steps=200, task=task, progress=None)
+    first, last = training.history[0], training.history[-1]
+    policy, hover = example.compare_with_hover(training.theta, 0, 16, 200, task=task)
+    # Measured (seed 0): Waypoints 4.7 -> 60.8 over the generations, the policy 72.8 on
+    # unseen starts against 32.1 for the hover action; Track 8.4 -> 64.7, 66.6 against
+    # 49.9 (which holds the start while the figure-eight ramps up).
+    assert last.mean > first.mean + 30.0
+    assert policy > hover + 10.0
+    assert policy <= 200.0 + (40.0 if task == "Waypoints" else 0.0)  # 10 per waypoint
+
+
+def test_a_bad_task_is_refused_by_the_parser(example, capsys):
+    with pytest.raises(SystemExit) as stopped:
+        example.parse_args(["--task", "Loop"])
+    assert stopped.value.code == 2
+    assert "invalid choice: 'Loop'" in capsys.readouterr().err
+    assert example.parse_args(["--task", "Track"]).out == Path("out/train_track")
 
 
 def test_files_are_written_and_the_replay_agrees(example, quick):

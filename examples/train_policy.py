@@ -1,4 +1,11 @@
-"""Learn a hover policy for ``quadsim/Hover-v0`` with the cross-entropy method, then replay it.
+"""Learn a policy for a quadsim task with the cross-entropy method, then replay it.
+
+``--task`` picks the environment: ``Hover`` (the default, ``quadsim/Hover-v0``: reach
+and hold a point), ``Waypoints`` (visit four points in order) or ``Track`` (follow a
+figure-eight); :data:`quadsim.envs.tasks.TASKS` defines them. The policy is the same for
+the three: the observation's first entries are the errors to the task's target of the
+moment (the point, the next waypoint, the trajectory's point and velocity), so a policy
+that flies to its target flies every task.
 
 The policy is a small NumPy function of the observation: the position and
 velocity errors turned into the body frame, the tilt (the Earth's z axis in the
@@ -15,7 +22,8 @@ for ``--episodes`` episodes, all of them in one vector environment of
 Gaussian to the best ``--elite`` fraction. Every candidate of a generation flies
 the same starts (the same seeds), so they are ranked on equal terms; each
 generation draws new ones. A candidate's return is the sum of the rewards of
-its first episode (at most ``--steps``, 500 by default: 5 s at 100 Hz).
+its first episode (at most ``--steps``; by default the task's whole episode: 500 steps,
+5 s at 100 Hz, for Hover, 1000 for the others).
 
 Then the learnt policy (the Gaussian's mean) flies ``--eval-episodes`` fresh
 starts, against the hover action alone on the same starts, and once more from
@@ -27,9 +35,10 @@ printed (without wind the two are the same flight: 0 m).
 
 Run from the repository::
 
-    PYTHONPATH=src python examples/train_hover.py [--generations 60] [--population 128]
-        [--episodes 8] [--seed 0] [--out out/train_hover]
-    PYTHONPATH=src python examples/train_hover.py --quick    # 20 short generations, ~6 s
+    PYTHONPATH=src python examples/train_policy.py [--task Hover] [--generations 60]
+        [--population 128] [--episodes 8] [--seed 0] [--out out/train_hover]
+    PYTHONPATH=src python examples/train_policy.py --quick    # 20 short generations, ~6 s
+    PYTHONPATH=src python examples/train_policy.py --task Waypoints
 
 With the defaults it took 58 s on one core of a shared two-core machine (54 s of
 training, 1024 vehicles per generation) and reached a mean return of 433 of 500
@@ -69,7 +78,7 @@ from pathlib import Path
 
 import numpy as np
 
-ENV_ID = "quadsim/Hover-v0"
+TASK = "Hover"
 VEHICLE = "crazyflie2"
 ACTION_MODE = "thrust_rates"
 #: Entries of the policy's input (see :func:`features`).
@@ -139,9 +148,14 @@ def policy_actions(theta: np.ndarray, feats: np.ndarray, hidden: int, hover: np.
     return np.clip(hover + np.tanh(out), -1.0, 1.0)
 
 
-def make_envs(num_envs: int, steps: int | None, threads: int | None = 1):
-    """The Hover vector environment of ``num_envs`` crazyflie2 vehicles in thrust_rates,
-    stepped on ``threads`` numba threads (None: all)."""
+def env_id(task: str) -> str:
+    """The Gymnasium id of ``task``."""
+    return f"quadsim/{task}-v0"
+
+
+def make_envs(num_envs: int, steps: int | None, threads: int | None = 1, task: str = TASK):
+    """The vector environment of ``task`` for ``num_envs`` crazyflie2 vehicles in
+    thrust_rates, stepped on ``threads`` numba threads (None: all)."""
     import gymnasium
 
     import quadsim.envs  # noqa: F401  (registers the environments)
@@ -151,7 +165,7 @@ def make_envs(num_envs: int, steps: int | None, threads: int | None = 1):
     if steps is not None:
         keywords["max_episode_steps"] = steps
     return gymnasium.make_vec(
-        ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", **keywords
+        env_id(task), num_envs=num_envs, vectorization_mode="vector_entry_point", **keywords
     )
 
 
@@ -217,7 +231,7 @@ class Training:
 
 def train(generations: int = 60, population: int = 128, episodes: int = 8, *, seed: int = 0,
           elite: float = 0.2, hidden: int = 0, init_std: float = 0.2, extra_std: float = 0.1,
-          steps: int | None = None, threads: int | None = 1,
+          steps: int | None = None, threads: int | None = 1, task: str = TASK,
           progress=print) -> Training:  # fmt: skip
     """Learn the policy's parameters with the cross-entropy method.
 
@@ -237,9 +251,11 @@ def train(generations: int = 60, population: int = 128, episodes: int = 8, *, se
         Standard deviation added to the refit's, falling linearly to 0 at the last
         generation: without it the spread collapses onto the first elites.
     steps : int, optional
-        ``max_episode_steps`` of the environment (default the task's 500).
+        ``max_episode_steps`` of the environment (default the task's episode).
     threads : int, optional
         numba threads of the environment (None: all).
+    task : str
+        The task (:data:`quadsim.envs.tasks.TASKS`).
     progress : callable, optional
         Called with one line per generation; None for silence.
 
@@ -252,7 +268,7 @@ def train(generations: int = 60, population: int = 128, episodes: int = 8, *, se
     start = time.perf_counter()
     rng = np.random.default_rng(seed)
     n_elite = max(2, round(elite * population))
-    envs = make_envs(population * episodes, steps, threads)
+    envs = make_envs(population * episodes, steps, threads, task)
     try:
         mean = np.zeros(parameter_count(hidden))
         std = np.full(mean.size, init_std)
@@ -287,9 +303,9 @@ def train(generations: int = 60, population: int = 128, episodes: int = 8, *, se
 
 
 def compare_with_hover(theta: np.ndarray, hidden: int, episodes: int, steps: int | None,
-                       threads: int | None = 1):  # fmt: skip
+                       threads: int | None = 1, task: str = TASK):  # fmt: skip
     """(the policy's, the hover action's) mean return over ``episodes`` unseen starts."""
-    envs = make_envs(2 * episodes, steps, threads)
+    envs = make_envs(2 * episodes, steps, threads, task)
     try:
         candidates = np.stack([theta, np.zeros_like(theta)])
         # Zero parameters give tanh(0) = 0: the hover action alone.
@@ -313,9 +329,9 @@ class Flight:
 
 
 def fly_policy(theta: np.ndarray, hidden: int, seed: int, steps: int | None,
-               threads: int | None = 1) -> Flight:  # fmt: skip
+               threads: int | None = 1, task: str = TASK) -> Flight:  # fmt: skip
     """Fly the policy for one episode from the start of ``seed`` (a vector env of one)."""
-    envs = make_envs(1, steps, threads)
+    envs = make_envs(1, steps, threads, task)
     try:
         obs, _ = envs.reset(seed=seed)
         fleet = envs.fleet
@@ -359,7 +375,7 @@ def scenario_text(flight: Flight, description: str) -> str:
         for k in range(n)
     )
     s = flight.start
-    return f'''# Written by examples/train_hover.py: the learnt hover policy's actions, open loop.
+    return f'''# Written by examples/train_policy.py: the learnt policy's actions, open loop.
 name = "policy_flight"
 description = "{description}"
 
@@ -432,7 +448,8 @@ def load_policy(path):
     return act
 
 
-def write_learning_curve(path: Path, training: Training, steps: int, hover: float | None):
+def write_learning_curve(path: Path, training: Training, steps: int, hover: float | None,
+                         task: str = TASK):  # fmt: skip
     """``learning_curve.png``: the returns of each generation (matplotlib, Agg)."""
     import matplotlib
 
@@ -450,7 +467,8 @@ def write_learning_curve(path: Path, training: Training, steps: int, hover: floa
     axes.set_xlabel("generation")
     axes.set_ylabel(f"return (at most {steps})")
     axes.set_ylim(0.0, steps * 1.02)
-    axes.set_title(f"{ENV_ID}, {VEHICLE}, {ACTION_MODE}: cross-entropy method", fontsize=10)
+    axes.set_title(f"{env_id(task)}, {VEHICLE}, {ACTION_MODE}: cross-entropy method",
+                   fontsize=10)  # fmt: skip
     axes.grid(alpha=0.3)
     axes.legend(loc="lower right", fontsize=8)
     figure.tight_layout()
@@ -500,9 +518,11 @@ def replay(flight: Flight, scenario: Path, out_dir: Path) -> Replay:
 
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
-        description="Learn a hover policy for quadsim/Hover-v0 (cross-entropy method), then "
+        description="Learn a policy for a quadsim task (cross-entropy method), then "
         "replay it as an open-loop scenario file.",
     )
+    parser.add_argument("--task", choices=("Hover", "Waypoints", "Track"), default=TASK,
+                        help="the environment's task (default %(default)s)")  # fmt: skip
     parser.add_argument("--generations", type=int, default=60, help="default %(default)s")
     parser.add_argument("--population", type=int, default=128, help="default %(default)s")
     parser.add_argument(
@@ -520,7 +540,10 @@ def parse_args(argv=None) -> argparse.Namespace:
         "--hidden", type=int, default=0, help="tanh units of a hidden layer; 0: linear (default)"
     )
     parser.add_argument(
-        "--steps", type=int, default=None, help="max_episode_steps (default the task's 500)"
+        "--steps",
+        type=int,
+        default=None,
+        help="max_episode_steps (default the task's episode: 500 for Hover, 1000 otherwise)",
     )
     parser.add_argument(
         "--eval-episodes", type=int, default=64,
@@ -538,9 +561,11 @@ def parse_args(argv=None) -> argparse.Namespace:
         "--quick", action="store_true",
         help="20 generations of 64 candidates x 2 episodes of 200 steps (a smoke run)",
     )  # fmt: skip
-    parser.add_argument("--out", type=Path, default=Path("out/train_hover"), metavar="DIR",
-                        help="output folder (default %(default)s)")  # fmt: skip
+    parser.add_argument("--out", type=Path, default=None, metavar="DIR",
+                        help="output folder (default out/train_<task>, lower case)")  # fmt: skip
     args = parser.parse_args(argv)
+    if args.out is None:
+        args.out = Path(f"out/train_{args.task.lower()}")
     if args.quick:
         args.generations, args.population, args.episodes = 20, 64, 2
         args.steps = 200 if args.steps is None else args.steps
@@ -565,29 +590,34 @@ def run(args: argparse.Namespace) -> Summary:
     start = time.perf_counter()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    steps = args.steps if args.steps is not None else 500
+    from quadsim.envs.tasks import TASKS
+
+    task = args.task
+    # The environments' own default: the task's duration at 100 Hz.
+    steps = args.steps if args.steps is not None else round(TASKS[task].duration * 100)
     training = train(
         args.generations, args.population, args.episodes, seed=args.seed, elite=args.elite,
         hidden=args.hidden, init_std=args.init_std, steps=args.steps, threads=args.threads,
+        task=task,
     )  # fmt: skip
     print(f"training: {training.seconds:.1f} s for {len(training.history)} generations of "
           f"{args.population} x {args.episodes} episodes")  # fmt: skip
     policy_return, hover_return = compare_with_hover(
-        training.theta, training.hidden, args.eval_episodes, args.steps, args.threads
+        training.theta, training.hidden, args.eval_episodes, args.steps, args.threads, task
     )
     print(f"learnt policy: mean return {policy_return:.1f} of {steps} over {args.eval_episodes} "
           f"unseen starts; the hover action alone {hover_return:.1f}")  # fmt: skip
     policy_path, curve_path = out / "policy.npz", out / "learning_curve.png"
     write_policy(policy_path, training)
-    write_learning_curve(curve_path, training, steps, hover_return)
+    write_learning_curve(curve_path, training, steps, hover_return, task)
     flight = fly_policy(training.theta, training.hidden, args.replay_seed, args.steps,
-                        args.threads)  # fmt: skip
+                        args.threads, task)  # fmt: skip
     print(f"replay start (seed {args.replay_seed}): position {np.round(flight.start[:3], 3)} m, "
           f"velocity {np.round(flight.start[3:6], 3)} m/s, euler {np.round(flight.start[6:9], 3)}"
           f" rad, body rates {np.round(flight.start[9:], 3)} rad/s; return {flight.reward:.1f} "
           f"({flight.ended} after {flight.physical.shape[0]} steps)")  # fmt: skip
     scenario = out / "policy_flight.toml"
-    description = (f"open-loop replay of the hover policy learnt by examples/train_hover.py "
+    description = (f"open-loop replay of the {task} policy learnt by examples/train_policy.py "
                    f"(seed {args.seed}), from the start of seed {args.replay_seed}")  # fmt: skip
     with _replacing(scenario) as handle:
         handle.write(scenario_text(flight, description))
