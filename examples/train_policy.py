@@ -149,8 +149,10 @@ def policy_actions(theta: np.ndarray, feats: np.ndarray, hidden: int, hover: np.
 
 
 def env_id(task: str) -> str:
-    """The Gymnasium id of ``task``."""
-    return f"quadsim/{task}-v0"
+    """The Gymnasium id of ``task`` (``quadsim/<task>-v<version>``)."""
+    from quadsim.envs.tasks import TASKS
+
+    return TASKS[task].id
 
 
 def make_envs(num_envs: int, steps: int | None, threads: int | None = 1, task: str = TASK):

@@ -16,11 +16,14 @@ from quadsim.sim.fleet import ACTION_MODES, Fleet
 from scenario_helpers import run_of, scenario_data
 
 TASKS = ("Hover", "Waypoints", "Track")
+#: Their ids, written out: a result quoted with an id is that task's.
+IDS = {"Hover": "quadsim/Hover-v0", "Waypoints": "quadsim/Waypoints-v1",
+       "Track": "quadsim/Track-v0"}  # fmt: skip
 
 
 def vector_env(task: str = "Hover", num_envs: int = 8, **keywords):
     return gymnasium.make_vec(
-        f"quadsim/{task}-v0", num_envs=num_envs, vectorization_mode="vector_entry_point",
+        IDS[task], num_envs=num_envs, vectorization_mode="vector_entry_point",
         **keywords,
     )  # fmt: skip
 
@@ -28,7 +31,7 @@ def vector_env(task: str = "Hover", num_envs: int = 8, **keywords):
 @pytest.mark.parametrize("mode", sorted(ACTION_MODES))
 @pytest.mark.parametrize("task", TASKS)
 def test_check_env_passes_without_a_warning(task, mode):
-    env = gymnasium.make(f"quadsim/{task}-v0", action_mode=mode)
+    env = gymnasium.make(IDS[task], action_mode=mode)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped)
@@ -50,9 +53,16 @@ def test_a_short_episode_is_truncated_at_its_length():
 
 
 def test_the_ids_are_registered():
-    assert quadsim.envs.ids() == [f"quadsim/{task}-v0" for task in TASKS]
+    assert quadsim.envs.ids() == [IDS[task] for task in TASKS]
     for env_id in quadsim.envs.ids():
         assert env_id in gymnasium.registry
+    # The Waypoints task of v0 rewarded holding short of the first waypoint: Gymnasium
+    # names the version to use instead.
+    with (
+        pytest.warns(DeprecationWarning, match="out of date"),
+        pytest.raises(gymnasium.error.DeprecatedEnv, match="quadsim/Waypoints-v1"),
+    ):
+        gymnasium.make("quadsim/Waypoints-v0")
 
 
 def rollout(env, seed: int, steps: int, actions: np.ndarray):
@@ -156,16 +166,37 @@ def test_a_vehicle_dropped_with_its_rotors_off_crashes_at_the_free_fall_speed():
     assert speed > 1.0  # above the default touchdown limit (1 m/s): a crash
 
 
+def _route_reward(state: np.ndarray, target: np.ndarray, route_left: float) -> float:
+    """docs/rl.md's reward with the route left after the target added to the distance:
+    exp(-((|e_p| + L) / 1 m + |e_v| / 2 m/s + |w| / 5 rad/s)), w the body rates of the
+    quaternion body's state (entries 10-12)."""
+    distance = np.linalg.norm(state[:3] - target) + route_left
+    return math.exp(-(distance + np.linalg.norm(state[3:6]) / 2.0
+                      + np.linalg.norm(state[10:13]) / 5.0))  # fmt: skip
+
+
 def test_reaching_a_waypoint_pays_the_bonus_and_moves_the_target():
     env = QuadsimEnv("Waypoints")
     env.reset(seed=0)
-    first = env.unwrapped._episodes.task.waypoints[0]
-    env.fleet.place(np.array([0]), np.array([list(first) + [0.0] * 9]))
+    points = np.array(env.unwrapped._episodes.task.waypoints)
+    # The legs after the first and the second waypoint, from the task's points here.
+    legs = [np.linalg.norm(points[k + 1] - points[k]) for k in range(len(points) - 1)]
+    env.fleet.place(np.array([0]), np.array([list(points[0]) + [0.0] * 9]))
     obs, reward, terminated, _, info = env.step(env.hover_action)
-    assert reward > 10.0 and not terminated and info["waypoint"] == 1
-    second = np.array(env.unwrapped._episodes.task.waypoints[1])
-    obs, *_ = env.step(env.hover_action)
-    np.testing.assert_allclose(obs[:3], env.fleet.x[0, :3] - second, atol=1e-6)
+    assert not terminated and info["waypoint"] == 1
+    # The reward of the step that reaches it: the bonus and the distance to it plus the
+    # route left after it.
+    assert reward - 10.0 == pytest.approx(_route_reward(env.fleet.x[0], points[0], sum(legs)),
+                                          rel=1e-9)  # fmt: skip
+    obs, reward, *_ = env.step(env.hover_action)
+    np.testing.assert_allclose(obs[:3], env.fleet.x[0, :3] - points[1], atol=1e-6)
+    # Next: the distance to the second plus the route after it. Reaching the first did not
+    # make the distance the reward sees jump up (within the reach radius, 0.2 m).
+    assert reward == pytest.approx(_route_reward(env.fleet.x[0], points[1], sum(legs[1:])),
+                                   rel=1e-9)  # fmt: skip
+    before = np.linalg.norm(env.fleet.x[0, :3] - points[0]) + sum(legs)
+    after = np.linalg.norm(env.fleet.x[0, :3] - points[1]) + sum(legs[1:])
+    assert abs(after - before) <= 2 * 0.2
 
 
 def test_the_track_target_is_the_reference_at_the_vehicle_time():

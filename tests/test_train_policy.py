@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 import quadsim.envs  # noqa: F401  (registers the environments)
+from quadsim.envs.tasks import TASKS
 from quadsim.io.scenario_file import load_scenario
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "train_policy.py"
@@ -131,22 +132,35 @@ def test_training_beats_the_hover_action(quick):
     assert summary.policy_return <= 200.0
 
 
-@pytest.mark.parametrize("task", ["Waypoints", "Track"])
-def test_training_beats_the_hover_action_on_the_other_tasks(example, task):
+@pytest.mark.parametrize(("task", "steps"), [("Waypoints", 400), ("Track", 200)])
+def test_training_beats_the_hover_action_on_the_other_tasks(example, task, steps):
     # The --quick run's training and judgement (no files): the same policy, whose
-    # inputs are the errors to the task's moving target.
-    envs = example.make_envs(1, 200, task=task)
-    assert envs.spec.id == f"quadsim/{task}-v0"
+    # inputs are the errors to the task's moving target. Waypoints' episodes are longer:
+    # its reward is small until the first waypoint is near (the route left is 3.2 m).
+    envs = example.make_envs(1, steps, task=task)
+    assert envs.spec.id == TASKS[task].id
     envs.close()
-    training = example.train(20, 64, 2, seed=0, steps=200, task=task, progress=None)
+    training = example.train(20, 64, 2, seed=0, steps=steps, task=task, progress=None)
     first, last = training.history[0], training.history[-1]
-    policy, hover = example.compare_with_hover(training.theta, 0, 16, 200, task=task)
-    # Measured (seed 0): Waypoints 4.7 -> 60.8 over the generations, the policy 72.8 on
-    # unseen starts against 32.1 for the hover action; Track 8.4 -> 64.7, 66.6 against
+    policy, hover = example.compare_with_hover(training.theta, 0, 16, steps, task=task)
+    # Measured (seed 0): Waypoints 0.2 -> 10.2 over the generations, the policy 19.9 on
+    # unseen starts against 1.3 for the hover action; Track 8.4 -> 64.7, 66.6 against
     # 49.9 (which holds the start while the figure-eight ramps up).
-    assert last.mean > first.mean + 30.0
+    assert last.mean > first.mean + 5.0
     assert policy > hover + 10.0
-    assert policy <= 200.0 + (40.0 if task == "Waypoints" else 0.0)  # 10 per waypoint
+    assert policy <= steps + (40.0 if task == "Waypoints" else 0.0)  # 10 per waypoint
+    # The hover action's figure is the task's: flown again by the single env, step by step.
+    env = gymnasium.make(TASKS[task].id, vehicle="crazyflie2", action_mode="thrust_rates",
+                         threads=1, max_episode_steps=steps)  # fmt: skip
+    returns = []
+    for seed in example.EVAL_SEED + np.arange(16):
+        env.reset(seed=int(seed))
+        total, ended = 0.0, False
+        while not ended:
+            _, reward, terminated, truncated, _ = env.step(env.unwrapped.hover_action)
+            total, ended = total + reward, terminated or truncated
+        returns.append(total)
+    assert hover == pytest.approx(np.mean(returns), rel=1e-6)
 
 
 def test_a_bad_task_is_refused_by_the_parser(example, capsys):

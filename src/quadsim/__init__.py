@@ -20,7 +20,7 @@ metrics, analysis (`linearize`, `tune`, `allan_deviation`) and sweeps (running o
 
 The Gymnasium environments are the entry point `quadsim.envs` (it needs the ``rl``
 extra, so ``import quadsim`` does not import it): ``import quadsim.envs`` registers
-``quadsim/Hover-v0``, ``quadsim/Waypoints-v0`` and ``quadsim/Track-v0``.
+``quadsim/Hover-v0``, ``quadsim/Waypoints-v1`` and ``quadsim/Track-v0``.
 
 These names, and those of `quadsim.envs`, are the stable surface (docs/api.md):
 they keep their meaning within a minor version. Every other module is

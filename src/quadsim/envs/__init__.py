@@ -1,4 +1,4 @@
-"""Gymnasium environments: ``quadsim/Hover-v0``, ``quadsim/Waypoints-v0``, ``quadsim/Track-v0``.
+"""Gymnasium environments: ``quadsim/Hover-v0``, ``quadsim/Waypoints-v1``, ``quadsim/Track-v0``.
 
 Importing this package registers them (it needs the ``rl`` extra,
 ``pip install 'quadsim[rl]'``)::
@@ -26,13 +26,13 @@ __all__ = ["TASKS", "QuadsimEnv", "QuadsimVectorEnv", "ids"]
 
 def ids() -> list[str]:
     """The registered environment ids."""
-    return [f"quadsim/{name}-v0" for name in TASKS]
+    return [task.id for task in TASKS.values()]
 
 
-for _name in TASKS:
-    if f"quadsim/{_name}-v0" not in gymnasium.registry:
+for _name, _task in TASKS.items():
+    if _task.id not in gymnasium.registry:
         gymnasium.register(
-            id=f"quadsim/{_name}-v0",
+            id=_task.id,
             entry_point=make_env(_name),
             vector_entry_point=make_vector_env(_name),
             disable_env_checker=False,

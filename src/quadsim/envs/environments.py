@@ -220,7 +220,7 @@ class Episodes:
                              f"{MAX_SAMPLES} a flight may have")  # fmt: skip
         scenario = {} if scenario is None else scenario
         document = _document(self.task, vehicle, body, control_rate, dt, duration, scenario)
-        run = _loaded(document, scenario, keywords, f"{task}-v0")
+        run = _loaded(document, scenario, keywords, self.task.id.removeprefix("quadsim/"))
         n_random = 0 if not isinstance(randomize, dict) else len(randomize)
         self.fleet = Fleet(run, num_envs, action_mode, threads,
                            extra_memory=_vehicle_memory(attitude, observation, n_random),
@@ -243,6 +243,9 @@ class Episodes:
         self.waypoint = np.zeros(n, dtype=np.int64)  #: index of each vehicle's target
         self._points = np.asarray(self.task.waypoints, dtype=float)
         self.target = np.repeat(self._points[:1], n, axis=0)
+        #: The route left after each waypoint index (m), which the reward adds to the
+        #: distance (Task.route_to_go); None for a task without waypoints to reach.
+        self._to_go = self.task.route_to_go() if self.task.reach_radius > 0.0 else None
         self.target_velocity = np.zeros((n, 3))
         self._reference = None
         if self.task.trajectory is not None:
@@ -251,7 +254,7 @@ class Episodes:
             tracked.update(controller={"type": "geometric", "rate": control_rate},
                            trajectory=self.task.trajectory)  # fmt: skip
             chosen, scenario_, options = flight_triple(
-                _loaded(tracked, scenario, keywords, f"{task}-v0")
+                _loaded(tracked, scenario, keywords, self.task.id.removeprefix("quadsim/"))
             )
             self._reference = flight_arrays(chosen, scenario_, options).reference
         self._box = (np.asarray(self.task.box_low, float), np.asarray(self.task.box_high, float))
@@ -358,6 +361,10 @@ class Episodes:
         self.steps += 1
         self._targets()
         self._observe()
+        if self._to_go is not None:
+            # exp(-(d + L) / s_p) = exp(-d / s_p) exp(-L / s_p): the route left after the
+            # target joins the observed distance d (0 stays 0 for a termination).
+            self.reward *= np.exp(-self._to_go[self.waypoint] / self._scales[0])
         if self.task.reach_radius > 0.0:
             distance = np.linalg.norm(self.fleet.x[:, :3] - self.target, axis=1)
             reached = (distance < self.task.reach_radius) & ~self.terminated & (
@@ -522,7 +529,7 @@ class _OnEpisodes:
 class QuadsimEnv(_OnEpisodes, gymnasium.Env):
     """One vehicle flying a task.
 
-    Made by ``gymnasium.make("quadsim/<Task>-v0", **keywords)`` (or as
+    Made by ``gymnasium.make("quadsim/<Task>-v<version>", **keywords)`` (or as
     ``QuadsimEnv(task, **keywords)``); the keywords, observation, reward and
     terminations are in docs/rl.md and the docstring of
     ``quadsim.envs.environments``.
@@ -604,7 +611,7 @@ class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
     Gymnasium's next-step autoreset.
 
     Made by ``gymnasium.make_vec(id, num_envs=N, **keywords)`` with
-    ``vectorization_mode="vector_entry_point"`` and ``id`` ``"quadsim/<Task>-v0"``;
+    ``vectorization_mode="vector_entry_point"`` and ``id`` ``"quadsim/<Task>-v<version>"``;
     the keywords are those of :class:`QuadsimEnv`.
     """
 

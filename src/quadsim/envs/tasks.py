@@ -25,7 +25,7 @@ class Task:
     Attributes
     ----------
     name : str
-        The id's task part (``quadsim/<name>-v0``).
+        The id's task part (``quadsim/<name>-v<version>``).
     doc : str
         One sentence: what the vehicle must do.
     start : tuple of float
@@ -41,6 +41,9 @@ class Task:
         the target; reaching one adds :attr:`reach_bonus` to that step's reward.
     trajectory : dict or None
         A ``[trajectory]`` table of the scenario schema to follow (Track).
+    version : int
+        The id's version: raised whenever what an episode rewards changes, so that a
+        result quoted with an id stays that task's.
     """
 
     name: str
@@ -53,6 +56,26 @@ class Task:
     reach_radius: float = 0.0
     reach_bonus: float = 0.0
     trajectory: dict | None = field(default=None)
+    version: int = 0
+
+    @property
+    def id(self) -> str:
+        """The Gymnasium id, ``quadsim/<name>-v<version>``."""
+        return f"quadsim/{self.name}-v{self.version}"
+
+    def route_to_go(self) -> np.ndarray:
+        """(len(waypoints) + 1,) the route's length (m) left after each waypoint index: the
+        legs from waypoint k to the last, 0 from the last on (the index past it included).
+
+        The reward's distance is the distance to the waypoint of the moment plus this
+        (:meth:`quadsim.envs.environments.Episodes.step`): reaching a waypoint then does not
+        raise the distance the reward sees, as the distance to the next waypoint alone
+        would.
+        """
+        points = np.asarray(self.waypoints, dtype=float)
+        legs = np.linalg.norm(np.diff(points, axis=0), axis=1)
+        # to_go[k] = legs[k] + ... + legs[-1]; 0 at the last waypoint and past it.
+        return np.concatenate((np.cumsum(legs[::-1])[::-1], [0.0, 0.0]))
 
     def initial_states(self, units: np.ndarray) -> np.ndarray:
         """Starts in the 12-entry Euler-angle layout, one per row of ``units`` (rows of 12
@@ -77,6 +100,10 @@ TASKS = {
         waypoints=((1.0, 0.0, 1.0), (1.0, 1.0, 1.5), (0.0, 1.0, 1.0), (0.0, 0.0, 1.0)),
         reach_radius=0.2,
         reach_bonus=10.0,
+        # v0 rewarded the distance to the next waypoint alone, so reaching one made the
+        # reward fall (the next is over 1 m away): learnt policies held 0.2 m short of the
+        # first (docs/rl.md).
+        version=1,
     ),
     "Track": Task(
         name="Track",
