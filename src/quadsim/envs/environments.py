@@ -382,6 +382,26 @@ class Episodes:
             self.terminated[held] = False
             self.truncated[held] = False
 
+    def restart(self, rows: np.ndarray) -> None:
+        """Start vehicles ``rows`` (indices) on new episodes within the step that ended
+        theirs (same-step autoreset) and observe them at their start.
+
+        Each new episode is the one :meth:`step` would start with ``restart=rows`` at the
+        next step: the same draws from the vehicle's generator, the same observation. The
+        step's rewards and flags stay as they are, and so do the other vehicles'
+        observations: observing all of them again would show a target that a waypoint
+        reached at this step has moved since the step observed them.
+        """
+        obs, reward, terminated = self.obs.copy(), self.reward.copy(), self.terminated.copy()
+        self._start(rows)
+        self._targets()
+        self._observe()
+        kept = np.ones(self.size, dtype=bool)
+        kept[rows] = False
+        self.obs[kept] = obs[kept]
+        self.reward[:] = reward
+        self.terminated[:] = terminated
+
     def info(self, row: int) -> dict:
         """What a vehicle's episode is at: its time (s), status and waypoint, and the
         values of its randomised parameters (``"parameters"``, by path) if any."""
@@ -606,18 +626,54 @@ class QuadsimEnv(_OnEpisodes, gymnasium.Env):
                 episodes.info(0))  # fmt: skip
 
 
+#: The autoreset modes of :class:`QuadsimVectorEnv` (Gymnasium's DISABLED is not one: it
+#: needs a reset of chosen vehicles, which the vector env's ``reset`` does not take).
+AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
+
+
+def _autoreset_mode(value) -> AutoresetMode:
+    """Keyword ``autoreset_mode``: one of :data:`AUTORESET_MODES` or its string value."""
+    for mode in AUTORESET_MODES:
+        if value is mode or (isinstance(value, str) and value == mode.value):
+            return mode
+    choices = ", ".join(f"AutoresetMode.{mode.name} ({mode.value!r})" for mode in AUTORESET_MODES)
+    raise ValueError(f"autoreset_mode must be {choices}, got {describe(value)}")
+
+
+def _masked(infos: dict, mask: np.ndarray) -> dict:
+    """``infos`` (each entry an array over the vehicles, or a dict of them) as Gymnasium's
+    ``VectorEnv._add_info`` gathers the infos of the vehicles ``mask``: their values, zeros
+    elsewhere, and beside each key ``_key`` the mask."""
+    gathered = {}
+    for key, value in infos.items():
+        if isinstance(value, dict):
+            gathered[key] = _masked(value, mask)
+        else:
+            gathered[key] = np.zeros_like(value)
+            gathered[key][mask] = value[mask]
+        gathered[f"_{key}"] = mask.copy()
+    return gathered
+
+
 class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
     """``num_envs`` vehicles flying a task in one compiled call per step, with
-    Gymnasium's next-step autoreset.
+    Gymnasium's next-step (default) or same-step autoreset.
 
     Made by ``gymnasium.make_vec(id, num_envs=N, **keywords)`` with
     ``vectorization_mode="vector_entry_point"`` and ``id`` ``"quadsim/<Task>-v<version>"``;
-    the keywords are those of :class:`QuadsimEnv`.
+    the keywords are those of :class:`QuadsimEnv`, and ``autoreset_mode``: a
+    ``gymnasium.vector.AutoresetMode`` of :data:`AUTORESET_MODES` or its string value
+    (``"NextStep"``, ``"SameStep"``), which ``metadata["autoreset_mode"]`` gives.
     """
 
     metadata: ClassVar[dict] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, task: str = "Hover", num_envs: int = 1, **keywords) -> None:
+    def __init__(self, task: str = "Hover", num_envs: int = 1, *,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+                 **keywords) -> None:  # fmt: skip
+        mode = _autoreset_mode(autoreset_mode)
+        # The instance's own dict: the class's is every instance's, whatever its mode.
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self._episodes = Episodes(task, num_envs, **keywords)
         self.num_envs = self._episodes.size
         self.single_observation_space, self.single_action_space = _spaces(self._episodes)
@@ -669,8 +725,17 @@ class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
     def step(self, actions):
         """Fly one control period of every vehicle.
 
-        A vehicle whose episode ended at the step before starts a new one instead
-        (next-step autoreset), its action ignored.
+        Next-step autoreset (the default): a vehicle whose episode ended at the step
+        before starts a new one instead, its action ignored, with reward 0 and neither
+        flag. Same-step autoreset: a vehicle whose episode ends at this step starts the
+        new one within it (the episode next-step autoreset would start for it at the
+        following step); its observation and info are the new episode's start, its
+        reward and flags the step's, and as Gymnasium's ``SyncVectorEnv`` gives them,
+        ``infos["final_obs"]`` (an object array: the last observation of the vehicles
+        that ended, None elsewhere) and ``infos["final_info"]`` (their infos, zero
+        elsewhere, each key with its mask ``_key``), with the masks
+        ``infos["_final_obs"]`` and ``infos["_final_info"]``. Neither entry is there
+        when no episode ended.
 
         Parameters
         ----------
@@ -682,7 +747,7 @@ class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
         observations, rewards, terminations, truncations : numpy.ndarray
             One row or entry per vehicle, as :meth:`QuadsimEnv.step` gives them.
         infos : dict
-            As :meth:`reset` gives them.
+            As :meth:`reset` gives them (and the final entries above).
 
         Raises
         ------
@@ -695,11 +760,33 @@ class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         episodes = self._episodes
         actions = _checked_actions(actions, (self.num_envs, 4))
-        # Next-step autoreset: the vehicles whose episode ended start again, actions ignored.
+        # Next-step autoreset: the vehicles whose episode ended start again, actions ignored
+        # (in same-step mode none is left to).
         episodes.step(actions, restart=np.flatnonzero(self._autoreset))
-        self._autoreset[:] = episodes.terminated | episodes.truncated
+        ended = episodes.terminated | episodes.truncated
+        if self.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP:
+            self._autoreset[:] = ended
+            infos = self._infos()
+        else:
+            infos = self._restarted(np.flatnonzero(ended))
         return (episodes.obs.copy(), episodes.reward.copy(), episodes.terminated.copy(),
-                episodes.truncated.copy(), self._infos())  # fmt: skip
+                episodes.truncated.copy(), infos)  # fmt: skip
+
+    def _restarted(self, rows: np.ndarray) -> dict:
+        """Same-step autoreset of vehicles ``rows``: their new episodes started, and the
+        infos after it, with the final entries of the episodes that ended (see :meth:`step`)."""
+        if rows.size == 0:
+            return self._infos()
+        episodes = self._episodes
+        ended = np.zeros(self.num_envs, dtype=bool)
+        ended[rows] = True
+        final_obs = np.full(self.num_envs, None, dtype=object)
+        for row in rows:
+            final_obs[row] = episodes.obs[row].copy()
+        final_info = _masked(self._infos(), ended)
+        episodes.restart(rows)
+        return {**self._infos(), "final_obs": final_obs, "_final_obs": ended,
+                "final_info": final_info, "_final_info": ended.copy()}  # fmt: skip
 
     def _infos(self) -> dict:
         episodes = self._episodes
