@@ -193,6 +193,29 @@ def test_same_step_infos_are_those_sync_vector_env_builds():
     assert not terminated.any() and "final_obs" not in infos
 
 
+def test_a_restart_leaves_the_other_vehicles_as_their_step_left_them():
+    # Vehicle 0 reaches its first waypoint (a bonus, and its target moves on after it was
+    # observed) in the step that ends vehicle 1's episode (out of the box).
+    envs = {}
+    for mode in ("SameStep", "NextStep"):
+        envs[mode] = gymnasium.make_vec("quadsim/Waypoints-v0", num_envs=2,
+                                        vectorization_mode="vector_entry_point",
+                                        autoreset_mode=mode)  # fmt: skip
+        envs[mode].reset(seed=2)
+        first = envs[mode].unwrapped._episodes.task.waypoints[0]
+        envs[mode].fleet.place(np.arange(2), np.array([list(first) + [0.0] * 9,
+                                                       [3.5, 0.0, 1.0] + [0.0] * 9]))  # fmt: skip
+    hover = np.repeat(envs["SameStep"].hover_action[None], 2, axis=0)
+    obs, rewards, terminated, truncated, infos = envs["SameStep"].step(hover)
+    obs_, rewards_, terminated_, truncated_, infos_ = envs["NextStep"].step(hover)
+    assert rewards[0] > 10.0 and infos["waypoint"][0] == infos_["waypoint"][0] == 1
+    assert terminated[1]
+    np.testing.assert_array_equal(obs[0], obs_[0])
+    np.testing.assert_array_equal(rewards, rewards_)
+    np.testing.assert_array_equal(terminated, terminated_)
+    np.testing.assert_array_equal(truncated, truncated_)
+
+
 def test_the_mode_is_the_instances_own_and_takes_the_enum_or_its_value():
     same = QuadsimVectorEnv("Hover", 2, autoreset_mode="SameStep")
     following = QuadsimVectorEnv("Hover", 2)
