@@ -18,8 +18,9 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import quadsim.envs  # noqa: F401 - registers the ids
+from quadsim.envs import sb3_vec_env
 from quadsim.envs.environments import QuadsimEnv, QuadsimVectorEnv
-from quadsim.envs.sb3 import MISSING_SB3, sb3_vec_env
+from quadsim.envs.sb3 import MISSING_SB3
 
 N = 6
 #: Short episodes, so that a few dozen steps go through several ends of both kinds.

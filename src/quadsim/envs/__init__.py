@@ -11,7 +11,8 @@ Importing this package registers them (it needs the ``rl`` extra,
                               vectorization_mode="vector_entry_point")
 
 See docs/rl.md and :mod:`quadsim.envs.environments` for the keywords, the
-observation, the reward and the terminations.
+observation, the reward and the terminations; :func:`sb3_vec_env` gives
+Stable-Baselines3's ``VecEnv`` on a vector env (SB3 is no dependency).
 """
 
 from __future__ import annotations
@@ -19,9 +20,10 @@ from __future__ import annotations
 import gymnasium
 
 from quadsim.envs.environments import QuadsimEnv, QuadsimVectorEnv, make_env, make_vector_env
+from quadsim.envs.sb3 import sb3_vec_env
 from quadsim.envs.tasks import TASKS
 
-__all__ = ["TASKS", "QuadsimEnv", "QuadsimVectorEnv", "ids"]
+__all__ = ["TASKS", "QuadsimEnv", "QuadsimVectorEnv", "ids", "sb3_vec_env"]
 
 
 def ids() -> list[str]:

@@ -9,7 +9,7 @@ Gymnasium's same-step autoreset, which does exactly that, all vehicles still in 
 compiled call per step::
 
     from stable_baselines3 import PPO
-    from quadsim.envs.sb3 import sb3_vec_env
+    from quadsim.envs import sb3_vec_env
 
     venv = sb3_vec_env("quadsim/Hover-v0", num_envs=64)
     PPO("MlpPolicy", venv).learn(100_000)
@@ -39,10 +39,10 @@ def sb3_vec_env(vector_env_or_id: VectorEnv | str, **keywords):
     ----------
     vector_env_or_id : gymnasium.vector.VectorEnv or str
         A vector environment in same-step autoreset (``metadata["autoreset_mode"]`` is
-        ``AutoresetMode.SAME_STEP``), such as ``QuadsimVectorEnv(...,
-        autoreset_mode="SameStep")``; or an id such as ``"quadsim/Hover-v0"``, made
-        with ``gymnasium.make_vec(id, vectorization_mode="vector_entry_point",
-        autoreset_mode=AutoresetMode.SAME_STEP, **keywords)``.
+        ``AutoresetMode.SAME_STEP``), such as a ``QuadsimVectorEnv`` made with
+        ``autoreset_mode="SameStep"``; or an id such as ``"quadsim/Hover-v0"``, made by
+        ``gymnasium.make_vec`` with ``vectorization_mode="vector_entry_point"``,
+        ``autoreset_mode=AutoresetMode.SAME_STEP`` and ``keywords``.
     **keywords
         With an id: ``num_envs`` and the environments' keywords (docs/rl.md).
 
