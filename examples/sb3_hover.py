@@ -7,7 +7,9 @@ without them the script says what to install and exits with status 2. The vector
 NaN or an infinity in the actions or the observations) and ``VecMonitor`` (the episode
 returns that PPO logs). The script prints:
 
-* the stepping rate of that stack with random actions (env-steps/s, no learning);
+* the stepping rate of that stack with random actions (env-steps/s, no learning), and
+  of the same stack on SB3's ``DummyVecEnv`` of as many single environments
+  (``gymnasium.make``: one compiled call per vehicle and step), for comparison;
 * the mean return of the first episode from 64 fixed starts, flown by PPO's
   deterministic policy before and after learning and by the hover action alone;
 * during learning, after each rollout, the mean return and length of the last 100
@@ -25,6 +27,7 @@ docs/rl.md quotes a run of it.
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 import time
 
@@ -62,13 +65,25 @@ def first_returns(venv, act) -> np.ndarray:
     return returns
 
 
+def stepping_rate(venv, actions: np.ndarray, seed: int) -> float:
+    """Env-steps per second of the SB3 ``venv`` stepping ``actions`` (steps, N, 4), the
+    first step (which may compile) left out."""
+    venv.seed(seed)
+    venv.reset()
+    venv.step(actions[0])
+    start = time.perf_counter()
+    for step_actions in actions[1:]:
+        venv.step(step_actions)
+    return (len(actions) - 1) * actions.shape[1] / (time.perf_counter() - start)
+
+
 def main(argv=None) -> int:
     args = parse(argv)
     try:
         import torch
         from stable_baselines3 import PPO
         from stable_baselines3.common.callbacks import BaseCallback
-        from stable_baselines3.common.vec_env import VecCheckNan, VecMonitor
+        from stable_baselines3.common.vec_env import DummyVecEnv, VecCheckNan, VecMonitor
     except ImportError:
         print("this example needs Stable-Baselines3: pip install stable-baselines3",
               file=sys.stderr)  # fmt: skip
@@ -88,16 +103,16 @@ def main(argv=None) -> int:
     evaluation = sb3_vec_env("quadsim/Hover-v0", num_envs=EVAL_STARTS, threads=args.threads)
     hover = evaluation.vector_env.hover_action
 
-    venv.seed(args.seed)
-    venv.reset()
     rng = np.random.default_rng(args.seed)
     actions = rng.uniform(-1.0, 1.0, (args.rate_steps, args.num_envs, 4)).astype(np.float32)
-    venv.step(actions[0])  # compiles on a fresh cache
-    start = time.perf_counter()
-    for step_actions in actions[1:]:
-        venv.step(step_actions)
-    rate = (args.rate_steps - 1) * args.num_envs / (time.perf_counter() - start)
-    print(f"stepping (VecMonitor(VecCheckNan(adapter)), random actions): {rate:.3g} env-steps/s")
+    rate = stepping_rate(venv, actions, args.seed)
+    print(f"stepping VecMonitor(VecCheckNan(adapter)), random actions: {rate:.3g} env-steps/s")
+    single = functools.partial(gymnasium.make, "quadsim/Hover-v0", threads=args.threads)
+    dummy = VecMonitor(VecCheckNan(DummyVecEnv([single] * args.num_envs), raise_exception=True))
+    rate = stepping_rate(dummy, actions[: max(2, len(actions) // 5)], args.seed)
+    print(f"stepping the same on DummyVecEnv of {args.num_envs} single envs: "
+          f"{rate:.3g} env-steps/s")  # fmt: skip
+    dummy.close()
 
     model = PPO("MlpPolicy", venv, n_steps=args.n_steps, batch_size=1024, seed=args.seed,
                 device="cpu", verbose=0)  # fmt: skip
