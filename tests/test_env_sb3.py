@@ -310,8 +310,10 @@ def vec_env_base(monkeypatch):
 
 def test_the_adapter_steps_as_sb3_dummy_vec_env_does(vec_env_base):
     actions = episode_actions()
-    venv = sb3_vec_env(vector("SameStep"))
-    reference = vector("SameStep")
+    # A mass drawn per episode: the infos of an episode that ended and of the next differ.
+    random = {"vehicle.mass": {"uniform": [-0.1, 0.1], "relative": True}}
+    venv = sb3_vec_env(vector("SameStep", randomize=random))
+    reference = vector("SameStep", randomize=random)
     assert isinstance(venv, vec_env_base) and venv.num_envs == N and venv.render_mode is None
     assert venv.observation_space == reference.single_observation_space
     assert venv.action_space == reference.single_action_space
@@ -337,8 +339,13 @@ def test_the_adapter_steps_as_sb3_dummy_vec_env_does(vec_env_base):
                 np.testing.assert_array_equal(info["terminal_observation"],
                                               infos["final_obs"][i])  # fmt: skip
                 assert not np.array_equal(info["terminal_observation"], obs[i])
-                assert info["t"] == infos["final_info"]["t"][i] > 0.0  # the last step's
+                final = infos["final_info"]
+                assert info["t"] == final["t"][i] > 0.0  # the last step's
+                mass = info["parameters"]["vehicle.mass"]
+                assert mass == final["parameters"]["vehicle.mass"][i]
                 assert venv.reset_infos[i]["t"] == infos["t"][i] == 0.0  # the new episode's
+                drawn = venv.reset_infos[i]["parameters"]["vehicle.mass"]
+                assert drawn == infos["parameters"]["vehicle.mass"][i] != mass
                 kinds["terminated" if terminated[i] else "truncated"] += 1
             else:
                 assert "terminal_observation" not in info and info["t"] == infos["t"][i]
