@@ -21,6 +21,7 @@ import quadsim.envs  # noqa: F401 - registers the ids
 from quadsim.envs import sb3_vec_env
 from quadsim.envs.environments import QuadsimEnv, QuadsimVectorEnv
 from quadsim.envs.sb3 import MISSING_SB3
+from quadsim.envs.tasks import TASKS
 
 N = 6
 #: Short episodes, so that a few dozen steps go through several ends of both kinds.
@@ -199,7 +200,7 @@ def test_a_restart_leaves_the_other_vehicles_as_their_step_left_them():
     # observed) in the step that ends vehicle 1's episode (out of the box).
     envs = {}
     for mode in ("SameStep", "NextStep"):
-        envs[mode] = gymnasium.make_vec("quadsim/Waypoints-v0", num_envs=2,
+        envs[mode] = gymnasium.make_vec(TASKS["Waypoints"].id, num_envs=2,
                                         vectorization_mode="vector_entry_point",
                                         autoreset_mode=mode)  # fmt: skip
         envs[mode].reset(seed=2)
