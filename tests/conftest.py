@@ -5,29 +5,31 @@ file runs whole in one process, the files handed out in the order collected. The
 that take longest on a cold run (most of it numba compiling loop variants that only
 tests fly, or a browser) go first, longest first, so that the last files handed out are
 short ones and neither process waits for the other at the end; then the rest, in their
-own order. Seconds measured by ``make test`` from a fresh clone on the project's
-2-core machine (``--durations``, summed per file); the order matters, not the numbers.
+own order. Seconds measured on a cold run of ``make test``'s suite on the project's
+2-core machine (2026-12-24: the 60 slowest ``--durations`` summed per file, so the smaller
+files' figures are low bounds or left out); the order matters, not the numbers.
 """
 
 from __future__ import annotations
 
 #: Test files, longest on a cold run first.
 SLOW_FIRST = (
-    # ~200 s: the x500's sensing flight and the replay's stepper (test_log_roundtrip.py, later
-    # in the order, flies the same loop variant from the cache)
-    "test_log_identify.py",
-    "test_stepping.py",  # 80 s: the stepper's four loop variants
-    "test_envs.py",  # 59 s: the environments' kernel, both bodies
-    "test_estimation_consistency.py",  # 55 s: the ESKF's replay compiles, then 400 flights
-    "test_report_browser.py",  # 43 s: chromium
-    "test_batch.py",  # 37 s: the batch loops beyond the seed's
-    "test_sweep.py",  # 38 s
-    "test_tuning.py",  # 38 s
-    "test_sweep_cli.py",  # 35 s
-    "test_estimation_eskf.py",  # 28 s
-    "test_compile_cache.py",  # 27 s
-    "test_outputs.py",  # 25 s
-    "test_report_html.py",  # 22 s
+    "test_env_observation.py",  # 138 s: the environments' sensor and estimate variants
+    "test_sweep.py",  # 67 s: the example sweeps' batch loops (the ESKF's among them)
+    "test_batch.py",  # 64 s: the batch loops beyond the seed's
+    "test_envs.py",  # 61 s: the environments' kernel, both bodies
+    "test_stepping.py",  # 59 s: the stepper's four loop variants
+    "test_report_browser.py",  # 51 s: chromium
+    "test_env_sb3.py",  # same-step episodes in the rotor_speeds action mode
+    "test_log_identify.py",  # the replay's stepper (the x500's sensing flight is warmed)
+    "test_compile_cache.py",  # 34 s
+    "test_estimation_consistency.py",
+    "test_sweep_cli.py",  # 24 s
+    "test_report_html.py",  # 23 s
+    "test_train_policy.py",  # three tasks' shortened training
+    "test_tuning.py",
+    "test_estimation_eskf.py",
+    "test_outputs.py",  # 18 s
 )
 _RANK = {name: rank for rank, name in enumerate(SLOW_FIRST)}
 
