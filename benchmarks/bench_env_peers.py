@@ -196,7 +196,7 @@ def child_rate(python: str, peer: str, n: int, steps: int, repeats: int) -> dict
 
 def quadsim_rate(n: int, steps: int, repeats: int) -> float:
     """quadsim's native vector env, as ``bench_envs.py`` measures it."""
-    sys.path.insert(0, str(Path(__file__).parent))
+    # Imported here: a child measuring a peer runs where quadsim may not be installed.
     from bench_envs import native, steps_per_second
 
     envs = native(n)

@@ -523,7 +523,9 @@ def parse_args(argv=None) -> argparse.Namespace:
         description="Learn a policy for a quadsim task (cross-entropy method), then "
         "replay it as an open-loop scenario file.",
     )
-    parser.add_argument("--task", choices=("Hover", "Waypoints", "Track"), default=TASK,
+    from quadsim.envs.tasks import TASKS
+
+    parser.add_argument("--task", choices=tuple(TASKS), default=TASK,
                         help="the environment's task (default %(default)s)")  # fmt: skip
     parser.add_argument("--generations", type=int, default=60, help="default %(default)s")
     parser.add_argument("--population", type=int, default=128, help="default %(default)s")

@@ -220,7 +220,8 @@ class Episodes:
                              f"{MAX_SAMPLES} a flight may have")  # fmt: skip
         scenario = {} if scenario is None else scenario
         document = _document(self.task, vehicle, body, control_rate, dt, duration, scenario)
-        run = _loaded(document, scenario, keywords, self.task.id.removeprefix("quadsim/"))
+        label = self.task.id.removeprefix("quadsim/")  # what the loader's errors name
+        run = _loaded(document, scenario, keywords, label)
         n_random = 0 if not isinstance(randomize, dict) else len(randomize)
         self.fleet = Fleet(run, num_envs, action_mode, threads,
                            extra_memory=_vehicle_memory(attitude, observation, n_random),
@@ -253,9 +254,7 @@ class Episodes:
             tracked = {key: value for key, value in document.items() if key != "setpoints"}
             tracked.update(controller={"type": "geometric", "rate": control_rate},
                            trajectory=self.task.trajectory)  # fmt: skip
-            chosen, scenario_, options = flight_triple(
-                _loaded(tracked, scenario, keywords, self.task.id.removeprefix("quadsim/"))
-            )
+            chosen, scenario_, options = flight_triple(_loaded(tracked, scenario, keywords, label))
             self._reference = flight_arrays(chosen, scenario_, options).reference
         self._box = (np.asarray(self.task.box_low, float), np.asarray(self.task.box_high, float))
         self._scales = np.asarray(REWARD_SCALES)
