@@ -88,8 +88,8 @@ class _Timed:
 def split(n: int, steps: int, repeats: int, observation: str = "truth") -> dict:
     """Seconds per env step of the native env at ``n`` vehicles, by part (medians).
 
-    The fleet's compiled step (``Fleet.step``: one control sample and ``substeps`` plant
-    steps of every vehicle) and the compiled observation (``Episodes._observe``) are timed
+    The fleet's compiled step (``Fleet.advance``: one control sample and ``substeps`` plant
+    steps of every vehicle) and the compiled observation (``Episodes._observe_now``) are timed
     call by call inside ``envs.step``; the rest of ``envs.step`` is Python. The fleet's
     step is timed again with one plant step per period (``substeps = 1``, the same control
     sample): the plant's share is the difference scaled to ``substeps`` steps, and the
@@ -98,8 +98,8 @@ def split(n: int, steps: int, repeats: int, observation: str = "truth") -> dict:
     envs = native(n, observation)
     episodes = envs.unwrapped._episodes
     fleet = episodes.fleet
-    fleet.step = _Timed(fleet.step)
-    episodes._observe = _Timed(episodes._observe)
+    fleet.advance = _Timed(fleet.advance)
+    episodes._observe_now = _Timed(episodes._observe_now)
     actions = actions_for(envs, steps)
     substeps = fleet.substeps
 
@@ -108,12 +108,12 @@ def split(n: int, steps: int, repeats: int, observation: str = "truth") -> dict:
         envs.reset(seed=0)
         for k in range(min(steps, 5)):
             envs.step(actions[k])
-        fleet.step.seconds = episodes._observe.seconds = 0.0
+        fleet.advance.seconds = episodes._observe_now.seconds = 0.0
         start = time.perf_counter()
         for k in range(steps):
             envs.step(actions[k])
         whole = time.perf_counter() - start
-        return whole / steps, fleet.step.seconds / steps, episodes._observe.seconds / steps
+        return whole / steps, fleet.advance.seconds / steps, episodes._observe_now.seconds / steps
 
     # In alternating rounds, so that a change of the machine's load shifts both alike.
     rounds = [(run(substeps), run(1)) for _ in range(repeats)]

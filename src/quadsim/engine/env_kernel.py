@@ -236,6 +236,35 @@ def start_gusts(p_inf_chol, keys, rows, gust):
         store_row(gust, v, dryden_initial(p_inf_chol, keys[v]))
 
 
+#: How far beyond [-1, 1] a normalised action may be and still be taken (clipped to it): a
+#: rounding's worth, as of an action computed in float32.
+ACTION_SLACK = 1e-6
+
+
+@njit(cache=True)
+def actions_within(actions):
+    """Whether every entry of the normalised ``actions`` (N, 4) is finite and within
+    [-1, 1] up to :data:`ACTION_SLACK` (one pass, no array made)."""
+    bound = 1.0 + ACTION_SLACK
+    for v in range(actions.shape[0]):
+        for i in range(actions.shape[1]):
+            if not abs(actions[v, i]) <= bound:  # NaN fails it too
+                return False
+    return True
+
+
+@njit(cache=True)
+def write_actions(actions, held, offset, scale, normalised, rows):
+    """Vehicles not ``held`` (N,) take ``actions`` (N, 4, checked by :func:`actions_within`)
+    clipped to [-1, 1] into ``normalised`` (N, 4); then every vehicle's open-loop row in
+    ``rows`` is ``offset + scale * normalised`` (its own action map), in place."""
+    for v in range(actions.shape[0]):
+        for i in range(4):
+            if not held[v]:
+                normalised[v, i] = min(max(float(actions[v, i]), -1.0), 1.0)
+            rows[v, i] = offset[v, i] + scale[v, i] * normalised[v, i]
+
+
 @njit(cache=True, error_model="numpy")
 def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulence, period,
                 vehicles, onboard, lo, count, block):  # fmt: skip

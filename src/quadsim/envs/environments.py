@@ -74,6 +74,7 @@ from gymnasium.vector.utils import batch_space
 
 from quadsim._jit import layout
 from quadsim._jit.status import Status
+from quadsim.engine.env_kernel import actions_within
 from quadsim.engine.env_onboard import OBSERVATIONS
 from quadsim.envs.observe import (
     empty_outputs,
@@ -241,6 +242,7 @@ class Episodes:
         self.truncated = np.zeros(n, dtype=bool)
         self.steps = np.zeros(n, dtype=np.int64)  #: steps since each vehicle's reset
         self.action = np.zeros((n, 4))  #: the last action of each vehicle (normalised)
+        self._held = np.zeros(n, dtype=bool)  # the vehicles a step restarts (False between steps)
         self.waypoint = np.zeros(n, dtype=np.int64)  #: index of each vehicle's target
         self._points = np.asarray(self.task.waypoints, dtype=float)
         self.target = np.repeat(self._points[:1], n, axis=0)
@@ -332,34 +334,48 @@ class Episodes:
             self.target[:] = self._points[np.minimum(self.waypoint, len(self._points) - 1)]
 
     def _observe(self) -> None:
+        with numba_threads(self.fleet.threads):
+            self._observe_now()
+
+    def _observe_now(self) -> None:
+        """:meth:`_observe` in the numba thread count the caller set."""
         fleet = self.fleet
-        with numba_threads(fleet.threads):
-            onboard = fleet.onboard
-            observe_fleet(
-                fleet.x, fleet.euler, self.attitude == "matrix", OBSERVATIONS[self.observation],
-                onboard.readings, onboard.position, onboard.nominal, onboard.flown_on, self.target,
-                self.target_velocity, self.action, fleet.status, self._box[0], self._box[1],
-                self._scales, self.obs, self.reward, self.terminated,
-            )  # fmt: skip
+        onboard = fleet.onboard
+        observe_fleet(
+            fleet.x, fleet.euler, self.attitude == "matrix", OBSERVATIONS[self.observation],
+            onboard.readings, onboard.position, onboard.nominal, onboard.flown_on, self.target,
+            self.target_velocity, self.action, fleet.status, self._box[0], self._box[1],
+            self._scales, self.obs, self.reward, self.terminated,
+        )  # fmt: skip
 
     def step(self, actions: np.ndarray, restart: np.ndarray | None = None) -> None:
-        """Apply normalised ``actions`` (N, 4) for one period; then observe every vehicle.
+        """Apply normalised ``actions`` (N, 4, a float array) for one period; then observe
+        every vehicle.
 
         Vehicles ``restart`` (indices) start new episodes instead, their actions ignored:
         they are observed at their start, with reward 0 and neither flag (Gymnasium's
         next-step autoreset), in the same compiled calls as the others.
+
+        Raises
+        ------
+        ValueError
+            Before anything changes, when an entry of ``actions`` is not finite or lies
+            beyond [-1, 1] (by more than a rounding's worth, which is clipped).
         """
-        held = None
-        if restart is not None and restart.size:
+        if not actions_within(actions):
+            raise ValueError("action: every entry must be finite and within [-1, 1]")
+        held = self._held
+        restarting = restart is not None and restart.size > 0
+        if restarting:
             self._start(restart)
-            held = np.zeros(self.size, dtype=bool)
             held[restart] = True
-            actions = np.where(held[:, None], self.action, actions)
-        self.action[:] = actions
-        self.fleet.step(self.fleet.physical(self.action), held)
-        self.steps += 1
-        self._targets()
-        self._observe()
+        fleet = self.fleet
+        fleet.take_actions(actions, held, self.action)
+        with numba_threads(fleet.threads):
+            fleet.advance(held if restarting else None)
+            self.steps += 1
+            self._targets()
+            self._observe_now()
         if self._to_go is not None:
             # exp(-(d + L) / s_p) = exp(-d / s_p) exp(-L / s_p): the route left after the
             # target joins the observed distance d (0 stays 0 for a termination).
@@ -369,17 +385,19 @@ class Episodes:
             reached = (distance < self.task.reach_radius) & ~self.terminated & (
                 self.waypoint < len(self._points)
             )  # fmt: skip
-            if held is not None:
+            if restarting:
                 reached &= ~held
             self.reward[reached] += self.task.reach_bonus
             self.waypoint[reached] += 1
             self._targets()
-        self.truncated[:] = (self.steps >= self.max_episode_steps) & ~self.terminated
-        if held is not None:
+        np.greater_equal(self.steps, self.max_episode_steps, out=self.truncated)
+        self.truncated[self.terminated] = False
+        if restarting:
             self.steps[held] = 0
             self.reward[held] = 0.0
             self.terminated[held] = False
             self.truncated[held] = False
+            held[restart] = False
 
     def restart(self, rows: np.ndarray) -> None:
         """Start vehicles ``rows`` (indices) on new episodes within the step that ended
@@ -510,9 +528,10 @@ def _spaces(episodes: Episodes) -> tuple[spaces.Box, spaces.Box]:
 
 
 def _checked_actions(actions, shape: tuple) -> np.ndarray:
-    """Actions as a float array of ``shape``, refused with a ValueError outside the action
-    space [-1, 1] (a rounding's worth beyond it is clipped), or when they are not real
-    numbers (floats or integers: not complex, bool, object, str or a dict)."""
+    """Actions as a float array of ``shape`` (float32 and float64 as given, not copied; other
+    real numbers as float64), refused with a ValueError when they are not real numbers
+    (floats or integers: not complex, bool, object, str or a dict). Their values are checked
+    by :meth:`Episodes.step` in the compiled pass that takes them."""
     try:
         values = np.asarray(actions)
     except (TypeError, ValueError):  # a ragged nesting of sequences
@@ -521,12 +540,16 @@ def _checked_actions(actions, shape: tuple) -> np.ndarray:
         plain = values is None or (values.dtype.kind == "O" and not isinstance(actions, np.ndarray))
         what = type(actions).__name__ if plain else f"{values.dtype} values"
         raise ValueError(f"action: expected real numbers (an array of shape {shape}), got {what}")
-    values = values.astype(float)
     if values.shape != shape:
         raise ValueError(f"action: expected shape {shape}, got {values.shape}")
-    if not np.all(np.isfinite(values)) or np.any(np.abs(values) > 1.0 + 1e-6):
-        raise ValueError("action: every entry must be finite and within [-1, 1]")
-    return np.clip(values, -1.0, 1.0)
+    if values.dtype not in _ACTION_DTYPES:
+        values = values.astype(float)
+    # One compiled variant per dtype: C order (a copy only of an array in any other).
+    return np.ascontiguousarray(values)
+
+
+#: The action dtypes the compiled pass takes as they are (one variant each).
+_ACTION_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 
 
 class _OnEpisodes:
@@ -662,15 +685,23 @@ class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
     ``vectorization_mode="vector_entry_point"`` and ``id`` ``"quadsim/<Task>-v<version>"``;
     the keywords are those of :class:`QuadsimEnv`, and ``autoreset_mode``: a
     ``gymnasium.vector.AutoresetMode`` of :data:`AUTORESET_MODES` or its string value
-    (``"NextStep"``, ``"SameStep"``), which ``metadata["autoreset_mode"]`` gives.
+    (``"NextStep"``, ``"SameStep"``), which ``metadata["autoreset_mode"]`` gives; and
+    ``copy``: with True (the default, as Gymnasium's ``SyncVectorEnv`` has it) ``reset`` and
+    ``step`` return copies of the observations, rewards, flags and infos' arrays; with False
+    the environment's own arrays, which the next ``step`` or ``reset`` overwrites in place
+    (nothing is allocated per step but the infos' dict and, when episodes end in same-step
+    mode, their final entries).
     """
 
     metadata: ClassVar[dict] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, task: str = "Hover", num_envs: int = 1, *,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-                 **keywords) -> None:  # fmt: skip
+                 copy: bool = True, **keywords) -> None:  # fmt: skip
         mode = _autoreset_mode(autoreset_mode)
+        if not isinstance(copy, bool | np.bool_):
+            raise ValueError(f"copy must be True or False, got {describe(copy)}")
+        self._copy = bool(copy)
         # The instance's own dict: the class's is every instance's, whatever its mode.
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self._episodes = Episodes(task, num_envs, **keywords)
@@ -679,6 +710,8 @@ class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._ended = np.zeros(self.num_envs, dtype=bool)  # the step's scratch
+        self._t = np.zeros(self.num_envs)  # the infos' times, with copy=False
         self._started = False  # as the single env: no step before the first reset()
 
     def reset(self, *, seed=None, options: dict | None = None):
@@ -719,7 +752,7 @@ class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
         self._episodes.reset(seeds)
         self._autoreset[:] = False
         self._started = True
-        return self._episodes.obs.copy(), self._infos()
+        return self._out(self._episodes.obs), self._infos()
 
     def step(self, actions):
         """Fly one control period of every vehicle.
@@ -762,14 +795,19 @@ class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
         # Next-step autoreset: the vehicles whose episode ended start again, actions ignored
         # (in same-step mode none is left to).
         episodes.step(actions, restart=np.flatnonzero(self._autoreset))
-        ended = episodes.terminated | episodes.truncated
+        ended = np.logical_or(episodes.terminated, episodes.truncated, out=self._ended)
         if self.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP:
             self._autoreset[:] = ended
             infos = self._infos()
         else:
             infos = self._restarted(np.flatnonzero(ended))
-        return (episodes.obs.copy(), episodes.reward.copy(), episodes.terminated.copy(),
-                episodes.truncated.copy(), infos)  # fmt: skip
+        out = self._out
+        return (out(episodes.obs), out(episodes.reward), out(episodes.terminated),
+                out(episodes.truncated), infos)  # fmt: skip
+
+    def _out(self, array: np.ndarray) -> np.ndarray:
+        """What ``reset`` and ``step`` return of one of the episodes' arrays (``copy``)."""
+        return array.copy() if self._copy else array
 
     def _restarted(self, rows: np.ndarray) -> dict:
         """Same-step autoreset of vehicles ``rows``: their new episodes started, and the
@@ -790,10 +828,17 @@ class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
     def _infos(self) -> dict:
         episodes = self._episodes
         fleet = episodes.fleet
-        infos = {"t": fleet.sample * fleet.dt, "status": fleet.status.copy(),
-                 "waypoint": episodes.waypoint.copy()}  # fmt: skip
+        out = self._out
+        if self._copy:
+            t = fleet.sample * fleet.dt
+        else:  # the same numbers, without numpy's cast buffer
+            t = self._t
+            t[:] = fleet.sample
+            t *= fleet.dt
+        infos = {"t": t, "status": out(fleet.status),
+                 "waypoint": out(episodes.waypoint)}  # fmt: skip
         if episodes.parameters:
-            infos["parameters"] = {path: v.copy() for path, v in episodes.parameters.items()}
+            infos["parameters"] = {path: out(v) for path, v in episodes.parameters.items()}
         return infos
 
 

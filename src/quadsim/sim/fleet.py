@@ -24,7 +24,14 @@ import numpy as np
 from quadsim._jit import layout
 from quadsim._jit.rng import stream_key
 from quadsim.control import registry
-from quadsim.engine.env_kernel import Period, Turbulence, Vehicles, start_gusts, step_envs
+from quadsim.engine.env_kernel import (
+    Period,
+    Turbulence,
+    Vehicles,
+    start_gusts,
+    step_envs,
+    write_actions,
+)
 from quadsim.engine.env_onboard import (
     OBSERVATIONS,
     onboard_arrays,
@@ -436,26 +443,37 @@ class Fleet:
             self._offset[rows], self._scale[rows])  # fmt: skip
         return (np.asarray(physical, dtype=float) - offset) / scale
 
+    def take_actions(self, actions: np.ndarray, held: np.ndarray, normalised: np.ndarray) -> None:
+        """Vehicles not ``held`` (N,) take normalised ``actions`` (N, 4, each entry finite
+        and within [-1, 1] up to ``ACTION_SLACK``, :func:`actions_within`) clipped into
+        ``normalised`` (N, 4); every vehicle's open-loop row for the next :meth:`advance`
+        is then :meth:`physical` of its entry of ``normalised``. In place, one compiled pass."""
+        write_actions(actions, held, self._offset, self._scale, normalised, self._rows)
+
     def step(self, physical: np.ndarray, held: np.ndarray | None = None) -> None:
         """Advance every running vehicle by one period with open-loop rows ``physical`` (N, 4);
         vehicles where ``held`` (N,) is True stay as they are."""
         self._rows[:] = physical
         with numba_threads(self.threads):
-            step_envs(
-                self._plant, self._integrator, self._observing, self._inputs, self._tables,
-                self._law,
-                self._turbulence,
-                Period(
-                    h=self.dt, substeps=self.substeps, actions=self._rows,
-                    held=self._none_held if held is None else held,
-                ),
-                Vehicles(
-                    x=self.x, measured=self.measured, sample=self.sample, status=self.status,
-                    memory=self.memory,
-                ),
-                # None for the truth: a bundle passed is typed field by field at every call.
-                self.onboard if self.observation != "truth" else None,
-            )  # fmt: skip
+            self.advance(held)
+
+    def advance(self, held: np.ndarray | None = None) -> None:
+        """:meth:`step` with the rows :meth:`take_actions` (or :meth:`step`) wrote last, in
+        the numba thread count the caller set (:func:`quadsim.sim.batch.numba_threads`)."""
+        step_envs(
+            self._plant, self._integrator, self._observing, self._inputs, self._tables, self._law,
+            self._turbulence,
+            Period(
+                h=self.dt, substeps=self.substeps, actions=self._rows,
+                held=self._none_held if held is None else held,
+            ),
+            Vehicles(
+                x=self.x, measured=self.measured, sample=self.sample, status=self.status,
+                memory=self.memory,
+            ),
+            # None for the truth: a bundle passed is typed field by field at every call.
+            self.onboard if self.observation != "truth" else None,
+        )  # fmt: skip
 
 
 def onboard_model(options, observation: str):
