@@ -94,6 +94,21 @@ def test_check_env_passes_observing_the_sensors(observation):
     assert env.observation_space.shape == ((13,) if observation == "imu" else (22,))
 
 
+def test_the_imus_and_the_estimates_observations_share_one_compiled_step():
+    # Whether the filter runs is read at run time (each vehicle's estimator block): the
+    # second observation of the sensors compiles and loads no variant of its own.
+    from quadsim.engine.env_kernel import step_envs
+
+    sensors = {"sensors": noisy_sensors()}
+    for observation in ("imu", "estimate"):
+        env = QuadsimEnv("Hover", observation=observation, scenario=sensors)
+        env.reset(seed=0)
+        env.step(env.hover_action)
+        if observation == "imu":
+            variants = len(step_envs.signatures)
+    assert len(step_envs.signatures) == variants
+
+
 def test_noise_free_imu_reads_the_body_rates_and_the_specific_force():
     # One explicit Euler step per period: v(k + 1) = v(k) + h a(k) exactly, and with the
     # rotors' lag the thrust is a state, so a(k) is the specific force the accelerometer

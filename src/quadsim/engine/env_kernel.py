@@ -32,10 +32,10 @@ carries its filter's state and its random stream's key (:func:`start_gusts`).
 Nothing is logged or measured.
 
 The vehicles observe the truth, or (a compile-time tag, a variant of its own) their
-onboard sensors or the ESKF's estimate from them: then each vehicle's sensors sample at
-the end of its period, with the period's inputs and wind, and the control sample flies
-on the estimate (:mod:`quadsim.engine.env_onboard`); the truth's variant compiles none
-of it.
+onboard sensors or a filter's estimate from them: then each vehicle's sensors sample at
+the end of its period, with the period's inputs and wind, and, observing the estimate,
+the control sample flies on it (:mod:`quadsim.engine.env_onboard`; the sensors' two
+observations share the variant); the truth's variant compiles none of it.
 """
 
 from __future__ import annotations
@@ -301,7 +301,8 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
         # the same arrays took most of a period's time.
         # The truth, or the estimate when the vehicles observe it (then as a flight on the
         # ESKF: the onboard sensors sampled at the end of the last period).
-        measured = sensed(flown_on(observing, observe(state, previous), onboard, v), setup, k)
+        measured = sensed(flown_on(observing, observe(state, previous), onboard, inputs, v), setup,
+                          k)  # fmt: skip
         action = (actions[v, 0], actions[v, 1], actions[v, 2], actions[v, 3])
         running = status[v] == layout.STATUS_OK and not held[v]
         if setup.controller == layout.CONTROLLER_NONE:
@@ -406,9 +407,8 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
     integrator : tuple
         :func:`quadsim.engine.kernels.switch_tag` of the model's layout.INTEGRATOR_* code.
     observing : tuple
-        :func:`~quadsim.engine.kernels.switch_tag` of what the vehicles observe
-        (:data:`quadsim.engine.env_onboard.OBSERVATIONS`): for the truth no onboard
-        sensor is compiled.
+        :func:`quadsim.engine.env_onboard.onboard_tag` of what the vehicles observe: for
+        the truth no onboard sensor is compiled.
     inputs : quadsim.engine.inputs.FlightInputs
         The vehicles' arrays, one row each (:class:`quadsim.sim.batch.BatchInputs`);
         their options are the first vehicle's (one model for all).

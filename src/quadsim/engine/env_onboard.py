@@ -18,11 +18,13 @@ control rate itself, the aiding sensors at rates that divide it, their latencies
 periods (:func:`quadsim.sim.fleet.Fleet` checks it). Each vehicle carries its sensors'
 state, last readings, truth history and filter in :class:`Onboard` between calls.
 
-What observes is a compile-time *tag* (a tuple whose length is the code,
-:data:`OBSERVATIONS`): the truth's tag is empty, and its loops compile none of this
-(:func:`flown_on` and :func:`sample_onboard` are then the identity and nothing), as the
-flight loop's :data:`quadsim.engine.onboard.SENSING` keeps the sensors out of the loops
-that do not sample them.
+Whether the vehicles carry sensors is a compile-time *tag* (:func:`onboard_tag`): the
+truth's tag is empty, and its loops compile none of this (:func:`flown_on` and
+:func:`sample_onboard` are then the identity and nothing), as the flight loop's
+:data:`quadsim.engine.onboard.SENSING` keeps the sensors out of the loops that do not
+sample them. Whether a vehicle's filter runs is read at run time from its estimator block
+(:func:`estimating`: the IMU's observation flies on the truth, ``type = "truth"``), so the
+two observations of the sensors share one compiled kernel.
 """
 
 from __future__ import annotations
@@ -63,11 +65,10 @@ from quadsim.engine.sensing import (
 )
 from quadsim.physics.sensors import FITTED, L_GPS, L_MOCAP, N_SENSOR_LOG, N_SENSOR_STATE, SLOTS
 
-#: The observations of the environments, by name: the code is the length of the loops' tag
-#: (the truth: 0, no sensor compiled; the IMU's readings: 1; the ESKF's estimate: 2).
+#: The observations of the environments, by name, and their codes (the truth: 0, no
+#: sensor compiled; the IMU's readings: 1; the estimate of the scenario's filter: 2).
 OBSERVATIONS = {"truth": 0, "imu": 1, "estimate": 2}
-#: The code of the estimate's observation: a tag at least this long runs the filter.
-ESTIMATING = OBSERVATIONS["estimate"]
+
 _GPS, _MOCAP = SLOTS["gps"], SLOTS["mocap"]
 _STATE = (0.0,) * N_STATE
 _PARAM = (0.0,) * N_PARAM
@@ -77,6 +78,19 @@ _THREE = (0.0,) * 3
 _EIGHT = (0.0,) * 8
 #: The compile-time tag of the general model (every option may be on): the environments'.
 GENERAL = (0,)
+
+
+def onboard_tag(observation: str) -> tuple:
+    """The loops' compile-time tag of ``observation``: empty for the truth (no sensor
+    compiled), one entry for either observation of the onboard sensors."""
+    return () if OBSERVATIONS[observation] == 0 else (0,)
+
+
+@njit(cache=True, inline="always")
+def estimating(inputs, v):
+    """Whether vehicle v's filter runs (its estimator block names one), so that it observes
+    and flies on the estimate, not on the truth beside its IMU's readings."""
+    return inputs.estimator_block[v, E.type] != 0.0
 
 
 class Onboard(NamedTuple):
@@ -178,18 +192,18 @@ def _in_block(observing, seeds, state, readings, history, nominal, covariance, w
     return in_block
 
 
-def flown_on(observing, observed, onboard, v):
+def flown_on(observing, observed, onboard, inputs, v):
     """What vehicle v's controllers fly on at its control sample: the estimate's state
     (observing the estimate, :func:`sample_onboard` wrote it), else the truth ``observed``."""
-    if len(observing) >= ESTIMATING:
+    if estimating(inputs, v):
         return row(onboard.flown_on, v, _STATE)
     return observed
 
 
 @overload(flown_on, inline="always")
-def _flown_on(observing, observed, onboard, v):
-    if len(observing) < ESTIMATING:
-        return lambda observing, observed, onboard, v: observed
+def _flown_on(observing, observed, onboard, inputs, v):
+    if len(observing) == 0:
+        return lambda observing, observed, onboard, inputs, v: observed
     return flown_on
 
 
@@ -200,7 +214,7 @@ def sample_onboard(observing, k, h, x, previous, command, wind, plant, inputs, o
     Parameters
     ----------
     observing : tuple
-        The tag: its length a code of :data:`OBSERVATIONS`; nothing is done for the truth.
+        The tag (:func:`onboard_tag`): nothing is done for the truth's, empty.
     k, h : int, float
         The sample and the plant step (s).
     x, previous : tuple of float
@@ -230,7 +244,7 @@ def sample_onboard(observing, k, h, x, previous, command, wind, plant, inputs, o
                                 block, keys, readings)  # fmt: skip
     store_row(onboard.state, v, state)
     sample = reading_row(block, k, readings)
-    if len(observing) >= ESTIMATING:
+    if estimating(inputs, v):
         est = EstimatorArrays(
             nominal=onboard.nominal[v], P=onboard.covariance[v], work=onboard.work[v],
             held=onboard.held[v], score=onboard.score[v], parameters=inputs.estimator_block[v],

@@ -36,6 +36,7 @@ from quadsim.engine.env_onboard import (
     OBSERVATIONS,
     onboard_arrays,
     onboard_memory,
+    onboard_tag,
     start_onboard,
 )
 from quadsim.engine.inputs import PER_FLIGHT, inputs_of
@@ -263,7 +264,7 @@ class Fleet:
         self.options = options  #: the model's options (quadsim.sim.options.ModelOptions)
         self.action_mode = action_mode
         self.observation = observation  #: what the vehicles observe (OBSERVATIONS)
-        self._observing = switch_tag(OBSERVATIONS[observation])
+        self._observing = onboard_tag(observation)
         #: The vehicles' onboard sensors and filters (quadsim.engine.env_onboard.Onboard;
         #: zero rows observing the truth).
         self.onboard = onboard_arrays(size if observation != "truth" else 0, max(rows, 1),
