@@ -35,11 +35,14 @@ WARMUP := PYTHONPATH=src $(BIN)/python -m quadsim warmup
 
 # The seed's loop compiles alone first: the other variants share the functions it compiles
 # (compiled once each, then loaded from the cache), which two compiles at once would both build.
+# Then the two other variants of the examples, one on each core (measured from an empty
+# cache: 10 s each alone after the seed's 32 s, 13 s for both at once).
 $(STAMP): pyproject.toml
 	$(venv_with_compiler)
 	$(WARMUP) seed >/dev/null & warm=$$!; \
 	$(PIP) -e .; installed=$$?; wait $$warm && test $$installed = 0
-	$(WARMUP) any-option quaternion >/dev/null
+	$(WARMUP) any-option >/dev/null & more=$$!; \
+	$(WARMUP) quaternion >/dev/null && wait $$more
 	touch $(STAMP)
 
 # tests/test_allan.py checks quadsim's Allan deviation against allantools' (a test tool, so
@@ -48,14 +51,15 @@ $(STAMP): pyproject.toml
 ALLANTOOLS := 'allantools>=2019.9'
 
 # Everything `make reproduce` installs and compiles, the extras, and the seed's batch loop and
-# the sensing loop, which compile on the second core beside the other examples' variants.
+# the sensing loop. The sensing loop, the longest (67 s after the seed's, from an empty cache),
+# compiles on one core while the other examples' variants compile on the other (47 s).
 $(FULL_STAMP): pyproject.toml
 	$(venv_with_compiler)
 	$(WARMUP) seed >/dev/null & warm=$$!; \
 	$(PIP) -e '.[docs,logs,rl,sweep,test,view]' && $(PIP) --no-deps $(ALLANTOOLS); \
 	installed=$$?; wait $$warm && test $$installed = 0
-	$(WARMUP) any-option quaternion >/dev/null & more=$$!; \
-	$(WARMUP) seed-batch sensors >/dev/null && wait $$more
+	$(WARMUP) sensors >/dev/null & more=$$!; \
+	$(WARMUP) any-option quaternion seed-batch >/dev/null && wait $$more
 	touch $(STAMP) $(FULL_STAMP)
 
 reproduce: $(STAMP)
