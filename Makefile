@@ -25,10 +25,16 @@ unexport PYTHONDONTWRITEBYTECODE
 
 .PHONY: reproduce test lint faults bench figures schema api docs clean
 
-# Both stamps begin the same: the venv, uv in it, the compiler's packages.
+# Both stamps begin the same: the venv, uv in it, the compiler's packages. The venv is made
+# without pip (its ensurepip took 7 s of a cold `make reproduce`, and uv installs everything):
+# the Python that makes it puts uv into it with its own pip (22.3 or later: `pip --python`),
+# or, without one, the venv gets pip after all (`.venv/bin/python -m ensurepip` gives a venv
+# made here its pip).
 define venv_with_compiler
-	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	test -x $(UV) || $(BIN)/python -m pip install --quiet 'uv>=0.5'
+	test -x $(BIN)/python || $(PYTHON) -m venv --without-pip $(VENV)
+	test -x $(UV) || $(PYTHON) -m pip --python $(BIN)/python install --quiet 'uv>=0.5' 2>/dev/null \
+	  || { $(BIN)/python -m ensurepip --default-pip >/dev/null \
+	       && $(BIN)/python -m pip install --quiet 'uv>=0.5'; }
 	$(PIP) $(JIT_DEPS)
 endef
 WARMUP := PYTHONPATH=src $(BIN)/python -m quadsim warmup
