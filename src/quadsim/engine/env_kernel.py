@@ -32,10 +32,10 @@ carries its filter's state and its random stream's key (:func:`start_gusts`).
 Nothing is logged or measured.
 
 The vehicles observe the truth, or (a compile-time tag, a variant of its own) their
-onboard sensors or the ESKF's estimate from them: then each vehicle's sensors sample at
-the end of its period, with the period's inputs and wind, and the control sample flies
-on the estimate (:mod:`quadsim.engine.env_onboard`); the truth's variant compiles none
-of it.
+onboard sensors or a filter's estimate from them: then each vehicle's sensors sample at
+the end of its period, with the period's inputs and wind, and, observing the estimate,
+the control sample flies on it (:mod:`quadsim.engine.env_onboard`; the sensors' two
+observations share the variant); the truth's variant compiles none of it.
 """
 
 from __future__ import annotations
@@ -236,6 +236,35 @@ def start_gusts(p_inf_chol, keys, rows, gust):
         store_row(gust, v, dryden_initial(p_inf_chol, keys[v]))
 
 
+#: How far beyond [-1, 1] a normalised action may be and still be taken (clipped to it): a
+#: rounding's worth, as of an action computed in float32.
+ACTION_SLACK = 1e-6
+
+
+@njit(cache=True)
+def actions_within(actions):
+    """Whether every entry of the normalised ``actions`` (N, 4) is finite and within
+    [-1, 1] up to :data:`ACTION_SLACK` (one pass, no array made)."""
+    bound = 1.0 + ACTION_SLACK
+    for v in range(actions.shape[0]):
+        for i in range(actions.shape[1]):
+            if not abs(actions[v, i]) <= bound:  # NaN fails it too
+                return False
+    return True
+
+
+@njit(cache=True)
+def write_actions(actions, held, offset, scale, normalised, rows):
+    """Vehicles not ``held`` (N,) take ``actions`` (N, 4, checked by :func:`actions_within`)
+    clipped to [-1, 1] into ``normalised`` (N, 4); then every vehicle's open-loop row in
+    ``rows`` is ``offset + scale * normalised`` (its own action map), in place."""
+    for v in range(actions.shape[0]):
+        for i in range(4):
+            if not held[v]:
+                normalised[v, i] = min(max(float(actions[v, i]), -1.0), 1.0)
+            rows[v, i] = offset[v, i] + scale[v, i] * normalised[v, i]
+
+
 @njit(cache=True, error_model="numpy")
 def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulence, period,
                 vehicles, onboard, lo, count, block):  # fmt: skip
@@ -272,7 +301,8 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
         # the same arrays took most of a period's time.
         # The truth, or the estimate when the vehicles observe it (then as a flight on the
         # ESKF: the onboard sensors sampled at the end of the last period).
-        measured = sensed(flown_on(observing, observe(state, previous), onboard, v), setup, k)
+        measured = sensed(flown_on(observing, observe(state, previous), onboard, inputs, v), setup,
+                          k)  # fmt: skip
         action = (actions[v, 0], actions[v, 1], actions[v, 2], actions[v, 3])
         running = status[v] == layout.STATUS_OK and not held[v]
         if setup.controller == layout.CONTROLLER_NONE:
@@ -377,9 +407,8 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
     integrator : tuple
         :func:`quadsim.engine.kernels.switch_tag` of the model's layout.INTEGRATOR_* code.
     observing : tuple
-        :func:`~quadsim.engine.kernels.switch_tag` of what the vehicles observe
-        (:data:`quadsim.engine.env_onboard.OBSERVATIONS`): for the truth no onboard
-        sensor is compiled.
+        :func:`quadsim.engine.env_onboard.onboard_tag` of what the vehicles observe: for
+        the truth no onboard sensor is compiled.
     inputs : quadsim.engine.inputs.FlightInputs
         The vehicles' arrays, one row each (:class:`quadsim.sim.batch.BatchInputs`);
         their options are the first vehicle's (one model for all).
