@@ -99,8 +99,9 @@ def test_copy_false_returns_the_envs_own_arrays_and_the_same_numbers():
 
 def _step_peak(n: int) -> int:
     """The most memory (bytes) tracemalloc sees made at once in one step of ``n`` vehicles
-    hovering (no episode ending), ``copy=False``."""
-    envs = QuadsimVectorEnv("Hover", n, copy=False)
+    hovering (no episode ending), ``copy=False``, on one numba thread (so that one block's
+    scratch is alive at a time, whatever the threads' timing)."""
+    envs = QuadsimVectorEnv("Hover", n, copy=False, threads=1)
     envs.reset(seed=0)
     hover = _hover(envs)
     for _ in range(3):  # compiled, and any first-call allocation made
@@ -121,8 +122,8 @@ def _step_peak(n: int) -> int:
 
 def test_a_step_makes_no_array_of_the_vehicles_size_with_copy_false():
     # What a step makes does not grow with the vehicles: the compiled kernel's scratch for
-    # the blocks its threads fly at once, the infos' dict. A byte per vehicle more at 4096
-    # than at 256 would show; one copy of the observations would be 72 bytes a vehicle.
+    # the block it flies, the infos' dict. A byte per vehicle more at 4096 than at 256 would
+    # show; one copy of the observations would be 72 bytes a vehicle.
     small, large = _step_peak(256), _step_peak(4096)
     assert large - small < 1024, (small, large)
     assert large < 64 * 1024

@@ -242,7 +242,8 @@ class Episodes:
         self.truncated = np.zeros(n, dtype=bool)
         self.steps = np.zeros(n, dtype=np.int64)  #: steps since each vehicle's reset
         self.action = np.zeros((n, 4))  #: the last action of each vehicle (normalised)
-        self._held = np.zeros(n, dtype=bool)  # the vehicles a step restarts (False between steps)
+        self._held = np.zeros(n, dtype=bool)  # the vehicles the last step that restarted any did
+        self._none_held = np.zeros(n, dtype=bool)  # a step's that restarts none: never written
         self.waypoint = np.zeros(n, dtype=np.int64)  #: index of each vehicle's target
         self._points = np.asarray(self.task.waypoints, dtype=float)
         self.target = np.repeat(self._points[:1], n, axis=0)
@@ -364,15 +365,16 @@ class Episodes:
         """
         if not actions_within(actions):
             raise ValueError("action: every entry must be finite and within [-1, 1]")
-        held = self._held
         restarting = restart is not None and restart.size > 0
+        held = self._held if restarting else self._none_held
         if restarting:
             self._start(restart)
+            held[:] = False
             held[restart] = True
         fleet = self.fleet
         fleet.take_actions(actions, held, self.action)
         with numba_threads(fleet.threads):
-            fleet.advance(held if restarting else None)
+            fleet.advance(held)
             self.steps += 1
             self._targets()
             self._observe_now()
@@ -397,7 +399,6 @@ class Episodes:
             self.reward[held] = 0.0
             self.terminated[held] = False
             self.truncated[held] = False
-            held[restart] = False
 
     def restart(self, rows: np.ndarray) -> None:
         """Start vehicles ``rows`` (indices) on new episodes within the step that ended
