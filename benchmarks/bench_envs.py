@@ -33,6 +33,7 @@ Prints figures; asserts nothing. The target of issue 16 is >= 1e7 env-steps/s at
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib.util
 import statistics
 import time
@@ -161,7 +162,13 @@ def main() -> None:
     print(f"{'N':>6} {'native (env-steps/s)':>22} {'sync (env-steps/s)':>20} {'ratio':>8}")
     for n in args.sizes:
         fast = steps_per_second(native(n, args.observation), args.steps, args.repeats)
-        slow = steps_per_second(sync(n, args.observation), args.sync_steps, args.repeats)
+        baseline = sync(n, args.observation)
+        slow = steps_per_second(baseline, args.sync_steps, args.repeats)
+        # Closed and collected before the next row: the baseline's N single environments
+        # would otherwise stay in this process while the next rows and the split are timed.
+        baseline.close()
+        del baseline
+        gc.collect()
         print(f"{n:>6} {fast:>22.3g} {slow:>20.3g} {fast / slow:>8.1f}")
     if args.split:
         print("\nwhere one native env step goes (ms per step of all N vehicles; share of it)")
