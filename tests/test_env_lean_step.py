@@ -91,6 +91,7 @@ def test_copy_false_returns_the_envs_own_arrays_and_the_same_numbers():
         assert step_o[0] is own._episodes.obs and step_o[1] is own._episodes.reward
         assert step_o[2] is own._episodes.terminated and step_o[3] is own._episodes.truncated
         first = step_o[0] if k == 0 else first
+        np.testing.assert_allclose(step_o[4]["t"], (k + 1) * 0.01, rtol=1e-12)  # 100 Hz
     # The first step's observations were overwritten in place by every step since.
     np.testing.assert_array_equal(first, step_c[0])
     with pytest.raises(ValueError, match='copy must be True or False, got "no"'):

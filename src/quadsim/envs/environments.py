@@ -243,7 +243,6 @@ class Episodes:
         self.steps = np.zeros(n, dtype=np.int64)  #: steps since each vehicle's reset
         self.action = np.zeros((n, 4))  #: the last action of each vehicle (normalised)
         self._held = np.zeros(n, dtype=bool)  # the vehicles the last step that restarted any did
-        self._none_held = np.zeros(n, dtype=bool)  # a step's that restarts none: never written
         self.waypoint = np.zeros(n, dtype=np.int64)  #: index of each vehicle's target
         self._points = np.asarray(self.task.waypoints, dtype=float)
         self.target = np.repeat(self._points[:1], n, axis=0)
@@ -366,7 +365,7 @@ class Episodes:
         if not actions_within(actions):
             raise ValueError("action: every entry must be finite and within [-1, 1]")
         restarting = restart is not None and restart.size > 0
-        held = self._held if restarting else self._none_held
+        held = self._held if restarting else None  # None: the fleet's mask of none
         if restarting:
             self._start(restart)
             held[:] = False
@@ -712,7 +711,7 @@ class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._ended = np.zeros(self.num_envs, dtype=bool)  # the step's scratch
-        self._t = np.zeros(self.num_envs)  # the infos' times, with copy=False
+        self._t = np.zeros(self.num_envs)  # the infos' times
         self._started = False  # as the single env: no step before the first reset()
 
     def reset(self, *, seed=None, options: dict | None = None):
@@ -830,13 +829,10 @@ class QuadsimVectorEnv(_OnEpisodes, VectorEnv):
         episodes = self._episodes
         fleet = episodes.fleet
         out = self._out
-        if self._copy:
-            t = fleet.sample * fleet.dt
-        else:  # the same numbers, without numpy's cast buffer
-            t = self._t
-            t[:] = fleet.sample
-            t *= fleet.dt
-        infos = {"t": t, "status": out(fleet.status),
+        t = self._t  # sample * dt, without numpy's cast buffer
+        t[:] = fleet.sample
+        t *= fleet.dt
+        infos = {"t": out(t), "status": out(fleet.status),
                  "waypoint": out(episodes.waypoint)}  # fmt: skip
         if episodes.parameters:
             infos["parameters"] = {path: out(v) for path, v in episodes.parameters.items()}

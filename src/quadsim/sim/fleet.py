@@ -444,11 +444,13 @@ class Fleet:
             self._offset[rows], self._scale[rows])  # fmt: skip
         return (np.asarray(physical, dtype=float) - offset) / scale
 
-    def take_actions(self, actions: np.ndarray, held: np.ndarray, normalised: np.ndarray) -> None:
-        """Vehicles not ``held`` (N,) take normalised ``actions`` (N, 4, each entry finite
-        and within [-1, 1] up to ``ACTION_SLACK``, :func:`actions_within`) clipped into
+    def take_actions(self, actions: np.ndarray, held: np.ndarray | None,
+                     normalised: np.ndarray) -> None:  # fmt: skip
+        """Vehicles not ``held`` (N,; None holds none) take normalised ``actions`` (N, 4, each
+        entry finite and within [-1, 1] up to ``ACTION_SLACK``, :func:`actions_within`) clipped into
         ``normalised`` (N, 4); every vehicle's open-loop row for the next :meth:`advance`
         is then :meth:`physical` of its entry of ``normalised``. In place, one compiled pass."""
+        held = self._none_held if held is None else held
         write_actions(actions, held, self._offset, self._scale, normalised, self._rows)
 
     def step(self, physical: np.ndarray, held: np.ndarray | None = None) -> None:
