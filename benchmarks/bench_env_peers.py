@@ -194,15 +194,17 @@ def child_rate(python: str, peer: str, n: int, steps: int, repeats: int) -> dict
     return json.loads(answers[-1])
 
 
-def quadsim_rate(n: int, steps: int, repeats: int) -> float:
-    """quadsim's native vector env, as ``bench_envs.py`` measures it."""
+def quadsim_rates(n: int, steps: int, repeats: int) -> list[float]:
+    """quadsim's native vector env in float64 and in float32, as ``bench_envs.py`` measures
+    them (in alternating rounds)."""
     # Imported here: a child measuring a peer runs where quadsim may not be installed.
-    from bench_envs import native, steps_per_second
+    from bench_envs import native, rates_alternating
 
-    envs = native(n)
-    rate = steps_per_second(envs, steps, repeats)
-    envs.close()
-    return rate
+    both = [native(n, precision=precision) for precision in ("float64", "float32")]
+    rates = rates_alternating(both, steps, repeats)
+    for envs in both:
+        envs.close()
+    return rates
 
 
 def main() -> None:
@@ -224,15 +226,18 @@ def main() -> None:
         f"env-steps/s, median of {args.repeats} runs of {args.steps} steps; the peers in "
         "child processes (see the docstring for what each steps)"
     )
-    titles = ["quadsim"] + [PEERS[peer][0] for peer in PEERS]
+    titles = ["quadsim f64", "quadsim f32"] + [PEERS[peer][0] for peer in PEERS]
     print(f"{'N':>6}" + "".join(f"{title:>16}" for title in titles) + f"{'quadsim / best':>16}")
     notes = []
     for n in args.sizes:
-        first = quadsim_rate(n, args.steps, args.repeats)
+        first = quadsim_rates(n, args.steps, args.repeats)
         answers = {peer: child_rate(pythons[peer], peer, n, args.steps, args.repeats)
                    for peer in PEERS}  # fmt: skip
-        ours = statistics.median([first, quadsim_rate(n, args.steps, args.repeats)])
-        cells = [f"{ours:>16.3g}"]
+        # Before and after the peers, so that a change of the machine's load shows in both.
+        again = quadsim_rates(n, args.steps, args.repeats)
+        wide, narrow = (statistics.median(pair) for pair in zip(first, again, strict=True))
+        ours = min(wide, narrow)  # the slower precision, against the best peer
+        cells = [f"{wide:>16.3g}", f"{narrow:>16.3g}"]
         for peer, answer in answers.items():
             cells.append(f"{answer['rate']:>16.3g}" if "rate" in answer else f"{'-':>16}")
             if "skip" in answer:

@@ -15,8 +15,10 @@ plant steps of 1 ms per env step, with actions drawn around the hover action
   dependency of quadsim, and it needs PyTorch and stable-baselines3 (on Linux PyPI's
   PyTorch brings gigabytes of CUDA wheels): the script says when it is missing.
 
-The ratio column is native over sync at the same N. ``--split`` adds, for the native
-env at each N, where one env step's time goes (:func:`split`): the compiled control
+Both precisions of the native env (``precision="float64"``, the default, and
+``"float32"``, docs/rl.md) are timed in alternating rounds; the ratio columns are float64
+over sync and float32 over float64 at the same N. ``--split`` adds, for the native
+env at each N and precision, where one env step's time goes (:func:`split`): the compiled control
 samples, the compiled plant steps, the compiled observation (with the reward and the
 terminations) and the Python around them. The peers (crazyflow, PyFlyt) are measured in
 the same run by the sibling ``bench_env_peers.py``. ``--observation imu`` or ``estimate``
@@ -59,18 +61,26 @@ def actions_for(envs, steps: int, seed: int = 0) -> np.ndarray:
 
 def steps_per_second(envs, steps: int, repeats: int) -> float:
     """Median env-steps per second of ``steps`` steps, after one untimed run (compile, caches)."""
-    actions = actions_for(envs, steps)
-    envs.reset(seed=0)
-    for k in range(min(steps, 5)):
-        envs.step(actions[k])
-    rates = []
-    for _ in range(repeats):
+    return rates_alternating([envs], steps, repeats)[0]
+
+
+def rates_alternating(all_envs: list, steps: int, repeats: int) -> list[float]:
+    """:func:`steps_per_second` of each of ``all_envs``, timed in alternating rounds (one
+    run of each per round), so that a change of the machine's load shifts them alike."""
+    actions = [actions_for(envs, steps) for envs in all_envs]
+    for envs, chosen in zip(all_envs, actions, strict=True):
         envs.reset(seed=0)
-        start = time.perf_counter()
-        for k in range(steps):
-            envs.step(actions[k])
-        rates.append(envs.num_envs * steps / (time.perf_counter() - start))
-    return statistics.median(rates)
+        for k in range(min(steps, 5)):
+            envs.step(chosen[k])
+    rates = [[] for _ in all_envs]
+    for _ in range(repeats):
+        for envs, chosen, rate in zip(all_envs, actions, rates, strict=True):
+            envs.reset(seed=0)
+            start = time.perf_counter()
+            for k in range(steps):
+                envs.step(chosen[k])
+            rate.append(envs.num_envs * steps / (time.perf_counter() - start))
+    return [statistics.median(rate) for rate in rates]
 
 
 class _Timed:
@@ -86,7 +96,8 @@ class _Timed:
         return result
 
 
-def split(n: int, steps: int, repeats: int, observation: str = "truth") -> dict:
+def split(n: int, steps: int, repeats: int, observation: str = "truth",
+          precision: str = "float64") -> dict:  # fmt: skip
     """Seconds per env step of the native env at ``n`` vehicles, by part (medians).
 
     The fleet's compiled step (``Fleet.advance``: one control sample and ``substeps`` plant
@@ -96,7 +107,7 @@ def split(n: int, steps: int, repeats: int, observation: str = "truth") -> dict:
     sample): the plant's share is the difference scaled to ``substeps`` steps, and the
     control's the remainder. Timing only: a period of one plant step flies another flight.
     """
-    envs = native(n, observation)
+    envs = native(n, observation, precision)
     episodes = envs.unwrapped._episodes
     fleet = episodes.fleet
     fleet.advance = _Timed(fleet.advance)
@@ -132,9 +143,9 @@ def _keywords(observation: str) -> dict:
     return {"observation": observation, "scenario": {"sensors": SENSORS}}
 
 
-def native(n: int, observation: str = "truth"):
+def native(n: int, observation: str = "truth", precision: str = "float64"):
     return gymnasium.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point",
-                              **_keywords(observation))  # fmt: skip
+                              precision=precision, **_keywords(observation))  # fmt: skip
 
 
 def sync(n: int, observation: str = "truth"):
@@ -158,10 +169,14 @@ def main() -> None:
                         help="also print where the native env's step time goes")  # fmt: skip
     args = parser.parse_args()
     print(f"{ENV_ID}: 100 Hz control, 10 plant steps of 1 ms per env step, observing the "
-          f"{args.observation}; median of {args.repeats} runs")  # fmt: skip
-    print(f"{'N':>6} {'native (env-steps/s)':>22} {'sync (env-steps/s)':>20} {'ratio':>8}")
+          f"{args.observation}; median of {args.repeats} runs, the precisions in alternating "
+          "rounds; env-steps/s")  # fmt: skip
+    print(f"{'N':>6} {'native float64':>16} {'native float32':>16} {'sync':>10} "
+          f"{'float64/sync':>13} {'float32/float64':>16}")  # fmt: skip
     for n in args.sizes:
-        fast = steps_per_second(native(n, args.observation), args.steps, args.repeats)
+        wide, narrow = rates_alternating([native(n, args.observation, "float64"),
+                                          native(n, args.observation, "float32")],
+                                         args.steps, args.repeats)  # fmt: skip
         baseline = sync(n, args.observation)
         slow = steps_per_second(baseline, args.sync_steps, args.repeats)
         # Closed and collected before the next row: the baseline's N single environments
@@ -169,16 +184,18 @@ def main() -> None:
         baseline.close()
         del baseline
         gc.collect()
-        print(f"{n:>6} {fast:>22.3g} {slow:>20.3g} {fast / slow:>8.1f}")
+        print(f"{n:>6} {wide:>16.3g} {narrow:>16.3g} {slow:>10.3g} {wide / slow:>13.1f} "
+              f"{narrow / wide:>16.2f}")  # fmt: skip
     if args.split:
         print("\nwhere one native env step goes (ms per step of all N vehicles; share of it)")
         parts = ("control", "plant", "observation", "python")
-        print(f"{'N':>6} {'step':>9}" + "".join(f"{p:>20}" for p in parts))
+        print(f"{'N':>6} {'precision':>9} {'step':>9}" + "".join(f"{p:>20}" for p in parts))
         for n in args.sizes:
-            times = split(n, args.steps, args.repeats, args.observation)
-            cells = "".join(f"{1e3 * times[p]:>11.3f} ({times[p] / times['whole']:>4.0%})"
-                            for p in parts)  # fmt: skip
-            print(f"{n:>6} {1e3 * times['whole']:>9.3f}{cells}")
+            for precision in ("float64", "float32"):
+                times = split(n, args.steps, args.repeats, args.observation, precision)
+                cells = "".join(f"{1e3 * times[p]:>11.3f} ({times[p] / times['whole']:>4.0%})"
+                                for p in parts)  # fmt: skip
+                print(f"{n:>6} {precision:>9} {1e3 * times['whole']:>9.3f}{cells}")
     missing = [name for name in ("rotorpy", "torch", "stable_baselines3")
                if importlib.util.find_spec(name) is None]  # fmt: skip
     if missing:

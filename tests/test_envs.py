@@ -89,10 +89,11 @@ def test_a_seed_gives_the_same_episodes_bit_for_bit_and_another_seed_others():
     assert not np.array_equal(first[0], other[0])
 
 
-def test_the_vector_env_equals_single_envs_of_seeds_s_plus_i_through_autoresets():
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_the_vector_env_equals_single_envs_of_seeds_s_plus_i_through_autoresets(precision):
     n, steps = 6, 400
-    envs = vector_env(num_envs=n)
-    singles = [QuadsimEnv("Hover") for _ in range(n)]
+    envs = vector_env(num_envs=n, precision=precision)
+    singles = [QuadsimEnv("Hover", precision=precision) for _ in range(n)]
     obs = envs.reset(seed=10)[0]
     np.testing.assert_array_equal(obs, [s.reset(seed=10 + i)[0] for i, s in enumerate(singles)])
     rng = np.random.default_rng(0)

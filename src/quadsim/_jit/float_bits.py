@@ -29,7 +29,8 @@ def float_bits(x: float) -> int:
     Returns
     -------
     int
-        The integer with the same 64 bits (sign bit first).
+        The integer with the same 64 bits (sign bit first). In compiled code, a float32
+        gives the int32 of its own 32 bits.
     """
     return struct.unpack("<q", struct.pack("<d", x))[0]
 
@@ -39,6 +40,9 @@ def float_bits(x: float) -> int:
 @type_callable(float_bits)
 def _type_float_bits(context):
     def typer(x):
+        # A float32's own 32 bits (the float32 sine of quadsim._jit.trig), else binary64's.
+        if x == types.float32:
+            return types.int32
         return types.int64 if isinstance(x, types.Float) else None
 
     return typer
@@ -47,5 +51,7 @@ def _type_float_bits(context):
 @lower_builtin(float_bits, types.Float)
 def _lower_float_bits(context, builder, signature, args):
     (x,) = args
+    if signature.return_type == types.int32:
+        return builder.bitcast(x, ir.IntType(32))
     value = context.cast(builder, x, signature.args[0], types.float64)
     return builder.bitcast(value, ir.IntType(64))

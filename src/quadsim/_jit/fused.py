@@ -20,6 +20,8 @@ from fractions import Fraction
 from numba import types
 from numba.extending import lower_builtin, type_callable
 
+from quadsim._jit.precision import float_kind
+
 
 def _exact_fma(a: float, b: float, c: float) -> float:
     """a * b + c rounded once (rational arithmetic, then one correctly rounded conversion)."""
@@ -53,13 +55,14 @@ def fma(a: float, b: float, c: float) -> float:
 
 
 # Typed and lowered directly (numba's low-level extension API): each call compiles to
-# one ``llvm.fma.f64`` in place, with no function to inline, which keeps the large
-# batched loops quick to compile.
+# one ``llvm.fma.f64`` in place (``llvm.fma.f32`` when a, b and c are float32:
+# quadsim._jit.precision), with no function to inline, which keeps the large batched
+# loops quick to compile.
 @type_callable(fma)
 def _type_fma(context):
     def typer(a, b, c):
         if all(isinstance(t, types.Number) for t in (a, b, c)):
-            return types.float64
+            return float_kind(a, b, c)
         return None
 
     return typer
@@ -68,7 +71,7 @@ def _type_fma(context):
 @lower_builtin(fma, types.Number, types.Number, types.Number)
 def _lower_fma(context, builder, signature, args):
     a, b, c = (
-        context.cast(builder, value, kind, types.float64)
+        context.cast(builder, value, kind, signature.return_type)
         for value, kind in zip(args, signature.args, strict=True)
     )
     return builder.fma(a, b, c)

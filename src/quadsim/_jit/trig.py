@@ -23,7 +23,9 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+import numpy as np
+from numba import njit, types
+from numba.extending import overload
 
 from quadsim._jit.float_bits import float_bits
 from quadsim._jit.fused import fma
@@ -55,9 +57,27 @@ _PI_LO = 2.0 * _PIO2_LO
 _ATAN_SMALL = 0.66
 
 
-@compiled_once(python=True)
 def sin_cos(x):
-    """sin x and cos x together (x in rad), as the pair (sin, cos)."""
+    """sin x and cos x together (x in rad), as the pair (sin, cos).
+
+    In compiled code a float32 ``x`` gives float32 values, computed in float32
+    (:func:`_sin_cos_single`); any other number, float64 ones.
+    """
+    return _sin_cos_double(x)
+
+
+@overload(sin_cos, inline="always")
+def _sin_cos_compiled(x):
+    if x == types.float32:
+        return lambda x: _sin_cos_single(x)
+    if isinstance(x, types.Number):
+        return lambda x: _sin_cos_double(x)
+    return None
+
+
+@compiled_once(python=True)
+def _sin_cos_double(x):
+    """:func:`sin_cos` in float64."""
     inline_in_llvm()  # compiled once; LLVM inlines it, so loops still vectorise
     # x 2/pi rounded to the nearest integer n, plus 1.5 2^52: for |n| < 2^51 the sum's
     # unit in the last place is 1, so it holds n exactly, with n mod 4 in its low bits.
@@ -79,6 +99,42 @@ def sin_cos(x):
     cosine = s if odd else c
     sine = -sine if (n & 2) != 0 else sine
     cosine = -cosine if ((n + 1) & 2) != 0 else cosine
+    return sine, cosine
+
+
+# The float32 twin (Cephes sinf.c, cosf.c): the same reduction with a float32 shift
+# (1.5 2^23) and pi/2 in two float32 parts; minimax polynomials of float32 accuracy on
+# [-pi/4, pi/4]. Every constant a float32, so nothing promotes to float64.
+_TWO_OVER_PI_F = np.float32(2.0 / math.pi)
+_ROUNDING_SHIFT_F = np.float32(1.5 * 2.0**23)
+_PIO2_HI_F = np.float32(math.pi / 2.0)
+_PIO2_LO_F = np.float32(math.pi / 2.0 - float(np.float32(math.pi / 2.0)))
+_S0_F, _S1_F, _S2_F = (np.float32(c) for c in (-1.9515295891e-4, 8.3321608736e-3, -1.6666654611e-1))
+_C0_F, _C1_F, _C2_F = (
+    np.float32(c) for c in (2.443315711809948e-5, -1.388731625493765e-3, 4.166664568298827e-2)
+)
+_HALF_F, _ONE_F = np.float32(0.5), np.float32(1.0)
+_BIT0, _BIT1 = np.int32(1), np.int32(2)
+
+
+@compiled_once(python=True)
+def _sin_cos_single(x):
+    """:func:`sin_cos` in float32 (|x| below 2^21 rad; tests/test_precision.py)."""
+    inline_in_llvm()
+    shifted = fma(x, _TWO_OVER_PI_F, _ROUNDING_SHIFT_F)
+    q = shifted - _ROUNDING_SHIFT_F
+    r = fma(-q, _PIO2_LO_F, fma(-q, _PIO2_HI_F, x))
+    rr = r * r
+    s = fma(fma(_S0_F, rr, _S1_F), rr, _S2_F)
+    c = fma(fma(_C0_F, rr, _C1_F), rr, _C2_F)
+    s = fma(r * rr, s, r)
+    c = fma(rr * rr, c, fma(-_HALF_F, rr, _ONE_F))
+    n = float_bits(shifted)
+    odd = (n & _BIT0) != 0
+    sine = c if odd else s
+    cosine = s if odd else c
+    sine = -sine if (n & _BIT1) != 0 else sine
+    cosine = -cosine if ((n + _BIT0) & _BIT1) != 0 else cosine
     return sine, cosine
 
 

@@ -21,6 +21,7 @@ from numba.np.arrayobj import load_item, store_item
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from quadsim._jit.fused import fma
+from quadsim._jit.precision import float_kind
 
 
 def add_scaled(base, scale, step):
@@ -63,24 +64,25 @@ def _unrolled(expression: str, length: int, arguments: str):
 # inlines nothing (each unrolled body had cost a compile and an inlining per call site).
 
 
-def _floats(context, builder, kind, value):
-    """The entries of a tuple value of numba type ``kind`` as LLVM doubles."""
+def _floats(context, builder, kind, value, precision):
+    """The entries of a tuple value of numba type ``kind`` as LLVM floats of numba type
+    ``precision`` (float32 or float64)."""
     return [
-        context.cast(builder, builder.extract_value(value, i), kind[i], types.float64)
+        context.cast(builder, builder.extract_value(value, i), kind[i], precision)
         for i in range(len(kind))
     ]
 
 
-def _float_tuple(context, builder, values):
-    """An LLVM UniTuple(float64) value of ``values``."""
-    out = context.get_constant_undef(types.UniTuple(types.float64, len(values)))
+def _float_tuple(context, builder, values, precision):
+    """An LLVM UniTuple(precision) value of ``values``."""
+    out = context.get_constant_undef(types.UniTuple(precision, len(values)))
     for i, value in enumerate(values):
         out = builder.insert_value(out, value, i)
     return out
 
 
-def _float(context, builder, kind, value):
-    return context.cast(builder, value, kind, types.float64)
+def _float(context, builder, kind, value, precision):
+    return context.cast(builder, value, kind, precision)
 
 
 def _same_length_tuples(*kinds):
@@ -91,7 +93,7 @@ def _same_length_tuples(*kinds):
 def _type_add_scaled(context):
     def typer(base, scale, step):
         if _same_length_tuples(base, step) and isinstance(scale, types.Number):
-            return types.UniTuple(types.float64, len(base))
+            return types.UniTuple(float_kind(base, scale, step), len(base))
         return None
 
     return typer
@@ -100,19 +102,21 @@ def _type_add_scaled(context):
 @lower_builtin(add_scaled, types.BaseTuple, types.Number, types.BaseTuple)
 def _lower_add_scaled(context, builder, signature, args):
     base_type, scale_type, step_type = signature.args
-    base = _floats(context, builder, base_type, args[0])
-    scale = _float(context, builder, scale_type, args[1])
-    step = _floats(context, builder, step_type, args[2])
+    precision = signature.return_type.dtype
+    base = _floats(context, builder, base_type, args[0], precision)
+    scale = _float(context, builder, scale_type, args[1], precision)
+    step = _floats(context, builder, step_type, args[2], precision)
     return _float_tuple(
-        context, builder, [builder.fma(scale, s, b) for b, s in zip(base, step, strict=True)]
-    )
+        context, builder, [builder.fma(scale, s, b) for b, s in zip(base, step, strict=True)],
+        precision,
+    )  # fmt: skip
 
 
 @type_callable(add_scaled_where)
 def _type_add_scaled_where(context):
     def typer(mask, base, scale, step):
         if _same_length_tuples(mask, base, step) and isinstance(scale, types.Number):
-            return types.UniTuple(types.float64, len(base))
+            return types.UniTuple(float_kind(base, scale, step), len(base))
         return None
 
     return typer
@@ -121,10 +125,11 @@ def _type_add_scaled_where(context):
 @lower_builtin(add_scaled_where, types.BaseTuple, types.BaseTuple, types.Number, types.BaseTuple)
 def _lower_add_scaled_where(context, builder, signature, args):
     mask_type, base_type, scale_type, step_type = signature.args
-    mask = _floats(context, builder, mask_type, args[0])
-    base = _floats(context, builder, base_type, args[1])
-    scale = _float(context, builder, scale_type, args[2])
-    step = _floats(context, builder, step_type, args[3])
+    precision = signature.return_type.dtype
+    mask = _floats(context, builder, mask_type, args[0], precision)
+    base = _floats(context, builder, base_type, args[1], precision)
+    scale = _float(context, builder, scale_type, args[2], precision)
+    step = _floats(context, builder, step_type, args[3], precision)
     return _float_tuple(
         context,
         builder,
@@ -132,6 +137,7 @@ def _lower_add_scaled_where(context, builder, signature, args):
             builder.fma(m, builder.fmul(scale, s), b)
             for m, b, s in zip(mask, base, step, strict=True)
         ],
+        precision,
     )
 
 
@@ -139,7 +145,7 @@ def _lower_add_scaled_where(context, builder, signature, args):
 def _type_rk4_combination(context):
     def typer(base, h, k1, k2, k3, k4):
         if _same_length_tuples(base, k1, k2, k3, k4) and isinstance(h, types.Number):
-            return types.UniTuple(types.float64, len(base))
+            return types.UniTuple(float_kind(base, h, k1, k2, k3, k4), len(base))
         return None
 
     return typer
@@ -151,17 +157,43 @@ def _type_rk4_combination(context):
 )  # fmt: skip
 def _lower_rk4_combination(context, builder, signature, args):
     kinds = signature.args
+    precision = signature.return_type.dtype
     base, k1, k2, k3, k4 = (
-        _floats(context, builder, kinds[i], args[i]) for i in (0, 2, 3, 4, 5)
+        _floats(context, builder, kinds[i], args[i], precision) for i in (0, 2, 3, 4, 5)
     )  # fmt: skip
-    h = _float(context, builder, kinds[1], args[1])
-    two = context.get_constant(types.float64, 2.0)
-    sixth = builder.fdiv(h, context.get_constant(types.float64, 6.0))
+    h = _float(context, builder, kinds[1], args[1], precision)
+    two = context.get_constant(precision, 2.0)
+    sixth = builder.fdiv(h, context.get_constant(precision, 6.0))
     out = []
     for b, a, c, d, e in zip(base, k1, k2, k3, k4, strict=True):
         weighted = builder.fadd(builder.fma(two, d, builder.fma(two, c, a)), e)
         out.append(builder.fma(sixth, weighted, b))
-    return _float_tuple(context, builder, out)
+    return _float_tuple(context, builder, out, precision)
+
+
+def as_float64(values):
+    """The tuple ``values`` with every entry a float64 (a float64 tuple unchanged).
+
+    Where float32 data (the environments' float32 states) enters code that computes in
+    float64 (their control sample): an explicit widening, not a promotion.
+    """
+    return tuple(float(v) for v in values)
+
+
+@type_callable(as_float64)
+def _type_as_float64(context):
+    def typer(values):
+        if isinstance(values, types.BaseTuple):
+            return types.UniTuple(types.float64, len(values))
+        return None
+
+    return typer
+
+
+@lower_builtin(as_float64, types.BaseTuple)
+def _lower_as_float64(context, builder, signature, args):
+    values = _floats(context, builder, signature.args[0], args[0], types.float64)
+    return _float_tuple(context, builder, values, types.float64)
 
 
 def as_tuple(array, length):
@@ -271,9 +303,10 @@ def _type_all_finite(context):
 
 @lower_builtin(all_finite, types.BaseTuple)
 def _lower_all_finite(context, builder, signature, args):
-    total = context.get_constant(types.float64, 0.0)
-    zero = context.get_constant(types.float64, 0.0)
-    for value in _floats(context, builder, signature.args[0], args[0]):
+    precision = float_kind(signature.args[0])
+    total = context.get_constant(precision, 0.0)
+    zero = context.get_constant(precision, 0.0)
+    for value in _floats(context, builder, signature.args[0], args[0], precision):
         total = builder.fma(value, zero, total)
     return is_finite(builder, total)
 
@@ -295,7 +328,7 @@ def _type_first_nonfinite(context):
 def _lower_first_nonfinite(context, builder, signature, args):
     # Nested selects from the last entry back: no loop, no branch.
     index = context.get_constant(types.intp, -1)
-    entries = _floats(context, builder, signature.args[0], args[0])
+    entries = _floats(context, builder, signature.args[0], args[0], float_kind(signature.args[0]))
     for i in reversed(range(len(entries))):
         here = context.get_constant(types.intp, i)
         index = builder.select(is_finite(builder, entries[i]), index, here)
@@ -447,21 +480,23 @@ def _intp(context, builder, kind, value):
 def _type_lane(context):
     def typer(array, row, j, template, block):
         if _is_lane_access(array, (row, j), (template, block)):
-            return types.UniTuple(types.float64, len(template))
+            return types.UniTuple(float_kind(array.dtype), len(template))
         return None
 
     return typer
 
 
 def _load_lane(context, builder, array_type, array, row, stride, j, count, width):
-    """The tuple of :func:`_lane_pointers`' ``count`` entries, as float64."""
+    """The tuple of :func:`_lane_pointers`' ``count`` entries, as floats of the table's
+    precision (float32 for a float32 table, float64 otherwise)."""
+    precision = float_kind(array_type.dtype)
     pointers = _lane_pointers(context, builder, array_type, array, row, stride, j, count, width)
     values = [
         context.cast(builder, load_item(context, builder, array_type, p), array_type.dtype,
-                     types.float64)
+                     precision)
         for p in pointers
     ]  # fmt: skip
-    return _float_tuple(context, builder, values)
+    return _float_tuple(context, builder, values, precision)
 
 
 @lower_builtin(lane, types.Array, types.Integer, types.Integer, types.BaseTuple, types.BaseTuple)
@@ -477,7 +512,7 @@ def _lower_lane(context, builder, signature, args):
 def _type_strided_lane(context):
     def typer(array, row, stride, j, template, block):
         if _is_lane_access(array, (row, stride, j), (template, block)):
-            return types.UniTuple(types.float64, len(template))
+            return types.UniTuple(float_kind(array.dtype), len(template))
         return None
 
     return typer

@@ -261,7 +261,7 @@ def _fly_vectorised_block(body, block, integrator, options, lo, count, inputs, s
     h, n, k0 = settings.h, settings.n, settings.k0
     thresholds, record_every = settings.thresholds, settings.record_every
     width = len(block)
-    scratch = aligned_empty((_S_BODY + len(body)) * width)
+    scratch = aligned_empty((_S_BODY + len(body)) * width, np.float64)
     for j in range(width):
         v = lo + j if j < count else lo
         for i in range(len(body)):

@@ -56,8 +56,17 @@ from quadsim._jit.layout import (
     N_REFERENCE,
     N_STATE,
 )
+from quadsim._jit.precision import real
 from quadsim._jit.rng import stream_key
-from quadsim._jit.tuples import all_finite, as_tuple, lane, row, store_lane, store_row
+from quadsim._jit.tuples import (
+    all_finite,
+    as_float64,
+    as_tuple,
+    lane,
+    row,
+    store_lane,
+    store_row,
+)
 from quadsim.control.custom import law_at
 from quadsim.engine.env_onboard import GENERAL, fields_of, flown_on, in_block, sample_onboard
 from quadsim.engine.inputs import vehicle_inputs
@@ -266,6 +275,55 @@ def write_actions(actions, held, offset, scale, normalised, rows):
 
 
 @njit(cache=True, error_model="numpy")
+def _plant_steps(table, plant, integrator, options, ground, h, substeps, like, block):
+    """``substeps`` plant steps of ``h`` (s) of the vehicles of a block's ``table`` (see
+    :func:`_step_block`), in the precision of ``like`` (a float of the table's type).
+
+    Every constant in that precision: nothing here promotes a float32 table's numbers
+    to float64 (tests/test_precision.py reads the float32 variant's machine code). A
+    function of its own, compiled apart, so that its code can be read.
+    """
+    width = len(block)
+    h_plant = real(h, like)
+    ok = real(layout.STATUS_OK, like)
+    for s in range(substeps):
+        # Written out here, not called: through a helper inlined by numba (inline="always")
+        # this loop did not vectorise. So did a store of the state entry by entry; the
+        # state kept by a stopped vehicle is chosen as a whole tuple.
+        t_step = real(s, like) * h_plant
+        for j in range(width):
+            was = table[_T_STATUS * width + j]
+            t = table[_T_TIME * width + j] + t_step
+            wind = lane(table, _T_WIND, j, _CALM, block)
+            state = lane(table, _T_X, j, plant, block)
+            par = lane(table, _T_PAR, j, _PARAM, block)
+            phys = lane(table, _T_PHYS, j, _PHYS, block)
+            command = lane(table, _T_COMMAND, j, _EIGHT, block)
+            vehicle = PlantStep(
+                par=par, phys=phys, options=options, mixer=_mixer_of(table, j, block),
+                integrator=integrator, general=GENERAL,
+            )  # fmt: skip
+            stepped = advance_plant(state, t, h_plant, command, wind, vehicle,
+                                    plant_derivative_inlined)  # fmt: skip
+            finite = all_finite(stepped)
+            stepped, out_of_domain = finish_step(stepped, phys)
+            contact = CONTACT_NONE
+            if ground:
+                stepped, contact, _ = ground_contact(stepped, state[layout.Z],
+                                                     phys[layout.PHYS_TOUCHDOWN_SPEED],
+                                                     phys[layout.PHYS_GROUND_FRICTION])  # fmt: skip
+            touchdown = layout.STATUS_LANDED if contact == CONTACT_LANDED else layout.STATUS_CRASHED
+            code = layout.STATUS_OK
+            code = touchdown if contact != CONTACT_NONE else code
+            code = layout.STATUS_GIMBAL_LOCK if out_of_domain else code
+            code = layout.STATUS_NONFINITE if not finite else code
+            running = was == ok
+            # A stopped vehicle keeps its state and status.
+            store_lane(table, _T_X, j, stepped if running else state, block)
+            table[_T_STATUS * width + j] = real(code, like) if running else was
+
+
+@njit(cache=True, error_model="numpy")
 def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulence, period,
                 vehicles, onboard, lo, count, block):  # fmt: skip
     """Advance vehicles lo .. lo + count - 1 by one period (see :func:`step_envs`).
@@ -279,7 +337,10 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
     x, measured_out = vehicles.x, vehicles.measured
     sample, status, memory = vehicles.sample, vehicles.status, vehicles.memory
     width = len(block)
-    table = aligned_empty((_T_X + len(plant)) * width)
+    # The table holds the states' precision (float64, or float32: then the plant steps
+    # compute in float32, quadsim._jit.precision); the control sample computes in float64.
+    table = aligned_empty((_T_X + len(plant)) * width, x.dtype)
+    like = x[lo, 0]  # a float of the states' precision
     options = as_tuple(inputs.options[0], N_OPTION)  # one model: the first vehicle's
     ground = options[layout.OPT_GROUND] != 0
     model = prepare(vehicle_inputs(inputs, lo), h, 1)
@@ -293,7 +354,7 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
         k = sample[v]
         t = k * h
         setup = _vehicle_setup(model, inputs, v)
-        state = row(x, v, plant)
+        state = as_float64(row(x, v, plant))
         previous = row(measured_out, v, _STATE)
         # The open-loop branch of the flight loop's control sample
         # (kernels.control_update), called part by part with tuples: a call that takes
@@ -335,39 +396,7 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
         store_lane(table, _T_PHYS, j, setup.phys, block)
         for r in range(4):
             store_lane(table, _T_MIXER + 4 * r, j, setup.mixer[r], block)
-    for s in range(substeps):
-        # Written out here, not called: through a helper inlined by numba (inline="always")
-        # this loop did not vectorise. So did a store of the state entry by entry; the
-        # state kept by a stopped vehicle is chosen as a whole tuple.
-        for j in range(width):
-            was = table[_T_STATUS * width + j]
-            t = table[_T_TIME * width + j] + s * h
-            wind = lane(table, _T_WIND, j, (0.0, 0.0, 0.0), block)
-            state = lane(table, _T_X, j, plant, block)
-            par = lane(table, _T_PAR, j, _PARAM, block)
-            phys = lane(table, _T_PHYS, j, _PHYS, block)
-            command = lane(table, _T_COMMAND, j, _EIGHT, block)
-            vehicle = PlantStep(
-                par=par, phys=phys, options=options, mixer=_mixer_of(table, j, block),
-                integrator=integrator, general=GENERAL,
-            )  # fmt: skip
-            stepped = advance_plant(state, t, h, command, wind, vehicle, plant_derivative_inlined)
-            finite = all_finite(stepped)
-            stepped, out_of_domain = finish_step(stepped, phys)
-            contact = CONTACT_NONE
-            if ground:
-                stepped, contact, _ = ground_contact(stepped, state[layout.Z],
-                                                     phys[layout.PHYS_TOUCHDOWN_SPEED],
-                                                     phys[layout.PHYS_GROUND_FRICTION])  # fmt: skip
-            touchdown = layout.STATUS_LANDED if contact == CONTACT_LANDED else layout.STATUS_CRASHED
-            code = layout.STATUS_OK
-            code = touchdown if contact != CONTACT_NONE else code
-            code = layout.STATUS_GIMBAL_LOCK if out_of_domain else code
-            code = layout.STATUS_NONFINITE if not finite else code
-            running = was == layout.STATUS_OK
-            # A stopped vehicle keeps its state and status.
-            store_lane(table, _T_X, j, stepped if running else state, block)
-            table[_T_STATUS * width + j] = code if running else was
+    _plant_steps(table, plant, integrator, options, ground, h, substeps, like, block)
     for j in range(count):
         v = lo + j
         if status[v] == layout.STATUS_OK and not held[v]:
@@ -383,16 +412,17 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
             if len(observing) > 0 and status[v] == layout.STATUS_OK:
                 # The onboard sensors at the next control sample, with the inputs and wind
                 # of the period that ends there (quadsim.engine.env_onboard).
+                # In float64, as the control sample: the vehicle's own rows, not the table's.
                 vehicle = PlantStep(
-                    par=lane(table, _T_PAR, j, _PARAM, block),
-                    phys=lane(table, _T_PHYS, j, _PHYS, block), options=options,
-                    mixer=_mixer_of(table, j, block),
+                    par=row(inputs.par, v, _PARAM), phys=row(inputs.phys, v, _PHYS),
+                    options=options, mixer=_matrix(inputs.mixer, v),
                     integrator=options[layout.OPT_INTEGRATOR], general=GENERAL,
                 )  # fmt: skip
-                sample_onboard(observing, sample[v], h, stepped, row(measured_out, v, _STATE),
-                               lane(table, _T_COMMAND, j, _EIGHT, block),
-                               lane(table, _T_WIND, j, _CALM, block), vehicle, inputs, onboard,
-                               v)  # fmt: skip
+                sample_onboard(observing, sample[v], h, as_float64(stepped),
+                               row(measured_out, v, _STATE),
+                               as_float64(lane(table, _T_COMMAND, j, _EIGHT, block)),
+                               as_float64(lane(table, _T_WIND, j, _CALM, block)), vehicle, inputs,
+                               onboard, v)  # fmt: skip
 
 
 @njit(cache=True, parallel=True, error_model="numpy")

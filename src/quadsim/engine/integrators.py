@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from numba import njit
 
+from quadsim._jit.precision import real
 from quadsim._jit.tuples import add_scaled, add_scaled_where, rk4_combination
 
 
@@ -64,7 +65,7 @@ def semi_implicit_euler_step(f, x, t, h, context, velocity_mask, position_mask):
 @njit(cache=True, inline="always")
 def rk4_step(f, x, t, h, context):
     """One classic fourth-order Runge-Kutta step with the context held over the step."""
-    half = 0.5 * h
+    half = real(0.5, h) * h
     k1 = f(x, t, context)
     k2 = f(add_scaled(x, half, k1), t + half, context)
     k3 = f(add_scaled(x, half, k2), t + half, context)

@@ -37,6 +37,7 @@ from numba.extending import overload
 
 from quadsim._jit import layout
 from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
+from quadsim._jit.precision import real
 from quadsim.physics.actuators import mix, motor_lag_rates
 from quadsim.physics.dynamics import (
     angle_trig,
@@ -137,7 +138,7 @@ def rotor_angular_momentum(rotors, mixer, par, phys):
     the mixer (eq. (6)) is positive spins clockwise seen from above:
     h = -J_R sum_i sign_i w_i with sign_i = M[3, i] / d.
     """
-    spin = 0.0
+    spin = real(0.0, rotors[0])
     for i in range(layout.N_ROTOR):
         spin += mixer[3][i] * rotors[i]
     return -phys[layout.PHYS_ROTOR_INERTIA] * spin / par[layout.PAR_D]
@@ -147,7 +148,8 @@ def rotor_angular_momentum(rotors, mixer, par, phys):
 def drag_acceleration(rotation, velocity, wind, par, phys, enabled):
     """Drag over mass in the Earth frame (m/s^2) in the given wind; zeros if disabled."""
     if not enabled:
-        return 0.0, 0.0, 0.0
+        zero = real(0.0, velocity[0])
+        return zero, zero, zero
     fx, fy, fz = aerodynamic_force(rotation, velocity, wind, phys)
     inverse_mass = par[layout.PAR_INV_MASS]
     return fx * inverse_mass, fy * inverse_mass, fz * inverse_mass
@@ -157,7 +159,8 @@ def drag_acceleration(rotation, velocity, wind, par, phys, enabled):
 def damping_torque(rates, phys, enabled):
     """Rotational damping -k omega about the body axes (N m); zeros if disabled."""
     if not enabled:
-        return 0.0, 0.0, 0.0
+        zero = real(0.0, rates[0])
+        return zero, zero, zero
     return (
         -phys[layout.PHYS_ROT_DAMP] * rates[0],
         -phys[layout.PHYS_ROT_DAMP + 1] * rates[1],
@@ -172,10 +175,11 @@ def gyroscopic_torque(rates, rotors, mixer, par, phys, enabled):
     Euler's equation with the rotors' momentum h e_z carried by the body:
     I w' = tau - w x (I w + h e_z), so the rotors add -w x h e_z = (-q h, p h, 0).
     """
+    zero = real(0.0, rates[0])
     if not enabled:
-        return 0.0, 0.0, 0.0
+        return zero, zero, zero
     h = rotor_angular_momentum(rotors, mixer, par, phys)
-    return -rates[1] * h, rates[0] * h, 0.0
+    return -rates[1] * h, rates[0] * h, zero
 
 
 @compiled_once()
@@ -206,7 +210,9 @@ def loads(rotation, velocity, rates, rotors, t, context):
         # The seed's model: U1..U4 act as commanded; nothing else acts. The extra
         # acceleration is -0.0, which compilers drop from a sum (y + -0.0 is y for every
         # y, including -0.0), where y + 0.0 costs an addition.
-        return command[0], (command[1], command[2], command[3]), (-0.0, -0.0, -0.0), (0.0,) * 4
+        minus_zero, zero = real(-0.0, command[0]), real(0.0, command[0])
+        return (command[0], (command[1], command[2], command[3]),
+                (minus_zero, minus_zero, minus_zero), (zero, zero, zero, zero))  # fmt: skip
     actuator = options[layout.OPT_ACTUATOR]
     aerodynamics = options[layout.OPT_AERODYNAMICS] != 0
     U1, U2, U3, U4 = applied_inputs(rotors, command, mixer, actuator)
@@ -214,7 +220,7 @@ def loads(rotation, velocity, rates, rotors, t, context):
     damping = damping_torque(rates, phys, aerodynamics)
     gyro = gyroscopic_torque(rates, rotors, mixer, par, phys, options[layout.OPT_GYROSCOPIC] != 0)
     torque = (U2 + damping[0] + gyro[0], U3 + damping[1] + gyro[1], U4 + damping[2] + gyro[2])
-    lag = phys[layout.PHYS_MOTOR_TAU] if actuator == layout.ACTUATOR_ROTORS else 0.0
+    lag = phys[layout.PHYS_MOTOR_TAU] if actuator == layout.ACTUATOR_ROTORS else real(0.0, U1)
     command_speeds = (command[4], command[5], command[6], command[7])
     return U1, torque, acceleration, motor_lag_rates(rotors, command_speeds, lag)
 
@@ -323,7 +329,7 @@ def quaternion_finish_step(x, phys):
     """Renormalise the quaternion after a step (integration drifts off the unit sphere)."""
     inline_in_llvm()
     qw, qx, qy, qz = x[layout.QP_QW], x[layout.QP_QX], x[layout.QP_QY], x[layout.QP_QZ]
-    scale = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    scale = real(1.0, qw) / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     normalised = (x[0], x[1], x[2], x[3], x[4], x[5], qw * scale, qx * scale, qy * scale,
                   qz * scale, x[10], x[11], x[12], x[13], x[14], x[15], x[16])  # fmt: skip
     return normalised, False

@@ -74,15 +74,16 @@ ALIGNMENT = 64
 
 
 @njit(cache=True, inline="always")
-def aligned_empty(size):
-    """An uninitialised float64 array of ``size`` entries that starts on a cache line.
+def aligned_empty(size, dtype):
+    """An uninitialised array of ``size`` entries of ``dtype`` (a numpy float type, or an
+    array's ``dtype``) that starts on a cache line.
 
     For the blocks' tables of the vectorised loops (batch_kernel, env_kernel). numba
     aligns what it allocates to 32 bytes only: in a parallel loop, one thread's
     tables began half-way into a cache line, so that each 512-bit load and store of its
     vehicles spanned two lines (and the speed depended on where a run's memory fell).
     """
-    per_line = ALIGNMENT // 8
-    buffer = np.empty(size + per_line - 1)
-    skip = (-(buffer.ctypes.data // 8)) % per_line
+    buffer = np.empty(size + ALIGNMENT - 1, dtype)  # room for the skip at any itemsize
+    per_line = ALIGNMENT // buffer.itemsize
+    skip = (-(buffer.ctypes.data // buffer.itemsize)) % per_line
     return buffer[skip : skip + size]

@@ -51,6 +51,11 @@ max_episode_steps : int
 threads : int
     numba threads a step runs on; default all. On a loaded machine fewer can be
     faster: each step's parallel loops wait for their slowest thread.
+precision : str
+    ``"float64"`` (default) or ``"float32"``: the float type of the vehicles' states and
+    of the plant steps, where a step spends its arithmetic; the once-a-period control
+    sample (the action modes' inner loops, the sensors, the estimator) computes in
+    float64 either way, and the observations are float32 in both (docs/rl.md).
 
 Each keyword is checked when the environment is made, by its own name: a value
 of the wrong type or out of range is a one-line ``ValueError`` naming it, as is
@@ -183,7 +188,7 @@ class Episodes:
     num_envs : int
         Number of vehicles (>= 1).
     vehicle, action_mode, attitude, observation, control_rate, dt, body, scenario,
-    max_episode_steps, threads
+    max_episode_steps, threads, precision
         See the module docstring.
     """
 
@@ -193,7 +198,7 @@ class Episodes:
                  body: str = "quaternion",
                  scenario: dict | None = None, randomize: dict | None = None,
                  max_episode_steps: int | None = None,
-                 threads: int | None = None) -> None:  # fmt: skip
+                 threads: int | None = None, precision: str = "float64") -> None:  # fmt: skip
         # Every keyword checked here, by its name, before anything is built.
         if not isinstance(task, str) or task not in TASKS:
             raise ValueError(f"task must be one of {sorted(TASKS)}, got {describe(task)}")
@@ -226,7 +231,7 @@ class Episodes:
         n_random = 0 if not isinstance(randomize, dict) else len(randomize)
         self.fleet = Fleet(run, num_envs, action_mode, threads,
                            extra_memory=_vehicle_memory(attitude, observation, n_random),
-                           observation=observation)  # fmt: skip
+                           observation=observation, precision=precision)  # fmt: skip
         #: The randomised parameters (quadsim.sweep.spec.RandomParameter), drawn per episode.
         self.randomized = () if randomize is None else _randomized(randomize, document, run,
                                                                    self.fleet)  # fmt: skip

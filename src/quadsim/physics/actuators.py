@@ -22,6 +22,7 @@ import math
 from numba import njit
 
 from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
+from quadsim._jit.precision import real
 
 
 @njit(cache=True, inline="always")
@@ -102,8 +103,9 @@ def rotor_speeds(w_sq):
 @njit(cache=True, inline="always")
 def motor_lag_rates(w, w_command, time_constant):
     """First-order motor response dw/dt = (w_command - w) / tau (rad/s^2); 0 without lag."""
-    if time_constant <= 0.0:
-        return (0.0, 0.0, 0.0, 0.0)
+    zero = real(0.0, time_constant)
+    if time_constant <= zero:
+        return (zero, zero, zero, zero)
     return (
         (w_command[0] - w[0]) / time_constant,
         (w_command[1] - w[1]) / time_constant,

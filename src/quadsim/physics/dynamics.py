@@ -23,6 +23,7 @@ import math
 from numba import njit
 
 from quadsim._jit import layout
+from quadsim._jit.precision import real
 from quadsim._jit.trig import asin, atan2, sin_cos
 
 
@@ -113,10 +114,11 @@ def body_rate_matrix(phi, theta):
     """
     sphi, cphi = sin_cos(phi)
     stheta, ctheta = sin_cos(theta)
+    one, zero = real(1.0, phi), real(0.0, phi)
     return (
-        (1.0, 0.0, -stheta),
-        (0.0, cphi, sphi * ctheta),
-        (0.0, -sphi, cphi * ctheta),
+        (one, zero, -stheta),
+        (zero, cphi, sphi * ctheta),
+        (zero, -sphi, cphi * ctheta),
     )
 
 
@@ -137,12 +139,13 @@ def euler_rate_matrix(sphi, cphi, stheta, ctheta):
         The 3x3 matrix, row by row.
     """
     # One division: divisions are the slowest arithmetic in the loops.
-    sec_theta = 1.0 / ctheta
+    one, zero = real(1.0, ctheta), real(0.0, ctheta)
+    sec_theta = one / ctheta
     ttheta = stheta * sec_theta
     return (
-        (1.0, sphi * ttheta, cphi * ttheta),
-        (0.0, cphi, -sphi),
-        (0.0, sphi * sec_theta, cphi * sec_theta),
+        (one, sphi * ttheta, cphi * ttheta),
+        (zero, cphi, -sphi),
+        (zero, sphi * sec_theta, cphi * sec_theta),
     )
 
 
@@ -294,9 +297,11 @@ def euler_body_derivative(state, u, par):
         The derivative, 12 entries in the state's layout.
     """
     trig = angle_trig(state[layout.PHI], state[layout.THETA], state[layout.PSI])
+    zero = real(0.0, state[0])
     return euler_body_derivative_loads(
-        state, trig, u[layout.U1], (u[layout.U2], u[layout.U3], u[layout.U4]), (0.0, 0.0, 0.0), par
-    )
+        state, trig, u[layout.U1], (u[layout.U2], u[layout.U3], u[layout.U4]), (zero, zero, zero),
+        par,
+    )  # fmt: skip
 
 
 # --- Quaternion body -------------------------------------------------------------
@@ -308,21 +313,23 @@ def quaternion_to_rotation(qw, qx, qy, qz):
 
     Its transpose is R_e^b of eq. (13) for the same attitude.
     """
+    one, two = real(1.0, qw), real(2.0, qw)
     return (
-        (1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy)),
-        (2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx)),
-        (2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy)),
+        (one - two * (qy * qy + qz * qz), two * (qx * qy - qw * qz), two * (qx * qz + qw * qy)),
+        (two * (qx * qy + qw * qz), one - two * (qx * qx + qz * qz), two * (qy * qz - qw * qx)),
+        (two * (qx * qz - qw * qy), two * (qy * qz + qw * qx), one - two * (qx * qx + qy * qy)),
     )
 
 
 @njit(cache=True, inline="always")
 def quaternion_rate(qw, qx, qy, qz, p, q, r):
     """Quaternion kinematics q' = q (x) (0, p, q, r) / 2 for body rates p, q, r (1/s)."""
+    half = real(0.5, qw)
     return (
-        0.5 * (-qx * p - qy * q - qz * r),
-        0.5 * (qw * p + qy * r - qz * q),
-        0.5 * (qw * q + qz * p - qx * r),
-        0.5 * (qw * r + qx * q - qy * p),
+        half * (-qx * p - qy * q - qz * r),
+        half * (qw * p + qy * r - qz * q),
+        half * (qw * q + qz * p - qx * r),
+        half * (qw * r + qx * q - qy * p),
     )
 
 

@@ -29,6 +29,7 @@ from __future__ import annotations
 from numba import njit
 
 from quadsim._jit import layout
+from quadsim._jit.precision import real
 
 #: Descent speed (m/s) below which contact from above is resting, not a touchdown.
 REST_SPEED = 1e-3
@@ -60,15 +61,17 @@ def ground_contact(x, z_before, touchdown_speed, friction):
     descent : float
         The downward speed the step ended with (m/s), 0 if none.
     """
-    if x[layout.Z] > 0.0:
-        return x, CONTACT_NONE, 0.0
-    descent = max(-x[layout.VZ], 0.0)
+    # The constants in the state's precision (quadsim._jit.precision).
+    zero = real(0.0, x[0])
+    if x[layout.Z] > zero:
+        return x, CONTACT_NONE, zero
+    descent = max(-x[layout.VZ], zero)
     event = CONTACT_NONE
-    if z_before > 0.0 and descent > REST_SPEED:
+    if z_before > zero and descent > real(REST_SPEED, zero):
         event = CONTACT_LANDED if descent <= touchdown_speed else CONTACT_CRASHED
     vx, vy = x[layout.VX], x[layout.VY]
-    speed = (vx * vx + vy * vy) ** 0.5
+    speed = (vx * vx + vy * vy) ** real(0.5, zero)
     # Friction takes at most mu J off the horizontal speed, and never reverses it.
-    keep = max(speed - friction * descent, 0.0) / speed if speed > 0.0 else 0.0
-    body = (x[0], x[1], 0.0, vx * keep, vy * keep, max(x[layout.VZ], 0.0))
+    keep = max(speed - friction * descent, zero) / speed if speed > zero else zero
+    body = (x[0], x[1], zero, vx * keep, vy * keep, max(x[layout.VZ], zero))
     return body + x[6:], event, descent

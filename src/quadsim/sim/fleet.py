@@ -85,6 +85,10 @@ class ActionMode:
 
 
 #: The action modes, by name (``action_mode=`` of every task).
+#: The plant's precisions: the float type of the states and of the plant steps' arithmetic
+#: (:mod:`quadsim._jit.precision`; the float32 steps are their own compiled variant).
+PRECISIONS = {"float64": np.float64, "float32": np.float32}
+
 ACTION_MODES = {
     "rotor_speeds": ActionMode(
         "rotor_speeds",
@@ -214,6 +218,9 @@ class Fleet:
         sensor sampled), ``"imu"`` (the scenario's onboard sensors sampled at every
         control sample) or ``"estimate"`` (and the estimator run on them, the ESKF by default;
         the controllers of the action modes fly on its estimate). See :func:`onboard_model`.
+    precision : str
+        A key of :data:`PRECISIONS`: the plant states' float type and the plant steps'
+        arithmetic; the control sample computes in float64 either way.
 
     Raises
     ------
@@ -223,7 +230,10 @@ class Fleet:
     """
 
     def __init__(self, run, size: int, action_mode: str, threads: int | None = None,
-                 extra_memory: int = 0, observation: str = "truth") -> None:  # fmt: skip
+                 extra_memory: int = 0, observation: str = "truth",
+                 precision: str = "float64") -> None:  # fmt: skip
+        if not isinstance(precision, str) or precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {sorted(PRECISIONS)}, got {precision!r}")
         if not isinstance(observation, str) or observation not in OBSERVATIONS:
             raise ValueError(f"observation must be one of {sorted(OBSERVATIONS)}, got "
                              f"{observation!r}")  # fmt: skip
@@ -297,7 +307,9 @@ class Fleet:
         ):
             raise ValueError(f"threads must be a whole number >= 1, got {threads!r}")
         self.threads = threads  #: numba threads of a step (None: all)
-        self.x = np.repeat(arrays.x0[None], size, axis=0)  #: (N, 16 or 17) plant states
+        self.precision = precision  #: the plant's float type (PRECISIONS)
+        #: (N, 16 or 17) plant states, of the precision's float type
+        self.x = np.repeat(arrays.x0[None].astype(PRECISIONS[precision]), size, axis=0)
         self.measured = np.repeat(arrays.initial_euler[None], size, axis=0)
         self.sample = np.zeros(size, dtype=np.int64)  #: each vehicle's sample since its reset
         self.status = np.zeros(size, dtype=np.int64)  #: layout.STATUS_* of each vehicle
