@@ -179,11 +179,12 @@ def test_no_runs_is_refused():
 
 
 @pytest.mark.parametrize("size", [1, 7, 8, 1000, 1877])
-def test_scratch_tables_start_on_a_cache_line(size):
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_scratch_tables_start_on_a_cache_line(size, dtype):
     from quadsim.engine.vector_width import ALIGNMENT, aligned_empty
 
-    table = aligned_empty(size)
-    assert table.shape == (size,)
+    table = aligned_empty(size, dtype)
+    assert table.shape == (size,) and table.dtype == dtype
     assert table.ctypes.data % ALIGNMENT == 0
 
 

@@ -75,7 +75,7 @@ def _plant_steps_ir(dtype) -> str:
     width = len(env_kernel.ENV_BLOCK)
     table = np.zeros((env_kernel._T_X + layout.N_QUATERNION_PLANT) * width, dtype)
     fresh(table, (0.0,) * layout.N_QUATERNION_PLANT, switch_tag(layout.INTEGRATOR_RK4),
-          (0,) * layout.N_OPTION, True, 0.001, 1, dtype(0.0), env_kernel.ENV_BLOCK)  # fmt: skip
+          (0,) * layout.N_OPTION, True, 0.001, 1, env_kernel.ENV_BLOCK)  # fmt: skip
     (signature,) = fresh.signatures
     ir = fresh.inspect_llvm(signature)
     # The function itself, not the wrappers that unbox its Python arguments.

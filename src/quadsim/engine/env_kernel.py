@@ -275,15 +275,16 @@ def write_actions(actions, held, offset, scale, normalised, rows):
 
 
 @njit(cache=True, error_model="numpy")
-def _plant_steps(table, plant, integrator, options, ground, h, substeps, like, block):
+def _plant_steps(table, plant, integrator, options, ground, h, substeps, block):
     """``substeps`` plant steps of ``h`` (s) of the vehicles of a block's ``table`` (see
-    :func:`_step_block`), in the precision of ``like`` (a float of the table's type).
+    :func:`_step_block`, which has filled it), in the table's precision.
 
     Every constant in that precision: nothing here promotes a float32 table's numbers
     to float64 (tests/test_precision.py reads the float32 variant's machine code). A
     function of its own, compiled apart, so that its code can be read.
     """
     width = len(block)
+    like = table[0]  # a float of the table's precision
     h_plant = real(h, like)
     ok = real(layout.STATUS_OK, like)
     for s in range(substeps):
@@ -340,7 +341,6 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
     # The table holds the states' precision (float64, or float32: then the plant steps
     # compute in float32, quadsim._jit.precision); the control sample computes in float64.
     table = aligned_empty((_T_X + len(plant)) * width, x.dtype)
-    like = x[lo, 0]  # a float of the states' precision
     options = as_tuple(inputs.options[0], N_OPTION)  # one model: the first vehicle's
     ground = options[layout.OPT_GROUND] != 0
     model = prepare(vehicle_inputs(inputs, lo), h, 1)
@@ -396,7 +396,7 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
         store_lane(table, _T_PHYS, j, setup.phys, block)
         for r in range(4):
             store_lane(table, _T_MIXER + 4 * r, j, setup.mixer[r], block)
-    _plant_steps(table, plant, integrator, options, ground, h, substeps, like, block)
+    _plant_steps(table, plant, integrator, options, ground, h, substeps, block)
     for j in range(count):
         v = lo + j
         if status[v] == layout.STATUS_OK and not held[v]:
