@@ -5,7 +5,8 @@ script preset, each vehicle with its own mass, 1 ms steps):
 
 * the compiled batched loop (:mod:`quadsim.engine.batch_kernel`) on all cores, for
   the seed's model (Euler angles, PD, explicit Euler) and for the quaternion
-  body with RK4, and for the seed's model on one thread (how far it scales);
+  body with RK4, each in float64 and in float32 (``precision``, in alternating rounds),
+  and for the seed's model on one thread (how far it scales);
 * plain Python: one step of the seed's model written here (:func:`seed_step`)
   as a loop over time and vehicles in the interpreter, on the first vehicles;
 * NumPy: the same step for all vehicles at once as array expressions, the
@@ -81,13 +82,21 @@ def inputs_of(runs):
 
 def time_compiled(inputs, repeats: int) -> float:
     """Median vehicle-steps per second of the compiled batched loop."""
-    inputs.fly()  # compile or load from the cache
-    times = []
+    return time_precisions(inputs, repeats, ("float64",))[0]
+
+
+def time_precisions(inputs, repeats: int, precisions=("float64", "float32")) -> list[float]:
+    """:func:`time_compiled` in each of ``precisions``, timed in alternating rounds (one run
+    of each per round), so that a change of the machine's load shifts them alike."""
+    for precision in precisions:
+        inputs.fly(precision=precision)  # compile or load from the cache
+    times = [[] for _ in precisions]
     for _ in range(repeats):
-        start = time.perf_counter()
-        inputs.fly()
-        times.append(time.perf_counter() - start)
-    return inputs.size * (inputs.n - 1) / statistics.median(times)
+        for precision, spent in zip(precisions, times, strict=True):
+            start = time.perf_counter()
+            inputs.fly(precision=precision)
+            spent.append(time.perf_counter() - start)
+    return [inputs.size * (inputs.n - 1) / statistics.median(spent) for spent in times]
 
 
 def loaded_runs(vehicles: int, seconds: float) -> list:
@@ -212,14 +221,14 @@ def main() -> None:
     import numba
 
     runs = flights(args.vehicles, args.seconds)
-    seed = time_compiled(inputs_of(runs), args.repeats)
+    seed, seed_single = time_precisions(inputs_of(runs), args.repeats)
     # The same on one thread: how far the cores scale (on a shared machine, less when
     # another tenant takes part of a core).
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
     seed_one_thread = time_compiled(inputs_of(runs), args.repeats)
     numba.set_num_threads(threads)
-    quaternion = time_compiled(
+    quaternion, quaternion_single = time_precisions(
         inputs_of(flights(args.vehicles, args.seconds, "quaternion", "rk4")), args.repeats
     )
     steps = round(args.seconds / 1e-3)
@@ -239,6 +248,10 @@ def main() -> None:
         f"(target {SEED_TARGET:.0e}: {'met' if seed >= SEED_TARGET else 'NOT met'})"
     )
     print(
+        f"seed model, compiled, float32:     {seed_single:10.3g} vehicle-steps/s "
+        f"-> {seed_single / seed:.2f}x float64's (same run, in turn)"
+    )
+    print(
         f"seed model, compiled, 1 thread:    {seed_one_thread:10.3g} vehicle-steps/s "
         f"-> {threads} threads are {seed / seed_one_thread:.2f}x faster"
     )
@@ -246,6 +259,10 @@ def main() -> None:
         f"quaternion + RK4, compiled batch:  {quaternion:10.3g} vehicle-steps/s "
         f"(target {QUATERNION_RK4_TARGET:.0e}: "
         f"{'met' if quaternion >= QUATERNION_RK4_TARGET else 'NOT met'})"
+    )
+    print(
+        f"quaternion + RK4, float32:         {quaternion_single:10.3g} vehicle-steps/s "
+        f"-> {quaternion_single / quaternion:.2f}x float64's (same run, in turn)"
     )
     print(
         f"seed model, NumPy arrays:          {numpy_rate:10.3g} vehicle-steps/s "

@@ -4,12 +4,14 @@ against float64 episodes of the same seeds."""
 
 from __future__ import annotations
 
+import json
 import re
 
 import numpy as np
 import pytest
 from numba import njit, types
 
+import scenario_helpers as helpers
 from quadsim._jit import layout
 from quadsim._jit.precision import float_kind, real
 from quadsim._jit.trig import sin_cos
@@ -67,21 +69,36 @@ def test_the_float32_sine_and_cosine_are_within_float32_rounding():
     assert both(np.array([0.5]))[0, 0] == sin_cos(0.5)[0]
 
 
-def _plant_steps_ir(dtype) -> str:
-    """The LLVM IR of the environments' plant steps for a table of ``dtype``, compiled
-    afresh from its source (cached code cannot be inspected), the quaternion body with
-    every option's loads, RK4 and the ground."""
-    fresh = njit(error_model="numpy")(env_kernel._plant_steps.py_func)
-    width = len(env_kernel.ENV_BLOCK)
-    table = np.zeros((env_kernel._T_X + layout.N_QUATERNION_PLANT) * width, dtype)
-    fresh(table, (0.0,) * layout.N_QUATERNION_PLANT, switch_tag(layout.INTEGRATOR_RK4),
-          (0,) * layout.N_OPTION, True, 0.001, 1, env_kernel.ENV_BLOCK)  # fmt: skip
+#: A float64 arithmetic instruction of LLVM IR, scalar or vector (conversions excepted).
+FLOAT64_ARITHMETIC = re.compile(
+    r"= (?:fadd|fsub|fmul|fdiv|frem|fneg|fcmp \w+|select i1|select <\d+ x i1>)[^=]*?"
+    r"(?:<\d+ x double>|double) |@llvm\.\w+\.(?:v\d+)?f64\b"
+)
+
+
+def _own_ir(function, *arguments) -> str:
+    """The LLVM IR of the body of the compiled ``function`` (a numba dispatcher) for
+    ``arguments``, compiled afresh from its source (cached code cannot be inspected): the
+    function itself, not the wrappers that unbox its Python arguments."""
+    fresh = njit(error_model="numpy")(function.py_func)
+    fresh(*arguments)
     (signature,) = fresh.signatures
     ir = fresh.inspect_llvm(signature)
-    # The function itself, not the wrappers that unbox its Python arguments.
-    (body,) = [f for f in ir.split("\ndefine ") if re.search(r"@[\w.]+", f).group().startswith(
-        "@_ZN7quadsim6engine10env_kernel12_plant_steps")]  # fmt: skip
+    mangled = f"{function.py_func.__module__}.{function.__name__}".split(".")
+    prefix = "@_ZN" + "".join(f"{len(part)}{part}" for part in mangled)
+    (body,) = [f for f in ir.split("\ndefine ")
+               if re.search(r"@[\w.]+", f).group().startswith(prefix)]  # fmt: skip
     return body
+
+
+def _plant_steps_ir(dtype) -> str:
+    """The IR of the environments' plant steps for a table of ``dtype``: the quaternion
+    body with every option's loads, RK4 and the ground."""
+    width = len(env_kernel.ENV_BLOCK)
+    table = np.zeros((env_kernel._T_X + layout.N_QUATERNION_PLANT) * width, dtype)
+    return _own_ir(env_kernel._plant_steps, table, (0.0,) * layout.N_QUATERNION_PLANT,
+                   switch_tag(layout.INTEGRATOR_RK4), (0,) * layout.N_OPTION, True, 0.001, 1,
+                   env_kernel.ENV_BLOCK)  # fmt: skip
 
 
 def test_the_float32_plant_steps_hold_no_float64_arithmetic():
@@ -93,8 +110,8 @@ def test_the_float32_plant_steps_hold_no_float64_arithmetic():
                                               doubles[0]), doubles[:5]  # fmt: skip
     fused = set(re.findall(r"@llvm\.fma\.\w+", body))  # the fused multiply-adds of RK4, trig
     assert fused and all(name.endswith("f32") for name in fused), fused
-    # The float64 variant computes in float64 (the test would pass on code of no floats).
-    assert "fmul double" in _plant_steps_ir(np.float64).replace("<4 x double>", "double")
+    # The float64 variant computes in float64 (the check finds what it looks for).
+    assert FLOAT64_ARITHMETIC.search(_plant_steps_ir(np.float64))
 
 
 def _episode(precision, actions, task="Hover", **keywords):
@@ -165,3 +182,117 @@ def test_float32_takes_float64_actions_and_refuses_nan_ones():
     action[1, 0] = np.nan
     with pytest.raises(ValueError, match="finite and within"):
         envs.step(action)
+
+
+# --- Batched flights ------------------------------------------------------------------
+
+
+def _seed_batch(count: int, body: str):
+    """Seed-model flights of their own mass, inertia, gains, start and step (test_batch's),
+    3 s each."""
+    from test_batch import seed_variants
+
+    return seed_variants(count, body)
+
+
+def test_the_float32_batch_loop_holds_no_float64_arithmetic():
+    from quadsim.engine import batch_kernel
+    from quadsim.engine.accumulators import MEASURE_STEP, THRESHOLDS
+    from quadsim.engine.inputs import BatchOutputs, RunSettings, inputs_of
+    from quadsim.sim.batch import BatchInputs
+    from quadsim.sim.flight_arrays import flight_arrays
+
+    runs = _seed_batch(4, "euler")  # the Euler-angle body, explicit Euler: the seed's
+    batch = BatchInputs.from_flights([(flight_arrays(r.preset, r.scenario, r.options), r.scenario)
+                                      for r in runs])  # fmt: skip
+    settings = RunSettings(h=batch.first.h, n=batch.n, k0=batch.k0, record_every=0,
+                           measure=MEASURE_STEP, thresholds=THRESHOLDS)  # fmt: skip
+    n = batch.size
+    out = BatchOutputs(
+        acc=np.empty((layout.N_ACCUMULATOR, n)), status=np.empty(n, np.int64),
+        n_valid=np.empty(n, np.int64), touchdown=np.empty((2, n)), record=np.empty((1, 12, 1)),
+        estimation=np.empty((6, n)),
+    )  # fmt: skip
+    options = tuple(int(v) for v in batch.first.options[: layout.N_OPTION])
+    integrator = switch_tag(batch.first.options[layout.OPT_INTEGRATOR])
+    body = _own_ir(batch_kernel._fly_vectorised_block, batch_kernel._EULER_BODY,
+                   batch_kernel.BLOCK, integrator, options, 0, n, inputs_of(batch, batch.steps),
+                   settings, out, np.float32)  # fmt: skip
+    assert not FLOAT64_ARITHMETIC.search(body), FLOAT64_ARITHMETIC.search(body)
+    # The block's samples do compute in float32: the inputs are rounded to it once.
+    assert "fmul <8 x float>" in body or "fmul <4 x float>" in body
+    assert "fptrunc double" in body
+
+
+@pytest.mark.parametrize("body", ["euler", "quaternion"])
+def test_float32_batches_measure_what_float64_batches_do(body):
+    from quadsim.sim.batch import fly_batch
+
+    runs = _seed_batch(64, body)
+    wide = fly_batch(runs, record_every=100)
+    narrow = fly_batch(runs, record_every=100, precision="float32")
+    np.testing.assert_array_equal(narrow.status, wide.status)
+    for name, values in wide.metrics.items():
+        other = narrow.metrics[name]
+        np.testing.assert_array_equal(np.isnan(other), np.isnan(values), err_msg=name)
+        if name.endswith(("t98", "settling_time", "rise_time", "t_end")):
+            # Sample times: a float32 rounding may move a threshold crossing by one sample
+            # at most (none did in 1000 flights measured).
+            assert np.nanmax(np.abs(other - values)) <= runs[0].scenario.dt * 1.001, name
+        elif name.endswith("overshoot"):
+            assert np.nanmax(np.abs(other - values), initial=0.0) < 1e-3, name  # % points
+        elif name.endswith("final_error"):
+            assert np.nanmax(np.abs(other - values)) < 1e-4, name  # m or rad
+    # The recorded states: float32 rounding of numbers up to about 10 (m, m/s, rad).
+    error = np.abs(narrow.trajectories - wide.trajectories)
+    assert 0.0 < np.nanmax(error) < 1e-4 * max(1.0, np.nanmax(np.abs(wide.trajectories)))
+
+
+def test_float32_batches_are_refused_beyond_the_seed_model_and_a_bad_precision_by_name():
+    from quadsim.sim.batch import fly_batch
+
+    cascade = helpers.run_of(helpers.scenario_data("cascade_step", 0.5))
+    with pytest.raises(ValueError, match=r"^precision 'float32' flies the seed's model only"):
+        fly_batch([cascade], precision="float32")
+    with pytest.raises(ValueError, match=r"^precision must be one of \['float32', 'float64'\]"):
+        fly_batch(_seed_batch(1, "euler"), precision="half")
+
+
+# --- Sweeps ---------------------------------------------------------------------------
+
+_GRID = """
+[grid]
+"controller.gains.kp_z" = [1.5, 2.5]
+"vehicle.mass" = { start = 0.5, stop = 0.8, num = 4 }
+"""
+
+
+def test_a_float32_sweep_measures_what_the_float64_sweep_does(tmp_path):
+    from quadsim.sweep.runner import run_sweep
+    from quadsim.sweep.spec import load_sweep
+    from sweep_helpers import final_table, write_spec
+
+    tables = {}
+    for precision in ("float64", "float32"):
+        spec = load_sweep(write_spec(tmp_path / precision, f'precision = "{precision}"\n{_GRID}'))
+        assert spec.precision == precision
+        result = run_sweep(spec, tmp_path / precision / "out")
+        assert json.loads((result.out / "manifest.json").read_text())["precision"] == precision
+        tables[precision] = final_table(result)
+    wide, narrow = tables["float64"], tables["float32"]
+    assert list(narrow["status"]) == list(wide["status"]) == ["success"] * 8
+    for name in ("altitude_t98", "altitude_settling_time", "roll_rise_time"):
+        np.testing.assert_array_equal(narrow[name], wide[name])
+    difference = np.abs(narrow["altitude_final_error"] - wide["altitude_final_error"])
+    assert 0.0 < difference.max() < 1e-4  # float32 did fly, and close to float64
+
+
+def test_a_float32_sweep_beyond_the_seed_model_is_refused_at_load_naming_the_key(tmp_path):
+    from quadsim.sweep.data import SweepSpecError
+    from quadsim.sweep.spec import load_sweep
+    from sweep_helpers import write_spec
+
+    beyond = "[aerodynamics]\nlinear_drag = [0.1, 0.1, 0.1]\n[simulation]\nduration = 1.0\n"
+    path = write_spec(tmp_path, f'precision = "float32"\n{_GRID}', base=beyond)
+    with pytest.raises(SweepSpecError, match=r"precision: 'float32' flies the seed's model only"):
+        load_sweep(path)

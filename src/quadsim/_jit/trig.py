@@ -30,6 +30,7 @@ from numba.extending import overload
 from quadsim._jit.float_bits import float_bits
 from quadsim._jit.fused import fma
 from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
+from quadsim._jit.precision import real
 
 _TWO_OVER_PI = 2.0 / math.pi
 #: Adding it to a float of magnitude below 2^51 rounds it to an integer (ulp 1 above 2^52).
@@ -167,9 +168,27 @@ def _atan_ratio(small, big):
     return (_PIO4 + (v + _PIO4_LO)) if large else v
 
 
-@compiled_once(python=True)
 def atan2(y, x):
-    """The angle (rad) of the point (x, y), in [-pi, pi]; atan2(0, 0) = 0."""
+    """The angle (rad) of the point (x, y), in [-pi, pi]; atan2(0, 0) = 0.
+
+    In compiled code float32 ``y`` and ``x`` give a float32 angle, computed in float32
+    (:func:`_atan2_single`); any other numbers, a float64 one.
+    """
+    return _atan2_double(y, x)
+
+
+@overload(atan2, inline="always")
+def _atan2_compiled(y, x):
+    if y == types.float32 and x == types.float32:
+        return lambda y, x: _atan2_single(y, x)
+    if isinstance(y, types.Number) and isinstance(x, types.Number):
+        return lambda y, x: _atan2_double(y, x)
+    return None
+
+
+@compiled_once(python=True)
+def _atan2_double(y, x):
+    """:func:`atan2` in float64."""
     inline_in_llvm()  # compiled once; LLVM inlines it, so loops still vectorise
     ax, ay = abs(x), abs(y)
     big = ax if ax > ay else ay
@@ -184,6 +203,50 @@ def atan2(y, x):
 
 @compiled_once(python=True)
 def asin(s):
-    """arcsin s (rad) for -1 <= s <= 1."""
+    """arcsin s (rad) for -1 <= s <= 1 (float32 for a float32 ``s``, as :func:`atan2`)."""
     inline_in_llvm()  # compiled once; LLVM inlines it, so loops still vectorise
-    return atan2(s, math.sqrt((1.0 - s) * (1.0 + s)))
+    one = real(1.0, s)
+    return atan2(s, math.sqrt((one - s) * (one + s)))
+
+
+# The float32 arc tangent (Cephes atanf.c): reduced to |u| <= tan(pi/8) (one step past it,
+# as in _atan_ratio), then its float32 minimax polynomial; pi/4 and pi/2 in two float32 parts.
+_P0_F, _P1_F, _P2_F, _P3_F = (
+    np.float32(c)
+    for c in (8.05374449538e-2, -1.38776856032e-1, 1.99777106478e-1, -3.33329491539e-1)
+)
+_TAN_PI_8_F = np.float32(math.tan(math.pi / 8.0))
+_PIO4_F = np.float32(math.pi / 4.0)
+_PIO4_LO_F = np.float32(math.pi / 4.0 - float(_PIO4_F))
+_PIO2_LO_F_ATAN = _PIO2_LO_F
+_PI_HI_F = np.float32(math.pi)
+_PI_LO_F = np.float32(math.pi - float(_PI_HI_F))
+_ZERO_F = np.float32(0.0)
+_NAN_F = np.float32(math.nan)
+
+
+@njit(cache=True, inline="always")
+def _atan_ratio_single(small, big):
+    """:func:`_atan_ratio` in float32."""
+    large = small > _TAN_PI_8_F * big
+    numerator = small - big if large else small
+    denominator = small + big if large else big
+    u = numerator / denominator if big > _ZERO_F else _ZERO_F
+    uu = u * u
+    p = fma(fma(fma(_P0_F, uu, _P1_F), uu, _P2_F), uu, _P3_F)
+    v = fma(u * uu, p, u)
+    return (_PIO4_F + (v + _PIO4_LO_F)) if large else v
+
+
+@compiled_once(python=True)
+def _atan2_single(y, x):
+    """:func:`atan2` in float32."""
+    inline_in_llvm()
+    ax, ay = abs(x), abs(y)
+    big = ax if ax > ay else ay
+    small = ay if ax > ay else ax
+    angle = _atan_ratio_single(small, big)
+    angle = ((_PIO2_HI_F - angle) + _PIO2_LO_F_ATAN) if ay > ax else angle
+    angle = ((_PI_HI_F - angle) + _PI_LO_F) if x < _ZERO_F else angle
+    angle = math.copysign(angle, y)
+    return angle if (x == x and y == y) else _NAN_F

@@ -196,6 +196,28 @@ def _lower_as_float64(context, builder, signature, args):
     return _float_tuple(context, builder, values, types.float64)
 
 
+def zeros(template, like):
+    """A tuple of ``len(template)`` zeros of ``like``'s precision (quadsim._jit.precision)."""
+    return (0.0,) * len(template)
+
+
+@type_callable(zeros)
+def _type_zeros(context):
+    def typer(template, like):
+        if isinstance(template, types.BaseTuple) and isinstance(like, types.Number):
+            return types.UniTuple(float_kind(like), len(template))
+        return None
+
+    return typer
+
+
+@lower_builtin(zeros, types.BaseTuple, types.Number)
+def _lower_zeros(context, builder, signature, args):
+    precision = signature.return_type.dtype
+    zero = context.get_constant(precision, 0.0)
+    return _float_tuple(context, builder, [zero] * signature.return_type.count, precision)
+
+
 def as_tuple(array, length):
     """Return the first ``length`` entries of a 1-D array as a tuple of floats.
 

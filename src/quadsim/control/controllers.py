@@ -12,6 +12,7 @@ from numba import njit
 
 from quadsim._jit import layout
 from quadsim._jit.llvm_inline import compiled_once, inline_in_llvm
+from quadsim._jit.precision import real
 from quadsim._jit.trig import cos
 from quadsim.control.config import PID, PID_CHANNEL
 
@@ -35,9 +36,9 @@ def backward_difference(current, previous, h, first):
         True on the first sample, where no previous value exists: returns 0.
     """
     if first:
-        return 0.0
+        return real(0.0, current)
     # Times the reciprocal, which compilers hoist out of the loop (a division is slow).
-    return (current - previous) * (1.0 / h)
+    return (current - previous) * (real(1.0, h) / h)
 
 
 @njit(cache=True, inline="always")

@@ -43,6 +43,7 @@ from numba.extending import overload
 from quadsim._jit import layout
 from quadsim._jit.fused import fma
 from quadsim._jit.layout import CHANNELS
+from quadsim._jit.precision import real
 from quadsim._jit.tuples import column, store_column
 
 #: Per-channel metric names, in column order.
@@ -92,7 +93,7 @@ def start_channel(y0, setpoint, thresholds):
     lower, upper, reached, band = thresholds
     D = setpoint - y0
     size = abs(D)
-    sign = math.copysign(1.0, D)
+    sign = math.copysign(real(1.0, D), D)
     return (-sign * y0, sign, size, lower * size, upper * size, reached * size,
             band * size)  # fmt: skip
 
@@ -103,7 +104,8 @@ def running_at_step(last):
 
     ``last`` is the value at the last valid sample so far (NaN: none).
     """
-    return (0.0, 0.0, 0.0, -1.0, -math.inf, last)
+    zero = real(0.0, last)
+    return (zero, zero, zero, real(-1.0, last), real(-math.inf, last), last)
 
 
 @njit(cache=True, inline="always")
@@ -127,14 +129,16 @@ def accumulate_channel(constants, running, k, y, valid):
     before_lower, before_upper, before_reached, last_outside, peak, last = running
     # sign(D) (y - y0) as fl(sign y + offset): rounding to nearest commutes with a change
     # of sign, so this is sign(D) fl(y - y0) exactly, in one instruction.
-    excursion = fma(sign, y if valid else math.nan, offset)
+    # The constants in the precision of the values (quadsim._jit.precision).
+    one, zero = real(1.0, y), real(0.0, y)
+    excursion = fma(sign, y if valid else real(math.nan, y), offset)
     # Selects, not max() or branches: numba's max() stops the loop around it vectorising.
     peak = excursion if excursion > peak else peak
-    before_lower += 1.0 if peak < lower else 0.0
-    before_upper += 1.0 if peak < upper else 0.0
-    before_reached += 1.0 if peak < reached else 0.0
+    before_lower += one if peak < lower else zero
+    before_upper += one if peak < upper else zero
+    before_reached += one if peak < reached else zero
     # |fl(d - D)| = |fl(sign(D) d - |D|)| by the same symmetry, with d = fl(y - y0).
-    last_outside = float(k) if abs(excursion - size) >= band else last_outside
+    last_outside = real(k, y) if abs(excursion - size) >= band else last_outside
     return (before_lower, before_upper, before_reached, last_outside, peak,
             y if valid else last)  # fmt: skip
 
@@ -143,7 +147,8 @@ def accumulate_samples(constants, running, k, values, valid):
     """:func:`accumulate_channel` over samples k, k + 1, ...: their values and whether
     each is valid (nonzero) are the tuples ``values`` and ``valid``."""
     for i in range(len(values)):
-        running = accumulate_channel(constants, running, k + i, values[i], valid[i] != 0.0)
+        running = accumulate_channel(constants, running, k + i, values[i],
+                                     valid[i] != real(0.0, valid[i]))  # fmt: skip
     return running
 
 
@@ -153,10 +158,10 @@ def _accumulate_samples_compiled(constants, running, k, values, valid):
     # vehicles that calls this from vectorising.
     lines = "".join(
         f"    running = accumulate_channel(constants, running, k + {i}, values[{i}], "
-        f"valid[{i}] != 0.0)\n"
+        f"valid[{i}] != real(0.0, valid[{i}]))\n"
         for i in range(len(values))
     )
-    namespace: dict = {"accumulate_channel": accumulate_channel}
+    namespace: dict = {"accumulate_channel": accumulate_channel, "real": real}
     exec(f"def impl(constants, running, k, values, valid):\n{lines}    return running\n",
          namespace)  # fmt: skip
     return namespace["impl"]

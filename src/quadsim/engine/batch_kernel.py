@@ -45,6 +45,7 @@ from numba.extending import overload
 
 from quadsim._jit import layout
 from quadsim._jit.layout import N_GAIN, N_OPTION, N_PARAM, N_STATE
+from quadsim._jit.precision import real
 from quadsim._jit.tuples import (
     all_finite,
     as_tuple,
@@ -53,6 +54,7 @@ from quadsim._jit.tuples import (
     store_lane,
     strided_lane,
     total,
+    zeros,
 )
 from quadsim.control.controllers import seed_pd_control
 from quadsim.control.estimation.config import E
@@ -84,7 +86,6 @@ _PARAM = (0.0,) * N_PARAM
 _GAIN = (0.0,) * N_GAIN
 _FOUR = (0.0,) * 4
 _STEP = (0.0,) * layout.N_STEP
-_NO_MIXER = (_FOUR, _FOUR, _FOUR, _FOUR)
 #: The physical constants before the pitch limit, all the seed's model reads.
 _PHYS_BEFORE_GIMBAL = (0.0,) * layout.PHYS_GIMBAL_LIMIT
 #: Vehicles per block of the vectorised loop, as the tuple its length is (a compile-time
@@ -133,14 +134,17 @@ _S_BODY = _S_ACC + 4 * layout.ACC_CHANNEL_SIZE  #: then the plant state without 
 @njit(cache=True, inline="always")
 def _previous_state(previous):
     """A 12-entry state holding the previous sample's z, phi, theta, psi (all the PD reads)."""
-    return (0.0, 0.0, previous[0], 0.0, 0.0, 0.0, previous[1], previous[2], previous[3],
-            0.0, 0.0, 0.0)  # fmt: skip
+    zero = real(0.0, previous[0])
+    return (zero, zero, previous[0], zero, zero, zero, previous[1], previous[2], previous[3],
+            zero, zero, zero)  # fmt: skip
 
 
 @njit(cache=True, inline="always")
 def _plant_of(scratch, j, body, block):
     """Vehicle j's plant state from the scratch table (the ideal actuator's rotors are 0)."""
-    return lane(scratch, _S_BODY, j, body, block) + (0.0, 0.0, 0.0, 0.0)
+    x = lane(scratch, _S_BODY, j, body, block)
+    zero = real(0.0, x[0])
+    return x + (zero, zero, zero, zero)
 
 
 @njit(cache=True, inline="always")
@@ -218,27 +222,37 @@ def _vectorised_sample(scratch, j, k, k0, t, last, h, options, integrator, body,
     """Sample k of vehicle j of a seed-model block: what kernels.fly does, without branches."""
     vehicle = lane(scratch, _S_PAR, j, _PARAM, block)
     control_par = control_parameters(vehicle, scratch[_S_MASS * len(block) + j])
-    phys = _PHYS_BEFORE_GIMBAL + (scratch[_S_GIMBAL * len(block) + j],)
+    gimbal = scratch[_S_GIMBAL * len(block) + j]
+    phys = zeros(_PHYS_BEFORE_GIMBAL, gimbal) + (gimbal,)
     x = _plant_of(scratch, j, body, block)
     previous = _previous_state(lane(scratch, _S_PREVIOUS, j, _FOUR, block))
     observed = observe(x, previous)
-    setpoint = lane(scratch, _S_STEP, j, _STEP, block) if k >= k0 else (0.0, 0.0, 0.0, 0.0)
+    zero = real(0.0, x[0])  # the constants in the table's precision (quadsim._jit.precision)
+    setpoint = lane(scratch, _S_STEP, j, _STEP, block) if k >= k0 else (zero, zero, zero, zero)
     # What control_update does for the seed's PD with the ideal actuator.
     u = seed_pd_control(observed, previous, k == 0, setpoint,
                         lane(scratch, _S_GAIN, j, _GAIN, block), control_par,
                         options[layout.OPT_THRUST_LAW], h)  # fmt: skip
     status = scratch[_S_STATUS * len(block) + j]
-    valid = status == layout.STATUS_OK and all_finite(u)
-    scratch[_S_MEASURED * len(block) + j] = 1.0 if valid else 0.0
+    ok = status == real(layout.STATUS_OK, zero)
+    valid = ok and all_finite(u)
+    scratch[_S_MEASURED * len(block) + j] = real(1.0, zero) if valid else zero
+    # In the table's precision even where unread: the plant's loads are typed for every model.
+    no_row = zeros(_FOUR, zero)
     plant = PlantStep(
-        par=vehicle, phys=phys, options=options, mixer=_NO_MIXER, integrator=integrator, general=()
+        par=vehicle,
+        phys=phys,
+        options=options,
+        mixer=(no_row, no_row, no_row, no_row),
+        integrator=integrator,
+        general=(),
     )
-    x = advance_plant(x, t, h, u + (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), plant,
+    x = advance_plant(x, t, h, u + (zero, zero, zero, zero), (zero, zero, zero), plant,
                       plant_derivative_inlined)  # fmt: skip
     finite = all_finite(x)
     x, out_of_domain = finish_step(x, phys)
     # A failed input stops the flight at k, a failed step at k + 1 (as kernels.fly does).
-    input_failed = status == layout.STATUS_OK and not valid
+    input_failed = ok and not valid
     stopped = valid and not last and (not finite or out_of_domain)
     code = layout.STATUS_NONFINITE if not finite else layout.STATUS_GIMBAL_LOCK
     new_status = layout.STATUS_NONFINITE if input_failed else (code if stopped else status)
@@ -250,18 +264,24 @@ def _vectorised_sample(scratch, j, k, k0, t, last, h, options, integrator, body,
 
 
 @njit(cache=True, error_model="numpy")
-def _fly_vectorised_block(body, block, integrator, options, lo, count, inputs, settings, out):
+def _fly_vectorised_block(body, block, integrator, options, lo, count, inputs, settings, out,
+                          precision):  # fmt: skip
     """Fly vehicles lo .. lo + count - 1 of a seed-model batch from start to end.
 
     ``inputs``, ``settings`` and ``out`` are the batch's (see :func:`fly_vectorised_euler`).
     Lanes past ``count`` (the last block of a batch) fly a copy of vehicle lo
-    and are dropped.
+    and are dropped. The block's tables, and so every sample's arithmetic, are of
+    ``precision``'s float type: the inputs are rounded to it once, and the outputs
+    widened to float64 once.
     """
     prefer_512_bit_vectors()
-    h, n, k0 = settings.h, settings.n, settings.k0
-    thresholds, record_every = settings.thresholds, settings.record_every
     width = len(block)
-    scratch = aligned_empty((_S_BODY + len(body)) * width, np.float64)
+    scratch = aligned_empty((_S_BODY + len(body)) * width, precision)
+    like = scratch[0]  # a float of the tables' precision: only its type is read
+    h, n, k0 = real(settings.h, like), settings.n, settings.k0
+    lower, upper, reached, band = settings.thresholds
+    thresholds = (real(lower, like), real(upper, like), real(reached, like), real(band, like))
+    record_every = settings.record_every
     for j in range(width):
         v = lo + j if j < count else lo
         for i in range(len(body)):
@@ -280,11 +300,12 @@ def _fly_vectorised_block(body, block, integrator, options, lo, count, inputs, s
         scratch[_S_VALID * width + j] = 0.0
         for c in range(4):
             store_lane(scratch, _S_ACC + c * layout.ACC_CHANNEL_SIZE, j,
-                       channel_at_step(0.0, 0.0, thresholds, math.nan), block)  # fmt: skip
+                       channel_at_step(real(0.0, like), real(0.0, like), thresholds,
+                                       real(math.nan, like)), block)  # fmt: skip
     # The first pass may begin past slot 0: the slots before hold no sample.
     _clear_valid_flags(scratch, 0, block)
     for k in range(n):
-        t = k * h
+        t = real(k, like) * h
         if record_every > 0 and k % record_every == 0:
             _record_vectorised(out.record, k // record_every, scratch, lo, count, k, body, block)
         last = k == n - 1
@@ -320,13 +341,14 @@ def _record_vectorised(record, row, scratch, lo, count, k, body, block):
     for j in range(count):
         x = _plant_of(scratch, j, body, block)
         observed = observe(x, _previous_state(lane(scratch, _S_PREVIOUS, j, _FOUR, block)))
-        valid = scratch[_S_STATUS * width + j] == layout.STATUS_OK  # not stopped yet
+        # Not stopped yet.
+        valid = scratch[_S_STATUS * width + j] == real(layout.STATUS_OK, scratch[0])
         for i in range(N_STATE):
             record[row, i, lo + j] = observed[i] if valid else math.nan
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def _fly_vectorised(body, integrator, block, inputs, settings, out):
+def _fly_vectorised(body, integrator, block, inputs, settings, out, precision):
     # The batch's options: its flights differ only in their seeds, which the seed's model
     # does not read.
     options = as_tuple(inputs.options[0], N_OPTION)
@@ -351,7 +373,7 @@ def _fly_vectorised(body, integrator, block, inputs, settings, out):
         )  # fmt: skip
         _fly_vectorised_block(
             body, block, integrator, options, lo, min(width, vehicles - lo), inputs,
-            block_settings, block_out,
+            block_settings, block_out, precision,
         )  # fmt: skip
 
 
@@ -376,17 +398,20 @@ _VECTORISED_PARAMETERS = """
         Metric accumulators (layout.N_ACCUMULATOR, N), status and valid samples
         (N,) int64, the touchdowns (2, N) (NaN: the seed's model has no ground), and
         the record (ceil(n / record_every), 12, N) when recording, else any (1, 12, 1).
+    precision : type
+        ``numpy.float64`` or ``numpy.float32``: the float type of the blocks' tables and
+        of every sample's arithmetic (the inputs and outputs stay float64).
 """
 
 
 @njit(cache=True, error_model="numpy")
-def fly_vectorised_euler(integrator, block, inputs, settings, out):
-    _fly_vectorised(_EULER_BODY, integrator, block, inputs, settings, out)
+def fly_vectorised_euler(integrator, block, inputs, settings, out, precision):
+    _fly_vectorised(_EULER_BODY, integrator, block, inputs, settings, out, precision)
 
 
 @njit(cache=True, error_model="numpy")
-def fly_vectorised_quaternion(integrator, block, inputs, settings, out):
-    _fly_vectorised(_QUATERNION_BODY, integrator, block, inputs, settings, out)
+def fly_vectorised_quaternion(integrator, block, inputs, settings, out, precision):
+    _fly_vectorised(_QUATERNION_BODY, integrator, block, inputs, settings, out, precision)
 
 
 fly_vectorised_euler.__doc__ = "Fly a seed-model batch (Euler angles).\n" + _VECTORISED_PARAMETERS

@@ -307,7 +307,8 @@ def quaternion_with_rotors(x, w):
 def unwrap_angle(angle, reference):
     """``angle`` shifted by a multiple of 2 pi to lie within pi of ``reference``."""
     # np.rint rounds half to even like round() but stays a float, so the loop vectorises.
-    return angle + 2.0 * math.pi * np.rint((reference - angle) / (2.0 * math.pi))
+    turn = real(2.0 * math.pi, angle)
+    return angle + turn * np.rint((reference - angle) / turn)
 
 
 @compiled_once(python=True)

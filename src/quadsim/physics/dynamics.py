@@ -350,11 +350,12 @@ def quaternion_from_euler(phi, theta, psi):
 @njit(cache=True, inline="always")
 def euler_from_quaternion(qw, qx, qy, qz):
     """Roll, pitch, yaw (rad) of a unit quaternion; roll and yaw in (-pi, pi]."""
-    phi = atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
-    sin_theta = 2.0 * (qw * qy - qz * qx)
+    one, two = real(1.0, qw), real(2.0, qw)
+    phi = atan2(two * (qw * qx + qy * qz), one - two * (qx * qx + qy * qy))
+    sin_theta = two * (qw * qy - qz * qx)
     # Clipped by selects: numba's min() and max() stop a loop around them from vectorising.
-    sin_theta = 1.0 if sin_theta > 1.0 else (-1.0 if sin_theta < -1.0 else sin_theta)
-    psi = atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    sin_theta = one if sin_theta > one else (-one if sin_theta < -one else sin_theta)
+    psi = atan2(two * (qw * qz + qx * qy), one - two * (qy * qy + qz * qz))
     return phi, asin(sin_theta), psi
 
 

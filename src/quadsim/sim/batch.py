@@ -182,19 +182,16 @@ class BatchInputs(_BatchFields):
     @property
     def vectorised(self) -> bool:
         """True if the batch flies the seed's model, which the vectorised loop runs."""
-        first = self.first
-        return (
-            len(first.general) == 0
-            and first.options[layout.OPT_CONTROLLER] == layout.CONTROLLER_SEED_PD
-            and first.options[layout.OPT_CONTROL_DECIMATION] == 1
-        )
+        return flies_vectorised(self.first)
 
-    def fly(self, record_every: int = 0, workers: int = 1):
+    def fly(self, record_every: int = 0, workers: int = 1, precision: str = "float64"):
         """Run the compiled loop; returns its filled :class:`~quadsim.engine.inputs.BatchOutputs`.
 
-        ``workers`` is the parallelism of the loop that is not vectorised.
+        ``workers`` is the parallelism of the loop that is not vectorised; ``precision`` a
+        key of :data:`PRECISIONS` (float32: the seed's model only, :attr:`vectorised`).
         """
         first = self.first
+        check_precision_model(precision, first)
         acc = np.empty((layout.N_ACCUMULATOR, self.size))
         status = np.empty(self.size, dtype=np.int64)
         n_valid = np.empty(self.size, dtype=np.int64)
@@ -219,7 +216,7 @@ class BatchInputs(_BatchFields):
         if self.vectorised:
             kernel = fly_vectorised_euler if euler else fly_vectorised_quaternion
             integrator = switch_tag(first.options[layout.OPT_INTEGRATOR])
-            kernel(integrator, BLOCK, inputs, settings, out)
+            kernel(integrator, BLOCK, inputs, settings, out, PRECISIONS[precision])
         else:
             kernel = fly_each_euler if euler else fly_each_quaternion
             workers = min(workers, self.size)
@@ -238,6 +235,7 @@ def fly_batch(
     *,
     threads: int | None = None,
     record_every: int = 0,
+    precision: str = "float64",
 ) -> BatchResult:
     """Fly many flights in the compiled batched loop.
 
@@ -252,6 +250,10 @@ def fly_batch(
     record_every : int
         If > 0, also return the Euler-angle states every this many samples
         (memory: N x ceil(n / record_every) x 12 floats); 0 (default): none.
+    precision : str
+        A key of :data:`PRECISIONS`: the float type of the compiled loop's arithmetic.
+        ``"float32"`` flies the seed's model only (its vectorised loop, about 1.5 times as
+        fast, docs/batch.md); the results are float64 either way.
 
     Returns
     -------
@@ -261,19 +263,50 @@ def fly_batch(
     Raises
     ------
     ValueError
-        For an empty ``runs``, a bad ``threads`` or ``record_every``,
-        flights of different lengths when recording, or a flight the single
-        path would refuse (same messages).
+        For an empty ``runs``, a bad ``threads``, ``record_every`` or ``precision``,
+        flights of different lengths when recording, float32 flights of a model beyond
+        the seed's, or a flight the single path would refuse (same messages).
     """
     if len(runs) == 0:
         raise ValueError("runs: give at least one flight")
-    check_settings(threads, record_every)  # before any flight is built
+    check_settings(threads, record_every, precision)  # before any flight is built
     flights = [run_arrays(run) for run in runs]
-    return fly_flights(flights, threads=threads, record_every=record_every)
+    return fly_flights(flights, threads=threads, record_every=record_every, precision=precision)
 
 
-def check_settings(threads, record_every) -> None:
-    """Refuse a bad ``threads`` or ``record_every`` of :func:`fly_batch`."""
+#: The compiled loops' precisions: the float type of their tables and arithmetic
+#: (:mod:`quadsim._jit.precision`; float32 loops are compiled variants of their own).
+PRECISIONS = {"float64": np.float64, "float32": np.float32}
+
+
+def check_precision(precision) -> None:
+    """Refuse a ``precision`` that is not a key of :data:`PRECISIONS`, naming it."""
+    if not isinstance(precision, str) or precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {sorted(PRECISIONS)}, got {precision!r}")
+
+
+def flies_vectorised(arrays: FlightArrays) -> bool:
+    """True for a flight of the seed's model (no option beyond it, the seed's PD at every
+    plant step), which the vectorised loop flies, in either precision."""
+    return (
+        len(arrays.general) == 0
+        and arrays.options[layout.OPT_CONTROLLER] == layout.CONTROLLER_SEED_PD
+        and arrays.options[layout.OPT_CONTROL_DECIMATION] == 1
+    )
+
+
+def check_precision_model(precision: str, arrays: FlightArrays) -> None:
+    """Refuse a float32 flight of a model beyond the seed's (:func:`flies_vectorised`)."""
+    if precision != "float64" and not flies_vectorised(arrays):
+        raise ValueError(
+            f"precision {precision!r} flies the seed's model only (its vectorised loop); "
+            "this model's flights fly one at a time, in float64: give precision 'float64'"
+        )
+
+
+def check_settings(threads, record_every, precision="float64") -> None:
+    """Refuse a bad ``threads``, ``record_every`` or ``precision`` of :func:`fly_batch`."""
+    check_precision(precision)
     if not isinstance(record_every, int | np.integer) or record_every < 0:
         raise ValueError(f"record_every must be an integer >= 0, got {record_every!r}")
     available = numba.config.NUMBA_NUM_THREADS
@@ -288,6 +321,7 @@ def fly_flights(
     *,
     threads: int | None = None,
     record_every: int = 0,
+    precision: str = "float64",
 ) -> BatchResult:
     """:func:`fly_batch` of flights whose arrays are built already.
 
@@ -297,12 +331,12 @@ def fly_flights(
         ``(FlightArrays, StepScenario)`` pairs, at least one:
         :func:`quadsim.sim.flight_arrays.flight_arrays` of each flight (which checks
         it) and its scenario; none with the reference integrator.
-    threads, record_every
+    threads, record_every, precision
         As for :func:`fly_batch`.
     """
     if len(flights) == 0:
         raise ValueError("flights: give at least one flight")
-    check_settings(threads, record_every)
+    check_settings(threads, record_every, precision)
     groups: dict[bytes, list[int]] = {}
     for i, (arrays, _) in enumerate(flights):
         groups.setdefault(arrays.group, []).append(i)
@@ -317,7 +351,7 @@ def fly_flights(
     with numba_threads(threads) as used:
         for members in groups.values():
             inputs = BatchInputs.from_flights([flights[i] for i in members])
-            codes, group, out = _fly_group(inputs, record_every, used)
+            codes, group, out = _fly_group(inputs, record_every, used, precision)
             for name in METRIC_COLUMNS:
                 metrics[name][members] = group[name]
             status[members] = codes
@@ -333,7 +367,8 @@ def fly_flights(
     )  # fmt: skip
 
 
-def fly_inputs(inputs: BatchInputs, *, threads: int | None = None) -> BatchResult:
+def fly_inputs(inputs: BatchInputs, *, threads: int | None = None,
+               precision: str = "float64") -> BatchResult:  # fmt: skip
     """:func:`fly_flights` of one group's flights already stacked (no trajectories).
 
     Parameters
@@ -341,12 +376,12 @@ def fly_inputs(inputs: BatchInputs, *, threads: int | None = None) -> BatchResul
     inputs : BatchInputs
         Flights that share a group (:attr:`FlightArrays.group`), e.g. :meth:`BatchInputs.repeated`
         with each flight's values written into its row.
-    threads
+    threads, precision
         As for :func:`fly_batch`.
     """
-    check_settings(threads, 0)
+    check_settings(threads, 0, precision)
     with numba_threads(threads) as used:
-        codes, metrics, out = _fly_group(inputs, 0, used)
+        codes, metrics, out = _fly_group(inputs, 0, used, precision)
     return BatchResult(
         np.asarray(codes, dtype=object).astype(str), metrics, touchdown_time=out.touchdown[0],
         touchdown_speed=out.touchdown[1],
@@ -369,9 +404,9 @@ def numba_threads(threads: int | None):
         numba.set_num_threads(previous)
 
 
-def _fly_group(inputs: BatchInputs, record_every: int, workers: int):
+def _fly_group(inputs: BatchInputs, record_every: int, workers: int, precision: str):
     """Fly one group: its status names, metric columns and :meth:`BatchInputs.fly`'s outputs."""
-    out = inputs.fly(record_every, workers=workers)
+    out = inputs.fly(record_every, workers=workers, precision=precision)
     tracking = bool(inputs.first.options[layout.OPT_TRACKING])
     metrics = metrics_of(out.acc, out.n_valid, inputs.k0, inputs.steps, inputs.first.h, tracking)
     metrics.update(estimation_columns(out.estimation))

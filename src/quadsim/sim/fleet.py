@@ -48,7 +48,13 @@ from quadsim.physics.wind import (
     dryden_discretisation,
     dryden_output,
 )
-from quadsim.sim.batch import BatchInputs, flight_triple, numba_threads
+from quadsim.sim.batch import (
+    PRECISIONS,
+    BatchInputs,
+    check_precision,
+    flight_triple,
+    numba_threads,
+)
 from quadsim.sim.flight_arrays import FlightArrays, flight_arrays, hover_speeds
 from quadsim.sim.memory import MEMORY_BUDGET_VARIABLE, format_size, memory_budget
 from quadsim.sim.options import OpenLoop
@@ -85,10 +91,6 @@ class ActionMode:
 
 
 #: The action modes, by name (``action_mode=`` of every task).
-#: The plant's precisions: the float type of the states and of the plant steps' arithmetic
-#: (:mod:`quadsim._jit.precision`; the float32 steps are their own compiled variant).
-PRECISIONS = {"float64": np.float64, "float32": np.float32}
-
 ACTION_MODES = {
     "rotor_speeds": ActionMode(
         "rotor_speeds",
@@ -219,8 +221,8 @@ class Fleet:
         control sample) or ``"estimate"`` (and the estimator run on them, the ESKF by default;
         the controllers of the action modes fly on its estimate). See :func:`onboard_model`.
     precision : str
-        A key of :data:`PRECISIONS`: the plant states' float type and the plant steps'
-        arithmetic; the control sample computes in float64 either way.
+        A key of :data:`quadsim.sim.batch.PRECISIONS`: the plant states' float type and
+        the plant steps' arithmetic; the control sample computes in float64 either way.
 
     Raises
     ------
@@ -232,8 +234,7 @@ class Fleet:
     def __init__(self, run, size: int, action_mode: str, threads: int | None = None,
                  extra_memory: int = 0, observation: str = "truth",
                  precision: str = "float64") -> None:  # fmt: skip
-        if not isinstance(precision, str) or precision not in PRECISIONS:
-            raise ValueError(f"precision must be one of {sorted(PRECISIONS)}, got {precision!r}")
+        check_precision(precision)
         if not isinstance(observation, str) or observation not in OBSERVATIONS:
             raise ValueError(f"observation must be one of {sorted(OBSERVATIONS)}, got "
                              f"{observation!r}")  # fmt: skip
@@ -307,7 +308,7 @@ class Fleet:
         ):
             raise ValueError(f"threads must be a whole number >= 1, got {threads!r}")
         self.threads = threads  #: numba threads of a step (None: all)
-        self.precision = precision  #: the plant's float type (PRECISIONS)
+        self.precision = precision  #: the plant's float type (a key of PRECISIONS)
         #: (N, 16 or 17) plant states, of the precision's float type
         self.x = np.repeat(arrays.x0[None].astype(PRECISIONS[precision]), size, axis=0)
         self.measured = np.repeat(arrays.initial_euler[None], size, axis=0)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 from quadsim._util.declare import Key, Table
 from quadsim.io.scenario_file import ScenarioFileError
-from quadsim.sim.batch import METRIC_COLUMNS
+from quadsim.sim.batch import METRIC_COLUMNS, PRECISIONS
 
 DEFAULT_CHUNK_SIZE = 256
 DEFAULT_SEED = 0
@@ -127,6 +127,14 @@ SWEEP_SPEC = Table(
             low=0,
             low_open=True,
             high=MAX_CHUNK_SIZE,
+        ),
+        Key(
+            "precision",
+            "choice",
+            "float type of the batched loop's arithmetic; `float32` flies the seed's model "
+            "only, about twice as fast (docs/sweeps.md)",
+            default="float64",
+            choices=tuple(PRECISIONS),
         ),
         GRID,
         RANDOM,
@@ -283,6 +291,9 @@ class SweepSpec:
         whose elements are swept written out at their defaults. Never modified.
     chunk_size : int
         Flights per chunk.
+    precision : str
+        A key of :data:`quadsim.sim.batch.PRECISIONS`: the float type the flights are
+        flown in.
     grid : tuple of GridAxis
         Full-factorial axes, first slowest.
     random : tuple of RandomParameter
@@ -305,6 +316,7 @@ class SweepSpec:
     scenario_source: str
     base: dict
     chunk_size: int
+    precision: str
     grid: tuple[GridAxis, ...]
     random: tuple[RandomParameter, ...]
     samples: int

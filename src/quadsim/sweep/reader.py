@@ -29,6 +29,7 @@ from quadsim.io import schema, sweep_paths
 from quadsim.io.scenario_file import RunSpec, run_spec_from_dict
 from quadsim.io.table_reader import FileTable, ScenarioFileError, describe, suggest
 from quadsim.io.toml_input import read_toml
+from quadsim.sim.batch import check_precision_model, flies_vectorised, run_arrays
 from quadsim.sweep import data as data_module
 from quadsim.sweep.data import (
     DEFAULT_SEED,
@@ -208,7 +209,8 @@ def randomisation(entries, base: dict, source: str, table: str) -> SweepSpec:
     reader._check_overlaps([], parameters)
     spec = SweepSpec(
         name=table, description="", source=source, scenario_source=source, base=prepared,
-        chunk_size=1, grid=(), random=tuple(parameters), samples=1, seed=DEFAULT_SEED,
+        chunk_size=1, precision="float64", grid=(), random=tuple(parameters), samples=1,
+        seed=DEFAULT_SEED,
         figures=False, heatmap=None, digest="",
     )  # fmt: skip
     reader._check_flights(spec)
@@ -307,6 +309,10 @@ class _Reader:
             base_run = run_spec_from_dict(base, source=scenario_source, name=name)
         except ScenarioFileError as error:
             raise self.error("scenario", str(error)) from None
+        if values["precision"] != "float64" and not flies_vectorised(run_arrays(base_run)[0]):
+            raise self.error("precision", f"{values['precision']!r} flies the seed's model "
+                             "only (the vectorised loop), and the base scenario's goes beyond "
+                             "it: give 'float64'")  # fmt: skip
         # Again: the base's [controller] plugin may have registered its controller's table.
         self.schema = scenario_schema()
         defaults = _defaults(base_run)
@@ -337,8 +343,8 @@ class _Reader:
         spec = SweepSpec(
             name=name, description=description, source=self.source,
             scenario_source=scenario_source, base=prepared, chunk_size=chunk_size,
-            grid=tuple(grid), random=tuple(random), samples=samples, seed=seed,
-            figures=figures, heatmap=heatmap, digest=digest,
+            precision=values["precision"], grid=tuple(grid), random=tuple(random),
+            samples=samples, seed=seed, figures=figures, heatmap=heatmap, digest=digest,
         )  # fmt: skip
         self._check_flights(spec)
         return spec
@@ -701,8 +707,10 @@ class _Reader:
     @staticmethod
     def _try(spec: SweepSpec, overrides: dict) -> str | None:
         try:
-            flight_run_spec(spec, overrides, 0)
-        except ScenarioFileError as error:
+            run = flight_run_spec(spec, overrides, 0)
+            if spec.precision != "float64":
+                check_precision_model(spec.precision, run_arrays(run)[0])
+        except (ScenarioFileError, ValueError) as error:
             return str(error)
         return None
 

@@ -108,7 +108,7 @@ def run_chunk(spec: SweepSpec, chunk: int, threads: int | None = None) -> dict:
         flown = np.flatnonzero(valid)
         if flown.size:
             inputs = inputs if flown.size == n else inputs.take(flown)
-            flown_table = fly_inputs(inputs, threads=threads).table()
+            flown_table = fly_inputs(inputs, threads=threads, precision=spec.precision).table()
     else:
         flights, flown = [], []
         for row in range(n):
@@ -121,7 +121,8 @@ def run_chunk(spec: SweepSpec, chunk: int, threads: int | None = None) -> dict:
             flights.append((arrays, run.scenario))
             flown.append(row)
         if flights:
-            flown_table = fly_flights(flights, threads=threads).table()
+            flown_table = fly_flights(flights, threads=threads,
+                                      precision=spec.precision).table()  # fmt: skip
     if flown_table is not None:
         status[flown] = flown_table["status"]
         for name in METRIC_COLUMNS:

@@ -233,6 +233,7 @@ def manifest(spec: SweepSpec, fmt: str) -> dict:
         "scenario_file": spec.scenario_source,
         "flights": spec.n_flights,
         "chunk_size": spec.chunk_size,
+        "precision": spec.precision,
         "chunks": spec.n_chunks,
         "format": fmt,
         "columns": list(table_columns(spec)),
