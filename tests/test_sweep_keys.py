@@ -51,8 +51,8 @@ def test_a_key_added_to_the_declaration_reaches_the_reader_and_the_docs(tmp_path
 
 def test_the_key_lists_are_the_declarations():
     assert data.SWEEP_SPEC.names == data.SPEC_KEYS
-    assert data.SPEC_KEYS == ("name", "description", "scenario", "chunk_size", "grid", "random",
-                              "plots")  # fmt: skip
+    assert data.SPEC_KEYS == ("name", "description", "scenario", "chunk_size", "precision",
+                              "grid", "random", "plots")  # fmt: skip
     assert data.PLOT_KEYS == ("figures", "heatmap")
     assert data.RANDOM_SETTINGS == ("samples", "seed")
     assert data.LINSPACE_KEYS == ("start", "stop", "num")

@@ -36,6 +36,12 @@ onboard sensors or a filter's estimate from them: then each vehicle's sensors sa
 the end of its period, with the period's inputs and wind, and, observing the estimate,
 the control sample flies on it (:mod:`quadsim.engine.env_onboard`; the sensors' two
 observations share the variant); the truth's variant compiles none of it.
+
+The states are float64 or float32 (the environments' ``precision``): the block's table
+takes their type, so float32 states are stepped by float32 plant steps
+(:func:`_plant_steps`, a variant of its own with twice the vehicles per vector
+instruction; :mod:`quadsim._jit.precision`), while the control sample, once a period and
+one vehicle at a time, widens them and computes in float64.
 """
 
 from __future__ import annotations
@@ -145,7 +151,7 @@ class Period(NamedTuple):
 class Vehicles(NamedTuple):
     """The environments' vehicles between calls, in the caller's arrays (read and written)."""
 
-    x: np.ndarray  #: (N, len(plant)) the plant states
+    x: np.ndarray  #: (N, len(plant)) the plant states, float64 or float32
     measured: np.ndarray  #: (N, 12) the measurement at each vehicle's last control sample
     sample: np.ndarray  #: (N,) int64 each vehicle's sample (its time over ``h``)
     #: (N,) int64 layout.STATUS_*; a vehicle not OK does not move, and one that stops

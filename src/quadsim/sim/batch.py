@@ -252,8 +252,8 @@ def fly_batch(
         (memory: N x ceil(n / record_every) x 12 floats); 0 (default): none.
     precision : str
         A key of :data:`PRECISIONS`: the float type of the compiled loop's arithmetic.
-        ``"float32"`` flies the seed's model only (its vectorised loop, about 1.5 times as
-        fast, docs/batch.md); the results are float64 either way.
+        ``"float32"`` flies the seed's model only (its vectorised loop, about twice as
+        fast; docs/sweeps.md, "Precision"); the results are float64 either way.
 
     Returns
     -------
