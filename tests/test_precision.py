@@ -69,6 +69,32 @@ def test_the_float32_sine_and_cosine_are_within_float32_rounding():
     assert both(np.array([0.5]))[0, 0] == sin_cos(0.5)[0]
 
 
+def test_the_float32_arc_tangent_and_arc_sine_are_within_float32_rounding():
+    from quadsim._jit.trig import asin, atan2
+
+    @njit
+    def both(y, x, s):
+        out = np.empty((2, x.size), x.dtype)
+        for i in range(x.size):
+            out[0, i], out[1, i] = atan2(y[i], x[i]), asin(s[i])
+        return out
+
+    rng = np.random.default_rng(1)
+    y, x = (rng.normal(size=200_000).astype(np.float32) for _ in range(2))
+    s = rng.uniform(-1.0, 1.0, 200_000).astype(np.float32)
+    got = both(y, x, s)
+    assert got.dtype == np.float32
+    unit = np.spacing(np.float32(1.0))
+    angle = np.arctan2(y.astype(np.float64), x.astype(np.float64))
+    assert np.abs(got[0] - angle).max() <= 3 * unit  # near +-pi float32's own spacing is 2 units
+    assert np.abs(got[1] - np.arcsin(s.astype(np.float64))).max() <= 2 * unit
+    edges = both(np.array([0.0, 0.0, -0.0, 1.0, np.nan], np.float32),
+                 np.array([0.0, -1.0, -1.0, 0.0, 1.0], np.float32),
+                 np.ones(5, np.float32))  # fmt: skip
+    np.testing.assert_array_equal(edges[0], np.float32([0.0, np.pi, -np.pi, np.pi / 2, np.nan]))
+    assert edges[1, 0] == np.float32(np.pi / 2)
+
+
 #: A float64 arithmetic instruction of LLVM IR, scalar or vector (conversions excepted).
 FLOAT64_ARITHMETIC = re.compile(
     r"= (?:fadd|fsub|fmul|fdiv|frem|fneg|fcmp \w+|select i1|select <\d+ x i1>)[^=]*?"

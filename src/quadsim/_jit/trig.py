@@ -17,6 +17,11 @@ kept as two-part constants. The tests compare with the C library over
 10^6 arguments: errors stay within about 1e-16 relative (a few units in the
 last place); see ``tests/test_trig.py``. Sine and cosine of a non-finite
 argument, and the arc tangent of a NaN, are NaN.
+
+Each has a float32 twin (Cephes' float32 polynomials, every constant a float32), which
+compiled code picks for float32 arguments, so that the float32 loops
+(:mod:`quadsim._jit.precision`) compute in float32 throughout: within 3 units of float32's
+spacing at 1 of the exact values (``tests/test_precision.py``).
 """
 
 from __future__ import annotations
@@ -218,7 +223,6 @@ _P0_F, _P1_F, _P2_F, _P3_F = (
 _TAN_PI_8_F = np.float32(math.tan(math.pi / 8.0))
 _PIO4_F = np.float32(math.pi / 4.0)
 _PIO4_LO_F = np.float32(math.pi / 4.0 - float(_PIO4_F))
-_PIO2_LO_F_ATAN = _PIO2_LO_F
 _PI_HI_F = np.float32(math.pi)
 _PI_LO_F = np.float32(math.pi - float(_PI_HI_F))
 _ZERO_F = np.float32(0.0)
@@ -246,7 +250,7 @@ def _atan2_single(y, x):
     big = ax if ax > ay else ay
     small = ay if ax > ay else ax
     angle = _atan_ratio_single(small, big)
-    angle = ((_PIO2_HI_F - angle) + _PIO2_LO_F_ATAN) if ay > ax else angle
+    angle = ((_PIO2_HI_F - angle) + _PIO2_LO_F) if ay > ax else angle
     angle = ((_PI_HI_F - angle) + _PI_LO_F) if x < _ZERO_F else angle
     angle = math.copysign(angle, y)
     return angle if (x == x and y == y) else _NAN_F
