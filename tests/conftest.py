@@ -18,6 +18,7 @@ SLOW_FIRST = (
     "test_sweep.py",  # 67 s: the example sweeps' batch loops (the ESKF's among them)
     "test_batch.py",  # 64 s: the batch loops beyond the seed's
     "test_envs.py",  # 61 s: the environments' kernel, both bodies
+    "test_precision.py",  # 148 s alone: the float32 variants, and IR compiled afresh
     "test_stepping.py",  # 59 s: the stepper's four loop variants
     "test_report_browser.py",  # 51 s: chromium
     "test_env_sb3.py",  # same-step episodes in the rotor_speeds action mode
