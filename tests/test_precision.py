@@ -27,7 +27,8 @@ from quadsim.sim.fleet import ACTION_MODES  # noqa: E402
 
 #: Positions of float32 and float64 episodes of the same seeds may differ by this much (m):
 #: float32 rounds a state entry of about 1 m to 6e-8 m, and an episode's 5000 plant steps
-#: accumulate such roundings (measured: at most 4.5e-5 m over the episodes below).
+#: accumulate such roundings (measured: 2.0e-5, 3.6e-5 and 1.9e-5 m over the three kinds of
+#: episode below).
 POSITION_TOLERANCE = 1e-4
 
 
@@ -153,17 +154,22 @@ def _episode(precision, actions, task="Hover", **keywords):
     return np.array(positions), ended
 
 
-@pytest.mark.parametrize("spread", [0.0, 1.0])
-def test_float32_episodes_follow_the_float64_ones_of_the_same_seeds(spread):
-    # 5 s of the hover action (the vehicles drift from their random starts), or of
-    # uniform random actions over the whole action space.
+@pytest.mark.parametrize(
+    ("action_mode", "spread"), [("setpoints", 0.0), ("thrust_rates", 0.0), ("thrust_rates", 1.0)]
+)
+def test_float32_episodes_follow_the_float64_ones_of_the_same_seeds(action_mode, spread):
+    # 5 s of hover: the scenario's controller holding the hover setpoint (no vehicle ends
+    # its episode), or the hover action of the thrust and rates (the vehicles drift from
+    # their random starts); or uniform random actions over the whole action space.
     steps, n = 500, 8
-    hover = QuadsimVectorEnv("Hover", 1).hover_action
+    hover = QuadsimVectorEnv("Hover", 1, action_mode=action_mode).hover_action
     actions = hover + np.random.default_rng(1).uniform(-spread, spread, (steps, n, 4))
     actions = np.clip(actions, -1.0, 1.0)
-    wide, wide_end = _episode("float64", actions)
-    narrow, narrow_end = _episode("float32", actions)
+    wide, wide_end = _episode("float64", actions, action_mode=action_mode)
+    narrow, narrow_end = _episode("float32", actions, action_mode=action_mode)
     np.testing.assert_array_equal(narrow_end, wide_end)
+    if action_mode == "setpoints":
+        assert (wide_end < 0).all()  # the whole 5 s flown by every vehicle
     flying = np.arange(steps)[:, None] < np.where(wide_end < 0, steps, wide_end)[None, :]
     error = np.abs(narrow - wide).max(axis=2)[flying]
     assert 0.0 < error.max() < POSITION_TOLERANCE  # > 0: float32 did run
