@@ -295,13 +295,20 @@ def flies_vectorised(arrays: FlightArrays) -> bool:
     )
 
 
+def precision_refused(precision: str, arrays: FlightArrays) -> str | None:
+    """Why a flight of ``arrays`` cannot fly in ``precision`` (float32 beyond the seed's
+    model, :func:`flies_vectorised`), or None if it can."""
+    if precision == "float64" or flies_vectorised(arrays):
+        return None
+    return (f"{precision!r} flies the seed's model only (its vectorised loop); this model's "
+            "flights fly one at a time, in float64: give precision 'float64'")  # fmt: skip
+
+
 def check_precision_model(precision: str, arrays: FlightArrays) -> None:
-    """Refuse a float32 flight of a model beyond the seed's (:func:`flies_vectorised`)."""
-    if precision != "float64" and not flies_vectorised(arrays):
-        raise ValueError(
-            f"precision {precision!r} flies the seed's model only (its vectorised loop); "
-            "this model's flights fly one at a time, in float64: give precision 'float64'"
-        )
+    """Raise ``ValueError`` with :func:`precision_refused`'s reason, if there is one."""
+    reason = precision_refused(precision, arrays)
+    if reason is not None:
+        raise ValueError(f"precision {reason}")
 
 
 def check_settings(threads, record_every, precision="float64") -> None:

@@ -29,7 +29,7 @@ from quadsim.io import schema, sweep_paths
 from quadsim.io.scenario_file import RunSpec, run_spec_from_dict
 from quadsim.io.table_reader import FileTable, ScenarioFileError, describe, suggest
 from quadsim.io.toml_input import read_toml
-from quadsim.sim.batch import check_precision_model, flies_vectorised, run_arrays
+from quadsim.sim.batch import precision_refused
 from quadsim.sweep import data as data_module
 from quadsim.sweep.data import (
     DEFAULT_SEED,
@@ -52,9 +52,9 @@ from quadsim.sweep.data import (
     path_tokens,
 )
 from quadsim.sweep.draws import (
+    checked_flight,
     draw,
     flight_overrides,
-    flight_run_spec,
     flight_values,
     value_range,
 )
@@ -309,10 +309,10 @@ class _Reader:
             base_run = run_spec_from_dict(base, source=scenario_source, name=name)
         except ScenarioFileError as error:
             raise self.error("scenario", str(error)) from None
-        if values["precision"] != "float64" and not flies_vectorised(run_arrays(base_run)[0]):
-            raise self.error("precision", f"{values['precision']!r} flies the seed's model "
-                             "only (the vectorised loop), and the base scenario's goes beyond "
-                             "it: give 'float64'")  # fmt: skip
+        # The base scenario's model itself (its arrays as the loader built them).
+        refused = precision_refused(values["precision"], base_run.flight)
+        if refused is not None:
+            raise self.error("precision", refused)
         # Again: the base's [controller] plugin may have registered its controller's table.
         self.schema = scenario_schema()
         defaults = _defaults(base_run)
@@ -707,12 +707,10 @@ class _Reader:
     @staticmethod
     def _try(spec: SweepSpec, overrides: dict) -> str | None:
         try:
-            run = flight_run_spec(spec, overrides, 0)
-            if spec.precision != "float64":
-                check_precision_model(spec.precision, run_arrays(run)[0])
-        except (ScenarioFileError, ValueError) as error:
+            _, arrays = checked_flight(spec, overrides, 0)
+        except ScenarioFileError as error:
             return str(error)
-        return None
+        return precision_refused(spec.precision, arrays)
 
     def _extremes(self, spec: SweepSpec):
         """(path, label, value) of the lowest and highest value each parameter takes."""
