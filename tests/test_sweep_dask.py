@@ -95,7 +95,7 @@ def test_workers_flag_gives_the_in_process_table(long_sweep, tmp_path):
     except OSError:
         held = None
     try:
-        ran = run_cli("sweep", str(path), "--out", str(out), "--workers", "2")
+        ran = run_cli("sweep", str(path), "--out", str(out), "--workers", "2", child=True)
     finally:
         if held is not None:
             held.close()
