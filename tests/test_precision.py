@@ -105,12 +105,19 @@ FLOAT64_ARITHMETIC = re.compile(
 
 def _own_ir(function, *arguments) -> str:
     """The LLVM IR of the body of the compiled ``function`` (a numba dispatcher) for
-    ``arguments``, compiled afresh from its source (cached code cannot be inspected): the
-    function itself, not the wrappers that unbox its Python arguments."""
-    fresh = njit(error_model="numpy")(function.py_func)
-    fresh(*arguments)
-    (signature,) = fresh.signatures
-    ir = fresh.inspect_llvm(signature)
+    ``arguments``: the function itself, not the wrappers that unbox its Python arguments.
+
+    numba keeps the IR of what it compiled in this process, not of what it loaded from the
+    cache: a cold run reads the variant the suite compiles anyway (20-30 s saved), a warm
+    one compiles it afresh from its source.
+    """
+    function(*arguments)
+    signature = tuple(function.typeof_pyval(argument) for argument in arguments)
+    if function.stats.cache_misses[signature] == 0:  # loaded: compile afresh
+        function = njit(error_model="numpy")(function.py_func)
+        function(*arguments)
+        (signature,) = function.signatures
+    ir = function.inspect_llvm(signature)
     mangled = f"{function.py_func.__module__}.{function.__name__}".split(".")
     prefix = "@_ZN" + "".join(f"{len(part)}{part}" for part in mangled)
     (body,) = [f for f in ir.split("\ndefine ")
