@@ -287,7 +287,9 @@ def test_sigterm_and_sighup_leave_nothing_half_written(tmp_path, tiny, signum):
 
 
 def test_what_a_killed_process_left_is_removed_by_the_next_write_and_by_clean(tmp_path, tiny):
-    dead, alive = _dead_pid(), os.getpid()
+    # The live writer another process (this one's parent), not this one, which the command
+    # (run in this process) would know for its own without asking the system.
+    dead, alive = _dead_pid(), os.getppid()
     stale_file = tmp_path / f".run.quadsim-{dead}-abcd1234.tmpdir"
     stale_file.mkdir()
     (stale_file / "trajectory.csv").write_text("half")
