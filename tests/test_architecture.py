@@ -57,7 +57,7 @@ MUTATIONS = [
     ("sim/result.py", "import matplotlib", "matplotlib only"),
     ("report/figures.py", "import pyarrow", "Dask and pyarrow"),
     ("report/run_outputs.py", "import plotly", "plotly (the view extra)"),
-    ("cli.py", "import plotly.graph_objects", "plotly (the view extra)"),
+    ("cli/commands.py", "import plotly.graph_objects", "plotly (the view extra)"),
     ("sim/fleet.py", "import gymnasium", "Gymnasium (the rl extra)"),
     ("sim/options.py", "from quadsim.sim import batch", "No import cycles"),
 ]
