@@ -82,7 +82,7 @@ def test_architecture_doc_draws_the_layers_in_the_contracts_order():
     positions = []
     for layer in layers:
         for name in layer.split("|"):
-            label = name.strip() + (".py" if name.strip() in ("cli", "warmup") else "/")
+            label = name.strip() + (".py" if name.strip() == "warmup" else "/")
             assert label in drawing, f"docs/architecture.md does not draw {label}"
             positions.append(drawing.index(label))
     assert positions == sorted(positions)

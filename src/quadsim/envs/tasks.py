@@ -68,7 +68,7 @@ class Task:
         legs from waypoint k to the last, 0 from the last on (the index past it included).
 
         The reward's distance is the distance to the waypoint of the moment plus this
-        (:meth:`quadsim.envs.environments.Episodes.step`): reaching a waypoint then does not
+        (:meth:`quadsim.envs.episodes.Episodes.step`): reaching a waypoint then does not
         raise the distance the reward sees, as the distance to the next waypoint alone
         would.
         """
