@@ -72,10 +72,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:
         _quiet_stdout()
         return EXIT_BROKEN_PIPE
-    except (UsageError, ValueError) as error:
-        print(f"quadsim: error: {error}", file=sys.stderr)
-        return EXIT_USAGE
-    except OSError as error:
+    except (UsageError, ValueError, OSError) as error:  # after BrokenPipeError, an OSError
         print(f"quadsim: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
