@@ -56,16 +56,23 @@ $(STAMP): pyproject.toml
 # docs; what it runs on (numpy, scipy) is there.
 ALLANTOOLS := 'allantools>=2019.9'
 
-# Everything `make reproduce` installs and compiles, the extras, and the seed's batch loop and
-# the sensing loop. The sensing loop, the longest (67 s after the seed's, from an empty cache),
-# compiles on one core while the other examples' variants compile on the other (47 s).
+# While the seed's loop compiles, the other core collects the tests: the bytecode of the test
+# modules and of what they import is written then, not by both test processes at once at the
+# start of `make test` (15 s there, cold; 6 s warm). What it reports, the test run reports.
+COLLECT := $(BIN)/python -m pytest --collect-only -q
+
+# Everything `make reproduce` installs and compiles, the extras, the seed's batch loop and the
+# batch loop of any option (the example sweeps'), and the sensing loop. The sensing loop, the
+# longest (59 s after the seed's, from an empty cache, on a CI host), compiles on one core
+# while the other examples' variants compile on the other (39 s, then the batch loop's 12 s).
 $(FULL_STAMP): pyproject.toml
 	$(venv_with_compiler)
 	$(WARMUP) seed >/dev/null & warm=$$!; \
 	$(PIP) -e '.[docs,logs,rl,sweep,test,view]' && $(PIP) --no-deps $(ALLANTOOLS); \
-	installed=$$?; wait $$warm && test $$installed = 0
+	installed=$$?; test $$installed = 0 && { $(COLLECT) >/dev/null || true; }; \
+	wait $$warm && test $$installed = 0
 	$(WARMUP) sensors >/dev/null & more=$$!; \
-	$(WARMUP) any-option quaternion seed-batch >/dev/null && wait $$more
+	$(WARMUP) any-option quaternion seed-batch any-option-batch >/dev/null && wait $$more
 	touch $(STAMP) $(FULL_STAMP)
 
 reproduce: $(STAMP)

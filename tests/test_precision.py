@@ -148,81 +148,6 @@ def test_the_float32_plant_steps_hold_no_float64_arithmetic():
     assert FLOAT64_ARITHMETIC.search(_plant_steps_ir(np.float64))
 
 
-def _episode(precision, actions, task="Hover", **keywords):
-    """Positions (steps, N, 3) and each vehicle's first terminated step (-1: none)."""
-    envs = QuadsimVectorEnv(task, actions.shape[1], precision=precision, **keywords)
-    envs.reset(seed=7)
-    positions, ended = [], np.full(actions.shape[1], -1)
-    for k, action in enumerate(actions):
-        terminated = envs.step(action)[2]
-        positions.append(envs.fleet.x[:, :3].astype(np.float64))
-        ended[terminated & (ended < 0)] = k
-    assert envs.fleet.x.dtype == np.dtype(precision)
-    return np.array(positions), ended
-
-
-@pytest.mark.parametrize(
-    ("action_mode", "spread"), [("setpoints", 0.0), ("thrust_rates", 0.0), ("thrust_rates", 1.0)]
-)
-def test_float32_episodes_follow_the_float64_ones_of_the_same_seeds(action_mode, spread):
-    # 5 s of hover: the scenario's controller holding the hover setpoint (no vehicle ends
-    # its episode), or the hover action of the thrust and rates (the vehicles drift from
-    # their random starts); or uniform random actions over the whole action space.
-    steps, n = 500, 8
-    hover = QuadsimVectorEnv("Hover", 1, action_mode=action_mode).hover_action
-    actions = hover + np.random.default_rng(1).uniform(-spread, spread, (steps, n, 4))
-    actions = np.clip(actions, -1.0, 1.0)
-    wide, wide_end = _episode("float64", actions, action_mode=action_mode)
-    narrow, narrow_end = _episode("float32", actions, action_mode=action_mode)
-    np.testing.assert_array_equal(narrow_end, wide_end)
-    if action_mode == "setpoints":
-        assert (wide_end < 0).all()  # the whole 5 s flown by every vehicle
-    flying = np.arange(steps)[:, None] < np.where(wide_end < 0, steps, wide_end)[None, :]
-    error = np.abs(narrow - wide).max(axis=2)[flying]
-    assert 0.0 < error.max() < POSITION_TOLERANCE  # > 0: float32 did run
-
-
-def test_a_thousand_float32_episodes_end_where_the_float64_ones_do():
-    actions = np.random.default_rng(2).uniform(-0.5, 0.5, (500, 1000, 4))
-    _, wide_end = _episode("float64", actions)
-    _, narrow_end = _episode("float32", actions)
-    assert (wide_end >= 0).sum() > 900  # most end: the test compares real terminations
-    np.testing.assert_array_equal(narrow_end, wide_end)
-
-
-@pytest.mark.parametrize("action_mode", sorted(ACTION_MODES))
-def test_check_env_passes_in_float32(action_mode):
-    check_env(QuadsimEnv("Hover", action_mode=action_mode, precision="float32"),
-              skip_render_check=True)  # fmt: skip
-
-
-@pytest.mark.parametrize("task", ["Waypoints", "Track"])
-def test_check_env_passes_in_float32_for_the_other_tasks(task):
-    check_env(QuadsimEnv(task, precision="float32"), skip_render_check=True)
-
-
-def test_a_bad_precision_is_refused_by_name():
-    with pytest.raises(ValueError, match=r"^precision must be one of \['float32', 'float64'\], "
-                                         r"got 'float16'$"):  # fmt: skip
-        QuadsimEnv("Hover", precision="float16")
-    with pytest.raises(ValueError, match=r"^precision must be"):
-        gymnasium.make_vec("quadsim/Hover-v0", num_envs=2, vectorization_mode="vector_entry_point",
-                           precision=32)  # fmt: skip
-
-
-def test_float32_takes_float64_actions_and_refuses_nan_ones():
-    envs = QuadsimVectorEnv("Hover", 2, precision="float32")
-    envs.reset(seed=0)
-    twin = QuadsimVectorEnv("Hover", 2, precision="float32")
-    twin.reset(seed=0)
-    action = np.full((2, 4), 0.125)  # the same number in float32 and float64
-    # A float64 action is taken as it is (the action map computes in float64 either way).
-    np.testing.assert_array_equal(envs.step(action)[0], twin.step(action.astype(np.float32))[0])
-    action[1, 0] = np.nan
-    with pytest.raises(ValueError, match="finite and within"):
-        envs.step(action)
-
-
 # --- Batched flights ------------------------------------------------------------------
 
 
@@ -335,3 +260,84 @@ def test_a_float32_sweep_beyond_the_seed_model_is_refused_at_load_naming_the_key
     path = write_spec(tmp_path, f'precision = "float32"\n{_GRID}', base=beyond)
     with pytest.raises(SweepSpecError, match=r"precision: 'float32' flies the seed's model only"):
         load_sweep(path)
+
+
+# --- Environments -------------------------------------------------------------------
+# Last in the file: the float32 environment's kernel is test_envs' too, and by now the other
+# test process has usually compiled it (the two processes compiling it at once took 20 s
+# of CPU each).
+
+
+def _episode(precision, actions, task="Hover", **keywords):
+    """Positions (steps, N, 3) and each vehicle's first terminated step (-1: none)."""
+    envs = QuadsimVectorEnv(task, actions.shape[1], precision=precision, **keywords)
+    envs.reset(seed=7)
+    positions, ended = [], np.full(actions.shape[1], -1)
+    for k, action in enumerate(actions):
+        terminated = envs.step(action)[2]
+        positions.append(envs.fleet.x[:, :3].astype(np.float64))
+        ended[terminated & (ended < 0)] = k
+    assert envs.fleet.x.dtype == np.dtype(precision)
+    return np.array(positions), ended
+
+
+@pytest.mark.parametrize(
+    ("action_mode", "spread"), [("setpoints", 0.0), ("thrust_rates", 0.0), ("thrust_rates", 1.0)]
+)
+def test_float32_episodes_follow_the_float64_ones_of_the_same_seeds(action_mode, spread):
+    # 5 s of hover: the scenario's controller holding the hover setpoint (no vehicle ends
+    # its episode), or the hover action of the thrust and rates (the vehicles drift from
+    # their random starts); or uniform random actions over the whole action space.
+    steps, n = 500, 8
+    hover = QuadsimVectorEnv("Hover", 1, action_mode=action_mode).hover_action
+    actions = hover + np.random.default_rng(1).uniform(-spread, spread, (steps, n, 4))
+    actions = np.clip(actions, -1.0, 1.0)
+    wide, wide_end = _episode("float64", actions, action_mode=action_mode)
+    narrow, narrow_end = _episode("float32", actions, action_mode=action_mode)
+    np.testing.assert_array_equal(narrow_end, wide_end)
+    if action_mode == "setpoints":
+        assert (wide_end < 0).all()  # the whole 5 s flown by every vehicle
+    flying = np.arange(steps)[:, None] < np.where(wide_end < 0, steps, wide_end)[None, :]
+    error = np.abs(narrow - wide).max(axis=2)[flying]
+    assert 0.0 < error.max() < POSITION_TOLERANCE  # > 0: float32 did run
+
+
+def test_a_thousand_float32_episodes_end_where_the_float64_ones_do():
+    actions = np.random.default_rng(2).uniform(-0.5, 0.5, (500, 1000, 4))
+    _, wide_end = _episode("float64", actions)
+    _, narrow_end = _episode("float32", actions)
+    assert (wide_end >= 0).sum() > 900  # most end: the test compares real terminations
+    np.testing.assert_array_equal(narrow_end, wide_end)
+
+
+@pytest.mark.parametrize("action_mode", sorted(ACTION_MODES))
+def test_check_env_passes_in_float32(action_mode):
+    check_env(QuadsimEnv("Hover", action_mode=action_mode, precision="float32"),
+              skip_render_check=True)  # fmt: skip
+
+
+@pytest.mark.parametrize("task", ["Waypoints", "Track"])
+def test_check_env_passes_in_float32_for_the_other_tasks(task):
+    check_env(QuadsimEnv(task, precision="float32"), skip_render_check=True)
+
+
+def test_a_bad_precision_is_refused_by_name():
+    with pytest.raises(ValueError, match=r"^precision must be one of \['float32', 'float64'\], "
+                                         r"got 'float16'$"):  # fmt: skip
+        QuadsimEnv("Hover", precision="float16")
+    with pytest.raises(ValueError, match=r"^precision must be"):
+        gymnasium.make_vec("quadsim/Hover-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                           precision=32)  # fmt: skip
+
+
+def test_float32_takes_float64_actions_and_refuses_nan_ones():
+    envs = QuadsimVectorEnv("Hover", 2, precision="float32")
+    envs.reset(seed=0)
+    twin = QuadsimVectorEnv("Hover", 2, precision="float32")
+    twin.reset(seed=0)
+    action = np.full((2, 4), 0.125)  # the same number in float32 and float64
+    # A float64 action is taken as it is (the action map computes in float64 either way).
+    np.testing.assert_array_equal(envs.step(action)[0], twin.step(action.astype(np.float32))[0])
+    action[1, 0] = np.nan
+    with pytest.raises(ValueError, match="finite and within"):
+        envs.step(action)
