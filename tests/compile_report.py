@@ -1,4 +1,4 @@
-"""pytest option ``--compile-report DIR``: what the suite compiles, in which test, for how long.
+"""pytest option ``--compile-report=DIR``: what the suite compiles, in which test, for how long.
 
 Most of a cold ``make test`` is numba compiling loop variants. With the option, every test
 process records each outermost compile numba does (not a load from the cache) from its
@@ -10,9 +10,10 @@ at the end the process that ran the session prints a summary: the compile second
 (both at once: neither found the other's in the cache)::
 
     QUADSIM_CACHE_DIR=$(mktemp -d) .venv/bin/python -m pytest -n 2 --dist loadfile \\
-        --no-loadscope-reorder --compile-report out/compile-report
+        --no-loadscope-reorder --compile-report=out/compile-report
 
-(an empty cache: a cold run). Without the option nothing is recorded.
+(an empty cache: a cold run; ``=``, as pytest reads a DIR after a space as a test path before
+it knows the option). Without the option nothing is recorded.
 """
 
 from __future__ import annotations

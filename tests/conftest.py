@@ -12,7 +12,7 @@ files' figures are low bounds or left out); the order matters, not the numbers.
 
 from __future__ import annotations
 
-#: ``--compile-report DIR``: numba's compiles per test (tests/compile_report.py).
+#: ``--compile-report=DIR``: numba's compiles per test (tests/compile_report.py).
 pytest_plugins = ["compile_report"]
 
 #: Test files, longest on a cold run first.
