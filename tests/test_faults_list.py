@@ -12,6 +12,7 @@ without it, one whose test does not exist and one whose text is not in the file.
 from __future__ import annotations
 
 import ast
+import os
 import re
 import subprocess
 import sys
@@ -160,9 +161,12 @@ def small_repository(tmp_path) -> Path:
 
 
 def run_faults(root: Path, *args: str) -> subprocess.CompletedProcess:
+    # Without the suite's own pytest options (PYTEST_ADDOPTS=--compile-report=...): the small
+    # repository's pytest does not know them.
+    env = {k: v for k, v in os.environ.items() if k != "PYTEST_ADDOPTS"}
     return subprocess.run(
         [sys.executable, str(RUNNER), "--root", str(root), *args],
-        capture_output=True, text=True, timeout=120, check=False,
+        capture_output=True, text=True, timeout=120, check=False, env=env,
     )  # fmt: skip
 
 
