@@ -1,6 +1,7 @@
 """Cold compile time of each compiled variant the examples use (what a first run waits for).
 
-Each variant of :data:`quadsim.warmup.ALL_VARIANTS` is flown briefly in a fresh
+Each variant of :data:`quadsim.warmup.ALL_VARIANTS` (and of ``ENVIRONMENT_VARIANTS``, the
+environments' step, with the ``rl`` extra) is flown briefly in a fresh
 interpreter whose compiled-code cache is an empty temporary folder
 (``QUADSIM_CACHE_DIR``), so every variant compiles from nothing, as on a
 user's first run. Printed: the seconds of each (median of ``--repeat`` runs),
@@ -23,10 +24,10 @@ import time
 _FLY_ONE = """
 import sys, time
 start = time.perf_counter()
-from quadsim.warmup import ALL_VARIANTS, warmup
+from quadsim.warmup import ALL_VARIANTS, ENVIRONMENT_VARIANTS, warmup
 imported = time.perf_counter() - start
 if sys.argv[1] != "-":
-    variant = next(v for v in ALL_VARIANTS if v.name == sys.argv[1])
+    variant = next(v for v in ALL_VARIANTS + ENVIRONMENT_VARIANTS if v.name == sys.argv[1])
     warmup([variant])
 print(imported, time.perf_counter() - start)
 """
@@ -47,13 +48,15 @@ def _cold(name: str) -> tuple[float, float]:
 
 
 def main() -> None:
-    from quadsim.warmup import ALL_VARIANTS
+    from quadsim.warmup import ALL_VARIANTS, ENVIRONMENT_VARIANTS, environments_available
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=1, help="runs per variant (median)")
     parser.add_argument("--only", nargs="*", default=None, help="variant names to measure")
     args = parser.parse_args()
-    names = [v.name for v in ALL_VARIANTS if args.only is None or v.name in args.only]
+    # The environments' step too where Gymnasium (the rl extra) is installed.
+    variants = ALL_VARIANTS + (ENVIRONMENT_VARIANTS if environments_available() else ())
+    names = [v.name for v in variants if args.only is None or v.name in args.only]
     floor = statistics.median(_cold("-")[1] for _ in range(args.repeat))
     print(f"{'variant':<30} {'cold run (s)':>13} {'compiling (s)':>14}")
     print(f"{'(import quadsim only)':<30} {floor:>13.1f} {0.0:>14.1f}")

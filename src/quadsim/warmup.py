@@ -154,7 +154,8 @@ ALL_VARIANTS = DEFAULT_VARIANTS + (
 
 
 #: The environments' steps: the three tasks share one (``thrust_rates``, observing the truth,
-#: their defaults); a cold ``gymnasium.make_vec`` of any of them compiles it, about 30 s.
+#: their defaults); a cold ``gymnasium.make_vec`` of any of them compiles it (43.7 s measured by
+#: ``benchmarks/bench_compile.py --only envs`` on a 2-core host).
 ENVIRONMENT_VARIANTS = (EnvironmentVariant("envs", "quadsim/Hover-v0"),)
 
 
