@@ -25,3 +25,31 @@ def test_the_summary_adds_up_and_finds_what_two_processes_both_compiled():
     # fly of (f8,) in both processes: the second compile, 8 s, was not needed.
     assert "  compiled by more than one process: 1 variant(s), 8.0 s beyond the first" in lines
     assert lines[-1] == "    kernels.fly: gw0 10.0 s, gw1 8.0 s"
+
+
+def test_the_recorder_keeps_the_outermost_compile_only():
+    from types import SimpleNamespace
+
+    from compile_report import _Recorder
+
+    def event(function):
+        dispatcher = SimpleNamespace(py_func=function)
+        return SimpleNamespace(data={"dispatcher": dispatcher, "args": ("float64",)})
+
+    def outer():
+        pass
+
+    def inner():
+        pass
+
+    recorder = _Recorder()
+    recorder.test = "tests/test_a.py::t"
+    recorder.on_start(event(outer))
+    recorder.on_start(event(inner))  # a callee compiled inside the outer compile
+    recorder.on_end(event(inner))
+    recorder.on_end(event(outer))
+    (record,) = recorder.records
+    assert record["test"] == "tests/test_a.py::t"
+    assert record["function"].endswith("test_the_recorder_keeps_the_outermost_compile_only."
+                                       "<locals>.outer")  # fmt: skip
+    assert record["args"] == "('float64',)" and record["seconds"] >= 0.0
