@@ -11,8 +11,10 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import quadsim.envs
+from quadsim._jit import layout
 from quadsim.envs.environments import QuadsimEnv, QuadsimVectorEnv
 from quadsim.sim.fleet import ACTION_MODES, Fleet
+from quadsim.sim.stepper import Stepper
 from scenario_helpers import run_of, scenario_data
 
 TASKS = ("Hover", "Waypoints", "Track")
@@ -228,6 +230,40 @@ def test_stepping_the_seed_pd_rotor_speeds_at_1_khz_flies_the_seed_trajectory():
         fleet.step(np.sqrt(whole.motor_speed_sq[k])[None])
         states.append(fleet.x[0, :12].copy())
     np.testing.assert_allclose(np.array(states), whole.states, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "name, changes",
+    [("seed", {}), ("motors", {"simulation.attitude": "quaternion"})],
+    ids=["seed", "quaternion, rotors with limits and lag"],
+)
+def test_the_thrust_rates_mode_flies_the_stepper_s_thrust_and_rates_commands(name, changes):
+    # The environments' own control sample of this mode (env_kernel._rates_only) against
+    # the whole-flight loop's (the Stepper's), the same rows period by period: thrust
+    # around the hover thrust, body rates that change sign. Vehicle 1 has its own rate gain.
+    data = scenario_data(name, 1.0)
+    run = run_of(data, **changes)
+    kd = 2.0 * run.preset.gains.kd_phi
+    stepper = Stepper([run, run_of(data, **changes, **{"controller.gains.kd_phi": kd})],
+                      commands="thrust_rates")  # fmt: skip
+    fleet = Fleet(run, 2, "thrust_rates")
+    inputs = fleet.parameters(np.array([1]))
+    inputs.gains[0, layout.KD_PHI] = kd
+    fleet.set_parameters(np.array([1]), inputs)
+    assert fleet.substeps == stepper.samples  # one control sample per step, both
+    fleet.place(np.arange(2), stepper.reset())
+    plant = fleet.x.shape[1]
+    weight = run.preset.vehicle.mass * run.preset.vehicle.g
+    rng = np.random.default_rng(5)
+    for _ in range(100):
+        rows = np.column_stack([weight * rng.uniform(0.9, 1.1, 2), rng.uniform(-0.3, 0.3, (2, 3))])
+        fleet.step(rows)
+        stepper.step(rows)
+        np.testing.assert_allclose(fleet.x, stepper._vehicles.carry[:, :plant], rtol=0, atol=1e-12)
+    assert list(stepper.status) == ["success"] * 2 and (fleet.status == layout.STATUS_OK).all()
+    # Vehicles that turned, each its own way.
+    rates = fleet.x[:, plant - 7 : plant - 4]
+    assert np.abs(rates).max() > 0.01 and not np.array_equal(rates[0], rates[1])
 
 
 @pytest.mark.parametrize("controller", [{"type": "seed-pd"}, {"type": "pid"}])

@@ -73,6 +73,7 @@ from quadsim._jit.tuples import (
     store_lane,
     store_row,
 )
+from quadsim.control.controllers import thrust_rates_control
 from quadsim.control.custom import law_at
 from quadsim.engine.env_onboard import GENERAL, fields_of, flown_on, in_block, sample_onboard
 from quadsim.engine.inputs import vehicle_inputs
@@ -242,6 +243,74 @@ def _vehicle_setup(model, inputs, v):
     return replaced(model, vehicle)
 
 
+class _RateSetup(NamedTuple):
+    """The fields of a :class:`~quadsim.engine.kernels.FlightSetup` that the open-loop
+    thrust-and-rates control sample reads (see the class for their meaning): what
+    :func:`_step_block`'s loop of that mode builds per vehicle in place of the whole setup."""
+
+    gains: tuple
+    phys: tuple
+    mixer: tuple
+    mixer_inv: tuple
+    rotors_model: bool
+    lag: bool
+    gyroscopic: bool
+
+
+@njit(cache=True, inline="always")
+def _rates_only(model, observing):
+    """Whether the vehicles of ``model`` (a :class:`~quadsim.engine.kernels.FlightSetup`)
+    take :func:`_step_block`'s loop of the thrust-and-rates mode: open-loop thrust and body
+    rates, none of the model's sensor noise, observing the truth."""
+    kind = model.options[layout.OPT_OPEN_LOOP_KIND]
+    return (len(observing) == 0 and model.controller == layout.CONTROLLER_NONE
+            and not model.use_sensors and kind == layout.OPEN_LOOP_THRUST_RATES)  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _rates_setup(model, inputs, v):
+    """Vehicle v's :class:`_RateSetup`, read as :func:`_vehicle_setup` reads its rows."""
+    phys = row(inputs.phys, v, _PHYS)
+    # Computed before the call: numba takes no control flow inside keyword arguments.
+    lag = has_lag(model.rotors_model, phys)
+    return _RateSetup(
+        gains=row(inputs.gains, v, _GAIN), phys=phys, mixer=_matrix(inputs.mixer, v),
+        mixer_inv=_matrix(inputs.mixer_inv, v), rotors_model=model.rotors_model, lag=lag,
+        gyroscopic=model.gyroscopic,
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _period_wind(windy, turbulence, wind_events, v, t):
+    """The wind (m/s, Earth frame) vehicle v flies in over the period from ``t`` (s): the
+    model's events (``windy``: it has some) plus its Dryden turbulence's output."""
+    wind = _CALM
+    if windy:
+        wind = deterministic_wind(wind_events, t)
+    if turbulence.on:
+        g = dryden_output(row(turbulence.gust, v, _SIX), turbulence.dryden[2])
+        wind = (wind[0] + g[0], wind[1] + g[1], wind[2] + g[2])
+    return wind
+
+
+@njit(cache=True, inline="always")
+def _store_sample(table, j, block, code, t, state, command, par, phys, mixer):
+    """Lane j of a block's ``table`` after its control sample: its status ``code``
+    (:data:`_NOT_MOVING` for a vehicle that does not move), time, calm wind (see
+    :func:`_period_wind`), state, inputs with the rotor command, parameters, constants and
+    allocation matrix."""
+    width = len(block)
+    table[_T_STATUS * width + j] = code
+    table[_T_TIME * width + j] = t
+    store_lane(table, _T_WIND, j, _CALM, block)
+    store_lane(table, _T_X, j, state, block)
+    store_lane(table, _T_COMMAND, j, command, block)
+    store_lane(table, _T_PAR, j, par, block)
+    store_lane(table, _T_PHYS, j, phys, block)
+    for r in range(4):
+        store_lane(table, _T_MIXER + 4 * r, j, mixer[r], block)
+
+
 @njit(cache=True)
 def start_gusts(p_inf_chol, keys, rows, gust):
     """Draw the turbulence state of vehicles ``rows`` from its stationary distribution
@@ -354,8 +423,29 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
     # Tested once per block: with the wind's call in every vehicle's control sample,
     # even with no events, that loop took 5 times as long (measured at 4096 vehicles).
     windy = wind_events.shape[0] > 0
-    phi, chol, c, _ = dryden
-    for j in range(width):
+    phi, chol, _, _ = dryden
+    if _rates_only(model, observing):
+        # The default action mode's control sample: the general one below, the same
+        # functions, with only what a thrust-and-rates flight without sensor noise reads
+        # (a setup of 7 fields, not 26, and no controller's code): with the wind apart,
+        # three quarters of the general sample's time (benchmarks/ab_env_kernel.py).
+        for j in range(width):
+            v = lo + j if j < count else lo
+            k = sample[v]
+            setup = _rates_setup(model, inputs, v)
+            state = as_float64(row(x, v, plant))
+            measured = observe(state, row(measured_out, v, _STATE))
+            running = status[v] == layout.STATUS_OK and not held[v]
+            # open_loop_inputs' thrust-and-rates branch.
+            u = thrust_rates_control(measured, row(actions, v, _FOUR), setup.gains)
+            bad, _, _, w_command = command_of(u, _FOUR, setup)
+            if j < count and running:
+                store_row(measured_out, v, measured)
+            code = layout.STATUS_NONFINITE if bad >= 0 else layout.STATUS_OK
+            _store_sample(table, j, block, code if running else _NOT_MOVING, k * h,
+                          command_rotors(state, w_command, setup, k), u + w_command,
+                          row(inputs.par, v, _PARAM), setup.phys, setup.mixer)  # fmt: skip
+    for j in range(0 if _rates_only(model, observing) else width):
         v = lo + j if j < count else lo
         k = sample[v]
         t = k * h
@@ -385,23 +475,18 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
         bad, _, _, w_command = command_of(u, _FOUR, setup)
         if j < count and running:
             store_row(measured_out, v, measured)
-        state = command_rotors(state, w_command, setup, k)
         code = layout.STATUS_NONFINITE if bad >= 0 else layout.STATUS_OK
-        table[_T_STATUS * width + j] = code if running else _NOT_MOVING
-        table[_T_TIME * width + j] = t
-        wind = _CALM
-        if windy:
-            wind = deterministic_wind(wind_events, t)
-        if gusty:
-            g = dryden_output(row(gust, v, _SIX), c)
-            wind = (wind[0] + g[0], wind[1] + g[1], wind[2] + g[2])
-        store_lane(table, _T_WIND, j, wind, block)
-        store_lane(table, _T_X, j, state, block)
-        store_lane(table, _T_COMMAND, j, u + w_command, block)
-        store_lane(table, _T_PAR, j, setup.par, block)
-        store_lane(table, _T_PHYS, j, setup.phys, block)
-        for r in range(4):
-            store_lane(table, _T_MIXER + 4 * r, j, setup.mixer[r], block)
+        _store_sample(table, j, block, code if running else _NOT_MOVING, t,
+                      command_rotors(state, w_command, setup, k), u + w_command, setup.par,
+                      setup.phys, setup.mixer)  # fmt: skip
+    if windy or gusty:
+        # Apart from the control samples: in the thrust-and-rates loop, even when it did
+        # not blow, the wind's code took most of what that loop saves (its sample took
+        # 0.89 of the general one's time, not 0.75; benchmarks/ab_env_kernel.py).
+        for j in range(width):
+            v = lo + j if j < count else lo
+            wind = _period_wind(windy, turbulence, wind_events, v, sample[v] * h)
+            store_lane(table, _T_WIND, j, wind, block)
     _plant_steps(table, plant, integrator, options, ground, h, substeps, block)
     for j in range(count):
         v = lo + j
