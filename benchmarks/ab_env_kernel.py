@@ -75,6 +75,10 @@ class Kernel:
         self.envs.reset(seed=0)
         self.fleet = self.envs.unwrapped._episodes.fleet
         self.substeps = self.fleet.substeps
+        fleet = self.fleet
+        self.arrays = {"x": fleet.x, "measured": fleet.measured, "sample": fleet.sample,
+                       "status": fleet.status, "memory": fleet.memory,
+                       "constants": fleet._constants}  # fmt: skip
 
     def call(self, substeps: int) -> None:
         fleet, k = self.fleet, self.module
@@ -82,8 +86,8 @@ class Kernel:
             fleet._plant, fleet._integrator, fleet._observing, fleet._inputs, fleet._tables,
             fleet._law, k.Turbulence(*fleet._turbulence),
             k.Period(h=fleet.dt, substeps=substeps, actions=fleet._rows, held=fleet._none_held),
-            k.Vehicles(x=fleet.x, measured=fleet.measured, sample=fleet.sample,
-                       status=fleet.status, memory=fleet.memory),
+            # The fields the candidate's bundle has, of the fleet's arrays.
+            k.Vehicles(**{name: self.arrays[name] for name in k.Vehicles._fields}),
             None,
         )  # fmt: skip
 

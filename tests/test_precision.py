@@ -130,7 +130,8 @@ def _plant_steps_ir(dtype) -> str:
     body with every option's loads, RK4 and the ground."""
     width = len(env_kernel.ENV_BLOCK)
     table = np.zeros((env_kernel._T_X + layout.N_QUATERNION_PLANT) * width, dtype)
-    return _own_ir(env_kernel._plant_steps, table, (0.0,) * layout.N_QUATERNION_PLANT,
+    constants = np.zeros(env_kernel.N_CONSTANT_ROWS * width, dtype)
+    return _own_ir(env_kernel._plant_steps, table, constants, (0.0,) * layout.N_QUATERNION_PLANT,
                    switch_tag(layout.INTEGRATOR_RK4), (0,) * layout.N_OPTION, True, 0.001, 1,
                    env_kernel.ENV_BLOCK)  # fmt: skip
 

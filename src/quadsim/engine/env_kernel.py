@@ -119,10 +119,14 @@ _T_STATUS = 0
 _T_TIME = 1  #: the vehicle's time at the period's start (s)
 _T_WIND = 2  #: 3: the wind over the period (m/s, Earth frame)
 _T_COMMAND = 5  #: 8: U1..U4, then the rotor speed command (rad/s)
-_T_PAR = _T_COMMAND + 8
-_T_PHYS = _T_PAR + N_PARAM
-_T_MIXER = _T_PHYS + N_PHYS  #: 16: the allocation matrix row by row
-_T_X = _T_MIXER + 16  #: then the plant state
+_T_X = _T_COMMAND + 8  #: then the plant state
+# A block's constants (Vehicles.constants), rows of ``block`` floats, written when the
+# vehicles' parameters change (write_constants), not at every period: their writes were
+# a fifth of the control sample's time (benchmarks/ab_env_kernel.py).
+_C_PAR = 0
+_C_PHYS = _C_PAR + N_PARAM
+_C_MIXER = _C_PHYS + N_PHYS  #: 16: the allocation matrix row by row
+N_CONSTANT_ROWS = _C_MIXER + 16
 
 
 class Turbulence(NamedTuple):
@@ -153,7 +157,9 @@ class Vehicles(NamedTuple):
     """The environments' vehicles between calls, in the caller's arrays (read and written)."""
 
     x: np.ndarray  #: (N, len(plant)) the plant states, float64 or float32
-    measured: np.ndarray  #: (N, 12) the measurement at each vehicle's last control sample
+    #: (N, 12) the measurement at each vehicle's last control sample (open-loop thrust
+    #: and rates observing the truth: as placed, since none is read)
+    measured: np.ndarray
     sample: np.ndarray  #: (N,) int64 each vehicle's sample (its time over ``h``)
     #: (N,) int64 layout.STATUS_*; a vehicle not OK does not move, and one that stops
     #: keeps the state it stopped in
@@ -161,16 +167,19 @@ class Vehicles(NamedTuple):
     #: (N, layout.N_CONTROLLER_STATE) each vehicle's controller memory after its last
     #: control sample (a flight with a controller; it starts afresh at sample 0)
     memory: np.ndarray
+    #: (blocks, N_CONSTANT_ROWS * len(ENV_BLOCK)) each block's parameters, constants and
+    #: allocation matrices in its lanes, of x's float type (:func:`write_constants`)
+    constants: np.ndarray
 
 
 @njit(cache=True, inline="always")
-def _mixer_of(table, j, block):
-    """Vehicle j's allocation matrix (4 row tuples) from the block table."""
+def _mixer_of(constants, j, block):
+    """Lane j's allocation matrix (4 row tuples) from its block's constants."""
     return (
-        lane(table, _T_MIXER, j, _FOUR, block),
-        lane(table, _T_MIXER + 4, j, _FOUR, block),
-        lane(table, _T_MIXER + 8, j, _FOUR, block),
-        lane(table, _T_MIXER + 12, j, _FOUR, block),
+        lane(constants, _C_MIXER, j, _FOUR, block),
+        lane(constants, _C_MIXER + 4, j, _FOUR, block),
+        lane(constants, _C_MIXER + 8, j, _FOUR, block),
+        lane(constants, _C_MIXER + 12, j, _FOUR, block),
     )
 
 
@@ -294,21 +303,37 @@ def _period_wind(windy, turbulence, wind_events, v, t):
 
 
 @njit(cache=True, inline="always")
-def _store_sample(table, j, block, code, t, state, command, par, phys, mixer):
+def _store_sample(table, j, block, code, t, state, command):
     """Lane j of a block's ``table`` after its control sample: its status ``code``
     (:data:`_NOT_MOVING` for a vehicle that does not move), time, calm wind (see
-    :func:`_period_wind`), state, inputs with the rotor command, parameters, constants and
-    allocation matrix."""
+    :func:`_period_wind`), state and inputs with the rotor command."""
     width = len(block)
     table[_T_STATUS * width + j] = code
     table[_T_TIME * width + j] = t
     store_lane(table, _T_WIND, j, _CALM, block)
     store_lane(table, _T_X, j, state, block)
     store_lane(table, _T_COMMAND, j, command, block)
-    store_lane(table, _T_PAR, j, par, block)
-    store_lane(table, _T_PHYS, j, phys, block)
-    for r in range(4):
-        store_lane(table, _T_MIXER + 4 * r, j, mixer[r], block)
+
+
+@njit(cache=True)
+def write_constants(constants, inputs, rows):
+    """Write the parameters, constants and allocation matrices of vehicles ``rows`` (their
+    rows of ``inputs``, a :class:`~quadsim.engine.inputs.FlightInputs`) into their lanes of
+    ``constants`` (:attr:`Vehicles.constants`), in its float type. A block's first vehicle
+    fills the lanes past the last vehicle too: they fly a copy of it (:func:`_step_block`)."""
+    width = len(ENV_BLOCK)
+    for i in range(rows.size):
+        v = rows[i]
+        b, j = v // width, v % width
+        count = min(width, inputs.par.shape[0] - b * width)
+        for lane_j in range(j, width if j == 0 else j + 1):
+            if lane_j == j or lane_j >= count:
+                table = constants[b]
+                store_lane(table, _C_PAR, lane_j, row(inputs.par, v, _PARAM), ENV_BLOCK)
+                store_lane(table, _C_PHYS, lane_j, row(inputs.phys, v, _PHYS), ENV_BLOCK)
+                mixer = _matrix(inputs.mixer, v)
+                for r in range(4):
+                    store_lane(table, _C_MIXER + 4 * r, lane_j, mixer[r], ENV_BLOCK)
 
 
 @njit(cache=True)
@@ -350,9 +375,10 @@ def write_actions(actions, held, offset, scale, normalised, rows):
 
 
 @njit(cache=True, error_model="numpy")
-def _plant_steps(table, plant, integrator, options, ground, h, substeps, block):
+def _plant_steps(table, constants, plant, integrator, options, ground, h, substeps, block):
     """``substeps`` plant steps of ``h`` (s) of the vehicles of a block's ``table`` (see
-    :func:`_step_block`, which has filled it), in the table's precision.
+    :func:`_step_block`, which has filled it) with the block's ``constants``
+    (:attr:`Vehicles.constants`), in the table's precision.
 
     Every constant in that precision: nothing here promotes a float32 table's numbers
     to float64 (tests/test_precision.py reads the float32 variant's machine code). A
@@ -372,11 +398,11 @@ def _plant_steps(table, plant, integrator, options, ground, h, substeps, block):
             t = table[_T_TIME * width + j] + t_step
             wind = lane(table, _T_WIND, j, _CALM, block)
             state = lane(table, _T_X, j, plant, block)
-            par = lane(table, _T_PAR, j, _PARAM, block)
-            phys = lane(table, _T_PHYS, j, _PHYS, block)
+            par = lane(constants, _C_PAR, j, _PARAM, block)
+            phys = lane(constants, _C_PHYS, j, _PHYS, block)
             command = lane(table, _T_COMMAND, j, _EIGHT, block)
             vehicle = PlantStep(
-                par=par, phys=phys, options=options, mixer=_mixer_of(table, j, block),
+                par=par, phys=phys, options=options, mixer=_mixer_of(constants, j, block),
                 integrator=integrator, general=GENERAL,
             )  # fmt: skip
             stepped = advance_plant(state, t, h_plant, command, wind, vehicle,
@@ -434,17 +460,16 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
             k = sample[v]
             setup = _rates_setup(model, inputs, v)
             state = as_float64(row(x, v, plant))
-            measured = observe(state, row(measured_out, v, _STATE))
             running = status[v] == layout.STATUS_OK and not held[v]
-            # open_loop_inputs' thrust-and-rates branch.
+            # open_loop_inputs' thrust-and-rates branch, on the body rates alone: nothing
+            # else reads this mode's measurement, which stays as placed, and LLVM then
+            # drops the Euler angles' arithmetic (the sample took 0.78 of the time).
+            measured = observe(state, row(measured_out, v, _STATE))
             u = thrust_rates_control(measured, row(actions, v, _FOUR), setup.gains)
             bad, _, _, w_command = command_of(u, _FOUR, setup)
-            if j < count and running:
-                store_row(measured_out, v, measured)
             code = layout.STATUS_NONFINITE if bad >= 0 else layout.STATUS_OK
             _store_sample(table, j, block, code if running else _NOT_MOVING, k * h,
-                          command_rotors(state, w_command, setup, k), u + w_command,
-                          row(inputs.par, v, _PARAM), setup.phys, setup.mixer)  # fmt: skip
+                          command_rotors(state, w_command, setup, k), u + w_command)  # fmt: skip
     for j in range(0 if _rates_only(model, observing) else width):
         v = lo + j if j < count else lo
         k = sample[v]
@@ -477,8 +502,7 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
             store_row(measured_out, v, measured)
         code = layout.STATUS_NONFINITE if bad >= 0 else layout.STATUS_OK
         _store_sample(table, j, block, code if running else _NOT_MOVING, t,
-                      command_rotors(state, w_command, setup, k), u + w_command, setup.par,
-                      setup.phys, setup.mixer)  # fmt: skip
+                      command_rotors(state, w_command, setup, k), u + w_command)  # fmt: skip
     if windy or gusty:
         # Apart from the control samples: in the thrust-and-rates loop, even when it did
         # not blow, the wind's code took most of what that loop saves (its sample took
@@ -487,7 +511,8 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
             v = lo + j if j < count else lo
             wind = _period_wind(windy, turbulence, wind_events, v, sample[v] * h)
             store_lane(table, _T_WIND, j, wind, block)
-    _plant_steps(table, plant, integrator, options, ground, h, substeps, block)
+    _plant_steps(table, vehicles.constants[lo // width], plant, integrator, options, ground, h,
+                 substeps, block)  # fmt: skip
     for j in range(count):
         v = lo + j
         if status[v] == layout.STATUS_OK and not held[v]:
@@ -555,7 +580,7 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
     gusty, dryden, gust, keys = turbulence.on, turbulence.dryden, turbulence.gust, turbulence.keys
     h, substeps, actions, held = period.h, period.substeps, period.actions, period.held
     x, measured, sample, status = vehicles.x, vehicles.measured, vehicles.sample, vehicles.status
-    memory = vehicles.memory
+    memory, constants = vehicles.memory, vehicles.constants
     (seeds, sensor_state, readings, history, nominal, covariance, work, imu_held, score, flown,
      position, no_log) = fields_of(onboard)  # fmt: skip
     blocks = (x.shape[0] + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
@@ -566,7 +591,8 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
             plant, integrator, observing, inputs, wind_events, law,
             Turbulence(on=gusty, dryden=dryden, gust=gust, keys=keys),
             Period(h=h, substeps=substeps, actions=actions, held=held),
-            Vehicles(x=x, measured=measured, sample=sample, status=status, memory=memory),
+            Vehicles(x=x, measured=measured, sample=sample, status=status, memory=memory,
+                     constants=constants),
             in_block(observing, seeds, sensor_state, readings, history, nominal, covariance, work,
                      imu_held, score, flown, position, no_log),
             lo, count, ENV_BLOCK,

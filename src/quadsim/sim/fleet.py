@@ -25,12 +25,15 @@ from quadsim._jit import layout
 from quadsim._jit.rng import stream_key
 from quadsim.control import registry
 from quadsim.engine.env_kernel import (
+    ENV_BLOCK,
+    N_CONSTANT_ROWS,
     Period,
     Turbulence,
     Vehicles,
     start_gusts,
     step_envs,
     write_actions,
+    write_constants,
 )
 from quadsim.engine.env_onboard import (
     OBSERVATIONS,
@@ -41,6 +44,7 @@ from quadsim.engine.env_onboard import (
 )
 from quadsim.engine.inputs import PER_FLIGHT, inputs_of
 from quadsim.engine.kernels import fly_euler, quaternions_of_euler_angles, switch_tag
+from quadsim.engine.vector_width import aligned_zeros
 from quadsim.physics.sensors import DECIMATION, DELAY, FITTED, SLOTS, history_rows
 from quadsim.physics.wind import (
     TURBULENCE_STREAM,
@@ -140,7 +144,8 @@ def vehicle_memory(arrays: FlightArrays, steps: int) -> int:
     """Bytes a :class:`Fleet` holds per vehicle: the flight's per-vehicle arrays, repeated
     once per vehicle (:data:`quadsim.engine.inputs.PER_FLIGHT` and the ``steps`` setpoint
     amplitudes), and the fleet's own rows (states, measurements, turbulence filter and
-    key, sample, status, action rows and maps, hover speed).
+    key, sample, status, action rows and maps, hover speed, the constants in the kernel's
+    lanes).
 
     Parameters
     ----------
@@ -153,7 +158,7 @@ def vehicle_memory(arrays: FlightArrays, steps: int) -> int:
     state = arrays.x0.nbytes + arrays.initial_euler.nbytes
     # gust (6), gust key, sample, status, open-loop row (4), held flag, hover speed,
     # offset and scale (4 each), controller memory: 8-byte numbers but the flag.
-    own = 8 * (6 + 1 + 1 + 1 + 4 + 1 + 4 + 4 + layout.N_CONTROLLER_STATE) + 1
+    own = 8 * (6 + 1 + 1 + 1 + 4 + 1 + 4 + 4 + layout.N_CONTROLLER_STATE + N_CONSTANT_ROWS) + 1
     return repeated + state + own
 
 
@@ -323,6 +328,12 @@ class Fleet:
         # by entry, from its own arrays.
         self._hover_speeds = np.empty(size)
         self._offset, self._scale = np.empty((size, 4)), np.empty((size, 4))
+        #: The vehicles' parameters, constants and mixers in the kernel's lanes (written
+        #: here and by set_parameters; Vehicles.constants)
+        blocks = (size + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
+        self._constants = aligned_zeros((blocks, N_CONSTANT_ROWS * len(ENV_BLOCK)),
+                                        PRECISIONS[precision])  # fmt: skip
+        write_constants(self._constants, self._inputs, np.arange(size))
         self._vehicle_constants(np.arange(size))
         #: The scenario's vehicle's hover speed (rad/s); set_parameters gives a vehicle its own.
         self.hover_speed = float(self._hover_speeds[0])
@@ -420,6 +431,7 @@ class Fleet:
         gives them): from their next step on they fly them."""
         for name in PER_FLIGHT:
             getattr(self._batch, name)[rows] = getattr(inputs, name)
+        write_constants(self._constants, self._inputs, np.asarray(rows, dtype=np.int64))
         self._vehicle_constants(rows)
 
     def measure_with_sensors(self) -> None:
@@ -485,7 +497,7 @@ class Fleet:
             ),
             Vehicles(
                 x=self.x, measured=self.measured, sample=self.sample, status=self.status,
-                memory=self.memory,
+                memory=self.memory, constants=self._constants,
             ),
             # None for the truth: a bundle passed is typed field by field at every call.
             self.onboard if self.observation != "truth" else None,
