@@ -12,7 +12,10 @@ of the flight's open-loop kind (the action as U1..U4, rotor speeds, thrust and
 body rates, or thrust and attitude), or, when the flight has a controller, that
 controller's (:func:`~quadsim.engine.kernels.closed_loop_inputs`, a user's law
 among them) with the action as its setpoints z, phi, theta, psi; each vehicle
-then carries the controller's memory between calls.
+then carries the controller's memory between calls. The default action mode, thrust and
+body rates without the model's sensor noise and observing the truth, has a loop of
+control samples of its own (the same functions, a smaller setup per vehicle, no
+controller; :func:`_step_block`).
 
 The plant steps are those of the vectorised batch: vehicles in blocks whose
 state sits in a structure-of-arrays table, one loop over the block per plant
@@ -20,7 +23,9 @@ step with every function inlined and no branch on vehicle data
 (:func:`quadsim.engine.kernels.advance_plant` with the inlined derivative,
 :func:`~quadsim.engine.plant.finish_step`,
 :func:`~quadsim.physics.ground.ground_contact`), so that LLVM advances several
-vehicles per instruction. A vehicle that stops (non-finite state, gimbal lock,
+vehicles per instruction. The vehicles' parameters, constants and allocation
+matrices stay in their blocks' lanes between calls (:attr:`Vehicles.constants`,
+:func:`write_constants`). A vehicle that stops (non-finite state, gimbal lock,
 touchdown) keeps the state it stopped in; its status says why.
 
 What differs from the whole-flight loop: the wind is sampled at the control
