@@ -458,7 +458,7 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
     if _rates_only(model, observing):
         # The default action mode's control sample: the general one below, the same
         # functions, with only what a thrust-and-rates flight without sensor noise reads
-        # (a setup of 7 fields, not 26, and no controller's code): with the wind apart,
+        # (a setup of 7 fields, not 25, and no controller's code): with the wind apart,
         # three quarters of the general sample's time (benchmarks/ab_env_kernel.py).
         for j in range(width):
             v = lo + j if j < count else lo
