@@ -97,7 +97,7 @@ from quadsim.engine.kernels import (
     sensed,
 )
 from quadsim.engine.plant import PlantStep, finish_step, observe, plant_derivative_inlined
-from quadsim.engine.vector_width import aligned_empty
+from quadsim.engine.vector_width import aligned_empty, aligned_zeros
 from quadsim.physics.ground import CONTACT_LANDED, CONTACT_NONE, ground_contact
 from quadsim.physics.wind import deterministic_wind, dryden_initial, dryden_output, dryden_step
 
@@ -308,16 +308,24 @@ def _period_wind(windy, turbulence, wind_events, v, t):
 
 
 @njit(cache=True, inline="always")
-def _store_sample(table, j, block, code, t, state, command):
-    """Lane j of a block's ``table`` after its control sample: its status ``code``
-    (:data:`_NOT_MOVING` for a vehicle that does not move), time, calm wind (see
-    :func:`_period_wind`), state and inputs with the rotor command."""
+def _store_sample(table, j, block, running, bad, t, state, command):
+    """Lane j of a block's ``table`` after its control sample: its status (:data:`_NOT_MOVING`
+    unless ``running``; non-finite when the command's ``bad`` index is >= 0), time, calm
+    wind (see :func:`_period_wind`), state and inputs with the rotor command."""
     width = len(block)
-    table[_T_STATUS * width + j] = code
+    code = layout.STATUS_NONFINITE if bad >= 0 else layout.STATUS_OK
+    table[_T_STATUS * width + j] = code if running else _NOT_MOVING
     table[_T_TIME * width + j] = t
     store_lane(table, _T_WIND, j, _CALM, block)
     store_lane(table, _T_X, j, state, block)
     store_lane(table, _T_COMMAND, j, command, block)
+
+
+def constants_table(size: int, dtype) -> np.ndarray:
+    """An empty :attr:`Vehicles.constants` for ``size`` vehicles of float type ``dtype``,
+    its rows on cache lines (fill it with :func:`write_constants`)."""
+    blocks = (size + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
+    return aligned_zeros((blocks, N_CONSTANT_ROWS * len(ENV_BLOCK)), dtype)
 
 
 @njit(cache=True)
@@ -455,7 +463,8 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
     # even with no events, that loop took 5 times as long (measured at 4096 vehicles).
     windy = wind_events.shape[0] > 0
     phi, chol, _, _ = dryden
-    if _rates_only(model, observing):
+    rates = _rates_only(model, observing)
+    if rates:
         # The default action mode's control sample: the general one below, the same
         # functions, with only what a thrust-and-rates flight without sensor noise reads
         # (a setup of 7 fields, not 25, and no controller's code): with the wind apart,
@@ -472,10 +481,9 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
             measured = observe(state, row(measured_out, v, _STATE))
             u = thrust_rates_control(measured, row(actions, v, _FOUR), setup.gains)
             bad, _, _, w_command = command_of(u, _FOUR, setup)
-            code = layout.STATUS_NONFINITE if bad >= 0 else layout.STATUS_OK
-            _store_sample(table, j, block, code if running else _NOT_MOVING, k * h,
+            _store_sample(table, j, block, running, bad, k * h,
                           command_rotors(state, w_command, setup, k), u + w_command)  # fmt: skip
-    for j in range(0 if _rates_only(model, observing) else width):
+    for j in range(0 if rates else width):
         v = lo + j if j < count else lo
         k = sample[v]
         t = k * h
@@ -505,9 +513,8 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
         bad, _, _, w_command = command_of(u, _FOUR, setup)
         if j < count and running:
             store_row(measured_out, v, measured)
-        code = layout.STATUS_NONFINITE if bad >= 0 else layout.STATUS_OK
-        _store_sample(table, j, block, code if running else _NOT_MOVING, t,
-                      command_rotors(state, w_command, setup, k), u + w_command)  # fmt: skip
+        _store_sample(table, j, block, running, bad, t, command_rotors(state, w_command, setup, k),
+                      u + w_command)  # fmt: skip
     if windy or gusty:
         # Apart from the control samples: in the thrust-and-rates loop, even when it did
         # not blow, the wind's code took most of what that loop saves (its sample took
@@ -588,7 +595,7 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
     memory, constants = vehicles.memory, vehicles.constants
     (seeds, sensor_state, readings, history, nominal, covariance, work, imu_held, score, flown,
      position, no_log) = fields_of(onboard)  # fmt: skip
-    blocks = (x.shape[0] + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
+    blocks = constants.shape[0]  # one row per block of ENV_BLOCK vehicles (constants_table)
     for b in prange(blocks):
         lo = b * len(ENV_BLOCK)
         count = min(len(ENV_BLOCK), x.shape[0] - lo)

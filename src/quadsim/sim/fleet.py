@@ -25,11 +25,11 @@ from quadsim._jit import layout
 from quadsim._jit.rng import stream_key
 from quadsim.control import registry
 from quadsim.engine.env_kernel import (
-    ENV_BLOCK,
     N_CONSTANT_ROWS,
     Period,
     Turbulence,
     Vehicles,
+    constants_table,
     start_gusts,
     step_envs,
     write_actions,
@@ -44,7 +44,6 @@ from quadsim.engine.env_onboard import (
 )
 from quadsim.engine.inputs import PER_FLIGHT, inputs_of
 from quadsim.engine.kernels import fly_euler, quaternions_of_euler_angles, switch_tag
-from quadsim.engine.vector_width import aligned_zeros
 from quadsim.physics.sensors import DECIMATION, DELAY, FITTED, SLOTS, history_rows
 from quadsim.physics.wind import (
     TURBULENCE_STREAM,
@@ -330,9 +329,7 @@ class Fleet:
         self._offset, self._scale = np.empty((size, 4)), np.empty((size, 4))
         #: The vehicles' parameters, constants and mixers in the kernel's lanes (written
         #: here and by set_parameters; Vehicles.constants)
-        blocks = (size + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
-        self._constants = aligned_zeros((blocks, N_CONSTANT_ROWS * len(ENV_BLOCK)),
-                                        PRECISIONS[precision])  # fmt: skip
+        self._constants = constants_table(size, PRECISIONS[precision])
         write_constants(self._constants, self._inputs, np.arange(size))
         self._vehicle_constants(np.arange(size))
         #: The scenario's vehicle's hover speed (rad/s); set_parameters gives a vehicle its own.
