@@ -18,9 +18,13 @@ pytest_plugins = ["compile_report"]
 #: Test files, longest on a cold run first.
 SLOW_FIRST = (
     "test_env_observation.py",  # 138 s: the environments' sensor and estimate variants
+    # Second, so that the other process starts on it: it compiles the default environment
+    # (and the stepper's seed variant), which test_env_observation's estimate test (and
+    # test_stepping) fly too, before they come to it, and they load it from the cache
+    # instead of compiling it at the same time (19 s and 6 s more, in the compile report).
+    "test_envs.py",  # 61 s: the environments' kernel, both bodies
     "test_sweep.py",  # 67 s: the example sweeps' batch loops (the ESKF's among them)
     "test_batch.py",  # 64 s: the batch loops beyond the seed's
-    "test_envs.py",  # 61 s: the environments' kernel, both bodies
     "test_precision.py",  # 148 s alone: the float32 variants, and IR compiled afresh
     "test_stepping.py",  # 59 s: the stepper's four loop variants
     "test_report_browser.py",  # 51 s: chromium

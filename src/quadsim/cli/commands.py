@@ -324,10 +324,8 @@ def _run_reproduce(args: argparse.Namespace) -> int:
 
 
 def _run_scenario(args: argparse.Namespace) -> int:
-    from quadsim.analysis.measure import fly
     from quadsim.io.run_folder import RUN_OUTPUT_ROOT
     from quadsim.io.scenario_file import load_scenario
-    from quadsim.report.run_outputs import format_run_summary, run_folder_entries, write_run
 
     # Both checks come before the flight: a bad file or folder writes nothing.
     if args.vehicle is not None:
@@ -342,6 +340,11 @@ def _run_scenario(args: argparse.Namespace) -> int:
     # The folder is checked and locked before the flight; a second run into it is refused
     # at once, and the new files replace the old ones together.
     check_writable_dir(out, "--out")
+    # Imported once the input is known good: matplotlib, which the figures need, takes
+    # about 0.5 s to import, half of what a refused input would wait.
+    from quadsim.analysis.measure import fly
+    from quadsim.report.run_outputs import format_run_summary, run_folder_entries, write_run
+
     start = time.perf_counter()
     with outputs.folder_lock(out, command="run") as out_dir:
         outputs.claim_folder(out_dir, run_folder_entries(out_dir), command="run")
