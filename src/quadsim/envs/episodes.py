@@ -14,6 +14,7 @@ import numpy as np
 from gymnasium.utils import seeding
 
 from quadsim._jit import layout
+from quadsim._jit.bitgen import bitgen_addresses, draw_starts
 from quadsim._jit.status import Status
 from quadsim.engine.env_kernel import actions_within
 from quadsim.engine.env_onboard import OBSERVATIONS
@@ -216,20 +217,20 @@ class Episodes:
         # Each episode draws, from its vehicle's generator and in this order: 12 uniforms
         # for the start, two per randomised parameter, then the turbulence's stream, then
         # (observing the sensors) the sensors' stream.
+        # The draws are compiled (quadsim._jit.bitgen): each is the Generator's own, a
+        # call of its C function on its state, without a Python call per vehicle.
         units = np.empty((rows.size, 12 + 2 * len(self.randomized)))
-        streams = np.zeros(rows.size, dtype=np.int64)
+        streams = np.zeros(rows.size if self.fleet.turbulent else 0, dtype=np.int64)
         sensing = self.observation != "truth"
-        sensor_streams = np.zeros(rows.size, dtype=np.int64) if sensing else None
-        for i, row in enumerate(rows):
-            if seeds is not None and seeds[i] is not None:
-                self.rngs[row] = seeding.np_random(seeds[i])[0]
-            rng = self.rngs[row]
-            units[i] = rng.random(units.shape[1])
-            if self.fleet.turbulent:
-                streams[i] = rng.integers(0, 2**63)
-            if sensing:
-                sensor_streams[i] = rng.integers(0, 2**63)
-            for j, parameter in enumerate(self.randomized):
+        sensor_streams = np.zeros(rows.size if sensing else 0, dtype=np.int64)
+        if seeds is not None:
+            for row, seed in zip(rows, seeds, strict=True):
+                if seed is not None:
+                    self.rngs[row] = seeding.np_random(seed)[0]
+        generators = [self.rngs[row] for row in rows]  # held while their draws are made
+        draw_starts(bitgen_addresses(generators), units, streams, sensor_streams)
+        for j, parameter in enumerate(self.randomized):
+            for i, row in enumerate(rows):
                 # One vehicle at a time, as a single environment draws it: numpy's vector
                 # loops of log and cos may round otherwise than its scalar ones.
                 value = parameter_values(parameter, units[i, 12 + 2 * j], units[i, 13 + 2 * j])
