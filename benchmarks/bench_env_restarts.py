@@ -90,13 +90,17 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     print(f"quadsim/Hover-v0, {args.precision}; medians of {args.repeats} runs")
-    print("     N   restart of all (ms)   baseline draws (ms)   ratio   short episodes "
-          "(env-steps/s)   restarts per step")
+    print(
+        "     N   restart of all (ms)   baseline draws (ms)   ratio   short episodes "
+        "(env-steps/s)   restarts per step"
+    )
     for n in args.sizes:
         restart, baseline = restart_figures(n, args.precision, args.repeats)
         rate, restarts = short_episode_rate(n, args.precision, args.steps, args.repeats)
-        print(f"{n:6d}   {restart * 1e3:19.3f}   {baseline * 1e3:19.3f}   "
-              f"{baseline / restart:5.2f}   {rate:28.3g}   {restarts:17.1f}")
+        print(
+            f"{n:6d}   {restart * 1e3:19.3f}   {baseline * 1e3:19.3f}   "
+            f"{baseline / restart:5.2f}   {rate:28.3g}   {restarts:17.1f}"
+        )
 
 
 if __name__ == "__main__":
