@@ -31,8 +31,8 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-#: Fields of numpy's ``bitgen_t`` (pointers, in order): the state, then the functions.
-_STATE, _NEXT_UINT64, _NEXT_DOUBLE = 0, 1, 3
+#: Fields of numpy's ``bitgen_t`` (pointers, in order; the state is field 0) that are called.
+_NEXT_UINT64, _NEXT_DOUBLE = 1, 3
 
 
 def bitgen_addresses(generators) -> np.ndarray:
@@ -46,7 +46,7 @@ def _bitgen_call(result: ir.Type, field: int):
     def codegen(context, builder, signature, args):
         pointer = ir.IntType(8).as_pointer()
         struct = builder.inttoptr(args[0], pointer.as_pointer())
-        state = builder.load(struct)
+        state = builder.load(struct)  # field 0
         function = ir.FunctionType(result, [pointer])
         slot = builder.bitcast(builder.gep(struct, [ir.Constant(ir.IntType(64), field)]),
                                function.as_pointer().as_pointer())  # fmt: skip
@@ -85,12 +85,12 @@ def draw_starts(addresses, uniforms, streams, sensor_streams):
     uniforms : numpy.ndarray of float64, shape (n, k)
     streams, sensor_streams : numpy.ndarray of int64, shape (n,) or (0,)
     """
-    half = np.uint64(1)
+    shift = np.uint64(1)  # integers(0, 2**63): the high 63 bits of one draw
     for i in range(addresses.size):
         address = addresses[i]
         for j in range(uniforms.shape[1]):
             uniforms[i, j] = next_double(address)
         if streams.size:
-            streams[i] = np.int64(next_uint64(address) >> half)
+            streams[i] = np.int64(next_uint64(address) >> shift)
         if sensor_streams.size:
-            sensor_streams[i] = np.int64(next_uint64(address) >> half)
+            sensor_streams[i] = np.int64(next_uint64(address) >> shift)
