@@ -73,3 +73,19 @@ def test_a_mass_restart_draws_what_single_environments_draw():
         restarted.append(env.reset()[0])
     np.testing.assert_array_equal(obs, np.array(restarted))
     assert not np.array_equal(obs, np.array(starts))
+
+
+def test_the_restart_benchmark_runs_and_counts_restarts():
+    # benchmarks/bench_env_restarts.py reaches into the episodes: a change there must not
+    # leave it broken. Random actions crash vehicles, so some restart at most steps.
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_env_restarts.py"
+    spec = importlib.util.spec_from_file_location("bench_env_restarts", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    restart, baseline = bench.restart_figures(16, "float64", repeats=1)
+    assert restart > 0.0 and baseline > 0.0
+    rate, restarts = bench.short_episode_rate(16, "float64", steps=150, repeats=1)
+    assert rate > 0.0 and restarts > 0.0
