@@ -339,12 +339,14 @@ def write_constants(constants, inputs, rows):
         v = rows[i]
         b, j = v // width, v % width
         count = min(width, inputs.par.shape[0] - b * width)
+        table = constants[b]
+        par, phys = row(inputs.par, v, _PARAM), row(inputs.phys, v, _PHYS)
+        mixer = _matrix(inputs.mixer, v)
+        # Lane j, and for a block's first vehicle the lanes past the block's last vehicle.
         for lane_j in range(j, width if j == 0 else j + 1):
             if lane_j == j or lane_j >= count:
-                table = constants[b]
-                store_lane(table, _C_PAR, lane_j, row(inputs.par, v, _PARAM), ENV_BLOCK)
-                store_lane(table, _C_PHYS, lane_j, row(inputs.phys, v, _PHYS), ENV_BLOCK)
-                mixer = _matrix(inputs.mixer, v)
+                store_lane(table, _C_PAR, lane_j, par, ENV_BLOCK)
+                store_lane(table, _C_PHYS, lane_j, phys, ENV_BLOCK)
                 for r in range(4):
                     store_lane(table, _C_MIXER + 4 * r, lane_j, mixer[r], ENV_BLOCK)
 

@@ -93,8 +93,6 @@ def aligned_zeros(shape: tuple[int, ...], dtype) -> np.ndarray:
     """A C-ordered array of zeros of ``shape`` and ``dtype`` that starts on a cache line
     (:data:`ALIGNMENT`), made in Python: for tables kept between calls whose rows the
     vectorised loops read (``Vehicles.constants`` of env_kernel)."""
-    dtype = np.dtype(dtype)
-    size = int(np.prod(shape))
-    buffer = np.zeros(size + ALIGNMENT // dtype.itemsize, dtype=dtype)
-    skip = (-buffer.ctypes.data % ALIGNMENT) // dtype.itemsize
-    return buffer[skip : skip + size].reshape(shape)
+    table = aligned_empty.py_func(int(np.prod(shape)), np.dtype(dtype))  # the same skip
+    table[:] = 0
+    return table.reshape(shape)
