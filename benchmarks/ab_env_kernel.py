@@ -78,7 +78,7 @@ class Kernel:
         fleet = self.fleet
         self.arrays = {"x": fleet.x, "measured": fleet.measured, "sample": fleet.sample,
                        "status": fleet.status, "memory": fleet.memory,
-                       "constants": fleet._constants}  # fmt: skip
+                       "constants": fleet._constants, "control": fleet._control}  # fmt: skip
 
     def call(self, substeps: int) -> None:
         fleet, k = self.fleet, self.module

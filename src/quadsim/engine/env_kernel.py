@@ -45,8 +45,11 @@ observations share the variant); the truth's variant compiles none of it.
 The states are float64 or float32 (the environments' ``precision``): the block's table
 takes their type, so float32 states are stepped by float32 plant steps
 (:func:`_plant_steps`, a variant of its own with twice the vehicles per vector
-instruction; :mod:`quadsim._jit.precision`), while the control sample, once a period and
-one vehicle at a time, widens them and computes in float64.
+instruction; :mod:`quadsim._jit.precision`), while the control sample, once a period,
+widens them and computes in float64. The default action mode's sample (thrust and body rates)
+is computed in the block's lanes too, several vehicles per vector instruction, from float64
+control constants kept in the lanes (:attr:`Vehicles.control`); the others one vehicle at a
+time.
 """
 
 from __future__ import annotations
@@ -132,6 +135,19 @@ _C_PAR = 0
 _C_PHYS = _C_PAR + N_PARAM
 _C_MIXER = _C_PHYS + N_PHYS  #: 16: the allocation matrix row by row
 N_CONSTANT_ROWS = _C_MIXER + 16
+# A block's control constants (Vehicles.control), float64 whatever the states' precision, as
+# the control sample computes: what the thrust-and-rates sample reads, in lanes. Only the rows
+# a sample reads are loaded (a row per entry: the others cost memory, not time).
+_K_GAIN = 0
+_K_PHYS = _K_GAIN + N_GAIN
+_K_MIXER = _K_PHYS + N_PHYS  #: 16: the allocation matrix row by row
+_K_MIXER_INV = _K_MIXER + 16  #: 16: its inverse
+N_CONTROL_ROWS = _K_MIXER_INV + 16
+# The thrust-and-rates sample's rows of its float64 scratch table (per block, per call):
+_S_ACTION = 0  #: 4: the vehicle's open-loop row (U1, p, q, r desired)
+_S_RUNNING = 4  #: 1.0 for a vehicle that moves this period
+_S_FIRST = 5  #: 1.0 at the vehicle's first sample (its rotors start at the command)
+_N_SCRATCH = 6
 
 
 class Turbulence(NamedTuple):
@@ -175,16 +191,20 @@ class Vehicles(NamedTuple):
     #: (blocks, N_CONSTANT_ROWS * len(ENV_BLOCK)) each block's parameters, constants and
     #: allocation matrices in its lanes, of x's float type (:func:`write_constants`)
     constants: np.ndarray
+    #: (blocks, N_CONTROL_ROWS * len(ENV_BLOCK)) float64: each block's gains, constants,
+    #: allocation matrices and their inverses in its lanes, which the thrust-and-rates
+    #: control sample reads (:func:`write_constants`)
+    control: np.ndarray
 
 
 @njit(cache=True, inline="always")
-def _mixer_of(constants, j, block):
-    """Lane j's allocation matrix (4 row tuples) from its block's constants."""
+def _matrix_lanes(table, at, j, block):
+    """Lane j's 4 x 4 matrix (4 row tuples) stored row by row from row ``at`` of ``table``."""
     return (
-        lane(constants, _C_MIXER, j, _FOUR, block),
-        lane(constants, _C_MIXER + 4, j, _FOUR, block),
-        lane(constants, _C_MIXER + 8, j, _FOUR, block),
-        lane(constants, _C_MIXER + 12, j, _FOUR, block),
+        lane(table, at, j, _FOUR, block),
+        lane(table, at + 4, j, _FOUR, block),
+        lane(table, at + 8, j, _FOUR, block),
+        lane(table, at + 12, j, _FOUR, block),
     )
 
 
@@ -260,7 +280,7 @@ def _vehicle_setup(model, inputs, v):
 class _RateSetup(NamedTuple):
     """The fields of a :class:`~quadsim.engine.kernels.FlightSetup` that the open-loop
     thrust-and-rates control sample reads (see the class for their meaning): what
-    :func:`_step_block`'s loop of that mode builds per vehicle in place of the whole setup."""
+    :func:`_rate_samples` builds per lane in place of the whole setup."""
 
     gains: tuple
     phys: tuple
@@ -282,16 +302,59 @@ def _rates_only(model, observing):
 
 
 @njit(cache=True, inline="always")
-def _rates_setup(model, inputs, v):
-    """Vehicle v's :class:`_RateSetup`, read as :func:`_vehicle_setup` reads its rows."""
-    phys = row(inputs.phys, v, _PHYS)
+def _rates_setup(model, control, j, block):
+    """Lane j's :class:`_RateSetup`, from its block's ``control`` constants (float64)."""
+    phys = lane(control, _K_PHYS, j, _PHYS, block)
     # Computed before the call: numba takes no control flow inside keyword arguments.
     lag = has_lag(model.rotors_model, phys)
     return _RateSetup(
-        gains=row(inputs.gains, v, _GAIN), phys=phys, mixer=_matrix(inputs.mixer, v),
-        mixer_inv=_matrix(inputs.mixer_inv, v), rotors_model=model.rotors_model, lag=lag,
-        gyroscopic=model.gyroscopic,
+        gains=lane(control, _K_GAIN, j, _GAIN, block), phys=phys,
+        mixer=_matrix_lanes(control, _K_MIXER, j, block),
+        mixer_inv=_matrix_lanes(control, _K_MIXER_INV, j, block),
+        rotors_model=model.rotors_model, lag=lag, gyroscopic=model.gyroscopic,
     )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _rate_samples(model, table, control, vehicles, period, lo, count, plant, block):
+    """The thrust-and-rates control sample of a block's vehicles, in its lanes: their states,
+    times, calm wind, rotor commands and status into ``table`` (as :func:`_store_sample`
+    writes them), from their block's ``control`` constants (:attr:`Vehicles.control`).
+
+    open_loop_inputs' thrust-and-rates branch, on the body rates alone: nothing else reads
+    this mode's measurement, which stays as placed (LLVM drops the Euler angles' arithmetic).
+    The vehicles' rows are first copied into the lanes (and the float64 actions into a
+    scratch table of their own), so that the sample's loop reads lanes only, has no branch
+    on vehicle data, and LLVM computes several vehicles per vector instruction (measured at
+    4096 vehicles in float32: the call's time without plant steps 0.65 of the loop of one
+    vehicle at a time; benchmarks/ab_env_kernel.py).
+    """
+    width = len(block)
+    x, sample, status, held = vehicles.x, vehicles.sample, vehicles.status, period.held
+    scratch = aligned_empty(_N_SCRATCH * width, np.float64)
+    for j in range(width):
+        v = lo + j if j < count else lo
+        k = sample[v]
+        table[_T_TIME * width + j] = k * period.h
+        store_lane(table, _T_WIND, j, _CALM, block)
+        store_lane(table, _T_X, j, row(x, v, plant), block)
+        store_lane(scratch, _S_ACTION, j, row(period.actions, v, _FOUR), block)
+        running = status[v] == layout.STATUS_OK and not held[v]
+        scratch[_S_RUNNING * width + j] = 1.0 if running else 0.0
+        scratch[_S_FIRST * width + j] = 1.0 if k == 0 else 0.0
+    for j in range(width):
+        setup = _rates_setup(model, control, j, block)
+        state = as_float64(lane(table, _T_X, j, plant, block))
+        u = thrust_rates_control(observe(state, _STATE), lane(scratch, _S_ACTION, j, _FOUR, block),
+                                 setup.gains)  # fmt: skip
+        bad, _, _, w_command = command_of(u, _FOUR, setup)
+        running = scratch[_S_RUNNING * width + j] != 0.0
+        code = layout.STATUS_NONFINITE if bad >= 0 else layout.STATUS_OK
+        table[_T_STATUS * width + j] = code if running else _NOT_MOVING
+        # command_rotors tells the first sample (k == 0) from the others, the time apart.
+        k = 0 if scratch[_S_FIRST * width + j] != 0.0 else 1
+        store_lane(table, _T_X, j, command_rotors(state, w_command, setup, k), block)
+        store_lane(table, _T_COMMAND, j, u + w_command, block)
 
 
 @njit(cache=True, inline="always")
@@ -321,34 +384,42 @@ def _store_sample(table, j, block, running, bad, t, state, command):
     store_lane(table, _T_COMMAND, j, command, block)
 
 
-def constants_table(size: int, dtype) -> np.ndarray:
-    """An empty :attr:`Vehicles.constants` for ``size`` vehicles of float type ``dtype``,
-    its rows on cache lines (fill it with :func:`write_constants`)."""
+def constants_tables(size: int, dtype) -> tuple[np.ndarray, np.ndarray]:
+    """An empty :attr:`Vehicles.constants` for ``size`` vehicles of float type ``dtype`` and
+    an empty :attr:`Vehicles.control`, their rows on cache lines (fill them with
+    :func:`write_constants`)."""
     blocks = (size + len(ENV_BLOCK) - 1) // len(ENV_BLOCK)
-    return aligned_zeros((blocks, N_CONSTANT_ROWS * len(ENV_BLOCK)), dtype)
+    return (aligned_zeros((blocks, N_CONSTANT_ROWS * len(ENV_BLOCK)), dtype),
+            aligned_zeros((blocks, N_CONTROL_ROWS * len(ENV_BLOCK)), np.float64))  # fmt: skip
 
 
 @njit(cache=True)
-def write_constants(constants, inputs, rows):
+def write_constants(constants, control, inputs, rows):
     """Write the parameters, constants and allocation matrices of vehicles ``rows`` (their
     rows of ``inputs``, a :class:`~quadsim.engine.inputs.FlightInputs`) into their lanes of
-    ``constants`` (:attr:`Vehicles.constants`), in its float type. A block's first vehicle
-    fills the lanes past the last vehicle too: they fly a copy of it (:func:`_step_block`)."""
+    ``constants`` (:attr:`Vehicles.constants`), in its float type, and their gains,
+    constants, allocation matrices and inverses into their lanes of ``control``
+    (:attr:`Vehicles.control`). A block's first vehicle fills the lanes past the last
+    vehicle too: they fly a copy of it (:func:`_step_block`)."""
     width = len(ENV_BLOCK)
     for i in range(rows.size):
         v = rows[i]
         b, j = v // width, v % width
         count = min(width, inputs.par.shape[0] - b * width)
-        table = constants[b]
+        table, gains = constants[b], control[b]
         par, phys = row(inputs.par, v, _PARAM), row(inputs.phys, v, _PHYS)
-        mixer = _matrix(inputs.mixer, v)
+        mixer, mixer_inv = _matrix(inputs.mixer, v), _matrix(inputs.mixer_inv, v)
         # Lane j, and for a block's first vehicle the lanes past the block's last vehicle.
         for lane_j in range(j, width if j == 0 else j + 1):
             if lane_j == j or lane_j >= count:
                 store_lane(table, _C_PAR, lane_j, par, ENV_BLOCK)
                 store_lane(table, _C_PHYS, lane_j, phys, ENV_BLOCK)
+                store_lane(gains, _K_GAIN, lane_j, row(inputs.gains, v, _GAIN), ENV_BLOCK)
+                store_lane(gains, _K_PHYS, lane_j, phys, ENV_BLOCK)
                 for r in range(4):
                     store_lane(table, _C_MIXER + 4 * r, lane_j, mixer[r], ENV_BLOCK)
+                    store_lane(gains, _K_MIXER + 4 * r, lane_j, mixer[r], ENV_BLOCK)
+                    store_lane(gains, _K_MIXER_INV + 4 * r, lane_j, mixer_inv[r], ENV_BLOCK)
 
 
 @njit(cache=True)
@@ -417,8 +488,9 @@ def _plant_steps(table, constants, plant, integrator, options, ground, h, subste
             phys = lane(constants, _C_PHYS, j, _PHYS, block)
             command = lane(table, _T_COMMAND, j, _EIGHT, block)
             vehicle = PlantStep(
-                par=par, phys=phys, options=options, mixer=_mixer_of(constants, j, block),
-                integrator=integrator, general=GENERAL,
+                par=par, phys=phys, options=options,
+                mixer=_matrix_lanes(constants, _C_MIXER, j, block), integrator=integrator,
+                general=GENERAL,
             )  # fmt: skip
             stepped = advance_plant(state, t, h_plant, command, wind, vehicle,
                                     plant_derivative_inlined)  # fmt: skip
@@ -469,22 +541,9 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
     if rates:
         # The default action mode's control sample: the general one below, the same
         # functions, with only what a thrust-and-rates flight without sensor noise reads
-        # (a setup of 7 fields, not 25, and no controller's code): with the wind apart,
-        # three quarters of the general sample's time (benchmarks/ab_env_kernel.py).
-        for j in range(width):
-            v = lo + j if j < count else lo
-            k = sample[v]
-            setup = _rates_setup(model, inputs, v)
-            state = as_float64(row(x, v, plant))
-            running = status[v] == layout.STATUS_OK and not held[v]
-            # open_loop_inputs' thrust-and-rates branch, on the body rates alone: nothing
-            # else reads this mode's measurement, which stays as placed, and LLVM then
-            # drops the Euler angles' arithmetic (the sample took 0.78 of the time).
-            measured = observe(state, row(measured_out, v, _STATE))
-            u = thrust_rates_control(measured, row(actions, v, _FOUR), setup.gains)
-            bad, _, _, w_command = command_of(u, _FOUR, setup)
-            _store_sample(table, j, block, running, bad, k * h,
-                          command_rotors(state, w_command, setup, k), u + w_command)  # fmt: skip
+        # (a setup of 7 fields, not 25, and no controller's code), in lanes.
+        _rate_samples(model, table, vehicles.control[lo // width], vehicles, period, lo, count,
+                      plant, block)  # fmt: skip
     for j in range(0 if rates else width):
         v = lo + j if j < count else lo
         k = sample[v]
@@ -594,7 +653,7 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
     gusty, dryden, gust, keys = turbulence.on, turbulence.dryden, turbulence.gust, turbulence.keys
     h, substeps, actions, held = period.h, period.substeps, period.actions, period.held
     x, measured, sample, status = vehicles.x, vehicles.measured, vehicles.sample, vehicles.status
-    memory, constants = vehicles.memory, vehicles.constants
+    memory, constants, control = vehicles.memory, vehicles.constants, vehicles.control
     (seeds, sensor_state, readings, history, nominal, covariance, work, imu_held, score, flown,
      position, no_log) = fields_of(onboard)  # fmt: skip
     blocks = constants.shape[0]  # one row per block of ENV_BLOCK vehicles (constants_table)
@@ -606,7 +665,7 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
             Turbulence(on=gusty, dryden=dryden, gust=gust, keys=keys),
             Period(h=h, substeps=substeps, actions=actions, held=held),
             Vehicles(x=x, measured=measured, sample=sample, status=status, memory=memory,
-                     constants=constants),
+                     constants=constants, control=control),
             in_block(observing, seeds, sensor_state, readings, history, nominal, covariance, work,
                      imu_held, score, flown, position, no_log),
             lo, count, ENV_BLOCK,

@@ -26,10 +26,11 @@ from quadsim._jit.rng import stream_key
 from quadsim.control import registry
 from quadsim.engine.env_kernel import (
     N_CONSTANT_ROWS,
+    N_CONTROL_ROWS,
     Period,
     Turbulence,
     Vehicles,
-    constants_table,
+    constants_tables,
     start_gusts,
     step_envs,
     write_actions,
@@ -143,8 +144,8 @@ def vehicle_memory(arrays: FlightArrays, steps: int) -> int:
     """Bytes a :class:`Fleet` holds per vehicle: the flight's per-vehicle arrays, repeated
     once per vehicle (:data:`quadsim.engine.inputs.PER_FLIGHT` and the ``steps`` setpoint
     amplitudes), and the fleet's own rows (states, measurements, turbulence filter and
-    key, sample, status, action rows and maps, hover speed, the constants in the kernel's
-    lanes).
+    key, sample, status, action rows and maps, hover speed, the constants and control
+    constants in the kernel's lanes).
 
     Parameters
     ----------
@@ -156,8 +157,10 @@ def vehicle_memory(arrays: FlightArrays, steps: int) -> int:
     repeated = sum(getattr(arrays, name).nbytes for name in PER_FLIGHT) + 8 * steps
     state = arrays.x0.nbytes + arrays.initial_euler.nbytes
     # gust (6), gust key, sample, status, open-loop row (4), held flag, hover speed,
-    # offset and scale (4 each), controller memory: 8-byte numbers but the flag.
-    own = 8 * (6 + 1 + 1 + 1 + 4 + 1 + 4 + 4 + layout.N_CONTROLLER_STATE + N_CONSTANT_ROWS) + 1
+    # offset and scale (4 each), controller memory, the lanes' constants and control
+    # constants: 8-byte numbers but the flag.
+    own = 8 * (6 + 1 + 1 + 1 + 4 + 1 + 4 + 4 + layout.N_CONTROLLER_STATE + N_CONSTANT_ROWS
+               + N_CONTROL_ROWS) + 1  # fmt: skip
     return repeated + state + own
 
 
@@ -327,10 +330,11 @@ class Fleet:
         # by entry, from its own arrays.
         self._hover_speeds = np.empty(size)
         self._offset, self._scale = np.empty((size, 4)), np.empty((size, 4))
-        #: The vehicles' parameters, constants and mixers in the kernel's lanes (written
-        #: here and by set_parameters; Vehicles.constants)
-        self._constants = constants_table(size, PRECISIONS[precision])
-        write_constants(self._constants, self._inputs, np.arange(size))
+        #: The vehicles' parameters, constants and mixers in the kernel's lanes, and what
+        #: their control sample reads (written here and by set_parameters; Vehicles.constants
+        #: and Vehicles.control)
+        self._constants, self._control = constants_tables(size, PRECISIONS[precision])
+        write_constants(self._constants, self._control, self._inputs, np.arange(size))
         self._vehicle_constants(np.arange(size))
         #: The scenario's vehicle's hover speed (rad/s); set_parameters gives a vehicle its own.
         self.hover_speed = float(self._hover_speeds[0])
@@ -428,7 +432,8 @@ class Fleet:
         gives them): from their next step on they fly them."""
         for name in PER_FLIGHT:
             getattr(self._batch, name)[rows] = getattr(inputs, name)
-        write_constants(self._constants, self._inputs, np.asarray(rows, dtype=np.int64))
+        write_constants(self._constants, self._control, self._inputs,
+                        np.asarray(rows, dtype=np.int64))  # fmt: skip
         self._vehicle_constants(rows)
 
     def measure_with_sensors(self) -> None:
@@ -494,7 +499,7 @@ class Fleet:
             ),
             Vehicles(
                 x=self.x, measured=self.measured, sample=self.sample, status=self.status,
-                memory=self.memory, constants=self._constants,
+                memory=self.memory, constants=self._constants, control=self._control,
             ),
             # None for the truth: a bundle passed is typed field by field at every call.
             self.onboard if self.observation != "truth" else None,
