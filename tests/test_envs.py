@@ -585,6 +585,38 @@ def test_the_reward_of_a_known_state_is_the_documented_formula():
     assert episodes.terminated[0] and episodes.reward[0] == 0.0
 
 
+#: One change of the known state per documented termination (docs/rl.md, envs/observe.py):
+#: (plant state index or "status", value). The box of Hover is (-3, -3, 0) .. (3, 3, 4) m;
+#: speed and spin beyond 20 m/s and 50 rad/s; a non-finite state; a stopped vehicle.
+ENDINGS = {
+    "below the box": (2, -0.01),
+    "above the box": (2, 4.01),
+    "beyond the box in x": (0, 3.01),
+    "beyond the box in -y": (1, -3.01),
+    "faster than 20 m/s in z": (5, -20.5),
+    "spinning faster than 50 rad/s in yaw": (12, 50.5),
+    "a non-finite rotor speed": (16, math.nan),
+    "landed": ("status", layout.STATUS_LANDED),
+}
+
+
+@pytest.mark.parametrize("ending", ENDINGS)
+def test_each_documented_ending_terminates_with_reward_0(ending):
+    env = QuadsimEnv("Hover")
+    env.reset(seed=0)
+    _place_known_state(env)
+    episodes = env.unwrapped._episodes
+    episodes._observe()
+    assert not episodes.terminated[0] and episodes.reward[0] > 0.0
+    index, value = ENDINGS[ending]
+    if index == "status":
+        env.fleet.status[0] = value
+    else:
+        env.fleet.x[0, index] = value
+    episodes._observe()
+    assert episodes.terminated[0] and episodes.reward[0] == 0.0
+
+
 def test_the_reward_of_a_step_is_the_formula_of_the_state_it_ends_in():
     env = QuadsimEnv("Hover")
     env.reset(seed=3)

@@ -441,11 +441,12 @@ def actions_within(actions):
     """Whether every entry of the normalised ``actions`` (N, 4) is finite and within
     [-1, 1] up to :data:`ACTION_SLACK` (one pass, no array made)."""
     bound = 1.0 + ACTION_SLACK
+    within = True
+    # Without a branch per entry (& for and), so that LLVM vectorises the loop.
     for v in range(actions.shape[0]):
         for i in range(actions.shape[1]):
-            if not abs(actions[v, i]) <= bound:  # NaN fails it too
-                return False
-    return True
+            within &= abs(actions[v, i]) <= bound  # NaN fails it too
+    return within
 
 
 @njit(cache=True)
@@ -455,9 +456,11 @@ def write_actions(actions, held, offset, scale, normalised, rows):
     ``rows`` is ``offset + scale * normalised`` (its own action map), in place."""
     for v in range(actions.shape[0]):
         for i in range(4):
-            if not held[v]:
-                normalised[v, i] = min(max(float(actions[v, i]), -1.0), 1.0)
-            rows[v, i] = offset[v, i] + scale[v, i] * normalised[v, i]
+            # Chosen, not branched on, so that LLVM vectorises the loop.
+            taken = min(max(float(actions[v, i]), -1.0), 1.0)
+            value = normalised[v, i] if held[v] else taken
+            normalised[v, i] = value
+            rows[v, i] = offset[v, i] + scale[v, i] * value
 
 
 @njit(cache=True, error_model="numpy")

@@ -131,10 +131,12 @@ def observe_fleet(x, euler, matrix, observing, readings, position, nominal, flow
         ep = (row[0] - target[v, 0], row[1] - target[v, 1], row[2] - target[v, 2])
         ev = (row[3] - target_velocity[v, 0], row[4] - target_velocity[v, 1],
               row[5] - target_velocity[v, 2])  # fmt: skip
+        # The flags are combined with | and &, not or and and: without a branch per
+        # entry the loop took 0.9 of the time (at 4096 vehicles).
         fast = False
         for i in range(3):
-            fast = fast or abs(ep[i]) > MAX_DISTANCE or abs(ev[i]) > MAX_SPEED
-            fast = fast or abs(rates[i]) > MAX_SPIN
+            fast |= (abs(ep[i]) > MAX_DISTANCE) | (abs(ev[i]) > MAX_SPEED)
+            fast |= abs(rates[i]) > MAX_SPIN
         if observing == _IMU:
             _observe_imu(obs, v, readings, position, target, previous_action)
         else:
@@ -176,10 +178,10 @@ def observe_fleet(x, euler, matrix, observing, readings, position, nominal, flow
         outside = False
         finite = True
         for i in range(3):
-            outside = outside or row[i] < box_low[i] or row[i] > box_high[i]
+            outside |= (row[i] < box_low[i]) | (row[i] > box_high[i])
         for i in range(x.shape[1]):
-            finite = finite and math.isfinite(row[i])
-        done = status[v] != layout.STATUS_OK or outside or fast or not finite
+            finite &= math.isfinite(row[i])
+        done = (status[v] != layout.STATUS_OK) | outside | fast | (not finite)
         terminated[v] = done
         distance = math.sqrt(ep[0] ** 2 + ep[1] ** 2 + ep[2] ** 2)
         speed = math.sqrt(ev[0] ** 2 + ev[1] ** 2 + ev[2] ** 2)
