@@ -600,21 +600,20 @@ ENDINGS = {
 }
 
 
-@pytest.mark.parametrize("ending", ENDINGS)
-def test_each_documented_ending_terminates_with_reward_0(ending):
-    env = QuadsimEnv("Hover")
-    env.reset(seed=0)
-    _place_known_state(env)
+def test_each_documented_ending_terminates_with_reward_0():
+    env = QuadsimEnv("Hover")  # one environment for all (each takes a second to make)
     episodes = env.unwrapped._episodes
-    episodes._observe()
-    assert not episodes.terminated[0] and episodes.reward[0] > 0.0
-    index, value = ENDINGS[ending]
-    if index == "status":
-        env.fleet.status[0] = value
-    else:
-        env.fleet.x[0, index] = value
-    episodes._observe()
-    assert episodes.terminated[0] and episodes.reward[0] == 0.0
+    for ending, (index, value) in ENDINGS.items():
+        env.reset(seed=0)
+        _place_known_state(env)
+        episodes._observe()
+        assert not episodes.terminated[0] and episodes.reward[0] > 0.0, ending
+        if index == "status":
+            env.fleet.status[0] = value
+        else:
+            env.fleet.x[0, index] = value
+        episodes._observe()
+        assert episodes.terminated[0] and episodes.reward[0] == 0.0, ending
 
 
 def test_the_reward_of_a_step_is_the_formula_of_the_state_it_ends_in():

@@ -101,6 +101,7 @@ from quadsim.engine.kernels import (
 )
 from quadsim.engine.plant import PlantStep, finish_step, observe, plant_derivative_inlined
 from quadsim.engine.vector_width import aligned_empty, aligned_zeros
+from quadsim.physics.dynamics import quaternion_from_euler
 from quadsim.physics.ground import CONTACT_LANDED, CONTACT_NONE, ground_contact
 from quadsim.physics.wind import deterministic_wind, dryden_initial, dryden_output, dryden_step
 
@@ -420,6 +421,40 @@ def write_constants(constants, control, inputs, rows):
                     store_lane(table, _C_MIXER + 4 * r, lane_j, mixer[r], ENV_BLOCK)
                     store_lane(gains, _K_MIXER + 4 * r, lane_j, mixer[r], ENV_BLOCK)
                     store_lane(gains, _K_MIXER_INV + 4 * r, lane_j, mixer_inv[r], ENV_BLOCK)
+
+
+@njit(cache=True)
+def place_states(rows, states, rotor_speeds, vehicles):
+    """Vehicles ``rows`` (indices) of ``vehicles`` (:class:`Vehicles`; its x, measured, memory,
+    sample and status are written) at sample 0 in the Euler-angle ``states`` (len(rows), 12,
+    layout.STATE_NAMES), their rotors at ``rotor_speeds`` (len(rows),; rad/s), the controller's
+    memory cleared, status OK. One compiled pass: a restart of a few vehicles at most steps
+    of training took a dozen numpy calls here (the quaternion body's state from the Euler
+    angles, quadsim.physics.dynamics.quaternion_from_euler)."""
+    x = vehicles.x
+    euler = x.shape[1] == N_STATE + 4  # the Euler-angle body: its 12 entries, then the rotors
+    for i in range(rows.size):
+        v = rows[i]
+        for c in range(6):
+            x[v, c] = states[i, c]
+        if euler:
+            for c in range(6, N_STATE):
+                x[v, c] = states[i, c]
+        else:
+            q = quaternion_from_euler(states[i, layout.PHI], states[i, layout.THETA],
+                                      states[i, layout.PSI])  # fmt: skip
+            for c in range(4):
+                x[v, layout.QP_QW + c] = q[c]
+            for c in range(3):
+                x[v, layout.QP_P + c] = states[i, layout.P + c]
+        for c in range(x.shape[1] - 4, x.shape[1]):
+            x[v, c] = rotor_speeds[i]
+        for c in range(N_STATE):
+            vehicles.measured[v, c] = states[i, c]
+        for c in range(vehicles.memory.shape[1]):
+            vehicles.memory[v, c] = 0.0
+        vehicles.sample[v] = 0
+        vehicles.status[v] = layout.STATUS_OK
 
 
 @njit(cache=True)

@@ -31,6 +31,7 @@ from quadsim.engine.env_kernel import (
     Turbulence,
     Vehicles,
     constants_tables,
+    place_states,
     start_gusts,
     step_envs,
     write_actions,
@@ -44,7 +45,7 @@ from quadsim.engine.env_onboard import (
     start_onboard,
 )
 from quadsim.engine.inputs import PER_FLIGHT, inputs_of
-from quadsim.engine.kernels import fly_euler, quaternions_of_euler_angles, switch_tag
+from quadsim.engine.kernels import fly_euler, switch_tag
 from quadsim.physics.sensors import DECIMATION, DELAY, FITTED, SLOTS, history_rows
 from quadsim.physics.wind import (
     TURBULENCE_STREAM,
@@ -335,6 +336,11 @@ class Fleet:
         #: and Vehicles.control)
         self._constants, self._control = constants_tables(size, PRECISIONS[precision])
         write_constants(self._constants, self._control, self._inputs, np.arange(size))
+        # The arrays above, bundled once: the fleet never replaces them.
+        self._vehicles = Vehicles(
+            x=self.x, measured=self.measured, sample=self.sample, status=self.status,
+            memory=self.memory, constants=self._constants, control=self._control,
+        )  # fmt: skip
         self._vehicle_constants(np.arange(size))
         #: The scenario's vehicle's hover speed (rad/s); set_parameters gives a vehicle its own.
         self.hover_speed = float(self._hover_speeds[0])
@@ -384,20 +390,9 @@ class Fleet:
             seeds = rows if seeds is None else np.asarray(seeds, dtype=np.int64)
             self._gust_keys[rows] = [stream_key(np.uint64(s), TURBULENCE_STREAM) for s in seeds]
             start_gusts(self._turbulence.dryden[3], self._gust_keys, rows, self.gust)
-        states = np.asarray(states, dtype=float).reshape(rows.size, layout.N_STATE)
-        rotors = self._hover_speeds[rows, None] if self.rotors_model else 0.0
-        if self.euler:
-            body = states
-        else:
-            body = np.concatenate(
-                (states[:, :6], quaternions_of_euler_angles(states), states[:, 9:]), axis=1
-            )
-        self.x[rows, : body.shape[1]] = body
-        self.x[rows, body.shape[1] :] = rotors
-        self.measured[rows] = states
-        self.memory[rows] = 0.0
-        self.sample[rows] = 0
-        self.status[rows] = layout.STATUS_OK
+        states = np.ascontiguousarray(states, dtype=float).reshape(rows.size, layout.N_STATE)
+        rotors = self._hover_speeds[rows] if self.rotors_model else np.zeros(rows.size)
+        place_states(rows, states, rotors, self._vehicles)
         if self.observation != "truth":
             self._start_onboard(rows, states, sensor_seeds)
 
@@ -497,10 +492,7 @@ class Fleet:
                 h=self.dt, substeps=self.substeps, actions=self._rows,
                 held=self._none_held if held is None else held,
             ),
-            Vehicles(
-                x=self.x, measured=self.measured, sample=self.sample, status=self.status,
-                memory=self.memory, constants=self._constants, control=self._control,
-            ),
+            self._vehicles,
             # None for the truth: a bundle passed is typed field by field at every call.
             self.onboard if self.observation != "truth" else None,
         )  # fmt: skip
