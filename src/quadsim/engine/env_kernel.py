@@ -407,7 +407,7 @@ def write_constants(constants, control, inputs, rows):
         v = rows[i]
         b, j = v // width, v % width
         count = min(width, inputs.par.shape[0] - b * width)
-        table, gains = constants[b], control[b]
+        table, kept = constants[b], control[b]
         par, phys = row(inputs.par, v, _PARAM), row(inputs.phys, v, _PHYS)
         mixer, mixer_inv = _matrix(inputs.mixer, v), _matrix(inputs.mixer_inv, v)
         # Lane j, and for a block's first vehicle the lanes past the block's last vehicle.
@@ -415,12 +415,12 @@ def write_constants(constants, control, inputs, rows):
             if lane_j == j or lane_j >= count:
                 store_lane(table, _C_PAR, lane_j, par, ENV_BLOCK)
                 store_lane(table, _C_PHYS, lane_j, phys, ENV_BLOCK)
-                store_lane(gains, _K_GAIN, lane_j, row(inputs.gains, v, _GAIN), ENV_BLOCK)
-                store_lane(gains, _K_PHYS, lane_j, phys, ENV_BLOCK)
+                store_lane(kept, _K_GAIN, lane_j, row(inputs.gains, v, _GAIN), ENV_BLOCK)
+                store_lane(kept, _K_PHYS, lane_j, phys, ENV_BLOCK)
                 for r in range(4):
                     store_lane(table, _C_MIXER + 4 * r, lane_j, mixer[r], ENV_BLOCK)
-                    store_lane(gains, _K_MIXER + 4 * r, lane_j, mixer[r], ENV_BLOCK)
-                    store_lane(gains, _K_MIXER_INV + 4 * r, lane_j, mixer_inv[r], ENV_BLOCK)
+                    store_lane(kept, _K_MIXER + 4 * r, lane_j, mixer[r], ENV_BLOCK)
+                    store_lane(kept, _K_MIXER_INV + 4 * r, lane_j, mixer_inv[r], ENV_BLOCK)
 
 
 @njit(cache=True)
