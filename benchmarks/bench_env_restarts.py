@@ -16,8 +16,6 @@ Run: ``python benchmarks/bench_env_restarts.py [--sizes 64 4096] [--precision fl
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import numpy as np
 
@@ -27,15 +25,7 @@ except ImportError:  # pragma: no cover - a one-line message for the missing ext
     raise SystemExit("bench_env_restarts needs the rl extra: pip install 'quadsim[rl]'") from None
 
 import quadsim.envs  # noqa: F401  (registers the tasks)
-
-
-def _median_seconds(run, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        run()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+from timing import median_seconds
 
 
 def restart_figures(n: int, precision: str, repeats: int) -> tuple[float, float]:
@@ -54,8 +44,8 @@ def restart_figures(n: int, precision: str, repeats: int) -> tuple[float, float]
                 generator.integers(0, 2**63)
 
     episodes._start(rows)  # compiled once before timing
-    restart = _median_seconds(lambda: episodes._start(rows), repeats)
-    baseline = _median_seconds(python_draws, repeats)
+    restart = median_seconds(lambda: episodes._start(rows), repeats)
+    baseline = median_seconds(python_draws, repeats)
     envs.close()
     return restart, baseline
 
@@ -77,7 +67,7 @@ def short_episode_rate(n: int, precision: str, steps: int, repeats: int) -> tupl
 
     run()  # compiled, and the episodes desynchronised, before timing
     ended[0] = 0
-    seconds = _median_seconds(run, repeats)
+    seconds = median_seconds(run, repeats)
     envs.close()
     return n * steps / seconds, ended[0] / (steps * repeats)
 

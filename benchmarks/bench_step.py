@@ -29,10 +29,10 @@ from __future__ import annotations
 
 import argparse
 import os
-import statistics
-import time
 
 import numpy as np
+
+from timing import median_seconds
 
 PERIOD = 0.01  #: s per step() call
 
@@ -55,17 +55,6 @@ def runs(vehicles: int, seconds: float, rotors: bool) -> list:
                            source="bench", name="bench")
         for m in np.linspace(0.8, 1.2, vehicles) * mass
     ]  # fmt: skip
-
-
-def median_seconds(action, repeats: int) -> float:
-    """Median wall time of ``action()`` after one untimed call (compile or cache load)."""
-    action()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        action()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def stepped(flights, commands: str = "controller"):
@@ -114,12 +103,14 @@ def main() -> None:
         packed = BatchInputs.from_flights(
             [(flight_arrays(f.preset, f.scenario, f.options), f.scenario) for f in flights]
         )
-        whole = median_seconds(lambda packed=packed: packed.fly(workers=threads), args.repeats)
-        stepping = median_seconds(stepped(flights), args.repeats)
+        whole = median_seconds(
+            lambda packed=packed: packed.fly(workers=threads), args.repeats, warm_up=True
+        )
+        stepping = median_seconds(stepped(flights), args.repeats, warm_up=True)
         rows.append((f"{label}, whole flight, one call", whole, whole))
         rows.append((f"{label}, stepped by {PERIOD * 1e3:g} ms", stepping, whole))
         if rotors:
-            commanded = median_seconds(stepped(flights, "rotor_speeds"), args.repeats)
+            commanded = median_seconds(stepped(flights, "rotor_speeds"), args.repeats, warm_up=True)
             rows.append((f"{label}, rotor speeds from NumPy", commanded, whole))
 
     print(f"machine: {os.cpu_count()} cores, numba {numba.__version__}, "

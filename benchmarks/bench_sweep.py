@@ -25,10 +25,10 @@ Prints medians and ratios; asserts nothing.
 from __future__ import annotations
 
 import argparse
-import statistics
 import tempfile
-import time
 from pathlib import Path
+
+from timing import median_seconds
 
 SEED_SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "seed.toml"
 
@@ -53,16 +53,6 @@ figures = false
     return path
 
 
-def median_time(function, repeats: int) -> float:
-    """Median seconds of ``function()`` over ``repeats`` calls."""
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--flights", type=int, default=16384)
@@ -80,7 +70,7 @@ def main() -> None:
         spec = load_sweep(write_spec(Path(folder), args.flights, args.chunk_size))
         run_chunk(spec, 0)  # compile or load the loops from the cache
         counter = iter(range(10**9))
-        sweep = median_time(lambda: run_sweep(spec, Path(folder) / f"out{next(counter)}"),
+        sweep = median_seconds(lambda: run_sweep(spec, Path(folder) / f"out{next(counter)}"),
                             args.repeats)  # fmt: skip
 
         start, stop = spec.chunk_bounds(0)
@@ -90,13 +80,13 @@ def main() -> None:
             return [flight_run_spec(spec, flight_overrides(spec, values, row), start + row)
                     for row in range(stop - start)]  # fmt: skip
 
-        loader = median_time(build, args.repeats)
-        varied = median_time(lambda: chunk_inputs(spec, start, stop, values), args.repeats)
+        loader = median_seconds(build, args.repeats)
+        varied = median_seconds(lambda: chunk_inputs(spec, start, stop, values), args.repeats)
         runs = build()
         inputs = BatchInputs.from_flights(
             [(flight_arrays(run.preset, run.scenario, run.options), run.scenario) for run in runs]
         )
-        loop = median_time(inputs.fly, args.repeats)
+        loop = median_seconds(inputs.fly, args.repeats)
 
     steps = inputs.n - 1
     chunk = stop - start

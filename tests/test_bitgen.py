@@ -75,13 +75,14 @@ def test_a_mass_restart_draws_what_single_environments_draw():
     assert not np.array_equal(obs, np.array(starts))
 
 
-def test_the_restart_benchmark_runs_and_counts_restarts():
+def test_the_restart_benchmark_runs_and_counts_restarts(monkeypatch):
     # benchmarks/bench_env_restarts.py reaches into the episodes: a change there must not
     # leave it broken. Random actions crash vehicles, so some restart at most steps.
     import importlib.util
     from pathlib import Path
 
     path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_env_restarts.py"
+    monkeypatch.syspath_prepend(str(path.parent))  # as Python runs it: its folder on the path
     spec = importlib.util.spec_from_file_location("bench_env_restarts", path)
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
