@@ -8,7 +8,8 @@ plant steps of 1 ms per env step, with actions drawn around the hover action
 ``--steps`` steps:
 
 * ``native``: ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``,
-  every vehicle stepped in one compiled call, observations and rewards in another;
+  every vehicle stepped and observed (observations, rewards, terminations) in one
+  compiled call;
 * ``sync``: Gymnasium's ``SyncVectorEnv`` of the single environment (one Python
   ``step`` per vehicle), the baseline, measured in the same run;
 * ``rotorpy``: RotorPy 3.0's batched ``QuadrotorEnv`` where it installs. It is not a
@@ -20,9 +21,9 @@ Both precisions of the native env (``precision="float64"``, the default, and
 over sync and float32 over float64 at the same N. ``--split`` adds, for the native
 env at each N and precision, where one env step's time goes (:func:`split`): the compiled control
 samples, the compiled plant steps, the compiled observation (with the reward and the
-terminations) and the Python around them. The peers (crazyflow, PyFlyt) are measured in
-the same run by the sibling ``bench_env_peers.py``. ``--observation imu`` or ``estimate``
-observes the vehicle's onboard sensors or the ESKF's estimate (docs/rl.md): the
+terminations; in the same call) and the Python around them. The peers (crazyflow, PyFlyt)
+are measured in the same run by the sibling ``bench_env_peers.py``. ``--observation imu``
+or ``estimate`` observes the vehicle's onboard sensors or the ESKF's estimate (docs/rl.md): the
 Crazyflie's own IMU (its BMI088 preset) at the control rate and motion capture at
 100 Hz (:data:`SENSORS`). Usage::
 
@@ -100,41 +101,46 @@ def split(n: int, steps: int, repeats: int, observation: str = "truth",
           precision: str = "float64") -> dict:  # fmt: skip
     """Seconds per env step of the native env at ``n`` vehicles, by part (medians).
 
-    The fleet's compiled step (``Fleet.advance``: one control sample and ``substeps`` plant
-    steps of every vehicle) and the compiled observation (``Episodes._observe_now``) are timed
-    call by call inside ``envs.step``; the rest of ``envs.step`` is Python. The fleet's
-    step is timed again with one plant step per period (``substeps = 1``, the same control
-    sample): the plant's share is the difference scaled to ``substeps`` steps, and the
-    control's the remainder. Timing only: a period of one plant step flies another flight.
+    The fleet's compiled step (``Fleet.advance``: one control sample, ``substeps`` plant
+    steps and the observation of every vehicle) is timed call by call inside ``envs.step``;
+    the rest of ``envs.step`` is Python. The fleet's step is timed again with one plant step
+    per period (``substeps = 1``, the same control sample): the plant's share is the
+    difference scaled to ``substeps`` steps. It is timed a third time with the observation
+    off (``Seen.on``), whose share is the difference; the control's is the remainder.
+    Timing only: a period of one plant step flies another flight, and a step that does not
+    observe ends no episode.
     """
     envs = native(n, observation, precision)
     episodes = envs.unwrapped._episodes
     fleet = episodes.fleet
     fleet.advance = _Timed(fleet.advance)
-    episodes._observe_now = _Timed(episodes._observe_now)
     actions = actions_for(envs, steps)
-    substeps = fleet.substeps
+    substeps, seen = fleet.substeps, fleet.seen
 
-    def run(plant_steps: int) -> tuple[float, float, float]:
+    def run(plant_steps: int, observing: bool = True) -> tuple[float, float]:
         fleet.substeps = plant_steps
+        fleet.seen = seen._replace(on=observing)
         envs.reset(seed=0)
         for k in range(min(steps, 5)):
             envs.step(actions[k])
-        fleet.advance.seconds = episodes._observe_now.seconds = 0.0
+        fleet.advance.seconds = 0.0
         start = time.perf_counter()
         for k in range(steps):
             envs.step(actions[k])
         whole = time.perf_counter() - start
-        return whole / steps, fleet.advance.seconds / steps, episodes._observe_now.seconds / steps
+        fleet.substeps, fleet.seen = substeps, seen
+        return whole / steps, fleet.advance.seconds / steps
 
-    # In alternating rounds, so that a change of the machine's load shifts both alike.
-    rounds = [(run(substeps), run(1)) for _ in range(repeats)]
-    whole, stepped, observed = (statistics.median(part) for part in
-                                zip(*(full for full, _ in rounds), strict=True))  # fmt: skip
-    stepped_once = statistics.median(one[1] for _, one in rounds)
+    # In alternating rounds, so that a change of the machine's load shifts all alike.
+    rounds = [(run(substeps), run(1), run(substeps, observing=False)) for _ in range(repeats)]
+    whole, stepped = (statistics.median(part) for part in
+                      zip(*(full for full, _, _ in rounds), strict=True))  # fmt: skip
+    stepped_once = statistics.median(one[1] for _, one, _ in rounds)
+    unobserved = statistics.median(blind[1] for _, _, blind in rounds)
     plant = (stepped - stepped_once) * substeps / (substeps - 1)
-    return {"whole": whole, "control": stepped - plant, "plant": plant, "observation": observed,
-            "python": whole - stepped - observed}  # fmt: skip
+    observed = stepped - unobserved
+    return {"whole": whole, "control": stepped - plant - observed, "plant": plant,
+            "observation": observed, "python": whole - stepped}  # fmt: skip
 
 
 def _keywords(observation: str) -> dict:

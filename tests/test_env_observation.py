@@ -24,8 +24,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from quadsim._jit import layout
+from quadsim.engine.env_observe import observe_fleet
 from quadsim.envs.environments import QuadsimEnv, QuadsimVectorEnv
-from quadsim.envs.observe import observe_fleet
 from quadsim.physics.sensors import L_ACCEL, L_GYRO
 
 G = 9.81
@@ -71,14 +71,13 @@ def _truth_observation(env) -> np.ndarray:
     observing the truth)."""
     episodes = env.unwrapped._episodes
     fleet = episodes.fleet
+    seen = fleet.seen
     obs = np.zeros_like(episodes.obs)
-    onboard = fleet.onboard
     observe_fleet(
-        fleet.x, fleet.euler, episodes.attitude == "matrix", 0, onboard.readings,
-        onboard.position, onboard.nominal, onboard.flown_on, episodes.target,
-        episodes.target_velocity, episodes.action, fleet.status, episodes._box[0],
-        episodes._box[1], episodes._scales, obs,
-        np.zeros(fleet.size), np.zeros(fleet.size, dtype=bool),
+        fleet.x, fleet.euler, episodes.attitude == "matrix", 0, seen.readings, seen.position,
+        seen.nominal, seen.flown, episodes.target, episodes.target_velocity, episodes.action,
+        fleet.status, seen.box_low, seen.box_high, seen.scales, obs, np.zeros(fleet.size),
+        np.zeros(fleet.size, dtype=bool),
     )  # fmt: skip
     return obs
 

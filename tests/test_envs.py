@@ -674,3 +674,72 @@ def test_a_rotor_speed_action_spins_the_rotors_at_its_documented_speed():
     env.step(np.array([0.5, -0.5, 0.0, 1.0], dtype=np.float32))
     expected = [1250.0 * (1.0 + a) for a in (0.5, -0.5, 0.0, 1.0)]
     np.testing.assert_allclose(env.fleet.x[0, -4:], expected, rtol=1e-12)
+
+
+def test_truncation_counts_the_steps_after_an_autoreset_and_yields_to_a_termination():
+    envs = vector_env(num_envs=2, max_episode_steps=3)
+    envs.reset(seed=0)
+    episodes = envs.unwrapped._episodes
+    level = np.array([[0.0, 0.0, 1.0] + [0.0] * 9] * 2)
+    envs.unwrapped.fleet.place(np.arange(2), level)
+    hover = np.tile(episodes.hover_action, (2, 1)).astype(np.float32)
+    flags = []
+    for k in range(7):
+        if k == 2:
+            envs.unwrapped.fleet.x[1, 0] = 3.5  # vehicle 1 ends its third step beyond the box
+        _, reward, terminated, truncated, _ = envs.step(hover)
+        flags.append((bool(truncated[0]), bool(terminated[1]), bool(truncated[1])))
+        if k == 3:  # both restarted at this step: reward 0, neither flag
+            assert reward.tolist() == [0.0, 0.0] and not (terminated | truncated).any()
+    # Vehicle 0 is truncated at its third step, restarts at the fourth and is truncated
+    # three steps later; vehicle 1 is terminated at its third step, not truncated.
+    assert [f[0] for f in flags] == [False, False, True, False, False, False, True]
+    assert flags[2][1:] == (True, False)
+
+
+def test_a_waypoints_episode_that_starts_again_aims_at_the_first_waypoint():
+    envs = vector_env("Waypoints", num_envs=1)
+    episodes = envs.unwrapped._episodes
+    fleet = envs.unwrapped.fleet
+    points = np.array(episodes.task.waypoints)
+    hover = episodes.hover_action[None].astype(np.float32)
+
+    def reach_the_first():
+        fleet.place(np.array([0]), np.array([list(points[0]) + [0.0] * 9]))
+        assert envs.step(hover)[4]["waypoint"][0] == 1
+
+    envs.reset(seed=0)
+    reach_the_first()
+    obs, _ = envs.reset(seed=1)
+    np.testing.assert_allclose(obs[0, :3], fleet.x[0, :3] - points[0], atol=1e-6)
+    reach_the_first()
+    fleet.x[0, 0] = 3.5  # beyond the box: the next step ends the episode
+    assert envs.step(hover)[2][0]
+    obs, *_ = envs.step(hover)  # next-step autoreset: a new episode's start
+    np.testing.assert_allclose(obs[0, :3], fleet.x[0, :3] - points[0], atol=1e-6)
+
+
+@pytest.mark.parametrize("task", ["Hover", "Track"])
+def test_the_step_observes_what_the_observation_of_its_end_state_is(task):
+    from quadsim.engine.env_observe import observe_fleet
+
+    envs = vector_env(task, num_envs=6)
+    envs.reset(seed=4)
+    episodes = envs.unwrapped._episodes
+    fleet, seen = episodes.fleet, episodes.fleet.seen
+    rng = np.random.default_rng(2)
+    restarts = 0
+    for _ in range(150):
+        restarting = np.flatnonzero(envs.unwrapped._autoreset)
+        restarts += restarting.size
+        obs, reward, terminated, _, _ = envs.step(rng.uniform(-1.0, 1.0, (6, 4)).astype(np.float32))
+        again = [np.zeros_like(obs), np.zeros_like(reward), np.zeros_like(terminated)]
+        observe_fleet(fleet.x, seen.euler, seen.matrix, seen.observing, seen.readings,
+                      seen.position, seen.nominal, seen.flown, episodes.target,
+                      episodes.target_velocity, episodes.action, fleet.status, seen.box_low,
+                      seen.box_high, seen.scales, *again)  # fmt: skip
+        np.testing.assert_array_equal(obs, again[0])
+        running = np.setdiff1d(np.arange(6), restarting)  # a restart's reward is 0, no flag
+        np.testing.assert_array_equal(reward[running], again[1][running])
+        np.testing.assert_array_equal(terminated[running], again[2][running])
+    assert restarts > 0

@@ -83,6 +83,7 @@ from quadsim._jit.tuples import (
 )
 from quadsim.control.controllers import thrust_rates_control
 from quadsim.control.custom import law_at
+from quadsim.engine.env_observe import end_step, observe_vehicle, reference_target
 from quadsim.engine.env_onboard import GENERAL, fields_of, flown_on, in_block, sample_onboard
 from quadsim.engine.inputs import vehicle_inputs
 from quadsim.engine.kernels import (
@@ -654,8 +655,9 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, period, vehicles,
-              onboard):  # fmt: skip
-    """Advance every vehicle by one control period of ``substeps`` plant steps.
+              onboard, seen):  # fmt: skip
+    """Advance every vehicle by one control period of ``substeps`` plant steps, then observe
+    it (when ``seen.on``).
 
     Parameters
     ----------
@@ -684,6 +686,10 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
         and status.
     onboard : quadsim.engine.env_onboard.Onboard or None
         The vehicles' onboard sensors and filters; None for the truth.
+    seen : quadsim.engine.env_observe.Seen
+        What the vehicles observe, and the arrays their observations, rewards and
+        terminations are written into (:func:`quadsim.engine.env_observe.observe_vehicle`),
+        with their targets at their new samples when it holds a reference.
     """
     # The bundles' fields enter the parallel region alone, and the bundles are made again
     # inside it (numba 0.68, see batch_kernel).
@@ -694,6 +700,9 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
     memory, constants, control = vehicles.memory, vehicles.constants, vehicles.control
     (seeds, sensor_state, readings, history, nominal, covariance, work, imu_held, score, flown,
      position, no_log) = fields_of(onboard)  # fmt: skip
+    (on, euler, matrix, observed, readings_seen, position_seen, nominal_seen, flown_seen,
+     reference, target, target_velocity, previous_action, box_low, box_high, scales, obs,
+     reward, terminated, truncated, steps, max_steps) = seen  # fmt: skip
     blocks = constants.shape[0]  # one row per block of ENV_BLOCK vehicles (constants_table)
     for b in prange(blocks):
         lo = b * len(ENV_BLOCK)
@@ -708,3 +717,15 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
                      imu_held, score, flown, position, no_log),
             lo, count, ENV_BLOCK,
         )  # fmt: skip
+        if on:
+            # Every vehicle of the block, held and stopped ones too, while its rows are in
+            # the cache: a parallel pass after the step took about a sixth of it (4096
+            # vehicles). Here, not in _step_block: a call that takes arrays counts references
+            # to them, and a bundle of these twelve more cost a quarter of the step.
+            for v in range(lo, lo + count):
+                reference_target(v, sample, reference, target, target_velocity)
+                observe_vehicle(v, x, euler, matrix, observed, readings_seen, position_seen,
+                                nominal_seen, flown_seen, target, target_velocity,
+                                previous_action, status, box_low, box_high, scales, obs, reward,
+                                terminated)  # fmt: skip
+                end_step(v, held, steps, max_steps, reward, terminated, truncated)

@@ -1,9 +1,9 @@
 """Gymnasium environments on the compiled core: :class:`QuadsimEnv` and :class:`QuadsimVectorEnv`.
 
 Both are one :class:`Episodes` of N vehicles (N = 1 for the single
-environment): the vehicles step in one compiled call
-(:func:`quadsim.engine.env_kernel.step_envs`) and are observed and rewarded in
-another (:func:`quadsim.envs.observe.observe_fleet`). Vehicle i of a vector
+environment): the vehicles step, and are observed, rewarded and their episodes' steps
+counted, in one compiled call (:func:`quadsim.engine.env_kernel.step_envs`; after a reset,
+:func:`quadsim.engine.env_observe.observe_fleet`). Vehicle i of a vector
 environment reset with ``seed=s`` draws its episodes from the generator of
 seed ``s + i``, as Gymnasium's ``SyncVectorEnv`` seeds its copies, so its
 episodes are those of a single environment reset with ``seed=s + i``.

@@ -17,12 +17,9 @@ from quadsim._jit import layout
 from quadsim._jit.bitgen import bitgen_addresses, draw_starts
 from quadsim._jit.status import Status
 from quadsim.engine.env_kernel import actions_within
+from quadsim.engine.env_observe import Seen, observe_fleet, reference_targets
 from quadsim.engine.env_onboard import OBSERVATIONS
-from quadsim.envs.observe import (
-    empty_outputs,
-    observation_size,
-    observe_fleet,
-)
+from quadsim.envs.observe import empty_outputs, observation_size
 from quadsim.envs.tasks import TASKS, Task
 from quadsim.io.checks import MAX_SAMPLES
 from quadsim.io.scenario_file import run_spec_from_dict
@@ -191,20 +188,33 @@ class Episodes:
         #: distance (Task.route_to_go); None for a task without waypoints to reach.
         self._to_go = self.task.route_to_go() if self.task.reach_radius > 0.0 else None
         self.target_velocity = np.zeros((n, 3))
-        self._reference = None
+        # The reference's rows, whose row at each vehicle's sample is its target; none
+        # for a task without a trajectory.
+        self._reference = np.zeros((0, layout.N_REFERENCE))
         if self.task.trajectory is not None:
             # The model with the tracking controller that gives the reference (no setpoints).
             tracked = {key: value for key, value in document.items() if key != "setpoints"}
             tracked.update(controller={"type": "geometric", "rate": control_rate},
                            trajectory=self.task.trajectory)  # fmt: skip
             chosen, scenario_, options = flight_triple(_loaded(tracked, scenario, keywords, label))
-            self._reference = flight_arrays(chosen, scenario_, options).reference
-        self._box = (np.asarray(self.task.box_low, float), np.asarray(self.task.box_high, float))
-        self._scales = np.asarray(REWARD_SCALES)
+            reference = flight_arrays(chosen, scenario_, options).reference
+            self._reference = np.ascontiguousarray(reference, dtype=float)
+        onboard = self.fleet.onboard
+        # Where the step observes the vehicles (and _observe_now after a reset or a restart).
+        self.fleet.seen = Seen(
+            on=True, euler=self.fleet.euler, matrix=attitude == "matrix",
+            observing=OBSERVATIONS[observation], readings=onboard.readings,
+            position=onboard.position, nominal=onboard.nominal, flown=onboard.flown_on,
+            reference=self._reference, target=self.target, target_velocity=self.target_velocity,
+            previous_action=self.action, box_low=np.asarray(self.task.box_low, float),
+            box_high=np.asarray(self.task.box_high, float), scales=np.asarray(REWARD_SCALES),
+            obs=self.obs, reward=self.reward, terminated=self.terminated,
+            truncated=self.truncated, steps=self.steps, max_steps=self.max_episode_steps,
+        )  # fmt: skip
         self.rngs = [seeding.np_random(None)[0] for _ in range(n)]
         first = np.zeros(1, dtype=np.int64)
         #: The action that holds the scenario's vehicle level and still (before randomisation).
-        self.hover_action = self.fleet.normalised(self.fleet.hover_rows(first), first)[0]
+        self.hover_action = self.fleet.hover_actions(first)[0]
 
     @property
     def size(self) -> int:
@@ -240,7 +250,8 @@ class Episodes:
         self.fleet.place(rows, self.task.initial_states(units[:, :12]), streams, sensor_streams)
         self.steps[rows] = 0
         self.waypoint[rows] = 0
-        self.action[rows] = self.fleet.normalised(self.fleet.hover_rows(rows), rows)
+        self.action[rows] = self.fleet.hover_actions(rows)
+        self._targets()  # the first waypoint's, or the reference's at sample 0
 
     def _write_parameters(self, rows: np.ndarray) -> None:
         """Give vehicles ``rows`` the parameter values of their new episodes."""
@@ -265,12 +276,9 @@ class Episodes:
 
     def _targets(self) -> None:
         """The target point and velocity of every vehicle now."""
-        if self._reference is not None:
-            samples = np.minimum(self.fleet.sample, self._reference.shape[0] - 1)
-            position = slice(layout.REF_POSITION, layout.REF_POSITION + 3)
-            velocity = slice(layout.REF_VELOCITY, layout.REF_VELOCITY + 3)
-            self.target[:] = self._reference[samples, position]
-            self.target_velocity[:] = self._reference[samples, velocity]
+        if self._reference.shape[0] > 0:
+            reference_targets(self.fleet.sample, self._reference, self.target,
+                              self.target_velocity)  # fmt: skip
         elif len(self._points) > 1:
             self.target[:] = self._points[np.minimum(self.waypoint, len(self._points) - 1)]
 
@@ -281,12 +289,12 @@ class Episodes:
     def _observe_now(self) -> None:
         """:meth:`_observe` in the numba thread count the caller set."""
         fleet = self.fleet
-        onboard = fleet.onboard
+        seen = fleet.seen
         observe_fleet(
-            fleet.x, fleet.euler, self.attitude == "matrix", OBSERVATIONS[self.observation],
-            onboard.readings, onboard.position, onboard.nominal, onboard.flown_on, self.target,
-            self.target_velocity, self.action, fleet.status, self._box[0], self._box[1],
-            self._scales, self.obs, self.reward, self.terminated,
+            fleet.x, seen.euler, seen.matrix, seen.observing, seen.readings, seen.position,
+            seen.nominal, seen.flown, seen.target, seen.target_velocity, seen.previous_action,
+            fleet.status, seen.box_low, seen.box_high, seen.scales, seen.obs, seen.reward,
+            seen.terminated,
         )  # fmt: skip
 
     def step(self, actions: np.ndarray, restart: np.ndarray | None = None) -> None:
@@ -314,14 +322,13 @@ class Episodes:
         fleet = self.fleet
         fleet.take_actions(actions, held, self.action)
         with numba_threads(fleet.threads):
+            # Which observes every vehicle at its target now, and ends the step of its
+            # episode (quadsim.engine.env_observe.end_step: a held one's reward 0, no flag).
             fleet.advance(held)
-            self.steps += 1
-            self._targets()
-            self._observe_now()
         if self._to_go is not None:
             # exp(-(d + L) / s_p) = exp(-d / s_p) exp(-L / s_p): the route left after the
             # target joins the observed distance d (0 stays 0 for a termination).
-            self.reward *= np.exp(-self._to_go[self.waypoint] / self._scales[0])
+            self.reward *= np.exp(-self._to_go[self.waypoint] / REWARD_SCALES[0])
         if self.task.reach_radius > 0.0:
             distance = np.linalg.norm(self.fleet.x[:, :3] - self.target, axis=1)
             reached = (distance < self.task.reach_radius) & ~self.terminated & (
@@ -332,13 +339,6 @@ class Episodes:
             self.reward[reached] += self.task.reach_bonus
             self.waypoint[reached] += 1
             self._targets()
-        np.greater_equal(self.steps, self.max_episode_steps, out=self.truncated)
-        self.truncated[self.terminated] = False
-        if restarting:
-            self.steps[held] = 0
-            self.reward[held] = 0.0
-            self.terminated[held] = False
-            self.truncated[held] = False
 
     def restart(self, rows: np.ndarray) -> None:
         """Start vehicles ``rows`` (indices) on new episodes within the step that ended
@@ -352,7 +352,6 @@ class Episodes:
         """
         obs, reward, terminated = self.obs.copy(), self.reward.copy(), self.terminated.copy()
         self._start(rows)
-        self._targets()
         self._observe()
         kept = np.ones(self.size, dtype=bool)
         kept[rows] = False

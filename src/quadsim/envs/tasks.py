@@ -7,6 +7,7 @@ are in metres in the Earth frame, z up, the ground at z = 0.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -81,9 +82,14 @@ class Task:
         """Starts in the 12-entry Euler-angle layout, one per row of ``units`` (rows of 12
         uniforms in [0, 1) from a vehicle's generator): uniform within :data:`START_SPREAD`
         of the task's start point, level and at rest."""
-        centre = np.concatenate((self.start, np.zeros(9)))
         # -1 + 2 u: numpy's uniform(-1, 1) of the same draws, to the bit.
-        return centre + (-1.0 + 2.0 * units) * START_SPREAD
+        return self._centre + (-1.0 + 2.0 * units) * START_SPREAD
+
+    @functools.cached_property
+    def _centre(self) -> np.ndarray:
+        """The start point at rest and level, in the 12-entry layout (kept: an episode's
+        start reads it)."""
+        return np.concatenate((self.start, np.zeros(9)))
 
 
 #: The tasks, by name.

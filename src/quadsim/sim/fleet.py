@@ -37,6 +37,7 @@ from quadsim.engine.env_kernel import (
     write_actions,
     write_constants,
 )
+from quadsim.engine.env_observe import Seen, unobserved
 from quadsim.engine.env_onboard import (
     OBSERVATIONS,
     onboard_arrays,
@@ -331,6 +332,9 @@ class Fleet:
         # by entry, from its own arrays.
         self._hover_speeds = np.empty(size)
         self._offset, self._scale = np.empty((size, 4)), np.empty((size, 4))
+        # Each vehicle's hover action (hover_actions), but in mode setpoints, whose holds
+        # the altitude of the moment.
+        self._hover_action = np.zeros((size, 4))
         #: The vehicles' parameters, constants and mixers in the kernel's lanes, and what
         #: their control sample reads (written here and by set_parameters; Vehicles.constants
         #: and Vehicles.control)
@@ -341,6 +345,9 @@ class Fleet:
             x=self.x, measured=self.measured, sample=self.sample, status=self.status,
             memory=self.memory, constants=self._constants, control=self._control,
         )  # fmt: skip
+        #: What the step observes, and where (quadsim.engine.env_observe.Seen): an
+        #: environment's (observe_in_step); nothing until one gives its own
+        self.seen: Seen = unobserved()
         self._vehicle_constants(np.arange(size))
         #: The scenario's vehicle's hover speed (rad/s); set_parameters gives a vehicle its own.
         self.hover_speed = float(self._hover_speeds[0])
@@ -357,18 +364,19 @@ class Fleet:
             half = 0.5 * (high - low)
             self._offset[rows] = (low + half)[:, None]
             self._scale[rows] = half[:, None]
-            return
-        if self.action_mode == "setpoints":
+        elif self.action_mode == "setpoints":
             self._offset[rows] = (0.5 * MAX_ALTITUDE, 0.0, 0.0, 0.0)
             self._scale[rows] = (0.5 * MAX_ALTITUDE, MAX_TILT, MAX_TILT, math.pi)
             return
-        angles = (MAX_RATE,) * 3 if self.action_mode == "thrust_rates" else (
-            MAX_TILT, MAX_TILT, math.pi)  # fmt: skip
-        half_thrust = 0.5 * (lift * high**2)
-        self._offset[rows] = 0.0
-        self._offset[rows, 0] = half_thrust
-        self._scale[rows, 0] = half_thrust
-        self._scale[rows, 1:] = angles
+        else:
+            angles = (MAX_RATE,) * 3 if self.action_mode == "thrust_rates" else (
+                MAX_TILT, MAX_TILT, math.pi)  # fmt: skip
+            half_thrust = 0.5 * (lift * high**2)
+            self._offset[rows] = 0.0
+            self._offset[rows, 0] = half_thrust
+            self._scale[rows, 0] = half_thrust
+            self._scale[rows, 1:] = angles
+        self._hover_action[rows] = self.normalised(self.hover_rows(rows), rows)
 
     @property
     def size(self) -> int:
@@ -454,6 +462,13 @@ class Fleet:
         hover[:, 0] = par[:, layout.PAR_MASS] * par[:, layout.PAR_G]
         return hover
 
+    def hover_actions(self, rows: np.ndarray) -> np.ndarray:
+        """The normalised actions (len(rows), 4) of :meth:`hover_rows`: kept for each vehicle
+        from its parameters (an episode's start reads them), but in mode setpoints."""
+        if self.action_mode == "setpoints":
+            return self.normalised(self.hover_rows(rows), rows)
+        return self._hover_action[rows]
+
     def physical(self, actions: np.ndarray) -> np.ndarray:
         """The open-loop rows (N, 4) of normalised ``actions`` (N, 4) in [-1, 1], each
         vehicle's by its own map (its rotor limits and thrust factor)."""
@@ -484,7 +499,8 @@ class Fleet:
 
     def advance(self, held: np.ndarray | None = None) -> None:
         """:meth:`step` with the rows :meth:`take_actions` (or :meth:`step`) wrote last, in
-        the numba thread count the caller set (:func:`quadsim.sim.batch.numba_threads`)."""
+        the numba thread count the caller set (:func:`quadsim.sim.batch.numba_threads`);
+        then every vehicle is observed into :attr:`seen`'s arrays, when it is on."""
         step_envs(
             self._plant, self._integrator, self._observing, self._inputs, self._tables, self._law,
             self._turbulence,
@@ -495,6 +511,7 @@ class Fleet:
             self._vehicles,
             # None for the truth: a bundle passed is typed field by field at every call.
             self.onboard if self.observation != "truth" else None,
+            self.seen,
         )  # fmt: skip
 
 
