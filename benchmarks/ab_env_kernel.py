@@ -6,9 +6,9 @@ so two versions of the kernel timed in separate processes cannot show a change o
 This script imports ``CANDIDATE`` (a copy of ``src/quadsim/engine/env_kernel.py`` with
 a change) beside the package's own module, builds one ``quadsim/Hover-v0`` vector env
 per kernel (the same seed), and then, in ``--rounds`` alternating rounds, times
-``--calls`` calls of each kernel's :func:`step_envs` with the period's plant steps and
-again with one plant step. Printed per kernel (medians, ms per call of all N
-vehicles): the call, the control sample (the call less the plant steps) and the plant
+``--calls`` calls of each kernel's :func:`step_envs` (its observation off) with the
+period's plant steps and again with one plant step. Printed per kernel (medians, ms per
+call of all N vehicles): the call, the control sample (the call less the plant steps) and the plant
 steps (the difference scaled to the period), and the candidate's ratio to the
 package's. Before timing, both kernels fly ``--check`` seeded periods from the same
 states and actions and the script says whether the states agree to the bit (or the
@@ -79,6 +79,9 @@ class Kernel:
         self.arrays = {"x": fleet.x, "measured": fleet.measured, "sample": fleet.sample,
                        "status": fleet.status, "memory": fleet.memory,
                        "constants": fleet._constants, "control": fleet._control}  # fmt: skip
+        # The environment's own arrays with the observation off: what is timed is the control
+        # sample and the plant steps, which the two kernels may do differently.
+        self.unobserved = fleet.seen._replace(on=False)
 
     def call(self, substeps: int) -> None:
         fleet, k = self.fleet, self.module
@@ -89,6 +92,7 @@ class Kernel:
             # The fields the candidate's bundle has, of the fleet's arrays.
             k.Vehicles(**{name: self.arrays[name] for name in k.Vehicles._fields}),
             None,
+            self.unobserved,
         )  # fmt: skip
 
     def restart(self, states: np.ndarray) -> None:
