@@ -718,10 +718,11 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
             lo, count, ENV_BLOCK,
         )  # fmt: skip
         if on:
-            # Every vehicle of the block, held and stopped ones too, while its rows are in
-            # the cache: a parallel pass after the step took about a sixth of it (4096
-            # vehicles). Here, not in _step_block: a call that takes arrays counts references
-            # to them, and a bundle of these twelve more cost a quarter of the step.
+            # Every vehicle of the block, held and stopped ones too: one compiled call a step
+            # fewer than a pass of its own (which counts at small N; at 4096 vehicles the
+            # two took the same time, docs/rl.md). Here, not in _step_block: a call that takes
+            # arrays counts references to them, and a bundle of these twelve more made the
+            # step a quarter slower.
             for v in range(lo, lo + count):
                 reference_target(v, sample, reference, target, target_velocity)
                 observe_vehicle(v, x, euler, matrix, observed, readings_seen, position_seen,

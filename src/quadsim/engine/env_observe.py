@@ -4,9 +4,9 @@ What is observed, and how the reward and the terminations are defined, is docume
 with the environments (:mod:`quadsim.envs.observe`, docs/rl.md). This module holds the
 one implementation of it, :func:`observe_vehicle`, for both of its callers: the step
 (:func:`quadsim.engine.env_kernel.step_envs` observes each block of vehicles right after
-its plant steps, while its rows are in the cache: a separate parallel pass after the
-step took about a sixth of the step at 4096 vehicles) and :func:`observe_fleet`, one
-parallel pass over every vehicle after a reset or a restart.
+its plant steps, and ends their episodes' step, :func:`end_step`: a step is one compiled
+call fewer) and :func:`observe_fleet`, one parallel pass over every vehicle after a reset
+or a restart.
 """
 
 from __future__ import annotations

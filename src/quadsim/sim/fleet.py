@@ -345,8 +345,8 @@ class Fleet:
             x=self.x, measured=self.measured, sample=self.sample, status=self.status,
             memory=self.memory, constants=self._constants, control=self._control,
         )  # fmt: skip
-        #: What the step observes, and where (quadsim.engine.env_observe.Seen): an
-        #: environment's (observe_in_step); nothing until one gives its own
+        #: What the step observes, and where (quadsim.engine.env_observe.Seen): nothing,
+        #: until an environment's episodes (quadsim.envs.episodes.Episodes) set their own
         self.seen: Seen = unobserved()
         self._vehicle_constants(np.arange(size))
         #: The scenario's vehicle's hover speed (rad/s); set_parameters gives a vehicle its own.
