@@ -700,9 +700,13 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
     memory, constants, control = vehicles.memory, vehicles.constants, vehicles.control
     (seeds, sensor_state, readings, history, nominal, covariance, work, imu_held, score, flown,
      position, no_log) = fields_of(onboard)  # fmt: skip
-    (on, euler, matrix, observed, readings_seen, position_seen, nominal_seen, flown_seen,
-     reference, target, target_velocity, previous_action, box_low, box_high, scales, obs,
-     reward, terminated, truncated, steps, max_steps) = seen  # fmt: skip
+    on, euler, matrix, observed = seen.on, seen.euler, seen.matrix, seen.observing
+    readings_seen, position_seen, nominal_seen = seen.readings, seen.position, seen.nominal
+    flown_seen, reference, target = seen.flown, seen.reference, seen.target
+    target_velocity, previous_action = seen.target_velocity, seen.previous_action
+    box_low, box_high, scales = seen.box_low, seen.box_high, seen.scales
+    obs, reward, terminated = seen.obs, seen.reward, seen.terminated
+    truncated, steps, max_steps = seen.truncated, seen.steps, seen.max_steps
     blocks = constants.shape[0]  # one row per block of ENV_BLOCK vehicles (constants_table)
     for b in prange(blocks):
         lo = b * len(ENV_BLOCK)
