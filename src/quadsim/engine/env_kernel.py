@@ -149,7 +149,8 @@ N_CONTROL_ROWS = _K_MIXER_INV + 16
 _S_ACTION = 0  #: 4: the vehicle's open-loop row (U1, p, q, r desired)
 _S_RUNNING = 4  #: 1.0 for a vehicle that moves this period
 _S_FIRST = 5  #: 1.0 at the vehicle's first sample (its rotors start at the command)
-_N_SCRATCH = 6
+_S_TIME = 6  #: the vehicle's time at the period's start (s)
+_N_SCRATCH = 7
 
 
 class Turbulence(NamedTuple):
@@ -320,8 +321,8 @@ def _rates_setup(model, control, j, block):
 @njit(cache=True, inline="always")
 def _rate_samples(model, table, control, vehicles, period, lo, count, plant, block):
     """The thrust-and-rates control sample of a block's vehicles, in its lanes: their states,
-    times, calm wind, rotor commands and status into ``table`` (as :func:`_store_sample`
-    writes them), from their block's ``control`` constants (:attr:`Vehicles.control`).
+    times, calm wind, rotor commands and status into ``table`` (:func:`_store_sample`), from
+    their block's ``control`` constants (:attr:`Vehicles.control`).
 
     open_loop_inputs' thrust-and-rates branch, on the body rates alone: nothing else reads
     this mode's measurement, which stays as placed (LLVM drops the Euler angles' arithmetic).
@@ -337,26 +338,23 @@ def _rate_samples(model, table, control, vehicles, period, lo, count, plant, blo
     for j in range(width):
         v = lo + j if j < count else lo
         k = sample[v]
-        table[_T_TIME * width + j] = k * period.h
-        store_lane(table, _T_WIND, j, _CALM, block)
         store_lane(table, _T_X, j, row(x, v, plant), block)
         store_lane(scratch, _S_ACTION, j, row(period.actions, v, _FOUR), block)
         running = status[v] == layout.STATUS_OK and not held[v]
         scratch[_S_RUNNING * width + j] = 1.0 if running else 0.0
         scratch[_S_FIRST * width + j] = 1.0 if k == 0 else 0.0
+        scratch[_S_TIME * width + j] = k * period.h
     for j in range(width):
         setup = _rates_setup(model, control, j, block)
         state = as_float64(lane(table, _T_X, j, plant, block))
         u = thrust_rates_control(observe(state, _STATE), lane(scratch, _S_ACTION, j, _FOUR, block),
                                  setup.gains)  # fmt: skip
         bad, _, _, w_command = command_of(u, _FOUR, setup)
-        running = scratch[_S_RUNNING * width + j] != 0.0
-        code = layout.STATUS_NONFINITE if bad >= 0 else layout.STATUS_OK
-        table[_T_STATUS * width + j] = code if running else _NOT_MOVING
         # command_rotors tells the first sample (k == 0) from the others, the time apart.
         k = 0 if scratch[_S_FIRST * width + j] != 0.0 else 1
-        store_lane(table, _T_X, j, command_rotors(state, w_command, setup, k), block)
-        store_lane(table, _T_COMMAND, j, u + w_command, block)
+        _store_sample(table, j, block, scratch[_S_RUNNING * width + j] != 0.0, bad,
+                      scratch[_S_TIME * width + j], command_rotors(state, w_command, setup, k),
+                      u + w_command)  # fmt: skip
 
 
 @njit(cache=True, inline="always")
