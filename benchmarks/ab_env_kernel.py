@@ -6,7 +6,8 @@ so two versions of the kernel timed in separate processes cannot show a change o
 This script imports ``CANDIDATE`` (a copy of ``src/quadsim/engine/env_kernel.py`` with
 a change) beside the package's own module, builds one ``quadsim/Hover-v0`` vector env
 per kernel (the same seed), and then, in ``--rounds`` alternating rounds, times
-``--calls`` calls of each kernel's :func:`step_envs` (its observation off) with the
+``--calls`` calls of each kernel's :func:`step_envs` (its observation off; on with
+``--observe``, whose time then counts in the control's) with the
 period's plant steps and again with one plant step. Printed per kernel (medians, ms per
 call of all N vehicles): the call, the control sample (the call less the plant steps) and the plant
 steps (the difference scaled to the period), and the candidate's ratio to the
@@ -24,7 +25,7 @@ Run::
     cp src/quadsim/engine/env_kernel.py /tmp/candidate.py   # then change it
     .venv/bin/python benchmarks/ab_env_kernel.py /tmp/candidate.py [--precision float32]
                                                  [--size 4096] [--action-mode thrust_rates]
-                                                 [--rounds 25] [--calls 20]
+                                                 [--rounds 25] [--calls 20] [--observe]
 
 Prints figures; asserts nothing.
 """
@@ -39,6 +40,7 @@ import time
 from pathlib import Path
 
 import gymnasium
+import numba
 import numpy as np
 
 import quadsim.envs  # noqa: F401  (registers the ids)
@@ -67,7 +69,8 @@ def load_candidate(path: Path):
 class Kernel:
     """One kernel module with its own vector env; :meth:`call` advances all its vehicles."""
 
-    def __init__(self, label: str, module, size: int, precision: str, action_mode: str) -> None:
+    def __init__(self, label: str, module, size: int, precision: str, action_mode: str,
+                 observe: bool = False) -> None:  # fmt: skip
         self.label, self.module = label, module
         self.envs = gymnasium.make_vec(ENV_ID, num_envs=size, precision=precision,
                                        action_mode=action_mode,
@@ -76,23 +79,32 @@ class Kernel:
         self.fleet = self.envs.unwrapped._episodes.fleet
         self.substeps = self.fleet.substeps
         fleet = self.fleet
+        constants, control = fleet._constants, fleet._control
+        if len(module.ENV_BLOCK) != len(env_kernel.ENV_BLOCK):
+            # A candidate of another block size: its own lanes of the same vehicles.
+            constants, control = module.constants_tables(size, fleet.x.dtype)
+            module.write_constants(constants, control, fleet._inputs, np.arange(size))
         self.arrays = {"x": fleet.x, "measured": fleet.measured, "sample": fleet.sample,
                        "status": fleet.status, "memory": fleet.memory,
-                       "constants": fleet._constants, "control": fleet._control}  # fmt: skip
-        # The environment's own arrays with the observation off: what is timed is the control
-        # sample and the plant steps, which the two kernels may do differently.
-        self.unobserved = fleet.seen._replace(on=False)
+                       "constants": constants, "control": control}  # fmt: skip
+        # The environment's own arrays with the observation off (unless ``observe``): what is
+        # timed is the control sample and the plant steps, which the two kernels may do
+        # differently.
+        self.seen = fleet.seen._replace(on=observe)
 
     def call(self, substeps: int) -> None:
         fleet, k = self.fleet, self.module
+        period = {"h": fleet.dt, "substeps": substeps, "actions": fleet._rows,
+                  "held": fleet._none_held, "chunks": numba.get_num_threads()}  # fmt: skip
         k.step_envs(
             fleet._plant, fleet._integrator, fleet._observing, fleet._inputs, fleet._tables,
             fleet._law, k.Turbulence(*fleet._turbulence),
-            k.Period(h=fleet.dt, substeps=substeps, actions=fleet._rows, held=fleet._none_held),
+            # The fields the candidate's bundle has (an older kernel's Period has no chunks).
+            k.Period(**{name: value for name, value in period.items() if name in k.Period._fields}),
             # The fields the candidate's bundle has, of the fleet's arrays.
             k.Vehicles(**{name: self.arrays[name] for name in k.Vehicles._fields}),
             None,
-            self.unobserved,
+            self.seen,
         )  # fmt: skip
 
     def restart(self, states: np.ndarray) -> None:
@@ -142,15 +154,16 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=25)
     parser.add_argument("--calls", type=int, default=20, help="calls per timed run")
     parser.add_argument("--check", type=int, default=50, help="periods flown by the check")
+    parser.add_argument("--observe", action="store_true",
+                        help="time the observation too (its share in 'control')")  # fmt: skip
     args = parser.parse_args()
     if not args.candidate.is_file():
         print(f"ab_env_kernel: {args.candidate}: no such file", file=sys.stderr)
         raise SystemExit(2)
+    candidate = load_candidate(args.candidate)
     kernels = [
-        Kernel("package", env_kernel, args.size, args.precision, args.action_mode),
-        Kernel(
-            "candidate", load_candidate(args.candidate), args.size, args.precision, args.action_mode
-        ),
+        Kernel(label, module, args.size, args.precision, args.action_mode, args.observe)
+        for label, module in (("package", env_kernel), ("candidate", candidate))
     ]
     for kernel in kernels:  # compile (or load) both before anything is timed
         kernel.call(kernel.substeps)

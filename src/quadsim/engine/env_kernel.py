@@ -15,7 +15,7 @@ among them) with the action as its setpoints z, phi, theta, psi; each vehicle
 then carries the controller's memory between calls. The default action mode, thrust and
 body rates without the model's sensor noise and observing the truth, has a loop of
 control samples of its own (the same functions, a smaller setup per vehicle, no
-controller; :func:`_step_block`).
+controller; :func:`_step_blocks`).
 
 The plant steps are those of the vectorised batch: vehicles in blocks whose
 state sits in a structure-of-arrays table, one loop over the block per plant
@@ -25,7 +25,9 @@ step with every function inlined and no branch on vehicle data
 :func:`~quadsim.physics.ground.ground_contact`), so that LLVM advances several
 vehicles per instruction. The vehicles' parameters, constants and allocation
 matrices stay in their blocks' lanes between calls (:attr:`Vehicles.constants`,
-:func:`write_constants`). A vehicle that stops (non-finite state, gimbal lock,
+:func:`write_constants`). Each thread flies one part of the blocks
+(:attr:`Period.chunks`), one block after the other, with one setup and one table
+(:func:`_step_blocks`). A vehicle that stops (non-finite state, gimbal lock,
 touchdown) keeps the state it stopped in; its status says why.
 
 What differs from the whole-flight loop: the wind is sampled at the control
@@ -175,6 +177,9 @@ class Period(NamedTuple):
     #: (N,) bool: vehicles that do not move this period (their state, sample and
     #: measurement stay as they are)
     held: np.ndarray
+    #: the parts the vehicles' blocks are split into, each flown by one call of
+    #: :func:`_step_blocks`: numba's thread count (one part per thread)
+    chunks: int
 
 
 class Vehicles(NamedTuple):
@@ -297,7 +302,7 @@ class _RateSetup(NamedTuple):
 @njit(cache=True, inline="always")
 def _rates_only(model, observing):
     """Whether the vehicles of ``model`` (a :class:`~quadsim.engine.kernels.FlightSetup`)
-    take :func:`_step_block`'s loop of the thrust-and-rates mode: open-loop thrust and body
+    take :func:`_step_blocks`'s loop of the thrust-and-rates mode: open-loop thrust and body
     rates, none of the model's sensor noise, observing the truth."""
     kind = model.options[layout.OPT_OPEN_LOOP_KIND]
     return (len(observing) == 0 and model.controller == layout.CONTROLLER_NONE
@@ -319,22 +324,21 @@ def _rates_setup(model, control, j, block):
 
 
 @njit(cache=True, inline="always")
-def _rate_samples(model, table, control, vehicles, period, lo, count, plant, block):
+def _rate_samples(model, table, scratch, control, vehicles, period, lo, count, plant, block):
     """The thrust-and-rates control sample of a block's vehicles, in its lanes: their states,
     times, calm wind, rotor commands and status into ``table`` (:func:`_store_sample`), from
     their block's ``control`` constants (:attr:`Vehicles.control`).
 
     open_loop_inputs' thrust-and-rates branch, on the body rates alone: nothing else reads
     this mode's measurement, which stays as placed (LLVM drops the Euler angles' arithmetic).
-    The vehicles' rows are first copied into the lanes (and the float64 actions into a
-    scratch table of their own), so that the sample's loop reads lanes only, has no branch
-    on vehicle data, and LLVM computes several vehicles per vector instruction (measured at
-    4096 vehicles in float32: the call's time without plant steps 0.65 of the loop of one
-    vehicle at a time; benchmarks/ab_env_kernel.py).
+    The vehicles' rows are first copied into the lanes (and the float64 actions into
+    ``scratch``, a table of _N_SCRATCH rows of ``block`` floats), so that the sample's loop
+    reads lanes only, has no branch on vehicle data, and LLVM computes several vehicles per
+    vector instruction (measured at 4096 vehicles in float32: the call's time without plant
+    steps 0.65 of the loop of one vehicle at a time; benchmarks/ab_env_kernel.py).
     """
     width = len(block)
     x, sample, status, held = vehicles.x, vehicles.sample, vehicles.status, period.held
-    scratch = aligned_empty(_N_SCRATCH * width, np.float64)
     for j in range(width):
         v = lo + j if j < count else lo
         k = sample[v]
@@ -400,7 +404,7 @@ def write_constants(constants, control, inputs, rows):
     ``constants`` (:attr:`Vehicles.constants`), in its float type, and their gains,
     constants, allocation matrices and inverses into their lanes of ``control``
     (:attr:`Vehicles.control`). A block's first vehicle fills the lanes past the last
-    vehicle too: they fly a copy of it (:func:`_step_block`)."""
+    vehicle too: they fly a copy of it (:func:`_step_blocks`)."""
     width = len(ENV_BLOCK)
     for i in range(rows.size):
         v = rows[i]
@@ -500,7 +504,7 @@ def write_actions(actions, held, offset, scale, normalised, rows):
 @njit(cache=True, error_model="numpy")
 def _plant_steps(table, constants, plant, integrator, options, ground, h, substeps, block):
     """``substeps`` plant steps of ``h`` (s) of the vehicles of a block's ``table`` (see
-    :func:`_step_block`, which has filled it) with the block's ``constants``
+    :func:`_step_blocks`, which has filled it) with the block's ``constants``
     (:attr:`Vehicles.constants`), in the table's precision.
 
     Every constant in that precision: nothing here promotes a float32 table's numbers
@@ -550,11 +554,15 @@ def _plant_steps(table, constants, plant, integrator, options, ground, h, subste
 
 
 @njit(cache=True, error_model="numpy")
-def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulence, period,
-                vehicles, onboard, lo, count, block):  # fmt: skip
-    """Advance vehicles lo .. lo + count - 1 by one period (see :func:`step_envs`).
+def _step_blocks(plant, integrator, observing, inputs, wind_events, law, turbulence, period,
+                 vehicles, onboard, first, last, block):  # fmt: skip
+    """Advance the vehicles of blocks ``first`` .. ``last - 1`` by one period (see
+    :func:`step_envs`), one block after the other in one table.
 
-    Lanes past ``count`` (the last block) fly a copy of vehicle lo and are dropped.
+    Lanes past a block's ``count`` (the last block) fly a copy of its first vehicle and
+    are dropped. The model's setup is the first vehicle's of the part: the fields that
+    differ between vehicles are each vehicle's own (:func:`_vehicle_setup`,
+    :func:`_rates_setup`).
     """
     gusty, dryden, gust, keys = (
         turbulence.on, turbulence.dryden, turbulence.gust, turbulence.keys
@@ -566,89 +574,95 @@ def _step_block(plant, integrator, observing, inputs, wind_events, law, turbulen
     # The table holds the states' precision (float64, or float32: then the plant steps
     # compute in float32, quadsim._jit.precision); the control sample computes in float64.
     table = aligned_empty((_T_X + len(plant)) * width, x.dtype)
+    scratch = aligned_empty(_N_SCRATCH * width, np.float64)
     options = as_tuple(inputs.options[0], N_OPTION)  # one model: the first vehicle's
     ground = options[layout.OPT_GROUND] != 0
-    model = prepare(vehicle_inputs(inputs, lo), h, 1)
+    model = prepare(vehicle_inputs(inputs, first * width), h, 1)
     control_law = law_at(law)
     # Tested once per block: with the wind's call in every vehicle's control sample,
     # even with no events, that loop took 5 times as long (measured at 4096 vehicles).
     windy = wind_events.shape[0] > 0
     phi, chol, _, _ = dryden
     rates = _rates_only(model, observing)
-    if rates:
-        # The default action mode's control sample: the general one below, the same
-        # functions, with only what a thrust-and-rates flight without sensor noise reads
-        # (a setup of 7 fields, not 25, and no controller's code), in lanes.
-        _rate_samples(model, table, vehicles.control[lo // width], vehicles, period, lo, count,
-                      plant, block)  # fmt: skip
-    for j in range(0 if rates else width):
-        v = lo + j if j < count else lo
-        k = sample[v]
-        t = k * h
-        setup = _vehicle_setup(model, inputs, v)
-        state = as_float64(row(x, v, plant))
-        previous = row(measured_out, v, _STATE)
-        # The open-loop branch of the flight loop's control sample
-        # (kernels.control_update), called part by part with tuples: a call that takes
-        # arrays counts references to them, atomically, and the two threads' counts on
-        # the same arrays took most of a period's time.
-        # The truth, or the estimate when the vehicles observe it (then as a flight on the
-        # ESKF: the onboard sensors sampled at the end of the last period).
-        measured = sensed(flown_on(observing, observe(state, previous), onboard, inputs, v), setup,
-                          k)  # fmt: skip
-        action = (actions[v, 0], actions[v, 1], actions[v, 2], actions[v, 3])
-        running = status[v] == layout.STATUS_OK and not held[v]
-        if setup.controller == layout.CONTROLLER_NONE:
-            u = open_loop_inputs(action, measured, previous, k == 0, setup)
-        else:
-            kept = initial_controller_state(setup, setup.controller) if k == 0 else row(
-                memory, v, _MEMORY)  # fmt: skip
-            u, kept = closed_loop_inputs(
-                t, k == 0, measured, previous, action, _NO_REFERENCE, kept, setup, control_law
-            )
-            if j < count and running:
-                store_row(memory, v, kept)
-        bad, _, _, w_command = command_of(u, _FOUR, setup)
-        if j < count and running:
-            store_row(measured_out, v, measured)
-        _store_sample(table, j, block, running, bad, t, command_rotors(state, w_command, setup, k),
-                      u + w_command)  # fmt: skip
-    if windy or gusty:
-        # Apart from the control samples: in the thrust-and-rates loop, even when it did
-        # not blow, the wind's code took most of what that loop saves (its sample took
-        # 0.89 of the general one's time, not 0.75; benchmarks/ab_env_kernel.py).
-        for j in range(width):
+    for b in range(first, last):
+        lo = b * width
+        count = min(width, x.shape[0] - lo)
+        if rates:
+            # The default action mode's control sample: the general one below, the same
+            # functions, with only what a thrust-and-rates flight without sensor noise reads
+            # (a setup of 7 fields, not 25, and no controller's code), in lanes.
+            _rate_samples(model, table, scratch, vehicles.control[b], vehicles, period, lo, count,
+                          plant, block)  # fmt: skip
+        for j in range(0 if rates else width):
             v = lo + j if j < count else lo
-            wind = _period_wind(windy, turbulence, wind_events, v, sample[v] * h)
-            store_lane(table, _T_WIND, j, wind, block)
-    _plant_steps(table, vehicles.constants[lo // width], plant, integrator, options, ground, h,
-                 substeps, block)  # fmt: skip
-    for j in range(count):
-        v = lo + j
-        if status[v] == layout.STATUS_OK and not held[v]:
-            stepped = lane(table, _T_X, j, plant, block)
-            store_row(x, v, stepped)
-            status[v] = int(table[_T_STATUS * width + j])
-            if gusty:
-                # The filter's step index is the period's: its draws are a pure function
-                # of the vehicle's key and the period.
-                period = sample[v] // substeps
-                store_row(gust, v, dryden_step(row(gust, v, _SIX), phi, chol, keys[v], period))
-            sample[v] += substeps
-            if len(observing) > 0 and status[v] == layout.STATUS_OK:
-                # The onboard sensors at the next control sample, with the inputs and wind
-                # of the period that ends there (quadsim.engine.env_onboard).
-                # In float64, as the control sample: the vehicle's own rows, not the table's.
-                vehicle = PlantStep(
-                    par=row(inputs.par, v, _PARAM), phys=row(inputs.phys, v, _PHYS),
-                    options=options, mixer=_matrix(inputs.mixer, v),
-                    integrator=options[layout.OPT_INTEGRATOR], general=GENERAL,
-                )  # fmt: skip
-                sample_onboard(observing, sample[v], h, as_float64(stepped),
-                               row(measured_out, v, _STATE),
-                               as_float64(lane(table, _T_COMMAND, j, _EIGHT, block)),
-                               as_float64(lane(table, _T_WIND, j, _CALM, block)), vehicle, inputs,
-                               onboard, v)  # fmt: skip
+            k = sample[v]
+            t = k * h
+            setup = _vehicle_setup(model, inputs, v)
+            state = as_float64(row(x, v, plant))
+            previous = row(measured_out, v, _STATE)
+            # The open-loop branch of the flight loop's control sample
+            # (kernels.control_update), called part by part with tuples: a call that takes
+            # arrays counts references to them, atomically, and the two threads' counts on
+            # the same arrays took most of a period's time.
+            # The truth, or the estimate when the vehicles observe it (then as a flight on
+            # the ESKF: the onboard sensors sampled at the end of the last period).
+            measured = sensed(flown_on(observing, observe(state, previous), onboard, inputs, v),
+                              setup, k)  # fmt: skip
+            action = (actions[v, 0], actions[v, 1], actions[v, 2], actions[v, 3])
+            running = status[v] == layout.STATUS_OK and not held[v]
+            if setup.controller == layout.CONTROLLER_NONE:
+                u = open_loop_inputs(action, measured, previous, k == 0, setup)
+            else:
+                kept = initial_controller_state(setup, setup.controller) if k == 0 else row(
+                    memory, v, _MEMORY)  # fmt: skip
+                u, kept = closed_loop_inputs(
+                    t, k == 0, measured, previous, action, _NO_REFERENCE, kept, setup, control_law
+                )
+                if j < count and running:
+                    store_row(memory, v, kept)
+            bad, _, _, w_command = command_of(u, _FOUR, setup)
+            if j < count and running:
+                store_row(measured_out, v, measured)
+            _store_sample(table, j, block, running, bad, t,
+                          command_rotors(state, w_command, setup, k), u + w_command)  # fmt: skip
+        if windy or gusty:
+            # Apart from the control samples: in the thrust-and-rates loop, even when it did
+            # not blow, the wind's code took most of what that loop saves (its sample took
+            # 0.89 of the general one's time, not 0.75; benchmarks/ab_env_kernel.py).
+            for j in range(width):
+                v = lo + j if j < count else lo
+                wind = _period_wind(windy, turbulence, wind_events, v, sample[v] * h)
+                store_lane(table, _T_WIND, j, wind, block)
+        _plant_steps(table, vehicles.constants[b], plant, integrator, options, ground, h,
+                     substeps, block)  # fmt: skip
+        for j in range(count):
+            v = lo + j
+            if status[v] == layout.STATUS_OK and not held[v]:
+                stepped = lane(table, _T_X, j, plant, block)
+                store_row(x, v, stepped)
+                status[v] = int(table[_T_STATUS * width + j])
+                if gusty:
+                    # The filter's step index is the period's: its draws are a pure function
+                    # of the vehicle's key and the period.
+                    period_index = sample[v] // substeps
+                    store_row(gust, v, dryden_step(row(gust, v, _SIX), phi, chol, keys[v],
+                                                   period_index))  # fmt: skip
+                sample[v] += substeps
+                if len(observing) > 0 and status[v] == layout.STATUS_OK:
+                    # The onboard sensors at the next control sample, with the inputs and
+                    # wind of the period that ends there (quadsim.engine.env_onboard).
+                    # In float64, as the control sample: the vehicle's own rows, not the
+                    # table's.
+                    vehicle = PlantStep(
+                        par=row(inputs.par, v, _PARAM), phys=row(inputs.phys, v, _PHYS),
+                        options=options, mixer=_matrix(inputs.mixer, v),
+                        integrator=options[layout.OPT_INTEGRATOR], general=GENERAL,
+                    )  # fmt: skip
+                    sample_onboard(observing, sample[v], h, as_float64(stepped),
+                                   row(measured_out, v, _STATE),
+                                   as_float64(lane(table, _T_COMMAND, j, _EIGHT, block)),
+                                   as_float64(lane(table, _T_WIND, j, _CALM, block)), vehicle,
+                                   inputs, onboard, v)  # fmt: skip
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -706,26 +720,29 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
     obs, reward, terminated = seen.obs, seen.reward, seen.terminated
     truncated, steps, max_steps = seen.truncated, seen.steps, seen.max_steps
     blocks = constants.shape[0]  # one row per block of ENV_BLOCK vehicles (constants_table)
-    for b in prange(blocks):
-        lo = b * len(ENV_BLOCK)
-        count = min(len(ENV_BLOCK), x.shape[0] - lo)
-        _step_block(
+    # A part of the blocks per thread: what _step_blocks sets up (its tables, the model's
+    # setup, the bundles) once per part, not per block, took 0.4 to 0.5 of the control
+    # sample's time (benchmarks/ab_env_kernel.py). The thread count is the caller's:
+    # numba.get_num_threads() here would keep the function out of the cache.
+    chunks = min(blocks, max(1, period.chunks))
+    for c in prange(chunks):
+        first, last = c * blocks // chunks, (c + 1) * blocks // chunks
+        _step_blocks(
             plant, integrator, observing, inputs, wind_events, law,
             Turbulence(on=gusty, dryden=dryden, gust=gust, keys=keys),
-            Period(h=h, substeps=substeps, actions=actions, held=held),
+            Period(h=h, substeps=substeps, actions=actions, held=held, chunks=chunks),
             Vehicles(x=x, measured=measured, sample=sample, status=status, memory=memory,
                      constants=constants, control=control),
             in_block(observing, seeds, sensor_state, readings, history, nominal, covariance, work,
                      imu_held, score, flown, position, no_log),
-            lo, count, ENV_BLOCK,
+            first, last, ENV_BLOCK,
         )  # fmt: skip
         if on:
-            # Every vehicle of the block, held and stopped ones too: one compiled call a step
+            # Every vehicle of the part, held and stopped ones too: one compiled call a step
             # fewer than a pass of its own (which counts at small N; at 4096 vehicles the
-            # two took the same time, docs/rl.md). Here, not in _step_block: a call that takes
-            # arrays counts references to them, and a bundle of these twelve more made the
-            # step a quarter slower.
-            for v in range(lo, lo + count):
+            # two took the same time, docs/rl.md). Here, not in _step_blocks: there it took
+            # twice the time (benchmarks/ab_env_kernel.py --observe).
+            for v in range(first * len(ENV_BLOCK), min(x.shape[0], last * len(ENV_BLOCK))):
                 reference_target(v, sample, reference, target, target_velocity)
                 observe_vehicle(v, x, euler, matrix, observed, readings_seen, position_seen,
                                 nominal_seen, flown_seen, target, target_velocity,

@@ -19,6 +19,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from quadsim._jit import layout
@@ -506,7 +507,7 @@ class Fleet:
             self._turbulence,
             Period(
                 h=self.dt, substeps=self.substeps, actions=self._rows,
-                held=self._none_held if held is None else held,
+                held=self._none_held if held is None else held, chunks=numba.get_num_threads(),
             ),
             self._vehicles,
             # None for the truth: a bundle passed is typed field by field at every call.
