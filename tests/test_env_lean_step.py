@@ -1,6 +1,7 @@
 """The vector environment's lean step (issue 29, item 2): the actions checked and mapped in
 one compiled pass, nothing changed by a refused action, ``copy=False`` returning the
-environment's own arrays, and no array of the vehicles' size made per step."""
+environment's own arrays, no array of the vehicles' size made per step, and the same
+episodes whatever the number of parts the step splits the vehicles into."""
 
 from __future__ import annotations
 
@@ -21,9 +22,16 @@ def _hover(envs) -> np.ndarray:
 def _assert_same(a, b) -> None:
     for x, y in zip(a[:4], b[:4], strict=True):
         np.testing.assert_array_equal(x, y)
-    assert a[4].keys() == b[4].keys()
-    for key in a[4]:
-        np.testing.assert_array_equal(a[4][key], b[4][key])
+    _assert_same_infos(a[4], b[4])
+
+
+def _assert_same_infos(a: dict, b: dict) -> None:
+    assert a.keys() == b.keys()
+    for key in a:
+        if isinstance(a[key], dict):  # the randomised parameters, by path
+            _assert_same_infos(a[key], b[key])
+        else:
+            np.testing.assert_array_equal(a[key], b[key])
 
 
 @pytest.mark.parametrize("bad", [np.nan, 1.5, -np.inf])
@@ -128,3 +136,45 @@ def test_a_step_makes_no_array_of_the_vehicles_size_with_copy_false():
     small, large = _step_peak(256), _step_peak(4096)
     assert large - small < 1024, (small, large)
     assert large < 64 * 1024
+
+
+@pytest.mark.parametrize(
+    "keywords",
+    [
+        {},
+        {"precision": "float32"},
+        {"action_mode": "attitude_thrust"},
+        {"action_mode": "setpoints",
+         "randomize": {"vehicle.mass": {"uniform": [-0.2, 0.2], "relative": True}}},
+    ],
+    ids=["thrust_rates", "float32", "attitude_thrust", "setpoints_randomized"],
+)  # fmt: skip
+def test_a_step_flies_the_same_bits_in_any_number_of_parts(monkeypatch, keywords):
+    # The step splits the vehicles' blocks into one part per numba thread, each part set up
+    # once from its first vehicle (quadsim.engine.env_kernel._step_blocks): 1, 2 and 3
+    # parts (of 8 blocks, the last one partial) and a part per block give the same episodes.
+    import types
+
+    from quadsim.sim import fleet as fleet_module
+
+    n, runs = 16 * 7 + 5, []
+    for parts in (1, 2, 3, 8):
+        # The parts the fleet asks for (numba's thread count, which stays as it is).
+        counted = types.SimpleNamespace(get_num_threads=lambda parts=parts: parts)
+        monkeypatch.setattr(fleet_module, "numba", counted)
+        # Episodes of 30 steps: every vehicle restarts within the run, crashed or not.
+        envs = QuadsimVectorEnv("Hover", n, max_episode_steps=30, **keywords)
+        envs.reset(seed=6)
+        rng = np.random.default_rng(7)
+        steps, ends = [], 0
+        for _ in range(80):
+            step = envs.step(rng.uniform(-1.0, 1.0, (n, 4)).astype(np.float32))
+            ends += int(step[2].sum() + step[3].sum())
+            steps.append(step)
+        assert envs.fleet._periods and all(p.chunks == parts for p in envs.fleet._periods.values())
+        runs.append((steps, envs.fleet.x.copy(), ends))
+    assert runs[0][2] > 0  # episodes ended and restarted within the run
+    for steps, x, _ in runs[1:]:
+        np.testing.assert_array_equal(x, runs[0][1])
+        for a, b in zip(steps, runs[0][0], strict=True):
+            _assert_same(a, b)

@@ -475,23 +475,24 @@ ACTION_SLACK = 1e-6
 
 
 @njit(cache=True)
-def actions_within(actions):
-    """Whether every entry of the normalised ``actions`` (N, 4) is finite and within
-    [-1, 1] up to :data:`ACTION_SLACK` (one pass, no array made)."""
+def take_actions(actions, held, offset, scale, normalised, rows):
+    """Take the normalised ``actions`` (N, 4) if every entry is finite and within [-1, 1] up
+    to :data:`ACTION_SLACK`: vehicles not ``held`` (N,) take theirs clipped to [-1, 1] into
+    ``normalised`` (N, 4), and every vehicle's open-loop row in ``rows`` (N, 4) is then
+    ``offset + scale * normalised`` (its own action map), in place.
+
+    Returns whether it took them: the entries are all checked before any is taken, so that
+    a refused action changes nothing.
+    """
     bound = 1.0 + ACTION_SLACK
-    within = True
-    # Without a branch per entry (& for and), so that LLVM vectorises the loop.
-    for v in range(actions.shape[0]):
-        for i in range(actions.shape[1]):
-            within &= abs(actions[v, i]) <= bound  # NaN fails it too
-    return within
-
-
-@njit(cache=True)
-def write_actions(actions, held, offset, scale, normalised, rows):
-    """Vehicles not ``held`` (N,) take ``actions`` (N, 4, checked by :func:`actions_within`)
-    clipped to [-1, 1] into ``normalised`` (N, 4); then every vehicle's open-loop row in
-    ``rows`` is ``offset + scale * normalised`` (its own action map), in place."""
+    # Counted over the flat entries without a branch, so that LLVM vectorises the loop (a
+    # loop of 4 entries per vehicle took ten times as long).
+    entries = actions.ravel()
+    outside = 0
+    for e in range(entries.size):
+        outside += not abs(float(entries[e])) <= bound  # NaN fails it too
+    if outside > 0:
+        return False
     for v in range(actions.shape[0]):
         for i in range(4):
             # Chosen, not branched on, so that LLVM vectorises the loop.
@@ -499,6 +500,7 @@ def write_actions(actions, held, offset, scale, normalised, rows):
             value = normalised[v, i] if held[v] else taken
             normalised[v, i] = value
             rows[v, i] = offset[v, i] + scale[v, i] * value
+    return True
 
 
 @njit(cache=True, error_model="numpy")

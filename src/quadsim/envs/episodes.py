@@ -16,7 +16,6 @@ from gymnasium.utils import seeding
 from quadsim._jit import layout
 from quadsim._jit.bitgen import bitgen_addresses, draw_starts
 from quadsim._jit.status import Status
-from quadsim.engine.env_kernel import actions_within
 from quadsim.engine.env_observe import Seen, observe_fleet, reference_targets
 from quadsim.engine.env_onboard import OBSERVATIONS
 from quadsim.envs.observe import empty_outputs, observation_size
@@ -311,16 +310,20 @@ class Episodes:
             Before anything changes, when an entry of ``actions`` is not finite or lies
             beyond [-1, 1] (by more than a rounding's worth, which is clipped).
         """
-        if not actions_within(actions):
-            raise ValueError("action: every entry must be finite and within [-1, 1]")
         restarting = restart is not None and restart.size > 0
         held = self._held if restarting else None  # None: the fleet's mask of none
         if restarting:
-            self._start(restart)
             held[:] = False
             held[restart] = True
         fleet = self.fleet
-        fleet.take_actions(actions, held, self.action)
+        # Checked before any is taken, in the same compiled call: a refused action changes
+        # nothing, the restarts pending included.
+        if not fleet.take_actions(actions, held, self.action):
+            raise ValueError("action: every entry must be finite and within [-1, 1]")
+        if restarting:
+            # After the actions: a restarting vehicle kept its last one (held), and its new
+            # episode's start gives it the hover action.
+            self._start(restart)
         with numba_threads(fleet.threads):
             # Which observes every vehicle at its target now, and ends the step of its
             # episode (quadsim.engine.env_observe.end_step: a held one's reward 0, no flag).

@@ -23,6 +23,7 @@ import numba
 import numpy as np
 
 from quadsim._jit import layout
+from quadsim._jit.resolved import KEPT, ResolvedCall
 from quadsim._jit.rng import stream_key
 from quadsim.control import registry
 from quadsim.engine.env_kernel import (
@@ -35,7 +36,7 @@ from quadsim.engine.env_kernel import (
     place_states,
     start_gusts,
     step_envs,
-    write_actions,
+    take_actions,
     write_constants,
 )
 from quadsim.engine.env_observe import Seen, unobserved
@@ -328,6 +329,10 @@ class Fleet:
         self.memory = np.zeros((size, layout.N_CONTROLLER_STATE))
         self._rows = np.zeros((size, 4))  # the open-loop rows the kernel reads
         self._none_held = np.zeros(size, dtype=bool)
+        # The step's compiled call, which skips numba's typing for the same bundles, and
+        # the bundles of the last periods (_period) by their held mask.
+        self._step = ResolvedCall(step_envs)
+        self._periods: dict[int, Period] = {}
         self.rotors_model = arrays.options[layout.OPT_ACTUATOR] == layout.ACTUATOR_ROTORS
         # Each vehicle's hover speed and action map, physical = offset + scale * action entry
         # by entry, from its own arrays.
@@ -483,13 +488,18 @@ class Fleet:
         return (np.asarray(physical, dtype=float) - offset) / scale
 
     def take_actions(self, actions: np.ndarray, held: np.ndarray | None,
-                     normalised: np.ndarray) -> None:  # fmt: skip
-        """Vehicles not ``held`` (N,; None holds none) take normalised ``actions`` (N, 4, each
-        entry finite and within [-1, 1] up to ``ACTION_SLACK``, :func:`actions_within`) clipped into
-        ``normalised`` (N, 4); every vehicle's open-loop row for the next :meth:`advance`
-        is then :meth:`physical` of its entry of ``normalised``. In place, one compiled pass."""
+                     normalised: np.ndarray) -> bool:  # fmt: skip
+        """Take normalised ``actions`` (N, 4, a C-ordered float array) if each entry is finite
+        and within [-1, 1] up to ``ACTION_SLACK``: vehicles not ``held`` (N,; None holds
+        none) take theirs clipped into ``normalised`` (N, 4), and every vehicle's open-loop
+        row for the next :meth:`advance` is then :meth:`physical` of its entry of
+        ``normalised``. In place, one compiled call
+        (:func:`quadsim.engine.env_kernel.take_actions`).
+
+        Returns whether it took them; when it did not, nothing has changed.
+        """
         held = self._none_held if held is None else held
-        write_actions(actions, held, self._offset, self._scale, normalised, self._rows)
+        return take_actions(actions, held, self._offset, self._scale, normalised, self._rows)
 
     def step(self, physical: np.ndarray, held: np.ndarray | None = None) -> None:
         """Advance every running vehicle by one period with open-loop rows ``physical`` (N, 4);
@@ -502,18 +512,29 @@ class Fleet:
         """:meth:`step` with the rows :meth:`take_actions` (or :meth:`step`) wrote last, in
         the numba thread count the caller set (:func:`quadsim.sim.batch.numba_threads`);
         then every vehicle is observed into :attr:`seen`'s arrays, when it is on."""
-        step_envs(
+        self._step(
             self._plant, self._integrator, self._observing, self._inputs, self._tables, self._law,
-            self._turbulence,
-            Period(
-                h=self.dt, substeps=self.substeps, actions=self._rows,
-                held=self._none_held if held is None else held, chunks=numba.get_num_threads(),
-            ),
+            self._turbulence, self._period(self._none_held if held is None else held),
             self._vehicles,
             # None for the truth: a bundle passed is typed field by field at every call.
             self.onboard if self.observation != "truth" else None,
             self.seen,
         )  # fmt: skip
+
+    def _period(self, held: np.ndarray) -> Period:
+        """The :class:`Period` of a step now with ``held``: the same object as the last
+        step's with these (so that :attr:`_step` knows it) unless one has changed."""
+        chunks = numba.get_num_threads()
+        period = self._periods.get(id(held))
+        if period is None or (period.h, period.substeps, period.chunks) != (
+            self.dt, self.substeps, chunks
+        ):  # fmt: skip
+            period = Period(h=self.dt, substeps=self.substeps, actions=self._rows, held=held,
+                            chunks=chunks)  # fmt: skip
+            if len(self._periods) >= KEPT:
+                self._periods.clear()
+            self._periods[id(held)] = period  # the period holds held: its id stays its own
+        return period
 
 
 def onboard_model(options, observation: str):
