@@ -55,3 +55,36 @@ def _lower_float_bits(context, builder, signature, args):
         return builder.bitcast(x, ir.IntType(32))
     value = context.cast(builder, x, signature.args[0], types.float64)
     return builder.bitcast(value, ir.IntType(64))
+
+
+def bits_float(n: int) -> float:
+    """The float64 whose IEEE 754 binary64 bit pattern is the signed 64-bit integer ``n``:
+    the inverse of :func:`float_bits` (:func:`quadsim._jit.exponential.exp` builds its power
+    of two so, from integer arithmetic that AVX2 vectorises).
+
+    Parameters
+    ----------
+    n : int
+        A signed 64-bit integer (in the interpreter, reduced to 64 bits first).
+
+    Returns
+    -------
+    float
+        The float with the same 64 bits.
+    """
+    return struct.unpack("<d", struct.pack("<q", (n + 2**63) % 2**64 - 2**63))[0]
+
+
+@type_callable(bits_float)
+def _type_bits_float(context):
+    def typer(n):
+        return types.float64 if isinstance(n, types.Integer) else None
+
+    return typer
+
+
+@lower_builtin(bits_float, types.Integer)
+def _lower_bits_float(context, builder, signature, args):
+    (n,) = args
+    value = context.cast(builder, n, signature.args[0], types.int64)
+    return builder.bitcast(value, ir.DoubleType())

@@ -85,7 +85,7 @@ from quadsim._jit.tuples import (
 )
 from quadsim.control.controllers import thrust_rates_control
 from quadsim.control.custom import law_at
-from quadsim.engine.env_observe import end_step, observe_vehicle, reference_target
+from quadsim.engine.env_observe import end_step, observe_vehicle, reference_target, rewards
 from quadsim.engine.env_onboard import GENERAL, fields_of, flown_on, in_block, sample_onboard
 from quadsim.engine.inputs import vehicle_inputs
 from quadsim.engine.kernels import (
@@ -744,10 +744,13 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
             # fewer than a pass of its own (which counts at small N; at 4096 vehicles the
             # two took the same time, docs/rl.md). Here, not in _step_blocks: there it took
             # twice the time (benchmarks/ab_env_kernel.py --observe).
-            for v in range(first * len(ENV_BLOCK), min(x.shape[0], last * len(ENV_BLOCK))):
+            lo, hi = first * len(ENV_BLOCK), min(x.shape[0], last * len(ENV_BLOCK))
+            for v in range(lo, hi):
                 reference_target(v, sample, reference, target, target_velocity)
                 observe_vehicle(v, x, euler, matrix, observed, readings_seen, position_seen,
                                 nominal_seen, flown_seen, target, target_velocity,
                                 previous_action, status, box_low, box_high, scales, obs, reward,
                                 terminated)  # fmt: skip
+            rewards(lo, hi, reward, terminated)
+            for v in range(lo, hi):
                 end_step(v, held, steps, max_steps, reward, terminated, truncated)

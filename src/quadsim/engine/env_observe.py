@@ -2,11 +2,12 @@
 
 What is observed, and how the reward and the terminations are defined, is documented
 with the environments (:mod:`quadsim.envs.observe`, docs/rl.md). This module holds the
-one implementation of it, :func:`observe_vehicle`, for both of its callers: the step
-(:func:`quadsim.engine.env_kernel.step_envs` observes each block of vehicles right after
-its plant steps, and ends their episodes' step, :func:`end_step`: a step is one compiled
-call fewer) and :func:`observe_fleet`, one parallel pass over every vehicle after a reset
-or a restart.
+one implementation of it, :func:`observe_vehicle` and :func:`rewards` (the reward's
+exponential in a loop of its own), for both of its callers: the step
+(:func:`quadsim.engine.env_kernel.step_envs` observes each thread's part of the vehicles
+right after their plant steps, and ends their episodes' step, :func:`end_step`: a step is
+one compiled call fewer) and :func:`observe_fleet`, one parallel pass over every vehicle
+after a reset or a restart.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 from numba import njit, prange
 
 from quadsim._jit import layout
+from quadsim._jit.exponential import exp
 from quadsim.control.estimation import mekf
 from quadsim.control.estimation.eskf import NOMINAL_SIZE, P_AT, Q_AT, V_AT
 from quadsim.engine.env_onboard import OBSERVATIONS
@@ -118,8 +120,9 @@ def reference_targets(sample, reference, target, target_velocity):
 def observe_vehicle(v, x, euler, matrix, observing, readings, position, nominal, flown, target,
                     target_velocity, previous_action, status, box_low, box_high, scales, obs,
                     reward, terminated):  # fmt: skip
-    """Vehicle v's observation, reward and termination (the layout and the definitions of
-    :mod:`quadsim.envs.observe`), written into ``obs``, ``reward`` and ``terminated``.
+    """Vehicle v's observation, cost and termination (the layout and the definitions of
+    :mod:`quadsim.envs.observe`), written into ``obs``, ``reward`` and ``terminated``: the
+    cost, which :func:`rewards` then turns into the reward.
 
     Parameters
     ----------
@@ -194,7 +197,25 @@ def observe_vehicle(v, x, euler, matrix, observing, readings, position, nominal,
     speed = math.sqrt(ev[0] ** 2 + ev[1] ** 2 + ev[2] ** 2)
     spin = math.sqrt(rates[0] ** 2 + rates[1] ** 2 + rates[2] ** 2)
     cost = distance / scales[0] + speed / scales[1] + spin / scales[2]
-    reward[v] = 0.0 if done else math.exp(-cost)
+    # The cost, which rewards() turns into the reward in a loop of its own.
+    reward[v] = cost
+
+
+@njit(cache=True, inline="always")
+def rewards(lo, hi, reward, terminated):
+    """The rewards of vehicles lo .. hi - 1 from the costs :func:`observe_vehicle` left in
+    ``reward``: exp(-cost), 0 for a terminated vehicle.
+
+    A loop of its own, so that LLVM computes several exponentials per vector instruction
+    (:func:`quadsim._jit.exponential.exp`): in the loop of the observation, one vehicle at a
+    time, the C library's exp took a tenth of the step at 4096 vehicles, and the same
+    arithmetic inlined there as long.
+    """
+    for v in range(lo, hi):
+        # Taken for every vehicle, then chosen: with the exponential under the condition the
+        # loop did not vectorise.
+        value = exp(-reward[v])
+        reward[v] = 0.0 if terminated[v] else value
 
 
 @njit(cache=True, inline="always")
@@ -225,6 +246,7 @@ def observe_fleet(x, euler, matrix, observing, readings, position, nominal, flow
         observe_vehicle(v, x, euler, matrix, observing, readings, position, nominal, flown,
                         target, target_velocity, previous_action, status, box_low, box_high,
                         scales, obs, reward, terminated)  # fmt: skip
+    rewards(0, x.shape[0], reward, terminated)
 
 
 def unobserved() -> Seen:
