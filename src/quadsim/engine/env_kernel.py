@@ -430,7 +430,7 @@ def write_constants(constants, control, inputs, rows):
 def place_states(rows, states, rotor_speeds, vehicles):
     """Vehicles ``rows`` (indices) of ``vehicles`` (:class:`Vehicles`; its x, measured, memory,
     sample and status are written) at sample 0 in the Euler-angle ``states`` (len(rows), 12,
-    layout.STATE_NAMES), their rotors at ``rotor_speeds`` (len(rows),; rad/s), the controller's
+    layout.STATE_NAMES), their rotors at their ``rotor_speeds`` (N,; rad/s), the controller's
     memory cleared, status OK. One compiled pass: a restart of a few vehicles at most steps
     of training took a dozen numpy calls here (the quaternion body's state from the Euler
     angles, quadsim.physics.dynamics.quaternion_from_euler)."""
@@ -451,13 +451,25 @@ def place_states(rows, states, rotor_speeds, vehicles):
             for c in range(3):
                 x[v, layout.QP_P + c] = states[i, layout.P + c]
         for c in range(x.shape[1] - 4, x.shape[1]):
-            x[v, c] = rotor_speeds[i]
+            x[v, c] = rotor_speeds[v]
         for c in range(N_STATE):
             vehicles.measured[v, c] = states[i, c]
         for c in range(vehicles.memory.shape[1]):
             vehicles.memory[v, c] = 0.0
         vehicles.sample[v] = 0
         vehicles.status[v] = layout.STATUS_OK
+
+
+@njit(cache=True)
+def start_states(centre, spread, units):
+    """The starts (n, 12) ``centre + (-1 + 2 u) spread`` of ``units`` (n, >= 12: u, uniforms
+    in [0, 1)), entry by entry: :meth:`quadsim.envs.tasks.Task.initial_states`, in one
+    compiled call where numpy took three (an episode's start makes several a step)."""
+    states = np.empty((units.shape[0], N_STATE))
+    for i in range(units.shape[0]):
+        for c in range(N_STATE):
+            states[i, c] = centre[c] + (-1.0 + 2.0 * units[i, c]) * spread[c]
+    return states
 
 
 @njit(cache=True)

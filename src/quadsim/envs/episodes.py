@@ -43,6 +43,10 @@ KEYWORD_KEYS = {"controller.rate": "control_rate", "simulation.dt": "dt",
 _KEYWORD_TABLES = ("vehicle", "simulation", "controller", "setpoints", "initial")
 
 
+#: The streams of a start that draws none (no turbulence, or the truth observed).
+_NO_STREAMS = np.zeros(0, dtype=np.int64)
+
+
 def _whole(name: str, value, minimum: int = 1) -> int:
     """Keyword ``name``: a whole number (int or numpy integer, not a bool) >= ``minimum``."""
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
@@ -211,6 +215,9 @@ class Episodes:
             truncated=self.truncated, steps=self.steps, max_steps=self.max_episode_steps,
         )  # fmt: skip
         self.rngs = [seeding.np_random(None)[0] for _ in range(n)]
+        # The Generators whose bitgen addresses are kept (_addresses_of), and the addresses.
+        self._owners = list(self.rngs)
+        self._addresses = bitgen_addresses(self._owners)
         first = np.zeros(1, dtype=np.int64)
         #: The action that holds the scenario's vehicle level and still (before randomisation).
         self.hover_action = self.fleet.hover_actions(first)[0]
@@ -229,15 +236,14 @@ class Episodes:
         # The draws are compiled (quadsim._jit.bitgen): each is the Generator's own, a
         # call of its C function on its state, without a Python call per vehicle.
         units = np.empty((rows.size, 12 + 2 * len(self.randomized)))
-        streams = np.zeros(rows.size if self.fleet.turbulent else 0, dtype=np.int64)
+        streams = np.empty(rows.size, np.int64) if self.fleet.turbulent else _NO_STREAMS
         sensing = self.observation != "truth"
-        sensor_streams = np.zeros(rows.size if sensing else 0, dtype=np.int64)
+        sensor_streams = np.empty(rows.size, np.int64) if sensing else _NO_STREAMS
         if seeds is not None:
             for row, seed in zip(rows, seeds, strict=True):
                 if seed is not None:
                     self.rngs[row] = seeding.np_random(seed)[0]
-        generators = [self.rngs[row] for row in rows]  # held while their draws are made
-        draw_starts(bitgen_addresses(generators), units, streams, sensor_streams)
+        draw_starts(self._addresses_of(rows), units, streams, sensor_streams)
         for j, parameter in enumerate(self.randomized):
             for i, row in enumerate(rows):
                 # One vehicle at a time, as a single environment draws it: numpy's vector
@@ -246,11 +252,23 @@ class Episodes:
                 self.parameters[parameter.path][row] = np.clip(value, *value_range(parameter))
         if self.randomized:
             self._write_parameters(rows)
-        self.fleet.place(rows, self.task.initial_states(units[:, :12]), streams, sensor_streams)
+        self.fleet.place(rows, self.task.initial_states(units), streams, sensor_streams)
         self.steps[rows] = 0
         self.waypoint[rows] = 0
         self.action[rows] = self.fleet.hover_actions(rows)
         self._targets()  # the first waypoint's, or the reference's at sample 0
+
+    def _addresses_of(self, rows: np.ndarray) -> np.ndarray:
+        """The addresses of the ``bitgen_t`` of vehicles ``rows``' Generators (for
+        :func:`~quadsim._jit.bitgen.draw_starts`), kept per vehicle: a Generator put in
+        :attr:`rngs` since (a seed, ``QuadsimEnv.reset``) has its address read. The
+        Generators are held by :attr:`rngs` and by the list the addresses were read from."""
+        rngs, owners, addresses = self.rngs, self._owners, self._addresses
+        for row in rows.tolist():
+            if rngs[row] is not owners[row]:
+                owners[row] = rngs[row]
+                addresses[row] = bitgen_addresses((rngs[row],))[0]
+        return addresses[rows]
 
     def _write_parameters(self, rows: np.ndarray) -> None:
         """Give vehicles ``rows`` the parameter values of their new episodes."""

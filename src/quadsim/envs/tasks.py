@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from quadsim.engine.env_kernel import start_states
+
 #: Start distribution shared by the tasks: half-widths of a uniform draw around the task's
 #: start point, level and at rest, in the 12-entry Euler-angle layout (layout.STATE_NAMES):
 #: position 0.5 m, velocity 0.5 m/s, roll and pitch 0.3 rad, any yaw, body rates 0.5 rad/s.
@@ -79,11 +81,11 @@ class Task:
         return np.concatenate((np.cumsum(legs[::-1])[::-1], [0.0, 0.0]))
 
     def initial_states(self, units: np.ndarray) -> np.ndarray:
-        """Starts in the 12-entry Euler-angle layout, one per row of ``units`` (rows of 12
-        uniforms in [0, 1) from a vehicle's generator): uniform within :data:`START_SPREAD`
-        of the task's start point, level and at rest."""
-        # -1 + 2 u: numpy's uniform(-1, 1) of the same draws, to the bit.
-        return self._centre + (-1.0 + 2.0 * units) * START_SPREAD
+        """Starts in the 12-entry Euler-angle layout, one per row of ``units`` (C-ordered rows
+        of 12 or more uniforms in [0, 1) from a vehicle's generator, whose first 12 are read):
+        uniform within :data:`START_SPREAD` of the task's start point, level and at rest."""
+        # -1 + 2 u: numpy's uniform(-1, 1) of the same draws, to the bit (compiled: one call).
+        return start_states(self._centre, START_SPREAD, units)
 
     @functools.cached_property
     def _centre(self) -> np.ndarray:

@@ -337,6 +337,7 @@ class Fleet:
         # Each vehicle's hover speed and action map, physical = offset + scale * action entry
         # by entry, from its own arrays.
         self._hover_speeds = np.empty(size)
+        self._no_speeds = np.zeros(size)  # the rotor speeds of the ideal actuator's state
         self._offset, self._scale = np.empty((size, 4)), np.empty((size, 4))
         # Each vehicle's hover action (hover_actions), but in mode setpoints, whose holds
         # the altitude of the moment.
@@ -405,7 +406,7 @@ class Fleet:
             self._gust_keys[rows] = [stream_key(np.uint64(s), TURBULENCE_STREAM) for s in seeds]
             start_gusts(self._turbulence.dryden[3], self._gust_keys, rows, self.gust)
         states = np.ascontiguousarray(states, dtype=float).reshape(rows.size, layout.N_STATE)
-        rotors = self._hover_speeds[rows] if self.rotors_model else np.zeros(rows.size)
+        rotors = self._hover_speeds if self.rotors_model else self._no_speeds
         place_states(rows, states, rotors, self._vehicles)
         if self.observation != "truth":
             self._start_onboard(rows, states, sensor_seeds)
