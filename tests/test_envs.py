@@ -743,3 +743,28 @@ def test_the_step_observes_what_the_observation_of_its_end_state_is(task):
         np.testing.assert_array_equal(reward[running], again[1][running])
         np.testing.assert_array_equal(terminated[running], again[2][running])
     assert restarts > 0
+
+
+@pytest.mark.parametrize("body", ["euler", "quaternion"])
+def test_a_start_is_uniform_within_the_spread_around_the_task_start(body):
+    # Gymnasium's seeding gives the vehicle's Generator; its first 12 draws place the start:
+    # numpy's uniform(-1, 1) of them, times START_SPREAD, around the task's start point,
+    # level and at rest (quadsim.envs.tasks), in a single environment and in a vector one.
+    from gymnasium.utils import seeding
+
+    from quadsim.envs.tasks import START_SPREAD, TASKS
+    from quadsim.physics.dynamics import quaternion_from_euler
+
+    centre = np.concatenate((TASKS["Waypoints"].start, np.zeros(9)))
+    expected = centre + seeding.np_random(21)[0].uniform(-1.0, 1.0, 12) * START_SPREAD
+    single, vector = QuadsimEnv("Waypoints", body=body), QuadsimVectorEnv("Waypoints", 3, body=body)
+    single.reset(seed=21)
+    vector.reset(seed=[5, 21, 8])
+    for x in (single.fleet.x[0], vector.fleet.x[1]):
+        np.testing.assert_array_equal(x[:6], expected[:6])
+        if body == "euler":
+            np.testing.assert_array_equal(x[6:12], expected[6:12])
+        else:
+            np.testing.assert_array_equal(x[6:10], quaternion_from_euler(*expected[6:9]))
+            np.testing.assert_array_equal(x[10:13], expected[9:12])
+    assert np.abs(expected - centre).max() > 0.1  # drawn, not the centre itself

@@ -734,8 +734,8 @@ def step_envs(plant, integrator, observing, inputs, tables, law, turbulence, per
     obs, reward, terminated = seen.obs, seen.reward, seen.terminated
     truncated, steps, max_steps = seen.truncated, seen.steps, seen.max_steps
     blocks = constants.shape[0]  # one row per block of ENV_BLOCK vehicles (constants_table)
-    # A part of the blocks per thread: what _step_blocks sets up (its tables, the model's
-    # setup, the bundles) once per part, not per block, took 0.4 to 0.5 of the control
+    # A part of the blocks per thread: what _step_blocks sets up once per part (its tables,
+    # the model's setup, the bundles), set up per block, took 0.35 to 0.5 of the control
     # sample's time (benchmarks/ab_env_kernel.py). The thread count is the caller's:
     # numba.get_num_threads() here would keep the function out of the cache.
     chunks = min(blocks, max(1, period.chunks))
