@@ -768,3 +768,25 @@ def test_a_start_is_uniform_within_the_spread_around_the_task_start(body):
             np.testing.assert_array_equal(x[6:10], quaternion_from_euler(*expected[6:9]))
             np.testing.assert_array_equal(x[10:13], expected[9:12])
     assert np.abs(expected - centre).max() > 0.1  # drawn, not the centre itself
+
+
+@pytest.mark.parametrize("action_mode", ["setpoints", "thrust_rates"])
+def test_an_episode_starts_with_its_hover_action_as_the_last_action(action_mode):
+    # Observed as the previous action (the observation's last four entries): at a reset and
+    # at each autoreset, the hover action; in mode setpoints it holds the altitude the
+    # vehicle starts at, so it differs between episodes.
+    envs = QuadsimVectorEnv("Hover", 4, action_mode=action_mode, max_episode_steps=3)
+    obs, _ = envs.reset(seed=9)
+    episodes, fleet, rows = envs._episodes, envs.fleet, np.arange(4)
+    starts = [fleet.hover_actions(rows)]  # live: from the altitudes now
+    np.testing.assert_array_equal(episodes.action, starts[0])
+    np.testing.assert_array_equal(obs[:, -4:], starts[0].astype(np.float32))
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        envs.step(rng.uniform(-0.5, 0.5, (4, 4)))
+    obs = envs.step(rng.uniform(-0.5, 0.5, (4, 4)))[0]  # every vehicle starts again
+    starts.append(fleet.hover_actions(rows))
+    np.testing.assert_array_equal(episodes.action, starts[1])
+    np.testing.assert_array_equal(obs[:, -4:], starts[1].astype(np.float32))
+    if action_mode == "setpoints":
+        assert not np.array_equal(starts[0], starts[1])

@@ -427,14 +427,17 @@ def write_constants(constants, control, inputs, rows):
 
 
 @njit(cache=True)
-def place_states(rows, states, rotor_speeds, vehicles):
-    """Vehicles ``rows`` (indices) of ``vehicles`` (:class:`Vehicles`; its x, measured, memory,
-    sample and status are written) at sample 0 in the Euler-angle ``states`` (len(rows), 12,
+def place_states(rows, states, rotor_speeds, x, measured, memory, sample, status):
+    """Vehicles ``rows`` (indices) at sample 0 in the Euler-angle ``states`` (len(rows), 12,
     layout.STATE_NAMES), their rotors at their ``rotor_speeds`` (N,; rad/s), the controller's
-    memory cleared, status OK. One compiled pass: a restart of a few vehicles at most steps
-    of training took a dozen numpy calls here (the quaternion body's state from the Euler
-    angles, quadsim.physics.dynamics.quaternion_from_euler)."""
-    x = vehicles.x
+    memory cleared, status OK: their rows of the arrays of :class:`Vehicles` ``x``,
+    ``measured``, ``memory``, ``sample`` and ``status`` are written (passed apart, not as the
+    bundle, which a call types field by field in Python).
+
+    One compiled pass: a restart of a few vehicles at most steps of training took a dozen
+    numpy calls here (the quaternion body's state from the Euler angles,
+    quadsim.physics.dynamics.quaternion_from_euler).
+    """
     euler = x.shape[1] == N_STATE + 4  # the Euler-angle body: its 12 entries, then the rotors
     for i in range(rows.size):
         v = rows[i]
@@ -453,11 +456,11 @@ def place_states(rows, states, rotor_speeds, vehicles):
         for c in range(x.shape[1] - 4, x.shape[1]):
             x[v, c] = rotor_speeds[v]
         for c in range(N_STATE):
-            vehicles.measured[v, c] = states[i, c]
-        for c in range(vehicles.memory.shape[1]):
-            vehicles.memory[v, c] = 0.0
-        vehicles.sample[v] = 0
-        vehicles.status[v] = layout.STATUS_OK
+            measured[v, c] = states[i, c]
+        for c in range(memory.shape[1]):
+            memory[v, c] = 0.0
+        sample[v] = 0
+        status[v] = layout.STATUS_OK
 
 
 @njit(cache=True)

@@ -208,14 +208,28 @@ def rewards(lo, hi, reward, terminated):
 
     A loop of its own, so that LLVM computes several exponentials per vector instruction
     (:func:`quadsim._jit.exponential.exp`): in the loop of the observation, one vehicle at a
-    time, the C library's exp took a tenth of the step at 4096 vehicles, and the same
-    arithmetic inlined there as long.
+    time, the C library's exp took a tenth of the fleet's step at 4096 vehicles, and the same
+    arithmetic inlined there as long (benchmarks/ab_env_kernel.py --observe).
     """
     for v in range(lo, hi):
         # Taken for every vehicle, then chosen: with the exponential under the condition the
         # loop did not vectorise.
         value = exp(-reward[v])
         reward[v] = 0.0 if terminated[v] else value
+
+
+@njit(cache=True)
+def start_episodes(rows, start_actions, steps, waypoint, action):
+    """The episodes' bookkeeping of vehicles ``rows`` at their start: step 0, the first
+    waypoint, and their start action (``start_actions[v]``, normalised:
+    ``Fleet.start_actions``) as their last action. One compiled call where numpy's took
+    four (a start of a few vehicles at most steps of training)."""
+    for i in range(rows.size):
+        v = rows[i]
+        steps[v] = 0
+        waypoint[v] = 0
+        for c in range(4):
+            action[v, c] = start_actions[v, c]
 
 
 @njit(cache=True, inline="always")

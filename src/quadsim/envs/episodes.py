@@ -16,7 +16,7 @@ from gymnasium.utils import seeding
 from quadsim._jit import layout
 from quadsim._jit.bitgen import bitgen_addresses, draw_starts
 from quadsim._jit.status import Status
-from quadsim.engine.env_observe import Seen, observe_fleet, reference_targets
+from quadsim.engine.env_observe import Seen, observe_fleet, reference_targets, start_episodes
 from quadsim.engine.env_onboard import OBSERVATIONS
 from quadsim.envs.observe import empty_outputs, observation_size
 from quadsim.envs.tasks import TASKS, Task
@@ -253,9 +253,7 @@ class Episodes:
         if self.randomized:
             self._write_parameters(rows)
         self.fleet.place(rows, self.task.initial_states(units), streams, sensor_streams)
-        self.steps[rows] = 0
-        self.waypoint[rows] = 0
-        self.action[rows] = self.fleet.hover_actions(rows)
+        start_episodes(rows, self.fleet.start_actions, self.steps, self.waypoint, self.action)
         self._targets()  # the first waypoint's, or the reference's at sample 0
 
     def _addresses_of(self, rows: np.ndarray) -> np.ndarray:

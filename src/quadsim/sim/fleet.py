@@ -407,7 +407,10 @@ class Fleet:
             start_gusts(self._turbulence.dryden[3], self._gust_keys, rows, self.gust)
         states = np.ascontiguousarray(states, dtype=float).reshape(rows.size, layout.N_STATE)
         rotors = self._hover_speeds if self.rotors_model else self._no_speeds
-        place_states(rows, states, rotors, self._vehicles)
+        place_states(rows, states, rotors, self.x, self.measured, self.memory, self.sample,
+                     self.status)  # fmt: skip
+        if self.action_mode == "setpoints":  # its hover action holds the altitude placed at
+            self._hover_action[rows] = self.normalised(self.hover_rows(rows), rows)
         if self.observation != "truth":
             self._start_onboard(rows, states, sensor_seeds)
 
@@ -471,10 +474,17 @@ class Fleet:
 
     def hover_actions(self, rows: np.ndarray) -> np.ndarray:
         """The normalised actions (len(rows), 4) of :meth:`hover_rows`: kept for each vehicle
-        from its parameters (an episode's start reads them), but in mode setpoints."""
+        from its parameters (:attr:`start_actions`), but in mode setpoints (its altitude now)."""
         if self.action_mode == "setpoints":
             return self.normalised(self.hover_rows(rows), rows)
         return self._hover_action[rows]
+
+    @property
+    def start_actions(self) -> np.ndarray:
+        """(N, 4) each vehicle's normalised action at the start of an episode: its hover
+        action (:meth:`hover_actions`), kept from its parameters, and in mode setpoints from
+        the altitude it was last placed at (:meth:`place`). The fleet's own array."""
+        return self._hover_action
 
     def physical(self, actions: np.ndarray) -> np.ndarray:
         """The open-loop rows (N, 4) of normalised ``actions`` (N, 4) in [-1, 1], each
