@@ -38,7 +38,8 @@ class ResolvedCall:
         self._known: dict[tuple, tuple] = {}
 
     def __call__(self, *args):
-        known = self._known.get(tuple(map(id, args)))
+        key = tuple(map(id, args))
+        known = self._known.get(key)
         if known is not None:
             return known[1](*args)
         result = self._dispatcher(*args)  # typed, compiled or loaded as numba does
@@ -49,5 +50,5 @@ class ResolvedCall:
             if len(self._known) >= KEPT:
                 self._known.clear()
             entry = self._dispatcher.get_overload(types)
-            self._known[tuple(map(id, args))] = (args, entry)
+            self._known[key] = (args, entry)
         return result
